@@ -1,0 +1,38 @@
+# The two commands of the README: `make demo` (the main job) and `make test`.
+# Both create and reuse .venv from the pinned requirements.txt.
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PACKAGES := src/wind_ingest src/grey_quant src/interval_planner src/msgs_json
+
+# Every ROS process this project starts stays on loopback, in a domain of its own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --no-deps $(foreach p,$(PACKAGES),-e $(p))
+	touch $(STAMP)
+
+demo: $(STAMP)
+	mkdir -p out
+	$(PY) -m interval_planner demo --output out/plan.json
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+test: lint
+	$(PY) -m pytest
+
+bench: $(STAMP)
+	$(PY) bench/bench_planner.py
+
+clean:
+	rm -rf $(VENV) build install log out

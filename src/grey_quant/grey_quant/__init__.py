@@ -1,0 +1,14 @@
+"""Interval quantification of ensemble winds (grey eq. 7, min/max hull)."""
+
+from grey_quant.quantify import (
+    GREY_C_DEFAULT,
+    QUANTIFIERS,
+    QuantError,
+    WindIntervals,
+    grey_interval,
+    hull_interval,
+    quantify,
+)
+
+__all__ = ['GREY_C_DEFAULT', 'QUANTIFIERS', 'QuantError', 'WindIntervals', 'grey_interval',
+           'hull_interval', 'quantify']

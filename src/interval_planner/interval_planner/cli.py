@@ -1,0 +1,173 @@
+"""Command line: ``python -m interval_planner plan ...`` (also the ``interval_planner`` script).
+
+``plan`` reads an ensemble (NetCDF, or the built-in synthetic one), quantifies it and writes
+the trajectory interval as JSON. ``demo`` runs the paper's case on the synthetic ensemble and
+prints a summary. Errors are one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from grey_quant import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
+from interval_planner.errors import PlannerError
+from interval_planner.planner import MPS_PER_KT, PlannerConfig, TrajectoryInterval, plan
+from wind_ingest import IngestError, SyntheticJet, read_netcdf, synthetic_ensemble
+
+#: The paper's case: (30 N, 90 W) to (60 N, 10 E) at 400 kt.
+PAPER_ORIGIN = (30.0, -90.0)
+PAPER_DESTINATION = (60.0, 10.0)
+PAPER_TAS_KT = 400.0
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as every other error of this tool
+        sys.stderr.write(f'{self.prog}: error: {message}\n')
+        sys.exit(2)
+
+
+def _position(text: str) -> tuple[float, float]:
+    try:
+        lat, lon = (float(v) for v in text.split(','))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f'{text!r}: expected LAT,LON in degrees, e.g. 30,-90') from None
+    return lat, lon
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog='interval_planner', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    p = sub.add_parser('plan', help='plan a trajectory interval and write it as JSON')
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument('--input', metavar='FILE',
+                        help='NetCDF ensemble with u/v (eastward_wind/northward_wind) in m/s '
+                             'on member x latitude x longitude')
+    source.add_argument('--synthetic', action='store_true',
+                        help='use the built-in synthetic 34-member North Atlantic ensemble')
+    p.add_argument('--seed', type=int, default=SyntheticJet.seed,
+                   help='seed of the synthetic ensemble (default %(default)s)')
+    _plan_options(p)
+    p.add_argument('--output', '-o', metavar='FILE', default='-',
+                   help='JSON output file (default: standard output)')
+    p.add_argument('--summary', action='store_true', help='print a summary on stderr')
+    d = sub.add_parser('demo', help="the paper's case on the synthetic ensemble, with members")
+    d.add_argument('--output', '-o', metavar='FILE', default=None,
+                   help='also write the JSON result to FILE')
+    return parser
+
+
+def _plan_options(p):
+    p.add_argument('--origin', type=_position, default=PAPER_ORIGIN, metavar='LAT,LON',
+                   help='origin [deg] (default 30,-90; write --origin=-10,20 for a negative '
+                        'latitude)')
+    p.add_argument('--destination', type=_position, default=PAPER_DESTINATION,
+                   metavar='LAT,LON', help='destination [deg] (default 60,10)')
+    p.add_argument('--tas-kt', type=float, default=PAPER_TAS_KT,
+                   help='true airspeed [kt] (default %(default)s)')
+    p.add_argument('--fanout', type=int, default=PlannerConfig.fanout,
+                   help='fan-out K: rows reachable per column step, each side (default '
+                        '%(default)s)')
+    p.add_argument('--dlat', type=float, default=PlannerConfig.dlat_deg,
+                   help='planning grid latitude step [deg] (default %(default)s)')
+    p.add_argument('--dlon', type=float, default=PlannerConfig.dlon_deg,
+                   help='planning grid longitude step [deg] (default %(default)s)')
+    p.add_argument('--quantifier', choices=QUANTIFIERS, default='grey',
+                   help='interval method (default %(default)s)')
+    p.add_argument('--c', type=float, default=GREY_C_DEFAULT,
+                   help='grey coefficient c (default %(default)s)')
+    p.add_argument('--members', action='store_true',
+                   help='also plan every member (the probability-method baseline)')
+
+
+def result_to_dict(result: TrajectoryInterval, ensemble) -> dict:
+    """The JSON document of a plan (see the README for its fields)."""
+    doc = {name: getattr(result, name).to_dict()
+           for name in ('lower', 'upper', 'mean', 'no_wind')}
+    if result.members is not None:
+        doc['members'] = [{'member': i, **p.to_dict()} for i, p in enumerate(result.members)]
+        inside, total = result.coverage
+        doc['coverage'] = {'members_inside': inside, 'members': total}
+    doc['settings'] = result.settings
+    doc['forecast'] = {
+        'forecast_id': ensemble.forecast_id, 'source': ensemble.source,
+        'valid_time': ensemble.valid_time.isoformat() if ensemble.valid_time else None,
+        'level_pa': ensemble.level_pa, 'n_members': ensemble.n_members,
+    }
+    return doc
+
+
+def summary(result: TrajectoryInterval) -> str:
+    """A human-readable summary of a plan."""
+    s = result.settings
+    lines = [
+        f"route {s['origin_deg']} -> {s['destination_deg']} ({s['direction']}), "
+        f"TAS {s['tas_kt']:.0f} kt, grid {s['grid_shape'][0]} x {s['grid_shape'][1]}, "
+        f"K={s['fanout']}, {s['quantifier']} intervals"
+        + (f" (c={s['grey_c']:g})" if s['grey_c'] is not None else ''),
+        f'trajectory interval: T_lo = {result.lower.time_s:.0f} s, '
+        f'T_hi = {result.upper.time_s:.0f} s',
+        f'mean-wind path: {result.mean.time_s:.0f} s;  no-wind path: '
+        f'{result.no_wind.time_s:.0f} s ({result.no_wind.distance_m / 1000:.0f} km)',
+    ]
+    if result.members is not None:
+        times = sorted(p.time_s for p in result.members)
+        inside, total = result.coverage
+        lines.append(f'member times: {times[0]:.0f} .. {times[-1]:.0f} s: '
+                     + ' '.join(f'{t:.0f}' for t in times))
+        lines.append(f'coverage: {inside} of {total} member times inside [T_lo, T_hi]')
+    return '\n'.join(lines)
+
+
+def _run_plan(args, ensemble, members: bool):
+    config = PlannerConfig(tas_mps=args.tas_kt * MPS_PER_KT, fanout=args.fanout,
+                           dlat_deg=args.dlat, dlon_deg=args.dlon)
+    intervals = quantify(ensemble, args.quantifier, args.c)
+    return plan(intervals, args.origin, args.destination, config,
+                ensemble=ensemble if members else None)
+
+
+def _write(doc: dict, output: str | None):
+    text = json.dumps(doc, indent=1, allow_nan=False)
+    if output == '-':
+        sys.stdout.write(text + '\n')
+    elif output:
+        with open(output, 'w', encoding='utf-8') as f:
+            f.write(text + '\n')
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == 'demo':
+            started = time.perf_counter()
+            ensemble = synthetic_ensemble()
+            args = argparse.Namespace(
+                origin=PAPER_ORIGIN, destination=PAPER_DESTINATION, tas_kt=PAPER_TAS_KT,
+                fanout=PlannerConfig.fanout, dlat=PlannerConfig.dlat_deg,
+                dlon=PlannerConfig.dlon_deg, quantifier='grey', c=GREY_C_DEFAULT,
+                output=args.output)
+            result = _run_plan(args, ensemble, members=True)
+            print(f'synthetic ensemble {ensemble.forecast_id}: {ensemble.n_members} members '
+                  f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes')
+            print(summary(result))
+            print(f'done in {time.perf_counter() - started:.2f} s')
+            _write(result_to_dict(result, ensemble), args.output)
+            return 0
+        ensemble = (synthetic_ensemble(SyntheticJet(seed=args.seed)) if args.synthetic
+                    else read_netcdf(args.input))
+        result = _run_plan(args, ensemble, members=args.members)
+        _write(result_to_dict(result, ensemble), args.output)
+        if args.summary:
+            sys.stderr.write(summary(result) + '\n')
+        return 0
+    except (PlannerError, IngestError, QuantError, OSError) as exc:
+        sys.stderr.write(f'interval_planner: error: {exc}\n')
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,13 @@
+"""Exceptions raised by interval_planner."""
+
+
+class PlannerError(Exception):
+    """Root of every error raised by interval_planner."""
+
+
+class ParameterError(PlannerError, ValueError):
+    """A setting or request outside what the planner accepts."""
+
+
+class UnreachableError(PlannerError):
+    """The destination cannot be reached from the origin on the planning graph."""

@@ -1,0 +1,42 @@
+"""Great-circle geometry on a spherical earth: eqs. (2)-(4) in numerically safe forms."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ['EARTH_RADIUS_M', 'great_circle_distance_m', 'initial_bearing_rad', 'unit_vectors']
+
+#: Mean earth radius [m] (the paper's R).
+EARTH_RADIUS_M = 6_371_000.0
+
+
+def unit_vectors(lat_deg, lon_deg) -> np.ndarray:
+    """Unit position vectors of eq. (3) (divided by R), shape ``(..., 3)``."""
+    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
+    return np.stack(np.broadcast_arrays(np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon),
+                                        np.sin(lat)), axis=-1)
+
+
+def great_circle_distance_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg,
+                            radius_m: float = EARTH_RADIUS_M):
+    """Great-circle distance [m] between points given in degrees (broadcasting).
+
+    Eq. (2) writes ``R arcsin(|P1 x P2|)``, which is wrong past 90 deg of arc and imprecise near
+    it; ``R atan2(|P1 x P2|, P1 . P2)`` is the same angle and accurate everywhere.
+    """
+    p1, p2 = unit_vectors(lat1_deg, lon1_deg), unit_vectors(lat2_deg, lon2_deg)
+    cross = np.linalg.norm(np.cross(p1, p2), axis=-1)
+    dot = np.sum(p1 * p2, axis=-1)
+    return radius_m * np.arctan2(cross, dot)
+
+
+def initial_bearing_rad(lat1_deg, lon1_deg, lat2_deg, lon2_deg):
+    """Initial great-circle bearing [rad] from point 1 to point 2, clockwise from north (eq. 4).
+
+    Uses atan2, so the quadrant is right (the paper's arctan(y/x) loses it); result in (-pi, pi].
+    """
+    lat1, lat2 = np.radians(lat1_deg), np.radians(lat2_deg)
+    dlon = np.radians(np.asarray(lon2_deg) - np.asarray(lon1_deg))
+    y = np.sin(dlon) * np.cos(lat2)
+    x = np.cos(lat1) * np.sin(lat2) - np.sin(lat1) * np.cos(lat2) * np.cos(dlon)
+    return np.arctan2(y, x)

@@ -1,0 +1,295 @@
+"""The interval Bellman planner: trajectory intervals, mean-wind, no-wind and member paths.
+
+Typical use::
+
+    intervals = grey_quant.quantify(ensemble, 'grey', c=2.5)
+    result = plan(intervals, origin=(30, -90), destination=(60, 10), ensemble=ensemble)
+    result.lower.time_s, result.upper.time_s, result.coverage
+
+A :class:`Planner` holds what depends only on the grids (link geometry, Shepard weights) and
+can be reused for every plan on the same wind grid and configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from numba import get_num_threads
+
+from grey_quant import WindIntervals
+from interval_planner import _kernels
+from interval_planner._validation import check_position
+from interval_planner.errors import ParameterError, UnreachableError
+from interval_planner.geodesy import EARTH_RADIUS_M
+from interval_planner.grid import LinkGeometry, PlanningGrid, ShepardWeights
+from wind_ingest import WindEnsemble
+
+__all__ = ['MPS_PER_KT', 'Path', 'Planner', 'PlannerConfig', 'Route', 'TrajectoryInterval',
+           'plan']
+
+MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of the planning graph; the defaults are the paper's case."""
+
+    #: True airspeed [m/s] (the paper: 400 kt).
+    tas_mps: float = 400.0 * MPS_PER_KT
+    #: Fan-out K: a node links to the rows within +-K of it in the next column. With the
+    #: default steps, K = 20 allows headings up to about 63 deg off east at 45 N.
+    fanout: int = 20
+    #: Planning grid spacing: rows [deg latitude] and columns [deg longitude].
+    dlat_deg: float = 0.05
+    dlon_deg: float = 0.25
+    #: Earth radius [m].
+    earth_radius_m: float = EARTH_RADIUS_M
+
+    def __post_init__(self):
+        if not (np.isfinite(self.tas_mps) and 0.0 < self.tas_mps <= 400.0):
+            raise ParameterError(f'tas_mps={self.tas_mps}, expected 0 < TAS <= 400 m/s')
+        if isinstance(self.fanout, bool) or not isinstance(self.fanout, (int, np.integer)) \
+                or self.fanout < 1:
+            raise ParameterError(f'fanout={self.fanout!r}, expected an integer >= 1')
+        for name in ('dlat_deg', 'dlon_deg'):
+            step = getattr(self, name)
+            if not (np.isfinite(step) and 0.0 < step <= 10.0):
+                raise ParameterError(f'{name}={step}, expected 0 < step <= 10 deg')
+        if not (np.isfinite(self.earth_radius_m) and self.earth_radius_m > 0):
+            raise ParameterError(f'earth_radius_m={self.earth_radius_m}, expected > 0')
+
+
+@dataclass(frozen=True)
+class Route:
+    """Origin and destination snapped to planning-grid nodes, and the sweep's columns."""
+
+    origin_row: int
+    origin_col: int
+    dest_row: int
+    dest_col: int
+
+    @property
+    def eastbound(self) -> bool:
+        return self.dest_col > self.origin_col
+
+    @property
+    def cols(self) -> np.ndarray:
+        """Grid columns in sweep order, origin column first."""
+        step = 1 if self.eastbound else -1
+        return np.arange(self.origin_col, self.dest_col + step, step)
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A planned path: flight time, length and the nodes it passes, origin first."""
+
+    #: Flight time [s].
+    time_s: float
+    #: Length along the links [m].
+    distance_m: float
+    #: Node latitudes and longitudes [deg], shape (n_cols,).
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    #: Grid rows of the nodes (one per column of the sweep).
+    rows: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {'time_s': float(self.time_s), 'distance_m': float(self.distance_m),
+                'path': [[round(float(a), 6), round(float(b), 6)]
+                         for a, b in zip(self.lat_deg, self.lon_deg, strict=True)]}
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryInterval:
+    """The result of :func:`plan`."""
+
+    #: Path and time with every link at its shortest time (largest tailwind): T_lo.
+    lower: Path
+    #: Path and time with every link at its longest time (smallest tailwind): T_hi.
+    upper: Path
+    #: Path planned in the ensemble-mean wind.
+    mean: Path
+    #: Path planned with no wind.
+    no_wind: Path
+    #: One deterministic path per member (the probability method's baseline), if asked.
+    members: tuple[Path, ...] | None
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def coverage(self) -> tuple[int, int] | None:
+        """(members whose time lies in [T_lo, T_hi], members), or None without members."""
+        if self.members is None:
+            return None
+        times = np.array([m.time_s for m in self.members])
+        inside = (times >= self.lower.time_s) & (times <= self.upper.time_s)
+        return int(inside.sum()), len(self.members)
+
+
+class Planner:
+    """Plans on one coarse wind grid with one configuration.
+
+    Building it computes the planning grid over the wind grid's area, the link geometry and
+    the Shepard weights once; every plan afterwards only interpolates and sweeps.
+    """
+
+    def __init__(self, wind_lat_deg: np.ndarray, wind_lon_deg: np.ndarray,
+                 config: PlannerConfig = PlannerConfig()):
+        self.config = config
+        self.wind_lat_deg = np.asarray(wind_lat_deg, dtype=np.float64)
+        self.wind_lon_deg = np.asarray(wind_lon_deg, dtype=np.float64)
+        self.grid = PlanningGrid(self.wind_lat_deg[0], self.wind_lat_deg[-1],
+                                 self.wind_lon_deg[0], self.wind_lon_deg[-1],
+                                 config.dlat_deg, config.dlon_deg)
+        self.geometry = LinkGeometry(self.grid.lat, config.dlon_deg, config.fanout,
+                                     config.earth_radius_m)
+        self.shepard = ShepardWeights(self.wind_lat_deg, self.wind_lon_deg, self.grid.lat,
+                                      self.grid.lon, config.earth_radius_m)
+
+    def accepts(self, lat_deg: np.ndarray, lon_deg: np.ndarray) -> bool:
+        """Whether this planner was built for the wind grid with these axes."""
+        return (np.array_equal(lat_deg, self.wind_lat_deg)
+                and np.array_equal(lon_deg, self.wind_lon_deg))
+
+    def route(self, origin, destination) -> Route:
+        """Snap ``origin`` and ``destination`` ((lat, lon) [deg]) to grid nodes."""
+        o = self.grid.node(*check_position(origin, 'origin'), 'origin')
+        d = self.grid.node(*check_position(destination, 'destination'), 'destination')
+        if o[1] == d[1]:
+            raise ParameterError(
+                f'origin {tuple(origin)} and destination {tuple(destination)} fall in the same '
+                f'grid column (lon {self.grid.lon[o[1]]:g}); the graph links each meridian to '
+                'the next, so they need longitudes at least one column apart')
+        return Route(o[0], o[1], d[0], d[1])
+
+    def sweep_winds(self, route: Route, winds) -> np.ndarray:
+        """Sweep-ordered fine-grid winds ``[B, n_cols, 4, n_rows]`` for :meth:`solve`.
+
+        ``winds`` is a sequence of ``(north_lo, north_hi, east_lo, east_hi, maximise)`` on the
+        coarse grid [m/s]: the tailwind bound that maximises (``True``) or minimises it.
+        Give ``lo is hi`` for a deterministic wind. A westbound route is swept as an eastbound
+        one on the mirrored grid: columns reversed and the east wind negated.
+        """
+        cols = route.cols
+        out = np.empty((len(winds), cols.size, 4, self.grid.lat.size), dtype=np.float32)
+        fine = {}
+
+        def interpolated(coarse):
+            key = id(coarse)
+            if key not in fine:
+                fine[key] = (coarse, self.shepard.apply(coarse)[cols])
+            return fine[key][1]
+
+        for b, (n_lo, n_hi, e_lo, e_hi, maximise) in enumerate(winds):
+            sign = 1.0 if route.eastbound else -1.0
+            if not route.eastbound:
+                e_lo, e_hi = e_hi, e_lo
+            channels = (n_hi, n_lo, e_hi, e_lo) if maximise else (n_lo, n_hi, e_lo, e_hi)
+            for ch, coarse in enumerate(channels):
+                values = interpolated(coarse)
+                out[b, :, ch, :] = values if ch < 2 else sign * values
+        return out
+
+    def solve(self, route: Route, winds: np.ndarray) -> list[Path]:
+        """Run one sweep per wind of ``winds`` (from :meth:`sweep_winds`) and backtrack."""
+        n_batch, n_cols, _, n_rows = winds.shape
+        cost = np.empty((n_batch, n_cols, n_rows))
+        pred = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
+        g = self.geometry
+        _kernels.sweep_batch(g.dist_m, g.cos_b, g.sin_b, winds, self.config.tas_mps,
+                             route.origin_row, cost, pred)
+        return [self.backtrack(route, cost[b], pred[b]) for b in range(n_batch)]
+
+    def backtrack(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> Path:
+        """Step 3: the path to the destination from the sweep's cost and predecessors."""
+        time_s = cost[-1, route.dest_row]
+        if not np.isfinite(time_s):
+            k = self.config.fanout
+            raise UnreachableError(
+                f'destination ({self.grid.lat[route.dest_row]:g}, '
+                f'{self.grid.lon[route.dest_col]:g}) cannot be reached from origin '
+                f'({self.grid.lat[route.origin_row]:g}, {self.grid.lon[route.origin_col]:g}): '
+                f'with fan-out K={k} a path moves at most {k * self.config.dlat_deg:g} deg of '
+                f'latitude per {self.config.dlon_deg:g} deg of longitude, and links with '
+                f'ground speed <= 0 (TAS {self.config.tas_mps:.1f} m/s) are excluded')
+        rows = np.empty(cost.shape[0], dtype=np.int64)
+        rows[-1] = route.dest_row
+        for k in range(cost.shape[0] - 1, 0, -1):
+            rows[k - 1] = pred[k, rows[k]]
+        slots = rows[1:] - rows[:-1] + self.config.fanout
+        distance_m = float(self.geometry.dist_m[slots, rows[1:]].astype(np.float64).sum())
+        return Path(float(time_s), distance_m, self.grid.lat[rows], self.grid.lon[route.cols],
+                    rows)
+
+    def plan_members(self, route: Route, ensemble: WindEnsemble) -> list[Path]:
+        """One deterministic path per member, in batches that keep every core busy."""
+        batch = max(1, get_num_threads())
+        paths = []
+        for start in range(0, ensemble.n_members, batch):
+            stop = min(start + batch, ensemble.n_members)
+            winds = self.sweep_winds(route, [
+                (ensemble.north_mps[m], ensemble.north_mps[m], ensemble.east_mps[m],
+                 ensemble.east_mps[m], True) for m in range(start, stop)])
+            paths.extend(self.solve(route, winds))
+        return paths
+
+
+def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = PlannerConfig(),
+         ensemble: WindEnsemble | None = None, planner: Planner | None = None
+         ) -> TrajectoryInterval:
+    """Plan the trajectory interval, the mean-wind and no-wind paths, and member paths.
+
+    Parameters
+    ----------
+    intervals : WindIntervals
+        Per-node wind intervals (``grey_quant.quantify``).
+    origin, destination : (float, float)
+        (lat, lon) [deg]; snapped to the nearest planning-grid node.
+    config : PlannerConfig
+    ensemble : WindEnsemble, optional
+        When given, one deterministic path per member is planned too (the baseline).
+    planner : Planner, optional
+        A planner built for the same wind grid and config, to reuse its tables.
+
+    Raises
+    ------
+    ParameterError
+        Origin or destination off the grid or in the same column, bad settings.
+    UnreachableError
+        No flyable path joins them.
+    """
+    if planner is None:
+        planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
+    elif planner.config != config or not planner.accepts(intervals.lat_deg, intervals.lon_deg):
+        raise ParameterError('planner was built for another wind grid or configuration')
+    if ensemble is not None and not planner.accepts(ensemble.lat_deg, ensemble.lon_deg):
+        raise ParameterError(
+            f'ensemble grid {ensemble.shape[1:]} differs from the intervals grid '
+            f'{intervals.east_lo_mps.shape}')
+    route = planner.route(origin, destination)
+    iv = intervals
+    zero = np.zeros_like(iv.east_mean_mps)
+    winds = planner.sweep_winds(route, [
+        (iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, True),
+        (iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, False),
+        (iv.north_mean_mps, iv.north_mean_mps, iv.east_mean_mps, iv.east_mean_mps, True),
+        (zero, zero, zero, zero, True),
+    ])
+    lower, upper, mean, no_wind = planner.solve(route, winds)
+    members = None if ensemble is None else tuple(planner.plan_members(route, ensemble))
+    grid = planner.grid
+    settings = {
+        **asdict(config),
+        'tas_kt': config.tas_mps / MPS_PER_KT,
+        'grid_shape': list(grid.shape),
+        'origin_requested_deg': [float(v) for v in origin],
+        'destination_requested_deg': [float(v) for v in destination],
+        'origin_deg': [float(grid.lat[route.origin_row]), float(grid.lon[route.origin_col])],
+        'destination_deg': [float(grid.lat[route.dest_row]), float(grid.lon[route.dest_col])],
+        'direction': 'eastbound' if route.eastbound else 'westbound',
+        'quantifier': iv.method,
+        'grey_c': iv.c,
+        'n_members': iv.n_members,
+        'forecast_id': iv.forecast_id,
+    }
+    return TrajectoryInterval(lower, upper, mean, no_wind, members, settings)

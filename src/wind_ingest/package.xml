@@ -1,0 +1,16 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>wind_ingest</name>
+  <version>0.1.0</version>
+  <description>Ensemble wind forecasts in: the WindEnsemble model, NetCDF reader, synthetic ensemble.</description>
+  <maintainer email="dev@interval-trajectories.org">Interval trajectories team</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-netcdf4</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

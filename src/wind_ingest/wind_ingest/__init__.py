@@ -1,0 +1,11 @@
+"""Ensemble wind forecasts in: the WindEnsemble model, file readers and a synthetic ensemble."""
+
+from wind_ingest.ensemble import WindEnsemble
+from wind_ingest.errors import EnsembleError, ForecastFileError, IngestError
+from wind_ingest.netcdf import read_netcdf, write_netcdf
+from wind_ingest.synthetic import SyntheticJet, synthetic_ensemble
+
+__all__ = [
+    'EnsembleError', 'ForecastFileError', 'IngestError', 'SyntheticJet', 'WindEnsemble',
+    'read_netcdf', 'synthetic_ensemble', 'write_netcdf',
+]
