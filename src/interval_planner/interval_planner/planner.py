@@ -38,7 +38,8 @@ class PlannerConfig:
     #: True airspeed [m/s] (the paper: 400 kt).
     tas_mps: float = 400.0 * MPS_PER_KT
     #: Fan-out K: a node links to the rows within +-K of it in the next column. With the
-    #: default steps, K = 20 allows headings up to about 63 deg off east at 45 N.
+    #: default steps, K = 20 allows headings up to about 80 deg off east at 45 N (1 deg of
+    #: latitude per 0.25 deg of longitude); the heading step next to due east is about 16 deg.
     fanout: int = 20
     #: Planning grid spacing: rows [deg latitude] and columns [deg longitude].
     dlat_deg: float = 0.05
