@@ -23,7 +23,7 @@ $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 
 demo: $(STAMP)
 	mkdir -p out
-	$(PY) -m interval_planner demo --output out/plan.json
+	$(PY) -m interval_planner.pipeline_demo --output out/plan.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

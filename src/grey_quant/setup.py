@@ -17,6 +17,8 @@ setup(
     description='Interval quantification of ensemble winds (grey, hull).',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'grey_quant_node = grey_quant.node:main',
+        ],
     },
 )

@@ -19,6 +19,8 @@ setup(
     entry_points={
         'console_scripts': [
             'interval_planner = interval_planner.cli:main',
+            'interval_planner_node = interval_planner.node:main',
+            'pipeline = interval_planner.pipeline:main',
         ],
     },
 )

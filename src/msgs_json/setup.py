@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'msgs_json'
@@ -9,8 +11,11 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/schemas', glob('msgs_json/schemas/*.schema.json')),
+        ('share/' + package_name + '/config', glob('msgs_json/config/*.xml')),
     ],
     install_requires=['setuptools'],
+    package_data={package_name: ['schemas/*.schema.json', 'config/*.xml']},
     zip_safe=True,
     maintainer='Interval trajectories team',
     maintainer_email='dev@interval-trajectories.org',

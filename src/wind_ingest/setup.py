@@ -17,6 +17,8 @@ setup(
     description='Ensemble wind forecasts in: model, NetCDF reader, synthetic ensemble.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'wind_ingest_node = wind_ingest.node:main',
+        ],
     },
 )

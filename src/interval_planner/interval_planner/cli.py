@@ -15,6 +15,8 @@ import time
 from grey_quant import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
 from interval_planner.errors import PlannerError
 from interval_planner.planner import MPS_PER_KT, PlannerConfig, TrajectoryInterval, plan
+from interval_planner.wire import forecast_info, result_to_doc
+from msgs_json import encode
 from wind_ingest import IngestError, SyntheticJet, read_netcdf, synthetic_ensemble
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) at 400 kt.
@@ -83,23 +85,6 @@ def _plan_options(p):
                    help='also plan every member (the probability-method baseline)')
 
 
-def result_to_dict(result: TrajectoryInterval, ensemble) -> dict:
-    """The JSON document of a plan (see the README for its fields)."""
-    doc = {name: getattr(result, name).to_dict()
-           for name in ('lower', 'upper', 'mean', 'no_wind')}
-    if result.members is not None:
-        doc['members'] = [{'member': i, **p.to_dict()} for i, p in enumerate(result.members)]
-        inside, total = result.coverage
-        doc['coverage'] = {'members_inside': inside, 'members': total}
-    doc['settings'] = result.settings
-    doc['forecast'] = {
-        'forecast_id': ensemble.forecast_id, 'source': ensemble.source,
-        'valid_time': ensemble.valid_time.isoformat() if ensemble.valid_time else None,
-        'level_pa': ensemble.level_pa, 'n_members': ensemble.n_members,
-    }
-    return doc
-
-
 def summary(result: TrajectoryInterval) -> str:
     """A human-readable summary of a plan."""
     s = result.settings
@@ -131,7 +116,7 @@ def _run_plan(args, ensemble, members: bool):
 
 
 def _write(doc: dict, output: str | None):
-    text = json.dumps(doc, indent=1, allow_nan=False)
+    text = json.dumps(json.loads(encode(doc)), indent=1)  # validated TrajectoryInterval
     if output == '-':
         sys.stdout.write(text + '\n')
     elif output:
@@ -155,12 +140,12 @@ def main(argv=None) -> int:
                   f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes')
             print(summary(result))
             print(f'done in {time.perf_counter() - started:.2f} s')
-            _write(result_to_dict(result, ensemble), args.output)
+            _write(result_to_doc(result, 'demo', forecast_info(ensemble)), args.output)
             return 0
         ensemble = (synthetic_ensemble(SyntheticJet(seed=args.seed)) if args.synthetic
                     else read_netcdf(args.input))
         result = _run_plan(args, ensemble, members=args.members)
-        _write(result_to_dict(result, ensemble), args.output)
+        _write(result_to_doc(result, 'cli', forecast_info(ensemble)), args.output)
         if args.summary:
             sys.stderr.write(summary(result) + '\n')
         return 0

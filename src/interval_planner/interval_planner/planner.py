@@ -12,6 +12,8 @@ can be reused for every plan on the same wind grid and configuration.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -146,6 +148,14 @@ class Planner:
                                      config.earth_radius_m)
         self.shepard = ShepardWeights(self.wind_lat_deg, self.wind_lon_deg, self.grid.lat,
                                       self.grid.lon, config.earth_radius_m)
+
+    def with_tas(self, tas_mps: float) -> Planner:
+        """This planner at another true airspeed, sharing its tables (they do not depend on it)."""
+        if tas_mps == self.config.tas_mps:
+            return self
+        other = copy.copy(self)
+        other.config = dataclasses.replace(self.config, tas_mps=tas_mps)
+        return other
 
     def accepts(self, lat_deg: np.ndarray, lon_deg: np.ndarray) -> bool:
         """Whether this planner was built for the wind grid with these axes."""

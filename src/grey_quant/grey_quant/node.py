@@ -1,0 +1,70 @@
+"""grey_quant_node: quantifies /wind/ensemble into /wind/intervals (both latched).
+
+A parameter change re-quantifies the last ensemble. A malformed ensemble is reported on
+/diagnostics and dropped; the last published intervals stay.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from grey_quant.quantify import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
+from grey_quant.wire import intervals_to_doc
+from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
+from msgs_json.ros import LATCHED_QOS, Diagnostics, choices_guard, declare, run_nodes
+from wind_ingest.wire import doc_to_ensemble
+
+
+class GreyQuantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('grey_quant', **kwargs)
+        declare(self, 'method', 'grey', 'Interval method.', choices=QUANTIFIERS)
+        declare(self, 'c', GREY_C_DEFAULT, 'Grey coefficient c of eq. (7).', range_=(0.01, 10.0))
+        declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
+                'Largest ensemble document accepted [bytes].', range_=(1024, 2**31 - 1))
+        self.diagnostics = Diagnostics(self)
+        self.ensemble = None
+        self.publisher = self.create_publisher(String, '/wind/intervals', LATCHED_QOS)
+        self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_QOS)
+        self.add_on_set_parameters_callback(choices_guard({'method': QUANTIFIERS}))
+        self.add_post_set_parameters_callback(lambda _params: self.publish_intervals())
+        self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/ensemble')
+
+    def on_ensemble(self, msg: String):
+        self.diagnostics.counts['received'] += 1
+        try:
+            doc = decode(msg.data, 'msgs_json/EnsembleWindGrid',
+                         self.get_parameter('max_message_bytes').value)
+            self.ensemble = doc_to_ensemble(doc)
+        except MessageError as exc:
+            self.diagnostics.rejected('/wind/ensemble message', exc)
+            return
+        self.publish_intervals()
+
+    def publish_intervals(self):
+        if self.ensemble is None:
+            return
+        method = self.get_parameter('method').value
+        c = self.get_parameter('c').value
+        try:
+            intervals = quantify(self.ensemble, method, c)
+            text = encode(intervals_to_doc(intervals))
+        except (QuantError, MessageError) as exc:
+            self.diagnostics.report(Diagnostics.ERROR, f'cannot quantify: {exc}')
+            return
+        self.publisher.publish(String(data=text))
+        self.diagnostics.counts['published'] += 1
+        self.diagnostics.report(
+            Diagnostics.OK, f'published {method} intervals of {intervals.forecast_id}',
+            forecast_id=intervals.forecast_id, method=method, c=c)
+
+
+def main(args=None) -> int:
+    return run_nodes([GreyQuantNode], args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

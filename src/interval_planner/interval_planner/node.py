@@ -1,0 +1,258 @@
+"""interval_planner_node: plans every request on the latest wind intervals.
+
+Subscribes /wind/intervals and /wind/ensemble (latched; the ensemble only serves per-member
+baselines) and /plan/request; publishes /plan/result (TrajectoryInterval JSON) and the
+lower, upper and mean paths as nav_msgs/Path on /plan/path/{lower,upper,mean}.
+
+Path convention: ``header.frame_id = 'wgs84'``; each pose has ``position.x`` = longitude
+[deg east], ``position.y`` = latitude [deg north], ``position.z`` = 0, and an orientation
+whose yaw is the direction of the next leg on the lon/lat plane (ENU: 0 = east,
+counter-clockwise positive).
+
+Standing requests (the default request from parameters, and every request with
+``standing`` true) are planned again whenever new intervals arrive.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import OrderedDict
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from grey_quant.wire import doc_to_intervals
+from interval_planner.errors import PlannerError
+from interval_planner.planner import MPS_PER_KT, Planner, PlannerConfig, plan
+from interval_planner.wire import (
+    PlanRequest,
+    error_doc,
+    forecast_info,
+    request_from_doc,
+    result_to_doc,
+)
+from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
+from msgs_json.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS, Diagnostics, declare, run_nodes
+from wind_ingest.wire import doc_to_ensemble
+
+#: Planners kept for reuse (one per wind grid and planning-grid setting).
+_PLANNER_CACHE_SIZE = 4
+
+
+class IntervalPlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('interval_planner', **kwargs)
+        declare(self, 'tas_kt', 400.0, 'Default true airspeed [kt].', range_=(50.0, 770.0))
+        declare(self, 'fanout', PlannerConfig.fanout,
+                'Fan-out K: rows reachable per column step, each side.', range_=(1, 400))
+        declare(self, 'dlat_deg', PlannerConfig.dlat_deg, 'Planning grid row step [deg].',
+                range_=(0.001, 5.0))
+        declare(self, 'dlon_deg', PlannerConfig.dlon_deg, 'Planning grid column step [deg].',
+                range_=(0.01, 10.0))
+        declare(self, 'default_origin_deg', [30.0, -90.0], 'Default request origin [lat, lon].')
+        declare(self, 'default_destination_deg', [60.0, 10.0],
+                'Default request destination [lat, lon].')
+        declare(self, 'plan_default', True,
+                'Plan the default request as soon as intervals arrive.')
+        declare(self, 'members', True,
+                'Plan every ensemble member too (the probability-method baseline).')
+        declare(self, 'members_wait_s', 3.0,
+                'How long new intervals wait for their ensemble when members are asked for '
+                '[s]; after it they are planned without members.', range_=(0.0, 600.0))
+        declare(self, 'max_standing_requests', 100,
+                'Standing requests kept (oldest dropped first).', range_=(1, 100000))
+        declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
+                'Largest input document accepted [bytes].', range_=(1024, 2**31 - 1))
+        self.diagnostics = Diagnostics(self)
+        self.intervals = None
+        self.ensemble = None
+        self._planners: OrderedDict = OrderedDict()
+        self.standing: OrderedDict[str, PlanRequest] = OrderedDict()
+        self._planned_members: set[str] = set()
+        self._wait_timer = None
+        if self.get_parameter('plan_default').value:
+            self.standing['default'] = PlanRequest(
+                'default', tuple(self.get_parameter('default_origin_deg').value),
+                tuple(self.get_parameter('default_destination_deg').value))
+        self.result_pub = self.create_publisher(String, '/plan/result', RESULT_QOS)
+        self.path_pubs = {name: self.create_publisher(PathMsg, f'/plan/path/{name}', LATCHED_QOS)
+                          for name in ('lower', 'upper', 'mean')}
+        self.create_subscription(String, '/wind/intervals', self.on_intervals, LATCHED_QOS)
+        self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_QOS)
+        self.create_subscription(String, '/plan/request', self.on_request, REQUEST_QOS)
+        self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/intervals')
+
+    # -- inputs ---------------------------------------------------------------------------
+
+    def _decode(self, msg: String, schema: str, topic: str):
+        self.diagnostics.counts['received'] += 1
+        try:
+            return decode(msg.data, schema, self.get_parameter('max_message_bytes').value)
+        except MessageError as exc:
+            self.diagnostics.rejected(f'{topic} message', exc)
+            return None
+
+    def on_intervals(self, msg: String):
+        doc = self._decode(msg, 'msgs_json/WindIntervalGrid', '/wind/intervals')
+        if doc is None:
+            return
+        try:
+            self.intervals = doc_to_intervals(doc)
+        except MessageError as exc:
+            self.diagnostics.rejected('/wind/intervals message', exc)
+            return
+        self._planned_members.clear()
+        if not self._ensemble_matches() and any(map(self._wants_members, self.standing.values())):
+            self._cancel_wait()
+            self._wait_timer = self.create_timer(self.get_parameter('members_wait_s').value,
+                                                 self._plan_standing)
+            self.diagnostics.report(Diagnostics.OK, f'intervals of {self.intervals.forecast_id} '
+                                    'wait for their ensemble (members)')
+            return
+        self._plan_standing()
+
+    def _ensemble_matches(self) -> bool:
+        return (self.ensemble is not None and self.intervals is not None
+                and self.ensemble.forecast_id == self.intervals.forecast_id)
+
+    def _cancel_wait(self):
+        if self._wait_timer is not None:
+            self.destroy_timer(self._wait_timer)
+            self._wait_timer = None
+
+    def _plan_standing(self):
+        self._cancel_wait()
+        for request in list(self.standing.values()):
+            self.plan_request(request)
+
+    def on_ensemble(self, msg: String):
+        doc = self._decode(msg, 'msgs_json/EnsembleWindGrid', '/wind/ensemble')
+        if doc is None:
+            return
+        try:
+            self.ensemble = doc_to_ensemble(doc)
+        except MessageError as exc:
+            self.diagnostics.rejected('/wind/ensemble message', exc)
+            return
+        if not self._ensemble_matches():
+            return
+        if self._wait_timer is not None:  # intervals were waiting for this ensemble
+            self._plan_standing()
+        else:  # intervals already planned without members: plan those requests again
+            for request in list(self.standing.values()):
+                if self._wants_members(request) and request.request_id not in \
+                        self._planned_members:
+                    self.plan_request(request)
+
+    def on_request(self, msg: String):
+        doc = self._decode(msg, 'msgs_json/PlanRequest', '/plan/request')
+        if doc is None:
+            return
+        request = request_from_doc(doc)
+        if request.standing:
+            self.standing.pop(request.request_id, None)
+            self.standing[request.request_id] = request
+            while len(self.standing) > self.get_parameter('max_standing_requests').value:
+                self.standing.popitem(last=False)
+        if self.intervals is None:
+            self.diagnostics.report(Diagnostics.WARN,
+                                    f'request {request.request_id} waits for /wind/intervals')
+            if not request.standing:  # nothing will plan it later: answer now
+                self._publish(error_doc(request.request_id, 'none',
+                                        'no wind intervals received yet'))
+            return
+        self.plan_request(request)
+
+    # -- planning -------------------------------------------------------------------------
+
+    def _wants_members(self, request: PlanRequest) -> bool:
+        return (self.get_parameter('members').value if request.members is None
+                else request.members)
+
+    def _planner(self, config: PlannerConfig) -> Planner:
+        iv = self.intervals
+        key = (iv.lat_deg.tobytes(), iv.lon_deg.tobytes(), config.fanout, config.dlat_deg,
+               config.dlon_deg)
+        planner = self._planners.pop(key, None)
+        if planner is None:
+            planner = Planner(iv.lat_deg, iv.lon_deg, config)
+        self._planners[key] = planner
+        while len(self._planners) > _PLANNER_CACHE_SIZE:
+            self._planners.popitem(last=False)
+        return planner.with_tas(config.tas_mps)
+
+    def plan_request(self, request: PlanRequest):
+        iv = self.intervals
+        started = time.perf_counter()
+        try:
+            tas_mps = (request.tas_mps if request.tas_mps is not None
+                       else self.get_parameter('tas_kt').value * MPS_PER_KT)
+            config = PlannerConfig(tas_mps=tas_mps, fanout=self.get_parameter('fanout').value,
+                                   dlat_deg=self.get_parameter('dlat_deg').value,
+                                   dlon_deg=self.get_parameter('dlon_deg').value)
+            planner = self._planner(config)
+            ensemble = None
+            if self._wants_members(request) and self.ensemble is not None \
+                    and self.ensemble.forecast_id == iv.forecast_id:
+                ensemble = self.ensemble
+            result = plan(iv, request.origin_deg, request.destination_deg, config,
+                          ensemble=ensemble, planner=planner)
+        except PlannerError as exc:
+            self.diagnostics.report(Diagnostics.ERROR,
+                                    f'request {request.request_id} failed: {exc}',
+                                    request_id=request.request_id, forecast_id=iv.forecast_id)
+            self._publish(error_doc(request.request_id, iv.forecast_id, str(exc)))
+            return
+        if ensemble is not None:
+            self._planned_members.add(request.request_id)
+        compute_s = time.perf_counter() - started
+        doc = result_to_doc(result, request.request_id, forecast_info(ensemble or iv), compute_s)
+        self._publish(doc)
+        self._publish_paths(result)
+        coverage = result.coverage
+        self.diagnostics.report(
+            Diagnostics.OK,
+            f'planned {request.request_id} on {iv.forecast_id}: T_lo {result.lower.time_s:.0f} s,'
+            f' T_hi {result.upper.time_s:.0f} s'
+            + (f', {coverage[0]}/{coverage[1]} members inside' if coverage else ''),
+            request_id=request.request_id, forecast_id=iv.forecast_id,
+            compute_s=f'{compute_s:.3f}')
+
+    def _publish(self, doc: dict):
+        self.result_pub.publish(String(data=encode(doc)))
+        self.diagnostics.counts['published'] += 1
+
+    def _publish_paths(self, result):
+        stamp = self.get_clock().now().to_msg()
+        for name, pub in self.path_pubs.items():
+            pub.publish(path_message(getattr(result, name), stamp))
+
+
+def path_message(path, stamp) -> PathMsg:
+    """A planned path as nav_msgs/Path in the 'wgs84' lon/lat convention of this module."""
+    msg = PathMsg()
+    msg.header.frame_id = 'wgs84'
+    msg.header.stamp = stamp
+    lats, lons = path.lat_deg, path.lon_deg
+    for k, (lat, lon) in enumerate(zip(lats, lons, strict=True)):
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y = float(lon), float(lat)
+        nxt = min(k + 1, len(lats) - 1)
+        prv = nxt - 1
+        yaw = math.atan2(lats[nxt] - lats[prv], lons[nxt] - lons[prv])
+        pose.pose.orientation.z, pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        msg.poses.append(pose)
+    return msg
+
+
+def main(args=None) -> int:
+    return run_nodes([IntervalPlannerNode], args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

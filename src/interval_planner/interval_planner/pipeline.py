@@ -1,0 +1,16 @@
+"""The three pipeline nodes in one process, on one executor (small deployments, tests)."""
+
+import sys
+
+from grey_quant.node import GreyQuantNode
+from interval_planner.node import IntervalPlannerNode
+from msgs_json.ros import run_nodes
+from wind_ingest.node import WindIngestNode
+
+
+def main(args=None) -> int:
+    return run_nodes([WindIngestNode, GreyQuantNode, IntervalPlannerNode], args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""The main job: the whole pipeline end to end on the default synthetic ensemble.
+
+Starts wind_ingest_node, grey_quant_node and interval_planner_node as three processes on
+loopback (its own ROS domain), waits for the first /plan/result of the default request,
+prints the trajectory interval and a timing breakdown, stops the nodes and exits 0 (1 if the
+pipeline failed or timed out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+NODES = ('wind_ingest.node', 'grey_quant.node', 'interval_planner.node')
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser(prog='pipeline_demo', description=__doc__.split('\n')[0])
+    parser.add_argument('--domain-id', type=int,
+                        default=int(os.environ.get('ROS_DOMAIN_ID', '42')),
+                        help='ROS domain of the demo (default: $ROS_DOMAIN_ID or 42)')
+    parser.add_argument('--timeout-s', type=float, default=60.0,
+                        help='give up after this long [s] (default %(default)s)')
+    parser.add_argument('--output', '-o', help='write the TrajectoryInterval JSON here')
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    started = time.time()
+    from msgs_json.ros import local_ros_env
+
+    env = local_ros_env(args.domain_id)
+    os.environ.update(env)  # this process's listener too
+    procs = [subprocess.Popen([sys.executable, '-m', module], env=env) for module in NODES]
+    try:
+        arrivals, result = _listen(procs, args.timeout_s)
+    except KeyboardInterrupt:
+        arrivals, result = {}, None
+    finally:
+        codes = _stop(procs)
+    if result is None:
+        sys.stderr.write('pipeline_demo: error: no plan result within '
+                         f'{args.timeout_s:g} s (node exit codes {codes})\n')
+        return 1
+    doc = json.loads(result)
+    _print(doc, arrivals, started)
+    if args.output:
+        with open(args.output, 'w', encoding='utf-8') as f:
+            json.dump(doc, f, indent=1)
+    if any(code != 0 for code in codes):
+        sys.stderr.write(f'pipeline_demo: error: node exit codes {codes}, expected 0\n')
+        return 1
+    print(f'nodes stopped cleanly (exit codes {codes})')
+    return 0
+
+
+def _listen(procs, timeout_s):
+    """Spin a listener until the default request's first result; return arrival times."""
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from msgs_json.ros import LATCHED_QOS, RESULT_QOS
+
+    rclpy.init()
+    node = Node('pipeline_demo')
+    arrivals, results = {}, []
+
+    def arrived(topic, keep=False):
+        def callback(msg):
+            arrivals.setdefault(topic, (time.time(), json.loads(msg.data)['stamp_ns'] / 1e9))
+            if keep:
+                doc = json.loads(msg.data)
+                if doc['request_id'] == 'default':
+                    results.append(msg.data)
+        return callback
+
+    node.create_subscription(String, '/wind/ensemble', arrived('ensemble'), LATCHED_QOS)
+    node.create_subscription(String, '/wind/intervals', arrived('intervals'), LATCHED_QOS)
+    node.create_subscription(String, '/plan/result', arrived('result', keep=True), RESULT_QOS)
+    deadline = time.time() + timeout_s
+    try:
+        while not results and time.time() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if any(p.poll() is not None for p in procs):
+                break
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return arrivals, (results[0] if results else None)
+
+
+def _stop(procs, timeout_s=15.0):
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    codes = []
+    for p in procs:
+        try:
+            codes.append(p.wait(timeout_s))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            codes.append(p.wait())
+    return codes
+
+
+def _print(doc, arrivals, started):
+    if doc['status'] != 'ok':
+        print(f"plan failed: {doc['error']}")
+        return
+    s = doc['settings']
+    print(f"forecast {doc['forecast_id']}: route {s['origin_deg']} -> {s['destination_deg']}, "
+          f"TAS {s['tas_kt']:.0f} kt, grid {s['grid_shape'][0]} x {s['grid_shape'][1]}, "
+          f"K={s['fanout']}, {s['quantifier']} intervals")
+    print(f"trajectory interval: T_lo = {doc['lower']['time_s']:.0f} s, "
+          f"T_hi = {doc['upper']['time_s']:.0f} s; mean wind {doc['mean']['time_s']:.0f} s, "
+          f"no wind {doc['no_wind']['time_s']:.0f} s")
+    if 'coverage' in doc:
+        times = sorted(m['time_s'] for m in doc['members'])
+        c = doc['coverage']
+        print(f"members: {times[0]:.0f} .. {times[-1]:.0f} s; coverage {c['members_inside']} "
+              f"of {c['members']} inside [T_lo, T_hi]")
+    done = arrivals['result'][0]
+    e_stamp, i_stamp, r_stamp = (arrivals[k][1] for k in ('ensemble', 'intervals', 'result'))
+    print(f'time to result {done - started:.2f} s: start-up and synthesis '
+          f'{e_stamp - started:.2f} s, quantification (transfer, decode, quantify) '
+          f'{i_stamp - e_stamp:.2f} s, planning (transfer, decode, plan) {r_stamp - i_stamp:.2f} s '
+          f"of which compute {doc['compute_s']:.2f} s, result transfer {done - r_stamp:.3f} s")
+
+
+if __name__ == '__main__':
+    sys.exit(main())

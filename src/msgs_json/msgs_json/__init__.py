@@ -1,0 +1,19 @@
+"""The pipeline's message contracts: JSON documents in std_msgs/String with JSON Schemas.
+
+The pure part (schemas, :func:`encode`/:func:`decode`, array packing) imports no ROS; the
+ROS helpers shared by the nodes (QoS, diagnostics, ``main``) are in :mod:`msgs_json.ros`.
+"""
+
+from msgs_json.codec import (
+    DEFAULT_MAX_BYTES,
+    SCHEMA_VERSIONS,
+    MessageError,
+    decode,
+    encode,
+    pack_array,
+    schema,
+    unpack_array,
+)
+
+__all__ = ['DEFAULT_MAX_BYTES', 'SCHEMA_VERSIONS', 'MessageError', 'decode', 'encode',
+           'pack_array', 'schema', 'unpack_array']

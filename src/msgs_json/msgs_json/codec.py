@@ -1,0 +1,163 @@
+"""Encode and decode the pipeline's JSON documents, validated against their JSON Schemas.
+
+Every document carries ``schema`` (its name) and ``version``. :func:`decode` refuses, with an
+error that says what is wrong: text over the size limit, invalid JSON, NaN or Infinity, an
+unknown schema or version, anything the schema does not allow, and arrays whose data does not
+match their shape or holds non-finite values. :func:`encode` validates before it writes, so a
+node can never publish a document its subscribers would refuse.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import math
+from functools import cache
+from importlib import resources
+
+import jsonschema
+import numpy as np
+from referencing import Registry, Resource
+
+__all__ = ['DEFAULT_MAX_BYTES', 'SCHEMA_VERSIONS', 'MessageError', 'decode', 'encode',
+           'pack_array', 'schema', 'unpack_array']
+
+#: Largest document accepted by default [bytes] (a 51-member 161 x 401 grid is ~35 MB).
+DEFAULT_MAX_BYTES = 64 * 1024 * 1024
+
+#: The version of each schema this code reads and writes.
+SCHEMA_VERSIONS = {
+    'msgs_json/EnsembleWindGrid': 1,
+    'msgs_json/WindIntervalGrid': 1,
+    'msgs_json/PlanRequest': 1,
+    'msgs_json/TrajectoryInterval': 1,
+}
+
+_FLOAT32_LE = '<f4'
+
+
+class MessageError(ValueError):
+    """A document that cannot be decoded or encoded; the message says what is wrong."""
+
+
+@cache
+def schema(name: str) -> dict:
+    """The JSON Schema of ``name`` (e.g. ``'msgs_json/PlanRequest'`` or ``'PlanRequest'``)."""
+    short = name.removeprefix('msgs_json/')
+    try:
+        text = resources.files('msgs_json').joinpath('schemas', f'{short}.schema.json')
+        return json.loads(text.read_text(encoding='utf-8'))
+    except FileNotFoundError:
+        raise MessageError(f'unknown schema {name!r}, expected one of '
+                           f'{", ".join(sorted(SCHEMA_VERSIONS))}') from None
+
+
+@cache
+def _validator(name: str):
+    registry = Registry().with_resource('msgs_json/common',
+                                        Resource.from_contents(schema('common')))
+    return jsonschema.Draft202012Validator(schema(name), registry=registry)
+
+
+def _reject_constant(token: str):
+    raise MessageError(f'{token} is not allowed in these documents (JSON has no NaN/Infinity)')
+
+
+def decode(text: str | bytes, expected: str | None = None,
+           max_bytes: int = DEFAULT_MAX_BYTES) -> dict:
+    """Parse and validate a document; ``expected`` is the schema it must have, if any.
+
+    Raises
+    ------
+    MessageError
+        With what is wrong: size, JSON syntax, NaN/Infinity, schema name or version, the
+        first schema violation (with its JSON path).
+    """
+    size = len(text)
+    if size > max_bytes:
+        raise MessageError(f'document of {size} bytes exceeds the limit of {max_bytes} bytes')
+    try:
+        doc = json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise MessageError(f'not valid JSON: {exc}') from None
+    except RecursionError:
+        raise MessageError('not valid JSON: nested too deeply') from None
+    if not isinstance(doc, dict):
+        raise MessageError(f'document is a JSON {type(doc).__name__}, expected an object')
+    name = doc.get('schema')
+    if expected is not None and name != expected:
+        raise MessageError(f'schema {name!r}, expected {expected!r}')
+    if name not in SCHEMA_VERSIONS:
+        raise MessageError(f'schema {name!r} is unknown, expected one of '
+                           f'{", ".join(sorted(SCHEMA_VERSIONS))}')
+    version = doc.get('version')
+    if version != SCHEMA_VERSIONS[name]:
+        raise MessageError(f'{name} version {version!r}, this reader supports version '
+                           f'{SCHEMA_VERSIONS[name]}')
+    _validate(name, doc)
+    return doc
+
+
+def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES) -> str:
+    """Validate ``doc`` against its schema and serialise it (compact JSON)."""
+    name = doc.get('schema')
+    if name not in SCHEMA_VERSIONS:
+        raise MessageError(f'schema {name!r} is unknown, expected one of '
+                           f'{", ".join(sorted(SCHEMA_VERSIONS))}')
+    _validate(name, doc)
+    try:
+        text = json.dumps(doc, allow_nan=False, separators=(',', ':'))
+    except ValueError as exc:
+        raise MessageError(f'{name}: {exc}') from None
+    if len(text) > max_bytes:
+        raise MessageError(f'{name} of {len(text)} bytes exceeds the limit of {max_bytes} bytes')
+    return text
+
+
+def _validate(name, doc):
+    error = jsonschema.exceptions.best_match(_validator(name).iter_errors(doc))
+    if error is not None:
+        where = '/'.join(str(p) for p in error.absolute_path) or '(document)'
+        message = error.message if len(error.message) < 300 else error.message[:300] + '...'
+        raise MessageError(f'{name}: at {where}: {message}')
+
+
+def pack_array(values, round_to: str = 'nearest') -> dict:
+    """A numeric array as ``{dtype, shape, data}`` (base64 of little-endian float32).
+
+    ``round_to`` is ``'nearest'``, or ``'down'``/``'up'`` to round every value towards minus
+    or plus infinity, so that a lower (upper) bound stays a bound after the cast.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    if not np.all(np.isfinite(x)):
+        raise MessageError(f'array of shape {x.shape} holds non-finite values')
+    x32 = x.astype(_FLOAT32_LE)
+    if round_to == 'down':
+        x32 = np.where(x32.astype(np.float64) > x, np.nextafter(x32, np.float32(-np.inf)), x32)
+    elif round_to == 'up':
+        x32 = np.where(x32.astype(np.float64) < x, np.nextafter(x32, np.float32(np.inf)), x32)
+    elif round_to != 'nearest':
+        raise ValueError(f"round_to={round_to!r}, expected 'nearest', 'down' or 'up'")
+    data = np.ascontiguousarray(x32, dtype=_FLOAT32_LE).tobytes()
+    return {'dtype': _FLOAT32_LE, 'shape': list(x.shape),
+            'data': base64.b64encode(data).decode('ascii')}
+
+
+def unpack_array(obj: dict, name: str, shape: tuple | None = None) -> np.ndarray:
+    """The float64 array of a packed array; ``shape`` is the one it must have, if known."""
+    declared = tuple(obj['shape'])
+    if shape is not None and declared != tuple(shape):
+        raise MessageError(f'{name} has shape {list(declared)}, expected {list(shape)}')
+    try:
+        raw = base64.b64decode(obj['data'], validate=True)
+    except (binascii.Error, ValueError) as exc:
+        raise MessageError(f'{name}: data is not valid base64 ({exc})') from None
+    expected_bytes = math.prod(declared) * 4
+    if len(raw) != expected_bytes:
+        raise MessageError(f'{name}: data holds {len(raw)} bytes, shape {list(declared)} of '
+                           f'float32 needs {expected_bytes}')
+    values = np.frombuffer(raw, dtype=_FLOAT32_LE).reshape(declared).astype(np.float64)
+    if not np.all(np.isfinite(values)):
+        raise MessageError(f'{name} holds {int((~np.isfinite(values)).sum())} non-finite values')
+    return values

@@ -1,0 +1,94 @@
+"""wind_ingest_node: publishes the ensemble forecast on /wind/ensemble (latched).
+
+The source is a parameter: the built-in synthetic ensemble (default) or a NetCDF file. The
+node republishes when the source changes: a parameter set at run time, or (with
+``poll_period_s`` > 0) a file whose modification time or size changed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from msgs_json import MessageError, encode
+from msgs_json.ros import LATCHED_QOS, Diagnostics, choices_guard, declare, run_nodes
+from wind_ingest.errors import IngestError
+from wind_ingest.netcdf import read_netcdf
+from wind_ingest.synthetic import SyntheticJet, synthetic_ensemble
+from wind_ingest.wire import ensemble_to_doc
+
+SOURCES = ('synthetic', 'file')
+
+
+class WindIngestNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('wind_ingest', **kwargs)
+        declare(self, 'source', 'synthetic', 'Where the ensemble comes from.', choices=SOURCES)
+        declare(self, 'file', '', 'Forecast file (NetCDF) when source is "file".')
+        declare(self, 'synthetic_seed', SyntheticJet.seed, 'Seed of the synthetic ensemble.',
+                range_=(0, 2**31 - 1))
+        declare(self, 'synthetic_members', SyntheticJet.n_members,
+                'Members of the synthetic ensemble.', range_=(1, 1000))
+        declare(self, 'poll_period_s', 2.0,
+                'Period of the check for a changed file [s]; 0 disables it.',
+                range_=(0.0, 3600.0))
+        self.diagnostics = Diagnostics(self)
+        self.publisher = self.create_publisher(String, '/wind/ensemble', LATCHED_QOS)
+        self._file_state = None
+        self.add_on_set_parameters_callback(choices_guard({'source': SOURCES}))
+        self.add_post_set_parameters_callback(lambda _params: self.publish_source())
+        poll_s = self.get_parameter('poll_period_s').value
+        if poll_s > 0:
+            self.create_timer(poll_s, self._poll_file)
+        self.publish_source()
+
+    def _stat(self, path):
+        try:
+            st = os.stat(path)
+            return st.st_mtime_ns, st.st_size
+        except OSError:
+            return None
+
+    def _poll_file(self):
+        if self.get_parameter('source').value != 'file':
+            return
+        state = self._stat(self.get_parameter('file').value)
+        if state is not None and state != self._file_state:
+            self.publish_source()
+
+    def publish_source(self):
+        """Read the configured source and publish it; on failure keep what was published."""
+        source = self.get_parameter('source').value
+        try:
+            if source == 'file':
+                path = self.get_parameter('file').value
+                if not path:
+                    raise IngestError('source is "file" but parameter "file" is empty')
+                self._file_state = self._stat(path)
+                ensemble = read_netcdf(path)
+            else:
+                ensemble = synthetic_ensemble(SyntheticJet(
+                    n_members=self.get_parameter('synthetic_members').value,
+                    seed=self.get_parameter('synthetic_seed').value))
+            text = encode(ensemble_to_doc(ensemble))
+        except (IngestError, MessageError, ValueError) as exc:
+            self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
+                                    source=source)
+            return
+        self.publisher.publish(String(data=text))
+        self.diagnostics.counts['published'] += 1
+        self.diagnostics.report(
+            Diagnostics.OK, f'published {ensemble.forecast_id}: {ensemble.n_members} members '
+            f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes',
+            forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text))
+
+
+def main(args=None) -> int:
+    return run_nodes([WindIngestNode], args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
