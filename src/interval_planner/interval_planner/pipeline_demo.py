@@ -128,10 +128,12 @@ def _print(doc, arrivals, started):
               f"of {c['members']} inside [T_lo, T_hi]")
     done = arrivals['result'][0]
     e_stamp, i_stamp, r_stamp = (arrivals[k][1] for k in ('ensemble', 'intervals', 'result'))
-    print(f'time to result {done - started:.2f} s: start-up and synthesis '
-          f'{e_stamp - started:.2f} s, quantification (transfer, decode, quantify) '
-          f'{i_stamp - e_stamp:.2f} s, planning (transfer, decode, plan) {r_stamp - i_stamp:.2f} s '
-          f"of which compute {doc['compute_s']:.2f} s, result transfer {done - r_stamp:.3f} s")
+    print(f'time to result {done - started:.2f} s:')
+    print(f'  start-up and synthesis {e_stamp - started:.2f} s')
+    print(f'  quantification (transfer, decode, quantify, encode) {i_stamp - e_stamp:.2f} s')
+    print(f'  planning (transfer, decode, plan, encode) {r_stamp - i_stamp:.2f} s, of which '
+          f"plan compute {doc['compute_s']:.2f} s")
+    print(f'  result transfer to a subscriber {done - r_stamp:.3f} s')
 
 
 if __name__ == '__main__':
