@@ -25,3 +25,13 @@ def random_ensemble(rng, n_members=5, lat=(40.0, 44.0), lon=(-10.0, -5.0), step=
     east = mean_mps[0] + scale_mps * rng.standard_normal(shape)
     north = mean_mps[1] + scale_mps * rng.standard_normal(shape)
     return WindEnsemble(lat_deg, lon_deg, east, north, forecast_id='random')
+
+
+@pytest.fixture
+def ros():
+    """An rclpy context, executor and probe node of the test's own (see ros_helpers)."""
+    from tests.ros_helpers import RosHarness
+
+    harness = RosHarness()
+    yield harness
+    harness.close()

@@ -1,0 +1,168 @@
+"""The message contracts: schemas, codec, round trips, and every way a document is refused."""
+
+import base64
+import json
+from datetime import datetime
+
+import jsonschema
+import numpy as np
+import pytest
+
+from grey_quant import quantify
+from grey_quant.wire import doc_to_intervals, intervals_to_doc
+from interval_planner import PlannerConfig, plan
+from interval_planner.wire import (
+    PlanRequest,
+    request_from_doc,
+    request_to_doc,
+    result_to_doc,
+)
+from msgs_json import SCHEMA_VERSIONS, MessageError, decode, encode, pack_array, schema
+from tests.conftest import random_ensemble
+from wind_ingest import SyntheticJet, synthetic_ensemble
+from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
+
+
+@pytest.mark.parametrize('name', [*SCHEMA_VERSIONS, 'common'])
+def test_schemas_are_valid_draft_2020_12(name):
+    jsonschema.Draft202012Validator.check_schema(schema(name))
+
+
+def test_ensemble_round_trip_is_float32_exact():
+    ens = synthetic_ensemble(SyntheticJet(n_members=5))
+    back = doc_to_ensemble(decode(encode(ensemble_to_doc(ens))))
+    np.testing.assert_array_equal(back.east_mps, ens.east_mps.astype(np.float32))
+    np.testing.assert_array_equal(back.north_mps, ens.north_mps.astype(np.float32))
+    np.testing.assert_array_equal(back.lat_deg, ens.lat_deg)
+    assert (back.forecast_id, back.source, back.level_pa) == (ens.forecast_id, ens.source,
+                                                              ens.level_pa)
+    assert back.valid_time == ens.valid_time
+    # A second trip changes nothing: float32 values survive exactly.
+    again = doc_to_ensemble(decode(encode(ensemble_to_doc(back))))
+    np.testing.assert_array_equal(again.east_mps, back.east_mps)
+
+
+def test_intervals_round_trip_never_shrinks(rng):
+    ens = random_ensemble(rng, n_members=7)
+    iv = quantify(ens, 'grey', c=2.5)
+    back = doc_to_intervals(decode(encode(intervals_to_doc(iv))))
+    assert np.all(back.east_lo_mps <= iv.east_lo_mps)
+    assert np.all(back.north_lo_mps <= iv.north_lo_mps)
+    assert np.all(back.east_hi_mps >= iv.east_hi_mps)
+    assert np.all(back.north_hi_mps >= iv.north_hi_mps)
+    np.testing.assert_allclose(back.east_lo_mps, iv.east_lo_mps, rtol=2e-7, atol=1e-12)
+    assert (back.method, back.c, back.n_members) == ('grey', 2.5, 7)
+
+
+def test_directed_rounding_brackets_values(rng):
+    x = rng.normal(0, 100, 10000)
+    down = np.frombuffer(base64.b64decode(pack_array(x, 'down')['data']), '<f4')
+    up = np.frombuffer(base64.b64decode(pack_array(x, 'up')['data']), '<f4')
+    assert np.all(down <= x) and np.all(up >= x)
+    assert np.all(np.nextafter(down, np.float32(np.inf)) >= x)
+
+
+def test_request_and_result_round_trip(rng):
+    req = PlanRequest('r-1', (41.0, -10.0), (43.5, -5.0), tas_mps=120.0, members=True,
+                      standing=False)
+    assert request_from_doc(decode(encode(request_to_doc(req)))) == req
+    ens = random_ensemble(rng, n_members=3)
+    config = PlannerConfig(tas_mps=120.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
+    result = plan(quantify(ens, 'hull'), (41, -10), (43.5, -5), config, ensemble=ens)
+    doc = decode(encode(result_to_doc(result, 'r-1')))
+    assert doc['request_id'] == 'r-1' and doc['status'] == 'ok'
+    assert doc['lower']['time_s'] == result.lower.time_s
+    assert doc['coverage'] == {'members_inside': 3, 'members': 3}
+    assert doc['members'][2]['path'] == result.members[2].to_dict()['path']
+
+
+def good_request():
+    return {'schema': 'msgs_json/PlanRequest', 'version': 1, 'request_id': 'a',
+            'origin_deg': [30, -90], 'destination_deg': [60, 10]}
+
+
+def small_ensemble_doc():
+    ens = random_ensemble(np.random.default_rng(1), n_members=2)
+    return ensemble_to_doc(ens)
+
+
+def mutate(doc, path, value):
+    doc = json.loads(json.dumps(doc))
+    target = doc
+    for key in path[:-1]:
+        target = target[key]
+    if value is KeyError:
+        del target[path[-1]]
+    else:
+        target[path[-1]] = value
+    return json.dumps(doc)
+
+
+BAD_DOCUMENTS = {
+    'not-json': ('{"schema": ', 'not valid JSON'),
+    'not-object': ('[1, 2]', 'document is a JSON list, expected an object'),
+    'nan-literal': (json.dumps(good_request()).replace('30', 'NaN'),
+                    'NaN is not allowed'),
+    'infinity-literal': (json.dumps(good_request()).replace('-90', '-Infinity'),
+                         '-Infinity is not allowed'),
+    'unknown-schema': (mutate(good_request(), ['schema'], 'msgs_json/Weather'),
+                       "schema 'msgs_json/Weather' is unknown"),
+    'wrong-version': (mutate(good_request(), ['version'], 2),
+                      'msgs_json/PlanRequest version 2, this reader supports version 1'),
+    'missing-field': (mutate(good_request(), ['request_id'], KeyError),
+                      "at \\(document\\): 'request_id' is a required property"),
+    'wrong-type': (mutate(good_request(), ['origin_deg'], 'north'),
+                   "at origin_deg: 'north' is not of type 'array'"),
+    'short-position': (mutate(good_request(), ['origin_deg'], [30]),
+                       'at origin_deg: \\[30\\] is too short'),
+    'extra-field': (mutate(good_request(), ['colour'], 'red'),
+                    'Additional properties are not allowed'),
+}
+
+
+@pytest.mark.parametrize('case', BAD_DOCUMENTS, ids=list(BAD_DOCUMENTS))
+def test_bad_documents_are_refused_with_a_reason(case):
+    text, match = BAD_DOCUMENTS[case]
+    with pytest.raises(MessageError, match=match):
+        decode(text)
+
+
+def test_expected_schema_is_enforced():
+    with pytest.raises(MessageError, match="schema 'msgs_json/PlanRequest', expected "
+                                           "'msgs_json/EnsembleWindGrid'"):
+        decode(json.dumps(good_request()), 'msgs_json/EnsembleWindGrid')
+
+
+def test_size_limit():
+    text = json.dumps(good_request())
+    with pytest.raises(MessageError, match=f'document of {len(text)} bytes exceeds the limit '
+                                           'of 100 bytes'):
+        decode(text, max_bytes=100)
+    assert decode(text, max_bytes=len(text))['request_id'] == 'a'
+
+
+@pytest.mark.parametrize(('field', 'value', 'match'), [
+    ('shape', [2, 5, 7], r'east_mps has shape \[2, 5, 7\], expected \[2, 5, 6\]'),
+    ('data', 'AAAA', 'east_mps: data holds 3 bytes, shape \\[2, 5, 6\\] of float32 needs 240'),
+    ('data', '!!!!', 'east_mps: data is not valid base64'),
+    ('data', base64.b64encode(np.full(60, np.nan, '<f4').tobytes()).decode(),
+     'east_mps holds 60 non-finite values'),
+], ids=['shape-vs-axes', 'short-data', 'bad-base64', 'nan-in-array'])
+def test_bad_arrays_are_refused(field, value, match):
+    doc = decode(mutate(small_ensemble_doc(), ['east_mps', field], value))
+    with pytest.raises(MessageError, match=match):
+        doc_to_ensemble(doc)
+
+
+def test_encode_refuses_what_decode_would():
+    bad = {**good_request(), 'origin_deg': [float('nan'), 1.0]}
+    with pytest.raises(MessageError):
+        encode(bad)
+    with pytest.raises(MessageError, match='holds non-finite values'):
+        pack_array([1.0, float('inf')])
+
+
+def test_valid_time_is_iso_with_offset():
+    doc = small_ensemble_doc()
+    doc['valid_time'] = datetime(2016, 1, 9, 12).astimezone().isoformat()
+    assert doc_to_ensemble(decode(encode(doc))).valid_time.utcoffset() is not None
