@@ -5,7 +5,9 @@ import os
 import numpy as np
 import pytest
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# Forced, not defaulted: tests never talk beyond loopback, whatever the shell has set.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('ROS_DOMAIN_ID', '77')
 
 from wind_ingest import WindEnsemble  # noqa: E402

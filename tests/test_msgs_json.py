@@ -4,7 +4,7 @@ import base64
 import json
 from datetime import datetime
 
-import jsonschema
+import jsonschema_rs
 import numpy as np
 import pytest
 
@@ -25,7 +25,7 @@ from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
 
 @pytest.mark.parametrize('name', [*SCHEMA_VERSIONS, 'common'])
 def test_schemas_are_valid_draft_2020_12(name):
-    jsonschema.Draft202012Validator.check_schema(schema(name))
+    jsonschema_rs.meta.validate(schema(name))
 
 
 def test_ensemble_round_trip_is_float32_exact():
@@ -110,11 +110,11 @@ BAD_DOCUMENTS = {
     'wrong-version': (mutate(good_request(), ['version'], 2),
                       'msgs_json/PlanRequest version 2, this reader supports version 1'),
     'missing-field': (mutate(good_request(), ['request_id'], KeyError),
-                      "at \\(document\\): 'request_id' is a required property"),
+                      'at \\(document\\): "request_id" is a required property'),
     'wrong-type': (mutate(good_request(), ['origin_deg'], 'north'),
-                   "at origin_deg: 'north' is not of type 'array'"),
+                   'at origin_deg: "north" is not of type "array"'),
     'short-position': (mutate(good_request(), ['origin_deg'], [30]),
-                       'at origin_deg: \\[30\\] is too short'),
+                       'at origin_deg: \\[30\\] has less than 2 items'),
     'extra-field': (mutate(good_request(), ['colour'], 'red'),
                     'Additional properties are not allowed'),
 }

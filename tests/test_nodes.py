@@ -182,3 +182,17 @@ def test_malformed_input_is_reported_and_the_next_good_one_served(ros, topic, no
 def test_bad_parameter_override_stops_the_node_at_start(ros, node_cls, override, exc):
     with pytest.raises(exc):
         node_cls(context=ros.context, parameter_overrides=[override])
+
+
+def test_all_three_nodes_on_one_executor(ros):
+    """The one-process deployment (interval_planner.pipeline) wires up as separate ones do."""
+    ros.add(WindIngestNode(context=ros.context, parameter_overrides=[
+        Parameter('synthetic_members', value=5)]))
+    ros.add(GreyQuantNode(context=ros.context))
+    ros.add(IntervalPlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('dlat_deg', value=0.5), Parameter('dlon_deg', value=1.0),
+        Parameter('fanout', value=4)]))
+    doc, = planner_result(ros)
+    assert doc['status'] == 'ok' and doc['forecast_id'] == 'synthetic-jet-2016-5'
+    assert doc['coverage']['members'] == 5
+    assert doc['lower']['time_s'] <= doc['upper']['time_s']

@@ -1,0 +1,55 @@
+"""Benchmark of the message codec on the paper's grid: size and time of encode/decode.
+
+Prints, for the 34-member synthetic ensemble (41 x 101 nodes), its WindIntervalGrid and a
+TrajectoryInterval with all member paths: the document size and the median time to encode
+(validate + serialise) and to decode (parse + validate + unpack to the model). The raw
+float32 size is the baseline the JSON overhead is measured against.
+Run: ``.venv/bin/python bench/bench_msgs.py``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from grey_quant import quantify
+from grey_quant.wire import doc_to_intervals, intervals_to_doc
+from interval_planner import plan
+from interval_planner.wire import result_to_doc
+from msgs_json import decode, encode
+from wind_ingest import synthetic_ensemble
+from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
+
+
+def median_ms(fn, repeat=15):
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
+def main():
+    ens = synthetic_ensemble()
+    iv = quantify(ens)
+    result = plan(iv, (30, -90), (60, 10), ensemble=ens)
+    cases = [
+        ('EnsembleWindGrid (34 members)', ensemble_to_doc(ens), doc_to_ensemble,
+         ens.east_mps.size * 2 * 4),
+        ('WindIntervalGrid', intervals_to_doc(iv), doc_to_intervals, iv.east_lo_mps.size * 6 * 4),
+        ('TrajectoryInterval (+34 members)', result_to_doc(result, 'bench'), lambda d: d, None),
+    ]
+    for name, doc, to_model, raw_bytes in cases:
+        text = encode(doc)
+        enc = median_ms(lambda doc=doc: encode(doc))
+        dec = median_ms(lambda text=text, to_model=to_model: to_model(decode(text)))
+        raw = f', raw float32 {raw_bytes / 1e6:.2f} MB (x{len(text) / raw_bytes:.2f})' \
+            if raw_bytes else ''
+        print(f'{name:34s} {len(text) / 1e6:6.2f} MB{raw}; encode {enc:6.1f} ms, '
+              f'decode {dec:6.1f} ms median')
+
+
+if __name__ == '__main__':
+    main()
