@@ -27,7 +27,7 @@ from std_msgs.msg import String
 
 from grey_quant.wire import doc_to_intervals
 from interval_planner.errors import PlannerError
-from interval_planner.planner import MPS_PER_KT, Planner, PlannerConfig, plan
+from interval_planner.planner import MPS_PER_KT, Planner, PlannerConfig, plan, warm_up
 from interval_planner.wire import (
     PlanRequest,
     error_doc,
@@ -84,6 +84,7 @@ class IntervalPlannerNode(Node):
         self.create_subscription(String, '/wind/intervals', self.on_intervals, LATCHED_QOS)
         self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_QOS)
         self.create_subscription(String, '/plan/request', self.on_request, REQUEST_QOS)
+        warm_up()  # load the numba kernels before the first intervals arrive
         self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/intervals')
 
     # -- inputs ---------------------------------------------------------------------------

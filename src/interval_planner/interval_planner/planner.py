@@ -28,7 +28,7 @@ from interval_planner.grid import LinkGeometry, PlanningGrid, ShepardWeights
 from wind_ingest import WindEnsemble
 
 __all__ = ['MPS_PER_KT', 'Path', 'Planner', 'PlannerConfig', 'Route', 'TrajectoryInterval',
-           'plan']
+           'plan', 'warm_up']
 
 MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
 
@@ -304,3 +304,14 @@ def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = 
         'forecast_id': iv.forecast_id,
     }
     return TrajectoryInterval(lower, upper, mean, no_wind, members, settings)
+
+
+def warm_up() -> None:
+    """Load (or compile) every kernel now, on a tiny problem, so the first real plan does not
+    pay for it; a node calls this while it waits for its first input."""
+    lat, lon = np.array([0.0, 1.0]), np.array([0.0, 1.0, 2.0])
+    zero = np.zeros((2, 3))
+    config = PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5)
+    planner = Planner(lat, lon, config)
+    route = planner.route((0.0, 0.0), (1.0, 2.0))
+    planner.solve(route, planner.sweep_winds(route, [(zero, zero, zero, zero, True)]))
