@@ -58,7 +58,7 @@ def test_synthetic_summary_to_stdout(capsys):
 
 
 @pytest.mark.parametrize(('args', 'message'), [
-    (['plan', '--input', '/nonexistent.nc'], '/nonexistent.nc: cannot open as NetCDF'),
+    (['plan', '--input', '/nonexistent.nc'], '/nonexistent.nc: cannot open (No such file'),
     (['plan', '--synthetic', '--origin', '30;-90'], "'30;-90': expected LAT,LON in degrees"),
     (['plan', '--synthetic', '--fanout', '0'], 'fanout=0, expected an integer >= 1'),
     (['plan', '--synthetic', '--tas-kt', '-5'], 'expected 0 < TAS <= 400 m/s'),

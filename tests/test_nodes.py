@@ -55,7 +55,7 @@ def test_ingest_reads_a_file_and_reports_a_bad_one(ros, tmp_path):
     assert decode(got[0].data)['east_mps']['shape'] == [4, 5, 6]
     node.set_parameters([Parameter('file', value=str(tmp_path / 'missing.nc'))])
     assert ros.spin_until(lambda: ros.errors('wind_ingest'))
-    assert 'missing.nc: cannot open as NetCDF' in ros.errors('wind_ingest')[-1]
+    assert 'missing.nc: cannot open (No such file or directory)' in ros.errors('wind_ingest')[-1]
     assert len(got) == 1  # what was published stays
 
 

@@ -17,7 +17,7 @@ from interval_planner.errors import PlannerError
 from interval_planner.planner import MPS_PER_KT, PlannerConfig, TrajectoryInterval, plan
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import encode
-from wind_ingest import IngestError, SyntheticJet, read_netcdf, synthetic_ensemble
+from wind_ingest import Area, IngestError, SyntheticJet, load_forecast, synthetic_ensemble
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) at 400 kt.
 PAPER_ORIGIN = (30.0, -90.0)
@@ -45,13 +45,21 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
     p = sub.add_parser('plan', help='plan a trajectory interval and write it as JSON')
     source = p.add_mutually_exclusive_group(required=True)
-    source.add_argument('--input', metavar='FILE',
-                        help='NetCDF ensemble with u/v (eastward_wind/northward_wind) in m/s '
-                             'on member x latitude x longitude')
+    source.add_argument('--input', metavar='FILE', nargs='+',
+                        help='forecast: GRIB1/GRIB2 files (members stacked by number) or one '
+                             'NetCDF file with u/v (eastward_wind/northward_wind)')
     source.add_argument('--synthetic', action='store_true',
                         help='use the built-in synthetic 34-member North Atlantic ensemble')
     p.add_argument('--seed', type=int, default=SyntheticJet.seed,
                    help='seed of the synthetic ensemble (default %(default)s)')
+    p.add_argument('--level', type=float, metavar='HPA',
+                   help='pressure level [hPa] (needed where the file holds several)')
+    p.add_argument('--area', metavar='LAT0,LAT1,LON0,LON1',
+                   help='crop the forecast to this area [deg] (LON1 may exceed 180)')
+    p.add_argument('--resample', type=float, metavar='DEG',
+                   help='resample the forecast to multiples of DEG (e.g. 1 for integer degrees)')
+    p.add_argument('--geostrophic', action='store_true',
+                   help='derive geostrophic winds from geopotential (z or gh)')
     _plan_options(p)
     p.add_argument('--output', '-o', metavar='FILE', default='-',
                    help='JSON output file (default: standard output)')
@@ -142,8 +150,12 @@ def main(argv=None) -> int:
             print(f'done in {time.perf_counter() - started:.2f} s')
             _write(result_to_doc(result, 'demo', forecast_info(ensemble)), args.output)
             return 0
-        ensemble = (synthetic_ensemble(SyntheticJet(seed=args.seed)) if args.synthetic
-                    else read_netcdf(args.input))
+        if args.synthetic:
+            ensemble = synthetic_ensemble(SyntheticJet(seed=args.seed))
+        else:
+            area = Area.parse(args.area) if args.area else None
+            ensemble = load_forecast(args.input, args.level, area, args.resample,
+                                     args.geostrophic)
         result = _run_plan(args, ensemble, members=args.members)
         _write(result_to_doc(result, 'cli', forecast_info(ensemble)), args.output)
         if args.summary:

@@ -2,10 +2,13 @@
 
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, IngestError
+from wind_ingest.grids import Area, crop, geostrophic_winds, resample
+from wind_ingest.load import load_forecast
 from wind_ingest.netcdf import read_netcdf, write_netcdf
 from wind_ingest.synthetic import SyntheticJet, synthetic_ensemble
 
 __all__ = [
-    'EnsembleError', 'ForecastFileError', 'IngestError', 'SyntheticJet', 'WindEnsemble',
-    'read_netcdf', 'synthetic_ensemble', 'write_netcdf',
+    'Area', 'EnsembleError', 'ForecastFileError', 'IngestError', 'SyntheticJet', 'WindEnsemble',
+    'crop', 'geostrophic_winds', 'load_forecast', 'read_netcdf', 'resample',
+    'synthetic_ensemble', 'write_netcdf',
 ]

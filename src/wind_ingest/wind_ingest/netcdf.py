@@ -28,6 +28,7 @@ _WIND_NAMES = {
 _LAT_NAMES = ('latitude', 'lat', 'y')
 _LON_NAMES = ('longitude', 'lon', 'x')
 _MEMBER_NAMES = ('member', 'number', 'realization', 'ensemble', 'ens')
+_LEVEL_NAMES = ('level', 'isobaricInhPa', 'plev', 'pressure', 'lev', 'pressure_level')
 _UNITS_TO_MPS = {
     'm s-1': 1.0, 'm/s': 1.0, 'm s**-1': 1.0, 'ms-1': 1.0, 'm.s-1': 1.0, 'meter/second': 1.0,
     'meters/second': 1.0, 'metre/second': 1.0,
@@ -35,8 +36,11 @@ _UNITS_TO_MPS = {
 }
 
 
-def read_netcdf(path: str | os.PathLike) -> WindEnsemble:
+def read_netcdf(path: str | os.PathLike, level_hpa: float | None = None) -> WindEnsemble:
     """Read an ensemble of u/v winds from a NetCDF file.
+
+    ``level_hpa`` selects a pressure level [hPa] where the winds have a level dimension of
+    several levels (``level``, ``isobaricInhPa``, ``plev``, ``pressure``, ``lev``).
 
     Raises
     ------
@@ -53,15 +57,15 @@ def read_netcdf(path: str | os.PathLike) -> WindEnsemble:
     try:
         with dataset:
             dataset.set_auto_mask(True)
-            east, dims = _read_wind(dataset, path, 'east')
-            north, north_dims = _read_wind(dataset, path, 'north')
+            east, dims, level_found = _read_wind(dataset, path, 'east', level_hpa)
+            north, north_dims, _ = _read_wind(dataset, path, 'north', level_hpa)
             if north_dims != dims:
                 raise ForecastFileError(
                     f'{path}: u has dimensions {dims} but v has {north_dims}')
             lat = _coordinate(dataset, path, dims[1])
             lon = _coordinate(dataset, path, dims[2])
             valid_time = _valid_time(dataset)
-            level_pa = _level_pa(dataset)
+            level_pa = level_found * 100.0 if level_found is not None else _level_pa(dataset)
             forecast_id = getattr(dataset, 'forecast_id', '') or os.path.basename(path)
     except (OSError, RuntimeError, KeyError) as exc:
         raise ForecastFileError(f'{path}: cannot read ({exc})') from None
@@ -74,7 +78,7 @@ def read_netcdf(path: str | os.PathLike) -> WindEnsemble:
         raise ForecastFileError(f'{path}: {exc}') from None
 
 
-def _read_wind(dataset, path, component):
+def _read_wind(dataset, path, component, level_hpa):
     standard_name, short_names = _WIND_NAMES[component]
     var = None
     for candidate in dataset.variables.values():
@@ -87,10 +91,16 @@ def _read_wind(dataset, path, component):
         raise ForecastFileError(
             f'{path}: no {component}ward wind variable (standard_name {standard_name!r} or '
             f'one of {", ".join(short_names)}); variables are {", ".join(dataset.variables)}')
-    # Drop length-1 dimensions (time, level) but never a latitude or longitude axis.
+    # Select the level, drop length-1 dimensions (time), never a latitude or longitude axis.
     axes = _LAT_NAMES + _LON_NAMES
-    keep = tuple(slice(None) if (n != 1 or d in axes) else 0
-                 for d, n in zip(var.dimensions, var.shape, strict=True))
+    keep, level_found = [], None
+    for d, n in zip(var.dimensions, var.shape, strict=True):
+        if d in _LEVEL_NAMES and n > 1:
+            index, level_found = _level_index(dataset, path, d, level_hpa)
+            keep.append(index)
+        else:
+            keep.append(slice(None) if (n != 1 or d in axes) else 0)
+    keep = tuple(keep)
     dims = [d for d, k in zip(var.dimensions, keep, strict=True) if isinstance(k, slice)]
     data = var[keep]
     if len(dims) == 2:
@@ -116,7 +126,26 @@ def _read_wind(dataset, path, component):
         raise ForecastFileError(
             f'{path}: {var.name} has units {units!r}, expected m/s (m s-1) or knots')
     values = np.ma.getdata(data).astype(np.float64) * _UNITS_TO_MPS[units.lower()]
-    return values, tuple(dims[i] for i in order)
+    return values, tuple(dims[i] for i in order), level_found
+
+
+def _level_index(dataset, path, dim, level_hpa):
+    var = dataset.variables.get(dim)
+    if var is None:
+        raise ForecastFileError(f'{path}: level dimension {dim!r} has no coordinate variable')
+    scale = {'pa': 0.01, 'hpa': 1.0, 'mbar': 1.0, 'millibars': 1.0}.get(
+        str(getattr(var, 'units', 'hPa')).lower())
+    if scale is None:
+        raise ForecastFileError(f'{path}: level units {var.units!r}, expected Pa or hPa')
+    levels = np.ma.getdata(var[:]).astype(float) * scale
+    listing = ', '.join(f'{v:g}' for v in levels)
+    if level_hpa is None:
+        raise ForecastFileError(f'{path}: {levels.size} pressure levels ({listing} hPa); '
+                                'choose one')
+    match = np.flatnonzero(np.isclose(levels, level_hpa))
+    if match.size == 0:
+        raise ForecastFileError(f'{path}: no level {level_hpa:g} hPa; levels are {listing} hPa')
+    return int(match[0]), float(levels[match[0]])
 
 
 def _role(dim):

@@ -1,6 +1,7 @@
 """wind_ingest_node: publishes the ensemble forecast on /wind/ensemble (latched).
 
-The source is a parameter: the built-in synthetic ensemble (default) or a NetCDF file. The
+The source is a parameter: the built-in synthetic ensemble (default) or forecast files (GRIB1,
+GRIB2 or NetCDF), read at a pressure level, cropped and resampled as the parameters say. The
 node republishes when the source changes: a parameter set at run time, or (with
 ``poll_period_s`` > 0) a file whose modification time or size changed.
 """
@@ -16,7 +17,8 @@ from std_msgs.msg import String
 from msgs_json import MessageError, encode
 from msgs_json.ros import LATCHED_QOS, Diagnostics, choices_guard, declare, run_nodes
 from wind_ingest.errors import IngestError
-from wind_ingest.netcdf import read_netcdf
+from wind_ingest.grids import Area
+from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import SyntheticJet, synthetic_ensemble
 from wind_ingest.wire import ensemble_to_doc
 
@@ -27,7 +29,15 @@ class WindIngestNode(Node):
     def __init__(self, **kwargs):
         super().__init__('wind_ingest', **kwargs)
         declare(self, 'source', 'synthetic', 'Where the ensemble comes from.', choices=SOURCES)
-        declare(self, 'file', '', 'Forecast file (NetCDF) when source is "file".')
+        declare(self, 'file', '', 'Forecast file(s) when source is "file": GRIB or NetCDF; '
+                'several GRIB files separated by commas.')
+        declare(self, 'level_hpa', 0.0, 'Pressure level [hPa]; 0 where the file has one.',
+                range_=(0.0, 1100.0))
+        declare(self, 'area', '', 'Crop to "LAT0,LAT1,LON0,LON1" [deg]; empty: whole grid.')
+        declare(self, 'resample_deg', 0.0, 'Resample to multiples of this step [deg]; 0: '
+                'native spacing.', range_=(0.0, 10.0))
+        declare(self, 'geostrophic', False,
+                'Derive geostrophic winds from geopotential (files without u/v).')
         declare(self, 'synthetic_seed', SyntheticJet.seed, 'Seed of the synthetic ensemble.',
                 range_=(0, 2**31 - 1))
         declare(self, 'synthetic_members', SyntheticJet.n_members,
@@ -45,17 +55,19 @@ class WindIngestNode(Node):
             self.create_timer(poll_s, self._poll_file)
         self.publish_source()
 
-    def _stat(self, path):
+    def _files(self) -> list[str]:
+        return [p.strip() for p in self.get_parameter('file').value.split(',') if p.strip()]
+
+    def _stat(self, paths):
         try:
-            st = os.stat(path)
-            return st.st_mtime_ns, st.st_size
+            return tuple((os.stat(p).st_mtime_ns, os.stat(p).st_size) for p in paths)
         except OSError:
             return None
 
     def _poll_file(self):
         if self.get_parameter('source').value != 'file':
             return
-        state = self._stat(self.get_parameter('file').value)
+        state = self._stat(self._files())
         if state is not None and state != self._file_state:
             self.publish_source()
 
@@ -64,11 +76,16 @@ class WindIngestNode(Node):
         source = self.get_parameter('source').value
         try:
             if source == 'file':
-                path = self.get_parameter('file').value
-                if not path:
+                paths = self._files()
+                if not paths:
                     raise IngestError('source is "file" but parameter "file" is empty')
-                self._file_state = self._stat(path)
-                ensemble = read_netcdf(path)
+                self._file_state = self._stat(paths)
+                area = self.get_parameter('area').value
+                ensemble = load_forecast(
+                    paths, self.get_parameter('level_hpa').value or None,
+                    Area.parse(area) if area else None,
+                    self.get_parameter('resample_deg').value or None,
+                    self.get_parameter('geostrophic').value)
             else:
                 ensemble = synthetic_ensemble(SyntheticJet(
                     n_members=self.get_parameter('synthetic_members').value,

@@ -1,0 +1,168 @@
+"""Operations on ensemble grids: crop to an area, resample, derive geostrophic winds."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from wind_ingest.ensemble import WindEnsemble
+from wind_ingest.errors import EnsembleError
+
+__all__ = ['Area', 'crop', 'geostrophic_winds', 'resample']
+
+EARTH_RADIUS_M = 6_371_000.0
+OMEGA_RAD_PER_S = 7.2921e-5  # earth's rotation rate
+#: Geostrophic balance is refused closer to the equator than this [deg] (f -> 0).
+GEOSTROPHIC_MIN_LAT_DEG = 5.0
+_EPS_DEG = 1e-6
+
+
+@dataclasses.dataclass(frozen=True)
+class Area:
+    """A lat/lon box [deg]. ``lon_max`` may exceed 180 (or ``lon_min`` be negative) for an area
+    across the antimeridian or 0 deg: ``Area(30, 70, 150, 230)`` spans 150 E to 130 W."""
+
+    lat_min: float
+    lat_max: float
+    lon_min: float
+    lon_max: float
+
+    def __post_init__(self):
+        values = (self.lat_min, self.lat_max, self.lon_min, self.lon_max)
+        if not all(np.isfinite(values)):
+            raise EnsembleError(f'area {values} must be finite')
+        if not -90 <= self.lat_min < self.lat_max <= 90:
+            raise EnsembleError(
+                f'area latitudes {self.lat_min}..{self.lat_max}, expected -90 <= min < max <= 90')
+        if not 0 < self.lon_max - self.lon_min < 360:
+            raise EnsembleError(
+                f'area longitudes {self.lon_min}..{self.lon_max}, expected min < max < min + 360')
+
+    @classmethod
+    def parse(cls, text: str) -> Area:
+        """``'LAT_MIN,LAT_MAX,LON_MIN,LON_MAX'`` [deg]."""
+        try:
+            values = [float(v) for v in text.split(',')]
+            if len(values) != 4:
+                raise ValueError
+        except ValueError:
+            raise EnsembleError(
+                f'area {text!r}, expected LAT_MIN,LAT_MAX,LON_MIN,LON_MAX in degrees') from None
+        return cls(*values)
+
+
+def _is_global(lon: np.ndarray) -> bool:
+    step = lon[1] - lon[0]
+    return abs(lon[-1] - lon[0] + step - 360.0) < 1e-6 * 360
+
+
+def crop(ensemble: WindEnsemble, area: Area) -> WindEnsemble:
+    """The ensemble on the smallest part of its grid that encloses ``area``.
+
+    Longitudes are matched modulo 360, so a 0..360 grid serves an area given in -180..180 and
+    areas across the antimeridian or 0 deg; the result's longitudes increase continuously
+    from the area's western edge convention. Raises EnsembleError if the data do not cover
+    the area.
+    """
+    lat, lon = ensemble.lat_deg, ensemble.lon_deg
+    rows = _enclosing(lat, area.lat_min, area.lat_max)
+    if rows is None:
+        raise EnsembleError(
+            f'area latitudes {area.lat_min:g}..{area.lat_max:g} lie outside the data '
+            f'{lat[0]:g}..{lat[-1]:g}')
+    step = lon[1] - lon[0]
+    if _is_global(lon):
+        # Unroll the cyclic grid so that it runs continuously across the area.
+        start = area.lon_min - ((area.lon_min - lon[0]) % step)
+        n = int(np.ceil((area.lon_max - start) / step - _EPS_DEG)) + 1
+        new_lon = start + step * np.arange(n)
+        cols = np.rint(((new_lon - lon[0]) % 360.0) / step).astype(np.int64) % lon.size
+    else:
+        # Shift the data's longitudes by a multiple of 360 to the area's convention.
+        shift = 360.0 * np.round((area.lon_min - lon[0]) / 360.0)
+        cand = [s for s in (shift - 360.0, shift, shift + 360.0)
+                if lon[0] + s <= area.lon_min + _EPS_DEG
+                and lon[-1] + s >= area.lon_max - _EPS_DEG]
+        if not cand:
+            raise EnsembleError(
+                f'area longitudes {area.lon_min:g}..{area.lon_max:g} lie outside the data '
+                f'{lon[0]:g}..{lon[-1]:g}')
+        sel = _enclosing(lon + cand[0], area.lon_min, area.lon_max)
+        cols = np.arange(sel.start, sel.stop)
+        new_lon = lon[cols] + cand[0]
+    return dataclasses.replace(
+        ensemble, lat_deg=lat[rows], lon_deg=new_lon,
+        east_mps=ensemble.east_mps[:, rows][:, :, cols],
+        north_mps=ensemble.north_mps[:, rows][:, :, cols],
+        attributes={**ensemble.attributes, 'area': [area.lat_min, area.lat_max, area.lon_min,
+                                                    area.lon_max]})
+
+
+def _enclosing(axis: np.ndarray, low: float, high: float) -> slice | None:
+    """Slice of the smallest run of ``axis`` (increasing) that encloses [low, high]."""
+    if axis[0] > low + _EPS_DEG or axis[-1] < high - _EPS_DEG:
+        return None
+    first = int(np.searchsorted(axis, low + _EPS_DEG, side='right')) - 1
+    last = int(np.searchsorted(axis, high - _EPS_DEG, side='left'))
+    return slice(max(first, 0), min(last, axis.size - 1) + 1)
+
+
+def resample(ensemble: WindEnsemble, step_deg: float) -> WindEnsemble:
+    """Bilinear resampling onto the nodes that are multiples of ``step_deg`` inside the grid
+    (e.g. 1.0 for the paper's integer-degree grid)."""
+    if not (np.isfinite(step_deg) and step_deg > 0):
+        raise EnsembleError(f'resample step {step_deg}, expected > 0 deg')
+    lat, lon = ensemble.lat_deg, ensemble.lon_deg
+    new_lat = _multiples(lat[0], lat[-1], step_deg)
+    new_lon = _multiples(lon[0], lon[-1], step_deg)
+    if new_lat.size < 2 or new_lon.size < 2:
+        raise EnsembleError(
+            f'resampling {lat[0]:g}..{lat[-1]:g} x {lon[0]:g}..{lon[-1]:g} to {step_deg:g} deg '
+            'leaves fewer than 2 x 2 nodes')
+
+    def interp(values):
+        along_lon = np.stack([np.stack([np.interp(new_lon, lon, row) for row in member])
+                              for member in values])
+        return np.stack([np.stack([np.interp(new_lat, lat, col) for col in member.T]).T
+                         for member in along_lon])
+
+    return dataclasses.replace(
+        ensemble, lat_deg=new_lat, lon_deg=new_lon, east_mps=interp(ensemble.east_mps),
+        north_mps=interp(ensemble.north_mps),
+        attributes={**ensemble.attributes, 'resampled_deg': step_deg})
+
+
+def _multiples(first: float, last: float, step: float) -> np.ndarray:
+    k0 = int(np.ceil(first / step - _EPS_DEG))
+    k1 = int(np.floor(last / step + _EPS_DEG))
+    return step * np.arange(k0, k1 + 1, dtype=np.float64)
+
+
+def geostrophic_winds(z_m2ps2: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray):
+    """Geostrophic wind from geopotential on a lat/lon grid.
+
+    ``u_g = -(1/f) dZ/dy``, ``v_g = (1/f) dZ/dx`` with ``f = 2 Omega sin(lat)``, centred
+    differences (one-sided at the edges), ``dy = R dlat``, ``dx = R cos(lat) dlon``.
+
+    Parameters
+    ----------
+    z_m2ps2 : ndarray [shape=(..., n_lat, n_lon)]
+        Geopotential [m^2/s^2] (geopotential height times g0).
+
+    Returns
+    -------
+    east_mps, north_mps : ndarray, the shape of ``z_m2ps2``.
+    """
+    lat, lon = np.asarray(lat_deg, float), np.asarray(lon_deg, float)
+    if np.abs(lat).min() < GEOSTROPHIC_MIN_LAT_DEG:
+        raise EnsembleError(
+            f'geostrophic winds need |lat| >= {GEOSTROPHIC_MIN_LAT_DEG:g} deg (f -> 0 at the '
+            f'equator), the grid reaches {lat[np.abs(lat).argmin()]:g}')
+    phi, lam = np.radians(lat), np.radians(lon)
+    dz_dphi = np.gradient(z_m2ps2, phi, axis=-2)
+    dz_dlam = np.gradient(z_m2ps2, lam, axis=-1)
+    f = 2.0 * OMEGA_RAD_PER_S * np.sin(phi)[:, None]
+    east = -dz_dphi / (EARTH_RADIUS_M * f)
+    north = dz_dlam / (EARTH_RADIUS_M * np.cos(phi)[:, None] * f)
+    return east, north
