@@ -196,3 +196,27 @@ def test_all_three_nodes_on_one_executor(ros):
     assert doc['status'] == 'ok' and doc['forecast_id'] == 'synthetic-jet-2016-5'
     assert doc['coverage']['members'] == 5
     assert doc['lower']['time_s'] <= doc['upper']['time_s']
+
+
+def test_real_51_member_geostrophic_ensemble_plans_through_the_pipeline(ros):
+    """ECMWF ENS z500 (51 members) -> geostrophic winds -> grey intervals -> plan."""
+    from pathlib import Path
+
+    grib = Path(__file__).parent / 'data' / 'ecmwf_ens51_z500_20120920T00_step96_metview.grib'
+    ros.add(WindIngestNode(context=ros.context, parameter_overrides=[
+        Parameter('source', value='file'), Parameter('file', value=str(grib)),
+        Parameter('geostrophic', value=True), Parameter('area', value='25,65,-50,20')]))
+    ros.add(GreyQuantNode(context=ros.context))
+    ros.add(IntervalPlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('dlat_deg', value=0.25), Parameter('dlon_deg', value=0.5),
+        Parameter('fanout', value=6), Parameter('default_origin_deg', value=[45.0, -45.0]),
+        Parameter('default_destination_deg', value=[50.0, 15.0])]))
+    doc, = planner_result(ros)
+    assert doc['status'] == 'ok', doc.get('error')
+    assert doc['forecast_id'].endswith('500hPa:geostrophic')
+    assert doc['forecast']['n_members'] == 51
+    assert doc['coverage']['members'] == 51
+    times = np.array([m['time_s'] for m in doc['members']])
+    inside = (times >= doc['lower']['time_s']) & (times <= doc['upper']['time_s'])
+    assert doc['coverage']['members_inside'] == int(inside.sum())  # grey: not guaranteed
+    assert doc['lower']['time_s'] < doc['upper']['time_s']

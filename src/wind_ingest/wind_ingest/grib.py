@@ -16,7 +16,7 @@ import numpy as np
 
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
-from wind_ingest.grids import geostrophic_winds
+from wind_ingest.grids import Area, crop_indices, geostrophic_winds
 
 __all__ = ['G0_MPS2', 'read_grib', 'scan_grib']
 
@@ -110,8 +110,8 @@ def _fields(eccodes, h, select):
     return info
 
 
-def read_grib(paths, level_hpa: float | None = None, geostrophic: bool = False
-              ) -> WindEnsemble:
+def read_grib(paths, level_hpa: float | None = None, geostrophic: bool = False,
+              area: Area | None = None) -> WindEnsemble:
     """Read the u/v (or, with ``geostrophic``, the geopotential) ensemble at one pressure level.
 
     Parameters
@@ -122,6 +122,9 @@ def read_grib(paths, level_hpa: float | None = None, geostrophic: bool = False
         Pressure level [hPa]; may be left out when the files hold a single level.
     geostrophic : bool
         Derive geostrophic winds from geopotential (``z`` or ``gh``) instead of reading u/v.
+    area : Area, optional
+        Crop to the nodes enclosing this area (before deriving geostrophic winds, so that a
+        global file serves an area away from the equator).
 
     Raises
     ------
@@ -137,10 +140,12 @@ def read_grib(paths, level_hpa: float | None = None, geostrophic: bool = False
         return info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in wanted and (
             level_hpa is None or info['level'] == level_hpa)
 
-    by_level, names = {}, set()
+    by_level, names, levels = {}, set(), set()
     for path in paths:
         for info in scan_grib(path, select=wanted_field):
             names.add(info['shortName'])
+            if info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in wanted:
+                levels.add(info['level'])
             if not wanted_field(info):
                 continue
             if info['gridType'] != 'regular_ll':
@@ -154,7 +159,7 @@ def read_grib(paths, level_hpa: float | None = None, geostrophic: bool = False
                     f"{info['level']:g} hPa appears twice")
             fields[key] = (path, info)
     label = ' + '.join(paths)
-    if not by_level:
+    if not levels:
         hint = (' (the file has geopotential: derive geostrophic winds)'
                 if not geostrophic and names & {'z', 'gh'} else '')
         raise ForecastFileError(
@@ -169,16 +174,16 @@ def read_grib(paths, level_hpa: float | None = None, geostrophic: bool = False
     if level_hpa not in by_level:
         raise ForecastFileError(
             f'{label}: no {"/".join(wanted)} at {level_hpa:g} hPa; levels are '
-            f'{_levels(by_level)} hPa')
+            f'{_levels(levels)} hPa')
     fields = by_level[level_hpa]
-    return _assemble(fields, label, level_hpa, geostrophic)
+    return _assemble(fields, label, level_hpa, geostrophic, area)
 
 
 def _levels(levels):
     return ', '.join(f'{v:g}' for v in sorted(levels))
 
 
-def _assemble(fields, label, level_hpa, geostrophic):
+def _assemble(fields, label, level_hpa, geostrophic, area):
     first_path, first = next(iter(fields.values()))
     members = sorted({number for _, number in fields})
     for path, info in fields.values():
@@ -194,6 +199,12 @@ def _assemble(fields, label, level_hpa, geostrophic):
     flip = lat[0] > lat[-1]
     if flip:
         lat = lat[::-1]
+    rows, cols = slice(None), slice(None)
+    if area is not None:
+        try:
+            rows, cols, lat, lon = crop_indices(lat, lon, area)
+        except EnsembleError as exc:
+            raise ForecastFileError(f'{label}: {exc}') from None
 
     def stack(name, scale_for):
         out = []
@@ -202,7 +213,7 @@ def _assemble(fields, label, level_hpa, geostrophic):
             if info is None:
                 raise ForecastFileError(f'{label}: member {number} has no {name} at '
                                         f'{level_hpa:g} hPa')
-            values = info['values'][::-1] if flip else info['values']
+            values = (info['values'][::-1] if flip else info['values'])[rows][:, cols]
             bad = np.isnan(values)
             if bad.any():
                 raise ForecastFileError(
@@ -221,6 +232,8 @@ def _assemble(fields, label, level_hpa, geostrophic):
 
     attributes = {'run': first['run'].isoformat(), 'step': first['step'],
                   'members': len(members)}
+    if area is not None:
+        attributes['area'] = [area.lat_min, area.lat_max, area.lon_min, area.lon_max]
     if geostrophic:
         name = 'z' if any(n == 'z' for n, _ in fields) else 'gh'
         unit, scale = _GEOPOTENTIAL[name]

@@ -9,7 +9,7 @@ import numpy as np
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 
-__all__ = ['Area', 'crop', 'geostrophic_winds', 'resample']
+__all__ = ['Area', 'crop', 'crop_indices', 'geostrophic_winds', 'resample']
 
 EARTH_RADIUS_M = 6_371_000.0
 OMEGA_RAD_PER_S = 7.2921e-5  # earth's rotation rate
@@ -62,10 +62,20 @@ def crop(ensemble: WindEnsemble, area: Area) -> WindEnsemble:
 
     Longitudes are matched modulo 360, so a 0..360 grid serves an area given in -180..180 and
     areas across the antimeridian or 0 deg; the result's longitudes increase continuously
-    from the area's western edge convention. Raises EnsembleError if the data do not cover
-    the area.
+    in the area's convention. Raises EnsembleError if the data do not cover the area.
     """
-    lat, lon = ensemble.lat_deg, ensemble.lon_deg
+    rows, cols, lat, lon = crop_indices(ensemble.lat_deg, ensemble.lon_deg, area)
+    return dataclasses.replace(
+        ensemble, lat_deg=lat, lon_deg=lon,
+        east_mps=ensemble.east_mps[:, rows][:, :, cols],
+        north_mps=ensemble.north_mps[:, rows][:, :, cols],
+        attributes={**ensemble.attributes, 'area': [area.lat_min, area.lat_max, area.lon_min,
+                                                    area.lon_max]})
+
+
+def crop_indices(lat: np.ndarray, lon: np.ndarray, area: Area):
+    """(rows, cols, new_lat, new_lon): ``field[..., rows, :][..., cols]`` is the crop of a
+    field on the grid (lat, lon), both increasing, to the nodes that enclose ``area``."""
     rows = _enclosing(lat, area.lat_min, area.lat_max)
     if rows is None:
         raise EnsembleError(
@@ -91,12 +101,7 @@ def crop(ensemble: WindEnsemble, area: Area) -> WindEnsemble:
         sel = _enclosing(lon + cand[0], area.lon_min, area.lon_max)
         cols = np.arange(sel.start, sel.stop)
         new_lon = lon[cols] + cand[0]
-    return dataclasses.replace(
-        ensemble, lat_deg=lat[rows], lon_deg=new_lon,
-        east_mps=ensemble.east_mps[:, rows][:, :, cols],
-        north_mps=ensemble.north_mps[:, rows][:, :, cols],
-        attributes={**ensemble.attributes, 'area': [area.lat_min, area.lat_max, area.lon_min,
-                                                    area.lon_max]})
+    return rows, cols, lat[rows], new_lon
 
 
 def _enclosing(axis: np.ndarray, low: float, high: float) -> slice | None:

@@ -53,7 +53,8 @@ def load_forecast(paths, level_hpa: float | None = None, area: Area | None = Non
     if set(formats.values()) == {'grib'}:
         from wind_ingest.grib import read_grib
 
-        ensemble = read_grib(paths, level_hpa, geostrophic)
+        ensemble = read_grib(paths, level_hpa, geostrophic, area)
+        area = None  # cropped by the reader
     elif len(paths) == 1:
         if geostrophic:
             raise ForecastFileError(f'{label}: geostrophic winds are derived from GRIB files only')
