@@ -23,7 +23,7 @@ $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 
 demo: $(STAMP)
 	mkdir -p out
-	$(PY) -m interval_planner.pipeline_demo --output out/plan.json
+	$(PY) -m interval_planner.pipeline_demo --output out/plan.json --report out/report
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

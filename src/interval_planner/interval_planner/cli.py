@@ -1,14 +1,17 @@
 """Command line: ``python -m interval_planner plan ...`` (also the ``interval_planner`` script).
 
-``plan`` reads an ensemble (NetCDF, or the built-in synthetic one), quantifies it and writes
-the trajectory interval as JSON. ``demo`` runs the paper's case on the synthetic ensemble and
-prints a summary. Errors are one line on stderr and exit code 2.
+``plan`` reads an ensemble (GRIB, NetCDF, or the built-in synthetic one), quantifies it and
+writes the trajectory interval as JSON (and, with ``--report``, figures and exports).
+``report`` turns a result JSON into figures, GeoJSON, route strings and a summary. ``demo``
+runs the paper's case on the synthetic ensemble and prints a summary. Errors are one line on
+stderr and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -16,7 +19,7 @@ from grey_quant import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
 from interval_planner.errors import PlannerError
 from interval_planner.planner import MPS_PER_KT, PlannerConfig, TrajectoryInterval, plan
 from interval_planner.wire import forecast_info, result_to_doc
-from msgs_json import encode
+from msgs_json import MessageError, decode, encode
 from wind_ingest import Area, IngestError, SyntheticJet, load_forecast, synthetic_ensemble
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) at 400 kt.
@@ -64,10 +67,54 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--output', '-o', metavar='FILE', default='-',
                    help='JSON output file (default: standard output)')
     p.add_argument('--summary', action='store_true', help='print a summary on stderr')
+    p.add_argument('--report', metavar='DIR', help='also write the report (figures, GeoJSON, '
+                   'route strings, Markdown) into DIR')
+    p.add_argument('--svg', action='store_true', help='with --report: the map as SVG too')
+    p.add_argument('--quiet', '-q', action='store_true', help='no progress messages')
     d = sub.add_parser('demo', help="the paper's case on the synthetic ensemble, with members")
     d.add_argument('--output', '-o', metavar='FILE', default=None,
                    help='also write the JSON result to FILE')
+    d.add_argument('--report', metavar='DIR', help='also write the report into DIR')
+    r = sub.add_parser('report', help='figures, GeoJSON, route strings and a summary of a plan')
+    r.add_argument('result', metavar='RESULT.json', help='a TrajectoryInterval document')
+    r.add_argument('--output', '-o', metavar='DIR', required=True, help='report folder')
+    wind = r.add_mutually_exclusive_group()
+    wind.add_argument('--input', metavar='FILE', nargs='+',
+                      help='the forecast the plan used, to draw its mean wind')
+    wind.add_argument('--synthetic', action='store_true',
+                      help='draw the mean wind of the synthetic ensemble (--seed)')
+    r.add_argument('--seed', type=int, default=SyntheticJet.seed)
+    r.add_argument('--level', type=float, metavar='HPA')
+    r.add_argument('--area', metavar='LAT0,LAT1,LON0,LON1')
+    r.add_argument('--resample', type=float, metavar='DEG')
+    r.add_argument('--geostrophic', action='store_true')
+    r.add_argument('--svg', action='store_true', help='the map as SVG too')
+    r.add_argument('--quiet', '-q', action='store_true', help='no progress messages')
     return parser
+
+
+class Progress:
+    """Progress of long steps on stderr: updated in place on a terminal, one line otherwise."""
+
+    def __init__(self, quiet: bool = False, stream=None):
+        self.quiet = quiet
+        self.stream = sys.stderr if stream is None else stream
+
+    def step(self, text: str):
+        if not self.quiet:
+            self.stream.write(f'{text}\n')
+            self.stream.flush()
+
+    def members(self, done: int, total: int):
+        if self.quiet:
+            return
+        if self.stream.isatty():
+            self.stream.write(f'\rplanning members: {done}/{total}')
+            if done == total:
+                self.stream.write('\n')
+        elif done == total:
+            self.stream.write(f'planned {total} member paths\n')
+        self.stream.flush()
 
 
 def _plan_options(p):
@@ -115,12 +162,31 @@ def summary(result: TrajectoryInterval) -> str:
     return '\n'.join(lines)
 
 
-def _run_plan(args, ensemble, members: bool):
+def _run_plan(args, ensemble, members: bool, progress: Progress):
     config = PlannerConfig(tas_mps=args.tas_kt * MPS_PER_KT, fanout=args.fanout,
                            dlat_deg=args.dlat, dlon_deg=args.dlon)
     intervals = quantify(ensemble, args.quantifier, args.c)
     return plan(intervals, args.origin, args.destination, config,
-                ensemble=ensemble if members else None)
+                ensemble=ensemble if members else None, progress=progress.members)
+
+
+def _load(args, progress: Progress):
+    """The ensemble named by --synthetic/--seed or --input and its reading options."""
+    if args.synthetic:
+        return synthetic_ensemble(SyntheticJet(seed=args.seed))
+    for path in args.input:
+        size = os.path.getsize(path) if os.path.exists(path) else 0
+        progress.step(f'reading {path} ({size / 1e6:.1f} MB)')
+    area = Area.parse(args.area) if args.area else None
+    return load_forecast(args.input, args.level, area, args.resample, args.geostrophic)
+
+
+def _report(doc, folder, ensemble, svg, progress: Progress):
+    from interval_planner.outputs import MeanWind, write_report
+
+    files = write_report(doc, folder, MeanWind.of(ensemble) if ensemble is not None else None,
+                         svg=svg)
+    progress.step(f"report written to {folder}: {', '.join(p.name for p in files.values())}")
 
 
 def _write(doc: dict, output: str | None):
@@ -142,26 +208,35 @@ def main(argv=None) -> int:
                 origin=PAPER_ORIGIN, destination=PAPER_DESTINATION, tas_kt=PAPER_TAS_KT,
                 fanout=PlannerConfig.fanout, dlat=PlannerConfig.dlat_deg,
                 dlon=PlannerConfig.dlon_deg, quantifier='grey', c=GREY_C_DEFAULT,
-                output=args.output)
-            result = _run_plan(args, ensemble, members=True)
+                output=args.output, report=args.report)
+            report = args.report
+            result = _run_plan(args, ensemble, True, Progress(quiet=True))
             print(f'synthetic ensemble {ensemble.forecast_id}: {ensemble.n_members} members '
                   f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes')
             print(summary(result))
             print(f'done in {time.perf_counter() - started:.2f} s')
-            _write(result_to_doc(result, 'demo', forecast_info(ensemble)), args.output)
+            doc = result_to_doc(result, 'demo', forecast_info(ensemble))
+            _write(doc, args.output)
+            if report:
+                _report(doc, report, ensemble, False, Progress())
             return 0
-        if args.synthetic:
-            ensemble = synthetic_ensemble(SyntheticJet(seed=args.seed))
-        else:
-            area = Area.parse(args.area) if args.area else None
-            ensemble = load_forecast(args.input, args.level, area, args.resample,
-                                     args.geostrophic)
-        result = _run_plan(args, ensemble, members=args.members)
-        _write(result_to_doc(result, 'cli', forecast_info(ensemble)), args.output)
+        progress = Progress(quiet=getattr(args, 'quiet', False))
+        if args.command == 'report':
+            with open(args.result, encoding='utf-8') as f:
+                doc = decode(f.read(), 'msgs_json/TrajectoryInterval')
+            ensemble = _load(args, progress) if (args.input or args.synthetic) else None
+            _report(doc, args.output, ensemble, args.svg, progress)
+            return 0
+        ensemble = _load(args, progress)
+        result = _run_plan(args, ensemble, args.members, progress)
+        doc = result_to_doc(result, 'cli', forecast_info(ensemble))
+        _write(doc, args.output)
         if args.summary:
             sys.stderr.write(summary(result) + '\n')
+        if args.report:
+            _report(doc, args.report, ensemble, args.svg, progress)
         return 0
-    except (PlannerError, IngestError, QuantError, OSError) as exc:
+    except (PlannerError, IngestError, QuantError, MessageError, ValueError, OSError) as exc:
         sys.stderr.write(f'interval_planner: error: {exc}\n')
         return 2
 

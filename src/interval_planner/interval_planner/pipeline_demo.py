@@ -27,6 +27,8 @@ def _parse(argv):
     parser.add_argument('--timeout-s', type=float, default=60.0,
                         help='give up after this long [s] (default %(default)s)')
     parser.add_argument('--output', '-o', help='write the TrajectoryInterval JSON here')
+    parser.add_argument('--report', metavar='DIR',
+                        help='write the report (figures, GeoJSON, routes, summary) into DIR')
     return parser.parse_args(argv)
 
 
@@ -39,9 +41,9 @@ def main(argv=None) -> int:
     os.environ.update(env)  # this process's listener too
     procs = [subprocess.Popen([sys.executable, '-m', module], env=env) for module in NODES]
     try:
-        arrivals, result = _listen(procs, args.timeout_s)
+        arrivals, result, ensemble_text = _listen(procs, args.timeout_s)
     except KeyboardInterrupt:
-        arrivals, result = {}, None
+        arrivals, result, ensemble_text = {}, None, None
     finally:
         codes = _stop(procs)
     if result is None:
@@ -53,6 +55,14 @@ def main(argv=None) -> int:
     if args.output:
         with open(args.output, 'w', encoding='utf-8') as f:
             json.dump(doc, f, indent=1)
+    if args.report and doc['status'] == 'ok':
+        from interval_planner.outputs import MeanWind, write_report
+        from msgs_json import decode
+        from wind_ingest.wire import doc_to_ensemble
+
+        ensemble = doc_to_ensemble(decode(ensemble_text)) if ensemble_text else None
+        files = write_report(doc, args.report, MeanWind.of(ensemble) if ensemble else None)
+        print(f"report: {', '.join(str(p) for p in files.values())}")
     if any(code != 0 for code in codes):
         sys.stderr.write(f'pipeline_demo: error: node exit codes {codes}, expected 0\n')
         return 1
@@ -70,11 +80,13 @@ def _listen(procs, timeout_s):
 
     rclpy.init()
     node = Node('pipeline_demo')
-    arrivals, results = {}, []
+    arrivals, results, ensembles = {}, [], []
 
     def arrived(topic, keep=False):
         def callback(msg):
             arrivals.setdefault(topic, (time.time(), json.loads(msg.data)['stamp_ns'] / 1e9))
+            if topic == 'ensemble':
+                ensembles.append(msg.data)
             if keep:
                 doc = json.loads(msg.data)
                 if doc['request_id'] == 'default':
@@ -93,7 +105,7 @@ def _listen(procs, timeout_s):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return arrivals, (results[0] if results else None)
+    return arrivals, (results[0] if results else None), (ensembles[-1] if ensembles else None)
 
 
 def _stop(procs, timeout_s=15.0):

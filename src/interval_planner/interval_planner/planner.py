@@ -232,8 +232,11 @@ class Planner:
         return Path(float(time_s), distance_m, self.grid.lat[rows], self.grid.lon[route.cols],
                     rows)
 
-    def plan_members(self, route: Route, ensemble: WindEnsemble) -> list[Path]:
-        """One deterministic path per member, in batches that keep every core busy."""
+    def plan_members(self, route: Route, ensemble: WindEnsemble, progress=None) -> list[Path]:
+        """One deterministic path per member, in batches that keep every core busy.
+
+        ``progress(done, total)`` is called after each batch, if given.
+        """
         batch = max(1, get_num_threads())
         paths = []
         for start in range(0, ensemble.n_members, batch):
@@ -242,12 +245,14 @@ class Planner:
                 (ensemble.north_mps[m], ensemble.north_mps[m], ensemble.east_mps[m],
                  ensemble.east_mps[m], True) for m in range(start, stop)])
             paths.extend(self.solve(route, winds))
+            if progress is not None:
+                progress(len(paths), ensemble.n_members)
         return paths
 
 
 def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = PlannerConfig(),
-         ensemble: WindEnsemble | None = None, planner: Planner | None = None
-         ) -> TrajectoryInterval:
+         ensemble: WindEnsemble | None = None, planner: Planner | None = None,
+         progress=None) -> TrajectoryInterval:
     """Plan the trajectory interval, the mean-wind and no-wind paths, and member paths.
 
     Parameters
@@ -261,6 +266,8 @@ def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = 
         When given, one deterministic path per member is planned too (the baseline).
     planner : Planner, optional
         A planner built for the same wind grid and config, to reuse its tables.
+    progress : callable, optional
+        ``progress(done, total)`` as member paths are planned.
 
     Raises
     ------
@@ -287,7 +294,8 @@ def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = 
         (zero, zero, zero, zero, True),
     ])
     lower, upper, mean, no_wind = planner.solve(route, winds)
-    members = None if ensemble is None else tuple(planner.plan_members(route, ensemble))
+    members = (None if ensemble is None
+               else tuple(planner.plan_members(route, ensemble, progress)))
     grid = planner.grid
     settings = {
         **asdict(config),

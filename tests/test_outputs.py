@@ -1,0 +1,142 @@
+"""Outputs: figures (looked at by pixel), GeoJSON and route strings parsed back, the report."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from matplotlib.colors import to_rgb
+from matplotlib.image import imread
+
+from grey_quant import quantify
+from interval_planner import PlannerConfig, plan
+from interval_planner.outputs import (
+    MeanWind,
+    format_position,
+    parse_route_string,
+    route_string,
+    to_geojson,
+    write_report,
+)
+from interval_planner.outputs.coastlines import coastlines
+from interval_planner.outputs.exports import thin_path
+from interval_planner.wire import result_to_doc
+from msgs_json import decode, encode
+from wind_ingest import SyntheticJet, synthetic_ensemble
+
+CONFIG = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=5)
+
+
+@pytest.fixture(scope='module')
+def ensemble():
+    return synthetic_ensemble(SyntheticJet(n_members=8))
+
+
+def plan_doc(ensemble, origin, destination):
+    result = plan(quantify(ensemble), origin, destination, CONFIG, ensemble=ensemble)
+    return decode(encode(result_to_doc(result, 'test')))
+
+
+def colour_pixels(png, colour, tol=0.06):
+    image = imread(png)[..., :3]
+    return int((np.abs(image - np.array(to_rgb(colour))).max(axis=-1) < tol).sum())
+
+
+@pytest.mark.parametrize(('origin', 'destination'), [((30, -90), (60, 10)), ((55, 0), (40, -70))],
+                         ids=['paper-eastbound', 'westbound'])
+def test_report_figures_show_paths_wind_and_land(tmp_path, ensemble, origin, destination):
+    doc = plan_doc(ensemble, origin, destination)
+    files = write_report(doc, tmp_path, MeanWind.of(ensemble), svg=True)
+    image = imread(files['map'])
+    assert image.shape[:2] == (720, 1200)
+    assert colour_pixels(files['map'], '#c0392b') > 300   # the lower path
+    assert colour_pixels(files['map'], '#7b241c') > 150   # the upper path (dashed)
+    assert colour_pixels(files['map'], '#27ae60') > 30    # origin marker
+    assert np.std(image[..., :3]) > 0.1                  # not a blank canvas
+    assert files['map_svg'].read_text().lstrip().startswith('<?xml')
+    times = imread(files['times'])
+    assert colour_pixels(files['times'], '#1e8449') > 50  # member markers inside
+    assert times.shape[:2] == (480, 900)
+    summary = files['summary'].read_text()
+    assert f"{doc['lower']['time_s']:.0f} s" in summary and 'map.png' in summary
+
+
+def test_map_without_wind_still_draws(tmp_path, ensemble):
+    doc = plan_doc(ensemble, (30, -90), (60, 10))
+    files = write_report(doc, tmp_path)
+    assert colour_pixels(files['map'], '#c0392b') > 300
+
+
+def test_coastlines_cover_the_north_atlantic():
+    polys = coastlines(30, 70, -90, 10)
+    pts = np.concatenate(polys)
+    # Newfoundland (47.5 N, 53 W) and Ireland (53 N, 8 W) are land: a vertex nearby.
+    for lat, lon in ((47.5, -53.0), (53.0, -8.0)):
+        assert (np.hypot(pts[:, 0] - lon, pts[:, 1] - lat) < 1.5).any()
+    across = coastlines(40, 70, 170, 200)  # Aleutians/Alaska across the antimeridian
+    assert max(p[:, 0].max() for p in across) > 180
+
+
+def test_geojson_parses_back(ensemble):
+    doc = plan_doc(ensemble, (30, -90), (60, 10))
+    back = json.loads(json.dumps(to_geojson(doc)))
+    assert back['type'] == 'FeatureCollection'
+    lines = [f for f in back['features'] if f['geometry']['type'] == 'LineString']
+    assert [f['properties']['path'] for f in lines[:4]] == ['lower', 'upper', 'mean', 'no_wind']
+    assert len(lines) == 4 + 8
+    lower = lines[0]
+    assert lower['properties']['time_s'] == doc['lower']['time_s']
+    assert lower['geometry']['coordinates'] == [[lon, lat] for lat, lon in doc['lower']['path']]
+    points = [f for f in back['features'] if f['geometry']['type'] == 'Point']
+    assert points[0]['geometry']['coordinates'] == [-90.0, 30.0]
+
+
+@pytest.mark.parametrize(('lat', 'lon', 'text'), [
+    (30, -90, '3000N09000W'), (45.5, -50.25, '4530N05015W'), (-12.75, 179.9, '1245S17954E'),
+    (60, 10, '6000N01000E'), (0, 0, '0000N00000E'), (52.05, 190.0, '5203N17000W')],
+    ids=['paper-origin', 'minutes', 'south-east', 'paper-destination', 'zero', 'past-180'])
+def test_icao_positions(lat, lon, text):
+    assert format_position(lat, lon) == text
+
+
+def test_route_strings_parse_back_within_rounding(ensemble):
+    doc = plan_doc(ensemble, (30, -90), (60, 10))
+    path = doc['lower']['path']
+    text = route_string(path)
+    waypoints = thin_path(path)
+    assert [lon for _, lon in waypoints] == [-90, -80, -70, -60, -50, -40, -30, -20, -10, 0, 10]
+    parsed = parse_route_string(text)
+    assert len(parsed) == len(waypoints)
+    for (lat, lon), (plat, plon) in zip(waypoints, parsed, strict=True):
+        assert abs(lat - plat) <= 1 / 120 + 1e-12 and abs(lon - plon) <= 1 / 120 + 1e-12
+    with pytest.raises(ValueError, match="waypoint '45N050W', expected ddmmNdddmmW"):
+        parse_route_string('45N050W')
+
+
+def test_cli_report_quiet_and_errors(tmp_path, ensemble):
+    doc = plan_doc(ensemble, (30, -90), (60, 10))
+    result = tmp_path / 'plan.json'
+    result.write_text(json.dumps(doc))
+    run = [sys.executable, '-m', 'interval_planner', 'report', str(result), '-o',
+           str(tmp_path / 'rep'), '--synthetic']
+    quiet = subprocess.run([*run, '--quiet'], capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == 0 and quiet.stderr == ''
+    assert (tmp_path / 'rep' / 'map.png').stat().st_size > 10000
+    loud = subprocess.run(run, capture_output=True, text=True, timeout=120)
+    assert 'report written to' in loud.stderr
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{"schema": "msgs_json/TrajectoryInterval", "version": 1}')
+    proc = subprocess.run([sys.executable, '-m', 'interval_planner', 'report', str(bad), '-o',
+                           str(tmp_path / 'x')], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert 'is a required property' in proc.stderr
+
+
+def test_plan_progress_goes_to_stderr_unless_quiet(tmp_path):
+    base = [sys.executable, '-m', 'interval_planner', 'plan', '--synthetic', '--members',
+            '--dlat', '0.5', '--dlon', '1', '--fanout', '4', '-o', str(tmp_path / 'p.json')]
+    loud = subprocess.run(base, capture_output=True, text=True, timeout=120)
+    assert 'planned 34 member paths' in loud.stderr
+    quiet = subprocess.run([*base, '--quiet'], capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == 0 and quiet.stderr == ''
