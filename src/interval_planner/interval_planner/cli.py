@@ -28,6 +28,10 @@ PAPER_DESTINATION = (60.0, 10.0)
 PAPER_TAS_KT = 400.0
 
 
+#: Files from this size on get a progress message when read [bytes].
+LARGE_FILE_BYTES = 20_000_000
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, as every other error of this tool
         sys.stderr.write(f'{self.prog}: error: {message}\n')
@@ -176,7 +180,8 @@ def _load(args, progress: Progress):
         return synthetic_ensemble(SyntheticJet(seed=args.seed))
     for path in args.input:
         size = os.path.getsize(path) if os.path.exists(path) else 0
-        progress.step(f'reading {path} ({size / 1e6:.1f} MB)')
+        if size >= LARGE_FILE_BYTES:
+            progress.step(f'reading {path} ({size / 1e6:.0f} MB)')
     area = Area.parse(args.area) if args.area else None
     return load_forecast(args.input, args.level, area, args.resample, args.geostrophic)
 
