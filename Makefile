@@ -12,7 +12,7 @@ PACKAGES := src/wind_ingest src/grey_quant src/interval_planner src/msgs_json
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench bags clean
 
 $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,10 @@ test: lint
 
 bench: $(STAMP)
 	$(PY) bench/bench_planner.py
+
+# Re-record the golden bags on purpose (the replay regression test compares against them).
+bags: $(STAMP)
+	$(PY) bags/record_bags.py
 
 clean:
 	rm -rf $(VENV) build install log out

@@ -11,6 +11,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-jsonschema-rs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

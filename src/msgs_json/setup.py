@@ -22,6 +22,9 @@ setup(
     description='Message contracts: JSON documents in std_msgs/String, JSON Schemas.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'recorder = msgs_json.recorder:main',
+            'replay = msgs_json.replay:main',
+        ],
     },
 )

@@ -74,6 +74,8 @@ class IntervalPlannerNode(Node):
         self.standing: OrderedDict[str, PlanRequest] = OrderedDict()
         self._planned_members: set[str] = set()
         self._wait_timer = None
+        #: One-off requests that came before any intervals: planned when the first arrive.
+        self.pending: list[PlanRequest] = []
         if self.get_parameter('plan_default').value:
             self.standing['default'] = PlanRequest(
                 'default', tuple(self.get_parameter('default_origin_deg').value),
@@ -107,7 +109,8 @@ class IntervalPlannerNode(Node):
             self.diagnostics.rejected('/wind/intervals message', exc)
             return
         self._planned_members.clear()
-        if not self._ensemble_matches() and any(map(self._wants_members, self.standing.values())):
+        if not self._ensemble_matches() and any(
+                map(self._wants_members, [*self.standing.values(), *self.pending])):
             self._cancel_wait()
             self._wait_timer = self.create_timer(self.get_parameter('members_wait_s').value,
                                                  self._plan_standing)
@@ -127,7 +130,8 @@ class IntervalPlannerNode(Node):
 
     def _plan_standing(self):
         self._cancel_wait()
-        for request in list(self.standing.values()):
+        waiting, self.pending = self.pending, []
+        for request in [*self.standing.values(), *waiting]:
             self.plan_request(request)
 
     def on_ensemble(self, msg: String):
@@ -162,9 +166,9 @@ class IntervalPlannerNode(Node):
         if self.intervals is None:
             self.diagnostics.report(Diagnostics.WARN,
                                     f'request {request.request_id} waits for /wind/intervals')
-            if not request.standing:  # nothing will plan it later: answer now
-                self._publish(error_doc(request.request_id, 'none',
-                                        'no wind intervals received yet'))
+            if not request.standing:
+                self.pending.append(request)
+                del self.pending[:-self.get_parameter('max_standing_requests').value]
             return
         self.plan_request(request)
 

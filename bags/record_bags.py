@@ -1,0 +1,76 @@
+"""Re-record the golden bags on purpose: ``make bags`` (or run this file with the venv).
+
+Runs the default pipeline (three node processes) with a small grid, in its own ROS domain on
+loopback, with the recorder; waits for the default request's result, sends one more request
+(westbound, so /plan/request is in the bag too) and waits for its result; stops everything
+with SIGINT and prints what the bag holds. The replay regression test then replays the bag's
+inputs into fresh nodes and expects the recorded results.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+#: The pipeline of the golden bag: 10 synthetic members, a 0.25 x 1 deg grid, K = 5.
+NODES = {
+    'wind_ingest.node': ['-p', 'synthetic_members:=10'],
+    'grey_quant.node': ['-p', 'c:=2.5'],
+    'interval_planner.node': ['-p', 'dlat_deg:=0.25', '-p', 'dlon_deg:=1.0', '-p', 'fanout:=5'],
+}
+WESTBOUND = {'schema': 'msgs_json/PlanRequest', 'version': 1, 'request_id': 'westbound-1',
+             'origin_deg': [55.0, 0.0], 'destination_deg': [40.0, -70.0], 'standing': False}
+
+
+def main(output: Path = HERE / 'default_pipeline.mcap', domain: int = 61) -> int:
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from msgs_json.ros import REQUEST_QOS, RESULT_QOS, local_ros_env
+
+    env = local_ros_env(domain)
+    import os
+    os.environ.update(env)
+    recorder = subprocess.Popen([sys.executable, '-m', 'msgs_json.recorder', '--ros-args',
+                                 '-p', f'output:={output}'], env=env)
+    time.sleep(1.5)
+    nodes = [subprocess.Popen([sys.executable, '-m', module, '--ros-args', *params], env=env)
+             for module, params in NODES.items()]
+    rclpy.init()
+    node = Node('record_bags')
+    results = []
+    node.create_subscription(String, '/plan/result',
+                             lambda m: results.append(json.loads(m.data)['request_id']),
+                             RESULT_QOS)
+    requests = node.create_publisher(String, '/plan/request', REQUEST_QOS)
+    deadline = time.time() + 60
+    while 'default' not in results and time.time() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    requests.publish(String(data=json.dumps({**WESTBOUND, 'stamp_ns': time.time_ns()})))
+    while 'westbound-1' not in results and time.time() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    end = time.time() + 1.5  # let the recorder take the last messages
+    while time.time() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    for p in nodes:
+        p.send_signal(signal.SIGINT)
+    codes = [p.wait(20) for p in nodes]
+    recorder.send_signal(signal.SIGINT)
+    codes.append(recorder.wait(20))
+    if codes != [0, 0, 0, 0] or results[:2] != ['default', 'westbound-1']:
+        sys.stderr.write(f'record_bags: error: exit codes {codes}, results {results}\n')
+        return 1
+    from msgs_json.bag import main as bag_main
+    return bag_main(['info', str(output)])
+
+
+if __name__ == '__main__':
+    sys.exit(main())

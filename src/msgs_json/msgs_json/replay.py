@@ -1,0 +1,123 @@
+"""replay: publishes a recording's messages on their topics, with their QoS.
+
+    replay BAG [--topics T ...] [--remap FROM:=TO ...] [--rate R | --fast] [--wait-s S]
+
+At the recorded pace (``--rate 1``), faster or slower (``--rate 4``), or as fast as the
+middleware takes them (``--fast``). Latched topics are published latched, so nodes that start
+later still get them; ``--wait-s`` waits for subscribers before the first message, and the
+replayer lingers ``--linger-s`` afterwards so that reliable delivery completes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from msgs_json.bag import BagError, TopicQos, read_bag
+
+
+def qos_profile(qos: TopicQos | None):
+    from rclpy.qos import (
+        QoSDurabilityPolicy,
+        QoSHistoryPolicy,
+        QoSProfile,
+        QoSReliabilityPolicy,
+    )
+
+    qos = qos or TopicQos()
+    return QoSProfile(
+        depth=max(qos.depth, 1) if qos.history == 'keep_last' else 1000,
+        history=QoSHistoryPolicy.KEEP_LAST,
+        reliability=(QoSReliabilityPolicy.BEST_EFFORT if qos.reliability == 'best_effort'
+                     else QoSReliabilityPolicy.RELIABLE),
+        durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if qos.durability == 'transient_local'
+                    else QoSDurabilityPolicy.VOLATILE))
+
+
+def replay(node, bag, topics=None, remap=None, rate: float = 1.0, wait_s: float = 0.0,
+           spin=None) -> dict[str, int]:
+    """Publish ``bag``'s messages from ``node``; return the count per (remapped) topic.
+
+    ``rate`` 0 publishes as fast as possible. ``spin(timeout_s)`` is called while waiting, so
+    the caller's executor keeps running (defaults to sleeping).
+    """
+    from rclpy.qos import QoSDurabilityPolicy
+
+    from msgs_json.recorder import message_class
+
+    remap = remap or {}
+    spin = spin or time.sleep
+    messages = list(read_bag(bag, topics))
+    publishers, counts = {}, {}
+    for m in messages:
+        if m.topic not in publishers:
+            target = remap.get(m.topic, m.topic)
+            # Deep enough for a burst at full speed; latched topics keep their depth.
+            qos = qos_profile(m.qos)
+            if qos.durability != QoSDurabilityPolicy.TRANSIENT_LOCAL:
+                qos.depth = max(qos.depth, 1000)
+            publishers[m.topic] = node.create_publisher(message_class(m.type_name), target, qos)
+            counts[target] = 0
+    deadline = time.monotonic() + wait_s
+    while wait_s and time.monotonic() < deadline and not all(
+            p.get_subscription_count() for p in publishers.values()):
+        spin(0.02)
+    start_wall, start_bag = time.monotonic(), messages[0].log_time_ns if messages else 0
+    for m in messages:
+        if rate > 0:
+            due = start_wall + (m.log_time_ns - start_bag) / 1e9 / rate
+            while (left := due - time.monotonic()) > 0:
+                spin(min(left, 0.02))
+        publishers[m.topic].publish(m.data)
+        counts[remap.get(m.topic, m.topic)] += 1
+    return counts
+
+
+def main(argv=None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from rclpy.utilities import remove_ros_args
+
+    args_without_ros = remove_ros_args(sys.argv if argv is None else ['replay', *argv])[1:]
+    parser = argparse.ArgumentParser(prog='replay', description=__doc__.split('\n')[0])
+    parser.add_argument('bag')
+    parser.add_argument('--topics', nargs='+', help='only these topics (default: all)')
+    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO')
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument('--rate', type=float, default=1.0, help='pace factor (default 1)')
+    pace.add_argument('--fast', action='store_true', help='as fast as possible')
+    parser.add_argument('--wait-s', type=float, default=2.0,
+                        help='wait this long for subscribers first (default 2 s)')
+    parser.add_argument('--linger-s', type=float, default=2.0,
+                        help='keep the publishers this long after the last message')
+    args = parser.parse_args(args_without_ros)
+    try:
+        remap = dict(r.split(':=', 1) for r in args.remap)
+    except ValueError:
+        parser.error(f'--remap {args.remap}: expected FROM:=TO')
+    if args.rate <= 0:
+        parser.error(f'--rate {args.rate}: expected > 0 (or --fast)')
+    rclpy.init(args=sys.argv if argv is None else None)
+    node = Node('replay')
+    try:
+        counts = replay(node, args.bag, args.topics, remap, 0.0 if args.fast else args.rate,
+                        args.wait_s, lambda t: rclpy.spin_once(node, timeout_sec=t))
+        end = time.monotonic() + args.linger_s
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        print('replayed ' + ', '.join(f'{t} {n}' for t, n in counts.items()))
+        return 0
+    except BagError as exc:
+        sys.stderr.write(f'replay: error: {exc}\n')
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
