@@ -14,7 +14,14 @@ from std_msgs.msg import String
 from grey_quant.quantify import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
 from grey_quant.wire import intervals_to_doc
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
-from msgs_json.ros import LATCHED_QOS, Diagnostics, choices_guard, declare, run_nodes
+from msgs_json.ros import (
+    LATCHED_QOS,
+    LATCHED_SUB_QOS,
+    Diagnostics,
+    choices_guard,
+    declare,
+    run_nodes,
+)
 from wind_ingest.wire import doc_to_ensemble
 
 
@@ -28,7 +35,7 @@ class GreyQuantNode(Node):
         self.diagnostics = Diagnostics(self)
         self.ensemble = None
         self.publisher = self.create_publisher(String, '/wind/intervals', LATCHED_QOS)
-        self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_QOS)
+        self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_SUB_QOS)
         self.add_on_set_parameters_callback(choices_guard({'method': QUANTIFIERS}))
         self.add_post_set_parameters_callback(lambda _params: self.publish_intervals())
         self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/ensemble')

@@ -11,12 +11,19 @@ counter-clockwise positive).
 
 Standing requests (the default request from parameters, and every request with
 ``standing`` true) are planned again whenever new intervals arrive.
+
+Threading: the subscription callbacks only decode and queue; one worker thread takes the
+queue in arrival order and plans. So a long plan (members) never blocks the executor (the
+diagnostics keep coming), every forecast gets its results in order, and a burst of requests
+is answered one by one, each tied to its request id.
 """
 
 from __future__ import annotations
 
 import math
+import queue
 import sys
+import threading
 import time
 from collections import OrderedDict
 
@@ -36,7 +43,15 @@ from interval_planner.wire import (
     result_to_doc,
 )
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
-from msgs_json.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS, Diagnostics, declare, run_nodes
+from msgs_json.ros import (
+    LATCHED_QOS,
+    LATCHED_SUB_QOS,
+    REQUEST_QOS,
+    RESULT_QOS,
+    Diagnostics,
+    declare,
+    run_nodes,
+)
 from wind_ingest.wire import doc_to_ensemble
 
 #: Planners kept for reuse (one per wind grid and planning-grid setting).
@@ -65,15 +80,20 @@ class IntervalPlannerNode(Node):
                 '[s]; after it they are planned without members.', range_=(0.0, 600.0))
         declare(self, 'max_standing_requests', 100,
                 'Standing requests kept (oldest dropped first).', range_=(1, 100000))
+        declare(self, 'max_queued_jobs', 10000,
+                'Inputs waiting for the planner before new ones are refused.',
+                range_=(1, 1_000_000))
         declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
                 'Largest input document accepted [bytes].', range_=(1024, 2**31 - 1))
         self.diagnostics = Diagnostics(self)
+        # State below belongs to the worker thread.
         self.intervals = None
         self.ensemble = None
         self._planners: OrderedDict = OrderedDict()
         self.standing: OrderedDict[str, PlanRequest] = OrderedDict()
         self._planned_members: set[str] = set()
-        self._wait_timer = None
+        self._waiting_for_ensemble: str | None = None
+        self._wait_deadline = 0.0
         #: One-off requests that came before any intervals: planned when the first arrive.
         self.pending: list[PlanRequest] = []
         if self.get_parameter('plan_default').value:
@@ -83,69 +103,92 @@ class IntervalPlannerNode(Node):
         self.result_pub = self.create_publisher(String, '/plan/result', RESULT_QOS)
         self.path_pubs = {name: self.create_publisher(PathMsg, f'/plan/path/{name}', LATCHED_QOS)
                           for name in ('lower', 'upper', 'mean')}
-        self.create_subscription(String, '/wind/intervals', self.on_intervals, LATCHED_QOS)
-        self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_QOS)
+        self._jobs: queue.Queue = queue.Queue(self.get_parameter('max_queued_jobs').value)
+        self._stop = threading.Event()
+        self._worker = threading.Thread(target=self._work, name='planner', daemon=True)
+        self.create_subscription(String, '/wind/intervals', self.on_intervals, LATCHED_SUB_QOS)
+        self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_SUB_QOS)
         self.create_subscription(String, '/plan/request', self.on_request, REQUEST_QOS)
         warm_up()  # load the numba kernels before the first intervals arrive
+        self._worker.start()
         self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/intervals')
 
-    # -- inputs ---------------------------------------------------------------------------
+    # -- inputs (executor thread): decode, convert, queue ---------------------------------
 
-    def _decode(self, msg: String, schema: str, topic: str):
+    def _decode(self, msg: String, schema: str, topic: str, convert):
         self.diagnostics.counts['received'] += 1
         try:
-            return decode(msg.data, schema, self.get_parameter('max_message_bytes').value)
+            doc = decode(msg.data, schema, self.get_parameter('max_message_bytes').value)
+            return convert(doc)
         except MessageError as exc:
             self.diagnostics.rejected(f'{topic} message', exc)
             return None
 
-    def on_intervals(self, msg: String):
-        doc = self._decode(msg, 'msgs_json/WindIntervalGrid', '/wind/intervals')
-        if doc is None:
-            return
+    def _queue(self, kind: str, item, topic: str):
         try:
-            self.intervals = doc_to_intervals(doc)
-        except MessageError as exc:
-            self.diagnostics.rejected('/wind/intervals message', exc)
-            return
+            self._jobs.put_nowait((kind, item))
+        except queue.Full:
+            self.diagnostics.rejected(f'{topic} message', MessageError(
+                f'{self._jobs.maxsize} inputs already wait for the planner'))
+
+    def on_intervals(self, msg: String):
+        intervals = self._decode(msg, 'msgs_json/WindIntervalGrid', '/wind/intervals',
+                                 doc_to_intervals)
+        if intervals is not None:
+            self._queue('intervals', intervals, '/wind/intervals')
+
+    def on_ensemble(self, msg: String):
+        ensemble = self._decode(msg, 'msgs_json/EnsembleWindGrid', '/wind/ensemble',
+                                doc_to_ensemble)
+        if ensemble is not None:
+            self._queue('ensemble', ensemble, '/wind/ensemble')
+
+    def on_request(self, msg: String):
+        request = self._decode(msg, 'msgs_json/PlanRequest', '/plan/request', request_from_doc)
+        if request is not None:
+            self._queue('request', request, '/plan/request')
+
+    # -- the worker thread ----------------------------------------------------------------
+
+    def _work(self):
+        while not self._stop.is_set():
+            timeout = None
+            if self._waiting_for_ensemble is not None:
+                timeout = max(0.0, self._wait_deadline - time.monotonic())
+            try:
+                kind, item = self._jobs.get(timeout=timeout if timeout is not None else 0.1)
+            except queue.Empty:
+                if self._waiting_for_ensemble is not None and \
+                        time.monotonic() >= self._wait_deadline:
+                    self.diagnostics.report(
+                        Diagnostics.WARN, f'no ensemble for {self._waiting_for_ensemble} '
+                        'arrived in time: planning without members')
+                    self._plan_standing()
+                continue
+            if kind == 'stop':
+                break
+            try:
+                getattr(self, f'_handle_{kind}')(item)
+            except Exception as exc:  # noqa: BLE001 - the worker must survive any input
+                self.diagnostics.report(Diagnostics.ERROR, f'internal error on {kind}: {exc!r}')
+
+    def _handle_intervals(self, intervals):
+        self.intervals = intervals
         self._planned_members.clear()
         if not self._ensemble_matches() and any(
                 map(self._wants_members, [*self.standing.values(), *self.pending])):
-            self._cancel_wait()
-            self._wait_timer = self.create_timer(self.get_parameter('members_wait_s').value,
-                                                 self._plan_standing)
-            self.diagnostics.report(Diagnostics.OK, f'intervals of {self.intervals.forecast_id} '
+            self._waiting_for_ensemble = intervals.forecast_id
+            self._wait_deadline = time.monotonic() + self.get_parameter('members_wait_s').value
+            self.diagnostics.report(Diagnostics.OK, f'intervals of {intervals.forecast_id} '
                                     'wait for their ensemble (members)')
             return
         self._plan_standing()
 
-    def _ensemble_matches(self) -> bool:
-        return (self.ensemble is not None and self.intervals is not None
-                and self.ensemble.forecast_id == self.intervals.forecast_id)
-
-    def _cancel_wait(self):
-        if self._wait_timer is not None:
-            self.destroy_timer(self._wait_timer)
-            self._wait_timer = None
-
-    def _plan_standing(self):
-        self._cancel_wait()
-        waiting, self.pending = self.pending, []
-        for request in [*self.standing.values(), *waiting]:
-            self.plan_request(request)
-
-    def on_ensemble(self, msg: String):
-        doc = self._decode(msg, 'msgs_json/EnsembleWindGrid', '/wind/ensemble')
-        if doc is None:
-            return
-        try:
-            self.ensemble = doc_to_ensemble(doc)
-        except MessageError as exc:
-            self.diagnostics.rejected('/wind/ensemble message', exc)
-            return
+    def _handle_ensemble(self, ensemble):
+        self.ensemble = ensemble
         if not self._ensemble_matches():
             return
-        if self._wait_timer is not None:  # intervals were waiting for this ensemble
+        if self._waiting_for_ensemble is not None:  # intervals were waiting for this ensemble
             self._plan_standing()
         else:  # intervals already planned without members: plan those requests again
             for request in list(self.standing.values()):
@@ -153,24 +196,41 @@ class IntervalPlannerNode(Node):
                         self._planned_members:
                     self.plan_request(request)
 
-    def on_request(self, msg: String):
-        doc = self._decode(msg, 'msgs_json/PlanRequest', '/plan/request')
-        if doc is None:
-            return
-        request = request_from_doc(doc)
+    def _handle_request(self, request: PlanRequest):
         if request.standing:
             self.standing.pop(request.request_id, None)
             self.standing[request.request_id] = request
             while len(self.standing) > self.get_parameter('max_standing_requests').value:
                 self.standing.popitem(last=False)
-        if self.intervals is None:
-            self.diagnostics.report(Diagnostics.WARN,
-                                    f'request {request.request_id} waits for /wind/intervals')
+        if self.intervals is None or self._waiting_for_ensemble is not None:
+            if self.intervals is None:
+                self.diagnostics.report(
+                    Diagnostics.WARN, f'request {request.request_id} waits for /wind/intervals')
             if not request.standing:
                 self.pending.append(request)
                 del self.pending[:-self.get_parameter('max_standing_requests').value]
             return
         self.plan_request(request)
+
+    def _ensemble_matches(self) -> bool:
+        return (self.ensemble is not None and self.intervals is not None
+                and self.ensemble.forecast_id == self.intervals.forecast_id)
+
+    def _plan_standing(self):
+        self._waiting_for_ensemble = None
+        waiting, self.pending = self.pending, []
+        for request in [*self.standing.values(), *waiting]:
+            self.plan_request(request)
+
+    def destroy_node(self):
+        """Stop the worker (a plan in progress completes first), then the node."""
+        self._stop.set()
+        try:
+            self._jobs.put_nowait(('stop', None))
+        except queue.Full:
+            pass
+        self._worker.join(timeout=30.0)
+        super().destroy_node()
 
     # -- planning -------------------------------------------------------------------------
 

@@ -21,13 +21,18 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
-__all__ = ['LATCHED_QOS', 'REQUEST_QOS', 'RESULT_QOS', 'Diagnostics', 'choices_guard', 'declare',
-           'local_ros_env', 'run_nodes']
+__all__ = ['LATCHED_QOS', 'LATCHED_SUB_QOS', 'REQUEST_QOS', 'RESULT_QOS', 'Diagnostics',
+           'choices_guard', 'declare', 'local_ros_env', 'run_nodes']
 
 #: Grids (/wind/ensemble, /wind/intervals) and the paths: the last one reaches late joiners.
 LATCHED_QOS = QoSProfile(depth=1, history=QoSHistoryPolicy.KEEP_LAST,
                          reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+#: Subscriptions of the latched topics: latched too, and a queue that keeps a burst of new
+#: forecasts while the node is busy (each forecast must be processed, in order).
+LATCHED_SUB_QOS = QoSProfile(depth=10, history=QoSHistoryPolicy.KEEP_LAST,
+                             reliability=QoSReliabilityPolicy.RELIABLE,
+                             durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 #: /plan/request: every request counts, none is replayed to a late planner.
 REQUEST_QOS = QoSProfile(depth=1000, history=QoSHistoryPolicy.KEEP_LAST,
                          reliability=QoSReliabilityPolicy.RELIABLE,
