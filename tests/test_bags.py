@@ -186,6 +186,7 @@ def test_killed_recorder_leaves_a_recoverable_file(tmp_path):
     subprocess.run([sys.executable, '-c', code], env=env, check=True, timeout=60)
     recorder.send_signal(signal.SIGKILL)
     recorder.wait(10)
+    clean_shared_memory()  # a killed Fast DDS participant leaves its segments behind
     with pytest.raises(BagError, match='killed.mcap: .*recover'):
         list(read_bag(out))
     saved = recover(out, tmp_path / 'recovered.mcap')
@@ -197,6 +198,11 @@ def test_killed_recorder_leaves_a_recoverable_file(tmp_path):
 
     with AnyReader([tmp_path / 'recovered.mcap']) as r:
         assert sum(1 for _ in r.messages()) == saved
+
+
+def clean_shared_memory():
+    fastdds = Path(sys.executable).parent / 'fastdds'
+    subprocess.run([str(fastdds), 'shm', 'clean'], capture_output=True, timeout=60)
 
 
 def test_recorder_keeps_a_burst(tmp_path):

@@ -116,3 +116,13 @@ def test_bad_override_exits_2_with_one_line(workspace):
     assert proc.stderr.strip().splitlines() == [
         'error: invalid parameter: Invalid parameter value (-1.0) for parameter. Reason: '
         'Parameter c out of range Min: 0.01, Max: 10.0, value: -1.0: c']
+
+
+def test_unknown_parameter_is_refused_with_a_hint(workspace):
+    _, env = workspace
+    exe = ros2_run_path(env, 'interval_planner', 'pipeline')
+    proc = subprocess.run([exe, '--ros-args', '-p', 'fanot:=5'], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "unknown parameter 'fanot' (did you mean 'fanout'?)" in proc.stderr
+    assert 'Traceback' not in proc.stderr

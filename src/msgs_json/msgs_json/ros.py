@@ -5,6 +5,7 @@ Only node modules import this file; the algorithm packages never do.
 
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 from importlib import resources
@@ -22,7 +23,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
 __all__ = ['LATCHED_QOS', 'LATCHED_SUB_QOS', 'REQUEST_QOS', 'RESULT_QOS', 'Diagnostics',
-           'choices_guard', 'declare', 'local_ros_env', 'run_nodes']
+           'choices_guard', 'declare', 'local_ros_env', 'refuse_unknown_overrides',
+           'run_nodes']
 
 #: Grids (/wind/ensemble, /wind/intervals) and the paths: the last one reaches late joiners.
 LATCHED_QOS = QoSProfile(depth=1, history=QoSHistoryPolicy.KEEP_LAST,
@@ -69,6 +71,26 @@ def declare(node, name: str, default, description: str, *, range_=None, step=Non
         raise ParameterException(f"parameter '{name}' is {value!r}, expected one of "
                                  f"{', '.join(choices)}", [name])
     return value
+
+
+def refuse_unknown_overrides(nodes):
+    """Raise ParameterException for an override that no node of the process declared.
+
+    rclpy ignores such overrides silently; a misspelt ``-p fanot:=10`` would then run with
+    the default. The check is per process, not per node: in the one-process pipeline a
+    ``-p fanout:=10`` meant for the planner reaches every node.
+    """
+    declared = set().union(*(set(n._parameters) for n in nodes))
+    overrides = set().union(*(set(n._parameter_overrides) for n in nodes))
+    unknown = sorted(overrides - declared)
+    if unknown:
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, declared, n=1)
+            hints.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ''))
+        raise ParameterException(
+            f"unknown parameter {', '.join(hints)}; known: {', '.join(sorted(declared))}",
+            unknown)
 
 
 def choices_guard(choices: dict):
@@ -148,6 +170,7 @@ def run_nodes(factories, args=None) -> int:
         for factory in factories:
             nodes.append(factory())
             executor.add_node(nodes[-1])
+        refuse_unknown_overrides(nodes)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -15,7 +15,13 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from msgs_json import MessageError, encode
-from msgs_json.ros import LATCHED_QOS, Diagnostics, choices_guard, declare, run_nodes
+from msgs_json.ros import (
+    LATCHED_QOS,
+    Diagnostics,
+    choices_guard,
+    declare,
+    run_nodes,
+)
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
 from wind_ingest.load import load_forecast
