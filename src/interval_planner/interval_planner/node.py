@@ -110,6 +110,7 @@ class IntervalPlannerNode(Node):
         self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_SUB_QOS)
         self.create_subscription(String, '/plan/request', self.on_request, REQUEST_QOS)
         warm_up()  # load the numba kernels before the first intervals arrive
+        self.context.on_shutdown(self._stop.set)  # SIGINT: finish the current job, no more
         self._worker.start()
         self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/intervals')
 
@@ -165,11 +166,13 @@ class IntervalPlannerNode(Node):
                         'arrived in time: planning without members')
                     self._plan_standing()
                 continue
-            if kind == 'stop':
+            if kind == 'stop' or self._stop.is_set():
                 break
             try:
                 getattr(self, f'_handle_{kind}')(item)
             except Exception as exc:  # noqa: BLE001 - the worker must survive any input
+                if self._stop.is_set() or not self.context.ok():
+                    break  # shutting down: the result could not be published anyway
                 self.diagnostics.report(Diagnostics.ERROR, f'internal error on {kind}: {exc!r}')
 
     def _handle_intervals(self, intervals):

@@ -83,6 +83,8 @@ def decode(text: str | bytes, expected: str | None = None,
         raise MessageError(f'not valid JSON: {exc}') from None
     except RecursionError:
         raise MessageError('not valid JSON: nested too deeply') from None
+    except UnicodeDecodeError as exc:
+        raise MessageError(f'not valid UTF-8 text: {exc}') from None
     if not isinstance(doc, dict):
         raise MessageError(f'document is a JSON {type(doc).__name__}, expected an object')
     name = doc.get('schema')
@@ -119,7 +121,9 @@ def _validate(name, doc):
     error = next(iter(_validator(name).iter_errors(doc)), None)
     if error is not None:
         where = '/'.join(str(p) for p in error.instance_path) or '(document)'
-        message = error.message if len(error.message) < 300 else error.message[:300] + '...'
+        message = error.message  # it quotes the value: shorten a long one, keep the reason
+        if len(message) > 300:
+            message = f'{message[:60]} ... {message[-200:]}'
         raise MessageError(f'{name}: at {where}: {message}')
 
 
