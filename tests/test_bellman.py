@@ -25,7 +25,8 @@ def table_for(planner, route, north, east):
     winds = planner.sweep_winds(route, [deterministic(north, east)])[0]
     g = planner.geometry
     table = np.empty((winds.shape[0] - 1, *g.dist_m.shape), dtype=np.float32)
-    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, winds, planner.config.tas_mps, table)
+    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, winds, planner.config.tas_mps,
+                             _kernels.PAPER, True, table)
     return winds, table
 
 
@@ -125,8 +126,8 @@ def test_bellman_equals_dijkstra(seed):
     fused_cost = np.empty_like(cost)
     fused_pred = np.empty_like(pred)
     g = planner.geometry
-    _kernels.sweep(g.dist_m, g.cos_b, g.sin_b, winds, planner.config.tas_mps, route.origin_row,
-                   fused_cost, fused_pred)
+    _kernels.sweep(g.dist_m, g.cos_b, g.sin_b, winds, planner.config.tas_mps, _kernels.PAPER,
+                   True, route.origin_row, fused_cost, fused_pred)
     np.testing.assert_array_equal(fused_cost, cost)
     np.testing.assert_array_equal(fused_pred, pred)
 

@@ -10,6 +10,10 @@ Layout conventions (see ``links.LinkGeometry`` and ``planner.Planner``):
   link bearing has cos >= 0, 1 where cos < 0; channels 2 and 3 the east wind where sin >= 0
   and sin < 0. A deterministic wind has channel 0 == 1 and 2 == 3; a tailwind bound picks the
   interval ends that maximise or minimise the tailwind (interval arithmetic of eq. 8).
+- Ground-speed models: ``PAPER`` is eq. (6), ``TAS + tailwind``; ``TRIANGLE`` is the wind
+  triangle, ``tailwind + sqrt(TAS^2 - crosswind^2)``, unflyable where the crosswind reaches
+  TAS. ``fast`` says which bound a sweep computes: the fast one takes the smallest |crosswind|
+  the intervals allow, the slow one the largest (the tailwind bound is in the channels).
 """
 
 import numpy as np
@@ -17,10 +21,13 @@ from numba import njit, prange
 
 #: Predecessor of a node that has none (the origin, or a node not reached).
 NO_PRED = -1
+#: Ground-speed models.
+PAPER, TRIANGLE = 0, 1
 
 
 @njit(cache=True, nogil=True)
-def link_times_column(dist_m, cos_b, sin_b, w_o, w_d, tas_mps, out):  # pragma: no cover
+def link_times_column(dist_m, cos_b, sin_b, w_o, w_d, tas_mps, model, fast,
+                      out):  # pragma: no cover
     """Times [s] of every link from one column to the next (eqs. 5-6), in float32.
 
     dist_m, cos_b, sin_b : ndarray [shape=(2K+1, n_rows), float32], in: link length [m], cos
@@ -28,6 +35,8 @@ def link_times_column(dist_m, cos_b, sin_b, w_o, w_d, tas_mps, out):  # pragma: 
     w_o, w_d : ndarray [shape=(4, n_rows), float32], in: winds of the origin and destination
         column.
     tas_mps : float, true airspeed [m/s].
+    model : int, PAPER or TRIANGLE.
+    fast : bool, TRIANGLE only: the fast bound (smallest |crosswind|) or the slow one.
     out : ndarray [shape=(2K+1, n_rows), float32], out: link time [s]; inf where the ground
         speed is <= 0 (unflyable). Slots whose origin row is off the grid are left untouched.
 
@@ -39,6 +48,7 @@ def link_times_column(dist_m, cos_b, sin_b, w_o, w_d, tas_mps, out):  # pragma: 
     tas = np.float32(tas_mps)
     zero, half, one = np.float32(0.0), np.float32(0.5), np.float32(1.0)
     inf = np.float32(np.inf)
+    fast_mask = np.float32(1.0 if fast else 0.0)
     for o in range(n_off):
         # Slices that start at 0 let LLVM drop negative-index handling and vectorise.
         off = o - fanout
@@ -55,8 +65,26 @@ def link_times_column(dist_m, cos_b, sin_b, w_o, w_d, tas_mps, out):  # pragma: 
             mc, ms = np.float32(c >= zero), np.float32(s >= zero)
             wn = mc * (no_pos[q] + nd_pos[q]) + (one - mc) * (no_neg[q] + nd_neg[q])
             we = ms * (eo_pos[q] + ed_pos[q]) + (one - ms) * (eo_neg[q] + ed_neg[q])
-            ground_mps = tas + half * (c * wn + s * we)
-            t[q] = dist[q] / ground_mps if ground_mps > zero else inf
+            tail = half * (c * wn + s * we)
+            if model == PAPER:
+                ground_mps = tas + tail
+                t[q] = dist[q] / ground_mps if ground_mps > zero else inf
+                continue
+            # Crosswind E cos - N sin: its two interval ends, whatever the channel order.
+            e_a = mc * (eo_pos[q] + ed_pos[q]) + (one - mc) * (eo_neg[q] + ed_neg[q])
+            e_b = mc * (eo_neg[q] + ed_neg[q]) + (one - mc) * (eo_pos[q] + ed_pos[q])
+            n_a = ms * (no_neg[q] + nd_neg[q]) + (one - ms) * (no_pos[q] + nd_pos[q])
+            n_b = ms * (no_pos[q] + nd_pos[q]) + (one - ms) * (no_neg[q] + nd_neg[q])
+            cw_a = half * (c * e_a - s * n_a)
+            cw_b = half * (c * e_b - s * n_b)
+            lo, hi = min(cw_a, cw_b), max(cw_a, cw_b)
+            straddles = np.float32(lo <= zero and hi >= zero)
+            cw_small = (one - straddles) * min(abs(lo), abs(hi))
+            cw_large = max(abs(lo), abs(hi))
+            cross = fast_mask * cw_small + (one - fast_mask) * cw_large
+            rad = tas * tas - cross * cross
+            ground_mps = tail + np.sqrt(max(rad, zero))
+            t[q] = dist[q] / ground_mps if (rad > zero and ground_mps > zero) else inf
 
 
 @njit(cache=True, nogil=True)
@@ -85,7 +113,8 @@ def relax_column(cost_prev, times, cost_next, pred_next):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def sweep(dist_m, cos_b, sin_b, wind, tas_mps, origin_row, cost, pred):  # pragma: no cover
+def sweep(dist_m, cos_b, sin_b, wind, tas_mps, model, fast, origin_row, cost,
+          pred):  # pragma: no cover
     """Layered Bellman sweep with link times computed column by column (steps 1-2).
 
     wind : ndarray [shape=(n_cols, 4, n_rows)], in: winds in sweep order.
@@ -97,26 +126,32 @@ def sweep(dist_m, cos_b, sin_b, wind, tas_mps, origin_row, cost, pred):  # pragm
     cost[0, origin_row] = 0.0
     pred[0, :] = NO_PRED
     for k in range(wind.shape[0] - 1):
-        link_times_column(dist_m, cos_b, sin_b, wind[k], wind[k + 1], tas_mps, times)
+        link_times_column(dist_m, cos_b, sin_b, wind[k], wind[k + 1], tas_mps, model, fast,
+                          times)
         relax_column(cost[k], times, cost[k + 1], pred[k + 1])
 
 
 @njit(cache=True, parallel=True)
-def sweep_batch(dist_m, cos_b, sin_b, winds, tas_mps, origin_row, cost, pred):  # pragma: no cover
-    """:func:`sweep` for a batch of winds ``[B, n_cols, 4, n_rows]``, in parallel over B."""
+def sweep_batch(dist_m, cos_b, sin_b, winds, tas_mps, model, fast, origin_row, cost,
+                pred):  # pragma: no cover
+    """:func:`sweep` for a batch of winds ``[B, n_cols, 4, n_rows]`` with ``fast[B]``, in
+    parallel over B."""
     for b in prange(winds.shape[0]):
-        sweep(dist_m, cos_b, sin_b, winds[b], tas_mps, origin_row, cost[b], pred[b])
+        sweep(dist_m, cos_b, sin_b, winds[b], tas_mps, model, fast[b], origin_row, cost[b],
+              pred[b])
 
 
 @njit(cache=True, parallel=True)
-def link_time_table(dist_m, cos_b, sin_b, wind, tas_mps, out):  # pragma: no cover
+def link_time_table(dist_m, cos_b, sin_b, wind, tas_mps, model, fast,
+                    out):  # pragma: no cover
     """All link times of a grid: ``out[k]`` is :func:`link_times_column` of columns k, k+1.
 
     out : ndarray [shape=(n_cols - 1, 2K+1, n_rows)], out; slots off the grid are set to inf.
     """
     out[:] = np.inf
     for k in prange(wind.shape[0] - 1):
-        link_times_column(dist_m, cos_b, sin_b, wind[k], wind[k + 1], tas_mps, out[k])
+        link_times_column(dist_m, cos_b, sin_b, wind[k], wind[k + 1], tas_mps, model, fast,
+                          out[k])
 
 
 @njit(cache=True, nogil=True)

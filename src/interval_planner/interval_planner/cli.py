@@ -17,7 +17,13 @@ import time
 
 from grey_quant import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
 from interval_planner.errors import PlannerError
-from interval_planner.planner import MPS_PER_KT, PlannerConfig, TrajectoryInterval, plan
+from interval_planner.planner import (
+    GROUND_SPEED_MODELS,
+    MPS_PER_KT,
+    PlannerConfig,
+    TrajectoryInterval,
+    plan,
+)
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import MessageError, decode, encode
 from wind_ingest import Area, IngestError, SyntheticJet, load_forecast, synthetic_ensemble
@@ -140,6 +146,9 @@ def _plan_options(p):
                    help='interval method (default %(default)s)')
     p.add_argument('--c', type=float, default=GREY_C_DEFAULT,
                    help='grey coefficient c (default %(default)s)')
+    p.add_argument('--ground-speed', choices=tuple(GROUND_SPEED_MODELS), default='paper',
+                   help="ground-speed model: 'paper' (TAS + tailwind) or 'triangle' (wind "
+                        'triangle, with crosswind) (default %(default)s)')
     p.add_argument('--members', action='store_true',
                    help='also plan every member (the probability-method baseline)')
 
@@ -150,7 +159,7 @@ def summary(result: TrajectoryInterval) -> str:
     lines = [
         f"route {s['origin_deg']} -> {s['destination_deg']} ({s['direction']}), "
         f"TAS {s['tas_kt']:.0f} kt, grid {s['grid_shape'][0]} x {s['grid_shape'][1]}, "
-        f"K={s['fanout']}, {s['quantifier']} intervals"
+        f"K={s['fanout']}, {s['ground_speed']} ground speed, {s['quantifier']} intervals"
         + (f" (c={s['grey_c']:g})" if s['grey_c'] is not None else ''),
         f'trajectory interval: T_lo = {result.lower.time_s:.0f} s, '
         f'T_hi = {result.upper.time_s:.0f} s',
@@ -168,7 +177,8 @@ def summary(result: TrajectoryInterval) -> str:
 
 def _run_plan(args, ensemble, members: bool, progress: Progress):
     config = PlannerConfig(tas_mps=args.tas_kt * MPS_PER_KT, fanout=args.fanout,
-                           dlat_deg=args.dlat, dlon_deg=args.dlon)
+                           dlat_deg=args.dlat, dlon_deg=args.dlon,
+                           ground_speed=getattr(args, 'ground_speed', 'paper'))
     intervals = quantify(ensemble, args.quantifier, args.c)
     return plan(intervals, args.origin, args.destination, config,
                 ensemble=ensemble if members else None, progress=progress.members)

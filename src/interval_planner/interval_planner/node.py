@@ -34,7 +34,14 @@ from std_msgs.msg import String
 
 from grey_quant.wire import doc_to_intervals
 from interval_planner.errors import PlannerError
-from interval_planner.planner import MPS_PER_KT, Planner, PlannerConfig, plan, warm_up
+from interval_planner.planner import (
+    GROUND_SPEED_MODELS,
+    MPS_PER_KT,
+    Planner,
+    PlannerConfig,
+    plan,
+    warm_up,
+)
 from interval_planner.wire import (
     PlanRequest,
     error_doc,
@@ -49,6 +56,7 @@ from msgs_json.ros import (
     REQUEST_QOS,
     RESULT_QOS,
     Diagnostics,
+    choices_guard,
     declare,
     run_nodes,
 )
@@ -68,6 +76,8 @@ class IntervalPlannerNode(Node):
                 range_=(0.001, 5.0))
         declare(self, 'dlon_deg', PlannerConfig.dlon_deg, 'Planning grid column step [deg].',
                 range_=(0.01, 10.0))
+        declare(self, 'ground_speed', 'paper', 'Default ground-speed model.',
+                choices=tuple(GROUND_SPEED_MODELS))
         declare(self, 'default_origin_deg', [30.0, -90.0], 'Default request origin [lat, lon].')
         declare(self, 'default_destination_deg', [60.0, 10.0],
                 'Default request destination [lat, lon].')
@@ -85,6 +95,8 @@ class IntervalPlannerNode(Node):
                 range_=(1, 1_000_000))
         declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
                 'Largest input document accepted [bytes].', range_=(1024, 2**31 - 1))
+        self.add_on_set_parameters_callback(choices_guard({
+            'ground_speed': tuple(GROUND_SPEED_MODELS)}))
         self.diagnostics = Diagnostics(self)
         # State below belongs to the worker thread.
         self.intervals = None
@@ -251,7 +263,7 @@ class IntervalPlannerNode(Node):
         self._planners[key] = planner
         while len(self._planners) > _PLANNER_CACHE_SIZE:
             self._planners.popitem(last=False)
-        return planner.with_tas(config.tas_mps)
+        return planner.for_config(config)
 
     def plan_request(self, request: PlanRequest):
         iv = self.intervals
@@ -261,7 +273,9 @@ class IntervalPlannerNode(Node):
                        else self.get_parameter('tas_kt').value * MPS_PER_KT)
             config = PlannerConfig(tas_mps=tas_mps, fanout=self.get_parameter('fanout').value,
                                    dlat_deg=self.get_parameter('dlat_deg').value,
-                                   dlon_deg=self.get_parameter('dlon_deg').value)
+                                   dlon_deg=self.get_parameter('dlon_deg').value,
+                                   ground_speed=(request.ground_speed
+                                                 or self.get_parameter('ground_speed').value))
             planner = self._planner(config)
             ensemble = None
             if self._wants_members(request) and self.ensemble is not None \

@@ -27,10 +27,14 @@ from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.grid import LinkGeometry, PlanningGrid, ShepardWeights
 from wind_ingest import WindEnsemble
 
-__all__ = ['MPS_PER_KT', 'Path', 'Planner', 'PlannerConfig', 'Route', 'TrajectoryInterval',
-           'plan', 'warm_up']
+__all__ = ['GROUND_SPEED_MODELS', 'MPS_PER_KT', 'Path', 'Planner', 'PlannerConfig', 'Route',
+           'TrajectoryInterval', 'plan', 'warm_up']
 
 MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
+
+#: Ground-speed models: 'paper' is eq. (6), TAS + tailwind (crosswind ignored); 'triangle'
+#: is the wind triangle, tailwind + sqrt(TAS^2 - crosswind^2).
+GROUND_SPEED_MODELS = {'paper': _kernels.PAPER, 'triangle': _kernels.TRIANGLE}
 
 
 @dataclass(frozen=True)
@@ -48,8 +52,13 @@ class PlannerConfig:
     dlon_deg: float = 0.25
     #: Earth radius [m].
     earth_radius_m: float = EARTH_RADIUS_M
+    #: Ground-speed model: 'paper' (eq. 6, the default, as in the paper) or 'triangle'.
+    ground_speed: str = 'paper'
 
     def __post_init__(self):
+        if self.ground_speed not in GROUND_SPEED_MODELS:
+            raise ParameterError(f'ground_speed={self.ground_speed!r}, expected one of '
+                                 f'{", ".join(GROUND_SPEED_MODELS)}')
         if not (np.isfinite(self.tas_mps) and 0.0 < self.tas_mps <= 400.0):
             raise ParameterError(f'tas_mps={self.tas_mps}, expected 0 < TAS <= 400 m/s')
         if isinstance(self.fanout, bool) or not isinstance(self.fanout, (int, np.integer)) \
@@ -151,10 +160,19 @@ class Planner:
 
     def with_tas(self, tas_mps: float) -> Planner:
         """This planner at another true airspeed, sharing its tables (they do not depend on it)."""
-        if tas_mps == self.config.tas_mps:
+        return self.for_config(dataclasses.replace(self.config, tas_mps=tas_mps))
+
+    def for_config(self, config: PlannerConfig) -> Planner:
+        """This planner with another TAS or ground-speed model, sharing its tables; raises
+        ParameterError if ``config`` changes the grid (steps, fan-out, radius)."""
+        if config == self.config:
             return self
+        same_grid = dataclasses.replace(config, tas_mps=self.config.tas_mps,
+                                        ground_speed=self.config.ground_speed)
+        if same_grid != self.config:
+            raise ParameterError('planner was built for another grid configuration')
         other = copy.copy(self)
-        other.config = dataclasses.replace(self.config, tas_mps=tas_mps)
+        other.config = config
         return other
 
     def accepts(self, lat_deg: np.ndarray, lon_deg: np.ndarray) -> bool:
@@ -201,13 +219,19 @@ class Planner:
                 out[b, :, ch, :] = values if ch < 2 else sign * values
         return out
 
-    def solve(self, route: Route, winds: np.ndarray) -> list[Path]:
-        """Run one sweep per wind of ``winds`` (from :meth:`sweep_winds`) and backtrack."""
+    def solve(self, route: Route, winds: np.ndarray, fast=None) -> list[Path]:
+        """Run one sweep per wind of ``winds`` (from :meth:`sweep_winds`) and backtrack.
+
+        ``fast[b]`` (default all True) says whether item b is a fast (lower) bound; it picks
+        the crosswind end of the wind-triangle model (the tailwind end is in the winds).
+        """
         n_batch, n_cols, _, n_rows = winds.shape
+        fast = np.ones(n_batch, np.bool_) if fast is None else np.asarray(fast, np.bool_)
         cost = np.empty((n_batch, n_cols, n_rows))
         pred = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
         g = self.geometry
         _kernels.sweep_batch(g.dist_m, g.cos_b, g.sin_b, winds, self.config.tas_mps,
+                             GROUND_SPEED_MODELS[self.config.ground_speed], fast,
                              route.origin_row, cost, pred)
         return [self.backtrack(route, cost[b], pred[b]) for b in range(n_batch)]
 
@@ -278,8 +302,9 @@ def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = 
     """
     if planner is None:
         planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
-    elif planner.config != config or not planner.accepts(intervals.lat_deg, intervals.lon_deg):
-        raise ParameterError('planner was built for another wind grid or configuration')
+    elif not planner.accepts(intervals.lat_deg, intervals.lon_deg):
+        raise ParameterError('planner was built for another wind grid')
+    planner = planner.for_config(config)
     if ensemble is not None and not planner.accepts(ensemble.lat_deg, ensemble.lon_deg):
         raise ParameterError(
             f'ensemble grid {ensemble.shape[1:]} differs from the intervals grid '
@@ -293,7 +318,7 @@ def plan(intervals: WindIntervals, origin, destination, config: PlannerConfig = 
         (iv.north_mean_mps, iv.north_mean_mps, iv.east_mean_mps, iv.east_mean_mps, True),
         (zero, zero, zero, zero, True),
     ])
-    lower, upper, mean, no_wind = planner.solve(route, winds)
+    lower, upper, mean, no_wind = planner.solve(route, winds, fast=[True, False, True, True])
     members = (None if ensemble is None
                else tuple(planner.plan_members(route, ensemble, progress)))
     grid = planner.grid

@@ -22,13 +22,15 @@ class PlanRequest:
     members: bool | None = None
     #: Re-plan whenever new intervals arrive.
     standing: bool = True
+    #: Ground-speed model ('paper' or 'triangle'); None: the planner's default.
+    ground_speed: str | None = None
 
 
 def request_from_doc(doc: dict) -> PlanRequest:
     """The PlanRequest of a decoded PlanRequest document."""
     return PlanRequest(doc['request_id'], tuple(doc['origin_deg']),
                        tuple(doc['destination_deg']), doc.get('tas_mps'), doc.get('members'),
-                       doc.get('standing', True))
+                       doc.get('standing', True), doc.get('ground_speed'))
 
 
 def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
@@ -42,6 +44,8 @@ def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
         doc['tas_mps'] = float(request.tas_mps)
     if request.members is not None:
         doc['members'] = bool(request.members)
+    if request.ground_speed is not None:
+        doc['ground_speed'] = request.ground_speed
     return doc
 
 
