@@ -111,16 +111,17 @@ def main():
               (iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, False)]
     winds = planner.sweep_winds(route, bounds)
     table = np.empty((n_cols - 1, *g.dist_m.shape), dtype=np.float32)
-    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, winds[0], config.tas_mps,
+    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, g.offset, winds[0], config.tas_mps,
                              _kernels.PAPER, True, table)
     cost = np.empty((n_cols, n_rows))
     pred = np.empty((n_cols, n_rows), dtype=np.int32)
 
-    table_s, _ = median_s(lambda: _kernels.sweep_table(table, route.origin_row, cost, pred),
-                          repeat)
-    fused_s, _ = median_s(lambda: _kernels.sweep(g.dist_m, g.cos_b, g.sin_b, winds[0],
-                                                 config.tas_mps, _kernels.PAPER, True,
-                                                 route.origin_row, cost, pred),
+    span = np.empty_like(pred)
+    table_s, _ = median_s(lambda: _kernels.sweep_table(table, g.offset, route.origin_row, cost,
+                                                       pred), repeat)
+    fused_s, _ = median_s(lambda: _kernels.sweep(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset,
+                                                 winds[0], config.tas_mps, _kernels.PAPER,
+                                                 True, route.origin_row, cost, pred, span),
                           repeat)
     bellman_time = cost[-1, route.dest_row]
     print(f'one Bellman sweep, link times given:          {table_s * 1e3:7.2f} ms median '

@@ -14,6 +14,7 @@ from interval_planner import (
     great_circle_distance_m,
     initial_bearing_rad,
 )
+from interval_planner.planner import GROUND_SPEED_MODELS
 from tests.conftest import random_ensemble
 
 
@@ -25,7 +26,8 @@ def table_for(planner, route, north, east):
     winds = planner.sweep_winds(route, [deterministic(north, east)])[0]
     g = planner.geometry
     table = np.empty((winds.shape[0] - 1, *g.dist_m.shape), dtype=np.float32)
-    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, winds, planner.config.tas_mps,
+    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, g.offset, winds,
+                             planner.config.tas_mps,
                              _kernels.PAPER, True, table)
     return winds, table
 
@@ -107,7 +109,7 @@ def test_bellman_equals_dijkstra(seed):
     n_cols, n_rows = winds.shape[0], winds.shape[2]
     cost = np.empty((n_cols, n_rows))
     pred = np.empty((n_cols, n_rows), dtype=np.int32)
-    _kernels.sweep_table(table, route.origin_row, cost, pred)
+    _kernels.sweep_table(table, planner.geometry.offset, route.origin_row, cost, pred)
     dist, predecessors = dijkstra_on_table(table, n_rows, route.origin_row)
     dist = dist.reshape(n_cols, n_rows)
     np.testing.assert_allclose(cost, dist, rtol=1e-12)
@@ -124,12 +126,53 @@ def test_bellman_equals_dijkstra(seed):
         assert rows == path_dijkstra
     # The fused sweep (link times computed on the fly) gives the same bits.
     fused_cost = np.empty_like(cost)
-    fused_pred = np.empty_like(pred)
+    fused_pred, fused_span = np.empty_like(pred), np.empty_like(pred)
     g = planner.geometry
-    _kernels.sweep(g.dist_m, g.cos_b, g.sin_b, winds, planner.config.tas_mps, _kernels.PAPER,
-                   True, route.origin_row, fused_cost, fused_pred)
+    _kernels.sweep(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, winds, planner.config.tas_mps,
+                   _kernels.PAPER, True, route.origin_row, fused_cost, fused_pred, fused_span)
     np.testing.assert_array_equal(fused_cost, cost)
     np.testing.assert_array_equal(fused_pred, pred)
+
+
+@pytest.mark.parametrize(('seed', 'span', 'model'), [(0, 3, 'paper'), (1, 4, 'triangle'),
+                                                     (2, 2, 'paper')])
+def test_multi_column_stencil_equals_dijkstra(seed, span, model):
+    """Links that skip columns: the sweep equals Dijkstra on the same graph."""
+    rng = np.random.default_rng(seed)
+    ens = random_ensemble(rng, n_members=1, scale_mps=25.0)
+    config = PlannerConfig(tas_mps=60.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5,
+                           ground_speed=model, stencil_span=span, stencil_slope=2)
+    planner = Planner(np.arange(40.0, 45.0), np.arange(-10.0, -4.0), config)
+    route = planner.route((41.0, -10.0), (43.0, -5.0))
+    n, e = ens.north_mps[0], ens.east_mps[0]
+    path, = planner.solve(route, planner.sweep_winds(route, [(n, n, e, e, True)]))
+    winds = planner.sweep_winds(route, [(n, n, e, e, True)])[0]
+    g = planner.geometry
+    n_cols, n_rows = winds.shape[0], winds.shape[2]
+    src, dst, w = [], [], []
+    times = np.empty(n_rows, np.float32)
+    for k in range(1, n_cols):
+        for f in range(g.span.size):
+            s, off = int(g.span[f]), int(g.offset[f])
+            if s > k:
+                continue
+            times[:] = np.inf
+            _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], off, winds[k - s],
+                                  winds[k], config.tas_mps, GROUND_SPEED_MODELS[model], True,
+                                  times)
+            for j in range(n_rows):
+                i = j - off
+                if 0 <= i < n_rows and np.isfinite(times[j]):
+                    src.append((k - s) * n_rows + i)
+                    dst.append(k * n_rows + j)
+                    w.append(float(times[j]))
+    size = n_cols * n_rows
+    graph = scipy.sparse.csr_matrix((w, (src, dst)), shape=(size, size))
+    dist = dijkstra(graph, directed=True, indices=route.origin_row)
+    assert path.time_s == pytest.approx(dist[(n_cols - 1) * n_rows + route.dest_row],
+                                        rel=1e-12)
+    assert (np.diff(planner.grid.lon[route.cols]) > 0).all()
+    assert len(path.rows) < n_cols  # some links did skip columns
 
 
 def test_path_time_and_distance_are_consistent(rng):

@@ -10,11 +10,11 @@ from interval_planner import (
     Planner,
     PlannerConfig,
     UnreachableError,
+    _kernels,
     great_circle_distance_m,
     initial_bearing_rad,
     plan,
 )
-from interval_planner import _kernels
 from tests.conftest import random_ensemble
 from tests.test_interval import LAT, LON, random_intervals
 from wind_ingest import WindEnsemble
@@ -30,7 +30,7 @@ def test_triangle_link_times_match_the_formula(rng):
     winds = planner.sweep_winds(route, [(n, n, e, e, True)])[0]
     g = planner.geometry
     table = np.empty((winds.shape[0] - 1, *g.dist_m.shape), np.float32)
-    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, winds, config.tas_mps,
+    _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, g.offset, winds, config.tas_mps,
                              _kernels.TRIANGLE, True, table)
     fine_n, fine_e = planner.shepard.apply(n), planner.shepard.apply(e)
     grid, k = planner.grid, config.fanout

@@ -3,9 +3,9 @@
 Layout conventions (see ``links.LinkGeometry`` and ``planner.Planner``):
 
 - A column is one meridian of the planning grid, in sweep order; rows are latitudes.
-- Link slot ``o`` in ``0..2K`` is the row offset ``o - K``: the link from row ``j - (o - K)``
-  of column k to row ``j`` of column k + 1 is stored at ``[o, j]`` (indexed by destination
-  row, so the inner loops run over contiguous memory).
+- Links come in families: family f joins row ``j - offset[f]`` of column ``k - span[f]`` to
+  row ``j`` of column k. Its geometry is stored by destination row ``[f, j]``, so the inner
+  loops run over contiguous memory. The paper's stencil is span 1, offsets -K..K.
 - Winds of a column are ``w[4, n_rows]``: channel 0 is the north wind to use where the
   link bearing has cos >= 0, 1 where cos < 0; channels 2 and 3 the east wind where sin >= 0
   and sin < 0. A deterministic wind has channel 0 == 1 and 2 == 3; a tailwind bound picks the
@@ -26,145 +26,148 @@ PAPER, TRIANGLE = 0, 1
 
 
 @njit(cache=True, nogil=True)
-def link_times_column(dist_m, cos_b, sin_b, w_o, w_d, tas_mps, model, fast,
-                      out):  # pragma: no cover
-    """Times [s] of every link from one column to the next (eqs. 5-6), in float32.
+def family_times(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast,
+                 out):  # pragma: no cover
+    """Times [s] of the links of one family (row offset ``off``) between two columns.
 
-    dist_m, cos_b, sin_b : ndarray [shape=(2K+1, n_rows), float32], in: link length [m], cos
-        and sin of the link bearing at its origin.
+    dist, cos_b, sin_b : ndarray [shape=(n_rows,), float32], in: link length [m], cos and
+        sin of the bearing at the link's origin, by destination row.
     w_o, w_d : ndarray [shape=(4, n_rows), float32], in: winds of the origin and destination
         column.
-    tas_mps : float, true airspeed [m/s].
-    model : int, PAPER or TRIANGLE.
-    fast : bool, TRIANGLE only: the fast bound (smallest |crosswind|) or the slow one.
-    out : ndarray [shape=(2K+1, n_rows), float32], out: link time [s]; inf where the ground
-        speed is <= 0 (unflyable). Slots whose origin row is off the grid are left untouched.
+    model : int, PAPER or TRIANGLE; fast : bool, TRIANGLE only: the fast bound (smallest
+        |crosswind|) or the slow one.
+    out : ndarray [shape=(n_rows,), float32], out: time of the link into each destination
+        row [s]; inf where unflyable. Rows whose origin row is off the grid are untouched.
 
     Every operation is a correctly rounded, monotone float32 operation, so a wind that is
     larger everywhere never gives a longer time: interval bounds stay bounds after rounding.
     """
-    n_off, n_rows = dist_m.shape
-    fanout = (n_off - 1) // 2
+    n_rows = dist.size
     tas = np.float32(tas_mps)
     zero, half, one = np.float32(0.0), np.float32(0.5), np.float32(1.0)
     inf = np.float32(np.inf)
     fast_mask = np.float32(1.0 if fast else 0.0)
-    for o in range(n_off):
-        # Slices that start at 0 let LLVM drop negative-index handling and vectorise.
-        off = o - fanout
-        j0, j1 = max(0, off), min(n_rows, n_rows + off)
-        i0, i1 = j0 - off, j1 - off
-        dist, cos, sin, t = dist_m[o, j0:j1], cos_b[o, j0:j1], sin_b[o, j0:j1], out[o, j0:j1]
-        no_pos, no_neg = w_o[0, i0:i1], w_o[1, i0:i1]
-        eo_pos, eo_neg = w_o[2, i0:i1], w_o[3, i0:i1]
-        nd_pos, nd_neg = w_d[0, j0:j1], w_d[1, j0:j1]
-        ed_pos, ed_neg = w_d[2, j0:j1], w_d[3, j0:j1]
-        for q in range(j1 - j0):
-            c, s = cos[q], sin[q]
-            # Select by multiplying with exact 0/1 masks: branch-free, so it vectorises.
-            mc, ms = np.float32(c >= zero), np.float32(s >= zero)
-            wn = mc * (no_pos[q] + nd_pos[q]) + (one - mc) * (no_neg[q] + nd_neg[q])
-            we = ms * (eo_pos[q] + ed_pos[q]) + (one - ms) * (eo_neg[q] + ed_neg[q])
-            tail = half * (c * wn + s * we)
-            if model == PAPER:
-                ground_mps = tas + tail
-                t[q] = dist[q] / ground_mps if ground_mps > zero else inf
-                continue
-            # Crosswind E cos - N sin: its two interval ends, whatever the channel order.
-            e_a = mc * (eo_pos[q] + ed_pos[q]) + (one - mc) * (eo_neg[q] + ed_neg[q])
-            e_b = mc * (eo_neg[q] + ed_neg[q]) + (one - mc) * (eo_pos[q] + ed_pos[q])
-            n_a = ms * (no_neg[q] + nd_neg[q]) + (one - ms) * (no_pos[q] + nd_pos[q])
-            n_b = ms * (no_pos[q] + nd_pos[q]) + (one - ms) * (no_neg[q] + nd_neg[q])
-            cw_a = half * (c * e_a - s * n_a)
-            cw_b = half * (c * e_b - s * n_b)
-            lo, hi = min(cw_a, cw_b), max(cw_a, cw_b)
-            straddles = np.float32(lo <= zero and hi >= zero)
-            cw_small = (one - straddles) * min(abs(lo), abs(hi))
-            cw_large = max(abs(lo), abs(hi))
-            cross = fast_mask * cw_small + (one - fast_mask) * cw_large
-            rad = tas * tas - cross * cross
-            ground_mps = tail + np.sqrt(max(rad, zero))
-            t[q] = dist[q] / ground_mps if (rad > zero and ground_mps > zero) else inf
+    # Slices that start at 0 let LLVM drop negative-index handling and vectorise.
+    j0, j1 = max(0, off), min(n_rows, n_rows + off)
+    i0, i1 = j0 - off, j1 - off
+    d, cs, sn, t = dist[j0:j1], cos_b[j0:j1], sin_b[j0:j1], out[j0:j1]
+    no_pos, no_neg = w_o[0, i0:i1], w_o[1, i0:i1]
+    eo_pos, eo_neg = w_o[2, i0:i1], w_o[3, i0:i1]
+    nd_pos, nd_neg = w_d[0, j0:j1], w_d[1, j0:j1]
+    ed_pos, ed_neg = w_d[2, j0:j1], w_d[3, j0:j1]
+    for q in range(j1 - j0):
+        c, s = cs[q], sn[q]
+        # Select by multiplying with exact 0/1 masks: branch-free, so it vectorises.
+        mc, ms = np.float32(c >= zero), np.float32(s >= zero)
+        wn = mc * (no_pos[q] + nd_pos[q]) + (one - mc) * (no_neg[q] + nd_neg[q])
+        we = ms * (eo_pos[q] + ed_pos[q]) + (one - ms) * (eo_neg[q] + ed_neg[q])
+        tail = half * (c * wn + s * we)
+        if model == PAPER:
+            ground_mps = tas + tail
+            t[q] = d[q] / ground_mps if ground_mps > zero else inf
+            continue
+        # Crosswind E cos - N sin: its two interval ends, whatever the channel order.
+        e_a = mc * (eo_pos[q] + ed_pos[q]) + (one - mc) * (eo_neg[q] + ed_neg[q])
+        e_b = mc * (eo_neg[q] + ed_neg[q]) + (one - mc) * (eo_pos[q] + ed_pos[q])
+        n_a = ms * (no_neg[q] + nd_neg[q]) + (one - ms) * (no_pos[q] + nd_pos[q])
+        n_b = ms * (no_pos[q] + nd_pos[q]) + (one - ms) * (no_neg[q] + nd_neg[q])
+        cw_a = half * (c * e_a - s * n_a)
+        cw_b = half * (c * e_b - s * n_b)
+        lo, hi = min(cw_a, cw_b), max(cw_a, cw_b)
+        straddles = np.float32(lo <= zero and hi >= zero)
+        cw_small = (one - straddles) * min(abs(lo), abs(hi))
+        cw_large = max(abs(lo), abs(hi))
+        cross = fast_mask * cw_small + (one - fast_mask) * cw_large
+        rad = tas * tas - cross * cross
+        ground_mps = tail + np.sqrt(max(rad, zero))
+        t[q] = d[q] / ground_mps if (rad > zero and ground_mps > zero) else inf
 
 
 @njit(cache=True, nogil=True)
-def relax_column(cost_prev, times, cost_next, pred_next):  # pragma: no cover
-    """One Bellman step (step 2): best arrival time at each row of the next column.
+def relax_family(cost_src, times, off, span, cost_dst, pred_row, pred_span):  # pragma: no cover
+    """One Bellman relaxation (step 2) of the links of one family into a column.
 
-    cost_prev : ndarray [shape=(n_rows,)], in: arrival times at column k [s].
-    times : ndarray [shape=(2K+1, n_rows)], in: link times from column k [s].
-    cost_next : ndarray [shape=(n_rows,)], out: arrival times at column k + 1 [s].
-    pred_next : ndarray [shape=(n_rows,)], out: row of column k each came from, or NO_PRED.
+    cost_src : ndarray [shape=(n_rows,)], in: arrival times at the family's origin column.
+    times : ndarray [shape=(n_rows,)], in: link times by destination row (family_times).
+    cost_dst, pred_row, pred_span : ndarray [shape=(n_rows,)], in/out: best arrival time at
+        the destination column, the row and the column span it came from.
     """
-    n_off, n_rows = times.shape
-    fanout = (n_off - 1) // 2
-    cost_next[:] = np.inf
-    pred_next[:] = NO_PRED
-    for o in range(n_off):
-        off = o - fanout
-        j0, j1 = max(0, off), min(n_rows, n_rows + off)
-        src, t = cost_prev[j0 - off:j1 - off], times[o, j0:j1]
-        best, pred = cost_next[j0:j1], pred_next[j0:j1]
-        for q in range(j1 - j0):
-            cand = src[q] + t[q]
-            if cand < best[q]:
-                best[q] = cand
-                pred[q] = j0 - off + q
+    n_rows = times.size
+    j0, j1 = max(0, off), min(n_rows, n_rows + off)
+    src, t = cost_src[j0 - off:j1 - off], times[j0:j1]
+    best, row, came = cost_dst[j0:j1], pred_row[j0:j1], pred_span[j0:j1]
+    for q in range(j1 - j0):
+        cand = src[q] + t[q]
+        if cand < best[q]:
+            best[q] = cand
+            row[q] = j0 - off + q
+            came[q] = span
 
 
 @njit(cache=True, nogil=True)
-def sweep(dist_m, cos_b, sin_b, wind, tas_mps, model, fast, origin_row, cost,
-          pred):  # pragma: no cover
-    """Layered Bellman sweep with link times computed column by column (steps 1-2).
+def sweep(dist_m, cos_b, sin_b, span, offset, wind, tas_mps, model, fast, origin_row, cost,
+          pred_row, pred_span):  # pragma: no cover
+    """Layered Bellman sweep over a link stencil (steps 1-2), link times computed as it goes.
 
-    wind : ndarray [shape=(n_cols, 4, n_rows)], in: winds in sweep order.
+    dist_m, cos_b, sin_b : ndarray [shape=(F, n_rows), float32], in: geometry of each link
+        family f (span ``span[f]`` columns, row offset ``offset[f]``) by destination row.
+    wind : ndarray [shape=(n_cols, 4, n_rows), float32], in: winds in sweep order.
     cost : ndarray [shape=(n_cols, n_rows)], out: earliest arrival time at each node [s].
-    pred : ndarray [shape=(n_cols, n_rows)], out: predecessor row in the previous column.
+    pred_row, pred_span : ndarray [shape=(n_cols, n_rows)], out: where each node was reached
+        from: row, and columns back (NO_PRED where not reached).
+    Families are processed in order, so ties go to the first family listed.
     """
-    times = np.empty(dist_m.shape, dtype=np.float32)
-    cost[0, :] = np.inf
+    times = np.empty(dist_m.shape[1], dtype=np.float32)
+    cost[:, :] = np.inf
+    pred_row[:, :] = NO_PRED
+    pred_span[:, :] = NO_PRED
     cost[0, origin_row] = 0.0
-    pred[0, :] = NO_PRED
-    for k in range(wind.shape[0] - 1):
-        link_times_column(dist_m, cos_b, sin_b, wind[k], wind[k + 1], tas_mps, model, fast,
-                          times)
-        relax_column(cost[k], times, cost[k + 1], pred[k + 1])
+    for k in range(1, wind.shape[0]):
+        for f in range(span.size):
+            s = span[f]
+            if s > k:
+                continue
+            family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[k - s], wind[k],
+                         tas_mps, model, fast, times)
+            relax_family(cost[k - s], times, offset[f], s, cost[k], pred_row[k], pred_span[k])
 
 
 @njit(cache=True, parallel=True)
-def sweep_batch(dist_m, cos_b, sin_b, winds, tas_mps, model, fast, origin_row, cost,
-                pred):  # pragma: no cover
+def sweep_batch(dist_m, cos_b, sin_b, span, offset, winds, tas_mps, model, fast, origin_row,
+                cost, pred_row, pred_span):  # pragma: no cover
     """:func:`sweep` for a batch of winds ``[B, n_cols, 4, n_rows]`` with ``fast[B]``, in
     parallel over B."""
     for b in prange(winds.shape[0]):
-        sweep(dist_m, cos_b, sin_b, winds[b], tas_mps, model, fast[b], origin_row, cost[b],
-              pred[b])
+        sweep(dist_m, cos_b, sin_b, span, offset, winds[b], tas_mps, model, fast[b],
+              origin_row, cost[b], pred_row[b], pred_span[b])
 
 
 @njit(cache=True, parallel=True)
-def link_time_table(dist_m, cos_b, sin_b, wind, tas_mps, model, fast,
+def link_time_table(dist_m, cos_b, sin_b, offset, wind, tas_mps, model, fast,
                     out):  # pragma: no cover
-    """All link times of a grid: ``out[k]`` is :func:`link_times_column` of columns k, k+1.
+    """All link times of a one-column stencil: ``out[k, f]`` from column k to k + 1.
 
-    out : ndarray [shape=(n_cols - 1, 2K+1, n_rows)], out; slots off the grid are set to inf.
+    out : ndarray [shape=(n_cols - 1, F, n_rows)], out; slots off the grid are set to inf.
     """
     out[:] = np.inf
     for k in prange(wind.shape[0] - 1):
-        link_times_column(dist_m, cos_b, sin_b, wind[k], wind[k + 1], tas_mps, model, fast,
-                          out[k])
+        for f in range(offset.size):
+            family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[k], wind[k + 1],
+                         tas_mps, model, fast, out[k, f])
 
 
 @njit(cache=True, nogil=True)
-def sweep_table(times, origin_row, cost, pred):  # pragma: no cover
-    """Layered Bellman sweep over precomputed link times ``[n_cols - 1, 2K+1, n_rows]``.
-
-    Equal, to the last bit, to :func:`sweep` with the table from :func:`link_time_table`.
-    """
-    cost[0, :] = np.inf
+def sweep_table(times, offset, origin_row, cost, pred_row):  # pragma: no cover
+    """Layered Bellman sweep over precomputed link times ``[n_cols - 1, F, n_rows]`` of a
+    one-column stencil. Equal, to the last bit, to :func:`sweep` on the same stencil."""
+    pred_span = np.empty(times.shape[2], dtype=pred_row.dtype)
+    cost[:, :] = np.inf
+    pred_row[:, :] = NO_PRED
     cost[0, origin_row] = 0.0
-    pred[0, :] = NO_PRED
     for k in range(times.shape[0]):
-        relax_column(cost[k], times[k], cost[k + 1], pred[k + 1])
+        for f in range(offset.size):
+            relax_family(cost[k], times[k, f], offset[f], 1, cost[k + 1], pred_row[k + 1],
+                         pred_span)
 
 
 @njit(cache=True, parallel=True)

@@ -149,6 +149,12 @@ def _plan_options(p):
     p.add_argument('--ground-speed', choices=tuple(GROUND_SPEED_MODELS), default='paper',
                    help="ground-speed model: 'paper' (TAS + tailwind) or 'triangle' (wind "
                         'triangle, with crosswind) (default %(default)s)')
+    p.add_argument('--stencil-span', type=int, default=PlannerConfig.stencil_span,
+                   help='longest link in columns: 1 is the paper stencil; 4 (with slope 4) '
+                        'brings the no-wind path within 0.03%% of the great circle '
+                        '(default %(default)s)')
+    p.add_argument('--stencil-slope', type=int, default=PlannerConfig.stencil_slope,
+                   help='steepest multi-column link [rows per column] (default %(default)s)')
     p.add_argument('--members', action='store_true',
                    help='also plan every member (the probability-method baseline)')
 
@@ -178,7 +184,9 @@ def summary(result: TrajectoryInterval) -> str:
 def _run_plan(args, ensemble, members: bool, progress: Progress):
     config = PlannerConfig(tas_mps=args.tas_kt * MPS_PER_KT, fanout=args.fanout,
                            dlat_deg=args.dlat, dlon_deg=args.dlon,
-                           ground_speed=getattr(args, 'ground_speed', 'paper'))
+                           ground_speed=getattr(args, 'ground_speed', 'paper'),
+                           stencil_span=getattr(args, 'stencil_span', 1),
+                           stencil_slope=getattr(args, 'stencil_slope', 4))
     intervals = quantify(ensemble, args.quantifier, args.c)
     return plan(intervals, args.origin, args.destination, config,
                 ensemble=ensemble if members else None, progress=progress.members)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -81,37 +82,56 @@ class PlanningGrid:
 
 
 class LinkGeometry:
-    """Length and bearing of every link, once per grid (they depend on row and offset only).
+    """Length and bearing of every link family, once per grid (they depend on the
+    destination row, the column span and the row offset only).
 
-    Attributes ``dist_m``, ``cos_b``, ``sin_b`` have shape ``(2K+1, n_rows)``: slot ``o``, row
-    ``j`` is the link from row ``j - (o - K)`` of a column to row ``j`` of the column one step
-    east. Slots whose origin row is off the grid hold 0 and are never read.
+    The paper's stencil (``span=1``) links a node to the rows within +-K of it in the next
+    column. A richer stencil (``span`` = S > 1) adds links that skip columns: for each span
+    s = 2..S, the row offsets o with |o| <= ``slope`` * s and gcd(|o|, s) = 1 (the new
+    headings, not repeats of shorter links), which refines the headings near the grid's
+    main direction where the one-column stencil is coarsest.
+
+    Attributes ``dist_m``, ``cos_b``, ``sin_b`` have shape ``(F, n_rows)``: family f is the
+    link from row ``j - offset[f]`` of column ``k - span[f]`` to row ``j`` of column k.
+    Entries whose origin row is off the grid hold 0 and are never read.
     """
 
     def __init__(self, lat_deg: np.ndarray, dlon_deg: float, fanout: int,
-                 radius_m: float = EARTH_RADIUS_M):
+                 radius_m: float = EARTH_RADIUS_M, span: int = 1, slope: int = 4):
         n_rows = lat_deg.size
         if not 1 <= fanout < n_rows:
             raise ParameterError(f'fan-out K={fanout}, expected 1 <= K < n_rows={n_rows}')
+        if not 1 <= span <= 16:
+            raise ParameterError(f'stencil span={span}, expected 1 <= span <= 16 columns')
+        if slope < 1:
+            raise ParameterError(f'stencil slope={slope}, expected >= 1 row per column')
         self.fanout = fanout
-        offsets = np.arange(-fanout, fanout + 1)[:, None]
-        dest = np.broadcast_to(np.arange(n_rows)[None, :], (offsets.size, n_rows))
-        src = dest - offsets
+        families = [(1, o) for o in range(-fanout, fanout + 1)]
+        for s in range(2, span + 1):
+            families += [(s, o) for o in range(-slope * s, slope * s + 1)
+                         if math.gcd(abs(o), s) == 1 and abs(o) < n_rows]
+        self.span = np.array([f[0] for f in families], dtype=np.int64)
+        self.offset = np.array([f[1] for f in families], dtype=np.int64)
+        self.family = {f: i for i, f in enumerate(families)}
+        dest = np.broadcast_to(np.arange(n_rows)[None, :], (len(families), n_rows))
+        src = dest - self.offset[:, None]
         valid = (src >= 0) & (src < n_rows)
         lat_src = lat_deg[np.clip(src, 0, n_rows - 1)]
         lat_dst = lat_deg[dest]
-        dist = great_circle_distance_m(lat_src, 0.0, lat_dst, dlon_deg, radius_m)
-        bearing = initial_bearing_rad(lat_src, 0.0, lat_dst, dlon_deg)
+        dlon = (self.span * dlon_deg)[:, None]
+        dist = great_circle_distance_m(lat_src, 0.0, lat_dst, dlon, radius_m)
+        bearing = initial_bearing_rad(lat_src, 0.0, lat_dst, dlon)
         # float32: the link-time kernel works in float32 (half the memory traffic).
         self.dist_m = np.where(valid, dist, 0.0).astype(np.float32)
         self.cos_b = np.where(valid, np.cos(bearing), 0.0).astype(np.float32)
         self.sin_b = np.where(valid, np.sin(bearing), 0.0).astype(np.float32)
         self.valid = valid
-        for a in (self.dist_m, self.cos_b, self.sin_b, self.valid):
+        for a in (self.dist_m, self.cos_b, self.sin_b, self.valid, self.span, self.offset):
             a.setflags(write=False)
 
     @property
     def n_links_per_column(self) -> int:
+        """Links that end in one column (away from the grid's first columns)."""
         return int(self.valid.sum())
 
 

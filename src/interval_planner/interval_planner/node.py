@@ -78,6 +78,10 @@ class IntervalPlannerNode(Node):
                 range_=(0.01, 10.0))
         declare(self, 'ground_speed', 'paper', 'Default ground-speed model.',
                 choices=tuple(GROUND_SPEED_MODELS))
+        declare(self, 'stencil_span', PlannerConfig.stencil_span,
+                'Longest link in columns (1: the paper stencil).', range_=(1, 16))
+        declare(self, 'stencil_slope', PlannerConfig.stencil_slope,
+                'Steepest multi-column link [rows per column].', range_=(1, 100))
         declare(self, 'default_origin_deg', [30.0, -90.0], 'Default request origin [lat, lon].')
         declare(self, 'default_destination_deg', [60.0, 10.0],
                 'Default request destination [lat, lon].')
@@ -256,7 +260,7 @@ class IntervalPlannerNode(Node):
     def _planner(self, config: PlannerConfig) -> Planner:
         iv = self.intervals
         key = (iv.lat_deg.tobytes(), iv.lon_deg.tobytes(), config.fanout, config.dlat_deg,
-               config.dlon_deg)
+               config.dlon_deg, config.stencil_span, config.stencil_slope)
         planner = self._planners.pop(key, None)
         if planner is None:
             planner = Planner(iv.lat_deg, iv.lon_deg, config)
@@ -275,7 +279,9 @@ class IntervalPlannerNode(Node):
                                    dlat_deg=self.get_parameter('dlat_deg').value,
                                    dlon_deg=self.get_parameter('dlon_deg').value,
                                    ground_speed=(request.ground_speed
-                                                 or self.get_parameter('ground_speed').value))
+                                                 or self.get_parameter('ground_speed').value),
+                                   stencil_span=self.get_parameter('stencil_span').value,
+                                   stencil_slope=self.get_parameter('stencil_slope').value)
             planner = self._planner(config)
             ensemble = None
             if self._wants_members(request) and self.ensemble is not None \

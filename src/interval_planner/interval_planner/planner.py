@@ -54,6 +54,10 @@ class PlannerConfig:
     earth_radius_m: float = EARTH_RADIUS_M
     #: Ground-speed model: 'paper' (eq. 6, the default, as in the paper) or 'triangle'.
     ground_speed: str = 'paper'
+    #: Link stencil: the longest link in columns (1: the paper's, next column only) and, for
+    #: the links that skip columns, the steepest slope in rows per column (see LinkGeometry).
+    stencil_span: int = 1
+    stencil_slope: int = 4
 
     def __post_init__(self):
         if self.ground_speed not in GROUND_SPEED_MODELS:
@@ -68,6 +72,10 @@ class PlannerConfig:
             step = getattr(self, name)
             if not (np.isfinite(step) and 0.0 < step <= 10.0):
                 raise ParameterError(f'{name}={step}, expected 0 < step <= 10 deg')
+        for name in ('stencil_span', 'stencil_slope'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ParameterError(f'{name}={value!r}, expected an integer >= 1')
         if not (np.isfinite(self.earth_radius_m) and self.earth_radius_m > 0):
             raise ParameterError(f'earth_radius_m={self.earth_radius_m}, expected > 0')
 
@@ -100,10 +108,11 @@ class Path:
     time_s: float
     #: Length along the links [m].
     distance_m: float
-    #: Node latitudes and longitudes [deg], shape (n_cols,).
+    #: Node latitudes and longitudes [deg], origin first: one per column of the sweep with
+    #: the paper's stencil, the ends of each link with a longer one.
     lat_deg: np.ndarray
     lon_deg: np.ndarray
-    #: Grid rows of the nodes (one per column of the sweep).
+    #: Grid rows of the nodes.
     rows: np.ndarray
 
     def to_dict(self) -> dict:
@@ -154,7 +163,8 @@ class Planner:
                                  self.wind_lon_deg[0], self.wind_lon_deg[-1],
                                  config.dlat_deg, config.dlon_deg)
         self.geometry = LinkGeometry(self.grid.lat, config.dlon_deg, config.fanout,
-                                     config.earth_radius_m)
+                                     config.earth_radius_m, config.stencil_span,
+                                     config.stencil_slope)
         self.shepard = ShepardWeights(self.wind_lat_deg, self.wind_lon_deg, self.grid.lat,
                                       self.grid.lon, config.earth_radius_m)
 
@@ -228,14 +238,17 @@ class Planner:
         n_batch, n_cols, _, n_rows = winds.shape
         fast = np.ones(n_batch, np.bool_) if fast is None else np.asarray(fast, np.bool_)
         cost = np.empty((n_batch, n_cols, n_rows))
-        pred = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
+        pred_row = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
+        pred_span = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
         g = self.geometry
-        _kernels.sweep_batch(g.dist_m, g.cos_b, g.sin_b, winds, self.config.tas_mps,
-                             GROUND_SPEED_MODELS[self.config.ground_speed], fast,
-                             route.origin_row, cost, pred)
-        return [self.backtrack(route, cost[b], pred[b]) for b in range(n_batch)]
+        _kernels.sweep_batch(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, winds,
+                             self.config.tas_mps, GROUND_SPEED_MODELS[self.config.ground_speed],
+                             fast, route.origin_row, cost, pred_row, pred_span)
+        return [self.backtrack(route, cost[b], pred_row[b], pred_span[b])
+                for b in range(n_batch)]
 
-    def backtrack(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> Path:
+    def backtrack(self, route: Route, cost: np.ndarray, pred_row: np.ndarray,
+                  pred_span: np.ndarray | None = None) -> Path:
         """Step 3: the path to the destination from the sweep's cost and predecessors."""
         time_s = cost[-1, route.dest_row]
         if not np.isfinite(time_s):
@@ -247,14 +260,18 @@ class Planner:
                 f'with fan-out K={k} a path moves at most {k * self.config.dlat_deg:g} deg of '
                 f'latitude per {self.config.dlon_deg:g} deg of longitude, and links with '
                 f'ground speed <= 0 (TAS {self.config.tas_mps:.1f} m/s) are excluded')
-        rows = np.empty(cost.shape[0], dtype=np.int64)
-        rows[-1] = route.dest_row
-        for k in range(cost.shape[0] - 1, 0, -1):
-            rows[k - 1] = pred[k, rows[k]]
-        slots = rows[1:] - rows[:-1] + self.config.fanout
-        distance_m = float(self.geometry.dist_m[slots, rows[1:]].astype(np.float64).sum())
-        return Path(float(time_s), distance_m, self.grid.lat[rows], self.grid.lon[route.cols],
-                    rows)
+        rows, steps = [route.dest_row], [cost.shape[0] - 1]
+        while steps[-1] > 0:
+            k, row = steps[-1], rows[-1]
+            steps.append(k - (int(pred_span[k, row]) if pred_span is not None else 1))
+            rows.append(int(pred_row[k, row]))
+        rows, steps = np.array(rows[::-1]), np.array(steps[::-1])
+        family = self.geometry.family
+        links = [family[(int(s), int(o))] for s, o in zip(np.diff(steps), np.diff(rows),
+                                                          strict=True)]
+        distance_m = float(self.geometry.dist_m[links, rows[1:]].astype(np.float64).sum())
+        return Path(float(time_s), distance_m, self.grid.lat[rows],
+                    self.grid.lon[route.cols[steps]], rows)
 
     def plan_members(self, route: Route, ensemble: WindEnsemble, progress=None) -> list[Path]:
         """One deterministic path per member, in batches that keep every core busy.

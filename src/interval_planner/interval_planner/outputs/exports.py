@@ -68,15 +68,24 @@ def parse_route_string(text: str) -> list[tuple[float, float]]:
 
 
 def thin_path(path, spacing_deg: float = 10.0) -> list[tuple[float, float]]:
-    """Origin, the nodes on every meridian that is a multiple of ``spacing_deg``, and the
-    destination: how east-west oceanic routes are reported (every 10 deg of longitude)."""
-    points = [tuple(p) for p in path]
-    keep = [points[0]]
-    for lat, lon in points[1:-1]:
-        if abs(lon / spacing_deg - round(lon / spacing_deg)) < 1e-9:
-            keep.append((lat, lon))
-    keep.append(points[-1])
-    return keep
+    """Origin, the path's crossing of every meridian that is a multiple of ``spacing_deg``
+    (how east-west oceanic routes are reported: every 10 deg of longitude), destination.
+
+    The crossing latitude is interpolated along the path's legs, so a path whose links skip
+    columns is reported at the same meridians.
+    """
+    points = np.asarray(path, dtype=float)
+    lat, lon = points[:, 0], points[:, 1]
+    order = np.argsort(lon, kind='stable')
+    first, last = min(lon[0], lon[-1]), max(lon[0], lon[-1])
+    meridians = spacing_deg * np.arange(np.floor(first / spacing_deg) + 1,
+                                        np.ceil(last / spacing_deg))
+    if lon[-1] < lon[0]:
+        meridians = meridians[::-1]
+    crossings = np.interp(meridians, lon[order], lat[order])
+    return ([(float(lat[0]), float(lon[0]))]
+            + [(float(a), float(m)) for a, m in zip(crossings, meridians, strict=True)]
+            + [(float(lat[-1]), float(lon[-1]))])
 
 
 def route_string(path, spacing_deg: float = 10.0) -> str:

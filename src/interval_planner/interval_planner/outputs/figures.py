@@ -61,8 +61,9 @@ def map_figure(doc: dict, wind=None, path=None, fmt: str | None = None) -> Figur
         ax.plot(p[:, 1], p[:, 0], color='#5d6d7e', lw=0.6, alpha=0.55, zorder=3,
                 label=f'member paths ({len(members)})' if i == 0 else None)
     lower, upper = path_array(doc['lower']), path_array(doc['upper'])
-    order = np.argsort(lower[:, 1])
-    ax.fill_between(lower[order, 1], lower[order, 0], upper[order, 0], color='#e74c3c',
+    order, up = np.argsort(lower[:, 1]), np.argsort(upper[:, 1])
+    upper_on_lower = np.interp(lower[order, 1], upper[up, 1], upper[up, 0])
+    ax.fill_between(lower[order, 1], lower[order, 0], upper_on_lower, color='#e74c3c',
                     alpha=0.25, lw=0, zorder=4, label='trajectory interval band')
     for name, style in STYLE.items():
         p = path_array(doc[name])

@@ -1,0 +1,44 @@
+"""An exact minimum-time answer with wind, to measure the planner's biases against.
+
+A wind that is a rigid rotation of the atmosphere about the polar axis,
+``u = U cos(lat)``, ``v = 0`` (super-rotation at ``U`` on the equator), vanishes in the frame
+turning with it. There the aircraft flies at TAS through still air, so the fastest way is a
+great circle, and the destination drifts west by ``U / R`` rad/s. The minimum time T is the
+first root of ``d(origin, destination drifted by -U T / R) = TAS * T``: exact for the real
+(wind-triangle) kinematics on the sphere.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from interval_planner.geodesy import EARTH_RADIUS_M, great_circle_distance_m
+
+__all__ = ['rigid_rotation_time_s', 'rigid_rotation_wind']
+
+
+def rigid_rotation_wind(lat_deg: np.ndarray, lon_deg: np.ndarray, u_equator_mps: float):
+    """(east, north) [m/s] of the rigid rotation on a lat/lon grid, shape (n_lat, n_lon)."""
+    east = u_equator_mps * np.cos(np.radians(lat_deg))[:, None] * np.ones((1, lon_deg.size))
+    return east, np.zeros_like(east)
+
+
+def rigid_rotation_time_s(origin, destination, tas_mps: float, u_equator_mps: float,
+                          radius_m: float = EARTH_RADIUS_M) -> float:
+    """The exact minimum flight time [s] in :func:`rigid_rotation_wind`."""
+    rate_deg_s = np.degrees(u_equator_mps / radius_m)
+
+    def gap(t):
+        drifted = destination[1] - rate_deg_s * t
+        return great_circle_distance_m(origin[0], origin[1], destination[0], drifted,
+                                       radius_m) - tas_mps * t
+
+    # gap(0) > 0 and gap decreases through its first root: bisect to 1e-9 s.
+    lo, hi = 0.0, 10.0 * np.pi * radius_m / max(tas_mps - abs(u_equator_mps), 1.0)
+    while hi - lo > 1e-9:
+        mid = 0.5 * (lo + hi)
+        if gap(mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
