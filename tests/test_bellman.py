@@ -28,12 +28,13 @@ def table_for(planner, route, north, east):
     table = np.empty((winds.shape[0] - 1, *g.dist_m.shape), dtype=np.float32)
     _kernels.link_time_table(g.dist_m, g.cos_b, g.sin_b, g.offset, winds,
                              planner.config.tas_mps,
-                             _kernels.PAPER, True, table)
+                             GROUND_SPEED_MODELS[planner.config.ground_speed], True, table)
     return winds, table
 
 
 def reference_link_times(planner, route, north, east):
-    """Eqs. (4)-(6) in float64 numpy, link by link, from the geodesy functions."""
+    """Eqs. (4)-(6) in float64 numpy, link by link, from the geodesy functions; with the
+    wind-triangle model, tailwind + sqrt(TAS^2 - crosswind^2) (unflyable at |cw| >= TAS)."""
     grid, cfg, k = planner.grid, planner.config, planner.config.fanout
     fine_n = planner.shepard.apply(north)
     fine_e = planner.shepard.apply(east)
@@ -48,22 +49,31 @@ def reference_link_times(planner, route, north, east):
                 args = grid.lat[i], grid.lon[c0], grid.lat[j], grid.lon[c1]
                 d = great_circle_distance_m(*args)
                 theta = initial_bearing_rad(*args)
-                tw = 0.5 * ((fine_n[c0, i] + fine_n[c1, j]) * np.cos(theta)
-                            + (fine_e[c0, i] + fine_e[c1, j]) * np.sin(theta))
-                if cfg.tas_mps + tw > 0:
-                    times[step, o, j] = d / (cfg.tas_mps + tw)
+                wn = 0.5 * (fine_n[c0, i] + fine_n[c1, j])
+                we = 0.5 * (fine_e[c0, i] + fine_e[c1, j])
+                tw = wn * np.cos(theta) + we * np.sin(theta)
+                if cfg.ground_speed == 'paper':
+                    ground = cfg.tas_mps + tw
+                else:
+                    cw = we * np.cos(theta) - wn * np.sin(theta)
+                    ground = tw + np.sqrt(cfg.tas_mps**2 - cw**2) if abs(cw) < cfg.tas_mps \
+                        else -1.0
+                if ground > 0:
+                    times[step, o, j] = d / ground
     return times
 
 
-def small_planner(fanout=3, tas_mps=60.0):
+def small_planner(fanout=3, tas_mps=60.0, ground_speed='paper'):
     return Planner(np.arange(40.0, 45.0), np.arange(-10.0, -4.0),
-                   PlannerConfig(tas_mps=tas_mps, fanout=fanout, dlat_deg=0.25, dlon_deg=0.5))
+                   PlannerConfig(tas_mps=tas_mps, fanout=fanout, dlat_deg=0.25, dlon_deg=0.5,
+                                 ground_speed=ground_speed))
 
 
+@pytest.mark.parametrize('ground_speed', ['paper', 'triangle'])
 @pytest.mark.parametrize('eastbound', [True, False], ids=['eastbound', 'westbound'])
-def test_link_times_match_eqs_4_to_6(rng, eastbound):
+def test_link_times_match_the_formulas(rng, eastbound, ground_speed):
     ens = random_ensemble(rng, n_members=1, scale_mps=30.0)
-    planner = small_planner()
+    planner = small_planner(ground_speed=ground_speed)
     route = planner.route((41, -10), (43, -5)) if eastbound else planner.route((43, -5), (41, -10))
     _, table = table_for(planner, route, ens.north_mps[0], ens.east_mps[0])
     ref = reference_link_times(planner, route, ens.north_mps[0], ens.east_mps[0])

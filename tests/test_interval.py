@@ -20,18 +20,23 @@ def random_intervals(rng):
                          2.5, 1)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), fanout=st.integers(2, 5),
-       westbound=st.booleans())
-def test_interval_brackets_every_wind_inside_it(seed, fanout, westbound):  # K >= 2 spans 4 deg
-    """Any wind inside the node intervals plans to a time in [T_lo, T_hi], exactly.
+       westbound=st.booleans(), ground_speed=st.sampled_from(['paper', 'triangle']),
+       stencil_span=st.sampled_from([1, 3]))
+def test_interval_brackets_every_wind_inside_it(seed, fanout, westbound, ground_speed,
+                                                stencil_span):  # K >= 2 spans 4 deg
+    """Any wind inside the node intervals plans to a time in [T_lo, T_hi], exactly, for
+    both ground-speed models and stencils.
 
     Shortest-path times are monotone in the link times, and every rounding step of the
     kernels is monotone, so no tolerance is needed.
     """
     rng = np.random.default_rng(seed)
     iv = random_intervals(rng)
-    config = PlannerConfig(tas_mps=100.0, fanout=fanout, dlat_deg=0.25, dlon_deg=0.5)
+    config = PlannerConfig(tas_mps=100.0, fanout=fanout, dlat_deg=0.25, dlon_deg=0.5,
+                           ground_speed=ground_speed, stencil_span=stencil_span,
+                           stencil_slope=2)
     planner = Planner(LAT, LON, config)
     a, b = (float(rng.uniform(40, 44)), -10.0), (float(rng.uniform(40, 44)), -5.0)
     origin, destination = (b, a) if westbound else (a, b)
