@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -140,3 +141,17 @@ def test_plan_progress_goes_to_stderr_unless_quiet(tmp_path):
     assert 'planned 34 member paths' in loud.stderr
     quiet = subprocess.run([*base, '--quiet'], capture_output=True, text=True, timeout=120)
     assert quiet.returncode == 0 and quiet.stderr == ''
+
+
+def test_report_from_a_recording(tmp_path):
+    bag = sorted((Path(__file__).resolve().parents[1] / 'bags').glob('*.mcap'))[0]
+    run = [sys.executable, '-m', 'interval_planner', 'report', str(bag), '-o',
+           str(tmp_path / 'rep'), '--request', 'westbound-1', '--quiet']
+    proc = subprocess.run(run, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / 'rep' / 'plan.json').read_text())
+    assert doc['request_id'] == 'westbound-1' and doc['settings']['direction'] == 'westbound'
+    assert colour_pixels(tmp_path / 'rep' / 'map.png', '#c0392b') > 200
+    missing = subprocess.run([*run[:-3], '--request', 'nope'], capture_output=True, text=True,
+                             timeout=120)
+    assert missing.returncode == 2 and "no /plan/result for request 'nope'" in missing.stderr

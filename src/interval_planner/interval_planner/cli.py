@@ -86,7 +86,11 @@ def _parser() -> argparse.ArgumentParser:
                    help='also write the JSON result to FILE')
     d.add_argument('--report', metavar='DIR', help='also write the report into DIR')
     r = sub.add_parser('report', help='figures, GeoJSON, route strings and a summary of a plan')
-    r.add_argument('result', metavar='RESULT.json', help='a TrajectoryInterval document')
+    r.add_argument('result', metavar='RESULT',
+                   help='a TrajectoryInterval JSON file, or an MCAP recording (its last '
+                        '/plan/result of --request, drawn on its /wind/ensemble)')
+    r.add_argument('--request', default='default',
+                   help='with a recording: the request id to report (default %(default)s)')
     r.add_argument('--output', '-o', metavar='DIR', required=True, help='report folder')
     wind = r.add_mutually_exclusive_group()
     wind.add_argument('--input', metavar='FILE', nargs='+',
@@ -204,6 +208,30 @@ def _load(args, progress: Progress):
     return load_forecast(args.input, args.level, area, args.resample, args.geostrophic)
 
 
+def _from_recording(path, request_id):
+    """The last /plan/result of ``request_id`` in a recording, and the ensemble it used."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    from msgs_json.bag import BagError, read_bag
+    from wind_ingest.wire import doc_to_ensemble
+
+    result, ensembles = None, {}
+    try:
+        for m in read_bag(path, ['/plan/result', '/wind/ensemble']):
+            doc = decode(deserialize_message(m.data, String).data)
+            if m.topic == '/wind/ensemble':
+                ensembles[doc['forecast_id']] = doc
+            elif doc['request_id'] == request_id:
+                result = doc
+    except BagError as exc:
+        raise MessageError(str(exc)) from None
+    if result is None:
+        raise MessageError(f'{path}: no /plan/result for request {request_id!r}')
+    ensemble = ensembles.get(result['forecast_id'])
+    return result, doc_to_ensemble(ensemble) if ensemble is not None else None
+
+
 def _report(doc, folder, ensemble, svg, progress: Progress):
     from interval_planner.outputs import MeanWind, write_report
 
@@ -245,9 +273,16 @@ def main(argv=None) -> int:
             return 0
         progress = Progress(quiet=getattr(args, 'quiet', False))
         if args.command == 'report':
-            with open(args.result, encoding='utf-8') as f:
-                doc = decode(f.read(), 'msgs_json/TrajectoryInterval')
-            ensemble = _load(args, progress) if (args.input or args.synthetic) else None
+            with open(args.result, 'rb') as f:
+                is_bag = f.read(8).startswith(b'\x89MCAP')
+            if is_bag:
+                doc, ensemble = _from_recording(args.result, args.request)
+            else:
+                with open(args.result, encoding='utf-8') as f:
+                    doc = decode(f.read(), 'msgs_json/TrajectoryInterval')
+                ensemble = None
+            if args.input or args.synthetic:
+                ensemble = _load(args, progress)
             _report(doc, args.output, ensemble, args.svg, progress)
             return 0
         ensemble = _load(args, progress)
