@@ -55,17 +55,22 @@ def family_times(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast,
     eo_pos, eo_neg = w_o[2, i0:i1], w_o[3, i0:i1]
     nd_pos, nd_neg = w_d[0, j0:j1], w_d[1, j0:j1]
     ed_pos, ed_neg = w_d[2, j0:j1], w_d[3, j0:j1]
+    if model == PAPER:  # a loop of its own: the hot one, kept simple enough to vectorise
+        for q in range(j1 - j0):
+            c, s = cs[q], sn[q]
+            # Select by multiplying with exact 0/1 masks: branch-free, so it vectorises.
+            mc, ms = np.float32(c >= zero), np.float32(s >= zero)
+            wn = mc * (no_pos[q] + nd_pos[q]) + (one - mc) * (no_neg[q] + nd_neg[q])
+            we = ms * (eo_pos[q] + ed_pos[q]) + (one - ms) * (eo_neg[q] + ed_neg[q])
+            ground_mps = tas + half * (c * wn + s * we)
+            t[q] = d[q] / ground_mps if ground_mps > zero else inf
+        return
     for q in range(j1 - j0):
         c, s = cs[q], sn[q]
-        # Select by multiplying with exact 0/1 masks: branch-free, so it vectorises.
         mc, ms = np.float32(c >= zero), np.float32(s >= zero)
         wn = mc * (no_pos[q] + nd_pos[q]) + (one - mc) * (no_neg[q] + nd_neg[q])
         we = ms * (eo_pos[q] + ed_pos[q]) + (one - ms) * (eo_neg[q] + ed_neg[q])
         tail = half * (c * wn + s * we)
-        if model == PAPER:
-            ground_mps = tas + tail
-            t[q] = d[q] / ground_mps if ground_mps > zero else inf
-            continue
         # Crosswind E cos - N sin: its two interval ends, whatever the channel order.
         e_a = mc * (eo_pos[q] + ed_pos[q]) + (one - mc) * (eo_neg[q] + ed_neg[q])
         e_b = mc * (eo_neg[q] + ed_neg[q]) + (one - mc) * (eo_pos[q] + ed_pos[q])
