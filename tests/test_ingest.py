@@ -132,3 +132,18 @@ def test_synthetic_is_seeded_and_realistic():
     ducos_dlat = np.gradient(a.east_mps[0] * coslat, a.lat_deg, axis=0)
     vort = (dv_dlon - ducos_dlat) / (r * coslat)
     assert np.abs(div[2:-2, 2:-2]).mean() < 0.1 * np.abs(vort[2:-2, 2:-2]).mean()
+
+
+def test_several_netcdf_files_stack_their_members(tmp_path):
+    from wind_ingest import ForecastFileError, load_forecast
+
+    ens = synthetic_ensemble(SyntheticJet(n_members=5))
+    write_netcdf(ens.select([0, 1]), tmp_path / 'a.nc')
+    write_netcdf(ens.select([2, 3, 4]), tmp_path / 'b.nc')
+    both = load_forecast([tmp_path / 'a.nc', tmp_path / 'b.nc'])
+    assert both.n_members == 5
+    np.testing.assert_allclose(both.east_mps, ens.east_mps, atol=1e-5)
+    other = synthetic_ensemble(SyntheticJet(n_members=1, lat_max_deg=60.0))
+    write_netcdf(other, tmp_path / 'c.nc')
+    with pytest.raises(ForecastFileError, match='c.nc: grid differs from'):
+        load_forecast([tmp_path / 'a.nc', tmp_path / 'c.nc'])

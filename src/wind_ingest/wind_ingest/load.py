@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, crop, resample
@@ -26,6 +28,27 @@ def file_format(path: str | os.PathLike) -> str:
     raise ForecastFileError(f'{path}: neither GRIB nor NetCDF (starts with {head[:4]!r})')
 
 
+def _stack(ensembles, label) -> WindEnsemble:
+    """Members of several files of one forecast, in the order of the files."""
+    first = ensembles[0]
+    if len(ensembles) == 1:
+        return first
+    for other in ensembles[1:]:
+        if not (np.array_equal(other.lat_deg, first.lat_deg)
+                and np.array_equal(other.lon_deg, first.lon_deg)):
+            raise ForecastFileError(f'{other.source}: grid differs from {first.source}')
+        for key in ('valid_time', 'level_pa'):
+            if getattr(other, key) != getattr(first, key):
+                raise ForecastFileError(
+                    f'{other.source}: {key} {getattr(other, key)} differs from '
+                    f'{getattr(first, key)} of {first.source}')
+    return WindEnsemble(first.lat_deg, first.lon_deg,
+                        np.concatenate([e.east_mps for e in ensembles]),
+                        np.concatenate([e.north_mps for e in ensembles]),
+                        level_pa=first.level_pa, valid_time=first.valid_time, source=label,
+                        forecast_id=first.forecast_id, attributes=dict(first.attributes))
+
+
 def load_forecast(paths, level_hpa: float | None = None, area: Area | None = None,
                   resample_deg: float | None = None, geostrophic: bool = False
                   ) -> WindEnsemble:
@@ -34,7 +57,8 @@ def load_forecast(paths, level_hpa: float | None = None, area: Area | None = Non
     Parameters
     ----------
     paths : path or list of paths
-        One NetCDF file, or one or several GRIB files (members stacked by number).
+        GRIB files (members stacked by member number) or NetCDF files (members stacked in
+        the order of the files); not both.
     level_hpa : float, optional
         Pressure level [hPa]; needed where the files hold several.
     area : Area, optional
@@ -55,15 +79,14 @@ def load_forecast(paths, level_hpa: float | None = None, area: Area | None = Non
 
         ensemble = read_grib(paths, level_hpa, geostrophic, area)
         area = None  # cropped by the reader
-    elif len(paths) == 1:
+    elif set(formats.values()) == {'netcdf'}:
         if geostrophic:
             raise ForecastFileError(f'{label}: geostrophic winds are derived from GRIB files only')
         from wind_ingest.netcdf import read_netcdf
 
-        ensemble = read_netcdf(paths[0], level_hpa)
+        ensemble = _stack([read_netcdf(p, level_hpa) for p in paths], label)
     else:
-        raise ForecastFileError(f'{label}: several files are read as GRIB only, got '
-                                f'{", ".join(sorted(set(formats.values())))}')
+        raise ForecastFileError(f'{label}: files mix GRIB and NetCDF; give one format')
     try:
         if area is not None:
             ensemble = crop(ensemble, area)
