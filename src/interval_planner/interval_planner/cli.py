@@ -59,8 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser('plan', help='plan a trajectory interval and write it as JSON')
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument('--input', metavar='FILE', nargs='+',
-                        help='forecast: GRIB1/GRIB2 files (members stacked by number) or one '
-                             'NetCDF file with u/v (eastward_wind/northward_wind)')
+                        help='forecast: GRIB1/GRIB2 files (members stacked by number) or '
+                             'NetCDF files with u/v (eastward_wind/northward_wind)')
     source.add_argument('--synthetic', action='store_true',
                         help='use the built-in synthetic 34-member North Atlantic ensemble')
     p.add_argument('--seed', type=int, default=SyntheticJet.seed,

@@ -36,7 +36,7 @@ class WindIngestNode(Node):
         super().__init__('wind_ingest', **kwargs)
         declare(self, 'source', 'synthetic', 'Where the ensemble comes from.', choices=SOURCES)
         declare(self, 'file', '', 'Forecast file(s) when source is "file": GRIB or NetCDF; '
-                'several GRIB files separated by commas.')
+                'several files separated by commas.')
         declare(self, 'level_hpa', 0.0, 'Pressure level [hPa]; 0 where the file has one.',
                 range_=(0.0, 1100.0))
         declare(self, 'area', '', 'Crop to "LAT0,LAT1,LON0,LON1" [deg]; empty: whole grid.')
