@@ -12,6 +12,24 @@ def haversine_m(lat1, lon1, lat2, lon2, r=EARTH_RADIUS_M):
     return 2 * r * np.arcsin(np.sqrt(a))
 
 
+def eq2_with_eq3_vectors(lat1, lon1, lat2, lon2, r=EARTH_RADIUS_M):
+    """Eqs. (2)-(3) as the paper builds them: unit vectors, their cross and dot products."""
+    def vec(lat, lon):
+        lat, lon = np.radians(lat), np.radians(lon)
+        return np.stack(np.broadcast_arrays(np.cos(lat) * np.cos(lon),
+                                            np.cos(lat) * np.sin(lon), np.sin(lat)), axis=-1)
+    p1, p2 = vec(lat1, lon1), vec(lat2, lon2)
+    return r * np.arctan2(np.linalg.norm(np.cross(p1, p2), axis=-1), np.sum(p1 * p2, axis=-1))
+
+
+def test_distance_equals_the_vector_form_of_eqs_2_3(rng):
+    lat1, lat2 = rng.uniform(-89, 89, (2, 500))
+    lon1, lon2 = rng.uniform(-180, 360, (2, 500))
+    np.testing.assert_allclose(great_circle_distance_m(lat1, lon1, lat2, lon2),
+                               eq2_with_eq3_vectors(lat1, lon1, lat2, lon2), rtol=1e-9,
+                               atol=1e-4)
+
+
 def test_one_degree_on_equator_and_meridian():
     one_deg_m = EARTH_RADIUS_M * np.pi / 180
     assert great_circle_distance_m(0, 0, 0, 1) == pytest.approx(one_deg_m, rel=1e-14)

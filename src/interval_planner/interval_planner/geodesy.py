@@ -4,17 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ['EARTH_RADIUS_M', 'great_circle_distance_m', 'initial_bearing_rad', 'unit_vectors']
+__all__ = ['EARTH_RADIUS_M', 'great_circle_distance_m', 'initial_bearing_rad']
 
 #: Mean earth radius [m] (the paper's R).
 EARTH_RADIUS_M = 6_371_000.0
-
-
-def unit_vectors(lat_deg, lon_deg) -> np.ndarray:
-    """Unit position vectors of eq. (3) (divided by R), shape ``(..., 3)``."""
-    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
-    return np.stack(np.broadcast_arrays(np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon),
-                                        np.sin(lat)), axis=-1)
 
 
 def great_circle_distance_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg,
@@ -22,11 +15,16 @@ def great_circle_distance_m(lat1_deg, lon1_deg, lat2_deg, lon2_deg,
     """Great-circle distance [m] between points given in degrees (broadcasting).
 
     Eq. (2) writes ``R arcsin(|P1 x P2|)``, which is wrong past 90 deg of arc and imprecise near
-    it; ``R atan2(|P1 x P2|, P1 . P2)`` is the same angle and accurate everywhere.
+    it; ``R atan2(|P1 x P2|, P1 . P2)`` is the same angle and accurate everywhere. The two
+    products are written out in latitudes and the longitude difference (the Vincenty form),
+    which is the same numbers without building the vectors of eq. (3).
     """
-    p1, p2 = unit_vectors(lat1_deg, lon1_deg), unit_vectors(lat2_deg, lon2_deg)
-    cross = np.linalg.norm(np.cross(p1, p2), axis=-1)
-    dot = np.sum(p1 * p2, axis=-1)
+    lat1, lat2 = np.radians(lat1_deg), np.radians(lat2_deg)
+    dlon = np.radians(np.asarray(lon2_deg) - np.asarray(lon1_deg))
+    sin1, cos1, sin2, cos2 = np.sin(lat1), np.cos(lat1), np.sin(lat2), np.cos(lat2)
+    cos_dlon = np.cos(dlon)
+    cross = np.hypot(cos2 * np.sin(dlon), cos1 * sin2 - sin1 * cos2 * cos_dlon)
+    dot = sin1 * sin2 + cos1 * cos2 * cos_dlon
     return radius_m * np.arctan2(cross, dot)
 
 
