@@ -31,8 +31,14 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest
 
+# Every benchmark; each prints its figures, targets and same-run baselines.
 bench: $(STAMP)
 	$(PY) bench/bench_planner.py
+	$(PY) bench/bench_msgs.py
+	$(PY) bench/bench_ingest.py
+	$(PY) bench/bench_bag.py
+	$(PY) bench/bench_load.py
+	$(PY) bench/bench_accuracy.py
 
 # Re-record the golden bags on purpose (the replay regression test compares against them).
 bags: $(STAMP)
