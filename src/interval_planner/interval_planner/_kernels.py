@@ -1,6 +1,9 @@
 """Numba kernels of the planner. Callers validate; these trust their inputs.
 
-Layout conventions (see ``links.LinkGeometry`` and ``planner.Planner``):
+Every kernel releases the GIL (``nogil``): a node plans in a worker thread while its executor
+keeps serving.
+
+Layout conventions (see ``grid.LinkGeometry`` and ``planner.Planner``):
 
 - A column is one meridian of the planning grid, in sweep order; rows are latitudes.
 - Links come in families: family f joins row ``j - offset[f]`` of column ``k - span[f]`` to
@@ -137,7 +140,7 @@ def sweep(dist_m, cos_b, sin_b, span, offset, wind, tas_mps, model, fast, origin
             relax_family(cost[k - s], times, offset[f], s, cost[k], pred_row[k], pred_span[k])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def sweep_batch(dist_m, cos_b, sin_b, span, offset, winds, tas_mps, model, fast, origin_row,
                 cost, pred_row, pred_span):  # pragma: no cover
     """:func:`sweep` for a batch of winds ``[B, n_cols, 4, n_rows]`` with ``fast[B]``, in
@@ -147,7 +150,7 @@ def sweep_batch(dist_m, cos_b, sin_b, span, offset, winds, tas_mps, model, fast,
               origin_row, cost[b], pred_row[b], pred_span[b])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def link_time_table(dist_m, cos_b, sin_b, offset, wind, tas_mps, model, fast,
                     out):  # pragma: no cover
     """All link times of a one-column stencil: ``out[k, f]`` from column k to k + 1.
@@ -175,7 +178,7 @@ def sweep_table(times, offset, origin_row, cost, pred_row):  # pragma: no cover
                          pred_span)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def shepard_apply(field, row_cell, col_cell, weights, out):  # pragma: no cover
     """Interpolate a coarse field to the fine grid with precomputed Shepard weights.
 
