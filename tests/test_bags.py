@@ -167,6 +167,30 @@ def test_replay_pacing_selection_and_remapping(ros, tmp_path):
     assert replay(ros.probe, bag, topics=['/other'], spin=spin) == {}
 
 
+PUBLISHER = '''
+import sys, time, rclpy
+from rclpy.node import Node
+from std_msgs.msg import String
+from msgs_json.ros import REQUEST_QOS
+topic, count, size, pause = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+rclpy.init(); node = Node('publisher'); pub = node.create_publisher(String, topic, REQUEST_QOS)
+end = time.time() + 20
+while pub.get_subscription_count() == 0 and time.time() < end:
+    time.sleep(0.05)
+time.sleep(0.5)
+for i in range(count):
+    pub.publish(String(data='%04d' % i + 'y' * size))
+    time.sleep(pause)
+time.sleep(3.0)
+'''
+
+
+def publish_burst(env, topic, count, size, pause_s=0.0):
+    """A process that publishes ``count`` messages of ``size`` bytes once matched."""
+    subprocess.run([sys.executable, '-c', PUBLISHER, topic, str(count), str(size),
+                    str(pause_s)], env=env, check=True, timeout=90)
+
+
 def test_killed_recorder_leaves_a_recoverable_file(tmp_path):
     env = local_ros_env(64)
     out = tmp_path / 'killed.mcap'
@@ -174,16 +198,7 @@ def test_killed_recorder_leaves_a_recoverable_file(tmp_path):
         [sys.executable, '-m', 'msgs_json.recorder', '--ros-args', '-p', 'topics:=[/blob]',
          '-p', f'output:={out}', '-p', 'chunk_size_bytes:=20000'], env=env,
         stderr=subprocess.DEVNULL)
-    code = (
-        'import rclpy, time; from rclpy.node import Node; from std_msgs.msg import String\n'
-        'from msgs_json.ros import REQUEST_QOS\n'
-        "rclpy.init(); n = Node('blob'); p = n.create_publisher(String, '/blob', REQUEST_QOS)\n"
-        'end = time.time() + 20\n'
-        'while p.get_subscription_count() == 0 and time.time() < end: time.sleep(0.05)\n'
-        'time.sleep(0.5)\n'
-        "for i in range(60): p.publish(String(data='%04d' % i + 'y' * 5000)); time.sleep(0.01)\n"
-        'time.sleep(1.0)\n')
-    subprocess.run([sys.executable, '-c', code], env=env, check=True, timeout=60)
+    publish_burst(env, '/blob', 60, 5000, pause_s=0.01)
     recorder.send_signal(signal.SIGKILL)
     recorder.wait(10)
     clean_shared_memory()  # a killed Fast DDS participant leaves its segments behind
@@ -212,16 +227,7 @@ def test_recorder_keeps_a_burst(tmp_path):
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'msgs_json.recorder', '--ros-args', '-p', 'topics:=[/burst]',
          '-p', f'output:={out}'], env=env, stderr=subprocess.PIPE, text=True)
-    code = (
-        'import rclpy, time; from rclpy.node import Node; from std_msgs.msg import String\n'
-        'from msgs_json.ros import REQUEST_QOS\n'
-        "rclpy.init(); n = Node('burst'); p = n.create_publisher(String, '/burst', REQUEST_QOS)\n"
-        'end = time.time() + 20\n'
-        'while p.get_subscription_count() == 0 and time.time() < end: time.sleep(0.05)\n'
-        'time.sleep(0.5)\n'
-        "for i in range(200): p.publish(String(data='%04d' % i + 'z' * 50000))\n"
-        'time.sleep(3.0)\n')
-    subprocess.run([sys.executable, '-c', code], env=env, check=True, timeout=60)
+    publish_burst(env, '/burst', 200, 50000)
     recorder.send_signal(signal.SIGINT)
     assert recorder.wait(20) == 0
     assert 'received = written on every topic: True' in recorder.stderr.read()

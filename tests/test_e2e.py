@@ -106,11 +106,14 @@ def test_pipeline_of_three_processes(workspace):
     assert doc['coverage']['members'] == 34
 
 
-def test_bad_override_exits_2_with_one_line(workspace):
+def run_with_parameter(workspace, package, executable, parameter):
     _, env = workspace
-    exe = ros2_run_path(env, 'grey_quant', 'grey_quant_node')
-    proc = subprocess.run([exe, '--ros-args', '-p', 'c:=-1.0'], env=env, capture_output=True,
-                          text=True, timeout=60)
+    return subprocess.run([ros2_run_path(env, package, executable), '--ros-args', '-p',
+                           parameter], env=env, capture_output=True, text=True, timeout=60)
+
+
+def test_bad_override_exits_2_with_one_line(workspace):
+    proc = run_with_parameter(workspace, 'grey_quant', 'grey_quant_node', 'c:=-1.0')
     assert proc.returncode == 2
     assert 'Traceback' not in proc.stderr
     assert proc.stderr.strip().splitlines() == [
@@ -119,10 +122,7 @@ def test_bad_override_exits_2_with_one_line(workspace):
 
 
 def test_unknown_parameter_is_refused_with_a_hint(workspace):
-    _, env = workspace
-    exe = ros2_run_path(env, 'interval_planner', 'pipeline')
-    proc = subprocess.run([exe, '--ros-args', '-p', 'fanot:=5'], env=env, capture_output=True,
-                          text=True, timeout=60)
+    proc = run_with_parameter(workspace, 'interval_planner', 'pipeline', 'fanot:=5')
     assert proc.returncode == 2
     assert "unknown parameter 'fanot' (did you mean 'fanout'?)" in proc.stderr
     assert 'Traceback' not in proc.stderr

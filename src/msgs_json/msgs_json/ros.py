@@ -26,26 +26,24 @@ __all__ = ['LATCHED_QOS', 'LATCHED_SUB_QOS', 'REQUEST_QOS', 'RESULT_QOS', 'Diagn
            'choices_guard', 'declare', 'local_ros_env', 'refuse_unknown_overrides',
            'run_nodes']
 
+def _reliable(depth: int, latched: bool) -> QoSProfile:
+    return QoSProfile(depth=depth, history=QoSHistoryPolicy.KEEP_LAST,
+                      reliability=QoSReliabilityPolicy.RELIABLE,
+                      durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else QoSDurabilityPolicy.VOLATILE))
+
+
 #: Grids (/wind/ensemble, /wind/intervals) and the paths: the last one reaches late joiners.
-LATCHED_QOS = QoSProfile(depth=1, history=QoSHistoryPolicy.KEEP_LAST,
-                         reliability=QoSReliabilityPolicy.RELIABLE,
-                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_QOS = _reliable(1, latched=True)
 #: Subscriptions of the latched topics: latched too, and a queue that keeps a burst of new
 #: forecasts while the node is busy (each forecast must be processed, in order).
-LATCHED_SUB_QOS = QoSProfile(depth=10, history=QoSHistoryPolicy.KEEP_LAST,
-                             reliability=QoSReliabilityPolicy.RELIABLE,
-                             durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_SUB_QOS = _reliable(10, latched=True)
 #: /plan/request: every request counts, none is replayed to a late planner.
-REQUEST_QOS = QoSProfile(depth=1000, history=QoSHistoryPolicy.KEEP_LAST,
-                         reliability=QoSReliabilityPolicy.RELIABLE,
-                         durability=QoSDurabilityPolicy.VOLATILE)
+REQUEST_QOS = _reliable(1000, latched=False)
 #: /plan/result: reliable, and the last results reach a late subscriber.
-RESULT_QOS = QoSProfile(depth=100, history=QoSHistoryPolicy.KEEP_LAST,
-                        reliability=QoSReliabilityPolicy.RELIABLE,
-                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+RESULT_QOS = _reliable(100, latched=True)
 #: /diagnostics, as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
-                             durability=QoSDurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = _reliable(10, latched=False)
 
 
 def declare(node, name: str, default, description: str, *, range_=None, step=None,
