@@ -1,6 +1,7 @@
 """Robustness: the bad-input catalogue on library and nodes, fuzzing, faults, load, shutdown."""
 
 import base64
+import dataclasses
 import json
 import re
 import signal
@@ -249,7 +250,7 @@ coordinates = st.floats(-200, 200, allow_nan=False)
 def test_fuzz_plan_requests(origin, destination, tas):
     """Any request the schema admits plans or gives a PlannerError, nothing else."""
     FUZZ['inputs'] += 1
-    planner = FUZZ_PLANNER.with_tas(tas)
+    planner = FUZZ_PLANNER.for_config(dataclasses.replace(FUZZ_PLANNER.config, tas_mps=tas))
     try:
         result = plan(FUZZ_INTERVALS, origin, destination, planner.config, planner=planner)
     except PlannerError:

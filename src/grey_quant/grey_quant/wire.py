@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import time
-from datetime import datetime
 
 from grey_quant.quantify import QuantError, WindIntervals
-from msgs_json import MessageError, pack_array, unpack_array
+from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
 from wind_ingest.ensemble import check_axis
 
 __all__ = ['doc_to_intervals', 'intervals_to_doc']
@@ -22,7 +21,7 @@ def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> d
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
         'forecast_id': iv.forecast_id or 'unnamed',
         'method': iv.method, 'c': iv.c, 'n_members': iv.n_members,
-        'valid_time': iv.valid_time.isoformat() if iv.valid_time else None,
+        'valid_time': time_to_json(iv.valid_time),
         'level_pa': iv.level_pa,
         'lat_deg': [float(v) for v in iv.lat_deg],
         'lon_deg': [float(v) for v in iv.lon_deg],
@@ -44,8 +43,7 @@ def doc_to_intervals(doc: dict) -> WindIntervals:
     try:
         lat = check_axis('lat_deg', doc['lat_deg'])
         lon = check_axis('lon_deg', doc['lon_deg'])
-        valid_time = (datetime.fromisoformat(doc['valid_time'])
-                      if doc['valid_time'] is not None else None)
+        valid_time = time_from_json(doc['valid_time'])
         return WindIntervals(lat, lon, **arrays, method=doc['method'], c=doc['c'],
                              n_members=doc['n_members'], level_pa=doc['level_pa'],
                              valid_time=valid_time, forecast_id=doc['forecast_id'])

@@ -284,8 +284,7 @@ class IntervalPlannerNode(Node):
                                    stencil_slope=self.get_parameter('stencil_slope').value)
             planner = self._planner(config)
             ensemble = None
-            if self._wants_members(request) and self.ensemble is not None \
-                    and self.ensemble.forecast_id == iv.forecast_id:
+            if self._wants_members(request) and self._ensemble_matches():
                 ensemble = self.ensemble
             result = plan(iv, request.origin_deg, request.destination_deg, config,
                           ensemble=ensemble, planner=planner)

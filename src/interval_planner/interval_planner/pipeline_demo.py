@@ -84,13 +84,12 @@ def _listen(procs, timeout_s):
 
     def arrived(topic, keep=False):
         def callback(msg):
-            arrivals.setdefault(topic, (time.time(), json.loads(msg.data)['stamp_ns'] / 1e9))
+            doc = json.loads(msg.data)
+            arrivals.setdefault(topic, (time.time(), doc['stamp_ns'] / 1e9))
             if topic == 'ensemble':
                 ensembles.append(msg.data)
-            if keep:
-                doc = json.loads(msg.data)
-                if doc['request_id'] == 'default':
-                    results.append(msg.data)
+            if keep and doc['request_id'] == 'default':
+                results.append(msg.data)
         return callback
 
     node.create_subscription(String, '/wind/ensemble', arrived('ensemble'), LATCHED_QOS)

@@ -168,10 +168,6 @@ class Planner:
         self.shepard = ShepardWeights(self.wind_lat_deg, self.wind_lon_deg, self.grid.lat,
                                       self.grid.lon, config.earth_radius_m)
 
-    def with_tas(self, tas_mps: float) -> Planner:
-        """This planner at another true airspeed, sharing its tables (they do not depend on it)."""
-        return self.for_config(dataclasses.replace(self.config, tas_mps=tas_mps))
-
     def for_config(self, config: PlannerConfig) -> Planner:
         """This planner with another TAS or ground-speed model, sharing its tables; raises
         ParameterError if ``config`` changes the grid (steps, fan-out, radius)."""

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 
 from interval_planner.planner import TrajectoryInterval
+from msgs_json import time_to_json
 
 __all__ = ['PlanRequest', 'error_doc', 'forecast_info', 'request_from_doc', 'request_to_doc',
            'result_to_doc']
@@ -83,5 +84,5 @@ def forecast_info(ensemble_or_intervals) -> dict:
     x = ensemble_or_intervals
     return {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),
-            'valid_time': x.valid_time.isoformat() if x.valid_time else None,
+            'valid_time': time_to_json(x.valid_time),
             'level_pa': x.level_pa, 'n_members': x.n_members}

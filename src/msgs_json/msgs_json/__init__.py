@@ -12,8 +12,10 @@ from msgs_json.codec import (
     encode,
     pack_array,
     schema,
+    time_from_json,
+    time_to_json,
     unpack_array,
 )
 
 __all__ = ['DEFAULT_MAX_BYTES', 'SCHEMA_VERSIONS', 'MessageError', 'decode', 'encode',
-           'pack_array', 'schema', 'unpack_array']
+           'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']

@@ -13,6 +13,7 @@ import base64
 import binascii
 import json
 import math
+from datetime import datetime
 from functools import cache
 from importlib import resources
 
@@ -20,7 +21,7 @@ import jsonschema_rs
 import numpy as np
 
 __all__ = ['DEFAULT_MAX_BYTES', 'SCHEMA_VERSIONS', 'MessageError', 'decode', 'encode',
-           'pack_array', 'schema', 'unpack_array']
+           'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
 
 #: Largest document accepted by default [bytes] (a 51-member 161 x 401 grid is ~35 MB).
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024
@@ -125,6 +126,21 @@ def _validate(name, doc):
         if len(message) > 300:
             message = f'{message[:60]} ... {message[-200:]}'
         raise MessageError(f'{name}: at {where}: {message}')
+
+
+def time_to_json(when: datetime | None) -> str | None:
+    """A ``valid_time`` field: ISO 8601 with its offset, or null."""
+    return when.isoformat() if when is not None else None
+
+
+def time_from_json(text: str | None) -> datetime | None:
+    """The datetime of a ``valid_time`` field (MessageError if it is no ISO 8601 time)."""
+    if text is None:
+        return None
+    try:
+        return datetime.fromisoformat(text)
+    except ValueError:
+        raise MessageError(f'valid_time {text!r} is not an ISO 8601 time') from None
 
 
 def pack_array(values, round_to: str = 'nearest') -> dict:

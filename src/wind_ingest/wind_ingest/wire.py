@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import time
-from datetime import datetime
 
-from msgs_json import MessageError, pack_array, unpack_array
+from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 
@@ -21,7 +20,7 @@ def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
         'forecast_id': ensemble.forecast_id or 'unnamed',
         'source': ensemble.source,
-        'valid_time': ensemble.valid_time.isoformat() if ensemble.valid_time else None,
+        'valid_time': time_to_json(ensemble.valid_time),
         'level_pa': ensemble.level_pa,
         'attributes': {str(k): v for k, v in ensemble.attributes.items()
                        if isinstance(v, (str, int, float, bool))},
@@ -46,8 +45,7 @@ def doc_to_ensemble(doc: dict) -> WindEnsemble:
     east = unpack_array(doc['east_mps'], 'east_mps', shape)
     north = unpack_array(doc['north_mps'], 'north_mps', shape)
     try:
-        valid_time = (datetime.fromisoformat(doc['valid_time'])
-                      if doc['valid_time'] is not None else None)
+        valid_time = time_from_json(doc['valid_time'])
         return WindEnsemble(doc['lat_deg'], doc['lon_deg'], east, north,
                             level_pa=doc['level_pa'], valid_time=valid_time,
                             source=doc['source'], forecast_id=doc['forecast_id'],
