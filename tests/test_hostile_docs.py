@@ -195,6 +195,7 @@ def _grid(doc, lat, lon, **winds):
 
 
 IV, ENS = GOOD[INTERVALS], GOOD[ENSEMBLE]
+T0, T6 = '2016-01-09T00:00:00+00:00', '2016-01-09T06:00:00+00:00'
 LAT, LON = IV['lat_deg'], IV['lon_deg']
 N_LAT, N_LON = len(LAT), len(LON)
 ALL_1E30 = {name: 1e30 for name in ('east_lo_mps', 'east_hi_mps', 'north_lo_mps',
@@ -228,8 +229,15 @@ ABSURD = [
     ('intervals-mean-outside', INTERVALS, _grid(IV, LAT, LON, north_lo_mps=-1.0,
                                                 north_hi_mps=1.0, north_mean_mps=3.0),
      r'north_mean_mps lies outside \[north_lo_mps, north_hi_mps\] at 30 nodes'),
-    ('intervals-shape', INTERVALS, {**IV, 'east_lo_mps': packed(np.zeros((N_LON, N_LAT)))},
-     rf'east_lo_mps has shape \[{N_LON}, {N_LAT}\], expected \[{N_LAT}, {N_LON}\]'),
+    ('intervals-shape', INTERVALS, {**IV, 'east_lo_mps': packed(np.zeros((1, N_LON, N_LAT)))},
+     rf'east_lo_mps has shape \[1, {N_LON}, {N_LAT}\], expected \[1, {N_LAT}, {N_LON}\]'),
+    ('intervals-times-shape', INTERVALS,
+     {**IV, 'east_lo_mps': packed(np.zeros((2, N_LAT, N_LON)))},
+     rf'east_lo_mps has shape \[2, {N_LAT}, {N_LON}\], expected \[1, {N_LAT}, {N_LON}\]'),
+    ('intervals-first-time', INTERVALS, {**IV, 'valid_time': T0, 'valid_times': [T6]},
+     r"valid_time '2016-01-09T00:00:00\+00:00' is not the first of valid_times"),
+    ('intervals-version-1-with-times', INTERVALS, {**IV, 'version': 1},
+     'valid_times'),
     ('intervals-c-20', INTERVALS, {**IV, 'c': 20.0}, 'at c: 20.0 is greater than the maximum'),
     ('intervals-c-tiny', INTERVALS, {**IV, 'c': 1e-9}, 'at c: 1e-9 is less than the minimum'),
     ('intervals-hull-with-c', INTERVALS, {**IV, 'method': 'hull'},
@@ -238,7 +246,7 @@ ABSURD = [
      'grey coefficient c=None, expected 0.01 <= c <= 10'),
     ('intervals-no-members', INTERVALS, {**IV, 'n_members': 0},
      'at n_members: 0 is less than the minimum of 1'),
-    ('intervals-valid-time', INTERVALS, {**IV, 'valid_time': 'soon'},
+    ('intervals-valid-time', INTERVALS, {**IV, 'valid_time': 'soon', 'valid_times': ['soon']},
      "valid_time 'soon' is not an ISO 8601 time"),
     ('intervals-level', INTERVALS, {**IV, 'level_pa': 2e5},
      'at level_pa: 200000.0 is greater than the maximum of 110000'),
@@ -250,8 +258,16 @@ ABSURD = [
      'lon_deg spans -180..200, must lie within -180..360 and span at most 360 deg'),
     ('ensemble-fine-spacing', ENSEMBLE, _grid(ENS, LAT, 0.005 * np.arange(N_LON)),
      'lon_deg is spaced 0.005 deg, expected at least 0.01 deg'),
-    ('ensemble-members-differ', ENSEMBLE, {**ENS, 'north_mps': packed(np.zeros((3, 5, 6)))},
-     r'north_mps has shape \[3, 5, 6\], expected \[4, 5, 6\]'),
+    ('ensemble-members-differ', ENSEMBLE, {**ENS, 'north_mps': packed(np.zeros((1, 3, 5, 6)))},
+     r'north_mps has shape \[1, 3, 5, 6\], expected \[1, 4, 5, 6\]'),
+    ('ensemble-times-unsorted', ENSEMBLE,
+     {**ENS, 'valid_time': T6, 'valid_times': [T6, T0],
+      'east_mps': packed(np.zeros((2, 4, 5, 6))), 'north_mps': packed(np.zeros((2, 4, 5, 6)))},
+     'valid times unsorted'),
+    ('ensemble-times-twice', ENSEMBLE,
+     {**ENS, 'valid_time': T0, 'valid_times': [T0, T0],
+      'east_mps': packed(np.zeros((2, 4, 5, 6))), 'north_mps': packed(np.zeros((2, 4, 5, 6)))},
+     'appears twice'),
     ('ensemble-axes-too-long', ENSEMBLE, {**ENS, 'lat_deg': [0.0] * 18002},
      'at lat_deg: .* has more than 18001 items'),
     ('request-lat-91', REQUEST, {**GOOD[REQUEST], 'origin_deg': [91.0, 0.0]},

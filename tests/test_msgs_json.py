@@ -142,12 +142,14 @@ def test_size_limit():
 
 
 @pytest.mark.parametrize(('field', 'value', 'match'), [
-    ('shape', [2, 5, 7], r'east_mps has shape \[2, 5, 7\], expected \[2, 5, 6\]'),
-    ('data', 'AAAA', 'east_mps: data holds 3 bytes, shape \\[2, 5, 6\\] of float32 needs 240'),
+    ('shape', [1, 2, 5, 7], r'east_mps has shape \[1, 2, 5, 7\], expected \[1, 2, 5, 6\]'),
+    ('shape', [2, 5, 6], r'east_mps has shape \[2, 5, 6\], expected \[times, members, lat, '
+     r'lon\] = \[1, members, 5, 6\]'),
+    ('data', 'AAAA', 'east_mps: data holds 3 bytes, shape \\[1, 2, 5, 6\\] of float32 needs 240'),
     ('data', '!!!!', 'east_mps: data is not valid base64'),
     ('data', base64.b64encode(np.full(60, np.nan, '<f4').tobytes()).decode(),
      'east_mps holds 60 non-finite values'),
-], ids=['shape-vs-axes', 'short-data', 'bad-base64', 'nan-in-array'])
+], ids=['shape-vs-axes', 'version-1-shape', 'short-data', 'bad-base64', 'nan-in-array'])
 def test_bad_arrays_are_refused(field, value, match):
     doc = decode(mutate(small_ensemble_doc(), ['east_mps', field], value))
     with pytest.raises(MessageError, match=match):
@@ -165,4 +167,5 @@ def test_encode_refuses_what_decode_would():
 def test_valid_time_is_iso_with_offset():
     doc = small_ensemble_doc()
     doc['valid_time'] = datetime(2016, 1, 9, 12).astimezone().isoformat()
+    doc['valid_times'] = [doc['valid_time']]
     assert doc_to_ensemble(decode(encode(doc))).valid_time.utcoffset() is not None

@@ -38,7 +38,7 @@ def test_ingest_latches_and_republishes_on_parameter_change(ros):
     got = ros.listen('/wind/ensemble', LATCHED_QOS)  # subscribes after the publication
     assert ros.spin_until(lambda: len(got) == 1)
     first = decode(got[0].data, 'msgs_json/EnsembleWindGrid')
-    assert first['east_mps']['shape'] == [3, 41, 101]
+    assert first['east_mps']['shape'] == [1, 3, 41, 101]  # [times, members, lat, lon]
     node.set_parameters([Parameter('synthetic_seed', value=7)])
     assert ros.spin_until(lambda: len(got) == 2)
     second = decode(got[1].data)
@@ -53,7 +53,7 @@ def test_ingest_reads_a_file_and_reports_a_bad_one(ros, tmp_path):
         Parameter('data_dir', value=str(tmp_path))]))  # run-time files must be in it
     got = ros.listen('/wind/ensemble', LATCHED_QOS)
     assert ros.spin_until(lambda: len(got) == 1)
-    assert decode(got[0].data)['east_mps']['shape'] == [4, 5, 6]
+    assert decode(got[0].data)['east_mps']['shape'] == [1, 4, 5, 6]
     node.set_parameters([Parameter('file', value=str(tmp_path / 'missing.nc'))])
     assert ros.spin_until(lambda: ros.errors('wind_ingest'))
     assert 'missing.nc: cannot open (No such file or directory)' in ros.errors('wind_ingest')[-1]

@@ -2,23 +2,28 @@
 
 import dataclasses
 import re
+from datetime import UTC, datetime
 
 import numpy as np
 import pytest
 
-from grey_quant import quantify
+from grey_quant import IntervalSeries, quantify
 from interval_planner import Planner, PlannerConfig
 from interval_planner.scheduler import Limits, Scheduler, job_size
 from interval_planner.wire import PlanRequest
 from tests.conftest import random_ensemble
+from wind_ingest import ForecastSeries
 
 CONFIG = PlannerConfig(fanout=3, dlat_deg=0.25, dlon_deg=0.5)
 
 
 def forecast(rng, forecast_id, n_members=3):
+    """A one-step forecast: its ensemble and intervals as the node gets them (series)."""
     ens = dataclasses.replace(random_ensemble(rng, n_members=n_members),
                               forecast_id=forecast_id)
-    return ens, dataclasses.replace(quantify(ens, 'grey'), forecast_id=forecast_id)
+    return (ForecastSeries.of([ens]),
+            IntervalSeries.of(dataclasses.replace(quantify(ens, 'grey'),
+                                                  forecast_id=forecast_id)))
 
 
 def request(request_id, standing=False, members=False):
@@ -129,6 +134,29 @@ def test_jobs_over_the_limits_are_named(rng, limits, match):
     job, = s.on_intervals(iv, 0.0) + s.on_request(request('a'), 0.0)
     problem = s.check(job, CONFIG)
     assert problem is not None and re.search(match, problem), problem
+
+
+def test_job_memory_grows_with_the_valid_times(rng):
+    """A plan in time keeps each step's winds: per node, the tables once per step and four
+    float64 wind channels per sweep and further step (hand-counted: 187 nodes)."""
+    _, iv = forecast(rng, 'f1')
+    one, six = job_size(iv, CONFIG), job_size(iv, CONFIG, n_steps=6)
+    assert one.memory_bytes == 187 * (96 + 4 * 32)
+    assert six.memory_bytes == 187 * (96 * 6 + 4 * (32 + 5 * 32))
+
+
+def test_an_ensemble_of_other_valid_times_is_not_used(rng):
+    """Same forecast id, other steps (an ingest restricted to one valid time, say): the
+    intervals are planned without members rather than on mismatched members."""
+    s = Scheduler(members_default=True, members_wait_s=3.0)
+    ens, iv = forecast(rng, 'f1')
+    six_utc = datetime(2016, 1, 9, 6, tzinfo=UTC)
+    later = ForecastSeries.of([dataclasses.replace(ens.first, valid_time=six_utc)])
+    s.on_request(request('a', standing=True, members=True), 0.0)
+    assert s.on_intervals(iv, 0.0) == []
+    assert s.on_ensemble(later, 1.0) == []
+    assert not s.ensemble_matches()
+    assert s.on_tick(3.5)[0].ensemble is None
 
 
 def test_job_size_matches_the_planner_it_predicts(rng):

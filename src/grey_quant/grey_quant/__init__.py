@@ -9,6 +9,7 @@ from grey_quant.quantify import (
     hull_interval,
     quantify,
 )
+from grey_quant.series import IntervalSeries, quantify_series
 
-__all__ = ['GREY_C_DEFAULT', 'QUANTIFIERS', 'QuantError', 'WindIntervals', 'grey_interval',
-           'hull_interval', 'quantify']
+__all__ = ['GREY_C_DEFAULT', 'QUANTIFIERS', 'IntervalSeries', 'QuantError', 'WindIntervals',
+           'grey_interval', 'hull_interval', 'quantify', 'quantify_series']

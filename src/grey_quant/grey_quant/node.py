@@ -1,6 +1,8 @@
 """grey_quant_node: quantifies /wind/ensemble into /wind/intervals (both latched).
 
-A parameter change re-quantifies the last ensemble. A malformed ensemble is reported on
+Each valid time (step) of the forecast is quantified on its own, and the intervals of every
+step are published together (WindIntervalGrid version 2). A parameter change re-quantifies
+the last ensemble. A malformed ensemble is reported on
 /diagnostics and dropped; the last published intervals stay.
 """
 
@@ -12,8 +14,9 @@ from typing import Any
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from grey_quant.quantify import GREY_C_DEFAULT, QUANTIFIERS, QuantError, quantify
-from grey_quant.wire import intervals_to_doc
+from grey_quant.quantify import GREY_C_DEFAULT, QUANTIFIERS, QuantError
+from grey_quant.series import quantify_series
+from grey_quant.wire import series_to_doc
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
 from ros_common.ros import (
     LATCHED_QOS,
@@ -24,8 +27,8 @@ from ros_common.ros import (
     run_nodes,
 )
 from ros_common.trust import NodeTrust
-from wind_ingest import WindEnsemble
-from wind_ingest.wire import doc_to_ensemble
+from wind_ingest import ForecastSeries
+from wind_ingest.wire import doc_to_series
 
 
 class GreyQuantNode(Node):
@@ -41,7 +44,7 @@ class GreyQuantNode(Node):
                 'Largest ensemble document accepted [bytes].', range_=(1024, 2**31 - 1))
         self.diagnostics = Diagnostics(self)
         self.trust = NodeTrust(self)
-        self.ensemble: WindEnsemble | None = None
+        self.ensemble: ForecastSeries | None = None
         #: The key that signed the ensemble (verified), passed on in the intervals.
         self.forecast_signer: dict | None = None
         self.publisher = self.create_publisher(String, '/wind/intervals', LATCHED_QOS)
@@ -58,7 +61,7 @@ class GreyQuantNode(Node):
             doc = decode(msg.data, 'msgs_json/EnsembleWindGrid',
                          self.get_parameter('max_message_bytes').value)
             signer = self.trust.verify(msg.data, doc)
-            ensemble = doc_to_ensemble(doc)
+            ensemble = doc_to_series(doc)
             self._check_size(ensemble)
         except MessageError as exc:
             self.diagnostics.rejected('/wind/ensemble message', exc)
@@ -72,7 +75,8 @@ class GreyQuantNode(Node):
                                 else {'key_id': signer.key_id, 'name': signer.name})
         self.publish_intervals()
 
-    def _check_size(self, ensemble):
+    def _check_size(self, series: ForecastSeries):
+        ensemble = series.first
         max_members = self.get_parameter('max_members').value
         if ensemble.n_members > max_members:
             raise MessageError(f'{ensemble.n_members} members, expected at most {max_members} '
@@ -89,8 +93,8 @@ class GreyQuantNode(Node):
         method = self.get_parameter('method').value
         c = self.get_parameter('c').value
         try:
-            intervals = quantify(self.ensemble, method, c)
-            doc = intervals_to_doc(intervals)
+            intervals = quantify_series(self.ensemble, method, c)
+            doc = series_to_doc(intervals)
             if self.forecast_signer is not None:
                 doc['forecast_signer'] = self.forecast_signer
             text = self.trust.sign(encode(doc))
@@ -100,8 +104,9 @@ class GreyQuantNode(Node):
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
         self.diagnostics.report(
-            Diagnostics.OK, f'published {method} intervals of {intervals.forecast_id}',
-            forecast_id=intervals.forecast_id, method=method, c=c)
+            Diagnostics.OK, f'published {method} intervals of {intervals.forecast_id} '
+            f'({intervals.n_steps} valid times)',
+            forecast_id=intervals.forecast_id, method=method, c=c, steps=intervals.n_steps)
 
 
 def main(args: list[str] | None = None) -> int:

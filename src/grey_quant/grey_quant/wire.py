@@ -1,40 +1,57 @@
-"""WindIntervals <-> the msgs_json WindIntervalGrid document."""
+"""WindIntervals and IntervalSeries <-> the msgs_json WindIntervalGrid document.
+
+Version 2 (written) carries a time axis: ``valid_times`` and arrays of shape [times, lat,
+lon]; version 1 documents (one valid time, [lat, lon]) are still read, as a one-step series.
+"""
 
 from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from grey_quant.quantify import QuantError, WindIntervals
+from grey_quant.series import IntervalSeries
 from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
 
-__all__ = ['doc_to_intervals', 'intervals_to_doc']
+__all__ = ['doc_to_intervals', 'doc_to_interval_series', 'intervals_to_doc',
+           'series_to_doc']
 
 SCHEMA = 'msgs_json/WindIntervalGrid'
 
+#: The arrays of a document, and how each is rounded to float32 (an interval never shrinks).
+_ARRAYS = {'east_lo_mps': 'down', 'east_hi_mps': 'up', 'north_lo_mps': 'down',
+           'north_hi_mps': 'up', 'east_mean_mps': 'nearest', 'north_mean_mps': 'nearest'}
 
-def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> dict:
-    """The WindIntervalGrid document; lower ends rounded down, upper ends up to float32."""
-    iv = intervals
-    return {
-        'schema': SCHEMA, 'version': 1,
+
+def series_to_doc(series: IntervalSeries, stamp_ns: int | None = None) -> dict:
+    """The WindIntervalGrid document (version 2) of every step; lower ends rounded down and
+    upper ends up to float32."""
+    iv = series.first
+    doc = {
+        'schema': SCHEMA, 'version': 2,
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
         'forecast_id': iv.forecast_id or 'unnamed',
         'method': iv.method, 'c': iv.c, 'n_members': iv.n_members,
         'valid_time': time_to_json(iv.valid_time),
+        'valid_times': [time_to_json(t) for t in series.valid_times],
         'level_pa': iv.level_pa,
         'lat_deg': [float(v) for v in iv.lat_deg],
         'lon_deg': [float(v) for v in iv.lon_deg],
-        'east_lo_mps': pack_array(iv.east_lo_mps, 'down'),
-        'east_hi_mps': pack_array(iv.east_hi_mps, 'up'),
-        'north_lo_mps': pack_array(iv.north_lo_mps, 'down'),
-        'north_hi_mps': pack_array(iv.north_hi_mps, 'up'),
-        'east_mean_mps': pack_array(iv.east_mean_mps),
-        'north_mean_mps': pack_array(iv.north_mean_mps),
     }
+    for name, rounding in _ARRAYS.items():
+        stacked = np.stack([getattr(step, name) for step in series.steps])
+        doc[name] = pack_array(stacked, rounding)
+    return doc
 
 
-def doc_to_intervals(doc: dict) -> WindIntervals:
-    """The WindIntervals of a decoded WindIntervalGrid document.
+def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> dict:
+    """The WindIntervalGrid document of one valid time: a one-step series."""
+    return series_to_doc(IntervalSeries.of(intervals), stamp_ns)
+
+
+def doc_to_interval_series(doc: dict) -> IntervalSeries:
+    """The IntervalSeries of a decoded WindIntervalGrid document (version 1: one step).
 
     Parameters
     ----------
@@ -43,27 +60,49 @@ def doc_to_intervals(doc: dict) -> WindIntervals:
 
     Returns
     -------
-    WindIntervals
-        Checked as all intervals are (axes, ranges, spacing, winds, lo <= mean <= hi, c).
+    IntervalSeries
+        Every step checked as all intervals are (axes, ranges, spacing, winds, lo <= mean <=
+        hi, c), valid times strictly increasing with ``valid_time`` the first.
 
     Raises
     ------
     MessageError
-        The only error: the arrays do not match the axes, or the fields are not valid
-        intervals (the message names the field, what it holds and what is expected).
+        The only error: the arrays do not match the axes and times, or the fields are not
+        valid intervals (the message names the field, what it holds and what is expected).
     """
     try:
-        shape = (len(doc['lat_deg']), len(doc['lon_deg']))
-        arrays = {name: unpack_array(doc[name], name, shape) for name in (
-            'east_lo_mps', 'east_hi_mps', 'north_lo_mps', 'north_hi_mps', 'east_mean_mps',
-            'north_mean_mps')}
-        valid_time = time_from_json(doc['valid_time'])
-        return WindIntervals(doc['lat_deg'], doc['lon_deg'], **arrays, method=doc['method'],
-                             c=doc['c'], n_members=doc['n_members'], level_pa=doc['level_pa'],
-                             valid_time=valid_time, forecast_id=doc['forecast_id'])
+        grid = (len(doc['lat_deg']), len(doc['lon_deg']))
+        shape: tuple[int, ...] = grid
+        if doc['version'] == 1:
+            times = [doc['valid_time']]
+        else:
+            times = doc['valid_times']
+            if times[0] != doc['valid_time']:
+                raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
+                                   f'valid_times ({times[0]!r})')
+            shape = (len(times), *grid)
+        arrays = {name: unpack_array(doc[name], name, shape).reshape(len(times), *grid)
+                  for name in _ARRAYS}
+        return IntervalSeries(tuple(
+            WindIntervals(doc['lat_deg'], doc['lon_deg'],
+                          **{name: a[k] for name, a in arrays.items()}, method=doc['method'],
+                          c=doc['c'], n_members=doc['n_members'], level_pa=doc['level_pa'],
+                          valid_time=time_from_json(when), forecast_id=doc['forecast_id'])
+            for k, when in enumerate(times)))
     except (MessageError, QuantError) as exc:
         raise MessageError(f'{SCHEMA}: {exc}') from None
     except KeyError as exc:
         raise MessageError(f'{SCHEMA}: field {exc} is missing') from None
     except (AttributeError, IndexError, TypeError, ValueError) as exc:
         raise MessageError(f'{SCHEMA}: not a {SCHEMA} document ({exc})') from None
+
+
+def doc_to_intervals(doc: dict) -> WindIntervals:
+    """The WindIntervals of a decoded one-step WindIntervalGrid document; a document of
+    several valid times is refused (read it with :func:`doc_to_interval_series`). Raises
+    MessageError only."""
+    series = doc_to_interval_series(doc)
+    if series.n_steps != 1:
+        raise MessageError(f'{SCHEMA}: {series.n_steps} valid times, expected one here (a '
+                           'forecast in time is read with doc_to_interval_series)')
+    return series.first

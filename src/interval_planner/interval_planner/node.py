@@ -12,6 +12,17 @@ counter-clockwise positive).
 Standing requests (the default request from parameters, and every request with
 ``standing`` true) are planned again whenever new intervals arrive.
 
+Time: intervals of several valid times are planned in time (4-D) from the request's
+``departure_time``, else ``default_departure``, else the first valid time; one valid time is
+planned on that frozen wind (see :mod:`interval_planner.jobs`).
+
+Executor: with ``executor:=dask`` the jobs run on the Dask cluster at ``dask_scheduler``
+(:mod:`interval_planner.executor`) and each result is published once, as it completes, while
+the node keeps serving. A scheduler that cannot be reached at start is an ERROR on
+/diagnostics and the node plans locally (``dask_fallback`` true, the default) or exits 2
+with one line (false); a job the cluster loses later is planned locally, or answered with an
+error result.
+
 What is planned when is decided by :mod:`interval_planner.scheduler` (no ROS there); this
 node decodes, feeds it and publishes. Threading: the subscription callbacks only decode and
 queue; one worker thread takes the queue in arrival order, runs the scheduler and plans. So
@@ -26,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import json
 import math
 import queue
@@ -34,6 +46,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
+from datetime import datetime
 from typing import Any
 
 from builtin_interfaces.msg import Time
@@ -44,24 +57,18 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from grey_quant.wire import doc_to_intervals
-from interval_planner.area import fit_to_route
+from grey_quant.wire import doc_to_interval_series
 from interval_planner.delivery import Journal, SeenRequests, ack_doc
 from interval_planner.errors import PlannerError
-from interval_planner.planner import (
-    Path,
-    Planner,
-    PlannerConfig,
-    TrajectoryInterval,
-    plan,
-    warm_up,
-)
+from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome, run_job
+from interval_planner.planner import Path, PlannerConfig, TrajectoryInterval, warm_up
 from interval_planner.scheduler import Job, Limits, Scheduler
 from interval_planner.settings import SETTINGS, config_kwargs
 from interval_planner.wire import (
     PlanRequest,
     error_doc,
     forecast_info,
+    parse_departure,
     request_from_doc,
     result_to_doc,
 )
@@ -77,10 +84,9 @@ from ros_common.ros import (
     run_nodes,
 )
 from ros_common.trust import NodeTrust
-from wind_ingest.wire import doc_to_ensemble
+from wind_ingest.wire import doc_to_series
 
-#: Planners kept for reuse (one per wind grid and planning-grid setting).
-_PLANNER_CACHE_SIZE = 4
+EXECUTORS = ('local', 'dask')
 
 
 class IntervalPlannerNode(Node):
@@ -93,6 +99,9 @@ class IntervalPlannerNode(Node):
         declare(self, 'default_origin_deg', [30.0, -90.0], 'Default request origin [lat, lon].')
         declare(self, 'default_destination_deg', [60.0, 10.0],
                 'Default request destination [lat, lon].')
+        declare(self, 'default_departure', '',
+                'Departure of requests without departure_time (ISO 8601, e.g. '
+                '2016-01-09T03:00Z); empty: the forecast\'s first valid time.')
         declare(self, 'plan_default', True,
                 'Plan the default request as soon as intervals arrive.')
         declare(self, 'members', True,
@@ -117,11 +126,20 @@ class IntervalPlannerNode(Node):
                 'Largest planning grid of a job [nodes].', range_=(4, 2**31 - 1))
         declare(self, 'max_job_mb', limits.max_job_bytes // 2**20,
                 'Largest estimated memory of a job [MiB].', range_=(1, 2**20))
+        declare(self, 'executor', 'local', 'Where plans run: "local" (this process) or '
+                '"dask" (the cluster at dask_scheduler).', choices=EXECUTORS, read_only=True)
+        declare(self, 'dask_scheduler', '', 'Address of the Dask scheduler, tcp://HOST:PORT '
+                '(executor "dask").', read_only=True)
+        declare(self, 'dask_timeout_s', 10.0, 'How long to try to reach the Dask scheduler '
+                'at start [s].', range_=(0.1, 600.0), read_only=True)
+        declare(self, 'dask_fallback', True, 'Plan locally when the Dask scheduler cannot be '
+                'reached (true), or exit at start (false).', read_only=True)
         declare(self, 'state_file', '',
                 'Journal of standing and unanswered requests, so they survive a restart '
                 '(a JSON file); empty: none.', read_only=True)
         self.add_on_set_parameters_callback(choices_guard(
             {s.name: s.choices for s in SETTINGS if s.choices}))
+        self.add_on_set_parameters_callback(_departure_guard)
         self.diagnostics = Diagnostics(self)
         self.trust = NodeTrust(self)
         #: Per forecast: the verified signer of its ensemble, as the verified intervals say.
@@ -136,7 +154,6 @@ class IntervalPlannerNode(Node):
                           max_job_bytes=param('max_job_mb') * 2**20,
                           max_standing=param('max_standing_requests'),
                           max_pending=param('max_standing_requests')))
-        self._planners: OrderedDict = OrderedDict()
         #: One-off requests taken and not answered yet (journaled), and requests seen.
         self._unanswered: OrderedDict[str, PlanRequest] = OrderedDict()
         self._seen = SeenRequests()
@@ -150,6 +167,13 @@ class IntervalPlannerNode(Node):
                                          ['default_origin_deg']) from None
             self.scheduler.on_request(default, time.monotonic())
             self.scheduler.take_notes()  # "waits for intervals": said once below
+        self._default_departure()  # a bad start value stops the node: one line, exit 2
+        self.dask: DaskExecutor | None = None
+        #: Jobs on the cluster, by token: each is answered once, when it completes.
+        self._in_flight: dict[int, Job] = {}
+        self._tokens = itertools.count()
+        self._completed: queue.SimpleQueue = queue.SimpleQueue()
+        dask_problem = self._start_dask() if param('executor') == 'dask' else None
         restored = self._restore()
         self.result_pub = self.create_publisher(String, '/plan/result', RESULT_QOS)
         self.ack_pub = self.create_publisher(String, '/plan/ack', REQUEST_QOS)
@@ -176,9 +200,40 @@ class IntervalPlannerNode(Node):
         warm_up()  # load the numba kernels before the first intervals arrive
         self.context.on_shutdown(self._stop.set)  # SIGINT: finish the current job, no more
         self._worker.start()
-        self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/intervals'
-                                + (f'; {restored} requests restored from '
-                                   f"{param('state_file')}" if restored else ''))
+        where = (f'; planning on the Dask cluster at {self.dask.address}'
+                 if self.dask is not None else '')
+        if dask_problem is not None:
+            self.diagnostics.report(Diagnostics.ERROR, f'{dask_problem}; planning locally '
+                                    '(dask_fallback)')
+        else:
+            self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/intervals' + where
+                                    + (f'; {restored} requests restored from '
+                                       f"{param('state_file')}" if restored else ''))
+
+    def _start_dask(self) -> str | None:
+        """Connect to the cluster: None, or the reason it failed (with ``dask_fallback``;
+        without it the node stops: one line, exit 2)."""
+        try:
+            address = self._param('dask_scheduler')
+            if not address:
+                raise DaskUnavailable('executor "dask" needs dask_scheduler '
+                                      '(tcp://HOST:PORT)')
+            self.dask = DaskExecutor(address, self._param('dask_timeout_s'))
+            return None
+        except DaskUnavailable as exc:
+            if not self._param('dask_fallback'):
+                raise ParameterException(f'{exc} (dask_fallback is false)',
+                                         ['dask_scheduler']) from None
+            return str(exc)
+
+    def _default_departure(self) -> datetime | None:
+        text = self._param('default_departure')
+        if not text:
+            return None
+        try:
+            return parse_departure(text)
+        except PlannerError as exc:
+            raise ParameterException(str(exc), ['default_departure']) from None
 
     def _restore(self) -> int:
         """Standing and unanswered requests of the journal, back in the scheduler."""
@@ -246,7 +301,8 @@ class IntervalPlannerNode(Node):
 
     def on_intervals(self, msg: String) -> None:
         taken = self._decode(msg, 'msgs_json/WindIntervalGrid', '/wind/intervals',
-                             lambda doc: (doc_to_intervals(doc), doc.get('forecast_signer')))
+                             lambda doc: (doc_to_interval_series(doc),
+                                          doc.get('forecast_signer')))
         if taken is None:
             return
         intervals, signer = taken
@@ -258,7 +314,7 @@ class IntervalPlannerNode(Node):
 
     def on_ensemble(self, msg: String) -> None:
         ensemble = self._decode(msg, 'msgs_json/EnsembleWindGrid', '/wind/ensemble',
-                                doc_to_ensemble)
+                                doc_to_series)
         if ensemble is not None:
             self._queue('ensemble', ensemble, '/wind/ensemble')
 
@@ -283,8 +339,11 @@ class IntervalPlannerNode(Node):
     def _work(self):
         scheduler = self.scheduler
         while not self._stop.is_set():
+            self._finish_completed()
             deadline = scheduler.wait_deadline
             timeout = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
+            if self._in_flight:  # results of the cluster come back through _completed
+                timeout = min(timeout, 0.005)
             try:
                 kind, item = self._jobs.get(timeout=min(timeout, 0.1))
             except queue.Empty:
@@ -301,8 +360,6 @@ class IntervalPlannerNode(Node):
                 self._write_journal()
                 for job in jobs:
                     self.plan_job(job)
-                    self._unanswered.pop(job.request.request_id, None)
-                    self._write_journal()
             except Exception as exc:  # noqa: BLE001 - the worker must survive any input
                 if self._stop.is_set() or not self.context.ok():
                     break  # shutting down: the result could not be published anyway
@@ -317,13 +374,16 @@ class IntervalPlannerNode(Node):
                 self._unanswered.pop(note.refused.request_id, None)
 
     def destroy_node(self) -> None:
-        """Stop the worker (a plan in progress completes first), then the node."""
+        """Stop the worker (a plan in progress completes first), then the node. Jobs still
+        on the cluster stay unanswered (and journaled, with ``state_file``)."""
         self._stop.set()
         try:
             self._jobs.put_nowait(('stop', None))
         except queue.Full:
             pass
         self._worker.join(timeout=30.0)
+        if self.dask is not None:
+            self.dask.close()
         super().destroy_node()
 
     # -- planning -------------------------------------------------------------------------
@@ -335,38 +395,71 @@ class IntervalPlannerNode(Node):
             config, tas_mps=request.tas_mps if request.tas_mps is not None else config.tas_mps,
             ground_speed=request.ground_speed or config.ground_speed)
 
-    def _planner(self, intervals, config: PlannerConfig) -> Planner:
-        key = (intervals.lat_deg.tobytes(), intervals.lon_deg.tobytes(), config.grid_key)
-        planner = self._planners.pop(key, None)
-        if planner is None:
-            planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
-        self._planners[key] = planner
-        while len(self._planners) > _PLANNER_CACHE_SIZE:
-            self._planners.popitem(last=False)
-        return planner
-
     def plan_job(self, job: Job) -> None:
-        request, iv, ensemble = job.request, job.intervals, job.ensemble
-        started = time.perf_counter()
+        """Run ``job`` here, or hand it to the cluster (answered when it completes)."""
+        request = job.request
         try:
             config = self._config(request)
-            # A global or large grid is cut to the route first (interval_planner.area).
-            fit = fit_to_route(iv, request.origin_deg, request.destination_deg, ensemble,
-                               config.route_margin_deg)
-            too_big = self.scheduler.check(Job(request, fit.intervals, fit.ensemble), config)
-            if too_big is not None:
-                raise PlannerError(f'refused before planning: {too_big}')
-            result = plan(fit.intervals, fit.origin, fit.destination, config,
-                          ensemble=fit.ensemble, planner=self._planner(fit.intervals, config))
-        except PlannerError as exc:
+            departure = self._default_departure()
+        except (PlannerError, ParameterException) as exc:
+            self._finish(job, JobOutcome(None, str(exc), 0.0))
+            return
+        limits = self.scheduler.limits
+        if self.dask is None:
+            self._finish(job, run_job(request, job.intervals, job.ensemble, config, departure,
+                                      limits))
+            return
+        token = next(self._tokens)
+        self._in_flight[token] = job
+        self.dask.submit(request, job.intervals, job.ensemble, config, departure, limits,
+                         functools.partial(self._on_completed, token))
+
+    def _on_completed(self, token: int, outcome: JobOutcome | BaseException) -> None:
+        """A job of the cluster completed (a client thread): the worker thread answers it."""
+        self._completed.put((token, outcome))
+
+    def _finish_completed(self) -> None:
+        while True:
+            try:
+                token, outcome = self._completed.get_nowait()
+            except queue.Empty:
+                return
+            job = self._in_flight.pop(token, None)
+            if job is None:  # answered already: a result goes out once
+                continue
+            if isinstance(outcome, BaseException):
+                outcome = self._after_cluster_failure(job, outcome)
+            self._finish(job, outcome)
+
+    def _after_cluster_failure(self, job: Job, exc: BaseException) -> JobOutcome:
+        """The cluster lost a job: plan it here (``dask_fallback``), or say why not."""
+        request = job.request
+        if not self._param('dask_fallback'):
+            return JobOutcome(None, f'not planned: {exc}', 0.0)
+        self.diagnostics.report(Diagnostics.WARN, f'{exc}; planning {request.request_id} '
+                                'locally (dask_fallback)', request_id=request.request_id)
+        try:
+            config, departure = self._config(request), self._default_departure()
+        except (PlannerError, ParameterException) as problem:
+            return JobOutcome(None, str(problem), 0.0)
+        return run_job(request, job.intervals, job.ensemble, config, departure,
+                       self.scheduler.limits)
+
+    def _finish(self, job: Job, outcome: JobOutcome) -> None:
+        """Publish a job's result (or its error result), once; the request is answered."""
+        request, iv, ensemble = job.request, job.intervals, job.ensemble
+        self._unanswered.pop(request.request_id, None)
+        self._write_journal()
+        result = outcome.result
+        if result is None:
             self.diagnostics.report(Diagnostics.ERROR,
-                                    f'request {request.request_id} failed: {exc}',
+                                    f'request {request.request_id} failed: {outcome.error}',
                                     request_id=request.request_id, forecast_id=iv.forecast_id)
-            self._publish(error_doc(request.request_id, iv.forecast_id, str(exc)))
+            self._publish(error_doc(request.request_id, iv.forecast_id, str(outcome.error)))
             return
         self.scheduler.planned(job)
-        compute_s = time.perf_counter() - started
-        doc = result_to_doc(result, request.request_id, forecast_info(ensemble or iv), compute_s)
+        doc = result_to_doc(result, request.request_id, forecast_info(ensemble or iv),
+                            outcome.compute_s)
         signer = self._forecast_signers.get(iv.forecast_id)
         if signer is not None:
             doc['forecast_signer'] = signer
@@ -377,9 +470,11 @@ class IntervalPlannerNode(Node):
             Diagnostics.OK,
             f'planned {request.request_id} on {iv.forecast_id}: T_lo {result.lower.time_s:.0f} s,'
             f' T_hi {result.upper.time_s:.0f} s'
-            + (f', {coverage[0]}/{coverage[1]} members inside' if coverage else ''),
+            + (f', {coverage[0]}/{coverage[1]} members inside' if coverage else '')
+            + (f' ({result.settings["time_model"]}, from {result.settings["departure_time"]})'
+               if result.settings.get('time_model') == 'in_time' else ''),
             request_id=request.request_id, forecast_id=iv.forecast_id,
-            compute_s=f'{compute_s:.3f}')
+            compute_s=f'{outcome.compute_s:.3f}', where=outcome.where)
 
     def _publish(self, doc: dict):
         self.result_pub.publish(String(data=self.trust.sign(encode(doc))))
@@ -405,6 +500,19 @@ class IntervalPlannerNode(Node):
             with self._paths_lock:
                 if name in self._unsent_paths and self._latest_result is not None:
                     self._send_path(name)
+
+
+def _departure_guard(params: list) -> Any:
+    """Refuse a run-time ``default_departure`` that is no ISO 8601 time."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    for param in params:
+        if param.name == 'default_departure' and param.value:
+            try:
+                parse_departure(param.value)
+            except PlannerError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+    return SetParametersResult(successful=True)
 
 
 def readable_request_id(text: object) -> str | None:

@@ -27,13 +27,16 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import Protocol
 
-from grey_quant import WindIntervals
+import numpy as np
+
+from grey_quant import IntervalSeries
 from interval_planner.planner import PlannerConfig
 from interval_planner.wire import PlanRequest
-from wind_ingest import WindEnsemble
+from wind_ingest import ForecastSeries
 
-__all__ = ['Job', 'JobSize', 'Limits', 'Note', 'Scheduler', 'job_size']
+__all__ = ['Job', 'JobSize', 'Limits', 'Note', 'Scheduler', 'job_size', 'size_problem']
 
 #: Bytes per planning-grid node and sweep of a batch: the cost (float64) and two
 #: predecessor arrays (int32) of the sweep, and its four float32 wind channels.
@@ -41,6 +44,19 @@ _BYTES_PER_NODE_SWEEP = 8 + 4 + 4 + 4 * 4
 #: Bytes per planning-grid node for the tables built once per grid (Shepard weights and
 #: interpolated winds), an upper estimate.
 _BYTES_PER_NODE_TABLES = 96
+#: Bytes per planning-grid node, sweep and further valid time of a plan in time: the four
+#: wind channels (float64) of each step.
+_BYTES_PER_NODE_STEP = 4 * 8
+
+
+class Grid(Protocol):
+    """What a size estimate needs of a wind grid."""
+
+    @property
+    def lat_deg(self) -> np.ndarray: ...
+
+    @property
+    def lon_deg(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -77,19 +93,34 @@ class JobSize:
     memory_bytes: int
 
 
-def job_size(intervals: WindIntervals, config: PlannerConfig, n_members: int = 0,
-             batch: int = 4) -> JobSize:
+def job_size(intervals: Grid, config: PlannerConfig, n_members: int = 0, batch: int = 4,
+             n_steps: int = 1) -> JobSize:
     """Estimate a plan's planning-grid size, sweeps and peak memory without building it.
 
     ``batch`` is how many sweeps run at once (the interval plan runs 4; member sweeps run
-    one per core).
+    one per core); ``n_steps`` the forecast's valid times (a plan in time keeps each
+    step's winds).
     """
     lat, lon = intervals.lat_deg, intervals.lon_deg
     rows = math.floor((float(lat[-1]) - float(lat[0])) / config.dlat_deg + 1e-9) + 1
     cols = math.floor((float(lon[-1]) - float(lon[0])) / config.dlon_deg + 1e-9) + 1
     nodes = rows * cols
-    memory = nodes * (_BYTES_PER_NODE_TABLES + max(4, batch) * _BYTES_PER_NODE_SWEEP)
+    per_sweep = _BYTES_PER_NODE_SWEEP + (n_steps - 1) * _BYTES_PER_NODE_STEP
+    memory = nodes * (_BYTES_PER_NODE_TABLES * n_steps + max(4, batch) * per_sweep)
     return JobSize(nodes, 4 + n_members, memory)
+
+
+def size_problem(limits: Limits, grid: Grid, config: PlannerConfig, n_members: int = 0,
+                 n_steps: int = 1) -> str | None:
+    """Why a job on ``grid`` with ``config`` exceeds a limit, or None."""
+    size = job_size(grid, config, n_members, n_steps=n_steps)
+    if size.grid_nodes > limits.max_grid_nodes:
+        return (f'planning grid of {size.grid_nodes} nodes, expected at most '
+                f'{limits.max_grid_nodes} (max_grid_nodes)')
+    if size.memory_bytes > limits.max_job_bytes:
+        return (f'estimated memory {size.memory_bytes / 2**20:.3g} MiB, expected at most '
+                f'{limits.max_job_bytes / 2**20:.3g} MiB (max_job_mb)')
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,8 +128,8 @@ class Job:
     """One plan to run: a request on these intervals, with member paths if ``ensemble``."""
 
     request: PlanRequest
-    intervals: WindIntervals
-    ensemble: WindEnsemble | None = None
+    intervals: IntervalSeries
+    ensemble: ForecastSeries | None = None
 
 
 @dataclass(frozen=True)
@@ -121,8 +152,8 @@ class Scheduler:
     members_wait_s: float = 3.0
     limits: Limits = field(default_factory=Limits)
 
-    intervals: WindIntervals | None = None
-    ensemble: WindEnsemble | None = None
+    intervals: IntervalSeries | None = None
+    ensemble: ForecastSeries | None = None
     standing: OrderedDict[str, PlanRequest] = field(default_factory=OrderedDict)
     #: One-off requests that came before any intervals.
     pending: list[PlanRequest] = field(default_factory=list)
@@ -133,7 +164,7 @@ class Scheduler:
 
     # -- events -----------------------------------------------------------------------------
 
-    def on_intervals(self, intervals: WindIntervals, now: float) -> list[Job]:
+    def on_intervals(self, intervals: IntervalSeries, now: float) -> list[Job]:
         if self._too_large('intervals', intervals):
             return []
         self.intervals = intervals
@@ -146,7 +177,7 @@ class Scheduler:
             return []
         return self._plan_all()
 
-    def on_ensemble(self, ensemble: WindEnsemble, now: float) -> list[Job]:
+    def on_ensemble(self, ensemble: ForecastSeries, now: float) -> list[Job]:
         if ensemble.n_members > self.limits.max_members:
             self._note('error', f'refused ensemble {ensemble.forecast_id}: '
                        f'{ensemble.n_members} members, expected at most '
@@ -205,19 +236,14 @@ class Scheduler:
 
     def ensemble_matches(self) -> bool:
         return (self.ensemble is not None and self.intervals is not None
-                and self.ensemble.forecast_id == self.intervals.forecast_id)
+                and self.ensemble.forecast_id == self.intervals.forecast_id
+                and self.ensemble.valid_times == self.intervals.valid_times)
 
     def check(self, job: Job, config: PlannerConfig) -> str | None:
         """Why ``job`` with ``config`` exceeds a limit, or None: checked before it runs."""
         n_members = job.ensemble.n_members if job.ensemble is not None else 0
-        size = job_size(job.intervals, config, n_members)
-        if size.grid_nodes > self.limits.max_grid_nodes:
-            return (f'planning grid of {size.grid_nodes} nodes, expected at most '
-                    f'{self.limits.max_grid_nodes} (max_grid_nodes)')
-        if size.memory_bytes > self.limits.max_job_bytes:
-            return (f'estimated memory {size.memory_bytes / 2**20:.3g} MiB, expected at most '
-                    f'{self.limits.max_job_bytes / 2**20:.3g} MiB (max_job_mb)')
-        return None
+        return size_problem(self.limits, job.intervals, config, n_members,
+                            job.intervals.n_steps)
 
     def take_notes(self) -> list[Note]:
         notes, self.notes = self.notes, []
@@ -236,7 +262,7 @@ class Scheduler:
         waiting, self.pending = self.pending, []
         return [self._job(r) for r in [*self.standing.values(), *waiting]]
 
-    def _too_large(self, what: str, grid: WindIntervals | WindEnsemble) -> bool:
+    def _too_large(self, what: str, grid: IntervalSeries | ForecastSeries) -> bool:
         """Refuse (with a note) a wind grid of more than ``max_wind_nodes`` nodes."""
         nodes = grid.lat_deg.size * grid.lon_deg.size
         if nodes <= self.limits.max_wind_nodes:

@@ -5,17 +5,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from datetime import datetime
 from numbers import Real
 
-from grey_quant import WindIntervals
+from grey_quant import IntervalSeries, WindIntervals
 from interval_planner._validation import check_position
 from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
 from msgs_json import MessageError, time_to_json
-from wind_ingest import WindEnsemble
+from wind_ingest import EnsembleError, ForecastSeries, WindEnsemble
+from wind_ingest.series import parse_valid_time
 
-__all__ = ['PlanRequest', 'error_doc', 'forecast_info', 'request_from_doc', 'request_to_doc',
-           'result_to_doc']
+__all__ = ['PlanRequest', 'error_doc', 'forecast_info', 'parse_departure', 'request_from_doc',
+           'request_to_doc', 'result_to_doc']
 
 REQUEST_SCHEMA = 'msgs_json/PlanRequest'
 
@@ -29,7 +31,8 @@ class PlanRequest:
     ParameterError
         On building it: an empty ``request_id``, an origin or destination outside latitudes
         -90..90 and longitudes -180..360 [deg], a TAS that is no finite number, an unknown
-        ground-speed model. The TAS range is :class:`PlannerConfig`'s to check.
+        ground-speed model, a departure that is no timezone-aware datetime. The TAS range
+        is :class:`PlannerConfig`'s to check, the departure's the forecast's.
     """
 
     request_id: str
@@ -42,6 +45,9 @@ class PlanRequest:
     standing: bool = True
     #: Ground-speed model ('paper' or 'triangle'); None: the planner's default.
     ground_speed: str | None = None
+    #: Departure (timezone-aware): a forecast of several valid times is planned in time
+    #: from it; None: the planner's default departure, else the forecast's first time.
+    departure_time: datetime | None = None
 
     def __post_init__(self):
         if not isinstance(self.request_id, str) or not self.request_id:
@@ -59,6 +65,10 @@ class PlanRequest:
         if self.ground_speed is not None and self.ground_speed not in GROUND_SPEED_MODELS:
             raise ParameterError(f'ground_speed={self.ground_speed!r}, expected None or one of '
                                  f'{", ".join(GROUND_SPEED_MODELS)}')
+        when = self.departure_time
+        if when is not None and (not isinstance(when, datetime) or when.tzinfo is None):
+            raise ParameterError(f'departure_time={when!r}, expected None or a timezone-aware '
+                                 'datetime')
 
 
 def request_from_doc(doc: dict) -> PlanRequest:
@@ -70,10 +80,12 @@ def request_from_doc(doc: dict) -> PlanRequest:
         The only error: a field that is not a valid request (named, with its value).
     """
     try:
+        departure = doc.get('departure_time')
         return PlanRequest(doc['request_id'], tuple(doc['origin_deg']),
                            tuple(doc['destination_deg']), doc.get('tas_mps'),
                            doc.get('members'), doc.get('standing', True),
-                           doc.get('ground_speed'))
+                           doc.get('ground_speed'),
+                           None if departure is None else parse_departure(departure))
     except ParameterError as exc:
         raise MessageError(f'{REQUEST_SCHEMA}: {exc}') from None
     except KeyError as exc:
@@ -96,7 +108,21 @@ def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
         doc['members'] = bool(request.members)
     if request.ground_speed is not None:
         doc['ground_speed'] = request.ground_speed
+    if request.departure_time is not None:
+        doc['departure_time'] = request.departure_time.isoformat()
     return doc
+
+
+def parse_departure(text: str) -> datetime:
+    """A departure from ISO 8601 text (``2016-01-09T03:00Z``; without a zone: UTC).
+
+    Raises ParameterError naming the text and the expected form.
+    """
+    try:
+        return parse_valid_time(text)
+    except EnsembleError:
+        raise ParameterError(f'departure {text!r}, expected ISO 8601 such as '
+                             '2016-01-09T03:00Z') from None
 
 
 def _header(request_id: str, forecast_id: str, status: str) -> dict:
@@ -130,10 +156,15 @@ def error_doc(request_id: str, forecast_id: str, message: str) -> dict:
     return {**_header(request_id, forecast_id, 'error'), 'error': message}
 
 
-def forecast_info(ensemble_or_intervals: WindEnsemble | WindIntervals) -> dict:
-    """Provenance of the winds for a result's ``forecast`` field."""
-    x = ensemble_or_intervals
-    return {'forecast_id': x.forecast_id,
+def forecast_info(winds: WindEnsemble | WindIntervals | ForecastSeries | IntervalSeries
+                  ) -> dict:
+    """Provenance of the winds for a result's ``forecast`` field (a series: its first step,
+    and every valid time)."""
+    x = winds.first if isinstance(winds, (ForecastSeries, IntervalSeries)) else winds
+    info = {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),
             'valid_time': time_to_json(x.valid_time),
             'level_pa': x.level_pa, 'n_members': x.n_members}
+    if isinstance(winds, (ForecastSeries, IntervalSeries)):
+        info['valid_times'] = [time_to_json(t) for t in winds.valid_times]
+    return info

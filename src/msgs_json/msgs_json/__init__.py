@@ -7,6 +7,7 @@ package; MCAP recording and replay too.
 
 from msgs_json.codec import (
     DEFAULT_MAX_BYTES,
+    READ_VERSIONS,
     SCHEMA_VERSIONS,
     MessageError,
     decode,
@@ -18,5 +19,5 @@ from msgs_json.codec import (
     unpack_array,
 )
 
-__all__ = ['DEFAULT_MAX_BYTES', 'SCHEMA_VERSIONS', 'MessageError', 'decode', 'encode',
-           'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
+__all__ = ['DEFAULT_MAX_BYTES', 'READ_VERSIONS', 'SCHEMA_VERSIONS', 'MessageError', 'decode',
+           'encode', 'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']

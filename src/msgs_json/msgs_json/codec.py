@@ -27,19 +27,27 @@ import jsonschema_rs
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ['DEFAULT_MAX_BYTES', 'SCHEMA_VERSIONS', 'MessageError', 'decode', 'encode',
-           'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
+__all__ = ['DEFAULT_MAX_BYTES', 'READ_VERSIONS', 'SCHEMA_VERSIONS', 'MessageError', 'decode',
+           'encode', 'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
 
 #: Largest document accepted by default [bytes] (a 51-member 161 x 401 grid is ~35 MB).
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024
 
-#: The version of each schema this code reads and writes.
+#: The version of each schema this code writes.
 SCHEMA_VERSIONS = {
-    'msgs_json/EnsembleWindGrid': 1,
-    'msgs_json/WindIntervalGrid': 1,
+    'msgs_json/EnsembleWindGrid': 2,
+    'msgs_json/WindIntervalGrid': 2,
     'msgs_json/PlanRequest': 1,
     'msgs_json/TrajectoryInterval': 1,
     'msgs_json/PlanAck': 1,
+}
+
+#: The versions of each schema this code reads: the grids' version 2 added a time axis
+#: (``valid_times`` and a leading time dimension); version 1 documents are one valid time.
+READ_VERSIONS = {
+    **{name: (version,) for name, version in SCHEMA_VERSIONS.items()},
+    'msgs_json/EnsembleWindGrid': (1, 2),
+    'msgs_json/WindIntervalGrid': (1, 2),
 }
 
 #: Longest integer accepted [digits]: int64 needs 19; Python refuses 4300 and more.
@@ -214,9 +222,10 @@ def decode(text: str | bytes, expected: str | None = None,
         raise MessageError(f'schema {_shown(name)} is unknown, expected one of '
                            f'{", ".join(sorted(SCHEMA_VERSIONS))}')
     version = doc.get('version')
-    if isinstance(version, bool) or version != SCHEMA_VERSIONS[name]:
+    if isinstance(version, bool) or version not in READ_VERSIONS[name]:
+        supported = ', '.join(str(v) for v in READ_VERSIONS[name])
         raise MessageError(f'{name} version {_shown(version)}, this reader supports version '
-                           f'{SCHEMA_VERSIONS[name]}')
+                           f'{supported}')
     _validate(name, doc)
     return doc
 

@@ -1,7 +1,9 @@
 """wind_ingest_node: publishes the ensemble forecast on /wind/ensemble (latched).
 
 The source is a parameter: the built-in synthetic ensemble (default) or forecast files (GRIB1,
-GRIB2 or NetCDF), read at a pressure level, cropped and resampled as the parameters say. The
+GRIB2 or NetCDF), read at a pressure level, cropped and resampled as the parameters say.
+Every valid time of the files is published, in one EnsembleWindGrid document with a time
+axis (``valid_time`` keeps one; the synthetic ensemble has ``synthetic_steps``). The
 node republishes when the source changes: a parameter set at run time, or (with
 ``poll_period_s`` > 0) a file whose modification time or size changed.
 
@@ -34,9 +36,10 @@ from ros_common.ros import (
 from ros_common.trust import NodeTrust
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
-from wind_ingest.load import load_forecast
-from wind_ingest.synthetic import SyntheticJet, synthetic_ensemble
-from wind_ingest.wire import ensemble_to_doc
+from wind_ingest.load import load_forecast_series
+from wind_ingest.series import parse_valid_time, times_listing
+from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
+from wind_ingest.wire import series_to_doc
 
 SOURCES = ('synthetic', 'file')
 
@@ -57,6 +60,12 @@ class WindIngestNode(Node):
                 'native spacing.', range_=(0.0, 10.0))
         declare(self, 'geostrophic', False,
                 'Derive geostrophic winds from geopotential (files without u/v).')
+        declare(self, 'valid_time', '', 'Publish only the step valid at this time (ISO 8601, '
+                'e.g. 2016-01-09T06:00Z); empty: every valid time of the files.')
+        declare(self, 'synthetic_steps', 1, 'Valid times of the synthetic ensemble (its jet '
+                'drifts east and strengthens from one to the next).', range_=(1, 48))
+        declare(self, 'synthetic_step_h', SERIES_STEP_H,
+                'Hours between the synthetic valid times [h].', range_=(0.5, 24.0))
         declare(self, 'synthetic_seed', SyntheticJet.seed, 'Seed of the synthetic ensemble.',
                 range_=(0, 2**31 - 1))
         declare(self, 'synthetic_members', SyntheticJet.n_members,
@@ -129,26 +138,35 @@ class WindIngestNode(Node):
                     raise IngestError('source is "file" but parameter "file" is empty')
                 self._file_state = self._stat(paths)
                 area = self.get_parameter('area').value
-                ensemble = load_forecast(
+                series = load_forecast_series(
                     paths, self.get_parameter('level_hpa').value or None,
                     Area.parse(area) if area else None,
                     self.get_parameter('resample_deg').value or None,
-                    self.get_parameter('geostrophic').value)
+                    self.get_parameter('geostrophic').value,
+                    self.get_parameter('valid_time').value or None)
             else:
-                ensemble = synthetic_ensemble(SyntheticJet(
+                series = synthetic_series(SyntheticJet(
                     n_members=self.get_parameter('synthetic_members').value,
-                    seed=self.get_parameter('synthetic_seed').value))
-            text = self.trust.sign(encode(ensemble_to_doc(ensemble)))
+                    seed=self.get_parameter('synthetic_seed').value),
+                    self.get_parameter('synthetic_steps').value,
+                    self.get_parameter('synthetic_step_h').value)
+                when = self.get_parameter('valid_time').value
+                if when:
+                    series = type(series).of([series.at(parse_valid_time(when))])
+            text = self.trust.sign(encode(series_to_doc(series)))
         except (IngestError, MessageError, ValueError) as exc:
             self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
                                     source=source)
             return
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
+        ensemble = series.first
         self.diagnostics.report(
             Diagnostics.OK, f'published {ensemble.forecast_id}: {ensemble.n_members} members '
-            f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes',
-            forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text))
+            f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes at {len(series.steps)} valid '
+            f'times ({times_listing(series.valid_times)})',
+            forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text),
+            steps=len(series.steps))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -58,6 +58,22 @@ class ForecastSeries:
     def first(self) -> WindEnsemble:
         return self.steps[0]
 
+    @property
+    def forecast_id(self) -> str:
+        return self.first.forecast_id
+
+    @property
+    def n_members(self) -> int:
+        return self.first.n_members
+
+    @property
+    def lat_deg(self) -> np.ndarray:
+        return self.first.lat_deg
+
+    @property
+    def lon_deg(self) -> np.ndarray:
+        return self.first.lon_deg
+
     def step_seconds(self, departure: datetime) -> np.ndarray:
         """The steps' valid times relative to ``departure`` [s]."""
         times = [t for t in self.valid_times if t is not None]

@@ -138,10 +138,14 @@ def synthetic_series(params: SyntheticJet = SyntheticJet(), n_steps: int = 6,
     """The synthetic ensemble at ``n_steps`` valid times ``step_h`` apart from 2016-01-09
     00 UTC: the same members (seeds), the jet's meander drifting east by
     ``SERIES_DRIFT_DEG_PER_H`` and the jet strengthening by ``SERIES_STRENGTHEN_MPS_PER_H``
-    per hour, so a 9-10 h crossing meets really different winds."""
+    per hour, so a 9-10 h crossing meets really different winds. One step is
+    :func:`synthetic_ensemble` itself (same forecast id)."""
     if n_steps < 1 or not step_h > 0:
         raise ValueError(f'n_steps={n_steps}, step_h={step_h}: expected >= 1 and > 0')
     start = datetime(2016, 1, 9, tzinfo=UTC)
+    forecast_id = f'synthetic-jet-{params.seed}-{params.n_members}'
+    if n_steps > 1:
+        forecast_id += f'-{n_steps}x{step_h:g}h'
     steps = []
     for k in range(n_steps):
         hours = k * step_h
@@ -149,6 +153,5 @@ def synthetic_series(params: SyntheticJet = SyntheticJet(), n_steps: int = 6,
             params, phase_deg=params.phase_deg + SERIES_DRIFT_DEG_PER_H * hours,
             jet_mps=params.jet_mps + SERIES_STRENGTHEN_MPS_PER_H * hours))
         steps.append(dataclasses.replace(
-            ens, valid_time=start + timedelta(hours=hours),
-            forecast_id=f'synthetic-jet-{params.seed}-{params.n_members}-series'))
+            ens, valid_time=start + timedelta(hours=hours), forecast_id=forecast_id))
     return ForecastSeries(tuple(steps))

@@ -1,38 +1,53 @@
-"""WindEnsemble <-> the msgs_json EnsembleWindGrid document."""
+"""WindEnsemble and ForecastSeries <-> the msgs_json EnsembleWindGrid document.
+
+Version 2 (written) carries a time axis: ``valid_times`` and winds of shape [times, members,
+lat, lon]; version 1 documents (one valid time, [members, lat, lon]) are still read, as a
+one-step series.
+"""
 
 from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
+from wind_ingest.series import ForecastSeries
 
-__all__ = ['doc_to_ensemble', 'ensemble_to_doc']
+__all__ = ['doc_to_ensemble', 'doc_to_series', 'ensemble_to_doc', 'series_to_doc']
 
 SCHEMA = 'msgs_json/EnsembleWindGrid'
 
 
-def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict:
-    """The EnsembleWindGrid document of ``ensemble`` (winds as float32)."""
+def series_to_doc(series: ForecastSeries, stamp_ns: int | None = None) -> dict:
+    """The EnsembleWindGrid document (version 2) of every step of ``series`` (float32)."""
+    first = series.first
     return {
-        'schema': SCHEMA, 'version': 1,
+        'schema': SCHEMA, 'version': 2,
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
-        'forecast_id': ensemble.forecast_id or 'unnamed',
-        'source': ensemble.source,
-        'valid_time': time_to_json(ensemble.valid_time),
-        'level_pa': ensemble.level_pa,
-        'attributes': {str(k): v for k, v in ensemble.attributes.items()
+        'forecast_id': first.forecast_id or 'unnamed',
+        'source': first.source,
+        'valid_time': time_to_json(first.valid_time),
+        'valid_times': [time_to_json(t) for t in series.valid_times],
+        'level_pa': first.level_pa,
+        'attributes': {str(k): v for k, v in first.attributes.items()
                        if isinstance(v, (str, int, float, bool))},
-        'lat_deg': [float(v) for v in ensemble.lat_deg],
-        'lon_deg': [float(v) for v in ensemble.lon_deg],
-        'east_mps': pack_array(ensemble.east_mps),
-        'north_mps': pack_array(ensemble.north_mps),
+        'lat_deg': [float(v) for v in first.lat_deg],
+        'lon_deg': [float(v) for v in first.lon_deg],
+        'east_mps': pack_array(np.stack([s.east_mps for s in series.steps])),
+        'north_mps': pack_array(np.stack([s.north_mps for s in series.steps])),
     }
 
 
-def doc_to_ensemble(doc: dict) -> WindEnsemble:
-    """The WindEnsemble of a decoded EnsembleWindGrid document.
+def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict:
+    """The EnsembleWindGrid document of one ensemble: a one-step series."""
+    return series_to_doc(ForecastSeries.of([ensemble]), stamp_ns)
+
+
+def doc_to_series(doc: dict) -> ForecastSeries:
+    """The ForecastSeries of a decoded EnsembleWindGrid document (version 1: one step).
 
     Parameters
     ----------
@@ -41,30 +56,57 @@ def doc_to_ensemble(doc: dict) -> WindEnsemble:
 
     Returns
     -------
-    WindEnsemble
-        Checked as every ensemble is (axes, ranges, spacing, winds within
-        ``MAX_WIND_SPEED_MPS``, level, valid time).
+    ForecastSeries
+        Every step checked as every ensemble is (axes, ranges, spacing, winds within
+        ``MAX_WIND_SPEED_MPS``, level, valid time), and the steps as a series is (valid
+        times strictly increasing, ``valid_time`` the first of them).
 
     Raises
     ------
     MessageError
-        The only error: the arrays do not match the axes, or the fields are not a valid
-        ensemble (the message names the field, what it holds and what is expected).
+        The only error: the arrays do not match the axes and times, or the fields are not a
+        valid forecast (the message names the field, what it holds and what is expected).
     """
     try:
         n_lat, n_lon = len(doc['lat_deg']), len(doc['lon_deg'])
-        n_members = doc['east_mps']['shape'][0]
-        shape = (n_members, n_lat, n_lon)
-        east = unpack_array(doc['east_mps'], 'east_mps', shape)
-        north = unpack_array(doc['north_mps'], 'north_mps', shape)
-        valid_time = time_from_json(doc['valid_time'])
-        return WindEnsemble(doc['lat_deg'], doc['lon_deg'], east, north,
-                            level_pa=doc['level_pa'], valid_time=valid_time,
-                            source=doc['source'], forecast_id=doc['forecast_id'],
-                            attributes=dict(doc.get('attributes', {})))
+        if doc['version'] == 1:
+            times = [doc['valid_time']]
+            n_members = doc['east_mps']['shape'][0]
+            shape: tuple[int, ...] = (n_members, n_lat, n_lon)
+        else:
+            times = doc['valid_times']
+            if times[0] != doc['valid_time']:
+                raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
+                                   f'valid_times ({times[0]!r})')
+            declared = doc['east_mps']['shape']
+            if len(declared) != 4:
+                raise MessageError(f'east_mps has shape {declared}, expected [times, members, '
+                                   f'lat, lon] = [{len(times)}, members, {n_lat}, {n_lon}]')
+            n_members = declared[1]
+            shape = (len(times), n_members, n_lat, n_lon)
+        full = (len(times), n_members, n_lat, n_lon)
+        east = unpack_array(doc['east_mps'], 'east_mps', shape).reshape(full)
+        north = unpack_array(doc['north_mps'], 'north_mps', shape).reshape(full)
+        steps = [WindEnsemble(doc['lat_deg'], doc['lon_deg'], east[k], north[k],
+                              level_pa=doc['level_pa'], valid_time=time_from_json(when),
+                              source=doc['source'], forecast_id=doc['forecast_id'],
+                              attributes=dict(doc.get('attributes', {})))
+                 for k, when in enumerate(times)]
+        return ForecastSeries.of(steps)
     except (MessageError, EnsembleError) as exc:
         raise MessageError(f'{SCHEMA}: {exc}') from None
     except KeyError as exc:
         raise MessageError(f'{SCHEMA}: field {exc} is missing') from None
     except (AttributeError, IndexError, TypeError, ValueError) as exc:
         raise MessageError(f'{SCHEMA}: not a {SCHEMA} document ({exc})') from None
+
+
+def doc_to_ensemble(doc: dict) -> WindEnsemble:
+    """The WindEnsemble of a decoded one-step EnsembleWindGrid document; a document of
+    several valid times is refused (read it with :func:`doc_to_series`). Raises
+    MessageError only, as :func:`doc_to_series`."""
+    series = doc_to_series(doc)
+    if len(series.steps) != 1:
+        raise MessageError(f'{SCHEMA}: {len(series.steps)} valid times, expected one here '
+                           '(a forecast in time is read with doc_to_series)')
+    return series.first

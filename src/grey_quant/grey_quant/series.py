@@ -1,0 +1,92 @@
+"""Intervals in time: the :class:`WindIntervals` of each step of a forecast series."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+
+import numpy as np
+
+from grey_quant.quantify import GREY_C_DEFAULT, QuantError, WindIntervals, quantify
+from wind_ingest import EnsembleError, ForecastSeries
+
+__all__ = ['IntervalSeries', 'quantify_series']
+
+
+@dataclass(frozen=True, eq=False)
+class IntervalSeries:
+    """The intervals of one forecast at each valid time: one :class:`WindIntervals` per step,
+    on one grid, of one forecast, method and level, valid times strictly increasing.
+
+    A one-step series is what the paper plans on (one frozen wind); with several steps the
+    planner plans in time (:mod:`interval_planner.timed`).
+    """
+
+    steps: tuple[WindIntervals, ...]
+
+    def __post_init__(self):
+        steps = tuple(self.steps)
+        if not steps:
+            raise QuantError('an interval series needs at least one step')
+        first = steps[0]
+        for k, step in enumerate(steps[1:], start=1):
+            if not (np.array_equal(step.lat_deg, first.lat_deg)
+                    and np.array_equal(step.lon_deg, first.lon_deg)):
+                raise QuantError(f'step {k} is on another grid than step 0: steps must share '
+                                 'a grid')
+            for name in ('forecast_id', 'method', 'c', 'n_members', 'level_pa'):
+                if getattr(step, name) != getattr(first, name):
+                    raise QuantError(f'step {k} has {name} {getattr(step, name)!r}, step 0 '
+                                     f'has {getattr(first, name)!r}')
+            previous = steps[k - 1].valid_time
+            if step.valid_time is None or previous is None or not step.valid_time > previous:
+                raise QuantError(f'valid time of step {k} is {step.valid_time}, expected after '
+                                 f'step {k - 1} ({previous}): steps need increasing times')
+        object.__setattr__(self, 'steps', steps)
+
+    @property
+    def first(self) -> WindIntervals:
+        return self.steps[0]
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.steps)
+
+    @property
+    def forecast_id(self) -> str:
+        return self.first.forecast_id
+
+    @property
+    def lat_deg(self) -> np.ndarray:
+        return self.first.lat_deg
+
+    @property
+    def lon_deg(self) -> np.ndarray:
+        return self.first.lon_deg
+
+    @property
+    def valid_times(self) -> list[datetime | None]:
+        return [s.valid_time for s in self.steps]
+
+    def step_seconds(self, departure: datetime) -> np.ndarray:
+        """The steps' valid times relative to ``departure`` [s]."""
+        times = self.valid_times
+        if any(t is None for t in times):
+            raise QuantError('the intervals have no valid time to measure a departure from')
+        return np.array([(t - departure).total_seconds() for t in times if t is not None])
+
+    @classmethod
+    def of(cls, steps: Sequence[WindIntervals] | WindIntervals) -> IntervalSeries:
+        """A series of these steps (one WindIntervals: a one-step series)."""
+        return cls((steps,) if isinstance(steps, WindIntervals) else tuple(steps))
+
+
+def quantify_series(series: ForecastSeries, method: str = 'grey',
+                    c: float = GREY_C_DEFAULT) -> IntervalSeries:
+    """Quantify each step of ``series`` on its own (:func:`quantify`): the interval at a
+    node and time holds that step's members."""
+    try:
+        return IntervalSeries(tuple(quantify(step, method, c) for step in series.steps))
+    except EnsembleError as exc:
+        raise QuantError(str(exc)) from None

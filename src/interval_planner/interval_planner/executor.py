@@ -1,0 +1,163 @@
+"""Where the planner node's jobs run: in its own process, or on a Dask cluster (no ROS).
+
+Both run :func:`interval_planner.jobs.plan_request`, so a request gets the same result
+either way. :class:`DaskExecutor` sends each forecast to every worker once
+(``Client.scatter(..., broadcast=True)``), not once per request, and keeps a planner cache
+per worker process; each submitted job's future completes once, with the plan or with the
+reason it was refused (a refusal is a result, not a failure, so the engine never retries
+it). A task whose worker died is re-run by the scheduler on another worker.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from grey_quant import IntervalSeries
+from interval_planner.errors import PlannerError
+from interval_planner.jobs import PlannerCache, plan_request
+from interval_planner.planner import PlannerConfig, TrajectoryInterval
+from interval_planner.scheduler import Limits
+from interval_planner.wire import PlanRequest
+from wind_ingest import ForecastSeries
+
+__all__ = ['DaskExecutor', 'DaskUnavailable', 'JobOutcome', 'run_job']
+
+#: The planners of this process (a Dask worker's, or the node's own).
+_PLANNERS = PlannerCache()
+
+
+class DaskUnavailable(PlannerError):
+    """The Dask scheduler cannot be reached, or the cluster failed a job (not the job)."""
+
+
+@dataclass(frozen=True)
+class JobOutcome:
+    """What became of one job: a plan, or the reason it was refused."""
+
+    result: TrajectoryInterval | None
+    error: str | None
+    compute_s: float
+    #: Where it ran: 'local', or the Dask worker's address.
+    where: str = 'local'
+
+
+def run_job(request: PlanRequest, intervals: IntervalSeries, ensemble: ForecastSeries | None,
+            config: PlannerConfig, default_departure: datetime | None, limits: Limits | None,
+            where: str = 'local') -> JobOutcome:
+    """Plan one job in this process: the outcome, refusals included (never raises a
+    PlannerError)."""
+    started = time.perf_counter()
+    try:
+        result = plan_request(request, intervals, config, ensemble, _PLANNERS,
+                              default_departure, limits)
+    except PlannerError as exc:
+        return JobOutcome(None, str(exc), time.perf_counter() - started, where)
+    return JobOutcome(result, None, time.perf_counter() - started, where)
+
+
+def _run_on_worker(forecast: tuple[IntervalSeries, ForecastSeries | None],
+                   request: PlanRequest, config: PlannerConfig,
+                   default_departure: datetime | None, limits: Limits | None,
+                   with_members: bool) -> JobOutcome:
+    """The Dask task: :func:`run_job` on the worker's copy of the forecast."""
+    from distributed import get_worker
+
+    intervals, ensemble = forecast
+    return run_job(request, intervals, ensemble if with_members else None, config,
+                   default_departure, limits, str(get_worker().address))
+
+
+class DaskExecutor:
+    """Jobs on an existing Dask cluster.
+
+    Parameters
+    ----------
+    scheduler : str
+        ``tcp://HOST:PORT`` of a running scheduler.
+    timeout_s : float
+        How long to try to reach it [s].
+    keep_forecasts : int
+        Forecasts kept on the workers (a forecast with and without its ensemble counts
+        twice); scattering one more releases the oldest.
+
+    Raises
+    ------
+    DaskUnavailable
+        The address is malformed, or the scheduler cannot be reached in time (one line).
+    """
+
+    def __init__(self, scheduler: str, timeout_s: float = 10.0, keep_forecasts: int = 4):
+        if not re.match(r'^(tcp|tls)://[^\s/]+:\d+$', scheduler):
+            raise DaskUnavailable(f'dask_scheduler {scheduler!r}, expected tcp://HOST:PORT')
+        from distributed import Client
+
+        try:
+            self.client = Client(scheduler, timeout=timeout_s, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise DaskUnavailable(f'cannot reach the Dask scheduler at {scheduler} within '
+                                  f'{timeout_s:g} s ({type(exc).__name__}: '
+                                  f'{_first_line(exc)})') from None
+        self.address = scheduler
+        self.keep_forecasts = max(1, keep_forecasts)
+        #: Scattered forecasts, oldest first: (intervals, ensemble) -> future of the pair.
+        self._forecasts: list[tuple[IntervalSeries, ForecastSeries | None, Any]] = []
+
+    def _forecast(self, intervals: IntervalSeries, ensemble: ForecastSeries | None) -> Any:
+        """The future of this forecast on the workers, scattered once."""
+        for iv, ens, future in self._forecasts:
+            if iv is intervals and ens is ensemble:
+                return future
+        future = self.client.scatter((intervals, ensemble), broadcast=True, hash=False)
+        self._forecasts.append((intervals, ensemble, future))
+        while len(self._forecasts) > self.keep_forecasts:
+            self._forecasts.pop(0)[2].release()
+        return future
+
+    def submit(self, request: PlanRequest, intervals: IntervalSeries,
+               ensemble: ForecastSeries | None, config: PlannerConfig,
+               default_departure: datetime | None, limits: Limits | None,
+               done: Callable[[JobOutcome | BaseException], None]) -> None:
+        """Plan one job on the cluster; ``done`` is called once, from a client thread, with
+        its outcome, or with the exception where the cluster failed it (a lost scheduler,
+        a task that failed on every worker it was given: :class:`DaskUnavailable`)."""
+        try:
+            # The ensemble is sent with the intervals (they belong together); a job without
+            # members leaves it unused on the worker.
+            forecast = self._forecast(intervals, ensemble)
+            future = self.client.submit(_run_on_worker, forecast, request, config,
+                                        default_departure, limits, ensemble is not None,
+                                        pure=False)
+        except Exception as exc:  # noqa: BLE001 - a cluster that went away: the caller decides
+            done(DaskUnavailable(f'the Dask scheduler at {self.address} did not take the job '
+                                 f'({type(exc).__name__}: {_first_line(exc)})'))
+            return
+
+        def finished(f: Any) -> None:
+            try:
+                outcome = f.result() if f.status == 'finished' else f.exception()
+            except BaseException as exc:  # noqa: BLE001 - cancelled, lost: handed over
+                outcome = exc
+            if not isinstance(outcome, JobOutcome):
+                outcome = DaskUnavailable(f'the Dask cluster failed the job '
+                                          f'({type(outcome).__name__}: '
+                                          f'{_first_line(outcome)})')
+            done(outcome)
+
+        future.add_done_callback(finished)
+
+    def close(self) -> None:
+        self._forecasts.clear()
+        try:
+            self.client.close()
+        except Exception:  # noqa: BLE001 - closing what may be gone already
+            pass
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else 'no answer'
