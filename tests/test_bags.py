@@ -140,6 +140,27 @@ def test_replayed_inputs_reproduce_the_recorded_results(ros, bag):
                       '`make bags`):\n' + '\n'.join(diffs)
 
 
+def test_the_golden_bags_cover_both_grid_versions_and_planning_in_time():
+    """default_pipeline.mcap holds version-1 grids (written before the time axis: the
+    replay above reads them); multistep_pipeline.mcap a forecast of 4 valid times, planned in
+    time from two departures."""
+    bags = {b.name: b for b in BAGS}
+    docs = {name: {m.topic: json.loads(decode_string(m.data))  # one of each per bag
+                   for m in read_bag(bags[name], ['/wind/ensemble', '/wind/intervals'])}
+            for name in ('default_pipeline.mcap', 'multistep_pipeline.mcap')}
+    assert docs['default_pipeline.mcap']['/wind/ensemble']['version'] == 1
+    assert docs['default_pipeline.mcap']['/wind/intervals']['version'] == 1
+    ensemble = docs['multistep_pipeline.mcap']['/wind/ensemble']
+    assert ensemble['version'] == 2 and len(ensemble['valid_times']) == 4
+    results = {d['request_id']: d for d in (
+        json.loads(decode_string(m.data))
+        for m in read_bag(bags['multistep_pipeline.mcap'], ['/plan/result']))}
+    assert {r['settings']['time_model'] for r in results.values()} == {'in_time'}
+    assert results['westbound-0200']['settings']['departure_time'] == \
+        '2016-01-09T02:00:00+00:00'
+    assert results['default']['settings']['departure_time'] == ensemble['valid_times'][0]
+
+
 def decode_string(cdr: bytes) -> str:
     from rclpy.serialization import deserialize_message
 
