@@ -1,10 +1,13 @@
-# Parameters of the demo deployment (make demo): the paper's case on the built-in synthetic
-# ensemble, with every member planned as the probability-method baseline.
+# Parameters of the demo deployment (make demo reads this file): the paper's case on the
+# built-in synthetic ensemble, in time (5 valid times 3 h apart: its jet drifts east and
+# strengthens), with every member planned as the probability-method baseline.
 wind_ingest:
   ros__parameters:
     source: synthetic
     synthetic_seed: 2016
     synthetic_members: 34
+    synthetic_steps: 5
+    synthetic_step_h: 3.0
 grey_quant:
   ros__parameters:
     method: grey
