@@ -38,7 +38,7 @@ from interval_planner.fleet import (
     round_list,
 )
 from interval_planner.planner import MPS_PER_KT, warm_up
-from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
+from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode
 from wind_ingest import synthetic_ensemble
 
@@ -404,19 +404,6 @@ def test_dask_builds_the_planner_once_per_worker_and_forecast(cluster):
     assert set(threads.values()) == {1}  # --threads-per-worker 1: numba threads
 
 
-def test_dask_planner_submit_gives_a_concurrent_future_for_the_node(cluster, forecast):
-    ensemble, intervals = forecast
-    request = PlanRequest('node-1', (40.6, -73.8), (51.5, -0.5), tas_mps=240.0,
-                          standing=False)
-    future = cluster.submit(request)
-    doc = future.result(timeout=120)
-    ref = plan(intervals, request.origin_deg, request.destination_deg,
-               dataclasses.replace(SMALL, tas_mps=240.0))
-    assert _strip(doc) == _strip(result_to_doc(ref, 'node-1', forecast_info(ensemble)))
-    bad = cluster.submit(PlanRequest('node-2', (50.0, -30.0), (60.0, -30.0))).result(120)
-    assert bad['status'] == 'error' and 'same grid column' in bad['error']
-
-
 def test_a_new_forecast_is_prepared_and_the_old_one_released(forecast):
     ensemble, intervals = forecast
     with DaskPlanner(workers=1, threads_per_worker=1, keep_forecasts=1) as dask:
@@ -426,8 +413,9 @@ def test_a_new_forecast_is_prepared_and_the_old_one_released(forecast):
         keys = next(iter(dask.client.run(lambda: sorted(
             __import__('interval_planner.fleet').fleet._PAYLOADS)).values()))
         assert keys == [second] and first != second
-        doc = dask.submit(PlanRequest('t', (40.6, -73.8), (51.5, -0.5))).result(120)
-        assert doc['settings']['ground_speed'] == 'triangle'
+        flight = Flight(0, 0, 't', (40.6, -73.8), (51.5, -0.5), SMALL.tas_mps)
+        outcome, = [o for batch in dask.outcomes([flight]) for o in batch]
+        assert json.loads(outcome.text)['settings']['ground_speed'] == 'triangle'
 
 
 def test_a_worker_killed_in_the_middle_still_gives_every_flight_one_result(forecast):

@@ -107,3 +107,22 @@ def test_a_stray_argument_is_refused_before_anything_starts(tmp_path):
     assert proc.stderr.startswith('usage: recorder [-h] [--ros-args -p NAME:=VALUE ...]\n')
     assert 'unrecognized arguments: out.mcap' in proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize('factory', ['wind_ingest.node:WindIngestNode',
+                                     'grey_quant.node:GreyQuantNode',
+                                     'interval_planner.node:IntervalPlannerNode'])
+def test_every_node_parameter_is_in_the_readme(factory):
+    """The README's parameter tables name every parameter a node declares (read from the
+    node's source as --help does), so a new parameter cannot go undocumented."""
+    import importlib
+
+    from ros_common.ros import _declared
+
+    module, cls = factory.split(':')
+    _, params = _declared(getattr(importlib.import_module(module), cls))
+    assert params, factory
+    readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    common = {'signing_key', 'trusted_keys', 'max_age_s'}  # NodeTrust: "Signed documents"
+    missing = [p[0] for p in params if f'`{p[0]}`' not in readme and p[0] not in common]
+    assert not missing, f'{factory}: not in README.md: {missing}'

@@ -22,8 +22,8 @@ The library parts, usable without the command line:
 - :class:`DaskPlanner` connects to a Dask scheduler (or starts a local cluster of worker
   processes on 127.0.0.1), sends what depends on the forecast to every worker once per
   forecast (a worker plugin, so a worker that joins later or replaces a dead one gets it too),
-  and plans batches of flights, or one :class:`~interval_planner.wire.PlanRequest` at a time
-  with a :class:`concurrent.futures.Future` back (for the planner node).
+  and plans batches of flights. (The planner node plans one request at a time on a cluster
+  through :mod:`interval_planner.executor`.)
 
 Dask (``distributed``) is imported only when a :class:`DaskPlanner` is made.
 """
@@ -31,10 +31,8 @@ Dask (``distributed``) is imported only when a :class:`DaskPlanner` is made.
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import csv
 import dataclasses
-import json
 import math
 import os
 import re
@@ -63,7 +61,7 @@ from interval_planner.planner import (
     result_settings,
 )
 from interval_planner.settings import BY_FIELD, add_method_options, config_kwargs
-from interval_planner.wire import PlanRequest, error_doc, forecast_info, result_to_doc
+from interval_planner.wire import error_doc, forecast_info, result_to_doc
 from msgs_json import MessageError, encode
 from wind_ingest import WindEnsemble
 
@@ -1131,34 +1129,6 @@ class DaskPlanner:
                                encode(error_doc(f.flight_id, self.forecast_id, message)),
                                message) for f in batch]
             future.release()
-
-    def submit(self, request: PlanRequest, members: bool = False, key: str | None = None
-               ) -> concurrent.futures.Future:
-        """Plan one request on the cluster: a future of its TrajectoryInterval document
-        (a dict; ``status: error`` with the reason if it cannot be planned), for a caller
-        that publishes results as they complete (the planner node)."""
-        key = self._key(key)
-        config = self._configs[key]
-        flight = Flight(0, 0, request.request_id, request.origin_deg, request.destination_deg,
-                        request.tas_mps if request.tas_mps is not None else config.tas_mps,
-                        request.members, request.ground_speed)
-        result: concurrent.futures.Future = concurrent.futures.Future()
-        future = self.submit_batch([flight], members, key)
-
-        def done(f: Any) -> None:
-            try:
-                if f.status == 'finished':
-                    result.set_result(json.loads(f.result()[0].text))
-                else:
-                    exc = f.exception()
-                    result.set_result(error_doc(request.request_id, self.forecast_id,
-                                                f'the planning task failed: '
-                                                f'{type(exc).__name__}: {exc}'))
-            except Exception as exc:  # noqa: BLE001 - handed to the caller, never lost
-                result.set_exception(exc)
-
-        future.add_done_callback(done)
-        return result
 
     def close(self) -> None:
         """Close the client and, if this object started it, the local cluster."""
