@@ -155,3 +155,24 @@ def test_report_from_a_recording(tmp_path):
     missing = subprocess.run([*run[:-3], '--request', 'nope'], capture_output=True, text=True,
                              timeout=120)
     assert missing.returncode == 2 and "no /plan/result for request 'nope'" in missing.stderr
+
+
+def test_report_of_a_plan_in_time_from_a_recording(tmp_path):
+    """The multi-step golden bag: the report names the departure and the valid times, and
+    the ETOs count from the plan's departure."""
+    bag = Path(__file__).resolve().parents[1] / 'bags' / 'multistep_pipeline.mcap'
+    run = [sys.executable, '-m', 'interval_planner', 'report', str(bag), '-o',
+           str(tmp_path / 'rep'), '--request', 'westbound-0200', '--quiet']
+    proc = subprocess.run(run, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / 'rep' / 'plan.json').read_text())
+    assert doc['settings']['time_model'] == 'in_time'
+    report = (tmp_path / 'rep' / 'report.md').read_text()
+    assert "the plan's departure time" in report
+    assert 'in time (4-D) from 2016-01-09T02:00:00+00:00 on 4 steps' in report
+    waypoints = (tmp_path / 'rep' / 'waypoints_lower.csv').read_text().splitlines()
+    assert '2016-01-09T02:00' in waypoints[1]  # the first ETO is the departure
+    from interval_planner.outputs.figures import _forecast_line
+
+    assert ('valid 2016-01-09 00:00 UTC .. 2016-01-09 09:00 UTC (4 steps), departure '
+            '2016-01-09 02:00 UTC, planned in time') in _forecast_line(doc)

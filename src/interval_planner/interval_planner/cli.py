@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -273,12 +274,13 @@ def _load(args, progress: Progress):
 
 
 def _from_recording(path, request_id):
-    """The last /plan/result of ``request_id`` in a recording, and the ensemble it used."""
+    """The last /plan/result of ``request_id`` in a recording, and the ensemble it used (of
+    a forecast in time: the step nearest the departure, whose mean wind the map shows)."""
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
 
     from ros_common.bag import BagError, read_bag
-    from wind_ingest.wire import doc_to_ensemble
+    from wind_ingest.wire import doc_to_series
 
     result, ensembles = None, {}
     try:
@@ -295,7 +297,15 @@ def _from_recording(path, request_id):
     if result is None:
         raise MessageError(f'{path}: no /plan/result for request {request_id!r}')
     ensemble = ensembles.get(result['forecast_id'])
-    return result, doc_to_ensemble(ensemble) if ensemble is not None else None
+    if ensemble is None:
+        return result, None
+    series = doc_to_series(ensemble)
+    departure = result.get('settings', {}).get('departure_time')
+    if departure is None or series.first.valid_time is None:
+        return result, series.first
+    when = datetime.fromisoformat(departure)
+    return result, min(series.steps, key=lambda step: abs(
+        (step.valid_time - when).total_seconds()) if step.valid_time else math.inf)
 
 
 def _report(doc, folder, ensemble, svg, progress: Progress, dpi: float = 100.0):

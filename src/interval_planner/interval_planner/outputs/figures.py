@@ -190,14 +190,24 @@ def _edges(axis: np.ndarray) -> np.ndarray:
                            [axis[-1] + (axis[-1] - mid[-1])]])
 
 
+def _utc(text: str) -> str:
+    """An ISO 8601 time as ``2016-01-09 00:00 UTC`` (as given where its zone is unknown)."""
+    when = datetime.fromisoformat(text)
+    return when.isoformat() if when.tzinfo is None else \
+        when.astimezone(UTC).strftime('%Y-%m-%d %H:%M UTC')
+
+
 def _forecast_line(doc: dict) -> str:
     f = doc.get('forecast') or {}
     parts = [f"forecast {doc['forecast_id']}"
              + (f" ({f['source']})" if f.get('source') else '')]
-    if f.get('valid_time'):
-        valid = datetime.fromisoformat(f['valid_time'])
-        parts.append('valid ' + (valid.isoformat() if valid.tzinfo is None  # zone unknown
-                                 else valid.astimezone(UTC).strftime('%Y-%m-%d %H:%M UTC')))
+    settings = doc.get('settings') or {}
+    times = settings.get('valid_times') or []
+    if settings.get('time_model') == 'in_time' and len(times) > 1:
+        parts.append(f'valid {_utc(times[0])} .. {_utc(times[-1])} ({len(times)} steps), '
+                     f"departure {_utc(settings['departure_time'])}, planned in time")
+    elif f.get('valid_time'):
+        parts.append('valid ' + _utc(f['valid_time']))
     level = f.get('level_pa')
     if level is not None:
         try:

@@ -123,6 +123,9 @@ def _departure(doc: dict, departure: datetime | None) -> tuple[datetime | None, 
         if departure.tzinfo is None:
             raise ValueError(f'departure {departure} has no timezone, expected e.g. UTC')
         return departure, 'the departure time given'
+    planned = (doc.get('settings') or {}).get('departure_time')
+    if planned is not None:
+        return datetime.fromisoformat(planned), "the plan's departure time"
     valid = (doc.get('forecast') or {}).get('valid_time')
     if valid is None:
         return None, 'none (the forecast has no valid time): no ETO'
@@ -153,7 +156,8 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     dpi : float
         Resolution of the PNG figures [dots per inch] (100: 1200 x 720 px for the map).
     departure : datetime, optional
-        Departure time (timezone-aware) for the ETOs; default the forecast's valid time.
+        Departure time (timezone-aware) for the ETOs; default the plan's departure time
+        (``settings.departure_time``), else the forecast's valid time.
 
     Raises
     ------
