@@ -276,6 +276,14 @@ ABSURD = [
      'at destination_deg/1: 400.0 is greater than the maximum of 360'),
     ('request-lon-west', REQUEST, {**GOOD[REQUEST], 'destination_deg': [40.0, -181.0]},
      'at destination_deg/1: -181.0 is less than the minimum of -180'),
+    ('request-departure-teatime', REQUEST, {**GOOD[REQUEST], 'departure_time': 'teatime!!!'},
+     "departure 'teatime!!!', expected ISO 8601 such as 2016-01-09T03:00Z"),
+    ('request-departure-short', REQUEST, {**GOOD[REQUEST], 'departure_time': '2016'},
+     "at departure_time: \"2016\" is shorter than 10 characters"),
+    ('request-departure-number', REQUEST, {**GOOD[REQUEST], 'departure_time': 1452297600},
+     'at departure_time: 1452297600 is not of type "string"'),
+    ('request-departure-huge', REQUEST, {**GOOD[REQUEST], 'departure_time': '2' * 65},
+     'at departure_time: .* is longer than 64 characters'),
 ]
 
 
