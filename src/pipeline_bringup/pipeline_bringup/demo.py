@@ -1,9 +1,10 @@
 """The main job: the whole pipeline end to end on the default synthetic ensemble, in time.
 
 Starts, with the parameters of ``config/demo.yaml``, wind_ingest_node (the synthetic ensemble
-at 5 valid times 3 h apart: its jet drifts east and strengthens), grey_quant_node and interval_planner_node as three processes
-on loopback (its own ROS domain), waits for the first /plan/result of the default request
-(planned in time from the first valid time), prints the trajectory interval, the same
+at 5 valid times 3 h apart: its jet drifts east and strengthens), grey_quant_node and
+interval_planner_node as three processes on loopback (its own ROS domain), waits for the
+first /plan/result of the default request (planned in time from the first valid time),
+prints the trajectory interval, the same
 request planned on the frozen wind of the departure's step (the paper's model, with the
 library) beside it, and a timing breakdown, stops the nodes and exits 0 (1 if the pipeline
 failed or timed out).
