@@ -9,7 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from grey_quant import WindIntervals, quantify
-from interval_planner import Planner, PlannerConfig, WindBound, _kernels, plan
+from interval_planner import (
+    Planner,
+    PlannerConfig,
+    WindBound,
+    _kernels,
+    great_circle_distance_m,
+    plan,
+)
 from interval_planner.errors import ParameterError
 from interval_planner.exact import (
     rigid_rotation_time_s,
@@ -17,7 +24,13 @@ from interval_planner.exact import (
     rigid_rotation_wind,
 )
 from interval_planner.planner import GROUND_SPEED_MODELS
-from interval_planner.timed import FifoError, WindSeries, plan_in_time, solve_in_time
+from interval_planner.timed import (
+    FifoError,
+    WindSeries,
+    plan_in_time,
+    solve_in_time,
+    sweep_in_time,
+)
 from tests.conftest import random_ensemble
 from wind_ingest import WindEnsemble, synthetic_ensemble
 
@@ -43,7 +56,8 @@ def test_one_step_is_the_static_plan_to_the_bit():
 
 def dijkstra_in_time(planner, route, series):
     """An independent solver: earliest-arrival Dijkstra on the time-dependent graph, link by
-    link, with the winds interpolated here in numpy (same float32 formula)."""
+    link, with the winds of every step interpolated here in numpy (same float32 formula).
+    Returns the earliest arrival at every reached node, ``{(column, row): s}``."""
     g = planner.geometry
     fine = planner.sweep_winds(route, list(series.bounds))  # [n_steps, n_cols, 4, n_rows]
     n_steps, n_cols, _, n_rows = fine.shape
@@ -81,26 +95,75 @@ def dijkstra_in_time(planner, route, series):
             if arrival < best.get((k + s, j), np.inf):
                 best[(k + s, j)] = arrival
                 heapq.heappush(heap, (arrival, k + s, j))
-    return best.get((n_cols - 1, route.dest_row), np.inf)
+    return best
+
+
+#: Step times [s]: spanning the flight; a flight that outlasts the last step (held); steps
+#: so close that one column's rows lie in many step intervals (the kernel's runs of rows).
+STEP_SETS = {'spanning': [-1800.0, 1800.0, 5400.0, 9000.0], 'held': [-1800.0, 600.0, 1500.0],
+             'dense': [-300.0, 0.0, 900.0, 1800.0, 2700.0, 3600.0, 4500.0, 5400.0]}
 
 
 @pytest.mark.parametrize('model', ['paper', 'triangle'])
 @pytest.mark.parametrize('span', [1, 2])
 @pytest.mark.parametrize('westbound', [False, True])
-def test_time_sweep_equals_a_time_dependent_dijkstra(rng, model, span, westbound):
+@pytest.mark.parametrize('steps', list(STEP_SETS), ids=list(STEP_SETS))
+def test_time_sweep_equals_a_time_dependent_dijkstra(rng, model, span, westbound, steps):
     config = PlannerConfig(tas_mps=100.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5,
                            ground_speed=model, stencil_span=span, stencil_slope=2)
     planner = Planner(LAT, LON, config)
     a, b = (41.0, -10.0), (43.0, -5.0)
     route = planner.route(*((b, a) if westbound else (a, b)))
-    steps = np.array([-1800.0, 1800.0, 5400.0, 9000.0])
+    step_s = np.array(STEP_SETS[steps])
+    scale = 1.0 if steps == 'dense' else 4.0  # keeps the FIFO bound below 1
     bounds = tuple(WindBound.exact(e, n) for e, n in zip(
-        10 + 4 * rng.standard_normal((4, LAT.size, LON.size)),
-        4 * rng.standard_normal((4, LAT.size, LON.size)), strict=True))
-    series = WindSeries(steps, bounds)
+        10 + scale * rng.standard_normal((step_s.size, LAT.size, LON.size)),
+        scale * rng.standard_normal((step_s.size, LAT.size, LON.size)), strict=True))
+    series = WindSeries(step_s, bounds)
     path, = solve_in_time(planner, route, [series])
-    assert path.time_s == pytest.approx(dijkstra_in_time(planner, route, series), rel=1e-12)
+    best = dijkstra_in_time(planner, route, series)
+    assert path.time_s == pytest.approx(best[(route.cols.size - 1, route.dest_row)], rel=1e-12)
     assert np.all(np.diff(path.node_time_s) > 0)
+    # Every node, not only the destination: the same earliest arrivals, the same reach.
+    cost = sweep_in_time(planner, route, [series])[0][0]
+    expected = np.full_like(cost, np.inf)
+    for (k, j), t in best.items():
+        expected[k, j] = t
+    np.testing.assert_allclose(cost, expected, rtol=1e-12, atol=0)
+    if steps == 'held':
+        assert path.time_s > step_s[-1]
+    if steps == 'dense':  # some column's reached rows span three or more step intervals
+        index = np.searchsorted(step_s, np.where(np.isfinite(cost), cost, 0.0), 'right')
+        spread = [np.ptp(index[k][np.isfinite(cost[k])]) for k in range(cost.shape[0])]
+        assert max(spread) >= 2
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+def test_steps_the_sweep_does_not_reach_are_never_read(rng, westbound):
+    """The kernel interpolates only the steps that arrival times fall in: a step before the
+    departure's interval, and steps after the latest arrival, may hold anything."""
+    planner = Planner(LAT, LON, SMALL)
+    a, b = (41.0, -10.0), (43.0, -5.0)
+    route = planner.route(*((b, a) if westbound else (a, b)))
+    step_s = np.array([-3600.0, 0.0, 1800.0, 3600.0, 5400.0, 9000.0, 20000.0, 30000.0])
+    winds = [(10 + 4 * rng.standard_normal((LAT.size, LON.size)),
+              4 * rng.standard_normal((LAT.size, LON.size))) for _ in step_s]
+    nan = np.full((LAT.size, LON.size), np.nan)
+    unused = {0, 6, 7}
+    finite = WindSeries(step_s, tuple(WindBound.exact(e, n) for e, n in winds))
+    poisoned = WindSeries(step_s, tuple(WindBound.exact(nan, nan) if k in unused
+                                        else WindBound.exact(e, n)
+                                        for k, (e, n) in enumerate(winds)))
+    ref = sweep_in_time(planner, route, [finite, finite])
+    got = sweep_in_time(planner, route, [poisoned, finite])
+    reached = np.isfinite(ref[0][0])
+    assert 0.0 < ref[0][0][reached].max() < step_s[5]  # so steps 6, 7 are never needed
+    for r, g in zip(ref, got, strict=True):
+        assert np.array_equal(r[0], g[0]) and np.array_equal(r[0], g[1])
+    # And the same as the whole forecast interpolated first (the Dijkstra's winds).
+    best = dijkstra_in_time(planner, route, finite)
+    assert ref[0][0][-1, route.dest_row] == pytest.approx(
+        best[(route.cols.size - 1, route.dest_row)], rel=1e-12)
 
 
 def test_the_exact_rotation_in_time_reduces_to_the_constant_one():
@@ -240,3 +303,90 @@ def test_valid_time_picks_one_step_for_a_static_plan():
     assert 'departure_time' not in doc['settings']
     proc, _ = run_cli('--steps', '3', '--valid-time', '2016-01-09T04:00Z')
     assert proc.returncode == 2 and 'no step valid at 2016-01-09T04:00:00+00:00' in proc.stderr
+
+
+# -- global and large grids: cut to the route, the shorter way round ----------------------
+
+GLOBAL_LAT, GLOBAL_LON = np.arange(-90.0, 90.1, 2.5), np.arange(0.0, 357.6, 2.5)
+ROUTE_CONFIG = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=8)
+ROUTE_STEPS = [0.0, 10800.0, 21600.0]
+
+
+def global_series(n_members=3):
+    """Members on the global grid at each step: a jet that drifts east, with waves in
+    longitude (so a wrong column shows) and member spread."""
+    rng = np.random.default_rng(7)
+    lat, lon = np.radians(GLOBAL_LAT)[:, None], np.radians(GLOBAL_LON)[None, :]
+    steps = []
+    for k in range(len(ROUTE_STEPS)):
+        east = 25 + 20 * np.cos(lat) * np.sin(2 * lon + 0.1 * k)
+        north = 6 * np.cos(lat) * np.cos(3 * lon - 0.1 * k)
+        spread = rng.standard_normal((2, n_members, *east.shape))
+        steps.append(WindEnsemble(GLOBAL_LAT, GLOBAL_LON, east + 3 * spread[0],
+                                  north + 3 * spread[1]))
+    return steps
+
+
+def regional(ens, lat, lon):
+    """The same winds on a regional grid with axes (lat, lon): columns found modulo 360."""
+    rows = np.searchsorted(GLOBAL_LAT, lat)
+    cols = np.rint((lon % 360.0) / 2.5).astype(int) % GLOBAL_LON.size
+    assert np.allclose(GLOBAL_LAT[rows], lat) and np.allclose(GLOBAL_LON[cols], lon % 360.0)
+    return WindEnsemble(lat, lon, ens.east_mps[:, rows][:, :, cols],
+                        ens.north_mps[:, rows][:, :, cols])
+
+
+def same_result(a, b):
+    for name in ('lower', 'upper', 'mean', 'no_wind'):
+        p, q = getattr(a, name), getattr(b, name)
+        assert p.time_s == q.time_s and np.array_equal(p.rows, q.rows), name
+        assert np.array_equal(p.lat_deg, q.lat_deg) and np.array_equal(p.node_time_s,
+                                                                        q.node_time_s)
+    assert [m.time_s for m in a.members] == [m.time_s for m in b.members]
+
+
+@pytest.mark.parametrize(('origin', 'destination'), [
+    ((30, -90), (60, 10)),
+    ((35, 140), (37, -122)),    # Tokyo -> San Francisco, across the antimeridian
+])
+def test_a_global_forecast_plans_in_time_on_the_route_window(origin, destination):
+    steps = global_series()
+    ivs = [quantify(e, 'hull') for e in steps]
+    result = plan_in_time(ivs, ROUTE_STEPS, origin, destination, ROUTE_CONFIG,
+                          ensembles=steps)
+    lat_min, lat_max, lon_min, lon_max = result.settings['window_deg']
+    rows, cols = result.settings['grid_shape']
+    assert rows * cols < 0.25 * (180 / 0.25) * (360 / 0.5)  # far from planet-sized
+    assert result.settings['direction'] == 'eastbound'
+    assert result.no_wind.distance_m < 1.03 * great_circle_distance_m(*origin, *destination)
+    # The same winds on a regional grid of the window's nodes: the same plan, to the bit.
+    lat, lon = (np.arange(np.floor(lo / 2.5 + 1e-9), np.ceil(hi / 2.5 - 1e-9) + 1) * 2.5
+                for lo, hi in ((lat_min, lat_max), (lon_min, lon_max)))  # enclosing nodes
+    local = [regional(e, lat, lon) for e in steps]
+    on_region = plan_in_time([quantify(e, 'hull') for e in local], ROUTE_STEPS, origin,
+                             destination, ROUTE_CONFIG, ensembles=local)
+    assert on_region.settings['window_deg'] is None  # a grid that small is used whole
+    assert on_region.settings['grid_shape'] == result.settings['grid_shape']
+    same_result(result, on_region)
+
+
+def test_a_global_forecast_takes_the_origin_as_270_or_minus_90_alike():
+    steps = global_series(n_members=2)
+    ivs = [quantify(e, 'hull') for e in steps]
+    west = plan_in_time(ivs, ROUTE_STEPS, (30, -90), (60, 10), ROUTE_CONFIG, ensembles=steps)
+    east = plan_in_time(ivs, ROUTE_STEPS, (30, 270), (60, 370), ROUTE_CONFIG, ensembles=steps)
+    same_result(west, east)
+    assert west.settings['origin_deg'] == east.settings['origin_deg']
+    assert east.settings['origin_requested_deg'] == [30.0, 270.0]
+
+
+def test_a_regional_forecast_that_misses_the_shorter_way_is_refused():
+    lat, lon = np.arange(20.0, 61.0), np.arange(-170.0, 171.0)
+    zero = np.zeros((lat.size, lon.size))
+    ivs = [hull(zero + 20.0, zero, lat, lon), hull(zero + 30.0, zero, lat, lon)]
+    with pytest.raises(ParameterError, match='not planned the long way round'):
+        plan_in_time(ivs, [0.0, 10800.0], (35, 160), (37, -160), ROUTE_CONFIG)
+    planner = Planner(lat, lon, ROUTE_CONFIG)
+    with pytest.raises(ParameterError, match='not planned the long way round'):
+        plan_in_time(ivs, [0.0, 10800.0], (35, 160), (37, -160), ROUTE_CONFIG,
+                     planner=planner)

@@ -199,114 +199,219 @@ def shepard_apply(field, row_cell, col_cell, weights, out):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def _time_weights(arrival_s, step_s, index, weight):  # pragma: no cover
-    """Where each arrival time falls between forecast steps: the step below and the weight
-    of the one above (float32); a time past the last step holds the last step (weight 0).
+def shepard_column(coarse, chan, east_sign, cell_start, cell_row, jc, weights, out
+                   ):  # pragma: no cover
+    """The four wind channels of one planning-grid column from the coarse fields, float32.
 
-    arrival_s : ndarray [shape=(n_rows,)], in: arrival times [s] (inf where not reached).
-    step_s : ndarray [shape=(n_steps,), float64], in: increasing step times [s].
-    index : ndarray [shape=(n_rows,), int64], out (-1 where not reached); weight :
-        [shape=(n_rows,), float32], out.
+    coarse : ndarray [shape=(U, n_lat, n_lon), float64], in: distinct coarse fields.
+    chan : ndarray [shape=(4,), int], in: the field of each channel (index into ``coarse``).
+    east_sign : float, in: 1, or -1 to negate channels 2 and 3 (a mirrored, westbound sweep).
+    cell_start, cell_row : ndarray [shape=(n_cells + 1,) and (n_cells,), int], in: the fine
+        rows ``cell_start[c]:cell_start[c + 1]`` lie in coarse cell row ``cell_row[c]``.
+    jc : int, in: the coarse cell column of this column.
+    weights : ndarray [shape=(4, n_rows), float64], in: this column's Shepard weights,
+        corner by corner (``ShepardWeights.weights[col]`` transposed).
+    out : ndarray [shape=(4, n_rows), float32], out.
+
+    Equal to the bit to :func:`shepard_apply` cast to float32 (the same float64 sum in the
+    same order); walking the rows of one coarse cell at a time keeps the loops contiguous.
     """
-    n = step_s.size
-    for i in range(arrival_s.size):
-        t = arrival_s[i]
-        if not t < np.inf:  # not reached: its wind is never used
-            index[i], weight[i] = -1, np.float32(0.0)
-            continue
-        if t >= step_s[n - 1]:
-            index[i], weight[i] = n - 1, np.float32(0.0)
-            continue
-        j = 0
-        while j < n - 2 and t >= step_s[j + 1]:
-            j += 1
-        a = (t - step_s[j]) / (step_s[j + 1] - step_s[j])
-        index[i], weight[i] = j, np.float32(min(max(a, 0.0), 1.0))
+    f0, f1, f2, f3 = coarse[chan[0]], coarse[chan[1]], coarse[chan[2]], coarse[chan[3]]
+    o0, o1, o2, o3 = out[0], out[1], out[2], out[3]
+    w0, w1, w2, w3 = weights[0], weights[1], weights[2], weights[3]
+    for c in range(cell_row.size):
+        ic = cell_row[c]
+        a00, a10, a01, a11 = f0[ic, jc], f0[ic + 1, jc], f0[ic, jc + 1], f0[ic + 1, jc + 1]
+        b00, b10, b01, b11 = f1[ic, jc], f1[ic + 1, jc], f1[ic, jc + 1], f1[ic + 1, jc + 1]
+        c00, c10, c01, c11 = f2[ic, jc], f2[ic + 1, jc], f2[ic, jc + 1], f2[ic + 1, jc + 1]
+        d00, d10, d01, d11 = f3[ic, jc], f3[ic + 1, jc], f3[ic, jc + 1], f3[ic + 1, jc + 1]
+        for r in range(cell_start[c], cell_start[c + 1]):
+            x0, x1, x2, x3 = w0[r], w1[r], w2[r], w3[r]
+            o0[r] = np.float32(x0 * a00 + x1 * a10 + x2 * a01 + x3 * a11)
+            o1[r] = np.float32(x0 * b00 + x1 * b10 + x2 * b01 + x3 * b11)
+            o2[r] = np.float32(east_sign * (x0 * c00 + x1 * c10 + x2 * c01 + x3 * c11))
+            o3[r] = np.float32(east_sign * (x0 * d00 + x1 * d10 + x2 * d01 + x3 * d11))
 
 
 @njit(cache=True, nogil=True)
-def _wind_at(winds_col, index, weight, shift, out):  # pragma: no cover
-    """Winds of one column at per-row times: ``out[:, j]`` is the wind of row j at the time
-    of row ``j - shift`` (index/weight from :func:`_time_weights`), interpolated linearly
-    between steps as ``(1 - a) w0 + a w1``: monotone in w0 and w1, so interval bounds stay
-    bounds. ``winds_col`` is ``[n_steps, 4, n_rows]``. Rows whose source row is off the
-    grid are left as they are."""
-    n_steps, n_rows = winds_col.shape[0], winds_col.shape[2]
-    one = np.float32(1.0)
-    j0, j1 = max(0, shift), min(n_rows, n_rows + shift)
-    i0, i1 = j0 - shift, j1 - shift
-    lo, hi = n_steps, -1  # the steps of the reached source rows
-    for i in range(i0, i1):
-        if index[i] >= 0:
-            lo, hi = min(lo, index[i]), max(hi, index[i])
-    if hi < 0:  # no source row reached: nothing of this family is used
-        return
-    if hi - lo <= 1:  # the usual case: at most two neighbouring step intervals
-        s0, s1, s2 = lo, min(lo + 1, n_steps - 1), min(lo + 2, n_steps - 1)
-        a = weight[i0:i1]
-        upper = index[i0:i1]
-        for ch in range(4):
-            w0, w1, w2 = (winds_col[s0, ch, j0:j1], winds_col[s1, ch, j0:j1],
-                          winds_col[s2, ch, j0:j1])
-            o = out[ch, j0:j1]
-            for q in range(j1 - j0):  # contiguous, branch-free select: vectorises
-                first = (one - a[q]) * w0[q] + a[q] * w1[q]
-                second = (one - a[q]) * w1[q] + a[q] * w2[q]
-                o[q] = second if upper[q] > s0 else first
-        return
-    for ch in range(4):
-        for j in range(j0, j1):
-            i = j - shift
-            s, a_i = max(index[i], 0), weight[i]
-            s1 = min(s + 1, n_steps - 1)
-            out[ch, j] = (one - a_i) * winds_col[s, ch, j] + a_i * winds_col[s1, ch, j]
+def _lerp_rows(w_a, w_b, keep, take, out):  # pragma: no cover
+    """``out = keep * w_a + take * w_b`` (float32, ``keep = 1 - take``): the wind between
+    two steps, monotone in both, so interval bounds stay bounds after rounding."""
+    for q in range(out.size):
+        out[q] = keep[q] * w_a[q] + take[q] * w_b[q]
 
 
 @njit(cache=True, nogil=True)
-def sweep_time(dist_m, cos_b, sin_b, span, offset, winds, step_s, tas_mps, model, fast,
+def _paper_times_in_time(dist, cos_b, sin_b, n_o, e_o, n_a, n_b, e_a, e_b, keep, take,
+                         tas_mps, out):  # pragma: no cover
+    """Eq. (6) link times of one run of links whose wind channels are known (every link of
+    the family has the same sign of cos and sin): origin-end winds ``n_o, e_o``, destination
+    winds between the steps ``n_a, n_b`` and ``e_a, e_b`` at the origins' times. Equal to
+    :func:`family_times` on the same winds (its 0/1 masks select exactly)."""
+    tas = np.float32(tas_mps)
+    zero, half = np.float32(0.0), np.float32(0.5)
+    inf = np.float32(np.inf)
+    for q in range(out.size):
+        wn = n_o[q] + (keep[q] * n_a[q] + take[q] * n_b[q])
+        we = e_o[q] + (keep[q] * e_a[q] + take[q] * e_b[q])
+        ground_mps = tas + half * (cos_b[q] * wn + sin_b[q] * we)
+        out[q] = dist[q] / ground_mps if ground_mps > zero else inf
+
+
+@njit(cache=True, nogil=True)
+def _ensure_steps(fine, have, first, last, coarse, chan, east_sign, cell_start, cell_row, jc,
+                  weights):  # pragma: no cover
+    """Interpolate the steps ``first..last`` of one column that are not there yet."""
+    for st in range(first, last + 1):
+        if not have[st]:
+            shepard_column(coarse, chan[st], east_sign, cell_start, cell_row, jc, weights,
+                           fine[st])
+            have[st] = True
+
+
+@njit(cache=True, nogil=True)
+def sweep_time(dist_m, cos_b, sin_b, span, offset, north_ch, east_ch, coarse, chan, east_sign,
+               cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps, model, fast,
                origin_row, cost, pred_row, pred_span):  # pragma: no cover
     """:func:`sweep` in time: the wind of a link (at both its ends) is taken at the time the
-    aircraft leaves its origin node, the earliest arrival there (0 at the origin).
+    aircraft leaves its origin node, the earliest arrival there (0 at the origin), linearly
+    between the forecast steps; a time past the last step holds the last step.
 
-    winds : ndarray [shape=(n_cols, n_steps, 4, n_rows), float32], in: the sweep-ordered
-        winds of each forecast step, column first (a column's steps are contiguous).
-    step_s : ndarray [shape=(n_steps,)], in: the steps' times from departure [s],
+    dist_m, cos_b, sin_b, span, offset : the link stencil, as for :func:`sweep`.
+    north_ch, east_ch : ndarray [shape=(F,), int], in: the north (0 or 1) and east (2 or 3)
+        channel that every link of family f uses, or -1 where its links differ.
+    coarse, east_sign, cell_start, cell_row : as for :func:`shepard_column`.
+    chan : ndarray [shape=(n_steps, 4), int], in: each step's channels (into ``coarse``).
+    col_cell : ndarray [shape=(n_grid_cols,), int], in: coarse cell column of each grid
+        column; weights : ndarray [shape=(n_grid_cols, 4, n_rows), float64], in: Shepard
+        weights by grid column; cols : ndarray [shape=(n_cols,), int], in: the grid column of
+        each sweep column.
+    step_s : ndarray [shape=(n_steps,), float64], in: the steps' times from departure [s],
         increasing.
+    cost, pred_row, pred_span : ndarray [shape=(n_cols, n_rows)], out: as for :func:`sweep`.
+
     Exact for the time-dependent graph when link times are FIFO (leaving later never
     arrives earlier; the planner checks a sufficient bound first): the earliest arrival at
     a node is then reached through the earliest arrival at a predecessor, so the sweep in
-    column order (the graph is a DAG) needs no revisits. A column's times are final once
-    the sweep has passed it, so its interpolation weights and winds are computed once.
+    column order (the graph is a DAG) needs no revisits.
+
+    Only the steps that the sweep reaches are interpolated to the fine grid, column by
+    column: once column k is final (the sweep has passed it), its arrival times say which
+    step intervals its rows lie in, and column k is interpolated at those steps only; a
+    column that links leave at those times needs the same steps at the destination end.
+    Steps that no arrival time falls in (or next to) are never read. Rows in one step
+    interval come in runs (times change smoothly along a column), and each run is one
+    contiguous loop. The winds are the same float32 numbers as ``Planner.sweep_winds``
+    interpolated in time as ``(1 - a) w0 + a w1``.
     """
-    n_cols, n_rows = winds.shape[0], dist_m.shape[1]
-    times = np.empty(n_rows, dtype=np.float32)
-    w_at = np.empty((n_cols, 4, n_rows), dtype=np.float32)  # each column at its own times
-    w_d = np.empty((4, n_rows), dtype=np.float32)
-    index = np.empty((n_cols, n_rows), dtype=np.int64)
-    weight = np.empty((n_cols, n_rows), dtype=np.float32)
+    n_cols, n_rows, n_steps = cols.size, dist_m.shape[1], step_s.size
+    n_slots = np.max(span) + 1  # the columns in reach of the one being swept: a ring
+    # Fine winds of a ring column at each step; slot n_steps stays 0 (the held last step's
+    # partner, with weight 0).
+    fine = np.zeros((n_slots, n_steps + 1, 4, n_rows), dtype=np.float32)
+    have = np.zeros((n_slots, n_steps), dtype=np.bool_)
+    w_at = np.zeros((n_slots, 4, n_rows), dtype=np.float32)  # each column at its own times
+    take = np.zeros((n_slots, n_rows), dtype=np.float32)  # weight of the step above
+    keep = np.ones((n_slots, n_rows), dtype=np.float32)  # 1 - take
+    run_start = np.zeros((n_slots, n_rows + 1), dtype=np.int64)
+    run_step = np.zeros((n_slots, n_rows), dtype=np.int64)  # -1: rows not reached
+    n_runs = np.zeros(n_slots, dtype=np.int64)
+    lo = np.zeros(n_slots, dtype=np.int64)  # steps of a column's reached rows
+    hi = np.full(n_slots, -1, dtype=np.int64)  # -1: none reached
+    times = np.full(n_rows, np.inf, dtype=np.float32)
+    w_d = np.zeros((4, n_rows), dtype=np.float32)
+    one = np.float32(1.0)
     cost[:, :] = np.inf
     pred_row[:, :] = NO_PRED
     pred_span[:, :] = NO_PRED
     cost[0, origin_row] = 0.0
-    for k in range(1, n_cols):
-        _time_weights(cost[k - 1], step_s, index[k - 1], weight[k - 1])  # column k-1 is final
-        _wind_at(winds[k - 1], index[k - 1], weight[k - 1], 0, w_at[k - 1])
-        for f in range(span.size):
-            s = span[f]
-            if s > k:
-                continue
-            src = k - s
-            _wind_at(winds[k], index[src], weight[src], offset[f], w_d)
-            family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], w_at[src], w_d, tas_mps,
-                         model, fast, times)
-            relax_family(cost[src], times, offset[f], s, cost[k], pred_row[k], pred_span[k])
+    for k in range(n_cols):
+        sl = k % n_slots
+        have[sl, :] = False
+        jc, w_col, fk = col_cell[cols[k]], weights[cols[k]], fine[sl]
+        if k > 0:
+            first, last = n_steps, -1
+            for s in range(1, min(n_slots - 1, k) + 1):
+                src = (k - s) % n_slots
+                if hi[src] >= 0:
+                    first = min(first, lo[src])
+                    last = max(last, min(hi[src] + 1, n_steps - 1))
+            _ensure_steps(fk, have[sl], first, last, coarse, chan, east_sign, cell_start,
+                          cell_row, jc, w_col)
+            for f in range(span.size):
+                s = span[f]
+                src = (k - s) % n_slots
+                if s > k or hi[src] < 0:
+                    continue
+                off = offset[f]
+                i0, i1 = max(0, -off), min(n_rows, n_rows - off)
+                cn, ce = north_ch[f], east_ch[f]
+                paper = model == PAPER and cn >= 0 and ce >= 0
+                for r in range(n_runs[src]):
+                    st = run_step[src, r]
+                    ia, ib = max(run_start[src, r], i0), min(run_start[src, r + 1], i1)
+                    if st < 0 or ia >= ib:
+                        continue
+                    ja, jb = ia + off, ib + off
+                    kp, tk = keep[src, ia:ib], take[src, ia:ib]
+                    if paper:
+                        _paper_times_in_time(
+                            dist_m[f, ja:jb], cos_b[f, ja:jb], sin_b[f, ja:jb],
+                            w_at[src, cn, ia:ib], w_at[src, ce, ia:ib], fk[st, cn, ja:jb],
+                            fk[st + 1, cn, ja:jb], fk[st, ce, ja:jb], fk[st + 1, ce, ja:jb],
+                            kp, tk, tas_mps, times[ja:jb])
+                    else:
+                        for ch in range(4):
+                            _lerp_rows(fk[st, ch, ja:jb], fk[st + 1, ch, ja:jb], kp, tk,
+                                       w_d[ch, ja:jb])
+                if not paper:
+                    family_times(dist_m[f], cos_b[f], sin_b[f], off, w_at[src], w_d, tas_mps,
+                                 model, fast, times)
+                # Links from rows not reached carry stale times; their cost inf keeps them out.
+                relax_family(cost[k - s], times, off, s, cost[k], pred_row[k], pred_span[k])
+        # Column k is final: the step interval of each row (in runs), and its own winds.
+        c = cost[k]
+        low, high, n_run, prev = n_steps, -1, 0, -2
+        for i in range(n_rows):
+            t = c[i]
+            a = np.float32(0.0)
+            if not t < np.inf:
+                st = -1
+            elif n_steps == 1 or t >= step_s[n_steps - 1]:
+                st = n_steps - 1
+            else:
+                st = 0
+                while st < n_steps - 2 and t >= step_s[st + 1]:
+                    st += 1
+                a = np.float32(min(max((t - step_s[st]) / (step_s[st + 1] - step_s[st]), 0.0),
+                                   1.0))
+            take[sl, i], keep[sl, i] = a, one - a
+            if st >= 0:
+                low, high = min(low, st), max(high, st)
+            if st != prev:
+                run_start[sl, n_run], run_step[sl, n_run] = i, st
+                n_run, prev = n_run + 1, st
+        run_start[sl, n_run] = n_rows
+        n_runs[sl], lo[sl], hi[sl] = n_run, low, high
+        if high < 0:
+            continue
+        _ensure_steps(fk, have[sl], low, min(high + 1, n_steps - 1), coarse, chan, east_sign,
+                      cell_start, cell_row, jc, w_col)
+        for r in range(n_run):
+            st, ia, ib = run_step[sl, r], run_start[sl, r], run_start[sl, r + 1]
+            if st >= 0:
+                for ch in range(4):
+                    _lerp_rows(fk[st, ch, ia:ib], fk[st + 1, ch, ia:ib], keep[sl, ia:ib],
+                               take[sl, ia:ib], w_at[sl, ch, ia:ib])
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def sweep_time_batch(dist_m, cos_b, sin_b, span, offset, winds, step_s, tas_mps, model, fast,
-                     origin_row, cost, pred_row, pred_span):  # pragma: no cover
-    """:func:`sweep_time` for a batch ``winds[B, n_cols, n_steps, 4, n_rows]``, in
-    parallel over B."""
-    for b in prange(winds.shape[0]):
-        sweep_time(dist_m, cos_b, sin_b, span, offset, winds[b], step_s, tas_mps, model,
-                   fast[b], origin_row, cost[b], pred_row[b], pred_span[b])
+def sweep_time_batch(dist_m, cos_b, sin_b, span, offset, north_ch, east_ch, coarse, chan,
+                     east_sign, cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps,
+                     model, fast, origin_row, cost, pred_row, pred_span):  # pragma: no cover
+    """:func:`sweep_time` for a batch: ``chan[B, n_steps, 4]`` (all into one ``coarse``),
+    ``fast[B]``, ``cost[B]`` etc., in parallel over B."""
+    for b in prange(chan.shape[0]):
+        sweep_time(dist_m, cos_b, sin_b, span, offset, north_ch, east_ch, coarse, chan[b],
+                   east_sign, cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps,
+                   model, fast[b], origin_row, cost[b], pred_row[b], pred_span[b])

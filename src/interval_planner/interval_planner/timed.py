@@ -22,6 +22,16 @@ the columns: its arrival at a node is no earlier than T_lo there, because its li
 the same departure time is no shorter (the interpolations are monotone in the winds), and
 by FIFO of the fast bound a later departure does not arrive earlier. The same argument
 along the upper path bounds the wind's optimum by T_hi.
+
+**Only the steps a flight reaches.** The kernel interpolates the coarse forecast to the
+fine grid itself, one column at a time and only at the steps that the column's arrival
+times fall between (``_kernels.sweep_time``); a step before the departure's interval or
+after the latest arrival is never read. The winds are the same float32 numbers as
+:meth:`Planner.sweep_winds` gives for every step, so the result is the same to the bit,
+and the 4-D plan costs about what the static one does (``bench/bench_timed.py``).
+
+**Global and large grids** are cut to the route as :func:`~interval_planner.planner.plan`
+cuts them (:mod:`interval_planner.area`), every step and ensemble to the same window.
 """
 
 from __future__ import annotations
@@ -30,13 +40,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from numba import get_num_threads
 
 from grey_quant import GREY_C_DEFAULT, WindIntervals, quantify
 from interval_planner import _kernels
+from interval_planner._validation import check_ensemble, check_intervals
+from interval_planner.area import align_to_grid, fit_to_route
 from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.grid import LinkGeometry, ShepardWeights
 from interval_planner.planner import (
     GROUND_SPEED_MODELS,
     Path,
@@ -50,7 +64,7 @@ from interval_planner.planner import (
 from wind_ingest import EnsembleError, ForecastSeries, WindEnsemble
 
 __all__ = ['FifoError', 'WindSeries', 'fifo_ratio', 'plan_forecast', 'plan_in_time',
-           'solve_in_time']
+           'solve_in_time', 'sweep_in_time']
 
 
 class FifoError(PlannerError):
@@ -129,6 +143,12 @@ def solve_in_time(planner: Planner, route: Route, series: Sequence[WindSeries]) 
     Raises FifoError if :func:`fifo_ratio` is not below 1. Each path's ``node_time_s`` is
     the time over each node; all series must share their step times.
     """
+    return _solve(planner, route, series)[0]
+
+
+def _solve(planner: Planner, route: Route, series: Sequence[WindSeries]
+           ) -> tuple[list[Path], float]:
+    """:func:`solve_in_time`, and the FIFO bound it checked."""
     step_s = series[0].step_s
     if any(not np.array_equal(s.step_s, step_s) for s in series):
         raise ParameterError('every series of one solve must have the same step times')
@@ -137,24 +157,97 @@ def solve_in_time(planner: Planner, route: Route, series: Sequence[WindSeries]) 
         raise FifoError(f'the winds may change too fast in time for exact planning: the FIFO '
                         f'bound max |d tau/d t| <= {ratio:.3g}, expected < 1 (strong winds '
                         'near TAS, or a large change between steps)')
-    # One call for every bound of every series: each distinct coarse array is interpolated
-    # once (the lower and upper sweeps share theirs).
-    flat = planner.sweep_winds(route, [b for s in series for b in s.bounds])
-    n_batch, n_steps = len(series), step_s.size
-    winds = np.ascontiguousarray(  # [B, n_cols, n_steps, 4, n_rows]: a column's steps together
-        flat.reshape(n_batch, n_steps, *flat.shape[1:]).transpose(0, 2, 1, 3, 4))
-    n_cols, n_rows = winds.shape[1], winds.shape[4]
+    cost, pred_row, pred_span = sweep_in_time(planner, route, series)
+    return [planner.backtrack(route, cost[b], pred_row[b], pred_span[b])
+            for b in range(len(series))], ratio
+
+
+def sweep_in_time(planner: Planner, route: Route, series: Sequence[WindSeries]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The time sweeps of :func:`solve_in_time` without the checks: ``(cost, pred_row,
+    pred_span)``, each ``[B, n_cols, n_rows]`` (see ``_kernels.sweep_time``).
+
+    The kernel interpolates each coarse field to the fine grid itself, column by column and
+    only at the steps the sweep's arrival times reach; the winds are the float32 numbers of
+    :meth:`Planner.sweep_winds` (one distinct coarse array is stored once).
+    """
+    coarse, chan, east_sign = _coarse_channels(route, series)
+    cell_start, cell_row, weights = _shepard_tables(planner.shepard)
+    north_ch, east_ch = _family_channels(planner.geometry)
+    n_batch, n_cols, n_rows = len(series), route.cols.size, planner.grid.lat.size
     cost = np.empty((n_batch, n_cols, n_rows))
     pred_row = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
     pred_span = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
     fast = np.array([s.fast for s in series], dtype=np.bool_)
     g = planner.geometry
-    _kernels.sweep_time_batch(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, winds, step_s,
+    _kernels.sweep_time_batch(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, north_ch, east_ch,
+                              coarse, chan, east_sign, cell_start, cell_row,
+                              planner.shepard.col_cell, weights, route.cols, series[0].step_s,
                               planner.config.tas_mps,
                               GROUND_SPEED_MODELS[planner.config.ground_speed], fast,
                               route.origin_row, cost, pred_row, pred_span)
-    return [planner.backtrack(route, cost[b], pred_row[b], pred_span[b])
-            for b in range(n_batch)]
+    return cost, pred_row, pred_span
+
+
+def _coarse_channels(route: Route, series: Sequence[WindSeries]
+                     ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(coarse [U, n_lat, n_lon] float64, chan [B, n_steps, 4], east_sign): the distinct
+    coarse arrays of every bound and, per series and step, the array of each kernel channel,
+    as :meth:`Planner.sweep_winds` orders them (the tailwind ends first; a westbound route
+    swaps the east ends and negates them)."""
+    index: dict[int, int] = {}
+    arrays: list[np.ndarray] = []
+    chan = np.empty((len(series), series[0].step_s.size, 4), dtype=np.int64)
+    for b, s in enumerate(series):
+        for k, bound in enumerate(s.bounds):
+            e_lo, e_hi = bound.east_lo_mps, bound.east_hi_mps
+            if not route.eastbound:
+                e_lo, e_hi = e_hi, e_lo
+            n_lo, n_hi = bound.north_lo_mps, bound.north_hi_mps
+            channels = (n_hi, n_lo, e_hi, e_lo) if bound.fast else (n_lo, n_hi, e_lo, e_hi)
+            for ch, coarse in enumerate(channels):
+                if id(coarse) not in index:  # ``arrays`` keeps it alive: its id stays unique
+                    index[id(coarse)] = len(arrays)
+                    arrays.append(coarse)
+                chan[b, k, ch] = index[id(coarse)]
+    stack = np.stack([np.asarray(a, dtype=np.float64) for a in arrays])
+    return stack, chan, 1.0 if route.eastbound else -1.0
+
+
+#: Kernel tables derived once per planning grid, dropped with it.
+_SHEPARD_TABLES: WeakKeyDictionary[ShepardWeights, tuple[np.ndarray, np.ndarray, np.ndarray]] \
+    = WeakKeyDictionary()
+_FAMILY_CHANNELS: WeakKeyDictionary[LinkGeometry, tuple[np.ndarray, np.ndarray]] = \
+    WeakKeyDictionary()
+
+
+def _shepard_tables(shepard: ShepardWeights) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cell_start, cell_row, weights [n_grid_cols, 4, n_rows]) for ``_kernels.shepard_column``:
+    the fine rows of each coarse cell row, and the weights corner by corner."""
+    if shepard not in _SHEPARD_TABLES:
+        rc = shepard.row_cell
+        first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
+        _SHEPARD_TABLES[shepard] = (np.r_[first, rc.size].astype(np.int64),
+                                    rc[first].astype(np.int64),
+                                    np.ascontiguousarray(shepard.weights.transpose(0, 2, 1)))
+    return _SHEPARD_TABLES[shepard]
+
+
+def _family_channels(geometry: LinkGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Per link family, the north channel (0 where cos >= 0, 1 where cos < 0) and the east
+    channel (2 where sin >= 0, 3 where sin < 0) that all its links use, or -1 if they differ."""
+    if geometry not in _FAMILY_CHANNELS:
+        def uniform(values: np.ndarray, pos: int) -> np.ndarray:
+            out = np.full(values.shape[0], -1, dtype=np.int64)
+            for f, (v, ok) in enumerate(zip(values, geometry.valid, strict=True)):
+                if np.all(v[ok] >= 0):
+                    out[f] = pos
+                elif np.all(v[ok] < 0):
+                    out[f] = pos + 1
+            return out
+
+        _FAMILY_CHANNELS[geometry] = (uniform(geometry.cos_b, 0), uniform(geometry.sin_b, 2))
+    return _FAMILY_CHANNELS[geometry]
 
 
 def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | np.ndarray,
@@ -170,11 +263,27 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
         The steps' valid times relative to the departure [s], increasing; the departure
         must lie within them (``step_s[0] <= 0 <= step_s[-1]``).
     origin, destination : (lat, lon) [deg].
+    planner : Planner, optional
+        A planner built for the same wind grid, to reuse its tables. Without one, a global
+        or large grid is cut to the route first, every step (and ensemble) alike, as
+        :func:`~interval_planner.planner.plan` does (:func:`interval_planner.area.fit_to_route`):
+        the route is planned the shorter way round, and refused where a regional grid does
+        not cover that way.
     ensembles : sequence of WindEnsemble, optional
         The members at each step: one deterministic path in time per member too.
 
     Each path carries ``node_time_s`` (the time over every node); ``settings`` says
     ``departure_s`` (0), the steps used and, per path, whether it outlasted the last step.
+
+    Raises
+    ------
+    ParameterError
+        Bad steps or inputs, steps on different grids, a route off the grid or not covered
+        the shorter way round.
+    FifoError
+        The winds change too fast in time for the exact sweep.
+    UnreachableError
+        No flyable path joins them.
     """
     if not intervals:
         raise ParameterError('no forecast steps, expected at least one')
@@ -186,45 +295,63 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
                              f'{step[0]:g} .. {step[-1]:g} s from departure, expected 0 '
                              'among them')
     config = PlannerConfig() if config is None else config
-    first = intervals[0]
-    for k, iv in enumerate(intervals):
-        if not (np.array_equal(iv.lat_deg, first.lat_deg)
-                and np.array_equal(iv.lon_deg, first.lon_deg)):
+    ivs = [check_intervals(iv) for iv in intervals]
+    for k, iv in enumerate(ivs):
+        if not (np.array_equal(iv.lat_deg, ivs[0].lat_deg)
+                and np.array_equal(iv.lon_deg, ivs[0].lon_deg)):
             raise ParameterError(f'step {k} is on another grid than step 0')
-    if planner is None:
-        planner = Planner(first.lat_deg, first.lon_deg, config)
+    ens: list[WindEnsemble | None] = [None] * len(ivs)
+    if ensembles is not None:
+        if len(ensembles) != len(ivs):
+            raise ParameterError(f'{len(ensembles)} ensembles for {len(ivs)} steps')
+        ens = [check_ensemble(e) for e in ensembles]
+    requested = (tuple(origin), tuple(destination))
+    window = None
+    if planner is None:  # cut a global or large grid to the route, every step alike
+        fits = [fit_to_route(iv, origin, destination, e, config.route_margin_deg)
+                for iv, e in zip(ivs, ens, strict=True)]
+        ivs, ens = [f.intervals for f in fits], [f.ensemble for f in fits]
+        origin, destination, window = fits[0].origin, fits[0].destination, fits[0].window
+        planner = Planner(ivs[0].lat_deg, ivs[0].lon_deg, config)
     else:
-        if not planner.accepts(first.lat_deg, first.lon_deg):
+        origin, destination = align_to_grid(planner.wind_lon_deg, origin, destination)
+        if not planner.accepts(ivs[0].lat_deg, ivs[0].lon_deg):
             raise ParameterError('planner was built for another wind grid')
         planner = planner.for_config(config)
+    for k, e in enumerate(ens):
+        if e is not None and not planner.accepts(e.lat_deg, e.lon_deg):
+            raise ParameterError(f'ensemble grid {e.shape[1:]} of step {k} differs from the '
+                                 f'intervals grid {ivs[0].east_lo_mps.shape}')
     route = planner.route(origin, destination)
+    first = ivs[0]
     zero = np.zeros_like(first.east_mean_mps)
     series = [
-        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=True) for iv in intervals)),
-        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=False) for iv in intervals)),
+        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=True) for iv in ivs)),
+        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=False) for iv in ivs)),
         WindSeries(step, tuple(WindBound.exact(iv.east_mean_mps, iv.north_mean_mps)
-                               for iv in intervals)),
-        WindSeries(step, tuple(WindBound.exact(zero, zero) for _ in intervals)),
+                               for iv in ivs)),
+        WindSeries(step, tuple(WindBound.exact(zero, zero) for _ in ivs)),
     ]
-    lower, upper, mean, no_wind = solve_in_time(planner, route, series)
+    (lower, upper, mean, no_wind), ratio = _solve(planner, route, series)
     members = None
     if ensembles is not None:
-        if len(ensembles) != len(intervals):
-            raise ParameterError(f'{len(ensembles)} ensembles for {len(intervals)} steps')
+        steps_ens = [e for e in ens if e is not None]
         batch = max(1, get_num_threads())
         paths: list[Path] = []
-        for start in range(0, ensembles[0].n_members, batch):
-            stop = min(start + batch, ensembles[0].n_members)
+        for start in range(0, steps_ens[0].n_members, batch):
+            stop = min(start + batch, steps_ens[0].n_members)
             paths += solve_in_time(planner, route, [
                 WindSeries(step, tuple(WindBound.exact(e.east_mps[m], e.north_mps[m])
-                                       for e in ensembles)) for m in range(start, stop)])
+                                       for e in steps_ens)) for m in range(start, stop)])
         members = tuple(paths)
     named = {'lower': lower, 'upper': upper, 'mean': mean, 'no_wind': no_wind}
     settings = {
-        **result_settings(planner, route, first, (origin, destination)),
+        **result_settings(planner, route, first, requested,
+                          None if window is None else
+                          [window.lat_min, window.lat_max, window.lon_min, window.lon_max]),
         'departure_s': 0.0, 'steps_s': step.tolist(),
         'held_last_step': {name: bool(p.time_s > step[-1]) for name, p in named.items()},
-        'fifo_bound': fifo_ratio(planner, series),
+        'fifo_bound': ratio,
     }
     return TrajectoryInterval(lower, upper, mean, no_wind, members, settings)
 
