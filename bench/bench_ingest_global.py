@@ -7,12 +7,19 @@ The winds are a jet with a per-member and per-step offset; their values do not m
 the timing, only the decoding does.
 
 Measured, in a fresh process for the read (so that its peak memory is its own): reading the
-file through :func:`wind_ingest.load.load_forecast_series` (the child reader decodes every
-message and sends only the crop), cropped to the North Atlantic (20..70 N, 80 W..20 E), and
-encoding every step as an EnsembleWindGrid document (``msgs_json.encode``). Printed: the
-wall time of the read and of the encoding, and the peak resident memory of the reading
-process and of the reader processes (helper and its children, the largest of them), with the
-time to read the file's raw bytes as the floor any reader pays.
+file through :func:`wind_ingest.load.load_forecast_series` (reader children decode the
+messages, two or more at once on a machine of several cores, and send only the crop),
+cropped to the North Atlantic (20..70 N, 80 W..20 E), and encoding every step as an
+EnsembleWindGrid document (``msgs_json.encode``). Printed: the wall time and the CPU time of
+the read and of the encoding; the peak memory of all the processes together (the reading
+process, the reader helper and its children), sampled every 20 ms as the sum of their
+resident sets (RSS, which counts pages the forked children share with the helper once in
+each) and of their proportional sets (PSS, shared pages split between them), and the peak
+resident memory of the reading process and of its largest reader process; the floors any
+reader pays: the time to read the file's raw bytes, and ecCodes' decoding of every message in
+one process (its CPU time, split over the cores, bounds the read from below); and the CPU time
+the machine lost to other guests of its host during the read (``steal`` in /proc/stat), which
+stretches the wall times of a shared machine.
 
 Run: ``.venv/bin/python bench/bench_ingest_global.py [--keep DIR]``.
 """
@@ -24,6 +31,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -75,18 +83,101 @@ from wind_ingest import Area
 from wind_ingest.load import _helper, load_forecast_series
 from wind_ingest.wire import ensemble_to_doc
 path, area = sys.argv[1], Area(*json.loads(sys.argv[2]))
-t0 = time.perf_counter()
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+t0, c0 = time.perf_counter(), cpu()
 series = load_forecast_series(path, 250, area)
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), cpu()
 size = sum(len(encode(ensemble_to_doc(step))) for step in series.steps)
-t2 = time.perf_counter()
+t2, c2 = time.perf_counter(), cpu()
 _helper.stop()  # waited for: its peak (and its children's) joins RUSAGE_CHILDREN
+kids = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({
-    'read_s': t1 - t0, 'encode_s': t2 - t1, 'steps': len(series.steps),
+    'read_s': t1 - t0, 'encode_s': t2 - t1, 'read_cpu_s': c1 - c0, 'encode_cpu_s': c2 - c1,
+    'readers_cpu_s': kids.ru_utime + kids.ru_stime, 'steps': len(series.steps),
     'shape': list(series.first.shape), 'encoded_bytes': size,
     'self_peak_bytes': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-    'reader_peak_bytes': resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024}))
+    'reader_peak_bytes': kids.ru_maxrss * 1024}))
 '''
+
+#: ecCodes alone: every message decoded (``codes_get_values``) in one process, nothing kept.
+_FLOOR = r'''
+import json, resource, sys, time
+import eccodes
+t = time.perf_counter()
+with open(sys.argv[1], 'rb') as f:
+    while (h := eccodes.codes_grib_new_from_file(f)) is not None:
+        eccodes.codes_get_values(h)
+        eccodes.codes_release(h)
+r = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({'wall_s': time.perf_counter() - t, 'cpu_s': r.ru_utime + r.ru_stime}))
+'''
+
+
+def _tree(pid: int) -> list[int]:
+    """``pid`` and its descendants (Linux /proc)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        try:
+            for task in os.listdir(f'/proc/{p}/task'):
+                with open(f'/proc/{p}/task/{task}/children') as f:
+                    todo.extend(int(c) for c in f.read().split())
+        except OSError:
+            pass
+    return out
+
+
+def _memory(pids: list[int]) -> tuple[int, int]:
+    """(sum of RSS, sum of PSS) of the processes [bytes]; gone ones count nothing."""
+    rss = pss = 0
+    for p in pids:
+        try:
+            with open(f'/proc/{p}/smaps_rollup') as f:
+                for line in f:
+                    if line.startswith(('Rss:', 'Pss:')):
+                        kb = int(line.split()[1]) * 1024
+                        rss, pss = (rss + kb, pss) if line[0] == 'R' else (rss, pss + kb)
+        except (OSError, ValueError):
+            pass
+    return rss, pss
+
+
+def _steal() -> tuple[int, int]:
+    """(steal, all) CPU ticks of the machine so far (/proc/stat); zeros elsewhere."""
+    try:
+        with open('/proc/stat') as f:
+            ticks = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (ticks[7] if len(ticks) > 7 else 0), sum(ticks[:8])
+
+
+def _run_sampled(argv: list[str], env: dict) -> tuple[dict, int, int, float]:
+    """Run the read script; (its result, peak summed RSS, peak summed PSS, steal share)."""
+    peak = [0, 0]
+    s0, a0 = _steal()
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    done = threading.Event()
+
+    def sample():
+        while not done.wait(0.02):
+            rss, pss = _memory(_tree(proc.pid))
+            peak[0], peak[1] = max(peak[0], rss), max(peak[1], pss)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    out, err = proc.communicate()
+    done.set()
+    sampler.join()
+    s1, a1 = _steal()
+    if proc.returncode:
+        raise SystemExit(f'the read failed:\n{err}')
+    return (json.loads(out.strip().splitlines()[-1]), peak[0], peak[1],
+            (s1 - s0) / max(a1 - a0, 1))
 
 
 def main() -> None:
@@ -104,21 +195,31 @@ def main() -> None:
                 pass
         raw_s = time.perf_counter() - t
         env = {**os.environ, 'PYTHONPATH': os.pathsep.join(sys.path)}
-        out = subprocess.run([sys.executable, '-c', _READ, str(path), json.dumps(AREA)],
-                             capture_output=True, text=True, env=env, check=True)
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+        floor = json.loads(subprocess.run([sys.executable, '-c', _FLOOR, str(path)],
+                                          capture_output=True, text=True, env=env,
+                                          check=True).stdout.strip().splitlines()[-1])
+        r, rss_sum, pss_sum, steal = _run_sampled(
+            [sys.executable, '-c', _READ, str(path), json.dumps(AREA)], env)
     total = r['read_s'] + r['encode_s']
     peak = r['self_peak_bytes'] + r['reader_peak_bytes']
+    cores = len(os.sched_getaffinity(0))
     print(f"crop {AREA}: {r['steps']} steps x {r['shape']} (members, lat, lon)")
     print(f"raw bytes read (floor)   {raw_s:7.2f} s")
-    print(f"load_forecast_series     {r['read_s']:7.2f} s")
+    print(f"ecCodes decode, 1 process {floor['wall_s']:6.2f} s  (CPU {floor['cpu_s']:.2f} s: "
+          f"{floor['cpu_s'] / cores:.2f} s on {cores} cores, the floor of any ecCodes read)")
+    print(f"load_forecast_series     {r['read_s']:7.2f} s  (CPU: reading process "
+          f"{r['read_cpu_s']:.2f} s, readers {r['readers_cpu_s']:.2f} s)")
     print(f"encode {r['steps']} EnsembleWindGrid {r['encode_s']:7.2f} s  "
-          f"({r['encoded_bytes'] / 1e6:.0f} MB)")
+          f"({r['encoded_bytes'] / 1e6:.0f} MB; CPU {r['encode_cpu_s']:.2f} s)")
     print(f"total                    {total:7.2f} s  (target <= {TARGET_S:g} s: "
           f"{'met' if total <= TARGET_S else 'NOT met'})")
+    print(f"CPU stolen by the host   {100 * steal:6.0f} %  (of the machine's CPU time during the "
+          'read; wall times stretch with it)')
+    print(f"peak memory, all processes together (sampled): RSS {rss_sum / 1e9:.2f} GB, PSS "
+          f"{pss_sum / 1e9:.2f} GB (target <= {TARGET_BYTES / 1e9:g} GB: "
+          f"{'met' if max(rss_sum, peak) <= TARGET_BYTES else 'NOT met'})")
     print(f"peak RSS: reading process {r['self_peak_bytes'] / 1e9:.2f} GB, largest reader "
-          f"process {r['reader_peak_bytes'] / 1e9:.2f} GB, sum {peak / 1e9:.2f} GB "
-          f"(target <= {TARGET_BYTES / 1e9:g} GB: {'met' if peak <= TARGET_BYTES else 'NOT met'})")
+          f"process {r['reader_peak_bytes'] / 1e9:.2f} GB, sum {peak / 1e9:.2f} GB")
 
 
 if __name__ == '__main__':

@@ -20,8 +20,11 @@ from wind_ingest import (
     load_forecast,
     resample,
 )
-from wind_ingest.grib import G0_MPS2, read_grib
+from wind_ingest.errors import ReaderFailedError
+from wind_ingest.grib import G0_MPS2, read_grib, read_grib_steps, scan_grib
 from wind_ingest.grids import EARTH_RADIUS_M, OMEGA_RAD_PER_S
+from wind_ingest.load import load_forecast_series
+from wind_ingest.series import ForecastSeries
 
 DATA = Path(__file__).parent / 'data'
 GFS = DATA / 'gfs_250hPa_uv_gh.grib2'
@@ -265,3 +268,184 @@ def test_crop_keeps_whole_grid_semantics():
     inner = crop(ens, Area(40.1, 50.2, -10.1, 10.3))  # not on nodes: the enclosing ones
     assert inner.lat_deg[0] == 39.75 and inner.lat_deg[-1] == 50.25
     assert inner.lon_deg[0] == -10.5 and inner.lon_deg[-1] == 10.5
+
+
+# -- the fast path: parts of one file read by several children, crops, parameter names ------
+
+ENS_STEPS_H, ENS_MEMBERS = (0, 6, 12), 4
+NA_AREA = Area(20.0, 70.0, -80.0, 20.0)  # on 1 deg nodes: the crop is exactly these nodes
+
+
+@pytest.fixture(scope='module')
+def ens_file(tmp_path_factory):
+    """A global 1 deg ECMWF-like ensemble in GRIB2 (control + 3 perturbed, 3 steps): u/v at
+    250 and 500 hPa, t at 250 hPa and 10u at 10 m, each field different, 16 bits a value."""
+    path = tmp_path_factory.mktemp('ens') / 'ens_1deg.grib2'
+    rng = np.random.default_rng(13)
+    template = eccodes.codes_grib_new_from_samples('regular_ll_pl_grib2')
+    for key, value in (('Ni', 360), ('Nj', 181), ('latitudeOfFirstGridPointInDegrees', 90.0),
+                       ('latitudeOfLastGridPointInDegrees', -90.0),
+                       ('longitudeOfFirstGridPointInDegrees', 0.0),
+                       ('longitudeOfLastGridPointInDegrees', 359.0),
+                       ('iDirectionIncrementInDegrees', 1.0),
+                       ('jDirectionIncrementInDegrees', 1.0), ('centre', 'ecmf'),
+                       ('dataDate', 20240101), ('dataTime', 0),
+                       ('productDefinitionTemplateNumber', 1), ('bitsPerValue', 16)):
+        eccodes.codes_set(template, key, value)
+    fields = [('u', 'isobaricInhPa', 250), ('v', 'isobaricInhPa', 250),
+              ('u', 'isobaricInhPa', 500), ('v', 'isobaricInhPa', 500),
+              ('t', 'isobaricInhPa', 250), ('10u', 'heightAboveGround', 10)]
+    with open(path, 'wb') as f:
+        for step in ENS_STEPS_H:
+            for name, level_type, level in fields:
+                for member in range(ENS_MEMBERS):
+                    h = eccodes.codes_clone(template)
+                    eccodes.codes_set(h, 'typeOfLevel', level_type)
+                    eccodes.codes_set(h, 'level', level)
+                    eccodes.codes_set(h, 'shortName', name)
+                    eccodes.codes_set(h, 'typeOfEnsembleForecast', 3 if member else 1)
+                    eccodes.codes_set(h, 'number', member)
+                    eccodes.codes_set(h, 'step', step)
+                    values = (250.0 if name == 't' else 0.0) + rng.normal(0.0, 20.0, 181 * 360)
+                    eccodes.codes_set_values(h, values)
+                    eccodes.codes_write(h, f)
+                    eccodes.codes_release(h)
+    eccodes.codes_release(template)
+    return path
+
+
+def eccodes_fields(path):
+    """Every message decoded by ecCodes alone: (keys, values [n_lat, n_lon] as in the file)."""
+    out = []
+    with open(path, 'rb') as f:
+        while (h := eccodes.codes_grib_new_from_file(f)) is not None:
+            keys = {k: eccodes.codes_get(h, k) for k in (
+                'shortName', 'name', 'units', 'typeOfLevel', 'level', 'number', 'step')}
+            values = eccodes.codes_get_values(h).reshape(eccodes.codes_get(h, 'Nj'),
+                                                         eccodes.codes_get(h, 'Ni'))
+            out.append((keys, values))
+            eccodes.codes_release(h)
+    return out
+
+
+@pytest.fixture
+def split_reads(monkeypatch):
+    """Every GRIB2 file, however small, read by two children (as large files are)."""
+    from wind_ingest import grib
+
+    monkeypatch.setattr(grib, 'SPLIT_MIN_BYTES', 0)
+    monkeypatch.setattr(grib, '_reader_parts', lambda: 2)
+    return grib
+
+
+def test_split_read_equals_eccodes_decoding_exactly(ens_file, split_reads):
+    spans, centre = split_reads._split(str(ens_file), 2)
+    assert len(spans) == 2 and centre == 98  # ecmf
+    assert sum(n for _, n, _ in spans) == 3 * 6 * ENS_MEMBERS and spans[1][2] == spans[0][1] + 1
+    series = load_forecast_series(ens_file, 250, NA_AREA)
+    lat = np.arange(20.0, 70.5, 1.0)
+    rows = np.rint(90.0 - lat).astype(int)  # the file's rows run from 90 N southwards
+    cols = np.arange(-80, 21) % 360  # across 0 deg of the 0..359 grid
+    assert [s.attributes['step'] for s in series.steps] == ['0', '6', '12']
+    checked = 0
+    for keys, values in eccodes_fields(ens_file):
+        if keys['typeOfLevel'] != 'isobaricInhPa' or keys['level'] != 250 or \
+                keys['shortName'] not in ('u', 'v'):
+            continue
+        step = series.steps[ENS_STEPS_H.index(keys['step'])]
+        got = (step.east_mps if keys['shortName'] == 'u' else step.north_mps)[keys['number']]
+        np.testing.assert_array_equal(got, values[rows][:, cols])  # to the bit
+        checked += 1
+    assert checked == 2 * ENS_MEMBERS * len(ENS_STEPS_H)
+    np.testing.assert_array_equal(series.first.lat_deg, lat)
+    np.testing.assert_array_equal(series.first.lon_deg, np.arange(-80.0, 20.5, 1.0))
+    # One child, or none (in this process), read the same ensembles.
+    for other in (load_forecast_series(ens_file, 250, NA_AREA, timeout_s=60.0),
+                  ForecastSeries(tuple(read_grib_steps(ens_file, 250, area=NA_AREA,
+                                                       isolated=False)))):
+        for a, b in zip(series.steps, other.steps, strict=True):
+            for name in ('lat_deg', 'lon_deg', 'east_mps', 'north_mps'):
+                np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            assert (a.valid_time, a.attributes, a.forecast_id) == \
+                (b.valid_time, b.attributes, b.forecast_id)
+
+
+def test_whole_fields_of_a_split_read_equal_eccodes(ens_file, split_reads):
+    """Without an area the children send whole fields (about 12 MB here, many pipe-fulls)."""
+    decoded = eccodes_fields(ens_file)
+    fields = split_reads.scan_grib(ens_file, ['u', 'v', 't'])
+    assert len(fields) == len(decoded) == 3 * 6 * ENS_MEMBERS
+    for info, (keys, values) in zip(fields, decoded, strict=True):
+        for key in ('shortName', 'name', 'units', 'typeOfLevel', 'level', 'number'):
+            assert info[key] == keys[key], (key, info, keys)
+        assert info['step'] == str(keys['step'])
+        if keys['typeOfLevel'] == 'isobaricInhPa':
+            np.testing.assert_array_equal(info['values'], values)
+        else:
+            assert 'values' not in info
+
+
+def test_parameter_names_are_looked_up_once_per_parameter(ens_file):
+    """The names come from a cache keyed by the header less times and member numbers: one
+    key per parameter and level, the same for every member and step; and they equal what
+    ecCodes says of each message."""
+    from wind_ingest.grib import _parameter_key
+
+    keys, offset = {}, 0
+    with open(ens_file, 'rb') as f:
+        while (h := eccodes.codes_grib_new_from_file(f)) is not None:
+            key = _parameter_key(f.fileno(), offset)
+            assert key is not None
+            what = tuple(eccodes.codes_get(h, k) for k in ('shortName', 'name', 'units',
+                                                           'typeOfLevel', 'level'))
+            keys.setdefault(key, set()).add(what)
+            offset += eccodes.codes_get(h, 'totalLength')
+            eccodes.codes_release(h)
+    assert len(keys) == 6 and all(len(v) == 1 for v in keys.values())
+    # A message of two fields (NCEP packs u and v together) gets no key: looked up alone.
+    with open(GFS, 'rb') as f:
+        assert _parameter_key(f.fileno(), 0) is not None
+        assert _parameter_key(f.fileno(), 16817) is None
+    assert [f['shortName'] for f in scan_grib(GFS)] == ['gh', 'u', 'v']
+
+
+def test_a_split_read_fails_as_one_reader_does(tmp_path, ens_file, split_reads):
+    # A crash in the second part (a flipped byte of the packing, section 5, that makes
+    # ecCodes crash; the section lengths are intact, so the file is split): one line, and
+    # the helper serves the next read.
+    data = bytearray(GFS.read_bytes())
+    data[174] ^= 42
+    many = tmp_path / 'good_then_crash.grib2'
+    many.write_bytes(GFS.read_bytes() * 3 + bytes(data))
+    assert len(split_reads._split(str(many), 2)[0]) == 2
+    with pytest.raises(ReaderFailedError, match=f'^{many}: the reader process died of SIG'):
+        split_reads.scan_grib(many, ['gh'])
+    assert len(split_reads.scan_grib(many, ['u', 'v'])) == 12
+    # A field that ecCodes cannot give (its values do not fill its grid) in the second part:
+    # the message, numbered in the whole file, is the one a single reader gives.
+    raw = []
+    with open(ens_file, 'rb') as f:
+        while (h := eccodes.codes_grib_new_from_file(f)) is not None:
+            raw.append(eccodes.codes_get_message(h))
+            eccodes.codes_release(h)
+    n = len(raw) - ENS_MEMBERS  # the last t at 250 hPa (the 10u fields follow it)
+    bad = eccodes.codes_new_from_message(raw[n - 1])
+    eccodes.codes_set(bad, 'Ni', 180)
+    raw[n - 1] = eccodes.codes_get_message(bad)
+    eccodes.codes_release(bad)
+    wrong = tmp_path / 'wrong_grid.grib2'
+    wrong.write_bytes(b''.join(raw))
+    assert split_reads._split(str(wrong), 2) is not None
+    with pytest.raises(ForecastFileError) as split:
+        split_reads.scan_grib(wrong, ['u', 'v', 't'])
+    with pytest.raises(ForecastFileError) as alone:
+        split_reads.scan_grib(wrong, ['u', 'v', 't'], isolated=False)
+    assert str(split.value) == str(alone.value)
+    assert str(split.value).startswith(f'{wrong}: GRIB message {n} has ')
+    # Truncated, or with bytes after its last message: not split, read by one child.
+    cut = tmp_path / 'cut.grib2'
+    cut.write_bytes(b''.join(raw)[:-100])
+    assert split_reads._split(str(cut), 2) is None
+    with pytest.raises(ForecastFileError, match='truncated|unreadable'):
+        load_forecast_series(cut, 250)
+    assert load_forecast_series(ens_file, 250).first.shape == (ENS_MEMBERS, 181, 360)

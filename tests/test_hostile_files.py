@@ -357,7 +357,7 @@ def test_node_reports_bad_files_without_their_content_and_keeps_serving(ros, tmp
     assert not got
     assert set_by_peer(ros, 'file', str(good)).successful  # still serving
     assert ros.spin_until(lambda: got)
-    assert decode(got[0].data)['east_mps']['shape'] == [3, 5, 6]
+    assert decode(got[0].data)['east_mps']['shape'] == [1, 3, 5, 6]  # [times, members, ...]
     text = all_diagnostics_text(ros)
     for fragment in ('root:', '$6$', 's3cr3t', '19000', '99999'):  # not a byte of it
         assert fragment not in text

@@ -17,9 +17,9 @@ from datetime import UTC, datetime
 import numpy as np
 
 from wind_ingest.ensemble import WindEnsemble
-from wind_ingest.errors import EnsembleError, ForecastFileError
+from wind_ingest.errors import EnsembleError, ForecastFileError, ReaderFailedError
 from wind_ingest.grids import Area, crop_indices, geostrophic_crop
-from wind_ingest.load import READ_TIMEOUT_S, open_regular, run_isolated
+from wind_ingest.load import READ_TIMEOUT_S, open_regular, run_isolated, run_isolated_parts
 from wind_ingest.series import parse_valid_time, times_listing
 
 __all__ = ['G0_MPS2', 'read_grib', 'read_grib_steps', 'scan_grib']
@@ -51,6 +51,12 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
               level_hpa: float | None = None, *, area: Area | None = None, halo: int = 0,
               timeout_s: float = READ_TIMEOUT_S, isolated: bool = True) -> list[dict]:
     """The keys of every field of a GRIB file, decoded in a child process.
+
+    A GRIB2 file of at least ``SPLIT_MIN_BYTES`` is cut into runs of whole messages, one per
+    core (at most ``MAX_READER_PARTS``), decoded by as many children at once; should a part
+    fail short of a crash, the whole file is read again by one child, so that every error is
+    the one a single reader gives. Each child looks up the slow parameter keys (shortName,
+    name, units) once per parameter and crops each field as it is decoded.
 
     Parameters
     ----------
@@ -90,33 +96,58 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
     """
     path = os.fspath(path)
     box = None if area is None else [area.lat_min, area.lat_max, area.lon_min, area.lon_max]
-    meta, arrays = run_isolated(_scan_here, path, sorted(wanted), level_hpa, box, int(halo),
-                                timeout_s=timeout_s, isolated=isolated)
+    args = [sorted(wanted), level_hpa, box, int(halo)]
+    answers = None
+    split = _split(path, _reader_parts()) if isolated else None
+    if split is not None:
+        spans, centre = split
+        try:
+            answers = run_isolated_parts(_scan_here, path, [[*args, span] for span in spans],
+                                         timeout_s=timeout_s, warm=[(2, centre)])
+        except ReaderFailedError:
+            raise
+        except ForecastFileError:
+            answers = None  # read again by one child, which names the problem as ever
+        if answers is not None and [len(m.get('fields', ())) for m, _ in answers] \
+                != [span[1] for span in spans]:
+            answers = None  # ecCodes saw the messages otherwise than their lengths said
+    if answers is None:
+        answers = [run_isolated(_scan_here, path, *args, timeout_s=timeout_s,
+                                isolated=isolated)]
     try:
         fields = []
-        for i, info in enumerate(meta['fields']):
-            info = dict(info)
-            for key in ('valid', 'run'):
-                info[key] = datetime.fromisoformat(info[key])
-            for key in ('lat', 'lon', 'values'):
-                if f'{i}.{key}' in arrays:
-                    info[key] = arrays[f'{i}.{key}']
-            fields.append(info)
+        for meta, arrays in answers:
+            for i, info in enumerate(meta['fields']):
+                info = dict(info)
+                for key in ('valid', 'run'):
+                    info[key] = datetime.fromisoformat(info[key])
+                for key in ('lat', 'lon', 'values'):
+                    if f'{i}.{key}' in arrays:
+                        info[key] = arrays[f'{i}.{key}']
+                fields.append(info)
     except (KeyError, TypeError, ValueError):
         raise ForecastFileError(f'{path}: the GRIB reader sent malformed fields') from None
     return fields
 
 
-def _scan_here(path, wanted, level_hpa, box=None, halo=0):
-    """Decode the fields of ``path`` in this process (the child): ``(meta, arrays)``."""
+def _scan_here(path, wanted, level_hpa, box=None, halo=0, span=None):
+    """Decode the fields of ``path`` in this process (the child): ``(meta, arrays)``.
+
+    ``span`` ``[offset, count, first]`` reads only ``count`` fields from the message at byte
+    ``offset`` on, numbering them from ``first`` (a part of the file, see :func:`_split`).
+    """
     area = None if box is None else Area(*box)
     eccodes = _require_eccodes(path)
     eccodes.codes_grib_multi_support_on()
+    offset, count, first = (0, None, 1) if span is None else span
     fields: list[dict] = []
     arrays: dict = {}
+    decoder = _Decoder(eccodes, path, set(wanted), level_hpa, area, halo)
     with open_regular(path) as f:
-        while True:
-            index = len(fields) + 1
+        decoder.fd = f.fileno()
+        f.seek(offset)
+        while count is None or len(fields) < count:
+            index = first + len(fields)
             try:
                 h = eccodes.codes_grib_new_from_file(f)
             except eccodes.CodesInternalError as exc:
@@ -126,9 +157,7 @@ def _scan_here(path, wanted, level_hpa, box=None, halo=0):
             if h is None:
                 break
             try:
-                info = _fields(eccodes, h, path, index, wanted, level_hpa)
-                if area is not None and 'values' in info:
-                    _crop_field(info, area, halo)
+                info = decoder.fields(h, index)
             except eccodes.CodesInternalError as exc:
                 raise ForecastFileError(
                     f'{path}: GRIB message {index} is unreadable ({exc})') from None
@@ -139,27 +168,268 @@ def _scan_here(path, wanted, level_hpa, box=None, halo=0):
                     arrays[f'{len(fields)}.{key}'] = info.pop(key)
             fields.append({**info, 'valid': info['valid'].isoformat(),
                            'run': info['run'].isoformat()})
-    if not fields:
+    if not fields and span is None:
         raise ForecastFileError(f'{path}: no GRIB messages (not a GRIB file?)')
     warm = sorted({(f['edition'], f['centre']) for f in fields})
     return {'fields': fields, 'warm': warm}, arrays
 
 
-def _crop_field(info, area, halo):
-    """Crop a decoded field (in the child) to ``area`` plus ``halo``; left whole if the area
-    does not fit (the parent then names the problem)."""
-    lat, lon, values = info['lat'], info['lon'], info['values']
-    if lat.size > 1 and lat[0] > lat[-1]:
-        lat, values = lat[::-1], values[::-1]
+#: The concept keys (slow: ecCodes matches each against its parameter tables, 5-10 ms per
+#: key and message) that :class:`_Decoder` looks up once per header of a kind.
+_CONCEPTS = ('shortName', 'name', 'units')
+#: Octets [from, to) of a GRIB2 section (numbered from 1, as the WMO manual does) that hold
+#: times and ensemble numbers, no parameter: cleared in :func:`_parameter_key`. Section 1:
+#: the reference time (year..second). Section 4, product definition templates 4.0 and 4.1:
+#: forecastTime, and for 4.1 typeOfEnsembleForecast, perturbationNumber,
+#: numberOfForecastsInEnsemble. No condition of ecCodes' paramId/shortName/name/units
+#: concept tables (GRIB2, every centre) tests a key read from these octets.
+_TIME_OCTETS = {1: ((13, 20),), (4, 0): ((19, 23),), (4, 1): ((19, 23), (35, 38))}
+#: The most bytes read to find sections 0-4 of a message.
+_HEADER_READ_BYTES = 1 << 16
+
+
+def _runs(cols: np.ndarray) -> list[tuple[int, slice]]:
+    """``cols`` (column indices) as (position, slice) runs of consecutive columns: one, or
+    two where a crop wraps round a global grid."""
+    breaks = np.flatnonzero(np.diff(cols) != 1) + 1
+    starts = [0, *breaks.tolist()]
+    stops = [*breaks.tolist(), cols.size]
+    return [(a, slice(int(cols[a]), int(cols[b - 1]) + 1)) for a, b in zip(starts, stops,
+                                                                          strict=True)]
+
+
+def _parameter_key(fd: int, offset: int) -> bytes | None:
+    """What identifies the parameter of the one-field GRIB2 message at byte ``offset`` of the
+    file ``fd``: sections 0 to 4 less the total length, reference time, forecast time and
+    ensemble number (``_TIME_OCTETS``); messages with the same key have the same
+    ``_CONCEPTS``. None for another edition, several fields in one message, another layout,
+    or bytes that do not parse: the concepts are then looked up for that message alone."""
+    head = os.pread(fd, _HEADER_READ_BYTES, offset)
+    if len(head) < 16 or head[:4] != b'GRIB' or head[7] != 2:
+        return None
+    total = int.from_bytes(head[8:16], 'big')
+    parts, pos, number = [head[4:8]], 16, 0
+    while number < 4:
+        if pos + 5 > len(head):
+            return None
+        size, number = int.from_bytes(head[pos:pos + 4], 'big'), head[pos + 4]
+        if size < 5 or pos + size > len(head) or number not in (1, 2, 3, 4):
+            return None
+        section = bytearray(head[pos:pos + size])
+        template = int.from_bytes(section[7:9], 'big') if number == 4 else None
+        for start, stop in _TIME_OCTETS.get(1 if number == 1 else (number, template), ()):
+            if stop - 1 > size:
+                return None
+            section[start - 1:stop - 1] = bytes(stop - start)
+        parts.append(bytes(section))
+        pos += size
+    # Then exactly one field: sections 5, (6,) 7 and the end marker '7777'.
+    for expected in (5, 6, 7):
+        tail = os.pread(fd, 5, offset + pos)
+        if len(tail) < 5 or tail[4] != expected:
+            if expected == 6:
+                continue
+            return None
+        pos += int.from_bytes(tail[:4], 'big')
+    if pos + 4 != total or os.pread(fd, 4, offset + pos) != b'7777':
+        return None
+    return b''.join(parts)
+
+
+class _Decoder:
+    """The keys and values of each field of one file, in the reader child.
+
+    The slow keys (``_CONCEPTS``) are looked up once per parameter (:func:`_parameter_key`),
+    axes and crop indices once per grid; values are decoded by ecCodes into float64 and
+    cropped at once (rows are a view, the columns one copy of the crop), so that no field is
+    kept whole.
+    """
+
+    def __init__(self, eccodes, path, wanted, level_hpa, area=None, halo=0):
+        self.eccodes, self.path, self.wanted, self.level_hpa = eccodes, path, wanted, level_hpa
+        self.area, self.halo, self.fd = area, halo, None
+        self.concepts: dict[bytes, tuple] = {}
+        self.grids: dict[tuple, tuple] = {}
+
+    def concept_values(self, h) -> tuple:
+        get = self.eccodes.codes_get
+        key = None
+        if self.fd is not None:
+            try:
+                key = _parameter_key(self.fd, int(self.eccodes.codes_get_message_offset(h)))
+            except (OSError, ValueError, self.eccodes.CodesInternalError):
+                key = None
+        if key is None:
+            return tuple(get(h, k) for k in _CONCEPTS)
+        if key not in self.concepts:
+            self.concepts[key] = tuple(get(h, k) for k in _CONCEPTS)
+        return self.concepts[key]
+
+    def fields(self, h, index) -> dict:
+        eccodes, path = self.eccodes, self.path
+        get = eccodes.codes_get
+        info = dict(zip(_CONCEPTS, self.concept_values(h), strict=True))
+        info.update({'centre': get(h, 'centre'), 'typeOfLevel': get(h, 'typeOfLevel'),
+                     'level': get(h, 'level'), 'dataType': get(h, 'dataType'),
+                     'gridType': get(h, 'gridType'), 'edition': get(h, 'edition')})
+        info['number'] = (get(h, 'number') if eccodes.codes_is_defined(h, 'number') else 0)
+        info['valid'] = _time(path, index, get(h, 'validityDate'), get(h, 'validityTime'))
+        info['run'] = _time(path, index, get(h, 'dataDate'), get(h, 'dataTime'))
+        info['step'] = str(get(h, 'stepRange'))
+        if info['gridType'] != 'regular_ll':
+            return info
+        grid = self.grid(h, index)
+        lat, lon, flip, crop = grid
+        if not (info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in self.wanted
+                and (self.level_hpa is None or info['level'] == self.level_hpa)):
+            info['lat'], info['lon'] = lat, lon
+            return info
+        nj, ni = lat.size, lon.size
+        size = eccodes.codes_get_size(h, 'values')
+        if size != ni * nj:  # checked before decoding: a corrupt count allocates nothing
+            raise ForecastFileError(
+                f'{path}: GRIB message {index} has {size} values for a grid of '
+                f'{nj} x {ni} nodes')
+        data = eccodes.codes_get_values(h)
+        if data.size != ni * nj:
+            raise ForecastFileError(
+                f'{path}: GRIB message {index} has {data.size} values for a grid of '
+                f'{nj} x {ni} nodes')
+        if get(h, 'jPointsAreConsecutive'):
+            data = data.reshape(ni, nj).T
+        else:
+            data = data.reshape(nj, ni)
+        if get(h, 'iScansNegatively'):
+            data = data[:, ::-1]
+        if crop is not None:  # rows increasing (a view), then the columns (one copy)
+            rows, runs, lat, lon = crop
+            data = (data[::-1] if flip else data)[rows]
+            out = np.empty((data.shape[0], lon.size))
+            for at, cols in runs:
+                out[:, at:at + cols.stop - cols.start] = data[:, cols]
+            data = out
+        if get(h, 'bitmapPresent'):
+            data = np.where(data == get(h, 'missingValue'), np.nan, data)
+        info['lat'], info['lon'], info['values'] = lat, lon, data
+        return info
+
+    def grid(self, h, index) -> tuple:
+        """(lat, lon, flip, crop) of a regular_ll field: the axes (in the file's order) and,
+        where an area is given and fits, (rows, cols, lat, lon) of its crop."""
+        get = self.eccodes.codes_get
+        ni, nj = get(h, 'Ni'), get(h, 'Nj')
+        if not (1 <= ni <= _MAX_AXIS_NODES and 1 <= nj <= _MAX_AXIS_NODES
+                and ni * nj <= _MAX_GRID_NODES):
+            raise ForecastFileError(
+                f'{self.path}: GRIB message {index} has a grid of {nj} x {ni} nodes, expected '
+                f'1 to {_MAX_AXIS_NODES} on each axis and at most {_MAX_GRID_NODES} in all')
+        lat0 = get(h, 'latitudeOfFirstGridPointInDegrees')
+        lat1 = get(h, 'latitudeOfLastGridPointInDegrees')
+        lon0 = get(h, 'longitudeOfFirstGridPointInDegrees')
+        lon1 = get(h, 'longitudeOfLastGridPointInDegrees')
+        if get(h, 'iScansNegatively'):
+            lon0, lon1 = lon1, lon0
+        if lon1 < lon0:
+            lon1 += 360.0
+        key = (ni, nj, lat0, lat1, lon0, lon1)
+        if key not in self.grids:
+            lat, lon = np.linspace(lat0, lat1, nj), np.linspace(lon0, lon1, ni)
+            flip = lat.size > 1 and lat[0] > lat[-1]
+            crop = None
+            if self.area is not None:
+                try:  # an area that does not fit: the field is sent whole, the parent says so
+                    rows, cols, new_lat, new_lon = crop_indices(lat[::-1] if flip else lat, lon,
+                                                                self.area, self.halo)
+                    crop = (rows, _runs(cols), new_lat, new_lon)
+                except (EnsembleError, IndexError, ValueError):
+                    crop = None
+            self.grids[key] = (lat, lon, flip, crop)
+        return self.grids[key]
+
+
+#: Files from this size on are decoded by several reader children at once, each a run of
+#: whole messages [bytes]; smaller files are read by one child.
+SPLIT_MIN_BYTES = 64 << 20
+#: Most reader children that share one file.
+MAX_READER_PARTS = 4
+#: Most messages of a file that is split (their headers are walked in this process).
+_SPLIT_MAX_MESSAGES = 100_000
+
+
+def _reader_parts() -> int:
+    """How many children read one large file: the cores this process may run on, at most
+    ``MAX_READER_PARTS``."""
     try:
-        rows, cols, new_lat, new_lon = crop_indices(lat, lon, area, halo)
-    except (EnsembleError, IndexError, ValueError):
-        return
-    info['lat'], info['lon'] = new_lat, new_lon
-    info['values'] = np.ascontiguousarray(values[rows][:, cols])
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(MAX_READER_PARTS, cores))
 
 
-def warm_up(pairs: Iterable[tuple[int, str]]) -> None:
+def _grib2_message(fd: int, offset: int, size: int) -> tuple[int, int] | None:
+    """(length, fields) of the GRIB2 message at byte ``offset`` of a file of ``size`` bytes,
+    from its section lengths alone (no decoding); None unless it is one whole GRIB2 message
+    whose sections run to its end marker."""
+    head = os.pread(fd, 16, offset)
+    if len(head) < 16 or head[:4] != b'GRIB' or head[7] != 2:
+        return None
+    total = int.from_bytes(head[8:16], 'big')
+    if not 16 + 4 <= total <= size - offset:
+        return None
+    pos, fields = 16, 0
+    while True:
+        section = os.pread(fd, 5, offset + pos)
+        if len(section) < 4:
+            return None
+        if section[:4] == b'7777' and pos + 4 == total:
+            return (total, fields) if fields else None
+        length = int.from_bytes(section[:4], 'big')
+        if len(section) < 5 or length < 5 or section[4] not in range(1, 8) \
+                or pos + length > total - 4:
+            return None
+        fields += section[4] == 7
+        pos += length
+
+
+def _split(path: str, parts: int) -> tuple[list[list[int]], int] | None:
+    """The parts of a large GRIB2 file for ``parts`` reader children: ``[offset, fields,
+    first field number]`` of runs of whole messages of about equal bytes, and the centre
+    (its number) of the first message, whose tables the helper loads before it forks them.
+
+    Only section lengths are read here (plain reads, no library), to find where messages
+    begin. None, and so one child for the whole file, for a small file, one that cannot be
+    opened, or one that is not a clean run of GRIB2 messages to its last byte (GRIB1, bytes
+    between messages, a truncated or corrupt message): that child then reports what it
+    finds, as ever.
+    """
+    try:
+        if parts < 2 or os.stat(path).st_size < SPLIT_MIN_BYTES:
+            return None
+        with open_regular(path) as f:
+            fd = f.fileno()
+            size = os.fstat(fd).st_size
+            layout: list[tuple[int, int]] = []
+            offset = 0
+            while offset < size:
+                message = _grib2_message(fd, offset, size)
+                if message is None or len(layout) >= _SPLIT_MAX_MESSAGES:
+                    return None
+                layout.append((offset, message[1]))
+                offset += message[0]
+            centre = int.from_bytes(os.pread(fd, 7, 16)[5:7], 'big')  # section 1, octets 6-7
+    except (ForecastFileError, OSError):
+        return None
+    spans: list[list[int]] = []
+    first = 1
+    for offset, fields in layout:
+        if not spans or (len(spans) < parts and offset >= len(spans) * size / parts):
+            spans.append([offset, 0, first])
+        spans[-1][1] += fields
+        first += fields
+    return (spans, centre) if len(spans) > 1 else None
+
+
+def warm_up(pairs: Iterable[tuple[int, str | int]]) -> None:
     """Load ecCodes' tables for GRIB ``(edition, centre)`` pairs in this process.
 
     ecCodes parses its definition files on first use (0.2-0.5 s per edition and centre);
@@ -173,11 +443,11 @@ def warm_up(pairs: Iterable[tuple[int, str]]) -> None:
             h = eccodes.codes_grib_new_from_samples(f'regular_ll_pl_grib{int(edition)}')
         except eccodes.CodesInternalError:  # pragma: no cover - samples ship with ecCodes
             continue
-        try:
-            eccodes.codes_set(h, 'centre', centre)
+        try:  # the centre by its abbreviation ('ecmf') or its number (98)
+            eccodes.codes_set(h, 'centre', int(centre) if str(centre).isdigit() else centre)
             for key in _WARM_KEYS:
                 eccodes.codes_get(h, key)
-            _fields(eccodes, h, 'warm-up', 1, {eccodes.codes_get(h, 'shortName')}, None)
+            _Decoder(eccodes, 'warm-up', {eccodes.codes_get(h, 'shortName')}, None).fields(h, 1)
         except (eccodes.CodesInternalError, ForecastFileError):
             pass
         finally:
@@ -190,58 +460,6 @@ def _time(path, index, date, time):
     except (ValueError, TypeError):
         raise ForecastFileError(
             f'{path}: GRIB message {index} has an invalid date or time') from None
-
-
-def _fields(eccodes, h, path, index, wanted, level_hpa):
-    get = eccodes.codes_get
-    info = {'shortName': get(h, 'shortName'), 'name': get(h, 'name'), 'centre': get(h, 'centre'),
-            'typeOfLevel': get(h, 'typeOfLevel'), 'level': get(h, 'level'),
-            'units': get(h, 'units'), 'dataType': get(h, 'dataType'),
-            'gridType': get(h, 'gridType'), 'edition': get(h, 'edition')}
-    info['number'] = (get(h, 'number') if eccodes.codes_is_defined(h, 'number') else 0)
-    info['valid'] = _time(path, index, get(h, 'validityDate'), get(h, 'validityTime'))
-    info['run'] = _time(path, index, get(h, 'dataDate'), get(h, 'dataTime'))
-    info['step'] = str(get(h, 'stepRange'))
-    if info['gridType'] == 'regular_ll':
-        ni, nj = get(h, 'Ni'), get(h, 'Nj')
-        if not (1 <= ni <= _MAX_AXIS_NODES and 1 <= nj <= _MAX_AXIS_NODES
-                and ni * nj <= _MAX_GRID_NODES):
-            raise ForecastFileError(
-                f'{path}: GRIB message {index} has a grid of {nj} x {ni} nodes, expected '
-                f'1 to {_MAX_AXIS_NODES} on each axis and at most {_MAX_GRID_NODES} in all')
-        lat0 = get(h, 'latitudeOfFirstGridPointInDegrees')
-        lat1 = get(h, 'latitudeOfLastGridPointInDegrees')
-        lon0 = get(h, 'longitudeOfFirstGridPointInDegrees')
-        lon1 = get(h, 'longitudeOfLastGridPointInDegrees')
-        if get(h, 'iScansNegatively'):
-            lon0, lon1 = lon1, lon0
-        if lon1 < lon0:
-            lon1 += 360.0
-        info['lat'] = np.linspace(lat0, lat1, nj)
-        info['lon'] = np.linspace(lon0, lon1, ni)
-        if info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in wanted and (
-                level_hpa is None or info['level'] == level_hpa):
-            size = eccodes.codes_get_size(h, 'values')
-            if size != ni * nj:  # checked before decoding: a corrupt count allocates nothing
-                raise ForecastFileError(
-                    f'{path}: GRIB message {index} has {size} values for a grid of '
-                    f'{nj} x {ni} nodes')
-            data = eccodes.codes_get_double_array(h, 'values')
-            if data.size != ni * nj:
-                raise ForecastFileError(
-                    f'{path}: GRIB message {index} has {data.size} values for a grid of '
-                    f'{nj} x {ni} nodes')
-            if get(h, 'jPointsAreConsecutive'):
-                data = data.reshape(ni, nj).T
-            else:
-                data = data.reshape(nj, ni)
-            if get(h, 'iScansNegatively'):
-                data = data[:, ::-1]
-            if get(h, 'bitmapPresent'):
-                missing = data == get(h, 'missingValue')
-                data = np.where(missing, np.nan, data)
-            info['values'] = data
-    return info
 
 
 def read_grib(paths: str | os.PathLike | Sequence[str | os.PathLike],
@@ -360,7 +578,8 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
         raise ForecastFileError(
             f'{label}: no {"/".join(wanted)} at {level_hpa:g} hPa; levels are '
             f'{_levels(levels)} hPa')
-    by_time = dict(sorted(by_level[level_hpa].items()))
+    by_time = dict(sorted(by_level.pop(level_hpa).items()))
+    by_level.clear()  # each step's fields are let go once it is assembled
     if chosen is not None:
         if chosen not in by_time:
             raise ForecastFileError(
@@ -369,8 +588,8 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
         by_time = {chosen: by_time[chosen]}
     _check_steps(by_time)
     try:
-        return [_assemble(fields, label, level_hpa, geostrophic, area)
-                for fields in by_time.values()]
+        return [_assemble(by_time.pop(when), label, level_hpa, geostrophic, area)
+                for when in list(by_time)]
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
     except (ValueError, IndexError, TypeError, ArithmeticError) as exc:
@@ -409,6 +628,11 @@ def _check_steps(by_time):
                 'every step needs every member')
 
 
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose``, at once for the same axis (the fields of one reader share theirs)."""
+    return a is b or (a.shape == b.shape and np.array_equal(a, b)) or np.allclose(a, b)
+
+
 def _levels(levels):
     return ', '.join(f'{v:g}' for v in sorted(levels))
 
@@ -423,7 +647,7 @@ def _assemble(fields, label, level_hpa, geostrophic, area):
                     f'{path}: {key} time {info[key]:%Y-%m-%d %H:%M} differs from '
                     f'{first[key]:%Y-%m-%d %H:%M} of {first_path}')
         if info['lat'].shape != first['lat'].shape or not (
-                np.allclose(info['lat'], first['lat']) and np.allclose(info['lon'], first['lon'])):
+                _close(info['lat'], first['lat']) and _close(info['lon'], first['lon'])):
             raise ForecastFileError(f'{path}: members lie on different grids')
     lat, lon = first['lat'], first['lon']
     flip = lat[0] > lat[-1]
@@ -431,20 +655,27 @@ def _assemble(fields, label, level_hpa, geostrophic, area):
         lat = lat[::-1]
 
     def stack(name, scale_for, rows=slice(None), cols=slice(None), check=True):
-        out = []
-        for number in members:
+        out = None
+        for k, number in enumerate(members):
             path, info = fields.get((name, number), (None, None))
             if info is None:
                 raise ForecastFileError(f'{label}: member {number} has no {name} at '
                                         f'{level_hpa:g} hPa')
-            values = (info['values'][::-1] if flip else info['values'])[rows][:, cols]
-            bad = np.isnan(values)
-            if check and bad.any():
+            values = (info['values'][::-1] if flip else info['values'])[rows]
+            if not (isinstance(cols, slice) or (cols.size == values.shape[1]
+                                                and np.array_equal(cols, np.arange(cols.size)))):
+                values = values[:, cols]  # (fields the reader cropped need no second crop)
+            if check and np.isnan(values).any():
                 raise ForecastFileError(
-                    f'{path}: {name} of member {number} has {int(bad.sum())} missing values; '
-                    'winds with gaps cannot be planned')
-            out.append(values * scale_for(path, info))
-        return np.stack(out)
+                    f'{path}: {name} of member {number} has {int(np.isnan(values).sum())} '
+                    'missing values; winds with gaps cannot be planned')
+            if out is None:
+                out = np.empty((len(members), *values.shape))
+            out[k] = values
+            scale = scale_for(path, info)
+            if scale != 1.0:
+                out[k] *= scale
+        return out
 
     def wind_scale(path, info):
         try:

@@ -6,10 +6,13 @@ child process (:func:`run_isolated`): ecCodes and HDF5 are C libraries, and a co
 make them crash (SIGSEGV, or glibc's ``double free or corruption`` abort).
 
 How: a helper process (this interpreter, started on first use, numpy, ecCodes and netCDF4
-imported once) forks one child per file; the child decodes and answers with a JSON header and
-raw float64 arrays, nothing that the parent would execute, and exits. A child that dies by a
-signal, exits without an answer or runs past ``timeout_s`` becomes a
-:class:`ReaderFailedError` naming the file; the helper survives it. After a successful read
+imported once) forks one child per file, or per part of a large file (:func:`run_isolated_parts`:
+runs of its messages, decoded on several cores at once); the child decodes and answers with a
+JSON header and raw float64 arrays, nothing that the parent would execute, and exits. The
+helper relays each answer as it comes and the parent reads it straight into its arrays: no
+process holds a second copy. A child that dies by a signal, exits without an answer or runs
+past ``timeout_s`` becomes a :class:`ReaderFailedError` naming the file; the helper survives
+it. After a successful read
 the helper loads the ecCodes tables the child needed (from ecCodes' own samples), so that the
 next children start warm. (``multiprocessing``'s spawn and forkserver contexts re-import the
 parent's ``__main__`` in every child: they fail for scripts read from stdin, and re-import
@@ -19,6 +22,7 @@ rclpy for ``python -m wind_ingest.node``.)
 from __future__ import annotations
 
 import atexit
+import fcntl
 import importlib
 import json
 import os
@@ -47,12 +51,15 @@ from wind_ingest.grids import Area, crop, resample
 from wind_ingest.series import ForecastSeries, times_listing
 
 __all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'load_forecast_series',
-           'open_regular', 'run_isolated']
+           'open_regular', 'run_isolated', 'run_isolated_parts']
 
 #: Longest a child process may take to read one file [s].
 READ_TIMEOUT_S = 300.0
 #: Time the helper gets beyond ``timeout_s`` to report a child it stopped [s].
 _HELPER_SLACK_S = 30.0
+#: Largest JSON header of an answer, or frame of the protocol [bytes] (a file of 100 000
+#: fields lists them in about 40 MB).
+_MAX_HEADER_BYTES = 1 << 28
 #: Imported once by the helper process, so that each reader child starts in milliseconds.
 _PRELOAD = ('numpy', 'eccodes', 'netCDF4', 'cftime', 'wind_ingest.grib', 'wind_ingest.netcdf',
             'wind_ingest.cli')
@@ -133,43 +140,19 @@ def file_format(path: str | os.PathLike) -> str:
     raise ForecastFileError(f'{path}: neither GRIB nor NetCDF (it starts with {kind})')
 
 
-def _frame(header: dict, arrays: dict) -> bytes:
-    """A length-prefixed JSON header and the arrays' float64 bytes, in the header's order."""
+def _frame(header: dict, arrays: dict) -> list:
+    """A length-prefixed JSON header and the arrays' float64 bytes, in the header's order: a
+    list of buffers to write one after the other (the arrays are not copied into one blob)."""
     parts, listing = [], []
     for name, values in arrays.items():
         values = np.ascontiguousarray(values, dtype='<f8')
         listing.append([name, list(values.shape)])
-        parts.append(values.tobytes())
+        parts.append(values.reshape(-1).view(np.uint8).data)
     text = json.dumps({**header, 'arrays': listing}).encode()
-    return b''.join([len(text).to_bytes(8, 'big'), text, *parts])
+    return [len(text).to_bytes(8, 'big') + text, *parts]
 
 
-def _unframe(blob: bytes, path: str):
-    """The (meta, arrays) of a child's answer, checked; raise the error it reports."""
-    try:
-        size = int.from_bytes(blob[:8], 'big')
-        header = json.loads(blob[8:8 + size])
-        offset, arrays = 8 + size, {}
-        for name, shape in header['arrays']:
-            if not (isinstance(name, str) and all(isinstance(n, int) and n >= 0
-                                                  for n in shape)):
-                raise ValueError('bad array listing')
-            count = int(np.prod(shape, dtype=np.int64))
-            if offset + 8 * count > len(blob):
-                raise ValueError('arrays past the end')
-            arrays[name] = np.frombuffer(blob, '<f8', count, offset).reshape(shape)
-            offset += 8 * count
-        if offset != len(blob) or not isinstance(header['ok'], bool):
-            raise ValueError('bad length')
-        if not header['ok']:
-            error = _ERRORS.get(header.get('kind'), ForecastFileError)
-            raise error(' '.join(str(header['error']).splitlines()))
-        return header['meta'], arrays
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
-        raise ReaderFailedError(f'{path}: the reader process sent a malformed answer') from None
-
-
-def _answer(func, path, args) -> bytes:
+def _answer(func, path, args) -> list:
     """``func(path, *args)`` as a framed answer: its arrays, or its error in one line."""
     try:
         meta, arrays = func(path, *args)
@@ -182,39 +165,151 @@ def _answer(func, path, args) -> bytes:
         return _frame({'ok': False, 'error': f'{path}: unreadable ({type(exc).__name__})'}, {})
 
 
-def _write_frame(fd: int, data: bytes):
-    view = memoryview(len(data).to_bytes(8, 'big') + data)
+def _write_frame(fd: int, data: bytes | list):
+    """``data`` (bytes, or a list of buffers sent as one) after its length in 8 bytes."""
+    parts = [data] if isinstance(data, bytes) else data
+    total = sum(memoryview(p).nbytes for p in parts)
+    for part in (total.to_bytes(8, 'big'), *parts):
+        view = memoryview(part).cast('B')
+        while view:
+            view = view[os.write(fd, view):]
+
+
+def _read_into(fd: int, view: memoryview, deadline: float | None):
+    """Fill ``view`` from ``fd``; EOFError at its end, TimeoutError past ``deadline``."""
     while view:
-        view = view[os.write(fd, view):]
-
-
-def _read_exact(fd: int, n: int, deadline: float | None) -> bytes:
-    """``n`` bytes from ``fd``; EOFError at its end, TimeoutError past ``deadline``."""
-    chunks, left = [], n
-    while left:
         if deadline is not None:
             wait = deadline - time.monotonic()
             if wait <= 0 or not select.select([fd], [], [], wait)[0]:
                 raise TimeoutError
-        chunk = os.read(fd, min(left, 1 << 20))
-        if not chunk:
+        n = os.readv(fd, [view[:1 << 20]])
+        if not n:
             raise EOFError
-        chunks.append(chunk)
-        left -= len(chunk)
-    return b''.join(chunks)
+        view = view[n:]
+
+
+def _read_exact(fd: int, n: int, deadline: float | None) -> bytes:
+    """``n`` bytes from ``fd``; EOFError at its end, TimeoutError past ``deadline``."""
+    buffer = bytearray(n)
+    _read_into(fd, memoryview(buffer), deadline)
+    return bytes(buffer)
 
 
 def _read_frame(fd: int, deadline: float | None = None) -> bytes:
-    return _read_exact(fd, int.from_bytes(_read_exact(fd, 8, deadline), 'big'), deadline)
+    """One frame of the protocol (a request, a fate): its bytes."""
+    size = int.from_bytes(_read_exact(fd, 8, deadline), 'big')
+    if size > _MAX_HEADER_BYTES:
+        raise ValueError(f'a frame of {size} bytes')
+    return _read_exact(fd, size, deadline)
+
+
+class _Stream:
+    """A child's answer as the helper relays it: frames of bytes, an empty one at its end.
+
+    ``readinto`` fills a buffer across the frames and returns how many bytes it got (fewer
+    only at the end of the answer); ``drain`` reads to the end marker, so that the protocol
+    stays in step whatever the answer held.
+    """
+
+    def __init__(self, fd: int, deadline: float | None):
+        self.fd, self.deadline, self.left, self.done = fd, deadline, 0, False
+
+    def readinto(self, view: memoryview) -> int:
+        got = 0
+        while got < len(view) and not self.done:
+            if not self.left:
+                self.left = int.from_bytes(_read_exact(self.fd, 8, self.deadline), 'big')
+                self.done = not self.left
+                continue
+            n = min(self.left, len(view) - got)
+            _read_into(self.fd, view[got:got + n], self.deadline)
+            got += n
+            self.left -= n
+        return got
+
+    def read(self, n: int) -> bytes:
+        buffer = bytearray(n)
+        return bytes(buffer[:self.readinto(memoryview(buffer))])
+
+    def drain(self) -> int:
+        """Read to the end of the answer; the number of bytes that were left."""
+        skipped, scratch = 0, memoryview(bytearray(1 << 20))
+        while not self.done:
+            skipped += self.readinto(scratch)
+        return skipped
+
+
+def _receive(stream: _Stream) -> tuple[str, Any]:
+    """Read a child's framed answer from the helper straight into its arrays.
+
+    Returns ``('ok', (header, arrays))``, ``('none', None)`` for no answer or one cut short
+    (the child died while it answered) and ``('malformed', None)``; the stream is read to its
+    end in every case. The arrays are read-only, as ``np.frombuffer`` left them before.
+    """
+    status, result = 'none', None
+    try:
+        head = stream.read(16)
+        if len(head) == 16:
+            total, size = int.from_bytes(head[:8], 'big'), int.from_bytes(head[8:], 'big')
+            status, result = _receive_arrays(stream, total, size)
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, MemoryError):
+        status, result = 'malformed', None
+    if stream.drain() and status == 'ok':
+        status, result = 'malformed', None  # more than its header said
+    return status, result
+
+
+def _receive_arrays(stream: _Stream, total: int, size: int):
+    if not 8 + size <= total or size > _MAX_HEADER_BYTES:
+        raise ValueError('bad header length')
+    text = stream.read(size)
+    if len(text) < size:
+        return 'none', None
+    header = json.loads(text)
+    left, arrays = total - 8 - size, {}
+    for name, shape in header['arrays']:
+        if not (isinstance(name, str) and isinstance(shape, list)
+                and all(isinstance(n, int) and n >= 0 for n in shape)):
+            raise ValueError('bad array listing')
+        count = int(np.prod(shape, dtype=np.int64))
+        if 8 * count > left:
+            raise ValueError('arrays past the end')
+        values = np.empty(count, '<f8')
+        if stream.readinto(values.view(np.uint8).data) < 8 * count:
+            return 'none', None
+        values.flags.writeable = False
+        arrays[name] = values.reshape(shape)
+        left -= 8 * count
+    if left or not isinstance(header['ok'], bool):
+        raise ValueError('bad length')
+    return 'ok', (header, arrays)
+
+
+def _unframe(received: tuple[str, Any], path: str):
+    """The (meta, arrays) of a child's received answer; raise the error it reports."""
+    status, result = received
+    try:
+        if status != 'ok':
+            raise ValueError(status)
+        header, arrays = result
+        if not header['ok']:
+            error = _ERRORS.get(header.get('kind'), ForecastFileError)
+            raise error(' '.join(str(header['error']).splitlines()))
+        return header['meta'], arrays
+    except (ValueError, KeyError, TypeError):
+        raise ReaderFailedError(f'{path}: the reader process sent a malformed answer') from None
 
 
 def _serve(proto_in: int, proto_out: int):
-    """The reader helper's loop: one forked child per request, its answer relayed.
+    """The reader helper's loop: forked children per request, their answers relayed.
 
     A request is a frame of JSON ``{"func": "wind_ingest.grib:_scan_here", "path": ...,
-    "args": [...], "cwd": ..., "timeout_s": ...}``; the reply is a frame with the child's
-    fate (``exit``: its exit code, negative for a signal; ``timed_out``) and a frame with its
-    answer (empty when it has none). The loop ends when the parent closes its end.
+    "parts": [[args...], ...], "cwd": ..., "timeout_s": ...}`` (``"args": [...]`` stands for
+    one part). Each part is decoded by a child of its own, all at once. The reply, for each
+    part in order: its answer as frames of bytes relayed as they come (an empty frame ends
+    it), then a frame with the child's fate (``exit``: its exit code, negative for a signal;
+    ``timed_out``). ``timeout_s`` bounds the whole request. The loop ends when the parent
+    closes its end.
     """
     warmed: set[tuple[int, str]] = set()
     while True:
@@ -226,45 +321,114 @@ def _serve(proto_in: int, proto_out: int):
         if not module.startswith('wind_ingest.'):
             raise SystemExit(f'refused reader function {request["func"]!r}')
         func = getattr(importlib.import_module(module), name)
+        parts = request['parts'] if 'parts' in request else [request['args']]
+        if request.get('warm'):  # the tables the children will need, loaded once here
+            _warm_pairs(request['warm'], warmed)
+        children, error = _fork_children(func, request, parts, proto_in, proto_out)
+        if error is not None:  # out of processes or memory: say so, stay up
+            _kill(children)
+            for _ in parts:
+                _write_frame(proto_out, b'')
+                _write_frame(proto_out, json.dumps({'exit': None, 'timed_out': False,
+                                                    'error': error}).encode())
+            continue
+        deadline = time.monotonic() + request['timeout_s']
+        timed_out = False
+        for k, (pid, read_fd) in enumerate(children):
+            if timed_out:  # an earlier part ran out of time: so did this one
+                fate, head = {'exit': _reap(pid, read_fd), 'timed_out': True}, b''
+                _write_frame(proto_out, b'')
+            else:
+                try:
+                    fate, head = _relay(pid, read_fd, proto_in, proto_out, deadline)
+                except SystemExit:
+                    _kill(children[k + 1:])
+                    raise
+                timed_out = fate['timed_out']
+                if timed_out:
+                    _kill(children[k + 1:], reap=False)
+            _write_frame(proto_out, json.dumps(fate).encode())
+            if fate == {'exit': 0, 'timed_out': False}:
+                _warm_up(head, warmed)
+
+
+def _fork_children(func, request, parts, proto_in, proto_out):
+    """One child per part, each answering on a pipe of its own: ([(pid, read_fd)], error)."""
+    children: list[tuple[int, int]] = []
+    for args in parts:
         try:
             read_fd, write_fd = os.pipe()
+        except OSError as exc:
+            return children, exc.strerror
+        try:
             pid = os.fork()
-        except OSError as exc:  # out of processes or memory: say so, stay up
-            _write_frame(proto_out, json.dumps({'exit': None, 'timed_out': False,
-                                                'error': exc.strerror}).encode())
-            _write_frame(proto_out, b'')
-            continue
+        except OSError as exc:
+            os.close(read_fd)
+            os.close(write_fd)
+            return children, exc.strerror
         if pid == 0:  # the child: decode, answer, exit without any cleanup
             try:
-                os.close(read_fd)
-                os.close(proto_in)
-                os.close(proto_out)
+                for fd in (read_fd, proto_in, proto_out, *(fd for _, fd in children)):
+                    os.close(fd)
                 try:
                     os.chdir(request['cwd'])  # relative paths resolve as in the parent
                 except OSError:
                     pass  # gone: a relative path then fails by its name
-                _write_frame(write_fd, _answer(func, request['path'], request['args']))
+                _write_frame(write_fd, _answer(func, request['path'], args))
             finally:
                 os._exit(0)
-        os.close(write_fd)
-        fate, answer = _watch(pid, read_fd, proto_in, time.monotonic() + request['timeout_s'])
-        os.close(read_fd)
-        _write_frame(proto_out, json.dumps(fate).encode())
-        _write_frame(proto_out, answer)
-        if fate == {'exit': 0, 'timed_out': False}:
-            _warm_up(answer, warmed)
+        os.close(write_fd)  # before the next fork: only this child holds its write end
+        _widen_pipe(read_fd)
+        children.append((pid, read_fd))
+    return children, None
 
 
-def _warm_up(answer: bytes, warmed: set):
+#: Capacity asked for the pipes that carry answers [bytes] (Linux allows up to 1 MiB to
+#: anyone): fewer, larger relayed frames than the default 64 KiB.
+_PIPE_BYTES = 1 << 20
+
+
+def _widen_pipe(fd: int):
+    try:
+        fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+    except (AttributeError, OSError):  # not Linux, or a lower limit: the default will do
+        pass
+
+
+def _reap(pid: int, read_fd: int) -> int:
+    os.close(read_fd)
+    return os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+
+
+def _kill(children, reap: bool = True):
+    """SIGKILL children (and, with ``reap``, wait for them and close their pipes)."""
+    for pid, read_fd in children:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:  # pragma: no cover - it just exited and was reaped
+            pass
+        if reap:
+            _reap(pid, read_fd)
+
+
+def _warm_up(head: bytes, warmed: set):
     """Load, in the helper, the decoding tables a child needed (ecCodes reads its definition
     files on first use, 0.2-0.5 s per GRIB edition and centre), so that the next children,
     forked from it, start warm. The child names only (edition, centre) pairs; the tables
     come from ecCodes' own samples and definitions, never from the file."""
     try:
-        size = int.from_bytes(answer[:8], 'big')
-        pairs = json.loads(answer[8:8 + min(size, 1 << 24)]).get('warm') or []
-        pairs = {(int(e), str(c)) for e, c in pairs if int(e) in (1, 2) and len(str(c)) < 32}
+        size = int.from_bytes(head[8:16], 'big')
+        pairs = json.loads(head[16:16 + min(size, 1 << 24)]).get('warm') or []
     except (ValueError, TypeError, AttributeError):
+        return
+    _warm_pairs(pairs, warmed)
+
+
+def _warm_pairs(pairs, warmed: set):
+    """Warm the (edition, centre) pairs not yet in ``warmed`` (well-formed ones only)."""
+    try:
+        pairs = {(int(e), str(c)) for e, c in pairs if int(e) in (1, 2) and len(str(c)) < 32}
+    except (ValueError, TypeError):
         return
     if pairs - warmed:
         from wind_ingest.grib import warm_up
@@ -273,9 +437,10 @@ def _warm_up(answer: bytes, warmed: set):
         warmed.update(pairs)
 
 
-def _watch(pid: int, read_fd: int, proto_in: int, deadline: float):
-    """Collect a child's answer until it exits, or kill it at ``deadline``: (fate, answer)."""
-    chunks, timed_out = [], False
+def _relay(pid: int, read_fd: int, proto_in: int, proto_out: int, deadline: float):
+    """Relay a child's answer to the parent as it comes, until the child closes its pipe, or
+    kill it at ``deadline``: (fate, the answer's first bytes, up to its JSON header)."""
+    head, want, timed_out = bytearray(), 16, False
     while True:
         wait = deadline - time.monotonic()
         ready = select.select([read_fd, proto_in], [], [], wait)[0] if wait > 0 else []
@@ -285,17 +450,21 @@ def _watch(pid: int, read_fd: int, proto_in: int, deadline: float):
             break
         if proto_in in ready:  # the parent closed its end: it is gone
             os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
+            _reap(pid, read_fd)
             raise SystemExit(0)
         chunk = os.read(read_fd, 1 << 20)
         if not chunk:
             break
-        chunks.append(chunk)
-    _, status = os.waitpid(pid, 0)
-    answer = b''.join(chunks)
-    if len(answer) < 8 or int.from_bytes(answer[:8], 'big') != len(answer) - 8:
-        answer = b''  # nothing, or cut short by its death
-    return {'exit': os.waitstatus_to_exitcode(status), 'timed_out': timed_out}, answer[8:]
+        taken = 0
+        while len(head) < want and taken < len(chunk):
+            n = want - len(head)
+            head += chunk[taken:taken + n]
+            taken += n
+            if want == 16 and len(head) == 16:  # now the header's length is known
+                want += min(int.from_bytes(head[8:16], 'big'), 1 << 24)
+        _write_frame(proto_out, chunk)
+    _write_frame(proto_out, b'')
+    return {'exit': _reap(pid, read_fd), 'timed_out': timed_out}, bytes(head)
 
 
 #: The helper process: this interpreter with the parent's ``sys.path``; the protocol runs on
@@ -337,6 +506,8 @@ class _Helper:
             [sys.executable, '-c', _BOOT, json.dumps(sys.path)], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, bufsize=0, close_fds=True,
             start_new_session=True)  # its own group: a terminal's Ctrl-C goes to the parent
+        if self.process.stdout is not None:
+            _widen_pipe(self.process.stdout.fileno())
         return self.process
 
     def stop(self):
@@ -353,13 +524,14 @@ class _Helper:
             process.stdin.close()
             process.stdout.close()
 
-    def call(self, func, path, args, timeout_s):
-        """Send one request and wait for its (fate, answer); a helper that died before it
-        answered (it had died since the last call) is replaced and the request sent once
-        more."""
+    def call(self, func, path, parts, timeout_s, warm=()):
+        """Send one request and wait for each part's (fate, received answer); a helper that
+        died before it answered (it had died since the last call) is replaced and the
+        request sent once more."""
         request = json.dumps({'func': f'{func.__module__}:{func.__qualname__}', 'path': path,
-                              'args': list(args), 'cwd': os.getcwd(),
-                              'timeout_s': float(timeout_s)}).encode()
+                              'parts': [list(args) for args in parts], 'cwd': os.getcwd(),
+                              'timeout_s': float(timeout_s),
+                              'warm': [list(pair) for pair in warm]}).encode()
         with self.lock:
             for attempt in (1, 2):
                 try:
@@ -370,9 +542,12 @@ class _Helper:
                 deadline = time.monotonic() + timeout_s + _HELPER_SLACK_S
                 try:
                     _write_frame(process.stdin.fileno(), request)
-                    fate = json.loads(_read_frame(process.stdout.fileno(), deadline))
-                    answer = _read_frame(process.stdout.fileno(), deadline)
-                    return fate, answer
+                    replies = []
+                    for _ in parts:
+                        received = _receive(_Stream(process.stdout.fileno(), deadline))
+                        fate = json.loads(_read_frame(process.stdout.fileno(), deadline))
+                        replies.append((fate, received))
+                    return replies
                 except TimeoutError:
                     self.stop()
                     raise ReaderFailedError(
@@ -401,7 +576,7 @@ def run_isolated(func: Callable[..., tuple[dict, dict]], path: str, *args: Any,
     The child is forked from a helper process (started on first use with this interpreter,
     numpy, ecCodes and netCDF4 imported once), so each call starts in milliseconds and
     inherits no state of this process (threads, ROS). Only JSON and raw float64 bytes come
-    back.
+    back, read straight into the arrays (no copy of the whole answer).
 
     Parameters
     ----------
@@ -431,24 +606,60 @@ def run_isolated(func: Callable[..., tuple[dict, dict]], path: str, *args: Any,
         When the child died by a signal (``PATH: the reader process died of SIGSEGV ...``),
         exited without an answer, or ran past ``timeout_s``.
     """
+    return run_isolated_parts(func, path, [args], timeout_s=timeout_s, isolated=isolated)[0]
+
+
+def run_isolated_parts(func: Callable[..., tuple[dict, dict]], path: str,
+                       parts: Sequence[Sequence[Any]], *, timeout_s: float = READ_TIMEOUT_S,
+                       isolated: bool = True, warm: Sequence[tuple[int, str | int]] = ()
+                       ) -> list[tuple[dict, dict]]:
+    """Call ``func(path, *args)`` for each ``args`` of ``parts``, each in a child process of
+    its own, all at once (the parts of one file on several cores); as :func:`run_isolated`.
+
+    Parameters
+    ----------
+    parts : sequence of argument lists
+        One child each; their answers come back in this order.
+    func, path, isolated
+        As :func:`run_isolated`; without isolation the parts run one after the other here.
+    timeout_s : float
+        Longest all the children together may take [s]; then they are killed.
+    warm : sequence of (edition, centre)
+        GRIB tables the helper loads (from ecCodes' samples, once) before it forks the
+        children, so that they do not each load them.
+
+    Returns
+    -------
+    list of (dict, dict)
+        ``(meta, arrays)`` of each part.
+
+    Raises
+    ------
+    ForecastFileError, ReaderFailedError
+        As :func:`run_isolated`, for the first part (in order) that failed.
+    """
+    if not parts:
+        return []
     if not isolated:
-        return func(path, *args)
-    fate, answer = _helper.call(func, path, args, timeout_s)
-    code = fate.get('exit')
-    if fate.get('error'):
-        raise ReaderFailedError(
-            f'{path}: cannot start the reader process ({fate["error"]})')
-    if fate.get('timed_out'):
-        raise ReaderFailedError(
-            f'{path}: reading took longer than {timeout_s:g} s; the reader was stopped')
-    if isinstance(code, int) and code < 0:
-        raise ReaderFailedError(
-            f'{path}: the reader process died of {_signal_name(-code)} (a corrupt file '
-            'crashed the decoding library)')
-    if code != 0 or not answer:
-        raise ReaderFailedError(
-            f'{path}: the reader process exited with status {code} without an answer')
-    return _unframe(answer, path)
+        return [func(path, *args) for args in parts]
+    results = []
+    for fate, received in _helper.call(func, path, parts, timeout_s, warm):
+        code = fate.get('exit')
+        if fate.get('error'):
+            raise ReaderFailedError(
+                f'{path}: cannot start the reader process ({fate["error"]})')
+        if fate.get('timed_out'):
+            raise ReaderFailedError(
+                f'{path}: reading took longer than {timeout_s:g} s; the reader was stopped')
+        if isinstance(code, int) and code < 0:
+            raise ReaderFailedError(
+                f'{path}: the reader process died of {_signal_name(-code)} (a corrupt file '
+                'crashed the decoding library)')
+        if code != 0 or received[0] == 'none':
+            raise ReaderFailedError(
+                f'{path}: the reader process exited with status {code} without an answer')
+        results.append(_unframe(received, path))
+    return results
 
 
 def _signal_name(number: int) -> str:
