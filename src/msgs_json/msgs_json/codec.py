@@ -30,8 +30,10 @@ import numpy.typing as npt
 __all__ = ['DEFAULT_MAX_BYTES', 'READ_VERSIONS', 'SCHEMA_VERSIONS', 'MessageError', 'decode',
            'encode', 'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
 
-#: Largest document accepted by default [bytes] (a 51-member 161 x 401 grid is ~35 MB).
-DEFAULT_MAX_BYTES = 64 * 1024 * 1024
+#: Largest document accepted by default [bytes]: a forecast in time is one document, and
+#: ECMWF's 51-member ensemble at 0.25 deg over the North Atlantic (201 x 401 nodes) is 44 MB
+#: per valid time, 264 MB for 6 of them.
+DEFAULT_MAX_BYTES = 512 * 1024 * 1024
 
 #: The version of each schema this code writes.
 SCHEMA_VERSIONS = {

@@ -25,7 +25,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from msgs_json import MessageError, encode
+from msgs_json import DEFAULT_MAX_BYTES, MessageError, encode
 from ros_common.ros import (
     LATCHED_QOS,
     Diagnostics,
@@ -70,6 +70,9 @@ class WindIngestNode(Node):
                 range_=(0, 2**31 - 1))
         declare(self, 'synthetic_members', SyntheticJet.n_members,
                 'Members of the synthetic ensemble.', range_=(1, 1000))
+        declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
+                'Largest ensemble document published [bytes]; a larger forecast is refused '
+                'with its size (publish fewer valid times).', range_=(1024, 2**31 - 1))
         declare(self, 'poll_period_s', 2.0,
                 'Period of the check for a changed file [s]; 0 disables it.',
                 range_=(0.0, 3600.0))
@@ -153,7 +156,8 @@ class WindIngestNode(Node):
                 when = self.get_parameter('valid_time').value
                 if when:
                     series = type(series).of([series.at(parse_valid_time(when))])
-            text = self.trust.sign(encode(series_to_doc(series)))
+            text = self.trust.sign(encode(series_to_doc(series),
+                                          self.get_parameter('max_message_bytes').value))
         except (IngestError, MessageError, ValueError) as exc:
             self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
                                     source=source)
