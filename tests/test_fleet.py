@@ -1,6 +1,7 @@
 """Fleet planning (issue 16): the flights file, shared sweeps equal to plan(), the command
-line, the committed day, and the Dask engine (local cluster on 127.0.0.1, a worker killed
-with SIGKILL in the middle of a run, an unreachable scheduler, DaskPlanner for the node).
+line, the committed day, the Dask engine (local cluster on 127.0.0.1, a worker killed with
+SIGKILL in the middle of a run, an unreachable scheduler, DaskPlanner for the node), and the
+fleet in time on a forecast of several valid times (issue 13's time axis).
 
 The multi-host test (network namespaces) is tests/test_fleet_multihost.py.
 """
@@ -22,9 +23,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grey_quant import quantify
+from grey_quant import IntervalSeries, quantify, quantify_series
 from interval_planner import PlannerConfig, plan
 from interval_planner.cli import main
+from interval_planner.errors import ParameterError
 from interval_planner.fleet import (
     DaskPlanner,
     FleetError,
@@ -32,15 +34,19 @@ from interval_planner.fleet import (
     FleetSummary,
     Flight,
     Refused,
+    TimedFleetPlanner,
     plan_fleet,
     read_flights,
     resolve_airport,
     round_list,
 )
+from interval_planner.fleet import fleet_planner as engine_of  # the name of a fixture here
+from interval_planner.jobs import plan_request
 from interval_planner.planner import MPS_PER_KT, warm_up
-from interval_planner.wire import forecast_info, result_to_doc
+from interval_planner.timed import plan_in_time
+from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import decode
-from wind_ingest import synthetic_ensemble
+from wind_ingest import SyntheticJet, synthetic_ensemble, synthetic_series
 
 REPO = Path(__file__).resolve().parents[1]
 DAY = REPO / 'data' / 'flights.csv'
@@ -376,7 +382,7 @@ def cluster(forecast):
     ensemble, intervals = forecast
     warm_up()  # numba's cache filled before the workers load it
     dask = DaskPlanner(workers=2, threads_per_worker=1)
-    dask.prepare(intervals, SMALL, ensemble)
+    dask.fixture_key = dask.prepare(intervals, SMALL, ensemble)
     yield dask
     dask.close()
 
@@ -398,8 +404,8 @@ def test_dask_builds_the_planner_once_per_worker_and_forecast(cluster):
         list(plan_fleet(entries, dask=cluster, batch_size=1))
     builds = cluster.worker_builds()
     assert len(builds) == 2
-    for per_key in builds.values():
-        assert list(per_key.values()) == [1]  # one forecast, built once, 16 flights later
+    for per_key in builds.values():  # one forecast, built once, 16 flights later
+        assert per_key[cluster.fixture_key] == 1
     threads = {w: n for w, _, n in cluster.warm()}
     assert set(threads.values()) == {1}  # --threads-per-worker 1: numba threads
 
@@ -456,3 +462,195 @@ def test_unreachable_scheduler_is_one_clear_error(forecast):
         DaskPlanner('tcp://127.0.0.1:9', timeout_s=1)
     assert '\n' not in str(info.value)
     assert time.monotonic() - started < timedelta(seconds=30).total_seconds()
+
+
+# ------------------------------------------------------------------ in time (4-D) -------
+
+#: The in-time tests' grid (81 x 101 nodes) and its options.
+TIMED = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
+TIMED_ARGS = ['--dlat-deg', '0.5', '--dlon-deg', '1', '--fanout', '4']
+#: Departures between the steps (00, 03, 06, 09 UTC), one at a step, one past the last step's
+#: start (its flight holds the last step), east- and westbound, one with members.
+TIMED_ROUTES = ('T1,KJFK,EGLL,2016-01-09T01:30Z,480,\n'
+                'T2,KJFK,EGLL,2016-01-09T04:10+00:00,480,\n'
+                'T3,EGLL,KBOS,2016-01-09T03:00Z,470,\n'
+                'T4,"45,-60","50,-5",2016-01-09T07:45Z,400,true\n'
+                'T5,KBOS,EIDW,2016-01-09T00:00Z,455,\n')
+TIMED_IDS = [f'T{i}' for i in range(1, 6)]
+
+
+@pytest.fixture(scope='module')
+def series_forecast():
+    series = synthetic_series(SyntheticJet(), n_steps=4)
+    return series, quantify_series(series, 'grey', 2.5)
+
+
+def _timed_flights(series, text: str) -> list:
+    entries, _ = read_flights((HEADER + text).encode(), series.valid_times)
+    assert all(isinstance(e, Flight) for e in entries), entries
+    return entries
+
+
+def test_in_time_each_flight_equals_plan_request_and_plan_in_time(series_forecast):
+    """Every flight of a four-step fleet, in time from its own departure: the times, paths
+    and settings of plan_request, and the times of plan_in_time run on their own."""
+    series, intervals = series_forecast
+    flights = _timed_flights(series, TIMED_ROUTES)
+    engine = engine_of(intervals, TIMED, series)
+    assert isinstance(engine, TimedFleetPlanner)
+    results = engine.plan(flights)
+    for flight, result in zip(flights, results, strict=True):
+        config = dataclasses.replace(TIMED, tas_mps=flight.tas_mps)
+        want = bool(flight.members)
+        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
+                              tas_mps=flight.tas_mps, members=want, standing=False,
+                              departure_time=flight.departure)
+        ref = plan_request(request, intervals, config, series if want else None)
+        alone = plan_in_time(list(intervals.steps), intervals.step_seconds(flight.departure),
+                             flight.origin_deg, flight.destination_deg, config,
+                             ensembles=list(series.steps) if want else None)
+        for name in ('lower', 'upper', 'mean', 'no_wind'):
+            a, b, c = getattr(result, name), getattr(ref, name), getattr(alone, name)
+            assert a.time_s == b.time_s == c.time_s, (flight.flight_id, name)
+            np.testing.assert_array_equal(a.rows, b.rows)
+            np.testing.assert_array_equal(a.node_time_s, c.node_time_s)
+        assert (result.members is None) == (not want)
+        if want:
+            assert [m.time_s for m in result.members] == [m.time_s for m in ref.members]
+        assert result.settings == ref.settings
+        assert result.settings['time_model'] == 'in_time'
+        assert result.settings['departure_time'] == flight.departure.isoformat()
+        assert len(result.settings['valid_times']) == 4
+    assert results[0].lower.time_s < results[0].upper.time_s
+    # the plan depends on the departure: same route, 2 h 40 min apart, other winds
+    assert results[0].mean.time_s != results[1].mean.time_s
+
+
+def test_in_time_outcomes_carry_departure_valid_times_and_eto(series_forecast):
+    series, intervals = series_forecast
+    entries, _ = read_flights((HEADER + TIMED_ROUTES + 'T6,KJFK,EGLL,,480,\n').encode(),
+                              series.valid_times)
+    outcomes = list(plan_fleet(entries, engine_of(intervals, TIMED, series),
+                               batch_size=2))
+    assert [o.flight_id for o in outcomes] == [*TIMED_IDS, 'T6']
+    assert [o.status for o in outcomes] == ['ok'] * 5 + ['refused']
+    for o, departure in zip(outcomes, ['2016-01-09T01:30:00+00:00',
+                                       '2016-01-09T04:10:00+00:00'], strict=False):
+        doc = decode(o.text, 'msgs_json/TrajectoryInterval')
+        assert doc['settings']['time_model'] == 'in_time'
+        assert doc['settings']['departure_time'] == departure
+        assert len(doc['forecast']['valid_times']) == 4
+        for name in ('lower', 'upper', 'mean', 'no_wind'):
+            eto = doc[name]['time_over_s']
+            assert len(eto) == len(doc[name]['path']) and eto[0] == 0.0
+            assert eto[-1] == pytest.approx(doc[name]['time_s'], abs=0.1)
+    held = decode(outcomes[3].text, 'msgs_json/TrajectoryInterval')['settings']
+    assert held['departure_time'] == '2016-01-09T07:45:00+00:00' and 'held_last_step' in held
+    assert outcomes[3].coverage is not None and outcomes[3].coverage[1] == 34
+    assert outcomes[5].error.startswith('line 7: departure is empty: the forecast has 4 valid '
+                                        'times, 2016-01-09T00:00Z .. 2016-01-09T09:00Z')
+
+
+TIMES = [datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 3, 6, 9, 12, 15)]
+
+
+@pytest.mark.parametrize('cell, message', [
+    ('', 'line 2: departure is empty: the forecast has 6 valid times, 2016-01-09T00:00Z .. '
+         '2016-01-09T15:00Z, and each flight is planned in time from its departure'),
+    ('2016-01-10T00:00Z', 'line 2: departure 2016-01-10T00:00Z outside the forecast, which '
+                          'covers 2016-01-09T00:00Z .. 2016-01-09T15:00Z'),
+    ('2016-01-08T23:59+00:00', 'line 2: departure 2016-01-08T23:59Z outside the forecast'),
+    ('2016-01-09T18:00+02:00', 'line 2: departure 2016-01-09T16:00Z outside the forecast'),
+    ('2016-01-09T03:00', 'line 2: departure .* no time zone'),
+], ids=['empty', 'after', 'before', 'offset-after', 'naive'])
+def test_in_time_an_empty_or_outside_departure_is_refused_by_line(cell, message):
+    entries, _ = read_flights((HEADER + f'R1,KJFK,EGLL,{cell},480,\n'
+                               'R2,KJFK,EGLL,2016-01-09T15:00Z,480,\n').encode(), TIMES)
+    refused, good = entries
+    assert isinstance(refused, Refused) and refused.flight_id == 'R1'
+    assert re.match(message, refused.message), refused.message
+    assert '\n' not in refused.message
+    assert isinstance(good, Flight) and good.departure == TIMES[-1]  # the last step: inside
+
+
+def test_one_valid_time_is_todays_fleet_and_a_library_flight_needs_a_departure(
+        forecast, series_forecast):
+    ensemble, intervals = forecast
+    assert isinstance(engine_of(IntervalSeries.of(intervals), SMALL, ensemble),
+                      FleetPlanner)
+    series, iseries = series_forecast
+    engine = engine_of(iseries, TIMED, series)
+    flight = Flight(0, 0, 'L1', (40.6, -73.8), (51.5, -0.5), TIMED.tas_mps)
+    result, = engine.plan([flight])
+    assert isinstance(result, ParameterError) and 'no departure' in str(result)
+    late = dataclasses.replace(flight, departure=datetime(2016, 1, 9, 10, tzinfo=UTC))
+    result, = engine.plan([late])
+    assert isinstance(result, ParameterError) and 'outside the forecast' in str(result)
+    no_members, = TimedFleetPlanner(iseries, TIMED).plan(
+        [dataclasses.replace(flight, departure=TIMES[0], members=True)])
+    assert 'without its ensemble' in str(no_members)
+
+
+def test_in_time_on_dask_equals_in_process(cluster, series_forecast):
+    """The series travels in the worker plugin; two workers plan the flights in time, and
+    every document equals the in-process one."""
+    series, intervals = series_forecast
+    entries, _ = read_flights((HEADER + TIMED_ROUTES + 'T6,KJFK,EGLL,,480,\n').encode(),
+                              series.valid_times)
+    local = list(plan_fleet(entries, engine_of(intervals, TIMED, series)))
+    key = cluster.prepare(intervals, TIMED, series)
+    try:
+        remote = list(plan_fleet(entries, dask=cluster))  # in time: a task per flight
+    finally:
+        cluster.release(key)
+    assert [o.index for o in remote] == list(range(6))
+    assert [o.status for o in remote] == [o.status for o in local]
+    assert [_strip(json.loads(o.text)) for o in remote] == [
+        _strip(json.loads(o.text)) for o in local]
+    workers = {o.worker for o in remote if o.status == 'ok'}
+    assert len(workers) == 2 and all(w.startswith('tcp://127.0.0.1:') for w in workers)
+
+
+def _timed_fleet(tmp_path, csv_text, *extra):
+    flights = tmp_path / 'flights.csv'
+    flights.write_text(csv_text)
+    out = tmp_path / 'results.jsonl'
+    code = main(['fleet', '--synthetic', '--steps', '4', '--flights', str(flights), '-o',
+                 str(out), *TIMED_ARGS, *extra])
+    lines = out.read_text().splitlines() if out.exists() else []
+    return code, [json.loads(line) for line in lines]
+
+
+def test_cli_in_time_end_to_end(tmp_path, capsys, series_forecast):
+    series, intervals = series_forecast
+    text = HEADER + TIMED_ROUTES + 'T6,KJFK,EGLL,2016-01-10T00:00Z,480,\nT7,EGLL,KJFK,,480,\n'
+    code, docs = _timed_fleet(tmp_path, text)
+    err = capsys.readouterr().err
+    assert code == 1
+    assert [d['request_id'] for d in docs] == [*TIMED_IDS, 'T6', 'T7']
+    assert [d['status'] for d in docs] == ['ok'] * 5 + ['error'] * 2
+    assert ('interval_planner: flights.csv: line 7: departure 2016-01-10T00:00Z outside the '
+            'forecast, which covers 2016-01-09T00:00Z .. 2016-01-09T09:00Z') in err.replace(
+                str(tmp_path) + '/', '')
+    assert 'line 8: departure is empty' in err
+    assert 'in time on 4 valid times 2016-01-09T00:00Z .. 2016-01-09T09:00Z' in err
+    assert 'planned (ok)          5' in err and 'refused (bad input)   2' in err
+    flights = _timed_flights(series, TIMED_ROUTES)
+    engine = engine_of(intervals, TIMED, series)
+    for doc, result in zip(docs, engine.plan(flights), strict=False):
+        assert doc['settings']['time_model'] == 'in_time'
+        assert doc['lower']['time_s'] == result.lower.time_s
+        assert doc['upper']['time_s'] == result.upper.time_s
+
+
+def test_cli_valid_time_picks_one_step_planned_as_today(tmp_path, capsys):
+    code, docs = _timed_fleet(tmp_path, HEADER + 'V1,KJFK,EGLL,,480,\n'
+                              'V2,KJFK,EGLL,2016-01-09T03:00Z,480,\n'
+                              'V3,KJFK,EGLL,2016-01-09T06:00Z,480,\n',
+                              '--valid-time', '2016-01-09T03:00Z')
+    err = capsys.readouterr().err
+    assert code == 1 and [d['status'] for d in docs] == ['ok', 'ok', 'error']
+    assert 'settings' in docs[0] and 'time_model' not in docs[0]['settings']
+    assert docs[0]['lower'] == docs[1]['lower']
+    assert "line 4: departure 2016-01-09T06:00:00+00:00 is not the forecast's valid time" in err
+    assert 'in time on' not in err

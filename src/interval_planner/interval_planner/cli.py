@@ -111,6 +111,12 @@ def _parser() -> argparse.ArgumentParser:
                        allow_abbrev=False)
     _source_options(f, required=True, input_help='forecast files (as for plan)',
                     synthetic_help='use the built-in synthetic ensemble')
+    f.add_argument('--valid-time', type=_time, metavar='ISO8601',
+                   help='plan on the one step valid at this time (default: every valid time; '
+                        'with several, each flight in time from its departure)')
+    f.add_argument('--steps', type=int, default=1, metavar='N',
+                   help='with --synthetic: N forecast steps 3 h apart, as for plan '
+                        '(default %(default)s)')
     add_fleet_arguments(f)
     return parser
 
@@ -261,6 +267,31 @@ def _plan_any(args: argparse.Namespace, progress: Progress
                          args.quantifier, args.c, members=args.members), series.first
 
 
+def _load_fleet(args: argparse.Namespace, progress: Progress) -> ForecastSeries:
+    """The forecast of ``fleet``: every valid time of --input (or --synthetic --steps N), or
+    the one step --valid-time picks. One valid time is planned at that time (shared sweeps),
+    several in time from each flight's departure."""
+    if args.steps < 1:
+        raise ValueError(f'--steps {args.steps}: expected >= 1')
+    if args.synthetic:
+        series = _load_series(args, progress)
+        if args.valid_time is None:
+            return series
+        return ForecastSeries((series.at(args.valid_time),))
+    if args.steps != 1:
+        raise ValueError(f'--steps {args.steps} is for --synthetic: forecast files bring their '
+                         'own valid times')
+    for path in args.input:
+        size = os.path.getsize(path) if os.path.exists(path) else 0
+        if size >= LARGE_FILE_BYTES:
+            progress.step(f'reading {path} ({size / 1e6:.0f} MB)')
+    from wind_ingest.load import load_forecast_series
+
+    area = Area.parse(args.area) if args.area else None
+    return load_forecast_series(args.input, args.level, area, args.resample,
+                                args.geostrophic, args.valid_time)
+
+
 def _load(args, progress: Progress):
     """The ensemble named by --synthetic/--seed or --input and its reading options."""
     if args.synthetic:
@@ -348,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         progress = Progress(quiet=getattr(args, 'quiet', False))
         if args.command == 'fleet':
             from interval_planner.fleet import run_fleet_command
-            return run_fleet_command(args, lambda: _load(args, progress))
+            return run_fleet_command(args, lambda: _load_fleet(args, progress))
         if args.command == 'report':
             with open_regular(args.result) as f:  # never blocks on a FIFO
                 head = f.read()

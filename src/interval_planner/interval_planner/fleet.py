@@ -1,4 +1,5 @@
-"""Fleet planning: every flight of a day on one forecast, in one process or on a Dask cluster.
+"""Fleet planning: every flight of a day on one forecast, in one process or on a Dask cluster,
+at the forecast's one valid time or in time across several.
 
 ``interval_planner fleet --synthetic --flights flights.csv -o results.jsonl`` reads a CSV of
 flights, plans each one and writes one TrajectoryInterval document per line, in input order.
@@ -16,14 +17,18 @@ The library parts, usable without the command line:
   flight, each backtracked from its own destination; the results are those of
   :func:`interval_planner.planner.plan` to the bit (tested). The fine-grid winds are
   interpolated once per forecast.
+- :class:`TimedFleetPlanner` plans flights in time (4-D) on a forecast of several valid
+  times, each from its own ``departure`` (required there, and within the valid times),
+  through :func:`interval_planner.jobs.plan_request`, the planner node's job: one flight at
+  a time. :func:`fleet_planner` picks the engine by the number of valid times.
 - :func:`plan_fleet` runs a list of entries through an engine, in-process (the default) or on
   Dask (:class:`DaskPlanner`), and yields one :class:`Outcome` per entry, in input order, as
   soon as it and every entry before it are done.
 - :class:`DaskPlanner` connects to a Dask scheduler (or starts a local cluster of worker
   processes on 127.0.0.1), sends what depends on the forecast to every worker once per
-  forecast (a worker plugin, so a worker that joins later or replaces a dead one gets it too),
-  and plans batches of flights. (The planner node plans one request at a time on a cluster
-  through :mod:`interval_planner.executor`.)
+  forecast (a worker plugin, so a worker that joins later or replaces a dead one gets it too;
+  every valid time of a forecast in time), and plans batches of flights. (The planner node
+  plans one request at a time on a cluster through :mod:`interval_planner.executor`.)
 
 Dask (``distributed``) is imported only when a :class:`DaskPlanner` is made.
 """
@@ -49,8 +54,9 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from grey_quant import WindIntervals, quantify
+from grey_quant import IntervalSeries, WindIntervals, quantify_series
 from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.jobs import PlannerCache, plan_request
 from interval_planner.planner import (
     MPS_PER_KT,
     Path,
@@ -61,13 +67,14 @@ from interval_planner.planner import (
     result_settings,
 )
 from interval_planner.settings import BY_FIELD, add_method_options, config_kwargs
-from interval_planner.wire import error_doc, forecast_info, result_to_doc
+from interval_planner.wire import PlanRequest, error_doc, forecast_info, result_to_doc
 from msgs_json import MessageError, encode
-from wind_ingest import WindEnsemble
+from wind_ingest import ForecastSeries, WindEnsemble
+from wind_ingest.series import iso_z, times_listing
 
 __all__ = ['DaskPlanner', 'FleetError', 'FleetPlanner', 'FleetSummary', 'Flight', 'Outcome',
-           'Refused', 'add_fleet_arguments', 'plan_fleet', 'read_flights', 'resolve_airport',
-           'round_list', 'run_fleet_command']
+           'Refused', 'TimedFleetPlanner', 'add_fleet_arguments', 'fleet_planner', 'plan_fleet',
+           'read_flights', 'resolve_airport', 'round_list', 'run_fleet_command']
 
 #: Columns every flights file has; ``departure`` and ``members`` may be left out.
 REQUIRED_COLUMNS = ('flight_id', 'origin', 'destination', 'tas_kt')
@@ -110,6 +117,9 @@ class Flight:
     #: The origin and destination as written (ICAO code or lat,lon).
     origin: str = ''
     destination: str = ''
+    #: Departure (timezone-aware), where the line gives one. A forecast of several valid
+    #: times plans the flight in time from it; one of one valid time, at that time.
+    departure: datetime | None = None
 
 
 @dataclass(frozen=True)
@@ -180,29 +190,53 @@ def resolve_airport(text: str, table: Mapping[str, Mapping[str, Any]] | None = N
     return float(entry['lat']), float(entry['lon'])
 
 
-def _parse_departure(text: str, valid_time: datetime | None) -> str | None:
-    """Why a departure cell is refused, or None if it is accepted."""
+def _parse_departure(text: str, valid_times: Sequence[datetime | None]
+                     ) -> tuple[datetime | None, str | None]:
+    """The departure of a cell (None where empty) and why it is refused (None: accepted).
+
+    One valid time (or none known): empty or that time. Several: required, and within
+    the first .. last valid time (the flight is planned in time from it).
+    """
+    several = len(valid_times) > 1
     if not text:
-        return None
+        if several:
+            return None, (f'departure is empty: the forecast has {len(valid_times)} valid '
+                          f'times, {_covers(valid_times)}, and each flight is planned in time '
+                          'from its departure (give one in that range)')
+        return None, None
     try:
         when = datetime.fromisoformat(text)
     except ValueError:
-        return f'departure {text!r} is no ISO 8601 time'
+        return None, f'departure {text!r} is no ISO 8601 time'
     if when.tzinfo is None:
-        return (f'departure {text!r} has no time zone (write e.g. '
-                f'{text}Z or {text}+00:00)')
+        return None, (f'departure {text!r} has no time zone (write e.g. '
+                      f'{text}Z or {text}+00:00)')
+    if several:
+        first, last = valid_times[0], valid_times[-1]
+        assert first is not None and last is not None  # a series of several has its times
+        if not first <= when <= last:
+            return None, (f'departure {iso_z(when)} outside the forecast, which covers '
+                          f'{_covers(valid_times)}')
+        return when, None
+    valid_time = valid_times[0] if valid_times else None
     if valid_time is None:
-        return (f'departure {text!r}: the forecast has no valid time to check it against '
-                '(leave departure empty)')
+        return None, (f'departure {text!r}: the forecast has no valid time to check it '
+                      'against (leave departure empty)')
     if when != valid_time:
-        return (f'departure {when.astimezone(UTC).isoformat()} is not the '
-                f"forecast's valid time {valid_time.astimezone(UTC).isoformat()}: "
-                'this forecast has one time, so flights are planned at that time only '
-                '(leave departure empty or give that time)')
-    return None
+        return None, (f'departure {when.astimezone(UTC).isoformat()} is not the '
+                      f"forecast's valid time {valid_time.astimezone(UTC).isoformat()}: "
+                      'this forecast has one time, so flights are planned at that time only '
+                      '(leave departure empty or give that time)')
+    return when, None
 
 
-def read_flights(source: str | os.PathLike | bytes, valid_time: datetime | None = None,
+def _covers(valid_times: Sequence[datetime | None]) -> str:
+    """``first .. last`` of a forecast's valid times (:func:`iso_z`)."""
+    return f'{iso_z(valid_times[0])} .. {iso_z(valid_times[-1])}'
+
+
+def read_flights(source: str | os.PathLike | bytes,
+                 valid_time: datetime | Sequence[datetime | None] | None = None,
                  default_tas_mps: float = BY_FIELD['tas_mps'].default_si,
                  table: Mapping[str, Mapping[str, Any]] | None = None
                  ) -> tuple[list[Entry], list[str]]:
@@ -213,8 +247,11 @@ def read_flights(source: str | os.PathLike | bytes, valid_time: datetime | None 
     source : path or bytes
         The file (UTF-8, a header line, one flight per line; ``origin`` and ``destination``
         as ICAO codes or quoted ``"lat,lon"``), or its bytes.
-    valid_time : datetime, optional
-        The forecast's valid time: a ``departure`` must be empty or this time.
+    valid_time : datetime or sequence of datetime, optional
+        The forecast's valid time, or its valid times (increasing). One time: a
+        ``departure`` must be empty or this time. Several: every flight needs a
+        ``departure`` within the first .. last of them (it is planned in time from it); an
+        empty one, or one outside, is refused with the covered range.
     default_tas_mps : float
         TAS of a line whose ``tas_kt`` cell is empty [m/s].
     table : dict, optional
@@ -269,20 +306,23 @@ def read_flights(source: str | os.PathLike | bytes, valid_time: datetime | None 
         notes.append(f'{name}: ignored column(s): {", ".join(unknown)}')
     if len(lines) - header_at - 1 > MAX_FLIGHTS:
         raise FleetError(f'{name}: {len(lines) - header_at - 1} lines, at most {MAX_FLIGHTS}')
+    valid_times: list[datetime | None] = (
+        [] if valid_time is None else [valid_time] if isinstance(valid_time, datetime)
+        else list(valid_time))
     entries: list[Entry] = []
     first_line: dict[str, int] = {}
     for i in range(header_at + 1, len(lines)):
         raw = lines[i].rstrip(b'\r')
         if not raw.strip():
             continue
-        entries.append(_entry(raw, i + 1, len(entries), header, valid_time, default_tas_mps,
+        entries.append(_entry(raw, i + 1, len(entries), header, valid_times, default_tas_mps,
                               table, first_line))
     return entries, notes
 
 
-def _entry(raw: bytes, line: int, index: int, header: list[str], valid_time: datetime | None,
-           default_tas_mps: float, table: Mapping[str, Mapping[str, Any]] | None,
-           first_line: dict[str, int]) -> Entry:
+def _entry(raw: bytes, line: int, index: int, header: list[str],
+           valid_times: Sequence[datetime | None], default_tas_mps: float,
+           table: Mapping[str, Mapping[str, Any]] | None, first_line: dict[str, int]) -> Entry:
     """One data line as a Flight or a Refused."""
     def refused(message: str, flight_id: str | None = None) -> Refused:
         return Refused(index, line, flight_id, f'line {line}: {message}')
@@ -327,7 +367,7 @@ def _entry(raw: bytes, line: int, index: int, header: list[str], valid_time: dat
     problem = BY_FIELD['tas_mps'].check_si(tas_mps)
     if problem is not None:
         return refused(f'tas_kt {tas_text or "(default)"}: {problem}', flight_id)
-    problem = _parse_departure(row.get('departure', ''), valid_time)
+    departure, problem = _parse_departure(row.get('departure', ''), valid_times)
     if problem is not None:
         return refused(problem, flight_id)
     members_text = row.get('members', '').lower()
@@ -340,7 +380,7 @@ def _entry(raw: bytes, line: int, index: int, header: list[str], valid_time: dat
         return refused(f"members {row['members']!r}: expected true or false (or empty)",
                        flight_id)
     return Flight(index, line, flight_id, positions[0], positions[1], tas_mps, members,
-                  origin=row['origin'], destination=row['destination'])
+                  origin=row['origin'], destination=row['destination'], departure=departure)
 
 
 def _id_of(cells: list[str], header: list[str]) -> str | None:
@@ -378,11 +418,12 @@ class Outcome:
 
 @dataclass
 class _Payload:
-    """What a worker needs to plan on one forecast (sent once per worker)."""
+    """What a worker needs to plan on one forecast (sent once per worker): one valid time's
+    intervals and ensemble, or every valid time's (a series, planned in time)."""
 
-    intervals: WindIntervals
+    intervals: WindIntervals | IntervalSeries
     config: PlannerConfig
-    ensemble: WindEnsemble | None
+    ensemble: WindEnsemble | ForecastSeries | None
     forecast: dict
     threads: int | None = None
 
@@ -444,6 +485,9 @@ class FleetPlanner:
     planner : Planner, optional
         One built for this wind grid and these grid settings, to reuse.
     """
+
+    #: Flights from one node share their sweeps: batches are sweep groups.
+    shares_sweeps = True
 
     def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
                  ensemble: WindEnsemble | None = None, forecast: dict | None = None,
@@ -696,25 +740,159 @@ class FleetPlanner:
         started = time.perf_counter()
         results = self.plan(flights, members)
         share = (time.perf_counter() - started) / max(1, len(flights))
-        out = []
-        forecast_id = self.intervals.forecast_id
-        for flight, result in zip(flights, results, strict=True):
-            if isinstance(result, PlannerError):
-                doc = error_doc(flight.flight_id, forecast_id, str(result))
-                out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error',
-                                   encode(doc), str(result), share, worker))
-                continue
-            doc = result_to_doc(result, flight.flight_id, self.forecast, compute_s=share)
+        return _outcomes(flights, results, [share] * len(flights), self.forecast,
+                         self.intervals.forecast_id, worker)
+
+
+class TimedFleetPlanner:
+    """Plans flights in time (4-D) on a forecast of several valid times, each from its own
+    departure, through :func:`interval_planner.jobs.plan_request` (the planner node's job):
+    one plan per flight, the planners (link tables, Shepard weights) built once per grid.
+
+    Flights that leave one node at one TAS and one departure could share a sweep in time
+    too, but :func:`plan_request` plans one destination, so each flight is planned on its
+    own (the results are :func:`plan_request`'s, tested).
+
+    Parameters
+    ----------
+    intervals : IntervalSeries
+        Every valid time's intervals (:func:`grey_quant.quantify_series`), two steps or more.
+    config : PlannerConfig
+        Grid settings and ground-speed model; each flight brings its TAS.
+    ensemble : ForecastSeries, optional
+        Needed for flights that plan members.
+    forecast : dict, optional
+        The results' ``forecast`` field (default: :func:`forecast_info` of the ensemble, or
+        of the intervals; it lists the valid times).
+    """
+
+    #: Flights are planned one by one: batches are runs of the input, not sweep groups.
+    shares_sweeps = False
+
+    def __init__(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
+                 ensemble: ForecastSeries | None = None, forecast: dict | None = None):
+        if intervals.n_steps < 2:
+            raise ParameterError(f'{intervals.n_steps} valid time: a forecast of one valid '
+                                 'time is planned by FleetPlanner')
+        if ensemble is not None and ensemble.valid_times != intervals.valid_times:
+            raise ParameterError(f'the ensemble has valid times '
+                                 f'{times_listing(ensemble.valid_times)}, the intervals '
+                                 f'{times_listing(intervals.valid_times)}')
+        self.intervals = intervals
+        self.config = PlannerConfig() if config is None else config
+        self.ensemble = ensemble
+        self.forecast = forecast if forecast is not None else forecast_info(
+            ensemble if ensemble is not None else intervals)
+        self.planners = PlannerCache()
+
+    @property
+    def valid_times(self) -> list[datetime | None]:
+        return self.intervals.valid_times
+
+    def config_for(self, flight: Flight) -> PlannerConfig:
+        """The configuration of one flight: its TAS and ground-speed model."""
+        changes: dict[str, Any] = {'tas_mps': float(flight.tas_mps)}
+        if flight.ground_speed is not None:
+            changes['ground_speed'] = flight.ground_speed
+        return dataclasses.replace(self.config, **changes)
+
+    def plan_one(self, flight: Flight, members: bool = False) -> TrajectoryInterval:
+        """One flight in time from its departure (``members``: the default where the
+        flight's ``members`` is None).
+
+        Raises
+        ------
+        PlannerError
+            No departure, one outside the forecast, members without an ensemble, or what
+            :func:`plan_request` refuses; the message says why.
+        """
+        want = members if flight.members is None else flight.members
+        if want and self.ensemble is None:
+            raise ParameterError('members asked for, but this forecast was prepared '
+                                 'without its ensemble')
+        if flight.departure is None:
+            raise ParameterError(f'no departure: the forecast has {self.intervals.n_steps} '
+                                 f'valid times, {_covers(self.valid_times)}, and each flight '
+                                 'is planned in time from its departure')
+        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
+                              tas_mps=float(flight.tas_mps), members=want, standing=False,
+                              ground_speed=flight.ground_speed,
+                              departure_time=flight.departure)
+        return plan_request(request, self.intervals, self.config_for(flight),
+                            self.ensemble if want else None, self.planners)
+
+    def plan(self, flights: Sequence[Flight], members: bool = False
+             ) -> list[TrajectoryInterval | PlannerError]:
+        """Plan flights one by one; one result or error each, in the order given."""
+        return [r for r, _ in self._plan_timed(flights, members)]
+
+    def _plan_timed(self, flights: Sequence[Flight], members: bool
+                    ) -> list[tuple[TrajectoryInterval | PlannerError, float]]:
+        out: list[tuple[TrajectoryInterval | PlannerError, float]] = []
+        for flight in flights:
+            started = time.perf_counter()
+            result: TrajectoryInterval | PlannerError
             try:
-                text = encode(doc)
-            except MessageError as exc:  # a result the contract refuses: report, go on
-                text = encode(error_doc(flight.flight_id, forecast_id, str(exc)))
-                out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error', text,
-                                   str(exc), share, worker))
-                continue
-            out.append(Outcome(flight.index, flight.line, flight.flight_id, 'ok', text, None,
-                               share, worker, result.coverage))
+                result = self.plan_one(flight, members)
+            except PlannerError as exc:
+                result = exc
+            out.append((result, time.perf_counter() - started))
         return out
+
+    def outcomes(self, flights: Sequence[Flight], members: bool = False,
+                 worker: str = '') -> list[Outcome]:
+        """:meth:`plan` as outcomes with their validated document lines (each flight's
+        ``compute_s`` its own plan's)."""
+        timed = self._plan_timed(flights, members)
+        return _outcomes(flights, [r for r, _ in timed], [t for _, t in timed],
+                         self.forecast, self.intervals.forecast_id, worker)
+
+
+Engine = FleetPlanner | TimedFleetPlanner
+
+
+def fleet_planner(intervals: WindIntervals | IntervalSeries, config: PlannerConfig | None = None,
+                  ensemble: WindEnsemble | ForecastSeries | None = None,
+                  forecast: dict | None = None) -> Engine:
+    """The engine for a forecast: :class:`FleetPlanner` (shared sweeps, at the one valid
+    time) for one valid time, :class:`TimedFleetPlanner` (in time, flight by flight) for
+    several."""
+    if isinstance(intervals, IntervalSeries):
+        if intervals.n_steps > 1:
+            if ensemble is not None and not isinstance(ensemble, ForecastSeries):
+                raise ParameterError('a forecast of several valid times needs its ensemble '
+                                     'as a ForecastSeries')
+            return TimedFleetPlanner(intervals, config, ensemble, forecast)
+        intervals = intervals.first
+    if isinstance(ensemble, ForecastSeries):
+        if len(ensemble.steps) > 1:
+            raise ParameterError('one valid time of intervals, several of the ensemble')
+        ensemble = ensemble.first
+    return FleetPlanner(intervals, config, ensemble, forecast)
+
+
+def _outcomes(flights: Sequence[Flight], results: Sequence[TrajectoryInterval | PlannerError],
+              compute_s: Sequence[float], forecast: dict, forecast_id: str,
+              worker: str) -> list[Outcome]:
+    """Results as outcomes with their validated document lines."""
+    out = []
+    for flight, result, share in zip(flights, results, compute_s, strict=True):
+        if isinstance(result, PlannerError):
+            doc = error_doc(flight.flight_id, forecast_id, str(result))
+            out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error',
+                               encode(doc), str(result), share, worker))
+            continue
+        doc = result_to_doc(result, flight.flight_id, forecast, compute_s=share)
+        try:
+            text = encode(doc)
+        except MessageError as exc:  # a result the contract refuses: report, go on
+            text = encode(error_doc(flight.flight_id, forecast_id, str(exc)))
+            out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error', text,
+                               str(exc), share, worker))
+            continue
+        out.append(Outcome(flight.index, flight.line, flight.flight_id, 'ok', text, None,
+                           share, worker, result.coverage))
+    return out
 
 
 def _num_threads() -> int:
@@ -731,10 +909,14 @@ def _set_threads(threads: int | None) -> None:
     numba.set_num_threads(max(1, min(int(threads), most)))
 
 
-def batches(flights: Sequence[Flight], size: int = MAX_BATCH) -> list[list[Flight]]:
-    """Flights in batches that share sweeps: same origin (rounded to 1e-6 deg), direction
-    by longitude, TAS, model and members choice; at most ``size`` flights each, in the order
-    of their first flight."""
+def batches(flights: Sequence[Flight], size: int = MAX_BATCH, shared: bool = True
+            ) -> list[list[Flight]]:
+    """Flights in batches of at most ``size``, in the order of their first flight. With
+    ``shared``, batches that share sweeps: same origin (rounded to 1e-6 deg), direction by
+    longitude, TAS, model and members choice; without, runs of the input order (flights
+    planned one by one, in time)."""
+    if not shared:
+        return [list(flights[i:i + size]) for i in range(0, len(flights), size)]
     groups: dict[tuple, list[Flight]] = {}
     for f in flights:
         key = (round(f.origin_deg[0], 6), round(f.origin_deg[1], 6),
@@ -754,7 +936,7 @@ def _refused_outcome(entry: Refused, forecast_id: str) -> Outcome:
     return Outcome(entry.index, entry.line, entry.flight_id, 'refused', text, entry.message)
 
 
-def plan_fleet(entries: Sequence[Entry], planner: FleetPlanner | None = None,
+def plan_fleet(entries: Sequence[Entry], planner: Engine | None = None,
                dask: DaskPlanner | None = None, members: bool = False,
                batch_size: int = MAX_BATCH,
                on_done: Callable[[Outcome], object] | None = None,
@@ -765,12 +947,16 @@ def plan_fleet(entries: Sequence[Entry], planner: FleetPlanner | None = None,
     Parameters
     ----------
     entries : Flight or Refused, in input order (:func:`read_flights`)
-    planner : FleetPlanner
-        In-process engine (used when ``dask`` is None).
+    planner : FleetPlanner or TimedFleetPlanner
+        In-process engine (used when ``dask`` is None); :func:`fleet_planner` picks it. In
+        time, flights are planned (and yielded) one by one.
     dask : DaskPlanner, optional
         Plan on its cluster, on the forecast it prepared last.
     members : bool
         Plan members for flights whose ``members`` is None.
+    batch_size : int
+        Most flights in one batch (one Dask task) of flights that share sweeps; in time
+        each flight is a batch of its own.
     on_done : callable, optional
         Called with each outcome as it completes (completion order), e.g. a progress bar.
     spill_bytes : int
@@ -794,8 +980,10 @@ def plan_fleet(entries: Sequence[Entry], planner: FleetPlanner | None = None,
                     on_done(outcome)
         yield from pending.ready()
         if planner is not None:
-            source: Iterable[list[Outcome]] = (planner.outcomes(b, members)
-                                               for b in batches(flights, batch_size))
+            size = batch_size if planner.shares_sweeps else 1  # nothing to share in time
+            source: Iterable[list[Outcome]] = (
+                planner.outcomes(b, members)
+                for b in batches(flights, size, planner.shares_sweeps))
         else:
             assert dask is not None
             source = dask.outcomes(flights, members=members, batch_size=batch_size)
@@ -867,22 +1055,23 @@ class _Reorder:
 
 #: On a worker: the forecasts it was given (key -> payload) and their planners, built once.
 _PAYLOADS: dict[str, _Payload] = {}
-_PLANNERS: dict[str, FleetPlanner] = {}
+_PLANNERS: dict[str, Engine] = {}
 #: Planners built in this process, by forecast key (once per worker and forecast).
 BUILDS: Counter = Counter()
 _WORKER_LOCK = threading.Lock()
 
 
-def _worker_planner(key: str) -> FleetPlanner:
-    """The FleetPlanner of forecast ``key`` on this worker, built on first use."""
+def _worker_planner(key: str) -> Engine:
+    """The engine of forecast ``key`` on this worker (:func:`fleet_planner`), built on first
+    use."""
     with _WORKER_LOCK:
         planner = _PLANNERS.get(key)
         if planner is None:
             payload = _PAYLOADS.get(key)
             if payload is None:
                 raise FleetError(f'forecast {key} was not prepared on this worker')
-            planner = FleetPlanner(payload.intervals, payload.config, payload.ensemble,
-                                   payload.forecast)
+            planner = fleet_planner(payload.intervals, payload.config, payload.ensemble,
+                                    payload.forecast)
             _PLANNERS[key] = planner
             BUILDS[key] += 1
         return planner
@@ -909,10 +1098,24 @@ def _warm(key: str) -> tuple[str, int, int]:
     the kernels; returns (worker address, pid, numba threads)."""
     from interval_planner.planner import warm_up
 
-    _worker_planner(key)
+    planner = _worker_planner(key)
     _set_threads(_PAYLOADS[key].threads)
     warm_up()
+    if not planner.shares_sweeps:
+        _warm_up_in_time()
     return _worker_address(), os.getpid(), _num_threads()
+
+
+def _warm_up_in_time() -> None:
+    """Load (or compile) the kernels of planning in time, on a tiny two-step problem."""
+    from interval_planner.timed import plan_in_time
+
+    lat, lon = np.array([0.0, 1.0]), np.array([0.0, 1.0, 2.0])
+    zero = np.zeros((2, 3))
+    steps = [WindIntervals(lat, lon, zero, zero, zero, zero, zero, zero, 'hull', None, 1)
+             for _ in range(2)]
+    plan_in_time(steps, [0.0, 3600.0], (0.0, 0.0), (1.0, 2.0),
+                 PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5))
 
 
 _plugin_class: type | None = None
@@ -1008,6 +1211,8 @@ class DaskPlanner:
         self.cluster: Any = None
         self._forecasts: list[str] = []
         self._configs: dict[str, PlannerConfig] = {}
+        #: Forecast key -> planned in time (several valid times).
+        self._in_time: dict[str, bool] = {}
         self.forecast_id = ''
         self.startup_s = 0.0
         started = time.perf_counter()
@@ -1057,13 +1262,25 @@ class DaskPlanner:
         """Planners each worker built, by forecast key (1 each: once per forecast)."""
         return {str(k): v for k, v in self.client.run(_builds).items()}
 
-    def prepare(self, intervals: WindIntervals, config: PlannerConfig | None = None,
-                ensemble: WindEnsemble | None = None, forecast: dict | None = None,
-                warm: bool = True) -> str:
+    def prepare(self, intervals: WindIntervals | IntervalSeries,
+                config: PlannerConfig | None = None,
+                ensemble: WindEnsemble | ForecastSeries | None = None,
+                forecast: dict | None = None, warm: bool = True) -> str:
         """Send a forecast to every worker (once each; workers that join later get it when
         they join) and, with ``warm``, build its planner and load the kernels on each worker
-        now; return its key (new plans use the forecast prepared last)."""
+        now; return its key (new plans use the forecast prepared last).
+
+        A series of several valid times (``intervals`` an IntervalSeries, ``ensemble`` a
+        ForecastSeries) is planned in time (:class:`TimedFleetPlanner`); a series of one is
+        sent as that one valid time's intervals and ensemble.
+        """
         config = PlannerConfig() if config is None else config
+        if isinstance(intervals, IntervalSeries) and intervals.n_steps == 1:
+            intervals = intervals.first
+        if isinstance(ensemble, ForecastSeries) and isinstance(intervals, WindIntervals):
+            if len(ensemble.steps) > 1:
+                raise ParameterError('one valid time of intervals, several of the ensemble')
+            ensemble = ensemble.first
         if forecast is None:
             forecast = forecast_info(ensemble if ensemble is not None else intervals)
         key = f'{intervals.forecast_id}-{uuid.uuid4().hex[:12]}'
@@ -1072,6 +1289,7 @@ class DaskPlanner:
         self.client.register_plugin(plugin, name=plugin.name)
         self._forecasts.append(key)
         self._configs[key] = config
+        self._in_time[key] = isinstance(intervals, IntervalSeries)
         self.forecast_id = intervals.forecast_id
         while len(self._forecasts) > self.keep_forecasts:
             self.release(self._forecasts[0])
@@ -1093,6 +1311,7 @@ class DaskPlanner:
         if key in self._forecasts:
             self._forecasts.remove(key)
             self._configs.pop(key, None)
+            self._in_time.pop(key, None)
             self.client.unregister_worker_plugin(f'interval_planner-forecast-{key}')
 
     def _key(self, key: str | None) -> str:
@@ -1112,11 +1331,13 @@ class DaskPlanner:
                  batch_size: int = MAX_BATCH, key: str | None = None
                  ) -> Iterator[list[Outcome]]:
         """Plan flights in batches on the cluster; yield each batch's outcomes as it
-        completes (a batch whose task failed for good gives an error outcome per flight)."""
+        completes (a batch whose task failed for good gives an error outcome per flight).
+        A forecast in time shares no sweeps: each flight is a task of its own."""
         from distributed import as_completed
 
         key = self._key(key)
-        todo = batches(flights, batch_size)
+        in_time = self._in_time.get(key, False)  # nothing to share: a task per flight
+        todo = batches(flights, 1 if in_time else batch_size, shared=not in_time)
         futures = {self.submit_batch(b, members, key): b for b in todo}
         for future in as_completed(list(futures), loop=self.client.loop):
             batch = futures.pop(future)
@@ -1268,7 +1489,8 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--scheduler-timeout', type=float, default=10.0, metavar='S',
                    help='how long to try to reach the scheduler [s] (default %(default)g)')
     p.add_argument('--batch-size', type=int, default=MAX_BATCH, metavar='N',
-                   help='most flights per task (default %(default)s)')
+                   help='most flights per task, of flights that share sweeps (default '
+                        '%(default)s; in time each flight is a task)')
     p.add_argument('--quiet', '-q', action='store_true', help='no progress bar')
 
 
@@ -1282,11 +1504,16 @@ def _progress_bar(total: int, quiet: bool, stream: TextIO) -> Any:
                 dynamic_ncols=True)
 
 
-def run_fleet_command(args: argparse.Namespace, load: Callable[[], WindEnsemble],
+def run_fleet_command(args: argparse.Namespace,
+                      load: Callable[[], ForecastSeries | WindEnsemble],
                       stderr: TextIO | None = None) -> int:
     """``interval_planner fleet``: 0 when every flight was planned, 1 when some could not be
     planned or were refused (each has its line on stderr, and an error document where it
-    has an id); raises FleetError for what stops the whole run (exit 2)."""
+    has an id); raises FleetError for what stops the whole run (exit 2).
+
+    ``load`` gives the forecast: a series of one valid time is planned at that time with
+    shared sweeps (:class:`FleetPlanner`), one of several in time from each flight's
+    departure (:class:`TimedFleetPlanner`)."""
     err = sys.stderr if stderr is None else stderr
     for name in ('workers', 'threads_per_worker', 'batch_size'):
         value = getattr(args, name)
@@ -1303,26 +1530,32 @@ def run_fleet_command(args: argparse.Namespace, load: Callable[[], WindEnsemble]
         dask = DaskPlanner(args.scheduler, args.workers, args.threads_per_worker,
                            timeout_s=args.scheduler_timeout)
     try:
-        ensemble = load()
-        intervals = quantify(ensemble, args.quantifier, args.c)
-        entries, notes = read_flights(data, ensemble.valid_time, config.tas_mps)
+        loaded = load()
+        series = loaded if isinstance(loaded, ForecastSeries) else ForecastSeries((loaded,))
+        intervals = quantify_series(series, args.quantifier, args.c)
+        in_time = intervals.n_steps > 1
+        entries, notes = read_flights(data, series.valid_times if in_time
+                                      else series.first.valid_time, config.tas_mps)
         for note in notes:
             err.write(f'interval_planner: note: {note}\n')
         for e in entries:
             if isinstance(e, Refused):
                 err.write(f'interval_planner: {args.flights}: {e.message}\n')
         started = time.perf_counter()
-        planner: FleetPlanner | None = None
+        planner: Engine | None = None
         if dask is None:
             _set_threads(args.threads_per_worker)
-            planner = FleetPlanner(intervals, config, ensemble)
+            planner = fleet_planner(intervals, config, series)
             engine = f'in-process, numba threads {_num_threads()}'
         else:
-            dask.prepare(intervals, config, ensemble)
+            dask.prepare(intervals, config, series)
             n = len(dask.client.scheduler_info()['workers'])
             engine = (f'Dask at {dask.address}, {n} workers'
                       + (f', numba threads per worker: {args.threads_per_worker}'
                          if args.threads_per_worker else ''))
+        if in_time:
+            engine += (f'; in time on {intervals.n_steps} valid times '
+                       f'{_covers(intervals.valid_times)}')
         summary = FleetSummary(engine, intervals.forecast_id)
         summary.startup_s = time.perf_counter() - started + (dask.startup_s if dask else 0.0)
         bar = _progress_bar(len(entries), args.quiet, err)
