@@ -9,8 +9,9 @@ the timing, only the decoding does.
 Measured, in a fresh process for the read (so that its peak memory is its own): reading the
 file through :func:`wind_ingest.load.load_forecast_series` (reader children decode the
 messages, two or more at once on a machine of several cores, and send only the crop),
-cropped to the North Atlantic (20..70 N, 80 W..20 E), and encoding every step as an
-EnsembleWindGrid document (``msgs_json.encode``). Printed: the wall time and the CPU time of
+cropped to the North Atlantic (20..70 N, 80 W..20 E), and encoding the series as the one
+EnsembleWindGrid document (version 2, every step) that wind_ingest_node publishes
+(``msgs_json.encode``). Printed: the wall time and the CPU time of
 the read and of the encoding; the peak memory of all the processes together (the reading
 process, the reader helper and its children), sampled every 20 ms as the sum of their
 resident sets (RSS, which counts pages the forked children share with the helper once in
@@ -81,7 +82,7 @@ import json, resource, sys, time
 from msgs_json import encode
 from wind_ingest import Area
 from wind_ingest.load import _helper, load_forecast_series
-from wind_ingest.wire import ensemble_to_doc
+from wind_ingest.wire import series_to_doc
 path, area = sys.argv[1], Area(*json.loads(sys.argv[2]))
 def cpu():
     r = resource.getrusage(resource.RUSAGE_SELF)
@@ -89,7 +90,7 @@ def cpu():
 t0, c0 = time.perf_counter(), cpu()
 series = load_forecast_series(path, 250, area)
 t1, c1 = time.perf_counter(), cpu()
-size = sum(len(encode(ensemble_to_doc(step))) for step in series.steps)
+size = len(encode(series_to_doc(series)))  # what wind_ingest_node publishes: one document
 t2, c2 = time.perf_counter(), cpu()
 _helper.stop()  # waited for: its peak (and its children's) joins RUSAGE_CHILDREN
 kids = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -169,3 +169,27 @@ def test_valid_time_is_iso_with_offset():
     doc['valid_time'] = datetime(2016, 1, 9, 12).astimezone().isoformat()
     doc['valid_times'] = [doc['valid_time']]
     assert doc_to_ensemble(decode(encode(doc))).valid_time.utcoffset() is not None
+
+
+def test_large_arrays_encode_to_exactly_what_json_writes():
+    """encode splices the base64 of large arrays in after json.dumps (which would copy it
+    character by character); the text is json.dumps' own, also where a string of the
+    document happens to hold the splice mark."""
+    from msgs_json.codec import _SPLICE
+
+    ens = random_ensemble(np.random.default_rng(3), n_members=40, lat=(20.0, 70.0),
+                          lon=(-80.0, 20.0), step=0.5)
+    doc = ensemble_to_doc(ens)
+    assert len(doc['east_mps']['data']) > 1 << 16
+    plain = json.dumps(doc, allow_nan=False, separators=(',', ':'))
+    assert encode(doc) == plain
+    tricky = {**doc, 'source': f'"{_SPLICE}0"', 'attributes': {'x': f'{_SPLICE}1'}}
+    assert encode(tricky) == json.dumps(tricky, allow_nan=False, separators=(',', ':'))
+    assert decode(encode(tricky))['source'] == f'"{_SPLICE}0"'
+
+
+def test_pack_array_refuses_values_beyond_float32():
+    with pytest.raises(MessageError, match='non-finite values \\(or values beyond float32\\)'):
+        pack_array([1.0, 1e39])
+    small = np.array([[1.5, -2.25]], dtype=np.float32)
+    assert pack_array(small) == pack_array(small.astype(np.float64))

@@ -239,13 +239,46 @@ def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES) -> str:
         raise MessageError(f'schema {name!r} is unknown, expected one of '
                            f'{", ".join(sorted(SCHEMA_VERSIONS))}')
     _validate(name, doc)
+    # The base64 of large arrays needs no JSON escaping: json.dumps would copy it character
+    # by character (seconds for a forecast in time), so it is spliced in after.
+    spliced: list[str] = []
+    shell = {k: _placeholder(v, spliced) for k, v in doc.items()}
     try:
-        text = json.dumps(doc, allow_nan=False, separators=(',', ':'))
+        text = json.dumps(shell, allow_nan=False, separators=(',', ':'))
     except ValueError as exc:
         raise MessageError(f'{name}: {exc}') from None
+    marks = [f'"{_SPLICE}{k}"' for k in range(len(spliced))]
+    if any(text.count(mark) != 1 for mark in marks):  # a string of the document holds one
+        text = json.dumps(doc, allow_nan=False, separators=(',', ':'))
+    elif spliced:
+        pieces, at = [], 0
+        for mark, data in zip(marks, spliced, strict=True):
+            where = text.index(mark, at)
+            pieces += [text[at:where], '"', data, '"']
+            at = where + len(mark)
+        text = ''.join([*pieces, text[at:]])
     if len(text) > max_bytes:
         raise MessageError(f'{name} of {len(text)} bytes exceeds the limit of {max_bytes} bytes')
     return text
+
+
+#: Marks where encode splices a large array's base64 (checked to occur once each).
+_SPLICE = '@msgs_json-array-'
+#: Arrays whose base64 is at least this long are spliced [characters].
+_SPLICE_MIN_CHARS = 1 << 16
+_BASE64_ALPHABET = b'ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/='
+
+
+def _placeholder(value: object, spliced: list[str]) -> object:
+    """A top-level field with the base64 of a large packed array replaced by a mark (only
+    text of the base64 alphabet, which JSON writes as it is)."""
+    if not (isinstance(value, dict) and value.get('dtype') == _FLOAT32_LE
+            and isinstance(value.get('data'), str)
+            and len(value['data']) >= _SPLICE_MIN_CHARS and value['data'].isascii()
+            and not value['data'].encode('ascii').translate(None, _BASE64_ALPHABET)):
+        return value
+    spliced.append(value['data'])
+    return {**value, 'data': f'{_SPLICE}{len(spliced) - 1}'}
 
 
 def _validate(name, doc):
@@ -286,17 +319,26 @@ def pack_array(values: npt.ArrayLike, round_to: str = 'nearest') -> dict:
     ``round_to`` is ``'nearest'``, or ``'down'``/``'up'`` to round every value towards minus
     or plus infinity, so that a lower (upper) bound stays a bound after the cast.
     """
-    x = np.asarray(values, dtype=np.float64)
-    if not np.all(np.isfinite(x)):
-        raise MessageError(f'array of shape {x.shape} holds non-finite values')
-    x32 = x.astype(_FLOAT32_LE)
-    if round_to == 'down':
-        x32 = np.where(x32.astype(np.float64) > x, np.nextafter(x32, np.float32(-np.inf)), x32)
-    elif round_to == 'up':
-        x32 = np.where(x32.astype(np.float64) < x, np.nextafter(x32, np.float32(np.inf)), x32)
-    elif round_to != 'nearest':
+    if round_to not in ('nearest', 'down', 'up'):
         raise ValueError(f"round_to={round_to!r}, expected 'nearest', 'down' or 'up'")
-    data = np.ascontiguousarray(x32, dtype=_FLOAT32_LE).tobytes()
+    x = np.asarray(values)
+    if x.dtype == np.float32:  # exact already: no rounding, no float64 copy
+        x32 = x
+    else:
+        x = np.asarray(x, dtype=np.float64)
+        with np.errstate(over='ignore'):  # beyond float32: inf, refused below
+            x32 = x.astype(_FLOAT32_LE)
+        if round_to == 'down':
+            x32 = np.where(x32.astype(np.float64) > x, np.nextafter(x32, np.float32(-np.inf)),
+                           x32)
+        elif round_to == 'up':
+            x32 = np.where(x32.astype(np.float64) < x, np.nextafter(x32, np.float32(np.inf)),
+                           x32)
+    # Checked after the cast: a finite float64 beyond float32's range would become inf.
+    if not np.all(np.isfinite(x32)):
+        raise MessageError(f'array of shape {x.shape} holds non-finite values (or values '
+                           'beyond float32)')
+    data = np.ascontiguousarray(x32, dtype=_FLOAT32_LE)
     return {'dtype': _FLOAT32_LE, 'shape': list(x.shape),
             'data': base64.b64encode(data).decode('ascii')}
 

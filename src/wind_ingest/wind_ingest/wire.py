@@ -36,9 +36,18 @@ def series_to_doc(series: ForecastSeries, stamp_ns: int | None = None) -> dict:
                        if isinstance(v, (str, int, float, bool))},
         'lat_deg': [float(v) for v in first.lat_deg],
         'lon_deg': [float(v) for v in first.lon_deg],
-        'east_mps': pack_array(np.stack([s.east_mps for s in series.steps])),
-        'north_mps': pack_array(np.stack([s.north_mps for s in series.steps])),
+        'east_mps': pack_array(_stacked32([s.east_mps for s in series.steps])),
+        'north_mps': pack_array(_stacked32([s.north_mps for s in series.steps])),
     }
+
+
+def _stacked32(arrays: list[np.ndarray]) -> np.ndarray:
+    """The steps' arrays stacked as float32 (the wire's type; no float64 copy of them all:
+    a 6-step 51-member North Atlantic forecast is 400 MB of float64 per component)."""
+    out = np.empty((len(arrays), *arrays[0].shape), dtype='<f4')
+    for k, a in enumerate(arrays):
+        out[k] = a
+    return out
 
 
 def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict:
