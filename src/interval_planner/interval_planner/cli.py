@@ -232,22 +232,33 @@ def _time(text: str) -> datetime:
     return value if value.tzinfo else value.replace(tzinfo=UTC)
 
 
-def _load_series(args: argparse.Namespace, progress: Progress) -> ForecastSeries:
-    """Every step of the forecast named by --synthetic (--steps) or --input."""
-    if args.synthetic:
-        jet = SyntheticJet(seed=args.seed)
-        if args.steps > 1:
-            return synthetic_series(jet, n_steps=args.steps)
-        return ForecastSeries((synthetic_ensemble(jet),))
+def _announce_large_files(args: argparse.Namespace, progress: Progress) -> None:
     for path in args.input:
         size = os.path.getsize(path) if os.path.exists(path) else 0
         if size >= LARGE_FILE_BYTES:
             progress.step(f'reading {path} ({size / 1e6:.0f} MB)')
+
+
+def _load_series(args: argparse.Namespace, progress: Progress,
+                 valid_time: datetime | None = None) -> ForecastSeries:
+    """Every step of the forecast named by --synthetic (--steps) or --input, or the one step
+    valid at ``valid_time``."""
+    if args.steps < 1:
+        raise ValueError(f'--steps {args.steps}: expected >= 1')
+    if args.synthetic:
+        jet = SyntheticJet(seed=args.seed)
+        series = (synthetic_series(jet, n_steps=args.steps) if args.steps > 1
+                  else ForecastSeries((synthetic_ensemble(jet),)))
+        return series if valid_time is None else ForecastSeries((series.at(valid_time),))
+    if args.steps != 1:
+        raise ValueError(f'--steps {args.steps} is for --synthetic: forecast files bring their '
+                         'own valid times')
+    _announce_large_files(args, progress)
     from wind_ingest.load import load_forecast_series
 
     area = Area.parse(args.area) if args.area else None
     return load_forecast_series(args.input, args.level, area, args.resample,
-                                args.geostrophic)
+                                args.geostrophic, valid_time)
 
 
 def _plan_any(args: argparse.Namespace, progress: Progress
@@ -267,39 +278,11 @@ def _plan_any(args: argparse.Namespace, progress: Progress
                          args.quantifier, args.c, members=args.members), series.first
 
 
-def _load_fleet(args: argparse.Namespace, progress: Progress) -> ForecastSeries:
-    """The forecast of ``fleet``: every valid time of --input (or --synthetic --steps N), or
-    the one step --valid-time picks. One valid time is planned at that time (shared sweeps),
-    several in time from each flight's departure."""
-    if args.steps < 1:
-        raise ValueError(f'--steps {args.steps}: expected >= 1')
-    if args.synthetic:
-        series = _load_series(args, progress)
-        if args.valid_time is None:
-            return series
-        return ForecastSeries((series.at(args.valid_time),))
-    if args.steps != 1:
-        raise ValueError(f'--steps {args.steps} is for --synthetic: forecast files bring their '
-                         'own valid times')
-    for path in args.input:
-        size = os.path.getsize(path) if os.path.exists(path) else 0
-        if size >= LARGE_FILE_BYTES:
-            progress.step(f'reading {path} ({size / 1e6:.0f} MB)')
-    from wind_ingest.load import load_forecast_series
-
-    area = Area.parse(args.area) if args.area else None
-    return load_forecast_series(args.input, args.level, area, args.resample,
-                                args.geostrophic, args.valid_time)
-
-
 def _load(args, progress: Progress):
     """The ensemble named by --synthetic/--seed or --input and its reading options."""
     if args.synthetic:
         return synthetic_ensemble(SyntheticJet(seed=args.seed))
-    for path in args.input:
-        size = os.path.getsize(path) if os.path.exists(path) else 0
-        if size >= LARGE_FILE_BYTES:
-            progress.step(f'reading {path} ({size / 1e6:.0f} MB)')
+    _announce_large_files(args, progress)
     area = Area.parse(args.area) if args.area else None
     return load_forecast(args.input, args.level, area, args.resample, args.geostrophic)
 
@@ -379,7 +362,10 @@ def main(argv: list[str] | None = None) -> int:
         progress = Progress(quiet=getattr(args, 'quiet', False))
         if args.command == 'fleet':
             from interval_planner.fleet import run_fleet_command
-            return run_fleet_command(args, lambda: _load_fleet(args, progress))
+            # One valid time is planned at that time (shared sweeps), several in time from
+            # each flight's departure.
+            return run_fleet_command(args, lambda: _load_series(args, progress,
+                                                                args.valid_time))
         if args.command == 'report':
             with open_regular(args.result) as f:  # never blocks on a FIFO
                 head = f.read()

@@ -65,6 +65,7 @@ from interval_planner.planner import (
     Route,
     TrajectoryInterval,
     result_settings,
+    sweep_channels,
 )
 from interval_planner.settings import BY_FIELD, add_method_options, config_kwargs
 from interval_planner.wire import PlanRequest, error_doc, forecast_info, result_to_doc
@@ -546,10 +547,8 @@ class FleetPlanner:
         out = np.empty((len(bounds), cols.size, 4, self.planner.grid.lat.size), np.float32)
         sign = np.float32(1.0 if route.eastbound else -1.0)
         for b, (n_lo, n_hi, e_lo, e_hi, fast) in enumerate(bounds):
-            if not route.eastbound:
-                e_lo, e_hi = e_hi, e_lo
-            channels = (n_hi, n_lo, e_hi, e_lo) if fast else (n_lo, n_hi, e_lo, e_hi)
-            for ch, coarse in enumerate(channels):
+            for ch, coarse in enumerate(sweep_channels(n_lo, n_hi, e_lo, e_hi, fast,
+                                                       route.eastbound)):
                 values = self._fine_field(coarse)[cols]
                 out[b, :, ch, :] = values if ch < 2 else sign * values
         return out

@@ -115,6 +115,26 @@ class WindBound:
         iv = intervals
         return cls(iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, fast)
 
+    def channels(self, eastbound: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                 np.ndarray]:
+        """The four coarse arrays in the order the sweep kernels read them (see
+        :func:`sweep_channels`)."""
+        return sweep_channels(self.north_lo_mps, self.north_hi_mps, self.east_lo_mps,
+                              self.east_hi_mps, self.fast, eastbound)
+
+
+def sweep_channels(north_lo: np.ndarray, north_hi: np.ndarray, east_lo: np.ndarray,
+                   east_hi: np.ndarray, fast: bool, eastbound: bool
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernels' four wind channels of one bound: (north for links going north, north
+    for links going south, east, east negated by the caller when westbound) as the end of
+    each interval that makes the link fastest (``fast``) or slowest; westbound, a tailwind
+    is a negative east wind, so the east ends swap."""
+    if not eastbound:
+        east_lo, east_hi = east_hi, east_lo
+    return ((north_hi, north_lo, east_hi, east_lo) if fast
+            else (north_lo, north_hi, east_lo, east_hi))
+
 
 @dataclass(frozen=True)
 class Route:
@@ -259,12 +279,7 @@ class Planner:
 
         sign = 1.0 if route.eastbound else -1.0
         for b, bound in enumerate(bounds):
-            e_lo, e_hi = bound.east_lo_mps, bound.east_hi_mps
-            if not route.eastbound:
-                e_lo, e_hi = e_hi, e_lo
-            n_lo, n_hi = bound.north_lo_mps, bound.north_hi_mps
-            channels = (n_hi, n_lo, e_hi, e_lo) if bound.fast else (n_lo, n_hi, e_lo, e_hi)
-            for ch, coarse in enumerate(channels):
+            for ch, coarse in enumerate(bound.channels(route.eastbound)):
                 values = interpolated(coarse)
                 out[b, :, ch, :] = values if ch < 2 else sign * values
         return out

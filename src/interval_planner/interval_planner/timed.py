@@ -200,12 +200,7 @@ def _coarse_channels(route: Route, series: Sequence[WindSeries]
     chan = np.empty((len(series), series[0].step_s.size, 4), dtype=np.int64)
     for b, s in enumerate(series):
         for k, bound in enumerate(s.bounds):
-            e_lo, e_hi = bound.east_lo_mps, bound.east_hi_mps
-            if not route.eastbound:
-                e_lo, e_hi = e_hi, e_lo
-            n_lo, n_hi = bound.north_lo_mps, bound.north_hi_mps
-            channels = (n_hi, n_lo, e_hi, e_lo) if bound.fast else (n_lo, n_hi, e_lo, e_hi)
-            for ch, coarse in enumerate(channels):
+            for ch, coarse in enumerate(bound.channels(route.eastbound)):
                 if id(coarse) not in index:  # ``arrays`` keeps it alive: its id stays unique
                     index[id(coarse)] = len(arrays)
                     arrays.append(coarse)

@@ -340,7 +340,7 @@ def pack_array(values: npt.ArrayLike, round_to: str = 'nearest') -> dict:
                            'beyond float32)')
     data = np.ascontiguousarray(x32, dtype=_FLOAT32_LE)
     return {'dtype': _FLOAT32_LE, 'shape': list(x.shape),
-            'data': base64.b64encode(data).decode('ascii')}
+            'data': base64.b64encode(data.data).decode('ascii')}
 
 
 def unpack_array(obj: dict, name: str, shape: tuple | None = None) -> np.ndarray:
