@@ -69,9 +69,28 @@ def _cli(flights: Path, *extra: str) -> dict:
             'output_mb': size / 1e6}
 
 
+def _cpu_ticks() -> tuple[int, int]:
+    """(steal, total) CPU ticks of the machine so far (Linux /proc/stat; 0, 0 elsewhere)."""
+    try:
+        with open('/proc/stat') as f:
+            fields = [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+_TICKS = [_cpu_ticks()]
+
+
 def _load() -> str:
+    """The load average, and the share of the CPU the host stole from this (virtual)
+    machine since the last call: a shared host's steal stretches every figure here."""
     one, five, _ = os.getloadavg()
-    return f'load average {one:.1f} (1 min), {five:.1f} (5 min)'
+    (steal0, total0), (steal1, total1) = _TICKS[-1], _cpu_ticks()
+    _TICKS.append((steal1, total1))
+    stolen = (f', CPU stolen by the host {100 * (steal1 - steal0) / (total1 - total0):.0f} %'
+              if total1 > total0 else '')
+    return f'load average {one:.1f} (1 min), {five:.1f} (5 min){stolen}'
 
 
 def main(argv: list[str] | None = None) -> int:
