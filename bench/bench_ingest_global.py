@@ -210,8 +210,9 @@ def main() -> None:
           f"{floor['cpu_s'] / cores:.2f} s on {cores} cores, the floor of any ecCodes read)")
     print(f"load_forecast_series     {r['read_s']:7.2f} s  (CPU: reading process "
           f"{r['read_cpu_s']:.2f} s, readers {r['readers_cpu_s']:.2f} s)")
-    print(f"encode {r['steps']} EnsembleWindGrid {r['encode_s']:7.2f} s  "
-          f"({r['encoded_bytes'] / 1e6:.0f} MB; CPU {r['encode_cpu_s']:.2f} s)")
+    print(f"encode, one document        {r['encode_s']:5.2f} s  "
+          f"({r['steps']} steps, {r['encoded_bytes'] / 1e6:.0f} MB; CPU "
+          f"{r['encode_cpu_s']:.2f} s)")
     print(f"total                    {total:7.2f} s  (target <= {TARGET_S:g} s: "
           f"{'met' if total <= TARGET_S else 'NOT met'})")
     print(f"CPU stolen by the host   {100 * steal:6.0f} %  (of the machine's CPU time during the "
