@@ -469,6 +469,14 @@ def round_list(values: np.ndarray, ndigits: int) -> list[float]:
     return out
 
 
+def flight_config(config: PlannerConfig, flight: Flight) -> PlannerConfig:
+    """``config`` with a flight's TAS and, where it says, its ground-speed model."""
+    changes: dict[str, Any] = {'tas_mps': float(flight.tas_mps)}
+    if flight.ground_speed is not None:
+        changes['ground_speed'] = flight.ground_speed
+    return dataclasses.replace(config, **changes)
+
+
 class FleetPlanner:
     """Plans flights on one forecast and planning grid: the :class:`Planner` and its tables,
     the intervals, the ensemble (for members) and the fine-grid winds, built once.
@@ -564,10 +572,7 @@ class FleetPlanner:
 
     def config_for(self, flight: Flight) -> PlannerConfig:
         """The configuration of one flight: its TAS and ground-speed model."""
-        changes: dict[str, Any] = {'tas_mps': float(flight.tas_mps)}
-        if flight.ground_speed is not None:
-            changes['ground_speed'] = flight.ground_speed
-        return dataclasses.replace(self.config, **changes)
+        return flight_config(self.config, flight)
 
     def plan(self, flights: Sequence[Flight], members: bool = False
              ) -> list[TrajectoryInterval | PlannerError]:
@@ -790,10 +795,7 @@ class TimedFleetPlanner:
 
     def config_for(self, flight: Flight) -> PlannerConfig:
         """The configuration of one flight: its TAS and ground-speed model."""
-        changes: dict[str, Any] = {'tas_mps': float(flight.tas_mps)}
-        if flight.ground_speed is not None:
-            changes['ground_speed'] = flight.ground_speed
-        return dataclasses.replace(self.config, **changes)
+        return flight_config(self.config, flight)
 
     def plan_one(self, flight: Flight, members: bool = False) -> TrajectoryInterval:
         """One flight in time from its departure (``members``: the default where the
