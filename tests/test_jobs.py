@@ -113,3 +113,35 @@ def test_a_global_series_is_cut_to_the_route_and_plans_as_the_regional_one():
     assert a.lower.time_s == b.lower.time_s
     assert a.lower.time_s == pytest.approx(c.lower.time_s, rel=1e-9)
     assert a.upper.time_s == pytest.approx(c.upper.time_s, rel=1e-9)
+
+
+def test_a_job_that_fails_inside_is_answered_not_raised(forecast, monkeypatch):
+    """Whatever a job raises becomes its answer (the node's worker, a Dask task and the
+    loop over standing requests all go on)."""
+    from interval_planner import executor
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError('on purpose')
+
+    monkeypatch.setattr(executor, 'plan_request', broken)
+    _, intervals = forecast
+    outcome = executor.run_job(PlanRequest('z', *ROUTE), intervals, None, CONFIG, None, None)
+    assert outcome.result is None
+    assert outcome.error == 'internal error: ZeroDivisionError: on purpose'
+
+
+@pytest.mark.parametrize('text', ['9999-12-31T23:59:59-23:59', '0001-01-01T00:00:00+23:59'])
+def test_departures_beyond_what_utc_holds_are_refused(text):
+    from interval_planner.wire import parse_departure
+
+    with pytest.raises(ParameterError, match='is out of range, expected a time between'):
+        parse_departure(text)
+    assert parse_departure('2016-01-09T03:00+02:00') == datetime(2016, 1, 9, 1, tzinfo=UTC)
+
+
+def test_valid_times_without_an_offset_are_read_as_utc():
+    from msgs_json import MessageError, time_from_json
+
+    assert time_from_json('2016-01-09T00:00:00') == T0
+    with pytest.raises(MessageError, match='out of range in UTC'):
+        time_from_json('9999-12-31T23:59:59-23:59')

@@ -178,6 +178,30 @@ def test_an_unreachable_scheduler_falls_back_or_refuses_as_configured(ros):
             Parameter('dask_timeout_s', value=1.0), Parameter('dask_fallback', value=False)])
 
 
+def test_forecasts_beyond_keep_forecasts_are_released_and_jobs_still_run(cluster):
+    """Three forecasts through an executor that keeps one: each scattered, the older ones
+    released, every job answered with its plan."""
+    from grey_quant import quantify_series
+    from wind_ingest import SyntheticJet, synthetic_series
+
+    executor = DaskExecutor(str(cluster.scheduler_address), keep_forecasts=1)
+    outcomes: list = []
+    try:
+        for seed in (1, 2, 3):
+            intervals = quantify_series(synthetic_series(SyntheticJet(n_members=3, seed=seed),
+                                                         2, STEP_H))
+            executor.submit(PlanRequest(f's{seed}', *ROUTE), intervals, None, CONFIG, None,
+                            None, outcomes.append)
+            deadline = time.monotonic() + 120
+            while len(outcomes) < seed and time.monotonic() < deadline:
+                time.sleep(0.05)
+        assert len(executor._forecasts) == 1
+    finally:
+        executor.close()
+    assert [type(o) for o in outcomes] == [JobOutcome] * 3
+    assert all(o.result is not None for o in outcomes), outcomes
+
+
 def test_a_killed_worker_loses_no_job(cluster):
     """Kill one worker process while jobs run: every job still completes exactly once (the
     scheduler re-runs the lost tasks on the other worker)."""

@@ -49,14 +49,17 @@ class JobOutcome:
 def run_job(request: PlanRequest, intervals: IntervalSeries, ensemble: ForecastSeries | None,
             config: PlannerConfig, default_departure: datetime | None, limits: Limits | None,
             where: str = 'local') -> JobOutcome:
-    """Plan one job in this process: the outcome, refusals included (never raises a
-    PlannerError)."""
+    """Plan one job in this process: the outcome, refusals and failures included (it
+    never raises)."""
     started = time.perf_counter()
     try:
         result = plan_request(request, intervals, config, ensemble, _PLANNERS,
                               default_departure, limits)
     except PlannerError as exc:
         return JobOutcome(None, str(exc), time.perf_counter() - started, where)
+    except Exception as exc:  # noqa: BLE001 - a job's failure is its answer, never a crash
+        return JobOutcome(None, f'internal error: {type(exc).__name__}: {_first_line(exc)}',
+                          time.perf_counter() - started, where)
     return JobOutcome(result, None, time.perf_counter() - started, where)
 
 
@@ -109,10 +112,14 @@ class DaskExecutor:
 
     def _forecast(self, intervals: IntervalSeries, ensemble: ForecastSeries | None) -> Any:
         """The future of this forecast on the workers, scattered once."""
-        for iv, ens, future in self._forecasts:
+        for k, (iv, ens, future) in enumerate(self._forecasts):
             if iv is intervals and ens is ensemble:
-                return future
-        future = self.client.scatter((intervals, ensemble), broadcast=True, hash=False)
+                if future.status == 'finished':
+                    return future
+                del self._forecasts[k]  # lost with its workers: scattered again
+                break
+        # In a list, so that the pair is one object on the workers (a tuple would be two).
+        [future] = self.client.scatter([(intervals, ensemble)], broadcast=True, hash=False)
         self._forecasts.append((intervals, ensemble, future))
         while len(self._forecasts) > self.keep_forecasts:
             self._forecasts.pop(0)[2].release()

@@ -27,8 +27,9 @@ What is planned when is decided by :mod:`interval_planner.scheduler` (no ROS the
 node decodes, feeds it and publishes. Threading: the subscription callbacks only decode and
 queue; one worker thread takes the queue in arrival order, runs the scheduler and plans. So
 a long plan (members) never blocks the executor (the diagnostics keep coming), every
-forecast gets its results in order, and a burst of requests is answered one by one, each
-tied to its request id. Every callback contains every failure of its input: it is reported
+forecast gets its results in order (on a Dask cluster: as they complete, the latched paths
+those of the latest forecast), and a burst of requests is answered one by one, each tied to
+its request id. Every callback contains every failure of its input: it is reported
 on /diagnostics (and a refused request is answered with an error result when its id can be
 read); nothing a peer publishes ends the node.
 """
@@ -87,6 +88,9 @@ from ros_common.trust import NodeTrust
 from wind_ingest.wire import doc_to_series
 
 EXECUTORS = ('local', 'dask')
+#: Largest PlanRequest read [bytes]: a request is a few hundred bytes; the grids' limit
+#: (max_message_bytes, hundreds of MiB) would let one request cost gigabytes of objects.
+MAX_REQUEST_BYTES = 1 << 20
 
 
 class IntervalPlannerNode(Node):
@@ -265,12 +269,14 @@ class IntervalPlannerNode(Node):
 
     # -- inputs (executor thread): decode, convert, queue ---------------------------------
 
-    def _decode(self, msg: String, schema: str, topic: str, convert):
+    def _decode(self, msg: String, schema: str, topic: str, convert,
+                max_bytes: int | None = None):
         """The model of a message, or None after reporting why it was refused. Contains
         every failure: a callback that raised would end the executor, and the node."""
         self.diagnostics.counts['received'] += 1
+        limit = self._param('max_message_bytes')
         try:
-            doc = decode(msg.data, schema, self._param('max_message_bytes'))
+            doc = decode(msg.data, schema, limit if max_bytes is None else min(limit, max_bytes))
             self.trust.verify(msg.data, doc)  # TrustError (a MessageError) if refused
             return convert(doc)
         except MessageError as exc:
@@ -320,7 +326,8 @@ class IntervalPlannerNode(Node):
 
     def on_request(self, msg: String) -> None:
         taken = self._decode(msg, 'msgs_json/PlanRequest', '/plan/request',
-                             lambda doc: (request_from_doc(doc), doc.get('stamp_ns', 0)))
+                             lambda doc: (request_from_doc(doc), doc.get('stamp_ns', 0)),
+                             MAX_REQUEST_BYTES)
         if taken is None:
             return
         request, stamp_ns = taken
@@ -339,7 +346,7 @@ class IntervalPlannerNode(Node):
     def _work(self):
         scheduler = self.scheduler
         while not self._stop.is_set():
-            self._finish_completed()
+            self._finish_completed()  # contains its failures, one completion at a time
             deadline = scheduler.wait_deadline
             timeout = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
             if self._in_flight:  # results of the cluster come back through _completed
@@ -409,6 +416,10 @@ class IntervalPlannerNode(Node):
             self._finish(job, run_job(request, job.intervals, job.ensemble, config, departure,
                                       limits))
             return
+        if len(self._in_flight) >= self._jobs.maxsize:
+            self._finish(job, JobOutcome(None, f'refused: {len(self._in_flight)} jobs already '
+                                         'wait on the Dask cluster (max_queued_jobs)', 0.0))
+            return
         token = next(self._tokens)
         self._in_flight[token] = job
         self.dask.submit(request, job.intervals, job.ensemble, config, departure, limits,
@@ -427,9 +438,15 @@ class IntervalPlannerNode(Node):
             job = self._in_flight.pop(token, None)
             if job is None:  # answered already: a result goes out once
                 continue
-            if isinstance(outcome, BaseException):
-                outcome = self._after_cluster_failure(job, outcome)
-            self._finish(job, outcome)
+            try:
+                if isinstance(outcome, BaseException):
+                    outcome = self._after_cluster_failure(job, outcome)
+                self._finish(job, outcome)
+            except Exception as exc:  # noqa: BLE001 - the worker must survive any result
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                self.diagnostics.report(Diagnostics.ERROR, f'internal error on the result of '
+                                        f'{job.request.request_id}: {exc!r}')
 
     def _after_cluster_failure(self, job: Job, exc: BaseException) -> JobOutcome:
         """The cluster lost a job: plan it here (``dask_fallback``), or say why not."""
@@ -448,14 +465,13 @@ class IntervalPlannerNode(Node):
     def _finish(self, job: Job, outcome: JobOutcome) -> None:
         """Publish a job's result (or its error result), once; the request is answered."""
         request, iv, ensemble = job.request, job.intervals, job.ensemble
-        self._unanswered.pop(request.request_id, None)
-        self._write_journal()
         result = outcome.result
         if result is None:
             self.diagnostics.report(Diagnostics.ERROR,
                                     f'request {request.request_id} failed: {outcome.error}',
                                     request_id=request.request_id, forecast_id=iv.forecast_id)
             self._publish(error_doc(request.request_id, iv.forecast_id, str(outcome.error)))
+            self._answered(request)
             return
         self.scheduler.planned(job)
         doc = result_to_doc(result, request.request_id, forecast_info(ensemble or iv),
@@ -464,7 +480,11 @@ class IntervalPlannerNode(Node):
         if signer is not None:
             doc['forecast_signer'] = signer
         self._publish(doc)
-        self._publish_paths(result)
+        self._answered(request)
+        # Jobs on a cluster complete in any order: the latched paths are those of the
+        # latest forecast's plans only.
+        if iv is self.scheduler.intervals:
+            self._publish_paths(result)
         coverage = result.coverage
         self.diagnostics.report(
             Diagnostics.OK,
@@ -475,6 +495,11 @@ class IntervalPlannerNode(Node):
                if result.settings.get('time_model') == 'in_time' else ''),
             request_id=request.request_id, forecast_id=iv.forecast_id,
             compute_s=f'{outcome.compute_s:.3f}', where=outcome.where)
+
+    def _answered(self, request: PlanRequest) -> None:
+        """A one-off request got its answer (published): out of the journal."""
+        if self._unanswered.pop(request.request_id, None) is not None:
+            self._write_journal()
 
     def _publish(self, doc: dict):
         self.result_pub.publish(String(data=self.trust.sign(encode(doc))))
@@ -518,7 +543,7 @@ def _departure_guard(params: list) -> Any:
 def readable_request_id(text: object) -> str | None:
     """The ``request_id`` of a request text that could not be decoded, where one can be read
     safely (a JSON object with a short string id); None otherwise."""
-    if not isinstance(text, str) or len(text) > DEFAULT_MAX_BYTES:
+    if not isinstance(text, str) or len(text) > MAX_REQUEST_BYTES:
         return None
     try:
         doc = json.loads(text)

@@ -225,8 +225,9 @@ class Scheduler:
         return self._plan_all()
 
     def planned(self, job: Job) -> None:
-        """A job completed (with member paths if it had an ensemble)."""
-        if job.ensemble is not None:
+        """A job completed (with member paths if it had an ensemble). A job of an older
+        forecast (one that completed late, on a cluster) says nothing of the current one."""
+        if job.ensemble is not None and job.intervals is self.intervals:
             self._planned_members.add(job.request.request_id)
 
     # -- queries ----------------------------------------------------------------------------

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from datetime import datetime
+from datetime import UTC, datetime
 from numbers import Real
 
 from grey_quant import IntervalSeries, WindIntervals
@@ -114,15 +114,18 @@ def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
 
 
 def parse_departure(text: str) -> datetime:
-    """A departure from ISO 8601 text (``2016-01-09T03:00Z``; without a zone: UTC).
+    """A departure from ISO 8601 text (``2016-01-09T03:00Z``; without a zone: UTC), in UTC.
 
     Raises ParameterError naming the text and the expected form.
     """
     try:
-        return parse_valid_time(text)
+        return parse_valid_time(text).astimezone(UTC)
     except EnsembleError:
         raise ParameterError(f'departure {text!r}, expected ISO 8601 such as '
                              '2016-01-09T03:00Z') from None
+    except OverflowError:  # e.g. 9999-12-31T23:59-23:59: past what a datetime holds in UTC
+        raise ParameterError(f'departure {text!r} is out of range, expected a time between '
+                             'years 1 and 9999 in UTC') from None
 
 
 def _header(request_id: str, forecast_id: str, status: str) -> dict:

@@ -19,7 +19,7 @@ import json
 import math
 import re
 import sys
-from datetime import datetime
+from datetime import UTC, datetime
 from functools import cache
 from importlib import resources
 
@@ -300,17 +300,27 @@ def time_to_json(when: datetime | None) -> str | None:
 
 
 def time_from_json(text: str | None) -> datetime | None:
-    """The datetime of a ``valid_time`` field (MessageError if it is no ISO 8601 time)."""
+    """The datetime of a ``valid_time`` field, timezone-aware (without an offset: UTC);
+    MessageError if it is no ISO 8601 time."""
     if text is None:
         return None
     if not isinstance(text, str):
         raise MessageError(f'valid_time {_shown(text)} is a {type(text).__name__}, expected an '
                            'ISO 8601 time or null')
     try:
-        return datetime.fromisoformat(text)
+        when = datetime.fromisoformat(text)
     except ValueError:
         raise MessageError(f'valid_time {_shown(text)} is not an ISO 8601 time, expected e.g. '
                            "'2016-01-09T00:00:00+00:00'") from None
+    # The schema asks for an offset; one left out is read as UTC, so times compare.
+    if when.tzinfo is None:
+        return when.replace(tzinfo=UTC)
+    try:
+        when.astimezone(UTC)
+    except OverflowError:
+        raise MessageError(f'valid_time {_shown(text)} is out of range in UTC, expected a time '
+                           'between years 1 and 9999') from None
+    return when
 
 
 def pack_array(values: npt.ArrayLike, round_to: str = 'nearest') -> dict:
