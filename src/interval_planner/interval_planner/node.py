@@ -349,8 +349,6 @@ class IntervalPlannerNode(Node):
             self._finish_completed()  # contains its failures, one completion at a time
             deadline = scheduler.wait_deadline
             timeout = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
-            if self._in_flight:  # results of the cluster come back through _completed
-                timeout = min(timeout, 0.005)
             try:
                 kind, item = self._jobs.get(timeout=min(timeout, 0.1))
             except queue.Empty:
@@ -426,8 +424,13 @@ class IntervalPlannerNode(Node):
                          functools.partial(self._on_completed, token))
 
     def _on_completed(self, token: int, outcome: JobOutcome | BaseException) -> None:
-        """A job of the cluster completed (a client thread): the worker thread answers it."""
+        """A job of the cluster completed (a client thread): the worker thread answers it,
+        woken by a tick (a full queue wakes it anyway)."""
         self._completed.put((token, outcome))
+        try:
+            self._jobs.put_nowait(('tick', None))
+        except queue.Full:
+            pass
 
     def _finish_completed(self) -> None:
         while True:
