@@ -10,6 +10,7 @@ import numpy as np
 
 from grey_quant.quantify import GREY_C_DEFAULT, QuantError, WindIntervals, quantify
 from wind_ingest import EnsembleError, ForecastSeries
+from wind_ingest.series import off_grid_step
 
 __all__ = ['IntervalSeries', 'quantify_series']
 
@@ -30,11 +31,11 @@ class IntervalSeries:
         if not steps:
             raise QuantError('an interval series needs at least one step')
         first = steps[0]
+        off = off_grid_step(steps)
+        if off is not None:
+            raise QuantError(f'step {off} is on another grid than step 0: steps must share a '
+                             'grid')
         for k, step in enumerate(steps[1:], start=1):
-            if not (np.array_equal(step.lat_deg, first.lat_deg)
-                    and np.array_equal(step.lon_deg, first.lon_deg)):
-                raise QuantError(f'step {k} is on another grid than step 0: steps must share '
-                                 'a grid')
             for name in ('forecast_id', 'method', 'c', 'n_members', 'level_pa'):
                 if getattr(step, name) != getattr(first, name):
                     raise QuantError(f'step {k} has {name} {getattr(step, name)!r}, step 0 '

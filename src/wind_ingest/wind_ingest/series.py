@@ -6,13 +6,32 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from typing import Protocol
 
 import numpy as np
 
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 
-__all__ = ['ForecastSeries', 'iso_z', 'parse_valid_time', 'times_listing']
+__all__ = ['ForecastSeries', 'iso_z', 'off_grid_step', 'parse_valid_time', 'times_listing']
+
+
+class _Gridded(Protocol):
+    @property
+    def lat_deg(self) -> np.ndarray: ...
+
+    @property
+    def lon_deg(self) -> np.ndarray: ...
+
+
+def off_grid_step(steps: Sequence[_Gridded]) -> int | None:
+    """The first step whose axes differ from step 0's, or None when they all share them."""
+    first = steps[0]
+    for k, step in enumerate(steps[1:], start=1):
+        if not (np.array_equal(step.lat_deg, first.lat_deg)
+                and np.array_equal(step.lon_deg, first.lon_deg)):
+            return k
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,11 +46,11 @@ class ForecastSeries:
         if not steps:
             raise EnsembleError('a forecast series needs at least one step')
         first = steps[0]
+        off = off_grid_step(steps)
+        if off is not None:
+            raise EnsembleError(f'step {off} ({steps[off].valid_time}) is on another grid than '
+                                f'step 0 ({first.valid_time}): steps must share a grid')
         for k, step in enumerate(steps[1:], start=1):
-            if not (np.array_equal(step.lat_deg, first.lat_deg)
-                    and np.array_equal(step.lon_deg, first.lon_deg)):
-                raise EnsembleError(f'step {k} ({step.valid_time}) is on another grid than '
-                                    f'step 0 ({first.valid_time}): steps must share a grid')
             if step.n_members != first.n_members:
                 raise EnsembleError(f'step {k} has {step.n_members} members, step 0 has '
                                     f'{first.n_members}')
