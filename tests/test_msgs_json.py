@@ -171,21 +171,55 @@ def test_valid_time_is_iso_with_offset():
     assert doc_to_ensemble(decode(encode(doc))).valid_time.utcoffset() is not None
 
 
-def test_large_arrays_encode_to_exactly_what_json_writes():
-    """encode splices the base64 of large arrays in after json.dumps (which would copy it
-    character by character); the text is json.dumps' own, also where a string of the
-    document happens to hold the splice mark."""
-    from msgs_json.codec import _SPLICE
+def small_result_doc(rng):
+    ens = random_ensemble(rng, n_members=3)
+    config = PlannerConfig(tas_mps=120.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
+    result = plan(quantify(ens, 'hull'), (41, -10), (43.5, -5), config, ensemble=ens)
+    return result_to_doc(result, 'r-1', {'forecast_id': 'f', 'source': None,
+                                         'valid_time': None, 'level_pa': None,
+                                         'n_members': 3})
 
+
+def test_encode_writes_the_document_json_reads_back(rng):
+    """encode's text (orjson, field by field) is JSON that the standard library reads as
+    the same document: floats to the bit, non-ASCII text, nulls, a large array's base64."""
     ens = random_ensemble(np.random.default_rng(3), n_members=40, lat=(20.0, 70.0),
                           lon=(-80.0, 20.0), step=0.5)
-    doc = ensemble_to_doc(ens)
-    assert len(doc['east_mps']['data']) > 1 << 16
-    plain = json.dumps(doc, allow_nan=False, separators=(',', ':'))
-    assert encode(doc) == plain
-    tricky = {**doc, 'source': f'"{_SPLICE}0"', 'attributes': {'x': f'{_SPLICE}1'}}
-    assert encode(tricky) == json.dumps(tricky, allow_nan=False, separators=(',', ':'))
-    assert decode(encode(tricky))['source'] == f'"{_SPLICE}0"'
+    grid = ensemble_to_doc(ens)
+    grid['source'] = 'Météo — "nullable" \\ test\n'
+    assert len(grid['east_mps']['data']) > 1 << 16
+    result = small_result_doc(rng)
+    result['lower']['time_s'] = 1e-7
+    result['upper']['distance_m'] = 2.5e22
+    for doc in (grid, result, good_request()):
+        text = encode(doc)
+        assert json.loads(text) == doc
+        assert decode(text) == doc
+    assert 'Météo' in encode(grid)  # written as UTF-8, not escaped
+    assert encode(good_request()) == json.dumps(good_request(), separators=(',', ':'))
+
+
+@pytest.mark.parametrize('value', [float('nan'), float('inf'), -float('inf')])
+@pytest.mark.parametrize('where', [('settings', 'tas_mps'), ('settings', 'extra'),
+                                   ('forecast', 'level_pa'), ('lower', 'time_s')])
+def test_encode_refuses_non_finite_numbers_wherever_they_are(rng, value, where):
+    """orjson would write NaN and Infinity as null, and a schema that allows null (or
+    anything) there would not notice: encode refuses them, naming the field."""
+    doc = small_result_doc(rng)
+    doc[where[0]][where[1]] = [1.0, {'x': value}] if where[1] == 'extra' else value
+    with pytest.raises(MessageError, match=where[0]):
+        encode(doc)
+
+
+def test_encode_writes_what_orjson_cannot(rng):
+    """Integers beyond 64 bits and lone surrogates: json.dumps writes them (decode refuses
+    the surrogate, as it refuses any text that is no Unicode)."""
+    doc = small_result_doc(rng)
+    doc['settings']['big'] = 10 ** 30
+    assert json.loads(encode(doc))['settings']['big'] == 10 ** 30
+    doc['settings']['big'] = 'lone \ud800'
+    with pytest.raises(MessageError, match='surrogate'):
+        decode(encode(doc))
 
 
 def test_pack_array_refuses_values_beyond_float32():

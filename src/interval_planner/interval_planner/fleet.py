@@ -65,6 +65,7 @@ from interval_planner.planner import (
     Route,
     TrajectoryInterval,
     result_settings,
+    rounded,
     sweep_channels,
 )
 from interval_planner.settings import BY_FIELD, add_method_options, config_kwargs
@@ -429,44 +430,9 @@ class _Payload:
     threads: int | None = None
 
 
-_PATH_FIELDS = {f.name for f in dataclasses.fields(Path)}
-
-
-@dataclass(frozen=True, eq=False)
-class _GridPath(Path):
-    """A :class:`Path` that knows its grid columns and the grid's rounded coordinates, so
-    that :meth:`to_dict` (the same document as Path's) looks them up instead of rounding."""
-
-    cols: np.ndarray | None = None
-    rounded: tuple[list[float], list[float]] | None = None
-
-    def to_dict(self, *args: Any, **kwargs: Any) -> dict:
-        with_times = kwargs.pop('with_times', args[0] if args else False)
-        if len(args) > 1 or kwargs or self.cols is None or self.rounded is None:
-            return super().to_dict(*args, **kwargs)
-        lat, lon = self.rounded
-        doc = {'time_s': float(self.time_s), 'distance_m': float(self.distance_m),
-               'path': [[lat[r], lon[c]] for r, c in zip(self.rows.tolist(),
-                                                         self.cols.tolist(), strict=True)]}
-        node_time_s = getattr(self, 'node_time_s', None)
-        if with_times and node_time_s is not None:
-            doc['time_over_s'] = round_list(node_time_s, 1)
-        return doc
-
-
 def round_list(values: np.ndarray, ndigits: int) -> list[float]:
-    """``[round(float(v), ndigits) for v in values]``, the same floats, vectorised: numpy's
-    ``rint(v * 10**n) / 10**n`` agrees with Python's correctly rounded ``round`` except next
-    to a halfway point, where Python's is used."""
-    x = np.asarray(values, dtype=np.float64)
-    scale = 10.0 ** ndigits
-    y = x * scale
-    out = (np.rint(y) / scale).tolist()
-    near = np.abs(np.abs(y - np.trunc(y)) - 0.5) < 1e-6
-    near |= ~np.isfinite(y) | (np.abs(y) > 2.0 ** 50)
-    for i in np.flatnonzero(near).tolist():
-        out[i] = round(float(x[i]), ndigits)
-    return out
+    """``[round(float(v), ndigits) for v in values]``, vectorised (:func:`planner.rounded`)."""
+    return rounded(values, ndigits).tolist()
 
 
 def flight_config(config: PlannerConfig, flight: Flight) -> PlannerConfig:
@@ -521,9 +487,6 @@ class FleetPlanner:
         #: Links to the next column only, families in offset order: backtracked together.
         self._one_column = (bool(np.all(geometry.span == 1))
                             and np.array_equal(geometry.offset, np.arange(-k, k + 1)))
-        grid = self.planner.grid
-        self._rounded = ([round(float(v), 6) for v in grid.lat],
-                         [round(float(v), 6) for v in grid.lon])
         self._fine: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._lock = threading.Lock()
         self._zero = np.zeros_like(intervals.east_mean_mps)
@@ -692,28 +655,18 @@ class FleetPlanner:
                 except PlannerError as exc:
                     found[j] = exc
                     continue
-            cols = route.cols
-            lon = grid.lon[cols]
+            lon = grid.lon[route.cols]
             paths = []
             for b in range(n_batch):
                 path_rows = rows[b, at, :n]
                 links = np.diff(path_rows) + fanout
                 distance_m = float(geometry.dist_m[links, path_rows[1:]]
                                    .astype(np.float64).sum())
-                paths.append(self._path(float(times[b]), distance_m, grid.lat[path_rows], lon,
-                                        path_rows, cols, cost[b, np.arange(n), path_rows]))
+                paths.append(Path(float(times[b]), distance_m, grid.lat[path_rows], lon,
+                                  path_rows, cost[b, np.arange(n), path_rows]))
             found[j] = paths
         assert all(f is not None for f in found)
         return [f for f in found if f is not None]
-
-    def _path(self, time_s: float, distance_m: float, lat: np.ndarray, lon: np.ndarray,
-              rows: np.ndarray, cols: np.ndarray, node_cost: np.ndarray) -> Path:
-        fields: dict[str, Any] = {'time_s': time_s, 'distance_m': distance_m, 'lat_deg': lat,
-                                  'lon_deg': lon, 'rows': rows, 'cols': cols,
-                                  'rounded': self._rounded}
-        if 'node_time_s' in _PATH_FIELDS:
-            fields['node_time_s'] = node_cost.astype(np.float64)
-        return _GridPath(**fields)
 
     def _sweep(self, planner: Planner, route: Route, bounds: list, fast: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

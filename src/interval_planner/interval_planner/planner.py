@@ -176,12 +176,30 @@ class Path:
     def to_dict(self, with_times: bool = False) -> dict:
         """The path object of a TrajectoryInterval document; ``with_times`` adds the time
         over each node (``time_over_s``, 0.1 s)."""
+        if np.shape(self.lat_deg) != np.shape(self.lon_deg):
+            raise ValueError(f'a path of {np.size(self.lat_deg)} latitudes and '
+                             f'{np.size(self.lon_deg)} longitudes')
+        nodes = np.column_stack((rounded(self.lat_deg, 6), rounded(self.lon_deg, 6)))
         doc = {'time_s': float(self.time_s), 'distance_m': float(self.distance_m),
-               'path': [[round(float(a), 6), round(float(b), 6)]
-                        for a, b in zip(self.lat_deg, self.lon_deg, strict=True)]}
+               'path': nodes.tolist()}
         if with_times and self.node_time_s is not None:
-            doc['time_over_s'] = [round(float(t), 1) for t in self.node_time_s]
+            doc['time_over_s'] = rounded(self.node_time_s, 1).tolist()
         return doc
+
+
+def rounded(values: npt.ArrayLike, ndigits: int) -> np.ndarray:
+    """``[round(float(v), ndigits) for v in values]`` as a float64 array, the same floats,
+    vectorised: numpy's ``rint(v * 10**n) / 10**n`` agrees with Python's correctly rounded
+    ``round`` except next to a halfway point, where Python's is used."""
+    x = np.asarray(values, dtype=np.float64).ravel()
+    scale = 10.0 ** ndigits
+    y = x * scale
+    out = np.rint(y) / scale
+    near = np.abs(np.abs(y - np.trunc(y)) - 0.5) < 1e-6
+    near |= ~np.isfinite(y) | (np.abs(y) > 2.0 ** 50)
+    for i in np.flatnonzero(near).tolist():
+        out[i] = round(float(x[i]), ndigits)
+    return out
 
 
 @dataclass(frozen=True, eq=False)

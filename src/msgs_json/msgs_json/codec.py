@@ -26,6 +26,7 @@ from importlib import resources
 import jsonschema_rs
 import numpy as np
 import numpy.typing as npt
+import orjson
 
 __all__ = ['DEFAULT_MAX_BYTES', 'READ_VERSIONS', 'SCHEMA_VERSIONS', 'MessageError', 'decode',
            'encode', 'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
@@ -233,52 +234,64 @@ def decode(text: str | bytes, expected: str | None = None,
 
 
 def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES) -> str:
-    """Validate ``doc`` against its schema and serialise it (compact JSON)."""
+    """Validate ``doc`` against its schema and serialise it (compact JSON, UTF-8 as it is).
+
+    Raises
+    ------
+    MessageError
+        The schema is unknown or refuses the document, a number is NaN or infinite, or the
+        text exceeds ``max_bytes`` (UTF-8 bytes).
+    """
     name = doc.get('schema')
     if name not in SCHEMA_VERSIONS:
         raise MessageError(f'schema {name!r} is unknown, expected one of '
                            f'{", ".join(sorted(SCHEMA_VERSIONS))}')
     _validate(name, doc)
-    # The base64 of large arrays needs no JSON escaping: json.dumps would copy it character
-    # by character (seconds for a forecast in time), so it is spliced in after.
-    spliced: list[str] = []
-    shell = {k: _placeholder(v, spliced) for k, v in doc.items()}
+    data = _dumps(doc, name)
+    if len(data) > max_bytes:
+        raise MessageError(f'{name} of {len(data)} bytes exceeds the limit of {max_bytes} bytes')
+    return data.decode('utf-8')
+
+
+def _dumps(doc: dict, name: str) -> bytes:
+    """The compact JSON of a document, field by field with orjson (Rust: a result's thousands
+    of floats in a tenth of the time of ``json.dumps``, a forecast's base64 without a copy per
+    character). orjson writes NaN and Infinity as null, so a field whose text holds a null is
+    looked through for them; what orjson does not write (integers beyond 64 bits, lone
+    surrogates, keys that are no strings) is written by ``json.dumps``."""
+    pieces = []
     try:
-        text = json.dumps(shell, allow_nan=False, separators=(',', ':'))
-    except ValueError as exc:
-        raise MessageError(f'{name}: {exc}') from None
-    marks = [f'"{_SPLICE}{k}"' for k in range(len(spliced))]
-    if any(text.count(mark) != 1 for mark in marks):  # a string of the document holds one
-        text = json.dumps(doc, allow_nan=False, separators=(',', ':'))
-    elif spliced:
-        pieces, at = [], 0
-        for mark, data in zip(marks, spliced, strict=True):
-            where = text.index(mark, at)
-            pieces += [text[at:where], '"', data, '"']
-            at = where + len(mark)
-        text = ''.join([*pieces, text[at:]])
-    if len(text) > max_bytes:
-        raise MessageError(f'{name} of {len(text)} bytes exceeds the limit of {max_bytes} bytes')
-    return text
+        for key, value in doc.items():
+            if not isinstance(key, str):
+                raise orjson.JSONEncodeError(f'key {key!r} is no string')
+            text = orjson.dumps(value)
+            if b'null' in text and _non_finite(value):
+                raise MessageError(f'{name}: {key} holds NaN or Infinity, which JSON cannot '
+                                   'carry')
+            pieces += [orjson.dumps(key), b':', text, b',']
+    except orjson.JSONEncodeError:
+        try:
+            return json.dumps(doc, allow_nan=False, separators=(',', ':')).encode('utf-8')
+        except (ValueError, TypeError) as exc:
+            raise MessageError(f'{name}: {exc}') from None
+    if pieces:
+        pieces[-1] = b'}'
+    return b''.join([b'{', *pieces] if pieces else [b'{}'])
 
 
-#: Marks where encode splices a large array's base64 (checked to occur once each).
-_SPLICE = '@msgs_json-array-'
-#: Arrays whose base64 is at least this long are spliced [characters].
-_SPLICE_MIN_CHARS = 1 << 16
-_BASE64_ALPHABET = b'ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/='
-
-
-def _placeholder(value: object, spliced: list[str]) -> object:
-    """A top-level field with the base64 of a large packed array replaced by a mark (only
-    text of the base64 alphabet, which JSON writes as it is)."""
-    if not (isinstance(value, dict) and value.get('dtype') == _FLOAT32_LE
-            and isinstance(value.get('data'), str)
-            and len(value['data']) >= _SPLICE_MIN_CHARS and value['data'].isascii()
-            and not value['data'].encode('ascii').translate(None, _BASE64_ALPHABET)):
-        return value
-    spliced.append(value['data'])
-    return {**value, 'data': f'{_SPLICE}{len(spliced) - 1}'}
+def _non_finite(value: object) -> bool:
+    """Whether a float anywhere in ``value`` (dicts, lists, tuples) is NaN or infinite."""
+    stack = [value]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, float):
+            if not math.isfinite(x):
+                return True
+        elif isinstance(x, dict):
+            stack.extend(x.values())
+        elif isinstance(x, list | tuple):
+            stack.extend(x)
+    return False
 
 
 def _validate(name, doc):
