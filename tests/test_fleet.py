@@ -317,7 +317,14 @@ def test_cli_bad_lines_one_line_each_and_exit_1(tmp_path, capsys):
     ('flight_id,origin\n', [], 'lacks column'),
     (HEADER, ['--workers', '0'], '--workers 0: expected >= 1'),
     (HEADER, ['--scheduler', 'localhost'], "--scheduler 'localhost': expected tcp://HOST:PORT"),
-], ids=['missing-column', 'no-workers', 'bad-address'])
+    (HEADER, ['--scheduler', 'tcp://127.0.0.1:70000'], 'port 70000, expected 1 to 65535'),
+    (HEADER, ['--scheduler', 'tcp://[::1:5', '--scheduler-timeout', '1'],
+     "ValueError: invalid address '[::1:5'"),
+    (HEADER, ['--scheduler-timeout', 'nan'], '--scheduler-timeout nan: expected 0.1 to 600 s'),
+    (HEADER, ['--scheduler-timeout', '-1'], '--scheduler-timeout -1: expected 0.1 to 600 s'),
+    (HEADER, ['--scheduler-timeout', '1e9'], '--scheduler-timeout 1e+09: expected 0.1 to 600'),
+], ids=['missing-column', 'no-workers', 'bad-address', 'bad-port', 'address-dask-refuses',
+        'timeout-nan', 'timeout-negative', 'timeout-huge'])
 def test_cli_fatal_errors_are_one_line_exit_2(tmp_path, capsys, csv_text, extra, message):
     code, docs = _fleet(tmp_path, csv_text, *extra)
     err = capsys.readouterr().err
@@ -462,6 +469,23 @@ def test_unreachable_scheduler_is_one_clear_error(forecast):
         DaskPlanner('tcp://127.0.0.1:9', timeout_s=1)
     assert '\n' not in str(info.value)
     assert time.monotonic() - started < timedelta(seconds=30).total_seconds()
+
+
+def test_a_local_cluster_that_cannot_start_is_one_clear_error(monkeypatch):
+    """distributed raises RuntimeError when a worker process fails to start (an unusable
+    environment, e.g. a module that shadows the standard library's): one line, no
+    traceback."""
+    import distributed
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("Cluster failed to start: module 'glob' has no attribute 'glob'\n"
+                           "Traceback ...")
+
+    monkeypatch.setattr(distributed, 'LocalCluster', failing)
+    with pytest.raises(FleetError, match=r"cannot start a local Dask cluster of 2 workers: "
+                                         r"RuntimeError: Cluster failed to start: module "
+                                         r"'glob' has no attribute 'glob'$"):
+        DaskPlanner(workers=2)
 
 
 # ------------------------------------------------------------------ in time (4-D) -------

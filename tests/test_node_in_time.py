@@ -233,7 +233,13 @@ def test_a_killed_worker_loses_no_job(cluster):
         assert isinstance(got[0], JobOutcome) and got[0].result is not None, got[0]
 
 
-def test_a_malformed_scheduler_address_is_named():
-    with pytest.raises(DaskUnavailable, match="dask_scheduler 'localhost', expected "
-                                              'tcp://HOST:PORT'):
-        DaskExecutor('localhost')
+@pytest.mark.parametrize('address, message', [
+    ('localhost', "dask_scheduler 'localhost': expected tcp://HOST:PORT"),
+    ('tcp://127.0.0.1:99999', 'port 99999, expected 1 to 65535'),
+    ('tcp://127.0.0.1:0', 'port 0, expected 1 to 65535'),
+    ('tcp://[::1:5', r"invalid address '\[::1:5'"),  # Dask's own refusal, one line
+], ids=['no-scheme', 'port-too-big', 'port-0', 'unbalanced-bracket'])
+def test_a_malformed_scheduler_address_is_named(address, message):
+    with pytest.raises(DaskUnavailable, match=message) as info:
+        DaskExecutor(address, timeout_s=1)
+    assert '\n' not in str(info.value)

@@ -95,13 +95,14 @@ class DaskExecutor:
     """
 
     def __init__(self, scheduler: str, timeout_s: float = 10.0, keep_forecasts: int = 4):
-        if not re.match(r'^(tcp|tls)://[^\s/]+:\d+$', scheduler):
-            raise DaskUnavailable(f'dask_scheduler {scheduler!r}, expected tcp://HOST:PORT')
+        problem = scheduler_address_problem(scheduler)
+        if problem is not None:
+            raise DaskUnavailable(f'dask_scheduler {scheduler!r}: {problem}')
         from distributed import Client
 
         try:
             self.client = Client(scheduler, timeout=timeout_s, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # Value: an address Dask refuses
             raise DaskUnavailable(f'cannot reach the Dask scheduler at {scheduler} within '
                                   f'{timeout_s:g} s ({type(exc).__name__}: '
                                   f'{_first_line(exc)})') from None
@@ -163,6 +164,21 @@ class DaskExecutor:
             self.client.close()
         except Exception:  # noqa: BLE001 - closing what may be gone already
             pass
+
+
+#: How long one may try to reach a Dask scheduler [s]: the fleet's --scheduler-timeout and
+#: the node's dask_timeout_s.
+MIN_TIMEOUT_S, MAX_TIMEOUT_S = 0.1, 600.0
+
+
+def scheduler_address_problem(address: str) -> str | None:
+    """What is wrong with a Dask scheduler address (None: nothing seen before connecting)."""
+    found = re.match(r'^(tcp|tls)://([^\s/]+):(\d{1,5})$', address)
+    if found is None:
+        return 'expected tcp://HOST:PORT (or tls://)'
+    if not 1 <= int(found[3]) <= 65535:
+        return f'port {int(found[3])}, expected 1 to 65535'
+    return None
 
 
 def _first_line(exc: BaseException) -> str:

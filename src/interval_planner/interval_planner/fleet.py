@@ -56,6 +56,7 @@ import numpy as np
 
 from grey_quant import IntervalSeries, WindIntervals, quantify_series
 from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.executor import MAX_TIMEOUT_S, MIN_TIMEOUT_S, scheduler_address_problem
 from interval_planner.jobs import PlannerCache, plan_request
 from interval_planner.planner import (
     MPS_PER_KT,
@@ -1155,6 +1156,9 @@ class DaskPlanner:
             raise ParameterError(f'workers={workers}, expected >= 1')
         if threads_per_worker is not None and threads_per_worker < 1:
             raise ParameterError(f'threads_per_worker={threads_per_worker}, expected >= 1')
+        if not MIN_TIMEOUT_S <= timeout_s <= MAX_TIMEOUT_S:
+            raise ParameterError(f'timeout_s={timeout_s!r}, expected {MIN_TIMEOUT_S:g} to '
+                                 f'{MAX_TIMEOUT_S:g} s')
         import logging
 
         from distributed import Client, LocalCluster
@@ -1178,18 +1182,19 @@ class DaskPlanner:
                     n_workers=workers, threads_per_worker=1, processes=True,
                     host='127.0.0.1', dashboard_address='127.0.0.1:0', env=env,
                     silence_logs=logging.ERROR)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, RuntimeError) as exc:  # Runtime: a worker failed
                 raise FleetError(f'cannot start a local Dask cluster of {workers} workers: '
                                  f'{type(exc).__name__}: {_first_line(exc)}') from None
             address = str(self.cluster.scheduler_address)
         else:
-            if not re.match(r'^(tcp|tls)://[^\s/]+:\d+$', scheduler):
-                raise FleetError(f'--scheduler {scheduler!r}: expected tcp://HOST:PORT')
+            problem = scheduler_address_problem(scheduler)
+            if problem is not None:
+                raise FleetError(f'--scheduler {scheduler!r}: {problem}')
             address = scheduler
         self._address = address
         try:
             self.client = Client(address, timeout=timeout_s, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # Value: an address Dask refuses
             self.close()
             raise FleetError(f'cannot reach the Dask scheduler at {address} within '
                              f'{timeout_s:g} s ({type(exc).__name__}: {_first_line(exc)})') \
@@ -1441,7 +1446,8 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
                    help="numba threads of each worker's plans (default: every core; "
                         'in-process: the threads of this process)')
     p.add_argument('--scheduler-timeout', type=float, default=10.0, metavar='S',
-                   help='how long to try to reach the scheduler [s] (default %(default)g)')
+                   help=f'how long to try to reach the scheduler [s], {MIN_TIMEOUT_S:g} to '
+                        f'{MAX_TIMEOUT_S:g} (default %(default)g)')
     p.add_argument('--batch-size', type=int, default=MAX_BATCH, metavar='N',
                    help='most flights per task, of flights that share sweeps (default '
                         '%(default)s; in time each flight is a task)')
@@ -1473,6 +1479,9 @@ def run_fleet_command(args: argparse.Namespace,
         value = getattr(args, name)
         if value is not None and value < 1:
             raise FleetError(f'--{name.replace("_", "-")} {value}: expected >= 1')
+    if not MIN_TIMEOUT_S <= args.scheduler_timeout <= MAX_TIMEOUT_S:  # NaN too
+        raise FleetError(f'--scheduler-timeout {args.scheduler_timeout:g}: expected '
+                         f'{MIN_TIMEOUT_S:g} to {MAX_TIMEOUT_S:g} s')
     try:
         data = FilePath(args.flights).read_bytes()
     except OSError as exc:

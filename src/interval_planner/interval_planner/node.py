@@ -61,7 +61,14 @@ from std_msgs.msg import String
 from grey_quant.wire import doc_to_interval_series
 from interval_planner.delivery import Journal, SeenRequests, ack_doc
 from interval_planner.errors import PlannerError
-from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome, run_job
+from interval_planner.executor import (
+    MAX_TIMEOUT_S,
+    MIN_TIMEOUT_S,
+    DaskExecutor,
+    DaskUnavailable,
+    JobOutcome,
+    run_job,
+)
 from interval_planner.planner import Path, PlannerConfig, TrajectoryInterval, warm_up
 from interval_planner.scheduler import Job, Limits, Scheduler
 from interval_planner.settings import SETTINGS, config_kwargs
@@ -135,7 +142,7 @@ class IntervalPlannerNode(Node):
         declare(self, 'dask_scheduler', '', 'Address of the Dask scheduler, tcp://HOST:PORT '
                 '(executor "dask").', read_only=True)
         declare(self, 'dask_timeout_s', 10.0, 'How long to try to reach the Dask scheduler '
-                'at start [s].', range_=(0.1, 600.0), read_only=True)
+                'at start [s].', range_=(MIN_TIMEOUT_S, MAX_TIMEOUT_S), read_only=True)
         declare(self, 'dask_fallback', True, 'Plan locally when the Dask scheduler cannot be '
                 'reached (true), or exit at start (false).', read_only=True)
         declare(self, 'state_file', '',
