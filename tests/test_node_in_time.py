@@ -130,7 +130,7 @@ def cluster():
     from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
-                      dashboard_address=None, silence_logs=logging.ERROR) as local:
+                      dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR) as local:
         with Client(local.scheduler_address, set_as_default=False) as client:
             client.wait_for_workers(2, timeout=120)
             yield local
@@ -176,6 +176,53 @@ def test_an_unreachable_scheduler_falls_back_or_refuses_as_configured(ros):
         IntervalPlannerNode(context=ros.context, parameter_overrides=[
             Parameter('executor', value='dask'), Parameter('dask_scheduler', value=dead),
             Parameter('dask_timeout_s', value=1.0), Parameter('dask_fallback', value=False)])
+
+
+@pytest.mark.parametrize(('hung_at', 'fallback'), [('job', True), ('job', False),
+                                                  ('scatter', True)])
+def test_a_job_the_cluster_never_answers_is_answered_once_after_the_timeout(ros, hung_at,
+                                                                          fallback):
+    """The cluster's only worker is stopped (SIGSTOP: a hung host). A job sent there never
+    completes, and a forecast not yet on the workers cannot be sent (the scatter waits for
+    Dask's 30 s): after dask_job_timeout_s the node plans the job locally (dask_fallback) or
+    answers with the reason. When the worker resumes, its late answer is dropped."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host='127.0.0.1',
+                      dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR) as local:
+        with Client(local.scheduler_address, set_as_default=False) as client:
+            client.wait_for_workers(1, timeout=120)
+            pid, = client.run(os.getpid).values()
+        _, _, _, results = start_pipeline(ros, [
+            Parameter('executor', value='dask'),
+            Parameter('dask_scheduler', value=str(local.scheduler_address)),
+            Parameter('dask_job_timeout_s', value=3.0),
+            Parameter('dask_fallback', value=fallback)])
+        if hung_at == 'job':
+            ask(ros, PlanRequest('first', *ROUTE, standing=False))  # the forecast is there
+            assert ros.spin_until(lambda: results_of(results, 'first'), 120.0)
+            assert results_of(results, 'first')[0]['status'] == 'ok'
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            asked = time.monotonic()
+            ask(ros, PlanRequest('hung', *ROUTE, standing=False))
+            assert ros.spin_until(lambda: results_of(results, 'hung'), 60.0)
+            waited = time.monotonic() - asked
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        ros.spin_for(2.0)  # the worker resumed: nothing more comes for the request
+    doc, = results_of(results, 'hung')
+    assert 3.0 <= waited < 20.0
+    reason = 'the Dask cluster did not answer within 3 s (dask_job_timeout_s)'
+    if fallback:
+        assert doc['status'] == 'ok', doc.get('error')
+        warnings = [s.message for s in ros.diagnostics if reason in s.message]
+        assert warnings and warnings[0].endswith('; planning hung locally (dask_fallback)')
+    else:
+        assert doc['status'] == 'error'
+        assert doc['error'] == f'not planned: {reason}'
 
 
 def test_forecasts_beyond_keep_forecasts_are_released_and_jobs_still_run(cluster):

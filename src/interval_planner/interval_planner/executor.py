@@ -11,8 +11,10 @@ it). A task whose worker died is re-run by the scheduler on another worker.
 from __future__ import annotations
 
 import re
+import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -75,6 +77,23 @@ def _run_on_worker(forecast: tuple[IntervalSeries, ForecastSeries | None],
                    default_departure, limits, str(get_worker().address))
 
 
+class _Task:
+    """A job handed to :class:`DaskExecutor`: its Dask future once sent; one cancelled
+    before that is never sent."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.future: Any = None
+        self.cancelled = False
+
+
+def _cancel(future: Any) -> None:
+    try:
+        future.cancel()
+    except Exception:  # noqa: BLE001 - a cluster that is gone has nothing to cancel
+        pass
+
+
 class DaskExecutor:
     """Jobs on an existing Dask cluster.
 
@@ -107,6 +126,7 @@ class DaskExecutor:
                                   f'{timeout_s:g} s ({type(exc).__name__}: '
                                   f'{_first_line(exc)})') from None
         self.address = scheduler
+        self._sender = ThreadPoolExecutor(max_workers=1, thread_name_prefix='dask-send')
         self.keep_forecasts = max(1, keep_forecasts)
         #: Scattered forecasts, oldest first: (intervals, ensemble) -> future of the pair.
         self._forecasts: list[tuple[IntervalSeries, ForecastSeries | None, Any]] = []
@@ -129,10 +149,29 @@ class DaskExecutor:
     def submit(self, request: PlanRequest, intervals: IntervalSeries,
                ensemble: ForecastSeries | None, config: PlannerConfig,
                default_departure: datetime | None, limits: Limits | None,
-               done: Callable[[JobOutcome | BaseException], None]) -> None:
+               done: Callable[[JobOutcome | BaseException], None]) -> Any:
         """Plan one job on the cluster; ``done`` is called once, from a client thread, with
         its outcome, or with the exception where the cluster failed it (a lost scheduler,
-        a task that failed on every worker it was given: :class:`DaskUnavailable`)."""
+        a task that failed on every worker it was given, a cancelled one:
+        :class:`DaskUnavailable`). Returns at once (the sending is done by a thread of this
+        executor: a hung worker holds up a scatter, never the caller), with the task, for
+        :meth:`cancel`."""
+        task = _Task()
+        try:
+            self._sender.submit(self._send, task, request, intervals, ensemble, config,
+                                default_departure, limits, done)
+        except RuntimeError as exc:  # closed
+            done(DaskUnavailable(f'the Dask executor is closed ({_first_line(exc)})'))
+        return task
+
+    def _send(self, task: _Task, request: PlanRequest, intervals: IntervalSeries,
+              ensemble: ForecastSeries | None, config: PlannerConfig,
+              default_departure: datetime | None, limits: Limits | None,
+              done: Callable[[JobOutcome | BaseException], None]) -> None:
+        """:meth:`submit`'s work, on the sender thread."""
+        if task.cancelled:
+            done(DaskUnavailable('cancelled before it was sent to the Dask cluster'))
+            return
         try:
             # The ensemble is sent with the intervals (they belong together); a job without
             # members leaves it unused on the worker.
@@ -157,8 +196,21 @@ class DaskExecutor:
             done(outcome)
 
         future.add_done_callback(finished)
+        with task.lock:
+            task.future = future
+            if task.cancelled:
+                _cancel(future)
+
+    def cancel(self, task: _Task) -> None:
+        """Cancel a task of :meth:`submit`, sent or not (its ``done`` is still called once,
+        with the cancellation)."""
+        with task.lock:
+            task.cancelled = True
+            if task.future is not None:
+                _cancel(task.future)
 
     def close(self) -> None:
+        self._sender.shutdown(wait=False, cancel_futures=True)
         self._forecasts.clear()
         try:
             self.client.close()

@@ -143,6 +143,10 @@ class IntervalPlannerNode(Node):
                 '(executor "dask").', read_only=True)
         declare(self, 'dask_timeout_s', 10.0, 'How long to try to reach the Dask scheduler '
                 'at start [s].', range_=(MIN_TIMEOUT_S, MAX_TIMEOUT_S), read_only=True)
+        declare(self, 'dask_job_timeout_s', 300.0, 'Longest a job may wait on the Dask cluster '
+                'for its answer; then it is planned locally (dask_fallback) or answered with '
+                'an error, and a late answer is dropped [s].', range_=(1.0, 86400.0),
+                read_only=True)
         declare(self, 'dask_fallback', True, 'Plan locally when the Dask scheduler cannot be '
                 'reached (true), or exit at start (false).', read_only=True)
         declare(self, 'state_file', '',
@@ -182,6 +186,8 @@ class IntervalPlannerNode(Node):
         self.dask: DaskExecutor | None = None
         #: Jobs on the cluster, by token: each is answered once, when it completes.
         self._in_flight: dict[int, Job] = {}
+        #: When each of them is due (monotonic s) and its task, in submission order.
+        self._due: dict[int, tuple[float, Any]] = {}
         self._tokens = itertools.count()
         self._completed: queue.SimpleQueue = queue.SimpleQueue()
         dask_problem = self._start_dask() if param('executor') == 'dask' else None
@@ -354,6 +360,7 @@ class IntervalPlannerNode(Node):
         scheduler = self.scheduler
         while not self._stop.is_set():
             self._finish_completed()  # contains its failures, one completion at a time
+            self._expire_in_flight(time.monotonic())
             deadline = scheduler.wait_deadline
             timeout = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
             try:
@@ -427,8 +434,9 @@ class IntervalPlannerNode(Node):
             return
         token = next(self._tokens)
         self._in_flight[token] = job
-        self.dask.submit(request, job.intervals, job.ensemble, config, departure, limits,
-                         functools.partial(self._on_completed, token))
+        task = self.dask.submit(request, job.intervals, job.ensemble, config, departure,
+                                limits, functools.partial(self._on_completed, token))
+        self._due[token] = (time.monotonic() + self._param('dask_job_timeout_s'), task)
 
     def _on_completed(self, token: int, outcome: JobOutcome | BaseException) -> None:
         """A job of the cluster completed (a client thread): the worker thread answers it,
@@ -446,7 +454,8 @@ class IntervalPlannerNode(Node):
             except queue.Empty:
                 return
             job = self._in_flight.pop(token, None)
-            if job is None:  # answered already: a result goes out once
+            self._due.pop(token, None)
+            if job is None:  # answered already (or given up on): a result goes out once
                 continue
             try:
                 if isinstance(outcome, BaseException):
@@ -457,6 +466,31 @@ class IntervalPlannerNode(Node):
                     return
                 self.diagnostics.report(Diagnostics.ERROR, f'internal error on the result of '
                                         f'{job.request.request_id}: {exc!r}')
+
+    def _expire_in_flight(self, now: float) -> None:
+        """Jobs the cluster did not answer in time (a hung worker, a scheduler that lost
+        them): cancelled there, planned here or answered with the error; a late answer
+        finds its token gone and is dropped."""
+        while self._due:
+            token, (due, task) = next(iter(self._due.items()))
+            if due > now:  # submission order, one timeout: the others are due later
+                return
+            del self._due[token]
+            job = self._in_flight.pop(token, None)
+            if job is None:
+                continue
+            assert self.dask is not None
+            self.dask.cancel(task)
+            timeout = self._param('dask_job_timeout_s')
+            try:
+                self._finish(job, self._after_cluster_failure(job, DaskUnavailable(
+                    f'the Dask cluster did not answer within {timeout:g} s '
+                    '(dask_job_timeout_s)')))
+            except Exception as exc:  # noqa: BLE001 - the worker must survive any job
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                self.diagnostics.report(Diagnostics.ERROR, f'internal error on the expired '
+                                        f'job {job.request.request_id}: {exc!r}')
 
     def _after_cluster_failure(self, job: Job, exc: BaseException) -> JobOutcome:
         """The cluster lost a job: plan it here (``dask_fallback``), or say why not."""
