@@ -227,3 +227,102 @@ def test_pack_array_refuses_values_beyond_float32():
         pack_array([1.0, 1e39])
     small = np.array([[1.5, -2.25]], dtype=np.float32)
     assert pack_array(small) == pack_array(small.astype(np.float64))
+
+
+# -- encode_result: a result's paths written from their arrays --------------------------
+
+
+def _result_with_members(rng):
+    ens = random_ensemble(rng, n_members=3)
+    config = PlannerConfig(tas_mps=120.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
+    return plan(quantify(ens, 'hull'), (41, -10), (43.5, -5), config, ensemble=ens)
+
+
+def test_encode_result_writes_what_encode_writes(rng, monkeypatch):
+    """The fast writer's text is encode(result_to_doc(...))'s, byte for byte (the stamp
+    held fixed), members and extra fields included."""
+    import interval_planner.wire as wire
+
+    monkeypatch.setattr(wire.time, 'time_ns', lambda: 1_700_000_000_000_000_000)
+    result = _result_with_members(rng)
+    forecast = {'forecast_id': 'f', 'source': None, 'valid_time': None, 'level_pa': 25000.0,
+                'n_members': 3}
+    signer = {'forecast_signer': {'key_id': '0123456789abcdef', 'name': 'ingest'}}
+    slow = encode({**result_to_doc(result, 'r-1', forecast, 0.25), **signer})
+    assert wire.encode_result(result, 'r-1', forecast, 0.25, signer) == slow
+    assert len(decode(slow)['members']) == 3
+
+
+@pytest.mark.parametrize(('path', 'field', 'index', 'value', 'match'), [
+    ('lower', 'lat_deg', 3, 90.5, r'at lower/path/3/0: 90\.5 outside -90\.\.90'),
+    ('upper', 'lat_deg', 0, float('nan'), r'at upper/path/0/0: nan outside'),
+    ('mean', 'lon_deg', 1, 360.25, r'at mean/path/1/1: 360\.25 outside -180\.\.360'),
+    ('no_wind', 'lon_deg', 2, -float('inf'), r'at no_wind/path/2/1: -inf outside'),
+    ('lower', 'node_time_s', 2, -1.0, r'at lower/time_over_s/2: -1\.0, expected a finite'),
+    ('upper', 'node_time_s', 1, float('inf'), r'at upper/time_over_s/1: inf, expected'),
+    ('members', 'lat_deg', 1, -91.0, r'at members/1/path/1/0: -91\.0 outside'),
+], ids=['lat-high', 'lat-nan', 'lon-high', 'lon-inf', 'time-negative', 'time-inf',
+        'member-lat'])
+def test_encode_result_refuses_what_the_schema_refuses(rng, path, field, index, value, match):
+    """A value the schema refuses in a path's arrays: refused by the fast writer too,
+    naming where, as encode refuses it."""
+    import dataclasses
+
+    from interval_planner.wire import encode_result
+
+    result = _result_with_members(rng)
+
+    def spoiled(p):
+        values = np.array(getattr(p, field), dtype=np.float64)
+        values[index] = value
+        return dataclasses.replace(p, **{field: values})
+
+    if path == 'members':
+        result = dataclasses.replace(result, members=(
+            result.members[0], spoiled(result.members[1]), *result.members[2:]))
+    else:
+        result = dataclasses.replace(result, **{path: spoiled(getattr(result, path))})
+    with pytest.raises(MessageError):
+        encode(result_to_doc(result, 'r-1'))
+    with pytest.raises(MessageError, match=match):
+        encode_result(result, 'r-1')
+
+
+def test_encode_result_refuses_a_path_of_one_node(rng):
+    import dataclasses
+
+    from interval_planner.wire import encode_result
+
+    result = _result_with_members(rng)
+    lower = result.lower
+    one = dataclasses.replace(lower, lat_deg=lower.lat_deg[:1], lon_deg=lower.lon_deg[:1],
+                              rows=lower.rows[:1], node_time_s=lower.node_time_s[:1])
+    result = dataclasses.replace(result, lower=one)
+    with pytest.raises(MessageError):
+        encode(result_to_doc(result, 'r-1'))
+    with pytest.raises(MessageError, match='at lower/path: 1 nodes, expected at least 2'):
+        encode_result(result, 'r-1')
+
+
+def test_path_rules_are_the_schemas():
+    """encode_result checks a path's arrays with numpy by PATH_RULES: they must say what
+    the schema says (if this fails, the schema changed: change PATH_RULES and its check)."""
+    from interval_planner.wire import PATH_RULES
+
+    defs = schema('common')['$defs']
+    position, path = defs['position'], defs['path']['properties']
+    lat, lon = position['prefixItems']
+    assert {k for k in position if k != 'description'} == {'type', 'items', 'minItems',
+                                                            'maxItems', 'prefixItems'}
+    assert position['items'] == {'type': 'number'}
+    assert (position['minItems'], position['maxItems']) == (2, 2)
+    assert lat == {'type': 'number', 'minimum': PATH_RULES.lat_deg[0],
+                   'maximum': PATH_RULES.lat_deg[1]}
+    assert lon == {'type': 'number', 'minimum': PATH_RULES.lon_deg[0],
+                   'maximum': PATH_RULES.lon_deg[1]}
+    assert {k: v for k, v in path['path'].items() if k != 'description'} == {
+        'type': 'array', 'items': {'$ref': '#/$defs/position'},
+        'minItems': PATH_RULES.min_nodes}
+    assert {k: v for k, v in path['time_over_s'].items() if k != 'description'} == {
+        'type': 'array', 'items': {'type': 'number', 'minimum': PATH_RULES.min_time_over_s},
+        'minItems': PATH_RULES.min_times}

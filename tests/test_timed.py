@@ -287,8 +287,8 @@ def test_the_command_line_plans_in_time_as_the_library_does():
 def test_the_command_line_refuses_a_departure_outside_the_forecast():
     proc, _ = run_cli('--steps', '3', '--departure', '2016-01-10T00:00Z')
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
-    assert ('departure 2016-01-10T00:00:00+00:00 outside the forecast, which covers '
-            '2016-01-09T00:00:00+00:00 .. 2016-01-09T06:00:00+00:00') in proc.stderr
+    assert ('departure 2016-01-10T00:00Z outside the forecast, which covers '
+            '2016-01-09T00:00Z .. 2016-01-09T06:00Z') in proc.stderr
 
 
 def test_valid_time_picks_one_step_for_a_static_plan():

@@ -70,10 +70,10 @@ from interval_planner.planner import (
     sweep_channels,
 )
 from interval_planner.settings import BY_FIELD, add_method_options, config_kwargs
-from interval_planner.wire import PlanRequest, error_doc, forecast_info, result_to_doc
+from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
 from msgs_json import MessageError, encode
 from wind_ingest import ForecastSeries, WindEnsemble
-from wind_ingest.series import iso_z, times_listing
+from wind_ingest.series import departure_outside, iso_z, times_listing
 
 __all__ = ['DaskPlanner', 'FleetError', 'FleetPlanner', 'FleetSummary', 'Flight', 'Outcome',
            'Refused', 'TimedFleetPlanner', 'add_fleet_arguments', 'fleet_planner', 'plan_fleet',
@@ -215,12 +215,8 @@ def _parse_departure(text: str, valid_times: Sequence[datetime | None]
         return None, (f'departure {text!r} has no time zone (write e.g. '
                       f'{text}Z or {text}+00:00)')
     if several:
-        first, last = valid_times[0], valid_times[-1]
-        assert first is not None and last is not None  # a series of several has its times
-        if not first <= when <= last:
-            return None, (f'departure {iso_z(when)} outside the forecast, which covers '
-                          f'{_covers(valid_times)}')
-        return when, None
+        problem = departure_outside(valid_times, when)
+        return (None, problem) if problem is not None else (when, None)
     valid_time = valid_times[0] if valid_times else None
     if valid_time is None:
         return None, (f'departure {text!r}: the forecast has no valid time to check it '
@@ -496,6 +492,12 @@ class FleetPlanner:
         self._members = ([] if ensemble is None else
                          [(ensemble.north_mps[m], ensemble.east_mps[m])
                           for m in range(ensemble.n_members)])
+        # Every flight needs the interval, mean and zero winds on the fine grid: made now,
+        # with the tables (start-up: half a second on the paper grid), not by the first
+        # flight's plan.
+        for bound in self._interval_bounds():
+            for coarse in bound[:4]:
+                self._fine_field(coarse)
 
     def _fine_field(self, coarse: np.ndarray) -> np.ndarray:
         """``coarse`` interpolated to the whole fine grid ``[n_cols, n_rows]`` float32 (once;
@@ -671,20 +673,7 @@ class FleetPlanner:
 
     def _sweep(self, planner: Planner, route: Route, bounds: list, fast: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        from interval_planner import _kernels
-        from interval_planner.planner import GROUND_SPEED_MODELS
-
-        winds = self._winds(route, bounds)
-        n_batch, n_cols, _, n_rows = winds.shape
-        cost = np.empty((n_batch, n_cols, n_rows))
-        pred_row = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
-        pred_span = np.empty((n_batch, n_cols, n_rows), dtype=np.int32)
-        g = planner.geometry
-        _kernels.sweep_batch(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, winds,
-                             planner.config.tas_mps, GROUND_SPEED_MODELS[planner.config
-                                                                         .ground_speed],
-                             fast, route.origin_row, cost, pred_row, pred_span)
-        return cost, pred_row, pred_span
+        return planner.sweep_tables(route, self._winds(route, bounds), fast)
 
     def _settings(self, flight: Flight, route: Route, config: PlannerConfig) -> dict:
         """The ``settings`` of a result, as :func:`plan` writes them (a fleet plans on the
@@ -837,9 +826,8 @@ def _outcomes(flights: Sequence[Flight], results: Sequence[TrajectoryInterval | 
             out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error',
                                encode(doc), str(result), share, worker))
             continue
-        doc = result_to_doc(result, flight.flight_id, forecast, compute_s=share)
         try:
-            text = encode(doc)
+            text = encode_result(result, flight.flight_id, forecast, compute_s=share)
         except MessageError as exc:  # a result the contract refuses: report, go on
             text = encode(error_doc(flight.flight_id, forecast_id, str(exc)))
             out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error', text,

@@ -28,7 +28,7 @@ from interval_planner.scheduler import Limits, size_problem
 from interval_planner.timed import plan_in_time
 from interval_planner.wire import PlanRequest
 from wind_ingest import ForecastSeries
-from wind_ingest.series import iso_z
+from wind_ingest.series import departure_outside, iso_z
 
 __all__ = ['PlannerCache', 'departure_of', 'plan_request']
 
@@ -87,10 +87,9 @@ def departure_of(request: PlanRequest, intervals: IntervalSeries,
     times = [t for t in intervals.valid_times if t is not None]
     if departure is None:
         return times[0]
-    if not times[0] <= departure <= times[-1]:
-        raise ParameterError(f'departure {iso_z(departure)} outside the forecast '
-                             f'{intervals.forecast_id}, which covers {iso_z(times[0])} .. '
-                             f'{iso_z(times[-1])}')
+    problem = departure_outside(times, departure, intervals.forecast_id)
+    if problem is not None:
+        raise ParameterError(problem)
     return departure
 
 

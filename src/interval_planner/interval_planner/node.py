@@ -74,11 +74,11 @@ from interval_planner.scheduler import Job, Limits, Scheduler
 from interval_planner.settings import SETTINGS, config_kwargs
 from interval_planner.wire import (
     PlanRequest,
+    encode_result,
     error_doc,
     forecast_info,
     parse_departure,
     request_from_doc,
-    result_to_doc,
 )
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
 from ros_common.ros import (
@@ -518,12 +518,10 @@ class IntervalPlannerNode(Node):
             self._answered(request)
             return
         self.scheduler.planned(job)
-        doc = result_to_doc(result, request.request_id, forecast_info(ensemble or iv),
-                            outcome.compute_s)
         signer = self._forecast_signers.get(iv.forecast_id)
-        if signer is not None:
-            doc['forecast_signer'] = signer
-        self._publish(doc)
+        self._publish_text(encode_result(
+            result, request.request_id, forecast_info(ensemble or iv), outcome.compute_s,
+            {'forecast_signer': signer} if signer is not None else None))
         self._answered(request)
         # Jobs on a cluster complete in any order: the latched paths are those of the
         # latest forecast's plans only.
@@ -546,7 +544,10 @@ class IntervalPlannerNode(Node):
             self._write_journal()
 
     def _publish(self, doc: dict):
-        self.result_pub.publish(String(data=self.trust.sign(encode(doc))))
+        self._publish_text(encode(doc))
+
+    def _publish_text(self, text: str):
+        self.result_pub.publish(String(data=self.trust.sign(text)))
         self.diagnostics.counts['published'] += 1
 
     def _publish_paths(self, result: TrajectoryInterval) -> None:

@@ -173,17 +173,19 @@ class Path:
     #: Time over each node [s from departure]: the sweep's arrival times along the path.
     node_time_s: np.ndarray | None = None
 
-    def to_dict(self, with_times: bool = False) -> dict:
+    def to_dict(self, with_times: bool = False, arrays: bool = False) -> dict:
         """The path object of a TrajectoryInterval document; ``with_times`` adds the time
-        over each node (``time_over_s``, 0.1 s)."""
+        over each node (``time_over_s``, 0.1 s); ``arrays`` gives ``path`` and
+        ``time_over_s`` as float64 numpy arrays (``[n, 2]`` and ``[n]``) instead of lists."""
         if np.shape(self.lat_deg) != np.shape(self.lon_deg):
             raise ValueError(f'a path of {np.size(self.lat_deg)} latitudes and '
                              f'{np.size(self.lon_deg)} longitudes')
         nodes = np.column_stack((rounded(self.lat_deg, 6), rounded(self.lon_deg, 6)))
         doc = {'time_s': float(self.time_s), 'distance_m': float(self.distance_m),
-               'path': nodes.tolist()}
+               'path': nodes if arrays else nodes.tolist()}
         if with_times and self.node_time_s is not None:
-            doc['time_over_s'] = rounded(self.node_time_s, 1).tolist()
+            times = rounded(self.node_time_s, 1)
+            doc['time_over_s'] = times if arrays else times.tolist()
         return doc
 
 
@@ -194,11 +196,14 @@ def rounded(values: npt.ArrayLike, ndigits: int) -> np.ndarray:
     x = np.asarray(values, dtype=np.float64).ravel()
     scale = 10.0 ** ndigits
     y = x * scale
-    out = np.rint(y) / scale
-    near = np.abs(np.abs(y - np.trunc(y)) - 0.5) < 1e-6
-    near |= ~np.isfinite(y) | (np.abs(y) > 2.0 ** 50)
-    for i in np.flatnonzero(near).tolist():
-        out[i] = round(float(x[i]), ndigits)
+    whole = np.rint(y)
+    out = whole / scale
+    # Next to halfway (|y - rint(y)| near 0.5), or beyond exact integers, NaN and infinity.
+    with np.errstate(invalid='ignore'):  # inf - inf: NaN, doubtful anyway
+        doubtful = (np.abs(np.abs(y - whole) - 0.5) < 1e-6) | ~(np.abs(y) <= 2.0 ** 50)
+    if doubtful.any():
+        for i in np.flatnonzero(doubtful).tolist():
+            out[i] = round(float(x[i]), ndigits)
     return out
 
 
@@ -314,6 +319,15 @@ class Planner:
         ``fast[b]`` (default all True) says whether item b is a fast (lower) bound; it picks
         the crosswind end of the wind-triangle model (the tailwind end is in the winds).
         """
+        cost, pred_row, pred_span = self.sweep_tables(route, winds, fast)
+        return [self.backtrack(route, cost[b], pred_row[b], pred_span[b])
+                for b in range(winds.shape[0])]
+
+    def sweep_tables(self, route: Route, winds: np.ndarray, fast: npt.ArrayLike | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`sweep` before backtracking: ``cost`` [s] and the predecessors' rows and
+        spans, each ``[B, n_cols, n_rows]``, every node from ``route``'s origin (a fleet
+        backtracks several destinations from one sweep)."""
         n_batch, n_cols, _, n_rows = winds.shape
         fast = np.ones(n_batch, np.bool_) if fast is None else np.asarray(fast, np.bool_)
         cost = np.empty((n_batch, n_cols, n_rows))
@@ -323,8 +337,7 @@ class Planner:
         _kernels.sweep_batch(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, winds,
                              self.config.tas_mps, GROUND_SPEED_MODELS[self.config.ground_speed],
                              fast, route.origin_row, cost, pred_row, pred_span)
-        return [self.backtrack(route, cost[b], pred_row[b], pred_span[b])
-                for b in range(n_batch)]
+        return cost, pred_row, pred_span
 
     def backtrack(self, route: Route, cost: np.ndarray, pred_row: np.ndarray,
                   pred_span: np.ndarray | None = None) -> Path:

@@ -8,18 +8,21 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from numbers import Real
 
+import numpy as np
+
 from grey_quant import IntervalSeries, WindIntervals
 from interval_planner._validation import check_position
 from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
-from msgs_json import MessageError, time_to_json
+from msgs_json import MessageError, encode, time_to_json
 from wind_ingest import EnsembleError, ForecastSeries, WindEnsemble
 from wind_ingest.series import parse_valid_time
 
-__all__ = ['PlanRequest', 'error_doc', 'forecast_info', 'parse_departure', 'request_from_doc',
-           'request_to_doc', 'result_to_doc']
+__all__ = ['PATH_RULES', 'PlanRequest', 'encode_result', 'error_doc', 'forecast_info',
+           'parse_departure', 'request_from_doc', 'request_to_doc', 'result_to_doc']
 
 REQUEST_SCHEMA = 'msgs_json/PlanRequest'
+RESULT_SCHEMA = 'msgs_json/TrajectoryInterval'
 
 
 @dataclass(frozen=True)
@@ -129,19 +132,21 @@ def parse_departure(text: str) -> datetime:
 
 
 def _header(request_id: str, forecast_id: str, status: str) -> dict:
-    return {'schema': 'msgs_json/TrajectoryInterval', 'version': 1, 'stamp_ns': time.time_ns(),
+    return {'schema': RESULT_SCHEMA, 'version': 1, 'stamp_ns': time.time_ns(),
             'request_id': request_id, 'forecast_id': forecast_id or 'unnamed',
             'status': status}
 
 
 def result_to_doc(result: TrajectoryInterval, request_id: str, forecast: dict | None = None,
-                  compute_s: float | None = None) -> dict:
-    """The TrajectoryInterval document of a plan."""
+                  compute_s: float | None = None, arrays: bool = False) -> dict:
+    """The TrajectoryInterval document of a plan (``arrays``: the paths' node and time lists
+    as numpy arrays, for :func:`encode_result`)."""
     doc = _header(request_id, result.settings.get('forecast_id', ''), 'ok')
     for name in ('lower', 'upper', 'mean', 'no_wind'):
-        doc[name] = getattr(result, name).to_dict(with_times=True)
+        doc[name] = getattr(result, name).to_dict(with_times=True, arrays=arrays)
     if result.members is not None:
-        doc['members'] = [{**p.to_dict(), 'member': i} for i, p in enumerate(result.members)]
+        doc['members'] = [{**p.to_dict(arrays=arrays), 'member': i}
+                          for i, p in enumerate(result.members)]
         coverage = result.coverage
         assert coverage is not None  # members were planned
         inside, total = coverage
@@ -152,6 +157,76 @@ def result_to_doc(result: TrajectoryInterval, request_id: str, forecast: dict | 
     if compute_s is not None:
         doc['compute_s'] = float(compute_s)
     return doc
+
+
+@dataclass(frozen=True)
+class PathRules:
+    """What the schema asks of a path's arrays (common.schema.json, ``path`` and
+    ``position``), checked with numpy by :func:`encode_result`; a test pins them to the
+    schema."""
+
+    min_nodes: int = 2
+    lat_deg: tuple[float, float] = (-90.0, 90.0)
+    lon_deg: tuple[float, float] = (-180.0, 360.0)
+    min_times: int = 2
+    min_time_over_s: float = 0.0
+
+
+PATH_RULES = PathRules()
+
+
+def encode_result(result: TrajectoryInterval, request_id: str, forecast: dict | None = None,
+                  compute_s: float | None = None, extra: dict | None = None) -> str:
+    """``encode(result_to_doc(...))`` (with ``extra`` fields added), the same text, a few
+    times faster: the paths' nodes and times go to the writer as numpy arrays, checked here
+    against the schema's rules for them (:data:`PATH_RULES`), and the schema validates the
+    rest of the document on a stand-in whose paths are cut to their first two nodes.
+
+    Raises
+    ------
+    MessageError
+        As :func:`msgs_json.encode`, naming the path and the value out of range.
+    """
+    doc = result_to_doc(result, request_id, forecast, compute_s, arrays=True)
+    if extra:
+        doc.update(extra)
+    stand_in = dict(doc)
+    for name in ('lower', 'upper', 'mean', 'no_wind'):
+        stand_in[name] = _checked_path(doc[name], name)
+    if 'members' in doc:
+        stand_in['members'] = [_checked_path(p, f'members/{k}')
+                               for k, p in enumerate(doc['members'])]
+    return encode(doc, validated_as=stand_in)
+
+
+def _checked_path(path: dict, where: str) -> dict:
+    """Check a path's arrays against :data:`PATH_RULES`; the path with its first two nodes
+    and times as lists (for the schema's other rules)."""
+    nodes = path['path']
+    if nodes.ndim != 2 or nodes.shape[1] != 2 or nodes.shape[0] < PATH_RULES.min_nodes:
+        raise MessageError(f'{RESULT_SCHEMA}: at {where}/path: {nodes.shape[0]} nodes, expected '
+                           f'at least {PATH_RULES.min_nodes} [lat, lon] pairs')
+    for column, (low, high) in enumerate((PATH_RULES.lat_deg, PATH_RULES.lon_deg)):
+        values = nodes[:, column]
+        bad = ~((values >= low) & (values <= high))  # NaN too
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise MessageError(f'{RESULT_SCHEMA}: at {where}/path/{k}/{column}: '
+                               f'{float(values[k])!r} outside {low:g}..{high:g}')
+    out = {**path, 'path': nodes[:2].tolist()}
+    times = path.get('time_over_s')
+    if times is not None:
+        low = PATH_RULES.min_time_over_s
+        bad = ~((times >= low) & np.isfinite(times))
+        if times.ndim != 1 or times.size < PATH_RULES.min_times:
+            raise MessageError(f'{RESULT_SCHEMA}: at {where}/time_over_s: {times.size} times, '
+                               f'expected at least {PATH_RULES.min_times}')
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise MessageError(f'{RESULT_SCHEMA}: at {where}/time_over_s/{k}: '
+                               f'{float(times[k])!r}, expected a finite number >= {low:g}')
+        out['time_over_s'] = times[:2].tolist()
+    return out
 
 
 def error_doc(request_id: str, forecast_id: str, message: str) -> dict:

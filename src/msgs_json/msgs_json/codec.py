@@ -233,8 +233,15 @@ def decode(text: str | bytes, expected: str | None = None,
     return doc
 
 
-def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES) -> str:
+def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES, *,
+           validated_as: dict | None = None) -> str:
     """Validate ``doc`` against its schema and serialise it (compact JSON, UTF-8 as it is).
+
+    ``doc`` may hold numpy arrays where the schema has arrays of numbers, written as JSON
+    arrays; the schema is then checked on ``validated_as``, the same document with each
+    array cut to a few items as lists, and the caller has checked every item of each array
+    against the schema's rules for them (``interval_planner.wire.encode_result`` does this
+    for the paths of a result: building and validating the lists cost more than planning).
 
     Raises
     ------
@@ -246,7 +253,10 @@ def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES) -> str:
     if name not in SCHEMA_VERSIONS:
         raise MessageError(f'schema {name!r} is unknown, expected one of '
                            f'{", ".join(sorted(SCHEMA_VERSIONS))}')
-    _validate(name, doc)
+    if validated_as is not None and validated_as.get('schema') != name:
+        raise MessageError(f'validated_as names schema {validated_as.get("schema")!r}, the '
+                           f'document {name!r}')
+    _validate(name, doc if validated_as is None else validated_as)
     data = _dumps(doc, name)
     if len(data) > max_bytes:
         raise MessageError(f'{name} of {len(data)} bytes exceeds the limit of {max_bytes} bytes')
@@ -264,7 +274,7 @@ def _dumps(doc: dict, name: str) -> bytes:
         for key, value in doc.items():
             if not isinstance(key, str):
                 raise orjson.JSONEncodeError(f'key {key!r} is no string')
-            text = orjson.dumps(value)
+            text = orjson.dumps(value, option=orjson.OPT_SERIALIZE_NUMPY)
             if b'null' in text and _non_finite(value):
                 raise MessageError(f'{name}: {key} holds NaN or Infinity, which JSON cannot '
                                    'carry')
@@ -287,6 +297,9 @@ def _non_finite(value: object) -> bool:
         if isinstance(x, float):
             if not math.isfinite(x):
                 return True
+        elif isinstance(x, np.ndarray):
+            if x.dtype.kind == 'f' and not np.isfinite(x).all():
+                return True
         elif isinstance(x, dict):
             stack.extend(x.values())
         elif isinstance(x, list | tuple):
@@ -296,7 +309,10 @@ def _non_finite(value: object) -> bool:
 
 def _validate(name, doc):
     try:
-        error = next(iter(_validator(name).iter_errors(doc)), None)
+        validator = _validator(name)
+        if validator.is_valid(doc):  # a fifth faster than looking for the first error
+            return
+        error = next(iter(validator.iter_errors(doc)), None)
     except (ValueError, TypeError, OverflowError, RecursionError) as exc:
         raise MessageError(f'{name}: cannot be validated ({_shown(exc, 200)})') from None
     if error is not None:

@@ -13,7 +13,8 @@ import numpy as np
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 
-__all__ = ['ForecastSeries', 'iso_z', 'off_grid_step', 'parse_valid_time', 'times_listing']
+__all__ = ['ForecastSeries', 'departure_outside', 'iso_z', 'off_grid_step', 'parse_valid_time',
+           'times_listing']
 
 
 class _Gridded(Protocol):
@@ -102,12 +103,9 @@ class ForecastSeries:
 
     def check_departure(self, departure: datetime) -> None:
         """Refuse a departure outside the forecast, naming the covered range."""
-        first, last = self.valid_times[0], self.valid_times[-1]
-        if first is None or last is None or not first <= departure <= last:
-            span = (f'{first.isoformat()} .. {last.isoformat()}' if first and last
-                    else 'no valid time')
-            raise EnsembleError(f'departure {departure.isoformat()} outside the forecast, '
-                                f'which covers {span}')
+        problem = departure_outside(self.valid_times, departure)
+        if problem is not None:
+            raise EnsembleError(problem)
 
     def at(self, valid_time: datetime) -> WindEnsemble:
         """The step valid at ``valid_time`` (exactly), or an error listing the times."""
@@ -121,6 +119,19 @@ class ForecastSeries:
     @classmethod
     def of(cls, steps: Sequence[WindEnsemble]) -> ForecastSeries:
         return cls(tuple(steps))
+
+
+def departure_outside(valid_times: Sequence[datetime | None], departure: datetime,
+                      forecast_id: str | None = None) -> str | None:
+    """Why ``departure`` lies outside a forecast of these valid times, naming the range it
+    covers (None: inside, first and last valid time included)."""
+    first, last = valid_times[0], valid_times[-1]
+    if first is not None and last is not None and first <= departure <= last:
+        return None
+    name = f' {forecast_id}' if forecast_id else ''
+    span = (f'which covers {iso_z(first)} .. {iso_z(last)}' if first and last
+            else 'which has no valid time')
+    return f'departure {iso_z(departure)} outside the forecast{name}, {span}'
 
 
 def iso_z(when: datetime | None) -> str:
