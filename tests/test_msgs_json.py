@@ -326,3 +326,35 @@ def test_path_rules_are_the_schemas():
     assert {k: v for k, v in path['time_over_s'].items() if k != 'description'} == {
         'type': 'array', 'items': {'type': 'number', 'minimum': PATH_RULES.min_time_over_s},
         'minItems': PATH_RULES.min_times}
+
+
+@pytest.mark.parametrize('value', [np.float32('nan'), np.float16('inf'), np.float64('-inf'),
+                                   np.array([1.0, np.nan])],
+                         ids=['float32-nan', 'float16-inf', 'float64-inf', 'array-nan'])
+def test_encode_refuses_non_finite_numpy_values_in_free_form_fields(rng, value):
+    doc = small_result_doc(rng)
+    doc['forecast']['x'] = value
+    with pytest.raises(MessageError, match='forecast holds NaN or Infinity'):
+        encode(doc)
+
+
+def test_encode_refuses_what_is_no_json_and_writes_arrays_when_orjson_cannot(rng):
+    """A dataclass or a datetime (which orjson alone would write) is refused; a document
+    orjson cannot write (an integer beyond 64 bits) is written by json.dumps, numpy arrays
+    (a strided view too) as lists."""
+    import dataclasses
+    from datetime import UTC, datetime
+
+    @dataclasses.dataclass
+    class Thing:
+        x: float = 1.0
+
+    for odd in (Thing(), datetime(2016, 1, 9, tzinfo=UTC)):
+        doc = small_result_doc(rng)
+        doc['settings']['odd'] = odd
+        with pytest.raises(MessageError, match='not JSON serializable'):
+            encode(doc)
+    doc = small_result_doc(rng)
+    doc['settings'].update(big=2 ** 70, strided=np.arange(6.0).reshape(3, 2)[:, :1])
+    written = json.loads(encode(doc))['settings']
+    assert written['big'] == 2 ** 70 and written['strided'] == [[0.0], [2.0], [4.0]]

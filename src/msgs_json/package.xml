@@ -7,6 +7,7 @@
   <maintainer email="dev@interval-trajectories.org">Interval trajectories team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-jsonschema-rs</exec_depend>
+  <exec_depend>python3-orjson</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-nacl</exec_depend>
   <test_depend>python3-pytest</test_depend>

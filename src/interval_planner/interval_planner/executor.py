@@ -210,6 +210,7 @@ class DaskExecutor:
                 _cancel(task.future)
 
     def close(self) -> None:
+        """Stop: jobs not yet sent are dropped (their ``done`` is not called)."""
         self._sender.shutdown(wait=False, cancel_futures=True)
         self._forecasts.clear()
         try:

@@ -475,6 +475,9 @@ class IntervalPlannerNode(Node):
             token, (due, task) = next(iter(self._due.items()))
             if due > now:  # submission order, one timeout: the others are due later
                 return
+            self._finish_completed()  # answers that came while the last one was planned
+            if token not in self._due:
+                continue
             del self._due[token]
             job = self._in_flight.pop(token, None)
             if job is None:

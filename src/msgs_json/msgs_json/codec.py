@@ -268,20 +268,23 @@ def _dumps(doc: dict, name: str) -> bytes:
     of floats in a tenth of the time of ``json.dumps``, a forecast's base64 without a copy per
     character). orjson writes NaN and Infinity as null, so a field whose text holds a null is
     looked through for them; what orjson does not write (integers beyond 64 bits, lone
-    surrogates, keys that are no strings) is written by ``json.dumps``."""
+    surrogates, keys that are no strings, arrays that are no contiguous block) is written by
+    ``json.dumps``, and dataclasses and datetimes (which orjson would write) are refused
+    there, as they are no JSON."""
     pieces = []
     try:
         for key, value in doc.items():
             if not isinstance(key, str):
                 raise orjson.JSONEncodeError(f'key {key!r} is no string')
-            text = orjson.dumps(value, option=orjson.OPT_SERIALIZE_NUMPY)
+            text = orjson.dumps(value, option=_ORJSON_OPTIONS)
             if b'null' in text and _non_finite(value):
                 raise MessageError(f'{name}: {key} holds NaN or Infinity, which JSON cannot '
                                    'carry')
             pieces += [orjson.dumps(key), b':', text, b',']
     except orjson.JSONEncodeError:
         try:
-            return json.dumps(doc, allow_nan=False, separators=(',', ':')).encode('utf-8')
+            return json.dumps(doc, allow_nan=False, separators=(',', ':'),
+                              default=_array_as_list).encode('utf-8')
         except (ValueError, TypeError) as exc:
             raise MessageError(f'{name}: {exc}') from None
     if pieces:
@@ -289,13 +292,28 @@ def _dumps(doc: dict, name: str) -> bytes:
     return b''.join([b'{', *pieces] if pieces else [b'{}'])
 
 
+#: numpy arrays and scalars written as JSON; dataclasses and datetimes left to json.dumps,
+#: which refuses them (orjson would write them).
+_ORJSON_OPTIONS = (orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_PASSTHROUGH_DATACLASS
+                   | orjson.OPT_PASSTHROUGH_DATETIME)
+
+
+def _array_as_list(value: object) -> object:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f'Object of type {type(value).__name__} is not JSON serializable')
+
+
 def _non_finite(value: object) -> bool:
-    """Whether a float anywhere in ``value`` (dicts, lists, tuples) is NaN or infinite."""
+    """Whether a number anywhere in ``value`` (dicts, lists, tuples, numpy arrays and
+    scalars) is NaN or infinite."""
     stack = [value]
     while stack:
         x = stack.pop()
-        if isinstance(x, float):
-            if not math.isfinite(x):
+        if isinstance(x, float | np.floating):
+            if not math.isfinite(float(x)):
                 return True
         elif isinstance(x, np.ndarray):
             if x.dtype.kind == 'f' and not np.isfinite(x).all():
