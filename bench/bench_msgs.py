@@ -21,7 +21,7 @@ import numpy as np
 from grey_quant import quantify
 from grey_quant.wire import doc_to_intervals, intervals_to_doc
 from interval_planner import plan
-from interval_planner.wire import result_to_doc
+from interval_planner.wire import encode_result, result_to_doc
 from msgs_json import decode, encode
 from msgs_json.trust import Keyring, Signer, Verifier, generate_key
 from wind_ingest import synthetic_ensemble
@@ -75,6 +75,11 @@ def main():
         ver = median_ms(verify)
         print(f'{"":34s} sign {sign:6.2f} ms, verify {ver:6.2f} ms median: verify / decode '
               f'= {ver / dec:.2f}  [target < 1]')
+    # What the planner node and the fleet write: the result straight from its path arrays.
+    fast = median_ms(lambda: encode_result(result, 'bench'))
+    slow = median_ms(lambda: encode(result_to_doc(result, 'bench')))
+    print(f'{"TrajectoryInterval (+34 members)":34s} encode_result {fast:6.1f} ms against '
+          f'encode(result_to_doc) {slow:6.1f} ms in the same run: x{slow / fast:.1f}')
 
 
 if __name__ == '__main__':
