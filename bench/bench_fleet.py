@@ -12,6 +12,9 @@ run on the same (shared, loaded) machine:
    against 2 (target >= 0.85);
 4. ``fleet --workers 1 --threads-per-worker 1`` and ``--workers 2 --threads-per-worker 1``:
    the planning part (start-up reported apart), target ratio >= 1.7;
+   beside them, the machine's own ceiling for two: the same flights planned without Dask in
+   two processes at once (one numba thread each) against one alone, so that a shortfall of
+   the workers can be told from one of the (virtual) machine;
 5. the whole day, default and ``--workers 2``, and with ``--members``: total time (target
    60 s) and peak memory.
 
@@ -67,6 +70,57 @@ def _cli(flights: Path, *extra: str) -> dict:
     return {'wall_s': wall, 'startup_s': float(total[2]), 'planning_s': float(total[3]),
             'planned': int(planned[1]), 'lines': lines, 'peak_mb': int(rss[1]) / 1024,
             'output_mb': size / 1e6}
+
+
+#: The work of one ``--workers 1 --threads-per-worker 1`` worker without Dask: plan the
+#: flights file in process on one numba thread, documents included, once the file named
+#: second appears (so that copies started together plan together); prints the seconds.
+SOLO = ('import os, sys, time\n'
+        'from grey_quant import quantify\n'
+        'from interval_planner.fleet import FleetPlanner, plan_fleet, read_flights\n'
+        'from interval_planner.planner import warm_up\n'
+        'from wind_ingest import synthetic_ensemble\n'
+        'warm_up()\n'
+        'ens = synthetic_ensemble()\n'
+        'planner = FleetPlanner(quantify(ens, "grey", 2.5), ensemble=ens)\n'
+        'entries, _ = read_flights(open(sys.argv[1], "rb").read(), ens.valid_time)\n'
+        'while not os.path.exists(sys.argv[2]):\n'
+        '    time.sleep(0.005)\n'
+        'started = time.perf_counter()\n'
+        'for _ in plan_fleet(entries, planner):\n'
+        '    pass\n'
+        'print(time.perf_counter() - started)\n')
+
+
+def _solo(flights: Path, copies: int) -> float:
+    """Seconds of the slowest of ``copies`` SOLO processes planning at once."""
+    with tempfile.TemporaryDirectory() as tmp:
+        go = Path(tmp) / 'go'
+        env = {**os.environ, 'NUMBA_NUM_THREADS': '1'}
+        procs = [subprocess.Popen([sys.executable, '-c', SOLO, str(flights), str(go)], env=env,
+                                  stdout=subprocess.PIPE, text=True) for _ in range(copies)]
+        time.sleep(1.0)
+        while any(p.poll() is None for p in procs) and not _all_waiting(procs):
+            time.sleep(0.2)
+        go.touch()
+        outs = [p.communicate(timeout=3600)[0] for p in procs]
+    if any(p.returncode != 0 for p in procs):
+        raise SystemExit('the solo planning child failed')
+    return max(float(o.split()[-1]) for o in outs)
+
+
+def _all_waiting(procs: list[subprocess.Popen]) -> bool:
+    """Whether every child has used no CPU for a while (loaded, polling for the go file)."""
+    def ticks(pid: int) -> int:
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+            return int(fields[11]) + int(fields[12])
+        except (OSError, ValueError, IndexError):
+            return 0
+    before = [ticks(p.pid) for p in procs]
+    time.sleep(0.5)
+    return all(ticks(p.pid) - b <= 2 for p, b in zip(procs, before, strict=True))
 
 
 def _cpu_ticks() -> tuple[int, int]:
@@ -154,11 +208,16 @@ def main(argv: list[str] | None = None) -> int:
 
         best: dict[str, float] = {}
         startup: dict[str, float] = {}
+        def ceiling(copies: int) -> float:
+            return copies * len(subset) / _solo(subset_file, copies)
+
         runs = {'per-flight': lambda: (per_flight(), None),
                 'library': lambda: (shared(), None),
                 'default': lambda: cli_rate(),
                 'workers 1': lambda: cli_rate('--workers', '1', '--threads-per-worker', '1'),
-                'workers 2': lambda: cli_rate('--workers', '2', '--threads-per-worker', '1')}
+                'workers 2': lambda: cli_rate('--workers', '2', '--threads-per-worker', '1'),
+                'solo 1': lambda: (ceiling(1), None),
+                'solo 2': lambda: (ceiling(2), None)}
         for _ in range(args.repeat):
             for name, run in runs.items():
                 rate, r = run()
@@ -181,6 +240,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"   --workers 2 / --workers 1: x{best['workers 2'] / best['workers 1']:.2f} "
               f"[target >= 1.7]; --workers 2 / default: "
               f"x{best['workers 2'] / best['default']:.2f}; {_load()}")
+        print(f"4. the machine's own ceiling, without Dask: the same flights planned in two "
+              f"processes at once, one numba thread each, against one alone: "
+              f"x{best['solo 2'] / best['solo 1']:.2f} ({best['solo 1']:.1f} and "
+              f"{best['solo 2']:.1f} plans/s); --workers 2 / --workers 1 is "
+              f"{(best['workers 2'] / best['workers 1']) / (best['solo 2'] / best['solo 1']):.2f}"
+              " of it")
 
         # 5. the whole day, once each
         days = (('default', ()),
