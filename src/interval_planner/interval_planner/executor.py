@@ -151,8 +151,9 @@ class DaskExecutor:
                default_departure: datetime | None, limits: Limits | None,
                done: Callable[[JobOutcome | BaseException], None]) -> Any:
         """Plan one job on the cluster; ``done`` is called once, from a thread of the client
-        or of this executor, with its outcome, or with the exception where the cluster failed it (a lost scheduler,
-        a task that failed on every worker it was given, a cancelled one:
+        or of this executor, with its outcome, or with the exception where the cluster
+        failed it (a lost scheduler, a task that failed on every worker it was given, a
+        cancelled one:
         :class:`DaskUnavailable`). Returns at once (the sending is done by a thread of this
         executor: a hung worker holds up a scatter, never the caller), with the task, for
         :meth:`cancel`."""
