@@ -122,6 +122,9 @@ def coverage_study(seeds=range(1, 11)):
 
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     accuracy_table()
     probability_against_interval()
     coverage_study()

@@ -237,4 +237,7 @@ def main(n: int = 100, rounds: int = 2) -> None:
 
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     main(*(int(a) for a in sys.argv[1:3]))

@@ -74,4 +74,7 @@ def main() -> None:
           'same code on the same table sizes, so a plan costs the same')
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     main()

@@ -36,6 +36,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchlib import cpu_ticks
+
 REPO = Path(__file__).resolve().parents[1]
 DAY = REPO / 'data' / 'flights.csv'
 
@@ -123,24 +125,14 @@ def _all_waiting(procs: list[subprocess.Popen]) -> bool:
     return all(ticks(p.pid) - b <= 2 for p, b in zip(procs, before, strict=True))
 
 
-def _cpu_ticks() -> tuple[int, int]:
-    """(steal, total) CPU ticks of the machine so far (Linux /proc/stat; 0, 0 elsewhere)."""
-    try:
-        with open('/proc/stat') as f:
-            fields = [int(v) for v in f.readline().split()[1:]]
-    except (OSError, ValueError):
-        return 0, 0
-    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
-
-
-_TICKS = [_cpu_ticks()]
+_TICKS = [cpu_ticks()]
 
 
 def _load() -> str:
     """The load average, and the share of the CPU the host stole from this (virtual)
     machine since the last call: a shared host's steal stretches every figure here."""
     one, five, _ = os.getloadavg()
-    (steal0, total0), (steal1, total1) = _TICKS[-1], _cpu_ticks()
+    (steal0, total0), (steal1, total1) = _TICKS[-1], cpu_ticks()
     _TICKS.append((steal1, total1))
     stolen = (f', CPU stolen by the host {100 * (steal1 - steal0) / (total1 - total0):.0f} %'
               if total1 > total0 else '')

@@ -86,4 +86,7 @@ def main(repeat: int = 7):
 
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     main()

@@ -37,6 +37,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from benchlib import cpu_ticks
 
 N_MEMBERS, STEPS_H, STEP_DEG = 51, (0, 6, 12, 18, 24, 30), 0.25
 AREA = (20.0, 70.0, -80.0, 20.0)
@@ -146,20 +147,10 @@ def _memory(pids: list[int]) -> tuple[int, int]:
     return rss, pss
 
 
-def _steal() -> tuple[int, int]:
-    """(steal, all) CPU ticks of the machine so far (/proc/stat); zeros elsewhere."""
-    try:
-        with open('/proc/stat') as f:
-            ticks = [int(v) for v in f.readline().split()[1:]]
-    except (OSError, ValueError):
-        return 0, 0
-    return (ticks[7] if len(ticks) > 7 else 0), sum(ticks[:8])
-
-
 def _run_sampled(argv: list[str], env: dict) -> tuple[dict, int, int, float]:
     """Run the read script; (its result, peak summed RSS, peak summed PSS, steal share)."""
     peak = [0, 0]
-    s0, a0 = _steal()
+    s0, a0 = cpu_ticks()
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)
     done = threading.Event()
@@ -174,7 +165,7 @@ def _run_sampled(argv: list[str], env: dict) -> tuple[dict, int, int, float]:
     out, err = proc.communicate()
     done.set()
     sampler.join()
-    s1, a1 = _steal()
+    s1, a1 = cpu_ticks()
     if proc.returncode:
         raise SystemExit(f'the read failed:\n{err}')
     return (json.loads(out.strip().splitlines()[-1]), peak[0], peak[1],
@@ -225,4 +216,7 @@ def main() -> None:
 
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     main()

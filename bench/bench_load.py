@@ -91,4 +91,7 @@ def main(n: int = 200):
 
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 200)

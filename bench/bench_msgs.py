@@ -83,4 +83,7 @@ def main():
 
 
 if __name__ == '__main__':
+    from benchlib import answer_help
+
+    answer_help(__doc__)
     main()
