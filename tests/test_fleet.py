@@ -38,7 +38,6 @@ from interval_planner.fleet import (
     plan_fleet,
     read_flights,
     resolve_airport,
-    round_list,
 )
 from interval_planner.fleet import fleet_planner as engine_of  # the name of a fixture here
 from interval_planner.jobs import plan_request
@@ -177,12 +176,20 @@ def test_unknown_columns_are_noted_and_info_columns_accepted():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(0, 2e6, allow_nan=False), min_size=1, max_size=50),
+@given(st.lists(st.floats(-2e6, 2e6, allow_nan=False), min_size=1, max_size=50),
        st.integers(0, 7))
-def test_round_list_is_pythons_round(values, ndigits):
-    halves = [(int(v) + 0.5) / 10 ** ndigits for v in values]  # halfway cases too
-    for xs in (values, halves):
-        assert round_list(np.array(xs), ndigits) == [round(float(v), ndigits) for v in xs]
+def test_rounded_is_pythons_round(values, ndigits):
+    """The documents' vectorised rounding gives Python's floats: halfway cases, negative
+    values, and what Python rounds as it is (NaN, infinities, huge values) too."""
+    from interval_planner.planner import rounded
+
+    halves = [(int(v) + 0.5) / 10 ** ndigits for v in values]
+    odd = [*values, float('inf'), -float('inf'), 1e300, -0.0]
+    for xs in (values, halves, odd):
+        assert rounded(np.array(xs), ndigits).tolist() == [round(float(v), ndigits)
+                                                          for v in xs]
+    got = rounded(np.array([float('nan'), 1.25]), 1)
+    assert np.isnan(got[0]) and got[1] == round(1.25, 1)
 
 
 def _flights(text: str) -> list:

@@ -66,7 +66,6 @@ from interval_planner.planner import (
     Route,
     TrajectoryInterval,
     result_settings,
-    rounded,
     sweep_channels,
 )
 from interval_planner.settings import BY_FIELD, add_method_options, config_kwargs
@@ -77,7 +76,7 @@ from wind_ingest.series import departure_outside, iso_z, times_listing
 
 __all__ = ['DaskPlanner', 'FleetError', 'FleetPlanner', 'FleetSummary', 'Flight', 'Outcome',
            'Refused', 'TimedFleetPlanner', 'add_fleet_arguments', 'fleet_planner', 'plan_fleet',
-           'read_flights', 'resolve_airport', 'round_list', 'run_fleet_command']
+           'read_flights', 'resolve_airport', 'run_fleet_command']
 
 #: Columns every flights file has; ``departure`` and ``members`` may be left out.
 REQUIRED_COLUMNS = ('flight_id', 'origin', 'destination', 'tas_kt')
@@ -425,11 +424,6 @@ class _Payload:
     ensemble: WindEnsemble | ForecastSeries | None
     forecast: dict
     threads: int | None = None
-
-
-def round_list(values: np.ndarray, ndigits: int) -> list[float]:
-    """``[round(float(v), ndigits) for v in values]``, vectorised (:func:`planner.rounded`)."""
-    return rounded(values, ndigits).tolist()
 
 
 def flight_config(config: PlannerConfig, flight: Flight) -> PlannerConfig:
