@@ -5,10 +5,10 @@ ecCodes, deriving geostrophic winds, cropping, encoding the EnsembleWindGrid, an
 it until a subscriber has received it. The baseline printed beside it is the time to only
 read the file's raw bytes, the floor any reader pays.
 
-The file is decoded in a child process (``wind_ingest.load.run_isolated``), as the node and
-the command lines do; the same read in this process (``isolated=False``, interleaved) gives
-the isolation's cost. The first read of a process, which starts the reader helper and loads
-ecCodes' tables, is timed apart.
+The file is decoded in a child process (``wind_ingest.backends.isolate.run_isolated``), as
+the node and the command lines do; the same read in this process (``isolated=False``,
+interleaved) gives the isolation's cost. The first read of a process, which starts the reader
+helper and loads ecCodes' tables, is timed apart.
 Run: ``.venv/bin/python bench/bench_ingest.py``.
 """
 
@@ -35,7 +35,7 @@ def main(repeat: int = 7):
     from msgs_json import encode
     from ros_common.ros import LATCHED_QOS
     from wind_ingest import Area, load_forecast
-    from wind_ingest.grib import read_grib
+    from wind_ingest.backends.grib import read_grib
     from wind_ingest.wire import ensemble_to_doc
 
     rclpy.init()

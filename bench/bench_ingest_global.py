@@ -82,7 +82,8 @@ _READ = r'''
 import json, resource, sys, time
 from msgs_json import encode
 from wind_ingest import Area
-from wind_ingest.load import _helper, load_forecast_series
+from wind_ingest.backends.isolate import _helper
+from wind_ingest.load import load_forecast_series
 from wind_ingest.wire import series_to_doc
 path, area = sys.argv[1], Area(*json.loads(sys.argv[2]))
 def cpu():

@@ -20,8 +20,8 @@ from wind_ingest import (
     load_forecast,
     resample,
 )
+from wind_ingest.backends.grib import G0_MPS2, read_grib, read_grib_steps, scan_grib
 from wind_ingest.errors import ReaderFailedError
-from wind_ingest.grib import G0_MPS2, read_grib, read_grib_steps, scan_grib
 from wind_ingest.grids import EARTH_RADIUS_M, OMEGA_RAD_PER_S
 from wind_ingest.load import load_forecast_series
 from wind_ingest.series import ForecastSeries
@@ -331,7 +331,7 @@ def eccodes_fields(path):
 @pytest.fixture
 def split_reads(monkeypatch):
     """Every GRIB2 file, however small, read by two children (as large files are)."""
-    from wind_ingest import grib
+    from wind_ingest.backends import grib
 
     monkeypatch.setattr(grib, 'SPLIT_MIN_BYTES', 0)
     monkeypatch.setattr(grib, '_reader_parts', lambda: 2)
@@ -389,7 +389,7 @@ def test_parameter_names_are_looked_up_once_per_parameter(ens_file):
     """The names come from a cache keyed by the header less times and member numbers: one
     key per parameter and level, the same for every member and step; and they equal what
     ecCodes says of each message."""
-    from wind_ingest.grib import _parameter_key
+    from wind_ingest.backends.grib import _parameter_key
 
     keys, offset = {}, 0
     with open(ens_file, 'rb') as f:

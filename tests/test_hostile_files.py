@@ -28,8 +28,8 @@ from ros_common.ros import LATCHED_QOS
 from tests.conftest import random_ensemble
 from wind_ingest import ForecastFileError, WindEnsemble, load_forecast, read_netcdf, write_netcdf
 from wind_ingest import cli as ingest_cli
+from wind_ingest.backends.grib import read_grib, scan_grib
 from wind_ingest.errors import NotAFileError, ReaderFailedError, TruncatedFileError
-from wind_ingest.grib import read_grib, scan_grib
 from wind_ingest.load import file_format
 
 DATA = Path(__file__).parent / 'data'
@@ -111,7 +111,7 @@ def test_a_crashing_file_crashes_a_process_but_not_the_reader(tmp_path):
     path = flipped(GFS, tmp_path / 'crash.grib2', *GFS_CRASH)
     # Read in a process of its own, ecCodes takes the process down: the case is real.
     proc = subprocess.run(
-        [sys.executable, '-c', 'import sys; from wind_ingest.grib import read_grib; '
+        [sys.executable, '-c', 'import sys; from wind_ingest.backends.grib import read_grib; '
          'read_grib(sys.argv[1], 250, isolated=False)', str(path)],
         capture_output=True, timeout=60)
     assert proc.returncode < 0, (proc.returncode, proc.stderr[-300:])
@@ -165,14 +165,14 @@ def test_a_reader_past_its_time_limit_is_stopped(tmp_path):
 
 
 def test_a_dead_reader_helper_is_replaced():
-    from wind_ingest import load
+    from wind_ingest.backends import isolate
 
     assert load_forecast(UV, 250).shape == (1, 67, 161)
-    old = load._helper.process
+    old = isolate._helper.process
     os.killpg(old.pid, signal.SIGKILL)  # the helper and any child it has
     old.wait()
     assert load_forecast(UV, 250).shape == (1, 67, 161)  # sent again to a new helper
-    assert load._helper.process.pid != old.pid
+    assert isolate._helper.process.pid != old.pid
 
 
 # ---------------------------------------------------------------- not regular files

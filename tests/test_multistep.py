@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from wind_ingest import Area, ForecastFileError, load_forecast, write_netcdf
+from wind_ingest.backends.grib import G0_MPS2, read_grib, scan_grib
+from wind_ingest.backends.netcdf import read_netcdf
 from wind_ingest.cli import main as inspect_main
-from wind_ingest.grib import G0_MPS2, read_grib, scan_grib
 from wind_ingest.grids import EARTH_RADIUS_M, OMEGA_RAD_PER_S, crop_indices, geostrophic_crop
 from wind_ingest.load import load_forecast_series
-from wind_ingest.netcdf import read_netcdf
 from wind_ingest.synthetic import synthetic_ensemble
 
 DATA = Path(__file__).parent / 'data'

@@ -1,10 +1,10 @@
 """Ensemble wind forecasts in: the WindEnsemble model, file readers and a synthetic ensemble."""
 
+from wind_ingest.backends.netcdf import read_netcdf, write_netcdf
 from wind_ingest.ensemble import WindEnsemble, check_axis
 from wind_ingest.errors import EnsembleError, ForecastFileError, IngestError
 from wind_ingest.grids import Area, crop, geostrophic_winds, resample
 from wind_ingest.load import load_forecast, load_forecast_series
-from wind_ingest.netcdf import read_netcdf, write_netcdf
 from wind_ingest.series import ForecastSeries
 from wind_ingest.synthetic import SyntheticJet, synthetic_ensemble, synthetic_series
 

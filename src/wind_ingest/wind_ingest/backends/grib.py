@@ -4,25 +4,35 @@ Handles what operational files do: NCEP GRIB2 that packs u and v into one messag
 multi-field support), ECMWF ENS that splits the control (``cf``, number 0) from the perturbed
 members (``pf``, 1..50), several files whose members are stacked by member number, scanning
 modes, and geopotential (``z``, or ``gh`` in gpm) when winds are to be derived
-(geostrophic). Files are decoded in a child process (see :mod:`wind_ingest.load`), so that a
-corrupt file that crashes ecCodes is an error, not the end of the caller.
+(geostrophic). Files are decoded in a child process (see :mod:`wind_ingest.backends.isolate`),
+so that a corrupt file that crashes ecCodes is an error, not the end of the caller.
+
+The backend of GRIB in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`,
+:func:`inspect`.
 """
 
 from __future__ import annotations
 
 import os
+from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
 
 import numpy as np
 
+from wind_ingest.backends.isolate import (
+    READ_TIMEOUT_S,
+    open_regular,
+    run_isolated,
+    run_isolated_parts,
+)
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, ReaderFailedError
 from wind_ingest.grids import Area, crop_indices, geostrophic_crop
-from wind_ingest.load import READ_TIMEOUT_S, open_regular, run_isolated, run_isolated_parts
 from wind_ingest.series import parse_valid_time, times_listing
 
-__all__ = ['G0_MPS2', 'read_grib', 'read_grib_steps', 'scan_grib']
+__all__ = ['G0_MPS2', 'detect', 'inspect', 'open_steps', 'read_grib', 'read_grib_steps',
+           'scan_grib']
 
 G0_MPS2 = 9.80665  # standard gravity: geopotential height [gpm] -> geopotential [m2/s2]
 MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
@@ -36,6 +46,25 @@ _MAX_GRID_NODES = 50_000_000
 #: The keys whose tables the warm-up loads (those read of every field).
 _WARM_KEYS = ('shortName', 'name', 'units', 'paramId', 'typeOfLevel', 'level', 'dataType',
               'stepRange', 'validityDate', 'validityTime', 'dataDate', 'dataTime', 'Ni', 'Nj')
+#: What the reader helper imports once, so that its children start at once.
+_LIBRARIES = ('eccodes',)
+#: The (edition, centre) pairs whose tables this process (the reader helper) has loaded.
+_WARMED: set[tuple[int, str]] = set()
+
+
+def detect(head: bytes) -> bool:
+    """Whether a file's first bytes are a GRIB message's (``GRIB`` at 0, or after 4 bytes of
+    a record length)."""
+    return head.startswith(b'GRIB') or head[4:8] == b'GRIB'
+
+
+def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area | None = None,
+               valid_time: datetime | str | None = None, *, geostrophic: bool = False,
+               timeout_s: float = READ_TIMEOUT_S) -> list[WindEnsemble]:
+    """The backend's reader (:mod:`wind_ingest.backends`): :func:`read_grib_steps`, which
+    crops (geostrophic winds after they are derived) and picks ``valid_time`` itself."""
+    return read_grib_steps(paths, level_hpa, geostrophic, area, valid_time=valid_time,
+                           timeout_s=timeout_s)
 
 
 def _require_eccodes(path):
@@ -103,7 +132,8 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
         spans, centre = split
         try:
             answers = run_isolated_parts(_scan_here, path, [[*args, span] for span in spans],
-                                         timeout_s=timeout_s, warm=[(2, centre)])
+                                         timeout_s=timeout_s, preload=_LIBRARIES,
+                                         warm_up=_warm_new, warm=[(2, centre)])
         except ReaderFailedError:
             raise
         except ForecastFileError:
@@ -113,7 +143,7 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
             answers = None  # ecCodes saw the messages otherwise than their lengths said
     if answers is None:
         answers = [run_isolated(_scan_here, path, *args, timeout_s=timeout_s,
-                                isolated=isolated)]
+                                isolated=isolated, preload=_LIBRARIES, warm_up=_warm_new)]
     try:
         fields = []
         for meta, arrays in answers:
@@ -128,6 +158,57 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
     except (KeyError, TypeError, ValueError):
         raise ForecastFileError(f'{path}: the GRIB reader sent malformed fields') from None
     return fields
+
+
+def inspect(path: str | os.PathLike) -> list[str]:
+    """The lines that describe a GRIB file (``python -m wind_ingest inspect``): its fields
+    grouped by variable and level type, with levels, members, valid times and grids; decoded
+    in a child process."""
+    groups: defaultdict[tuple, dict[str, set]] = defaultdict(
+        lambda: {'levels': set(), 'members': set(), 'types': set(), 'valid': set(),
+                 'grids': set()})
+    count = 0
+    steps: set[str] = set()
+    for info in scan_grib(path):
+        steps.add(info['step'])
+        count += 1
+        g = groups[(info['shortName'], info['name'], info['typeOfLevel'], info['units'])]
+        g['levels'].add(info['level'])
+        g['members'].add(info['number'])
+        g['types'].add(info['dataType'])
+        g['valid'].add(info['valid'])
+        if 'lat' in info:
+            lat, lon = info['lat'], info['lon']
+            g['grids'].add((lat.size, lon.size, min(lat[0], lat[-1]), max(lat[0], lat[-1]),
+                            lon[0], lon[-1], abs(lat[1] - lat[0]), lon[1] - lon[0]))
+        else:
+            g['grids'].add((info['gridType'],))
+        run, step = info['run'], info['step']
+    if len(steps) > 1:
+        listed = sorted(steps, key=lambda v: (len(v), v))
+        step = f'steps {", ".join(listed)} h ({len(steps)} valid times)'
+    else:
+        step = f'step {step} h'
+    lines = [f'{path}: GRIB, {count} fields, run {run:%Y-%m-%d %H:%M} UTC, {step}']
+    for (short, name, level_type, units), g in sorted(groups.items()):
+        members = sorted(g['members'])
+        lines.append(
+            f'  {short:6s} {name} [{units}] on {level_type}: levels '
+            f'{", ".join(f"{v:g}" for v in sorted(g["levels"]))}; '
+            f'{len(members)} member(s) {_span(members)} ({"/".join(sorted(g["types"]))}); '
+            f'valid {", ".join(f"{t:%Y-%m-%d %H:%M}" for t in sorted(g["valid"]))}')
+        for grid in sorted(g['grids']):
+            if len(grid) == 1:
+                lines.append(f'         grid {grid[0]} (not readable as a wind grid)')
+            else:
+                nj, ni, lat0, lat1, lon0, lon1, dlat, dlon = grid
+                lines.append(f'         grid {nj} x {ni}: lat {lat0:g}..{lat1:g}, lon '
+                             f'{lon0:g}..{lon1:g}, step {dlat:g} x {dlon:g} deg')
+    return lines
+
+
+def _span(values):
+    return f'{values[0]}..{values[-1]}' if len(values) > 1 else f'{values[0]}'
 
 
 def _scan_here(path, wanted, level_hpa, box=None, halo=0, span=None):
@@ -452,6 +533,18 @@ def warm_up(pairs: Iterable[tuple[int, str | int]]) -> None:
             pass
         finally:
             eccodes.codes_release(h)
+
+
+def _warm_new(pairs) -> None:
+    """:func:`warm_up` for the well-formed pairs not yet warmed in this process (the reader
+    helper calls it with what a request or a child's answer names: it checks them)."""
+    try:
+        wanted = {(int(e), str(c)) for e, c in pairs if int(e) in (1, 2) and len(str(c)) < 32}
+    except (ValueError, TypeError):
+        return
+    if wanted - _WARMED:
+        warm_up(sorted(wanted - _WARMED))
+        _WARMED.update(wanted)
 
 
 def _time(path, index, date, time):

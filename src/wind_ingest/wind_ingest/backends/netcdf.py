@@ -7,23 +7,29 @@ Dimensions of length 1 (time, level) are dropped; a member dimension may be abse
 member). A time dimension (``time``, ``valid_time``) of several valid times is read as a time
 series, its coordinate variable (CF units such as ``hours since ...``) giving the times, which
 must increase strictly. Units must be m/s or knots (converted).
+
+The backend of NetCDF in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`
+(files of one valid time stack their members, in the order of the files; files of other
+times add steps), :func:`inspect`.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from datetime import UTC, datetime
 from typing import BinaryIO
 
 import numpy as np
 
+from wind_ingest.backends.isolate import READ_TIMEOUT_S, open_regular, run_isolated
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, TruncatedFileError
-from wind_ingest.load import READ_TIMEOUT_S, open_regular, run_isolated
+from wind_ingest.grids import Area, crop
 from wind_ingest.series import parse_valid_time, times_listing
 
-__all__ = ['check_netcdf_length', 'netcdf_needed_bytes', 'read_netcdf', 'read_netcdf_steps',
-           'write_netcdf']
+__all__ = ['check_netcdf_length', 'detect', 'inspect', 'netcdf_needed_bytes', 'open_steps',
+           'read_netcdf', 'read_netcdf_steps', 'write_netcdf']
 
 MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
 
@@ -41,6 +47,44 @@ _UNITS_TO_MPS = {
     'meters/second': 1.0, 'metre/second': 1.0,
     'kt': MPS_PER_KT, 'kts': MPS_PER_KT, 'knot': MPS_PER_KT, 'knots': MPS_PER_KT,
 }
+#: What the reader helper imports once, so that its children start at once.
+_LIBRARIES = ('netCDF4', 'cftime')
+#: The first bytes of NetCDF-3 (CDF-1, CDF-2, CDF-5) and of NetCDF-4 (HDF5) files.
+_SIGNATURES = (b'CDF\x01', b'CDF\x02', b'CDF\x05', b'\x89HDF')
+
+
+def detect(head: bytes) -> bool:
+    """Whether a file's first bytes are those of NetCDF-3 or of NetCDF-4 (HDF5)."""
+    return head.startswith(_SIGNATURES)
+
+
+def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area | None = None,
+               valid_time: datetime | str | None = None, *, geostrophic: bool = False,
+               timeout_s: float = READ_TIMEOUT_S) -> list[WindEnsemble]:
+    """The backend's reader (:mod:`wind_ingest.backends`): the steps of NetCDF files in time
+    order, cropped to ``area``, only ``valid_time`` where given.
+
+    Each file is read by :func:`read_netcdf_steps`; files of the same valid times stack
+    their members (in the order of the files), files of other times add steps.
+
+    Raises
+    ------
+    ForecastFileError
+        As :func:`read_netcdf_steps`; for ``geostrophic`` (GRIB only), files of one valid
+        time on different grids or levels, undated files among dated ones, a step that some
+        files lack, a ``valid_time`` the files do not hold, an area off the grid.
+    """
+    label = ' + '.join(str(p) for p in paths)
+    if geostrophic:
+        raise ForecastFileError(f'{label}: geostrophic winds are derived from GRIB files only')
+    steps = _steps([read_netcdf_steps(p, level_hpa, timeout_s=timeout_s) for p in paths], label,
+                   valid_time)
+    if area is not None:
+        try:
+            steps = [crop(e, area) for e in steps]
+        except EnsembleError as exc:
+            raise ForecastFileError(f'{label}: {exc}') from None
+    return steps
 
 
 def read_netcdf(path: str | os.PathLike, level_hpa: float | None = None, *,
@@ -50,7 +94,7 @@ def read_netcdf(path: str | os.PathLike, level_hpa: float | None = None, *,
 
     The file is checked against its own header first (a NetCDF-3 file shorter than its
     variables' offsets and sizes, or an HDF5 file shorter than its end-of-file address, is
-    refused), then read in a child process (:func:`wind_ingest.load.run_isolated`).
+    refused), then read in a child process (:func:`wind_ingest.backends.isolate.run_isolated`).
 
     Parameters
     ----------
@@ -103,7 +147,7 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
     except EnsembleError as exc:
         raise ForecastFileError(f'{path}: {exc}') from None
     meta, arrays = run_isolated(_read_here, path, level_hpa, timeout_s=timeout_s,
-                                isolated=isolated)
+                                isolated=isolated, preload=_LIBRARIES)
     try:
         times = [None if t is None else datetime.fromisoformat(t)
                  for t in meta['valid_times']]
@@ -125,6 +169,59 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
         raise ForecastFileError(f'{path}: {exc}') from None
     except (KeyError, TypeError, ValueError):
         raise ForecastFileError(f'{path}: the NetCDF reader sent a malformed answer') from None
+
+
+def _steps(per_file: list[list[WindEnsemble]], label: str,
+                  valid_time: datetime | str | None) -> list[WindEnsemble]:
+    """Steps of NetCDF files: files of the same valid times stack their members (in the order
+    of the files), files of other times add steps; sorted by valid time."""
+    by_time: dict = {}
+    for steps in per_file:
+        for step in steps:
+            by_time.setdefault(step.valid_time, []).append(step)
+    if len(by_time) > 1 and None in by_time:
+        undated = by_time[None][0].source
+        raise ForecastFileError(f'{undated}: has no valid time, the other files have: the '
+                                'steps of a series need their valid times')
+    times = sorted(by_time, key=lambda t: (t is not None, t))
+    if valid_time is not None:
+        try:
+            chosen = parse_valid_time(valid_time)
+        except EnsembleError as exc:
+            raise ForecastFileError(f'{label}: {exc}') from None
+        if chosen not in by_time:
+            raise ForecastFileError(f'{label}: no step valid at {times_listing([chosen])}; '
+                                    f'valid times are {times_listing(times, most=1000)}')
+        times = [chosen]
+    counts = {t: len(by_time[t]) for t in times}
+    if len(set(counts.values())) > 1:
+        most = max(counts, key=lambda t: counts[t])
+        least = min(counts, key=lambda t: counts[t])
+        raise ForecastFileError(
+            f'{label}: {counts[least]} file(s) hold valid time {times_listing([least])} but '
+            f'{counts[most]} hold {times_listing([most])}: a step is missing')
+    return [_stack(by_time[t], ' + '.join(e.source for e in by_time[t])) for t in times]
+
+
+def _stack(ensembles, label) -> WindEnsemble:
+    """Members of several files of one forecast, in the order of the files."""
+    first = ensembles[0]
+    if len(ensembles) == 1:
+        return first
+    for other in ensembles[1:]:
+        if not (np.array_equal(other.lat_deg, first.lat_deg)
+                and np.array_equal(other.lon_deg, first.lon_deg)):
+            raise ForecastFileError(f'{other.source}: grid differs from {first.source}')
+        for key in ('valid_time', 'level_pa'):
+            if getattr(other, key) != getattr(first, key):
+                raise ForecastFileError(
+                    f'{other.source}: {key} {getattr(other, key)} differs from '
+                    f'{getattr(first, key)} of {first.source}')
+    return WindEnsemble(first.lat_deg, first.lon_deg,
+                        np.concatenate([e.east_mps for e in ensembles]),
+                        np.concatenate([e.north_mps for e in ensembles]),
+                        level_pa=first.level_pa, valid_time=first.valid_time, source=label,
+                        forecast_id=first.forecast_id, attributes=dict(first.attributes))
 
 
 def _read_here(path, level_hpa):
@@ -160,6 +257,39 @@ def _read_here(path, level_hpa):
     meta = {'level_pa': level_pa, 'forecast_id': str(forecast_id),
             'valid_times': [None if t is None else t.isoformat() for t in valid_times]}
     return meta, {'lat': lat, 'lon': lon, 'east': east, 'north': north}
+
+
+def inspect(path: str | os.PathLike) -> list[str]:
+    """The lines that describe a NetCDF file (``python -m wind_ingest inspect``): its
+    dimensions and variables; read in a child process."""
+    meta, _ = run_isolated(_inspect_here, os.fspath(path), preload=_LIBRARIES)
+    return [str(line) for line in meta['lines']]
+
+
+def _inspect_here(path):
+    import netCDF4
+
+    check_netcdf_length(path)
+    try:
+        ds = netCDF4.Dataset(path)
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
+    try:
+        with ds:
+            lines = [f'{path}: NetCDF ({ds.data_model}), dimensions '
+                     + ', '.join(f'{d}={len(v)}' for d, v in ds.dimensions.items())]
+            for name, var in ds.variables.items():
+                units = getattr(var, 'units', '')
+                text = f'  {name:14s} {var.dtype} {var.dimensions} [{units}]'
+                if var.ndim == 1 and var.size > 0 and var.dtype.kind in 'fiu':
+                    values = var[:]
+                    text += f' {float(values.min()):g}..{float(values.max()):g}'
+                if hasattr(var, 'standard_name'):
+                    text += f' standard_name={var.standard_name}'
+                lines.append(text)
+    except (OSError, RuntimeError, KeyError) as exc:
+        raise ForecastFileError(f'{path}: cannot read ({exc})') from None
+    return {'lines': lines}, {}
 
 
 def _valid_times(dataset, path, dim):
@@ -361,7 +491,8 @@ def check_netcdf_length(path: str | os.PathLike) -> None:
     Raises
     ------
     NotAFileError, ForecastFileError
-        As :func:`wind_ingest.load.open_regular` (``PATH: cannot open as NetCDF (...)``).
+        As :func:`wind_ingest.backends.isolate.open_regular` (``PATH: cannot open as NetCDF
+        (...)``).
     TruncatedFileError
         ``PATH: truncated: header needs N bytes, file has M``.
     """

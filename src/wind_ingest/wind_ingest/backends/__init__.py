@@ -1,0 +1,161 @@
+"""The readers of forecast files, as backends behind one entry point (:func:`open_forecast`).
+
+Every backend keeps one contract, the functions of its module:
+
+- ``detect(head: bytes) -> bool``: whether a file's first :data:`SIGNATURE_BYTES` bytes are
+  its format's (the file's signature, never its name);
+- ``open_steps(paths, level_hpa, area, valid_time, *, geostrophic, timeout_s) ->
+  list[WindEnsemble]``: the forecast of files all of its format, one ensemble per valid time
+  in time order, at one pressure level, cropped to ``area``, only ``valid_time`` where it
+  is given; every problem a :class:`~wind_ingest.errors.ForecastFileError` of one line
+  naming the file;
+- ``inspect(path) -> list[str]``: what a file holds, for ``python -m wind_ingest inspect``.
+
+A backend decodes in a child process through :mod:`wind_ingest.backends.isolate` (the
+sandbox, which knows no format) and imports nothing of this package but that module.
+
+To add a format: write ``wind_ingest/backends/<format>.py`` with these three functions, and
+add one :class:`Backend` entry to :data:`BACKENDS` below. Nothing else changes: detection,
+the refusal of unknown or mixed files, ``load_forecast``, ``load_forecast_series`` and the
+``inspect`` command all go through this registry.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Protocol
+
+from wind_ingest.backends import grib, netcdf
+from wind_ingest.backends.isolate import READ_TIMEOUT_S, open_regular
+from wind_ingest.ensemble import WindEnsemble
+from wind_ingest.errors import ForecastFileError
+from wind_ingest.grids import Area
+
+__all__ = ['BACKENDS', 'SIGNATURE_BYTES', 'Backend', 'backend', 'file_format', 'forecast_paths',
+           'inspect', 'open_forecast']
+
+#: How many first bytes of a file ``detect`` sees.
+SIGNATURE_BYTES = 8
+
+
+class OpenSteps(Protocol):
+    """The reader of a backend (``open_steps``), as the module docstring describes it."""
+
+    def __call__(self, paths: Sequence[str], level_hpa: float | None = None,
+                 area: Area | None = None, valid_time: datetime | str | None = None, *,
+                 geostrophic: bool = False, timeout_s: float = READ_TIMEOUT_S
+                 ) -> list[WindEnsemble]: ...
+
+
+@dataclass(frozen=True)
+class Backend:
+    """A format: its name (what :func:`file_format` returns), its label in messages, and
+    the functions of its module."""
+
+    name: str
+    label: str
+    detect: Callable[[bytes], bool]
+    open_steps: OpenSteps
+    inspect: Callable[[str], list[str]]
+
+
+#: The registry, in the order detection tries them.
+BACKENDS: tuple[Backend, ...] = (
+    Backend('grib', 'GRIB', grib.detect, grib.open_steps, grib.inspect),
+    Backend('netcdf', 'NetCDF', netcdf.detect, netcdf.open_steps, netcdf.inspect),
+)
+
+
+def _either(labels: list[str], last: str) -> str:
+    """``A``, ``A or B``, ``A, B or C`` (``last`` is the final word)."""
+    return f' {last} '.join(filter(None, [', '.join(labels[:-1]), labels[-1]]))
+
+
+def backend(path: str | os.PathLike) -> Backend:
+    """The backend whose signature a file's first bytes have.
+
+    Raises
+    ------
+    NotAFileError, ForecastFileError
+        As :func:`~wind_ingest.backends.isolate.open_regular`; for an empty file (``PATH:
+        empty file, expected GRIB or NetCDF``) and for one of no known format (``PATH:
+        neither GRIB nor NetCDF (it starts with text)``): the message says whether it holds
+        text or binary data, never its bytes (they could be a secret).
+    """
+    path = os.fspath(path)
+    with open_regular(path) as f:
+        try:
+            head = f.read(SIGNATURE_BYTES)
+        except OSError as exc:
+            raise ForecastFileError(f'{path}: cannot read ({exc.strerror})') from None
+    for entry in BACKENDS:
+        if entry.detect(head):
+            return entry
+    labels = [entry.label for entry in BACKENDS]
+    if not head:
+        raise ForecastFileError(f'{path}: empty file, expected {_either(labels, "or")}')
+    kind = 'text' if all(32 <= b < 127 or b in b'\t\n\r' for b in head) else 'binary data'
+    known = (f'neither {" nor ".join(labels)}' if len(labels) == 2
+             else f'not {labels[0]}' if len(labels) == 1
+             else f'none of {_either(labels, "or")}')
+    raise ForecastFileError(f'{path}: {known} (it starts with {kind})')
+
+
+def file_format(path: str | os.PathLike) -> str:
+    """The name of a file's format (``'grib'``, ``'netcdf'``) from its first bytes (not its
+    name); raises as :func:`backend`."""
+    return backend(path).name
+
+
+def forecast_paths(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> list[str]:
+    """One path or several, as a list of str."""
+    return [str(os.fspath(p)) for p in ([paths] if isinstance(paths, (str, os.PathLike))
+                                        else paths)]
+
+
+def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
+                  level_hpa: float | None = None, area: Area | None = None,
+                  valid_time: datetime | str | None = None, *, geostrophic: bool = False,
+                  timeout_s: float = READ_TIMEOUT_S) -> list[WindEnsemble]:
+    """The steps of a forecast in files of one format, read by its backend: one ensemble per
+    valid time, in time order, cropped to ``area`` (only ``valid_time`` where it is given).
+
+    Parameters
+    ----------
+    paths : path or list of paths
+        Files of one format (regular files), each given once.
+    level_hpa, area, valid_time, geostrophic, timeout_s
+        As :func:`wind_ingest.load.load_forecast_series`.
+
+    Raises
+    ------
+    ForecastFileError
+        One line naming the file: no file, one given twice, of an unknown format, files of
+        several formats (``A + B: files mix GRIB and NetCDF; give one format``), and
+        whatever the backend refuses.
+    """
+    paths = forecast_paths(paths)
+    if not paths:
+        raise ForecastFileError('no forecast file given')
+    label = ' + '.join(paths)
+    seen: set = set()
+    for p in paths:
+        key = os.path.realpath(p)
+        if key in seen:
+            raise ForecastFileError(f'{p}: given twice (a duplicate step or members)')
+        seen.add(key)
+    found = {backend(p).name for p in paths}
+    if len(found) > 1:
+        labels = [entry.label for entry in BACKENDS if entry.name in found]
+        raise ForecastFileError(f'{label}: files mix {_either(labels, "and")}; give one format')
+    entry = next(entry for entry in BACKENDS if entry.name in found)
+    return entry.open_steps(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
+                            timeout_s=timeout_s)
+
+
+def inspect(path: str | os.PathLike) -> list[str]:
+    """The lines that describe what a forecast file holds, by its backend."""
+    return backend(path).inspect(os.fspath(path))
