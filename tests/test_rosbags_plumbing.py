@@ -19,8 +19,8 @@ import pytest
 from rosbags.rosbag2.metadata import dump_qos_v8, parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from ros_common import bag as bagmod
 from ros_common.bag import ALLOWED_PACKAGES, TopicQos, TypeRefused, message_definition
+from ros_common.bag import definitions as bagdefs
 
 BAGS = sorted((Path(__file__).resolve().parents[1] / 'bags').glob('*.mcap'))
 PIPELINE_TYPES = ['std_msgs/msg/String', 'nav_msgs/msg/Path',
@@ -93,13 +93,13 @@ def test_a_dependency_outside_the_allowed_packages_is_refused_before_its_file(
     (share / 'sensor_msgs' / 'msg' / 'Imu.msg').write_text('float64 x\n')
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path))
     looked_up = []
-    real = bagmod._msg_file
-    monkeypatch.setattr(bagmod, '_msg_file', lambda name: looked_up.append(name) or real(name))
+    real = bagdefs._msg_file
+    monkeypatch.setattr(bagdefs, '_msg_file', lambda name: looked_up.append(name) or real(name))
     with pytest.raises(TypeRefused, match="package 'sensor_msgs'"):
         message_definition('std_msgs/msg/Evil')
     assert looked_up == ['std_msgs/msg/Evil', 'sensor_msgs/msg/Imu']  # refused inside lookup
     with pytest.raises(TypeRefused):
-        bagmod._msg_file('sensor_msgs/msg/Imu')
+        bagdefs._msg_file('sensor_msgs/msg/Imu')
 
 
 QOS = [TopicQos(), TopicQos(durability='transient_local', depth=1),
