@@ -87,7 +87,7 @@ def test_help_prints_usage_and_starts_nothing(results, name, flag):
 @pytest.mark.parametrize('name', sorted(NODES))
 def test_node_help_lists_the_ros_parameters(results, name):
     out = results[(name, '--help')]['output']
-    assert '--ros-args -p NAME:=VALUE' in out and 'README.md' in out
+    assert '--ros-args -p NAME:=VALUE' in out and 'docs/ground-station.md' in out
     for parameter in NODES[name]:
         assert re.search(rf'^  {parameter} \(.*default ', out, re.M), (parameter, out)
 
@@ -113,8 +113,8 @@ def test_a_stray_argument_is_refused_before_anything_starts(tmp_path):
                                      'grey_quant.node:GreyQuantNode',
                                      'interval_planner.node:IntervalPlannerNode'])
 def test_every_node_parameter_is_in_the_readme(factory):
-    """The README's parameter tables name every parameter a node declares (read from the
-    node's source as --help does), so a new parameter cannot go undocumented."""
+    """The parameter tables of docs/ground-station.md name every parameter a node declares
+    (read from the node's source as --help does), so a new parameter cannot go undocumented."""
     import importlib
 
     from ros_common.ros import _declared
@@ -122,7 +122,7 @@ def test_every_node_parameter_is_in_the_readme(factory):
     module, cls = factory.split(':')
     _, params = _declared(getattr(importlib.import_module(module), cls))
     assert params, factory
-    readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    readme = (Path(__file__).resolve().parents[1] / 'docs' / 'ground-station.md').read_text()
     common = {'signing_key', 'trusted_keys', 'max_age_s'}  # NodeTrust: "Signed documents"
     missing = [p[0] for p in params if f'`{p[0]}`' not in readme and p[0] not in common]
-    assert not missing, f'{factory}: not in README.md: {missing}'
+    assert not missing, f'{factory}: not in docs/ground-station.md: {missing}'

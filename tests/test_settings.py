@@ -16,7 +16,7 @@ from interval_planner.settings import (
 )
 from msgs_json import MessageError, decode
 
-README = Path(__file__).resolve().parents[1] / 'README.md'
+README = Path(__file__).resolve().parents[1] / 'docs' / 'ground-station.md'
 
 
 def test_readme_table_is_the_settings_table():
