@@ -1,6 +1,6 @@
 """The request delivery contract, without ROS: acknowledgements, duplicates, a journal.
 
-Contract (README, "Requests"): a request that the planner takes is acknowledged on
+Contract (docs/ground-station.md, "Requests"): a request that the planner takes is acknowledged on
 ``/plan/ack`` ('accepted') and gets exactly one TrajectoryInterval on ``/plan/result``, ok or
 error; a request it refuses gets an error result (no ack) whenever its ``request_id`` can
 be read. A request sent again with the same ``request_id`` and ``stamp_ns`` (a client that

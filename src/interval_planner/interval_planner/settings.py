@@ -3,7 +3,7 @@
 Everything else is derived from :data:`SETTINGS`: the fields and checks of
 :class:`~interval_planner.planner.PlannerConfig`, the planner node's ROS parameters, the
 command line's options, the bounds in the PlanRequest schema (checked by a test, rewritten by
-``python -m interval_planner.settings --write-schema``) and the README's table
+``python -m interval_planner.settings --write-schema``) and the table of docs/ground-station.md
 (``python -m interval_planner.settings --markdown``).
 
 A setting is stated in its *edge* unit, the one an operator types (``tas_kt``: knots); the
@@ -35,7 +35,7 @@ GROUND_SPEED_NAMES = ('paper', 'triangle')
 class Setting:
     """One planner setting."""
 
-    #: Name at the edges: ROS parameter, CLI option (``--`` + dashes), README.
+    #: Name at the edges: ROS parameter, CLI option (``--`` + dashes), docs.
     name: str
     #: The :class:`PlannerConfig` field, in SI.
     field: str
@@ -208,7 +208,7 @@ def schema_drift() -> list[str]:
 
 
 def markdown_table() -> str:
-    """The README's table of settings."""
+    """The table of settings in docs/ground-station.md."""
     lines = ['| setting (ROS parameter, CLI option) | type | default | range | unit | meaning |',
              '|---|---|---|---|---|---|']
     for s in SETTINGS:
@@ -239,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
                                      description='The planner settings table and what '
                                      'derives from it.', allow_abbrev=False)
     group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument('--markdown', action='store_true', help="print the README's table")
+    group.add_argument('--markdown', action='store_true',
+                       help='print the table of docs/ground-station.md')
     group.add_argument('--write-schema', action='store_true',
                        help='rewrite the PlanRequest schema bounds from the table')
     args = parser.parse_args(argv)

@@ -248,8 +248,8 @@ def node_help(factories: Sequence[Callable[[], Node]], argv0: str = '') -> str:
     if doc:
         lines += [doc, '']
     lines += ['Parameters are set at start-up with --ros-args -p NAME:=VALUE (or --params-file',
-              'FILE) and described in README.md ("Node parameters", "Recording and replay");',
-              'a running node lists them with `ros2 param describe NODE NAME`.']
+              'FILE) and described in docs/ground-station.md ("Node parameters", "Recording',
+              'and replay"); a running node lists them with `ros2 param describe NODE NAME`.']
     if len(factories) > 1:
         lines += ['All nodes run in this one process; a -p reaches every node that declares '
                   'the name.']
@@ -258,7 +258,7 @@ def node_help(factories: Sequence[Callable[[], Node]], argv0: str = '') -> str:
         lines += ['', f'node {name or factory.__name__} ({factory.__module__}.'
                       f'{factory.__name__}) parameters:']
         if params is None:
-            lines.append('  (not readable here: see README.md, "Node parameters")')
+            lines.append('  (not readable here: see docs/ground-station.md, "Node parameters")')
             continue
         for pname, kind, default, description, notes in params:
             head = f'  {pname} ({", ".join([*kind, f"default {default}", *notes])}): '
