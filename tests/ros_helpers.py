@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import fcntl
 import itertools
 import json
 import os
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -14,14 +18,138 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 
-_domains = itertools.count(int(os.environ.get('TEST_ROS_DOMAIN_BASE', '120')))
+# -- ROS domains: each test takes one nobody else on the machine uses ----------------------
 
+#: Domains tests take (Fast DDS accepts 0 .. 232); below 100 are the demo's, the benchmarks'
+#: and the shells' own.
+DOMAINS = range(100, 233)
+_LOCKS = Path(tempfile.gettempdir()) / f'ros-test-domains-{os.getuid()}'
+_next = itertools.count(os.getpid())
+
+
+def _udp_ports_in_use() -> set[int]:
+    ports = set()
+    for table in ('/proc/net/udp', '/proc/net/udp6'):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        ports.update(int(line.split()[1].rsplit(':', 1)[1], 16) for line in lines)
+    return ports
+
+
+def domain_in_use(domain_id: int, ports: set[int] | None = None) -> bool:
+    """Whether any participant on this machine has bound a port of the domain (RTPS: ports
+    7400 + 250 * domain .. + 249)."""
+    base = 7400 + 250 * domain_id
+    ports = _udp_ports_in_use() if ports is None else ports
+    return any(base <= p < base + 250 for p in ports)
+
+
+class Domain:
+    """A ROS domain held by this process (an flock on a file of its own, so concurrent test
+    runs, xdist workers included, never take the same one) that no participant on the
+    machine was using when it was taken. ``release()`` (or the end of the process) frees it."""
+
+    def __init__(self) -> None:
+        self.id, self._fd = -1, None
+        _LOCKS.mkdir(mode=0o700, exist_ok=True)
+        ports = _udp_ports_in_use()
+        for _ in DOMAINS:
+            domain_id = DOMAINS[next(_next) % len(DOMAINS)]
+            if domain_in_use(domain_id, ports):
+                continue
+            fd = os.open(_LOCKS / f'{domain_id}.lock', os.O_RDWR | os.O_CREAT, 0o600)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                continue
+            if domain_in_use(domain_id):  # taken between the look and the lock
+                os.close(fd)
+                continue
+            self.id, self._fd = domain_id, fd
+            return
+        raise RuntimeError(f'every ROS domain of {DOMAINS} is in use on this machine')
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+# -- Fast DDS shared memory: the files a process owns ----------------------------------------
+
+SHM = Path('/dev/shm')
+
+
+def fastdds_files_owned_by(pids) -> set[str]:
+    """The Fast DDS files in /dev/shm that processes ``pids`` own now. Fast DDS names a
+    segment ``fastrtps_<hex>`` and a port ``fastrtps_port<N>`` (numbers not tied to the
+    domain), each with a ``<name>_el`` lock file its owner holds an flock on, and
+    ``sem.<name>_mutex`` for a port: /proc/locks names the holder of each lock."""
+    pids = {str(p) for p in pids}
+    held = set()
+    try:
+        lines = Path('/proc/locks').read_text().splitlines()
+    except OSError:
+        return set()
+    for line in lines:
+        fields = line.split()
+        if len(fields) > 1 and fields[1] == '->':  # a waiter: not a holder
+            continue
+        if len(fields) >= 6 and fields[4] in pids:
+            held.add(int(fields[5].rsplit(':', 1)[1]))
+    owned = set()
+    for path in SHM.glob('fastrtps_*_el'):
+        try:
+            if path.stat().st_ino in held:
+                base = path.name[:-len('_el')]
+                owned |= {base, path.name, f'sem.{base}_mutex'}
+        except OSError:  # removed meanwhile
+            continue
+    return owned
+
+
+class ShmWatch:
+    """Collects, every ``period_s`` while it runs, the Fast DDS files that the processes
+    ``pids()`` returns own (see :func:`fastdds_files_owned_by`). ``left()``: those of them
+    still in /dev/shm."""
+
+    def __init__(self, pids, period_s: float = 0.05) -> None:
+        self.seen: set[str] = set()
+        self._pids, self._period_s = pids, period_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.sample()
+            self._stop.wait(self._period_s)
+
+    def sample(self) -> None:
+        pids = [p for p in self._pids() if p is not None]
+        if pids:
+            self.seen |= fastdds_files_owned_by(pids)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def left(self) -> set[str]:
+        return {name for name in self.seen if (SHM / name).exists()}
+
+
+# -- the harness ----------------------------------------------------------------------------
 
 class RosHarness:
-    """Nodes, a probe node for publishing and listening, and spin helpers."""
+    """Nodes, a probe node for publishing and listening, and spin helpers, in a domain of
+    the test's own (taken here unless given, freed by ``close()``)."""
 
     def __init__(self, domain_id: int | None = None):
-        self.domain_id = next(_domains) % 100 + 100 if domain_id is None else domain_id
+        self._domain = Domain() if domain_id is None else None
+        self.domain_id = self._domain.id if self._domain is not None else domain_id
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -70,3 +198,5 @@ class RosHarness:
             node.destroy_node()
         self.executor.shutdown()
         self.context.shutdown()
+        if self._domain is not None:
+            self._domain.release()
