@@ -1,15 +1,25 @@
-"""Interval quantification of ensemble winds (grey eq. 7, min/max hull)."""
+"""Interval quantification of ensemble winds: a registry of quantifiers (grey eq. 7, hull)."""
 
 from grey_quant.quantify import (
+    DEFAULT_QUANTIFIER,
     GREY_C_DEFAULT,
+    GREY_C_RANGE,
     QUANTIFIERS,
+    REGISTRY,
     QuantError,
+    Quantifier,
+    QuantParameter,
     WindIntervals,
     grey_interval,
     hull_interval,
+    quantifier,
+    quantifier_help,
+    quantifier_parameters,
     quantify,
 )
 from grey_quant.series import IntervalSeries, quantify_series
 
-__all__ = ['GREY_C_DEFAULT', 'QUANTIFIERS', 'IntervalSeries', 'QuantError', 'WindIntervals',
-           'grey_interval', 'hull_interval', 'quantify', 'quantify_series']
+__all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'QUANTIFIERS', 'REGISTRY',
+           'IntervalSeries', 'QuantError', 'QuantParameter', 'Quantifier', 'WindIntervals',
+           'grey_interval', 'hull_interval', 'quantifier', 'quantifier_help',
+           'quantifier_parameters', 'quantify', 'quantify_series']

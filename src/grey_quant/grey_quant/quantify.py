@@ -1,13 +1,20 @@
-"""Interval quantification of ensemble members: the grey method of eq. (7) and the hull.
+"""Interval quantification of ensemble members: a registry of quantifiers (grey, hull).
 
-Both work on the member axis of any array, vectorised over every other axis, so one call
-quantifies both wind components at every node.
+Every quantifier works on the member axis of any array, vectorised over every other axis, so
+one call quantifies both wind components at every node. :data:`REGISTRY` names each one with
+its function, its parameters (default and inclusive range) and a description; the method
+list, the checks and their messages, the node's parameters and the command lines' options
+derive from it, and a test pins the WindIntervalGrid schema (``method``'s enum, ``c``'s
+bounds) to it. A new quantifier is one function ``(samples, axis=0, **parameters) ->
+(lower, upper)`` and one entry of :data:`REGISTRY`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from datetime import datetime
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -15,8 +22,10 @@ import numpy as np
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.ensemble import check_axes, check_level_pa, check_valid_time, check_wind_mps
 
-__all__ = ['GREY_C_DEFAULT', 'GREY_C_RANGE', 'MEAN_TOLERANCE_MPS', 'QUANTIFIERS', 'QuantError',
-           'WindIntervals', 'grey_interval', 'hull_interval', 'quantify']
+__all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'MEAN_TOLERANCE_MPS',
+           'QUANTIFIERS', 'REGISTRY', 'QuantError', 'QuantParameter', 'Quantifier',
+           'WindIntervals', 'grey_interval', 'hull_interval', 'parameter_values', 'quantifier',
+           'quantifier_help', 'quantifier_parameters', 'quantify']
 
 #: The grey constant coefficient c the paper uses (eq. 7).
 GREY_C_DEFAULT = 2.5
@@ -26,9 +35,9 @@ GREY_C_RANGE = (0.01, 10.0)
 #: How far an interval's mean may lie outside [lo, hi] [m/s]: the rounding of a mean of
 #: equal members (float64 sums, float32 on the wire) and nothing more.
 MEAN_TOLERANCE_MPS = 1e-3
-
-#: The quantification methods :func:`quantify` accepts.
-QUANTIFIERS = ('grey', 'hull')
+#: The parameters a :class:`WindIntervals` (and its WindIntervalGrid document) records: a
+#: quantifier's parameters are named among these (checked when this module is imported).
+RECORDED_PARAMETERS = ('c',)
 
 
 class QuantError(ValueError):
@@ -79,6 +88,134 @@ def hull_interval(samples: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.nd
     return x.min(axis=axis), x.max(axis=axis)
 
 
+@dataclass(frozen=True)
+class QuantParameter:
+    """A numeric parameter of a quantifier: the function's keyword, default and range."""
+
+    #: The function's keyword, the node's ROS parameter and the command lines' ``--name``.
+    name: str
+    default: float
+    #: Accepted values, inclusive (the node's parameter range and the schema's bounds).
+    range: tuple[float, float]
+    #: One sentence, the unit in brackets: the ROS parameter's and ``--name``'s help.
+    description: str
+    #: How messages name it (``grey coefficient``); empty: the name alone.
+    label: str = ''
+
+    def refused(self, value: object) -> str | None:
+        """Why ``value`` is refused (None: accepted)."""
+        low, high = self.range
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
+                or not low <= value <= high:
+            return (f'{self.label + " " if self.label else ""}{self.name}={value!r}, '
+                    f'expected {low:g} <= {self.name} <= {high:g}')
+        return None
+
+
+@dataclass(frozen=True)
+class Quantifier:
+    """One interval method: what :data:`REGISTRY` holds."""
+
+    name: str
+    #: ``(samples, axis=0, **parameters) -> (lower, upper)`` along the member axis.
+    function: Callable[..., tuple[np.ndarray, np.ndarray]]
+    #: One sentence (the ``method`` parameter's help lists them).
+    description: str
+    parameters: tuple[QuantParameter, ...] = ()
+
+    def parameter(self, name: str) -> QuantParameter | None:
+        """Its parameter ``name``, or None if it has none of that name."""
+        return next((p for p in self.parameters if p.name == name), None)
+
+
+GREY_C = QuantParameter('c', GREY_C_DEFAULT, GREY_C_RANGE, 'Grey coefficient c of eq. (7).',
+                        label='grey coefficient')
+
+#: Every quantifier, by name (the first is the default).
+REGISTRY: Mapping[str, Quantifier] = MappingProxyType({q.name: q for q in (
+    Quantifier('grey', grey_interval, 'the grey interval of eq. (7), the mean +- c '
+               'max_k Delta(k) / n of the sorted members', (GREY_C,)),
+    Quantifier('hull', hull_interval, 'the min/max hull: the interval that holds every member'),
+)})
+#: The quantification methods :func:`quantify` accepts (the node's and CLI's choices).
+QUANTIFIERS = tuple(REGISTRY)
+#: The method used where none is named.
+DEFAULT_QUANTIFIER = QUANTIFIERS[0]
+
+
+def quantifier(name: object) -> Quantifier:
+    """The registered quantifier ``name``.
+
+    Raises
+    ------
+    QuantError
+        ``unknown quantifier 'x', expected one of grey, hull``.
+    """
+    if not isinstance(name, str) or name not in REGISTRY:
+        raise QuantError(f'unknown quantifier {name!r}, expected one of {", ".join(REGISTRY)}')
+    return REGISTRY[name]
+
+
+def quantifier_parameters() -> tuple[QuantParameter, ...]:
+    """Every parameter of every quantifier, once each, in registry order: what the node
+    declares and the command lines offer (one quantifier's are ignored by the others)."""
+    seen: dict[str, QuantParameter] = {}
+    for q in REGISTRY.values():
+        for p in q.parameters:
+            seen.setdefault(p.name, p)
+    return tuple(seen.values())
+
+
+def quantifier_help() -> str:
+    """One line naming each quantifier and what it does (the ``method`` parameter's help)."""
+    return '; '.join(f'{q.name}: {q.description}' for q in REGISTRY.values())
+
+
+def parameter_values(method: str, **given: float | None) -> dict[str, float]:
+    """The parameters of quantifier ``method``: each as given, else its default.
+
+    A parameter given as None takes its default; one that only other quantifiers have is
+    ignored (the hull ignores ``c``).
+
+    Raises
+    ------
+    QuantError
+        For an unknown method, or a keyword that no quantifier has.
+    """
+    q = quantifier(method)
+    known = {p.name for p in quantifier_parameters()}
+    unknown = sorted(set(given) - known)
+    if unknown:
+        raise QuantError(f'unknown quantifier parameter {unknown[0]!r}, expected one of '
+                         f'{", ".join(sorted(known)) or "none"}')
+    values: dict[str, float] = {}
+    for p in q.parameters:
+        value = given.get(p.name)
+        values[p.name] = p.default if value is None else value
+    return values
+
+
+def _check_registry() -> None:
+    """Refuse, at import, a registry the rest of the pipeline cannot follow."""
+    shared: dict[str, QuantParameter] = {}
+    for name, q in REGISTRY.items():
+        if name != q.name or not callable(q.function):
+            raise ValueError(f'quantifier {name!r}: registered as {q.name!r}, or no function')
+        for p in q.parameters:
+            if p.name not in RECORDED_PARAMETERS:
+                raise ValueError(f'quantifier {name!r}: parameter {p.name!r} is not one a '
+                                 f'WindIntervals records ({", ".join(RECORDED_PARAMETERS)})')
+            if p.refused(p.default) is not None:
+                raise ValueError(f'quantifier {name!r}: default {p.refused(p.default)}')
+            # One ROS parameter and one option per name: quantifiers sharing it agree on it.
+            if shared.setdefault(p.name, p) != p:
+                raise ValueError(f'quantifier {name!r}: parameter {p.name!r} differs from '
+                                 "another quantifier's")
+
+
+_check_registry()
+
+
 @dataclass(frozen=True, eq=False)
 class WindIntervals:
     """Per-node intervals of the east and north wind on the ensemble's coarse grid.
@@ -110,9 +247,10 @@ class WindIntervals:
     north_hi_mps: np.ndarray
     east_mean_mps: np.ndarray
     north_mean_mps: np.ndarray
-    #: 'grey' or 'hull'.
+    #: The quantifier, a name of :data:`QUANTIFIERS`.
     method: str
-    #: Grey coefficient c, in ``GREY_C_RANGE`` (None for the hull).
+    #: Its coefficient c, in its range (grey: ``GREY_C_RANGE``); None for a quantifier
+    #: without one (the hull).
     c: float | None
     #: Members the intervals were quantified from, >= 1.
     n_members: int
@@ -164,15 +302,13 @@ class WindIntervals:
                     f'{comp}_mean_mps lies outside [{comp}_lo_mps, {comp}_hi_mps] at '
                     f'{outside.sum()} nodes, first at {_where(outside, lat, lon)}, expected '
                     f'inside (to {MEAN_TOLERANCE_MPS:g} m/s)')
-        if self.method not in QUANTIFIERS:
-            raise QuantError(f'method={self.method!r}, expected one of {", ".join(QUANTIFIERS)}')
-        if self.method == 'hull':
+        q = quantifier(self.method)
+        c = q.parameter('c')
+        if c is None:
             if self.c is not None:
-                raise QuantError(f'c={self.c!r} with the hull, expected None')
-        elif isinstance(self.c, bool) or not isinstance(self.c, (int, float, np.number)) \
-                or not GREY_C_RANGE[0] <= self.c <= GREY_C_RANGE[1]:
-            raise QuantError(f'grey coefficient c={self.c!r}, expected '
-                             f'{GREY_C_RANGE[0]:g} <= c <= {GREY_C_RANGE[1]:g}')
+                raise QuantError(f'c={self.c!r} with the {q.name}, expected None')
+        elif (problem := c.refused(self.c)) is not None:
+            raise QuantError(problem)
         if isinstance(self.n_members, bool) or not isinstance(self.n_members, (int, np.integer)) \
                 or self.n_members < 1:
             raise QuantError(f'n_members={self.n_members!r}, expected an integer >= 1')
@@ -186,21 +322,20 @@ def _where(mask: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray) -> str:
     return f'lat {lat_deg[row]:g}, lon {lon_deg[col]:g}'
 
 
-def quantify(ensemble: WindEnsemble, method: str = 'grey',
-             c: float = GREY_C_DEFAULT) -> WindIntervals:
-    """Quantify every node and both components of ``ensemble`` into a :class:`WindIntervals`
-    (``c`` is the grey coefficient; the hull has none and its intervals say ``c=None``)."""
-    used_c: float | None = c
-    if method == 'grey':
-        (e_lo, e_hi), (n_lo, n_hi) = (grey_interval(ensemble.east_mps, c),
-                                      grey_interval(ensemble.north_mps, c))
-    elif method == 'hull':
-        (e_lo, e_hi), (n_lo, n_hi) = (hull_interval(ensemble.east_mps),
-                                      hull_interval(ensemble.north_mps))
-        used_c = None
-    else:
-        raise QuantError(f'quantifier {method!r}, expected one of {", ".join(QUANTIFIERS)}')
+def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float | None = None,
+             **parameters: float | None) -> WindIntervals:
+    """Quantify every node and both components of ``ensemble`` into a :class:`WindIntervals`.
+
+    ``c`` (the grey coefficient) and ``parameters`` are the method's parameters (see
+    :data:`REGISTRY`; the default where None or not given); those of other methods are
+    ignored: the hull has none and its intervals say ``c=None``.
+    """
+    q = quantifier(method)
+    values = parameter_values(method, **({} if c is None else {'c': c}), **parameters)
+    (e_lo, e_hi), (n_lo, n_hi) = (q.function(ensemble.east_mps, **values),
+                                  q.function(ensemble.north_mps, **values))
     return WindIntervals(
         ensemble.lat_deg, ensemble.lon_deg, e_lo, e_hi, n_lo, n_hi,
-        ensemble.east_mps.mean(axis=0), ensemble.north_mps.mean(axis=0), method, used_c,
-        ensemble.n_members, ensemble.level_pa, ensemble.valid_time, ensemble.forecast_id)
+        ensemble.east_mps.mean(axis=0), ensemble.north_mps.mean(axis=0), method,
+        values.get('c'), ensemble.n_members, ensemble.level_pa, ensemble.valid_time,
+        ensemble.forecast_id)

@@ -8,7 +8,7 @@ from datetime import datetime
 
 import numpy as np
 
-from grey_quant.quantify import GREY_C_DEFAULT, QuantError, WindIntervals, quantify
+from grey_quant.quantify import DEFAULT_QUANTIFIER, QuantError, WindIntervals, quantify
 from wind_ingest import EnsembleError, ForecastSeries
 from wind_ingest.series import off_grid_step
 
@@ -83,11 +83,12 @@ class IntervalSeries:
         return cls((steps,) if isinstance(steps, WindIntervals) else tuple(steps))
 
 
-def quantify_series(series: ForecastSeries, method: str = 'grey',
-                    c: float = GREY_C_DEFAULT) -> IntervalSeries:
-    """Quantify each step of ``series`` on its own (:func:`quantify`): the interval at a
-    node and time holds that step's members."""
+def quantify_series(series: ForecastSeries, method: str = DEFAULT_QUANTIFIER,
+                    c: float | None = None, **parameters: float | None) -> IntervalSeries:
+    """Quantify each step of ``series`` on its own (:func:`quantify`, with the same method
+    and parameters): the interval at a node and time holds that step's members."""
     try:
-        return IntervalSeries(tuple(quantify(step, method, c) for step in series.steps))
+        return IntervalSeries(tuple(quantify(step, method, c, **parameters)
+                                    for step in series.steps))
     except EnsembleError as exc:
         raise QuantError(str(exc)) from None
