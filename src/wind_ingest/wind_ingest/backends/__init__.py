@@ -12,12 +12,15 @@ Every backend keeps one contract, the functions of its module:
 - ``inspect(path) -> list[str]``: what a file holds, for ``python -m wind_ingest inspect``.
 
 A backend decodes in a child process through :mod:`wind_ingest.backends.isolate` (the
-sandbox, which knows no format) and imports nothing of this package but that module.
+sandbox, which knows no format: the backend names the libraries its children need and what
+warms them); of the readers it imports only that module, never this registry nor
+:mod:`wind_ingest.load`, so that no import runs in a cycle.
 
 To add a format: write ``wind_ingest/backends/<format>.py`` with these three functions, and
 add one :class:`Backend` entry to :data:`BACKENDS` below. Nothing else changes: detection,
 the refusal of unknown or mixed files, ``load_forecast``, ``load_forecast_series`` and the
-``inspect`` command all go through this registry.
+``inspect`` command all go through this registry. (Then the format's paragraph in
+docs/command-line.md, and its hostile files in tests/test_hostile_files.py.)
 """
 
 from __future__ import annotations
