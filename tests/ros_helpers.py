@@ -140,6 +140,15 @@ class ShmWatch:
     def left(self) -> set[str]:
         return {name for name in self.seen if (SHM / name).exists()}
 
+    def remove_left(self) -> set[str]:
+        """Remove what is left of the watched processes' files (a process killed with
+        SIGKILL leaves its own), and only those: ``fastdds shm clean`` would remove every
+        unlocked file on the machine, other test runs' included."""
+        left = self.left()
+        for name in left:
+            (SHM / name).unlink(missing_ok=True)
+        return left
+
 
 # -- the harness ----------------------------------------------------------------------------
 

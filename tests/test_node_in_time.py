@@ -60,6 +60,15 @@ def results_of(results, request_id):
     return [d for d in (decode(m.data) for m in results) if d['request_id'] == request_id]
 
 
+def planned_where(ros, request_id) -> str | None:
+    """Where the node's diagnostics say it planned ``request_id``: 'local' or a worker."""
+    for status in ros.diagnostics:
+        values = {kv.key: kv.value for kv in status.values}
+        if values.get('request_id') == request_id and 'where' in values:
+            return values['where']
+    return None
+
+
 def test_the_pipeline_plans_in_time_from_the_requested_departure(ros):
     _, ensembles, intervals, results = start_pipeline(ros)
     ens_doc = decode(ensembles[-1].data)
@@ -190,32 +199,47 @@ def test_a_job_the_cluster_never_answers_is_answered_once_after_the_timeout(ros,
 
     from distributed import Client, LocalCluster
 
+    from grey_quant import quantify_series
+    from interval_planner.executor import run_job
+    from wind_ingest import SyntheticJet, synthetic_series
+
+    timeout_s = 5.0
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host='127.0.0.1',
                       dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR) as local:
         with Client(local.scheduler_address, set_as_default=False) as client:
             client.wait_for_workers(1, timeout=120)
             pid, = client.run(os.getpid).values()
+            # The worker imports the planner and compiles its kernels now, on a forecast of
+            # its own, not within the first job's dask_job_timeout_s: that takes seconds
+            # on a loaded machine, and 'first' then timed out (an error, not fallback).
+            warm = client.submit(run_job, PlanRequest('warm', *ROUTE, standing=False),
+                                 quantify_series(synthetic_series(SyntheticJet(n_members=3),
+                                                                  STEPS, STEP_H)),
+                                 None, CONFIG, None, None, pure=False).result(timeout=300)
+            assert warm.result is not None, warm.error
         _, _, _, results = start_pipeline(ros, [
             Parameter('executor', value='dask'),
             Parameter('dask_scheduler', value=str(local.scheduler_address)),
-            Parameter('dask_job_timeout_s', value=3.0),
+            Parameter('dask_job_timeout_s', value=timeout_s),
             Parameter('dask_fallback', value=fallback)])
         if hung_at == 'job':
             ask(ros, PlanRequest('first', *ROUTE, standing=False))  # the forecast is there
             assert ros.spin_until(lambda: results_of(results, 'first'), 120.0)
             assert results_of(results, 'first')[0]['status'] == 'ok'
+            assert ros.spin_until(lambda: planned_where(ros, 'first'))
+            assert planned_where(ros, 'first').startswith('tcp://127.0.0.1:')  # the worker
         os.kill(pid, signal.SIGSTOP)
         try:
             asked = time.monotonic()
             ask(ros, PlanRequest('hung', *ROUTE, standing=False))
-            assert ros.spin_until(lambda: results_of(results, 'hung'), 60.0)
+            assert ros.spin_until(lambda: results_of(results, 'hung'), 120.0)
             waited = time.monotonic() - asked
         finally:
             os.kill(pid, signal.SIGCONT)
         ros.spin_for(2.0)  # the worker resumed: nothing more comes for the request
     doc, = results_of(results, 'hung')
-    assert 3.0 <= waited < 20.0
-    reason = 'the Dask cluster did not answer within 3 s (dask_job_timeout_s)'
+    assert timeout_s <= waited < timeout_s + 15.0
+    reason = 'the Dask cluster did not answer within 5 s (dask_job_timeout_s)'
     if fallback:
         assert doc['status'] == 'ok', doc.get('error')
         warnings = [s.message for s in ros.diagnostics if reason in s.message]

@@ -27,6 +27,7 @@ from interval_planner.wire import PlanRequest, request_from_doc, request_to_doc
 from msgs_json import MessageError, decode, encode
 from ros_common.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS, local_ros_env
 from tests.conftest import random_ensemble
+from tests.ros_helpers import ShmWatch
 from wind_ingest import WindEnsemble
 from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
 
@@ -335,24 +336,25 @@ def run_module(module, env, *params):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def fastdds_segments():
-    return {p.name for p in Path('/dev/shm').glob('fastrtps_*')}
-
-
-def test_killed_node_restarts_from_latched_state():
+def test_killed_node_restarts_from_latched_state(ros_domain):
     from tests.ros_helpers import RosHarness
 
-    env = local_ros_env(66)
+    env = local_ros_env(ros_domain)
     small = ['-p', 'dlat_deg:=0.25', '-p', 'dlon_deg:=0.5', '-p', 'fanout:=5']
     procs = [run_module('wind_ingest.node', env, '-p', 'synthetic_members:=5'),
              run_module('grey_quant.node', env),
              run_module('interval_planner.node', env, *small)]
-    ros = RosHarness(domain_id=66)
+    ros = RosHarness(domain_id=ros_domain)
+    killed = procs[1]
+    watch = ShmWatch(lambda: [killed.pid] if killed.poll() is None else [])
     try:
         results = ros.listen('/plan/result', RESULT_QOS)
         assert ros.spin_until(lambda: results, timeout_s=60)
+        watch.sample()
         procs[1].send_signal(signal.SIGKILL)
         procs[1].wait(10)
+        watch.stop()
+        watch.remove_left()  # the SIGKILLed node's segment and ports, only those
         procs[1] = run_module('grey_quant.node', env)  # restarted: gets the latched ensemble
         assert ros.spin_until(lambda: len(results) >= 2, timeout_s=60)
         docs = ros.docs('/plan/result')
@@ -364,8 +366,8 @@ def test_killed_node_restarts_from_latched_state():
                 p.send_signal(signal.SIGINT)
                 p.wait(30)
         ros.close()
-        subprocess.run([str(Path(sys.executable).parent / 'fastdds'), 'shm', 'clean'],
-                       capture_output=True, timeout=60)  # the SIGKILLed node's segments
+        watch.stop()
+        watch.remove_left()
 
 
 BURST = """
@@ -391,31 +393,38 @@ node.destroy_node(); rclpy.shutdown()
 """
 
 
-def test_shutdown_in_the_middle_of_a_plan_is_clean():
-    """SIGINT while the planner works through a burst: exit 0, no traceback, and no
-    Fast DDS shared-memory files left behind (every process here exits cleanly)."""
-    env = local_ros_env(67)
-    before = fastdds_segments()
+def test_shutdown_in_the_middle_of_a_plan_is_clean(ros_domain):
+    """SIGINT while the planner works through a burst: exit 0, no traceback, and none of
+    the Fast DDS shared-memory files these processes owned left behind (every process here
+    exits cleanly). Other ROS processes on the machine make and leave their own files: only
+    the files locked by this test's processes while they ran are looked at."""
+    env = local_ros_env(ros_domain)
     procs = [run_module('wind_ingest.node', env, '-p', 'synthetic_members:=5'),
              run_module('grey_quant.node', env),
              run_module('interval_planner.node', env, '-p', 'members:=true')]
+    watch = ShmWatch(lambda: [p.pid for p in procs if p.poll() is None])
     try:
-        burst = subprocess.run([sys.executable, '-c', BURST], env=env, capture_output=True,
-                               text=True, timeout=120)
-        assert int(burst.stdout.split()[-1]) >= 3, burst.stderr
+        burst = subprocess.Popen([sys.executable, '-c', BURST], env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(burst)
+        out, err = burst.communicate(timeout=120)
+        assert int(out.split()[-1]) >= 3, err
         assert procs[2].poll() is None
+        watch.sample()  # the planner's files, for sure before it is stopped
         started = time.monotonic()
         procs[2].send_signal(signal.SIGINT)  # 30 paper-grid plans with members are queued
         assert procs[2].wait(30) == 0
         assert time.monotonic() - started < 15
         assert 'Traceback' not in procs[2].stderr.read()
     finally:
+        watch.sample()
         for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
                 assert p.wait(30) == 0
-    time.sleep(0.5)
-    assert fastdds_segments() <= before, fastdds_segments() - before
+        watch.stop()
+    assert any(name.startswith('fastrtps_port') for name in watch.seen), watch.seen
+    assert not watch.left(), watch.left()
 
 
 def test_diagnostics_keep_coming_while_the_planner_works(ros):
