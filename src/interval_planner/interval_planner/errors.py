@@ -11,3 +11,7 @@ class ParameterError(PlannerError, ValueError):
 
 class UnreachableError(PlannerError):
     """The destination cannot be reached from the origin on the planning graph."""
+
+
+class FleetError(PlannerError):
+    """A flights file or a fleet engine that cannot be used at all (one line, exit 2)."""

@@ -1,0 +1,359 @@
+"""Fleet planning on a Dask cluster: the forecast sent once to every worker (a worker
+plugin), batches of flights planned there (:class:`DaskPlanner`)."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+import uuid
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from grey_quant import IntervalSeries, WindIntervals
+from interval_planner.errors import FleetError, ParameterError
+from interval_planner.executor import MAX_TIMEOUT_S, MIN_TIMEOUT_S, scheduler_address_problem
+from interval_planner.fleet.engine import (
+    Engine,
+    Outcome,
+    _num_threads,
+    _Payload,
+    _set_threads,
+    fleet_planner,
+)
+from interval_planner.fleet.flights import (
+    MAX_BATCH,
+    Flight,
+)
+from interval_planner.fleet.ordering import (
+    batches,
+)
+from interval_planner.planner import (
+    PlannerConfig,
+)
+from interval_planner.wire import error_doc, forecast_info
+from msgs_json import encode
+from wind_ingest import ForecastSeries, WindEnsemble
+
+#: On a worker: the forecasts it was given (key -> payload) and their planners, built once.
+_PAYLOADS: dict[str, _Payload] = {}
+_PLANNERS: dict[str, Engine] = {}
+#: Planners built in this process, by forecast key (once per worker and forecast).
+BUILDS: Counter = Counter()
+_WORKER_LOCK = threading.Lock()
+
+
+def _worker_planner(key: str) -> Engine:
+    """The engine of forecast ``key`` on this worker (:func:`fleet_planner`), built on first
+    use."""
+    with _WORKER_LOCK:
+        planner = _PLANNERS.get(key)
+        if planner is None:
+            payload = _PAYLOADS.get(key)
+            if payload is None:
+                raise FleetError(f'forecast {key} was not prepared on this worker')
+            planner = fleet_planner(payload.intervals, payload.config, payload.ensemble,
+                                    payload.forecast)
+            _PLANNERS[key] = planner
+            BUILDS[key] += 1
+        return planner
+
+
+def _builds() -> dict[str, int]:
+    return dict(BUILDS)
+
+
+def _worker_address() -> str:
+    from distributed import get_worker
+    return str(get_worker().address)
+
+
+def _plan_batch(key: str, flights: list[Flight], members: bool) -> list[Outcome]:
+    """The task: plan a batch on this worker's planner of forecast ``key``."""
+    planner = _worker_planner(key)
+    _set_threads(_PAYLOADS[key].threads)
+    return planner.outcomes(flights, members, worker=_worker_address())
+
+
+def _warm(key: str) -> tuple[str, int, int]:
+    """The task run once per worker by :meth:`DaskPlanner.prepare`: build the planner, load
+    the kernels; returns (worker address, pid, numba threads)."""
+    from interval_planner.planner import warm_up
+
+    planner = _worker_planner(key)
+    _set_threads(_PAYLOADS[key].threads)
+    warm_up()
+    if not planner.shares_sweeps:
+        _warm_up_in_time()
+    return _worker_address(), os.getpid(), _num_threads()
+
+
+def _warm_up_in_time() -> None:
+    """Load (or compile) the kernels of planning in time, on a tiny two-step problem."""
+    from interval_planner.timed import plan_in_time
+
+    lat, lon = np.array([0.0, 1.0]), np.array([0.0, 1.0, 2.0])
+    zero = np.zeros((2, 3))
+    steps = [WindIntervals(lat, lon, zero, zero, zero, zero, zero, zero, 'hull', None, 1)
+             for _ in range(2)]
+    plan_in_time(steps, [0.0, 3600.0], (0.0, 0.0), (1.0, 2.0),
+                 PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5))
+
+
+_plugin_class: type | None = None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else 'no answer'
+
+
+def _forecast_plugin_class() -> type:
+    """The worker plugin that hands a forecast to each worker (made on first use, so that
+    this module imports without Dask)."""
+    global _plugin_class
+    if _plugin_class is None:
+        from distributed.diagnostics.plugin import WorkerPlugin
+
+        class ForecastPlugin(WorkerPlugin):
+            """Holds one forecast's payload; each worker, also one that joins later, keeps a
+            copy under the forecast's key until the plugin is unregistered."""
+
+            def __init__(self, key: str, payload: _Payload):
+                self.key = key
+                self.payload = payload
+                self.name = f'interval_planner-forecast-{key}'
+
+            def setup(self, worker: Any) -> None:
+                with _WORKER_LOCK:
+                    _PAYLOADS[self.key] = self.payload
+
+            def teardown(self, worker: Any) -> None:
+                with _WORKER_LOCK:
+                    _PAYLOADS.pop(self.key, None)
+                    _PLANNERS.pop(self.key, None)
+
+        ForecastPlugin.__module__ = __name__
+        ForecastPlugin.__qualname__ = '_ForecastPlugin'
+        _plugin_class = ForecastPlugin
+    return _plugin_class
+
+
+def __getattr__(name: str) -> Any:  # workers unpickle the plugin class by this name
+    if name == '_ForecastPlugin':
+        return _forecast_plugin_class()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+class DaskPlanner:
+    """Plans on a Dask cluster: an existing one (``scheduler``), or a local cluster of worker
+    processes on 127.0.0.1 (``workers``).
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of a running scheduler, ``tcp://HOST:PORT``.
+    workers : int, optional
+        Without ``scheduler``: start a LocalCluster of this many worker processes (one task
+        thread each) on 127.0.0.1, closed with this object.
+    threads_per_worker : int, optional
+        Numba threads of each worker's plans (None: numba's default, every core; a local
+        cluster's workers get ``NUMBA_NUM_THREADS`` set to it).
+    timeout_s : float
+        How long to try to reach the scheduler [s].
+    retries : int
+        Re-runs of a task that raised (a task of a lost worker is re-run by the scheduler
+        anyway, up to its ``allowed-failures``).
+    keep_forecasts : int
+        Forecasts kept on the workers; preparing one more releases the oldest.
+
+    Raises
+    ------
+    FleetError
+        The scheduler cannot be reached, or the cluster cannot be started (one line).
+    """
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None,
+                 threads_per_worker: int | None = None, timeout_s: float = 10.0,
+                 retries: int = 2, keep_forecasts: int = 2):
+        if (scheduler is None) == (workers is None):
+            raise ParameterError('DaskPlanner needs a scheduler address or a number of '
+                                 'workers, not both')
+        if workers is not None and workers < 1:
+            raise ParameterError(f'workers={workers}, expected >= 1')
+        if threads_per_worker is not None and threads_per_worker < 1:
+            raise ParameterError(f'threads_per_worker={threads_per_worker}, expected >= 1')
+        if not MIN_TIMEOUT_S <= timeout_s <= MAX_TIMEOUT_S:
+            raise ParameterError(f'timeout_s={timeout_s!r}, expected {MIN_TIMEOUT_S:g} to '
+                                 f'{MAX_TIMEOUT_S:g} s')
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        self.threads_per_worker = threads_per_worker
+        self.retries = retries
+        self.keep_forecasts = max(1, keep_forecasts)
+        self.cluster: Any = None
+        self._forecasts: list[str] = []
+        self._configs: dict[str, PlannerConfig] = {}
+        #: Forecast key -> planned in time (several valid times).
+        self._in_time: dict[str, bool] = {}
+        self.forecast_id = ''
+        self.startup_s = 0.0
+        started = time.perf_counter()
+        if scheduler is None:
+            env = ({'NUMBA_NUM_THREADS': str(threads_per_worker)}
+                   if threads_per_worker is not None else {})
+            try:
+                self.cluster = LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    host='127.0.0.1', dashboard_address='127.0.0.1:0', env=env,
+                    silence_logs=logging.ERROR)
+            except (OSError, TimeoutError, RuntimeError) as exc:  # Runtime: a worker failed
+                raise FleetError(f'cannot start a local Dask cluster of {workers} workers: '
+                                 f'{type(exc).__name__}: {_first_line(exc)}') from None
+            address = str(self.cluster.scheduler_address)
+        else:
+            problem = scheduler_address_problem(scheduler)
+            if problem is not None:
+                raise FleetError(f'--scheduler {scheduler!r}: {problem}')
+            address = scheduler
+        self._address = address
+        try:
+            self.client = Client(address, timeout=timeout_s, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:  # Value: an address Dask refuses
+            self.close()
+            raise FleetError(f'cannot reach the Dask scheduler at {address} within '
+                             f'{timeout_s:g} s ({type(exc).__name__}: {_first_line(exc)})') \
+                from None
+        if workers is not None:
+            try:
+                self.client.wait_for_workers(workers, timeout=max(60.0, timeout_s))
+            except (OSError, TimeoutError) as exc:
+                self.close()
+                raise FleetError(f'the local Dask cluster did not start {workers} workers: '
+                                 f'{type(exc).__name__}: {_first_line(exc)}') from None
+        self.startup_s = time.perf_counter() - started
+
+    @property
+    def address(self) -> str:
+        """The scheduler's address."""
+        return self._address
+
+    def worker_pids(self) -> dict[str, int]:
+        """Process id of each worker, by worker address."""
+        return {str(k): int(v) for k, v in self.client.run(os.getpid).items()}
+
+    def worker_builds(self) -> dict[str, dict[str, int]]:
+        """Planners each worker built, by forecast key (1 each: once per forecast)."""
+        return {str(k): v for k, v in self.client.run(_builds).items()}
+
+    def prepare(self, intervals: WindIntervals | IntervalSeries,
+                config: PlannerConfig | None = None,
+                ensemble: WindEnsemble | ForecastSeries | None = None,
+                forecast: dict | None = None, warm: bool = True) -> str:
+        """Send a forecast to every worker (once each; workers that join later get it when
+        they join) and, with ``warm``, build its planner and load the kernels on each worker
+        now; return its key (new plans use the forecast prepared last).
+
+        A series of several valid times (``intervals`` an IntervalSeries, ``ensemble`` a
+        ForecastSeries) is planned in time (:class:`TimedFleetPlanner`); a series of one is
+        sent as that one valid time's intervals and ensemble.
+        """
+        config = PlannerConfig() if config is None else config
+        if isinstance(intervals, IntervalSeries) and intervals.n_steps == 1:
+            intervals = intervals.first
+        if isinstance(ensemble, ForecastSeries) and isinstance(intervals, WindIntervals):
+            if len(ensemble.steps) > 1:
+                raise ParameterError('one valid time of intervals, several of the ensemble')
+            ensemble = ensemble.first
+        if forecast is None:
+            forecast = forecast_info(ensemble if ensemble is not None else intervals)
+        key = f'{intervals.forecast_id}-{uuid.uuid4().hex[:12]}'
+        payload = _Payload(intervals, config, ensemble, forecast, self.threads_per_worker)
+        plugin = _forecast_plugin_class()(key, payload)
+        self.client.register_plugin(plugin, name=plugin.name)
+        self._forecasts.append(key)
+        self._configs[key] = config
+        self._in_time[key] = isinstance(intervals, IntervalSeries)
+        self.forecast_id = intervals.forecast_id
+        while len(self._forecasts) > self.keep_forecasts:
+            self.release(self._forecasts[0])
+        if warm:
+            self.warm(key)
+        return key
+
+    def warm(self, key: str | None = None) -> list[tuple[str, int, int]]:
+        """Build the planner of forecast ``key`` on every worker now; (address, pid, numba
+        threads) of each."""
+        key = key or self._forecasts[-1]
+        futures = [self.client.submit(_warm, key, workers=[w], allow_other_workers=False,
+                                      pure=False, key=f'warm-{key}-{w}')
+                   for w in self.client.scheduler_info()['workers']]
+        return list(self.client.gather(futures))
+
+    def release(self, key: str) -> None:
+        """Remove forecast ``key`` from the workers."""
+        if key in self._forecasts:
+            self._forecasts.remove(key)
+            self._configs.pop(key, None)
+            self._in_time.pop(key, None)
+            self.client.unregister_worker_plugin(f'interval_planner-forecast-{key}')
+
+    def _key(self, key: str | None) -> str:
+        if key is None:
+            if not self._forecasts:
+                raise ParameterError('no forecast prepared: call prepare() first')
+            return self._forecasts[-1]
+        return key
+
+    def submit_batch(self, flights: list[Flight], members: bool = False,
+                     key: str | None = None) -> Any:
+        """Submit one batch of flights; a Dask future of its list of :class:`Outcome`."""
+        return self.client.submit(_plan_batch, self._key(key), flights, members,
+                                  pure=False, retries=self.retries)
+
+    def outcomes(self, flights: Sequence[Flight], members: bool = False,
+                 batch_size: int = MAX_BATCH, key: str | None = None
+                 ) -> Iterator[list[Outcome]]:
+        """Plan flights in batches on the cluster; yield each batch's outcomes as it
+        completes (a batch whose task failed for good gives an error outcome per flight).
+        A forecast in time shares no sweeps: each flight is a task of its own."""
+        from distributed import as_completed
+
+        key = self._key(key)
+        in_time = self._in_time.get(key, False)  # nothing to share: a task per flight
+        todo = batches(flights, 1 if in_time else batch_size, shared=not in_time)
+        futures = {self.submit_batch(b, members, key): b for b in todo}
+        for future in as_completed(list(futures), loop=self.client.loop):
+            batch = futures.pop(future)
+            if future.status == 'finished':
+                yield future.result()
+            else:
+                exc = future.exception()
+                message = f'the planning task failed: {type(exc).__name__}: {exc}'
+                yield [Outcome(f.index, f.line, f.flight_id, 'error',
+                               encode(error_doc(f.flight_id, self.forecast_id, message)),
+                               message) for f in batch]
+            future.release()
+
+    def close(self) -> None:
+        """Close the client and, if this object started it, the local cluster."""
+        client = getattr(self, 'client', None)
+        if client is not None:
+            try:
+                client.close()
+            except Exception:  # noqa: BLE001 - closing what may be gone already
+                pass
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    def __enter__(self) -> DaskPlanner:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()

@@ -1,0 +1,162 @@
+"""The ``fleet`` subcommand: options, reading, planning, writing, the summary."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path as FilePath
+from typing import Any, TextIO
+
+from grey_quant import quantify_series
+from interval_planner.errors import FleetError
+from interval_planner.executor import MAX_TIMEOUT_S, MIN_TIMEOUT_S
+from interval_planner.fleet.cluster import (
+    DaskPlanner,
+)
+from interval_planner.fleet.engine import (
+    Engine,
+    _num_threads,
+    _set_threads,
+    fleet_planner,
+)
+from interval_planner.fleet.flights import (
+    MAX_BATCH,
+    Refused,
+    _covers,
+    read_flights,
+)
+from interval_planner.fleet.ordering import (
+    plan_fleet,
+)
+from interval_planner.fleet.summary import (
+    FleetSummary,
+)
+from interval_planner.planner import (
+    PlannerConfig,
+)
+from interval_planner.settings import add_method_options, config_kwargs
+from wind_ingest import ForecastSeries, WindEnsemble
+
+
+def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
+    """The ``fleet`` subcommand's options besides the forecast source (cli.py adds that)."""
+    p.add_argument('--flights', metavar='CSV', required=True,
+                   help='flights file: flight_id,origin,destination,tas_kt[,departure]'
+                        '[,members]; origin/destination ICAO codes or "lat,lon"')
+    add_method_options(p)
+    p.add_argument('--members', action='store_true',
+                   help='also plan every member, for flights whose members cell is empty')
+    p.add_argument('--output', '-o', metavar='FILE', required=True,
+                   help='results: one TrajectoryInterval document per line (- for stdout)')
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument('--workers', type=int, metavar='N',
+                        help='plan on a local Dask cluster of N worker processes '
+                             '(default: in this process)')
+    engine.add_argument('--scheduler', metavar='tcp://HOST:PORT',
+                        help='plan on the Dask cluster of this scheduler')
+    p.add_argument('--threads-per-worker', type=int, metavar='T',
+                   help="numba threads of each worker's plans (default: every core; "
+                        'in-process: the threads of this process)')
+    p.add_argument('--scheduler-timeout', type=float, default=10.0, metavar='S',
+                   help=f'how long to try to reach the scheduler [s], {MIN_TIMEOUT_S:g} to '
+                        f'{MAX_TIMEOUT_S:g} (default %(default)g)')
+    p.add_argument('--batch-size', type=int, default=MAX_BATCH, metavar='N',
+                   help='most flights per task, of flights that share sweeps (default '
+                        '%(default)s; in time each flight is a task)')
+    p.add_argument('--quiet', '-q', action='store_true', help='no progress bar')
+
+
+def _progress_bar(total: int, quiet: bool, stream: TextIO) -> Any:
+    """A tqdm bar with rate and ETA on a terminal; None when quiet or not on a terminal."""
+    isatty = getattr(stream, 'isatty', None)
+    if quiet or isatty is None or not isatty():
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, desc='planning flights', unit='flight', file=stream,
+                dynamic_ncols=True)
+
+
+def run_fleet_command(args: argparse.Namespace,
+                      load: Callable[[], ForecastSeries | WindEnsemble],
+                      stderr: TextIO | None = None) -> int:
+    """``interval_planner fleet``: 0 when every flight was planned, 1 when some could not be
+    planned or were refused (each has its line on stderr, and an error document where it
+    has an id); raises FleetError for what stops the whole run (exit 2).
+
+    ``load`` gives the forecast: a series of one valid time is planned at that time with
+    shared sweeps (:class:`FleetPlanner`), one of several in time from each flight's
+    departure (:class:`TimedFleetPlanner`)."""
+    err = sys.stderr if stderr is None else stderr
+    for name in ('workers', 'threads_per_worker', 'batch_size'):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise FleetError(f'--{name.replace("_", "-")} {value}: expected >= 1')
+    if not MIN_TIMEOUT_S <= args.scheduler_timeout <= MAX_TIMEOUT_S:  # NaN too
+        raise FleetError(f'--scheduler-timeout {args.scheduler_timeout:g}: expected '
+                         f'{MIN_TIMEOUT_S:g} to {MAX_TIMEOUT_S:g} s')
+    try:
+        data = FilePath(args.flights).read_bytes()
+    except OSError as exc:
+        raise FleetError(f'{args.flights}: cannot read the flights file ({exc.strerror})') \
+            from None
+    config = PlannerConfig(**config_kwargs(vars(args)))
+    dask: DaskPlanner | None = None
+    if args.workers is not None or args.scheduler is not None:
+        dask = DaskPlanner(args.scheduler, args.workers, args.threads_per_worker,
+                           timeout_s=args.scheduler_timeout)
+    try:
+        loaded = load()
+        series = loaded if isinstance(loaded, ForecastSeries) else ForecastSeries((loaded,))
+        intervals = quantify_series(series, args.quantifier, args.c)
+        in_time = intervals.n_steps > 1
+        entries, notes = read_flights(data, series.valid_times if in_time
+                                      else series.first.valid_time, config.tas_mps)
+        for note in notes:
+            err.write(f'interval_planner: note: {note}\n')
+        for e in entries:
+            if isinstance(e, Refused):
+                err.write(f'interval_planner: {args.flights}: {e.message}\n')
+        started = time.perf_counter()
+        planner: Engine | None = None
+        if dask is None:
+            _set_threads(args.threads_per_worker)
+            planner = fleet_planner(intervals, config, series)
+            engine = f'in-process, numba threads {_num_threads()}'
+        else:
+            dask.prepare(intervals, config, series)
+            n = len(dask.client.scheduler_info()['workers'])
+            engine = (f'Dask at {dask.address}, {n} workers'
+                      + (f', numba threads per worker: {args.threads_per_worker}'
+                         if args.threads_per_worker else ''))
+        if in_time:
+            engine += (f'; in time on {intervals.n_steps} valid times '
+                       f'{_covers(intervals.valid_times)}')
+        summary = FleetSummary(engine, intervals.forecast_id)
+        summary.startup_s = time.perf_counter() - started + (dask.startup_s if dask else 0.0)
+        bar = _progress_bar(len(entries), args.quiet, err)
+        started = time.perf_counter()
+        out = sys.stdout if args.output == '-' else open(args.output, 'w', encoding='utf-8')
+        try:
+            for outcome in plan_fleet(entries, planner, dask, args.members, args.batch_size,
+                                      on_done=(lambda _o: bar.update(1)) if bar else None):
+                if outcome.text is not None:
+                    out.write(outcome.text + '\n')
+                summary.add(outcome)
+        finally:
+            if out is not sys.stdout:
+                out.close()
+            if bar is not None:
+                bar.close()
+        summary.planning_s = time.perf_counter() - started
+        err.write(summary.table() + '\n')
+        return 0 if summary.ok == summary.flights else 1
+    except (OSError, TimeoutError) as exc:
+        if dask is None or isinstance(exc, FileNotFoundError | PermissionError):
+            raise
+        raise FleetError(f'the Dask cluster at {dask.address} failed: '
+                         f'{type(exc).__name__}: {exc}') from None
+    finally:
+        if dask is not None:
+            dask.close()

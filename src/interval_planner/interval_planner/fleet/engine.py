@@ -1,0 +1,487 @@
+"""The fleet's engines: flights planned on one forecast, sharing sweeps where they can
+(:class:`FleetPlanner`), or in time flight by flight (:class:`TimedFleetPlanner`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+
+from grey_quant import IntervalSeries, WindIntervals
+from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.fleet.flights import (
+    Flight,
+    _covers,
+)
+from interval_planner.jobs import PlannerCache, plan_request
+from interval_planner.planner import (
+    Path,
+    Planner,
+    PlannerConfig,
+    Route,
+    TrajectoryInterval,
+    result_settings,
+    sweep_channels,
+)
+from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
+from msgs_json import MessageError, encode
+from wind_ingest import ForecastSeries, WindEnsemble
+from wind_ingest.series import times_listing
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of one entry: its document line (or None), status and where it ran."""
+
+    index: int
+    line: int
+    flight_id: str | None
+    #: 'ok', 'error' (could not be planned) or 'refused' (bad input line).
+    status: str
+    #: The TrajectoryInterval document, compact JSON, validated; None without an id.
+    text: str | None
+    error: str | None = None
+    #: Compute time of this flight [s] (its share of the sweeps it shared).
+    compute_s: float = 0.0
+    #: The Dask worker that planned it ('' in-process).
+    worker: str = ''
+    #: (members inside [T_lo, T_hi], members) when members were planned.
+    coverage: tuple[int, int] | None = None
+
+
+@dataclass
+class _Payload:
+    """What a worker needs to plan on one forecast (sent once per worker): one valid time's
+    intervals and ensemble, or every valid time's (a series, planned in time)."""
+
+    intervals: WindIntervals | IntervalSeries
+    config: PlannerConfig
+    ensemble: WindEnsemble | ForecastSeries | None
+    forecast: dict
+    threads: int | None = None
+
+
+def flight_config(config: PlannerConfig, flight: Flight) -> PlannerConfig:
+    """``config`` with a flight's TAS and, where it says, its ground-speed model."""
+    changes: dict[str, Any] = {'tas_mps': float(flight.tas_mps)}
+    if flight.ground_speed is not None:
+        changes['ground_speed'] = flight.ground_speed
+    return dataclasses.replace(config, **changes)
+
+
+class FleetPlanner:
+    """Plans flights on one forecast and planning grid: the :class:`Planner` and its tables,
+    the intervals, the ensemble (for members) and the fine-grid winds, built once.
+
+    Parameters
+    ----------
+    intervals : WindIntervals
+    config : PlannerConfig
+        Grid settings and ground-speed model; each flight brings its TAS.
+    ensemble : WindEnsemble, optional
+        Needed for flights that plan members.
+    forecast : dict, optional
+        The results' ``forecast`` field (default: :func:`forecast_info` of the ensemble, or
+        of the intervals).
+    planner : Planner, optional
+        One built for this wind grid and these grid settings, to reuse.
+    """
+
+    #: Flights from one node share their sweeps: batches are sweep groups.
+    shares_sweeps = True
+
+    def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
+                 ensemble: WindEnsemble | None = None, forecast: dict | None = None,
+                 planner: Planner | None = None):
+        config = PlannerConfig() if config is None else config
+        self.intervals = intervals
+        self.config = config
+        self.ensemble = ensemble
+        self.forecast = forecast if forecast is not None else forecast_info(
+            ensemble if ensemble is not None else intervals)
+        if planner is None:
+            planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
+        elif not planner.accepts(intervals.lat_deg, intervals.lon_deg):
+            raise ParameterError('planner was built for another wind grid')
+        self.planner = planner.for_config(config)
+        if ensemble is not None and not self.planner.accepts(ensemble.lat_deg,
+                                                             ensemble.lon_deg):
+            raise ParameterError(f'ensemble grid {ensemble.shape[1:]} differs from the '
+                                 f'intervals grid {intervals.east_lo_mps.shape}')
+        geometry = self.planner.geometry
+        k = geometry.fanout
+        #: Links to the next column only, families in offset order: backtracked together.
+        self._one_column = (bool(np.all(geometry.span == 1))
+                            and np.array_equal(geometry.offset, np.arange(-k, k + 1)))
+        self._fine: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._lock = threading.Lock()
+        self._zero = np.zeros_like(intervals.east_mean_mps)
+        #: The members' winds, one (north, east) view each, made once: the fine-field cache
+        #: is keyed by these arrays.
+        self._members = ([] if ensemble is None else
+                         [(ensemble.north_mps[m], ensemble.east_mps[m])
+                          for m in range(ensemble.n_members)])
+        # Every flight needs the interval, mean and zero winds on the fine grid: made now,
+        # with the tables (start-up: half a second on the paper grid), not by the first
+        # flight's plan.
+        for bound in self._interval_bounds():
+            for coarse in bound[:4]:
+                self._fine_field(coarse)
+
+    def _fine_field(self, coarse: np.ndarray) -> np.ndarray:
+        """``coarse`` interpolated to the whole fine grid ``[n_cols, n_rows]`` float32 (once;
+        float32 as the sweep's winds are, so a sign change later rounds the same). Only the
+        planner's own arrays come here (intervals, zero, member views), so the cache holds
+        at most 7 fields plus 2 per member."""
+        key = id(coarse)
+        with self._lock:
+            hit = self._fine.get(key)
+        if hit is None:
+            hit = (coarse, self.planner.shepard.apply(coarse).astype(np.float32))
+            with self._lock:
+                self._fine[key] = hit
+        return hit[1]
+
+    def _winds(self, route: Route, bounds: list[tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                      np.ndarray, bool]]) -> np.ndarray:
+        """:meth:`Planner.sweep_winds` from the cached fine fields: bounds are
+        (north_lo, north_hi, east_lo, east_hi, fast)."""
+        cols = route.cols
+        out = np.empty((len(bounds), cols.size, 4, self.planner.grid.lat.size), np.float32)
+        sign = np.float32(1.0 if route.eastbound else -1.0)
+        for b, (n_lo, n_hi, e_lo, e_hi, fast) in enumerate(bounds):
+            for ch, coarse in enumerate(sweep_channels(n_lo, n_hi, e_lo, e_hi, fast,
+                                                       route.eastbound)):
+                values = self._fine_field(coarse)[cols]
+                out[b, :, ch, :] = values if ch < 2 else sign * values
+        return out
+
+    def _interval_bounds(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                             bool]]:
+        iv, zero = self.intervals, self._zero
+        return [(iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, True),
+                (iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, False),
+                (iv.north_mean_mps, iv.north_mean_mps, iv.east_mean_mps, iv.east_mean_mps,
+                 True),
+                (zero, zero, zero, zero, True)]
+
+    def config_for(self, flight: Flight) -> PlannerConfig:
+        """The configuration of one flight: its TAS and ground-speed model."""
+        return flight_config(self.config, flight)
+
+    def plan(self, flights: Sequence[Flight], members: bool = False
+             ) -> list[TrajectoryInterval | PlannerError]:
+        """Plan flights, sharing the sweeps of those that can; one result or error each,
+        in the order given (``members``: the default of flights whose ``members`` is None).
+        """
+        out: list[TrajectoryInterval | PlannerError | None] = [None] * len(flights)
+        groups: dict[tuple, list[int]] = {}
+        routes: dict[int, Route] = {}
+        for i, flight in enumerate(flights):
+            try:
+                config = self.config_for(flight)
+                planner = self.planner.for_config(config)
+                route = planner.route(flight.origin_deg, flight.destination_deg)
+                want = members if flight.members is None else flight.members
+                if want and self.ensemble is None:
+                    raise ParameterError('members asked for, but this forecast was prepared '
+                                         'without its ensemble')
+            except PlannerError as exc:
+                out[i] = exc
+                continue
+            routes[i] = route
+            key = (route.origin_row, route.origin_col, route.eastbound, config, want)
+            groups.setdefault(key, []).append(i)
+        for (_, _, _, config, want), members_of in groups.items():
+            for i, result in zip(members_of, self._plan_group(
+                    [flights[i] for i in members_of], [routes[i] for i in members_of], config,
+                    want), strict=True):
+                out[i] = result
+        assert all(r is not None for r in out)
+        return [r for r in out if r is not None]
+
+    def _plan_group(self, flights: list[Flight], routes: list[Route], config: PlannerConfig,
+                    members: bool) -> list[TrajectoryInterval | PlannerError]:
+        """Flights from one node, one way, one configuration: one sweep per bound to the
+        farthest destination column, each flight backtracked from its destination."""
+        planner = self.planner.for_config(config)
+        first = routes[0]
+        far = (max if first.eastbound else min)(r.dest_col for r in routes)
+        sweep_route = Route(first.origin_row, first.origin_col, first.dest_row, far)
+        bounds = self._interval_bounds()
+        fast = np.array([b[4] for b in bounds])
+        cost, pred_row, pred_span = self._sweep(planner, sweep_route, bounds, fast)
+        paths = self._paths(planner, routes, cost, pred_row, pred_span)
+        member_paths: list[list[Path]] = [[] for _ in routes]
+        if members:
+            assert self.ensemble is not None
+            ens = self.ensemble
+            batch = max(1, _num_threads())
+            for start in range(0, ens.n_members, batch):
+                chunk = [(north, north, east, east, True) for north, east in
+                         self._members[start:start + batch]]
+                cost, pred_row, pred_span = self._sweep(planner, sweep_route, chunk,
+                                                        np.ones(len(chunk), np.bool_))
+                for j, found in enumerate(self._paths(planner, routes, cost, pred_row,
+                                                      pred_span)):
+                    if isinstance(paths[j], PlannerError):
+                        continue
+                    if isinstance(found, PlannerError):
+                        paths[j] = found
+                    else:
+                        member_paths[j] += found
+        results: list[TrajectoryInterval | PlannerError] = []
+        for flight, route, p, m in zip(flights, routes, paths, member_paths, strict=True):
+            if isinstance(p, PlannerError):
+                results.append(p)
+                continue
+            lower, upper, mean, no_wind = p
+            results.append(TrajectoryInterval(lower, upper, mean, no_wind,
+                                              tuple(m) if members else None,
+                                              self._settings(flight, route, config)))
+        return results
+
+    def _paths(self, planner: Planner, routes: list[Route], cost: np.ndarray,
+               pred_row: np.ndarray, pred_span: np.ndarray
+               ) -> list[list[Path] | PlannerError]:
+        """Every flight's path of every sweep of a batch ``cost[B, n_cols, n_rows]``: those
+        of :meth:`Planner.backtrack`, each flight from its destination node and column.
+
+        With the paper's stencil (links to the next column only) all flights and sweeps are
+        backtracked together, one column at a time; otherwise one by one.
+        """
+        geometry = planner.geometry
+        n_batch = cost.shape[0]
+        if not self._one_column:
+            out: list[list[Path] | PlannerError] = []
+            for route in routes:
+                n = abs(route.dest_col - route.origin_col) + 1
+                try:
+                    out.append([planner.backtrack(route, cost[b, :n], pred_row[b, :n],
+                                                  pred_span[b, :n]) for b in range(n_batch)])
+                except PlannerError as exc:
+                    out.append(exc)
+            return out
+        n_cols = np.array([abs(r.dest_col - r.origin_col) + 1 for r in routes])
+        dest = np.array([r.dest_row for r in routes])
+        order = np.argsort(-n_cols, kind='stable')  # the longest first: actives are a prefix
+        lengths = n_cols[order]
+        rows = np.empty((n_batch, len(routes), int(lengths[0])), dtype=np.int64)
+        cur = np.repeat(dest[order][None, :], n_batch, axis=0).astype(np.int64)
+        batch = np.arange(n_batch)[:, None]
+        for k in range(int(lengths[0]) - 1, -1, -1):
+            active = int(np.searchsorted(-lengths, -(k + 1), side='right'))
+            rows[:, :active, k] = cur[:, :active]
+            if k:
+                cur[:, :active] = pred_row[batch, k, cur[:, :active]]
+        grid = planner.grid
+        fanout = geometry.fanout
+        found: list[list[Path] | PlannerError | None] = [None] * len(routes)
+        for at, j in enumerate(order):
+            route, n = routes[j], int(n_cols[j])
+            times = cost[:, n - 1, route.dest_row]
+            if not np.isfinite(times).all():
+                b = int(np.flatnonzero(~np.isfinite(times))[0])
+                try:  # raises its UnreachableError, with the reason
+                    planner.backtrack(route, cost[b, :n], pred_row[b, :n], pred_span[b, :n])
+                except PlannerError as exc:
+                    found[j] = exc
+                    continue
+            lon = grid.lon[route.cols]
+            paths = []
+            for b in range(n_batch):
+                path_rows = rows[b, at, :n]
+                links = np.diff(path_rows) + fanout
+                distance_m = float(geometry.dist_m[links, path_rows[1:]]
+                                   .astype(np.float64).sum())
+                paths.append(Path(float(times[b]), distance_m, grid.lat[path_rows], lon,
+                                  path_rows, cost[b, np.arange(n), path_rows]))
+            found[j] = paths
+        assert all(f is not None for f in found)
+        return [f for f in found if f is not None]
+
+    def _sweep(self, planner: Planner, route: Route, bounds: list, fast: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return planner.sweep_tables(route, self._winds(route, bounds), fast)
+
+    def _settings(self, flight: Flight, route: Route, config: PlannerConfig) -> dict:
+        """The ``settings`` of a result, as :func:`plan` writes them (a fleet plans on the
+        forecast's grid whole: no window)."""
+        return result_settings(self.planner.for_config(config), route, self.intervals,
+                               (flight.origin_deg, flight.destination_deg))
+
+    def outcomes(self, flights: Sequence[Flight], members: bool = False,
+                 worker: str = '') -> list[Outcome]:
+        """:meth:`plan` as outcomes with their validated document lines."""
+        started = time.perf_counter()
+        results = self.plan(flights, members)
+        share = (time.perf_counter() - started) / max(1, len(flights))
+        return _outcomes(flights, results, [share] * len(flights), self.forecast,
+                         self.intervals.forecast_id, worker)
+
+
+class TimedFleetPlanner:
+    """Plans flights in time (4-D) on a forecast of several valid times, each from its own
+    departure, through :func:`interval_planner.jobs.plan_request` (the planner node's job):
+    one plan per flight, the planners (link tables, Shepard weights) built once per grid.
+
+    Flights that leave one node at one TAS and one departure could share a sweep in time
+    too, but :func:`plan_request` plans one destination, so each flight is planned on its
+    own (the results are :func:`plan_request`'s, tested).
+
+    Parameters
+    ----------
+    intervals : IntervalSeries
+        Every valid time's intervals (:func:`grey_quant.quantify_series`), two steps or more.
+    config : PlannerConfig
+        Grid settings and ground-speed model; each flight brings its TAS.
+    ensemble : ForecastSeries, optional
+        Needed for flights that plan members.
+    forecast : dict, optional
+        The results' ``forecast`` field (default: :func:`forecast_info` of the ensemble, or
+        of the intervals; it lists the valid times).
+    """
+
+    #: Flights are planned one by one: batches are runs of the input, not sweep groups.
+    shares_sweeps = False
+
+    def __init__(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
+                 ensemble: ForecastSeries | None = None, forecast: dict | None = None):
+        if intervals.n_steps < 2:
+            raise ParameterError(f'{intervals.n_steps} valid time: a forecast of one valid '
+                                 'time is planned by FleetPlanner')
+        if ensemble is not None and ensemble.valid_times != intervals.valid_times:
+            raise ParameterError(f'the ensemble has valid times '
+                                 f'{times_listing(ensemble.valid_times)}, the intervals '
+                                 f'{times_listing(intervals.valid_times)}')
+        self.intervals = intervals
+        self.config = PlannerConfig() if config is None else config
+        self.ensemble = ensemble
+        self.forecast = forecast if forecast is not None else forecast_info(
+            ensemble if ensemble is not None else intervals)
+        self.planners = PlannerCache()
+
+    @property
+    def valid_times(self) -> list[datetime | None]:
+        return self.intervals.valid_times
+
+    def config_for(self, flight: Flight) -> PlannerConfig:
+        """The configuration of one flight: its TAS and ground-speed model."""
+        return flight_config(self.config, flight)
+
+    def plan_one(self, flight: Flight, members: bool = False) -> TrajectoryInterval:
+        """One flight in time from its departure (``members``: the default where the
+        flight's ``members`` is None).
+
+        Raises
+        ------
+        PlannerError
+            No departure, one outside the forecast, members without an ensemble, or what
+            :func:`plan_request` refuses; the message says why.
+        """
+        want = members if flight.members is None else flight.members
+        if want and self.ensemble is None:
+            raise ParameterError('members asked for, but this forecast was prepared '
+                                 'without its ensemble')
+        if flight.departure is None:
+            raise ParameterError(f'no departure: the forecast has {self.intervals.n_steps} '
+                                 f'valid times, {_covers(self.valid_times)}, and each flight '
+                                 'is planned in time from its departure')
+        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
+                              tas_mps=float(flight.tas_mps), members=want, standing=False,
+                              ground_speed=flight.ground_speed,
+                              departure_time=flight.departure)
+        return plan_request(request, self.intervals, self.config_for(flight),
+                            self.ensemble if want else None, self.planners)
+
+    def plan(self, flights: Sequence[Flight], members: bool = False
+             ) -> list[TrajectoryInterval | PlannerError]:
+        """Plan flights one by one; one result or error each, in the order given."""
+        return [r for r, _ in self._plan_timed(flights, members)]
+
+    def _plan_timed(self, flights: Sequence[Flight], members: bool
+                    ) -> list[tuple[TrajectoryInterval | PlannerError, float]]:
+        out: list[tuple[TrajectoryInterval | PlannerError, float]] = []
+        for flight in flights:
+            started = time.perf_counter()
+            result: TrajectoryInterval | PlannerError
+            try:
+                result = self.plan_one(flight, members)
+            except PlannerError as exc:
+                result = exc
+            out.append((result, time.perf_counter() - started))
+        return out
+
+    def outcomes(self, flights: Sequence[Flight], members: bool = False,
+                 worker: str = '') -> list[Outcome]:
+        """:meth:`plan` as outcomes with their validated document lines (each flight's
+        ``compute_s`` its own plan's)."""
+        timed = self._plan_timed(flights, members)
+        return _outcomes(flights, [r for r, _ in timed], [t for _, t in timed],
+                         self.forecast, self.intervals.forecast_id, worker)
+
+
+Engine = FleetPlanner | TimedFleetPlanner
+
+
+def fleet_planner(intervals: WindIntervals | IntervalSeries, config: PlannerConfig | None = None,
+                  ensemble: WindEnsemble | ForecastSeries | None = None,
+                  forecast: dict | None = None) -> Engine:
+    """The engine for a forecast: :class:`FleetPlanner` (shared sweeps, at the one valid
+    time) for one valid time, :class:`TimedFleetPlanner` (in time, flight by flight) for
+    several."""
+    if isinstance(intervals, IntervalSeries):
+        if intervals.n_steps > 1:
+            if ensemble is not None and not isinstance(ensemble, ForecastSeries):
+                raise ParameterError('a forecast of several valid times needs its ensemble '
+                                     'as a ForecastSeries')
+            return TimedFleetPlanner(intervals, config, ensemble, forecast)
+        intervals = intervals.first
+    if isinstance(ensemble, ForecastSeries):
+        if len(ensemble.steps) > 1:
+            raise ParameterError('one valid time of intervals, several of the ensemble')
+        ensemble = ensemble.first
+    return FleetPlanner(intervals, config, ensemble, forecast)
+
+
+def _outcomes(flights: Sequence[Flight], results: Sequence[TrajectoryInterval | PlannerError],
+              compute_s: Sequence[float], forecast: dict, forecast_id: str,
+              worker: str) -> list[Outcome]:
+    """Results as outcomes with their validated document lines."""
+    out = []
+    for flight, result, share in zip(flights, results, compute_s, strict=True):
+        if isinstance(result, PlannerError):
+            doc = error_doc(flight.flight_id, forecast_id, str(result))
+            out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error',
+                               encode(doc), str(result), share, worker))
+            continue
+        try:
+            text = encode_result(result, flight.flight_id, forecast, compute_s=share)
+        except MessageError as exc:  # a result the contract refuses: report, go on
+            text = encode(error_doc(flight.flight_id, forecast_id, str(exc)))
+            out.append(Outcome(flight.index, flight.line, flight.flight_id, 'error', text,
+                               str(exc), share, worker))
+            continue
+        out.append(Outcome(flight.index, flight.line, flight.flight_id, 'ok', text, None,
+                           share, worker, result.coverage))
+    return out
+
+
+def _num_threads() -> int:
+    from numba import get_num_threads
+    return int(get_num_threads())
+
+
+def _set_threads(threads: int | None) -> None:
+    """Numba threads of the calling thread, at most what numba was started with."""
+    if threads is None:
+        return
+    import numba
+    most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    numba.set_num_threads(max(1, min(int(threads), most)))
