@@ -45,7 +45,7 @@ from interval_planner.planner import MPS_PER_KT, warm_up
 from interval_planner.timed import plan_in_time
 from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import decode
-from wind_ingest import SyntheticJet, synthetic_ensemble, synthetic_series
+from wind_ingest import ForecastSeries, SyntheticJet, synthetic_ensemble, synthetic_series
 
 REPO = Path(__file__).resolve().parents[1]
 DAY = REPO / 'data' / 'flights.csv'
@@ -116,11 +116,13 @@ BAD_LINES = [
     ('AA1,KXQZ,EGLL,,480,', 'AA1', "line 2: origin unknown airport 'KXQZ'"),
     ('AA1,KJFK,ZZZZ,,480,', 'AA1', "line 2: destination unknown airport 'ZZZZ'"),
     ('AA1,KJFK,"91,0",,480,', 'AA1', 'line 2: destination'),
-    ('AA1,KJFK,EGLL,2016-01-09T06:00:00Z,480,', 'AA1',
-     r"line 2: departure 2016-01-09T06:00:00\+00:00 is not the forecast's valid time "
-     r"2016-01-09T00:00:00\+00:00"),
-    ('AA1,KJFK,EGLL,2016-01-09T00:00:00,480,', 'AA1', 'line 2: departure .* no time zone'),
-    ('AA1,KJFK,EGLL,yesterday,480,', 'AA1', "line 2: departure 'yesterday' is no ISO 8601"),
+    ('AA1,KJFK,EGLL,9999-12-31T23:59-23:59,480,', 'AA1',
+     r"line 2: departure '9999-12-31T23:59:00-23:59' is out of range, expected a time "
+     r"between years 1 and 9999 in UTC"),
+    ('AA1,KJFK,EGLL,2016-13-09T00:00:00,480,', 'AA1',
+     r"line 2: departure '2016-13-09T00:00:00', expected ISO 8601 such as 2016-01-09T03:00Z"),
+    ('AA1,KJFK,EGLL,yesterday,480,', 'AA1',
+     r"line 2: departure 'yesterday', expected ISO 8601 such as 2016-01-09T03:00Z"),
     ('AA1,KJFK,EGLL,,2000,', 'AA1', 'line 2: tas_kt 2000: .*expected 50 .. 770 kt'),
     ('AA1,KJFK,EGLL,,20,', 'AA1', 'line 2: tas_kt 20: .*expected 50 .. 770 kt'),
     ('AA1,KJFK,EGLL,,fast,', 'AA1', "line 2: tas_kt 'fast' is not a number"),
@@ -130,8 +132,8 @@ BAD_LINES = [
 
 @pytest.mark.parametrize('line, flight_id, message', BAD_LINES,
                          ids=['short', 'long', 'quote', 'no-id', 'unknown-origin',
-                              'unknown-destination', 'bad-position', 'departure-outside',
-                              'departure-naive', 'departure-garbage', 'tas-high', 'tas-low',
+                              'unknown-destination', 'bad-position', 'departure-overflow',
+                              'departure-month-13', 'departure-garbage', 'tas-high', 'tas-low',
                               'tas-text', 'members'])
 def test_each_bad_line_is_refused_with_its_line_and_loses_no_other(line, flight_id, message):
     entries, _ = _read(HEADER + line + '\nOK1,KBOS,EIDW,,470,\n')
@@ -152,9 +154,15 @@ def test_not_utf8_and_duplicates_are_refused_by_line():
     assert entries[2].message.startswith("line 4: duplicate flight_id 'AA1' (first on line 2)")
 
 
-def test_departure_needs_a_forecast_time():
-    entries, _ = _read(HEADER + f'AA1,KJFK,EGLL,{VALID},480,\n', valid_time=None)
-    assert 'the forecast has no valid time' in entries[0].message
+def test_one_valid_time_records_any_departure_naive_as_utc():
+    """The rule of time (wind_ingest.times): a frozen forecast records a departure (it
+    dates the waypoints) whether or not it is the valid time, or known; no zone is UTC."""
+    text = (HEADER + f'AA1,KJFK,EGLL,{VALID},480,\nAA2,KJFK,EGLL,2016-01-09T06:00,480,\n'
+            'AA3,KJFK,EGLL,,480,\n')
+    for valid_time in (None, datetime(2016, 1, 9, tzinfo=UTC)):
+        entries, _ = _read(text, valid_time=valid_time)
+        assert [e.departure for e in entries] == [
+            datetime(2016, 1, 9, tzinfo=UTC), datetime(2016, 1, 9, 6, tzinfo=UTC), None]
 
 
 @pytest.mark.parametrize('text, match', [
@@ -203,17 +211,24 @@ ROUTES = ('A1,KJFK,EGLL,,480,\nA2,KJFK,LFPG,,480,\nA3,KJFK,EHAM,,480,true\n'
           'A7,EGLL,CYYZ,,480,true\nA8,"45,-60","50,-5",,400,\n')
 
 
-def test_shared_sweeps_equal_plan_to_the_bit(forecast, fleet_planner):
+def test_shared_sweeps_equal_plan_request_to_the_bit(forecast, fleet_planner):
     """Eight flights in five groups (shared origin and TAS, east- and westbound, members
-    for some): every path, time and setting equals plan()'s, and so do the documents."""
+    for some): every path, time and setting equals plan_request()'s (the node's and the
+    CLI's path), and so do the documents."""
     ensemble, intervals = forecast
     flights = _flights(ROUTES)
     results = fleet_planner.plan(flights, members=False)
     for flight, result in zip(flights, results, strict=True):
-        config = dataclasses.replace(SMALL, tas_mps=flight.tas_mps)
-        ref = plan(intervals, flight.origin_deg, flight.destination_deg, config,
-                   ensemble=ensemble if flight.members else None,
-                   planner=fleet_planner.planner)
+        # The one request path, on planners of its own: what the node and `plan` run.
+        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
+                              tas_mps=flight.tas_mps, members=bool(flight.members),
+                              standing=False)
+        ref = plan_request(request, IntervalSeries.of([intervals]), SMALL,
+                           ForecastSeries.of([ensemble]) if flight.members else None)
+        bare = plan(intervals, flight.origin_deg, flight.destination_deg,
+                    dataclasses.replace(SMALL, tas_mps=flight.tas_mps))
+        assert result.lower.time_s == bare.lower.time_s  # the library's own plan, too
+        assert result.upper.time_s == bare.upper.time_s
         for name in ('lower', 'upper', 'mean', 'no_wind'):
             a, b = getattr(result, name), getattr(ref, name)
             assert a.time_s == b.time_s and a.distance_m == b.distance_m, (flight, name)
@@ -564,7 +579,9 @@ def test_in_time_outcomes_carry_departure_valid_times_and_eto(series_forecast):
     outcomes = list(plan_fleet(entries, engine_of(intervals, TIMED, series),
                                batch_size=2))
     assert [o.flight_id for o in outcomes] == [*TIMED_IDS, 'T6']
-    assert [o.status for o in outcomes] == ['ok'] * 5 + ['refused']
+    assert [o.status for o in outcomes] == ['ok'] * 6  # T6: no departure, the first time
+    assert json.loads(outcomes[5].text)['settings']['departure_time'] == (
+        '2016-01-09T00:00:00+00:00')
     for o, departure in zip(outcomes, ['2016-01-09T01:30:00+00:00',
                                        '2016-01-09T04:10:00+00:00'], strict=False):
         doc = decode(o.text, 'msgs_json/TrajectoryInterval')
@@ -578,25 +595,22 @@ def test_in_time_outcomes_carry_departure_valid_times_and_eto(series_forecast):
     held = decode(outcomes[3].text, 'msgs_json/TrajectoryInterval')['settings']
     assert held['departure_time'] == '2016-01-09T07:45:00+00:00' and 'held_last_step' in held
     assert outcomes[3].coverage is not None and outcomes[3].coverage[1] == 34
-    assert outcomes[5].error.startswith('line 7: departure is empty: the forecast has 4 valid '
-                                        'times, 2016-01-09T00:00Z .. 2016-01-09T09:00Z')
 
 
 TIMES = [datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 3, 6, 9, 12, 15)]
 
 
 @pytest.mark.parametrize('cell, message', [
-    ('', 'line 2: departure is empty: the forecast has 6 valid times, 2016-01-09T00:00Z .. '
-         '2016-01-09T15:00Z, and each flight is planned in time from its departure'),
-    ('2016-01-10T00:00Z', 'line 2: departure 2016-01-10T00:00Z outside the forecast, which '
+    ('2016-01-10T00:00Z', 'line 2: departure 2016-01-10T00:00Z outside the forecast F6, which '
                           'covers 2016-01-09T00:00Z .. 2016-01-09T15:00Z'),
     ('2016-01-08T23:59+00:00', 'line 2: departure 2016-01-08T23:59Z outside the forecast'),
     ('2016-01-09T18:00+02:00', 'line 2: departure 2016-01-09T16:00Z outside the forecast'),
-    ('2016-01-09T03:00', 'line 2: departure .* no time zone'),
-], ids=['empty', 'after', 'before', 'offset-after', 'naive'])
-def test_in_time_an_empty_or_outside_departure_is_refused_by_line(cell, message):
+    ('2016-01-09T16:00', 'line 2: departure 2016-01-09T16:00Z outside the forecast'),
+], ids=['after', 'before', 'offset-after', 'naive-is-utc'])
+def test_in_time_an_outside_departure_is_refused_by_line(cell, message):
     entries, _ = read_flights((HEADER + f'R1,KJFK,EGLL,{cell},480,\n'
-                               'R2,KJFK,EGLL,2016-01-09T15:00Z,480,\n').encode(), TIMES)
+                               'R2,KJFK,EGLL,2016-01-09T15:00Z,480,\n').encode(), TIMES,
+                              forecast_id='F6')
     refused, good = entries
     assert isinstance(refused, Refused) and refused.flight_id == 'R1'
     assert re.match(message, refused.message), refused.message
@@ -604,7 +618,7 @@ def test_in_time_an_empty_or_outside_departure_is_refused_by_line(cell, message)
     assert isinstance(good, Flight) and good.departure == TIMES[-1]  # the last step: inside
 
 
-def test_one_valid_time_is_todays_fleet_and_a_library_flight_needs_a_departure(
+def test_one_valid_time_is_todays_fleet_and_a_library_flight_leaves_at_the_first_time(
         forecast, series_forecast):
     ensemble, intervals = forecast
     assert isinstance(engine_of(IntervalSeries.of(intervals), SMALL, ensemble),
@@ -612,8 +626,8 @@ def test_one_valid_time_is_todays_fleet_and_a_library_flight_needs_a_departure(
     series, iseries = series_forecast
     engine = engine_of(iseries, TIMED, series)
     flight = Flight(0, 0, 'L1', (40.6, -73.8), (51.5, -0.5), TIMED.tas_mps)
-    result, = engine.plan([flight])
-    assert isinstance(result, ParameterError) and 'no departure' in str(result)
+    result, = engine.plan([flight])  # the rule of time: the first valid time
+    assert result.settings['departure_time'] == '2016-01-09T00:00:00+00:00'
     late = dataclasses.replace(flight, departure=datetime(2016, 1, 9, 10, tzinfo=UTC))
     result, = engine.plan([late])
     assert isinstance(result, ParameterError) and 'outside the forecast' in str(result)
@@ -659,13 +673,13 @@ def test_cli_in_time_end_to_end(tmp_path, capsys, series_forecast):
     err = capsys.readouterr().err
     assert code == 1
     assert [d['request_id'] for d in docs] == [*TIMED_IDS, 'T6', 'T7']
-    assert [d['status'] for d in docs] == ['ok'] * 5 + ['error'] * 2
+    assert [d['status'] for d in docs] == ['ok'] * 5 + ['error', 'ok']
     assert ('interval_planner: flights.csv: line 7: departure 2016-01-10T00:00Z outside the '
-            'forecast, which covers 2016-01-09T00:00Z .. 2016-01-09T09:00Z') in err.replace(
-                str(tmp_path) + '/', '')
-    assert 'line 8: departure is empty' in err
+            'forecast synthetic-jet-2016-34-4x3h, which covers 2016-01-09T00:00Z .. '
+            '2016-01-09T09:00Z') in err.replace(str(tmp_path) + '/', '')
+    assert docs[6]['settings']['departure_time'] == '2016-01-09T00:00:00+00:00'  # T7: none
     assert 'in time on 4 valid times 2016-01-09T00:00Z .. 2016-01-09T09:00Z' in err
-    assert 'planned (ok)          5' in err and 'refused (bad input)   2' in err
+    assert 'planned (ok)          6' in err and 'refused (bad input)   1' in err
     flights = _timed_flights(series, TIMED_ROUTES)
     engine = engine_of(intervals, TIMED, series)
     for doc, result in zip(docs, engine.plan(flights), strict=False):
@@ -680,8 +694,10 @@ def test_cli_valid_time_picks_one_step_planned_as_today(tmp_path, capsys):
                               'V3,KJFK,EGLL,2016-01-09T06:00Z,480,\n',
                               '--valid-time', '2016-01-09T03:00Z')
     err = capsys.readouterr().err
-    assert code == 1 and [d['status'] for d in docs] == ['ok', 'ok', 'error']
-    assert 'settings' in docs[0] and 'time_model' not in docs[0]['settings']
-    assert docs[0]['lower'] == docs[1]['lower']
-    assert "line 4: departure 2016-01-09T06:00:00+00:00 is not the forecast's valid time" in err
+    # One step, frozen: every departure is recorded (the rule of time), none planned in time.
+    assert code == 0 and [d['status'] for d in docs] == ['ok', 'ok', 'ok']
+    assert [d['settings']['time_model'] for d in docs] == ['frozen'] * 3
+    assert 'departure_time' not in docs[0]['settings']
+    assert docs[2]['settings']['departure_time'] == '2016-01-09T06:00:00+00:00'
+    assert docs[0]['lower'] == docs[1]['lower'] == docs[2]['lower']
     assert 'in time on' not in err

@@ -267,14 +267,14 @@ def run_cli(*args):
 def test_the_command_line_plans_in_time_as_the_library_does():
     from datetime import UTC, datetime
 
-    from interval_planner.timed import plan_forecast
     from wind_ingest import synthetic_series
     proc, doc = run_cli('--steps', '4', '--departure', '2016-01-09T02:00Z')
     assert proc.returncode == 0, proc.stderr
     series = synthetic_series(n_steps=4)
     config = PlannerConfig(fanout=3, dlat_deg=1.0, dlon_deg=1.0)
-    lib = plan_forecast(series, datetime(2016, 1, 9, 2, tzinfo=UTC), (30, -90), (60, 10),
-                        config)
+    lib = plan_in_time([quantify(step) for step in series.steps],
+                       series.step_seconds(datetime(2016, 1, 9, 2, tzinfo=UTC)), (30, -90),
+                       (60, 10), config)
     assert doc['lower']['time_s'] == lib.lower.time_s
     assert doc['upper']['time_s'] == lib.upper.time_s
     assert doc['settings']['departure_time'] == '2016-01-09T02:00:00+00:00'
@@ -287,12 +287,12 @@ def test_the_command_line_plans_in_time_as_the_library_does():
 def test_the_command_line_refuses_a_departure_outside_the_forecast():
     proc, _ = run_cli('--steps', '3', '--departure', '2016-01-10T00:00Z')
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
-    assert ('departure 2016-01-10T00:00Z outside the forecast, which covers '
+    assert ('departure 2016-01-10T00:00Z outside the forecast synthetic-jet-2016-34-3x3h, '
+            'which covers '
             '2016-01-09T00:00Z .. 2016-01-09T06:00Z') in proc.stderr
 
 
 def test_valid_time_picks_one_step_for_a_static_plan():
-    from interval_planner.timed import plan_forecast  # noqa: F401 - same module loads
     from wind_ingest import synthetic_series
     proc, doc = run_cli('--steps', '3', '--valid-time', '2016-01-09T03:00Z')
     assert proc.returncode == 0, proc.stderr

@@ -16,21 +16,22 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import TextIO
 
 from tqdm import tqdm
 
-from grey_quant import GREY_C_DEFAULT, QuantError, quantify
+from grey_quant import GREY_C_DEFAULT, QuantError, quantify_series
 from interval_planner.errors import PlannerError
-from interval_planner.planner import PlannerConfig, TrajectoryInterval, plan
+from interval_planner.jobs import plan_request
+from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.settings import add_method_options, config_kwargs
 from interval_planner.summary import summary
-from interval_planner.timed import plan_forecast
-from interval_planner.wire import forecast_info, result_to_doc
+from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import MessageError, decode, encode
 from wind_ingest import (
     Area,
+    EnsembleError,
     ForecastSeries,
     IngestError,
     SyntheticJet,
@@ -40,6 +41,7 @@ from wind_ingest import (
     synthetic_series,
 )
 from wind_ingest.load import open_regular
+from wind_ingest.times import parse_time
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) (at the default 400 kt).
 PAPER_ORIGIN = (30.0, -90.0)
@@ -111,7 +113,7 @@ def _parser() -> argparse.ArgumentParser:
                        allow_abbrev=False)
     _source_options(f, required=True, input_help='forecast files (as for plan)',
                     synthetic_help='use the built-in synthetic ensemble')
-    f.add_argument('--valid-time', type=_time, metavar='ISO8601',
+    f.add_argument('--valid-time', type=_time_type('valid time'), metavar='ISO8601',
                    help='plan on the one step valid at this time (default: every valid time; '
                         'with several, each flight in time from its departure)')
     f.add_argument('--steps', type=int, default=1, metavar='N',
@@ -203,33 +205,39 @@ def _plan_options(p):
     add_method_options(p)
     p.add_argument('--members', action='store_true',
                    help='also plan every member (the probability-method baseline)')
-    p.add_argument('--departure', type=_time, metavar='ISO8601',
+    p.add_argument('--departure', type=_time_type('departure'), metavar='ISO8601',
                    help='plan in time (4-D) from this departure (UTC if no offset), the '
                         'winds interpolated between the forecast steps; default with several '
                         'steps: the first valid time')
-    p.add_argument('--valid-time', type=_time, metavar='ISO8601',
+    p.add_argument('--valid-time', type=_time_type('valid time'), metavar='ISO8601',
                    help='plan on the one step valid at this time (a static plan)')
     p.add_argument('--steps', type=int, default=1, metavar='N',
                    help='with --synthetic: N forecast steps 3 h apart, the jet drifting and '
                         'strengthening (default %(default)s)')
 
 
-def _run_plan(args, ensemble, members: bool, progress: Progress):
+def _plan_series(args: argparse.Namespace, series: ForecastSeries, members: bool,
+                 progress: Progress, departure: datetime | None = None) -> TrajectoryInterval:
+    """Quantify ``series`` and plan the route on it through the one request path
+    (:func:`interval_planner.jobs.plan_request`: the rule of time, the cut to the route)."""
     config = PlannerConfig(**config_kwargs(vars(args)))
-    intervals = quantify(ensemble, args.quantifier, args.c)
-    if members:
-        progress.members(0, ensemble.n_members)
-    return plan(intervals, args.origin, args.destination, config,
-                ensemble=ensemble if members else None, progress=progress.members)
+    intervals = quantify_series(series, args.quantifier, args.c)
+    request = PlanRequest('cli', args.origin, args.destination, members=members,
+                          standing=False, departure_time=departure)
+    if members and len(series.steps) == 1:
+        progress.members(0, series.n_members)
+    return plan_request(request, intervals, config, series if members else None,
+                        progress=progress.members)
 
 
-def _time(text: str) -> datetime:
-    try:
-        value = datetime.fromisoformat(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f'{text!r}: expected an ISO 8601 time, e.g. 2016-01-09T06:00Z') from None
-    return value if value.tzinfo else value.replace(tzinfo=UTC)
+def _time_type(what: str) -> Callable[[str], datetime]:
+    """The argparse type of a time option: :func:`wind_ingest.times.parse_time`."""
+    def parse(text: str) -> datetime:
+        try:
+            return parse_time(text, what)
+        except EnsembleError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse
 
 
 def _announce_large_files(args: argparse.Namespace, progress: Progress) -> None:
@@ -262,20 +270,15 @@ def _load_series(args: argparse.Namespace, progress: Progress,
 
 
 def _plan_any(args: argparse.Namespace, progress: Progress
-              ) -> tuple[TrajectoryInterval, WindEnsemble]:
+              ) -> tuple[TrajectoryInterval, ForecastSeries]:
     """The plan --departure/--valid-time ask for: in time over several steps, or static on
-    one; and the ensemble it was made on (the first step) for provenance and the map."""
+    one; and the forecast it was made on, for provenance (and its first step for the map)."""
     series = _load_series(args, progress)
     if args.valid_time is not None:
         if args.departure is not None:
             raise ValueError('--valid-time plans on one step, --departure in time: give one')
-        ensemble = series.at(args.valid_time)
-        return _run_plan(args, ensemble, args.members, progress), ensemble
-    if args.departure is None and len(series.steps) == 1:
-        return _run_plan(args, series.first, args.members, progress), series.first
-    config = PlannerConfig(**config_kwargs(vars(args)))
-    return plan_forecast(series, args.departure, args.origin, args.destination, config,
-                         args.quantifier, args.c, members=args.members), series.first
+        series = ForecastSeries((series.at(args.valid_time),))
+    return _plan_series(args, series, args.members, progress, args.departure), series
 
 
 def _load(args, progress: Progress):
@@ -317,7 +320,7 @@ def _from_recording(path, request_id):
     departure = result.get('settings', {}).get('departure_time')
     if departure is None or series.first.valid_time is None:
         return result, series.first
-    when = datetime.fromisoformat(departure)
+    when = parse_time(departure, 'departure')
     return result, min(series.steps, key=lambda step: abs(
         (step.valid_time - when).total_seconds()) if step.valid_time else math.inf)
 
@@ -349,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
                 origin=PAPER_ORIGIN, destination=PAPER_DESTINATION, quantifier='grey',
                 c=GREY_C_DEFAULT, output=args.output, report=args.report)
             report = args.report
-            result = _run_plan(args, synthetic, True, Progress(quiet=True))
+            result = _plan_series(args, ForecastSeries((synthetic,)), True,
+                                  Progress(quiet=True))
             doc = result_to_doc(result, 'demo', forecast_info(synthetic))
             print(f'synthetic ensemble {synthetic.forecast_id}: {synthetic.n_members} members '
                   f'on {synthetic.shape[1]} x {synthetic.shape[2]} nodes')
@@ -379,8 +383,10 @@ def main(argv: list[str] | None = None) -> int:
                 ensemble = _load(args, progress)
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
             return 0
-        result, ensemble = _plan_any(args, progress)
-        doc = result_to_doc(result, 'cli', forecast_info(ensemble))
+        result, series = _plan_any(args, progress)
+        ensemble = series.first
+        doc = result_to_doc(result, 'cli', forecast_info(
+            series if len(series.steps) > 1 else ensemble))
         _write(doc, args.output)
         if args.summary:
             sys.stderr.write(summary(doc) + '\n')

@@ -14,9 +14,12 @@ any planning.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
+from typing import Any
 
 import numpy as np
 
@@ -27,10 +30,11 @@ from interval_planner.planner import Planner, PlannerConfig, TrajectoryInterval,
 from interval_planner.scheduler import Limits, size_problem
 from interval_planner.timed import plan_in_time
 from interval_planner.wire import PlanRequest
-from wind_ingest import ForecastSeries
-from wind_ingest.series import departure_outside, iso_z
+from wind_ingest import EnsembleError, ForecastSeries
+from wind_ingest.times import departure_for, iso_z
 
-__all__ = ['PlannerCache', 'departure_of', 'plan_request']
+__all__ = ['PlannerCache', 'Prepared', 'departure_of', 'plan_prepared', 'plan_request',
+           'prepare', 'request_config']
 
 
 class PlannerCache:
@@ -52,56 +56,137 @@ class PlannerCache:
         return planner
 
 
-@dataclass(frozen=True)
-class _Fit:
+def request_config(config: PlannerConfig, request: PlanRequest) -> PlannerConfig:
+    """``config`` with what a request sets itself: its TAS and ground-speed model."""
+    changes: dict[str, Any] = {}
+    if request.tas_mps is not None:
+        changes['tas_mps'] = float(request.tas_mps)
+    if request.ground_speed:
+        changes['ground_speed'] = request.ground_speed
+    return dataclasses.replace(config, **changes) if changes else config
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """A request made ready to plan: its configuration, its departure by the rule of time,
+    its winds cut to the route (every step alike), checked against the limits."""
+
+    request: PlanRequest
+    config: PlannerConfig
+    #: The departure planned from (None: a frozen forecast and no departure asked for).
+    departure: datetime | None
+    #: The forecast's valid times (as given, before the cut).
+    valid_times: list[datetime | None]
     intervals: IntervalSeries
     ensemble: ForecastSeries | None
+    #: The route's ends in the cut grid's longitudes.
     origin: tuple[float, float]
     destination: tuple[float, float]
-    window: list[float] | None
+    #: The window the winds were cut to [lat_min, lat_max, lon_min, lon_max], or None.
+    window_deg: list[float] | None
 
+    @property
+    def requested(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The route's ends as the request gave them."""
+        return tuple(self.request.origin_deg), tuple(self.request.destination_deg)
 
-def _fit(request: PlanRequest, intervals: IntervalSeries, ensemble: ForecastSeries | None,
-         margin_deg: float) -> _Fit:
-    """Every step cut to the request's route (the same window: the steps share a grid)."""
-    fits = [fit_to_route(iv, request.origin_deg, request.destination_deg,
-                         None if ensemble is None else ensemble.steps[k], margin_deg)
-            for k, iv in enumerate(intervals.steps)]
-    first = fits[0]
-    window = first.window
-    return _Fit(IntervalSeries(tuple(f.intervals for f in fits)),
-                None if ensemble is None else ForecastSeries(tuple(
-                    f.ensemble for f in fits if f.ensemble is not None)),
-                first.origin, first.destination,
-                None if window is None else [window.lat_min, window.lat_max,
-                                             window.lon_min, window.lon_max])
+    @property
+    def in_time(self) -> bool:
+        return self.intervals.n_steps > 1
+
+    def time_settings(self) -> dict:
+        """What ``settings`` say of time: the valid times, the departure, the time model."""
+        settings: dict = {'valid_times': [None if t is None else t.isoformat()
+                                          for t in self.valid_times]}
+        if self.departure is not None:
+            settings['departure_time'] = self.departure.isoformat()
+        settings['time_model'] = 'in_time' if self.in_time else 'frozen'
+        return settings
 
 
 def departure_of(request: PlanRequest, intervals: IntervalSeries,
                  default: datetime | None = None) -> datetime | None:
-    """The departure a request is planned from (the module's rule); ParameterError for one
-    outside a forecast of several valid times."""
-    departure = request.departure_time or default
-    if intervals.n_steps == 1:
-        return departure
-    times = [t for t in intervals.valid_times if t is not None]
-    if departure is None:
-        return times[0]
-    problem = departure_outside(times, departure, intervals.forecast_id)
-    if problem is not None:
-        raise ParameterError(problem)
-    return departure
+    """The departure a request is planned from (:func:`wind_ingest.times.departure_for`);
+    ParameterError for one outside a forecast of several valid times."""
+    try:
+        return departure_for(intervals.valid_times, request.departure_time or default,
+                             intervals.forecast_id)
+    except EnsembleError as exc:
+        raise ParameterError(str(exc)) from None
+
+
+def prepare(request: PlanRequest, intervals: IntervalSeries, config: PlannerConfig,
+            ensemble: ForecastSeries | None = None, default_departure: datetime | None = None,
+            limits: Limits | None = None) -> Prepared:
+    """Everything decided before planning: the request's configuration (its TAS and
+    ground-speed model over ``config``), the departure (the rule of time), the winds cut to
+    the route, and the job's size against ``limits``.
+
+    Raises
+    ------
+    PlannerError
+        Valid times of ensemble and intervals that differ, a departure outside the forecast,
+        a route the grid does not cover the shorter way, a limit; the message says why.
+    """
+    if ensemble is not None and ensemble.valid_times != intervals.valid_times:
+        raise ParameterError(f'the ensemble of {ensemble.forecast_id} has valid times '
+                             f'{[iso_z(t) for t in ensemble.valid_times]}, its intervals '
+                             f'{[iso_z(t) for t in intervals.valid_times]}')
+    config = request_config(config, request)
+    departure = departure_of(request, intervals, default_departure)
+    fits = [fit_to_route(iv, request.origin_deg, request.destination_deg,
+                         None if ensemble is None else ensemble.steps[k],
+                         config.route_margin_deg)
+            for k, iv in enumerate(intervals.steps)]
+    cut = IntervalSeries(tuple(f.intervals for f in fits))
+    cut_ensemble = None if ensemble is None else ForecastSeries(tuple(
+        f.ensemble for f in fits if f.ensemble is not None))
+    if limits is not None:
+        problem = size_problem(limits, cut, config,
+                               0 if cut_ensemble is None else cut_ensemble.n_members,
+                               cut.n_steps)
+        if problem is not None:
+            raise PlannerError(f'refused before planning: {problem}')
+    window = fits[0].window
+    return Prepared(request, config, departure, list(intervals.valid_times), cut,
+                    cut_ensemble, fits[0].origin, fits[0].destination,
+                    None if window is None else [window.lat_min, window.lat_max,
+                                                 window.lon_min, window.lon_max])
+
+
+def plan_prepared(job: Prepared, planners: PlannerCache | None = None,
+                  progress: Callable[[int, int], object] | None = None) -> TrajectoryInterval:
+    """Plan a prepared request: on its one frozen step, or in time from its departure."""
+    planners = PlannerCache() if planners is None else planners
+    iv = job.intervals
+    planner = planners.get(iv.lat_deg, iv.lon_deg, job.config)
+    if not job.in_time:
+        result = plan(iv.first, job.origin, job.destination, job.config,
+                      ensemble=None if job.ensemble is None else job.ensemble.first,
+                      planner=planner, progress=progress, requested=job.requested,
+                      window_deg=job.window_deg)
+    else:
+        assert job.departure is not None  # the rule of time gives one for several steps
+        result = plan_in_time(list(iv.steps), iv.step_seconds(job.departure), job.origin,
+                              job.destination, job.config, planner,
+                              None if job.ensemble is None else list(job.ensemble.steps),
+                              requested=job.requested, window_deg=job.window_deg)
+    result.settings.update(job.time_settings())
+    return result
 
 
 def plan_request(request: PlanRequest, intervals: IntervalSeries, config: PlannerConfig,
                  ensemble: ForecastSeries | None = None, planners: PlannerCache | None = None,
-                 default_departure: datetime | None = None, limits: Limits | None = None
+                 default_departure: datetime | None = None, limits: Limits | None = None,
+                 progress: Callable[[int, int], object] | None = None
                  ) -> TrajectoryInterval:
-    """Plan ``request`` on ``intervals`` (member paths too with ``ensemble``).
+    """Plan ``request`` on ``intervals`` (member paths too with ``ensemble``): the one request
+    path of the node (local and on Dask), ``plan`` and ``fleet``.
 
     ``config`` is the planner's; the request's TAS and ground-speed model override it.
-    The result's ``settings`` carry ``departure_time`` (where there is one) and
-    ``valid_times``; a plan in time also its steps and ``held_last_step``.
+    The result's ``settings`` carry ``departure_time`` (where there is one),
+    ``valid_times`` and ``time_model``; a plan in time also its steps and
+    ``held_last_step``.
 
     Raises
     ------
@@ -109,37 +194,5 @@ def plan_request(request: PlanRequest, intervals: IntervalSeries, config: Planne
         Refused before planning (a limit, a departure outside the forecast, a route the
         grid does not cover the shorter way), or unplannable; the message says why.
     """
-    if ensemble is not None and ensemble.valid_times != intervals.valid_times:
-        raise ParameterError(f'the ensemble of {ensemble.forecast_id} has valid times '
-                             f'{[iso_z(t) for t in ensemble.valid_times]}, its intervals '
-                             f'{[iso_z(t) for t in intervals.valid_times]}')
-    departure = departure_of(request, intervals, default_departure)
-    fit = _fit(request, intervals, ensemble, config.route_margin_deg)
-    if limits is not None:
-        problem = size_problem(limits, fit.intervals, config,
-                               0 if fit.ensemble is None else fit.ensemble.n_members,
-                               fit.intervals.n_steps)
-        if problem is not None:
-            raise PlannerError(f'refused before planning: {problem}')
-    planners = PlannerCache() if planners is None else planners
-    planner = planners.get(fit.intervals.lat_deg, fit.intervals.lon_deg, config)
-    if fit.intervals.n_steps == 1:
-        result = plan(fit.intervals.first, fit.origin, fit.destination, config,
-                      ensemble=None if fit.ensemble is None else fit.ensemble.first,
-                      planner=planner)
-    else:
-        assert departure is not None  # departure_of gives one for several steps
-        result = plan_in_time(list(fit.intervals.steps), fit.intervals.step_seconds(departure),
-                              fit.origin, fit.destination, config, planner,
-                              None if fit.ensemble is None else list(fit.ensemble.steps))
-    settings = result.settings
-    settings['origin_requested_deg'] = [float(v) for v in request.origin_deg]
-    settings['destination_requested_deg'] = [float(v) for v in request.destination_deg]
-    settings['window_deg'] = fit.window
-    settings['valid_times'] = [None if t is None else t.isoformat()
-                               for t in intervals.valid_times]
-    if departure is not None:
-        settings['departure_time'] = departure.isoformat()
-    settings['time_model'] = 'frozen' if fit.intervals.n_steps == 1 else 'in_time'
-    return result
-
+    return plan_prepared(prepare(request, intervals, config, ensemble, default_departure,
+                                 limits), planners, progress)

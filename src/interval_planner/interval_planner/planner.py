@@ -36,7 +36,8 @@ from interval_planner.settings import BY_FIELD, BY_NAME, MPS_PER_KT, SETTINGS
 from wind_ingest import WindEnsemble
 
 __all__ = ['GROUND_SPEED_MODELS', 'MPS_PER_KT', 'Path', 'Planner', 'PlannerConfig', 'Route',
-           'TrajectoryInterval', 'WindBound', 'plan', 'warm_up']
+           'RouteSetup', 'TrajectoryInterval', 'WindBound', 'plan', 'route_setup',
+           'warm_up']
 
 #: Ground-speed models: 'paper' is eq. (6), TAS + tailwind (crosswind ignored); 'triangle'
 #: is the wind triangle, tailwind + sqrt(TAS^2 - crosswind^2).
@@ -385,10 +386,79 @@ class Planner:
         return paths
 
 
+@dataclass(frozen=True, eq=False)
+class RouteSetup:
+    """What a plan starts from: the planner for the (cut) wind grid, the route on it, the
+    checked winds of every step, and what ``settings`` say of the route as asked."""
+
+    planner: Planner
+    route: Route
+    intervals: list[WindIntervals]
+    ensembles: list[WindEnsemble | None]
+    requested: tuple[tuple[float, ...], tuple[float, ...]]
+    window_deg: list[float] | None
+
+
+def route_setup(intervals: Sequence[WindIntervals], origin: Sequence[float],
+                destination: Sequence[float], config: PlannerConfig,
+                planner: Planner | None = None,
+                ensembles: Sequence[WindEnsemble | None] | None = None,
+                requested: tuple[Sequence[float], Sequence[float]] | None = None,
+                window_deg: list[float] | None = None) -> RouteSetup:
+    """The one setup of :func:`plan` and :func:`interval_planner.timed.plan_in_time`.
+
+    Without a ``planner``, a global or large grid is cut to the route first, every step and
+    ensemble alike (:func:`interval_planner.area.fit_to_route`), and a planner is built for
+    it. With one (built for these winds, e.g. already cut by
+    :func:`interval_planner.jobs.prepare`), the route is put in its longitudes the shorter
+    way round; ``requested`` and ``window_deg`` then say how the route was asked and cut.
+
+    Raises
+    ------
+    ParameterError
+        Bad winds, steps on different grids, a planner or ensemble for another grid, a route
+        off the grid or not covered the shorter way round.
+    """
+    ivs = [check_intervals(iv) for iv in intervals]
+    for k, iv in enumerate(ivs):
+        if not (np.array_equal(iv.lat_deg, ivs[0].lat_deg)
+                and np.array_equal(iv.lon_deg, ivs[0].lon_deg)):
+            raise ParameterError(f'step {k} is on another grid than step 0')
+    ens: list[WindEnsemble | None] = [None] * len(ivs)
+    if ensembles is not None:
+        if len(ensembles) != len(ivs):
+            raise ParameterError(f'{len(ensembles)} ensembles for {len(ivs)} steps')
+        ens = [check_ensemble(e) for e in ensembles]
+    asked = (tuple(origin), tuple(destination)) if requested is None else (
+        tuple(requested[0]), tuple(requested[1]))
+    if planner is None:
+        fits = [fit_to_route(iv, origin, destination, e, config.route_margin_deg)
+                for iv, e in zip(ivs, ens, strict=True)]
+        ivs, ens = [f.intervals for f in fits], [f.ensemble for f in fits]
+        origin, destination, window = fits[0].origin, fits[0].destination, fits[0].window
+        if window is not None:
+            window_deg = [window.lat_min, window.lat_max, window.lon_min, window.lon_max]
+        planner = Planner(ivs[0].lat_deg, ivs[0].lon_deg, config)
+    else:
+        origin, destination = align_to_grid(planner.wind_lon_deg, origin, destination)
+        if not planner.accepts(ivs[0].lat_deg, ivs[0].lon_deg):
+            raise ParameterError('planner was built for another wind grid')
+        planner = planner.for_config(config)
+    for k, e in enumerate(ens):
+        if e is not None and not planner.accepts(e.lat_deg, e.lon_deg):
+            step = f' of step {k}' if len(ens) > 1 else ''
+            raise ParameterError(f'ensemble grid {e.shape[1:]}{step} differs from the '
+                                 f'intervals grid {ivs[0].east_lo_mps.shape}')
+    return RouteSetup(planner, planner.route(origin, destination), ivs, ens, asked,
+                      window_deg)
+
+
 def plan(intervals: WindIntervals, origin: Sequence[float], destination: Sequence[float],
          config: PlannerConfig = PlannerConfig(), ensemble: WindEnsemble | None = None,
          planner: Planner | None = None,
-         progress: Callable[[int, int], object] | None = None) -> TrajectoryInterval:
+         progress: Callable[[int, int], object] | None = None, *,
+         requested: tuple[Sequence[float], Sequence[float]] | None = None,
+         window_deg: list[float] | None = None) -> TrajectoryInterval:
     """Plan the trajectory interval, the mean-wind and no-wind paths, and member paths.
 
     Parameters
@@ -404,6 +474,9 @@ def plan(intervals: WindIntervals, origin: Sequence[float], destination: Sequenc
         A planner built for the same wind grid and config, to reuse its tables.
     progress : callable, optional
         ``progress(done, total)`` as member paths are planned.
+    requested, window_deg : optional
+        For winds already cut to the route (:func:`interval_planner.jobs.prepare`): the
+        positions as asked and the window, for ``settings`` (see :func:`route_setup`).
 
     Raises
     ------
@@ -412,26 +485,10 @@ def plan(intervals: WindIntervals, origin: Sequence[float], destination: Sequenc
     UnreachableError
         No flyable path joins them.
     """
-    intervals = check_intervals(intervals)
-    ensemble = check_ensemble(ensemble)
-    requested = (tuple(origin), tuple(destination))
-    window = None
-    if planner is None:  # cut a global or large grid to the route (interval_planner.area)
-        fit = fit_to_route(intervals, origin, destination, ensemble, config.route_margin_deg)
-        intervals, ensemble, window = fit.intervals, fit.ensemble, fit.window
-        origin, destination = fit.origin, fit.destination
-        planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
-    else:
-        origin, destination = align_to_grid(planner.wind_lon_deg, origin, destination)
-        if not planner.accepts(intervals.lat_deg, intervals.lon_deg):
-            raise ParameterError('planner was built for another wind grid')
-        planner = planner.for_config(config)
-    if ensemble is not None and not planner.accepts(ensemble.lat_deg, ensemble.lon_deg):
-        raise ParameterError(
-            f'ensemble grid {ensemble.shape[1:]} differs from the intervals grid '
-            f'{intervals.east_lo_mps.shape}')
-    route = planner.route(origin, destination)
-    iv = intervals
+    setup = route_setup([intervals], origin, destination, config, planner,
+                        None if ensemble is None else [ensemble], requested, window_deg)
+    planner, route, iv = setup.planner, setup.route, setup.intervals[0]
+    ensemble = setup.ensembles[0]
     zero = np.zeros_like(iv.east_mean_mps)
     lower, upper, mean, no_wind = planner.solve(route, [
         WindBound.of_intervals(iv, fast=True),
@@ -441,9 +498,7 @@ def plan(intervals: WindIntervals, origin: Sequence[float], destination: Sequenc
     ])
     members = (None if ensemble is None
                else tuple(planner.plan_members(route, ensemble, progress)))
-    settings = result_settings(planner, route, iv, requested,
-                               None if window is None else
-                               [window.lat_min, window.lat_max, window.lon_min, window.lon_max])
+    settings = result_settings(planner, route, iv, setup.requested, setup.window_deg)
     return TrajectoryInterval(lower, upper, mean, no_wind, members, settings)
 
 

@@ -21,11 +21,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from wind_ingest.units import MPS_PER_KT
+
 __all__ = ['MPS_PER_KT', 'SETTINGS', 'Setting', 'add_cli_options', 'add_method_options',
            'config_kwargs',
            'markdown_table', 'schema_bounds']
 
-MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
 
 #: Ground-speed models (the kernels' codes are in ``planner.GROUND_SPEED_MODELS``).
 GROUND_SPEED_NAMES = ('paper', 'triangle')

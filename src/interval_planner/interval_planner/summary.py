@@ -9,7 +9,7 @@ from __future__ import annotations
 __all__ = ['M_PER_NM', 'hours_minutes', 'members_line', 'settings_line', 'summary',
            'times_line']
 
-M_PER_NM = 1852.0  # nautical mile -> m
+from wind_ingest.units import M_PER_NM
 
 
 def hours_minutes(time_s: float) -> str:

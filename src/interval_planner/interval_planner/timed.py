@@ -39,16 +39,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
 from weakref import WeakKeyDictionary
 
 import numpy as np
 from numba import get_num_threads
 
-from grey_quant import GREY_C_DEFAULT, WindIntervals, quantify
+from grey_quant import WindIntervals
 from interval_planner import _kernels
-from interval_planner._validation import check_ensemble, check_intervals
-from interval_planner.area import align_to_grid, fit_to_route
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.grid import LinkGeometry, ShepardWeights
 from interval_planner.planner import (
@@ -60,10 +57,11 @@ from interval_planner.planner import (
     TrajectoryInterval,
     WindBound,
     result_settings,
+    route_setup,
 )
-from wind_ingest import EnsembleError, ForecastSeries, WindEnsemble
+from wind_ingest import WindEnsemble
 
-__all__ = ['FifoError', 'WindSeries', 'fifo_ratio', 'plan_forecast', 'plan_in_time',
+__all__ = ['FifoError', 'WindSeries', 'fifo_ratio', 'plan_in_time',
            'solve_in_time', 'sweep_in_time']
 
 
@@ -248,7 +246,9 @@ def _family_channels(geometry: LinkGeometry) -> tuple[np.ndarray, np.ndarray]:
 def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | np.ndarray,
                  origin: Sequence[float], destination: Sequence[float],
                  config: PlannerConfig | None = None, planner: Planner | None = None,
-                 ensembles: Sequence[WindEnsemble] | None = None) -> TrajectoryInterval:
+                 ensembles: Sequence[WindEnsemble] | None = None, *,
+                 requested: tuple[Sequence[float], Sequence[float]] | None = None,
+                 window_deg: list[float] | None = None) -> TrajectoryInterval:
     """The trajectory interval, mean-wind and no-wind paths in time-varying winds.
 
     Parameters
@@ -266,6 +266,8 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
         not cover that way.
     ensembles : sequence of WindEnsemble, optional
         The members at each step: one deterministic path in time per member too.
+    requested, window_deg : optional
+        For winds already cut to the route: see :func:`~interval_planner.planner.route_setup`.
 
     Each path carries ``node_time_s`` (the time over every node); ``settings`` says
     ``departure_s`` (0), the steps used and, per path, whether it outlasted the last step.
@@ -290,34 +292,9 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
                              f'{step[0]:g} .. {step[-1]:g} s from departure, expected 0 '
                              'among them')
     config = PlannerConfig() if config is None else config
-    ivs = [check_intervals(iv) for iv in intervals]
-    for k, iv in enumerate(ivs):
-        if not (np.array_equal(iv.lat_deg, ivs[0].lat_deg)
-                and np.array_equal(iv.lon_deg, ivs[0].lon_deg)):
-            raise ParameterError(f'step {k} is on another grid than step 0')
-    ens: list[WindEnsemble | None] = [None] * len(ivs)
-    if ensembles is not None:
-        if len(ensembles) != len(ivs):
-            raise ParameterError(f'{len(ensembles)} ensembles for {len(ivs)} steps')
-        ens = [check_ensemble(e) for e in ensembles]
-    requested = (tuple(origin), tuple(destination))
-    window = None
-    if planner is None:  # cut a global or large grid to the route, every step alike
-        fits = [fit_to_route(iv, origin, destination, e, config.route_margin_deg)
-                for iv, e in zip(ivs, ens, strict=True)]
-        ivs, ens = [f.intervals for f in fits], [f.ensemble for f in fits]
-        origin, destination, window = fits[0].origin, fits[0].destination, fits[0].window
-        planner = Planner(ivs[0].lat_deg, ivs[0].lon_deg, config)
-    else:
-        origin, destination = align_to_grid(planner.wind_lon_deg, origin, destination)
-        if not planner.accepts(ivs[0].lat_deg, ivs[0].lon_deg):
-            raise ParameterError('planner was built for another wind grid')
-        planner = planner.for_config(config)
-    for k, e in enumerate(ens):
-        if e is not None and not planner.accepts(e.lat_deg, e.lon_deg):
-            raise ParameterError(f'ensemble grid {e.shape[1:]} of step {k} differs from the '
-                                 f'intervals grid {ivs[0].east_lo_mps.shape}')
-    route = planner.route(origin, destination)
+    setup = route_setup(intervals, origin, destination, config, planner, ensembles, requested,
+                        window_deg)
+    planner, route, ivs, ens = setup.planner, setup.route, setup.intervals, setup.ensembles
     first = ivs[0]
     zero = np.zeros_like(first.east_mean_mps)
     series = [
@@ -341,35 +318,9 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
         members = tuple(paths)
     named = {'lower': lower, 'upper': upper, 'mean': mean, 'no_wind': no_wind}
     settings = {
-        **result_settings(planner, route, first, requested,
-                          None if window is None else
-                          [window.lat_min, window.lat_max, window.lon_min, window.lon_max]),
+        **result_settings(planner, route, first, setup.requested, setup.window_deg),
         'departure_s': 0.0, 'steps_s': step.tolist(),
         'held_last_step': {name: bool(p.time_s > step[-1]) for name, p in named.items()},
         'fifo_bound': ratio,
     }
     return TrajectoryInterval(lower, upper, mean, no_wind, members, settings)
-
-
-def plan_forecast(series: ForecastSeries, departure: datetime | None, origin: Sequence[float],
-                  destination: Sequence[float], config: PlannerConfig | None = None,
-                  method: str = 'grey', c: float = GREY_C_DEFAULT, members: bool = False,
-                  planner: Planner | None = None) -> TrajectoryInterval:
-    """Quantify every step of ``series`` and plan in time from ``departure`` (default:
-    the first valid time). A departure outside the forecast is refused with its range.
-
-    ``settings`` also carry ``departure_time`` and ``valid_times`` (ISO 8601).
-    """
-    departure = series.valid_times[0] if departure is None else departure
-    if departure is None:
-        raise ParameterError('the forecast has no valid time; give a departure')
-    try:
-        series.check_departure(departure)
-    except EnsembleError as exc:
-        raise ParameterError(str(exc)) from None
-    intervals = [quantify(step, method, c) for step in series.steps]
-    result = plan_in_time(intervals, series.step_seconds(departure), origin, destination,
-                          config, planner, ensembles=series.steps if members else None)
-    result.settings['departure_time'] = departure.isoformat()
-    result.settings['valid_times'] = [t.isoformat() for t in series.valid_times if t]
-    return result

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import datetime
 from numbers import Real
 
 import numpy as np
@@ -16,7 +16,7 @@ from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
 from msgs_json import MessageError, encode, time_to_json
 from wind_ingest import EnsembleError, ForecastSeries, WindEnsemble
-from wind_ingest.series import parse_valid_time
+from wind_ingest.times import parse_time
 
 __all__ = ['PATH_RULES', 'PlanRequest', 'encode_result', 'error_doc', 'forecast_info',
            'parse_departure', 'request_from_doc', 'request_to_doc', 'result_to_doc']
@@ -122,13 +122,9 @@ def parse_departure(text: str) -> datetime:
     Raises ParameterError naming the text and the expected form.
     """
     try:
-        return parse_valid_time(text).astimezone(UTC)
-    except EnsembleError:
-        raise ParameterError(f'departure {text!r}, expected ISO 8601 such as '
-                             '2016-01-09T03:00Z') from None
-    except OverflowError:  # e.g. 9999-12-31T23:59-23:59: past what a datetime holds in UTC
-        raise ParameterError(f'departure {text!r} is out of range, expected a time between '
-                             'years 1 and 9999 in UTC') from None
+        return parse_time(text, 'departure')
+    except EnsembleError as exc:
+        raise ParameterError(str(exc)) from None
 
 
 def _header(request_id: str, forecast_id: str, status: str) -> dict:

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Protocol
 
 import numpy as np
 
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
+from wind_ingest.times import departure_outside, iso_z, parse_time, times_listing
 
 __all__ = ['ForecastSeries', 'departure_outside', 'iso_z', 'off_grid_step', 'parse_valid_time',
            'times_listing']
@@ -121,44 +122,7 @@ class ForecastSeries:
         return cls(tuple(steps))
 
 
-def departure_outside(valid_times: Sequence[datetime | None], departure: datetime,
-                      forecast_id: str | None = None) -> str | None:
-    """Why ``departure`` lies outside a forecast of these valid times, naming the range it
-    covers (None: inside, first and last valid time included)."""
-    first, last = valid_times[0], valid_times[-1]
-    if first is not None and last is not None and first <= departure <= last:
-        return None
-    name = f' {forecast_id}' if forecast_id else ''
-    span = (f'which covers {iso_z(first)} .. {iso_z(last)}' if first and last
-            else 'which has no valid time')
-    return f'departure {iso_z(departure)} outside the forecast{name}, {span}'
-
-
-def iso_z(when: datetime | None) -> str:
-    """A valid time as ``2016-01-09T00:00Z`` (UTC, minutes; seconds where there are any)."""
-    if when is None:
-        return 'none'
-    utc = when.astimezone(UTC) if when.tzinfo else when
-    return utc.strftime('%Y-%m-%dT%H:%M:%SZ' if utc.second else '%Y-%m-%dT%H:%MZ')
-
-
-def times_listing(times: Sequence[datetime | None], most: int = 6) -> str:
-    """``t0, t1, ...`` of valid times (:func:`iso_z`); the first and last few of long lists."""
-    shown = [iso_z(t) for t in times]
-    if len(shown) > most:
-        shown = [*shown[:most - 2], '...', *shown[-2:]]
-    return ', '.join(shown)
-
-
 def parse_valid_time(value: datetime | str) -> datetime:
-    """A valid time from a datetime or ISO 8601 text (``2016-01-09T06:00Z``); without a zone
-    it is taken as UTC. Raises EnsembleError for text that is not a time."""
-    if isinstance(value, str):
-        try:
-            value = datetime.fromisoformat(value.strip())
-        except ValueError:
-            raise EnsembleError(f'valid time {value!r}, expected ISO 8601 such as '
-                                '2016-01-09T06:00Z') from None
-    if not isinstance(value, datetime):
-        raise EnsembleError(f'valid time {value!r}, expected a datetime or ISO 8601 text')
-    return value.replace(tzinfo=UTC) if value.tzinfo is None else value
+    """A valid time from a datetime or ISO 8601 text (:func:`wind_ingest.times.parse_time`:
+    without a zone it is UTC). Raises EnsembleError for text that is not a time."""
+    return parse_time(value, 'valid time')

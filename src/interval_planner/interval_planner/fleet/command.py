@@ -112,7 +112,8 @@ def run_fleet_command(args: argparse.Namespace,
         intervals = quantify_series(series, args.quantifier, args.c)
         in_time = intervals.n_steps > 1
         entries, notes = read_flights(data, series.valid_times if in_time
-                                      else series.first.valid_time, config.tas_mps)
+                                      else series.first.valid_time, config.tas_mps,
+                                      forecast_id=series.forecast_id)
         for note in notes:
             err.write(f'interval_planner: note: {note}\n')
         for e in entries:

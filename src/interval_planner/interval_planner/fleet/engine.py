@@ -3,13 +3,11 @@
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
 
 import numpy as np
 
@@ -17,18 +15,20 @@ from grey_quant import IntervalSeries, WindIntervals
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.fleet.flights import (
     Flight,
-    _covers,
 )
-from interval_planner.jobs import PlannerCache, plan_request
+from interval_planner.jobs import PlannerCache, Prepared, plan_prepared, plan_request, prepare
 from interval_planner.planner import (
     Path,
     Planner,
     PlannerConfig,
     Route,
+    RouteSetup,
     TrajectoryInterval,
     result_settings,
+    route_setup,
     sweep_channels,
 )
+from interval_planner.scheduler import Limits
 from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
 from msgs_json import MessageError, encode
 from wind_ingest import ForecastSeries, WindEnsemble
@@ -67,12 +67,13 @@ class _Payload:
     threads: int | None = None
 
 
-def flight_config(config: PlannerConfig, flight: Flight) -> PlannerConfig:
-    """``config`` with a flight's TAS and, where it says, its ground-speed model."""
-    changes: dict[str, Any] = {'tas_mps': float(flight.tas_mps)}
-    if flight.ground_speed is not None:
-        changes['ground_speed'] = flight.ground_speed
-    return dataclasses.replace(config, **changes)
+def flight_request(flight: Flight, members: bool) -> PlanRequest:
+    """A flight as the PlanRequest the one request path plans
+    (:func:`interval_planner.jobs.prepare`): its TAS, ground-speed model, members choice and
+    departure."""
+    return PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
+                       tas_mps=float(flight.tas_mps), members=members, standing=False,
+                       ground_speed=flight.ground_speed, departure_time=flight.departure)
 
 
 class FleetPlanner:
@@ -91,6 +92,14 @@ class FleetPlanner:
         of the intervals).
     planner : Planner, optional
         One built for this wind grid and these grid settings, to reuse.
+    limits : Limits, optional
+        What one flight may cost (default: the planner node's defaults).
+
+    Each flight goes through :func:`interval_planner.jobs.prepare` (the rule of time, the
+    cut to the route, the limits). Flights whose winds are the grid whole (a regional
+    forecast) share their sweeps; a flight cut to its own window (a global or large grid) is
+    planned alone through :func:`interval_planner.jobs.plan_prepared`. Either way its
+    result is :func:`interval_planner.jobs.plan_request`'s, to the bit (tested).
     """
 
     #: Flights from one node share their sweeps: batches are sweep groups.
@@ -98,11 +107,16 @@ class FleetPlanner:
 
     def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
                  ensemble: WindEnsemble | None = None, forecast: dict | None = None,
-                 planner: Planner | None = None):
+                 planner: Planner | None = None, limits: Limits | None = None):
         config = PlannerConfig() if config is None else config
         self.intervals = intervals
         self.config = config
         self.ensemble = ensemble
+        self.limits = Limits() if limits is None else limits
+        self._series = IntervalSeries((intervals,))
+        self._ensemble_series = None if ensemble is None else ForecastSeries((ensemble,))
+        #: Planners of flights cut to their own window (a global or large grid).
+        self.planners = PlannerCache()
         self.forecast = forecast if forecast is not None else forecast_info(
             ensemble if ensemble is not None else intervals)
         if planner is None:
@@ -171,9 +185,15 @@ class FleetPlanner:
                  True),
                 (zero, zero, zero, zero, True)]
 
-    def config_for(self, flight: Flight) -> PlannerConfig:
-        """The configuration of one flight: its TAS and ground-speed model."""
-        return flight_config(self.config, flight)
+    def prepare(self, flight: Flight, members: bool = False) -> Prepared:
+        """A flight through :func:`interval_planner.jobs.prepare` (``members``: the
+        default where the flight's ``members`` is None)."""
+        want = members if flight.members is None else flight.members
+        if want and self.ensemble is None:
+            raise ParameterError('members asked for, but this forecast was prepared '
+                                 'without its ensemble')
+        return prepare(flight_request(flight, want), self._series, self.config,
+                       self._ensemble_series if want else None, limits=self.limits)
 
     def plan(self, flights: Sequence[Flight], members: bool = False
              ) -> list[TrajectoryInterval | PlannerError]:
@@ -182,35 +202,39 @@ class FleetPlanner:
         """
         out: list[TrajectoryInterval | PlannerError | None] = [None] * len(flights)
         groups: dict[tuple, list[int]] = {}
-        routes: dict[int, Route] = {}
+        setups: dict[int, RouteSetup] = {}
+        jobs: dict[int, Prepared] = {}
         for i, flight in enumerate(flights):
             try:
-                config = self.config_for(flight)
-                planner = self.planner.for_config(config)
-                route = planner.route(flight.origin_deg, flight.destination_deg)
-                want = members if flight.members is None else flight.members
-                if want and self.ensemble is None:
-                    raise ParameterError('members asked for, but this forecast was prepared '
-                                         'without its ensemble')
+                job = self.prepare(flight, members)
+                if job.window_deg is not None:  # cut to its own window: planned alone
+                    out[i] = plan_prepared(job, self.planners)
+                    continue
+                setup = route_setup(list(job.intervals.steps), job.origin, job.destination,
+                                    job.config, self.planner, requested=job.requested)
             except PlannerError as exc:
                 out[i] = exc
                 continue
-            routes[i] = route
-            key = (route.origin_row, route.origin_col, route.eastbound, config, want)
+            jobs[i], setups[i] = job, setup
+            route = setup.route
+            key = (route.origin_row, route.origin_col, route.eastbound, job.config,
+                   job.ensemble is not None)
             groups.setdefault(key, []).append(i)
         for (_, _, _, config, want), members_of in groups.items():
             for i, result in zip(members_of, self._plan_group(
-                    [flights[i] for i in members_of], [routes[i] for i in members_of], config,
+                    [jobs[i] for i in members_of], [setups[i] for i in members_of], config,
                     want), strict=True):
                 out[i] = result
         assert all(r is not None for r in out)
         return [r for r in out if r is not None]
 
-    def _plan_group(self, flights: list[Flight], routes: list[Route], config: PlannerConfig,
-                    members: bool) -> list[TrajectoryInterval | PlannerError]:
+    def _plan_group(self, jobs: list[Prepared], setups: list[RouteSetup],
+                    config: PlannerConfig, members: bool
+                    ) -> list[TrajectoryInterval | PlannerError]:
         """Flights from one node, one way, one configuration: one sweep per bound to the
         farthest destination column, each flight backtracked from its destination."""
         planner = self.planner.for_config(config)
+        routes = [setup.route for setup in setups]
         first = routes[0]
         far = (max if first.eastbound else min)(r.dest_col for r in routes)
         sweep_route = Route(first.origin_row, first.origin_col, first.dest_row, far)
@@ -237,14 +261,16 @@ class FleetPlanner:
                     else:
                         member_paths[j] += found
         results: list[TrajectoryInterval | PlannerError] = []
-        for flight, route, p, m in zip(flights, routes, paths, member_paths, strict=True):
+        for job, setup, p, m in zip(jobs, setups, paths, member_paths, strict=True):
             if isinstance(p, PlannerError):
                 results.append(p)
                 continue
             lower, upper, mean, no_wind = p
+            settings = result_settings(planner, setup.route, self.intervals, setup.requested,
+                                       None)
+            settings.update(job.time_settings())
             results.append(TrajectoryInterval(lower, upper, mean, no_wind,
-                                              tuple(m) if members else None,
-                                              self._settings(flight, route, config)))
+                                              tuple(m) if members else None, settings))
         return results
 
     def _paths(self, planner: Planner, routes: list[Route], cost: np.ndarray,
@@ -310,12 +336,6 @@ class FleetPlanner:
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return planner.sweep_tables(route, self._winds(route, bounds), fast)
 
-    def _settings(self, flight: Flight, route: Route, config: PlannerConfig) -> dict:
-        """The ``settings`` of a result, as :func:`plan` writes them (a fleet plans on the
-        forecast's grid whole: no window)."""
-        return result_settings(self.planner.for_config(config), route, self.intervals,
-                               (flight.origin_deg, flight.destination_deg))
-
     def outcomes(self, flights: Sequence[Flight], members: bool = False,
                  worker: str = '') -> list[Outcome]:
         """:meth:`plan` as outcomes with their validated document lines."""
@@ -352,7 +372,8 @@ class TimedFleetPlanner:
     shares_sweeps = False
 
     def __init__(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
-                 ensemble: ForecastSeries | None = None, forecast: dict | None = None):
+                 ensemble: ForecastSeries | None = None, forecast: dict | None = None,
+                 limits: Limits | None = None):
         if intervals.n_steps < 2:
             raise ParameterError(f'{intervals.n_steps} valid time: a forecast of one valid '
                                  'time is planned by FleetPlanner')
@@ -366,39 +387,32 @@ class TimedFleetPlanner:
         self.forecast = forecast if forecast is not None else forecast_info(
             ensemble if ensemble is not None else intervals)
         self.planners = PlannerCache()
+        self.limits = Limits() if limits is None else limits
 
     @property
     def valid_times(self) -> list[datetime | None]:
         return self.intervals.valid_times
 
-    def config_for(self, flight: Flight) -> PlannerConfig:
-        """The configuration of one flight: its TAS and ground-speed model."""
-        return flight_config(self.config, flight)
-
     def plan_one(self, flight: Flight, members: bool = False) -> TrajectoryInterval:
         """One flight in time from its departure (``members``: the default where the
         flight's ``members`` is None).
 
+        Without a departure, the flight leaves at the first valid time (the rule of time,
+        :mod:`wind_ingest.times`).
+
         Raises
         ------
         PlannerError
-            No departure, one outside the forecast, members without an ensemble, or what
+            A departure outside the forecast, members without an ensemble, or what
             :func:`plan_request` refuses; the message says why.
         """
         want = members if flight.members is None else flight.members
         if want and self.ensemble is None:
             raise ParameterError('members asked for, but this forecast was prepared '
                                  'without its ensemble')
-        if flight.departure is None:
-            raise ParameterError(f'no departure: the forecast has {self.intervals.n_steps} '
-                                 f'valid times, {_covers(self.valid_times)}, and each flight '
-                                 'is planned in time from its departure')
-        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
-                              tas_mps=float(flight.tas_mps), members=want, standing=False,
-                              ground_speed=flight.ground_speed,
-                              departure_time=flight.departure)
-        return plan_request(request, self.intervals, self.config_for(flight),
-                            self.ensemble if want else None, self.planners)
+        return plan_request(flight_request(flight, want), self.intervals, self.config,
+                            self.ensemble if want else None, self.planners,
+                            limits=self.limits)
 
     def plan(self, flights: Sequence[Flight], members: bool = False
              ) -> list[TrajectoryInterval | PlannerError]:

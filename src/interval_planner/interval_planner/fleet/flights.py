@@ -10,15 +10,15 @@ import re
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Any
 
 from interval_planner.errors import FleetError, ParameterError
-from interval_planner.planner import (
-    MPS_PER_KT,
-)
 from interval_planner.settings import BY_FIELD
-from wind_ingest.series import departure_outside, iso_z
+from interval_planner.wire import parse_departure
+from wind_ingest import EnsembleError
+from wind_ingest.times import departure_for, iso_z
+from wind_ingest.units import MPS_PER_KT
 
 #: Columns every flights file has; ``departure`` and ``members`` may be left out.
 REQUIRED_COLUMNS = ('flight_id', 'origin', 'destination', 'tas_kt')
@@ -131,39 +131,19 @@ def resolve_airport(text: str, table: Mapping[str, Mapping[str, Any]] | None = N
     return float(entry['lat']), float(entry['lon'])
 
 
-def _parse_departure(text: str, valid_times: Sequence[datetime | None]
-                     ) -> tuple[datetime | None, str | None]:
-    """The departure of a cell (None where empty) and why it is refused (None: accepted).
-
-    One valid time (or none known): empty or that time. Several: required, and within
-    the first .. last valid time (the flight is planned in time from it).
-    """
-    several = len(valid_times) > 1
+def _parse_departure(text: str, valid_times: Sequence[datetime | None],
+                     forecast_id: str | None = None) -> tuple[datetime | None, str | None]:
+    """The departure of a cell (None where empty) and why it is refused (None: accepted), by
+    the one parser and rule of time (:mod:`wind_ingest.times`): no zone is UTC; a forecast of
+    one valid time records any departure; of several, an empty one is the first valid time
+    and one outside first .. last is refused with the range."""
     if not text:
-        if several:
-            return None, (f'departure is empty: the forecast has {len(valid_times)} valid '
-                          f'times, {_covers(valid_times)}, and each flight is planned in time '
-                          'from its departure (give one in that range)')
         return None, None
     try:
-        when = datetime.fromisoformat(text)
-    except ValueError:
-        return None, f'departure {text!r} is no ISO 8601 time'
-    if when.tzinfo is None:
-        return None, (f'departure {text!r} has no time zone (write e.g. '
-                      f'{text}Z or {text}+00:00)')
-    if several:
-        problem = departure_outside(valid_times, when)
-        return (None, problem) if problem is not None else (when, None)
-    valid_time = valid_times[0] if valid_times else None
-    if valid_time is None:
-        return None, (f'departure {text!r}: the forecast has no valid time to check it '
-                      'against (leave departure empty)')
-    if when != valid_time:
-        return None, (f'departure {when.astimezone(UTC).isoformat()} is not the '
-                      f"forecast's valid time {valid_time.astimezone(UTC).isoformat()}: "
-                      'this forecast has one time, so flights are planned at that time only '
-                      '(leave departure empty or give that time)')
+        when = parse_departure(text)
+        departure_for(valid_times, when, forecast_id)
+    except (ParameterError, EnsembleError) as exc:
+        return None, str(exc)
     return when, None
 
 
@@ -175,8 +155,8 @@ def _covers(valid_times: Sequence[datetime | None]) -> str:
 def read_flights(source: str | os.PathLike | bytes,
                  valid_time: datetime | Sequence[datetime | None] | None = None,
                  default_tas_mps: float = BY_FIELD['tas_mps'].default_si,
-                 table: Mapping[str, Mapping[str, Any]] | None = None
-                 ) -> tuple[list[Entry], list[str]]:
+                 table: Mapping[str, Mapping[str, Any]] | None = None,
+                 forecast_id: str | None = None) -> tuple[list[Entry], list[str]]:
     """The entries of a flights CSV file, in input order, and notes about the file.
 
     Parameters
@@ -185,10 +165,12 @@ def read_flights(source: str | os.PathLike | bytes,
         The file (UTF-8, a header line, one flight per line; ``origin`` and ``destination``
         as ICAO codes or quoted ``"lat,lon"``), or its bytes.
     valid_time : datetime or sequence of datetime, optional
-        The forecast's valid time, or its valid times (increasing). One time: a
-        ``departure`` must be empty or this time. Several: every flight needs a
-        ``departure`` within the first .. last of them (it is planned in time from it); an
-        empty one, or one outside, is refused with the covered range.
+        The forecast's valid time, or its valid times (increasing), for the rule of time
+        (:mod:`wind_ingest.times`): with several, a ``departure`` outside the first .. last
+        of them is refused with the covered range (an empty one is the first valid time);
+        with one, any departure is recorded.
+    forecast_id : str, optional
+        Named in a refusal, as the planner node names it.
     default_tas_mps : float
         TAS of a line whose ``tas_kt`` cell is empty [m/s].
     table : dict, optional
@@ -253,13 +235,14 @@ def read_flights(source: str | os.PathLike | bytes,
         if not raw.strip():
             continue
         entries.append(_entry(raw, i + 1, len(entries), header, valid_times, default_tas_mps,
-                              table, first_line))
+                              table, first_line, forecast_id))
     return entries, notes
 
 
 def _entry(raw: bytes, line: int, index: int, header: list[str],
            valid_times: Sequence[datetime | None], default_tas_mps: float,
-           table: Mapping[str, Mapping[str, Any]] | None, first_line: dict[str, int]) -> Entry:
+           table: Mapping[str, Mapping[str, Any]] | None, first_line: dict[str, int],
+           forecast_id: str | None = None) -> Entry:
     """One data line as a Flight or a Refused."""
     def refused(message: str, flight_id: str | None = None) -> Refused:
         return Refused(index, line, flight_id, f'line {line}: {message}')
@@ -304,7 +287,7 @@ def _entry(raw: bytes, line: int, index: int, header: list[str],
     problem = BY_FIELD['tas_mps'].check_si(tas_mps)
     if problem is not None:
         return refused(f'tas_kt {tas_text or "(default)"}: {problem}', flight_id)
-    departure, problem = _parse_departure(row.get('departure', ''), valid_times)
+    departure, problem = _parse_departure(row.get('departure', ''), valid_times, forecast_id)
     if problem is not None:
         return refused(problem, flight_id)
     members_text = row.get('members', '').lower()

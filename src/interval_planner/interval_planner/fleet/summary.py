@@ -102,3 +102,4 @@ def _reason_kind(reason: str) -> str:
                  'members', 'not UTF-8', 'malformed CSV', 'the planning task failed'):
         if kind in text:
             return kind
+    return text.split(':')[0][:40]

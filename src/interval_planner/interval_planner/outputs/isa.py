@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 
+from wind_ingest.units import M_PER_FT
+
 __all__ = ['G0_MPS2', 'M_PER_FT', 'P0_PA', 'R_J_PER_KG_K', 'T0_K', 'flight_level',
            'pressure_altitude_m', 'pressure_at_altitude_pa']
 
@@ -33,7 +35,6 @@ R_J_PER_KG_K = 287.05287
 #: Sea-level pressure and temperature of the ISA [Pa], [K].
 P0_PA = 101_325.0
 T0_K = 288.15
-M_PER_FT = 0.3048  # foot -> m (exact)
 
 #: (base altitude [m], base temperature [K], lapse rate [K/m]) of each layer, and the top.
 _LAYERS = ((0.0, T0_K, -0.0065), (11_000.0, 216.65, 0.0), (20_000.0, 216.65, 0.001))
