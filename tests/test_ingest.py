@@ -11,7 +11,7 @@ from wind_ingest import (
     synthetic_ensemble,
     write_netcdf,
 )
-from wind_ingest.backends.netcdf import MPS_PER_KT
+from wind_ingest.units import MPS_PER_KT
 
 
 def write_raw(path, u, v, lat, lon, dims=('member', 'latitude', 'longitude'), units='m s-1',

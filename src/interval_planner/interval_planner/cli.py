@@ -21,11 +21,12 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-from grey_quant import GREY_C_DEFAULT, QuantError, quantify_series
+from grey_quant import QuantError, quantify_series
+from grey_quant.quantify import DEFAULT_QUANTIFIER, quantifier_parameters
 from interval_planner.errors import PlannerError
 from interval_planner.jobs import plan_request
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
-from interval_planner.settings import add_method_options, config_kwargs
+from interval_planner.settings import add_method_options, config_kwargs, quantifier_values
 from interval_planner.summary import summary
 from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import MessageError, decode, encode
@@ -221,7 +222,7 @@ def _plan_series(args: argparse.Namespace, series: ForecastSeries, members: bool
     """Quantify ``series`` and plan the route on it through the one request path
     (:func:`interval_planner.jobs.plan_request`: the rule of time, the cut to the route)."""
     config = PlannerConfig(**config_kwargs(vars(args)))
-    intervals = quantify_series(series, args.quantifier, args.c)
+    intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
     request = PlanRequest('cli', args.origin, args.destination, members=members,
                           standing=False, departure_time=departure)
     if members and len(series.steps) == 1:
@@ -349,8 +350,9 @@ def main(argv: list[str] | None = None) -> int:
             started = time.perf_counter()
             synthetic = synthetic_ensemble()
             args = argparse.Namespace(
-                origin=PAPER_ORIGIN, destination=PAPER_DESTINATION, quantifier='grey',
-                c=GREY_C_DEFAULT, output=args.output, report=args.report)
+                origin=PAPER_ORIGIN, destination=PAPER_DESTINATION, quantifier=DEFAULT_QUANTIFIER,
+                output=args.output, report=args.report,
+                **{q.name: q.default for q in quantifier_parameters()})
             report = args.report
             result = _plan_series(args, ForecastSeries((synthetic,)), True,
                                   Progress(quiet=True))

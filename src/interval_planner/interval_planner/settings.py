@@ -24,7 +24,7 @@ from typing import Any
 from wind_ingest.units import MPS_PER_KT
 
 __all__ = ['MPS_PER_KT', 'SETTINGS', 'Setting', 'add_cli_options', 'add_method_options',
-           'config_kwargs',
+           'config_kwargs', 'quantifier_values',
            'markdown_table', 'schema_bounds']
 
 
@@ -164,15 +164,30 @@ def add_cli_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_method_options(parser: argparse.ArgumentParser) -> None:
-    """The planner settings' options and the interval method's (``--quantifier``, ``--c``):
-    what every command that quantifies and plans takes."""
-    from grey_quant import GREY_C_DEFAULT, QUANTIFIERS
+    """The planner settings' options and the interval method's (``--quantifier`` and one
+    option per parameter of the quantifier registry, e.g. ``--c``): what every command that
+    quantifies and plans takes (:func:`quantifier_values` reads them back)."""
+    from grey_quant.quantify import (
+        DEFAULT_QUANTIFIER,
+        QUANTIFIERS,
+        quantifier_help,
+        quantifier_parameters,
+    )
 
     add_cli_options(parser)
-    parser.add_argument('--quantifier', choices=QUANTIFIERS, default='grey',
-                        help='interval method (default %(default)s)')
-    parser.add_argument('--c', type=float, default=GREY_C_DEFAULT,
-                        help='grey coefficient c (default %(default)s)')
+    parser.add_argument('--quantifier', choices=QUANTIFIERS, default=DEFAULT_QUANTIFIER,
+                        help=f'interval method: {quantifier_help()} (default %(default)s)')
+    for q in quantifier_parameters():
+        low, high = q.range
+        parser.add_argument(f'--{q.name}', type=float, default=q.default,
+                            help=f'{q.description} {low:g}..{high:g} (default %(default)s)')
+
+
+def quantifier_values(args: argparse.Namespace) -> dict[str, float]:
+    """The quantifier parameters given by :func:`add_method_options`' options."""
+    from grey_quant.quantify import quantifier_parameters
+
+    return {q.name: getattr(args, q.name) for q in quantifier_parameters()}
 
 
 def schema_bounds() -> dict:

@@ -25,7 +25,8 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, resample
-from wind_ingest.series import ForecastSeries, times_listing
+from wind_ingest.series import ForecastSeries
+from wind_ingest.times import times_listing
 
 __all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'load_forecast_series',
            'open_regular', 'run_isolated', 'run_isolated_parts']

@@ -36,7 +36,7 @@ from interval_planner.fleet.summary import (
 from interval_planner.planner import (
     PlannerConfig,
 )
-from interval_planner.settings import add_method_options, config_kwargs
+from interval_planner.settings import add_method_options, config_kwargs, quantifier_values
 from wind_ingest import ForecastSeries, WindEnsemble
 
 
@@ -109,7 +109,7 @@ def run_fleet_command(args: argparse.Namespace,
     try:
         loaded = load()
         series = loaded if isinstance(loaded, ForecastSeries) else ForecastSeries((loaded,))
-        intervals = quantify_series(series, args.quantifier, args.c)
+        intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
         in_time = intervals.n_steps > 1
         entries, notes = read_flights(data, series.valid_times if in_time
                                       else series.first.valid_time, config.tas_mps,

@@ -32,7 +32,7 @@ from interval_planner.scheduler import Limits
 from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
 from msgs_json import MessageError, encode
 from wind_ingest import ForecastSeries, WindEnsemble
-from wind_ingest.series import times_listing
+from wind_ingest.times import times_listing
 
 
 @dataclass(frozen=True)

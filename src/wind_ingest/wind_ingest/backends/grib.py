@@ -29,13 +29,13 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, ReaderFailedError
 from wind_ingest.grids import Area, crop_indices, geostrophic_crop
-from wind_ingest.series import parse_valid_time, times_listing
+from wind_ingest.times import parse_time, times_listing
+from wind_ingest.units import MPS_PER_KT
 
 __all__ = ['G0_MPS2', 'detect', 'inspect', 'open_steps', 'read_grib', 'read_grib_steps',
            'scan_grib']
 
 G0_MPS2 = 9.80665  # standard gravity: geopotential height [gpm] -> geopotential [m2/s2]
-MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
 
 _WIND_UNITS = {'m s**-1': 1.0, 'm/s': 1.0, 'm s-1': 1.0, 'knots': MPS_PER_KT, 'kt': MPS_PER_KT}
 _GEOPOTENTIAL = {'z': ('m**2 s**-2', 1.0), 'gh': ('gpm', G0_MPS2)}
@@ -625,7 +625,7 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
     label = ' + '.join(str(p) for p in paths)
     wanted = ('z', 'gh') if geostrophic else ('u', 'v')
     try:
-        chosen = None if valid_time is None else parse_valid_time(valid_time)
+        chosen = None if valid_time is None else parse_time(valid_time, 'valid time')
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
 

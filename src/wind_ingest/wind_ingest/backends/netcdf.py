@@ -26,12 +26,12 @@ from wind_ingest.backends.isolate import READ_TIMEOUT_S, open_regular, run_isola
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, TruncatedFileError
 from wind_ingest.grids import Area, crop
-from wind_ingest.series import parse_valid_time, times_listing
+from wind_ingest.times import parse_time, times_listing
+from wind_ingest.units import MPS_PER_KT
 
 __all__ = ['check_netcdf_length', 'detect', 'inspect', 'netcdf_needed_bytes', 'open_steps',
            'read_netcdf', 'read_netcdf_steps', 'write_netcdf']
 
-MPS_PER_KT = 1852.0 / 3600.0  # knot -> m/s
 
 _WIND_NAMES = {
     'east': ('eastward_wind', ('u', 'ugrd', 'u_wind', 'uwnd', 'eastward_wind')),
@@ -143,7 +143,7 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
     """
     path = os.fspath(path)
     try:
-        chosen = None if valid_time is None else parse_valid_time(valid_time)
+        chosen = None if valid_time is None else parse_time(valid_time, 'valid time')
     except EnsembleError as exc:
         raise ForecastFileError(f'{path}: {exc}') from None
     meta, arrays = run_isolated(_read_here, path, level_hpa, timeout_s=timeout_s,
@@ -186,7 +186,7 @@ def _steps(per_file: list[list[WindEnsemble]], label: str,
     times = sorted(by_time, key=lambda t: (t is not None, t))
     if valid_time is not None:
         try:
-            chosen = parse_valid_time(valid_time)
+            chosen = parse_time(valid_time, 'valid time')
         except EnsembleError as exc:
             raise ForecastFileError(f'{label}: {exc}') from None
         if chosen not in by_time:
