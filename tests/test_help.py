@@ -114,15 +114,13 @@ def test_a_stray_argument_is_refused_before_anything_starts(tmp_path):
                                      'interval_planner.node:IntervalPlannerNode'])
 def test_every_node_parameter_is_in_the_readme(factory):
     """The parameter tables of docs/ground-station.md name every parameter a node declares
-    (read from the node's source as --help does), so a new parameter cannot go undocumented."""
+    (its PARAMETERS table, as --help lists them), so a new parameter cannot go undocumented."""
     import importlib
 
-    from ros_common.ros import _declared
-
     module, cls = factory.split(':')
-    _, params = _declared(getattr(importlib.import_module(module), cls))
+    params = [p.name for p in getattr(importlib.import_module(module), cls).PARAMETERS]
     assert params, factory
     readme = (Path(__file__).resolve().parents[1] / 'docs' / 'ground-station.md').read_text()
     common = {'signing_key', 'trusted_keys', 'max_age_s'}  # NodeTrust: "Signed documents"
-    missing = [p[0] for p in params if f'`{p[0]}`' not in readme and p[0] not in common]
+    missing = [p for p in params if f'`{p}`' not in readme and p not in common]
     assert not missing, f'{factory}: not in docs/ground-station.md: {missing}'

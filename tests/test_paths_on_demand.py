@@ -22,10 +22,10 @@ def test_a_late_path_subscriber_gets_the_latest_path(ros):
         *SMALL, Parameter('members', value=False)]))
     results = ros.listen('/plan/result', RESULT_QOS)
     assert ros.spin_until(lambda: results)
-    assert node._unsent_paths == {'lower', 'upper', 'mean'}  # nobody listened: none built
+    assert node.paths.unsent == {'lower', 'upper', 'mean'}  # nobody listened: none built
     late = ros.listen('/plan/path/upper', LATCHED_QOS, msg_type=PathMsg)
     assert ros.spin_until(lambda: late)
     doc = decode(results[-1].data)
     poses = [(p.pose.position.y, p.pose.position.x) for p in late[-1].poses]
     assert poses == [tuple(p) for p in doc['upper']['path']]
-    assert node._unsent_paths == {'lower', 'mean'}
+    assert node.paths.unsent == {'lower', 'mean'}

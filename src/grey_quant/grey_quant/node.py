@@ -14,34 +14,38 @@ from typing import Any
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
 from grey_quant.quantify import GREY_C_DEFAULT, QUANTIFIERS, QuantError
 from grey_quant.series import quantify_series
 from grey_quant.wire import series_to_doc
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
-from ros_common.ros import (
-    LATCHED_QOS,
-    LATCHED_SUB_QOS,
-    Diagnostics,
-    choices_guard,
-    declare,
-    run_nodes,
-)
-from ros_common.trust import NodeTrust
+from ros_common.params import Param, declare_all
+from ros_common.ros import LATCHED_QOS, LATCHED_SUB_QOS, Diagnostics, run_nodes
+from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest import ForecastSeries
 from wind_ingest.wire import doc_to_series
 
+#: The node's parameters (all of them may be set at run time: the next ensemble, or the
+#: last one again, is quantified with them).
+PARAMETERS = (
+    Param('method', 'string', 'grey', 'Interval method.', choices=QUANTIFIERS),
+    Param('c', 'double', GREY_C_DEFAULT, 'Grey coefficient c of eq. (7).', range=(0.01, 10.0)),
+    Param('max_members', 'integer', MAX_MEMBERS, 'Largest ensemble accepted [members].',
+          range=(1, 100000)),
+    Param('max_wind_nodes', 'integer', MAX_WIND_NODES,
+          'Largest wind grid accepted [lat x lon nodes].', range=(4, 2**31 - 1)),
+    Param('max_message_bytes', 'integer', DEFAULT_MAX_BYTES,
+          'Largest ensemble document accepted [bytes].', range=(1024, 2**31 - 1)),
+)
+
 
 class GreyQuantNode(Node):
+    NODE_NAME = 'grey_quant'
+    PARAMETERS = (*PARAMETERS, *TRUST_PARAMETERS)
+
     def __init__(self, **kwargs: Any):
-        super().__init__('grey_quant', **kwargs)
-        declare(self, 'method', 'grey', 'Interval method.', choices=QUANTIFIERS)
-        declare(self, 'c', GREY_C_DEFAULT, 'Grey coefficient c of eq. (7).', range_=(0.01, 10.0))
-        declare(self, 'max_members', 200, 'Largest ensemble accepted [members].',
-                range_=(1, 100000))
-        declare(self, 'max_wind_nodes', 1_100_000,
-                'Largest wind grid accepted [lat x lon nodes].', range_=(4, 2**31 - 1))
-        declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
-                'Largest ensemble document accepted [bytes].', range_=(1024, 2**31 - 1))
+        super().__init__(self.NODE_NAME, **kwargs)
+        declare_all(self, self.PARAMETERS)
         self.diagnostics = Diagnostics(self)
         self.trust = NodeTrust(self)
         self.ensemble: ForecastSeries | None = None
@@ -49,7 +53,6 @@ class GreyQuantNode(Node):
         self.forecast_signer: dict | None = None
         self.publisher = self.create_publisher(String, '/wind/intervals', LATCHED_QOS)
         self.create_subscription(String, '/wind/ensemble', self.on_ensemble, LATCHED_SUB_QOS)
-        self.add_on_set_parameters_callback(choices_guard({'method': QUANTIFIERS}))
         self.add_post_set_parameters_callback(lambda _params: self.publish_intervals())
         self.diagnostics.report(Diagnostics.OK, 'waiting for /wind/ensemble')
 

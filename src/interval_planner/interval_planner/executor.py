@@ -6,14 +6,19 @@ either way. :class:`DaskExecutor` sends each forecast to every worker once
 per worker process; each submitted job's future completes once, with the plan or with the
 reason it was refused (a refusal is a result, not a failure, so the engine never retries
 it). A task whose worker died is re-run by the scheduler on another worker.
+:class:`InFlight` is the planner node's account of the jobs it handed to the cluster: each
+is answered once, when it completes or when it is overdue.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
+import queue
 import re
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
@@ -23,11 +28,11 @@ from grey_quant import IntervalSeries
 from interval_planner.errors import PlannerError
 from interval_planner.jobs import PlannerCache, plan_request
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
-from interval_planner.scheduler import Limits
+from interval_planner.scheduler import Job, Limits
 from interval_planner.wire import PlanRequest
 from wind_ingest import ForecastSeries
 
-__all__ = ['DaskExecutor', 'DaskUnavailable', 'JobOutcome', 'run_job']
+__all__ = ['DaskExecutor', 'DaskUnavailable', 'InFlight', 'JobOutcome', 'connect', 'run_job']
 
 #: The planners of this process (a Dask worker's, or the node's own).
 _PLANNERS = PlannerCache()
@@ -218,6 +223,109 @@ class DaskExecutor:
             self.client.close()
         except Exception:  # noqa: BLE001 - closing what may be gone already
             pass
+
+
+def connect(address: str, timeout_s: float) -> DaskExecutor:
+    """The executor of the cluster at ``address`` (the node's ``dask_scheduler``);
+    DaskUnavailable (one line) where there is none or it cannot be reached."""
+    if not address:
+        raise DaskUnavailable('executor "dask" needs dask_scheduler (tcp://HOST:PORT)')
+    return DaskExecutor(address, timeout_s)
+
+
+class InFlight:
+    """The jobs handed to a :class:`DaskExecutor` and not answered yet (no ROS).
+
+    The node's worker thread submits and takes the answers; the client's threads only queue
+    them and call ``wake``. Each job is answered once: with its outcome, or, for a job the
+    cluster failed or did not answer within ``timeout_s`` (then cancelled there), with the
+    exception; an answer that comes after that is dropped.
+
+    Parameters
+    ----------
+    dask : DaskExecutor
+    max_jobs : int
+        Jobs that may wait on the cluster at once; one more is refused.
+    timeout_s : float
+        How long a job may wait for its answer [s].
+    wake : callable
+        Called (from a client thread) after an answer came, to wake the worker thread.
+    clock : callable
+        Monotonic time [s].
+    """
+
+    def __init__(self, dask: DaskExecutor, max_jobs: int, timeout_s: float,
+                 wake: Callable[[], None], clock: Callable[[], float] = time.monotonic):
+        self.dask, self.max_jobs, self.timeout_s = dask, max_jobs, timeout_s
+        self._wake, self._clock = wake, clock
+        #: Jobs on the cluster, by token: each is answered once, when it completes.
+        self._jobs: dict[int, Job] = {}
+        #: When each of them is due (monotonic s) and its task, in submission order.
+        self._due: dict[int, tuple[float, Any]] = {}
+        self._tokens = itertools.count()
+        self._completed: queue.SimpleQueue = queue.SimpleQueue()
+
+    def __len__(self) -> int:
+        return len(self._jobs)
+
+    def submit(self, job: Job, config: PlannerConfig, default_departure: datetime | None,
+               limits: Limits | None) -> str | None:
+        """Hand ``job`` to the cluster; None, or why it is refused (too many wait)."""
+        if len(self._jobs) >= self.max_jobs:
+            return (f'refused: {len(self._jobs)} jobs already wait on the Dask cluster '
+                    '(max_queued_jobs)')
+        token = next(self._tokens)
+        self._jobs[token] = job
+        request = job.request
+        task = self.dask.submit(request, job.intervals, job.ensemble, config,
+                                default_departure, limits,
+                                functools.partial(self._on_completed, token))
+        self._due[token] = (self._clock() + self.timeout_s, task)
+        return None
+
+    def _on_completed(self, token: int, outcome: JobOutcome | BaseException) -> None:
+        self._completed.put((token, outcome))
+        self._wake()
+
+    def completed(self) -> Iterator[tuple[Job, JobOutcome | BaseException]]:
+        """The answers that came, each job once, in the order they came."""
+        while True:
+            try:
+                token, outcome = self._completed.get_nowait()
+            except queue.Empty:
+                return
+            job = self._jobs.pop(token, None)
+            self._due.pop(token, None)
+            if job is not None:  # None: answered already (or given up on)
+                yield job, outcome
+
+    def answers(self) -> Iterator[tuple[Job, JobOutcome | BaseException, bool]]:
+        """``(job, outcome or exception, overdue)`` for every job to answer now: those that
+        completed, then those overdue (cancelled on the cluster; the answers that came while
+        the one before was being answered are taken first). Answer each before taking the
+        next: the clock is read as they are taken."""
+        for job, outcome in self.completed():
+            yield job, outcome, False
+        now = self._clock()
+        while self._due:
+            token, (due, task) = next(iter(self._due.items()))
+            if due > now:  # submission order, one timeout: the others are due later
+                return
+            for job, outcome in self.completed():
+                yield job, outcome, False
+            if token not in self._due:
+                continue
+            del self._due[token]
+            late = self._jobs.pop(token, None)
+            if late is None:
+                continue
+            self.dask.cancel(task)
+            yield late, DaskUnavailable(f'the Dask cluster did not answer within '
+                                       f'{self.timeout_s:g} s (dask_job_timeout_s)'), True
+
+    def close(self) -> None:
+        """Close the executor: jobs still on the cluster stay unanswered."""
+        self.dask.close()
 
 
 #: How long one may try to reach a Dask scheduler [s]: the fleet's --scheduler-timeout and

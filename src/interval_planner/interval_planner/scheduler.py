@@ -32,6 +32,7 @@ from typing import Protocol
 import numpy as np
 
 from grey_quant import IntervalSeries
+from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
 from interval_planner.planner import PlannerConfig
 from interval_planner.wire import PlanRequest
 from wind_ingest import ForecastSeries
@@ -64,10 +65,10 @@ class Limits:
     """Caps on what one input may cost; the defaults fit real forecasts with room to spare
     (ECMWF ENS: 51 members; the paper's grid: 321 k planning nodes, 0.1 GB)."""
 
-    #: Members of an ensemble.
-    max_members: int = 200
+    #: Members of an ensemble (the quantifier's default too).
+    max_members: int = MAX_MEMBERS
     #: Nodes of a wind grid (lat x lon): a global 0.25 deg grid has 1.04 M.
-    max_wind_nodes: int = 1_100_000
+    max_wind_nodes: int = MAX_WIND_NODES
     #: Nodes of the planning grid of one job.
     max_grid_nodes: int = 4_000_000
     #: Memory one job may take [bytes] (estimated before it runs, see :func:`job_size`).

@@ -33,7 +33,8 @@ from ros_common.bag import (
     TypeRefused,
     check_type_name,
 )
-from ros_common.ros import Diagnostics, declare, run_nodes
+from ros_common.params import Param, declare_all
+from ros_common.ros import Diagnostics, run_nodes
 
 PIPELINE_TOPICS = ['/wind/ensemble', '/wind/intervals', '/plan/request', '/plan/result',
                    '/plan/path/lower', '/plan/path/upper', '/plan/path/mean', '/diagnostics']
@@ -61,19 +62,26 @@ def message_class(type_name: str) -> type:
     return cls
 
 
+PARAMETERS = (
+    Param('topics', 'string[]', tuple(PIPELINE_TOPICS), 'Topics to record.'),
+    Param('output', 'string', '', 'MCAP file to write; empty: recording_<UTC time>.mcap in '
+          'the working directory.'),
+    Param('depth', 'integer', 1000, 'Subscription history per topic (messages).',
+          range=(1, 1_000_000)),
+    Param('chunk_size_bytes', 'integer', DEFAULT_CHUNK_BYTES, 'MCAP chunk size [bytes]: a '
+          'killed recorder loses at most one chunk.', range=(1024, 1 << 30)),
+    Param('flush_period_s', 'double', 1.0, 'A chunk that is not full goes to the file after '
+          'this long [s]: a killed recorder loses at most this much.', range=(0.01, 3600.0)),
+)
+
+
 class Recorder(Node):
+    NODE_NAME = 'recorder'
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs: Any):
-        super().__init__('recorder', **kwargs)
-        declare(self, 'topics', PIPELINE_TOPICS, 'Topics to record.')
-        declare(self, 'output', '', 'MCAP file to write; empty: recording_<UTC time>.mcap in '
-                'the working directory.')
-        declare(self, 'depth', 1000, 'Subscription history per topic (messages).',
-                range_=(1, 1_000_000))
-        declare(self, 'chunk_size_bytes', DEFAULT_CHUNK_BYTES, 'MCAP chunk size [bytes]: a '
-                'killed recorder loses at most one chunk.', range_=(1024, 1 << 30))
-        declare(self, 'flush_period_s', 1.0, 'A chunk that is not full goes to the file after '
-                'this long [s]: a killed recorder loses at most this much.',
-                range_=(0.01, 3600.0))
+        super().__init__(self.NODE_NAME, **kwargs)
+        declare_all(self, self.PARAMETERS)
         self.diagnostics = Diagnostics(self)
         self.failed: str | None = None
         self._close_failed = False

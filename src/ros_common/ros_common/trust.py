@@ -1,7 +1,8 @@
 """Signed documents on the ROS side: the parameters every node declares for them, signing
 what it publishes and verifying what it receives (the pure part is :mod:`msgs_json.trust`).
 
-Parameters (read-only, set at start):
+Parameters (read-only, set at start; :data:`TRUST_PARAMETERS`, which every node that uses
+:class:`NodeTrust` declares in its table):
 
 - ``signing_key``: a key file (``python -m msgs_json keys generate``); the node signs every
   document it publishes. Empty: it publishes unsigned documents.
@@ -22,22 +23,25 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
 from msgs_json.trust import KeyFileError, Keyring, Signer, TrustedKey, Verifier
-from ros_common.ros import declare
+from ros_common.params import Param
 
-__all__ = ['NodeTrust']
+__all__ = ['TRUST_PARAMETERS', 'NodeTrust']
+
+TRUST_PARAMETERS = (
+    Param('signing_key', 'string', '', 'Key file to sign published documents with '
+          '(empty: unsigned).', read_only=True),
+    Param('trusted_keys', 'string', '', 'Keyring: verify the origin of received documents '
+          '(empty: no verification).', read_only=True),
+    Param('max_age_s', 'double', 300.0, 'With a keyring: largest age of a received '
+          'document [s]; 0: no window (replay runs).', range=(0.0, 1e9), read_only=True),
+)
 
 
 class NodeTrust:
-    """The signing key and the keyring of one node, from its parameters."""
+    """The signing key and the keyring of one node, from its parameters (declared already:
+    :data:`TRUST_PARAMETERS`)."""
 
     def __init__(self, node: Node):
-        declare(node, 'signing_key', '', 'Key file to sign published documents with '
-                '(empty: unsigned).', read_only=True)
-        declare(node, 'trusted_keys', '', 'Keyring: verify the origin of received documents '
-                '(empty: no verification).', read_only=True)
-        declare(node, 'max_age_s', 300.0, 'With a keyring: largest age of a received '
-                'document [s]; 0: no window (replay runs).', range_=(0.0, 1e9),
-                read_only=True)
         key_path = node.get_parameter('signing_key').value
         ring_path = node.get_parameter('trusted_keys').value
         try:

@@ -26,14 +26,9 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, encode
-from ros_common.ros import (
-    LATCHED_QOS,
-    Diagnostics,
-    choices_guard,
-    declare,
-    run_nodes,
-)
-from ros_common.trust import NodeTrust
+from ros_common.params import Param, declare_all
+from ros_common.ros import LATCHED_QOS, Diagnostics, run_nodes
+from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
 from wind_ingest.load import load_forecast_series
@@ -44,38 +39,46 @@ from wind_ingest.wire import series_to_doc
 SOURCES = ('synthetic', 'file')
 
 
+#: The node's parameters; a run-time set of any but ``data_dir`` republishes the source.
+PARAMETERS = (
+    Param('source', 'string', 'synthetic', 'Where the ensemble comes from.', choices=SOURCES),
+    Param('file', 'string', '', 'Forecast file(s) when source is "file": GRIB or NetCDF; '
+          'several files separated by commas. At run time only the files given at start, or '
+          'files inside data_dir.'),
+    Param('data_dir', 'string', '', 'Directory whose files the "file" parameter may name at '
+          'run time; empty: only the files given at start.', read_only=True),
+    Param('level_hpa', 'double', 0.0, 'Pressure level [hPa]; 0 where the file has one.',
+          range=(0.0, 1100.0)),
+    Param('area', 'string', '', 'Crop to "LAT0,LAT1,LON0,LON1" [deg]; empty: whole grid.'),
+    Param('resample_deg', 'double', 0.0, 'Resample to multiples of this step [deg]; 0: '
+          'native spacing.', range=(0.0, 10.0)),
+    Param('geostrophic', 'bool', False,
+          'Derive geostrophic winds from geopotential (files without u/v).'),
+    Param('valid_time', 'string', '', 'Publish only the step valid at this time (ISO 8601, '
+          'e.g. 2016-01-09T06:00Z); empty: every valid time of the files.'),
+    Param('synthetic_steps', 'integer', 1, 'Valid times of the synthetic ensemble (its jet '
+          'drifts east and strengthens from one to the next).', range=(1, 48)),
+    Param('synthetic_step_h', 'double', SERIES_STEP_H,
+          'Hours between the synthetic valid times [h].', range=(0.5, 24.0)),
+    Param('synthetic_seed', 'integer', SyntheticJet.seed, 'Seed of the synthetic ensemble.',
+          range=(0, 2**31 - 1)),
+    Param('synthetic_members', 'integer', SyntheticJet.n_members,
+          'Members of the synthetic ensemble.', range=(1, 1000)),
+    Param('max_message_bytes', 'integer', DEFAULT_MAX_BYTES,
+          'Largest ensemble document published [bytes]; a larger forecast is refused with its '
+          'size (publish fewer valid times).', range=(1024, 2**31 - 1)),
+    Param('poll_period_s', 'double', 2.0,
+          'Period of the check for a changed file [s]; 0 disables it.', range=(0.0, 3600.0)),
+)
+
+
 class WindIngestNode(Node):
+    NODE_NAME = 'wind_ingest'
+    PARAMETERS = (*PARAMETERS, *TRUST_PARAMETERS)
+
     def __init__(self, **kwargs: Any):
-        super().__init__('wind_ingest', **kwargs)
-        declare(self, 'source', 'synthetic', 'Where the ensemble comes from.', choices=SOURCES)
-        declare(self, 'file', '', 'Forecast file(s) when source is "file": GRIB or NetCDF; '
-                'several files separated by commas. At run time only the files given at '
-                'start, or files inside data_dir.')
-        declare(self, 'data_dir', '', 'Directory whose files the "file" parameter may name '
-                'at run time; empty: only the files given at start.', read_only=True)
-        declare(self, 'level_hpa', 0.0, 'Pressure level [hPa]; 0 where the file has one.',
-                range_=(0.0, 1100.0))
-        declare(self, 'area', '', 'Crop to "LAT0,LAT1,LON0,LON1" [deg]; empty: whole grid.')
-        declare(self, 'resample_deg', 0.0, 'Resample to multiples of this step [deg]; 0: '
-                'native spacing.', range_=(0.0, 10.0))
-        declare(self, 'geostrophic', False,
-                'Derive geostrophic winds from geopotential (files without u/v).')
-        declare(self, 'valid_time', '', 'Publish only the step valid at this time (ISO 8601, '
-                'e.g. 2016-01-09T06:00Z); empty: every valid time of the files.')
-        declare(self, 'synthetic_steps', 1, 'Valid times of the synthetic ensemble (its jet '
-                'drifts east and strengthens from one to the next).', range_=(1, 48))
-        declare(self, 'synthetic_step_h', SERIES_STEP_H,
-                'Hours between the synthetic valid times [h].', range_=(0.5, 24.0))
-        declare(self, 'synthetic_seed', SyntheticJet.seed, 'Seed of the synthetic ensemble.',
-                range_=(0, 2**31 - 1))
-        declare(self, 'synthetic_members', SyntheticJet.n_members,
-                'Members of the synthetic ensemble.', range_=(1, 1000))
-        declare(self, 'max_message_bytes', DEFAULT_MAX_BYTES,
-                'Largest ensemble document published [bytes]; a larger forecast is refused '
-                'with its size (publish fewer valid times).', range_=(1024, 2**31 - 1))
-        declare(self, 'poll_period_s', 2.0,
-                'Period of the check for a changed file [s]; 0 disables it.',
-                range_=(0.0, 3600.0))
+        super().__init__(self.NODE_NAME, **kwargs)
+        declare_all(self, self.PARAMETERS)
         self.diagnostics = Diagnostics(self)
         self.trust = NodeTrust(self)  # signs what it publishes (signing_key)
         self.publisher = self.create_publisher(String, '/wind/ensemble', LATCHED_QOS)
@@ -87,7 +90,6 @@ class WindIngestNode(Node):
                 ['data_dir'])
         self._data_dir = os.path.realpath(data_dir) if data_dir else None
         self._start_files = {os.path.realpath(p) for p in self._files()}
-        self.add_on_set_parameters_callback(choices_guard({'source': SOURCES}))
         self.add_on_set_parameters_callback(self._guard_files)
         self.add_post_set_parameters_callback(lambda _params: self.publish_source())
         poll_s = self.get_parameter('poll_period_s').value
