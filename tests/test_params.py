@@ -153,3 +153,62 @@ def test_in_flight_answers_each_job_once_completed_or_overdue():
     assert dask.cancelled == [0]
     dask.done[0](ok)  # the late answer: dropped
     assert list(flight.answers()) == [] and len(flight) == 0
+
+
+# -- the planner's worker without ROS ---------------------------------------------------------
+
+
+class Outlet:
+    def __init__(self):
+        self.reports, self.errors, self.results, self.paths = [], [], [], []
+
+    def report(self, level, message, **values):
+        self.reports.append((level, message))
+
+    def publish_error(self, request_id, forecast_id, message):
+        self.errors.append((request_id, message))
+
+    def publish_result(self, job, outcome):
+        self.results.append(job.request.request_id)
+
+    def publish_paths(self, result):
+        self.paths.append(result)
+
+    def running(self):
+        return True
+
+
+def test_the_worker_plans_and_answers_without_ros():
+    import subprocess
+    import sys
+    import time
+
+    from grey_quant import quantify_series
+    from interval_planner.desk import RequestDesk
+    from interval_planner.scheduler import Scheduler
+    from interval_planner.worker import PlannerWorker
+    from tests.test_node_in_time import CONFIG, ROUTE
+    from wind_ingest import SyntheticJet, synthetic_series
+
+    pure = ('interval_planner.worker', 'interval_planner.desk', 'interval_planner.node_params',
+            'ros_common.params')
+    code = f'import sys; import {", ".join(pure)}; print(any(m.startswith("rclpy") ' \
+           'for m in sys.modules))'
+    assert subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=True).stdout.strip() == 'False'
+    outlet = Outlet()
+    desk = RequestDesk(Scheduler(members_default=False))
+    worker = PlannerWorker(desk, outlet, lambda request: (CONFIG, None), max_queued=2)
+    assert worker.put('request', PlanRequest('r', *ROUTE, standing=False))
+    assert worker.put('intervals', quantify_series(synthetic_series(SyntheticJet(n_members=3))))
+    assert not worker.put('request', PlanRequest('full', *ROUTE, standing=False))
+    worker.start()
+    try:
+        deadline = time.monotonic() + 60
+        while not outlet.results and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        worker.close()
+    assert outlet.results == ['r'] and len(outlet.paths) == 1 and not outlet.errors
+    assert desk.unanswered == {} and outlet.reports[-1][0] == 'ok'
+    assert outlet.reports[-1][1].startswith('planned r on ')
