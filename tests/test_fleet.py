@@ -294,7 +294,7 @@ def test_members_and_coverage_in_the_summary(fleet_planner):
     more, _ = _read(HEADER + 'M3,EGLL,KJFK,,480,true\nM4,KBOS,EIDW,,470,true\n')
     list(plan_fleet(more, fleet_planner))
     # the fine-grid winds are interpolated once per forecast, not once per group
-    assert len(fleet_planner._fine) <= 7 + 2 * 34
+    assert len(fleet_planner.fine) <= 7 + 2 * 34
 
 
 # ------------------------------------------------------------------ command line --------

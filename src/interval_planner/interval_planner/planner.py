@@ -13,6 +13,7 @@ can be reused for every plan on the same wind grid and configuration.
 from __future__ import annotations
 
 import copy
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
@@ -29,14 +30,14 @@ from interval_planner._validation import (
     check_wind_axes,
 )
 from interval_planner.area import align_to_grid, fit_to_route
-from interval_planner.errors import ParameterError, UnreachableError
+from interval_planner.errors import ParameterError, PlannerError, UnreachableError
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.grid import LinkGeometry, PlanningGrid, ShepardWeights
 from interval_planner.settings import BY_FIELD, BY_NAME, MPS_PER_KT, SETTINGS
 from wind_ingest import WindEnsemble
 
-__all__ = ['GROUND_SPEED_MODELS', 'MPS_PER_KT', 'Path', 'Planner', 'PlannerConfig', 'Route',
-           'RouteSetup', 'TrajectoryInterval', 'WindBound', 'plan', 'route_setup',
+__all__ = ['GROUND_SPEED_MODELS', 'MPS_PER_KT', 'FineWinds', 'Path', 'Planner', 'PlannerConfig',
+           'Route', 'RouteSetup', 'TrajectoryInterval', 'WindBound', 'plan', 'route_setup',
            'warm_up']
 
 #: Ground-speed models: 'paper' is eq. (6), TAS + tailwind (crosswind ignored); 'triangle'
@@ -234,6 +235,35 @@ class TrajectoryInterval:
         return int(inside.sum()), len(self.members)
 
 
+class FineWinds:
+    """Coarse wind arrays interpolated to a planner's whole fine grid, once each: what the
+    many sweeps of a fleet on one forecast share (:meth:`Planner.fine_winds`).
+
+    Each field is ``[n_cols, n_rows]`` float32, as the sweep's winds are, so a sweep made
+    from it equals :meth:`Planner.sweep_winds` without it to the bit. The cache is keyed by
+    the coarse array's identity (and keeps that array alive): give it the same arrays every
+    time (the intervals' fields, one view per member made once). Thread-safe.
+    """
+
+    def __init__(self, shepard: ShepardWeights):
+        self._shepard = shepard
+        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def __call__(self, coarse: np.ndarray) -> np.ndarray:
+        key = id(coarse)
+        with self._lock:
+            hit = self._fields.get(key)
+        if hit is None:
+            hit = (coarse, self._shepard.apply(coarse).astype(np.float32))
+            with self._lock:
+                self._fields[key] = hit
+        return hit[1]
+
+
 class Planner:
     """Plans on one coarse wind grid with one configuration.
 
@@ -283,23 +313,33 @@ class Planner:
                 'the next, so they need longitudes at least one column apart')
         return Route(o[0], o[1], d[0], d[1])
 
-    def sweep_winds(self, route: Route, bounds: list[WindBound]) -> np.ndarray:
+    def fine_winds(self) -> FineWinds:
+        """An empty cache of whole fine-grid winds for :meth:`sweep_winds` (shared by every
+        planner of this wind and planning grid, whatever its TAS)."""
+        return FineWinds(self.shepard)
+
+    def sweep_winds(self, route: Route, bounds: list[WindBound],
+                    fine: FineWinds | None = None) -> np.ndarray:
         """Sweep-ordered fine-grid winds ``[B, n_cols, 4, n_rows]`` for :meth:`sweep`.
 
         Channels per column: the north and east components at the ends that ``bound.fast``
         asks for (north tailwind end, other north end, east tailwind end, other east end).
         A westbound route is swept as an eastbound one on the mirrored grid: columns
-        reversed and the east wind negated. Each distinct coarse array is interpolated once.
+        reversed and the east wind negated. Each distinct coarse array is interpolated once
+        per call, or once for good with a ``fine`` cache (:meth:`fine_winds`); the winds
+        are the same to the bit either way.
         """
         cols = route.cols
         out = np.empty((len(bounds), cols.size, 4, self.grid.lat.size), dtype=np.float32)
-        fine: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
         def interpolated(coarse):
+            if fine is not None:
+                return fine(coarse)[cols]
             key = id(coarse)
-            if key not in fine:  # keep ``coarse`` alive, so its id stays unique
-                fine[key] = (coarse, self.shepard.apply(coarse)[cols])
-            return fine[key][1]
+            if key not in cache:  # keep ``coarse`` alive, so its id stays unique
+                cache[key] = (coarse, self.shepard.apply(coarse)[cols])
+            return cache[key][1]
 
         sign = 1.0 if route.eastbound else -1.0
         for b, bound in enumerate(bounds):
@@ -367,6 +407,72 @@ class Planner:
         return Path(float(time_s), distance_m, self.grid.lat[path_rows],
                     self.grid.lon[route.cols[path_steps]], path_rows,
                     cost[path_steps, path_rows].astype(np.float64))
+
+    @property
+    def next_column_links(self) -> bool:
+        """Whether every link goes to the next column and the families are in offset order
+        (the paper's stencil): then :meth:`backtrack_many` backtracks all paths at once."""
+        g = self.geometry
+        return (bool(np.all(g.span == 1))
+                and np.array_equal(g.offset, np.arange(-g.fanout, g.fanout + 1)))
+
+    def backtrack_many(self, routes: Sequence[Route], cost: np.ndarray, pred_row: np.ndarray,
+                       pred_span: np.ndarray) -> list[list[Path] | PlannerError]:
+        """Every route's path in every sweep of a batch (:meth:`sweep_tables` from the
+        routes' shared origin, ``cost[B, n_cols, n_rows]``): those of :meth:`backtrack`,
+        each route from its own destination node and column; a route that cannot be
+        reached gets its error.
+
+        With the paper's stencil (:attr:`next_column_links`) all routes and sweeps are
+        backtracked together, one column at a time; otherwise one by one.
+        """
+        n_batch = cost.shape[0]
+        if not self.next_column_links:
+            out: list[list[Path] | PlannerError] = []
+            for route in routes:
+                n = abs(route.dest_col - route.origin_col) + 1
+                try:
+                    out.append([self.backtrack(route, cost[b, :n], pred_row[b, :n],
+                                               pred_span[b, :n]) for b in range(n_batch)])
+                except PlannerError as exc:
+                    out.append(exc)
+            return out
+        n_cols = np.array([abs(r.dest_col - r.origin_col) + 1 for r in routes])
+        dest = np.array([r.dest_row for r in routes])
+        order = np.argsort(-n_cols, kind='stable')  # the longest first: actives are a prefix
+        lengths = n_cols[order]
+        rows = np.empty((n_batch, len(routes), int(lengths[0])), dtype=np.int64)
+        cur = np.repeat(dest[order][None, :], n_batch, axis=0).astype(np.int64)
+        batch = np.arange(n_batch)[:, None]
+        for k in range(int(lengths[0]) - 1, -1, -1):
+            active = int(np.searchsorted(-lengths, -(k + 1), side='right'))
+            rows[:, :active, k] = cur[:, :active]
+            if k:
+                cur[:, :active] = pred_row[batch, k, cur[:, :active]]
+        grid, geometry = self.grid, self.geometry
+        found: list[list[Path] | PlannerError | None] = [None] * len(routes)
+        for at, j in enumerate(order):
+            route, n = routes[j], int(n_cols[j])
+            times = cost[:, n - 1, route.dest_row]
+            if not np.isfinite(times).all():
+                b = int(np.flatnonzero(~np.isfinite(times))[0])
+                try:  # raises its UnreachableError, with the reason
+                    self.backtrack(route, cost[b, :n], pred_row[b, :n], pred_span[b, :n])
+                except PlannerError as exc:
+                    found[j] = exc
+                    continue
+            lon = grid.lon[route.cols]
+            paths = []
+            for b in range(n_batch):
+                path_rows = rows[b, at, :n]
+                links = np.diff(path_rows) + geometry.fanout
+                distance_m = float(geometry.dist_m[links, path_rows[1:]]
+                                   .astype(np.float64).sum())
+                paths.append(Path(float(times[b]), distance_m, grid.lat[path_rows], lon,
+                                  path_rows, cost[b, np.arange(n), path_rows]))
+            found[j] = paths
+        assert all(f is not None for f in found)
+        return [f for f in found if f is not None]
 
     def plan_members(self, route: Route, ensemble: WindEnsemble,
                      progress: Callable[[int, int], object] | None = None) -> list[Path]:

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,9 +23,9 @@ from interval_planner.planner import (
     Route,
     RouteSetup,
     TrajectoryInterval,
+    WindBound,
     result_settings,
     route_setup,
-    sweep_channels,
 )
 from interval_planner.scheduler import Limits
 from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
@@ -128,62 +127,23 @@ class FleetPlanner:
                                                              ensemble.lon_deg):
             raise ParameterError(f'ensemble grid {ensemble.shape[1:]} differs from the '
                                  f'intervals grid {intervals.east_lo_mps.shape}')
-        geometry = self.planner.geometry
-        k = geometry.fanout
-        #: Links to the next column only, families in offset order: backtracked together.
-        self._one_column = (bool(np.all(geometry.span == 1))
-                            and np.array_equal(geometry.offset, np.arange(-k, k + 1)))
-        self._fine: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._lock = threading.Lock()
-        self._zero = np.zeros_like(intervals.east_mean_mps)
-        #: The members' winds, one (north, east) view each, made once: the fine-field cache
-        #: is keyed by these arrays.
-        self._members = ([] if ensemble is None else
-                         [(ensemble.north_mps[m], ensemble.east_mps[m])
-                          for m in range(ensemble.n_members)])
-        # Every flight needs the interval, mean and zero winds on the fine grid: made now,
-        # with the tables (start-up: half a second on the paper grid), not by the first
-        # flight's plan.
-        for bound in self._interval_bounds():
-            for coarse in bound[:4]:
-                self._fine_field(coarse)
-
-    def _fine_field(self, coarse: np.ndarray) -> np.ndarray:
-        """``coarse`` interpolated to the whole fine grid ``[n_cols, n_rows]`` float32 (once;
-        float32 as the sweep's winds are, so a sign change later rounds the same). Only the
-        planner's own arrays come here (intervals, zero, member views), so the cache holds
-        at most 7 fields plus 2 per member."""
-        key = id(coarse)
-        with self._lock:
-            hit = self._fine.get(key)
-        if hit is None:
-            hit = (coarse, self.planner.shepard.apply(coarse).astype(np.float32))
-            with self._lock:
-                self._fine[key] = hit
-        return hit[1]
-
-    def _winds(self, route: Route, bounds: list[tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                      np.ndarray, bool]]) -> np.ndarray:
-        """:meth:`Planner.sweep_winds` from the cached fine fields: bounds are
-        (north_lo, north_hi, east_lo, east_hi, fast)."""
-        cols = route.cols
-        out = np.empty((len(bounds), cols.size, 4, self.planner.grid.lat.size), np.float32)
-        sign = np.float32(1.0 if route.eastbound else -1.0)
-        for b, (n_lo, n_hi, e_lo, e_hi, fast) in enumerate(bounds):
-            for ch, coarse in enumerate(sweep_channels(n_lo, n_hi, e_lo, e_hi, fast,
-                                                       route.eastbound)):
-                values = self._fine_field(coarse)[cols]
-                out[b, :, ch, :] = values if ch < 2 else sign * values
-        return out
-
-    def _interval_bounds(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                             bool]]:
-        iv, zero = self.intervals, self._zero
-        return [(iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, True),
-                (iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, False),
-                (iv.north_mean_mps, iv.north_mean_mps, iv.east_mean_mps, iv.east_mean_mps,
-                 True),
-                (zero, zero, zero, zero, True)]
+        zero = np.zeros_like(intervals.east_mean_mps)
+        #: The four bounds of every flight's trajectory interval, mean and no-wind paths.
+        self._bounds = [WindBound.of_intervals(intervals, fast=True),
+                        WindBound.of_intervals(intervals, fast=False),
+                        WindBound.exact(intervals.east_mean_mps, intervals.north_mean_mps),
+                        WindBound.exact(zero, zero)]
+        #: One bound per member, made once: the fine-wind cache is keyed by these arrays.
+        self._member_bounds = ([] if ensemble is None else
+                               [WindBound.exact(ensemble.east_mps[m], ensemble.north_mps[m])
+                                for m in range(ensemble.n_members)])
+        #: Every flight needs the interval, mean and zero winds on the fine grid: made now,
+        #: with the tables (start-up: half a second on the paper grid), not by the first
+        #: flight's plan; at most 7 fields plus 2 per member.
+        self.fine = self.planner.fine_winds()
+        for bound in self._bounds:
+            for coarse in bound.channels(eastbound=True):
+                self.fine(coarse)
 
     def prepare(self, flight: Flight, members: bool = False) -> Prepared:
         """A flight through :func:`interval_planner.jobs.prepare` (``members``: the
@@ -238,22 +198,14 @@ class FleetPlanner:
         first = routes[0]
         far = (max if first.eastbound else min)(r.dest_col for r in routes)
         sweep_route = Route(first.origin_row, first.origin_col, first.dest_row, far)
-        bounds = self._interval_bounds()
-        fast = np.array([b[4] for b in bounds])
-        cost, pred_row, pred_span = self._sweep(planner, sweep_route, bounds, fast)
-        paths = self._paths(planner, routes, cost, pred_row, pred_span)
+        paths = self._sweep(planner, sweep_route, routes, self._bounds)
         member_paths: list[list[Path]] = [[] for _ in routes]
         if members:
-            assert self.ensemble is not None
-            ens = self.ensemble
             batch = max(1, _num_threads())
-            for start in range(0, ens.n_members, batch):
-                chunk = [(north, north, east, east, True) for north, east in
-                         self._members[start:start + batch]]
-                cost, pred_row, pred_span = self._sweep(planner, sweep_route, chunk,
-                                                        np.ones(len(chunk), np.bool_))
-                for j, found in enumerate(self._paths(planner, routes, cost, pred_row,
-                                                      pred_span)):
+            for start in range(0, len(self._member_bounds), batch):
+                found_batch = self._sweep(planner, sweep_route, routes,
+                                          self._member_bounds[start:start + batch])
+                for j, found in enumerate(found_batch):
                     if isinstance(paths[j], PlannerError):
                         continue
                     if isinstance(found, PlannerError):
@@ -273,68 +225,13 @@ class FleetPlanner:
                                               tuple(m) if members else None, settings))
         return results
 
-    def _paths(self, planner: Planner, routes: list[Route], cost: np.ndarray,
-               pred_row: np.ndarray, pred_span: np.ndarray
-               ) -> list[list[Path] | PlannerError]:
-        """Every flight's path of every sweep of a batch ``cost[B, n_cols, n_rows]``: those
-        of :meth:`Planner.backtrack`, each flight from its destination node and column.
-
-        With the paper's stencil (links to the next column only) all flights and sweeps are
-        backtracked together, one column at a time; otherwise one by one.
-        """
-        geometry = planner.geometry
-        n_batch = cost.shape[0]
-        if not self._one_column:
-            out: list[list[Path] | PlannerError] = []
-            for route in routes:
-                n = abs(route.dest_col - route.origin_col) + 1
-                try:
-                    out.append([planner.backtrack(route, cost[b, :n], pred_row[b, :n],
-                                                  pred_span[b, :n]) for b in range(n_batch)])
-                except PlannerError as exc:
-                    out.append(exc)
-            return out
-        n_cols = np.array([abs(r.dest_col - r.origin_col) + 1 for r in routes])
-        dest = np.array([r.dest_row for r in routes])
-        order = np.argsort(-n_cols, kind='stable')  # the longest first: actives are a prefix
-        lengths = n_cols[order]
-        rows = np.empty((n_batch, len(routes), int(lengths[0])), dtype=np.int64)
-        cur = np.repeat(dest[order][None, :], n_batch, axis=0).astype(np.int64)
-        batch = np.arange(n_batch)[:, None]
-        for k in range(int(lengths[0]) - 1, -1, -1):
-            active = int(np.searchsorted(-lengths, -(k + 1), side='right'))
-            rows[:, :active, k] = cur[:, :active]
-            if k:
-                cur[:, :active] = pred_row[batch, k, cur[:, :active]]
-        grid = planner.grid
-        fanout = geometry.fanout
-        found: list[list[Path] | PlannerError | None] = [None] * len(routes)
-        for at, j in enumerate(order):
-            route, n = routes[j], int(n_cols[j])
-            times = cost[:, n - 1, route.dest_row]
-            if not np.isfinite(times).all():
-                b = int(np.flatnonzero(~np.isfinite(times))[0])
-                try:  # raises its UnreachableError, with the reason
-                    planner.backtrack(route, cost[b, :n], pred_row[b, :n], pred_span[b, :n])
-                except PlannerError as exc:
-                    found[j] = exc
-                    continue
-            lon = grid.lon[route.cols]
-            paths = []
-            for b in range(n_batch):
-                path_rows = rows[b, at, :n]
-                links = np.diff(path_rows) + fanout
-                distance_m = float(geometry.dist_m[links, path_rows[1:]]
-                                   .astype(np.float64).sum())
-                paths.append(Path(float(times[b]), distance_m, grid.lat[path_rows], lon,
-                                  path_rows, cost[b, np.arange(n), path_rows]))
-            found[j] = paths
-        assert all(f is not None for f in found)
-        return [f for f in found if f is not None]
-
-    def _sweep(self, planner: Planner, route: Route, bounds: list, fast: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return planner.sweep_tables(route, self._winds(route, bounds), fast)
+    def _sweep(self, planner: Planner, sweep_route: Route, routes: list[Route],
+               bounds: list[WindBound]) -> list[list[Path] | PlannerError]:
+        """One sweep per bound along ``sweep_route`` (on the cached fine winds), every
+        route's paths backtracked from it (:meth:`Planner.backtrack_many`)."""
+        winds = planner.sweep_winds(sweep_route, bounds, self.fine)
+        tables = planner.sweep_tables(sweep_route, winds, [b.fast for b in bounds])
+        return planner.backtrack_many(routes, *tables)
 
     def outcomes(self, flights: Sequence[Flight], members: bool = False,
                  worker: str = '') -> list[Outcome]:
