@@ -12,7 +12,7 @@ PACKAGES := src/wind_ingest src/grey_quant src/interval_planner src/msgs_json sr
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: demo test lint bench bags clean
+.PHONY: demo test quick lint bench bags clean
 
 $(STAMP): Makefile requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,12 @@ lint: $(STAMP)
 
 test: lint
 	$(PY) -m pytest
+
+# The edit loop, about a minute: lint, then the unit tests only (no rclpy context, no child
+# process). tests/conftest.py gives every test its kind, unit, ros or system; `make test`
+# runs them all, `pytest -m ros` or `-m system` one kind.
+quick: lint
+	$(PY) -m pytest -q -m 'unit and not slow'
 
 # Every benchmark; each prints its figures, targets and same-run baselines.
 bench: $(STAMP)

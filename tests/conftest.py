@@ -41,7 +41,7 @@ MODULE_FLOORS = {
 
 # Read in the code without its strings and comments, one space between tokens.
 _SYSTEM = re.compile(r'\bsubprocess \.|\bPopen \(|\bsys \. executable\b|\bLocalCluster \(|'
-                     r'\bClient \(')
+                     r'\bClient \(|\bDaskPlanner \(')
 _ROS = re.compile(r'\brclpy \. init \(|\bRosHarness \(')
 
 

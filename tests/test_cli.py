@@ -83,6 +83,7 @@ def test_errors_are_one_line_exit_2(args, message):
     assert 'Traceback' not in proc.stderr
 
 
+@pytest.mark.slow  # the whole demo: about 3 s
 def test_demo_prints_interval_members_and_coverage(capsys, tmp_path):
     assert main(['demo', '--output', str(tmp_path / 'p.json')]) == 0
     out = capsys.readouterr().out

@@ -44,6 +44,7 @@ def colour_pixels(png, colour, tol=0.06):
     return int((np.abs(image - np.array(to_rgb(colour))).max(axis=-1) < tol).sum())
 
 
+@pytest.mark.slow  # two reports drawn in full: about 3 s each
 @pytest.mark.parametrize(('origin', 'destination'), [((30, -90), (60, 10)), ((55, 0), (40, -70))],
                          ids=['paper-eastbound', 'westbound'])
 def test_report_figures_show_paths_wind_and_land(tmp_path, ensemble, origin, destination):

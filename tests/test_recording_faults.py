@@ -293,6 +293,7 @@ def test_not_a_bag_is_one_error(tmp_path, case, capsys):
     assert 'Traceback' not in capsys.readouterr().err
 
 
+@pytest.mark.slow  # 300 damaged bags scanned: about 5 s
 def test_fuzz_flips_and_cuts_never_let_an_altered_message_through(bag, tmp_path):
     """Seeded: 300 random damages (byte flips anywhere, cuts anywhere). The scan raises only
     BagError; every message it returns is one that was written, unaltered; returned + lost =
