@@ -111,6 +111,26 @@ def fastdds_files_owned_by(pids) -> set[str]:
     return owned
 
 
+def process_group_pids(pgid: int) -> list[int]:
+    """The processes of process group ``pgid`` now."""
+    pids = []
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == pgid:  # after the name: state, ppid, pgrp
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def remove_fastdds_files(names) -> None:
+    """Remove these Fast DDS files (the leftovers of processes killed with SIGKILL), and
+    only those: ``fastdds shm clean`` would remove every unlocked file on the machine."""
+    for name in names:
+        (SHM / name).unlink(missing_ok=True)
+
+
 class ShmWatch:
     """Collects, every ``period_s`` while it runs, the Fast DDS files that the processes
     ``pids()`` returns own (see :func:`fastdds_files_owned_by`). ``left()``: those of them
@@ -145,8 +165,7 @@ class ShmWatch:
         SIGKILL leaves its own), and only those: ``fastdds shm clean`` would remove every
         unlocked file on the machine, other test runs' included."""
         left = self.left()
-        for name in left:
-            (SHM / name).unlink(missing_ok=True)
+        remove_fastdds_files(left)
         return left
 
 

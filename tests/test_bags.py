@@ -18,6 +18,7 @@ from msgs_json import decode
 from ros_common.bag import BagError, BagWriter, TopicQos, bag_info, read_bag, recover
 from ros_common.replay import replay
 from ros_common.ros import RESULT_QOS, local_ros_env
+from tests.ros_helpers import ShmWatch
 
 BAGS = sorted((Path(__file__).resolve().parents[1] / 'bags').glob('*.mcap'))
 TIME_RTOL = 1e-9  # replayed times against recorded ones (same code, same inputs: ~exact)
@@ -200,35 +201,47 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from ros_common.ros import REQUEST_QOS
 topic, count, size, pause = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+from rclpy.duration import Duration
 rclpy.init(); node = Node('publisher'); pub = node.create_publisher(String, topic, REQUEST_QOS)
-end = time.time() + 20
+end = time.time() + 60
 while pub.get_subscription_count() == 0 and time.time() < end:
     time.sleep(0.05)
-time.sleep(0.5)
+# Matched here; the recorder's side of the match (a volatile reader drops what comes before
+# it) is not seen from here: a grace, generous for a loaded machine.
+time.sleep(2.0)
 for i in range(count):
     pub.publish(String(data='%04d' % i + 'y' * size))
     time.sleep(pause)
-time.sleep(3.0)
+assert pub.wait_for_all_acked(Duration(seconds=60)), 'the recorder did not take them all'
+time.sleep(3.0)  # the recorder writes what it took
 '''
 
 
 def publish_burst(env, topic, count, size, pause_s=0.0):
     """A process that publishes ``count`` messages of ``size`` bytes once matched."""
     subprocess.run([sys.executable, '-c', PUBLISHER, topic, str(count), str(size),
-                    str(pause_s)], env=env, check=True, timeout=90)
+                    str(pause_s)], env=env, check=True, timeout=180)
 
 
-def test_killed_recorder_leaves_a_recoverable_file(tmp_path):
-    env = local_ros_env(64)
+def test_killed_recorder_leaves_a_recoverable_file(tmp_path, ros_domain):
+    env = local_ros_env(ros_domain)
     out = tmp_path / 'killed.mcap'
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'ros_common.recorder', '--ros-args', '-p', 'topics:=[/blob]',
          '-p', f'output:={out}', '-p', 'chunk_size_bytes:=20000'], env=env,
         stderr=subprocess.DEVNULL)
-    publish_burst(env, '/blob', 60, 5000, pause_s=0.01)
-    recorder.send_signal(signal.SIGKILL)
-    recorder.wait(10)
-    clean_shared_memory()  # a killed Fast DDS participant leaves its segments behind
+    watch = ShmWatch(lambda: [recorder.pid] if recorder.poll() is None else [])
+    try:
+        publish_burst(env, '/blob', 60, 5000, pause_s=0.01)
+        watch.sample()
+        recorder.send_signal(signal.SIGKILL)
+        recorder.wait(10)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait(10)
+        watch.stop()
+        watch.remove_left()  # a killed Fast DDS participant leaves its files behind
     with pytest.raises(BagError, match='killed.mcap: .*recover'):
         list(read_bag(out))
     saved = recover(out, tmp_path / 'recovered.mcap')
@@ -242,14 +255,9 @@ def test_killed_recorder_leaves_a_recoverable_file(tmp_path):
         assert sum(1 for _ in r.messages()) == saved
 
 
-def clean_shared_memory():
-    fastdds = Path(sys.executable).parent / 'fastdds'
-    subprocess.run([str(fastdds), 'shm', 'clean'], capture_output=True, timeout=60)
-
-
-def test_recorder_keeps_a_burst(tmp_path):
+def test_recorder_keeps_a_burst(tmp_path, ros_domain):
     """200 messages of 50 kB published back to back: every one is written."""
-    env = local_ros_env(65)
+    env = local_ros_env(ros_domain)
     out = tmp_path / 'burst.mcap'
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'ros_common.recorder', '--ros-args', '-p', 'topics:=[/burst]',

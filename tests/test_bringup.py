@@ -31,11 +31,14 @@ def console_scripts(package: str) -> set[str]:
 @pytest.fixture
 def context_with(request):
     """An rclpy context initialised with ``--ros-args --params-file PATH``."""
+    from tests.ros_helpers import Domain
+
     contexts = []
+    domain = Domain()
 
     def make(path):
         ctx = Context()
-        rclpy.init(context=ctx, domain_id=119,
+        rclpy.init(context=ctx, domain_id=domain.id,
                    args=['prog', '--ros-args', '--params-file', str(path)])
         contexts.append(ctx)
         return ctx
@@ -43,6 +46,7 @@ def context_with(request):
     yield make
     for ctx in contexts:
         rclpy.try_shutdown(context=ctx)
+    domain.release()
 
 
 def test_there_is_a_parameters_file_per_deployment():

@@ -20,11 +20,10 @@ from interval_planner.node import IntervalPlannerNode
 from interval_planner.wire import PlanRequest, request_to_doc
 from msgs_json import decode, encode
 from ros_common.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS, local_ros_env
-from tests.ros_helpers import RosHarness
+from tests.ros_helpers import RosHarness, ShmWatch
 from tests.test_robustness import SMALL, ensemble_doc
 from wind_ingest.wire import doc_to_ensemble
 
-DOMAIN = 118
 PLANNER_ARGS = ['-p', 'plan_default:=false', '-p', 'members:=false', '-p', 'fanout:=3',
                 '-p', 'dlat_deg:=0.25', '-p', 'dlon_deg:=0.5']
 
@@ -91,16 +90,18 @@ def test_a_resent_request_is_acknowledged_as_duplicate_and_planned_once(ros):
     assert [d['request_id'] for d in ros.docs('/plan/result')] == ['twice']
 
 
-def test_requests_survive_a_planner_killed_before_it_answered(tmp_path):
+def test_requests_survive_a_planner_killed_before_it_answered(tmp_path, ros_domain):
     """A one-off and a standing request taken before any intervals; the planner is killed
     (SIGKILL); a new planner on the same state_file answers both, once each."""
-    env = local_ros_env(DOMAIN)
+    env = local_ros_env(ros_domain)
     state = tmp_path / 'state.json'
     cmd = [sys.executable, '-m', 'interval_planner.node', '--ros-args', *PLANNER_ARGS,
            '-p', f'state_file:={state}']
-    ros = RosHarness(domain_id=DOMAIN)
+    ros = RosHarness(domain_id=ros_domain)
     planner = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
+    killed = planner
+    watch = ShmWatch(lambda: [killed.pid] if killed.poll() is None else [])
     try:
         client = PlanClient(ros.probe, spin=lambda t: ros.executor.spin_once(timeout_sec=t))
         client.wait_for_planner(60.0)
@@ -113,8 +114,11 @@ def test_requests_survive_a_planner_killed_before_it_answered(tmp_path):
         assert ros.spin_until(lambda: len(acks) == 2, 30.0)
         assert ros.spin_until(lambda: state.exists() and len(json.loads(state.read_text()))
                               == 2, 10.0)
+        watch.sample()
         planner.send_signal(signal.SIGKILL)
         planner.wait(10)
+        watch.stop()
+        watch.remove_left()  # the killed planner's Fast DDS files, only those
         results = ros.listen('/plan/result', RESULT_QOS)
         ros.publisher('/wind/intervals', LATCHED_QOS).publish(String(data=intervals_text()))
         planner = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
@@ -132,4 +136,6 @@ def test_requests_survive_a_planner_killed_before_it_answered(tmp_path):
             planner.send_signal(signal.SIGINT)
             planner.wait(20)
         ros.close()
+        watch.stop()
+        watch.remove_left()
     assert not [p for p in os.listdir(tmp_path) if p.startswith('.journal-')]

@@ -7,11 +7,12 @@ import sys
 from ros_common.ros import local_ros_env
 
 
-def test_the_demo_plans_in_time_and_prints_the_frozen_plan_beside(tmp_path):
+def test_the_demo_plans_in_time_and_prints_the_frozen_plan_beside(tmp_path, ros_domain):
     out = tmp_path / 'plan.json'
-    run = subprocess.run([sys.executable, '-m', 'pipeline_bringup.demo', '--domain-id', '93',
-                          '--output', str(out)], env=local_ros_env(93), capture_output=True,
-                         text=True, timeout=400)
+    run = subprocess.run([sys.executable, '-m', 'pipeline_bringup.demo', '--domain-id',
+                          str(ros_domain), '--output', str(out)],
+                         env=local_ros_env(ros_domain), capture_output=True, text=True,
+                         timeout=400)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     doc = json.loads(out.read_text())
     settings = doc['settings']

@@ -14,18 +14,26 @@ from grey_quant.wire import doc_to_intervals
 from interval_planner import Planner, PlannerConfig, plan
 from msgs_json import decode
 from ros_common.ros import LATCHED_QOS, RESULT_QOS, local_ros_env
-from tests.ros_helpers import RosHarness
+from tests.ros_helpers import Domain, RosHarness
 from wind_ingest.wire import doc_to_ensemble
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ('wind_ingest', 'grey_quant', 'interval_planner', 'msgs_json', 'ros_common',
             'pipeline_bringup')
-E2E_DOMAIN = 97
 
 
 @pytest.fixture(scope='module')
-def workspace(tmp_path_factory):
-    """`colcon build` of src/ into a temporary workspace; the environment of its setup.bash."""
+def e2e_domain():
+    """A ROS domain of this module's own (see ros_helpers.Domain)."""
+    domain = Domain()
+    yield domain.id
+    domain.release()
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory, e2e_domain):
+    """`colcon build` of src/ into a temporary workspace; the environment of its setup.bash
+    (in the module's own ROS domain)."""
     root = tmp_path_factory.mktemp('ws')
     colcon = shutil.which('colcon', path=str(Path(sys.executable).parent))
     assert colcon, 'colcon is installed into the venv by requirements.txt'
@@ -38,7 +46,7 @@ def workspace(tmp_path_factory):
     dump = subprocess.run(['bash', '-c', f'source {root}/install/setup.bash && env -0'],
                           capture_output=True, check=True, timeout=60).stdout
     env = dict(item.split('=', 1) for item in dump.decode().split('\0') if '=' in item)
-    return root / 'install', local_ros_env(E2E_DOMAIN, env)
+    return root / 'install', local_ros_env(e2e_domain, env)
 
 
 def ros2_run_path(env, package, executable) -> str:
@@ -74,7 +82,7 @@ def test_pipeline_of_three_processes(workspace):
                             'print(interval_planner.__file__)'], env=env, check=True,
                            capture_output=True, text=True).stdout
     assert where.startswith(str(install))
-    ros = RosHarness(domain_id=E2E_DOMAIN)
+    ros = RosHarness(domain_id=int(env['ROS_DOMAIN_ID']))
     procs = []
     try:
         ensembles = ros.listen('/wind/ensemble', LATCHED_QOS)

@@ -36,6 +36,12 @@ from pathlib import Path
 import pytest
 
 from ros_common.ros import local_ros_env
+from tests.ros_helpers import (
+    Domain,
+    fastdds_files_owned_by,
+    process_group_pids,
+    remove_fastdds_files,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -43,7 +49,6 @@ SUBNET = '10.201.0'
 SCHEDULER, WORKER_A, WORKER_B, CLIENT, PLANNER, HOST = 1, 2, 3, 4, 5, 6
 WORKERS = (WORKER_A, WORKER_B)
 PORT = 8786
-ROS_DOMAIN = 94  # this test's own; the namespaces keep it off the machine's network anyway
 REQUESTER = REPO / 'tests' / 'multihost_requester.py'
 
 CLIENT_SCRIPT = r'''
@@ -116,6 +121,9 @@ class Namespaces:
         self.stop_signals: dict[str, int] = {}
         self.tag = tag
         self.logs = logs
+        #: The test's own ROS domain: the namespaces keep DDS off the machine's network, but
+        #: not off /dev/shm, which every namespace shares.
+        self.domain = Domain()
 
     def make(self) -> None:
         for ns in (self.lan, *self.hosts.values()):
@@ -197,19 +205,19 @@ class Namespaces:
             if proc.poll() is None:
                 os.killpg(proc.pid, self.stop_signals[label])
         deadline = time.monotonic() + 20
-        killed = False
+        left: set[str] = set()
         for _, proc, _ in self.processes:
             try:
                 proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                # A DDS participant killed leaves its shared-memory files (ROS-NOTES).
+                left |= fastdds_files_owned_by(process_group_pids(proc.pid))
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait(10)
-                killed = True
-        if killed:  # a DDS participant killed leaves its shared-memory files (ROS-NOTES)
-            subprocess.run([str(VENV_BIN / 'fastdds'), 'shm', 'clean'], capture_output=True,
-                           timeout=60, check=False)
+        remove_fastdds_files(left)
         for ns in reversed(self.made):
             _ip('netns', 'del', ns, check=False)
+        self.domain.release()
 
 
 @pytest.fixture
@@ -247,7 +255,7 @@ def _ros_env(ns: Namespaces) -> dict[str, str]:
     """The environment of ROS processes inside the namespaces: the tests' loopback
     environment (own domain, fast-discovery profile), widened to the subnet. Allowed only
     there: the bridge is their only interface."""
-    env = local_ros_env(ROS_DOMAIN)
+    env = local_ros_env(ns.domain.id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
     env.pop('ROS_STATIC_PEERS', None)
     env['ROS_LOG_DIR'] = str(ns.logs / 'ros')

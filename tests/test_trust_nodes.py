@@ -117,7 +117,8 @@ def test_key_files_readable_by_others_stop_the_node_at_start(ros, keys, tmp_path
     with pytest.raises(ParameterException, match='mode 0640, expected 0600'):
         GreyQuantNode(context=ros.context, parameter_overrides=trust_params(keys, 'grey_quant'))
     proc = subprocess.run([sys.executable, '-m', 'grey_quant.node', '--ros-args', '-p',
-                           f'signing_key:={keys / "grey_quant.key"}'], env=local_ros_env(117),
+                           f'signing_key:={keys / "grey_quant.key"}'],
+                          env=local_ros_env(ros.domain_id),
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert 'mode 0640, expected 0600' in proc.stderr and 'Traceback' not in proc.stderr
