@@ -99,10 +99,13 @@ def test_launch_file_starts_real_executables_with_an_installed_parameters_file()
     assert "glob('launch/*.launch.py')" in setup and "glob('config/*.yaml')" in setup
 
 
-def test_colcon_reads_the_workspace_colcon_meta():
+def test_colcon_reads_the_workspace_colcon_meta(tmp_path):
     colcon = Path(sys.executable).parent / 'colcon'
-    out = subprocess.run([str(colcon), 'info', '--base-paths', 'src'], cwd=REPO,
-                         capture_output=True, text=True, timeout=120, check=True).stdout
+    # From the workspace root (colcon.meta is read there); its log goes to the test's own
+    # directory, not into the tree.
+    out = subprocess.run([str(colcon), '--log-base', str(tmp_path / 'log'), 'info',
+                          '--base-paths', 'src'], cwd=REPO, capture_output=True, text=True,
+                         timeout=120, check=True).stdout
     packages = re.split(r'^path: ', out, flags=re.M)[1:]
     assert sorted(re.search(r'name: (\w+)', p).group(1) for p in packages) == PACKAGES
     for text in packages:

@@ -290,8 +290,13 @@ def test_a_killed_worker_loses_no_job(cluster):
             executor.submit(request, intervals, None, fine, None, None,
                             lambda o, i=request.request_id: outcomes.setdefault(i, []).append(o))
         pids = executor.client.run(os.getpid)
-        time.sleep(1.0)
-        os.kill(next(iter(pids.values())), signal.SIGKILL)
+        busy: list = []  # both workers have jobs (no fixed wait: a loaded machine is slower)
+        deadline = time.monotonic() + 120
+        while len(busy) < len(pids) and time.monotonic() < deadline:
+            busy = [w for w, tasks in executor.client.processing().items() if tasks]
+            time.sleep(0.05)
+        assert busy, 'no job reached a worker'
+        os.kill(pids[busy[0]], signal.SIGKILL)
         deadline = time.monotonic() + 240
         while len(outcomes) < 8 and time.monotonic() < deadline:
             time.sleep(0.1)
