@@ -446,7 +446,7 @@ def test_a_new_forecast_is_prepared_and_the_old_one_released(forecast):
         second = dask.prepare(intervals, dataclasses.replace(SMALL, ground_speed='triangle'),
                               ensemble)
         keys = next(iter(dask.client.run(lambda: sorted(
-            __import__('interval_planner.fleet.cluster').fleet.cluster._PAYLOADS)).values()))
+            __import__('interval_planner.dask_link').dask_link._PAYLOADS)).values()))
         assert keys == [second] and first != second
         flight = Flight(0, 0, 't', (40.6, -73.8), (51.5, -0.5), SMALL.tas_mps)
         outcome, = [o for batch in dask.outcomes([flight]) for o in batch]

@@ -15,3 +15,8 @@ class UnreachableError(PlannerError):
 
 class FleetError(PlannerError):
     """A flights file or a fleet engine that cannot be used at all (one line, exit 2)."""
+
+
+class DaskUnavailable(PlannerError):
+    """The Dask scheduler cannot be reached or does not answer in time, or the cluster failed
+    a job (not the job); the message is one line."""

@@ -1,9 +1,11 @@
 """Where the planner node's jobs run: in its own process, or on a Dask cluster (no ROS).
 
 Both run :func:`interval_planner.jobs.plan_request`, so a request gets the same result
-either way. :class:`DaskExecutor` sends each forecast to every worker once
-(``Client.scatter(..., broadcast=True)``), not once per request, and keeps a planner cache
-per worker process; each submitted job's future completes once, with the plan or with the
+either way. :class:`DaskExecutor` reaches the cluster through
+:mod:`interval_planner.dask_link` (the fleet's one too: every wait has a deadline, the
+connection included) and sends each forecast to every worker once (a worker plugin, so a
+worker that joins later gets it too), not once per request, and keeps a planner cache per
+worker process; each submitted job's future completes once, with the plan or with the
 reason it was refused (a refusal is a result, not a failure, so the engine never retries
 it). A task whose worker died is re-run by the scheduler on another worker.
 :class:`InFlight` is the planner node's account of the jobs it handed to the cluster: each
@@ -15,9 +17,9 @@ from __future__ import annotations
 import functools
 import itertools
 import queue
-import re
 import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -25,21 +27,28 @@ from datetime import datetime
 from typing import Any
 
 from grey_quant import IntervalSeries
-from interval_planner.errors import PlannerError
+from interval_planner.dask_link import (
+    MAX_TIMEOUT_S,
+    MIN_TIMEOUT_S,
+    drop_forecast,
+    first_line,
+    open_client,
+    scheduler_address_problem,
+    send_forecast,
+    worker_payload,
+)
+from interval_planner.errors import DaskUnavailable, PlannerError
 from interval_planner.jobs import PlannerCache, plan_request
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.scheduler import Job, Limits
 from interval_planner.wire import PlanRequest
 from wind_ingest import ForecastSeries
 
-__all__ = ['DaskExecutor', 'DaskUnavailable', 'InFlight', 'JobOutcome', 'connect', 'run_job']
+__all__ = ['MAX_TIMEOUT_S', 'MIN_TIMEOUT_S', 'DaskExecutor', 'DaskUnavailable', 'InFlight',
+           'JobOutcome', 'connect', 'run_job', 'scheduler_address_problem']
 
 #: The planners of this process (a Dask worker's, or the node's own).
 _PLANNERS = PlannerCache()
-
-
-class DaskUnavailable(PlannerError):
-    """The Dask scheduler cannot be reached, or the cluster failed a job (not the job)."""
 
 
 @dataclass(frozen=True)
@@ -65,19 +74,21 @@ def run_job(request: PlanRequest, intervals: IntervalSeries, ensemble: ForecastS
     except PlannerError as exc:
         return JobOutcome(None, str(exc), time.perf_counter() - started, where)
     except Exception as exc:  # noqa: BLE001 - a job's failure is its answer, never a crash
-        return JobOutcome(None, f'internal error: {type(exc).__name__}: {_first_line(exc)}',
+        return JobOutcome(None, f'internal error: {type(exc).__name__}: {first_line(exc)}',
                           time.perf_counter() - started, where)
     return JobOutcome(result, None, time.perf_counter() - started, where)
 
 
-def _run_on_worker(forecast: tuple[IntervalSeries, ForecastSeries | None],
-                   request: PlanRequest, config: PlannerConfig,
+def _run_on_worker(key: str, request: PlanRequest, config: PlannerConfig,
                    default_departure: datetime | None, limits: Limits | None,
                    with_members: bool) -> JobOutcome:
-    """The Dask task: :func:`run_job` on the worker's copy of the forecast."""
+    """The Dask task: :func:`run_job` on the worker's copy of forecast ``key``."""
     from distributed import get_worker
 
-    intervals, ensemble = forecast
+    try:
+        intervals, ensemble = worker_payload(key)
+    except DaskUnavailable as exc:
+        return JobOutcome(None, f'internal error: {exc}', 0.0, str(get_worker().address))
     return run_job(request, intervals, ensemble if with_members else None, config,
                    default_departure, limits, str(get_worker().address))
 
@@ -107,7 +118,7 @@ class DaskExecutor:
     scheduler : str
         ``tcp://HOST:PORT`` of a running scheduler.
     timeout_s : float
-        How long to try to reach it [s].
+        How long to try to reach it, and to wait for it to take a forecast [s].
     keep_forecasts : int
         Forecasts kept on the workers (a forecast with and without its ensemble counts
         twice); scattering one more releases the oldest.
@@ -122,34 +133,26 @@ class DaskExecutor:
         problem = scheduler_address_problem(scheduler)
         if problem is not None:
             raise DaskUnavailable(f'dask_scheduler {scheduler!r}: {problem}')
-        from distributed import Client
-
-        try:
-            self.client = Client(scheduler, timeout=timeout_s, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:  # Value: an address Dask refuses
-            raise DaskUnavailable(f'cannot reach the Dask scheduler at {scheduler} within '
-                                  f'{timeout_s:g} s ({type(exc).__name__}: '
-                                  f'{_first_line(exc)})') from None
+        self.client = open_client(scheduler, timeout_s)
         self.address = scheduler
+        self.timeout_s = timeout_s
         self._sender = ThreadPoolExecutor(max_workers=1, thread_name_prefix='dask-send')
         self.keep_forecasts = max(1, keep_forecasts)
-        #: Scattered forecasts, oldest first: (intervals, ensemble) -> future of the pair.
-        self._forecasts: list[tuple[IntervalSeries, ForecastSeries | None, Any]] = []
+        #: Forecasts on the workers, oldest first: (intervals, ensemble, key).
+        self._forecasts: list[tuple[IntervalSeries, ForecastSeries | None, str]] = []
 
-    def _forecast(self, intervals: IntervalSeries, ensemble: ForecastSeries | None) -> Any:
-        """The future of this forecast on the workers, scattered once."""
-        for k, (iv, ens, future) in enumerate(self._forecasts):
+    def _forecast(self, intervals: IntervalSeries, ensemble: ForecastSeries | None) -> str:
+        """The key of this forecast on the workers, sent once (DaskUnavailable if the
+        cluster does not take it within the timeout)."""
+        for iv, ens, key in self._forecasts:
             if iv is intervals and ens is ensemble:
-                if future.status == 'finished':
-                    return future
-                del self._forecasts[k]  # lost with its workers: scattered again
-                break
-        # In a list, so that the pair is one object on the workers (a tuple would be two).
-        [future] = self.client.scatter([(intervals, ensemble)], broadcast=True, hash=False)
-        self._forecasts.append((intervals, ensemble, future))
+                return key
+        key = f'{intervals.forecast_id}-{uuid.uuid4().hex[:12]}'
+        send_forecast(self.client, key, (intervals, ensemble), self.timeout_s)
+        self._forecasts.append((intervals, ensemble, key))
         while len(self._forecasts) > self.keep_forecasts:
-            self._forecasts.pop(0)[2].release()
-        return future
+            drop_forecast(self.client, self._forecasts.pop(0)[2], self.timeout_s)
+        return key
 
     def submit(self, request: PlanRequest, intervals: IntervalSeries,
                ensemble: ForecastSeries | None, config: PlannerConfig,
@@ -167,7 +170,7 @@ class DaskExecutor:
             self._sender.submit(self._send, task, request, intervals, ensemble, config,
                                 default_departure, limits, done)
         except RuntimeError as exc:  # closed
-            done(DaskUnavailable(f'the Dask executor is closed ({_first_line(exc)})'))
+            done(DaskUnavailable(f'the Dask executor is closed ({first_line(exc)})'))
         return task
 
     def _send(self, task: _Task, request: PlanRequest, intervals: IntervalSeries,
@@ -187,7 +190,7 @@ class DaskExecutor:
                                         pure=False)
         except Exception as exc:  # noqa: BLE001 - a cluster that went away: the caller decides
             done(DaskUnavailable(f'the Dask scheduler at {self.address} did not take the job '
-                                 f'({type(exc).__name__}: {_first_line(exc)})'))
+                                 f'({type(exc).__name__}: {first_line(exc)})'))
             return
 
         def finished(f: Any) -> None:
@@ -198,7 +201,7 @@ class DaskExecutor:
             if not isinstance(outcome, JobOutcome):
                 outcome = DaskUnavailable(f'the Dask cluster failed the job '
                                           f'({type(outcome).__name__}: '
-                                          f'{_first_line(outcome)})')
+                                          f'{first_line(outcome)})')
             done(outcome)
 
         future.add_done_callback(finished)
@@ -328,21 +331,3 @@ class InFlight:
         self.dask.close()
 
 
-#: How long one may try to reach a Dask scheduler [s]: the fleet's --scheduler-timeout and
-#: the node's dask_timeout_s.
-MIN_TIMEOUT_S, MAX_TIMEOUT_S = 0.1, 600.0
-
-
-def scheduler_address_problem(address: str) -> str | None:
-    """What is wrong with a Dask scheduler address (None: nothing seen before connecting)."""
-    found = re.match(r'^(tcp|tls)://([^\s/]+):(\d{1,5})$', address)
-    if found is None:
-        return 'expected tcp://HOST:PORT (or tls://)'
-    if not 1 <= int(found[3]) <= 65535:
-        return f'port {int(found[3])}, expected 1 to 65535'
-    return None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else 'no answer'

@@ -16,8 +16,8 @@ from datetime import datetime
 from typing import Any
 
 from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
+from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S
 from interval_planner.errors import PlannerError
-from interval_planner.executor import MAX_TIMEOUT_S, MIN_TIMEOUT_S
 from interval_planner.planner import PlannerConfig
 from interval_planner.scheduler import Limits, Scheduler
 from interval_planner.settings import SETTINGS, config_kwargs

@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import difflib
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -135,13 +138,17 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
                          + f'error: unrecognized arguments: {" ".join(extra)} (parameters are '
                          'set with --ros-args -p NAME:=VALUE; see --help)\n')
         return 2
+    starting = threading.Event()
+    restore = _stop_start_up_on_sigterm(starting)
     rclpy.init(args=args)
     nodes = []
     executor = SingleThreadedExecutor()
     try:
+        starting.set()
         for factory in factories:
             nodes.append(factory())
             executor.add_node(nodes[-1])
+        starting.clear()
         refuse_unknown_overrides(nodes)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -157,7 +164,27 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         finally:  # a node that ends the process (SystemExit) still gets rclpy shut down
             executor.shutdown()
             rclpy.try_shutdown()
+            restore()
     return 0
+
+
+def _stop_start_up_on_sigterm(starting: threading.Event) -> Callable[[], None]:
+    """Make SIGTERM stop a node while it is being built, as SIGINT does (a node waiting on a
+    Dask scheduler, say): rclpy's own handler shuts the context down and then calls this
+    Python one, which raises KeyboardInterrupt while ``starting`` is set. Returns what puts
+    the previous handler back. In a thread other than the main one (tests), nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_sigterm(signum: int, frame: Any) -> None:
+        if starting.is_set():
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    if previous is None:  # set outside Python: left to whoever set it
+        return lambda: None
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 def _non_ros_args(argv: list[str]) -> list[str]:

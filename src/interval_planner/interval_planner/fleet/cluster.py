@@ -4,7 +4,6 @@ plugin), batches of flights planned there (:class:`DaskPlanner`)."""
 from __future__ import annotations
 
 import os
-import threading
 import time
 import uuid
 from collections import Counter
@@ -14,8 +13,19 @@ from typing import Any
 import numpy as np
 
 from grey_quant import IntervalSeries, WindIntervals
+from interval_planner.dask_link import (
+    MAX_TIMEOUT_S,
+    MIN_TIMEOUT_S,
+    DaskUnavailable,
+    drop_forecast,
+    first_line,
+    open_client,
+    scheduler_address_problem,
+    send_forecast,
+    with_deadline,
+    worker_payload,
+)
 from interval_planner.errors import FleetError, ParameterError
-from interval_planner.executor import MAX_TIMEOUT_S, MIN_TIMEOUT_S, scheduler_address_problem
 from interval_planner.fleet.engine import (
     Engine,
     Outcome,
@@ -38,28 +48,24 @@ from interval_planner.wire import error_doc, forecast_info
 from msgs_json import encode
 from wind_ingest import ForecastSeries, WindEnsemble
 
-#: On a worker: the forecasts it was given (key -> payload) and their planners, built once.
-_PAYLOADS: dict[str, _Payload] = {}
-_PLANNERS: dict[str, Engine] = {}
-#: Planners built in this process, by forecast key (once per worker and forecast).
+#: Engines built in this process, by forecast key (once per worker and forecast).
 BUILDS: Counter = Counter()
-_WORKER_LOCK = threading.Lock()
+
+
+def _build(payload: _Payload) -> Engine:
+    engine = fleet_planner(payload.intervals, payload.config, payload.ensemble,
+                           payload.forecast)
+    BUILDS[payload.key] += 1
+    return engine
 
 
 def _worker_planner(key: str) -> Engine:
     """The engine of forecast ``key`` on this worker (:func:`fleet_planner`), built on first
-    use."""
-    with _WORKER_LOCK:
-        planner = _PLANNERS.get(key)
-        if planner is None:
-            payload = _PAYLOADS.get(key)
-            if payload is None:
-                raise FleetError(f'forecast {key} was not prepared on this worker')
-            planner = fleet_planner(payload.intervals, payload.config, payload.ensemble,
-                                    payload.forecast)
-            _PLANNERS[key] = planner
-            BUILDS[key] += 1
-        return planner
+    use (:func:`interval_planner.dask_link.worker_payload`)."""
+    try:
+        return worker_payload(key, _build)
+    except DaskUnavailable as exc:
+        raise FleetError(str(exc)) from None
 
 
 def _builds() -> dict[str, int]:
@@ -74,7 +80,7 @@ def _worker_address() -> str:
 def _plan_batch(key: str, flights: list[Flight], members: bool) -> list[Outcome]:
     """The task: plan a batch on this worker's planner of forecast ``key``."""
     planner = _worker_planner(key)
-    _set_threads(_PAYLOADS[key].threads)
+    _set_threads(worker_payload(key).threads)
     return planner.outcomes(flights, members, worker=_worker_address())
 
 
@@ -84,7 +90,7 @@ def _warm(key: str) -> tuple[str, int, int]:
     from interval_planner.planner import warm_up
 
     planner = _worker_planner(key)
-    _set_threads(_PAYLOADS[key].threads)
+    _set_threads(worker_payload(key).threads)
     warm_up()
     if not planner.shares_sweeps:
         _warm_up_in_time()
@@ -103,51 +109,6 @@ def _warm_up_in_time() -> None:
                  PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5))
 
 
-_plugin_class: type | None = None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else 'no answer'
-
-
-def _forecast_plugin_class() -> type:
-    """The worker plugin that hands a forecast to each worker (made on first use, so that
-    this module imports without Dask)."""
-    global _plugin_class
-    if _plugin_class is None:
-        from distributed.diagnostics.plugin import WorkerPlugin
-
-        class ForecastPlugin(WorkerPlugin):
-            """Holds one forecast's payload; each worker, also one that joins later, keeps a
-            copy under the forecast's key until the plugin is unregistered."""
-
-            def __init__(self, key: str, payload: _Payload):
-                self.key = key
-                self.payload = payload
-                self.name = f'interval_planner-forecast-{key}'
-
-            def setup(self, worker: Any) -> None:
-                with _WORKER_LOCK:
-                    _PAYLOADS[self.key] = self.payload
-
-            def teardown(self, worker: Any) -> None:
-                with _WORKER_LOCK:
-                    _PAYLOADS.pop(self.key, None)
-                    _PLANNERS.pop(self.key, None)
-
-        ForecastPlugin.__module__ = __name__
-        ForecastPlugin.__qualname__ = '_ForecastPlugin'
-        _plugin_class = ForecastPlugin
-    return _plugin_class
-
-
-def __getattr__(name: str) -> Any:  # workers unpickle the plugin class by this name
-    if name == '_ForecastPlugin':
-        return _forecast_plugin_class()
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
-
-
 class DaskPlanner:
     """Plans on a Dask cluster: an existing one (``scheduler``), or a local cluster of worker
     processes on 127.0.0.1 (``workers``).
@@ -163,7 +124,8 @@ class DaskPlanner:
         Numba threads of each worker's plans (None: numba's default, every core; a local
         cluster's workers get ``NUMBA_NUM_THREADS`` set to it).
     timeout_s : float
-        How long to try to reach the scheduler [s].
+        How long to try to reach the scheduler, and to wait for it to take a forecast, warm
+        the workers or answer a question [s] (:mod:`interval_planner.dask_link`).
     retries : int
         Re-runs of a task that raised (a task of a lost worker is re-run by the scheduler
         anyway, up to its ``allowed-failures``).
@@ -191,7 +153,7 @@ class DaskPlanner:
                                  f'{MAX_TIMEOUT_S:g} s')
         import logging
 
-        from distributed import Client, LocalCluster
+        from distributed import LocalCluster
 
         self.threads_per_worker = threads_per_worker
         self.retries = retries
@@ -214,7 +176,7 @@ class DaskPlanner:
                     silence_logs=logging.ERROR)
             except (OSError, TimeoutError, RuntimeError) as exc:  # Runtime: a worker failed
                 raise FleetError(f'cannot start a local Dask cluster of {workers} workers: '
-                                 f'{type(exc).__name__}: {_first_line(exc)}') from None
+                                 f'{type(exc).__name__}: {first_line(exc)}') from None
             address = str(self.cluster.scheduler_address)
         else:
             problem = scheduler_address_problem(scheduler)
@@ -222,20 +184,21 @@ class DaskPlanner:
                 raise FleetError(f'--scheduler {scheduler!r}: {problem}')
             address = scheduler
         self._address = address
+        self.timeout_s = timeout_s
         try:
-            self.client = Client(address, timeout=timeout_s, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:  # Value: an address Dask refuses
+            self.client = open_client(address, timeout_s)
+        except DaskUnavailable as exc:
             self.close()
-            raise FleetError(f'cannot reach the Dask scheduler at {address} within '
-                             f'{timeout_s:g} s ({type(exc).__name__}: {_first_line(exc)})') \
-                from None
+            raise FleetError(str(exc)) from None
         if workers is not None:
+            wait_s = max(60.0, timeout_s)
             try:
-                self.client.wait_for_workers(workers, timeout=max(60.0, timeout_s))
-            except (OSError, TimeoutError) as exc:
+                with_deadline(lambda: self.client.wait_for_workers(workers, timeout=wait_s),
+                              wait_s + 1.0, f'the local Dask cluster of {workers} workers')
+            except DaskUnavailable as exc:
                 self.close()
                 raise FleetError(f'the local Dask cluster did not start {workers} workers: '
-                                 f'{type(exc).__name__}: {_first_line(exc)}') from None
+                                 f'{str(exc).split(": ", 1)[-1]}') from None
         self.startup_s = time.perf_counter() - started
 
     @property
@@ -243,13 +206,27 @@ class DaskPlanner:
         """The scheduler's address."""
         return self._address
 
+    def _ask(self, call: Any, what: str) -> Any:
+        """``call()`` on the client within the timeout; FleetError (one line) otherwise."""
+        try:
+            return with_deadline(call, self.timeout_s, what)
+        except DaskUnavailable as exc:
+            raise FleetError(str(exc)) from None
+
     def worker_pids(self) -> dict[str, int]:
         """Process id of each worker, by worker address."""
-        return {str(k): int(v) for k, v in self.client.run(os.getpid).items()}
+        pids = self._ask(lambda: self.client.run(os.getpid), 'asking the workers their pids')
+        return {str(k): int(v) for k, v in pids.items()}
 
     def worker_builds(self) -> dict[str, dict[str, int]]:
         """Planners each worker built, by forecast key (1 each: once per forecast)."""
-        return {str(k): v for k, v in self.client.run(_builds).items()}
+        builds = self._ask(lambda: self.client.run(_builds), 'asking the workers their builds')
+        return {str(k): v for k, v in builds.items()}
+
+    def n_workers(self) -> int:
+        """Workers the scheduler knows now."""
+        info = self._ask(self.client.scheduler_info, 'asking the scheduler its workers')
+        return len(info['workers'])
 
     def prepare(self, intervals: WindIntervals | IntervalSeries,
                 config: PlannerConfig | None = None,
@@ -273,9 +250,11 @@ class DaskPlanner:
         if forecast is None:
             forecast = forecast_info(ensemble if ensemble is not None else intervals)
         key = f'{intervals.forecast_id}-{uuid.uuid4().hex[:12]}'
-        payload = _Payload(intervals, config, ensemble, forecast, self.threads_per_worker)
-        plugin = _forecast_plugin_class()(key, payload)
-        self.client.register_plugin(plugin, name=plugin.name)
+        payload = _Payload(intervals, config, ensemble, forecast, self.threads_per_worker, key)
+        try:
+            send_forecast(self.client, key, payload, self.timeout_s)
+        except DaskUnavailable as exc:
+            raise FleetError(str(exc)) from None
         self._forecasts.append(key)
         self._configs[key] = config
         self._in_time[key] = isinstance(intervals, IntervalSeries)
@@ -290,10 +269,17 @@ class DaskPlanner:
         """Build the planner of forecast ``key`` on every worker now; (address, pid, numba
         threads) of each."""
         key = key or self._forecasts[-1]
+        workers = self._ask(self.client.scheduler_info, 'asking the scheduler its workers')
         futures = [self.client.submit(_warm, key, workers=[w], allow_other_workers=False,
                                       pure=False, key=f'warm-{key}-{w}')
-                   for w in self.client.scheduler_info()['workers']]
-        return list(self.client.gather(futures))
+                   for w in workers['workers']]
+        # Loading or compiling the kernels takes up to a minute on a cold cache.
+        wait_s = max(120.0, self.timeout_s)
+        try:
+            return list(with_deadline(lambda: self.client.gather(futures), wait_s,
+                                      f'warming forecast {key} on the workers'))
+        except DaskUnavailable as exc:
+            raise FleetError(str(exc)) from None
 
     def release(self, key: str) -> None:
         """Remove forecast ``key`` from the workers."""
@@ -301,7 +287,7 @@ class DaskPlanner:
             self._forecasts.remove(key)
             self._configs.pop(key, None)
             self._in_time.pop(key, None)
-            self.client.unregister_worker_plugin(f'interval_planner-forecast-{key}')
+            drop_forecast(self.client, key, self.timeout_s)
 
     def _key(self, key: str | None) -> str:
         if key is None:

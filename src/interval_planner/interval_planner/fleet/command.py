@@ -10,8 +10,8 @@ from pathlib import Path as FilePath
 from typing import Any, TextIO
 
 from grey_quant import quantify_series
+from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S
 from interval_planner.errors import FleetError
-from interval_planner.executor import MAX_TIMEOUT_S, MIN_TIMEOUT_S
 from interval_planner.fleet.cluster import (
     DaskPlanner,
 )
@@ -127,7 +127,7 @@ def run_fleet_command(args: argparse.Namespace,
             engine = f'in-process, numba threads {_num_threads()}'
         else:
             dask.prepare(intervals, config, series)
-            n = len(dask.client.scheduler_info()['workers'])
+            n = dask.n_workers()
             engine = (f'Dask at {dask.address}, {n} workers'
                       + (f', numba threads per worker: {args.threads_per_worker}'
                          if args.threads_per_worker else ''))

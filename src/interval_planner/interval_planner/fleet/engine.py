@@ -64,6 +64,8 @@ class _Payload:
     ensemble: WindEnsemble | ForecastSeries | None
     forecast: dict
     threads: int | None = None
+    #: The forecast's key on the cluster.
+    key: str = ''
 
 
 def flight_request(flight: Flight, members: bool) -> PlanRequest:

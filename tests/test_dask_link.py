@@ -1,0 +1,153 @@
+"""Every wait on a Dask cluster has a deadline (interval_planner.dask_link): a scheduler that
+accepts and never answers, one that sends garbage and one that closes at once give one line
+within the timeout, to the library, the node's executor, the fleet command and the node
+process, which also stops on SIGINT and SIGTERM while it waits (issues 21 item 3, 22 item 2).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from interval_planner.dask_link import open_client, with_deadline
+from interval_planner.errors import DaskUnavailable, FleetError
+from interval_planner.executor import DaskExecutor
+
+ROOT = Path(__file__).resolve().parents[1]
+MODES = ['silent', 'garbage', 'close']
+
+
+class FakeScheduler:
+    """A TCP server on loopback that accepts and then says nothing, sends garbage, or closes
+    at once; it stops (and closes what it holds) with the test."""
+
+    def __init__(self, mode: str):
+        self.mode = mode
+        self.sock = socket.create_server(('127.0.0.1', 0))
+        self.address = f'tcp://127.0.0.1:{self.sock.getsockname()[1]}'
+        self.held: list[socket.socket] = []
+        self.stopped = threading.Event()
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self) -> None:
+        self.sock.settimeout(0.2)
+        while not self.stopped.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except (TimeoutError, OSError):
+                continue
+            if self.mode == 'close':
+                conn.close()
+                continue
+            if self.mode == 'garbage':
+                try:
+                    conn.sendall(b'HTTP/1.1 200 OK\r\n\r\n' + b'\xff' * 4096)
+                except OSError:
+                    pass
+            self.held.append(conn)
+
+    def close(self) -> None:
+        self.stopped.set()
+        for conn in self.held:
+            conn.close()
+        self.sock.close()
+
+
+@pytest.fixture(params=MODES)
+def fake(request):
+    server = FakeScheduler(request.param)
+    yield server
+    server.close()
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+            'PYTHONUNBUFFERED': '1'}
+
+
+def test_open_client_answers_within_the_timeout_in_one_line(fake):
+    started = time.monotonic()
+    with pytest.raises(DaskUnavailable) as info:
+        open_client(fake.address, 2.0)
+    elapsed = time.monotonic() - started
+    assert elapsed < 2.0 + 3.0, elapsed  # the timeout and the probe's thread's grace
+    text = str(info.value)
+    assert '\n' not in text
+    assert text.startswith(f'cannot reach the Dask scheduler at {fake.address} within 2 s (')
+
+
+def test_the_node_executor_refuses_such_a_scheduler_within_the_timeout(fake):
+    started = time.monotonic()
+    with pytest.raises(DaskUnavailable, match='cannot reach the Dask scheduler'):
+        DaskExecutor(fake.address, timeout_s=1.5)
+    assert time.monotonic() - started < 1.5 + 3.0
+
+
+def test_with_deadline_bounds_a_call_that_never_returns():
+    never = threading.Event()
+    started = time.monotonic()
+    with pytest.raises(DaskUnavailable, match='hung call: no answer within 0.5 s'):
+        with_deadline(never.wait, 0.5, 'hung call')
+    assert time.monotonic() - started < 3.0
+    with pytest.raises(DaskUnavailable, match=r'broken call: ZeroDivisionError: division'):
+        with_deadline(lambda: 1 / 0, 5.0, 'broken call')
+    assert with_deadline(lambda: 42, 5.0, 'good call') == 42
+
+
+def test_the_fleet_command_exits_2_with_one_line(fake, tmp_path):
+    from interval_planner.fleet import DaskPlanner
+
+    with pytest.raises(FleetError, match='cannot reach the Dask scheduler'):
+        DaskPlanner(scheduler=fake.address, timeout_s=1.0)
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt\nA1,KJFK,EGLL,480\n')
+    started = time.monotonic()
+    run = subprocess.run(
+        [sys.executable, '-m', 'interval_planner', 'fleet', '--synthetic', '--flights',
+         str(flights), '-o', str(tmp_path / 'out.jsonl'), '--scheduler', fake.address,
+         '--scheduler-timeout', '2'], capture_output=True, text=True, timeout=120, env=_env(),
+        cwd=tmp_path)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.startswith('interval_planner: error: cannot reach the Dask scheduler at '
+                                 f'{fake.address} within 2 s ('), run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1, run.stderr  # no Client.__del__ trace
+    assert time.monotonic() - started < 60
+
+
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM], ids=['sigint', 'sigterm'])
+def test_the_node_process_stops_on_a_signal_while_it_waits(stop, tmp_path, ros_domain):
+    """A silent scheduler and a long timeout: the node is still waiting for it when the
+    signal comes, and it stops at once (no traceback)."""
+    server = FakeScheduler('silent')
+    try:
+        env = {**_env(), 'ROS_DOMAIN_ID': str(ros_domain)}
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'interval_planner.node', '--ros-args', '-p',
+             'executor:=dask', '-p', f'dask_scheduler:={server.address}', '-p',
+             'dask_timeout_s:=120.0', '-p', 'dask_fallback:=false'],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+            cwd=tmp_path, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 90
+            while not server.held and time.monotonic() < deadline:  # it is connecting
+                time.sleep(0.05)
+            assert server.held, 'the node never connected to the scheduler'
+            started = time.monotonic()
+            proc.send_signal(stop)
+            out, _ = proc.communicate(timeout=30)
+            assert time.monotonic() - started < 30
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.communicate()
+        assert 'Traceback' not in out, out
+    finally:
+        server.close()
