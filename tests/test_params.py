@@ -212,3 +212,21 @@ def test_the_worker_plans_and_answers_without_ros():
     assert outlet.results == ['r'] and len(outlet.paths) == 1 and not outlet.errors
     assert desk.unanswered == {} and outlet.reports[-1][0] == 'ok'
     assert outlet.reports[-1][1].startswith('planned r on ')
+
+
+@pytest.mark.parametrize('module, table', [
+    ('wind_ingest.node', 'PARAMETERS'), ('grey_quant.node', 'PARAMETERS'),
+    ('interval_planner.node_params', 'OTHER_PARAMETERS'), ('ros_common.recorder', 'PARAMETERS'),
+    ('ros_common.trust', 'TRUST_PARAMETERS')])
+def test_the_docs_parameter_tables_are_the_tables(module, table):
+    """docs/ground-station.md holds every row markdown_table makes of each node's table, as
+    it makes it (the planner settings are settings.markdown_table, test_settings)."""
+    import importlib
+    from pathlib import Path
+
+    from ros_common.params import markdown_table
+
+    docs = (Path(__file__).resolve().parents[1] / 'docs' / 'ground-station.md').read_text()
+    rows = markdown_table(getattr(importlib.import_module(module), table)).splitlines()[2:]
+    missing = [row for row in rows if row not in docs]
+    assert not missing, f'regenerate with python -m ros_common.params {module}:{table}'

@@ -15,7 +15,13 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
-from grey_quant.quantify import GREY_C_DEFAULT, QUANTIFIERS, QuantError
+from grey_quant.quantify import (
+    DEFAULT_QUANTIFIER,
+    QUANTIFIERS,
+    QuantError,
+    quantifier_help,
+    quantifier_parameters,
+)
 from grey_quant.series import quantify_series
 from grey_quant.wire import series_to_doc
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
@@ -28,8 +34,11 @@ from wind_ingest.wire import doc_to_series
 #: The node's parameters (all of them may be set at run time: the next ensemble, or the
 #: last one again, is quantified with them).
 PARAMETERS = (
-    Param('method', 'string', 'grey', 'Interval method.', choices=QUANTIFIERS),
-    Param('c', 'double', GREY_C_DEFAULT, 'Grey coefficient c of eq. (7).', range=(0.01, 10.0)),
+    Param('method', 'string', DEFAULT_QUANTIFIER, f'Interval method: {quantifier_help()}.',
+          choices=QUANTIFIERS),
+    # one parameter per quantifier parameter of the registry (grey's c)
+    *(Param(q.name, 'double', q.default, q.description, range=q.range)
+      for q in quantifier_parameters()),
     Param('max_members', 'integer', MAX_MEMBERS, 'Largest ensemble accepted [members].',
           range=(1, 100000)),
     Param('max_wind_nodes', 'integer', MAX_WIND_NODES,
@@ -94,9 +103,9 @@ class GreyQuantNode(Node):
         if self.ensemble is None:
             return
         method = self.get_parameter('method').value
-        c = self.get_parameter('c').value
+        values = {q.name: self.get_parameter(q.name).value for q in quantifier_parameters()}
         try:
-            intervals = quantify_series(self.ensemble, method, c)
+            intervals = quantify_series(self.ensemble, method, **values)
             doc = series_to_doc(intervals)
             if self.forecast_signer is not None:
                 doc['forecast_signer'] = self.forecast_signer
@@ -109,7 +118,8 @@ class GreyQuantNode(Node):
         self.diagnostics.report(
             Diagnostics.OK, f'published {method} intervals of {intervals.forecast_id} '
             f'({intervals.n_steps} valid times)',
-            forecast_id=intervals.forecast_id, method=method, c=c, steps=intervals.n_steps)
+            forecast_id=intervals.forecast_id, method=method, **values,
+            steps=intervals.n_steps)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from grey_quant.errors import QuantError
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.ensemble import check_axes, check_level_pa, check_valid_time, check_wind_mps
 
@@ -38,10 +39,6 @@ MEAN_TOLERANCE_MPS = 1e-3
 #: The parameters a :class:`WindIntervals` (and its WindIntervalGrid document) records: a
 #: quantifier's parameters are named among these (checked when this module is imported).
 RECORDED_PARAMETERS = ('c',)
-
-
-class QuantError(ValueError):
-    """Bad input to a quantifier (too few members, a bad coefficient, an unknown method)."""
 
 
 def grey_interval(samples: np.ndarray, c: float = GREY_C_DEFAULT,

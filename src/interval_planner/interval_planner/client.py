@@ -22,16 +22,13 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from interval_planner.errors import PlanTimeout
 from interval_planner.wire import PlanRequest, request_to_doc
 from msgs_json import MessageError, decode, encode
 from msgs_json.trust import Signer
 from ros_common.ros import REQUEST_QOS, RESULT_QOS
 
 __all__ = ['PlanClient', 'PlanTimeout']
-
-
-class PlanTimeout(TimeoutError):
-    """No planner, no acknowledgement or no result within the time given."""
 
 
 class PlanClient:

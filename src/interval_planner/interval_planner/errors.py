@@ -20,3 +20,11 @@ class FleetError(PlannerError):
 class DaskUnavailable(PlannerError):
     """The Dask scheduler cannot be reached or does not answer in time, or the cluster failed
     a job (not the job); the message is one line."""
+
+
+class FifoError(PlannerError):
+    """The winds change too fast in time for the FIFO bound that keeps the sweep exact."""
+
+
+class PlanTimeout(TimeoutError):
+    """No planner, no acknowledgement or no result within the time given (PlanClient)."""

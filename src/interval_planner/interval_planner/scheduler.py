@@ -33,6 +33,7 @@ import numpy as np
 
 from grey_quant import IntervalSeries
 from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
+from interval_planner.errors import ParameterError
 from interval_planner.planner import PlannerConfig
 from interval_planner.wire import PlanRequest
 from wind_ingest import ForecastSeries
@@ -82,7 +83,7 @@ class Limits:
                      'max_standing', 'max_pending'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f'{name}={value!r}, expected an integer >= 1')
+                raise ParameterError(f'{name}={value!r}, expected an integer >= 1')
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,7 @@ from numba import get_num_threads
 
 from grey_quant import WindIntervals
 from interval_planner import _kernels
-from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.errors import FifoError, ParameterError
 from interval_planner.grid import LinkGeometry, ShepardWeights
 from interval_planner.planner import (
     GROUND_SPEED_MODELS,
@@ -63,10 +63,6 @@ from wind_ingest import WindEnsemble
 
 __all__ = ['FifoError', 'WindSeries', 'fifo_ratio', 'plan_in_time',
            'solve_in_time', 'sweep_in_time']
-
-
-class FifoError(PlannerError):
-    """The winds change too fast in time for the FIFO bound that keeps the sweep exact."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,6 +28,8 @@ import numpy as np
 import numpy.typing as npt
 import orjson
 
+from msgs_json.errors import MessageError
+
 __all__ = ['DEFAULT_MAX_BYTES', 'READ_VERSIONS', 'SCHEMA_VERSIONS', 'MessageError', 'decode',
            'encode', 'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
 
@@ -59,10 +61,6 @@ MAX_INT_DIGITS = 40
 _FLOAT32_LE = '<f4'
 #: A JSON escape of a UTF-16 surrogate (a pair is fine, a lone one is no Unicode text).
 _SURROGATE_ESCAPE = re.compile(r'\\u[dD][89a-fA-F]')
-
-
-class MessageError(ValueError):
-    """A document that cannot be decoded or encoded; the message says what is wrong."""
 
 
 @cache

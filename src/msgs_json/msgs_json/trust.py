@@ -35,6 +35,7 @@ import nacl.exceptions
 import nacl.signing
 
 from msgs_json.codec import MessageError
+from msgs_json.errors import KeyFileError, TrustError
 
 __all__ = ['ROLES', 'KeyFileError', 'Keyring', 'Signer', 'TrustError', 'Verifier',
            'generate_key', 'key_id_of', 'signed_bytes']
@@ -48,15 +49,6 @@ ROLES: dict[str, frozenset[str]] = {
 }
 
 _SIGNATURE_MEMBER = ',"signature":'
-
-
-class TrustError(MessageError):
-    """A document refused for its origin: unsigned, unknown or not-allowed key, altered,
-    replayed, or out of the time window."""
-
-
-class KeyFileError(ValueError):
-    """A key file or keyring that cannot be used (permissions, format)."""
 
 
 def key_id_of(public_key: bytes) -> str:
