@@ -182,9 +182,11 @@ def _stop_start_up_on_sigterm(starting: threading.Event) -> Callable[[], None]:
             raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_sigterm)
-    if previous is None:  # set outside Python: left to whoever set it
-        return lambda: None
-    return lambda: signal.signal(signal.SIGTERM, previous)
+
+    def restore() -> None:
+        if previous is not None:  # None: set outside Python, left to whoever set it
+            signal.signal(signal.SIGTERM, previous)
+    return restore
 
 
 def _non_ros_args(argv: list[str]) -> list[str]:
