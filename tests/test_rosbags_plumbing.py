@@ -133,6 +133,8 @@ def test_qos_of_several_publishers_and_of_the_golden_bags():
 
 @pytest.mark.parametrize('text', ['', 'x', '[[[[', '{a: 1}', '- 1\n- 2', '&a [*a]',
                                   '[{"history": 1}]', '- depth: [1]\n', 'y' * 100_000,
-                                  '[' * 5000 + ']' * 5000, '\x00\xff'])
+                                  # 5000 nested lists: 4 s to parse
+                                  pytest.param('[' * 5000 + ']' * 5000, marks=pytest.mark.slow),
+                                  '\x00\xff'])
 def test_unreadable_qos_is_none(text):
     assert TopicQos.from_yaml(text) is None
