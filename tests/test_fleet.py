@@ -66,7 +66,7 @@ def forecast():
 def fleet_planner(forecast):
     ensemble, intervals = forecast
     warm_up()
-    return FleetPlanner(intervals, SMALL, ensemble)
+    return FleetPlanner(IntervalSeries.of(intervals), SMALL, ForecastSeries.of(ensemble))
 
 
 def _read(text: str, valid_time=datetime(2016, 1, 9, tzinfo=UTC)):
@@ -241,7 +241,7 @@ def test_shared_sweeps_equal_plan_request_to_the_bit(forecast, fleet_planner):
             assert all(np.array_equal(a.rows, b.rows)
                        for a, b in zip(result.members, ref.members, strict=True))
         assert result.settings == ref.settings
-        info = forecast_info(ensemble)
+        info = forecast_info(ForecastSeries.of(ensemble))
         assert _strip(result_to_doc(result, flight.flight_id, info)) == _strip(
             result_to_doc(ref, flight.flight_id, info))
 
@@ -411,7 +411,8 @@ def cluster(forecast):
     ensemble, intervals = forecast
     warm_up()  # numba's cache filled before the workers load it
     dask = DaskPlanner(workers=2, threads_per_worker=1)
-    dask.fixture_key = dask.prepare(intervals, SMALL, ensemble)
+    dask.fixture_key = dask.prepare(IntervalSeries.of(intervals), SMALL,
+                                    ForecastSeries.of(ensemble))
     yield dask
     dask.close()
 
@@ -442,9 +443,10 @@ def test_dask_builds_the_planner_once_per_worker_and_forecast(cluster):
 def test_a_new_forecast_is_prepared_and_the_old_one_released(forecast):
     ensemble, intervals = forecast
     with DaskPlanner(workers=1, threads_per_worker=1, keep_forecasts=1) as dask:
-        first = dask.prepare(intervals, SMALL, ensemble)
-        second = dask.prepare(intervals, dataclasses.replace(SMALL, ground_speed='triangle'),
-                              ensemble)
+        first = dask.prepare(IntervalSeries.of(intervals), SMALL, ForecastSeries.of(ensemble))
+        second = dask.prepare(IntervalSeries.of(intervals),
+                              dataclasses.replace(SMALL, ground_speed='triangle'),
+                              ForecastSeries.of(ensemble))
         keys = next(iter(dask.client.run(lambda: sorted(
             __import__('interval_planner.dask_link').dask_link._PAYLOADS)).values()))
         assert keys == [second] and first != second
@@ -466,7 +468,7 @@ def test_a_worker_killed_in_the_middle_still_gives_every_flight_one_result(forec
     entries, _ = _read(HEADER + ''.join(rows))
     killed = []
     with DaskPlanner(workers=2, threads_per_worker=1) as dask:
-        dask.prepare(intervals, config, ensemble)
+        dask.prepare(IntervalSeries.of(intervals), config, ForecastSeries.of(ensemble))
         pids = dask.worker_pids()
 
         def kill_one(_outcome):
@@ -621,7 +623,8 @@ def test_in_time_an_outside_departure_is_refused_by_line(cell, message):
 def test_one_valid_time_is_todays_fleet_and_a_library_flight_leaves_at_the_first_time(
         forecast, series_forecast):
     ensemble, intervals = forecast
-    assert isinstance(engine_of(IntervalSeries.of(intervals), SMALL, ensemble),
+    assert isinstance(engine_of(IntervalSeries.of(intervals), SMALL,
+                                ForecastSeries.of(ensemble)),
                       FleetPlanner)
     series, iseries = series_forecast
     engine = engine_of(iseries, TIMED, series)

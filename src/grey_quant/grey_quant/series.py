@@ -4,19 +4,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
-
-import numpy as np
+from typing import ClassVar
 
 from grey_quant.quantify import DEFAULT_QUANTIFIER, QuantError, WindIntervals, quantify
 from wind_ingest import EnsembleError, ForecastSeries
-from wind_ingest.series import off_grid_step
+from wind_ingest.series import StepSeries, off_grid_step
 
 __all__ = ['IntervalSeries', 'quantify_series']
 
 
 @dataclass(frozen=True, eq=False)
-class IntervalSeries:
+class IntervalSeries(StepSeries[WindIntervals]):
     """The intervals of one forecast at each valid time: one :class:`WindIntervals` per step,
     on one grid, of one forecast, method and level, valid times strictly increasing.
 
@@ -25,6 +23,7 @@ class IntervalSeries:
     """
 
     steps: tuple[WindIntervals, ...]
+    error: ClassVar[type[Exception]] = QuantError
 
     def __post_init__(self):
         steps = tuple(self.steps)
@@ -45,37 +44,6 @@ class IntervalSeries:
                 raise QuantError(f'valid time of step {k} is {step.valid_time}, expected after '
                                  f'step {k - 1} ({previous}): steps need increasing times')
         object.__setattr__(self, 'steps', steps)
-
-    @property
-    def first(self) -> WindIntervals:
-        return self.steps[0]
-
-    @property
-    def n_steps(self) -> int:
-        return len(self.steps)
-
-    @property
-    def forecast_id(self) -> str:
-        return self.first.forecast_id
-
-    @property
-    def lat_deg(self) -> np.ndarray:
-        return self.first.lat_deg
-
-    @property
-    def lon_deg(self) -> np.ndarray:
-        return self.first.lon_deg
-
-    @property
-    def valid_times(self) -> list[datetime | None]:
-        return [s.valid_time for s in self.steps]
-
-    def step_seconds(self, departure: datetime) -> np.ndarray:
-        """The steps' valid times relative to ``departure`` [s]."""
-        times = self.valid_times
-        if any(t is None for t in times):
-            raise QuantError('the intervals have no valid time to measure a departure from')
-        return np.array([(t - departure).total_seconds() for t in times if t is not None])
 
     @classmethod
     def of(cls, steps: Sequence[WindIntervals] | WindIntervals) -> IntervalSeries:

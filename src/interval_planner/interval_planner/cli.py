@@ -356,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
             report = args.report
             result = _plan_series(args, ForecastSeries((synthetic,)), True,
                                   Progress(quiet=True))
-            doc = result_to_doc(result, 'demo', forecast_info(synthetic))
+            doc = result_to_doc(result, 'demo', forecast_info(ForecastSeries.of(synthetic)))
             print(f'synthetic ensemble {synthetic.forecast_id}: {synthetic.n_members} members '
                   f'on {synthetic.shape[1]} x {synthetic.shape[2]} nodes')
             print(summary(doc))
@@ -387,8 +387,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         result, series = _plan_any(args, progress)
         ensemble = series.first
-        doc = result_to_doc(result, 'cli', forecast_info(
-            series if len(series.steps) > 1 else ensemble))
+        doc = result_to_doc(result, 'cli', forecast_info(series))
         _write(doc, args.output)
         if args.summary:
             sys.stderr.write(summary(doc) + '\n')

@@ -10,12 +10,12 @@ from numbers import Real
 
 import numpy as np
 
-from grey_quant import IntervalSeries, WindIntervals
+from grey_quant import IntervalSeries
 from interval_planner._validation import check_position
 from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
 from msgs_json import MessageError, encode, time_to_json
-from wind_ingest import EnsembleError, ForecastSeries, WindEnsemble
+from wind_ingest import EnsembleError, ForecastSeries
 from wind_ingest.times import parse_time
 
 __all__ = ['PATH_RULES', 'PlanRequest', 'encode_result', 'error_doc', 'forecast_info',
@@ -230,15 +230,13 @@ def error_doc(request_id: str, forecast_id: str, message: str) -> dict:
     return {**_header(request_id, forecast_id, 'error'), 'error': message}
 
 
-def forecast_info(winds: WindEnsemble | WindIntervals | ForecastSeries | IntervalSeries
-                  ) -> dict:
-    """Provenance of the winds for a result's ``forecast`` field (a series: its first step,
-    and every valid time)."""
-    x = winds.first if isinstance(winds, (ForecastSeries, IntervalSeries)) else winds
+def forecast_info(winds: ForecastSeries | IntervalSeries) -> dict:
+    """Provenance of a forecast for a result's ``forecast`` field: its first step's, and
+    every valid time (one for a frozen forecast)."""
+    x = winds.first
     info = {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),
             'valid_time': time_to_json(x.valid_time),
-            'level_pa': x.level_pa, 'n_members': x.n_members}
-    if isinstance(winds, (ForecastSeries, IntervalSeries)):
-        info['valid_times'] = [time_to_json(t) for t in winds.valid_times]
+            'level_pa': x.level_pa, 'n_members': x.n_members,
+            'valid_times': [time_to_json(t) for t in winds.valid_times]}
     return info

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Protocol
+from typing import ClassVar, Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -14,8 +14,8 @@ from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 from wind_ingest.times import departure_outside, iso_z, parse_time, times_listing
 
-__all__ = ['ForecastSeries', 'departure_outside', 'iso_z', 'off_grid_step', 'parse_valid_time',
-           'times_listing']
+__all__ = ['ForecastSeries', 'StepSeries', 'departure_outside', 'iso_z', 'off_grid_step',
+           'parse_valid_time', 'times_listing']
 
 
 class _Gridded(Protocol):
@@ -24,6 +24,70 @@ class _Gridded(Protocol):
 
     @property
     def lon_deg(self) -> np.ndarray: ...
+
+
+class _Step(_Gridded, Protocol):
+    @property
+    def forecast_id(self) -> str: ...
+
+    @property
+    def valid_time(self) -> datetime | None: ...
+
+
+S = TypeVar('S', bound=_Step)
+
+
+class StepSeries(Generic[S]):
+    """What every forecast with a time axis has, once for the ensemble's and the intervals'
+    (:class:`ForecastSeries`, ``grey_quant.IntervalSeries``): its steps on one grid, one per
+    valid time (a frozen forecast is one step), and the time axis.
+
+    A subclass is a frozen dataclass with a ``steps`` field and says which error it raises.
+    """
+
+    steps: tuple[S, ...]
+    #: The error a subclass raises (its package's).
+    error: ClassVar[type[Exception]] = EnsembleError
+
+    @property
+    def first(self) -> S:
+        return self.steps[0]
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.steps)
+
+    @property
+    def forecast_id(self) -> str:
+        return self.first.forecast_id
+
+    @property
+    def lat_deg(self) -> np.ndarray:
+        return self.first.lat_deg
+
+    @property
+    def lon_deg(self) -> np.ndarray:
+        return self.first.lon_deg
+
+    @property
+    def valid_times(self) -> list[datetime | None]:
+        return [s.valid_time for s in self.steps]
+
+    def step_seconds(self, departure: datetime) -> np.ndarray:
+        """The steps' valid times relative to ``departure`` [s]."""
+        times = [t for t in self.valid_times if t is not None]
+        if len(times) != len(self.steps):
+            raise self.error('the forecast has no valid time to measure a departure from')
+        return np.array([(t - departure).total_seconds() for t in times])
+
+    def at(self, valid_time: datetime) -> S:
+        """The step valid at ``valid_time`` (exactly), or an error listing the times."""
+        for step in self.steps:
+            if step.valid_time == valid_time:
+                return step
+        listed = ', '.join(t.isoformat() if t else 'none' for t in self.valid_times)
+        raise self.error(f'no step valid at {valid_time.isoformat()}; the forecast has '
+                         f'{listed}')
 
 
 def off_grid_step(steps: Sequence[_Gridded]) -> int | None:
@@ -37,7 +101,7 @@ def off_grid_step(steps: Sequence[_Gridded]) -> int | None:
 
 
 @dataclass(frozen=True, eq=False)
-class ForecastSeries:
+class ForecastSeries(StepSeries[WindEnsemble]):
     """The steps of one forecast: a :class:`WindEnsemble` per valid time, on one grid, with
     the same members and level, valid times strictly increasing (timezone-aware)."""
 
@@ -72,54 +136,13 @@ class ForecastSeries:
         object.__setattr__(self, 'steps', steps)
 
     @property
-    def valid_times(self) -> list[datetime | None]:
-        return [s.valid_time for s in self.steps]
-
-    @property
-    def first(self) -> WindEnsemble:
-        return self.steps[0]
-
-    @property
-    def forecast_id(self) -> str:
-        return self.first.forecast_id
-
-    @property
     def n_members(self) -> int:
         return self.first.n_members
 
-    @property
-    def lat_deg(self) -> np.ndarray:
-        return self.first.lat_deg
-
-    @property
-    def lon_deg(self) -> np.ndarray:
-        return self.first.lon_deg
-
-    def step_seconds(self, departure: datetime) -> np.ndarray:
-        """The steps' valid times relative to ``departure`` [s]."""
-        times = [t for t in self.valid_times if t is not None]
-        if len(times) != len(self.steps):
-            raise EnsembleError('the forecast has no valid time to measure a departure from')
-        return np.array([(t - departure).total_seconds() for t in times])
-
-    def check_departure(self, departure: datetime) -> None:
-        """Refuse a departure outside the forecast, naming the covered range."""
-        problem = departure_outside(self.valid_times, departure)
-        if problem is not None:
-            raise EnsembleError(problem)
-
-    def at(self, valid_time: datetime) -> WindEnsemble:
-        """The step valid at ``valid_time`` (exactly), or an error listing the times."""
-        for step in self.steps:
-            if step.valid_time == valid_time:
-                return step
-        listed = ', '.join(t.isoformat() if t else 'none' for t in self.valid_times)
-        raise EnsembleError(f'no step valid at {valid_time.isoformat()}; the forecast has '
-                            f'{listed}')
-
     @classmethod
-    def of(cls, steps: Sequence[WindEnsemble]) -> ForecastSeries:
-        return cls(tuple(steps))
+    def of(cls, steps: Sequence[WindEnsemble] | WindEnsemble) -> ForecastSeries:
+        """A series of these steps (one WindEnsemble: a one-step series)."""
+        return cls((steps,) if isinstance(steps, WindEnsemble) else tuple(steps))
 
 
 def parse_valid_time(value: datetime | str) -> datetime:

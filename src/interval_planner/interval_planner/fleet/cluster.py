@@ -46,7 +46,7 @@ from interval_planner.planner import (
 )
 from interval_planner.wire import error_doc, forecast_info
 from msgs_json import encode
-from wind_ingest import ForecastSeries, WindEnsemble
+from wind_ingest import ForecastSeries
 
 #: Engines built in this process, by forecast key (once per worker and forecast).
 BUILDS: Counter = Counter()
@@ -228,25 +228,17 @@ class DaskPlanner:
         info = self._ask(self.client.scheduler_info, 'asking the scheduler its workers')
         return len(info['workers'])
 
-    def prepare(self, intervals: WindIntervals | IntervalSeries,
-                config: PlannerConfig | None = None,
-                ensemble: WindEnsemble | ForecastSeries | None = None,
-                forecast: dict | None = None, warm: bool = True) -> str:
+    def prepare(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
+                ensemble: ForecastSeries | None = None, forecast: dict | None = None,
+                warm: bool = True) -> str:
         """Send a forecast to every worker (once each; workers that join later get it when
         they join) and, with ``warm``, build its planner and load the kernels on each worker
         now; return its key (new plans use the forecast prepared last).
 
-        A series of several valid times (``intervals`` an IntervalSeries, ``ensemble`` a
-        ForecastSeries) is planned in time (:class:`TimedFleetPlanner`); a series of one is
-        sent as that one valid time's intervals and ensemble.
+        A forecast of several valid times is planned in time (:class:`TimedFleetPlanner`),
+        one of one valid time with shared sweeps (:func:`fleet_planner`).
         """
         config = PlannerConfig() if config is None else config
-        if isinstance(intervals, IntervalSeries) and intervals.n_steps == 1:
-            intervals = intervals.first
-        if isinstance(ensemble, ForecastSeries) and isinstance(intervals, WindIntervals):
-            if len(ensemble.steps) > 1:
-                raise ParameterError('one valid time of intervals, several of the ensemble')
-            ensemble = ensemble.first
         if forecast is None:
             forecast = forecast_info(ensemble if ensemble is not None else intervals)
         key = f'{intervals.forecast_id}-{uuid.uuid4().hex[:12]}'
@@ -257,7 +249,7 @@ class DaskPlanner:
             raise FleetError(str(exc)) from None
         self._forecasts.append(key)
         self._configs[key] = config
-        self._in_time[key] = isinstance(intervals, IntervalSeries)
+        self._in_time[key] = intervals.n_steps > 1
         self.forecast_id = intervals.forecast_id
         while len(self._forecasts) > self.keep_forecasts:
             self.release(self._forecasts[0])

@@ -37,7 +37,7 @@ from interval_planner.planner import (
     PlannerConfig,
 )
 from interval_planner.settings import add_method_options, config_kwargs, quantifier_values
-from wind_ingest import ForecastSeries, WindEnsemble
+from wind_ingest import ForecastSeries
 
 
 def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
@@ -79,7 +79,7 @@ def _progress_bar(total: int, quiet: bool, stream: TextIO) -> Any:
 
 
 def run_fleet_command(args: argparse.Namespace,
-                      load: Callable[[], ForecastSeries | WindEnsemble],
+                      load: Callable[[], ForecastSeries],
                       stderr: TextIO | None = None) -> int:
     """``interval_planner fleet``: 0 when every flight was planned, 1 when some could not be
     planned or were refused (each has its line on stderr, and an error document where it
@@ -107,8 +107,7 @@ def run_fleet_command(args: argparse.Namespace,
         dask = DaskPlanner(args.scheduler, args.workers, args.threads_per_worker,
                            timeout_s=args.scheduler_timeout)
     try:
-        loaded = load()
-        series = loaded if isinstance(loaded, ForecastSeries) else ForecastSeries((loaded,))
+        series = load()
         intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
         in_time = intervals.n_steps > 1
         entries, notes = read_flights(data, series.valid_times if in_time

@@ -10,7 +10,7 @@ from datetime import datetime
 
 import numpy as np
 
-from grey_quant import IntervalSeries, WindIntervals
+from grey_quant import IntervalSeries
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.fleet.flights import (
     Flight,
@@ -30,7 +30,7 @@ from interval_planner.planner import (
 from interval_planner.scheduler import Limits
 from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
 from msgs_json import MessageError, encode
-from wind_ingest import ForecastSeries, WindEnsemble
+from wind_ingest import ForecastSeries
 from wind_ingest.times import times_listing
 
 
@@ -56,12 +56,12 @@ class Outcome:
 
 @dataclass
 class _Payload:
-    """What a worker needs to plan on one forecast (sent once per worker): one valid time's
-    intervals and ensemble, or every valid time's (a series, planned in time)."""
+    """What a worker needs to plan on one forecast (sent once per worker): its intervals
+    and ensemble, every valid time (one: planned with shared sweeps; several: in time)."""
 
-    intervals: WindIntervals | IntervalSeries
+    intervals: IntervalSeries
     config: PlannerConfig
-    ensemble: WindEnsemble | ForecastSeries | None
+    ensemble: ForecastSeries | None
     forecast: dict
     threads: int | None = None
     #: The forecast's key on the cluster.
@@ -83,10 +83,11 @@ class FleetPlanner:
 
     Parameters
     ----------
-    intervals : WindIntervals
+    intervals : IntervalSeries
+        A forecast of one valid time (several: :class:`TimedFleetPlanner`).
     config : PlannerConfig
         Grid settings and ground-speed model; each flight brings its TAS.
-    ensemble : WindEnsemble, optional
+    ensemble : ForecastSeries, optional
         Needed for flights that plan members.
     forecast : dict, optional
         The results' ``forecast`` field (default: :func:`forecast_info` of the ensemble, or
@@ -106,39 +107,44 @@ class FleetPlanner:
     #: Flights from one node share their sweeps: batches are sweep groups.
     shares_sweeps = True
 
-    def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
-                 ensemble: WindEnsemble | None = None, forecast: dict | None = None,
+    def __init__(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
+                 ensemble: ForecastSeries | None = None, forecast: dict | None = None,
                  planner: Planner | None = None, limits: Limits | None = None):
+        if intervals.n_steps != 1:
+            raise ParameterError(f'{intervals.n_steps} valid times: a forecast in time is '
+                                 'planned by TimedFleetPlanner')
+        _same_times(intervals, ensemble)
         config = PlannerConfig() if config is None else config
-        self.intervals = intervals
+        self._series, self._ensemble_series = intervals, ensemble
+        #: The one step planned on.
+        self.intervals = intervals.first
+        self.ensemble = None if ensemble is None else ensemble.first
         self.config = config
-        self.ensemble = ensemble
         self.limits = Limits() if limits is None else limits
-        self._series = IntervalSeries((intervals,))
-        self._ensemble_series = None if ensemble is None else ForecastSeries((ensemble,))
         #: Planners of flights cut to their own window (a global or large grid).
         self.planners = PlannerCache()
         self.forecast = forecast if forecast is not None else forecast_info(
             ensemble if ensemble is not None else intervals)
+        step, members = self.intervals, self.ensemble  # the step, from here on
         if planner is None:
-            planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
-        elif not planner.accepts(intervals.lat_deg, intervals.lon_deg):
+            planner = Planner(step.lat_deg, step.lon_deg, config)
+        elif not planner.accepts(step.lat_deg, step.lon_deg):
             raise ParameterError('planner was built for another wind grid')
         self.planner = planner.for_config(config)
-        if ensemble is not None and not self.planner.accepts(ensemble.lat_deg,
-                                                             ensemble.lon_deg):
-            raise ParameterError(f'ensemble grid {ensemble.shape[1:]} differs from the '
-                                 f'intervals grid {intervals.east_lo_mps.shape}')
-        zero = np.zeros_like(intervals.east_mean_mps)
+        if members is not None and not self.planner.accepts(members.lat_deg,
+                                                             members.lon_deg):
+            raise ParameterError(f'ensemble grid {members.shape[1:]} differs from the '
+                                 f'intervals grid {step.east_lo_mps.shape}')
+        zero = np.zeros_like(step.east_mean_mps)
         #: The four bounds of every flight's trajectory interval, mean and no-wind paths.
-        self._bounds = [WindBound.of_intervals(intervals, fast=True),
-                        WindBound.of_intervals(intervals, fast=False),
-                        WindBound.exact(intervals.east_mean_mps, intervals.north_mean_mps),
+        self._bounds = [WindBound.of_intervals(step, fast=True),
+                        WindBound.of_intervals(step, fast=False),
+                        WindBound.exact(step.east_mean_mps, step.north_mean_mps),
                         WindBound.exact(zero, zero)]
         #: One bound per member, made once: the fine-wind cache is keyed by these arrays.
-        self._member_bounds = ([] if ensemble is None else
-                               [WindBound.exact(ensemble.east_mps[m], ensemble.north_mps[m])
-                                for m in range(ensemble.n_members)])
+        self._member_bounds = ([] if members is None else
+                               [WindBound.exact(members.east_mps[m], members.north_mps[m])
+                                for m in range(members.n_members)])
         #: Every flight needs the interval, mean and zero winds on the fine grid: made now,
         #: with the tables (start-up: half a second on the paper grid), not by the first
         #: flight's plan; at most 7 fields plus 2 per member.
@@ -276,10 +282,7 @@ class TimedFleetPlanner:
         if intervals.n_steps < 2:
             raise ParameterError(f'{intervals.n_steps} valid time: a forecast of one valid '
                                  'time is planned by FleetPlanner')
-        if ensemble is not None and ensemble.valid_times != intervals.valid_times:
-            raise ParameterError(f'the ensemble has valid times '
-                                 f'{times_listing(ensemble.valid_times)}, the intervals '
-                                 f'{times_listing(intervals.valid_times)}')
+        _same_times(intervals, ensemble)
         self.intervals = intervals
         self.config = PlannerConfig() if config is None else config
         self.ensemble = ensemble
@@ -343,24 +346,21 @@ class TimedFleetPlanner:
 Engine = FleetPlanner | TimedFleetPlanner
 
 
-def fleet_planner(intervals: WindIntervals | IntervalSeries, config: PlannerConfig | None = None,
-                  ensemble: WindEnsemble | ForecastSeries | None = None,
+def _same_times(intervals: IntervalSeries, ensemble: ForecastSeries | None) -> None:
+    if ensemble is not None and ensemble.valid_times != intervals.valid_times:
+        raise ParameterError(f'the ensemble has valid times '
+                             f'{times_listing(ensemble.valid_times)}, the intervals '
+                             f'{times_listing(intervals.valid_times)}')
+
+
+def fleet_planner(intervals: IntervalSeries, config: PlannerConfig | None = None,
+                  ensemble: ForecastSeries | None = None,
                   forecast: dict | None = None) -> Engine:
-    """The engine for a forecast: :class:`FleetPlanner` (shared sweeps, at the one valid
-    time) for one valid time, :class:`TimedFleetPlanner` (in time, flight by flight) for
+    """The engine for a forecast: :class:`FleetPlanner` (shared sweeps, on the frozen wind)
+    for one valid time, :class:`TimedFleetPlanner` (in time, flight by flight) for
     several."""
-    if isinstance(intervals, IntervalSeries):
-        if intervals.n_steps > 1:
-            if ensemble is not None and not isinstance(ensemble, ForecastSeries):
-                raise ParameterError('a forecast of several valid times needs its ensemble '
-                                     'as a ForecastSeries')
-            return TimedFleetPlanner(intervals, config, ensemble, forecast)
-        intervals = intervals.first
-    if isinstance(ensemble, ForecastSeries):
-        if len(ensemble.steps) > 1:
-            raise ParameterError('one valid time of intervals, several of the ensemble')
-        ensemble = ensemble.first
-    return FleetPlanner(intervals, config, ensemble, forecast)
+    engine = TimedFleetPlanner if intervals.n_steps > 1 else FleetPlanner
+    return engine(intervals, config, ensemble, forecast)
 
 
 def _outcomes(flights: Sequence[Flight], results: Sequence[TrajectoryInterval | PlannerError],
