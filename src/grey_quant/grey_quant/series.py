@@ -8,7 +8,7 @@ from typing import ClassVar
 
 from grey_quant.quantify import DEFAULT_QUANTIFIER, QuantError, WindIntervals, quantify
 from wind_ingest import EnsembleError, ForecastSeries
-from wind_ingest.series import StepSeries, off_grid_step
+from wind_ingest.series import StepSeries
 
 __all__ = ['IntervalSeries', 'quantify_series']
 
@@ -26,24 +26,13 @@ class IntervalSeries(StepSeries[WindIntervals]):
     error: ClassVar[type[Exception]] = QuantError
 
     def __post_init__(self):
-        steps = tuple(self.steps)
-        if not steps:
-            raise QuantError('an interval series needs at least one step')
+        steps = self._check_steps('an interval series')
         first = steps[0]
-        off = off_grid_step(steps)
-        if off is not None:
-            raise QuantError(f'step {off} is on another grid than step 0: steps must share a '
-                             'grid')
         for k, step in enumerate(steps[1:], start=1):
             for name in ('forecast_id', 'method', 'c', 'n_members', 'level_pa'):
                 if getattr(step, name) != getattr(first, name):
                     raise QuantError(f'step {k} has {name} {getattr(step, name)!r}, step 0 '
                                      f'has {getattr(first, name)!r}')
-            previous = steps[k - 1].valid_time
-            if step.valid_time is None or previous is None or not step.valid_time > previous:
-                raise QuantError(f'valid time of step {k} is {step.valid_time}, expected after '
-                                 f'step {k - 1} ({previous}): steps need increasing times')
-        object.__setattr__(self, 'steps', steps)
 
     @classmethod
     def of(cls, steps: Sequence[WindIntervals] | WindIntervals) -> IntervalSeries:

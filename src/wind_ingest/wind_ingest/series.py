@@ -80,6 +80,35 @@ class StepSeries(Generic[S]):
             raise self.error('the forecast has no valid time to measure a departure from')
         return np.array([(t - departure).total_seconds() for t in times])
 
+    def _check_steps(self, noun: str) -> tuple[S, ...]:
+        """The checks every series makes of its steps (stored as a tuple, returned): at
+        least one, on one grid, each with a valid time and in increasing order when there are
+        several. ``noun`` names the series in the message."""
+        steps = tuple(self.steps)
+        if not steps:
+            raise self.error(f'{noun} needs at least one step')
+        first = steps[0]
+        off = off_grid_step(steps)
+        if off is not None:
+            raise self.error(f'step {off} ({steps[off].valid_time}) is on another grid than '
+                             f'step 0 ({first.valid_time}): steps must share a grid')
+        if len(steps) > 1:
+            times = [s.valid_time for s in steps]
+            if any(t is None for t in times):
+                raise self.error('steps of a series need their valid times')
+            for k in range(1, len(times)):
+                now, before = times[k], times[k - 1]
+                assert now is not None and before is not None
+                if now == before:
+                    raise self.error(f'valid time {now.isoformat()} appears twice (step {k}, '
+                                     f'expected after step {k - 1})')
+                if now < before:
+                    raise self.error(f'valid times unsorted: {before.isoformat()} before '
+                                     f'{now.isoformat()} (step {k} expected after step '
+                                     f'{k - 1})')
+        object.__setattr__(self, 'steps', steps)
+        return steps
+
     def at(self, valid_time: datetime) -> S:
         """The step valid at ``valid_time`` (exactly), or an error listing the times."""
         for step in self.steps:
@@ -108,14 +137,8 @@ class ForecastSeries(StepSeries[WindEnsemble]):
     steps: tuple[WindEnsemble, ...]
 
     def __post_init__(self):
-        steps = tuple(self.steps)
-        if not steps:
-            raise EnsembleError('a forecast series needs at least one step')
+        steps = self._check_steps('a forecast series')
         first = steps[0]
-        off = off_grid_step(steps)
-        if off is not None:
-            raise EnsembleError(f'step {off} ({steps[off].valid_time}) is on another grid than '
-                                f'step 0 ({first.valid_time}): steps must share a grid')
         for k, step in enumerate(steps[1:], start=1):
             if step.n_members != first.n_members:
                 raise EnsembleError(f'step {k} has {step.n_members} members, step 0 has '
@@ -123,17 +146,6 @@ class ForecastSeries(StepSeries[WindEnsemble]):
             if step.level_pa != first.level_pa:
                 raise EnsembleError(f'step {k} is at {step.level_pa} Pa, step 0 at '
                                     f'{first.level_pa} Pa')
-        if len(steps) > 1:
-            if any(s.valid_time is None for s in steps):
-                raise EnsembleError('steps of a series need their valid times')
-            times = [s.valid_time for s in steps if s.valid_time is not None]
-            for k in range(1, len(times)):
-                if times[k] == times[k - 1]:
-                    raise EnsembleError(f'valid time {times[k].isoformat()} appears twice')
-                if times[k] < times[k - 1]:
-                    raise EnsembleError(f'valid times unsorted: {times[k - 1].isoformat()} '
-                                        f'before {times[k].isoformat()}')
-        object.__setattr__(self, 'steps', steps)
 
     @property
     def n_members(self) -> int:
