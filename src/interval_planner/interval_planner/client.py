@@ -4,7 +4,17 @@
 and any subscriber (a recorder) satisfies a plain "wait for a subscriber". This helper waits
 for the planner node itself, sends, waits for its acknowledgement on ``/plan/ack`` and sends
 again (same ``stamp_ns``, so the planner sees a duplicate, never a second request) until one
-comes; then it waits for the one result::
+comes; then it waits for the one result. If the planner that took the request goes away and
+comes back (a restart: the new process has none of the old one's queue, unless it restored
+it from its journal) the client sends the same text again, once per new planner, and waits
+for its ack again: a planner that restored the request acknowledges it 'duplicate' and plans
+it once, one that did not takes it as new. Either way there is one result.
+
+"The planner came back" is read from the ROS graph: every subscription of the planner node
+on ``/plan/request`` has an endpoint GID (the DDS global id, new in every process); a GID of
+that node that the request was not sent to is a new planner. No message field is needed,
+and a planner that died without a word (SIGKILL) is noticed as soon as the new one is
+discovered, even while the old one's endpoint has not yet timed out of the graph::
 
     client = PlanClient(node)
     doc = client.plan(PlanRequest('AF123-0913', (45.0, -60.0), (50.0, -5.0), tas_mps=236.0))
@@ -55,6 +65,13 @@ class PlanClient:
             return
         self._acks[doc['request_id']] = doc
 
+    def planner_gids(self) -> set[bytes]:
+        """The endpoint GIDs of the planner node's subscriptions on /plan/request: one per
+        planner process (a restarted planner has a new one)."""
+        return {bytes(info.endpoint_gid) for info in
+                self.node.get_subscriptions_info_by_topic('/plan/request')
+                if info.node_name == self.planner_name}
+
     def _on_result(self, msg: String) -> None:
         try:
             doc = json.loads(msg.data)  # validated below, only for the ids we wait for
@@ -77,26 +94,44 @@ class PlanClient:
              retry_s: float = 2.0) -> dict:
         """Send ``request`` and return its TrajectoryInterval document (ok or error).
 
-        Raises PlanTimeout if the planner does not take it or answer within ``timeout_s``.
+        Sends again (the same text) until the planner acknowledges it, and again whenever
+        a new planner process appears before the result (see the module). Raises
+        PlanTimeout if the planner does not take it or answer within ``timeout_s``.
         """
         deadline = time.monotonic() + timeout_s
         rid = request.request_id
         self._results.pop(rid, None)
         self._acks.pop(rid, None)
-        text = encode(request_to_doc(request))  # one stamp: a resend is a duplicate
+        doc = request_to_doc(request)
+        stamp = doc['stamp_ns']
+        text = encode(doc)  # one stamp: a resend is a duplicate
         if self.signer is not None:
             text = self.signer.sign(text)  # signed once: a resend has the same seq
-        while rid not in self._acks and rid not in self._results:
-            self.wait_for_planner(max(0.0, deadline - time.monotonic()))
-            self._requests.publish(String(data=text))
-            self._spin_until(lambda: rid in self._acks or rid in self._results,
-                             min(retry_s, max(0.0, deadline - time.monotonic())))
-            if time.monotonic() >= deadline:
-                raise PlanTimeout(f'request {rid!r} not acknowledged within {timeout_s:g} s')
-        if not self._spin_until(lambda: rid in self._results,
-                                max(0.0, deadline - time.monotonic())):
-            raise PlanTimeout(f'request {rid!r} was accepted but not answered within '
-                              f'{timeout_s:g} s')
+        sent_to: set[bytes] = set()  # the planner processes the request was sent to
+
+        def acked() -> bool:
+            ack = self._acks.get(rid)
+            return ack is not None and ack['request_stamp_ns'] == stamp
+
+        def left() -> float:
+            return max(0.0, deadline - time.monotonic())
+
+        while rid not in self._results:
+            while not acked() and rid not in self._results:
+                self.wait_for_planner(left())
+                sent_to.update(self.planner_gids())
+                self._requests.publish(String(data=text))
+                self._spin_until(lambda: acked() or rid in self._results, min(retry_s, left()))
+                if time.monotonic() >= deadline:
+                    raise PlanTimeout(f'request {rid!r} not acknowledged within '
+                                      f'{timeout_s:g} s')
+            # Acknowledged: wait for the result, or for a planner it was not sent to.
+            if not self._spin_until(lambda: rid in self._results
+                                    or not self.planner_gids() <= sent_to, left()):
+                raise PlanTimeout(f'request {rid!r} was accepted but not answered within '
+                                  f'{timeout_s:g} s')
+            if rid not in self._results:  # a new planner: it may not have the request
+                self._acks.pop(rid, None)
         return decode(self._results[rid], 'msgs_json/TrajectoryInterval')
 
     def _spin_until(self, predicate, timeout_s: float) -> bool:
