@@ -96,7 +96,8 @@ OTHER_PARAMETERS: tuple[Param, ...] = (
     Param('dask_fallback', 'bool', True, 'Plan locally when the Dask scheduler cannot be '
           'reached (true), or exit at start (false).', read_only=True),
     Param('state_file', 'string', '', 'Journal of standing and unanswered requests, so they '
-          'survive a restart (a JSON file); empty: none.', read_only=True),
+          'survive a restart (a JSON file; ~ and $VARIABLES expanded, its folder made); '
+          'empty: none (the shipped parameters files set one).', read_only=True),
 )
 PARAMETERS = (*SETTING_PARAMETERS, *OTHER_PARAMETERS)
 

@@ -23,3 +23,6 @@ interval_planner:
     default_destination_deg: [60.0, 10.0]
     plan_default: true
     members: true
+    # The journal of standing and unanswered requests (docs/ground-station.md,
+    # "Requests: the delivery contract"): they survive a planner restart.
+    state_file: ~/.local/state/interval_planner/demo.json

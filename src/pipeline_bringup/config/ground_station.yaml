@@ -24,6 +24,9 @@ interval_planner:
     stencil_slope: 4
     plan_default: false
     members: true
+    # The journal of standing and unanswered requests (docs/ground-station.md,
+    # "Requests: the delivery contract"): they survive a planner restart.
+    state_file: ~/.local/state/interval_planner/ground_station.json
     members_wait_s: 10.0
     max_members: 200
 recorder:
