@@ -41,11 +41,15 @@ def test_seen_requests_and_journal_round_trip(tmp_path):
     seen = SeenRequests(capacity=2)
     assert seen.add('a', 1) and not seen.add('a', 1) and seen.add('a', 2)
     assert seen.add('b', 1) and seen.add('a', 1)  # ('a', 1) fell out of the window
+    assert seen.stamp('a') == 1 and seen.stamp('b') == 1 and seen.stamp('c') == 0
     journal = Journal(tmp_path / 'state.json')
-    journal.write([one_off('x'), PlanRequest('s', (1.0, 2.0), (3.0, 4.0), tas_mps=200.0)])
-    again, problems = Journal(tmp_path / 'state.json').load()
+    journal.write([one_off('x'), PlanRequest('s', (1.0, 2.0), (3.0, 4.0), tas_mps=200.0)],
+                  {'x': 42})
+    reader = Journal(tmp_path / 'state.json')
+    again, problems = reader.load()
     assert problems == []
     assert again == [one_off('x'), PlanRequest('s', (1.0, 2.0), (3.0, 4.0), tas_mps=200.0)]
+    assert reader.stamp('x') == 42 and reader.stamp('s') == 0  # the stamp each came with
     (tmp_path / 'bad.json').write_text('[{"schema": "msgs_json/PlanRequest"}, 7]')
     requests, problems = Journal(tmp_path / 'bad.json').load()
     assert requests == [] and len(problems) == 2 and 'entry 0 skipped' in problems[0]
