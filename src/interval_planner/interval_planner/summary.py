@@ -2,14 +2,99 @@
 
 The command line, the demo and the report's Markdown all describe a result with these
 lines, so a fact is formatted in one place.
+
+Text from documents is data. A request id, a forecast id, a source, a setting: any string
+that came in a document or a file is put into an output only through one of the helpers
+here, so that it cannot change the output's structure: :func:`printable` (plain text: every
+control character written as its escape, ``\\n``), :func:`markdown_text` (Markdown: that, and
+a backslash before every character Markdown or a GFM table would read), :func:`figure_text`
+(matplotlib: that, and ``$`` escaped, so no mathtext). Ordinary ids (``AA123``,
+``synthetic-jet-2016-34``) come out as they went in.
 """
 
 from __future__ import annotations
 
-__all__ = ['M_PER_NM', 'hours_minutes', 'members_line', 'settings_line', 'summary',
-           'times_line']
+__all__ = ['M_PER_NM', 'doc_value', 'figure_text', 'hours_minutes', 'markdown_text',
+           'members_line', 'printable', 'settings_line', 'summary', 'times_line']
+
+import re
+import unicodedata
+from collections.abc import Callable
+from numbers import Real
 
 from wind_ingest.units import M_PER_NM
+
+#: Characters that are not text: line and paragraph separators, surrogates (no UTF-8) and
+#: the bidirectional controls that reorder what is shown (besides every Cc control).
+_NOT_TEXT_CATEGORIES = frozenset({'Cc', 'Cs', 'Zl', 'Zp'})
+_BIDI = frozenset('\u061c\u200e\u200f\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069')
+_NAMED = {'\n': '\\n', '\r': '\\r', '\t': '\\t'}
+#: What Markdown (CommonMark and GFM: emphasis, code, links, images, HTML, entities,
+#: headings, tables, strikethrough, math) could read as structure; each gets a backslash.
+_MARKDOWN = frozenset('\\`*_{}[]()#!|<>&$~')
+#: A URL scheme's colon (``javascript:``, ``https:``) and ``www.``: escaped, so no
+#: (auto)link is formed.
+_LINK = re.compile(r'(?i)\b(javascript|vbscript|data|file|https?|ftp|mailto|www)([:.])')
+
+
+def _escape(char: str) -> str:
+    if char in _NAMED:
+        return _NAMED[char]
+    code = ord(char)
+    return f'\\x{code:02x}' if code < 0x100 else (
+        f'\\u{code:04x}' if code < 0x10000 else f'\\U{code:08x}')
+
+
+def _not_text(char: str) -> bool:
+    return (unicodedata.category(char) in _NOT_TEXT_CATEGORIES or char in _BIDI
+            or char in '\ufffe\uffff')
+
+
+def printable(value: object) -> str:
+    """``str(value)`` on one line: each control character (newline, tab, ESC, NUL, line
+    separators, lone surrogates, bidirectional overrides) written as its escape (``\\n``,
+    ``\\x1b``, ``\\u202e``); everything else as it is."""
+    text = str(value)
+    if text.isprintable():
+        return text
+    return ''.join(_escape(c) if _not_text(c) else c for c in text)
+
+
+def markdown_text(value: object) -> str:
+    """``value`` as Markdown text that renders as itself and nothing more.
+
+    :func:`printable` (no newline, so nothing starts a line: no heading, list or table row),
+    then a backslash before each of ``\\ ` * _ { } [ ] ( ) # ! | < > & $ ~`` (no code span,
+    emphasis, link, image, HTML, entity, table cell or math; an ``_`` between letters or
+    digits, which cannot, is left alone), and before the ``:`` of a URL scheme and the ``.``
+    of ``www.`` (no autolink). ``AA123``, ``synthetic-jet-2016-34``, ``flight_1`` and ISO
+    times are unchanged.
+    """
+    text = printable(value)
+    out = []
+    for i, c in enumerate(text):
+        # an underscore between letters or digits opens no emphasis (flight_1 stays so)
+        inside_word = (c == '_' and 0 < i < len(text) - 1 and text[i - 1].isalnum()
+                       and text[i + 1].isalnum())
+        out.append('\\' + c if c in _MARKDOWN and not inside_word else c)
+    return _LINK.sub(r'\1\\\2', ''.join(out))
+
+
+def figure_text(value: object) -> str:
+    """``value`` for a matplotlib text: :func:`printable`, and ``$`` escaped as ``\\$`` (shown
+    as ``$``; an even number of them would otherwise start mathtext)."""
+    return printable(value).replace('$', r'\$')
+
+
+def doc_value(value: object, text: Callable[[object], str] = printable) -> str:
+    """A document's value in an output: a number, or a list or tuple of numbers, as Python
+    writes it (``[30.0, -90.0]``); anything else through ``text``."""
+    if isinstance(value, Real) and not isinstance(value, bool):
+        return str(value)
+    if (isinstance(value, list | tuple)
+            and all(isinstance(v, Real) and not isinstance(v, bool) for v in value)):
+        return str(value)
+    return text(value)
 
 
 def hours_minutes(time_s: float) -> str:
@@ -18,17 +103,24 @@ def hours_minutes(time_s: float) -> str:
     return f'{minutes // 60}:{minutes % 60:02d}'
 
 
-def settings_line(doc: dict) -> str:
-    """Route, speed, grid and interval method."""
+def settings_line(doc: dict, text: Callable[[object], str] = printable) -> str:
+    """Route, speed, grid and interval method; the document's strings through ``text``
+    (:func:`printable`, or :func:`markdown_text` for Markdown)."""
     s = doc['settings']
     c = s.get('grey_c')
     model = s.get('ground_speed', 'paper')  # results recorded before the triangle model
-    return (f"forecast {doc['forecast_id']}: route {s['origin_deg']} -> {s['destination_deg']} "
-            f"({s['direction']}), TAS {s['tas_kt']:.0f} kt ({s['tas_mps']:.1f} m/s), grid "
-            f"{s['grid_shape'][0]} x {s['grid_shape'][1]} ({s['dlat_deg']:g} x "
-            f"{s['dlon_deg']:g} deg), K={s['fanout']}, {model} ground speed, "
-            f"{s['quantifier']} intervals" + (f' (c={c:g})' if c is not None else '')
-            + (f"; in time (4-D) from {s['departure_time']} on {len(s['valid_times'])} steps"
+    shape = s['grid_shape']
+
+    def v(value: object) -> str:
+        return doc_value(value, text)
+
+    return (f"forecast {v(doc['forecast_id'])}: route {v(s['origin_deg'])} -> "
+            f"{v(s['destination_deg'])} ({v(s['direction'])}), TAS {s['tas_kt']:.0f} kt "
+            f"({s['tas_mps']:.1f} m/s), grid {v(shape[0])} x {v(shape[1])} "
+            f"({s['dlat_deg']:g} x {s['dlon_deg']:g} deg), K={v(s['fanout'])}, {v(model)} "
+            f"ground speed, {v(s['quantifier'])} intervals"
+            + (f' (c={c:g})' if c is not None else '')
+            + (f"; in time (4-D) from {v(s['departure_time'])} on {len(s['valid_times'])} steps"
                if s.get('departure_time') else ''))
 
 
@@ -46,13 +138,16 @@ def members_line(doc: dict) -> str | None:
         return None
     times = sorted(m['time_s'] for m in doc['members'])
     c = doc['coverage']
-    return (f"members: {times[0]:.0f} .. {times[-1]:.0f} s; coverage {c['members_inside']} "
-            f"of {c['members']} inside [T_lo, T_hi]")
+    return (f"members: {times[0]:.0f} .. {times[-1]:.0f} s; coverage "
+            f"{doc_value(c['members_inside'])} of {doc_value(c['members'])} inside "
+            '[T_lo, T_hi]')
 
 
 def summary(doc: dict) -> str:
-    """A plain-text summary of a TrajectoryInterval document (ok or error)."""
+    """A plain-text summary of a TrajectoryInterval document (ok or error); the document's
+    strings :func:`printable` (a request id cannot add a line or a terminal escape)."""
     if doc.get('status') != 'ok':
-        return f"request {doc.get('request_id')}: plan failed: {doc.get('error')}"
+        return (f"request {printable(doc.get('request_id'))}: plan failed: "
+                f"{printable(doc.get('error'))}")
     lines = [settings_line(doc), times_line(doc), members_line(doc)]
     return '\n'.join(line for line in lines if line is not None)

@@ -4,6 +4,9 @@ The map is a chart: a Lambert conformal conic projection (pyproj) with standard 
 1/6 and 5/6 of the area's latitude span and its central meridian in the middle (an area
 symmetric about the equator, where the cone would be a cylinder, gets the Mercator
 projection, also conformal). Coastlines, graticule, wind and paths are all projected with it.
+
+Text from the document (request and forecast ids, source, settings) enters titles only
+through :func:`~interval_planner.summary.figure_text`: one line, and no mathtext (``$``).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs.coastlines import coastlines
 from interval_planner.outputs.exports import path_array
 from interval_planner.outputs.isa import flight_level
-from interval_planner.summary import hours_minutes
+from interval_planner.summary import doc_value, figure_text, hours_minutes
 
 __all__ = ['ChartProjection', 'format_lat', 'format_lon', 'map_figure', 'times_figure']
 
@@ -199,8 +202,8 @@ def _utc(text: str) -> str:
 
 def _forecast_line(doc: dict) -> str:
     f = doc.get('forecast') or {}
-    parts = [f"forecast {doc['forecast_id']}"
-             + (f" ({f['source']})" if f.get('source') else '')]
+    parts = [f"forecast {figure_text(doc['forecast_id'])}"
+             + (f" ({figure_text(f['source'])})" if f.get('source') else '')]
     settings = doc.get('settings') or {}
     times = settings.get('valid_times') or []
     if settings.get('time_model') == 'in_time' and len(times) > 1:
@@ -305,8 +308,10 @@ def map_figure(doc: dict, wind: Any = None, path: str | PathLike[str] | IO | Non
     ax.set_ylim(view[2], view[3])
     ax.set_aspect('equal')
     s = doc['settings']
-    title = (f"Trajectory interval {doc['request_id']}: {s['origin_deg']} -> "
-             f"{s['destination_deg']}, TAS {s['tas_kt']:.0f} kt, {s['quantifier']} intervals"
+    title = (f"Trajectory interval {figure_text(doc['request_id'])}: "
+             f"{doc_value(s['origin_deg'], figure_text)} -> "
+             f"{doc_value(s['destination_deg'], figure_text)}, TAS {s['tas_kt']:.0f} kt, "
+             f"{doc_value(s['quantifier'], figure_text)} intervals"
              + (f" (c = {s['grey_c']:g})" if s.get('grey_c') is not None else '')
              + '\n' + _forecast_line(doc))
     fig.suptitle(title, fontsize=10)
@@ -358,7 +363,8 @@ def times_figure(doc: dict, path: str | PathLike[str] | IO | None = None, fmt: s
     ax.set_xlim(0, n + 1)
     ax.set_xlabel('members, sorted by flight time')
     ax.set_ylabel('flight time [h]')
-    ax.set_title(f"Member times against the trajectory interval ({doc['forecast_id']})",
+    ax.set_title('Member times against the trajectory interval '
+                 f"({figure_text(doc['forecast_id'])})",
                  fontsize=10)
     ax.legend(fontsize=8, loc='center right', framealpha=0.9)
     ax.grid(alpha=0.3)

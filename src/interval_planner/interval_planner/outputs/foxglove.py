@@ -29,6 +29,10 @@ The schema (``foxglove_GeoJSON.schema.json`` beside this file) is Foxglove's own
 ``schemas/jsonschema/GeoJSON.json`` of the foxglove/schemas repository (commit 1660613958c2),
 unchanged. Its later home, foxglove/foxglove-sdk, adds the optional ``message_id`` and
 ``lineage`` fields and makes ``geojson`` required; the messages written here satisfy both.
+
+The document's ids are properties, JSON strings (:func:`json.dumps` quotes and escapes them,
+control characters included); the ``name`` Foxglove shows is the layer's own label, never a
+document's string.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ from pathlib import Path
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
+
+from interval_planner.summary import printable
 
 __all__ = ['LAYERS', 'SCHEMA_NAME', 'SCHEMA_PATH', 'foxglove_layers', 'geojson_schema',
            'write_foxglove_mcap']
@@ -92,8 +98,8 @@ def foxglove_layers(doc: dict) -> dict[str, dict]:
         for a document whose status is not ok (it has no paths).
     """
     if doc.get('status') != 'ok':
-        raise ValueError(f"request {doc.get('request_id')} has status {doc.get('status')!r}: "
-                         'no paths to draw')
+        raise ValueError(f"request {printable(doc.get('request_id'))} has status "
+                         f"{doc.get('status')!r}: no paths to draw")
     common = {'request_id': doc['request_id'], 'forecast_id': doc['forecast_id']}
     layers = {}
     for name, topic in LAYERS.items():

@@ -29,7 +29,9 @@ from interval_planner.outputs.reeval import evaluate_route
 from interval_planner.summary import (
     M_PER_NM,
     hours_minutes,
+    markdown_text,
     members_line,
+    printable,
     settings_line,
 )
 
@@ -165,8 +167,9 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
         A document whose status is not ok, a departure without a timezone.
     """
     if doc.get('status') != 'ok':
-        raise ValueError(f"request {doc.get('request_id')} has status {doc.get('status')!r} "
-                         f"({doc.get('error', '')}): nothing to report")
+        raise ValueError(f"request {printable(doc.get('request_id'))} has status "
+                         f"{doc.get('status')!r} ({printable(doc.get('error', ''))}): nothing "
+                         'to report')
     if not (np.isfinite(dpi) and dpi > 0):
         raise ValueError(f'dpi={dpi}, expected > 0 dots per inch')
     depart, depart_note = _departure(doc, departure)
@@ -224,9 +227,12 @@ def _signed(time_s: float) -> str:
 
 
 def _markdown(doc, routes, plans, costs, tables, has_wind, depart_note, files) -> str:
+    """The report's Markdown; every string of ``doc`` in it is :func:`~interval_planner.
+    summary.markdown_text` (data, never structure)."""
     valid = doc.get('forecast', {}).get('valid_time')
-    lines = [f"# Trajectory interval: {doc['request_id']}", '',
-             settings_line(doc) + (f'; valid {valid}' if valid else '') + '.', '',
+    lines = [f"# Trajectory interval: {markdown_text(doc['request_id'])}", '',
+             settings_line(doc, markdown_text)
+             + (f'; valid {markdown_text(valid)}' if valid else '') + '.', '',
              '| path | flight time | distance |', '|---|---|---|']
     for name, label in _LABELS.items():
         p = doc[name]
@@ -247,7 +253,8 @@ def _markdown(doc, routes, plans, costs, tables, has_wind, depart_note, files) -
     lines += [f'- {name}: `{plan.item15}`' for name, plan in plans.items()]
     lines += ['', '### What the rounding costs', '',
               f'Each path and its routes flown as great-circle legs on {wind_text}, with the '
-              f"plan's ground-speed model ({model}), sampled every 10 km with bilinear winds. "
+              f"plan's ground-speed model ({markdown_text(model)}), sampled every 10 km with "
+              'bilinear winds. '
               '"Planner" is the plan\'s own time (for the lower and upper paths the interval '
               'bound, for the no-wind path still air); "exact" is the route through the '
               "path's exact 10 deg meridian crossings; the rounding cost is a filed route's "
