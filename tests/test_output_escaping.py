@@ -187,6 +187,27 @@ def test_a_clean_id_appears_verbatim(reports):
         'forecast synthetic-jet-2016-34; T_lo = ')
 
 
+def test_settings_from_a_file_are_data_too(reports):
+    """``settings`` and ``forecast`` are free objects in the schema: a result file can put
+    anything there."""
+    doc = reports['clean'][0]
+
+    def with_settings(**values):
+        return {**doc, 'settings': {**doc['settings'], 'valid_times': [1, 2], **values}}
+
+    clean = with_settings(quantifier='grey', direction='eastbound', fanout=3,
+                          origin_deg='KJFK', departure_time='2016-01-09T02:00:00Z')
+    hostile = with_settings(quantifier=REQUEST, direction=SOURCE, fanout='3\n# K',
+                            origin_deg='[x](javascript:alert(1))',
+                            departure_time='<b>\n</b>')
+    line, mine = settings_line(hostile, markdown_text), settings_line(clean, markdown_text)
+    assert '\n' not in line
+    for char in MARKDOWN_SPECIAL:
+        assert unescaped(line).count(char) == unescaped(mine).count(char), char
+    assert len(summary(hostile).splitlines()) == 3
+    assert settings_line(doc, markdown_text) == settings_line(doc)  # clean: the same text
+
+
 def test_plain_summary_is_three_lines(reports):
     doc = reports['hostile'][0]
     lines = summary(doc).splitlines()
