@@ -6,7 +6,6 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path as FilePath
 from typing import Any, TextIO
 
 from grey_quant import quantify_series
@@ -26,6 +25,7 @@ from interval_planner.fleet.flights import (
     Refused,
     _covers,
     read_flights,
+    read_flights_file,
 )
 from interval_planner.fleet.ordering import (
     plan_fleet,
@@ -96,11 +96,7 @@ def run_fleet_command(args: argparse.Namespace,
     if not MIN_TIMEOUT_S <= args.scheduler_timeout <= MAX_TIMEOUT_S:  # NaN too
         raise FleetError(f'--scheduler-timeout {args.scheduler_timeout:g}: expected '
                          f'{MIN_TIMEOUT_S:g} to {MAX_TIMEOUT_S:g} s')
-    try:
-        data = FilePath(args.flights).read_bytes()
-    except OSError as exc:
-        raise FleetError(f'{args.flights}: cannot read the flights file ({exc.strerror})') \
-            from None
+    data = read_flights_file(args.flights)  # a regular file, within MAX_FILE_BYTES
     config = PlannerConfig(**config_kwargs(vars(args)))
     dask: DaskPlanner | None = None
     if args.workers is not None or args.scheduler is not None:
