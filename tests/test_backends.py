@@ -199,9 +199,11 @@ def test_the_sandbox_knows_no_format():
     edges = _imports()
     top, nested = edges['wind_ingest.backends.isolate']
     assert not {m for m in top | nested if m.startswith('wind_ingest.backends')}
-    for entry in BACKENDS:  # a backend imports, of the readers, only the sandbox
-        top, nested = edges[f'wind_ingest.backends.{entry.name}']
-        assert {m for m in top | nested if m.startswith('wind_ingest.backends')
+    for entry in BACKENDS:  # a backend imports, of the readers, the sandbox and its own parts
+        name = f'wind_ingest.backends.{entry.name}'
+        top, nested = edges[name]
+        assert {m for m in top | nested if (m.startswith('wind_ingest.backends')
+                                            and not m.startswith(f'{name}_'))
                 or m == 'wind_ingest.load'} == {'wind_ingest.backends.isolate'}
     tree = ast.parse((ROOT / 'src/wind_ingest/wind_ingest/backends/isolate.py').read_text())
     docstrings = {id(node.body[0].value) for node in ast.walk(tree)

@@ -189,7 +189,7 @@ def test_unknown_columns_are_noted_and_info_columns_accepted():
 def test_rounded_is_pythons_round(values, ndigits):
     """The documents' vectorised rounding gives Python's floats: halfway cases, negative
     values, and what Python rounds as it is (NaN, infinities, huge values) too."""
-    from interval_planner.planner import rounded
+    from interval_planner.paths import rounded
 
     halves = [(int(v) + 0.5) / 10 ** ndigits for v in values]
     odd = [*values, float('inf'), -float('inf'), 1e300, -0.0]

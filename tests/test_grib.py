@@ -331,9 +331,9 @@ def eccodes_fields(path):
 @pytest.fixture
 def split_reads(monkeypatch):
     """Every GRIB2 file, however small, read by two children (as large files are)."""
-    from wind_ingest.backends import grib
+    from wind_ingest.backends import grib, grib_messages
 
-    monkeypatch.setattr(grib, 'SPLIT_MIN_BYTES', 0)
+    monkeypatch.setattr(grib_messages, 'SPLIT_MIN_BYTES', 0)
     monkeypatch.setattr(grib, '_reader_parts', lambda: 2)
     return grib
 

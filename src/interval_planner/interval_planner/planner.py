@@ -13,9 +13,8 @@ can be reused for every plan on the same wind grid and configuration.
 from __future__ import annotations
 
 import copy
-import threading
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -31,8 +30,10 @@ from interval_planner._validation import (
 )
 from interval_planner.area import align_to_grid, fit_to_route
 from interval_planner.errors import ParameterError, PlannerError, UnreachableError
+from interval_planner.fine_winds import FineWinds
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.grid import LinkGeometry, PlanningGrid, ShepardWeights
+from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.settings import BY_FIELD, BY_NAME, MPS_PER_KT, SETTINGS
 from wind_ingest import WindEnsemble
 
@@ -156,112 +157,6 @@ class Route:
         """Grid columns in sweep order, origin column first."""
         step = 1 if self.eastbound else -1
         return np.arange(self.origin_col, self.dest_col + step, step)
-
-
-@dataclass(frozen=True, eq=False)
-class Path:
-    """A planned path: flight time, length and the nodes it passes, origin first."""
-
-    #: Flight time [s].
-    time_s: float
-    #: Length along the links [m].
-    distance_m: float
-    #: Node latitudes and longitudes [deg], origin first: one per column of the sweep with
-    #: the paper's stencil, the ends of each link with a longer one.
-    lat_deg: np.ndarray
-    lon_deg: np.ndarray
-    #: Grid rows of the nodes.
-    rows: np.ndarray
-    #: Time over each node [s from departure]: the sweep's arrival times along the path.
-    node_time_s: np.ndarray | None = None
-
-    def to_dict(self, with_times: bool = False, arrays: bool = False) -> dict:
-        """The path object of a TrajectoryInterval document; ``with_times`` adds the time
-        over each node (``time_over_s``, 0.1 s); ``arrays`` gives ``path`` and
-        ``time_over_s`` as float64 numpy arrays (``[n, 2]`` and ``[n]``) instead of lists."""
-        if np.shape(self.lat_deg) != np.shape(self.lon_deg):
-            raise ValueError(f'a path of {np.size(self.lat_deg)} latitudes and '
-                             f'{np.size(self.lon_deg)} longitudes')
-        nodes = np.column_stack((rounded(self.lat_deg, 6), rounded(self.lon_deg, 6)))
-        doc = {'time_s': float(self.time_s), 'distance_m': float(self.distance_m),
-               'path': nodes if arrays else nodes.tolist()}
-        if with_times and self.node_time_s is not None:
-            times = rounded(self.node_time_s, 1)
-            doc['time_over_s'] = times if arrays else times.tolist()
-        return doc
-
-
-def rounded(values: npt.ArrayLike, ndigits: int) -> np.ndarray:
-    """``[round(float(v), ndigits) for v in values]`` as a float64 array, the same floats,
-    vectorised: numpy's ``rint(v * 10**n) / 10**n`` agrees with Python's correctly rounded
-    ``round`` except next to a halfway point, where Python's is used."""
-    x = np.asarray(values, dtype=np.float64).ravel()
-    scale = 10.0 ** ndigits
-    y = x * scale
-    whole = np.rint(y)
-    out = whole / scale
-    # Next to halfway (|y - rint(y)| near 0.5), or beyond exact integers, NaN and infinity.
-    with np.errstate(invalid='ignore'):  # inf - inf: NaN, doubtful anyway
-        doubtful = (np.abs(np.abs(y - whole) - 0.5) < 1e-6) | ~(np.abs(y) <= 2.0 ** 50)
-    if doubtful.any():
-        for i in np.flatnonzero(doubtful).tolist():
-            out[i] = round(float(x[i]), ndigits)
-    return out
-
-
-@dataclass(frozen=True, eq=False)
-class TrajectoryInterval:
-    """The result of :func:`plan`."""
-
-    #: Path and time with every link at its shortest time (largest tailwind): T_lo.
-    lower: Path
-    #: Path and time with every link at its longest time (smallest tailwind): T_hi.
-    upper: Path
-    #: Path planned in the ensemble-mean wind.
-    mean: Path
-    #: Path planned with no wind.
-    no_wind: Path
-    #: One deterministic path per member (the probability method's baseline), if asked.
-    members: tuple[Path, ...] | None
-    settings: dict = field(default_factory=dict)
-
-    @property
-    def coverage(self) -> tuple[int, int] | None:
-        """(members whose time lies in [T_lo, T_hi], members), or None without members."""
-        if self.members is None:
-            return None
-        times = np.array([m.time_s for m in self.members])
-        inside = (times >= self.lower.time_s) & (times <= self.upper.time_s)
-        return int(inside.sum()), len(self.members)
-
-
-class FineWinds:
-    """Coarse wind arrays interpolated to a planner's whole fine grid, once each: what the
-    many sweeps of a fleet on one forecast share (:meth:`Planner.fine_winds`).
-
-    Each field is ``[n_cols, n_rows]`` float32, as the sweep's winds are, so a sweep made
-    from it equals :meth:`Planner.sweep_winds` without it to the bit. The cache is keyed by
-    the coarse array's identity (and keeps that array alive): give it the same arrays every
-    time (the intervals' fields, one view per member made once). Thread-safe.
-    """
-
-    def __init__(self, shepard: ShepardWeights):
-        self._shepard = shepard
-        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._lock = threading.Lock()
-
-    def __len__(self) -> int:
-        return len(self._fields)
-
-    def __call__(self, coarse: np.ndarray) -> np.ndarray:
-        key = id(coarse)
-        with self._lock:
-            hit = self._fields.get(key)
-        if hit is None:
-            hit = (coarse, self._shepard.apply(coarse).astype(np.float32))
-            with self._lock:
-                self._fields[key] = hit
-        return hit[1]
 
 
 class Planner:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.fleet.engine import (
@@ -22,8 +22,15 @@ from interval_planner.fleet.flights import (
 from interval_planner.wire import error_doc
 from msgs_json import encode
 
-if TYPE_CHECKING:
-    from interval_planner.fleet.cluster import DaskPlanner
+
+class ClusterEngine(Protocol):
+    """What :func:`plan_fleet` needs of a cluster engine
+    (:class:`interval_planner.fleet.DaskPlanner`)."""
+
+    forecast_id: str
+
+    def outcomes(self, flights: Sequence[Flight], members: bool = False,
+                 batch_size: int = MAX_BATCH) -> Iterator[list[Outcome]]: ...
 
 
 def batches(flights: Sequence[Flight], size: int = MAX_BATCH, shared: bool = True
@@ -54,7 +61,7 @@ def _refused_outcome(entry: Refused, forecast_id: str) -> Outcome:
 
 
 def plan_fleet(entries: Sequence[Entry], planner: Engine | None = None,
-               dask: DaskPlanner | None = None, members: bool = False,
+               dask: ClusterEngine | None = None, members: bool = False,
                batch_size: int = MAX_BATCH,
                on_done: Callable[[Outcome], object] | None = None,
                spill_bytes: int = 64 << 20) -> Iterator[Outcome]:
