@@ -197,15 +197,22 @@ def test_no_import_cycle_anywhere():
 
 def test_the_sandbox_knows_no_format():
     edges = _imports()
-    top, nested = edges['wind_ingest.backends.isolate']
-    assert not {m for m in top | nested if m.startswith('wind_ingest.backends')}
+    sandbox = {'wind_ingest.backends.isolate', 'wind_ingest.backends.frames'}  # and its wire
+    for module in sandbox:
+        top, nested = edges[module]
+        assert not {m for m in top | nested if m.startswith('wind_ingest.backends')} - sandbox
     for entry in BACKENDS:  # a backend imports, of the readers, the sandbox and its own parts
         name = f'wind_ingest.backends.{entry.name}'
         top, nested = edges[name]
         assert {m for m in top | nested if (m.startswith('wind_ingest.backends')
                                             and not m.startswith(f'{name}_'))
                 or m == 'wind_ingest.load'} == {'wind_ingest.backends.isolate'}
-    tree = ast.parse((ROOT / 'src/wind_ingest/wind_ingest/backends/isolate.py').read_text())
+    for name in ('isolate.py', 'frames.py'):
+        _no_format_words(ROOT / 'src/wind_ingest/wind_ingest/backends' / name)
+
+
+def _no_format_words(path):
+    tree = ast.parse(path.read_text())
     docstrings = {id(node.body[0].value) for node in ast.walk(tree)
                   if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef))
                   and node.body and isinstance(node.body[0], ast.Expr)}

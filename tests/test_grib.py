@@ -389,7 +389,7 @@ def test_parameter_names_are_looked_up_once_per_parameter(ens_file):
     """The names come from a cache keyed by the header less times and member numbers: one
     key per parameter and level, the same for every member and step; and they equal what
     ecCodes says of each message."""
-    from wind_ingest.backends.grib import _parameter_key
+    from wind_ingest.backends.grib_messages import _parameter_key
 
     keys, offset = {}, 0
     with open(ens_file, 'rb') as f:
