@@ -6,6 +6,7 @@ import fcntl
 import itertools
 import json
 import os
+import re
 import tempfile
 import threading
 import time
@@ -83,29 +84,32 @@ class Domain:
 SHM = Path('/dev/shm')
 
 
-def fastdds_files_owned_by(pids) -> set[str]:
-    """The Fast DDS files in /dev/shm that processes ``pids`` own now. Fast DDS names a
-    segment ``fastrtps_<hex>`` and a port ``fastrtps_port<N>`` (numbers not tied to the
-    domain), each with a ``<name>_el`` lock file its owner holds an flock on, and
-    ``sem.<name>_mutex`` for a port: /proc/locks names the holder of each lock."""
+def fastdds_files_owned_by(pids) -> dict[str, int]:
+    """The Fast DDS files in /dev/shm that processes ``pids`` own now, with their inodes.
+    Fast DDS names a segment ``fastrtps_<hex>`` and a port ``fastrtps_port<N>`` (numbers not
+    tied to the domain: the 7000s go to the first free one), each with a ``<name>_el`` lock
+    file its owner holds an flock on, and ``sem.<name>_mutex`` for a port: /proc/locks names
+    the holder of each lock."""
     pids = {str(p) for p in pids}
     held = set()
     try:
         lines = Path('/proc/locks').read_text().splitlines()
     except OSError:
-        return set()
+        return {}
     for line in lines:
         fields = line.split()
         if len(fields) > 1 and fields[1] == '->':  # a waiter: not a holder
             continue
         if len(fields) >= 6 and fields[4] in pids:
             held.add(int(fields[5].rsplit(':', 1)[1]))
-    owned = set()
+    owned = {}
     for path in SHM.glob('fastrtps_*_el'):
         try:
-            if path.stat().st_ino in held:
-                base = path.name[:-len('_el')]
-                owned |= {base, path.name, f'sem.{base}_mutex'}
+            if path.stat().st_ino not in held:
+                continue
+            base = path.name[:-len('_el')]
+            for name in (base, path.name, f'sem.{base}_mutex'):
+                owned[name] = (SHM / name).stat().st_ino
         except OSError:  # removed meanwhile
             continue
     return owned
@@ -124,20 +128,53 @@ def process_group_pids(pgid: int) -> list[int]:
     return pids
 
 
-def remove_fastdds_files(names) -> None:
-    """Remove these Fast DDS files (the leftovers of processes killed with SIGKILL), and
-    only those: ``fastdds shm clean`` would remove every unlocked file on the machine."""
-    for name in names:
-        (SHM / name).unlink(missing_ok=True)
+def _inodes() -> dict[str, int]:
+    """The Fast DDS files in /dev/shm now, with their inodes."""
+    inodes = {}
+    for path in [*SHM.glob('fastrtps_*'), *SHM.glob('sem.fastrtps_*')]:
+        try:
+            inodes[path.name] = path.stat().st_ino
+        except OSError:
+            continue
+    return inodes
+
+
+def _port_of(name: str) -> str | None:
+    """'fastrtps_port7001' for that port's file and its mutex; None for any other file."""
+    match = re.fullmatch(r'(?:sem\.)?(fastrtps_port\d+)(?:_mutex)?', name)
+    return match.group(1) if match else None
+
+
+def _same_file(name: str, inode: int) -> bool:
+    try:
+        return (SHM / name).stat().st_ino == inode
+    except OSError:
+        return False
+
+
+def remove_fastdds_files(owned: dict[str, int]) -> None:
+    """Remove these Fast DDS files (name: inode, the leftovers of processes killed with
+    SIGKILL) where they are still the same files, and only those: ``fastdds shm clean``
+    would remove every unlocked file on the machine."""
+    for name, inode in owned.items():
+        if _same_file(name, inode):
+            (SHM / name).unlink(missing_ok=True)
 
 
 class ShmWatch:
     """Collects, every ``period_s`` while it runs, the Fast DDS files that the processes
-    ``pids()`` returns own (see :func:`fastdds_files_owned_by`). ``left()``: those of them
-    still in /dev/shm."""
+    ``pids()`` returns own (see :func:`fastdds_files_owned_by`) and made: files that were
+    there before the watch began (the same inode) are not theirs, even where they took
+    them over (a stale port of a killed process, which the last user does not remove).
+    ``left()``: those files still in /dev/shm, the same files. A name alone says little:
+    another process takes a freed port number, and a peer that sends to a port whose owner
+    has gone creates it again (Fast DDS senders open ports with open-or-create)."""
 
     def __init__(self, pids, period_s: float = 0.05) -> None:
-        self.seen: set[str] = set()
+        self.seen: dict[str, int] = {}
+        #: The process that owned each file of ``seen``.
+        self.owner: dict[str, int] = {}
+        self.before = _inodes()
         self._pids, self._period_s = pids, period_s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -149,21 +186,30 @@ class ShmWatch:
             self._stop.wait(self._period_s)
 
     def sample(self) -> None:
-        pids = [p for p in self._pids() if p is not None]
-        if pids:
-            self.seen |= fastdds_files_owned_by(pids)
+        for pid in self._pids():
+            for name, inode in fastdds_files_owned_by([pid]).items():
+                if self.before.get(name) != inode and name not in self.seen:
+                    self.seen[name], self.owner[name] = inode, pid
 
     def stop(self) -> None:
         self._stop.set()
         self._thread.join()
 
-    def left(self) -> set[str]:
-        return {name for name in self.seen if (SHM / name).exists()}
+    def left(self) -> dict[str, int]:
+        return {name: inode for name, inode in self.seen.items() if _same_file(name, inode)}
 
-    def remove_left(self) -> set[str]:
+    def left_by_owners(self) -> dict[str, int]:
+        """What :meth:`left` holds that the owners themselves left: their lock files, their
+        segments, and a port with its lock file. A port without its lock file stayed open in
+        a peer that wrote to it after its owner had gone (Fast DDS: the last user of a port
+        removes it), which the owner's clean exit does not prevent."""
+        left = self.left()
+        return {name: inode for name, inode in left.items()
+                if _port_of(name) is None or f'{_port_of(name)}_el' in left}
+
+    def remove_left(self) -> dict[str, int]:
         """Remove what is left of the watched processes' files (a process killed with
-        SIGKILL leaves its own), and only those: ``fastdds shm clean`` would remove every
-        unlocked file on the machine, other test runs' included."""
+        SIGKILL leaves its own), and only that."""
         left = self.left()
         remove_fastdds_files(left)
         return left

@@ -206,13 +206,13 @@ class Namespaces:
             if proc.poll() is None:
                 os.killpg(proc.pid, self.stop_signals[label])
         deadline = time.monotonic() + 20
-        left: set[str] = set()
+        left: dict[str, int] = {}
         for _, proc, _ in self.processes:
             try:
                 proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 # A DDS participant killed leaves its shared-memory files (ROS-NOTES).
-                left |= fastdds_files_owned_by(process_group_pids(proc.pid))
+                left.update(fastdds_files_owned_by(process_group_pids(proc.pid)))
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait(10)
         remove_fastdds_files(left)

@@ -395,9 +395,9 @@ node.destroy_node(); rclpy.shutdown()
 
 def test_shutdown_in_the_middle_of_a_plan_is_clean(ros_domain):
     """SIGINT while the planner works through a burst: exit 0, no traceback, and none of
-    the Fast DDS shared-memory files these processes owned left behind (every process here
-    exits cleanly). Other ROS processes on the machine make and leave their own files: only
-    the files locked by this test's processes while they ran are looked at."""
+    the Fast DDS shared-memory files these processes made left behind by its owner (every
+    process here exits cleanly). Other ROS processes on the machine make and leave their own
+    files: only those that this test's processes made and locked are looked at."""
     env = local_ros_env(ros_domain)
     procs = [run_module('wind_ingest.node', env, '-p', 'synthetic_members:=5'),
              run_module('grey_quant.node', env),
@@ -424,7 +424,11 @@ def test_shutdown_in_the_middle_of_a_plan_is_clean(ros_domain):
                 assert p.wait(30) == 0
         watch.stop()
     assert any(name.startswith('fastrtps_port') for name in watch.seen), watch.seen
-    assert not watch.left(), watch.left()
+    labels = {p.pid: label for p, label in zip(procs, ('ingest', 'grey_quant', 'planner',
+                                                        'burst'), strict=True)}
+    left = watch.left_by_owners()
+    watch.remove_left()  # and ports a peer kept open after their owner had gone
+    assert not left, {name: labels[watch.owner[name]] for name in left}
 
 
 def test_diagnostics_keep_coming_while_the_planner_works(ros):
