@@ -158,6 +158,40 @@ def test_a_file_over_the_byte_cap_is_refused_with_its_size(monkeypatch, tmp_path
     assert len(read_flights_file(path)) == 74
 
 
+def test_a_file_over_the_real_cap_is_refused_by_its_size_unread(tmp_path, monkeypatch):
+    """MAX_FILE_BYTES itself (64 MiB), on a sparse file: refused by fstat's size before any
+    byte is read."""
+    path = tmp_path / 'sparse.csv'
+    with open(path, 'wb') as f:
+        f.truncate(flights.MAX_FILE_BYTES + 1)
+    reads = []
+    real_open = flights.open_regular
+
+    class Spy:  # the opened file, its reads counted
+        def __init__(self, path, action):
+            self.file = real_open(path, action)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.file.close()
+
+        def fileno(self):
+            return self.file.fileno()
+
+        def read(self, size):
+            reads.append(size)
+            return self.file.read(size)
+
+    monkeypatch.setattr(flights, 'open_regular', Spy)
+    with pytest.raises(FleetError) as raised:
+        read_flights_file(path)
+    assert str(raised.value) == (f'{path}: {64 * 2**20 + 1} bytes, at most {64 * 2**20} '
+                                 'bytes in a flights file')
+    assert reads == []
+
+
 def test_a_file_that_grows_while_read_is_read_no_further(monkeypatch, tmp_path):
     """One read of the cap + 1 bytes: a file whose size was small when opened and that has
     more by the read is refused, not read to its end."""

@@ -190,13 +190,15 @@ def read_flights_file(path: str | os.PathLike) -> bytes:
     try:
         with open_regular(name, 'cannot read the flights file') as f:
             size = os.fstat(f.fileno()).st_size
+            if size > MAX_FILE_BYTES:  # nothing read
+                raise FleetError(_too_big(name, size))
             data = f.read(MAX_FILE_BYTES + 1)
     except ForecastFileError as exc:
         raise FleetError(str(exc)) from None
     except OSError as exc:
         raise FleetError(f'{name}: cannot read the flights file ({exc.strerror})') from None
-    if len(data) > MAX_FILE_BYTES:
-        raise FleetError(_too_big(name, size if size > MAX_FILE_BYTES else None))
+    if len(data) > MAX_FILE_BYTES:  # it grew since fstat
+        raise FleetError(_too_big(name, None))
     return data
 
 
@@ -404,7 +406,8 @@ def _records(text: str) -> Iterator[_Record]:
         start, line = feed.start, feed.start_line
         if cells is not None:
             end = feed.pos
-            yield _Record(line, text[start:_body_end(text[end - 2:end], end)], cells)
+            yield _Record(line, text[start:_body_end(text[max(start, end - 2):end], end)],
+                          cells)
             continue
         first_end = _line_end(text, start)
         if feed.over:
