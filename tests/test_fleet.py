@@ -425,7 +425,7 @@ def test_dask_results_equal_in_process_and_use_both_workers(cluster, fleet_plann
     assert [_strip(json.loads(o.text)) for o in remote] == [
         _strip(json.loads(o.text)) for o in local]
     workers = {o.worker for o in remote if o.status == 'ok'}
-    assert len(workers) == 2 and all(w.startswith('tcp://127.0.0.1:') for w in workers)
+    assert len(workers) == 2 and all(w.startswith('tls://127.0.0.1:') for w in workers)
 
 
 def test_dask_builds_the_planner_once_per_worker_and_forecast(cluster):
@@ -656,7 +656,7 @@ def test_in_time_on_dask_equals_in_process(cluster, series_forecast):
     assert [_strip(json.loads(o.text)) for o in remote] == [
         _strip(json.loads(o.text)) for o in local]
     workers = {o.worker for o in remote if o.status == 'ok'}
-    assert len(workers) == 2 and all(w.startswith('tcp://127.0.0.1:') for w in workers)
+    assert len(workers) == 2 and all(w.startswith('tls://127.0.0.1:') for w in workers)
 
 
 def _timed_fleet(tmp_path, csv_text, *extra):

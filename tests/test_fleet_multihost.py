@@ -1,6 +1,7 @@
 """Fleet planning on more than one host (issue 16): a Dask scheduler, two workers, a fleet
 client and the ROS pipeline, each "host" a network namespace of its own, joined by a private
-bridge.
+bridge. The cluster runs over TLS with mutual authentication (issue 22), its certificates
+made by interval_planner.dask_certs.
 
 The test makes the namespaces itself (as root; skipped with the reason where it cannot). Each
 host namespace has only its loopback and one veth end on a bridge that lives in a namespace
@@ -35,6 +36,7 @@ from pathlib import Path
 
 import pytest
 
+from interval_planner.dask_certs import make_cluster_certificates
 from ros_common.ros import local_ros_env
 from tests.ros_helpers import (
     Domain,
@@ -55,6 +57,7 @@ CLIENT_SCRIPT = r'''
 import json, sys
 from grey_quant import IntervalSeries, quantify
 from interval_planner import PlannerConfig
+from interval_planner.dask_link import TlsFiles
 from interval_planner.fleet import DaskPlanner, plan_fleet, read_flights
 from wind_ingest import ForecastSeries, synthetic_ensemble
 
@@ -67,7 +70,8 @@ def main():
             'EGLL': 'KJFK', 'LFPG': 'KORD', 'EHAM': 'CYUL', 'EIDW': 'KBOS'}
     rows = ''.join(f'M{i},{o},{dest[o]},{460 + i}\n' for i, o in enumerate(origins * 2))
     entries, _ = read_flights((header + rows).encode(), ensemble.valid_time)
-    with DaskPlanner(sys.argv[1], timeout_s=60, threads_per_worker=1) as dask:
+    tls = TlsFiles(*sys.argv[2:5])
+    with DaskPlanner(sys.argv[1], timeout_s=60, threads_per_worker=1, tls=tls) as dask:
         dask.client.wait_for_workers(2, timeout=120)
         dask.prepare(IntervalSeries.of(intervals),
                      PlannerConfig(dlat_deg=0.25, dlon_deg=1.0, fanout=8),
@@ -85,7 +89,9 @@ if __name__ == '__main__':
 WAIT_FOR_WORKERS = r'''
 import json, sys
 from distributed import Client
-with Client(sys.argv[1], timeout=60, set_as_default=False) as client:
+from interval_planner.dask_link import TlsFiles
+security = TlsFiles(*sys.argv[2:5]).security()
+with Client(sys.argv[1], timeout=60, set_as_default=False, security=security) as client:
     client.wait_for_workers(2, timeout=90)
     print(json.dumps(sorted(client.scheduler_info()['workers'])))
 '''
@@ -238,17 +244,39 @@ def namespaces(tmp_path):
         ns.close()
 
 
+def _certificates(ns: Namespaces) -> dict[str, Path]:
+    """The cluster's CA and certificates (interval_planner.dask_certs), made once per test."""
+    folder = ns.logs / 'tls'
+    if not folder.exists():
+        make_cluster_certificates(folder)
+    return {p.stem: p for p in folder.glob('*.pem')}
+
+
+def _client_tls(ns: Namespaces) -> list[str]:
+    """The CA, certificate and key of a client, as arguments."""
+    pem = _certificates(ns)
+    return [str(pem['ca']), str(pem['client']), str(pem['client-key'])]
+
+
 def _start_cluster(ns: Namespaces) -> str:
-    """A Dask scheduler and two workers, each in its namespace; the scheduler's address."""
-    address = f'tcp://{SUBNET}.{SCHEDULER}:{PORT}'
+    """A Dask scheduler and two workers, each in its namespace, over TLS with mutual
+    authentication; the scheduler's address."""
+    pem = _certificates(ns)
+    address = f'tls://{SUBNET}.{SCHEDULER}:{PORT}'
+
+    def tls(role: str) -> list[str]:
+        return ['--tls-ca-file', str(pem['ca']), '--tls-cert', str(pem[role]),
+                '--tls-key', str(pem[f'{role}-key'])]
+
     ns.start(SCHEDULER, 'dask-scheduler', str(VENV_BIN / 'dask'), 'scheduler', '--host',
-             f'{SUBNET}.{SCHEDULER}', '--port', str(PORT), '--no-dashboard',
-             '--dashboard-address', f'{SUBNET}.{SCHEDULER}:0')
+             f'{SUBNET}.{SCHEDULER}', '--port', str(PORT), '--protocol', 'tls',
+             '--no-dashboard', '--dashboard-address', f'{SUBNET}.{SCHEDULER}:0',
+             *tls('scheduler'))
     for h in WORKERS:
         ns.start(h, f'dask-worker-{h}', str(VENV_BIN / 'dask'), 'worker', address, '--host',
                  f'{SUBNET}.{h}', '--nthreads', '1', '--no-dashboard', '--dashboard-address',
                  f'{SUBNET}.{h}:0', '--name', f'host{h}', '--local-directory',
-                 str(ns.logs / f'dask-worker-{h}'))
+                 str(ns.logs / f'dask-worker-{h}'), *tls('worker'))
     return address
 
 
@@ -290,7 +318,7 @@ def _check_listeners(ns: Namespaces, hosts) -> None:
 
 
 def _host_of(address: str) -> str:
-    """'tcp://10.201.0.2:40123' -> '10.201.0.2'."""
+    """'tls://10.201.0.2:40123' -> '10.201.0.2'."""
     return address.split('://')[1].rsplit(':', 1)[0]
 
 
@@ -300,7 +328,8 @@ def test_a_fleet_from_one_host_is_planned_on_the_workers_of_two_others(namespace
     with ns.explained():
         _check_isolated(ns)
         address = _start_cluster(ns)
-        client = ns.run(CLIENT, sys.executable, '-c', CLIENT_SCRIPT, address, timeout=400)
+        client = ns.run(CLIENT, sys.executable, '-c', CLIENT_SCRIPT, address, *_client_tls(ns),
+                        timeout=400)
         assert client.returncode == 0, client.stdout[-2000:] + client.stderr[-4000:]
         results = json.loads(client.stdout.strip().splitlines()[-1])
         assert [r['flight_id'] for r in results] == [f'M{i}' for i in range(16)]
@@ -315,7 +344,7 @@ def test_a_fleet_from_one_host_is_planned_on_the_workers_of_two_others(namespace
 #: One-off requests from the requester's host, each from another origin.
 REQUESTS = [{'id': f'mh{k}', 'origin': [38.0 + 3 * k, -70.0 + 4 * k],
              'destination': [52.0, -8.0]} for k in range(4)]
-PLANNER_PARAMS = ('executor:=dask', f'dask_scheduler:=tcp://{SUBNET}.{SCHEDULER}:{PORT}',
+PLANNER_PARAMS = ('executor:=dask', f'dask_scheduler:=tls://{SUBNET}.{SCHEDULER}:{PORT}',
                   'dask_timeout_s:=30.0', 'dask_fallback:=false', 'dlat_deg:=0.5',
                   'dlon_deg:=1.0', 'fanout:=4', 'members:=false', 'plan_default:=false')
 
@@ -343,9 +372,12 @@ def test_the_planner_node_on_one_host_plans_on_the_workers_for_another(namespace
         ros(HOST, 'grey_quant', python, '-m', 'grey_quant.node')
         requester = ros(HOST, 'requester', python, str(REQUESTER), json.dumps(REQUESTS), '100',
                         str(go))
+        ca, cert, key = _client_tls(ns)
         ros(PLANNER, 'interval_planner', python, '-m', 'interval_planner.node',
-            *_ros_args(PLANNER_PARAMS))
-        waited = ns.run(CLIENT, python, '-c', WAIT_FOR_WORKERS, address, timeout=120)
+            *_ros_args([*PLANNER_PARAMS, f'dask_tls_ca:={ca}', f'dask_tls_cert:={cert}',
+                        f'dask_tls_key:={key}']))
+        waited = ns.run(CLIENT, python, '-c', WAIT_FOR_WORKERS, address, *_client_tls(ns),
+                        timeout=120)
         assert waited.returncode == 0, waited.stdout[-2000:] + waited.stderr[-4000:]
         workers = json.loads(waited.stdout.strip().splitlines()[-1])
         assert sorted(_host_of(w) for w in workers) == [f'{SUBNET}.{h}' for h in WORKERS]

@@ -11,7 +11,12 @@ both connect, send forecasts and wait through it.
 - **Forecasts go to the workers one way**: a worker plugin per forecast
   (:func:`send_forecast`), so a worker that joins later, or replaces a dead one, gets it
   too; tasks name the forecast by its key and read it with :func:`worker_payload`.
-- **Addresses are checked before connecting** (:func:`scheduler_address_problem`).
+- **Addresses are checked before connecting** (:func:`scheduler_address_problem`), and so is
+  the transport (:func:`transport_problem`): Dask moves pickles, so whoever can talk to a
+  scheduler runs code in its clients and workers. ``tls://`` with mutual authentication
+  (:class:`TlsFiles`, certificates from :mod:`interval_planner.dask_certs`) is the way off
+  this machine; plain ``tcp://`` is taken on loopback only, unless asked for in so many words
+  (``--allow-plain-tcp``, ``dask_allow_plain_tcp``).
 
 Dask (``distributed``) is imported only when a cluster is used.
 """
@@ -19,16 +24,19 @@ Dask (``distributed``) is imported only when a cluster is used.
 from __future__ import annotations
 
 import asyncio
+import ipaddress
+import os
 import re
 import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from interval_planner.errors import DaskUnavailable
 
-__all__ = ['MAX_TIMEOUT_S', 'MIN_TIMEOUT_S', 'DaskUnavailable', 'drop_forecast', 'first_line',
-           'open_client', 'scheduler_address_problem', 'send_forecast', 'with_deadline',
-           'worker_payload']
+__all__ = ['MAX_TIMEOUT_S', 'MIN_TIMEOUT_S', 'DaskUnavailable', 'TlsFiles', 'drop_forecast',
+           'first_line', 'open_client', 'scheduler_address_problem', 'send_forecast',
+           'transport_problem', 'with_deadline', 'worker_payload']
 
 #: How long one may wait on a Dask scheduler [s]: the fleet's --scheduler-timeout and the
 #: node's dask_timeout_s.
@@ -50,6 +58,78 @@ def scheduler_address_problem(address: str) -> str | None:
         return 'expected tcp://HOST:PORT (or tls://)'
     if not 1 <= int(found[3]) <= 65535:
         return f'port {int(found[3])}, expected 1 to 65535'
+    return None
+
+
+@dataclass(frozen=True)
+class TlsFiles:
+    """The PEM files of a client of a TLS cluster: the cluster's CA, this client's certificate
+    and its private key (:mod:`interval_planner.dask_certs` makes them)."""
+
+    ca_path: str
+    cert_path: str
+    key_path: str
+
+    def problem(self) -> str | None:
+        """What keeps these files from being used (None: nothing seen)."""
+        for what, path in (('CA', self.ca_path), ('certificate', self.cert_path),
+                           ('key', self.key_path)):
+            if not path:
+                return f'TLS needs the CA, the certificate and the key; the {what} is missing'
+            if not os.path.isfile(path):
+                return f'TLS {what} {path}: no such file'
+            if not os.access(path, os.R_OK):
+                return f'TLS {what} {path}: not readable'
+        mode = os.stat(self.key_path).st_mode
+        if mode & 0o077:
+            return (f'TLS key {self.key_path}: readable by others (mode {mode & 0o777:o}), '
+                    'expected 600')
+        return None
+
+    def security(self) -> Any:
+        """The :class:`distributed.security.Security` of a client (encryption required)."""
+        from distributed.security import Security
+
+        return Security(tls_ca_file=self.ca_path, tls_client_cert=self.cert_path,
+                        tls_client_key=self.key_path, require_encryption=True)
+
+    @classmethod
+    def given(cls, ca: str, cert: str, key: str) -> TlsFiles | None:
+        """The files given (None when none of the three is)."""
+        return None if not (ca or cert or key) else cls(ca, cert, key)
+
+
+def _is_loopback(host: str) -> bool:
+    host = host.strip('[]')
+    if host == 'localhost':
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def transport_problem(address: str, tls: TlsFiles | None, allow_plain_tcp: bool = False,
+                      names: tuple[str, str] = ('--tls-ca/--tls-cert/--tls-key',
+                                                '--allow-plain-tcp')) -> str | None:
+    """Why ``address`` may not be used with these TLS files (None: it may), ``names`` being
+    the options or parameters that set TLS and plain TCP (for the message)."""
+    found = re.match(r'^(tcp|tls)://(\[[^\]]*\]|[^:/]+):', address)
+    if found is None:
+        return None  # scheduler_address_problem says what is wrong with it
+    scheme, host = found[1], found[2]
+    if host.startswith('[') and not host.endswith(']'):
+        return None  # a malformed IPv6 literal: Dask's own refusal names it
+    if scheme == 'tls':
+        if tls is None:
+            return f'{address}: tls:// needs the CA, the certificate and the key ({names[0]})'
+        return tls.problem()
+    if tls is not None:
+        return f'{address}: TLS files given for a tcp:// address (write tls://{address[6:]})'
+    if not _is_loopback(host) and not allow_plain_tcp:
+        return (f'{address}: plain TCP off this machine is refused: Dask moves pickles, so '
+                'whoever reaches the scheduler runs code in this process; use tls:// with '
+                f'certificates ({names[0]}), or allow plain TCP in so many words ({names[1]})')
     return None
 
 
@@ -81,10 +161,11 @@ def with_deadline(call: Callable[[], T], timeout_s: float, what: str) -> T:
     return box['value']
 
 
-async def _identity(address: str, timeout_s: float) -> dict:
+async def _identity(address: str, timeout_s: float, security: Any = None) -> dict:
     from distributed.comm import connect
 
-    comm = await connect(address, timeout=timeout_s)
+    args = {} if security is None else security.get_connection_args('client')
+    comm = await connect(address, timeout=timeout_s, **args)
     try:
         await comm.write({'op': 'identity', 'reply': True})
         reply = await comm.read()
@@ -95,17 +176,19 @@ async def _identity(address: str, timeout_s: float) -> dict:
     return reply
 
 
-def _probe(address: str, timeout_s: float) -> None:
+def _probe(address: str, timeout_s: float, security: Any = None) -> None:
     """Ask the scheduler at ``address`` who it is, within ``timeout_s``; DaskUnavailable."""
     def ask() -> dict:
-        return asyncio.run(asyncio.wait_for(_identity(address, timeout_s), timeout_s))
+        return asyncio.run(asyncio.wait_for(_identity(address, timeout_s, security),
+                                            timeout_s))
 
     with_deadline(ask, timeout_s + 1.0, f'the Dask scheduler at {address}')
 
 
-def open_client(address: str, timeout_s: float) -> Any:
+def open_client(address: str, timeout_s: float, security: Any = None) -> Any:
     """A :class:`distributed.Client` of the scheduler at ``address``, reached within
-    ``timeout_s`` (see the module's first point).
+    ``timeout_s`` (see the module's first point), over TLS with ``security`` (a
+    :class:`distributed.security.Security`, e.g. :meth:`TlsFiles.security`).
 
     Raises
     ------
@@ -120,13 +203,14 @@ def open_client(address: str, timeout_s: float) -> Any:
         raise DaskUnavailable(f'timeout {timeout_s!r} s, expected {MIN_TIMEOUT_S:g} to '
                               f'{MAX_TIMEOUT_S:g} s')
     try:
-        _probe(address, timeout_s)
+        _probe(address, timeout_s, security)
     except DaskUnavailable as exc:
         raise DaskUnavailable(f'cannot reach the Dask scheduler at {address} within '
                               f'{timeout_s:g} s ({str(exc).split(": ", 1)[-1]})') from None
     from distributed import Client
 
-    return with_deadline(lambda: Client(address, timeout=timeout_s, set_as_default=False),
+    return with_deadline(lambda: Client(address, timeout=timeout_s, set_as_default=False,
+                                        security=security),
                          timeout_s + 1.0, f'connecting to the Dask scheduler at {address}')
 
 

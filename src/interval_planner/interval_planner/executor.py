@@ -30,11 +30,13 @@ from grey_quant import IntervalSeries
 from interval_planner.dask_link import (
     MAX_TIMEOUT_S,
     MIN_TIMEOUT_S,
+    TlsFiles,
     drop_forecast,
     first_line,
     open_client,
     scheduler_address_problem,
     send_forecast,
+    transport_problem,
     worker_payload,
 )
 from interval_planner.errors import DaskUnavailable, PlannerError
@@ -119,6 +121,10 @@ class DaskExecutor:
         ``tcp://HOST:PORT`` of a running scheduler.
     timeout_s : float
         How long to try to reach it, and to wait for it to take a forecast [s].
+    tls : TlsFiles, optional
+        The CA, certificate and key of a ``tls://`` scheduler.
+    allow_plain_tcp : bool
+        Take a ``tcp://`` scheduler off loopback.
     keep_forecasts : int
         Forecasts kept on the workers (a forecast with and without its ensemble counts
         twice); scattering one more releases the oldest.
@@ -129,11 +135,15 @@ class DaskExecutor:
         The address is malformed, or the scheduler cannot be reached in time (one line).
     """
 
-    def __init__(self, scheduler: str, timeout_s: float = 10.0, keep_forecasts: int = 4):
-        problem = scheduler_address_problem(scheduler)
+    def __init__(self, scheduler: str, timeout_s: float = 10.0, keep_forecasts: int = 4,
+                 tls: TlsFiles | None = None, allow_plain_tcp: bool = False):
+        problem = (scheduler_address_problem(scheduler)
+                   or transport_problem(scheduler, tls, allow_plain_tcp,
+                                        ('dask_tls_ca/dask_tls_cert/dask_tls_key',
+                                         'dask_allow_plain_tcp')))
         if problem is not None:
             raise DaskUnavailable(f'dask_scheduler {scheduler!r}: {problem}')
-        self.client = open_client(scheduler, timeout_s)
+        self.client = open_client(scheduler, timeout_s, None if tls is None else tls.security())
         self.address = scheduler
         self.timeout_s = timeout_s
         self._sender = ThreadPoolExecutor(max_workers=1, thread_name_prefix='dask-send')
@@ -228,12 +238,14 @@ class DaskExecutor:
             pass
 
 
-def connect(address: str, timeout_s: float) -> DaskExecutor:
-    """The executor of the cluster at ``address`` (the node's ``dask_scheduler``);
-    DaskUnavailable (one line) where there is none or it cannot be reached."""
+def connect(address: str, timeout_s: float, tls: TlsFiles | None = None,
+            allow_plain_tcp: bool = False) -> DaskExecutor:
+    """The executor of the cluster at ``address`` (the node's ``dask_scheduler``, over TLS
+    with ``tls``); DaskUnavailable (one line) where there is none, its transport is refused
+    (:func:`interval_planner.dask_link.transport_problem`) or it cannot be reached."""
     if not address:
-        raise DaskUnavailable('executor "dask" needs dask_scheduler (tcp://HOST:PORT)')
-    return DaskExecutor(address, timeout_s)
+        raise DaskUnavailable('executor "dask" needs dask_scheduler (tls://HOST:PORT)')
+    return DaskExecutor(address, timeout_s, tls=tls, allow_plain_tcp=allow_plain_tcp)
 
 
 class InFlight:

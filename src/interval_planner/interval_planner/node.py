@@ -41,6 +41,7 @@ from std_msgs.msg import String
 
 from grey_quant.wire import doc_to_interval_series
 from interval_planner import desk, wire
+from interval_planner.dask_link import TlsFiles
 from interval_planner.delivery import Journal, ack_doc
 from interval_planner.errors import PlannerError
 from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome, connect
@@ -115,7 +116,10 @@ class IntervalPlannerNode(Node):
         """The cluster, or None and the reason it failed (with ``dask_fallback``; without it
         the node stops: one line, exit 2)."""
         try:
-            return connect(start['dask_scheduler'], start['dask_timeout_s']), None
+            tls = TlsFiles.given(start['dask_tls_ca'], start['dask_tls_cert'],
+                                 start['dask_tls_key'])
+            return connect(start['dask_scheduler'], start['dask_timeout_s'], tls,
+                           start['dask_allow_plain_tcp']), None
         except DaskUnavailable as exc:
             if not start['dask_fallback']:
                 raise ParameterException(f'{exc} (dask_fallback is false)',

@@ -86,8 +86,17 @@ OTHER_PARAMETERS: tuple[Param, ...] = (
           'Largest estimated memory of a job [MiB].', range=(1, 2**20), read_only=True),
     Param('executor', 'string', 'local', 'Where plans run: "local" (this process) or "dask" '
           '(the cluster at dask_scheduler).', choices=EXECUTORS, read_only=True),
-    Param('dask_scheduler', 'string', '', 'Address of the Dask scheduler, tcp://HOST:PORT '
-          '(executor "dask").', read_only=True),
+    Param('dask_scheduler', 'string', '', 'Address of the Dask scheduler, tls://HOST:PORT '
+          'with the dask_tls_* files, or tcp://HOST:PORT on loopback (executor "dask").',
+          read_only=True),
+    Param('dask_tls_ca', 'string', '', "The Dask cluster's CA (PEM), for a tls:// scheduler.",
+          read_only=True),
+    Param('dask_tls_cert', 'string', '', "This client's certificate (PEM) on the Dask "
+          'cluster.', read_only=True),
+    Param('dask_tls_key', 'string', '', "This client's private key (PEM, mode 600) on the "
+          'Dask cluster.', read_only=True),
+    Param('dask_allow_plain_tcp', 'bool', False, 'Take a tcp:// Dask scheduler off loopback: '
+          'whoever reaches it runs code in this node (Dask moves pickles).', read_only=True),
     Param('dask_timeout_s', 'double', 10.0, 'How long to try to reach the Dask scheduler at '
           'start [s].', range=(MIN_TIMEOUT_S, MAX_TIMEOUT_S), read_only=True),
     Param('dask_job_timeout_s', 'double', 300.0, 'Longest a job may wait on the Dask cluster '

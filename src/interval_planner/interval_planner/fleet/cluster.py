@@ -17,11 +17,13 @@ from interval_planner.dask_link import (
     MAX_TIMEOUT_S,
     MIN_TIMEOUT_S,
     DaskUnavailable,
+    TlsFiles,
     drop_forecast,
     first_line,
     open_client,
     scheduler_address_problem,
     send_forecast,
+    transport_problem,
     with_deadline,
     worker_payload,
 )
@@ -131,6 +133,11 @@ class DaskPlanner:
         anyway, up to its ``allowed-failures``).
     keep_forecasts : int
         Forecasts kept on the workers; preparing one more releases the oldest.
+    tls : TlsFiles, optional
+        The CA, certificate and key of a ``tls://`` scheduler. A local cluster always uses
+        TLS, with a key made for this run (``Security.temporary``).
+    allow_plain_tcp : bool
+        Take a ``tcp://`` scheduler off loopback (whoever reaches it runs code here).
 
     Raises
     ------
@@ -140,10 +147,14 @@ class DaskPlanner:
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
                  threads_per_worker: int | None = None, timeout_s: float = 10.0,
-                 retries: int = 2, keep_forecasts: int = 2):
+                 retries: int = 2, keep_forecasts: int = 2, tls: TlsFiles | None = None,
+                 allow_plain_tcp: bool = False):
         if (scheduler is None) == (workers is None):
             raise ParameterError('DaskPlanner needs a scheduler address or a number of '
                                  'workers, not both')
+        if scheduler is None and tls is not None:
+            raise ParameterError('TLS files are for a scheduler (--scheduler); a local cluster '
+                                 'makes its own key')
         if workers is not None and workers < 1:
             raise ParameterError(f'workers={workers}, expected >= 1')
         if threads_per_worker is not None and threads_per_worker < 1:
@@ -154,6 +165,7 @@ class DaskPlanner:
         import logging
 
         from distributed import LocalCluster
+        from distributed.security import Security
 
         self.threads_per_worker = threads_per_worker
         self.retries = retries
@@ -166,27 +178,33 @@ class DaskPlanner:
         self.forecast_id = ''
         self.startup_s = 0.0
         started = time.perf_counter()
+        security: Any = None
         if scheduler is None:
             env = ({'NUMBA_NUM_THREADS': str(threads_per_worker)}
                    if threads_per_worker is not None else {})
+            # TLS on loopback too: a key of this run only, so no other local user's process
+            # can drive the cluster (or run code in this one through its pickles).
+            security = Security.temporary()
             try:
                 self.cluster = LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
                     host='127.0.0.1', dashboard_address='127.0.0.1:0', env=env,
-                    silence_logs=logging.ERROR)
+                    silence_logs=logging.ERROR, security=security, protocol='tls://')
             except (OSError, TimeoutError, RuntimeError) as exc:  # Runtime: a worker failed
                 raise FleetError(f'cannot start a local Dask cluster of {workers} workers: '
                                  f'{type(exc).__name__}: {first_line(exc)}') from None
             address = str(self.cluster.scheduler_address)
         else:
-            problem = scheduler_address_problem(scheduler)
+            problem = (scheduler_address_problem(scheduler)
+                       or transport_problem(scheduler, tls, allow_plain_tcp))
             if problem is not None:
                 raise FleetError(f'--scheduler {scheduler!r}: {problem}')
             address = scheduler
+            security = None if tls is None else tls.security()
         self._address = address
         self.timeout_s = timeout_s
         try:
-            self.client = open_client(address, timeout_s)
+            self.client = open_client(address, timeout_s, security)
         except DaskUnavailable as exc:
             self.close()
             raise FleetError(str(exc)) from None

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from grey_quant import quantify_series
-from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S
+from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S, TlsFiles
 from interval_planner.errors import FleetError
 from interval_planner.fleet.cluster import (
     DaskPlanner,
@@ -54,14 +54,23 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
     engine.add_argument('--workers', type=int, metavar='N',
                         help='plan on a local Dask cluster of N worker processes '
                              '(default: in this process)')
-    engine.add_argument('--scheduler', metavar='tcp://HOST:PORT',
-                        help='plan on the Dask cluster of this scheduler')
+    engine.add_argument('--scheduler', metavar='tls://HOST:PORT',
+                        help='plan on the Dask cluster of this scheduler (tls:// with --tls-*; '
+                             'tcp:// on loopback only, unless --allow-plain-tcp)')
     p.add_argument('--threads-per-worker', type=int, metavar='T',
                    help="numba threads of each worker's plans (default: every core; "
                         'in-process: the threads of this process)')
     p.add_argument('--scheduler-timeout', type=float, default=10.0, metavar='S',
                    help=f'how long to try to reach the scheduler [s], {MIN_TIMEOUT_S:g} to '
                         f'{MAX_TIMEOUT_S:g} (default %(default)g)')
+    for part, what in (('ca', "the cluster's CA"), ('cert', "this client's certificate"),
+                       ('key', "this client's private key (mode 600)")):
+        p.add_argument(f'--tls-{part}', default='', metavar='PEM',
+                       help=f'{what}, for a tls:// scheduler (python -m '
+                            'interval_planner.dask_certs makes them)')
+    p.add_argument('--allow-plain-tcp', action='store_true',
+                   help='take a tcp:// scheduler off loopback: whoever reaches it runs code '
+                        'in this process (Dask moves pickles)')
     p.add_argument('--batch-size', type=int, default=MAX_BATCH, metavar='N',
                    help='most flights per task, of flights that share sweeps (default '
                         '%(default)s; in time each flight is a task)')
@@ -101,7 +110,9 @@ def run_fleet_command(args: argparse.Namespace,
     dask: DaskPlanner | None = None
     if args.workers is not None or args.scheduler is not None:
         dask = DaskPlanner(args.scheduler, args.workers, args.threads_per_worker,
-                           timeout_s=args.scheduler_timeout)
+                           timeout_s=args.scheduler_timeout,
+                           tls=TlsFiles.given(args.tls_ca, args.tls_cert, args.tls_key),
+                           allow_plain_tcp=args.allow_plain_tcp)
     try:
         series = load()
         intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
