@@ -4,7 +4,6 @@ import dataclasses
 import re
 from datetime import UTC, datetime
 
-import numpy as np
 import pytest
 
 from grey_quant import IntervalSeries, quantify
@@ -125,24 +124,36 @@ def test_inputs_over_the_limits_are_refused_before_any_work(rng):
 
 @pytest.mark.parametrize(('limits', 'match'), [
     (Limits(max_grid_nodes=100), r'planning grid of 187 nodes, expected at most 100'),
-    # 187 nodes x (96 + 4 x 32) bytes = 41888 bytes
-    (Limits(max_job_bytes=10_000), r'estimated memory 0.0399 MiB, expected at most 0.00954 MiB'),
-], ids=['grid', 'memory'])
+    # 187 nodes: (13 x 7 x 17 + 176 x 187) x 17/16 + 4 MiB = 4230916 bytes
+    (Limits(max_job_bytes=10_000), r'estimated memory 4.03 MiB, expected at most 0.00954 MiB'),
+    # 4 sweeps x 11 columns x (7 x 17 - 2 x (1 + 2 + 3)) links into a column = 4708
+    (Limits(max_link_evaluations=1000), r'estimated 4.71e\+03 link evaluations \(4 sweeps of 7 '
+     r'link families on 187 nodes\), expected at most 1e\+03 \(max_job_links\)$'),
+], ids=['grid', 'memory', 'links'])
 def test_jobs_over_the_limits_are_named(rng, limits, match):
     s = Scheduler(members_default=False, limits=limits)
     _, iv = forecast(rng, 'f1')
     job, = s.on_intervals(iv, 0.0) + s.on_request(request('a'), 0.0)
     problem = s.check(job, CONFIG)
     assert problem is not None and re.search(match, problem), problem
+    assert '\n' not in problem
 
 
-def test_job_memory_grows_with_the_valid_times(rng):
-    """A plan in time keeps each step's winds: per node, the tables once per step and four
-    float64 wind channels per sweep and further step (hand-counted: 187 nodes)."""
+def test_job_size_is_the_documented_formula(rng):
+    """Hand-counted (187 nodes: 17 rows x 11 columns, 7 link families, 5 x 6 wind nodes):
+    frozen, the Shepard weights being built are the peak; in time with 6 steps, the four
+    time sweeps (weights twice, cost and predecessors, each sweep's ring of fine winds,
+    the coarse stack of 7 fields per step)."""
     _, iv = forecast(rng, 'f1')
-    one, six = job_size(iv, CONFIG), job_size(iv, CONFIG, n_steps=6)
-    assert one.memory_bytes == 187 * (96 + 4 * 32)
-    assert six.memory_bytes == 187 * (96 * 6 + 4 * (32 + 5 * 32))
+    one, six = job_size(iv, CONFIG, threads=2), job_size(iv, CONFIG, n_steps=6, threads=2)
+    kept = 13 * 7 * 17
+    frozen = kept + max(120 * 7 * 17, 176 * 187, (32 + 4 * 16) * 187 + (7 * 8 + 16) * 187)
+    assert one.memory_bytes == frozen + frozen // 16 + 4 * 2**20
+    ring = 2 * (16 * 7 + 40) + 20
+    in_time = kept + (32 + 32 + 4 * 16) * 187 + 4 * 17 * ring + (8 * 7 * 6 + 16) * 30
+    assert six.memory_bytes == in_time + in_time // 16 + 4 * 2**20
+    assert (one.link_families, one.link_evaluations) == (7, 4 * 11 * 107)
+    assert six.link_evaluations == 4 * 11 * 107 + 4 * 187 * 6
 
 
 def test_an_ensemble_of_other_valid_times_is_not_used(rng):
@@ -160,17 +171,24 @@ def test_an_ensemble_of_other_valid_times_is_not_used(rng):
 
 
 def test_job_size_matches_the_planner_it_predicts(rng):
-    """The estimate is computed from the axes alone; the planner built for them agrees."""
-    for dlat, dlon in ((0.25, 0.5), (0.1, 0.25), (0.3, 0.7)):
-        config = PlannerConfig(fanout=2, dlat_deg=dlat, dlon_deg=dlon)
+    """The estimate is computed from the axes and settings alone; the planner built for
+    them agrees: its grid, its link families, the links into one column."""
+    for dlat, dlon, span, slope in ((0.25, 0.5, 1, 4), (0.1, 0.25, 3, 2), (0.3, 0.7, 2, 9),
+                                    (0.05, 0.5, 4, 30)):
+        config = PlannerConfig(fanout=2, dlat_deg=dlat, dlon_deg=dlon, stencil_span=span,
+                               stencil_slope=slope)
         _, iv = forecast(rng, 'f')
         planner = Planner(iv.lat_deg, iv.lon_deg, config)
         size = job_size(iv, config)
-        assert size.grid_nodes == int(np.prod(planner.grid.shape))
+        n_rows, n_cols = planner.grid.shape
+        assert size.grid_nodes == n_rows * n_cols
         assert size.sweeps == 4
+        assert size.link_families == planner.geometry.span.size
+        assert size.link_evaluations == 4 * n_cols * planner.geometry.n_links_per_column
 
 
-@pytest.mark.parametrize('field', ['max_members', 'max_grid_nodes', 'max_pending'])
+@pytest.mark.parametrize('field', ['max_members', 'max_grid_nodes', 'max_link_evaluations',
+                                   'max_pending'])
 @pytest.mark.parametrize('value', [0, -1, 2.5, True])
 def test_bad_limits_are_refused(field, value):
     with pytest.raises(ValueError, match=f'{field}={value!r}, expected an integer >= 1'):
