@@ -84,6 +84,9 @@ OTHER_PARAMETERS: tuple[Param, ...] = (
           'Largest planning grid of a job [nodes].', range=(4, 2**31 - 1), read_only=True),
     Param('max_job_mb', 'integer', _LIMITS.max_job_bytes // _MIB,
           'Largest estimated memory of a job [MiB].', range=(1, 2**20), read_only=True),
+    Param('max_job_links', 'integer', _LIMITS.max_link_evaluations,
+          'Largest estimated work of a job [link evaluations].', range=(1, 10**15),
+          read_only=True),
     Param('executor', 'string', 'local', 'Where plans run: "local" (this process) or "dask" '
           '(the cluster at dask_scheduler).', choices=EXECUTORS, read_only=True),
     Param('dask_scheduler', 'string', '', 'Address of the Dask scheduler, tls://HOST:PORT '
@@ -116,6 +119,7 @@ def start_limits(values: Mapping[str, Any]) -> Limits:
     return Limits(max_members=values['max_members'], max_wind_nodes=values['max_wind_nodes'],
                   max_grid_nodes=values['max_grid_nodes'],
                   max_job_bytes=values['max_job_mb'] * _MIB,
+                  max_link_evaluations=values['max_job_links'],
                   max_standing=values['max_standing_requests'],
                   max_pending=values['max_standing_requests'])
 
