@@ -86,9 +86,9 @@ _INTERVAL_SWEEPS = 4
 def _time_scratch_per_row(span: int, n_steps: int) -> int:
     """Bytes per planning-grid row that one time sweep allocates in the kernel
     (``_kernels.sweep_time``): for each of its ``span + 1`` ring columns, the fine winds at
-    every step and a zero one (4 float32 channels each), the step flags, the column's own
-    winds (4 float32), the time weights (2 float32), the runs (2 int64); and the link times
-    and destination winds (5 float32)."""
+    every step and a zero one (4 float32 channels each), the column's own winds (4 float32),
+    the time weights (2 float32), the runs (2 int64); and the link times and destination
+    winds (5 float32)."""
     ring = 16 * (n_steps + 1) + 16 + 8 + 16
     return (span + 1) * ring + 5 * 4
 
@@ -199,10 +199,11 @@ def job_size(intervals: Grid, config: PlannerConfig, n_members: int = 0, n_steps
     The link evaluations are ``(4 + M) C V``, and in time ``(4 + M) N S`` more: each sweep
     interpolates a node's winds at most at every step (one link evaluation each, about
     the same work); the winds at the steps are looked up, the links are evaluated once per
-    sweep whatever S. The paper's case (K = 20, 34 members) is 0.5 G of them, about 1 s
-    on 2 cores. The cut to the route (:func:`interval_planner.area.fit_to_route`) and
-    a reused planner's tables are not counted: the one is made before the check, capped
-    by ``max_wind_nodes``; the other only makes a plan cheaper.
+    sweep whatever S. The paper's case (K = 20, 34 members) is 0.5 G of them, 1 to 2 s
+    on 2 cores (2 to 5 x 10^8 a second). The cut to the route
+    (:func:`interval_planner.area.fit_to_route`) and a reused planner's tables are not
+    counted: the one is made before the check, capped by ``max_wind_nodes``; the other only
+    makes a plan cheaper.
     """
     lat, lon = intervals.lat_deg, intervals.lon_deg
     rows = math.floor((float(lat[-1]) - float(lat[0])) / config.dlat_deg + 1e-9) + 1
