@@ -138,3 +138,56 @@ def test_key_files_readable_by_others_are_refused(keys):
                                       '"public_key": "AAAA"}]}')
     with pytest.raises(KeyFileError, match='not a usable keyring'):
         Keyring.load(folder / 'ring.json')
+
+
+@pytest.mark.parametrize('case', ['key 0666', 'keyring 0666', 'keyring 0620', 'folder 0777',
+                                  'key symlink', 'keyring symlink', 'key fifo'])
+def test_key_and_keyring_files_others_could_change_are_refused(tmp_path, case):
+    """One line each, naming the file and what is wrong; a file that is not there is read
+    through no link (O_NOFOLLOW)."""
+    folder = tmp_path / 'keys'
+    generate_key(folder, 'client', 'client')
+    key, ring = folder / 'client.key', folder / 'keyring.json'
+    assert stat.S_IMODE(os.stat(ring).st_mode) == 0o644
+    Signer.load(key), Keyring.load(ring)  # as generated: usable
+    if case == 'key 0666':
+        os.chmod(key, 0o666)
+        load, reason = (lambda: Signer.load(key)), f'{key}: key file mode 0666, expected 0600'
+    elif case.startswith('keyring 0'):
+        mode = int(case.split()[1], 8)
+        os.chmod(ring, mode)
+        load, reason = (lambda: Keyring.load(ring)), (
+            f'{ring}: keyring mode {mode:04o}, writable by group or others')
+    elif case == 'folder 0777':
+        os.chmod(folder, 0o777)
+        load = lambda: Signer.load(key)  # noqa: E731
+        reason = f'{key}: its folder {folder} has mode 0777, writable by others'
+        with pytest.raises(KeyFileError, match='writable by others'):
+            Keyring.load(ring)
+    elif case == 'key symlink':
+        link = tmp_path / 'link.key'
+        link.symlink_to(key)
+        load, reason = (lambda: Signer.load(link)), f'{link}: is a symbolic link'
+    elif case == 'keyring symlink':
+        link = tmp_path / 'ring.json'
+        link.symlink_to(ring)
+        load, reason = (lambda: Keyring.load(link)), f'{link}: is a symbolic link'
+    else:
+        fifo = folder / 'fifo.key'
+        os.mkfifo(fifo, 0o600)
+        load, reason = (lambda: Signer.load(fifo)), f'{fifo}: not a regular file'
+    with pytest.raises(KeyFileError) as info:
+        load()
+    assert str(info.value).startswith(reason) and '\n' not in str(info.value)
+
+
+def test_generate_key_writes_the_keyring_0644_whatever_the_umask(tmp_path):
+    old = os.umask(0o000)
+    try:
+        generate_key(tmp_path / 'k', 'a', 'client')
+        generate_key(tmp_path / 'k', 'b', 'planner')
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(tmp_path / 'k' / 'keyring.json').st_mode) == 0o644
+    assert {k.name for k in Keyring.load(tmp_path / 'k' / 'keyring.json').keys.values()} == {
+        'a', 'b'}

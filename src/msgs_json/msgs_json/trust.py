@@ -16,7 +16,9 @@ TrajectoryInterval and PlanAck, ``client`` PlanRequest.
 
 Key files: ``python -m msgs_json keys generate DIR --name NODE --role ROLE`` writes
 ``DIR/NODE.key`` (mode 0600; JSON with the secret key) and adds the public key with its name
-and role to ``DIR/keyring.json``. A key file readable by group or others is refused.
+and role to ``DIR/keyring.json`` (mode 0644). Refused on loading, with one line naming the
+file: a key file readable by group or others, a keyring writable by group or others, either
+one a symbolic link or not a regular file, or in a folder writable by others.
 """
 
 from __future__ import annotations
@@ -80,11 +82,42 @@ def _b64(data: bytes) -> str:
     return base64.b64encode(data).decode('ascii')
 
 
-def _check_private(path: Path) -> None:
-    mode = os.stat(path).st_mode
-    if mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise KeyFileError(f'{path}: key file mode {stat.S_IMODE(mode):04o}, expected 0600 '
-                        '(readable by its owner only)')
+def _read_protected(path: Path, what: str, private: bool) -> str:
+    """The text of a key file (``private``: readable by its owner only) or a keyring
+    (writable by its owner only), refused with one line naming the file and what is wrong:
+    a symbolic link (opened with O_NOFOLLOW, so it is not followed between check and read),
+    not a regular file, a mode that lets group or others read a key or change either, or a
+    folder that others may write to (they could replace the file)."""
+    folder = path.parent
+    try:
+        folder_mode = os.stat(folder).st_mode
+    except OSError as exc:
+        raise KeyFileError(f'{path}: not a usable {what} ({exc})') from None
+    if folder_mode & stat.S_IWOTH:
+        raise KeyFileError(f'{path}: its folder {folder} has mode '
+                           f'{stat.S_IMODE(folder_mode):04o}, writable by others (who could '
+                           f'replace the {what}); expected not writable by others')
+    if os.path.islink(path):
+        raise KeyFileError(f'{path}: is a symbolic link; expected the {what} itself')
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError as exc:
+        raise KeyFileError(f'{path}: not a usable {what} ({exc})') from None
+    with os.fdopen(fd, 'rb') as f:
+        info = os.fstat(f.fileno())
+        mode = stat.S_IMODE(info.st_mode)
+        if not stat.S_ISREG(info.st_mode):
+            raise KeyFileError(f'{path}: not a regular file; expected the {what}')
+        if private and mode & (stat.S_IRWXG | stat.S_IRWXO):
+            raise KeyFileError(f'{path}: key file mode {mode:04o}, expected 0600 '
+                               '(readable by its owner only)')
+        if not private and mode & (stat.S_IWGRP | stat.S_IWOTH):
+            raise KeyFileError(f'{path}: keyring mode {mode:04o}, writable by group or '
+                               'others; expected 0644 or stricter (written by its owner only)')
+        try:
+            return f.read(1 << 20).decode('utf-8')
+        except (OSError, UnicodeDecodeError) as exc:
+            raise KeyFileError(f'{path}: not a usable {what} ({exc})') from None
 
 
 @dataclass
@@ -105,8 +138,7 @@ class Signer:
         """A signer from a key file written by :func:`generate_key` (mode must be 0600)."""
         path = Path(path)
         try:
-            _check_private(path)
-            doc = json.loads(path.read_text(encoding='utf-8'))
+            doc = json.loads(_read_protected(path, 'key file', private=True))
             key = nacl.signing.SigningKey(base64.b64decode(doc['secret_key'], validate=True))
             return cls(str(doc['name']), str(doc['role']), key)
         except KeyFileError:
@@ -149,8 +181,9 @@ class Keyring:
     @classmethod
     def load(cls, path: str | os.PathLike) -> Keyring:
         path = Path(path)
+        text = _read_protected(path, 'keyring', private=False)
         try:
-            doc = json.loads(path.read_text(encoding='utf-8'))
+            doc = json.loads(text)
             keys = {}
             for entry in doc['keys']:
                 public = base64.b64decode(entry['public_key'], validate=True)
@@ -226,7 +259,7 @@ def generate_key(folder: str | os.PathLike, name: str, role: str) -> Path:
     if not name or '/' in name or name.startswith('.'):
         raise KeyFileError(f'name {name!r}, expected a plain file name')
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)  # a new folder: its owner's only
     key = nacl.signing.SigningKey.generate()
     path = folder / f'{name}.key'
     try:
@@ -242,5 +275,10 @@ def generate_key(folder: str | os.PathLike, name: str, role: str) -> Path:
     public = bytes(key.verify_key)
     ring['keys'] = [k for k in ring['keys'] if k.get('name') != name] + [
         {'key_id': key_id_of(public), 'name': name, 'role': role, 'public_key': _b64(public)}]
-    ring_path.write_text(json.dumps(ring, indent=1) + '\n', encoding='utf-8')
+    fd = os.open(ring_path.with_name('.keyring.json.new'),
+                 os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+    with os.fdopen(fd, 'w', encoding='utf-8') as f:
+        os.fchmod(f.fileno(), 0o644)  # whatever the umask: written by its owner only
+        f.write(json.dumps(ring, indent=1) + '\n')
+    os.replace(ring_path.with_name('.keyring.json.new'), ring_path)
     return path
