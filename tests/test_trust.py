@@ -5,6 +5,7 @@ import base64
 import json
 import os
 import stat
+import time
 
 import pytest
 
@@ -191,3 +192,25 @@ def test_generate_key_writes_the_keyring_0644_whatever_the_umask(tmp_path):
     assert stat.S_IMODE(os.stat(tmp_path / 'k' / 'keyring.json').st_mode) == 0o644
     assert {k.name for k in Keyring.load(tmp_path / 'k' / 'keyring.json').keys.values()} == {
         'a', 'b'}
+
+
+@pytest.mark.parametrize('max_age_s', [300.0, 0.0])
+def test_a_seq_far_ahead_of_the_clock_is_refused_not_adopted(keys, max_age_s):
+    """One genuine document from a clock far ahead (or seq 2**63-1) would otherwise make
+    every later document of its key 'replayed' until the verifier restarts."""
+    folder, ring = keys
+    verifier = Verifier(ring, max_age_s=max_age_s)
+    for ahead in (2**63 - 1, time.time_ns() + 301 * 10**9):
+        client = Signer.load(folder / 'client.key')
+        client._seq = ahead - 1  # its clock: far ahead
+        text = client.sign(request_text())
+        assert json.loads(text)['signer']['seq'] == ahead
+        with pytest.raises(TrustError) as info:
+            verifier.verify(text, decode(text))
+        assert f'seq {ahead} of key' in str(info.value) and 'more than 300 s' in str(info.value)
+    later = Signer.load(folder / 'client.key').sign(request_text())  # a clock that is right
+    assert verifier.verify(later, decode(later)).name == 'client'
+    soon = Signer.load(folder / 'client.key')
+    soon._seq = time.time_ns() + 10 * 10**9  # 10 s ahead: within the limit, taken
+    text = soon.sign(request_text())
+    assert verifier.verify(text, decode(text)).name == 'client'

@@ -39,7 +39,7 @@ import nacl.signing
 from msgs_json.codec import MessageError
 from msgs_json.errors import KeyFileError, TrustError
 
-__all__ = ['ROLES', 'KeyFileError', 'Keyring', 'Signer', 'TrustError', 'Verifier',
+__all__ = ['MAX_SEQ_AHEAD_S', 'ROLES', 'KeyFileError', 'Keyring', 'Signer', 'TrustError', 'Verifier',
            'generate_key', 'key_id_of', 'signed_bytes']
 
 #: What each role may sign.
@@ -51,6 +51,12 @@ ROLES: dict[str, frozenset[str]] = {
 }
 
 _SIGNATURE_MEMBER = ',"signature":'
+
+#: How far a ``seq`` (the signer's clock in ns) may be ahead of the verifier's clock [s]
+#: when ``max_age_s`` is 0 (otherwise ``max_age_s`` is the limit): a seq further ahead is
+#: refused, not adopted, or one document from a clock far ahead (or seq 2**63-1) would make
+#: every later document of its key look replayed.
+MAX_SEQ_AHEAD_S = 300.0
 
 
 def key_id_of(public_key: bytes) -> str:
@@ -208,6 +214,8 @@ class Verifier:
     ``max_age_s``: a document whose ``stamp_ns`` is older than this (or more than
     ``max_age_s`` in the future) is refused; 0 turns the window off (replay runs: the
     per-key sequence check still refuses any document not newer than one seen before).
+    A ``seq`` more than ``max_age_s`` (0: :data:`MAX_SEQ_AHEAD_S`) ahead of the clock is
+    refused and not recorded.
     """
 
     keyring: Keyring
@@ -238,6 +246,12 @@ class Verifier:
         if schema not in ROLES[key.role]:
             raise TrustError(f'key {key_id} ({key.name}) has role {key.role!r}, which may '
                              f'not sign {schema!r}')
+        ahead_s = (seq - time.time_ns()) / 1e9
+        limit_s = self.max_age_s if self.max_age_s > 0 else MAX_SEQ_AHEAD_S
+        if ahead_s > limit_s:  # adopted, it would make every later document look replayed
+            raise TrustError(f'seq {seq} of key {key_id} ({key.name}) is {ahead_s:.0f} s ahead '
+                             f'of this clock, more than {limit_s:g} s: not taken (its '
+                             'signer\'s clock is wrong)')
         last = self.last_seq.get(key_id)
         if last is not None and seq <= last:
             raise TrustError(f'replayed: seq {seq} of key {key_id} ({key.name}) is not newer '
