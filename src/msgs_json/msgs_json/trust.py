@@ -39,8 +39,8 @@ import nacl.signing
 from msgs_json.codec import MessageError
 from msgs_json.errors import KeyFileError, TrustError
 
-__all__ = ['MAX_SEQ_AHEAD_S', 'ROLES', 'KeyFileError', 'Keyring', 'Signer', 'TrustError', 'Verifier',
-           'generate_key', 'key_id_of', 'signed_bytes']
+__all__ = ['MAX_SEQ_AHEAD_S', 'ROLES', 'KeyFileError', 'Keyring', 'Signer', 'TrustError',
+           'Verifier', 'generate_key', 'key_id_of', 'signed_bytes']
 
 #: What each role may sign.
 ROLES: dict[str, frozenset[str]] = {
