@@ -13,6 +13,7 @@ from interval_planner.wire import PlanRequest, request_to_doc
 from msgs_json import MessageError, decode, encode
 from msgs_json.__main__ import main as msgs_main
 from msgs_json.trust import (
+    DuplicateDocument,
     KeyFileError,
     Keyring,
     Signer,
@@ -110,8 +111,20 @@ def test_replays_and_stale_documents_are_refused(keys, monkeypatch):
     verifier.verify(second, decode(second))
     with pytest.raises(TrustError, match='replayed: seq'):
         verifier.verify(first, decode(first))  # older than one already seen
-    with pytest.raises(TrustError, match='replayed: seq'):
-        verifier.verify(second, decode(second))
+    with pytest.raises(DuplicateDocument, match='duplicate: seq .* is a document taken'):
+        verifier.verify(second, decode(second))  # the very same text: a duplicate
+    assert verifier.check(second, decode(second))[1] == 'duplicate'
+    with pytest.raises(TrustError, match='does not match'):
+        verifier.check(second.replace('r-1', 'r-9'), decode(second))  # altered: refused
+    twin = Signer.load(folder / 'client.key')
+    twin._seq = json.loads(second)['signer']['seq'] - 1
+    other = encode(request_to_doc(PlanRequest('r-3', (41.0, -10.0), (43.5, -5.0))))
+    with monkeypatch.context() as m:
+        m.setattr(time, 'time_ns', lambda: 0)  # a clock that does not pass the twin's seq
+        other = twin.sign(other)
+    assert json.loads(other)['signer']['seq'] == json.loads(second)['signer']['seq']
+    with pytest.raises(TrustError, match='replayed: .*another document had it'):
+        verifier.verify(other, decode(other))  # the same seq, other bytes
     old = client.sign(encode(request_to_doc(PlanRequest('r-2', (41.0, -10.0), (43.5, -5.0)),
                                             stamp_ns=1_000_000_000)))
     with pytest.raises(TrustError, match=r'expected within 300 s'):

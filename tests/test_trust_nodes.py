@@ -77,8 +77,8 @@ def test_quantifier_drops_every_forgery_and_serves_the_genuine_forecast(ros, key
     assert doc['forecast_signer'] == {'key_id': ingest.key_id, 'name': 'wind_ingest'}
     key = Verifier(Keyring.load(keys / 'keyring.json')).verify(text, doc)
     assert (key.name, key.role) == ('grey_quant', 'quantifier')
-    pub.publish(String(data=genuine))  # the same document again: a replay
-    assert ros.spin_until(lambda: 'replayed' in ros.errors('grey_quant')[-1])
+    pub.publish(String(data=genuine))  # the same document again: taken already
+    assert ros.spin_until(lambda: 'duplicate: seq' in ros.errors('grey_quant')[-1])
     assert len(out) == 1 and node.diagnostics.counts['rejected'] == len(attacks) + 1
 
 
@@ -166,12 +166,14 @@ def test_a_signed_recording_replays_with_verification_on(ros, keys, tmp_path):
     assert all(d['forecast_signer']['key_id'] == ingest.key_id for d in new.values())
     assert not ros.errors('grey_quant') and not ros.errors('interval_planner')
     # The same recording once more, into the nodes that have now seen it: every document
-    # is a replay of one already taken, and is refused.
+    # is one already taken. The ensemble is refused as a duplicate; each request is
+    # acknowledged 'duplicate' and not planned again.
     n = len(results)
+    acks = ros.listen('/plan/ack', REQUEST_QOS)
     replay(ros.probe, signed, rate=0.0, wait_s=1.0,
            spin=lambda t: ros.executor.spin_once(timeout_sec=t))
-    assert ros.spin_until(lambda: any('replayed' in e for e in ros.errors('grey_quant')))
+    assert ros.spin_until(lambda: any('duplicate' in e for e in ros.errors('grey_quant')))
+    assert ros.spin_until(lambda: len(acks) >= len(requests))
     ros.spin_for(1.0)
-    assert len(ros.docs('/plan/result')) > n  # the replayed requests were answered: refused
-    assert all(d['status'] == 'error' and 'replayed' in d['error']
-               for d in ros.docs('/plan/result')[n:])
+    assert {json.loads(a.data)['status'] for a in acks} == {'duplicate'}
+    assert len(ros.docs('/plan/result')) == n  # nothing planned twice

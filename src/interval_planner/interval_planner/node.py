@@ -148,7 +148,7 @@ class IntervalPlannerNode(Node):
         limit = self.get_parameter('max_message_bytes').value
         try:
             doc = decode(msg.data, schema, limit if max_bytes is None else min(limit, max_bytes))
-            self.trust.verify(msg.data, doc)  # TrustError (a MessageError) if refused
+            self._verify(topic, msg.data, doc)  # TrustError (a MessageError) if refused
             return convert(doc)
         except MessageError as exc:
             error = exc
@@ -159,6 +159,16 @@ class IntervalPlannerNode(Node):
         if request_id is not None:  # a refused request is answered, if its id can be read
             self.publish_error(request_id, '', f'rejected request: {error}')
         return None
+
+    def _verify(self, topic: str, text: str, doc: dict) -> None:
+        """Refuse (TrustError) a document whose origin does not verify. A request that is
+        the very signed text taken before (a client's re-send, or anyone re-publishing it)
+        goes on to the desk, which acknowledges it 'duplicate'; a duplicate of any other
+        document is refused (:meth:`msgs_json.trust.Verifier.verify`)."""
+        if topic == '/plan/request':
+            self.trust.check(text, doc)
+        else:
+            self.trust.verify(text, doc)
 
     def _queue(self, kind: str, item, topic: str) -> bool:
         if self.worker.put(kind, item):

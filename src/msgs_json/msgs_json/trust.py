@@ -30,6 +30,7 @@ import json
 import os
 import stat
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,8 +40,9 @@ import nacl.signing
 from msgs_json.codec import MessageError
 from msgs_json.errors import KeyFileError, TrustError
 
-__all__ = ['MAX_SEQ_AHEAD_S', 'ROLES', 'KeyFileError', 'Keyring', 'Signer', 'TrustError',
-           'Verifier', 'generate_key', 'key_id_of', 'signed_bytes']
+__all__ = ['DUPLICATE', 'MAX_SEQ_AHEAD_S', 'NEW', 'ROLES', 'DuplicateDocument', 'KeyFileError',
+           'Keyring', 'Signer', 'TrustError', 'Verifier', 'generate_key', 'key_id_of',
+           'signed_bytes']
 
 #: What each role may sign.
 ROLES: dict[str, frozenset[str]] = {
@@ -207,6 +209,21 @@ class Keyring:
         return cls(keys, str(path))
 
 
+class DuplicateDocument(TrustError):
+    """The very document taken before (the same key, ``seq`` and signed bytes): genuine, but
+    not new. Whoever re-sent it, it is a duplicate, not a replay (a client re-sends the same
+    text until acknowledged); only a *different* document with an old ``seq`` is replayed."""
+
+    def __init__(self, message: str, key: TrustedKey):
+        super().__init__(message)
+        self.key = key
+
+
+#: What :meth:`Verifier.check` says of a document that passes: new, or the very document
+#: this verifier took before.
+NEW, DUPLICATE = 'new', 'duplicate'
+
+
 @dataclass
 class Verifier:
     """Checks the origin of received documents against a keyring.
@@ -216,17 +233,36 @@ class Verifier:
     per-key sequence check still refuses any document not newer than one seen before).
     A ``seq`` more than ``max_age_s`` (0: :data:`MAX_SEQ_AHEAD_S`) ahead of the clock is
     refused and not recorded.
+
+    Duplicates: the digests of the last ``capacity`` documents taken are kept, so the same
+    signed text received again is told apart from a replay (:meth:`check`).
     """
 
     keyring: Keyring
     max_age_s: float = 300.0
     last_seq: dict[str, int] = field(default_factory=dict)
+    capacity: int = 10000
+    #: (key_id, seq) -> SHA-256 of the signed bytes, of the documents taken.
+    taken: OrderedDict[tuple[str, int], str] = field(default_factory=OrderedDict)
 
     def verify(self, text: str, doc: dict) -> TrustedKey:
         """The key that signed ``text``, whose decoded document is ``doc`` (from
         :func:`msgs_json.decode`, so the text is known to be a valid document); TrustError
-        if refused. The sequence number is recorded only for documents that pass.
+        if refused, DuplicateDocument (a TrustError) if it is a document taken before. The
+        sequence number is recorded only for documents that pass.
         """
+        key, seen = self.check(text, doc)
+        if seen == DUPLICATE:
+            raise DuplicateDocument(f'duplicate: seq {doc["signer"]["seq"]} of key '
+                                    f'{key.key_id} ({key.name}) is a document taken '
+                                    'already', key)
+        return key
+
+    def check(self, text: str, doc: dict) -> tuple[TrustedKey, str]:
+        """The key that signed ``text`` and whether the document is :data:`NEW` or a
+        :data:`DUPLICATE` of one taken before (the same signed bytes: verified again, so it
+        is genuine); TrustError if refused: also a different document whose ``seq`` is not
+        newer than the last of its key (a replay)."""
         body, signature = signed_bytes(text)
         signer = doc.get('signer')
         if not isinstance(signer, dict) or 'key_id' not in signer or 'seq' not in signer:
@@ -246,6 +282,10 @@ class Verifier:
         if schema not in ROLES[key.role]:
             raise TrustError(f'key {key_id} ({key.name}) has role {key.role!r}, which may '
                              f'not sign {schema!r}')
+        digest = hashlib.sha256(body).hexdigest()
+        earlier = self.taken.get((key_id, seq))
+        if earlier == digest:
+            return key, DUPLICATE
         ahead_s = (seq - time.time_ns()) / 1e9
         limit_s = self.max_age_s if self.max_age_s > 0 else MAX_SEQ_AHEAD_S
         if ahead_s > limit_s:  # adopted, it would make every later document look replayed
@@ -255,7 +295,8 @@ class Verifier:
         last = self.last_seq.get(key_id)
         if last is not None and seq <= last:
             raise TrustError(f'replayed: seq {seq} of key {key_id} ({key.name}) is not newer '
-                             f'than {last}')
+                             f'than {last}' + (', and another document had it' if earlier
+                                               else ''))
         if self.max_age_s > 0:
             stamp = doc.get('stamp_ns')
             age_s = (time.time_ns() - stamp) / 1e9 if isinstance(stamp, int) else None
@@ -263,7 +304,10 @@ class Verifier:
                 raise TrustError(f'stamp {stamp!r} is {age_s if age_s is None else round(age_s)}'
                                  f' s old, expected within {self.max_age_s:g} s')
         self.last_seq[key_id] = seq
-        return key
+        self.taken[(key_id, seq)] = digest
+        while len(self.taken) > self.capacity:
+            self.taken.popitem(last=False)
+        return key, NEW
 
 
 def generate_key(folder: str | os.PathLike, name: str, role: str) -> Path:

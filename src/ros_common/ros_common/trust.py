@@ -8,8 +8,11 @@ Parameters (read-only, set at start; :data:`TRUST_PARAMETERS`, which every node 
   document it publishes. Empty: it publishes unsigned documents.
 - ``trusted_keys``: a keyring file; the node then drops, and reports on ``/diagnostics``,
   every received document that is unsigned, signed by an unknown key or one whose role may
-  not sign that schema, altered after signing, or replayed. Empty: it accepts documents
-  without checking their origin, and says so once at start.
+  not sign that schema, altered after signing, or replayed (a different document whose
+  ``seq`` is not newer than the last of its key); the very document taken before is a
+  *duplicate*, which a node may take as such (the planner acknowledges a re-sent request
+  'duplicate'). Empty: it accepts documents without checking their origin, and says so once
+  at start.
 - ``max_age_s``: with a keyring, refuse documents whose ``stamp_ns`` is further than this
   from the node's clock; 0 turns the window off, for a *replay run*: fresh nodes on a domain
   of their own re-check a recording's signatures and its per-key sequence (each document
@@ -22,7 +25,7 @@ from __future__ import annotations
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
-from msgs_json.trust import KeyFileError, Keyring, Signer, TrustedKey, Verifier
+from msgs_json.trust import NEW, KeyFileError, Keyring, Signer, TrustedKey, Verifier
 from ros_common.params import Param
 
 __all__ = ['TRUST_PARAMETERS', 'NodeTrust']
@@ -63,3 +66,9 @@ class NodeTrust:
         """The key that signed ``text`` (decoded: ``doc``), None without a keyring;
         TrustError if refused."""
         return self.verifier.verify(text, doc) if self.verifier is not None else None
+
+    def check(self, text: str, doc: dict) -> tuple[TrustedKey | None, str]:
+        """The key that signed ``text`` and whether the document is new or the very one
+        taken before (:meth:`msgs_json.trust.Verifier.check`); (None, 'new') without a
+        keyring; TrustError if refused."""
+        return self.verifier.check(text, doc) if self.verifier is not None else (None, NEW)
