@@ -3,6 +3,8 @@ duplicate whoever re-publishes it (one result), refusals a sender cannot prove a
 answered for the id it claims, and a captured request is refused after a planner restart."""
 
 
+import json
+
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -10,6 +12,8 @@ from std_msgs.msg import String
 
 from interval_planner.client import PlanClient
 from interval_planner.node import IntervalPlannerNode
+from interval_planner.wire import request_to_doc
+from msgs_json import encode
 from msgs_json.trust import Signer, generate_key
 from ros_common.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS
 from tests.test_delivery import intervals_text, one_off
@@ -88,3 +92,51 @@ def test_a_signed_request_published_three_times_gets_one_result(ros, keys):
         assert acks[0] == 'accepted' and set(acks[1:]) == {'duplicate'}, acks
         assert [d['status'] for d in results_of(ros, rid)] == ['ok']
     assert len(mallory.seen) == 3
+
+
+def warnings(ros, node_name='interval_planner'):
+    return [s.message for s in ros.diagnostics if s.name == node_name and s.level == b'\x01']
+
+
+def test_a_refusal_its_sender_cannot_prove_is_not_answered_for_the_claimed_id(ros, keys):
+    """An unsigned request, a forged one and a replayed one, each with the victim's id: no
+    /plan/result for that id, a WARN on /diagnostics naming the reason and the claimed id;
+    the victim's own request is then planned. A genuine client's invalid request is still
+    answered with its error."""
+    signed_intervals(ros, keys)
+    planner(ros, keys)
+    ros.listen('/plan/ack', REQUEST_QOS)
+    ros.listen('/plan/result', RESULT_QOS)
+    requests = ros.publisher('/plan/request', REQUEST_QOS)
+    assert ros.spin_until(lambda: requests.get_subscription_count() > 0)
+    ros.spin_for(0.5)
+    dispatch = signer(keys, 'dispatch')
+    captured = dispatch.sign(encode(request_to_doc(one_off('victim'))))  # an old one
+    requests.publish(String(data=dispatch.sign(encode(request_to_doc(one_off('other'))))))
+    assert ros.spin_until(lambda: acks_of(ros, 'other') == ['accepted'])
+    victim = dispatch.sign(encode(request_to_doc(one_off('victim'))))
+    attacks = [
+        ('unsigned', encode(request_to_doc(one_off('victim'))), 'unsigned document'),
+        ('forged', victim.replace('"destination_deg":[43.5', '"destination_deg":[44.5'),
+         'does not match'),
+        ('replayed', captured, 'replayed: seq'),
+        ('not a request', '{"request_id": "victim"}', "expected 'msgs_json/PlanRequest'"),
+    ]
+    for case, text, reason in attacks:
+        n = len(warnings(ros))
+        requests.publish(String(data=text))
+        assert ros.spin_until(lambda n=n: len(warnings(ros)) > n), case
+        warning = warnings(ros)[-1]
+        assert "claiming request_id 'victim', not answered" in warning, (case, warning)
+        assert reason in warning, (case, warning)
+    ros.spin_for(0.5)
+    assert results_of(ros, 'victim') == [] and acks_of(ros, 'victim') == []
+    requests.publish(String(data=victim))  # the victim's own: taken, planned
+    assert ros.spin_until(lambda: results_of(ros, 'victim'))
+    assert results_of(ros, 'victim')[0]['status'] == 'ok'
+    assert acks_of(ros, 'victim') == ['accepted']
+    doc = request_to_doc(one_off('bad'))
+    doc['origin_deg'] = [95.0, -10.0]  # invalid, but its sender is proven: answered
+    requests.publish(String(data=dispatch.sign(json.dumps(doc, separators=(',', ':')))))
+    assert ros.spin_until(lambda: results_of(ros, 'bad'))
+    assert results_of(ros, 'bad')[0]['status'] == 'error'

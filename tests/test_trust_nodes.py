@@ -98,10 +98,10 @@ def test_planner_refuses_a_request_signed_by_an_ingest_key(ros, keys):
     request = encode(request_to_doc(PlanRequest('r', (41.0, -10.0), (43.5, -5.0),
                                                 standing=False)))
     requests.publish(String(data=signer(keys, 'wind_ingest').sign(request)))
-    assert ros.spin_until(lambda: any(d['request_id'] == 'r' for d in ros.docs(
-        '/plan/result')))
-    refused = ros.docs('/plan/result')[-1]
-    assert refused['status'] == 'error' and "role 'ingest'" in refused['error']
+    # Refused, and not answered: the sender cannot prove it may ask for 'r'.
+    assert ros.spin_until(lambda: any("role 'ingest'" in s.message and "'r'" in s.message
+                                      for s in ros.diagnostics if s.level == b'\x01'))
+    assert not any(d['request_id'] == 'r' for d in ros.docs('/plan/result'))
     requests.publish(String(data=signer(keys, 'dispatch').sign(request)))
     assert ros.spin_until(lambda: any(d['status'] == 'ok' for d in ros.docs('/plan/result')))
     text = next(m.data for m in results if json.loads(m.data)['status'] == 'ok')

@@ -29,6 +29,7 @@ id can be read); nothing a peer publishes ends the node.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections import OrderedDict
@@ -52,6 +53,7 @@ from interval_planner.scheduler import Job, Scheduler
 from interval_planner.settings import SETTINGS
 from interval_planner.worker import PlannerWorker
 from msgs_json import MessageError, decode, encode
+from msgs_json.trust import TrustError
 from ros_common import ros
 from ros_common.params import declare_all
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
@@ -146,19 +148,43 @@ class IntervalPlannerNode(Node):
         every failure: a callback that raised would end the executor, and the node."""
         self.diagnostics.counts['received'] += 1
         limit = self.get_parameter('max_message_bytes').value
+        verified = False
         try:
             doc = decode(msg.data, schema, limit if max_bytes is None else min(limit, max_bytes))
             self._verify(topic, msg.data, doc)  # TrustError (a MessageError) if refused
+            verified = True
             return convert(doc)
         except MessageError as exc:
             error = exc
         except Exception as exc:  # noqa: BLE001 - no input may end the node
             error = MessageError(f'cannot be read ({type(exc).__name__}: {exc})')
-        self.diagnostics.rejected(f'{topic} message', error)
         request_id = desk.readable_request_id(msg.data) if topic == '/plan/request' else None
+        if request_id is not None and not verified and not self._proven(msg.data, error):
+            # With trusted_keys, an id its sender cannot prove is not answered: anyone could
+            # otherwise make the planner sign an error result for a victim's request.
+            self.diagnostics.counts['rejected'] += 1
+            self.report('warn', f'rejected /plan/request message claiming request_id '
+                        f'{request_id!r}, not answered (its sender is not proven): {error}',
+                        request_id=request_id)
+            return None
+        self.diagnostics.rejected(f'{topic} message', error)
         if request_id is not None:  # a refused request is answered, if its id can be read
             self.publish_error(request_id, '', f'rejected request: {error}')
         return None
+
+    def _proven(self, text: str, error: Exception) -> bool:
+        """Whether a refused request's sender is proven: no keyring (nothing is), or a text
+        that did not decode but verifies (a client's invalid request gets its answer)."""
+        if self.trust.verifier is None:
+            return True
+        if isinstance(error, TrustError):
+            return False
+        try:
+            doc = json.loads(text)
+            self._verify('/plan/request', text, doc if isinstance(doc, dict) else {})
+        except Exception:  # noqa: BLE001 - any way it fails: not proven
+            return False
+        return True
 
     def _verify(self, topic: str, text: str, doc: dict) -> None:
         """Refuse (TrustError) a document whose origin does not verify. A request that is
