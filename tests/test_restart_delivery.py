@@ -122,11 +122,12 @@ def test_plan_client_gets_one_result_across_a_planner_killed_and_restarted(
         assert [d['request_id'] for d in ros.docs('/plan/result')] == ['lost-once']
         assert len(results) == 1
         after = [json.loads(m.data)['status'] for m in acks[restarted_at[0]:]]
-        assert after, 'the new planner acknowledged the re-sent request'
-        if journal:  # restored with its stamp: the re-sent request is the same request
-            assert set(after) == {'duplicate'}
+        if journal:
+            # Restored with its stamp, the request is planned from the journal: its result may
+            # come before the client re-sends (then no ack); a re-send is the same request.
+            assert set(after) <= {'duplicate'}, after
         else:
-            assert after[0] == 'accepted'
+            assert after and after[0] == 'accepted', 'the new planner acknowledged the re-send'
         if stage == 'after-ack':
             assert json.loads(acks[0].data)['status'] == 'accepted'
     finally:
