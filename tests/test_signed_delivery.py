@@ -140,3 +140,34 @@ def test_a_refusal_its_sender_cannot_prove_is_not_answered_for_the_claimed_id(ro
     requests.publish(String(data=dispatch.sign(json.dumps(doc, separators=(',', ':')))))
     assert ros.spin_until(lambda: results_of(ros, 'bad'))
     assert results_of(ros, 'bad')[0]['status'] == 'error'
+
+
+def test_a_captured_request_is_refused_after_a_planner_restart(ros, keys, tmp_path):
+    """With state_file, the planner keeps each key's last seq beside its journal
+    (STATE_FILE.replay.json): a signed request captured before a restart and published
+    after it is refused (a WARN, no result, no ack); the latched intervals the earlier run
+    took are taken again, and a new request is planned."""
+    signed_intervals(ros, keys)
+    state = tmp_path / 'state' / 'journal.json'
+    first = planner(ros, keys, Parameter('state_file', value=str(state)))
+    captured = ros.listen('/plan/request', REQUEST_QOS)
+    ros.listen('/plan/ack', REQUEST_QOS)
+    ros.listen('/plan/result', RESULT_QOS)
+    client = PlanClient(ros.probe, spin=lambda t: ros.executor.spin_once(timeout_sec=t),
+                        signer=signer(keys, 'dispatch'))
+    assert client.plan(one_off('before'), timeout_s=60.0)['status'] == 'ok'
+    assert captured and (tmp_path / 'state' / 'journal.json.replay.json').is_file()
+    ros.executor.remove_node(first)
+    ros.nodes.remove(first)
+    first.destroy_node()
+    planner(ros, keys, Parameter('state_file', value=str(state)))
+    client.wait_for_planner(30.0)
+    ros.spin_for(1.0)
+    n = len(warnings(ros))
+    ros.publisher('/plan/request', REQUEST_QOS).publish(String(data=captured[0].data))
+    assert ros.spin_until(lambda: len(warnings(ros)) > n)
+    assert 'was taken by an earlier run of this planner' in warnings(ros)[-1]
+    assert "claiming request_id 'before', not answered" in warnings(ros)[-1]
+    ros.spin_for(1.0)
+    assert len(results_of(ros, 'before')) == 1 and acks_of(ros, 'before') == ['accepted']
+    assert client.plan(one_off('after'), timeout_s=60.0)['status'] == 'ok'

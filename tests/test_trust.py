@@ -227,3 +227,36 @@ def test_a_seq_far_ahead_of_the_clock_is_refused_not_adopted(keys, max_age_s):
     soon._seq = time.time_ns() + 10 * 10**9  # 10 s ahead: within the limit, taken
     text = soon.sign(request_text())
     assert verifier.verify(text, decode(text)).name == 'client'
+
+
+def test_replay_state_survives_a_verifier_restart(keys, tmp_path):
+    """With a state file, a document captured before a restart is refused after it; the
+    very document the earlier run took is told apart (EARLIER) and passes verify() once (a
+    latched topic re-delivers it); a later document is taken."""
+    folder, ring = keys
+    client = Signer.load(folder / 'client.key')
+    state = tmp_path / 'state' / 'replay.json'
+    captured, unseen, last = (client.sign(request_text()) for _ in range(3))
+    first = Verifier(ring, state_path=str(state))
+    assert first.load_state() == 0  # none yet
+    first.verify(captured, decode(captured))
+    first.verify(last, decode(last))
+    assert stat.S_IMODE(os.stat(state).st_mode) == 0o600
+    again = Verifier(ring, state_path=str(state))
+    assert again.load_state() == 1
+    with pytest.raises(TrustError, match='replayed: seq'):  # older than the earlier run's
+        again.verify(unseen, decode(unseen))
+    assert again.check(captured, decode(captured))[1] == 'earlier'
+    assert again.verify(last, decode(last)).name == 'client'  # once: the earlier run's
+    with pytest.raises(DuplicateDocument):
+        again.verify(last, decode(last))
+    assert Verifier(ring).verify(captured, decode(captured))  # without the state: taken
+    newer = client.sign(request_text())
+    assert again.verify(newer, decode(newer)).name == 'client'
+    state.chmod(0o666)
+    with pytest.raises(KeyFileError, match='replay state file mode 0666, writable by group'):
+        Verifier(ring, state_path=str(state)).load_state()
+    state.chmod(0o600)
+    state.write_text('{"last_seq": 7}')
+    with pytest.raises(KeyFileError, match='not a usable replay state file'):
+        Verifier(ring, state_path=str(state)).load_state()

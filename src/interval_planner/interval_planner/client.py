@@ -6,9 +6,10 @@ for the planner node itself, sends, waits for its acknowledgement on ``/plan/ack
 again (same ``stamp_ns``, so the planner sees a duplicate, never a second request) until one
 comes; then it waits for the one result. If the planner that took the request goes away and
 comes back (a restart: the new process has none of the old one's queue, unless it restored
-it from its journal) the client sends the same text again, once per new planner, and waits
-for its ack again: a planner that restored the request acknowledges it 'duplicate' and plans
-it once, one that did not takes it as new. Either way there is one result.
+it from its journal) the client sends the same request again (the same text; signed again,
+with a new ``seq``, when it signs), once per new planner, and waits for its ack again: a
+planner that restored the request acknowledges it 'duplicate' and plans it once, one that
+did not takes it as new. Either way there is one result.
 
 "The planner came back" is read from the ROS graph: every subscription of the planner node
 on ``/plan/request`` has an endpoint GID (the DDS global id, new in every process); a GID of
@@ -106,7 +107,7 @@ class PlanClient:
         stamp = doc['stamp_ns']
         text = encode(doc)  # one stamp: a resend is a duplicate
         if self.signer is not None:
-            text = self.signer.sign(text)  # signed once: a resend has the same seq
+            text = self.signer.sign(text)  # signed once per planner: a resend is the same
         sent_to: set[bytes] = set()  # the planner processes the request was sent to
 
         def acked() -> bool:
@@ -119,7 +120,12 @@ class PlanClient:
         while rid not in self._results:
             while not acked() and rid not in self._results:
                 self.wait_for_planner(left())
-                sent_to.update(self.planner_gids())
+                gids = self.planner_gids()
+                if self.signer is not None and sent_to and not gids <= sent_to:
+                    # A new planner: to it, the text an earlier run took is a replay (its
+                    # replay state refuses it). Signed again: a new seq, the same stamp.
+                    text = self.signer.sign(encode(doc))
+                sent_to.update(gids)
                 self._requests.publish(String(data=text))
                 self._spin_until(lambda: acked() or rid in self._results, min(retry_s, left()))
                 if time.monotonic() >= deadline:

@@ -60,6 +60,10 @@ class SeenRequests:
             self._seen.popitem(last=False)
         return True
 
+    def known(self, request_id: str, stamp_ns: int) -> bool:
+        """Whether this request (id and stamp) was seen, without recording it."""
+        return (request_id, int(stamp_ns)) in self._seen
+
     def stamp(self, request_id: str) -> int:
         """The ``stamp_ns`` of the last request seen with this id (0: none seen)."""
         return self._last.get(request_id, 0)

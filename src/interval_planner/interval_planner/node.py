@@ -53,7 +53,7 @@ from interval_planner.scheduler import Job, Scheduler
 from interval_planner.settings import SETTINGS
 from interval_planner.worker import PlannerWorker
 from msgs_json import MessageError, decode, encode
-from msgs_json.trust import TrustError
+from msgs_json.trust import EARLIER, TrustError
 from ros_common import ros
 from ros_common.params import declare_all
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
@@ -71,7 +71,8 @@ class IntervalPlannerNode(Node):
         super().__init__(self.NODE_NAME, **kwargs)
         start = declare_all(self, self.PARAMETERS)  # the start values
         self.diagnostics = ros.Diagnostics(self)
-        self.trust = NodeTrust(self)
+        self.trust = NodeTrust(self, f'{start["state_file"]}.replay.json'
+                               if start['state_file'] else '')
         #: Per forecast: the verified signer of its ensemble, as the verified intervals say.
         self._forecast_signers: OrderedDict[str, dict] = OrderedDict()
         self.scheduler = Scheduler(members_default=start['members'],
@@ -190,11 +191,19 @@ class IntervalPlannerNode(Node):
         """Refuse (TrustError) a document whose origin does not verify. A request that is
         the very signed text taken before (a client's re-send, or anyone re-publishing it)
         goes on to the desk, which acknowledges it 'duplicate'; a duplicate of any other
-        document is refused (:meth:`msgs_json.trust.Verifier.verify`)."""
-        if topic == '/plan/request':
-            self.trust.check(text, doc)
-        else:
+        document is refused (:meth:`msgs_json.trust.Verifier.verify`).
+        A request that an earlier run of this planner took (its replay state says so) goes
+        on only if its journal restored it (then it is a 'duplicate'): the earlier run
+        answered any other, and a client re-sending to a new planner signs it again."""
+        if topic != '/plan/request':
             self.trust.verify(text, doc)
+            return
+        key, seen = self.trust.check(text, doc)
+        if seen == EARLIER and not self.desk.seen.known(doc.get('request_id', ''),
+                                                        doc.get('stamp_ns', 0)):
+            assert key is not None
+            raise TrustError(f'replayed: seq {doc["signer"]["seq"]} of key {key.key_id} '
+                             f'({key.name}) was taken by an earlier run of this planner')
 
     def _queue(self, kind: str, item, topic: str) -> bool:
         if self.worker.put(kind, item):

@@ -29,6 +29,7 @@ import hashlib
 import json
 import os
 import stat
+import tempfile
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -40,9 +41,9 @@ import nacl.signing
 from msgs_json.codec import MessageError
 from msgs_json.errors import KeyFileError, TrustError
 
-__all__ = ['DUPLICATE', 'MAX_SEQ_AHEAD_S', 'NEW', 'ROLES', 'DuplicateDocument', 'KeyFileError',
-           'Keyring', 'Signer', 'TrustError', 'Verifier', 'generate_key', 'key_id_of',
-           'signed_bytes']
+__all__ = ['DUPLICATE', 'EARLIER', 'MAX_SEQ_AHEAD_S', 'NEW', 'ROLES', 'STATE_DIGESTS',
+           'DuplicateDocument', 'KeyFileError', 'Keyring', 'Signer', 'TrustError', 'Verifier',
+           'generate_key', 'key_id_of', 'signed_bytes']
 
 #: What each role may sign.
 ROLES: dict[str, frozenset[str]] = {
@@ -120,7 +121,7 @@ def _read_protected(path: Path, what: str, private: bool) -> str:
             raise KeyFileError(f'{path}: key file mode {mode:04o}, expected 0600 '
                                '(readable by its owner only)')
         if not private and mode & (stat.S_IWGRP | stat.S_IWOTH):
-            raise KeyFileError(f'{path}: keyring mode {mode:04o}, writable by group or '
+            raise KeyFileError(f'{path}: {what} mode {mode:04o}, writable by group or '
                                'others; expected 0644 or stricter (written by its owner only)')
         try:
             return f.read(1 << 20).decode('utf-8')
@@ -219,9 +220,13 @@ class DuplicateDocument(TrustError):
         self.key = key
 
 
-#: What :meth:`Verifier.check` says of a document that passes: new, or the very document
-#: this verifier took before.
-NEW, DUPLICATE = 'new', 'duplicate'
+#: What :meth:`Verifier.check` says of a document that passes: new, the very document
+#: this verifier took before, or the very document an earlier run of it took (read from its
+#: state file).
+NEW, DUPLICATE, EARLIER = 'new', 'duplicate', 'earlier'
+
+#: How many digests of the documents taken the state file keeps.
+STATE_DIGESTS = 1000
 
 
 @dataclass
@@ -236,6 +241,11 @@ class Verifier:
 
     Duplicates: the digests of the last ``capacity`` documents taken are kept, so the same
     signed text received again is told apart from a replay (:meth:`check`).
+
+    ``state_path`` (optional): a file that keeps each key's last ``seq`` and the digests of
+    the last :data:`STATE_DIGESTS` documents taken, replaced atomically after each new one
+    and read by :meth:`load_state`, so a document captured before a restart is refused after
+    it (the very document an earlier run took is told apart: :data:`EARLIER`).
     """
 
     keyring: Keyring
@@ -244,18 +254,65 @@ class Verifier:
     capacity: int = 10000
     #: (key_id, seq) -> SHA-256 of the signed bytes, of the documents taken.
     taken: OrderedDict[tuple[str, int], str] = field(default_factory=OrderedDict)
+    state_path: str = ''
+    #: The same, of the documents an earlier run took (from the state file).
+    earlier: dict[tuple[str, int], str] = field(default_factory=dict)
+
+    def load_state(self) -> int:
+        """Read ``state_path`` (none there yet: a first run): how many keys it holds.
+        KeyFileError, one line naming the file, if it cannot be used (others could change
+        it, a link, not a regular file, not a state file of this kind)."""
+        if not self.state_path or not os.path.lexists(self.state_path):
+            return 0
+        path = Path(self.state_path)
+        text = _read_protected(path, 'replay state file', private=False)
+        try:
+            doc = json.loads(text)
+            last = {str(k): int(v) for k, v in doc['last_seq'].items()}
+            earlier = {(str(k), int(q)): str(d) for k, q, d in doc['taken']}
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise KeyFileError(f'{path}: not a usable replay state file ({exc}); move it '
+                               'aside to start without it (documents taken before would '
+                               'then be taken again)') from None
+        for key_id, seq in last.items():
+            self.last_seq[key_id] = max(seq, self.last_seq.get(key_id, seq))
+        self.earlier.update(earlier)
+        return len(last)
+
+    def _save_state(self) -> None:
+        folder = os.path.dirname(os.path.abspath(self.state_path))
+        os.makedirs(folder, mode=0o700, exist_ok=True)
+        taken = [*((k, q, d) for (k, q), d in self.earlier.items()
+                   if (k, q) not in self.taken),
+                 *((k, q, d) for (k, q), d in self.taken.items())][-STATE_DIGESTS:]
+        fd, tmp = tempfile.mkstemp(prefix='.replay-state-', dir=folder)
+        try:
+            with os.fdopen(fd, 'w', encoding='utf-8') as f:
+                json.dump({'version': 1, 'last_seq': self.last_seq,
+                           'taken': [list(t) for t in taken]}, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.state_path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
 
     def verify(self, text: str, doc: dict) -> TrustedKey:
         """The key that signed ``text``, whose decoded document is ``doc`` (from
         :func:`msgs_json.decode`, so the text is known to be a valid document); TrustError
         if refused, DuplicateDocument (a TrustError) if it is a document taken before. The
         sequence number is recorded only for documents that pass.
+        An earlier run's document (:data:`EARLIER`) passes, once: it is the state that run
+        had, re-delivered (a latched topic re-sends it to a restarted node).
         """
         key, seen = self.check(text, doc)
+        seq = doc['signer']['seq'] if seen != NEW else 0
         if seen == DUPLICATE:
-            raise DuplicateDocument(f'duplicate: seq {doc["signer"]["seq"]} of key '
-                                    f'{key.key_id} ({key.name}) is a document taken '
-                                    'already', key)
+            raise DuplicateDocument(f'duplicate: seq {seq} of key {key.key_id} ({key.name}) '
+                                    'is a document taken already', key)
+        if seen == EARLIER:
+            self.taken[(key.key_id, seq)] = self.earlier.pop((key.key_id, seq))
         return key
 
     def check(self, text: str, doc: dict) -> tuple[TrustedKey, str]:
@@ -286,6 +343,8 @@ class Verifier:
         earlier = self.taken.get((key_id, seq))
         if earlier == digest:
             return key, DUPLICATE
+        if self.earlier.get((key_id, seq)) == digest:
+            return key, EARLIER
         ahead_s = (seq - time.time_ns()) / 1e9
         limit_s = self.max_age_s if self.max_age_s > 0 else MAX_SEQ_AHEAD_S
         if ahead_s > limit_s:  # adopted, it would make every later document look replayed
@@ -307,6 +366,8 @@ class Verifier:
         self.taken[(key_id, seq)] = digest
         while len(self.taken) > self.capacity:
             self.taken.popitem(last=False)
+        if self.state_path:
+            self._save_state()
         return key, NEW
 
 

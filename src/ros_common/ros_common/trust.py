@@ -18,9 +18,19 @@ Parameters (read-only, set at start; :data:`TRUST_PARAMETERS`, which every node 
   of their own re-check a recording's signatures and its per-key sequence (each document
   once, in order), while a live node, having seen the keys' newer sequence numbers, still
   refuses any replayed old document.
+- ``replay_state_file``: with a keyring, the file that keeps each key's last ``seq`` and the
+  digests of the last documents taken (:class:`msgs_json.trust.Verifier`), so a document
+  captured before a restart is still refused after it; the very document the earlier run
+  took, re-delivered on a latched topic, is taken again. Empty: the planner uses
+  ``STATE_FILE.replay.json`` beside its journal when it has ``state_file``; otherwise
+  nothing is kept and a restarted node knows no earlier ``seq``. ``~`` and ``$VARIABLES``
+  are expanded; a file others could change, a link, or one that cannot be read stops the
+  node at start.
 """
 
 from __future__ import annotations
+
+import os
 
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
@@ -37,6 +47,9 @@ TRUST_PARAMETERS = (
           '(empty: no verification).', read_only=True),
     Param('max_age_s', 'double', 300.0, 'With a keyring: largest age of a received '
           'document [s]; 0: no window (replay runs).', range=(0.0, 1e9), read_only=True),
+    Param('replay_state_file', 'string', '', 'With a keyring: file keeping each key\'s last '
+          'seq, so replays stay refused across restarts (empty: the planner\'s '
+          'STATE_FILE.replay.json with state_file, else none).', read_only=True),
 )
 
 
@@ -44,16 +57,22 @@ class NodeTrust:
     """The signing key and the keyring of one node, from its parameters (declared already:
     :data:`TRUST_PARAMETERS`)."""
 
-    def __init__(self, node: Node):
+    def __init__(self, node: Node, default_state_file: str = ''):
         key_path = node.get_parameter('signing_key').value
         ring_path = node.get_parameter('trusted_keys').value
+        state_path = node.get_parameter('replay_state_file').value or default_state_file
+        state_path = os.path.expandvars(os.path.expanduser(state_path)) if state_path else ''
         try:
             self.signer = Signer.load(key_path) if key_path else None
             keyring = Keyring.load(ring_path) if ring_path else None
+            self.verifier = (Verifier(keyring, node.get_parameter('max_age_s').value,
+                                      state_path=state_path)
+                             if keyring is not None else None)
+            if self.verifier is not None:
+                self.verifier.load_state()
         except KeyFileError as exc:  # stops the node at start: one line, exit 2
-            raise ParameterException(str(exc), ['signing_key', 'trusted_keys']) from None
-        self.verifier = (Verifier(keyring, node.get_parameter('max_age_s').value)
-                         if keyring is not None else None)
+            raise ParameterException(str(exc), ['signing_key', 'trusted_keys',
+                                                'replay_state_file']) from None
         if self.verifier is None:
             node.get_logger().warning('no trusted_keys: received documents are accepted '
                                       'without checking who signed them')
