@@ -171,3 +171,34 @@ def test_a_captured_request_is_refused_after_a_planner_restart(ros, keys, tmp_pa
     ros.spin_for(1.0)
     assert len(results_of(ros, 'before')) == 1 and acks_of(ros, 'before') == ['accepted']
     assert client.plan(one_off('after'), timeout_s=60.0)['status'] == 'ok'
+
+
+def test_the_client_signs_again_for_a_restarted_planner(ros, keys, tmp_path):
+    """A planner with replay_state_file and no journal takes a request (no intervals yet)
+    and restarts before answering: to the new process the text the earlier run took would
+    be a replay, so the client signs the request again; the new planner takes it as new and
+    answers it once."""
+    replay_state = Parameter('replay_state_file', value=str(tmp_path / 'replay.json'))
+    nodes = [planner(ros, keys, replay_state)]
+    ros.listen('/plan/ack', REQUEST_QOS)
+    ros.listen('/plan/result', RESULT_QOS)
+    sent = ros.listen('/plan/request', REQUEST_QOS)
+
+    def spin(timeout_s):
+        if acks_of(ros, 'resend') == ['accepted'] and len(nodes) == 1:  # restart it once
+            ros.executor.remove_node(nodes[0])
+            ros.nodes.remove(nodes[0])
+            nodes[0].destroy_node()
+            nodes.append(planner(ros, keys, replay_state))
+            signed_intervals(ros, keys)
+        ros.executor.spin_once(timeout_sec=timeout_s)
+
+    client = PlanClient(ros.probe, spin=spin, signer=signer(keys, 'dispatch'))
+    doc = client.plan(one_off('resend'), timeout_s=60.0)
+    assert doc['status'] == 'ok' and len(nodes) == 2
+    ros.spin_for(1.0)
+    assert acks_of(ros, 'resend') == ['accepted', 'accepted']
+    assert len(results_of(ros, 'resend')) == 1
+    seqs = [json.loads(m.data)['signer']['seq'] for m in sent]
+    assert len(set(seqs)) == 2  # signed once per planner process
+    assert not any("not answered" in w for w in warnings(ros)), warnings(ros)
