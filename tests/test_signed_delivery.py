@@ -11,10 +11,11 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from interval_planner.client import PlanClient
+from interval_planner.delivery import ack_doc
 from interval_planner.node import IntervalPlannerNode
-from interval_planner.wire import request_to_doc
+from interval_planner.wire import error_doc, request_to_doc
 from msgs_json import encode
-from msgs_json.trust import Signer, generate_key
+from msgs_json.trust import Keyring, Signer, generate_key
 from ros_common.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS
 from tests.test_delivery import intervals_text, one_off
 from tests.test_robustness import SMALL
@@ -202,3 +203,53 @@ def test_the_client_signs_again_for_a_restarted_planner(ros, keys, tmp_path):
     seqs = [json.loads(m.data)['signer']['seq'] for m in sent]
     assert len(set(seqs)) == 2  # signed once per planner process
     assert not any("not answered" in w for w in warnings(ros)), warnings(ros)
+
+
+@pytest.mark.parametrize('with_keyring', [True, False])
+def test_a_client_with_a_keyring_takes_only_the_planners_results_and_acks(ros, keys,
+                                                                           with_keyring):
+    """Before the planner answers, a peer publishes results and an ack for the client's id:
+    unsigned, forged, signed by a client key, by another planner key than the one pinned,
+    and a planner-signed result of another request re-labelled. The client ignores them all
+    and returns the planner's result; without a keyring it would have taken a forgery."""
+    generate_key(keys, 'other_planner', 'planner')
+    ring = Keyring.load(keys / 'keyring.json')
+    planner(ros, keys)
+    ros.listen('/plan/result', RESULT_QOS)
+    fake_results = ros.publisher('/plan/result', RESULT_QOS)
+    fake_acks = ros.publisher('/plan/ack', REQUEST_QOS)
+    state = {'forged': False}
+
+    def forgeries(rid):
+        error = encode(error_doc(rid, '', 'forged'))
+        return [error, signer(keys, 'dispatch').sign(error),
+                signer(keys, 'other_planner').sign(error),
+                signer(keys, 'interval_planner').sign(encode(error_doc(
+                    rid + 'x', '', 'forged'))).replace(rid + 'x', rid)]
+
+    def spin(timeout_s):
+        if acks_of(ros, 'pinned') == ['accepted'] and not state['forged']:
+            state['forged'] = True
+            for text in forgeries('pinned'):
+                fake_results.publish(String(data=text))
+            fake_acks.publish(String(data=signer(keys, 'other_planner').sign(encode(
+                ack_doc('pinned', 0, 'accepted', 'x')))))
+            for _ in range(20):
+                ros.executor.spin_once(timeout_sec=0.05)
+            signed_intervals(ros, keys)
+        ros.executor.spin_once(timeout_sec=timeout_s)
+
+    ros.listen('/plan/ack', REQUEST_QOS)
+    client = PlanClient(ros.probe, spin=spin, signer=signer(keys, 'dispatch'),
+                        keyring=ring if with_keyring else None, planner_key='interval_planner')
+    doc = client.plan(one_off('pinned'), timeout_s=60.0)
+    if not with_keyring:  # what the keyring is for: a forgery was taken
+        assert doc['status'] == 'error' and doc['error'] == 'forged'
+        return
+    assert state['forged'] and doc['status'] == 'ok', doc
+    reasons = ' | '.join(client.refused)
+    for reason in ('unsigned document', "role 'client'", 'not interval_planner',
+                   'does not match', "ack for 'pinned': signed by other_planner"):
+        assert reason in reasons, reasons
+    assert any(d['request_id'] == 'pinned' and d['status'] == 'error'
+               for d in ros.docs('/plan/result'))  # the forgeries were there to take

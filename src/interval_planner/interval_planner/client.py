@@ -20,6 +20,13 @@ discovered, even while the old one's endpoint has not yet timed out of the graph
     client = PlanClient(node)
     doc = client.plan(PlanRequest('AF123-0913', (45.0, -60.0), (50.0, -5.0), tas_mps=236.0))
 
+With ``keyring`` (and optionally ``planner_key``, the planner key's name or key_id) the
+client takes only acks and results that verify as signed by a ``planner`` key of that
+keyring, within ``max_age_s``: the first such result for the id is the answer; anything
+else with the id (unsigned, forged, another role's, a replay) is ignored, and the last
+reason is in the timeout's message. Without it, it takes any result with the id (the last
+wins), as any peer could publish one.
+
 It imports rclpy: use it from ROS programs, not from the algorithm modules.
 """
 
@@ -36,7 +43,7 @@ from std_msgs.msg import String
 from interval_planner.errors import PlanTimeout
 from interval_planner.wire import PlanRequest, request_to_doc
 from msgs_json import MessageError, decode, encode
-from msgs_json.trust import Signer
+from msgs_json.trust import DuplicateDocument, Keyring, Signer, TrustError, Verifier
 from ros_common.ros import REQUEST_QOS, RESULT_QOS
 
 __all__ = ['PlanClient', 'PlanTimeout']
@@ -46,16 +53,27 @@ class PlanClient:
     """Requests plans from the planner node ``planner_name`` through ``node``."""
 
     def __init__(self, node: Node, planner_name: str = 'interval_planner',
-                 spin: Callable[[float], None] | None = None, signer: Signer | None = None):
+                 spin: Callable[[float], None] | None = None, signer: Signer | None = None,
+                 keyring: Keyring | None = None, planner_key: str = '',
+                 max_age_s: float = 300.0):
         self.node = node
         #: Signs every request (a ``client`` key) for planners that verify.
         self.signer = signer
+        #: With a keyring, only acks and results that verify, signed by a ``planner`` key
+        #: (``planner_key``: that key's name or key_id only), are taken, for the ids plan()
+        #: waits for: one verifier per id and topic (the planner signs results on two
+        #: threads, so one topic's documents need not come in the order they were signed).
+        self.keyring, self.max_age_s, self.planner_key = keyring, max_age_s, planner_key
+        self._verifiers: dict[tuple[str, str], Verifier] = {}
+        #: Why the last ack or result for an id we wait for was not taken (for the timeout).
+        self.refused: list[str] = []
         self.planner_name = planner_name
         #: How to serve callbacks for up to the given seconds (default: spin this node).
         self._spin = spin or (lambda timeout_s: rclpy.spin_once(node, timeout_sec=timeout_s))
         self._requests = node.create_publisher(String, '/plan/request', REQUEST_QOS)
         self._acks: dict[str, dict] = {}
         self._results: dict[str, str] = {}
+        self._wanted: set[str] = set()  # the ids plan() waits for
         node.create_subscription(String, '/plan/ack', self._on_ack, REQUEST_QOS)
         node.create_subscription(String, '/plan/result', self._on_result, RESULT_QOS)
 
@@ -64,7 +82,29 @@ class PlanClient:
             doc = decode(msg.data, 'msgs_json/PlanAck')
         except MessageError:
             return
-        self._acks[doc['request_id']] = doc
+        if self.keyring is None or (doc['request_id'] in self._wanted and self._from_planner(
+                'ack', msg.data, doc)):
+            self._acks[doc['request_id']] = doc
+
+    def _from_planner(self, topic: str, text: str, doc: dict) -> bool:
+        """Whether a decoded ack or result may be taken: always without a keyring; with
+        one, only if it verifies as a planner key's (the one named ``planner_key``)."""
+        if self.keyring is None:
+            return True
+        verifier = self._verifiers.setdefault((doc['request_id'], topic),
+                                              Verifier(self.keyring, self.max_age_s))
+        try:
+            key = verifier.verify(text, doc)
+        except TrustError as exc:
+            if not isinstance(exc, DuplicateDocument):
+                self.refused.append(f'{topic} for {doc.get("request_id")!r}: {exc}')
+                del self.refused[:-10]
+            return False
+        if key.role != 'planner' or self.planner_key not in ('', key.name, key.key_id):
+            self.refused.append(f'{topic} for {doc.get("request_id")!r}: signed by '
+                                f'{key.name} ({key.role}), not {self.planner_key or "a planner"}')
+            return False
+        return True
 
     def planner_gids(self) -> set[bytes]:
         """The endpoint GIDs of the planner node's subscriptions on /plan/request: one per
@@ -78,8 +118,18 @@ class PlanClient:
             doc = json.loads(msg.data)  # validated below, only for the ids we wait for
         except ValueError:
             return
-        if isinstance(doc, dict) and isinstance(doc.get('request_id'), str):
-            self._results[doc['request_id']] = msg.data
+        if not (isinstance(doc, dict) and isinstance(doc.get('request_id'), str)):
+            return
+        rid = doc['request_id']
+        if self.keyring is None:
+            self._results[rid] = msg.data
+        elif rid in self._wanted and rid not in self._results:  # the first verified one
+            try:
+                doc = decode(msg.data, 'msgs_json/TrajectoryInterval')
+            except MessageError:
+                return
+            if self._from_planner('result', msg.data, doc):
+                self._results[rid] = msg.data
 
     def planner_ready(self) -> bool:
         """Whether the planner node (not just any subscriber) listens on /plan/request."""
@@ -103,6 +153,16 @@ class PlanClient:
         rid = request.request_id
         self._results.pop(rid, None)
         self._acks.pop(rid, None)
+        self._wanted.add(rid)
+        try:
+            return self._plan(request, rid, deadline, timeout_s, retry_s)
+        finally:
+            self._wanted.discard(rid)
+            self._verifiers.pop((rid, 'ack'), None)
+            self._verifiers.pop((rid, 'result'), None)
+
+    def _plan(self, request: PlanRequest, rid: str, deadline: float, timeout_s: float,
+              retry_s: float) -> dict:
         doc = request_to_doc(request)
         stamp = doc['stamp_ns']
         text = encode(doc)  # one stamp: a resend is a duplicate
@@ -130,15 +190,18 @@ class PlanClient:
                 self._spin_until(lambda: acked() or rid in self._results, min(retry_s, left()))
                 if time.monotonic() >= deadline:
                     raise PlanTimeout(f'request {rid!r} not acknowledged within '
-                                      f'{timeout_s:g} s')
+                                      f'{timeout_s:g} s' + self._why())
             # Acknowledged: wait for the result, or for a planner it was not sent to.
             if not self._spin_until(lambda: rid in self._results
                                     or not self.planner_gids() <= sent_to, left()):
                 raise PlanTimeout(f'request {rid!r} was accepted but not answered within '
-                                  f'{timeout_s:g} s')
+                                  f'{timeout_s:g} s' + self._why())
             if rid not in self._results:  # a new planner: it may not have the request
                 self._acks.pop(rid, None)
         return decode(self._results[rid], 'msgs_json/TrajectoryInterval')
+
+    def _why(self) -> str:
+        return f' (not taken: {self.refused[-1]})' if self.refused else ''
 
     def _spin_until(self, predicate, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
