@@ -260,3 +260,27 @@ def test_replay_state_survives_a_verifier_restart(keys, tmp_path):
     state.write_text('{"last_seq": 7}')
     with pytest.raises(KeyFileError, match='not a usable replay state file'):
         Verifier(ring, state_path=str(state)).load_state()
+
+
+def test_a_replay_state_that_cannot_be_written_refuses_the_document(keys, tmp_path):
+    """Not kept, not taken: the same document is refused again (not a 'duplicate'), and is
+    taken once the state can be written."""
+    folder, ring = keys
+    client = Signer.load(folder / 'client.key')
+    (tmp_path / 'state').write_text('')  # a file where its folder should be (even root
+    verifier = Verifier(ring, state_path=str(tmp_path / 'state' / 'replay.json'))  # fails)
+    text = client.sign(request_text())
+    for _ in range(2):
+        with pytest.raises(TrustError, match='not taken: cannot keep the replay state'):
+            verifier.verify(text, decode(text))
+    (tmp_path / 'state').unlink()
+    assert verifier.verify(text, decode(text)).name == 'client'
+
+
+def test_signing_from_threads_gives_every_document_its_own_seq(keys):
+    from concurrent.futures import ThreadPoolExecutor
+    folder, _ = keys
+    client = Signer.load(folder / 'client.key')
+    with ThreadPoolExecutor(4) as pool:
+        texts = list(pool.map(lambda _: client.sign(request_text()), range(400)))
+    assert len({json.loads(t)['signer']['seq'] for t in texts}) == 400

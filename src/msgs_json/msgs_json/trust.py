@@ -30,6 +30,7 @@ import json
 import os
 import stat
 import tempfile
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -138,6 +139,9 @@ class Signer:
     _key: nacl.signing.SigningKey = field(repr=False)
     key_id: str = ''
     _seq: int = 0
+    #: Signing from several threads (the planner signs acks and results on two) must not
+    #: give two documents one seq.
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     def __post_init__(self):
         self.key_id = key_id_of(bytes(self._key.verify_key))
@@ -164,8 +168,9 @@ class Signer:
         """
         if not text.endswith('}') or '"signer":' in text:
             raise MessageError('sign() takes an encoded, unsigned document')
-        self._seq = max(self._seq + 1, time.time_ns())
-        signer = json.dumps({'key_id': self.key_id, 'name': self.name, 'seq': self._seq},
+        with self._lock:
+            self._seq = seq = max(self._seq + 1, time.time_ns())
+        signer = json.dumps({'key_id': self.key_id, 'name': self.name, 'seq': seq},
                             separators=(',', ':'))
         body = text[:-1] + f',"signer":{signer}}}'
         signature = self._key.sign(body.encode('utf-8')).signature
@@ -362,12 +367,22 @@ class Verifier:
             if age_s is None or abs(age_s) > self.max_age_s:
                 raise TrustError(f'stamp {stamp!r} is {age_s if age_s is None else round(age_s)}'
                                  f' s old, expected within {self.max_age_s:g} s')
+        before = self.last_seq.get(key_id)
         self.last_seq[key_id] = seq
         self.taken[(key_id, seq)] = digest
+        if self.state_path:
+            try:
+                self._save_state()
+            except OSError as exc:  # not kept: not taken either (it could be replayed)
+                self.taken.pop((key_id, seq), None)
+                if before is None:
+                    del self.last_seq[key_id]
+                else:
+                    self.last_seq[key_id] = before
+                raise TrustError(f'not taken: cannot keep the replay state in '
+                                 f'{self.state_path} ({exc})') from None
         while len(self.taken) > self.capacity:
             self.taken.popitem(last=False)
-        if self.state_path:
-            self._save_state()
         return key, NEW
 
 
