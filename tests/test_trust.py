@@ -231,8 +231,9 @@ def test_a_seq_far_ahead_of_the_clock_is_refused_not_adopted(keys, max_age_s):
 
 def test_replay_state_survives_a_verifier_restart(keys, tmp_path):
     """With a state file, a document captured before a restart is refused after it; the
-    very document the earlier run took is told apart (EARLIER) and passes verify() once (a
-    latched topic re-delivers it); a later document is taken."""
+    very document the earlier run took is told apart (EARLIER), and the last of its key
+    passes verify() once (a latched topic re-delivers it), an older one does not; a later
+    document is taken."""
     folder, ring = keys
     client = Signer.load(folder / 'client.key')
     state = tmp_path / 'state' / 'replay.json'
@@ -247,6 +248,8 @@ def test_replay_state_survives_a_verifier_restart(keys, tmp_path):
     with pytest.raises(TrustError, match='replayed: seq'):  # older than the earlier run's
         again.verify(unseen, decode(unseen))
     assert again.check(captured, decode(captured))[1] == 'earlier'
+    with pytest.raises(TrustError, match='taken by an earlier run, which then took'):
+        again.verify(captured, decode(captured))  # not the last: an older state, replayed
     assert again.verify(last, decode(last)).name == 'client'  # once: the earlier run's
     with pytest.raises(DuplicateDocument):
         again.verify(last, decode(last))

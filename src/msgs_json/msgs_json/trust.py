@@ -308,8 +308,9 @@ class Verifier:
         :func:`msgs_json.decode`, so the text is known to be a valid document); TrustError
         if refused, DuplicateDocument (a TrustError) if it is a document taken before. The
         sequence number is recorded only for documents that pass.
-        An earlier run's document (:data:`EARLIER`) passes, once: it is the state that run
-        had, re-delivered (a latched topic re-sends it to a restarted node).
+        An earlier run's document (:data:`EARLIER`) passes, once, if it is the last of its
+        key that run took: the state it ended with, re-delivered (a latched topic re-sends
+        its last document to a restarted node); an older one is replayed.
         """
         key, seen = self.check(text, doc)
         seq = doc['signer']['seq'] if seen != NEW else 0
@@ -317,6 +318,10 @@ class Verifier:
             raise DuplicateDocument(f'duplicate: seq {seq} of key {key.key_id} ({key.name}) '
                                     'is a document taken already', key)
         if seen == EARLIER:
+            last = self.last_seq.get(key.key_id, seq)
+            if seq < last:  # not the state that run ended with: an older one, replayed
+                raise TrustError(f'replayed: seq {seq} of key {key.key_id} ({key.name}) was '
+                                 f'taken by an earlier run, which then took {last}')
             self.taken[(key.key_id, seq)] = self.earlier.pop((key.key_id, seq))
         return key
 
