@@ -24,7 +24,8 @@ what is planned when is decided by :mod:`interval_planner.scheduler`, and the pl
 in arrival order on one thread, is :mod:`interval_planner.worker`'s (no ROS there). The
 subscription callbacks only decode and queue, and contain every failure of their input: it
 is reported on /diagnostics (and a refused request is answered with an error result when its
-id can be read); nothing a peer publishes ends the node.
+id can be read and, with ``trusted_keys``, its sender is proven); nothing a peer publishes
+ends the node.
 """
 
 from __future__ import annotations
