@@ -29,7 +29,7 @@ from ros_common.params import Param, declare_all
 from ros_common.ros import LATCHED_QOS, LATCHED_SUB_QOS, Diagnostics, run_nodes
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest import ForecastSeries
-from wind_ingest.wire import doc_to_series
+from wind_ingest.wire import declared_size_problem, doc_to_series
 
 #: The node's parameters (all of them may be set at run time: the next ensemble, or the
 #: last one again, is quantified with them).
@@ -72,6 +72,10 @@ class GreyQuantNode(Node):
         try:
             doc = decode(msg.data, 'msgs_json/EnsembleWindGrid',
                          self.get_parameter('max_message_bytes').value)
+            problem = declared_size_problem(doc, self.get_parameter('max_members').value,
+                                            self.get_parameter('max_wind_nodes').value)
+            if problem is not None:  # refused on what it declares: no array decoded
+                raise MessageError(problem)
             signer = self.trust.verify(msg.data, doc)
             ensemble = doc_to_series(doc)
             self._check_size(ensemble)

@@ -58,7 +58,7 @@ from msgs_json.trust import EARLIER, TrustError
 from ros_common import ros
 from ros_common.params import declare_all
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
-from wind_ingest.wire import doc_to_series
+from wind_ingest.wire import declared_size_problem, doc_to_series
 
 _LEVELS = {'ok': ros.Diagnostics.OK, 'warn': ros.Diagnostics.WARN,
            'error': ros.Diagnostics.ERROR}
@@ -153,6 +153,11 @@ class IntervalPlannerNode(Node):
         verified = False
         try:
             doc = decode(msg.data, schema, limit if max_bytes is None else min(limit, max_bytes))
+            if topic != '/plan/request':  # a grid refused on what it declares: none decoded
+                limits = self.scheduler.limits
+                problem = declared_size_problem(doc, limits.max_members, limits.max_wind_nodes)
+                if problem is not None:
+                    raise MessageError(problem)
             self._verify(topic, msg.data, doc)  # TrustError (a MessageError) if refused
             verified = True
             return convert(doc)

@@ -16,7 +16,8 @@ from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 from wind_ingest.series import ForecastSeries
 
-__all__ = ['doc_to_ensemble', 'doc_to_series', 'ensemble_to_doc', 'series_to_doc']
+__all__ = ['declared_size_problem', 'doc_to_ensemble', 'doc_to_series', 'ensemble_to_doc',
+           'series_to_doc']
 
 SCHEMA = 'msgs_json/EnsembleWindGrid'
 
@@ -53,6 +54,26 @@ def _stacked32(arrays: list[np.ndarray]) -> np.ndarray:
 def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict:
     """The EnsembleWindGrid document of one ensemble: a one-step series."""
     return series_to_doc(ForecastSeries.of([ensemble]), stamp_ns)
+
+
+def declared_size_problem(doc: dict, max_members: int, max_wind_nodes: int) -> str | None:
+    """Why a decoded EnsembleWindGrid or WindIntervalGrid document is too large for these
+    limits, read from what it declares (its axes, its arrays' ``shape``, ``n_members``),
+    before any array is decoded (None: within them, or nothing declared to check; the
+    decoding checks the rest). The words are those of the nodes' checks on the model."""
+    try:
+        nodes = len(doc['lat_deg']) * len(doc['lon_deg'])
+        members = doc.get('n_members')
+        if members is None:  # an ensemble: members are the arrays' member axis
+            shape = doc['east_mps']['shape']
+            members = shape[0] if doc.get('version') == 1 else shape[1]
+    except (KeyError, IndexError, TypeError):
+        return None
+    if isinstance(members, int) and members > max_members:
+        return f'{members} members, expected at most {max_members} (max_members)'
+    if nodes > max_wind_nodes:
+        return f'{nodes} wind-grid nodes, expected at most {max_wind_nodes} (max_wind_nodes)'
+    return None
 
 
 def doc_to_series(doc: dict) -> ForecastSeries:
