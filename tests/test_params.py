@@ -230,3 +230,19 @@ def test_the_docs_parameter_tables_are_the_tables(module, table):
     rows = markdown_table(getattr(importlib.import_module(module), table)).splitlines()[2:]
     missing = [row for row in rows if row not in docs]
     assert not missing, f'regenerate with python -m ros_common.params {module}:{table}'
+
+
+@pytest.mark.parametrize('module, name', [
+    ('wind_ingest.node', 'synthetic_members'), ('wind_ingest.node', 'synthetic_steps'),
+    ('wind_ingest.node', 'max_message_bytes'), ('grey_quant.node', 'max_members'),
+    ('grey_quant.node', 'max_wind_nodes'), ('grey_quant.node', 'max_message_bytes'),
+    ('interval_planner.node_params', 'max_message_bytes')])
+def test_what_bounds_an_input_cannot_be_raised_at_run_time(module, name):
+    """Any peer can call set_parameters: every limit and the synthetic source's size are
+    start-only (rclpy refuses a run-time set of a read-only parameter with the reason)."""
+    import importlib
+
+    table = importlib.import_module(module).PARAMETERS
+    param, = [p for p in table if p.name == name]
+    assert param.read_only, f'{module}: {name} can be raised by any peer at run time'
+    assert all(p.read_only for p in table if p.name.startswith('max_')), module

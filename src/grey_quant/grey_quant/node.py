@@ -40,11 +40,13 @@ PARAMETERS = (
     *(Param(q.name, 'double', q.default, q.description, range=q.range)
       for q in quantifier_parameters()),
     Param('max_members', 'integer', MAX_MEMBERS, 'Largest ensemble accepted [members].',
-          range=(1, 100000)),
+          range=(1, 100000), read_only=True),
     Param('max_wind_nodes', 'integer', MAX_WIND_NODES,
-          'Largest wind grid accepted [lat x lon nodes].', range=(4, 2**31 - 1)),
+          'Largest wind grid accepted [lat x lon nodes].', range=(4, 2**31 - 1),
+          read_only=True),
     Param('max_message_bytes', 'integer', DEFAULT_MAX_BYTES,
-          'Largest ensemble document accepted [bytes].', range=(1024, 2**31 - 1)),
+          'Largest ensemble document accepted [bytes].', range=(1024, 2**31 - 1),
+          read_only=True),
 )
 
 

@@ -57,16 +57,17 @@ PARAMETERS = (
     Param('valid_time', 'string', '', 'Publish only the step valid at this time (ISO 8601, '
           'e.g. 2016-01-09T06:00Z); empty: every valid time of the files.'),
     Param('synthetic_steps', 'integer', 1, 'Valid times of the synthetic ensemble (its jet '
-          'drifts east and strengthens from one to the next).', range=(1, 48)),
+          'drifts east and strengthens from one to the next).', range=(1, 48),
+          read_only=True),
     Param('synthetic_step_h', 'double', SERIES_STEP_H,
           'Hours between the synthetic valid times [h].', range=(0.5, 24.0)),
     Param('synthetic_seed', 'integer', SyntheticJet.seed, 'Seed of the synthetic ensemble.',
           range=(0, 2**31 - 1)),
     Param('synthetic_members', 'integer', SyntheticJet.n_members,
-          'Members of the synthetic ensemble.', range=(1, 1000)),
+          'Members of the synthetic ensemble.', range=(1, 1000), read_only=True),
     Param('max_message_bytes', 'integer', DEFAULT_MAX_BYTES,
           'Largest ensemble document published [bytes]; a larger forecast is refused with its '
-          'size (publish fewer valid times).', range=(1024, 2**31 - 1)),
+          'size (publish fewer valid times).', range=(1024, 2**31 - 1), read_only=True),
     Param('poll_period_s', 'double', 2.0,
           'Period of the check for a changed file [s]; 0 disables it.', range=(0.0, 3600.0)),
 )
