@@ -30,7 +30,6 @@ ends the node.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from collections import OrderedDict
@@ -47,18 +46,18 @@ from interval_planner.dask_link import TlsFiles
 from interval_planner.delivery import Journal, ack_doc
 from interval_planner.errors import PlannerError
 from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome, connect
+from interval_planner.intake import Intake
 from interval_planner.node_params import PARAMETERS, departure, request_config, start_limits
 from interval_planner.path_msg import LatchedPaths
 from interval_planner.planner import PlannerConfig, TrajectoryInterval, warm_up
 from interval_planner.scheduler import Job, Scheduler
 from interval_planner.settings import SETTINGS
 from interval_planner.worker import PlannerWorker
-from msgs_json import MessageError, decode, encode
-from msgs_json.trust import EARLIER, TrustError
+from msgs_json import MessageError, encode
 from ros_common import ros
 from ros_common.params import declare_all
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
-from wind_ingest.wire import declared_size_problem, doc_to_series
+from wind_ingest.wire import doc_to_series
 
 _LEVELS = {'ok': ros.Diagnostics.OK, 'warn': ros.Diagnostics.WARN,
            'error': ros.Diagnostics.ERROR}
@@ -81,6 +80,7 @@ class IntervalPlannerNode(Node):
                                    limits=start_limits(start))
         state_file = start['state_file']
         self.desk = desk.RequestDesk(self.scheduler, Journal(state_file) if state_file else None)
+        self.intake = Intake(self.trust, self.scheduler.limits, self.desk.seen)
         if start['plan_default']:
             try:
                 default = wire.PlanRequest('default', tuple(start['default_origin_deg']),
@@ -146,70 +146,26 @@ class IntervalPlannerNode(Node):
 
     def _decode(self, msg: String, schema: str, topic: str, convert,
                 max_bytes: int | None = None):
-        """The model of a message, or None after reporting why it was refused. Contains
-        every failure: a callback that raised would end the executor, and the node."""
+        """The model of a message (:class:`interval_planner.intake.Intake`), or None after
+        reporting why it was refused (and answering a refused request whose sender is
+        proven)."""
         self.diagnostics.counts['received'] += 1
         limit = self.get_parameter('max_message_bytes').value
-        verified = False
-        try:
-            doc = decode(msg.data, schema, limit if max_bytes is None else min(limit, max_bytes))
-            if topic != '/plan/request':  # a grid refused on what it declares: none decoded
-                limits = self.scheduler.limits
-                problem = declared_size_problem(doc, limits.max_members, limits.max_wind_nodes)
-                if problem is not None:
-                    raise MessageError(problem)
-            self._verify(topic, msg.data, doc)  # TrustError (a MessageError) if refused
-            verified = True
-            return convert(doc)
-        except MessageError as exc:
-            error = exc
-        except Exception as exc:  # noqa: BLE001 - no input may end the node
-            error = MessageError(f'cannot be read ({type(exc).__name__}: {exc})')
-        request_id = desk.readable_request_id(msg.data) if topic == '/plan/request' else None
-        if request_id is not None and not verified and not self._proven(msg.data, error):
-            # With trusted_keys, an id its sender cannot prove is not answered: anyone could
-            # otherwise make the planner sign an error result for a victim's request.
+        model, refusal = self.intake.take(msg.data, schema, topic, convert,
+                                          limit if max_bytes is None else min(limit, max_bytes))
+        if refusal is None:
+            return model
+        request_id = refusal.request_id
+        if request_id is not None and not refusal.answer:
             self.diagnostics.counts['rejected'] += 1
             self.report('warn', f'rejected /plan/request message claiming request_id '
-                        f'{request_id!r}, not answered (its sender is not proven): {error}',
-                        request_id=request_id)
+                        f'{request_id!r}, not answered (its sender is not proven): '
+                        f'{refusal.error}', request_id=request_id)
             return None
-        self.diagnostics.rejected(f'{topic} message', error)
+        self.diagnostics.rejected(f'{topic} message', refusal.error)
         if request_id is not None:  # a refused request is answered, if its id can be read
-            self.publish_error(request_id, '', f'rejected request: {error}')
+            self.publish_error(request_id, '', f'rejected request: {refusal.error}')
         return None
-
-    def _proven(self, text: str, error: Exception) -> bool:
-        """Whether a refused request's sender is proven: no keyring (nothing is), or a text
-        that did not decode but verifies (a client's invalid request gets its answer)."""
-        if self.trust.verifier is None:
-            return True
-        if isinstance(error, TrustError):
-            return False
-        try:
-            doc = json.loads(text)
-            self._verify('/plan/request', text, doc if isinstance(doc, dict) else {})
-        except Exception:  # noqa: BLE001 - any way it fails: not proven
-            return False
-        return True
-
-    def _verify(self, topic: str, text: str, doc: dict) -> None:
-        """Refuse (TrustError) a document whose origin does not verify. A request that is
-        the very signed text taken before (a client's re-send, or anyone re-publishing it)
-        goes on to the desk, which acknowledges it 'duplicate'; a duplicate of any other
-        document is refused (:meth:`msgs_json.trust.Verifier.verify`).
-        A request that an earlier run of this planner took (its replay state says so) goes
-        on only if its journal restored it (then it is a 'duplicate'): the earlier run
-        answered any other, and a client re-sending to a new planner signs it again."""
-        if topic != '/plan/request':
-            self.trust.verify(text, doc)
-            return
-        key, seen = self.trust.check(text, doc)
-        if seen == EARLIER and not self.desk.seen.known(doc.get('request_id', ''),
-                                                        doc.get('stamp_ns', 0)):
-            assert key is not None
-            raise TrustError(f'replayed: seq {doc["signer"]["seq"]} of key {key.key_id} '
-                             f'({key.name}) was taken by an earlier run of this planner')
 
     def _queue(self, kind: str, item, topic: str) -> bool:
         if self.worker.put(kind, item):
