@@ -16,13 +16,13 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 import time
 from collections import OrderedDict
 from collections.abc import Mapping
 
 from interval_planner.wire import PlanRequest, request_from_doc, request_to_doc
 from msgs_json import MessageError, decode, encode
+from msgs_json.files import write_json_atomically
 from wind_ingest.errors import ForecastFileError
 from wind_ingest.load import open_regular
 
@@ -165,16 +165,4 @@ class Journal:
         return f'moved aside to {aside}'
 
     def _save(self) -> None:
-        folder = os.path.dirname(os.path.abspath(self.path))
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix='.journal-', dir=folder)
-        try:
-            with os.fdopen(fd, 'w', encoding='utf-8') as f:
-                json.dump(list(self._docs.values()), f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        write_json_atomically(self.path, list(self._docs.values()), '.journal-')

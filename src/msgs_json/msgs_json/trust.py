@@ -29,7 +29,6 @@ import hashlib
 import json
 import os
 import stat
-import tempfile
 import threading
 import time
 from collections import OrderedDict
@@ -41,6 +40,7 @@ import nacl.signing
 
 from msgs_json.codec import MessageError
 from msgs_json.errors import KeyFileError, TrustError
+from msgs_json.files import write_json_atomically
 
 __all__ = ['DUPLICATE', 'EARLIER', 'MAX_SEQ_AHEAD_S', 'NEW', 'ROLES', 'STATE_DIGESTS',
            'DuplicateDocument', 'KeyFileError', 'Keyring', 'Signer', 'TrustError', 'Verifier',
@@ -285,23 +285,12 @@ class Verifier:
         return len(last)
 
     def _save_state(self) -> None:
-        folder = os.path.dirname(os.path.abspath(self.state_path))
-        os.makedirs(folder, mode=0o700, exist_ok=True)
         taken = [*((k, q, d) for (k, q), d in self.earlier.items()
                    if (k, q) not in self.taken),
                  *((k, q, d) for (k, q), d in self.taken.items())][-STATE_DIGESTS:]
-        fd, tmp = tempfile.mkstemp(prefix='.replay-state-', dir=folder)
-        try:
-            with os.fdopen(fd, 'w', encoding='utf-8') as f:
-                json.dump({'version': 1, 'last_seq': self.last_seq,
-                           'taken': [list(t) for t in taken]}, f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.state_path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        write_json_atomically(self.state_path, {'version': 1, 'last_seq': self.last_seq,
+                                                'taken': [list(t) for t in taken]},
+                              '.replay-state-', folder_mode=0o700)
 
     def verify(self, text: str, doc: dict) -> TrustedKey:
         """The key that signed ``text``, whose decoded document is ``doc`` (from
