@@ -151,3 +151,33 @@ def test_the_node_process_stops_on_a_signal_while_it_waits(stop, tmp_path, ros_d
         assert 'Traceback' not in out, out
     finally:
         server.close()
+
+
+def test_a_fleet_on_a_cluster_that_stops_answering_ends_with_errors_not_a_hang():
+    """Every worker hung (SIGSTOP) after the forecast was sent: the wait for batches has its
+    deadline (--task-timeout), each flight gets an error outcome naming it, nothing hangs."""
+    from grey_quant import IntervalSeries, quantify
+    from interval_planner.fleet import DaskPlanner, Flight, plan_fleet
+    from interval_planner.planner import PlannerConfig
+    from wind_ingest import ForecastSeries, synthetic_ensemble
+
+    ensemble = synthetic_ensemble()
+    config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
+    flights = [Flight(k, k + 2, f'S{k}', (40.6, -73.8), (51.5, -0.5), config.tas_mps)
+               for k in range(3)]
+    with DaskPlanner(workers=1, threads_per_worker=1, task_timeout_s=3.0) as dask:
+        dask.prepare(IntervalSeries.of(quantify(ensemble)), config, ForecastSeries.of(ensemble))
+        pids = list(dask.worker_pids().values())
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
+        try:
+            started = time.monotonic()
+            outcomes = list(plan_fleet(flights, dask=dask, batch_size=1))
+            elapsed = time.monotonic() - started
+        finally:
+            for pid in pids:
+                os.kill(pid, signal.SIGCONT)
+    assert [o.flight_id for o in outcomes] == ['S0', 'S1', 'S2']
+    assert all(o.status == 'error' for o in outcomes)
+    assert all('completed no batch within 3 s (--task-timeout)' in o.error for o in outcomes)
+    assert elapsed < 3.0 + 20.0, elapsed

@@ -111,6 +111,13 @@ def _warm_up_in_time() -> None:
                  PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5))
 
 
+def _cancel(future: Any) -> None:
+    try:
+        future.cancel()
+    except Exception:  # noqa: BLE001 - a cluster that is gone has nothing to cancel
+        pass
+
+
 class DaskPlanner:
     """Plans on a Dask cluster: an existing one (``scheduler``), or a local cluster of worker
     processes on 127.0.0.1 (``workers``).
@@ -138,6 +145,9 @@ class DaskPlanner:
         TLS, with a key made for this run (``Security.temporary``).
     allow_plain_tcp : bool
         Take a ``tcp://`` scheduler off loopback (whoever reaches it runs code here).
+    task_timeout_s : float
+        Longest wait for the next batch to complete [s]; then the batches still out are
+        cancelled and their flights answered with errors.
 
     Raises
     ------
@@ -148,7 +158,7 @@ class DaskPlanner:
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
                  threads_per_worker: int | None = None, timeout_s: float = 10.0,
                  retries: int = 2, keep_forecasts: int = 2, tls: TlsFiles | None = None,
-                 allow_plain_tcp: bool = False):
+                 allow_plain_tcp: bool = False, task_timeout_s: float = 900.0):
         if (scheduler is None) == (workers is None):
             raise ParameterError('DaskPlanner needs a scheduler address or a number of '
                                  'workers, not both')
@@ -167,7 +177,10 @@ class DaskPlanner:
         from distributed import LocalCluster
         from distributed.security import Security
 
+        if not 1.0 <= task_timeout_s <= 86400.0:  # NaN too
+            raise ParameterError(f'task_timeout_s={task_timeout_s!r}, expected 1 to 86400 s')
         self.threads_per_worker = threads_per_worker
+        self.task_timeout_s = task_timeout_s
         self.retries = retries
         self.keep_forecasts = max(1, keep_forecasts)
         self.cluster: Any = None
@@ -317,24 +330,42 @@ class DaskPlanner:
                  ) -> Iterator[list[Outcome]]:
         """Plan flights in batches on the cluster; yield each batch's outcomes as it
         completes (a batch whose task failed for good gives an error outcome per flight).
-        A forecast in time shares no sweeps: each flight is a task of its own."""
+        A forecast in time shares no sweeps: each flight is a task of its own.
+
+        The wait has a deadline: when no batch completes within ``task_timeout_s`` (a
+        scheduler gone silent, every worker hung), the batches still out are cancelled and
+        each of their flights gets an error outcome saying so."""
         from distributed import as_completed
 
         key = self._key(key)
         in_time = self._in_time.get(key, False)  # nothing to share: a task per flight
         todo = batches(flights, 1 if in_time else batch_size, shared=not in_time)
         futures = {self.submit_batch(b, members, key): b for b in todo}
-        for future in as_completed(list(futures), loop=self.client.loop):
+        done = as_completed(list(futures), loop=self.client.loop)
+        while futures:
+            try:
+                future = with_deadline(lambda: next(done), self.task_timeout_s,
+                                       'waiting for a batch')
+            except DaskUnavailable:
+                message = (f'the Dask cluster completed no batch within '
+                           f'{self.task_timeout_s:g} s (--task-timeout); cancelled')
+                for future, batch in futures.items():
+                    _cancel(future)
+                    yield self._failed(batch, message)
+                return
             batch = futures.pop(future)
             if future.status == 'finished':
                 yield future.result()
             else:
                 exc = future.exception()
-                message = f'the planning task failed: {type(exc).__name__}: {exc}'
-                yield [Outcome(f.index, f.line, f.flight_id, 'error',
-                               encode(error_doc(f.flight_id, self.forecast_id, message)),
-                               message) for f in batch]
+                yield self._failed(batch, f'the planning task failed: {type(exc).__name__}: '
+                                          f'{exc}')
             future.release()
+
+    def _failed(self, batch: Sequence[Flight], message: str) -> list[Outcome]:
+        return [Outcome(f.index, f.line, f.flight_id, 'error',
+                        encode(error_doc(f.flight_id, self.forecast_id, message)), message)
+                for f in batch]
 
     def close(self) -> None:
         """Close the client and, if this object started it, the local cluster."""

@@ -71,6 +71,10 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--allow-plain-tcp', action='store_true',
                    help='take a tcp:// scheduler off loopback: whoever reaches it runs code '
                         'in this process (Dask moves pickles)')
+    p.add_argument('--task-timeout', type=float, default=900.0, metavar='S',
+                   help='longest wait for the next batch on the Dask cluster [s], 1 to 86400; '
+                        'then the batches still out are answered with errors (default '
+                        '%(default)g)')
     p.add_argument('--batch-size', type=int, default=MAX_BATCH, metavar='N',
                    help='most flights per task, of flights that share sweeps (default '
                         '%(default)s; in time each flight is a task)')
@@ -102,6 +106,8 @@ def run_fleet_command(args: argparse.Namespace,
         value = getattr(args, name)
         if value is not None and value < 1:
             raise FleetError(f'--{name.replace("_", "-")} {value}: expected >= 1')
+    if not 1.0 <= args.task_timeout <= 86400.0:  # NaN too
+        raise FleetError(f'--task-timeout {args.task_timeout:g}: expected 1 to 86400 s')
     if not MIN_TIMEOUT_S <= args.scheduler_timeout <= MAX_TIMEOUT_S:  # NaN too
         raise FleetError(f'--scheduler-timeout {args.scheduler_timeout:g}: expected '
                          f'{MIN_TIMEOUT_S:g} to {MAX_TIMEOUT_S:g} s')
@@ -112,7 +118,8 @@ def run_fleet_command(args: argparse.Namespace,
         dask = DaskPlanner(args.scheduler, args.workers, args.threads_per_worker,
                            timeout_s=args.scheduler_timeout,
                            tls=TlsFiles.given(args.tls_ca, args.tls_cert, args.tls_key),
-                           allow_plain_tcp=args.allow_plain_tcp)
+                           allow_plain_tcp=args.allow_plain_tcp,
+                           task_timeout_s=args.task_timeout)
     try:
         series = load()
         intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
