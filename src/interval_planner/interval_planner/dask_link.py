@@ -34,9 +34,9 @@ from typing import Any, TypeVar
 
 from interval_planner.errors import DaskUnavailable
 
-__all__ = ['MAX_TIMEOUT_S', 'MIN_TIMEOUT_S', 'DaskUnavailable', 'TlsFiles', 'drop_forecast',
-           'first_line', 'open_client', 'scheduler_address_problem', 'send_forecast',
-           'transport_problem', 'with_deadline', 'worker_payload']
+__all__ = ['MAX_TIMEOUT_S', 'MIN_TIMEOUT_S', 'DaskUnavailable', 'TlsFiles', 'cancel',
+           'drop_forecast', 'first_line', 'open_client', 'scheduler_address_problem',
+           'send_forecast', 'transport_problem', 'with_deadline', 'worker_payload']
 
 #: How long one may wait on a Dask scheduler [s]: the fleet's --scheduler-timeout and the
 #: node's dask_timeout_s.
@@ -263,6 +263,14 @@ def __getattr__(name: str) -> Any:  # workers unpickle the plugin class by this 
     if name == '_ForecastPlugin':
         return _forecast_plugin_class()
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+def cancel(future: Any) -> None:
+    """Cancel a Dask future (a cluster that is gone has nothing to cancel: no error)."""
+    try:
+        future.cancel()
+    except Exception:  # noqa: BLE001 - a cluster that is gone has nothing to cancel
+        pass
 
 
 def send_forecast(client: Any, key: str, payload: Any, timeout_s: float) -> None:

@@ -39,6 +39,7 @@ from interval_planner.dask_link import (
     transport_problem,
     worker_payload,
 )
+from interval_planner.dask_link import cancel as cancel_future
 from interval_planner.errors import DaskUnavailable, PlannerError
 from interval_planner.jobs import PlannerCache, plan_request
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
@@ -103,13 +104,6 @@ class _Task:
         self.lock = threading.Lock()
         self.future: Any = None
         self.cancelled = False
-
-
-def _cancel(future: Any) -> None:
-    try:
-        future.cancel()
-    except Exception:  # noqa: BLE001 - a cluster that is gone has nothing to cancel
-        pass
 
 
 class DaskExecutor:
@@ -218,7 +212,7 @@ class DaskExecutor:
         with task.lock:
             task.future = future
             if task.cancelled:
-                _cancel(future)
+                cancel_future(future)
 
     def cancel(self, task: _Task) -> None:
         """Cancel a task of :meth:`submit`, sent or not (its ``done`` is still called once,
@@ -226,7 +220,7 @@ class DaskExecutor:
         with task.lock:
             task.cancelled = True
             if task.future is not None:
-                _cancel(task.future)
+                cancel_future(task.future)
 
     def close(self) -> None:
         """Stop: jobs not yet sent are dropped (their ``done`` is not called)."""

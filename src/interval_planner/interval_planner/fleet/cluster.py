@@ -27,6 +27,7 @@ from interval_planner.dask_link import (
     with_deadline,
     worker_payload,
 )
+from interval_planner.dask_link import cancel as cancel_future
 from interval_planner.errors import FleetError, ParameterError
 from interval_planner.fleet.engine import (
     Engine,
@@ -109,13 +110,6 @@ def _warm_up_in_time() -> None:
              for _ in range(2)]
     plan_in_time(steps, [0.0, 3600.0], (0.0, 0.0), (1.0, 2.0),
                  PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5))
-
-
-def _cancel(future: Any) -> None:
-    try:
-        future.cancel()
-    except Exception:  # noqa: BLE001 - a cluster that is gone has nothing to cancel
-        pass
 
 
 class DaskPlanner:
@@ -350,7 +344,7 @@ class DaskPlanner:
                 message = (f'the Dask cluster completed no batch within '
                            f'{self.task_timeout_s:g} s (--task-timeout); cancelled')
                 for future, batch in futures.items():
-                    _cancel(future)
+                    cancel_future(future)
                     yield self._failed(batch, message)
                 return
             batch = futures.pop(future)
