@@ -181,3 +181,66 @@ def test_a_fleet_on_a_cluster_that_stops_answering_ends_with_errors_not_a_hang()
     assert all(o.status == 'error' for o in outcomes)
     assert all('completed no batch within 3 s (--task-timeout)' in o.error for o in outcomes)
     assert elapsed < 3.0 + 20.0, elapsed
+
+
+def test_a_call_that_outlives_its_deadline_is_cleaned_up_when_it_ends():
+    release, cleaned = threading.Event(), []
+
+    def slow():
+        release.wait(10)
+        return 'made late'
+
+    with pytest.raises(DaskUnavailable, match='slow call: no answer within 0.2 s'):
+        with_deadline(slow, 0.2, 'slow call', on_late=cleaned.append)
+    release.set()
+    deadline = time.monotonic() + 10
+    while not cleaned and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert cleaned == ['made late']
+    assert with_deadline(lambda: 1, 5, 'quick', on_late=cleaned.append) == 1
+    assert cleaned == ['made late']  # a call in time is the caller's
+
+
+@pytest.mark.parametrize('address', ['tcp://::ffff:10.0.0.5:8786', 'tcp://::8786'])
+def test_a_host_that_cannot_be_told_is_refused(address):
+    from interval_planner.dask_link import transport_problem
+
+    assert 'cannot tell the host' in transport_problem(address, None)
+
+
+def test_closing_removes_the_forecasts_from_a_cluster_it_did_not_start():
+    """A cluster outlives its clients: the node's executor and the fleet remove what they
+    sent when they close."""
+    import logging
+
+    from distributed import LocalCluster
+
+    from grey_quant import IntervalSeries, quantify
+    from interval_planner.fleet import DaskPlanner
+    from interval_planner.planner import PlannerConfig
+    from interval_planner.wire import PlanRequest
+    from wind_ingest import ForecastSeries, synthetic_ensemble
+
+    ensemble = synthetic_ensemble()
+    intervals = IntervalSeries.of(quantify(ensemble))
+    config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
+
+    def ours(cluster):
+        return [name for name in cluster.scheduler.worker_plugins
+                if name.startswith('interval_planner-forecast-')]
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host='127.0.0.1',
+                      protocol='tcp://', dashboard_address='127.0.0.1:0',
+                      silence_logs=logging.ERROR) as cluster:
+        executor = DaskExecutor(cluster.scheduler_address, timeout_s=10.0)
+        answered = threading.Event()
+        executor.submit(PlanRequest('c1', (40.6, -73.8), (51.5, -0.5), standing=False),
+                        intervals, None, config, None, None, lambda _: answered.set())
+        assert answered.wait(120)
+        assert len(ours(cluster)) == 1
+        executor.close()
+        assert ours(cluster) == []
+        with DaskPlanner(scheduler=cluster.scheduler_address, timeout_s=10.0) as dask:
+            dask.prepare(intervals, config, ForecastSeries.of(ensemble), warm=False)
+            assert len(ours(cluster)) == 1
+        assert ours(cluster) == []

@@ -122,3 +122,40 @@ def test_the_rule_of_time_by_hand():
     with pytest.raises(ValueError, match='outside the forecast X, which covers '
                                          '2016-01-09T00:00Z .. 2016-01-09T06:00Z'):
         departure_for([t0, t1], late, 'X')
+
+
+def test_the_node_default_departure_stands_in_only_in_time():
+    """default_departure is for a missing departure in time; on a frozen forecast a request
+    without one records none, as plan and fleet do."""
+    from interval_planner.jobs import departure_of
+
+    default = datetime(2016, 1, 9, 2, tzinfo=UTC)
+    request = PlanRequest('d', (40.6, -73.8), (51.5, -0.5))
+    frozen = quantify_series(synthetic_series(n_steps=1))
+    in_time = quantify_series(synthetic_series(n_steps=4))
+    assert departure_of(request, frozen, default) is None
+    assert departure_of(request, in_time, default) == default
+    given = PlanRequest('g', (40.6, -73.8), (51.5, -0.5), departure_time=default)
+    assert departure_of(given, frozen, None) == default  # recorded
+
+
+def test_valid_times_without_a_zone_are_utc_and_compare_with_departures():
+    import dataclasses
+
+    series = synthetic_series(n_steps=4)
+    naive = type(series).of([dataclasses.replace(s, valid_time=s.valid_time.replace(
+        tzinfo=None)) for s in series.steps])
+    assert all(t.tzinfo is UTC for t in naive.valid_times)
+    request = PlanRequest('n', (40.6, -73.8), (51.5, -0.5),
+                          departure_time=datetime(2016, 1, 9, 1, tzinfo=UTC))
+    result = plan_request(request, quantify_series(naive), CONFIG)
+    assert result.settings['time_model'] == 'in_time'
+
+
+def test_plan_valid_time_with_a_departure_records_it(tmp_path, capsys):
+    code, doc, err = _plan_cli(tmp_path, capsys, '40.6,-73.8', '51.5,-0.5', '--steps', '4',
+                               '--valid-time', '2016-01-09T03:00Z',
+                               '--departure', '2016-01-09T03:30Z')
+    assert code == 0, err
+    assert doc['settings']['time_model'] == 'frozen'
+    assert doc['settings']['departure_time'] == '2016-01-09T03:30:00+00:00'

@@ -207,9 +207,9 @@ def _plan_options(p):
     p.add_argument('--members', action='store_true',
                    help='also plan every member (the probability-method baseline)')
     p.add_argument('--departure', type=_time_type('departure'), metavar='ISO8601',
-                   help='plan in time (4-D) from this departure (UTC if no offset), the '
-                        'winds interpolated between the forecast steps; default with several '
-                        'steps: the first valid time')
+                   help='the departure (UTC if no offset): with several forecast steps the '
+                        'plan is in time (4-D) from it (default: the first valid time); on one '
+                        'step it is recorded (it dates the waypoints)')
     p.add_argument('--valid-time', type=_time_type('valid time'), metavar='ISO8601',
                    help='plan on the one step valid at this time (a static plan)')
     p.add_argument('--steps', type=int, default=1, metavar='N',
@@ -275,9 +275,7 @@ def _plan_any(args: argparse.Namespace, progress: Progress
     """The plan --departure/--valid-time ask for: in time over several steps, or static on
     one; and the forecast it was made on, for provenance (and its first step for the map)."""
     series = _load_series(args, progress)
-    if args.valid_time is not None:
-        if args.departure is not None:
-            raise ValueError('--valid-time plans on one step, --departure in time: give one')
+    if args.valid_time is not None:  # one step: a departure is recorded (the rule of time)
         series = ForecastSeries((series.at(args.valid_time),))
     return _plan_series(args, series, args.members, progress, args.departure), series
 

@@ -8,10 +8,12 @@
   ``client.pem``/``client-key.pem``, each signed by the CA (keys mode 600).
 
 Dask checks that each peer's certificate is signed by the cluster's CA (it does not check
-host names), so a peer without such a certificate cannot connect, and nobody without the CA's
-key can make one. The certificates are made with ``cryptography`` (no cryptography of ours);
-EC P-256 keys, valid ``--days`` days. How to start the scheduler and workers with them, and
-to point the fleet and the planner node at them: docs/fleet.md.
+host names or roles), so a peer without such a certificate cannot connect, and nobody without
+the CA's key can make one; a stolen key of any role can stand for any other role, so every
+key is kept as the scheduler's would be. The certificates are made with ``cryptography``
+(no cryptography of ours); EC P-256 keys, valid ``--days`` days (from five minutes back).
+How to start the scheduler and workers with them, and to point the fleet and the planner node
+at them: docs/fleet.md.
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ def make_cluster_certificates(folder: str | os.PathLike, days: int = 365) -> dic
 
     out = Path(folder)
     out.mkdir(mode=0o700, parents=False, exist_ok=False)
-    now = dt.datetime.now(dt.UTC)
+    # Valid from a few minutes back: a peer whose clock is a little behind takes them too.
+    now = dt.datetime.now(dt.UTC) - dt.timedelta(minutes=5)
     until = now + dt.timedelta(days=days)
 
     def key_pem(key: ec.EllipticCurvePrivateKey) -> bytes:

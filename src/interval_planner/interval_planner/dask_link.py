@@ -6,8 +6,10 @@ both connect, send forecasts and wait through it.
   bare comm (``identity``), bounded by the timeout, before a :class:`distributed.Client` is
   made: a scheduler that accepts and never answers, one that sends garbage, one that closes at
   once each give one line (:class:`DaskUnavailable`) within the timeout, never a hang, a
-  ``MemoryError`` or a ``Client.__del__`` traceback. Every other blocking call goes through
-  :func:`with_deadline`.
+  ``MemoryError`` or a ``Client.__del__`` traceback. Every other blocking call on the cluster
+  (forecasts, questions, gathering) goes through :func:`with_deadline`; one that outlives its
+  deadline is cleaned up when it ends (a late client closed, a late forecast removed).
+  Starting and closing a local cluster are Dask's own.
 - **Forecasts go to the workers one way**: a worker plugin per forecast
   (:func:`send_forecast`), so a worker that joins later, or replaces a dead one, gets it
   too; tasks name the forecast by its key and read it with :func:`worker_payload`.
@@ -114,12 +116,15 @@ def transport_problem(address: str, tls: TlsFiles | None, allow_plain_tcp: bool 
                                                 '--allow-plain-tcp')) -> str | None:
     """Why ``address`` may not be used with these TLS files (None: it may), ``names`` being
     the options or parameters that set TLS and plain TCP (for the message)."""
-    found = re.match(r'^(tcp|tls)://(\[[^\]]*\]|[^:/]+):', address)
+    scheme = address.split('://', 1)[0]
+    found = re.match(r'^(tcp|tls)://(\[[^\]]*\]|[^:/\[\]]+):\d+$', address)
     if found is None:
+        if address.startswith('tcp://[') and ']' not in address:
+            return None  # a malformed IPv6 literal: Dask's own refusal names it
+        if scheme in ('tcp', 'tls'):
+            return f'{address}: cannot tell the host (expected {scheme}://HOST:PORT)'
         return None  # scheduler_address_problem says what is wrong with it
-    scheme, host = found[1], found[2]
-    if host.startswith('[') and not host.endswith(']'):
-        return None  # a malformed IPv6 literal: Dask's own refusal names it
+    host = found[2]
     if scheme == 'tls':
         if tls is None:
             return f'{address}: tls:// needs the CA, the certificate and the key ({names[0]})'
@@ -133,28 +138,45 @@ def transport_problem(address: str, tls: TlsFiles | None, allow_plain_tcp: bool 
     return None
 
 
-def with_deadline(call: Callable[[], T], timeout_s: float, what: str) -> T:
+def with_deadline(call: Callable[[], T], timeout_s: float, what: str,
+                  on_late: Callable[[T], object] | None = None) -> T:
     """``call()`` on a thread of its own, waited for at most ``timeout_s``.
+
+    A call that outlives its deadline goes on, on its daemon thread; should it still
+    succeed, its result is handed to ``on_late`` (to close a client made late, to remove a
+    forecast sent late), never to the caller.
 
     Raises
     ------
     DaskUnavailable
-        It did not return in time (it goes on, on its daemon thread, and its result is
-        dropped), or it raised: one line saying ``what`` was asked.
+        It did not return in time, or it raised: one line saying ``what`` was asked.
     """
     box: dict[str, Any] = {}
+    lock = threading.Lock()
 
     def run() -> None:
         try:
-            box['value'] = call()
+            value = call()
         except BaseException as exc:  # noqa: BLE001 - handed to the caller as one line
             box['error'] = exc
+            return
+        with lock:
+            late = box.get('abandoned', False)
+            box['value'] = value
+        if late and on_late is not None:
+            try:
+                on_late(value)
+            except Exception:  # noqa: BLE001 - cleaning up after an abandoned call
+                pass
 
     worker = threading.Thread(target=run, name='dask-deadline', daemon=True)
     worker.start()
     worker.join(timeout_s)
-    if worker.is_alive():
-        raise DaskUnavailable(f'{what}: no answer within {timeout_s:g} s')
+    with lock:
+        if worker.is_alive() and 'value' not in box:
+            box['abandoned'] = True
+            raise DaskUnavailable(f'{what}: no answer within {timeout_s:g} s')
+    worker.join()  # it has its value (or error) and is ending
     if 'error' in box:
         exc = box['error']
         raise DaskUnavailable(f'{what}: {type(exc).__name__}: {first_line(exc)}') from None
@@ -211,7 +233,8 @@ def open_client(address: str, timeout_s: float, security: Any = None) -> Any:
 
     return with_deadline(lambda: Client(address, timeout=timeout_s, set_as_default=False,
                                         security=security),
-                         timeout_s + 1.0, f'connecting to the Dask scheduler at {address}')
+                         timeout_s + 1.0, f'connecting to the Dask scheduler at {address}',
+                         on_late=lambda client: client.close())
 
 
 # ------------------------------------------------------------------ forecasts ----------
@@ -278,7 +301,8 @@ def send_forecast(client: Any, key: str, payload: Any, timeout_s: float) -> None
     each worker that joins later; DaskUnavailable if the cluster does not take it in time."""
     plugin = _forecast_plugin_class()(key, payload)
     with_deadline(lambda: client.register_plugin(plugin, name=plugin.name), timeout_s,
-                  f'sending forecast {key} to the Dask workers')
+                  f'sending forecast {key} to the Dask workers',
+                  on_late=lambda _: client.unregister_worker_plugin(plugin.name))
 
 
 def drop_forecast(client: Any, key: str, timeout_s: float) -> None:

@@ -223,8 +223,12 @@ class DaskExecutor:
                 cancel_future(task.future)
 
     def close(self) -> None:
-        """Stop: jobs not yet sent are dropped (their ``done`` is not called)."""
+        """Stop: jobs not yet sent are dropped (their ``done`` is not called; the one being
+        sent gets its error), and this executor's forecasts are removed from the workers (a
+        cluster outlives its clients)."""
         self._sender.shutdown(wait=False, cancel_futures=True)
+        for _, _, key in self._forecasts:
+            drop_forecast(self.client, key, min(self.timeout_s, 5.0))
         self._forecasts.clear()
         try:
             self.client.close()

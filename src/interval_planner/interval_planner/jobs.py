@@ -107,10 +107,15 @@ class Prepared:
 def departure_of(request: PlanRequest, intervals: IntervalSeries,
                  default: datetime | None = None) -> datetime | None:
     """The departure a request is planned from (:func:`wind_ingest.times.departure_for`);
-    ParameterError for one outside a forecast of several valid times."""
+    ParameterError for one outside a forecast of several valid times. ``default`` (the
+    node's ``default_departure``) stands in for a missing departure in time only: on a frozen
+    forecast a request without one records none, as ``plan`` and ``fleet`` do."""
+    if request.departure_time is None and intervals.n_steps > 1:
+        request_departure = default
+    else:
+        request_departure = request.departure_time
     try:
-        return departure_for(intervals.valid_times, request.departure_time or default,
-                             intervals.forecast_id)
+        return departure_for(intervals.valid_times, request_departure, intervals.forecast_id)
     except EnsembleError as exc:
         raise ParameterError(str(exc)) from None
 

@@ -4,8 +4,8 @@
 the documentation's table; the planner settings among them come from
 :data:`interval_planner.settings.SETTINGS`. Parameters that are read at start only (the
 limits, the default request, the executor) are read-only: a run-time set is refused with the
-reason instead of being ignored. The settings, ``max_message_bytes`` and
-``default_departure`` may change at run time; the next job uses them.
+reason instead of being ignored. The settings and ``default_departure`` may change at run
+time; the next job uses them.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ OTHER_PARAMETERS: tuple[Param, ...] = (
     Param('default_destination_deg', 'double[]', (60.0, 10.0),
           'Default request destination [lat, lon].', read_only=True),
     Param('default_departure', 'string', '', 'Departure of requests without departure_time '
-          "(ISO 8601, e.g. 2016-01-09T03:00Z); empty: the forecast's first valid time.",
+          'on a forecast of several valid times (ISO 8601, e.g. 2016-01-09T03:00Z); empty: '
+          "the forecast's first valid time.",
           check=_departure_problem),
     Param('plan_default', 'bool', True,
           'Plan the default request as soon as intervals arrive.', read_only=True),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -178,7 +178,9 @@ def check_level_pa(level_pa: object) -> float | None:
 
 
 def check_valid_time(valid_time: object) -> datetime | None:
-    """Return ``valid_time`` if it is a datetime or None.
+    """Return ``valid_time`` if it is a datetime or None; one without a zone is UTC (the
+    project's one rule, :mod:`wind_ingest.times`), so every valid time compares with every
+    departure.
 
     Raises
     ------
@@ -187,6 +189,8 @@ def check_valid_time(valid_time: object) -> datetime | None:
     """
     if valid_time is not None and not isinstance(valid_time, datetime):
         raise EnsembleError(f'valid_time={valid_time!r}, expected a datetime or None')
+    if valid_time is not None and valid_time.tzinfo is None:
+        return valid_time.replace(tzinfo=UTC)
     return valid_time
 
 

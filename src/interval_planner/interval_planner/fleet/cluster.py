@@ -362,9 +362,14 @@ class DaskPlanner:
                 for f in batch]
 
     def close(self) -> None:
-        """Close the client and, if this object started it, the local cluster."""
+        """Remove this planner's forecasts from the workers (a cluster outlives its
+        clients), close the client and, if this object started it, the local cluster."""
         client = getattr(self, 'client', None)
         if client is not None:
+            for key in list(getattr(self, '_forecasts', [])):
+                if self.cluster is None:  # a local cluster goes whole
+                    drop_forecast(client, key, min(self.timeout_s, 5.0))
+            self._forecasts = []
             try:
                 client.close()
             except Exception:  # noqa: BLE001 - closing what may be gone already
