@@ -704,3 +704,22 @@ def test_cli_valid_time_picks_one_step_planned_as_today(tmp_path, capsys):
     assert docs[2]['settings']['departure_time'] == '2016-01-09T06:00:00+00:00'
     assert docs[0]['lower'] == docs[1]['lower'] == docs[2]['lower']
     assert 'in time on' not in err
+
+
+def test_on_a_global_grid_no_whole_grid_planner_is_built(rng):
+    """Every flight on a global grid is cut to its own window (the node's rule), so the
+    fleet never builds the planet-sized planner; each result is plan_request's."""
+    from tests.conftest import random_ensemble
+
+    ens = random_ensemble(rng, n_members=3, lat=(-80.0, 80.0), lon=(0.0, 356.0), step=4.0,
+                          scale_mps=5.0)
+    config = PlannerConfig(dlat_deg=1.0, dlon_deg=2.0, fanout=4)
+    iv = IntervalSeries.of(quantify(ens))
+    engine = FleetPlanner(iv, config, ForecastSeries.of(ens))
+    flight = Flight(0, 2, 'G1', (40.0, -70.0), (50.0, 0.0), config.tas_mps)
+    result, = engine.plan([flight])
+    assert engine._planner is None  # never built
+    ref = plan_request(PlanRequest('G1', (40.0, -70.0), (50.0, 0.0), tas_mps=config.tas_mps,
+                                   members=False, standing=False), iv, config)
+    assert result.settings['window_deg'] is not None
+    assert result.upper.time_s == ref.upper.time_s and result.settings == ref.settings

@@ -187,6 +187,8 @@ class IntervalPlannerNode(Node):
             self._forecast_signers[intervals.forecast_id] = signer
             while len(self._forecast_signers) > 16:
                 self._forecast_signers.popitem(last=False)
+        else:  # no verified signer for these intervals: none from an earlier one of that id
+            self._forecast_signers.pop(intervals.forecast_id, None)
         self._queue('intervals', intervals, '/wind/intervals')
 
     def on_ensemble(self, msg: String) -> None:

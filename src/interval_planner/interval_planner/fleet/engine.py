@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -12,6 +13,7 @@ import numpy as np
 
 from grey_quant import IntervalSeries
 from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.fine_winds import FineWinds
 from interval_planner.fleet.flights import (
     Flight,
 )
@@ -31,6 +33,7 @@ from interval_planner.scheduler import Limits
 from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
 from msgs_json import MessageError, encode
 from wind_ingest import ForecastSeries
+from wind_ingest.grids import is_global
 from wind_ingest.times import times_listing
 
 
@@ -126,15 +129,12 @@ class FleetPlanner:
         self.forecast = forecast if forecast is not None else forecast_info(
             ensemble if ensemble is not None else intervals)
         step, members = self.intervals, self.ensemble  # the step, from here on
-        if planner is None:
-            planner = Planner(step.lat_deg, step.lon_deg, config)
-        elif not planner.accepts(step.lat_deg, step.lon_deg):
+        if planner is not None and not planner.accepts(step.lat_deg, step.lon_deg):
             raise ParameterError('planner was built for another wind grid')
-        self.planner = planner.for_config(config)
-        if members is not None and not self.planner.accepts(members.lat_deg,
-                                                             members.lon_deg):
-            raise ParameterError(f'ensemble grid {members.shape[1:]} differs from the '
-                                 f'intervals grid {step.east_lo_mps.shape}')
+        self._given_planner = planner
+        self._planner: Planner | None = None
+        self._fine: FineWinds | None = None
+        self._build_lock = threading.Lock()
         zero = np.zeros_like(step.east_mean_mps)
         #: The four bounds of every flight's trajectory interval, mean and no-wind paths.
         self._bounds = [WindBound.of_intervals(step, fast=True),
@@ -145,13 +145,41 @@ class FleetPlanner:
         self._member_bounds = ([] if members is None else
                                [WindBound.exact(members.east_mps[m], members.north_mps[m])
                                 for m in range(members.n_members)])
-        #: Every flight needs the interval, mean and zero winds on the fine grid: made now,
-        #: with the tables (start-up: half a second on the paper grid), not by the first
-        #: flight's plan; at most 7 fields plus 2 per member.
-        self.fine = self.planner.fine_winds()
-        for bound in self._bounds:
-            for coarse in bound.channels(eastbound=True):
-                self.fine(coarse)
+        # Flights on a regional grid share its planner and fine winds: made now (start-up:
+        # half a second on the paper grid), not by the first flight's plan. On a global grid
+        # every flight is cut to its own window, so the whole grid's are never made.
+        if not is_global(step.lon_deg):
+            self._shared()
+
+    def _shared(self) -> tuple[Planner, FineWinds]:
+        """The planner of the whole grid and its fine winds (the interval, mean and zero
+        fields made at once; at most 7 fields plus 2 per member), built on first use."""
+        with self._build_lock:
+            if self._planner is None or self._fine is None:
+                step, members = self.intervals, self.ensemble
+                given = self._given_planner
+                planner = (Planner(step.lat_deg, step.lon_deg, self.config) if given is None
+                           else given).for_config(self.config)
+                if members is not None and not planner.accepts(members.lat_deg,
+                                                               members.lon_deg):
+                    raise ParameterError(f'ensemble grid {members.shape[1:]} differs from the '
+                                         f'intervals grid {step.east_lo_mps.shape}')
+                fine = planner.fine_winds()
+                for bound in self._bounds:
+                    for coarse in bound.channels(eastbound=True):
+                        fine(coarse)
+                self._planner, self._fine = planner, fine
+            return self._planner, self._fine
+
+    @property
+    def planner(self) -> Planner:
+        """The planner of the whole grid (shared by the flights that are not cut)."""
+        return self._shared()[0]
+
+    @property
+    def fine(self) -> FineWinds:
+        """The whole grid's fine winds (:meth:`Planner.fine_winds`)."""
+        return self._shared()[1]
 
     def prepare(self, flight: Flight, members: bool = False) -> Prepared:
         """A flight through :func:`interval_planner.jobs.prepare` (``members``: the
