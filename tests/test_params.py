@@ -246,3 +246,28 @@ def test_what_bounds_an_input_cannot_be_raised_at_run_time(module, name):
     param, = [p for p in table if p.name == name]
     assert param.read_only, f'{module}: {name} can be raised by any peer at run time'
     assert all(p.read_only for p in table if p.name.startswith('max_')), module
+
+
+def test_answers_of_the_cluster_never_fill_the_input_queue():
+    """However many answers of the cluster come while the worker is busy, at most one tick
+    waits in the queue: requests and intervals still find room."""
+    from interval_planner.desk import RequestDesk
+    from interval_planner.scheduler import Scheduler
+    from interval_planner.wire import PlanRequest
+    from interval_planner.worker import PlannerWorker
+    from tests.test_node_in_time import ROUTE
+
+    class Quiet:
+        def report(self, *args, **kwargs):
+            pass
+
+        def running(self):
+            return True
+
+    worker = PlannerWorker(RequestDesk(Scheduler(members_default=False)), Quiet(),
+                           lambda request: (None, None), max_queued=3)
+    for _ in range(50):  # the worker thread is not started: nothing takes them
+        worker._wake()
+    assert worker._inputs.qsize() == 1
+    assert worker.put('request', PlanRequest('r1', *ROUTE, standing=False))
+    assert worker.put('request', PlanRequest('r2', *ROUTE, standing=False))

@@ -83,6 +83,9 @@ class PlannerWorker:
         self._in_flight = (InFlight(dask, max_queued, job_timeout_s, self._wake)
                            if dask is not None else None)
         self._stop = threading.Event()
+        #: A tick waits in the queue: answers that come meanwhile need no other (ticks never
+        #: fill the queue that inputs wait in).
+        self._tick_queued = threading.Event()
         self._thread = threading.Thread(target=self._work, name='planner', daemon=True)
 
     @property
@@ -117,9 +120,13 @@ class PlannerWorker:
             return False
 
     def _wake(self) -> None:
-        """An answer of the cluster came (a client thread): a tick wakes the worker thread
-        (a full queue wakes it anyway)."""
-        self.put('tick', None)
+        """An answer of the cluster came (a client thread): one tick wakes the worker thread
+        (at most one waits in the queue; a full queue wakes it anyway)."""
+        if self._tick_queued.is_set():
+            return
+        self._tick_queued.set()
+        if not self.put('tick', None):
+            self._tick_queued.clear()
 
     def _stopping(self) -> bool:
         return self._stop.is_set() or not self.outlet.running()
@@ -134,6 +141,8 @@ class PlannerWorker:
                 kind, item = self._inputs.get(timeout=min(timeout, 0.1))
             except queue.Empty:
                 kind, item = 'tick', None
+            if kind == 'tick':
+                self._tick_queued.clear()  # answers that come from now on queue a new one
             if kind == 'stop' or self._stop.is_set():
                 break
             try:
