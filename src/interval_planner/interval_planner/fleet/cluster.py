@@ -351,9 +351,10 @@ class DaskPlanner:
             if future.status == 'finished':
                 yield future.result()
             else:
-                exc = future.exception()
-                yield self._failed(batch, f'the planning task failed: {type(exc).__name__}: '
-                                          f'{exc}')
+                exc = None if future.status == 'cancelled' else future.exception()
+                reason = (f'{type(exc).__name__}: {exc}' if exc is not None
+                          else f'it was {future.status} on the cluster (no error of its own)')
+                yield self._failed(batch, f'the planning task failed: {reason}')
             future.release()
 
     def _failed(self, batch: Sequence[Flight], message: str) -> list[Outcome]:
