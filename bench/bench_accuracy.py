@@ -52,10 +52,10 @@ def interval_plan_ms(planner, intervals, repeat=7):
 
 
 def accuracy_table():
-    zero = np.zeros((1, LAT.size, LON.size))
+    zero = np.zeros((1, 1, LAT.size, LON.size))
     calm = quantify(WindEnsemble(LAT, LON, zero, zero), 'hull')
     east, north = rigid_rotation_wind(LAT, LON, 60.0)
-    rotation = quantify(WindEnsemble(LAT, LON, east[None], north[None]), 'hull')
+    rotation = quantify(WindEnsemble(LAT, LON, east[None, None], north[None, None]), 'hull')
     jet = quantify(synthetic_ensemble())
     gc_m = great_circle_distance_m(*ORIGIN, *DEST)
     print('| model | stencil | links/node | no-wind vs great circle | rotation wind vs exact '

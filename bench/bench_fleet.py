@@ -78,14 +78,14 @@ def _cli(flights: Path, *extra: str) -> dict:
 #: flights file in process on one numba thread, documents included, once the file named
 #: second appears (so that copies started together plan together); prints the seconds.
 SOLO = ('import os, sys, time\n'
-        'from grey_quant import IntervalSeries, quantify\n'
+        'from grey_quant import quantify\n'
         'from interval_planner.fleet import FleetPlanner, plan_fleet, read_flights\n'
         'from interval_planner.planner import warm_up\n'
-        'from wind_ingest import ForecastSeries, synthetic_ensemble\n'
+        'from wind_ingest import synthetic_ensemble\n'
         'warm_up()\n'
         'ens = synthetic_ensemble()\n'
-        'planner = FleetPlanner(IntervalSeries.of(quantify(ens, "grey", 2.5)),\n'
-        '                       ensemble=ForecastSeries.of(ens))\n'
+        'planner = FleetPlanner(quantify(ens, "grey", 2.5),\n'
+        '                       ensemble=ens)\n'
         'entries, _ = read_flights(open(sys.argv[1], "rb").read(), ens.valid_time)\n'
         'while not os.path.exists(sys.argv[2]):\n'
         '    time.sleep(0.005)\n'
@@ -156,11 +156,11 @@ def main(argv: list[str] | None = None) -> int:
 
     import numba
 
-    from grey_quant import IntervalSeries, quantify
+    from grey_quant import quantify
     from interval_planner import Planner, PlannerConfig, plan
     from interval_planner.fleet import FleetPlanner, Flight, read_flights
     from interval_planner.planner import warm_up
-    from wind_ingest import ForecastSeries, synthetic_ensemble
+    from wind_ingest import synthetic_ensemble
 
     warm_up()
     with tempfile.TemporaryDirectory() as tmp:
@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
 
         config = PlannerConfig()
         planner = Planner(intervals.lat_deg, intervals.lon_deg, config)
-        fleet = FleetPlanner(IntervalSeries.of(intervals), config, ForecastSeries.of(ensemble),
+        fleet = FleetPlanner(intervals, config, ensemble,
                              planner=planner)
 
         def per_flight() -> float:

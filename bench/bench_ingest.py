@@ -72,7 +72,7 @@ def main(repeat: int = 7):
         stages['total'].append(got[-1] - start)
     node.destroy_node()
     rclpy.try_shutdown()
-    print(f'{FILE.name}: {ens.n_members} members, {ens.shape[1]} x {ens.shape[2]} nodes after '
+    print(f'{FILE.name}: {ens.n_members} members, {ens.shape[2]} x {ens.shape[3]} nodes after '
           f'crop, document {len(text) / 1e6:.2f} MB')
     for name, values in stages.items():
         print(f'  {name:24s} {1e3 * np.median(values):7.1f} ms median')

@@ -7,7 +7,7 @@ The winds are a jet with a per-member and per-step offset; their values do not m
 the timing, only the decoding does.
 
 Measured, in a fresh process for the read (so that its peak memory is its own): reading the
-file through :func:`wind_ingest.load.load_forecast_series` (reader children decode the
+file through :func:`wind_ingest.load.load_forecast` (reader children decode the
 messages, two or more at once on a machine of several cores, and send only the crop),
 cropped to the North Atlantic (20..70 N, 80 W..20 E), and encoding the series as the one
 EnsembleWindGrid document (version 2, every step) that wind_ingest_node publishes
@@ -83,23 +83,23 @@ import json, resource, sys, time
 from msgs_json import encode
 from wind_ingest import Area
 from wind_ingest.backends.isolate import _helper
-from wind_ingest.load import load_forecast_series
-from wind_ingest.wire import series_to_doc
+from wind_ingest.load import load_forecast
+from wind_ingest.wire import ensemble_to_doc
 path, area = sys.argv[1], Area(*json.loads(sys.argv[2]))
 def cpu():
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
 t0, c0 = time.perf_counter(), cpu()
-series = load_forecast_series(path, 250, area)
+series = load_forecast(path, 250, area)
 t1, c1 = time.perf_counter(), cpu()
-size = len(encode(series_to_doc(series)))  # what wind_ingest_node publishes: one document
+size = len(encode(ensemble_to_doc(series)))  # what wind_ingest_node publishes: one document
 t2, c2 = time.perf_counter(), cpu()
 _helper.stop()  # waited for: its peak (and its children's) joins RUSAGE_CHILDREN
 kids = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({
     'read_s': t1 - t0, 'encode_s': t2 - t1, 'read_cpu_s': c1 - c0, 'encode_cpu_s': c2 - c1,
-    'readers_cpu_s': kids.ru_utime + kids.ru_stime, 'steps': len(series.steps),
-    'shape': list(series.first.shape), 'encoded_bytes': size,
+    'readers_cpu_s': kids.ru_utime + kids.ru_stime, 'steps': series.n_steps,
+    'shape': list(series.shape), 'encoded_bytes': size,
     'self_peak_bytes': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
     'reader_peak_bytes': kids.ru_maxrss * 1024}))
 '''
@@ -200,7 +200,7 @@ def main() -> None:
     print(f"raw bytes read (floor)   {raw_s:7.2f} s")
     print(f"ecCodes decode, 1 process {floor['wall_s']:6.2f} s  (CPU {floor['cpu_s']:.2f} s: "
           f"{floor['cpu_s'] / cores:.2f} s on {cores} cores, the floor of any ecCodes read)")
-    print(f"load_forecast_series     {r['read_s']:7.2f} s  (CPU: reading process "
+    print(f"load_forecast     {r['read_s']:7.2f} s  (CPU: reading process "
           f"{r['read_cpu_s']:.2f} s, readers {r['readers_cpu_s']:.2f} s)")
     print(f"encode, one document        {r['encode_s']:5.2f} s  "
           f"({r['steps']} steps, {r['encoded_bytes'] / 1e6:.0f} MB; CPU "

@@ -14,13 +14,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 
 from grey_quant import quantify
 from interval_planner import Planner, PlannerConfig, plan
 from interval_planner.timed import plan_in_time
-from wind_ingest import SyntheticJet, synthetic_ensemble
+from wind_ingest import SyntheticJet, WindEnsemble, synthetic_ensemble
 
 ORIGIN, DESTINATION = (30.0, -90.0), (60.0, 10.0)
 
@@ -44,16 +45,18 @@ def main() -> None:
     parser.add_argument('--quick', action='store_true', help='5 runs instead of 9')
     repeat = 5 if parser.parse_args().quick else 9
     base = SyntheticJet()
-    steps = [quantify(synthetic_ensemble(dataclasses.replace(
-        base, phase_deg=base.phase_deg + 2.0 * k))) for k in range(6)]
-    step_s = np.arange(6) * 10800.0
+    start = datetime(2016, 1, 9, tzinfo=UTC)
+    steps = quantify(WindEnsemble.concat([synthetic_ensemble(dataclasses.replace(
+        base, phase_deg=base.phase_deg + 2.0 * k)).replace(
+            valid_times=(start + timedelta(hours=3 * k),)) for k in range(6)]))
+    first = steps.step(0)
     config = PlannerConfig()
-    planner = Planner(steps[0].lat_deg, steps[0].lon_deg, config)
-    plan(steps[0], ORIGIN, DESTINATION, config, planner=planner)  # compile / load
-    timed = plan_in_time(steps, step_s, ORIGIN, DESTINATION, config, planner=planner)
+    planner = Planner(steps.lat_deg, steps.lon_deg, config)
+    plan(first, ORIGIN, DESTINATION, config, planner=planner)  # compile / load
+    timed = plan_in_time(steps, start, ORIGIN, DESTINATION, config, planner=planner)
     figures = medians({
-        'static': lambda: plan(steps[0], ORIGIN, DESTINATION, config, planner=planner),
-        'timed': lambda: plan_in_time(steps, step_s, ORIGIN, DESTINATION, config,
+        'static': lambda: plan(first, ORIGIN, DESTINATION, config, planner=planner),
+        'timed': lambda: plan_in_time(steps, start, ORIGIN, DESTINATION, config,
                                       planner=planner)}, repeat)
     (static_s, static_cpu), (timed_s, timed_cpu) = figures['static'], figures['timed']
     print(f'static plan (4 sweeps):           {static_s * 1e3:7.1f} ms median '

@@ -123,7 +123,7 @@ def random_ensemble(rng, n_members=5, lat=(40.0, 44.0), lon=(-10.0, -5.0), step=
     shape = (n_members, lat_deg.size, lon_deg.size)
     east = mean_mps[0] + scale_mps * rng.standard_normal(shape)
     north = mean_mps[1] + scale_mps * rng.standard_normal(shape)
-    return WindEnsemble(lat_deg, lon_deg, east, north, forecast_id='random')
+    return WindEnsemble.one_step(lat_deg, lon_deg, east, north, forecast_id='random')
 
 
 @pytest.fixture

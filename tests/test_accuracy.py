@@ -15,7 +15,7 @@ FINE = {'stencil_span': 4, 'stencil_slope': 4}
 
 
 def winds(east, north):
-    return quantify(WindEnsemble(LAT, LON, east[None], north[None]), 'hull')
+    return quantify(WindEnsemble.one_step(LAT, LON, east[None], north[None]), 'hull')
 
 
 def test_exact_rotation_time_reduces_to_the_great_circle():
@@ -50,8 +50,8 @@ def test_fine_stencil_and_wind_triangle_within_0_1_percent_of_the_exact_time():
 
 def test_clustering_groups_identical_paths():
     ens = synthetic_ensemble(SyntheticJet(n_members=6))
-    twins = WindEnsemble(ens.lat_deg, ens.lon_deg, np.concatenate([ens.east_mps[:2]] * 3),
-                         np.concatenate([ens.north_mps[:2]] * 3))
+    twins = ens.replace(east_mps=np.concatenate([ens.east_mps[:, :2]] * 3, axis=1),
+                        north_mps=np.concatenate([ens.north_mps[:, :2]] * 3, axis=1))
     planner = Planner(twins.lat_deg, twins.lon_deg, PlannerConfig(dlat_deg=0.25, dlon_deg=1.0,
                                                                   fanout=5))
     route = planner.route(*ROUTE)

@@ -20,7 +20,7 @@ def great_circle_lat(lat1, lon1, lat2, lon2, lon):
 
 def calm(lat, lon, n_members=1):
     zeros = np.zeros((n_members, lat.size, lon.size))
-    return WindEnsemble(lat, lon, zeros, zeros)
+    return WindEnsemble.one_step(lat, lon, zeros, zeros)
 
 
 def test_zero_wind_is_the_grids_best_great_circle():
@@ -53,7 +53,7 @@ def test_uniform_east_wind_along_the_equator(origin, destination, sign):
     """
     lat, lon = np.arange(-2.0, 3.0), np.arange(0.0, 11.0)
     u_mps, tas_mps = 20.0, 200.0
-    ens = WindEnsemble(lat, lon, np.full((1, 5, 11), u_mps), np.zeros((1, 5, 11)))
+    ens = WindEnsemble.one_step(lat, lon, np.full((1, 5, 11), u_mps), np.zeros((1, 5, 11)))
     config = PlannerConfig(tas_mps=tas_mps, fanout=4, dlat_deg=0.1, dlon_deg=0.25)
     result = plan(quantify(ens, 'hull'), origin, destination, config, ensemble=ens)
     d_m = great_circle_distance_m(0, 0, 0, 10)

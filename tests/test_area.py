@@ -18,7 +18,7 @@ U_MPS = 40.0
 
 def rotation(lat, lon):
     east, north = rigid_rotation_wind(lat, lon, U_MPS)
-    return quantify(WindEnsemble(lat, lon, east[None], north[None]), 'hull')
+    return quantify(WindEnsemble.one_step(lat, lon, east[None], north[None]), 'hull')
 
 
 @pytest.mark.parametrize(('origin', 'destination', 'expected'), [

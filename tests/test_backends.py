@@ -13,7 +13,7 @@ from wind_ingest import ForecastFileError, write_netcdf
 from wind_ingest import backends as registry
 from wind_ingest import cli as ingest_cli
 from wind_ingest.backends import BACKENDS, Backend, file_format, open_forecast
-from wind_ingest.load import load_forecast, load_forecast_series
+from wind_ingest.load import load_forecast
 
 ROOT = Path(__file__).parent.parent
 DATA = Path(__file__).parent / 'data'
@@ -60,8 +60,7 @@ def test_an_unknown_format_is_refused_naming_the_file_and_the_known_formats(tmp_
     path = tmp_path / 'forecast.grib2'
     path.write_bytes(content)
     expected = f'{path}: neither GRIB nor NetCDF (it starts with {kind})'
-    for read in (file_format, load_forecast, load_forecast_series, open_forecast,
-                 registry.inspect):
+    for read in (file_format, load_forecast, open_forecast, registry.inspect):
         with pytest.raises(ForecastFileError) as info:
             read(path)
         assert str(info.value) == expected  # one line, without the file's bytes
@@ -112,7 +111,11 @@ def test_a_format_is_one_backend_and_one_registry_entry(tmp_path, monkeypatch, c
                    lambda p: [f'{p}: Zarr, 1 step'])
     monkeypatch.setattr(registry, 'BACKENDS', (*BACKENDS, zarr))
     assert file_format(path) == 'zarr'
-    assert load_forecast(path, 250, valid_time='2016-01-09T00:00Z') is ens
+    got = load_forecast(path, 250, valid_time='2016-01-09T00:00Z')
+    for name in ('lat_deg', 'lon_deg', 'east_mps', 'north_mps'):  # the backend's ensemble
+        np.testing.assert_array_equal(getattr(got, name), getattr(ens, name))
+    assert (got.valid_times, got.forecast_id, got.attributes) == \
+        (ens.valid_times, ens.forecast_id, ens.attributes)
     assert calls == [([str(path)], 250, None, '2016-01-09T00:00Z', False)]
     assert ingest_cli.main(['inspect', str(path)]) == 0
     assert capsys.readouterr().out == f'{path}: Zarr, 1 step\n'

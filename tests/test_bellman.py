@@ -75,8 +75,8 @@ def test_link_times_match_the_formulas(rng, eastbound, ground_speed):
     ens = random_ensemble(rng, n_members=1, scale_mps=30.0)
     planner = small_planner(ground_speed=ground_speed)
     route = planner.route((41, -10), (43, -5)) if eastbound else planner.route((43, -5), (41, -10))
-    _, table = table_for(planner, route, ens.north_mps[0], ens.east_mps[0])
-    ref = reference_link_times(planner, route, ens.north_mps[0], ens.east_mps[0])
+    _, table = table_for(planner, route, ens.north_mps[0, 0], ens.east_mps[0, 0])
+    ref = reference_link_times(planner, route, ens.north_mps[0, 0], ens.east_mps[0, 0])
     assert np.array_equal(np.isinf(table), np.isinf(ref))
     assert np.isinf(ref).any(), 'the case must contain unflyable links'
     finite = np.isfinite(ref)
@@ -115,7 +115,7 @@ def test_bellman_equals_dijkstra(seed):
     eastbound = seed % 2 == 0
     a, b = (float(rng.uniform(40, 44)), -10.0), (float(rng.uniform(40, 44)), -5.0)
     route = planner.route(a, b) if eastbound else planner.route(b, a)
-    winds, table = table_for(planner, route, ens.north_mps[0], ens.east_mps[0])
+    winds, table = table_for(planner, route, ens.north_mps[0, 0], ens.east_mps[0, 0])
     n_cols, n_rows = winds.shape[0], winds.shape[2]
     cost = np.empty((n_cols, n_rows))
     pred = np.empty((n_cols, n_rows), dtype=np.int32)
@@ -157,7 +157,7 @@ def test_multi_column_stencil_equals_dijkstra(seed, span, model, earth):
                            earth=earth)
     planner = Planner(np.arange(40.0, 45.0), np.arange(-10.0, -4.0), config)
     route = planner.route((41.0, -10.0), (43.0, -5.0))
-    n, e = ens.north_mps[0], ens.east_mps[0]
+    n, e = ens.north_mps[0, 0], ens.east_mps[0, 0]
     path, = planner.solve(route, [deterministic(n, e)])
     winds = planner.sweep_winds(route, [deterministic(n, e)])[0]
     g = planner.geometry
@@ -192,8 +192,8 @@ def test_path_time_and_distance_are_consistent(rng):
     ens = random_ensemble(rng, n_members=1)
     planner = small_planner()
     route = planner.route((40.5, -10), (43.5, -5))
-    path, = planner.solve(route, [deterministic(ens.north_mps[0], ens.east_mps[0])])
-    ref = reference_link_times(planner, route, ens.north_mps[0], ens.east_mps[0])
+    path, = planner.solve(route, [deterministic(ens.north_mps[0, 0], ens.east_mps[0, 0])])
+    ref = reference_link_times(planner, route, ens.north_mps[0, 0], ens.east_mps[0, 0])
     k = planner.config.fanout
     offsets = np.diff(path.rows)
     assert np.all(np.abs(offsets) <= k)

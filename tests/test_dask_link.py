@@ -156,17 +156,17 @@ def test_the_node_process_stops_on_a_signal_while_it_waits(stop, tmp_path, ros_d
 def test_a_fleet_on_a_cluster_that_stops_answering_ends_with_errors_not_a_hang():
     """Every worker hung (SIGSTOP) after the forecast was sent: the wait for batches has its
     deadline (--task-timeout), each flight gets an error outcome naming it, nothing hangs."""
-    from grey_quant import IntervalSeries, quantify
+    from grey_quant import quantify
     from interval_planner.fleet import DaskPlanner, Flight, plan_fleet
     from interval_planner.planner import PlannerConfig
-    from wind_ingest import ForecastSeries, synthetic_ensemble
+    from wind_ingest import synthetic_ensemble
 
     ensemble = synthetic_ensemble()
     config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
     flights = [Flight(k, k + 2, f'S{k}', (40.6, -73.8), (51.5, -0.5), config.tas_mps)
                for k in range(3)]
     with DaskPlanner(workers=1, threads_per_worker=1, task_timeout_s=3.0) as dask:
-        dask.prepare(IntervalSeries.of(quantify(ensemble)), config, ForecastSeries.of(ensemble))
+        dask.prepare(quantify(ensemble), config, ensemble)
         pids = list(dask.worker_pids().values())
         for pid in pids:
             os.kill(pid, signal.SIGSTOP)
@@ -215,14 +215,14 @@ def test_closing_removes_the_forecasts_from_a_cluster_it_did_not_start():
 
     from distributed import LocalCluster
 
-    from grey_quant import IntervalSeries, quantify
+    from grey_quant import quantify
     from interval_planner.fleet import DaskPlanner
     from interval_planner.planner import PlannerConfig
     from interval_planner.wire import PlanRequest
-    from wind_ingest import ForecastSeries, synthetic_ensemble
+    from wind_ingest import synthetic_ensemble
 
     ensemble = synthetic_ensemble()
-    intervals = IntervalSeries.of(quantify(ensemble))
+    intervals = quantify(ensemble)
     config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
 
     def ours(cluster):
@@ -241,6 +241,6 @@ def test_closing_removes_the_forecasts_from_a_cluster_it_did_not_start():
         executor.close()
         assert ours(cluster) == []
         with DaskPlanner(scheduler=cluster.scheduler_address, timeout_s=10.0) as dask:
-            dask.prepare(intervals, config, ForecastSeries.of(ensemble), warm=False)
+            dask.prepare(intervals, config, ensemble, warm=False)
             assert len(ours(cluster)) == 1
         assert ours(cluster) == []

@@ -1,6 +1,6 @@
 """Grids refused on what they declare, before their arrays are decoded, and the memory
 returned after (issue 22, item 4): the nodes check a document's axes and member count
-(wind_ingest.wire.declared_size_problem) before doc_to_series decodes anything."""
+(wind_ingest.wire.declared_size_problem) before doc_to_ensemble decodes anything."""
 
 from __future__ import annotations
 
@@ -11,20 +11,19 @@ import sys
 import numpy as np
 import pytest
 
-from grey_quant import quantify_series
-from grey_quant.wire import series_to_doc as intervals_to_doc
+from grey_quant import quantify
+from grey_quant.wire import intervals_to_doc
 from tests.conftest import random_ensemble
-from wind_ingest import ForecastSeries
-from wind_ingest.wire import declared_size_problem, ensemble_to_doc, series_to_doc
+from wind_ingest.wire import declared_size_problem, ensemble_to_doc
 
 
 @pytest.mark.parametrize('to_doc', ['ensemble-v1', 'series-v2', 'intervals'])
 def test_the_declared_members_and_nodes_are_read_without_decoding(rng, to_doc, monkeypatch):
     ens = random_ensemble(rng, n_members=7)  # 5 x 6 nodes
-    series = ForecastSeries.of(ens)
+    series = ens
     doc = {'ensemble-v1': lambda: ensemble_to_doc(ens),
-           'series-v2': lambda: series_to_doc(series),
-           'intervals': lambda: intervals_to_doc(quantify_series(series))}[to_doc]()
+           'series-v2': lambda: ensemble_to_doc(series),
+           'intervals': lambda: intervals_to_doc(quantify(series))}[to_doc]()
     doc = json.loads(json.dumps(doc))
 
     def no_decoding(*_args, **_kwargs):
@@ -46,8 +45,8 @@ CHILD = r'''
 import gc, json, sys
 import numpy as np
 from msgs_json import decode, encode
-from wind_ingest import ForecastSeries, WindEnsemble
-from wind_ingest.wire import declared_size_problem, doc_to_series, series_to_doc
+from wind_ingest import WindEnsemble
+from wind_ingest.wire import declared_size_problem, doc_to_ensemble, ensemble_to_doc
 
 def rss(field):
     for line in open('/proc/self/status'):
@@ -57,7 +56,7 @@ rng = np.random.default_rng(1)
 lat, lon = np.arange(40.0, 70.0), np.arange(-60.0, 20.0)  # 30 x 80 nodes
 members = 1000
 east = rng.standard_normal((members, lat.size, lon.size))
-text = encode(series_to_doc(ForecastSeries.of(WindEnsemble(lat, lon, east, -east))))
+text = encode(ensemble_to_doc(WindEnsemble.one_step(lat, lon, east, -east)))
 del east
 gc.collect()
 base = rss('VmRSS')
@@ -65,7 +64,7 @@ open('/proc/self/clear_refs', 'w').write('5')
 doc = decode(text, 'msgs_json/EnsembleWindGrid', 1 << 30)
 problem = declared_size_problem(doc, 200, 1_100_000)
 if sys.argv[1] == 'full':
-    series = doc_to_series(doc)
+    series = doc_to_ensemble(doc)
 peak = rss('VmHWM') - base
 del doc
 if sys.argv[1] == 'full':

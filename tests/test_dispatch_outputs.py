@@ -41,7 +41,7 @@ from interval_planner.outputs.kml import KML_NAMESPACE
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode, encode
-from wind_ingest import ForecastSeries, SyntheticJet, synthetic_ensemble
+from wind_ingest import SyntheticJet, synthetic_ensemble
 
 CONFIG = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=5)
 TAS_MPS = 400 * MPS_PER_KT
@@ -56,7 +56,7 @@ def ensemble():
 @pytest.fixture(scope='module')
 def doc(ensemble):
     result = plan(quantify(ensemble), (30, -90), (60, 10), CONFIG, ensemble=ensemble)
-    info = forecast_info(ForecastSeries.of(ensemble))
+    info = forecast_info(ensemble)
     return decode(encode(result_to_doc(result, 'dispatch', info)))
 
 

@@ -74,7 +74,7 @@ def test_equator_east_step_against_the_sphere():
 
 def calm(lat, lon):
     zeros = np.zeros((1, lat.size, lon.size))
-    return WindEnsemble(lat, lon, zeros, zeros)
+    return WindEnsemble.one_step(lat, lon, zeros, zeros)
 
 
 def test_zero_wind_lies_between_the_geodesic_and_the_snapped_geodesic():

@@ -23,7 +23,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grey_quant import IntervalSeries, quantify, quantify_series
+from grey_quant import quantify
 from interval_planner import PlannerConfig, plan
 from interval_planner.cli import main
 from interval_planner.errors import ParameterError
@@ -45,7 +45,7 @@ from interval_planner.planner import MPS_PER_KT, warm_up
 from interval_planner.timed import plan_in_time
 from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import decode
-from wind_ingest import ForecastSeries, SyntheticJet, synthetic_ensemble, synthetic_series
+from wind_ingest import SyntheticJet, synthetic_ensemble, synthetic_series
 
 REPO = Path(__file__).resolve().parents[1]
 DAY = REPO / 'data' / 'flights.csv'
@@ -66,7 +66,7 @@ def forecast():
 def fleet_planner(forecast):
     ensemble, intervals = forecast
     warm_up()
-    return FleetPlanner(IntervalSeries.of(intervals), SMALL, ForecastSeries.of(ensemble))
+    return FleetPlanner(intervals, SMALL, ensemble)
 
 
 def _read(text: str, valid_time=datetime(2016, 1, 9, tzinfo=UTC)):
@@ -223,8 +223,7 @@ def test_shared_sweeps_equal_plan_request_to_the_bit(forecast, fleet_planner):
         request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
                               tas_mps=flight.tas_mps, members=bool(flight.members),
                               standing=False)
-        ref = plan_request(request, IntervalSeries.of([intervals]), SMALL,
-                           ForecastSeries.of([ensemble]) if flight.members else None)
+        ref = plan_request(request, intervals, SMALL, ensemble if flight.members else None)
         bare = plan(intervals, flight.origin_deg, flight.destination_deg,
                     dataclasses.replace(SMALL, tas_mps=flight.tas_mps))
         assert result.lower.time_s == bare.lower.time_s  # the library's own plan, too
@@ -241,7 +240,7 @@ def test_shared_sweeps_equal_plan_request_to_the_bit(forecast, fleet_planner):
             assert all(np.array_equal(a.rows, b.rows)
                        for a, b in zip(result.members, ref.members, strict=True))
         assert result.settings == ref.settings
-        info = forecast_info(ForecastSeries.of(ensemble))
+        info = forecast_info(ensemble)
         assert _strip(result_to_doc(result, flight.flight_id, info)) == _strip(
             result_to_doc(ref, flight.flight_id, info))
 
@@ -411,8 +410,8 @@ def cluster(forecast):
     ensemble, intervals = forecast
     warm_up()  # numba's cache filled before the workers load it
     dask = DaskPlanner(workers=2, threads_per_worker=1)
-    dask.fixture_key = dask.prepare(IntervalSeries.of(intervals), SMALL,
-                                    ForecastSeries.of(ensemble))
+    dask.fixture_key = dask.prepare(intervals, SMALL,
+                                    ensemble)
     yield dask
     dask.close()
 
@@ -443,10 +442,10 @@ def test_dask_builds_the_planner_once_per_worker_and_forecast(cluster):
 def test_a_new_forecast_is_prepared_and_the_old_one_released(forecast):
     ensemble, intervals = forecast
     with DaskPlanner(workers=1, threads_per_worker=1, keep_forecasts=1) as dask:
-        first = dask.prepare(IntervalSeries.of(intervals), SMALL, ForecastSeries.of(ensemble))
-        second = dask.prepare(IntervalSeries.of(intervals),
+        first = dask.prepare(intervals, SMALL, ensemble)
+        second = dask.prepare(intervals,
                               dataclasses.replace(SMALL, ground_speed='triangle'),
-                              ForecastSeries.of(ensemble))
+                              ensemble)
         keys = next(iter(dask.client.run(lambda: sorted(
             __import__('interval_planner.dask_link').dask_link._PAYLOADS)).values()))
         assert keys == [second] and first != second
@@ -468,7 +467,7 @@ def test_a_worker_killed_in_the_middle_still_gives_every_flight_one_result(forec
     entries, _ = _read(HEADER + ''.join(rows))
     killed = []
     with DaskPlanner(workers=2, threads_per_worker=1) as dask:
-        dask.prepare(IntervalSeries.of(intervals), config, ForecastSeries.of(ensemble))
+        dask.prepare(intervals, config, ensemble)
         pids = dask.worker_pids()
 
         def kill_one(_outcome):
@@ -530,7 +529,7 @@ TIMED_IDS = [f'T{i}' for i in range(1, 6)]
 @pytest.fixture(scope='module')
 def series_forecast():
     series = synthetic_series(SyntheticJet(), n_steps=4)
-    return series, quantify_series(series, 'grey', 2.5)
+    return series, quantify(series, 'grey', 2.5)
 
 
 def _timed_flights(series, text: str) -> list:
@@ -554,9 +553,9 @@ def test_in_time_each_flight_equals_plan_request_and_plan_in_time(series_forecas
                               tas_mps=flight.tas_mps, members=want, standing=False,
                               departure_time=flight.departure)
         ref = plan_request(request, intervals, config, series if want else None)
-        alone = plan_in_time(list(intervals.steps), intervals.step_seconds(flight.departure),
-                             flight.origin_deg, flight.destination_deg, config,
-                             ensembles=list(series.steps) if want else None)
+        alone = plan_in_time(intervals, flight.departure, flight.origin_deg,
+                             flight.destination_deg, config,
+                             ensemble=series if want else None)
         for name in ('lower', 'upper', 'mean', 'no_wind'):
             a, b, c = getattr(result, name), getattr(ref, name), getattr(alone, name)
             assert a.time_s == b.time_s == c.time_s, (flight.flight_id, name)
@@ -623,8 +622,8 @@ def test_in_time_an_outside_departure_is_refused_by_line(cell, message):
 def test_one_valid_time_is_todays_fleet_and_a_library_flight_leaves_at_the_first_time(
         forecast, series_forecast):
     ensemble, intervals = forecast
-    assert isinstance(engine_of(IntervalSeries.of(intervals), SMALL,
-                                ForecastSeries.of(ensemble)),
+    assert isinstance(engine_of(intervals, SMALL,
+                                ensemble),
                       FleetPlanner)
     series, iseries = series_forecast
     engine = engine_of(iseries, TIMED, series)
@@ -714,8 +713,8 @@ def test_on_a_global_grid_no_whole_grid_planner_is_built(rng):
     ens = random_ensemble(rng, n_members=3, lat=(-80.0, 80.0), lon=(0.0, 356.0), step=4.0,
                           scale_mps=5.0)
     config = PlannerConfig(dlat_deg=1.0, dlon_deg=2.0, fanout=4)
-    iv = IntervalSeries.of(quantify(ens))
-    engine = FleetPlanner(iv, config, ForecastSeries.of(ens))
+    iv = quantify(ens)
+    engine = FleetPlanner(iv, config, ens)
     flight = Flight(0, 2, 'G1', (40.0, -70.0), (50.0, 0.0), config.tas_mps)
     result, = engine.plan([flight])
     assert engine._planner is None  # never built

@@ -55,11 +55,11 @@ REQUESTER = REPO / 'tests' / 'multihost_requester.py'
 
 CLIENT_SCRIPT = r'''
 import json, sys
-from grey_quant import IntervalSeries, quantify
+from grey_quant import quantify
 from interval_planner import PlannerConfig
 from interval_planner.dask_link import TlsFiles
 from interval_planner.fleet import DaskPlanner, plan_fleet, read_flights
-from wind_ingest import ForecastSeries, synthetic_ensemble
+from wind_ingest import synthetic_ensemble
 
 def main():
     ensemble = synthetic_ensemble()
@@ -73,9 +73,9 @@ def main():
     tls = TlsFiles(*sys.argv[2:5])
     with DaskPlanner(sys.argv[1], timeout_s=60, threads_per_worker=1, tls=tls) as dask:
         dask.client.wait_for_workers(2, timeout=120)
-        dask.prepare(IntervalSeries.of(intervals),
+        dask.prepare(intervals,
                      PlannerConfig(dlat_deg=0.25, dlon_deg=1.0, fanout=8),
-                     ForecastSeries.of(ensemble))
+                     ensemble)
         out = [{'flight_id': o.flight_id, 'status': o.status, 'worker': o.worker,
                 'error': o.error} for o in plan_fleet(entries, dask=dask, batch_size=1)]
     print(json.dumps(out))

@@ -61,14 +61,14 @@ def test_hull_contains_every_member(rng):
 def test_quantify_both_components(rng):
     ens = random_ensemble(rng, n_members=6)
     iv = quantify(ens, 'grey', c=2.5)
-    lo, hi = grey_interval(ens.north_mps)
+    lo, hi = grey_interval(ens.north_mps, axis=1)
     np.testing.assert_array_equal(iv.north_lo_mps, lo)
     np.testing.assert_array_equal(iv.north_hi_mps, hi)
-    np.testing.assert_allclose(iv.east_mean_mps, ens.east_mps.mean(axis=0))
+    np.testing.assert_allclose(iv.east_mean_mps, ens.east_mps.mean(axis=1))
     assert iv.method == 'grey' and iv.c == 2.5 and iv.n_members == 6
     hull = quantify(ens, 'hull')
     assert hull.c is None
-    np.testing.assert_array_equal(hull.east_hi_mps, ens.east_mps.max(axis=0))
+    np.testing.assert_array_equal(hull.east_hi_mps, ens.east_mps.max(axis=1))
 
 
 @pytest.mark.parametrize(('kwargs', 'match'), [

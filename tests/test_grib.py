@@ -15,6 +15,7 @@ from wind_ingest import (
     Area,
     EnsembleError,
     ForecastFileError,
+    WindEnsemble,
     crop,
     geostrophic_winds,
     load_forecast,
@@ -23,8 +24,6 @@ from wind_ingest import (
 from wind_ingest.backends.grib import G0_MPS2, read_grib, read_grib_steps, scan_grib
 from wind_ingest.errors import ReaderFailedError
 from wind_ingest.grids import EARTH_RADIUS_M, OMEGA_RAD_PER_S
-from wind_ingest.load import load_forecast_series
-from wind_ingest.series import ForecastSeries
 
 DATA = Path(__file__).parent / 'data'
 GFS = DATA / 'gfs_250hPa_uv_gh.grib2'
@@ -49,10 +48,10 @@ def eccodes_nearest(path, short_name, level, lat, lon, number=None):
     raise LookupError((short_name, level, number))
 
 
-def value_at(ens, field, lat, lon, member=0):
+def value_at(ens, field, lat, lon, member=0, step=0):
     i = int(np.flatnonzero(np.isclose(ens.lat_deg, lat))[0])
     j = int(np.flatnonzero(np.isclose(ens.lon_deg, lon))[0])
-    return getattr(ens, field)[member, i, j]
+    return getattr(ens, field)[step, member, i, j]
 
 
 @pytest.mark.parametrize(('area', 'nodes'), [
@@ -70,13 +69,13 @@ def test_gfs_250hpa_equals_eccodes_at_nodes(area, nodes):
             expected = eccodes_nearest(GFS, name, 250, lat, lon % 360)
             assert value_at(ens, field, lat, lon) == pytest.approx(expected, abs=1e-9)
     assert ens.level_pa == 25000.0
-    assert ens.valid_time.isoformat() == '2011-10-11T00:00:00+00:00'
+    assert [t.isoformat() for t in ens.valid_times] == ['2011-10-11T00:00:00+00:00']
     assert ens.attributes['wind'] == 'u/v'
 
 
 def test_ecmwf_ens_members_are_stacked_control_first():
     ens = read_grib(ENS, geostrophic=True)
-    assert ens.shape == (51, 46, 71)
+    assert ens.shape == (1, 51, 46, 71)
     z_cf = eccodes_nearest(ENS, 'z', 500, 45, -10, number=0)
     z_pf7 = eccodes_nearest(ENS, 'z', 500, 45, -10, number=7)
     # Recompute member 0 and 7 at (45, -10) from z with the formula, independently.
@@ -133,7 +132,7 @@ def test_resample_to_integer_degrees_is_exact_on_shared_nodes():
     # (26, -59): bilinear between lat 25.5/26.25 and lon -59.25/-58.5.
     lats, lons = native.lat_deg[:2], native.lon_deg[1:3]
     wy, wx = (26 - lats[0]) / 0.75, (-59 - lons[0]) / 0.75
-    u = native.east_mps[0, :2, 1:3]
+    u = native.east_mps[0, 0, :2, 1:3]
     expected = ((1 - wy) * ((1 - wx) * u[0, 0] + wx * u[0, 1])
                 + wy * ((1 - wx) * u[1, 0] + wx * u[1, 1]))
     assert value_at(ens, 'east_mps', 26.0, -59.0) == pytest.approx(expected, rel=1e-12)
@@ -245,7 +244,7 @@ def test_netcdf_level_selection(tmp_path):
             var.units = 'm s-1'
             var[:] = np.arange(72).reshape(2, 3, 3, 4)
     ens = load_forecast(path, 500)
-    np.testing.assert_array_equal(ens.east_mps, np.arange(72).reshape(2, 3, 3, 4)[:, 1])
+    np.testing.assert_array_equal(ens.east_mps, np.arange(72).reshape(2, 3, 3, 4)[None, :, 1])
     assert ens.level_pa == 50000.0
     with pytest.raises(ForecastFileError, match='3 pressure levels \\(250, 500, 850 hPa\\)'):
         load_forecast(path)
@@ -342,7 +341,7 @@ def test_split_read_equals_eccodes_decoding_exactly(ens_file, split_reads):
     spans, centre = split_reads._split(str(ens_file), 2)
     assert len(spans) == 2 and centre == 98  # ecmf
     assert sum(n for _, n, _ in spans) == 3 * 6 * ENS_MEMBERS and spans[1][2] == spans[0][1] + 1
-    series = load_forecast_series(ens_file, 250, NA_AREA)
+    series = load_forecast(ens_file, 250, NA_AREA)
     lat = np.arange(20.0, 70.5, 1.0)
     rows = np.rint(90.0 - lat).astype(int)  # the file's rows run from 90 N southwards
     cols = np.arange(-80, 21) % 360  # across 0 deg of the 0..359 grid
@@ -353,16 +352,16 @@ def test_split_read_equals_eccodes_decoding_exactly(ens_file, split_reads):
                 keys['shortName'] not in ('u', 'v'):
             continue
         step = series.steps[ENS_STEPS_H.index(keys['step'])]
-        got = (step.east_mps if keys['shortName'] == 'u' else step.north_mps)[keys['number']]
+        got = (step.east_mps if keys['shortName'] == 'u' else step.north_mps)[0, keys['number']]
         np.testing.assert_array_equal(got, values[rows][:, cols])  # to the bit
         checked += 1
     assert checked == 2 * ENS_MEMBERS * len(ENS_STEPS_H)
-    np.testing.assert_array_equal(series.first.lat_deg, lat)
-    np.testing.assert_array_equal(series.first.lon_deg, np.arange(-80.0, 20.5, 1.0))
+    np.testing.assert_array_equal(series.step(0).lat_deg, lat)
+    np.testing.assert_array_equal(series.step(0).lon_deg, np.arange(-80.0, 20.5, 1.0))
     # One child, or none (in this process), read the same ensembles.
-    for other in (load_forecast_series(ens_file, 250, NA_AREA, timeout_s=60.0),
-                  ForecastSeries(tuple(read_grib_steps(ens_file, 250, area=NA_AREA,
-                                                       isolated=False)))):
+    for other in (load_forecast(ens_file, 250, NA_AREA, timeout_s=60.0),
+                  WindEnsemble.concat(read_grib_steps(ens_file, 250, area=NA_AREA,
+                                                       isolated=False))):
         for a, b in zip(series.steps, other.steps, strict=True):
             for name in ('lat_deg', 'lon_deg', 'east_mps', 'north_mps'):
                 np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
@@ -447,5 +446,7 @@ def test_a_split_read_fails_as_one_reader_does(tmp_path, ens_file, split_reads):
     cut.write_bytes(b''.join(raw)[:-100])
     assert split_reads._split(str(cut), 2) is None
     with pytest.raises(ForecastFileError, match='truncated|unreadable'):
-        load_forecast_series(cut, 250)
-    assert load_forecast_series(ens_file, 250).first.shape == (ENS_MEMBERS, 181, 360)
+        load_forecast(cut, 250)
+    whole = load_forecast(ens_file, 250)
+    assert whole.shape == (len(ENS_STEPS_H), ENS_MEMBERS, 181, 360)
+    assert whole.step(0).shape == (1, ENS_MEMBERS, 181, 360)

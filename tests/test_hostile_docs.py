@@ -225,7 +225,7 @@ ABSURD = [
      'lat_deg must be strictly increasing, got steps 0'),
     ('intervals-lo-above-hi', INTERVALS, _grid(IV, LAT, LON, east_lo_mps=5.0, east_hi_mps=4.0,
                                                east_mean_mps=4.5),
-     'east_lo_mps exceeds east_hi_mps at 30 nodes, first at lat 40, lon -10'),
+     'east_lo_mps exceeds east_hi_mps at 30 nodes, first at step 0, lat 40, lon -10'),
     ('intervals-mean-outside', INTERVALS, _grid(IV, LAT, LON, north_lo_mps=-1.0,
                                                 north_hi_mps=1.0, north_mean_mps=3.0),
      r'north_mean_mps lies outside \[north_lo_mps, north_hi_mps\] at 30 nodes'),
@@ -306,8 +306,8 @@ def test_the_converters_refuse_them_too_without_the_schema(case):
 def test_the_cases_of_the_issue_are_refused():
     """Winds of 1e30 m/s (planned to 6e-24 s before) and latitudes -1000..1000 (a 40001-row
     planning grid before): refused by the schema, the converter, the model and the planner."""
-    zeros = np.zeros((N_LAT, N_LON))
-    huge = np.full((N_LAT, N_LON), 1e30)
+    zeros = np.zeros((1, N_LAT, N_LON))  # one step
+    huge = np.full((1, N_LAT, N_LON), 1e30)
     with pytest.raises(QuantError, match='east_lo_mps reaches .* expected at most 200 m/s'):
         WindIntervals(LAT, LON, -huge, huge, -huge, huge, zeros, zeros, 'hull', None, 4)
     lat = np.linspace(-1000, 1000, N_LAT)
@@ -324,23 +324,23 @@ def test_the_models_hold_the_checks_whatever_builds_them():
     lat, lon = np.array(LAT), np.array(LON)
     winds = np.zeros((2, N_LAT, N_LON))
     with pytest.raises(EnsembleError, match='east_mps reaches 250.0 m/s, expected at most 200'):
-        WindEnsemble(lat, lon, winds + 250.0, winds)
-    with pytest.raises(EnsembleError, match='first at member 1, lat 42, lon -7'):
+        WindEnsemble.one_step(lat, lon, winds + 250.0, winds)
+    with pytest.raises(EnsembleError, match='first at step 0, member 1, lat 42, lon -7'):
         bad = winds.copy()
         bad[1, 2, 3] = np.nan
-        WindEnsemble(lat, lon, winds, bad)
+        WindEnsemble.one_step(lat, lon, winds, bad)
     with pytest.raises(EnsembleError, match='level_pa=0.0, expected None or a pressure'):
-        WindEnsemble(lat, lon, winds, winds, level_pa=0.0)
+        WindEnsemble.one_step(lat, lon, winds, winds, level_pa=0.0)
     with pytest.raises(EnsembleError, match="valid_time='2016-01-09', expected a datetime"):
-        WindEnsemble(lat, lon, winds, winds, valid_time='2016-01-09')
+        WindEnsemble.one_step(lat, lon, winds, winds, valid_time='2016-01-09')
     with pytest.raises(EnsembleError, match='lon_deg spans 0..360.5'):
-        WindEnsemble(lat, np.linspace(0, 360.5, N_LON), winds, winds)
+        WindEnsemble.one_step(lat, np.linspace(0, 360.5, N_LON), winds, winds)
     # A whole globe with its first meridian repeated is a real layout: accepted.
-    globe = WindEnsemble(lat, np.linspace(0, 360, N_LON), winds, winds)
+    globe = WindEnsemble.one_step(lat, np.linspace(0, 360, N_LON), winds, winds)
     assert globe.lon_deg[-1] - globe.lon_deg[0] == 360.0
     assert MAX_WIND_SPEED_MPS == 200.0
     # The bound itself is allowed: it is a bound, not an error.
-    assert WindEnsemble(lat, lon, winds + 200.0, winds - 200.0).n_members == 2
+    assert WindEnsemble.one_step(lat, lon, winds + 200.0, winds - 200.0).n_members == 2
 
 
 def test_requests_are_checked_as_they_are_built():
@@ -368,12 +368,12 @@ def test_the_planner_refuses_models_that_got_around_their_checks():
     iv = quantify(ens)
     good = plan(iv, *ROUTE, SMALL, ensemble=ens)
     # Edited after it was built (WindIntervals arrays stay writable).
-    saved = iv.east_hi_mps[1, 2]
-    iv.east_hi_mps[1, 2] = 1e30
-    with pytest.raises(ParameterError, match='intervals: east_hi_mps reaches .* at lat 41, '
-                                             'lon -8'):
+    saved = iv.east_hi_mps[0, 1, 2]
+    iv.east_hi_mps[0, 1, 2] = 1e30
+    with pytest.raises(ParameterError, match='intervals: east_hi_mps reaches .* at step 0, '
+                                             'lat 41, lon -8'):
         plan(iv, *ROUTE, SMALL)
-    iv.east_hi_mps[1, 2] = saved
+    iv.east_hi_mps[0, 1, 2] = saved
     assert plan(iv, *ROUTE, SMALL).lower.time_s == good.lower.time_s
     # Its fields swapped behind the frozen dataclass.
     object.__setattr__(iv, 'lat_deg', np.linspace(-1000, 1000, N_LAT))
@@ -381,9 +381,9 @@ def test_the_planner_refuses_models_that_got_around_their_checks():
         plan(iv, *ROUTE, SMALL)
     # An ensemble whose read-only arrays were made writable and edited.
     ens.north_mps.setflags(write=True)
-    ens.north_mps[3, 0, 0] = np.inf
+    ens.north_mps[0, 3, 0, 0] = np.inf
     with pytest.raises(ParameterError, match='ensemble: north_mps has 1 non-finite values, '
-                                             'first at member 3, lat 40, lon -10'):
+                                             'first at step 0, member 3, lat 40, lon -10'):
         plan(quantify(doc_to_ensemble(decode(json.dumps(ENS)))), *ROUTE, SMALL, ensemble=ens)
     # Something that only looks like intervals.
     with pytest.raises(ParameterError, match='intervals is a dict, expected '

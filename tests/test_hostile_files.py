@@ -93,14 +93,15 @@ def test_isolated_read_equals_the_in_process_read(tmp_path):
              (read_netcdf, (small_netcdf(tmp_path / 'e.nc', 'NETCDF4'),))]
     for read, args in cases:
         isolated, here = read(*args), read(*args, isolated=False)
-        assert isolated.shape == here.shape and isolated.shape[0] >= 1
+        assert isolated.shape == here.shape and isolated.n_steps == 1 <= isolated.n_members
         for name in ('lat_deg', 'lon_deg', 'east_mps', 'north_mps'):
             a, b = getattr(isolated, name), getattr(here, name)
             assert a.dtype == b.dtype == np.float64 and np.array_equal(a, b), name
-        for name in ('level_pa', 'valid_time', 'source', 'forecast_id', 'attributes'):
+        for name in ('level_pa', 'valid_times', 'source', 'forecast_id', 'attributes',
+                     'step_attributes'):
             assert getattr(isolated, name) == getattr(here, name), name
     ens = read_grib(ENS, geostrophic=True)
-    assert ens.shape == (51, 46, 71) and ens.level_pa == 50000.0
+    assert ens.shape == (1, 51, 46, 71) and ens.level_pa == 50000.0
     assert 5.0 < np.abs(ens.east_mps).max() < 100.0  # real jet-stream winds, not zeros
     fields = scan_grib(GFS)
     assert [f['shortName'] for f in fields] == ['gh', 'u', 'v']
@@ -119,7 +120,7 @@ def test_a_crashing_file_crashes_a_process_but_not_the_reader(tmp_path):
         load_forecast(path, 250)
     text = one_line_error(info.value, path)
     assert 'the reader process died of SIG' in text
-    assert load_forecast(GFS, 250).shape == (1, 73, 144)  # the next read is served
+    assert load_forecast(GFS, 250).shape == (1, 1, 73, 144)  # the next read is served
 
 
 def test_flipped_bytes_give_an_ensemble_or_an_error_never_a_crash(tmp_path):
@@ -161,17 +162,17 @@ def test_a_reader_past_its_time_limit_is_stopped(tmp_path):
     with pytest.raises(ReaderFailedError, match='reading took longer than 1e-06 s'):
         read_grib(ENS, geostrophic=True, timeout_s=1e-6)
     assert time.monotonic() - started < 5
-    assert read_grib(UV, 250).shape == (1, 67, 161)  # the next read is served
+    assert read_grib(UV, 250).shape == (1, 1, 67, 161)  # the next read is served
 
 
 def test_a_dead_reader_helper_is_replaced():
     from wind_ingest.backends import isolate
 
-    assert load_forecast(UV, 250).shape == (1, 67, 161)
+    assert load_forecast(UV, 250).shape == (1, 1, 67, 161)
     old = isolate._helper.process
     os.killpg(old.pid, signal.SIGKILL)  # the helper and any child it has
     old.wait()
-    assert load_forecast(UV, 250).shape == (1, 67, 161)  # sent again to a new helper
+    assert load_forecast(UV, 250).shape == (1, 1, 67, 161)  # sent again to a new helper
     assert isolate._helper.process.pid != old.pid
 
 
@@ -211,7 +212,7 @@ def test_fifo_directory_device_socket_are_refused_at_once(tmp_path):
 def test_truncated_netcdf3_is_refused_by_its_header(tmp_path, fmt):
     whole = small_netcdf(tmp_path / 'whole.nc', fmt)
     size = whole.stat().st_size
-    assert read_netcdf(whole).shape == (3, 5, 6)
+    assert read_netcdf(whole).shape == (1, 3, 5, 6)
     path = cut(whole, tmp_path / 'cut.nc', size - 100)
     with netCDF4.Dataset(whole) as ds:
         assert np.all(ds['v'][:].ravel()[-25:] != 0.0)
@@ -247,7 +248,7 @@ def test_flipped_bytes_in_netcdf4_give_an_ensemble_or_one_line(tmp_path):
         position = rng.randrange(0, 2048) if i < 4 else rng.randrange(0, size)
         path = flipped(whole, tmp_path / f'flip{i}.nc', position, rng.randrange(1, 256))
         try:
-            assert load_forecast(path).validate().shape[0] == 3
+            assert load_forecast(path).validate().shape[:2] == (1, 3)  # 1 step, 3 members
         except ForecastFileError as exc:
             one_line_error(exc, path)
             errors += 1

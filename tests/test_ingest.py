@@ -39,7 +39,7 @@ def test_round_trip(tmp_path):
     np.testing.assert_allclose(back.east_mps, ens.east_mps, atol=1e-5)  # stored as float32
     np.testing.assert_allclose(back.north_mps, ens.north_mps, atol=1e-5)
     np.testing.assert_array_equal(back.lat_deg, ens.lat_deg)
-    assert back.valid_time == ens.valid_time
+    assert back.valid_times == ens.valid_times
     assert back.level_pa == ens.level_pa
     assert back.forecast_id == ens.forecast_id
 
@@ -52,8 +52,8 @@ def test_cf_names_descending_latitudes_and_knots(tmp_path, rng):
               standard_names=('eastward_wind', 'northward_wind'))
     ens = read_netcdf(tmp_path / 'cf.nc')
     np.testing.assert_array_equal(ens.lat_deg, [48.0, 49.0, 50.0])
-    np.testing.assert_allclose(ens.east_mps, u[:, ::-1] * MPS_PER_KT, rtol=1e-6)
-    np.testing.assert_allclose(ens.north_mps, v[:, ::-1] * MPS_PER_KT, rtol=1e-6)
+    np.testing.assert_allclose(ens.east_mps, u[None, :, ::-1] * MPS_PER_KT, rtol=1e-6)
+    np.testing.assert_allclose(ens.north_mps, v[None, :, ::-1] * MPS_PER_KT, rtol=1e-6)
 
 
 def test_dimension_order_and_singleton_time(tmp_path, rng):
@@ -61,8 +61,8 @@ def test_dimension_order_and_singleton_time(tmp_path, rng):
     write_raw(tmp_path / 'o.nc', u, u, [10.0, 11.0, 12.0], [5.0, 6.0, 7.0, 8.0],
               dims=('time', 'latitude', 'longitude', 'member'))
     ens = read_netcdf(tmp_path / 'o.nc')
-    assert ens.shape == (2, 3, 4)
-    np.testing.assert_allclose(ens.east_mps[1], u[0, :, :, 1])
+    assert ens.shape == (1, 2, 3, 4)
+    np.testing.assert_allclose(ens.east_mps[0, 1], u[0, :, :, 1])
 
 
 @pytest.mark.parametrize(('case', 'match'), [
@@ -71,7 +71,7 @@ def test_dimension_order_and_singleton_time(tmp_path, rng):
     ('missing', 'has 1 missing values'),
     ('not-netcdf', 'cannot open as NetCDF'),
     ('absent', 'cannot open as NetCDF'),
-    ('nan', 'non-finite values, first at member 0, lat 10, lon 6'),
+    ('nan', 'non-finite values, first at step 0, member 0, lat 10, lon 6'),
 ], ids=lambda x: x)
 def test_bad_files_name_the_file_and_problem(tmp_path, case, match):
     path = tmp_path / f'{case}.nc'
@@ -95,18 +95,23 @@ def test_bad_files_name_the_file_and_problem(tmp_path, case, match):
 
 
 @pytest.mark.parametrize(('kwargs', 'match'), [
-    ({'east_mps': np.ones((2, 3, 5))}, r'east_mps.shape=\(2, 3, 5\), must be \(n_members, 3, 4\)'),
-    ({'east_mps': np.ones((0, 3, 4))}, 'no members'),
+    ({'east_mps': np.ones((1, 2, 3, 5))},
+     r'east_mps.shape=\(1, 2, 3, 5\), must be \(n_steps, n_members, 3, 4\)'),
+    ({'east_mps': np.ones((2, 3, 4))},  # one step's winds without the step axis
+     r'east_mps.shape=\(2, 3, 4\), must be \(n_steps, n_members, 3, 4\)'),
+    ({'east_mps': np.ones((1, 0, 3, 4))}, 'no steps or no members'),
+    ({'east_mps': np.ones((0, 2, 3, 4))}, 'no steps or no members'),
     ({'lat_deg': [10.0, 12.0, 11.0]}, 'strictly increasing'),
     ({'lat_deg': [10.0, 11.0, 13.0]}, 'evenly spaced'),
     ({'lat_deg': [10.0]}, 'expected at least 2 values'),
-    ({'east_mps': np.full((2, 3, 4), 300.0)}, 'reaches 300.0 m/s, expected at most 200'),
-], ids=['shape', 'empty', 'unsorted', 'uneven', 'one-row', 'absurd-speed'])
+    ({'east_mps': np.full((1, 2, 3, 4), 300.0)}, 'reaches 300.0 m/s, expected at most 200'),
+], ids=['shape', 'no-step-axis', 'empty', 'no-steps', 'unsorted', 'uneven', 'one-row',
+        'absurd-speed'])
 def test_bad_ensembles(kwargs, match):
     args = {'lat_deg': [10.0, 11.0, 12.0], 'lon_deg': [5.0, 6.0, 7.0, 8.0],
-            'east_mps': np.ones((2, 3, 4)), 'north_mps': np.ones((2, 3, 4))}
+            'east_mps': np.ones((1, 2, 3, 4)), 'north_mps': np.ones((1, 2, 3, 4))}
     args.update(kwargs)
-    if 'east_mps' in kwargs and kwargs['east_mps'].shape[0] == 0:
+    if 'east_mps' in kwargs and kwargs['east_mps'].size == 0:
         args['north_mps'] = kwargs['east_mps']
     with pytest.raises(EnsembleError, match=match):
         WindEnsemble(**args)
@@ -117,19 +122,19 @@ def test_synthetic_is_seeded_and_realistic():
     np.testing.assert_array_equal(a.east_mps, b.east_mps)
     c = synthetic_ensemble(SyntheticJet(seed=7))
     assert not np.array_equal(a.east_mps, c.east_mps)
-    assert a.shape == (34, 41, 101)
+    assert a.shape == (1, 34, 41, 101)
     speed = np.hypot(a.east_mps, a.north_mps)
     assert 50 < speed.max() < 110  # a strong winter jet at 250 hPa
-    spread = a.east_mps.std(axis=0)
+    spread = a.east_mps.std(axis=1)  # across the members
     assert 2 < spread.mean() < 10 and spread.max() < 20
     # Non-divergent by construction: the divergence is small against the vorticity.
     r = 6_371_000.0 * np.pi / 180
     coslat = np.cos(np.radians(a.lat_deg))[:, None]
-    du_dlon = np.gradient(a.east_mps[0], a.lon_deg, axis=1)
-    dvcos_dlat = np.gradient(a.north_mps[0] * coslat, a.lat_deg, axis=0)
+    du_dlon = np.gradient(a.east_mps[0, 0], a.lon_deg, axis=1)
+    dvcos_dlat = np.gradient(a.north_mps[0, 0] * coslat, a.lat_deg, axis=0)
     div = (du_dlon + dvcos_dlat) / (r * coslat)
-    dv_dlon = np.gradient(a.north_mps[0], a.lon_deg, axis=1)
-    ducos_dlat = np.gradient(a.east_mps[0] * coslat, a.lat_deg, axis=0)
+    dv_dlon = np.gradient(a.north_mps[0, 0], a.lon_deg, axis=1)
+    ducos_dlat = np.gradient(a.east_mps[0, 0] * coslat, a.lat_deg, axis=0)
     vort = (dv_dlon - ducos_dlat) / (r * coslat)
     assert np.abs(div[2:-2, 2:-2]).mean() < 0.1 * np.abs(vort[2:-2, 2:-2]).mean()
 

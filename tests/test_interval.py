@@ -16,8 +16,8 @@ def random_intervals(rng):
     centre = rng.normal(5.0, 12.0, (2, *shape))
     radius = rng.uniform(0.0, 10.0, (2, *shape))
     lo, hi = centre - radius, centre + radius
-    return WindIntervals(LAT, LON, lo[0], hi[0], lo[1], hi[1], centre[0], centre[1], 'grey',
-                         2.5, 1)
+    return WindIntervals(LAT, LON, lo[:1], hi[:1], lo[1:], hi[1:], centre[:1], centre[1:],
+                         'grey', 2.5, 1)
 
 
 @settings(max_examples=60, deadline=None)
@@ -46,8 +46,8 @@ def test_interval_brackets_every_wind_inside_it(seed, fanout, westbound, ground_
     # Winds drawn inside the intervals, and the corners (all lower / all upper bounds).
     t = rng.uniform(0, 1, (6, 2, LAT.size, LON.size))
     t[0], t[1] = 0.0, 1.0
-    east = iv.east_lo_mps + t[:, 0] * (iv.east_hi_mps - iv.east_lo_mps)
-    north = iv.north_lo_mps + t[:, 1] * (iv.north_hi_mps - iv.north_lo_mps)
+    east = iv.east_lo_mps[0] + t[:, 0] * (iv.east_hi_mps[0] - iv.east_lo_mps[0])
+    north = iv.north_lo_mps[0] + t[:, 1] * (iv.north_hi_mps[0] - iv.north_lo_mps[0])
     bounds = [WindBound.exact(e, n) for n, e in zip(north, east, strict=True)]
     for path in planner.solve(route, bounds):
         assert result.lower.time_s <= path.time_s <= result.upper.time_s

@@ -51,7 +51,7 @@ def _status_bytes(key: str) -> int:
 
 
 def _job(settings: dict, n_members: int, n_steps: int, area: dict, route: list):
-    from grey_quant import quantify_series
+    from grey_quant import quantify
     from interval_planner import PlannerConfig
     from interval_planner.jobs import prepare
     from interval_planner.wire import PlanRequest
@@ -60,7 +60,7 @@ def _job(settings: dict, n_members: int, n_steps: int, area: dict, route: list):
     series = synthetic_series(SyntheticJet(n_members=max(n_members, 3), **area),
                               n_steps=n_steps, step_h=3.0)
     config = PlannerConfig(**settings)
-    return prepare(PlanRequest('measured', *route), quantify_series(series), config,
+    return prepare(PlanRequest('measured', *route), quantify(series), config,
                    series if n_members else None)
 
 

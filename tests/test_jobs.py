@@ -1,20 +1,19 @@
 """One request on one forecast (interval_planner.jobs): the rule of time, the cut to the
 route, the limits; what the planner node runs locally and on Dask."""
 
-import dataclasses
 from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
 
-from grey_quant import IntervalSeries, quantify, quantify_series
+from grey_quant import quantify
 from interval_planner import PlannerConfig, plan
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.jobs import PlannerCache, departure_of, plan_request
 from interval_planner.scheduler import Limits
 from interval_planner.timed import plan_in_time
 from interval_planner.wire import PlanRequest
-from wind_ingest import ForecastSeries, SyntheticJet, synthetic_series
+from wind_ingest import SyntheticJet, WindEnsemble, synthetic_series
 
 CONFIG = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
 ROUTE = ((40.0, -60.0), (55.0, -10.0))
@@ -24,13 +23,13 @@ T0 = datetime(2016, 1, 9, tzinfo=UTC)
 @pytest.fixture(scope='module')
 def forecast():
     series = synthetic_series(SyntheticJet(n_members=3), n_steps=4, step_h=3.0)
-    return series, quantify_series(series)
+    return series, quantify(series)
 
 
 def test_one_valid_time_is_the_frozen_plan_and_records_the_departure(forecast):
     series, _ = forecast
-    step = series.first
-    one = IntervalSeries.of(quantify(step))
+    step = series.step(0)
+    one = quantify(step)
     departure = T0 + timedelta(hours=5)  # not checked on a frozen wind: recorded
     result = plan_request(PlanRequest('a', *ROUTE, departure_time=departure), one, CONFIG)
     ref = plan(quantify(step), *ROUTE, CONFIG)
@@ -41,15 +40,13 @@ def test_one_valid_time_is_the_frozen_plan_and_records_the_departure(forecast):
 
 def test_several_valid_times_plan_in_time_from_the_departure_rule(forecast):
     series, intervals = forecast
-    steps = list(intervals.steps)
     for request, default, expected in [
             (PlanRequest('first', *ROUTE), None, T0),
             (PlanRequest('default', *ROUTE), T0 + timedelta(hours=4), T0 + timedelta(hours=4)),
             (PlanRequest('own', *ROUTE, departure_time=T0 + timedelta(hours=1)),
              T0 + timedelta(hours=4), T0 + timedelta(hours=1))]:
         result = plan_request(request, intervals, CONFIG, default_departure=default)
-        step_s = [(t - expected).total_seconds() for t in intervals.valid_times]
-        ref = plan_in_time(steps, step_s, *ROUTE, CONFIG)
+        ref = plan_in_time(intervals, expected, *ROUTE, CONFIG)
         assert result.settings['time_model'] == 'in_time'
         assert result.settings['departure_time'] == expected.isoformat()
         assert result.lower.time_s == pytest.approx(ref.lower.time_s, rel=1e-12)
@@ -70,7 +67,7 @@ def test_members_in_time_need_the_same_valid_times(forecast):
     series, intervals = forecast
     result = plan_request(PlanRequest('m', *ROUTE), intervals, CONFIG, ensemble=series)
     assert result.members is not None and len(result.members) == 3
-    other = ForecastSeries(series.steps[:3])
+    other = WindEnsemble.concat(series.steps[:3])
     with pytest.raises(ParameterError, match='has valid times'):
         plan_request(PlanRequest('m', *ROUTE), intervals, CONFIG, ensemble=other)
 
@@ -93,13 +90,12 @@ def test_a_global_series_is_cut_to_the_route_and_plans_as_the_regional_one():
             lat2, lon2 = np.meshgrid(lat, lon, indexing='ij')
             east = (20.0 + 5 * k) * np.cos(np.radians(lat2)) + 0.0 * lon2
             north = 2.0 * np.sin(np.radians(lon2))
-            ens = dataclasses.replace(synthetic_series(SyntheticJet(n_members=2), 1).first,
-                                      lat_deg=lat, lon_deg=lon,
-                                      east_mps=np.stack([east, east + 1.0]),
-                                      north_mps=np.stack([north, north - 1.0]),
-                                      valid_time=T0 + timedelta(hours=3 * k), forecast_id='g')
+            ens = synthetic_series(SyntheticJet(n_members=2), 1).replace(
+                lat_deg=lat, lon_deg=lon, east_mps=np.stack([east, east + 1.0])[None],
+                north_mps=np.stack([north, north - 1.0])[None],
+                valid_times=(T0 + timedelta(hours=3 * k),), forecast_id='g')
             steps.append(ens)
-        return quantify_series(ForecastSeries(tuple(steps)))
+        return quantify(WindEnsemble.concat(steps))
 
     global_iv = series_on(np.arange(0.0, 360.0))
     regional = series_on(np.arange(-80.0, 21.0))

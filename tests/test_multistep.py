@@ -11,12 +11,11 @@ import netCDF4
 import numpy as np
 import pytest
 
-from wind_ingest import Area, ForecastFileError, load_forecast, write_netcdf
+from wind_ingest import Area, ForecastFileError, WindEnsemble, load_forecast, write_netcdf
 from wind_ingest.backends.grib import G0_MPS2, read_grib, scan_grib
 from wind_ingest.backends.netcdf import read_netcdf
 from wind_ingest.cli import main as inspect_main
 from wind_ingest.grids import EARTH_RADIUS_M, OMEGA_RAD_PER_S, crop_indices, geostrophic_crop
-from wind_ingest.load import load_forecast_series
 from wind_ingest.synthetic import synthetic_ensemble
 
 DATA = Path(__file__).parent / 'data'
@@ -25,8 +24,8 @@ ENS4 = DATA / 'ecmwf_ens10_z500_20120920T00_4steps.grib'
 UV = DATA / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'
 ENS = DATA / 'ecmwf_ens51_z500_20120920T00_step96_metview.grib'
 GFS = DATA / 'gfs_250hPa_uv_gh.grib2'
-UV_TIMES = [datetime(2011, 12, 16, h, tzinfo=UTC) for h in (0, 6, 12, 18)]
-ENS_TIMES = [datetime(2012, 9, 24, h, tzinfo=UTC) for h in (0, 6, 12, 18)]
+UV_TIMES = tuple(datetime(2011, 12, 16, h, tzinfo=UTC) for h in (0, 6, 12, 18))
+ENS_TIMES = tuple(datetime(2012, 9, 24, h, tzinfo=UTC) for h in (0, 6, 12, 18))
 
 
 def messages(path):
@@ -43,8 +42,8 @@ def messages(path):
 # -- several valid times ---------------------------------------------------------------------
 
 def test_one_grib_file_of_four_steps_is_a_series():
-    series = load_forecast_series(UV4, 250)
-    assert series.valid_times == UV_TIMES
+    series = load_forecast(UV4, 250)
+    assert series.valid_times == UV_TIMES and series.shape == (4, 1, 67, 161)
     assert [s.attributes['step'] for s in series.steps] == ['12', '18', '24', '30']
     real = read_grib(UV, 250)  # step 0 is the real data, value for value
     np.testing.assert_array_equal(series.steps[0].east_mps, real.east_mps)
@@ -56,28 +55,34 @@ def test_one_grib_file_of_four_steps_is_a_series():
         assert step.lat_deg.shape == (67,) and step.lon_deg.shape == (161,)
 
 
-def test_load_forecast_names_the_valid_times_and_takes_one():
+def test_load_forecast_returns_every_step_or_takes_one():
+    every = load_forecast(ENS4, geostrophic=True)
+    assert every.valid_times == ENS_TIMES and every.in_time
+    assert every.shape[:2] == (4, 10)
+    # The one-step reader still refuses several valid times, naming them.
     with pytest.raises(ForecastFileError) as err:
-        load_forecast(ENS4, geostrophic=True)
+        read_grib(ENS4, geostrophic=True)
     assert str(err.value) == (
         f'{ENS4}: holds 4 valid times (2012-09-24T00:00Z, 2012-09-24T06:00Z, '
         '2012-09-24T12:00Z, 2012-09-24T18:00Z): choose one with valid_time / --valid-time')
     one = load_forecast(ENS4, geostrophic=True, valid_time='2012-09-24T12:00Z')
-    assert one.valid_time == ENS_TIMES[2] and one.n_members == 10
+    assert one.valid_times == (ENS_TIMES[2],) and one.n_members == 10
     assert one.forecast_id.endswith('+108h:500hPa:geostrophic')
+    np.testing.assert_array_equal(one.east_mps, every.at(ENS_TIMES[2]).east_mps)
+    np.testing.assert_array_equal(one.north_mps, every.step(2).north_mps)
     naive = datetime(2012, 9, 24, 12)  # noqa: DTZ001 - a naive time is taken as UTC
     same = load_forecast(ENS4, geostrophic=True, valid_time=naive)
     np.testing.assert_array_equal(one.east_mps, same.east_mps)
-    series = load_forecast_series(ENS4, geostrophic=True, valid_time=ENS_TIMES[1])
-    assert series.valid_times == [ENS_TIMES[1]]
+    series = load_forecast(ENS4, geostrophic=True, valid_time=ENS_TIMES[1])
+    assert series.valid_times == (ENS_TIMES[1],)
     with pytest.raises(ForecastFileError, match=r'no step valid at 2012-09-24T07:00Z; valid '
                        r'times are 2012-09-24T00:00Z, .*, 2012-09-24T18:00Z$'):
         load_forecast(ENS4, geostrophic=True, valid_time='2012-09-24T07:00Z')
     with pytest.raises(ForecastFileError, match='expected ISO 8601'):
         load_forecast(ENS4, geostrophic=True, valid_time='tomorrow')
     # A single-time file still reads as before, with or without its valid time.
-    assert load_forecast(UV, 250).valid_time == datetime(2011, 12, 16, 0, tzinfo=UTC)
-    assert load_forecast(UV, 250, valid_time='2011-12-16T00:00Z').shape == (1, 67, 161)
+    assert load_forecast(UV, 250).valid_times == (datetime(2011, 12, 16, 0, tzinfo=UTC),)
+    assert load_forecast(UV, 250, valid_time='2011-12-16T00:00Z').shape == (1, 1, 67, 161)
 
 
 def test_one_file_per_step_in_any_order(tmp_path):
@@ -89,8 +94,8 @@ def test_one_file_per_step_in_any_order(tmp_path):
         files.append(tmp_path / f'step{step}.grib')
         files[-1].write_bytes(b''.join(by_step[step]))
     area = Area(30, 60, -40, 10)
-    split = load_forecast_series(files, geostrophic=True, area=area)
-    whole = load_forecast_series(ENS4, geostrophic=True, area=area)
+    split = load_forecast(files, geostrophic=True, area=area)
+    whole = load_forecast(ENS4, geostrophic=True, area=area)
     assert split.valid_times == whole.valid_times == ENS_TIMES
     for a, b in zip(split.steps, whole.steps, strict=True):
         np.testing.assert_array_equal(a.east_mps, b.east_mps)
@@ -104,14 +109,14 @@ def test_bad_grib_series_are_refused_in_one_line(tmp_path):
                       + next(raw for s, n, _, raw in msgs if s == 102 and n == 0))
     with pytest.raises(ForecastFileError, match=r'twice.grib: member 0 of z at 500 hPa valid '
                        r'2012-09-24T06:00Z appears twice \(a duplicate step\)'):
-        load_forecast_series(twice, geostrophic=True)
+        load_forecast(twice, geostrophic=True)
     with pytest.raises(ForecastFileError, match='4steps.grib: given twice'):
-        load_forecast_series([ENS4, ENS4], geostrophic=True)
+        load_forecast([ENS4, ENS4], geostrophic=True)
     gap = tmp_path / 'gap.grib'  # member 3 lacks step 108
     gap.write_bytes(b''.join(raw for s, n, _, raw in msgs if (s, n) != (108, 3)))
     with pytest.raises(ForecastFileError, match=r'gap.grib: member 3 of z is missing at valid '
                        r'2012-09-24T12:00Z but present at 2012-09-24T00:00Z'):
-        load_forecast_series(gap, geostrophic=True)
+        load_forecast(gap, geostrophic=True)
     # Steps on another grid: one step cut from the 0.75 deg file, re-gridded by ecCodes.
     other = tmp_path / 'other_grid.grib'
     parts = []
@@ -127,7 +132,7 @@ def test_bad_grib_series_are_refused_in_one_line(tmp_path):
     other.write_bytes(b''.join(parts))
     with pytest.raises(ForecastFileError, match=r'other_grid.grib: step valid '
                        r'2011-12-16T18:00Z lies on another grid than step 2011-12-16T00:00Z'):
-        load_forecast_series(other, 250)
+        load_forecast(other, 250)
 
 
 # -- NetCDF time dimension -------------------------------------------------------------------
@@ -155,20 +160,24 @@ def write_timed_netcdf(path, hours, n_members=2, masked_time=False):
 
 def test_netcdf_time_dimension_is_a_series(tmp_path):
     path = write_timed_netcdf(tmp_path / 't.nc', [0, 6, 12, 18])
-    series = load_forecast_series(path, area=Area(42, 48, -18, -12), resample_deg=2.0)
-    assert series.valid_times == [datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 6, 12, 18)]
-    assert series.first.shape == (2, 4, 4)
+    series = load_forecast(path, area=Area(42, 48, -18, -12), resample_deg=2.0)
+    times = tuple(datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 6, 12, 18))
+    assert series.valid_times == times
+    assert series.shape == (4, 2, 4, 4) and series.step(0).shape == (1, 2, 4, 4)
     np.testing.assert_allclose(series.steps[3].east_mps - series.steps[0].east_mps, 3.0,
                                atol=1e-4)
+    every = load_forecast(path)  # every step, uncropped
+    assert every.valid_times == times and every.shape == (4, 2, 11, 11)
     with pytest.raises(ForecastFileError, match=r't.nc: holds 4 valid times \(2016-01-09T00:00Z'):
-        load_forecast(path)
-    with pytest.raises(ForecastFileError, match='t.nc: holds 4 valid times'):
-        read_netcdf(path)
-    assert read_netcdf(path, valid_time='2016-01-09T06:00Z').valid_time == datetime(
-        2016, 1, 9, 6, tzinfo=UTC)
+        read_netcdf(path)  # the one-step reader refuses them
+    assert read_netcdf(path, valid_time='2016-01-09T06:00Z').valid_times == (datetime(
+        2016, 1, 9, 6, tzinfo=UTC),)
     one = load_forecast(path, valid_time='2016-01-09T12:00Z')
     grid = np.add.outer(np.arange(40.0, 51.0), np.arange(-20.0, -9.0))
-    np.testing.assert_allclose(one.east_mps[1], grid * 0.1 + 2 + 1, atol=1e-5)
+    assert one.shape == (1, 2, 11, 11)
+    np.testing.assert_allclose(one.east_mps[0, 1], grid * 0.1 + 2 + 1, atol=1e-5)
+    np.testing.assert_allclose(every.east_mps[:, 1], grid * 0.1 + np.arange(4)[:, None, None]
+                               + 1, atol=1e-5)
 
 
 @pytest.mark.parametrize(('hours', 'masked', 'match'), [
@@ -180,26 +189,26 @@ def test_netcdf_time_dimension_is_a_series(tmp_path):
 def test_bad_netcdf_times(tmp_path, hours, masked, match):
     path = write_timed_netcdf(tmp_path / 'bad.nc', hours, masked_time=masked)
     with pytest.raises(ForecastFileError, match=f'bad.nc: {match}'):
-        load_forecast_series(path)
+        load_forecast(path)
 
 
 def test_netcdf_files_one_per_step(tmp_path):
     base = synthetic_ensemble().select([0, 1, 2])
     files = []
     for k, hour in enumerate((12, 0, 6)):  # out of order
-        step = base.__class__(base.lat_deg, base.lon_deg, base.east_mps + k, base.north_mps,
-                              level_pa=base.level_pa,
-                              valid_time=datetime(2016, 1, 9, hour, tzinfo=UTC))
+        step = WindEnsemble.one_step(base.lat_deg, base.lon_deg, base.east_mps[0] + k,
+                                     base.north_mps[0], level_pa=base.level_pa,
+                                     valid_time=datetime(2016, 1, 9, hour, tzinfo=UTC))
         files.append(tmp_path / f's{hour}.nc')
         write_netcdf(step, files[-1])
-    series = load_forecast_series(files)
-    assert series.valid_times == [datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 6, 12)]
+    series = load_forecast(files)
+    assert series.valid_times == tuple(datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 6, 12))
     np.testing.assert_allclose(series.steps[2].east_mps, base.east_mps, atol=1e-4)
     undated = tmp_path / 'undated.nc'
-    write_netcdf(base.__class__(base.lat_deg, base.lon_deg, base.east_mps, base.north_mps),
-                 undated)
+    write_netcdf(WindEnsemble.one_step(base.lat_deg, base.lon_deg, base.east_mps[0],
+                                       base.north_mps[0]), undated)
     with pytest.raises(ForecastFileError, match='undated.nc: has no valid time'):
-        load_forecast_series([*files, undated])
+        load_forecast([*files, undated])
 
 
 # -- derived fields before the crop; global grids --------------------------------------------
@@ -241,11 +250,12 @@ def test_geostrophic_crop_equals_the_full_field_derivation(area):
     ens = load_forecast(ENS, geostrophic=True, area=area)
     rows, cols, _, _ = crop_indices(lat, lon, area)
     want_e, want_n = east_full[:, rows][:, :, cols], north_full[:, rows][:, :, cols]
+    assert ens.shape == (1, *want_e.shape)  # one step
     inner = np.isfinite(want_e) & np.isfinite(want_n)  # all but the file's own edges
     if area.lat_min > 20 and area.lon_min > -50:
         assert inner.all()  # the crop's edges are centred
-    np.testing.assert_allclose(ens.east_mps[inner], want_e[inner], rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(ens.north_mps[inner], want_n[inner], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ens.east_mps[0][inner], want_e[inner], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ens.north_mps[0][inner], want_n[inner], rtol=1e-9, atol=1e-9)
 
 
 def test_geostrophic_across_greenwich_on_a_cyclic_global_grid():
@@ -257,15 +267,16 @@ def test_geostrophic_across_greenwich_on_a_cyclic_global_grid():
     assert ens.lon_deg[0] == -90 and ens.lon_deg[-1] == 10
     cols = np.rint((ens.lon_deg % 360) / 2.5).astype(int)
     rows = np.searchsorted(lat, ens.lat_deg)
-    np.testing.assert_allclose(ens.east_mps, east_full[:, rows][:, :, cols], rtol=1e-9,
+    assert ens.n_steps == 1
+    np.testing.assert_allclose(ens.east_mps[0], east_full[:, rows][:, :, cols], rtol=1e-9,
                                atol=1e-9)
-    np.testing.assert_allclose(ens.north_mps, north_full[:, rows][:, :, cols], rtol=1e-9,
+    np.testing.assert_allclose(ens.north_mps[0], north_full[:, rows][:, :, cols], rtol=1e-9,
                                atol=1e-9)
     # The same wind by the grid function on the uncropped field.
     e, n, la, lo = geostrophic_crop(z, lat, lon, area)
     np.testing.assert_array_equal(la, ens.lat_deg)
     np.testing.assert_array_equal(lo, ens.lon_deg)
-    np.testing.assert_allclose(e, ens.east_mps, rtol=1e-12)
+    np.testing.assert_allclose(e, ens.east_mps[0], rtol=1e-12)
 
 
 def test_the_reader_child_sends_only_the_crop():

@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from grey_quant.node import GreyQuantNode
-from grey_quant.wire import doc_to_interval_series
+from grey_quant.wire import doc_to_intervals
 from interval_planner import PlannerConfig
 from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome
 from interval_planner.node import IntervalPlannerNode
@@ -86,9 +86,8 @@ def test_the_pipeline_plans_in_time_from_the_requested_departure(ros):
     assert settings['valid_times'] == ens_doc['valid_times']
     assert doc['forecast']['valid_times'] == ens_doc['valid_times']
     # The library on the published intervals, from the same departure (a second path).
-    series = doc_to_interval_series(iv_doc)
-    steps_s = [(t - departure).total_seconds() for t in series.valid_times]
-    ref = plan_in_time(list(series.steps), steps_s, *ROUTE, CONFIG)
+    series = doc_to_intervals(iv_doc)
+    ref = plan_in_time(series, departure, *ROUTE, CONFIG)
     assert doc['lower']['time_s'] == pytest.approx(ref.lower.time_s, rel=1e-12)
     assert doc['upper']['time_s'] == pytest.approx(ref.upper.time_s, rel=1e-12)
     over = doc['lower']['time_over_s']
@@ -156,13 +155,11 @@ def test_the_node_plans_on_dask_once_per_request_as_locally(ros, cluster):
                              departure_time=departure))
     assert ros.spin_until(lambda: all(results_of(results, i) for i in ids), 120.0)
     ros.spin_for(1.0)  # nothing more comes
-    series = doc_to_interval_series(decode(intervals[-1].data))
-    steps_s = [(t - departure).total_seconds() for t in series.valid_times]
+    series = doc_to_intervals(decode(intervals[-1].data))
     for k, request_id in enumerate(ids):
         doc, = results_of(results, request_id)  # exactly once
         assert doc['status'] == 'ok', doc.get('error')
-        ref = plan_in_time(list(series.steps), steps_s, (40.0 + k, -60.0), (55.0, -10.0),
-                           CONFIG)
+        ref = plan_in_time(series, departure, (40.0 + k, -60.0), (55.0, -10.0), CONFIG)
         assert doc['upper']['time_s'] == pytest.approx(ref.upper.time_s, rel=1e-12)
     workers = {s.values[k].value for s in ros.diagnostics
                for k in range(len(s.values)) if s.values[k].key == 'where'}
@@ -199,7 +196,7 @@ def test_a_job_the_cluster_never_answers_is_answered_once_after_the_timeout(ros,
 
     from distributed import Client, LocalCluster
 
-    from grey_quant import quantify_series
+    from grey_quant import quantify
     from interval_planner.executor import run_job
     from wind_ingest import SyntheticJet, synthetic_series
 
@@ -213,7 +210,7 @@ def test_a_job_the_cluster_never_answers_is_answered_once_after_the_timeout(ros,
             # its own, not within the first job's dask_job_timeout_s: that takes seconds
             # on a loaded machine, and 'first' then timed out (an error, not fallback).
             warm = client.submit(run_job, PlanRequest('warm', *ROUTE, standing=False),
-                                 quantify_series(synthetic_series(SyntheticJet(n_members=3),
+                                 quantify(synthetic_series(SyntheticJet(n_members=3),
                                                                   STEPS, STEP_H)),
                                  None, CONFIG, None, None, pure=False).result(timeout=300)
             assert warm.result is not None, warm.error
@@ -252,14 +249,14 @@ def test_a_job_the_cluster_never_answers_is_answered_once_after_the_timeout(ros,
 def test_forecasts_beyond_keep_forecasts_are_released_and_jobs_still_run(cluster):
     """Three forecasts through an executor that keeps one: each scattered, the older ones
     released, every job answered with its plan."""
-    from grey_quant import quantify_series
+    from grey_quant import quantify
     from wind_ingest import SyntheticJet, synthetic_series
 
     executor = DaskExecutor(str(cluster.scheduler_address), keep_forecasts=1)
     outcomes: list = []
     try:
         for seed in (1, 2, 3):
-            intervals = quantify_series(synthetic_series(SyntheticJet(n_members=3, seed=seed),
+            intervals = quantify(synthetic_series(SyntheticJet(n_members=3, seed=seed),
                                                          2, STEP_H))
             executor.submit(PlanRequest(f's{seed}', *ROUTE), intervals, None, CONFIG, None,
                             None, outcomes.append)
@@ -276,11 +273,11 @@ def test_forecasts_beyond_keep_forecasts_are_released_and_jobs_still_run(cluster
 def test_a_killed_worker_loses_no_job(cluster):
     """Kill one worker process while jobs run: every job still completes exactly once (the
     scheduler re-runs the lost tasks on the other worker)."""
-    from grey_quant import quantify_series
+    from grey_quant import quantify
     from wind_ingest import SyntheticJet, synthetic_series
 
     series = synthetic_series(SyntheticJet(n_members=3), STEPS, STEP_H)
-    intervals = quantify_series(series)
+    intervals = quantify(series)
     executor = DaskExecutor(str(cluster.scheduler_address))
     outcomes: dict[str, list] = {}
     try:

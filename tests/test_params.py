@@ -183,7 +183,7 @@ def test_the_worker_plans_and_answers_without_ros():
     import sys
     import time
 
-    from grey_quant import quantify_series
+    from grey_quant import quantify
     from interval_planner.desk import RequestDesk
     from interval_planner.scheduler import Scheduler
     from interval_planner.worker import PlannerWorker
@@ -200,7 +200,7 @@ def test_the_worker_plans_and_answers_without_ros():
     desk = RequestDesk(Scheduler(members_default=False))
     worker = PlannerWorker(desk, outlet, lambda request: (CONFIG, None), max_queued=2)
     assert worker.put('request', PlanRequest('r', *ROUTE, standing=False))
-    assert worker.put('intervals', quantify_series(synthetic_series(SyntheticJet(n_members=3))))
+    assert worker.put('intervals', quantify(synthetic_series(SyntheticJet(n_members=3))))
     assert not worker.put('request', PlanRequest('full', *ROUTE, standing=False))
     worker.start()
     try:

@@ -21,7 +21,7 @@ def test_fine_winds_and_backtrack_many_equal_the_one_route_methods(rng, config):
     planner = Planner(iv.lat_deg, iv.lon_deg, config)
     assert planner.next_column_links == (config.stencil_span == 1)
     bounds = [WindBound.of_intervals(iv, fast=True), WindBound.of_intervals(iv, fast=False),
-              *(WindBound.exact(ens.east_mps[m], ens.north_mps[m]) for m in range(3))]
+              *(WindBound.exact(ens.east_mps[0, m], ens.north_mps[0, m]) for m in range(3))]
     fine = planner.fine_winds()
     for eastbound in (True, False):
         origin, far = ((41.0, -19.0), (45.0, -6.0)) if eastbound else ((45.0, -6.0),

@@ -74,7 +74,7 @@ def test_every_quantifier_quantifies_and_crosses_the_wire(rng, name):
     assert iv.c == (None if q.parameter('c') is None else q.parameter('c').default)
     for comp in ('east', 'north'):
         lo, hi = getattr(iv, f'{comp}_lo_mps'), getattr(iv, f'{comp}_hi_mps')
-        expected = q.function(getattr(ens, f'{comp}_mps'), **parameter_values(name))
+        expected = q.function(getattr(ens, f'{comp}_mps'), axis=1, **parameter_values(name))
         np.testing.assert_array_equal(lo, expected[0])
         np.testing.assert_array_equal(hi, expected[1])
         assert np.all(lo <= getattr(iv, f'{comp}_mean_mps') + 1e-9)
@@ -129,7 +129,7 @@ def test_a_new_quantifier_is_one_function_and_one_entry(rng, monkeypatch):
     ens = random_ensemble(rng, n_members=9)
     iv = quantify(ens, 'sigma', 2.5)  # c belongs to grey: ignored
     assert (iv.method, iv.c) == ('sigma', None)
-    np.testing.assert_allclose(iv.east_hi_mps - iv.east_mean_mps, ens.east_mps.std(axis=0))
+    np.testing.assert_allclose(iv.east_hi_mps - iv.east_mean_mps, ens.east_mps.std(axis=1))
     assert dataclasses.replace(iv).validate() is not None
     assert quantifier_help().endswith('; sigma: the mean +- one standard deviation')
     with pytest.raises(QuantError, match="expected one of grey, hull, sigma$"):
@@ -152,7 +152,7 @@ def test_a_registry_the_pipeline_cannot_follow_is_refused(monkeypatch, entry, ma
 
 
 def test_intervals_built_by_hand_name_a_registered_quantifier():
-    ones = np.ones((3, 4))
+    ones = np.ones((1, 3, 4))
     lat, lon = np.linspace(40.0, 42.0, 3), np.linspace(-10.0, -7.0, 4)
     iv = WindIntervals(lat, lon, ones, ones, ones, ones, ones, ones, 'hull', None, 3)
     assert iv.method in QUANTIFIERS

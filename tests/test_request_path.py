@@ -9,7 +9,7 @@ from datetime import UTC, datetime
 
 import pytest
 
-from grey_quant import quantify_series
+from grey_quant import quantify
 from interval_planner.cli import main
 from interval_planner.errors import ParameterError
 from interval_planner.jobs import plan_request
@@ -73,7 +73,7 @@ def test_the_node_job_gives_what_plan_gives(tmp_path, capsys):
     origin, destination, departure = (40.6, -73.8), (51.5, -0.5), '2016-01-09T01:30Z'
     request = PlanRequest('node', origin, destination, members=False,
                           departure_time=parse_time(departure))
-    result = plan_request(request, quantify_series(series), CONFIG)
+    result = plan_request(request, quantify(series), CONFIG)
     code, doc, err = _plan_cli(tmp_path, capsys, '40.6,-73.8', '51.5,-0.5', '--steps', '4',
                                '--departure', departure)
     assert code == 0, err
@@ -89,7 +89,7 @@ def test_one_departure_outside_the_forecast_one_refusal_text_everywhere(tmp_path
     # the planner node's job
     request = PlanRequest('node', (40.6, -73.8), (51.5, -0.5), departure_time=parse_time(late))
     with pytest.raises(ParameterError) as node:
-        plan_request(request, quantify_series(series), CONFIG)
+        plan_request(request, quantify(series), CONFIG)
     assert str(node.value) == expected
     # plan
     code, _, err = _plan_cli(tmp_path, capsys, '40.6,-73.8', '51.5,-0.5', '--steps', '4',
@@ -131,8 +131,8 @@ def test_the_node_default_departure_stands_in_only_in_time():
 
     default = datetime(2016, 1, 9, 2, tzinfo=UTC)
     request = PlanRequest('d', (40.6, -73.8), (51.5, -0.5))
-    frozen = quantify_series(synthetic_series(n_steps=1))
-    in_time = quantify_series(synthetic_series(n_steps=4))
+    frozen = quantify(synthetic_series(n_steps=1))
+    in_time = quantify(synthetic_series(n_steps=4))
     assert departure_of(request, frozen, default) is None
     assert departure_of(request, in_time, default) == default
     given = PlanRequest('g', (40.6, -73.8), (51.5, -0.5), departure_time=default)
@@ -140,15 +140,13 @@ def test_the_node_default_departure_stands_in_only_in_time():
 
 
 def test_valid_times_without_a_zone_are_utc_and_compare_with_departures():
-    import dataclasses
 
     series = synthetic_series(n_steps=4)
-    naive = type(series).of([dataclasses.replace(s, valid_time=s.valid_time.replace(
-        tzinfo=None)) for s in series.steps])
+    naive = series.replace(valid_times=tuple(t.replace(tzinfo=None) for t in series.valid_times))
     assert all(t.tzinfo is UTC for t in naive.valid_times)
     request = PlanRequest('n', (40.6, -73.8), (51.5, -0.5),
                           departure_time=datetime(2016, 1, 9, 1, tzinfo=UTC))
-    result = plan_request(request, quantify_series(naive), CONFIG)
+    result = plan_request(request, quantify(naive), CONFIG)
     assert result.settings['time_model'] == 'in_time'
 
 

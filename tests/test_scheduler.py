@@ -1,28 +1,23 @@
 """The planner node's scheduling rules, without ROS (interval_planner.scheduler)."""
 
-import dataclasses
 import re
 from datetime import UTC, datetime
 
 import pytest
 
-from grey_quant import IntervalSeries, quantify
+from grey_quant import quantify
 from interval_planner import Planner, PlannerConfig
 from interval_planner.scheduler import Limits, Scheduler, job_size
 from interval_planner.wire import PlanRequest
 from tests.conftest import random_ensemble
-from wind_ingest import ForecastSeries
 
 CONFIG = PlannerConfig(fanout=3, dlat_deg=0.25, dlon_deg=0.5)
 
 
 def forecast(rng, forecast_id, n_members=3):
-    """A one-step forecast: its ensemble and intervals as the node gets them (series)."""
-    ens = dataclasses.replace(random_ensemble(rng, n_members=n_members),
-                              forecast_id=forecast_id)
-    return (ForecastSeries.of([ens]),
-            IntervalSeries.of(dataclasses.replace(quantify(ens, 'grey'),
-                                                  forecast_id=forecast_id)))
+    """A one-step forecast: its ensemble and intervals as the node gets them."""
+    ens = random_ensemble(rng, n_members=n_members).replace(forecast_id=forecast_id)
+    return ens, quantify(ens, 'grey').replace(forecast_id=forecast_id)
 
 
 def request(request_id, standing=False, members=False):
@@ -162,7 +157,7 @@ def test_an_ensemble_of_other_valid_times_is_not_used(rng):
     s = Scheduler(members_default=True, members_wait_s=3.0)
     ens, iv = forecast(rng, 'f1')
     six_utc = datetime(2016, 1, 9, 6, tzinfo=UTC)
-    later = ForecastSeries.of([dataclasses.replace(ens.first, valid_time=six_utc)])
+    later = ens.step(0).replace(valid_times=(six_utc,))
     s.on_request(request('a', standing=True, members=True), 0.0)
     assert s.on_intervals(iv, 0.0) == []
     assert s.on_ensemble(later, 1.0) == []

@@ -2,13 +2,14 @@
 time-dependent Dijkstra, the exact rotating atmosphere with U(t), and the interval bracket."""
 
 import heapq
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grey_quant import WindIntervals, quantify
+from grey_quant import QuantError, WindIntervals, quantify
 from interval_planner import (
     Planner,
     PlannerConfig,
@@ -39,14 +40,26 @@ SMALL = PlannerConfig(tas_mps=100.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
 
 
 def hull(east, north, lat=LAT, lon=LON) -> WindIntervals:
-    return quantify(WindEnsemble(lat, lon, east[None], north[None]), 'hull')
+    return quantify(WindEnsemble.one_step(lat, lon, east[None], north[None]), 'hull')
+
+
+#: The departure of the tests' plans in time; their steps are valid ``step_s`` after it.
+T0 = datetime(2016, 1, 9, tzinfo=UTC)
+
+
+def in_time(steps, step_s):
+    """Frozen intervals (or ensembles) as the steps of one forecast, valid ``step_s`` [s]
+    after T0."""
+    return type(steps[0]).concat([
+        step.replace(valid_times=(T0 + timedelta(seconds=float(t)),))
+        for step, t in zip(steps, step_s, strict=True)])
 
 
 def test_one_step_is_the_static_plan_to_the_bit():
     ens = synthetic_ensemble()
     iv = quantify(ens)
     static = plan(iv, (30, -90), (60, 10))
-    timed = plan_in_time([iv], [0.0], (30, -90), (60, 10))
+    timed = plan_in_time(in_time([iv], [0.0]), T0, (30, -90), (60, 10))
     for name in ('lower', 'upper', 'mean', 'no_wind'):
         a, b = getattr(static, name), getattr(timed, name)
         assert a.time_s == b.time_s and np.array_equal(a.rows, b.rows), name
@@ -185,7 +198,7 @@ def test_triangle_span4_plan_in_time_within_0_1_percent_of_the_exact_time():
     steps, speeds = [0.0, 10800.0, 21600.0, 32400.0, 43200.0], [30.0, 45.0, 60.0, 70.0, 75.0]
     ivs = [hull(*rigid_rotation_wind(lat, lon, u), lat, lon) for u in speeds]
     config = PlannerConfig(ground_speed='triangle', stencil_span=4, stencil_slope=4)
-    result = plan_in_time(ivs, steps, *route, config)
+    result = plan_in_time(in_time(ivs, steps), T0, *route, config)
     exact = rigid_rotation_time_varying_s(*route, config.tas_mps, steps, speeds)
     assert abs(result.lower.time_s / exact - 1) < 0.001
     assert result.lower.time_s == result.upper.time_s  # a hull of one member: a point
@@ -196,18 +209,20 @@ def test_triangle_span4_plan_in_time_within_0_1_percent_of_the_exact_time():
 def test_departure_outside_the_forecast_and_bad_steps_are_refused(rng):
     iv = quantify(random_ensemble(rng))
     with pytest.raises(ParameterError, match='departure outside the forecast'):
-        plan_in_time([iv, iv], [600.0, 4200.0], (41, -10), (43, -5), SMALL)
-    with pytest.raises(ParameterError, match='strictly increasing'):
-        plan_in_time([iv, iv], [0.0, 0.0], (41, -10), (43, -5), SMALL)
-    with pytest.raises(ParameterError, match='2 step times for 1 steps'):
-        plan_in_time([iv], [0.0, 1.0], (41, -10), (43, -5), SMALL)
+        plan_in_time(in_time([iv, iv], [600.0, 4200.0]), T0, (41, -10), (43, -5), SMALL)
+    with pytest.raises(QuantError, match='appears twice'):
+        in_time([iv, iv], [0.0, 0.0])
+    with pytest.raises(ParameterError, match="departure 'soon', expected ISO 8601"):
+        plan_in_time(in_time([iv, iv], [0.0, 1.0]), 'soon', (41, -10), (43, -5), SMALL)
+    with pytest.raises(ParameterError, match='no valid time to measure a departure from'):
+        plan_in_time(iv, T0, (41, -10), (43, -5), SMALL)
 
 
 def test_a_flight_past_the_last_step_holds_it_and_says_so(rng):
     iv = quantify(random_ensemble(rng))
-    short = plan_in_time([iv, iv], [-60.0, 60.0], (41, -10), (43, -5), SMALL)
+    short = plan_in_time(in_time([iv, iv], [-60.0, 60.0]), T0, (41, -10), (43, -5), SMALL)
     assert all(short.settings['held_last_step'].values())
-    long = plan_in_time([iv, iv], [0.0, 1e6], (41, -10), (43, -5), SMALL)
+    long = plan_in_time(in_time([iv, iv], [0.0, 1e6]), T0, (41, -10), (43, -5), SMALL)
     assert not any(long.settings['held_last_step'].values())
 
 
@@ -215,7 +230,7 @@ def test_winds_too_fast_in_time_for_fifo_are_refused():
     zero = np.zeros((LAT.size, LON.size))
     calm, storm = hull(zero, zero), hull(zero + 60.0, zero)
     with pytest.raises(FifoError, match='expected < 1'):
-        plan_in_time([calm, storm], [0.0, 1.0], (41, -10), (43, -5), SMALL)
+        plan_in_time(in_time([calm, storm], [0.0, 1.0]), T0, (41, -10), (43, -5), SMALL)
 
 
 @settings(max_examples=25, deadline=None, derandomize=True)
@@ -233,7 +248,8 @@ def test_every_wind_inside_the_intervals_in_time_flies_inside_the_bracket(seed, 
     planner = Planner(LAT, LON, config)
     a, b = (float(rng.uniform(40, 44)), -10.0), (float(rng.uniform(40, 44)), -5.0)
     origin, destination = (b, a) if westbound else (a, b)
-    result = plan_in_time(ivs, steps, origin, destination, config, planner=planner)
+    result = plan_in_time(in_time(ivs, steps), T0, origin, destination, config,
+                          planner=planner)
     route = planner.route(origin, destination)
     series = []
     for corner in (None, 0.0, 1.0):
@@ -241,10 +257,12 @@ def test_every_wind_inside_the_intervals_in_time_flies_inside_the_bracket(seed, 
         for iv in ivs:
             t = rng.uniform(0, 1, (2, LAT.size, LON.size)) if corner is None else \
                 np.full((2, LAT.size, LON.size), corner)
-            east = iv.east_lo_mps + t[0] * (iv.east_hi_mps - iv.east_lo_mps)
-            north = iv.north_lo_mps + t[1] * (iv.north_hi_mps - iv.north_lo_mps)
-            bounds.append(WindBound.exact(np.clip(east, iv.east_lo_mps, iv.east_hi_mps),
-                                          np.clip(north, iv.north_lo_mps, iv.north_hi_mps)))
+            e_lo, e_hi, n_lo, n_hi = (iv.east_lo_mps[0], iv.east_hi_mps[0],
+                                      iv.north_lo_mps[0], iv.north_hi_mps[0])
+            east = e_lo + t[0] * (e_hi - e_lo)
+            north = n_lo + t[1] * (n_hi - n_lo)
+            bounds.append(WindBound.exact(np.clip(east, e_lo, e_hi),
+                                          np.clip(north, n_lo, n_hi)))
         series.append(WindSeries(steps, tuple(bounds)))
     for path in solve_in_time(planner, route, series):
         assert result.lower.time_s <= path.time_s <= result.upper.time_s
@@ -265,15 +283,12 @@ def run_cli(*args):
 
 
 def test_the_command_line_plans_in_time_as_the_library_does():
-    from datetime import UTC, datetime
-
     from wind_ingest import synthetic_series
     proc, doc = run_cli('--steps', '4', '--departure', '2016-01-09T02:00Z')
     assert proc.returncode == 0, proc.stderr
     series = synthetic_series(n_steps=4)
     config = PlannerConfig(fanout=3, dlat_deg=1.0, dlon_deg=1.0)
-    lib = plan_in_time([quantify(step) for step in series.steps],
-                       series.step_seconds(datetime(2016, 1, 9, 2, tzinfo=UTC)), (30, -90),
+    lib = plan_in_time(quantify(series), datetime(2016, 1, 9, 2, tzinfo=UTC), (30, -90),
                        (60, 10), config)
     assert doc['lower']['time_s'] == lib.lower.time_s
     assert doc['upper']['time_s'] == lib.upper.time_s
@@ -322,9 +337,9 @@ def global_series(n_members=3):
         east = 25 + 20 * np.cos(lat) * np.sin(2 * lon + 0.1 * k)
         north = 6 * np.cos(lat) * np.cos(3 * lon - 0.1 * k)
         spread = rng.standard_normal((2, n_members, *east.shape))
-        steps.append(WindEnsemble(GLOBAL_LAT, GLOBAL_LON, east + 3 * spread[0],
+        steps.append(WindEnsemble.one_step(GLOBAL_LAT, GLOBAL_LON, east + 3 * spread[0],
                                   north + 3 * spread[1]))
-    return steps
+    return in_time(steps, ROUTE_STEPS)
 
 
 def regional(ens, lat, lon):
@@ -332,8 +347,9 @@ def regional(ens, lat, lon):
     rows = np.searchsorted(GLOBAL_LAT, lat)
     cols = np.rint((lon % 360.0) / 2.5).astype(int) % GLOBAL_LON.size
     assert np.allclose(GLOBAL_LAT[rows], lat) and np.allclose(GLOBAL_LON[cols], lon % 360.0)
-    return WindEnsemble(lat, lon, ens.east_mps[:, rows][:, :, cols],
-                        ens.north_mps[:, rows][:, :, cols])
+    return ens.replace(lat_deg=lat, lon_deg=lon,
+                       east_mps=ens.east_mps[:, :, rows][..., cols],
+                       north_mps=ens.north_mps[:, :, rows][..., cols])
 
 
 def same_result(a, b):
@@ -351,9 +367,8 @@ def same_result(a, b):
 ])
 def test_a_global_forecast_plans_in_time_on_the_route_window(origin, destination):
     steps = global_series()
-    ivs = [quantify(e, 'hull') for e in steps]
-    result = plan_in_time(ivs, ROUTE_STEPS, origin, destination, ROUTE_CONFIG,
-                          ensembles=steps)
+    result = plan_in_time(quantify(steps, 'hull'), T0, origin, destination, ROUTE_CONFIG,
+                          ensemble=steps)
     lat_min, lat_max, lon_min, lon_max = result.settings['window_deg']
     rows, cols = result.settings['grid_shape']
     assert rows * cols < 0.25 * (180 / 0.25) * (360 / 0.5)  # far from planet-sized
@@ -362,9 +377,9 @@ def test_a_global_forecast_plans_in_time_on_the_route_window(origin, destination
     # The same winds on a regional grid of the window's nodes: the same plan, to the bit.
     lat, lon = (np.arange(np.floor(lo / 2.5 + 1e-9), np.ceil(hi / 2.5 - 1e-9) + 1) * 2.5
                 for lo, hi in ((lat_min, lat_max), (lon_min, lon_max)))  # enclosing nodes
-    local = [regional(e, lat, lon) for e in steps]
-    on_region = plan_in_time([quantify(e, 'hull') for e in local], ROUTE_STEPS, origin,
-                             destination, ROUTE_CONFIG, ensembles=local)
+    local = regional(steps, lat, lon)
+    on_region = plan_in_time(quantify(local, 'hull'), T0, origin, destination, ROUTE_CONFIG,
+                             ensemble=local)
     assert on_region.settings['window_deg'] is None  # a grid that small is used whole
     assert on_region.settings['grid_shape'] == result.settings['grid_shape']
     same_result(result, on_region)
@@ -372,9 +387,9 @@ def test_a_global_forecast_plans_in_time_on_the_route_window(origin, destination
 
 def test_a_global_forecast_takes_the_origin_as_270_or_minus_90_alike():
     steps = global_series(n_members=2)
-    ivs = [quantify(e, 'hull') for e in steps]
-    west = plan_in_time(ivs, ROUTE_STEPS, (30, -90), (60, 10), ROUTE_CONFIG, ensembles=steps)
-    east = plan_in_time(ivs, ROUTE_STEPS, (30, 270), (60, 370), ROUTE_CONFIG, ensembles=steps)
+    ivs = quantify(steps, 'hull')
+    west = plan_in_time(ivs, T0, (30, -90), (60, 10), ROUTE_CONFIG, ensemble=steps)
+    east = plan_in_time(ivs, T0, (30, 270), (60, 370), ROUTE_CONFIG, ensemble=steps)
     same_result(west, east)
     assert west.settings['origin_deg'] == east.settings['origin_deg']
     assert east.settings['origin_requested_deg'] == [30.0, 270.0]
@@ -383,10 +398,10 @@ def test_a_global_forecast_takes_the_origin_as_270_or_minus_90_alike():
 def test_a_regional_forecast_that_misses_the_shorter_way_is_refused():
     lat, lon = np.arange(20.0, 61.0), np.arange(-170.0, 171.0)
     zero = np.zeros((lat.size, lon.size))
-    ivs = [hull(zero + 20.0, zero, lat, lon), hull(zero + 30.0, zero, lat, lon)]
+    ivs = in_time([hull(zero + 20.0, zero, lat, lon), hull(zero + 30.0, zero, lat, lon)],
+                  [0.0, 10800.0])
     with pytest.raises(ParameterError, match='not planned the long way round'):
-        plan_in_time(ivs, [0.0, 10800.0], (35, 160), (37, -160), ROUTE_CONFIG)
+        plan_in_time(ivs, T0, (35, 160), (37, -160), ROUTE_CONFIG)
     planner = Planner(lat, lon, ROUTE_CONFIG)
     with pytest.raises(ParameterError, match='not planned the long way round'):
-        plan_in_time(ivs, [0.0, 10800.0], (35, 160), (37, -160), ROUTE_CONFIG,
-                     planner=planner)
+        plan_in_time(ivs, T0, (35, 160), (37, -160), ROUTE_CONFIG, planner=planner)

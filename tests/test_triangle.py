@@ -20,7 +20,7 @@ def test_uniform_crosswind_along_the_equator(v_mps):
     straight track takes d / sqrt(TAS^2 - v^2) (the ground velocities form a disc, so the
     straight track is optimal); the paper's model ignores the crosswind: d / TAS."""
     lat, lon = np.arange(-2.0, 3.0), np.arange(0.0, 11.0)
-    ens = WindEnsemble(lat, lon, np.zeros((1, 5, 11)), np.full((1, 5, 11), v_mps))
+    ens = WindEnsemble.one_step(lat, lon, np.zeros((1, 5, 11)), np.full((1, 5, 11), v_mps))
     tas = 200.0
     d = great_circle_distance_m(0, 0, 0, 10)
     for model, expected in (('triangle', d / np.sqrt(tas**2 - v_mps**2)), ('paper', None)):
@@ -36,7 +36,7 @@ def test_uniform_crosswind_along_the_equator(v_mps):
 
 def test_crosswind_stronger_than_tas_is_unflyable():
     lat, lon = np.arange(-2.0, 3.0), np.arange(0.0, 11.0)
-    ens = WindEnsemble(lat, lon, np.zeros((1, 5, 11)), np.full((1, 5, 11), 50.0))
+    ens = WindEnsemble.one_step(lat, lon, np.zeros((1, 5, 11)), np.full((1, 5, 11), 50.0))
     config = PlannerConfig(tas_mps=40.0, fanout=1, dlat_deg=0.1, dlon_deg=0.25,
                            ground_speed='triangle')
     with pytest.raises(UnreachableError, match='cannot be reached'):

@@ -17,9 +17,8 @@ from grey_quant.quantify import (
     quantifier_parameters,
     quantify,
 )
-from grey_quant.series import IntervalSeries, quantify_series
 
 __all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'QUANTIFIERS', 'REGISTRY',
-           'IntervalSeries', 'QuantError', 'QuantParameter', 'Quantifier', 'WindIntervals',
+           'QuantError', 'QuantParameter', 'Quantifier', 'WindIntervals',
            'grey_interval', 'hull_interval', 'quantifier', 'quantifier_help',
-           'quantifier_parameters', 'quantify', 'quantify_series']
+           'quantifier_parameters', 'quantify']

@@ -21,15 +21,15 @@ from grey_quant.quantify import (
     QuantError,
     quantifier_help,
     quantifier_parameters,
+    quantify,
 )
-from grey_quant.series import quantify_series
-from grey_quant.wire import series_to_doc
+from grey_quant.wire import intervals_to_doc
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
 from ros_common.params import Param, declare_all
 from ros_common.ros import LATCHED_QOS, LATCHED_SUB_QOS, Diagnostics, run_nodes
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
-from wind_ingest import ForecastSeries
-from wind_ingest.wire import declared_size_problem, doc_to_series
+from wind_ingest import WindEnsemble
+from wind_ingest.wire import declared_size_problem, doc_to_ensemble
 
 #: The node's parameters (all of them may be set at run time: the next ensemble, or the
 #: last one again, is quantified with them).
@@ -59,7 +59,7 @@ class GreyQuantNode(Node):
         declare_all(self, self.PARAMETERS)
         self.diagnostics = Diagnostics(self)
         self.trust = NodeTrust(self)
-        self.ensemble: ForecastSeries | None = None
+        self.ensemble: WindEnsemble | None = None
         #: The key that signed the ensemble (verified), passed on in the intervals.
         self.forecast_signer: dict | None = None
         self.publisher = self.create_publisher(String, '/wind/intervals', LATCHED_QOS)
@@ -79,7 +79,7 @@ class GreyQuantNode(Node):
             if problem is not None:  # refused on what it declares: no array decoded
                 raise MessageError(problem)
             signer = self.trust.verify(msg.data, doc)
-            ensemble = doc_to_series(doc)
+            ensemble = doc_to_ensemble(doc)
             self._check_size(ensemble)
         except MessageError as exc:
             self.diagnostics.rejected('/wind/ensemble message', exc)
@@ -93,8 +93,7 @@ class GreyQuantNode(Node):
                                 else {'key_id': signer.key_id, 'name': signer.name})
         self.publish_intervals()
 
-    def _check_size(self, series: ForecastSeries):
-        ensemble = series.first
+    def _check_size(self, ensemble: WindEnsemble):
         max_members = self.get_parameter('max_members').value
         if ensemble.n_members > max_members:
             raise MessageError(f'{ensemble.n_members} members, expected at most {max_members} '
@@ -111,8 +110,8 @@ class GreyQuantNode(Node):
         method = self.get_parameter('method').value
         values = {q.name: self.get_parameter(q.name).value for q in quantifier_parameters()}
         try:
-            intervals = quantify_series(self.ensemble, method, **values)
-            doc = series_to_doc(intervals)
+            intervals = quantify(self.ensemble, method, **values)
+            doc = intervals_to_doc(intervals)
             if self.forecast_signer is not None:
                 doc['forecast_signer'] = self.forecast_signer
             text = self.trust.sign(encode(doc))

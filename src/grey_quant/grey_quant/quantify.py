@@ -15,13 +15,14 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from types import MappingProxyType
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from grey_quant.errors import QuantError
 from wind_ingest import EnsembleError, WindEnsemble
-from wind_ingest.ensemble import check_axes, check_level_pa, check_valid_time, check_wind_mps
+from wind_ingest.ensemble import check_axes, check_level_pa, check_wind_mps
+from wind_ingest.time_axis import TimeAxis, check_valid_times
 
 __all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'MEAN_TOLERANCE_MPS',
            'QUANTIFIERS', 'REGISTRY', 'QuantError', 'QuantParameter', 'Quantifier',
@@ -214,8 +215,9 @@ _check_registry()
 
 
 @dataclass(frozen=True, eq=False)
-class WindIntervals:
-    """Per-node intervals of the east and north wind on the ensemble's coarse grid.
+class WindIntervals(TimeAxis):
+    """Per-node intervals of the east and north wind on the ensemble's coarse grid, at each
+    of its valid times (a frozen forecast is one step; the paper plans on one).
 
     Attributes
     ----------
@@ -223,11 +225,14 @@ class WindIntervals:
         The grid's axes [deg], as a :class:`~wind_ingest.WindEnsemble`'s: strictly
         increasing, evenly spaced, latitudes in -90..90, longitudes in -180..360 spanning at
         most 360.
-    east_lo_mps, east_hi_mps, north_lo_mps, north_hi_mps : ndarray [shape=(n_lat, n_lon)]
-        The interval of each component at each node [m/s], ``lo <= hi``, finite, within
-        +-``wind_ingest.ensemble.MAX_WIND_SPEED_MPS``.
-    east_mean_mps, north_mean_mps : ndarray [shape=(n_lat, n_lon)]
+    east_lo_mps, east_hi_mps, north_lo_mps, north_hi_mps : ndarray
+        [shape=(n_steps, n_lat, n_lon)]
+        The interval of each component at each step and node [m/s], ``lo <= hi``, finite,
+        within +-``wind_ingest.ensemble.MAX_WIND_SPEED_MPS``.
+    east_mean_mps, north_mean_mps : ndarray [shape=(n_steps, n_lat, n_lon)]
         The ensemble mean [m/s], inside its interval (to ``MEAN_TOLERANCE_MPS``).
+    valid_times : tuple of datetime or None [length n_steps]
+        As the ensemble's (:class:`wind_ingest.WindEnsemble`).
 
     Raises
     ------
@@ -251,11 +256,15 @@ class WindIntervals:
     c: float | None
     #: Members the intervals were quantified from, >= 1.
     n_members: int
+    valid_times: tuple[datetime | None, ...] = (None,)
     #: Pressure level [Pa], or None.
     level_pa: float | None = None
-    #: Time the forecast is valid (a datetime), or None.
-    valid_time: datetime | None = None
     forecast_id: str = ''
+
+    TIMED: ClassVar[tuple[str, ...]] = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps',
+                                        'north_hi_mps', 'east_mean_mps', 'north_mean_mps')
+    SHARED: ClassVar[tuple[str, ...]] = ('forecast_id', 'method', 'c', 'n_members', 'level_pa')
+    error: ClassVar[type[Exception]] = QuantError
 
     def __post_init__(self):
         for name, value in self._checked().items():
@@ -280,11 +289,14 @@ class WindIntervals:
         try:
             lat, lon = check_axes(self.lat_deg, self.lon_deg)
             fields: dict[str, Any] = {'lat_deg': lat, 'lon_deg': lon}
-            for name in ('east_lo_mps', 'east_hi_mps', 'north_lo_mps', 'north_hi_mps',
-                         'east_mean_mps', 'north_mean_mps'):
+            for name in self.TIMED:
                 fields[name] = check_wind_mps(name, getattr(self, name), lat, lon)
+                if fields[name].shape != fields['east_lo_mps'].shape:
+                    raise QuantError(f'{name}.shape={fields[name].shape}, expected '
+                                     f'east_lo_mps.shape={fields["east_lo_mps"].shape}')
+            fields['valid_times'] = check_valid_times(self.valid_times,
+                                                      fields['east_lo_mps'].shape[0])
             fields['level_pa'] = check_level_pa(self.level_pa)
-            fields['valid_time'] = check_valid_time(self.valid_time)
         except EnsembleError as exc:
             raise QuantError(str(exc)) from None
         for comp in ('east', 'north'):
@@ -315,13 +327,15 @@ class WindIntervals:
 
 
 def _where(mask: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray) -> str:
-    row, col = np.argwhere(mask)[0]
-    return f'lat {lat_deg[row]:g}, lon {lon_deg[col]:g}'
+    step, row, col = np.argwhere(mask)[0]
+    return f'step {step}, lat {lat_deg[row]:g}, lon {lon_deg[col]:g}'
 
 
 def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float | None = None,
              **parameters: float | None) -> WindIntervals:
-    """Quantify every node and both components of ``ensemble`` into a :class:`WindIntervals`.
+    """Quantify every step, node and both components of ``ensemble`` into a
+    :class:`WindIntervals` (each step on its own: the interval at a node and time holds that
+    step's members).
 
     ``c`` (the grey coefficient) and ``parameters`` are the method's parameters (see
     :data:`REGISTRY`; the default where None or not given); those of other methods are
@@ -329,10 +343,10 @@ def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float 
     """
     q = quantifier(method)
     values = parameter_values(method, **({} if c is None else {'c': c}), **parameters)
-    (e_lo, e_hi), (n_lo, n_hi) = (q.function(ensemble.east_mps, **values),
-                                  q.function(ensemble.north_mps, **values))
+    (e_lo, e_hi), (n_lo, n_hi) = (q.function(ensemble.east_mps, axis=1, **values),
+                                  q.function(ensemble.north_mps, axis=1, **values))
     return WindIntervals(
         ensemble.lat_deg, ensemble.lon_deg, e_lo, e_hi, n_lo, n_hi,
-        ensemble.east_mps.mean(axis=0), ensemble.north_mps.mean(axis=0), method,
-        values.get('c'), ensemble.n_members, ensemble.level_pa, ensemble.valid_time,
+        ensemble.east_mps.mean(axis=1), ensemble.north_mps.mean(axis=1), method,
+        values.get('c'), ensemble.n_members, ensemble.valid_times, ensemble.level_pa,
         ensemble.forecast_id)

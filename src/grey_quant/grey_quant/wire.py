@@ -1,21 +1,18 @@
-"""WindIntervals and IntervalSeries <-> the msgs_json WindIntervalGrid document.
+"""WindIntervals <-> the msgs_json WindIntervalGrid document.
 
-Version 2 (written) carries a time axis: ``valid_times`` and arrays of shape [times, lat,
-lon]; version 1 documents (one valid time, [lat, lon]) are still read, as a one-step series.
+Version 2 (written) carries the time axis: ``valid_times`` and arrays of shape [times, lat,
+lon]; version 1 documents (one valid time, [lat, lon]) are still read, as frozen (one-step)
+intervals.
 """
 
 from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from grey_quant.quantify import QuantError, WindIntervals
-from grey_quant.series import IntervalSeries
 from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
 
-__all__ = ['doc_to_intervals', 'doc_to_interval_series', 'intervals_to_doc',
-           'series_to_doc']
+__all__ = ['doc_to_intervals', 'intervals_to_doc']
 
 SCHEMA = 'msgs_json/WindIntervalGrid'
 
@@ -24,34 +21,28 @@ _ARRAYS = {'east_lo_mps': 'down', 'east_hi_mps': 'up', 'north_lo_mps': 'down',
            'north_hi_mps': 'up', 'east_mean_mps': 'nearest', 'north_mean_mps': 'nearest'}
 
 
-def series_to_doc(series: IntervalSeries, stamp_ns: int | None = None) -> dict:
+def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> dict:
     """The WindIntervalGrid document (version 2) of every step; lower ends rounded down and
     upper ends up to float32."""
-    iv = series.first
+    iv = intervals
     doc = {
         'schema': SCHEMA, 'version': 2,
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
         'forecast_id': iv.forecast_id or 'unnamed',
         'method': iv.method, 'c': iv.c, 'n_members': iv.n_members,
         'valid_time': time_to_json(iv.valid_time),
-        'valid_times': [time_to_json(t) for t in series.valid_times],
+        'valid_times': [time_to_json(t) for t in iv.valid_times],
         'level_pa': iv.level_pa,
         'lat_deg': [float(v) for v in iv.lat_deg],
         'lon_deg': [float(v) for v in iv.lon_deg],
     }
     for name, rounding in _ARRAYS.items():
-        stacked = np.stack([getattr(step, name) for step in series.steps])
-        doc[name] = pack_array(stacked, rounding)
+        doc[name] = pack_array(getattr(iv, name), rounding)
     return doc
 
 
-def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> dict:
-    """The WindIntervalGrid document of one valid time: a one-step series."""
-    return series_to_doc(IntervalSeries.of(intervals), stamp_ns)
-
-
-def doc_to_interval_series(doc: dict) -> IntervalSeries:
-    """The IntervalSeries of a decoded WindIntervalGrid document (version 1: one step).
+def doc_to_intervals(doc: dict) -> WindIntervals:
+    """The WindIntervals of a decoded WindIntervalGrid document (version 1: one step).
 
     Parameters
     ----------
@@ -60,8 +51,8 @@ def doc_to_interval_series(doc: dict) -> IntervalSeries:
 
     Returns
     -------
-    IntervalSeries
-        Every step checked as all intervals are (axes, ranges, spacing, winds, lo <= mean <=
+    WindIntervals
+        Checked as all intervals are (axes, ranges, spacing, winds, lo <= mean <=
         hi, c), valid times strictly increasing with ``valid_time`` the first.
 
     Raises
@@ -83,12 +74,10 @@ def doc_to_interval_series(doc: dict) -> IntervalSeries:
             shape = (len(times), *grid)
         arrays = {name: unpack_array(doc[name], name, shape).reshape(len(times), *grid)
                   for name in _ARRAYS}
-        return IntervalSeries(tuple(
-            WindIntervals(doc['lat_deg'], doc['lon_deg'],
-                          **{name: a[k] for name, a in arrays.items()}, method=doc['method'],
-                          c=doc['c'], n_members=doc['n_members'], level_pa=doc['level_pa'],
-                          valid_time=time_from_json(when), forecast_id=doc['forecast_id'])
-            for k, when in enumerate(times)))
+        return WindIntervals(doc['lat_deg'], doc['lon_deg'], **arrays, method=doc['method'],
+                             c=doc['c'], n_members=doc['n_members'],
+                             valid_times=tuple(time_from_json(when) for when in times),
+                             level_pa=doc['level_pa'], forecast_id=doc['forecast_id'])
     except (MessageError, QuantError) as exc:
         raise MessageError(f'{SCHEMA}: {exc}') from None
     except KeyError as exc:
@@ -96,13 +85,3 @@ def doc_to_interval_series(doc: dict) -> IntervalSeries:
     except (AttributeError, IndexError, TypeError, ValueError) as exc:
         raise MessageError(f'{SCHEMA}: not a {SCHEMA} document ({exc})') from None
 
-
-def doc_to_intervals(doc: dict) -> WindIntervals:
-    """The WindIntervals of a decoded one-step WindIntervalGrid document; a document of
-    several valid times is refused (read it with :func:`doc_to_interval_series`). Raises
-    MessageError only."""
-    series = doc_to_interval_series(doc)
-    if series.n_steps != 1:
-        raise MessageError(f'{SCHEMA}: {series.n_steps} valid times, expected one here (a '
-                           'forecast in time is read with doc_to_interval_series)')
-    return series.first

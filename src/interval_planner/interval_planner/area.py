@@ -167,8 +167,8 @@ def _shift_into(lon: np.ndarray, lo: float, hi: float) -> float | None:
 
 def _cut_intervals(iv: WindIntervals, rows: slice, cols: np.ndarray, lat: np.ndarray,
                    lon: np.ndarray) -> WindIntervals:
-    def cut(a: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(a[rows][:, cols])
+    def cut(a: np.ndarray) -> np.ndarray:  # every step alike
+        return np.ascontiguousarray(a[:, rows][:, :, cols])
 
     return replace(iv, lat_deg=lat, lon_deg=lon, east_lo_mps=cut(iv.east_lo_mps),
                    east_hi_mps=cut(iv.east_hi_mps), north_lo_mps=cut(iv.north_lo_mps),
@@ -179,5 +179,5 @@ def _cut_intervals(iv: WindIntervals, rows: slice, cols: np.ndarray, lat: np.nda
 def _cut_ensemble(ens: WindEnsemble, rows: slice, cols: np.ndarray, lat: np.ndarray,
                   lon: np.ndarray) -> WindEnsemble:
     return replace(ens, lat_deg=lat, lon_deg=lon,
-                   east_mps=np.ascontiguousarray(ens.east_mps[:, rows][:, :, cols]),
-                   north_mps=np.ascontiguousarray(ens.north_mps[:, rows][:, :, cols]))
+                   east_mps=np.ascontiguousarray(ens.east_mps[..., rows, :][..., cols]),
+                   north_mps=np.ascontiguousarray(ens.north_mps[..., rows, :][..., cols]))

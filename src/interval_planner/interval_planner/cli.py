@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -21,7 +20,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-from grey_quant import QuantError, quantify_series
+from grey_quant import QuantError, quantify
 from grey_quant.quantify import DEFAULT_QUANTIFIER, quantifier_parameters
 from interval_planner.errors import PlannerError
 from interval_planner.jobs import plan_request
@@ -33,7 +32,6 @@ from msgs_json import MessageError, decode, encode
 from wind_ingest import (
     Area,
     EnsembleError,
-    ForecastSeries,
     IngestError,
     SyntheticJet,
     WindEnsemble,
@@ -217,15 +215,15 @@ def _plan_options(p):
                         'strengthening (default %(default)s)')
 
 
-def _plan_series(args: argparse.Namespace, series: ForecastSeries, members: bool,
+def _plan_series(args: argparse.Namespace, series: WindEnsemble, members: bool,
                  progress: Progress, departure: datetime | None = None) -> TrajectoryInterval:
     """Quantify ``series`` and plan the route on it through the one request path
     (:func:`interval_planner.jobs.plan_request`: the rule of time, the cut to the route)."""
     config = PlannerConfig(**config_kwargs(vars(args)))
-    intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
+    intervals = quantify(series, args.quantifier, **quantifier_values(args))
     request = PlanRequest('cli', args.origin, args.destination, members=members,
                           standing=False, departure_time=departure)
-    if members and len(series.steps) == 1:
+    if members and not series.in_time:
         progress.members(0, series.n_members)
     return plan_request(request, intervals, config, series if members else None,
                         progress=progress.members)
@@ -249,44 +247,34 @@ def _announce_large_files(args: argparse.Namespace, progress: Progress) -> None:
 
 
 def _load_series(args: argparse.Namespace, progress: Progress,
-                 valid_time: datetime | None = None) -> ForecastSeries:
+                 valid_time: datetime | None = None) -> WindEnsemble:
     """Every step of the forecast named by --synthetic (--steps) or --input, or the one step
     valid at ``valid_time``."""
-    if args.steps < 1:
-        raise ValueError(f'--steps {args.steps}: expected >= 1')
+    steps = getattr(args, 'steps', 1)  # `report` has no --steps: one step
+    if steps < 1:
+        raise ValueError(f'--steps {steps}: expected >= 1')
     if args.synthetic:
         jet = SyntheticJet(seed=args.seed)
-        series = (synthetic_series(jet, n_steps=args.steps) if args.steps > 1
-                  else ForecastSeries((synthetic_ensemble(jet),)))
-        return series if valid_time is None else ForecastSeries((series.at(valid_time),))
-    if args.steps != 1:
-        raise ValueError(f'--steps {args.steps} is for --synthetic: forecast files bring their '
+        series = (synthetic_series(jet, n_steps=steps) if steps > 1
+                  else synthetic_ensemble(jet))
+        return series if valid_time is None else series.at(valid_time)
+    if steps != 1:
+        raise ValueError(f'--steps {steps} is for --synthetic: forecast files bring their '
                          'own valid times')
     _announce_large_files(args, progress)
-    from wind_ingest.load import load_forecast_series
-
     area = Area.parse(args.area) if args.area else None
-    return load_forecast_series(args.input, args.level, area, args.resample,
-                                args.geostrophic, valid_time)
+    return load_forecast(args.input, args.level, area, args.resample, args.geostrophic,
+                         valid_time)
 
 
 def _plan_any(args: argparse.Namespace, progress: Progress
-              ) -> tuple[TrajectoryInterval, ForecastSeries]:
+              ) -> tuple[TrajectoryInterval, WindEnsemble]:
     """The plan --departure/--valid-time ask for: in time over several steps, or static on
     one; and the forecast it was made on, for provenance (and its first step for the map)."""
     series = _load_series(args, progress)
     if args.valid_time is not None:  # one step: a departure is recorded (the rule of time)
-        series = ForecastSeries((series.at(args.valid_time),))
+        series = series.at(args.valid_time)
     return _plan_series(args, series, args.members, progress, args.departure), series
-
-
-def _load(args, progress: Progress):
-    """The ensemble named by --synthetic/--seed or --input and its reading options."""
-    if args.synthetic:
-        return synthetic_ensemble(SyntheticJet(seed=args.seed))
-    _announce_large_files(args, progress)
-    area = Area.parse(args.area) if args.area else None
-    return load_forecast(args.input, args.level, area, args.resample, args.geostrophic)
 
 
 def _from_recording(path, request_id):
@@ -296,7 +284,7 @@ def _from_recording(path, request_id):
     from std_msgs.msg import String
 
     from ros_common.bag import BagError, read_bag
-    from wind_ingest.wire import doc_to_series
+    from wind_ingest.wire import doc_to_ensemble
 
     result, ensembles = None, {}
     try:
@@ -313,21 +301,14 @@ def _from_recording(path, request_id):
     if result is None:
         raise MessageError(f'{path}: no /plan/result for request {request_id!r}')
     ensemble = ensembles.get(result['forecast_id'])
-    if ensemble is None:
-        return result, None
-    series = doc_to_series(ensemble)
-    departure = result.get('settings', {}).get('departure_time')
-    if departure is None or series.first.valid_time is None:
-        return result, series.first
-    when = parse_time(departure, 'departure')
-    return result, min(series.steps, key=lambda step: abs(
-        (step.valid_time - when).total_seconds()) if step.valid_time else math.inf)
+    return result, None if ensemble is None else doc_to_ensemble(ensemble)
 
 
 def _report(doc, folder, ensemble, svg, progress: Progress, dpi: float = 100.0):
     from interval_planner.outputs import MeanWind, write_report
 
-    files = write_report(doc, folder, MeanWind.of(ensemble) if ensemble is not None else None,
+    files = write_report(doc, folder,
+                         MeanWind.for_result(ensemble, doc) if ensemble is not None else None,
                          svg=svg, dpi=dpi)
     progress.step(f"report written to {folder}: {', '.join(p.name for p in files.values())}")
 
@@ -352,11 +333,10 @@ def main(argv: list[str] | None = None) -> int:
                 output=args.output, report=args.report,
                 **{q.name: q.default for q in quantifier_parameters()})
             report = args.report
-            result = _plan_series(args, ForecastSeries((synthetic,)), True,
-                                  Progress(quiet=True))
-            doc = result_to_doc(result, 'demo', forecast_info(ForecastSeries.of(synthetic)))
+            result = _plan_series(args, synthetic, True, Progress(quiet=True))
+            doc = result_to_doc(result, 'demo', forecast_info(synthetic))
             print(f'synthetic ensemble {synthetic.forecast_id}: {synthetic.n_members} members '
-                  f'on {synthetic.shape[1]} x {synthetic.shape[2]} nodes')
+                  f'on {synthetic.shape[2]} x {synthetic.shape[3]} nodes')
             print(summary(doc))
             print(f'done in {time.perf_counter() - started:.2f} s')
             _write(doc, args.output)
@@ -380,12 +360,11 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 doc = decode(head, 'msgs_json/TrajectoryInterval')
             if args.input or args.synthetic:
-                ensemble = _load(args, progress)
+                ensemble = _load_series(args, progress)
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
             return 0
-        result, series = _plan_any(args, progress)
-        ensemble = series.first
-        doc = result_to_doc(result, 'cli', forecast_info(series))
+        result, ensemble = _plan_any(args, progress)
+        doc = result_to_doc(result, 'cli', forecast_info(ensemble))
         _write(doc, args.output)
         if args.summary:
             sys.stderr.write(summary(doc) + '\n')

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from grey_quant import IntervalSeries
+from grey_quant import WindIntervals
 from interval_planner.dask_link import (
     MAX_TIMEOUT_S,
     MIN_TIMEOUT_S,
@@ -45,7 +45,7 @@ from interval_planner.jobs import PlannerCache, plan_request
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.scheduler import Job, Limits
 from interval_planner.wire import PlanRequest
-from wind_ingest import ForecastSeries
+from wind_ingest import WindEnsemble
 
 __all__ = ['MAX_TIMEOUT_S', 'MIN_TIMEOUT_S', 'DaskExecutor', 'DaskUnavailable', 'InFlight',
            'JobOutcome', 'connect', 'run_job', 'scheduler_address_problem']
@@ -65,7 +65,7 @@ class JobOutcome:
     where: str = 'local'
 
 
-def run_job(request: PlanRequest, intervals: IntervalSeries, ensemble: ForecastSeries | None,
+def run_job(request: PlanRequest, intervals: WindIntervals, ensemble: WindEnsemble | None,
             config: PlannerConfig, default_departure: datetime | None, limits: Limits | None,
             where: str = 'local') -> JobOutcome:
     """Plan one job in this process: the outcome, refusals and failures included (it
@@ -143,9 +143,9 @@ class DaskExecutor:
         self._sender = ThreadPoolExecutor(max_workers=1, thread_name_prefix='dask-send')
         self.keep_forecasts = max(1, keep_forecasts)
         #: Forecasts on the workers, oldest first: (intervals, ensemble, key).
-        self._forecasts: list[tuple[IntervalSeries, ForecastSeries | None, str]] = []
+        self._forecasts: list[tuple[WindIntervals, WindEnsemble | None, str]] = []
 
-    def _forecast(self, intervals: IntervalSeries, ensemble: ForecastSeries | None) -> str:
+    def _forecast(self, intervals: WindIntervals, ensemble: WindEnsemble | None) -> str:
         """The key of this forecast on the workers, sent once (DaskUnavailable if the
         cluster does not take it within the timeout)."""
         for iv, ens, key in self._forecasts:
@@ -158,8 +158,8 @@ class DaskExecutor:
             drop_forecast(self.client, self._forecasts.pop(0)[2], self.timeout_s)
         return key
 
-    def submit(self, request: PlanRequest, intervals: IntervalSeries,
-               ensemble: ForecastSeries | None, config: PlannerConfig,
+    def submit(self, request: PlanRequest, intervals: WindIntervals,
+               ensemble: WindEnsemble | None, config: PlannerConfig,
                default_departure: datetime | None, limits: Limits | None,
                done: Callable[[JobOutcome | BaseException], None]) -> Any:
         """Plan one job on the cluster; ``done`` is called once, from a thread of the client
@@ -177,8 +177,8 @@ class DaskExecutor:
             done(DaskUnavailable(f'the Dask executor is closed ({first_line(exc)})'))
         return task
 
-    def _send(self, task: _Task, request: PlanRequest, intervals: IntervalSeries,
-              ensemble: ForecastSeries | None, config: PlannerConfig,
+    def _send(self, task: _Task, request: PlanRequest, intervals: WindIntervals,
+              ensemble: WindEnsemble | None, config: PlannerConfig,
               default_departure: datetime | None, limits: Limits | None,
               done: Callable[[JobOutcome | BaseException], None]) -> None:
         """:meth:`submit`'s work, on the sender thread."""

@@ -23,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from grey_quant import IntervalSeries
+from grey_quant import WindIntervals
 from interval_planner.area import fit_to_route
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.planner import Planner, PlannerConfig, TrajectoryInterval, plan
 from interval_planner.scheduler import Limits, size_problem
 from interval_planner.timed import plan_in_time
 from interval_planner.wire import PlanRequest
-from wind_ingest import EnsembleError, ForecastSeries
+from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import departure_for, iso_z
 
 __all__ = ['PlannerCache', 'Prepared', 'departure_of', 'plan_prepared', 'plan_request',
@@ -77,8 +77,8 @@ class Prepared:
     departure: datetime | None
     #: The forecast's valid times (as given, before the cut).
     valid_times: list[datetime | None]
-    intervals: IntervalSeries
-    ensemble: ForecastSeries | None
+    intervals: WindIntervals
+    ensemble: WindEnsemble | None
     #: The route's ends in the cut grid's longitudes.
     origin: tuple[float, float]
     destination: tuple[float, float]
@@ -92,7 +92,7 @@ class Prepared:
 
     @property
     def in_time(self) -> bool:
-        return self.intervals.n_steps > 1
+        return self.intervals.in_time
 
     def time_settings(self) -> dict:
         """What ``settings`` say of time: the valid times, the departure, the time model."""
@@ -104,13 +104,13 @@ class Prepared:
         return settings
 
 
-def departure_of(request: PlanRequest, intervals: IntervalSeries,
+def departure_of(request: PlanRequest, intervals: WindIntervals,
                  default: datetime | None = None) -> datetime | None:
     """The departure a request is planned from (:func:`wind_ingest.times.departure_for`);
     ParameterError for one outside a forecast of several valid times. ``default`` (the
     node's ``default_departure``) stands in for a missing departure in time only: on a frozen
     forecast a request without one records none, as ``plan`` and ``fleet`` do."""
-    if request.departure_time is None and intervals.n_steps > 1:
+    if request.departure_time is None and intervals.in_time:
         request_departure = default
     else:
         request_departure = request.departure_time
@@ -120,8 +120,8 @@ def departure_of(request: PlanRequest, intervals: IntervalSeries,
         raise ParameterError(str(exc)) from None
 
 
-def prepare(request: PlanRequest, intervals: IntervalSeries, config: PlannerConfig,
-            ensemble: ForecastSeries | None = None, default_departure: datetime | None = None,
+def prepare(request: PlanRequest, intervals: WindIntervals, config: PlannerConfig,
+            ensemble: WindEnsemble | None = None, default_departure: datetime | None = None,
             limits: Limits | None = None) -> Prepared:
     """Everything decided before planning: the request's configuration (its TAS and
     ground-speed model over ``config``), the departure (the rule of time), the winds cut to
@@ -139,22 +139,18 @@ def prepare(request: PlanRequest, intervals: IntervalSeries, config: PlannerConf
                              f'{[iso_z(t) for t in intervals.valid_times]}')
     config = request_config(config, request)
     departure = departure_of(request, intervals, default_departure)
-    fits = [fit_to_route(iv, request.origin_deg, request.destination_deg,
-                         None if ensemble is None else ensemble.steps[k],
-                         config.route_margin_deg)
-            for k, iv in enumerate(intervals.steps)]
-    cut = IntervalSeries(tuple(f.intervals for f in fits))
-    cut_ensemble = None if ensemble is None else ForecastSeries(tuple(
-        f.ensemble for f in fits if f.ensemble is not None))
+    fit = fit_to_route(intervals, request.origin_deg, request.destination_deg, ensemble,
+                       config.route_margin_deg)
+    cut, cut_ensemble = fit.intervals, fit.ensemble
     if limits is not None:
         problem = size_problem(limits, cut, config,
                                0 if cut_ensemble is None else cut_ensemble.n_members,
                                cut.n_steps)
         if problem is not None:
             raise PlannerError(f'refused before planning: {problem}')
-    window = fits[0].window
+    window = fit.window
     return Prepared(request, config, departure, list(intervals.valid_times), cut,
-                    cut_ensemble, fits[0].origin, fits[0].destination,
+                    cut_ensemble, fit.origin, fit.destination,
                     None if window is None else [window.lat_min, window.lat_max,
                                                  window.lon_min, window.lon_max])
 
@@ -166,22 +162,20 @@ def plan_prepared(job: Prepared, planners: PlannerCache | None = None,
     iv = job.intervals
     planner = planners.get(iv.lat_deg, iv.lon_deg, job.config)
     if not job.in_time:
-        result = plan(iv.first, job.origin, job.destination, job.config,
-                      ensemble=None if job.ensemble is None else job.ensemble.first,
+        result = plan(iv, job.origin, job.destination, job.config, ensemble=job.ensemble,
                       planner=planner, progress=progress, requested=job.requested,
                       window_deg=job.window_deg)
     else:
         assert job.departure is not None  # the rule of time gives one for several steps
-        result = plan_in_time(list(iv.steps), iv.step_seconds(job.departure), job.origin,
-                              job.destination, job.config, planner,
-                              None if job.ensemble is None else list(job.ensemble.steps),
+        result = plan_in_time(iv, job.departure, job.origin,
+                              job.destination, job.config, planner, job.ensemble,
                               requested=job.requested, window_deg=job.window_deg)
     result.settings.update(job.time_settings())
     return result
 
 
-def plan_request(request: PlanRequest, intervals: IntervalSeries, config: PlannerConfig,
-                 ensemble: ForecastSeries | None = None, planners: PlannerCache | None = None,
+def plan_request(request: PlanRequest, intervals: WindIntervals, config: PlannerConfig,
+                 ensemble: WindEnsemble | None = None, planners: PlannerCache | None = None,
                  default_departure: datetime | None = None, limits: Limits | None = None,
                  progress: Callable[[int, int], object] | None = None
                  ) -> TrajectoryInterval:

@@ -40,7 +40,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from grey_quant.wire import doc_to_interval_series
+from grey_quant.wire import doc_to_intervals
 from interval_planner import desk, wire
 from interval_planner.dask_link import TlsFiles
 from interval_planner.delivery import Journal, ack_doc
@@ -57,7 +57,7 @@ from msgs_json import MessageError, encode
 from ros_common import ros
 from ros_common.params import declare_all
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
-from wind_ingest.wire import doc_to_series
+from wind_ingest.wire import doc_to_ensemble
 
 _LEVELS = {'ok': ros.Diagnostics.OK, 'warn': ros.Diagnostics.WARN,
            'error': ros.Diagnostics.ERROR}
@@ -178,7 +178,7 @@ class IntervalPlannerNode(Node):
 
     def on_intervals(self, msg: String) -> None:
         taken = self._decode(msg, 'msgs_json/WindIntervalGrid', '/wind/intervals',
-                             lambda doc: (doc_to_interval_series(doc),
+                             lambda doc: (doc_to_intervals(doc),
                                           doc.get('forecast_signer')))
         if taken is None:
             return
@@ -193,7 +193,7 @@ class IntervalPlannerNode(Node):
 
     def on_ensemble(self, msg: String) -> None:
         ensemble = self._decode(msg, 'msgs_json/EnsembleWindGrid', '/wind/ensemble',
-                                doc_to_series)
+                                doc_to_ensemble)
         if ensemble is not None:
             self._queue('ensemble', ensemble, '/wind/ensemble')
 

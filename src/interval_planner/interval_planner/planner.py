@@ -36,6 +36,7 @@ from interval_planner.grid import LinkGeometry, PlanningGrid, ShepardWeights
 from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.settings import BY_FIELD, BY_NAME, MPS_PER_KT, SETTINGS
 from wind_ingest import WindEnsemble
+from wind_ingest.times import times_listing
 
 __all__ = ['GROUND_SPEED_MODELS', 'MPS_PER_KT', 'FineWinds', 'Path', 'Planner', 'PlannerConfig',
            'Route', 'RouteSetup', 'TrajectoryInterval', 'WindBound', 'plan', 'route_setup',
@@ -113,10 +114,28 @@ class WindBound:
         return cls(north_mps, north_mps, east_mps, east_mps)
 
     @classmethod
-    def of_intervals(cls, intervals: WindIntervals, fast: bool) -> WindBound:
-        """The lower (``fast``) or upper bound of per-node wind intervals."""
-        iv = intervals
-        return cls(iv.north_lo_mps, iv.north_hi_mps, iv.east_lo_mps, iv.east_hi_mps, fast)
+    def of_intervals(cls, intervals: WindIntervals, fast: bool, step: int = 0) -> WindBound:
+        """The lower (``fast``) or upper bound of per-node wind intervals at a step."""
+        field = intervals.step_field
+        return cls(field('north_lo_mps', step), field('north_hi_mps', step),
+                   field('east_lo_mps', step), field('east_hi_mps', step), fast)
+
+    @classmethod
+    def mean_of(cls, intervals: WindIntervals, step: int = 0) -> WindBound:
+        """The ensemble-mean wind of the intervals at a step (deterministic)."""
+        return cls.exact(intervals.step_field('east_mean_mps', step),
+                         intervals.step_field('north_mean_mps', step))
+
+    @classmethod
+    def calm(cls, intervals: WindIntervals) -> WindBound:
+        """No wind, on the intervals' grid."""
+        zero = np.zeros(intervals.east_mean_mps.shape[1:])
+        return cls.exact(zero, zero)
+
+    @classmethod
+    def member(cls, ensemble: WindEnsemble, m: int, step: int = 0) -> WindBound:
+        """Member ``m``'s wind at a step (deterministic)."""
+        return cls.exact(ensemble.east_mps[step, m], ensemble.north_mps[step, m])
 
     def channels(self, eastbound: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                  np.ndarray]:
@@ -371,7 +390,8 @@ class Planner:
 
     def plan_members(self, route: Route, ensemble: WindEnsemble,
                      progress: Callable[[int, int], object] | None = None) -> list[Path]:
-        """One deterministic path per member, in batches that keep every core busy.
+        """One deterministic path per member of a frozen ensemble, in batches that keep every
+        core busy.
 
         ``progress(done, total)`` is called after each batch, if given.
         """
@@ -379,9 +399,8 @@ class Planner:
         paths = []
         for start in range(0, ensemble.n_members, batch):
             stop = min(start + batch, ensemble.n_members)
-            paths.extend(self.solve(route, [
-                WindBound.exact(ensemble.east_mps[m], ensemble.north_mps[m])
-                for m in range(start, stop)]))
+            paths.extend(self.solve(route, [WindBound.member(ensemble, m)
+                                            for m in range(start, stop)]))
             if progress is not None:
                 progress(len(paths), ensemble.n_members)
         return paths
@@ -390,67 +409,59 @@ class Planner:
 @dataclass(frozen=True, eq=False)
 class RouteSetup:
     """What a plan starts from: the planner for the (cut) wind grid, the route on it, the
-    checked winds of every step, and what ``settings`` say of the route as asked."""
+    checked winds (every step), and what ``settings`` say of the route as asked."""
 
     planner: Planner
     route: Route
-    intervals: list[WindIntervals]
-    ensembles: list[WindEnsemble | None]
+    intervals: WindIntervals
+    ensemble: WindEnsemble | None
     requested: tuple[tuple[float, ...], tuple[float, ...]]
     window_deg: list[float] | None
 
 
-def route_setup(intervals: Sequence[WindIntervals], origin: Sequence[float],
+def route_setup(intervals: WindIntervals, origin: Sequence[float],
                 destination: Sequence[float], config: PlannerConfig,
-                planner: Planner | None = None,
-                ensembles: Sequence[WindEnsemble | None] | None = None,
+                planner: Planner | None = None, ensemble: WindEnsemble | None = None,
                 requested: tuple[Sequence[float], Sequence[float]] | None = None,
                 window_deg: list[float] | None = None) -> RouteSetup:
     """The one setup of :func:`plan` and :func:`interval_planner.timed.plan_in_time`.
 
     Without a ``planner``, a global or large grid is cut to the route first, every step and
-    ensemble alike (:func:`interval_planner.area.fit_to_route`), and a planner is built for
-    it. With one (built for these winds, e.g. already cut by
+    the ensemble alike (:func:`interval_planner.area.fit_to_route`), and a planner is built
+    for it. With one (built for these winds, e.g. already cut by
     :func:`interval_planner.jobs.prepare`), the route is put in its longitudes the shorter
     way round; ``requested`` and ``window_deg`` then say how the route was asked and cut.
 
     Raises
     ------
     ParameterError
-        Bad winds, steps on different grids, a planner or ensemble for another grid, a route
-        off the grid or not covered the shorter way round.
+        Bad winds, an ensemble of other valid times, a planner or ensemble for another
+        grid, a route off the grid or not covered the shorter way round.
     """
-    ivs = [check_intervals(iv) for iv in intervals]
-    for k, iv in enumerate(ivs):
-        if not (np.array_equal(iv.lat_deg, ivs[0].lat_deg)
-                and np.array_equal(iv.lon_deg, ivs[0].lon_deg)):
-            raise ParameterError(f'step {k} is on another grid than step 0')
-    ens: list[WindEnsemble | None] = [None] * len(ivs)
-    if ensembles is not None:
-        if len(ensembles) != len(ivs):
-            raise ParameterError(f'{len(ensembles)} ensembles for {len(ivs)} steps')
-        ens = [check_ensemble(e) for e in ensembles]
+    iv = check_intervals(intervals)
+    ens = check_ensemble(ensemble)
+    if ens is not None and ens.valid_times != iv.valid_times:
+        raise ParameterError(f'the ensemble has {ens.n_steps} valid times '
+                             f'({times_listing(ens.valid_times)}), the intervals '
+                             f'{iv.n_steps} ({times_listing(iv.valid_times)})')
     asked = (tuple(origin), tuple(destination)) if requested is None else (
         tuple(requested[0]), tuple(requested[1]))
     if planner is None:
-        fits = [fit_to_route(iv, origin, destination, e, config.route_margin_deg)
-                for iv, e in zip(ivs, ens, strict=True)]
-        ivs, ens = [f.intervals for f in fits], [f.ensemble for f in fits]
-        origin, destination, window = fits[0].origin, fits[0].destination, fits[0].window
+        fit = fit_to_route(iv, origin, destination, ens, config.route_margin_deg)
+        iv, ens = fit.intervals, fit.ensemble
+        origin, destination, window = fit.origin, fit.destination, fit.window
         if window is not None:
             window_deg = [window.lat_min, window.lat_max, window.lon_min, window.lon_max]
-        planner = Planner(ivs[0].lat_deg, ivs[0].lon_deg, config)
+        planner = Planner(iv.lat_deg, iv.lon_deg, config)
     else:
         origin, destination = align_to_grid(planner.wind_lon_deg, origin, destination)
-        if not planner.accepts(ivs[0].lat_deg, ivs[0].lon_deg):
+        if not planner.accepts(iv.lat_deg, iv.lon_deg):
             raise ParameterError('planner was built for another wind grid')
         planner = planner.for_config(config)
-    for k, e in enumerate(ens):
-        if e is not None and not planner.accepts(e.lat_deg, e.lon_deg):
-            step = f' of step {k}' if len(ens) > 1 else ''
-            raise ParameterError(f'ensemble grid {e.shape[1:]}{step} differs from the '
-                                 f'intervals grid {ivs[0].east_lo_mps.shape}')
-    return RouteSetup(planner, planner.route(origin, destination), ivs, ens, asked,
+    if ens is not None and not planner.accepts(ens.lat_deg, ens.lon_deg):
+        raise ParameterError(f'ensemble grid {ens.shape[2:]} differs from the intervals grid '
+                             f'{iv.east_lo_mps.shape[1:]}')
+    return RouteSetup(planner, planner.route(origin, destination), iv, ens, asked,
                       window_deg)
 
 
@@ -465,12 +476,14 @@ def plan(intervals: WindIntervals, origin: Sequence[float], destination: Sequenc
     Parameters
     ----------
     intervals : WindIntervals
-        Per-node wind intervals (``grey_quant.quantify``).
+        Per-node wind intervals of one valid time (``grey_quant.quantify``; a forecast in
+        time is planned by :func:`interval_planner.timed.plan_in_time`).
     origin, destination : (float, float)
         (lat, lon) [deg]; snapped to the nearest planning-grid node.
     config : PlannerConfig
     ensemble : WindEnsemble, optional
-        When given, one deterministic path per member is planned too (the baseline).
+        The intervals' ensemble: when given, one deterministic path per member is planned
+        too (the baseline).
     planner : Planner, optional
         A planner built for the same wind grid and config, to reuse its tables.
     progress : callable, optional
@@ -486,16 +499,18 @@ def plan(intervals: WindIntervals, origin: Sequence[float], destination: Sequenc
     UnreachableError
         No flyable path joins them.
     """
-    setup = route_setup([intervals], origin, destination, config, planner,
-                        None if ensemble is None else [ensemble], requested, window_deg)
-    planner, route, iv = setup.planner, setup.route, setup.intervals[0]
-    ensemble = setup.ensembles[0]
-    zero = np.zeros_like(iv.east_mean_mps)
+    if isinstance(intervals, WindIntervals) and intervals.in_time:
+        raise ParameterError(f'{intervals.n_steps} valid times: plan() plans on one frozen '
+                             'wind; plan a forecast in time with timed.plan_in_time or '
+                             'jobs.plan_request, or pick a step (intervals.at(valid_time))')
+    setup = route_setup(intervals, origin, destination, config, planner, ensemble,
+                        requested, window_deg)
+    planner, route, iv, ensemble = setup.planner, setup.route, setup.intervals, setup.ensemble
     lower, upper, mean, no_wind = planner.solve(route, [
         WindBound.of_intervals(iv, fast=True),
         WindBound.of_intervals(iv, fast=False),
-        WindBound.exact(iv.east_mean_mps, iv.north_mean_mps),
-        WindBound.exact(zero, zero),
+        WindBound.mean_of(iv),
+        WindBound.calm(iv),
     ])
     members = (None if ensemble is None
                else tuple(planner.plan_members(route, ensemble, progress)))

@@ -33,12 +33,12 @@ from typing import Protocol
 import numpy as np
 from numba import get_num_threads
 
-from grey_quant import IntervalSeries
+from grey_quant import WindIntervals
 from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
 from interval_planner.errors import ParameterError
 from interval_planner.planner import PlannerConfig
 from interval_planner.wire import PlanRequest
-from wind_ingest import ForecastSeries
+from wind_ingest import WindEnsemble
 
 __all__ = ['Job', 'JobSize', 'Limits', 'Note', 'Scheduler', 'job_size', 'link_families',
            'size_problem']
@@ -260,8 +260,8 @@ class Job:
     """One plan to run: a request on these intervals, with member paths if ``ensemble``."""
 
     request: PlanRequest
-    intervals: IntervalSeries
-    ensemble: ForecastSeries | None = None
+    intervals: WindIntervals
+    ensemble: WindEnsemble | None = None
 
 
 @dataclass(frozen=True)
@@ -284,8 +284,8 @@ class Scheduler:
     members_wait_s: float = 3.0
     limits: Limits = field(default_factory=Limits)
 
-    intervals: IntervalSeries | None = None
-    ensemble: ForecastSeries | None = None
+    intervals: WindIntervals | None = None
+    ensemble: WindEnsemble | None = None
     standing: OrderedDict[str, PlanRequest] = field(default_factory=OrderedDict)
     #: One-off requests that came before any intervals.
     pending: list[PlanRequest] = field(default_factory=list)
@@ -296,7 +296,7 @@ class Scheduler:
 
     # -- events -----------------------------------------------------------------------------
 
-    def on_intervals(self, intervals: IntervalSeries, now: float) -> list[Job]:
+    def on_intervals(self, intervals: WindIntervals, now: float) -> list[Job]:
         if self._too_large('intervals', intervals):
             return []
         self.intervals = intervals
@@ -309,7 +309,7 @@ class Scheduler:
             return []
         return self._plan_all()
 
-    def on_ensemble(self, ensemble: ForecastSeries, now: float) -> list[Job]:
+    def on_ensemble(self, ensemble: WindEnsemble, now: float) -> list[Job]:
         if ensemble.n_members > self.limits.max_members:
             self._note('error', f'refused ensemble {ensemble.forecast_id}: '
                        f'{ensemble.n_members} members, expected at most '
@@ -395,7 +395,7 @@ class Scheduler:
         waiting, self.pending = self.pending, []
         return [self._job(r) for r in [*self.standing.values(), *waiting]]
 
-    def _too_large(self, what: str, grid: IntervalSeries | ForecastSeries) -> bool:
+    def _too_large(self, what: str, grid: WindIntervals | WindEnsemble) -> bool:
         """Refuse (with a note) a wind grid of more than ``max_wind_nodes`` nodes."""
         nodes = grid.lat_deg.size * grid.lon_deg.size
         if nodes <= self.limits.max_wind_nodes:

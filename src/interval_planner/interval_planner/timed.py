@@ -39,13 +39,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from datetime import datetime
 from weakref import WeakKeyDictionary
 
 import numpy as np
 from numba import get_num_threads
 
-from grey_quant import WindIntervals
+from grey_quant import QuantError, WindIntervals
 from interval_planner import _kernels
+from interval_planner._validation import check_intervals
 from interval_planner.errors import FifoError, ParameterError
 from interval_planner.grid import LinkGeometry, ShepardWeights
 from interval_planner.planner import (
@@ -59,7 +61,8 @@ from interval_planner.planner import (
     result_settings,
     route_setup,
 )
-from wind_ingest import WindEnsemble
+from wind_ingest import EnsembleError, WindEnsemble
+from wind_ingest.times import parse_time
 
 __all__ = ['FifoError', 'WindSeries', 'fifo_ratio', 'plan_in_time',
            'solve_in_time', 'sweep_in_time']
@@ -239,20 +242,21 @@ def _family_channels(geometry: LinkGeometry) -> tuple[np.ndarray, np.ndarray]:
     return _FAMILY_CHANNELS[geometry]
 
 
-def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | np.ndarray,
+def plan_in_time(intervals: WindIntervals, departure: datetime,
                  origin: Sequence[float], destination: Sequence[float],
                  config: PlannerConfig | None = None, planner: Planner | None = None,
-                 ensembles: Sequence[WindEnsemble] | None = None, *,
+                 ensemble: WindEnsemble | None = None, *,
                  requested: tuple[Sequence[float], Sequence[float]] | None = None,
                  window_deg: list[float] | None = None) -> TrajectoryInterval:
     """The trajectory interval, mean-wind and no-wind paths in time-varying winds.
 
     Parameters
     ----------
-    intervals : sequence of WindIntervals, one per forecast step, on one grid.
-    step_s : sequence of float
-        The steps' valid times relative to the departure [s], increasing; the departure
-        must lie within them (``step_s[0] <= 0 <= step_s[-1]``).
+    intervals : WindIntervals
+        The intervals at every forecast step.
+    departure : datetime
+        When the flight leaves (timezone-aware; without a zone it is UTC), within the
+        intervals' valid times.
     origin, destination : (lat, lon) [deg].
     planner : Planner, optional
         A planner built for the same wind grid, to reuse its tables. Without one, a global
@@ -260,8 +264,9 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
         :func:`~interval_planner.planner.plan` does (:func:`interval_planner.area.fit_to_route`):
         the route is planned the shorter way round, and refused where a regional grid does
         not cover that way.
-    ensembles : sequence of WindEnsemble, optional
-        The members at each step: one deterministic path in time per member too.
+    ensemble : WindEnsemble, optional
+        The intervals' ensemble (the same valid times): one deterministic path in time per
+        member too.
     requested, window_deg : optional
         For winds already cut to the route: see :func:`~interval_planner.planner.route_setup`.
 
@@ -278,43 +283,40 @@ def plan_in_time(intervals: Sequence[WindIntervals], step_s: Sequence[float] | n
     UnreachableError
         No flyable path joins them.
     """
-    if not intervals:
-        raise ParameterError('no forecast steps, expected at least one')
-    step = np.asarray(step_s, dtype=np.float64)
-    if step.size != len(intervals):
-        raise ParameterError(f'{step.size} step times for {len(intervals)} steps')
+    try:
+        step = check_intervals(intervals).step_seconds(parse_time(departure, 'departure'))
+    except (EnsembleError, QuantError) as exc:
+        raise ParameterError(str(exc)) from None
     if not step[0] <= 0.0 <= step[-1]:
         raise ParameterError(f'departure outside the forecast: the steps cover '
                              f'{step[0]:g} .. {step[-1]:g} s from departure, expected 0 '
                              'among them')
     config = PlannerConfig() if config is None else config
-    setup = route_setup(intervals, origin, destination, config, planner, ensembles, requested,
+    setup = route_setup(intervals, origin, destination, config, planner, ensemble, requested,
                         window_deg)
-    planner, route, ivs, ens = setup.planner, setup.route, setup.intervals, setup.ensembles
-    first = ivs[0]
-    zero = np.zeros_like(first.east_mean_mps)
+    planner, route, iv, ens = setup.planner, setup.route, setup.intervals, setup.ensemble
+    ks = range(iv.n_steps)
+    calm = WindBound.calm(iv)
     series = [
-        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=True) for iv in ivs)),
-        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=False) for iv in ivs)),
-        WindSeries(step, tuple(WindBound.exact(iv.east_mean_mps, iv.north_mean_mps)
-                               for iv in ivs)),
-        WindSeries(step, tuple(WindBound.exact(zero, zero) for _ in ivs)),
+        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=True, step=k) for k in ks)),
+        WindSeries(step, tuple(WindBound.of_intervals(iv, fast=False, step=k) for k in ks)),
+        WindSeries(step, tuple(WindBound.mean_of(iv, k) for k in ks)),
+        WindSeries(step, (calm,) * iv.n_steps),
     ]
     (lower, upper, mean, no_wind), ratio = _solve(planner, route, series)
     members = None
-    if ensembles is not None:
-        steps_ens = [e for e in ens if e is not None]
+    if ens is not None:
         batch = max(1, get_num_threads())
         paths: list[Path] = []
-        for start in range(0, steps_ens[0].n_members, batch):
-            stop = min(start + batch, steps_ens[0].n_members)
+        for start in range(0, ens.n_members, batch):
+            stop = min(start + batch, ens.n_members)
             paths += solve_in_time(planner, route, [
-                WindSeries(step, tuple(WindBound.exact(e.east_mps[m], e.north_mps[m])
-                                       for e in steps_ens)) for m in range(start, stop)])
+                WindSeries(step, tuple(WindBound.member(ens, m, k) for k in ks))
+                for m in range(start, stop)])
         members = tuple(paths)
     named = {'lower': lower, 'upper': upper, 'mean': mean, 'no_wind': no_wind}
     settings = {
-        **result_settings(planner, route, first, setup.requested, setup.window_deg),
+        **result_settings(planner, route, iv, setup.requested, setup.window_deg),
         'departure_s': 0.0, 'steps_s': step.tolist(),
         'held_last_step': {name: bool(p.time_s > step[-1]) for name, p in named.items()},
         'fifo_bound': ratio,

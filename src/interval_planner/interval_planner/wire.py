@@ -10,12 +10,12 @@ from numbers import Real
 
 import numpy as np
 
-from grey_quant import IntervalSeries
+from grey_quant import WindIntervals
 from interval_planner._validation import check_position
 from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
 from msgs_json import MessageError, encode, time_to_json
-from wind_ingest import EnsembleError, ForecastSeries
+from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import parse_time
 
 __all__ = ['PATH_RULES', 'PlanRequest', 'encode_result', 'error_doc', 'forecast_info',
@@ -230,10 +230,10 @@ def error_doc(request_id: str, forecast_id: str, message: str) -> dict:
     return {**_header(request_id, forecast_id, 'error'), 'error': message}
 
 
-def forecast_info(winds: ForecastSeries | IntervalSeries) -> dict:
-    """Provenance of a forecast for a result's ``forecast`` field: its first step's, and
-    every valid time (one for a frozen forecast)."""
-    x = winds.first
+def forecast_info(winds: WindEnsemble | WindIntervals) -> dict:
+    """Provenance of a forecast for a result's ``forecast`` field, with every valid time (one
+    for a frozen forecast)."""
+    x = winds
     info = {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),
             'valid_time': time_to_json(x.valid_time),

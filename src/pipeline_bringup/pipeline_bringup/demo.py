@@ -76,11 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.report and doc['status'] == 'ok':
         from interval_planner.outputs import MeanWind, write_report
         from msgs_json import decode
-        from wind_ingest.wire import doc_to_series
+        from wind_ingest.wire import doc_to_ensemble
 
         # The map shows the mean wind of the departure's step.
-        ensemble = doc_to_series(decode(ensemble_text)).first if ensemble_text else None
-        files = write_report(doc, args.report, MeanWind.of(ensemble) if ensemble else None)
+        ensemble = doc_to_ensemble(decode(ensemble_text)) if ensemble_text else None
+        files = write_report(doc, args.report,
+                             MeanWind.for_result(ensemble, doc) if ensemble else None)
         print(f"report: {', '.join(str(p) for p in files.values())}")
     if any(code != 0 for code in codes):
         sys.stderr.write(f'demo: error: node exit codes {codes}, expected 0\n')
@@ -166,10 +167,10 @@ def _print_frozen_beside(doc, ensemble_text):
     from grey_quant import quantify
     from interval_planner import PlannerConfig, plan
     from msgs_json import decode
-    from wind_ingest.wire import doc_to_series
+    from wind_ingest.wire import doc_to_ensemble
 
     settings = doc['settings']
-    series = doc_to_series(decode(ensemble_text))
+    series = doc_to_ensemble(decode(ensemble_text))
     step = series.at(datetime.fromisoformat(settings['departure_time']))
     config = PlannerConfig(**{k: settings[k] for k in PlannerConfig.__dataclass_fields__})
     frozen = plan(quantify(step, settings['quantifier'], settings['grey_c']),

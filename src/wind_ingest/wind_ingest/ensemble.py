@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from typing import Any
+from datetime import datetime
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
 from wind_ingest.errors import EnsembleError
+from wind_ingest.time_axis import TimeAxis, check_valid_time, check_valid_times
 
 __all__ = ['LAT_RANGE_DEG', 'LON_RANGE_DEG', 'MAX_LEVEL_PA', 'MAX_LON_SPAN_DEG',
            'MAX_WIND_SPEED_MPS', 'MIN_AXIS_STEP_DEG', 'WindEnsemble', 'check_axes', 'check_axis',
@@ -112,19 +114,19 @@ def check_axes(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike) -> tuple[np.ndarr
 
 
 def check_wind_mps(name: str, values: npt.ArrayLike, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                   members: bool = False) -> np.ndarray:
+                   lead: tuple[str, ...] = ('step',)) -> np.ndarray:
     """Return a wind component as float64, finite and within +-``MAX_WIND_SPEED_MPS``.
 
     Parameters
     ----------
     name : str
         The field's name in error messages (``'east_mps'``).
-    values : array_like [shape=(n_lat, n_lon) or (n_members, n_lat, n_lon)]
+    values : array_like [shape=(*lead, n_lat, n_lon)]
         The wind [m/s].
     lat_deg, lon_deg : ndarray
         The grid's axes [deg], for the shape and to say where the first bad value is.
-    members : bool
-        Whether ``values`` has a leading member axis.
+    lead : tuple of str
+        The names of the axes before the grid's (``('step', 'member')`` for an ensemble).
 
     Raises
     ------
@@ -137,27 +139,27 @@ def check_wind_mps(name: str, values: npt.ArrayLike, lat_deg: np.ndarray, lon_de
     except (TypeError, ValueError):
         raise EnsembleError(f'{name} is not a numeric array, expected winds in m/s') from None
     grid = (lat_deg.size, lon_deg.size)
-    if x.ndim != 2 + members or x.shape[-2:] != grid:
-        expected = f'(n_members, {grid[0]}, {grid[1]})' if members else str(grid)
-        raise EnsembleError(f'{name}.shape={x.shape}, must be {expected}')
+    if x.ndim != 2 + len(lead) or x.shape[-2:] != grid:
+        expected = ', '.join([*(f'n_{axis}s' for axis in lead), str(grid[0]), str(grid[1])])
+        raise EnsembleError(f'{name}.shape={x.shape}, must be ({expected})')
     if x.size == 0 or (-MAX_WIND_SPEED_MPS <= x.min() and x.max() <= MAX_WIND_SPEED_MPS):
         return x  # the common case: one pass each for min and max (NaN fails both)
     bad = ~np.isfinite(x)
     if bad.any():
-        where = _where(np.argwhere(bad)[0], lat_deg, lon_deg)
+        where = _where(np.argwhere(bad)[0], lead, lat_deg, lon_deg)
         raise EnsembleError(f'{name} has {int(bad.sum())} non-finite values, first at {where}')
     over = np.abs(x) > MAX_WIND_SPEED_MPS
-    where = _where(np.argwhere(over)[0], lat_deg, lon_deg)
+    where = _where(np.argwhere(over)[0], lead, lat_deg, lon_deg)
     raise EnsembleError(
         f'{name} reaches {np.abs(x).max():.1f} m/s, expected at most '
         f'{MAX_WIND_SPEED_MPS:g} m/s (wrong units?): {int(over.sum())} values beyond, first '
         f'at {where}')
 
 
-def _where(index, lat_deg, lon_deg) -> str:
-    *lead, row, col = (int(i) for i in index)
-    member = f'member {lead[0]}, ' if lead else ''
-    return f'{member}lat {lat_deg[row]:g}, lon {lon_deg[col]:g}'
+def _where(index, lead: tuple[str, ...], lat_deg, lon_deg) -> str:
+    *at, row, col = (int(i) for i in index)
+    axes = ''.join(f'{axis} {i}, ' for axis, i in zip(lead, at, strict=True))
+    return f'{axes}lat {lat_deg[row]:g}, lon {lon_deg[col]:g}'
 
 
 def check_level_pa(level_pa: object) -> float | None:
@@ -177,26 +179,11 @@ def check_level_pa(level_pa: object) -> float | None:
     return float(level_pa)
 
 
-def check_valid_time(valid_time: object) -> datetime | None:
-    """Return ``valid_time`` if it is a datetime or None; one without a zone is UTC (the
-    project's one rule, :mod:`wind_ingest.times`), so every valid time compares with every
-    departure.
-
-    Raises
-    ------
-    EnsembleError
-        For anything else (a string is parsed at the edge, ``msgs_json.time_from_json``).
-    """
-    if valid_time is not None and not isinstance(valid_time, datetime):
-        raise EnsembleError(f'valid_time={valid_time!r}, expected a datetime or None')
-    if valid_time is not None and valid_time.tzinfo is None:
-        return valid_time.replace(tzinfo=UTC)
-    return valid_time
-
-
 @dataclass(frozen=True, eq=False)
-class WindEnsemble:
-    """An ensemble forecast of horizontal wind on a regular lat/lon grid at one level and time.
+class WindEnsemble(TimeAxis):
+    """An ensemble forecast of horizontal wind on a regular lat/lon grid at one level, at one
+    or several valid times: the one forecast model of the pipeline (a frozen forecast is
+    one step; several steps are planned in time).
 
     Attributes
     ----------
@@ -206,9 +193,12 @@ class WindEnsemble:
         Longitudes of the grid columns, strictly increasing, evenly spaced [deg east],
         in -180..360 (an area crossing the antimeridian keeps increasing values past 180),
         spanning at most 360; both axes spaced at least ``MIN_AXIS_STEP_DEG``.
-    east_mps, north_mps : ndarray [shape=(n_members, n_lat, n_lon)]
-        Eastward (u) and northward (v) wind of each member [m/s], finite float64, each
-        component within +-``MAX_WIND_SPEED_MPS``.
+    east_mps, north_mps : ndarray [shape=(n_steps, n_members, n_lat, n_lon)]
+        Eastward (u) and northward (v) wind of each member at each step [m/s], finite
+        float64, each component within +-``MAX_WIND_SPEED_MPS``.
+    valid_times : tuple of datetime or None [length n_steps]
+        When each step is valid (timezone-aware; one without a zone is UTC), strictly
+        increasing; None only for the one step of a forecast of unknown time.
 
     Raises
     ------
@@ -221,22 +211,36 @@ class WindEnsemble:
     lon_deg: np.ndarray
     east_mps: np.ndarray
     north_mps: np.ndarray
+    valid_times: tuple[datetime | None, ...] = (None,)
     #: Pressure level of the winds [Pa]; None where unknown.
     level_pa: float | None = None
-    #: Time at which the forecast is valid (timezone-aware); None where unknown.
-    valid_time: datetime | None = None
     #: Where the data came from (a file name, ``synthetic:seed=...``).
     source: str = ''
     #: Identifier that ties every product derived from this ensemble to it.
     forecast_id: str = ''
-    #: Free-form provenance (model, run, derivation such as ``geostrophic``).
+    #: Free-form provenance (model, run, derivation such as ``geostrophic``), of every step.
     attributes: dict = field(default_factory=dict)
+    #: What differs between steps (a GRIB step's ``step``, ``run``): one dict per step, or
+    #: empty. :meth:`step` merges a step's into ``attributes``.
+    step_attributes: tuple[dict, ...] = ()
+
+    TIMED: ClassVar[tuple[str, ...]] = ('east_mps', 'north_mps')
+    SHARED: ClassVar[tuple[str, ...]] = ('level_pa', 'n_members')
 
     def __post_init__(self):
         for name, value in self._checked().items():
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
             object.__setattr__(self, name, value)
+
+    @classmethod
+    def one_step(cls, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, east_mps: npt.ArrayLike,
+                 north_mps: npt.ArrayLike, valid_time: datetime | None = None,
+                 **fields: Any) -> WindEnsemble:
+        """A frozen forecast from winds of shape ``(n_members, n_lat, n_lon)`` valid at
+        ``valid_time``; ``fields`` are the other attributes (``level_pa``, ``source``...)."""
+        return cls(np.asarray(lat_deg), np.asarray(lon_deg), np.asarray(east_mps)[None],
+                   np.asarray(north_mps)[None], (valid_time,), **fields)
 
     def validate(self) -> WindEnsemble:
         """Check this ensemble again, as it was built; return it.
@@ -257,42 +261,70 @@ class WindEnsemble:
         lat, lon = check_axes(self.lat_deg, self.lon_deg)
         fields: dict[str, Any] = {'lat_deg': lat, 'lon_deg': lon}
         for name in ('east_mps', 'north_mps'):
-            values = check_wind_mps(name, getattr(self, name), lat, lon, members=True)
-            if values.shape[0] < 1:
-                raise EnsembleError(f'{name} has no members, expected at least 1')
+            values = check_wind_mps(name, getattr(self, name), lat, lon, ('step', 'member'))
+            if values.shape[0] < 1 or values.shape[1] < 1:
+                raise EnsembleError(f'{name}.shape={values.shape}: no steps or no members, '
+                                    'expected at least 1 of each')
             if 'east_mps' in fields and values.shape != fields['east_mps'].shape:
                 raise EnsembleError(f'east_mps.shape={fields["east_mps"].shape} and '
                                     f'north_mps.shape={values.shape} differ')
             fields[name] = values
+        fields['valid_times'] = check_valid_times(self.valid_times, fields['east_mps'].shape[0])
         fields['level_pa'] = check_level_pa(self.level_pa)
-        fields['valid_time'] = check_valid_time(self.valid_time)
         for name in ('source', 'forecast_id'):
             if not isinstance(getattr(self, name), str):
                 raise EnsembleError(f'{name}={getattr(self, name)!r}, expected a str')
         if not isinstance(self.attributes, dict):
             raise EnsembleError(f'attributes is a {type(self.attributes).__name__}, '
                                 'expected a dict')
+        per_step = tuple(self.step_attributes)
+        if per_step and (len(per_step) != len(fields['valid_times'])
+                         or not all(isinstance(a, dict) for a in per_step)):
+            raise EnsembleError(f'step_attributes holds {len(per_step)} items, expected none '
+                                f'or one dict per step ({len(fields["valid_times"])})')
+        fields['step_attributes'] = per_step
         return fields
+
+    def _of_step(self, k: int) -> dict:
+        """A step's attributes: those of every step and its own."""
+        if not self.step_attributes:
+            return {}
+        return {'attributes': {**self.attributes, **self.step_attributes[k]},
+                'step_attributes': ()}
+
+    @classmethod
+    def concat(cls, parts: Sequence[WindEnsemble]) -> WindEnsemble:
+        """The steps of ``parts`` joined along the time axis (:meth:`TimeAxis.concat`); the
+        attributes they all share stay ``attributes``, the others go to
+        ``step_attributes``."""
+        if len(parts) == 1:
+            return parts[0]
+        parts = [p for part in parts for p in part.steps]
+        joined = super().concat(parts)
+        attrs = [p.attributes for p in parts]
+        shared = {k: v for k, v in attrs[0].items() if all(a.get(k, v) == v and k in a
+                                                           for a in attrs)}
+        own = tuple({k: v for k, v in a.items() if k not in shared} for a in attrs)
+        return joined.replace(attributes=shared,
+                              step_attributes=own if any(own) else ())
 
     @property
     def n_members(self) -> int:
-        return self.east_mps.shape[0]
+        return self.east_mps.shape[1]
 
     @property
-    def shape(self) -> tuple[int, int, int]:
-        """(n_members, n_lat, n_lon)."""
+    def shape(self) -> tuple[int, int, int, int]:
+        """(n_steps, n_members, n_lat, n_lon)."""
         return self.east_mps.shape
 
     def mean(self) -> WindEnsemble:
-        """The ensemble mean as a one-member ensemble."""
-        return self._replace_winds(self.east_mps.mean(axis=0, keepdims=True),
-                                   self.north_mps.mean(axis=0, keepdims=True))
+        """The ensemble mean at every step, as a one-member ensemble."""
+        return self.replace(east_mps=self.east_mps.mean(axis=1, keepdims=True),
+                            north_mps=self.north_mps.mean(axis=1, keepdims=True),
+                            attributes=dict(self.attributes))
 
     def select(self, members: npt.ArrayLike) -> WindEnsemble:
         """A new ensemble made of the given member indices, in that order."""
         idx = np.asarray(members, dtype=np.int64)
-        return self._replace_winds(self.east_mps[idx], self.north_mps[idx])
-
-    def _replace_winds(self, east_mps, north_mps) -> WindEnsemble:
-        return WindEnsemble(self.lat_deg, self.lon_deg, east_mps, north_mps, self.level_pa,
-                            self.valid_time, self.source, self.forecast_id, dict(self.attributes))
+        return self.replace(east_mps=self.east_mps[:, idx], north_mps=self.north_mps[:, idx],
+                            attributes=dict(self.attributes))

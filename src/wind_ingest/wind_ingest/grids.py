@@ -75,8 +75,8 @@ def crop(ensemble: WindEnsemble, area: Area) -> WindEnsemble:
     rows, cols, lat, lon = crop_indices(ensemble.lat_deg, ensemble.lon_deg, area)
     return dataclasses.replace(
         ensemble, lat_deg=lat, lon_deg=lon,
-        east_mps=ensemble.east_mps[:, rows][:, :, cols],
-        north_mps=ensemble.north_mps[:, rows][:, :, cols],
+        east_mps=ensemble.east_mps[..., rows, :][..., cols],
+        north_mps=ensemble.north_mps[..., rows, :][..., cols],
         attributes={**ensemble.attributes, 'area': [area.lat_min, area.lat_max, area.lon_min,
                                                     area.lon_max]})
 
@@ -144,11 +144,13 @@ def resample(ensemble: WindEnsemble, step_deg: float) -> WindEnsemble:
             f'resampling {lat[0]:g}..{lat[-1]:g} x {lon[0]:g}..{lon[-1]:g} to {step_deg:g} deg '
             'leaves fewer than 2 x 2 nodes')
 
-    def interp(values):
-        along_lon = np.stack([np.stack([np.interp(new_lon, lon, row) for row in member])
-                              for member in values])
-        return np.stack([np.stack([np.interp(new_lat, lat, col) for col in member.T]).T
-                         for member in along_lon])
+    def interp(values):  # every field of every step and member, bilinear
+        fields = values.reshape(-1, lat.size, lon.size)
+        along_lon = np.stack([np.stack([np.interp(new_lon, lon, row) for row in field])
+                              for field in fields])
+        out = np.stack([np.stack([np.interp(new_lat, lat, col) for col in field.T]).T
+                        for field in along_lon])
+        return out.reshape(*values.shape[:-2], new_lat.size, new_lon.size)
 
     return dataclasses.replace(
         ensemble, lat_deg=new_lat, lon_deg=new_lon, east_mps=interp(ensemble.east_mps),

@@ -3,10 +3,9 @@ crop, resample.
 
 The readers are backends behind :func:`wind_ingest.backends.open_forecast` (one per format,
 detected by the files' first bytes); each decodes in a child process
-(:mod:`wind_ingest.backends.isolate`). This module adds the resampling and the
-:class:`ForecastSeries`, and names, for the code that imports them from here, the sandbox's
-:func:`open_regular`, :func:`run_isolated` and :func:`run_isolated_parts` and the
-registry's :func:`file_format`.
+(:mod:`wind_ingest.backends.isolate`). This module adds the resampling, and names, for the
+code that imports them from here, the sandbox's :func:`open_regular`, :func:`run_isolated`
+and :func:`run_isolated_parts` and the registry's :func:`file_format`.
 """
 
 from __future__ import annotations
@@ -25,19 +24,23 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, resample
-from wind_ingest.series import ForecastSeries
-from wind_ingest.times import times_listing
 
-__all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'load_forecast_series',
-           'open_regular', 'run_isolated', 'run_isolated_parts']
+__all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'open_regular', 'run_isolated',
+           'run_isolated_parts']
 
 
 def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                   level_hpa: float | None = None, area: Area | None = None,
-                  resample_deg: float | None = None, geostrophic: bool = False, *,
-                  valid_time: datetime | str | None = None,
+                  resample_deg: float | None = None, geostrophic: bool = False,
+                  valid_time: datetime | str | None = None, *,
                   timeout_s: float = READ_TIMEOUT_S) -> WindEnsemble:
-    """Read an ensemble at one valid time from GRIB or NetCDF files, then crop and resample it.
+    """Read a forecast from GRIB or NetCDF files, every valid time a step, then crop and
+    resample it.
+
+    Steps come from GRIB files with several steps (validity times), NetCDF files with a time
+    dimension, or several files one per step (or any mix of those, of one format), in any
+    order; they are sorted by valid time. Every file is decoded in a child process
+    (:func:`run_isolated`).
 
     Parameters
     ----------
@@ -54,68 +57,29 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
         Derive geostrophic winds from geopotential (GRIB only), on the data's full extent
         before the crop.
     valid_time : datetime or ISO 8601 str, optional
-        The step to read; needed where the files hold several valid times.
+        Keep only the step valid at this time (a frozen forecast); refused, naming the valid
+        times, when there is none.
     timeout_s : float
         Longest the reader of one file may take [s].
 
-    Raises
-    ------
-    ForecastFileError
-        One line naming the file and the problem (subclasses: NotAFileError,
-        TruncatedFileError, ReaderFailedError); for files of several valid times and none
-        chosen: ``FILE: holds 4 valid times (2016-01-09T00:00Z, ...): choose one with
-        valid_time / --valid-time``.
-    """
-    series = load_forecast_series(paths, level_hpa, area, resample_deg, geostrophic,
-                                  valid_time, timeout_s=timeout_s)
-    if len(series.steps) > 1:
-        raise ForecastFileError(
-            f'{series.first.source}: holds {len(series.steps)} valid times '
-            f'({times_listing(series.valid_times)}): choose one with valid_time / --valid-time')
-    return series.first
-
-
-def load_forecast_series(paths: str | os.PathLike | Sequence[str | os.PathLike],
-                         level_hpa: float | None = None, area: Area | None = None,
-                         resample_deg: float | None = None, geostrophic: bool = False,
-                         valid_time: datetime | str | None = None, *,
-                         timeout_s: float = READ_TIMEOUT_S) -> ForecastSeries:
-    """Read a forecast in time: every valid time of GRIB or NetCDF files, one step each.
-
-    Steps come from GRIB files with several steps (validity times), NetCDF files with a time
-    dimension, or several files one per step (or any mix of those, of one format), in any
-    order; they are sorted by valid time. Every file is decoded in a child process
-    (:func:`run_isolated`). Crop and resampling are those of :func:`load_forecast`, applied
-    to every step.
-
-    Parameters
-    ----------
-    paths, level_hpa, area, resample_deg, geostrophic, timeout_s
-        As :func:`load_forecast`.
-    valid_time : datetime or ISO 8601 str, optional
-        Keep only the step valid at this time (a one-step series); refused, naming the valid
-        times, when there is none.
-
     Returns
     -------
-    ForecastSeries
+    WindEnsemble
         Steps on one grid with the same members and level, valid times increasing.
 
     Raises
     ------
     ForecastFileError
-        One line naming the file and the problem: as :func:`load_forecast`, and steps on
-        different grids, of different runs or members, a duplicate step (one field twice at
-        one valid time, or one file given twice), unsorted, repeated or missing times, a
-        ``valid_time`` not in the files.
+        One line naming the file and the problem (subclasses: NotAFileError,
+        TruncatedFileError, ReaderFailedError): steps on different grids, of different runs
+        or members, a duplicate step (one field twice at one valid time, or one file given
+        twice), unsorted, repeated or missing times, a ``valid_time`` not in the files.
     """
     paths = forecast_paths(paths)
     label = ' + '.join(paths)
-    steps = open_forecast(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
-                          timeout_s=timeout_s)
+    ensemble = open_forecast(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
+                             timeout_s=timeout_s)
     try:
-        if resample_deg:
-            steps = [resample(e, resample_deg) for e in steps]
-        return ForecastSeries(tuple(steps))
+        return resample(ensemble, resample_deg) if resample_deg else ensemble
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None

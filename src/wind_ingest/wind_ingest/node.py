@@ -31,10 +31,10 @@ from ros_common.ros import LATCHED_QOS, Diagnostics, run_nodes
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
-from wind_ingest.load import load_forecast_series
-from wind_ingest.series import parse_valid_time, times_listing
+from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
-from wind_ingest.wire import series_to_doc
+from wind_ingest.times import parse_time, times_listing
+from wind_ingest.wire import ensemble_to_doc
 
 SOURCES = ('synthetic', 'file')
 
@@ -144,22 +144,22 @@ class WindIngestNode(Node):
                     raise IngestError('source is "file" but parameter "file" is empty')
                 self._file_state = self._stat(paths)
                 area = self.get_parameter('area').value
-                series = load_forecast_series(
+                ensemble = load_forecast(
                     paths, self.get_parameter('level_hpa').value or None,
                     Area.parse(area) if area else None,
                     self.get_parameter('resample_deg').value or None,
                     self.get_parameter('geostrophic').value,
                     self.get_parameter('valid_time').value or None)
             else:
-                series = synthetic_series(SyntheticJet(
+                ensemble = synthetic_series(SyntheticJet(
                     n_members=self.get_parameter('synthetic_members').value,
                     seed=self.get_parameter('synthetic_seed').value),
                     self.get_parameter('synthetic_steps').value,
                     self.get_parameter('synthetic_step_h').value)
                 when = self.get_parameter('valid_time').value
                 if when:
-                    series = type(series).of([series.at(parse_valid_time(when))])
-            text = self.trust.sign(encode(series_to_doc(series),
+                    ensemble = ensemble.at(parse_time(when, 'valid time'))
+            text = self.trust.sign(encode(ensemble_to_doc(ensemble),
                                           self.get_parameter('max_message_bytes').value))
         except (IngestError, MessageError, ValueError) as exc:
             self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
@@ -167,13 +167,12 @@ class WindIngestNode(Node):
             return
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
-        ensemble = series.first
         self.diagnostics.report(
             Diagnostics.OK, f'published {ensemble.forecast_id}: {ensemble.n_members} members '
-            f'on {ensemble.shape[1]} x {ensemble.shape[2]} nodes at {len(series.steps)} valid '
-            f'times ({times_listing(series.valid_times)})',
+            f'on {ensemble.shape[2]} x {ensemble.shape[3]} nodes at {ensemble.n_steps} valid '
+            f'times ({times_listing(ensemble.valid_times)})',
             forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text),
-            steps=len(series.steps))
+            steps=ensemble.n_steps)
 
 
 def main(args: list[str] | None = None) -> int:

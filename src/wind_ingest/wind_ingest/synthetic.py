@@ -23,7 +23,6 @@ from datetime import UTC, datetime, timedelta
 import numpy as np
 
 from wind_ingest.ensemble import WindEnsemble
-from wind_ingest.series import ForecastSeries
 
 __all__ = ['SyntheticJet', 'synthetic_ensemble', 'synthetic_series']
 
@@ -91,9 +90,8 @@ def synthetic_ensemble(params: SyntheticJet = SyntheticJet()) -> WindEnsemble:
         if m > 0:
             psi += _noise_modes(rng, lat2, lon2, params.noise_mps, deg_m)
         east[m], north[m] = _winds_from_streamfunction(psi, lat, lon)
-    return WindEnsemble(
-        lat, lon, east, north, level_pa=25_000.0,
-        valid_time=datetime(2016, 1, 9, tzinfo=UTC),
+    return WindEnsemble.one_step(
+        lat, lon, east, north, datetime(2016, 1, 9, tzinfo=UTC), level_pa=25_000.0,
         source=f'synthetic:seed={params.seed}',
         forecast_id=f'synthetic-jet-{params.seed}-{params.n_members}',
         attributes={'model': 'synthetic meandering jet', 'members': params.n_members})
@@ -134,7 +132,7 @@ SERIES_STRENGTHEN_MPS_PER_H = 1.0
 
 
 def synthetic_series(params: SyntheticJet = SyntheticJet(), n_steps: int = 6,
-                     step_h: float = SERIES_STEP_H) -> ForecastSeries:
+                     step_h: float = SERIES_STEP_H) -> WindEnsemble:
     """The synthetic ensemble at ``n_steps`` valid times ``step_h`` apart from 2016-01-09
     00 UTC: the same members (seeds), the jet's meander drifting east by
     ``SERIES_DRIFT_DEG_PER_H`` and the jet strengthening by ``SERIES_STRENGTHEN_MPS_PER_H``
@@ -152,6 +150,6 @@ def synthetic_series(params: SyntheticJet = SyntheticJet(), n_steps: int = 6,
         ens = synthetic_ensemble(dataclasses.replace(
             params, phase_deg=params.phase_deg + SERIES_DRIFT_DEG_PER_H * hours,
             jet_mps=params.jet_mps + SERIES_STRENGTHEN_MPS_PER_H * hours))
-        steps.append(dataclasses.replace(
-            ens, valid_time=start + timedelta(hours=hours), forecast_id=forecast_id))
-    return ForecastSeries(tuple(steps))
+        steps.append(ens.replace(valid_times=(start + timedelta(hours=hours),),
+                                 forecast_id=forecast_id))
+    return WindEnsemble.concat(steps)

@@ -1,59 +1,40 @@
-"""WindEnsemble and ForecastSeries <-> the msgs_json EnsembleWindGrid document.
+"""WindEnsemble <-> the msgs_json EnsembleWindGrid document.
 
-Version 2 (written) carries a time axis: ``valid_times`` and winds of shape [times, members,
-lat, lon]; version 1 documents (one valid time, [members, lat, lon]) are still read, as a
-one-step series.
+Version 2 (written) carries the time axis: ``valid_times`` and winds of shape [times,
+members, lat, lon]; version 1 documents (one valid time, [members, lat, lon]) are still
+read, as a frozen (one-step) ensemble.
 """
 
 from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
-from wind_ingest.series import ForecastSeries
 
-__all__ = ['declared_size_problem', 'doc_to_ensemble', 'doc_to_series', 'ensemble_to_doc',
-           'series_to_doc']
+__all__ = ['declared_size_problem', 'doc_to_ensemble', 'ensemble_to_doc']
 
 SCHEMA = 'msgs_json/EnsembleWindGrid'
 
 
-def series_to_doc(series: ForecastSeries, stamp_ns: int | None = None) -> dict:
-    """The EnsembleWindGrid document (version 2) of every step of ``series`` (float32)."""
-    first = series.first
+def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict:
+    """The EnsembleWindGrid document (version 2) of every step of ``ensemble`` (float32)."""
     return {
         'schema': SCHEMA, 'version': 2,
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
-        'forecast_id': first.forecast_id or 'unnamed',
-        'source': first.source,
-        'valid_time': time_to_json(first.valid_time),
-        'valid_times': [time_to_json(t) for t in series.valid_times],
-        'level_pa': first.level_pa,
-        'attributes': {str(k): v for k, v in first.attributes.items()
+        'forecast_id': ensemble.forecast_id or 'unnamed',
+        'source': ensemble.source,
+        'valid_time': time_to_json(ensemble.valid_time),
+        'valid_times': [time_to_json(t) for t in ensemble.valid_times],
+        'level_pa': ensemble.level_pa,
+        'attributes': {str(k): v for k, v in ensemble.attributes.items()
                        if isinstance(v, (str, int, float, bool))},
-        'lat_deg': [float(v) for v in first.lat_deg],
-        'lon_deg': [float(v) for v in first.lon_deg],
-        'east_mps': pack_array(_stacked32([s.east_mps for s in series.steps])),
-        'north_mps': pack_array(_stacked32([s.north_mps for s in series.steps])),
+        'lat_deg': [float(v) for v in ensemble.lat_deg],
+        'lon_deg': [float(v) for v in ensemble.lon_deg],
+        'east_mps': pack_array(ensemble.east_mps.astype('<f4')),
+        'north_mps': pack_array(ensemble.north_mps.astype('<f4')),
     }
-
-
-def _stacked32(arrays: list[np.ndarray]) -> np.ndarray:
-    """The steps' arrays stacked as float32 (the wire's type; no float64 copy of them all:
-    a 6-step 51-member North Atlantic forecast is 400 MB of float64 per component)."""
-    out = np.empty((len(arrays), *arrays[0].shape), dtype='<f4')
-    for k, a in enumerate(arrays):
-        out[k] = a
-    return out
-
-
-def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict:
-    """The EnsembleWindGrid document of one ensemble: a one-step series."""
-    return series_to_doc(ForecastSeries.of([ensemble]), stamp_ns)
 
 
 def declared_size_problem(doc: dict, max_members: int, max_wind_nodes: int) -> str | None:
@@ -76,8 +57,8 @@ def declared_size_problem(doc: dict, max_members: int, max_wind_nodes: int) -> s
     return None
 
 
-def doc_to_series(doc: dict) -> ForecastSeries:
-    """The ForecastSeries of a decoded EnsembleWindGrid document (version 1: one step).
+def doc_to_ensemble(doc: dict) -> WindEnsemble:
+    """The WindEnsemble of a decoded EnsembleWindGrid document (version 1: one step).
 
     Parameters
     ----------
@@ -86,10 +67,10 @@ def doc_to_series(doc: dict) -> ForecastSeries:
 
     Returns
     -------
-    ForecastSeries
-        Every step checked as every ensemble is (axes, ranges, spacing, winds within
-        ``MAX_WIND_SPEED_MPS``, level, valid time), and the steps as a series is (valid
-        times strictly increasing, ``valid_time`` the first of them).
+    WindEnsemble
+        Checked as every ensemble is (axes, ranges, spacing, winds within
+        ``MAX_WIND_SPEED_MPS``, level, valid times strictly increasing, ``valid_time`` the
+        first of them).
 
     Raises
     ------
@@ -117,12 +98,11 @@ def doc_to_series(doc: dict) -> ForecastSeries:
         full = (len(times), n_members, n_lat, n_lon)
         east = unpack_array(doc['east_mps'], 'east_mps', shape).reshape(full)
         north = unpack_array(doc['north_mps'], 'north_mps', shape).reshape(full)
-        steps = [WindEnsemble(doc['lat_deg'], doc['lon_deg'], east[k], north[k],
-                              level_pa=doc['level_pa'], valid_time=time_from_json(when),
-                              source=doc['source'], forecast_id=doc['forecast_id'],
-                              attributes=dict(doc.get('attributes', {})))
-                 for k, when in enumerate(times)]
-        return ForecastSeries.of(steps)
+        return WindEnsemble(doc['lat_deg'], doc['lon_deg'], east, north,
+                            tuple(time_from_json(when) for when in times),
+                            level_pa=doc['level_pa'], source=doc['source'],
+                            forecast_id=doc['forecast_id'],
+                            attributes=dict(doc.get('attributes', {})))
     except (MessageError, EnsembleError) as exc:
         raise MessageError(f'{SCHEMA}: {exc}') from None
     except KeyError as exc:
@@ -130,13 +110,3 @@ def doc_to_series(doc: dict) -> ForecastSeries:
     except (AttributeError, IndexError, TypeError, ValueError) as exc:
         raise MessageError(f'{SCHEMA}: not a {SCHEMA} document ({exc})') from None
 
-
-def doc_to_ensemble(doc: dict) -> WindEnsemble:
-    """The WindEnsemble of a decoded one-step EnsembleWindGrid document; a document of
-    several valid times is refused (read it with :func:`doc_to_series`). Raises
-    MessageError only, as :func:`doc_to_series`."""
-    series = doc_to_series(doc)
-    if len(series.steps) != 1:
-        raise MessageError(f'{SCHEMA}: {len(series.steps)} valid times, expected one here '
-                           '(a forecast in time is read with doc_to_series)')
-    return series.first

@@ -8,11 +8,12 @@ import time
 import uuid
 from collections import Counter
 from collections.abc import Iterator, Sequence
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
 
-from grey_quant import IntervalSeries, WindIntervals
+from grey_quant import WindIntervals
 from interval_planner.dask_link import (
     MAX_TIMEOUT_S,
     MIN_TIMEOUT_S,
@@ -49,7 +50,7 @@ from interval_planner.planner import (
 )
 from interval_planner.wire import error_doc, forecast_info
 from msgs_json import encode
-from wind_ingest import ForecastSeries
+from wind_ingest import WindEnsemble
 
 #: Engines built in this process, by forecast key (once per worker and forecast).
 BUILDS: Counter = Counter()
@@ -105,10 +106,10 @@ def _warm_up_in_time() -> None:
     from interval_planner.timed import plan_in_time
 
     lat, lon = np.array([0.0, 1.0]), np.array([0.0, 1.0, 2.0])
-    zero = np.zeros((2, 3))
-    steps = [WindIntervals(lat, lon, zero, zero, zero, zero, zero, zero, 'hull', None, 1)
-             for _ in range(2)]
-    plan_in_time(steps, [0.0, 3600.0], (0.0, 0.0), (1.0, 2.0),
+    zero, start = np.zeros((2, 2, 3)), datetime(2016, 1, 9, tzinfo=UTC)
+    steps = WindIntervals(lat, lon, zero, zero, zero, zero, zero, zero, 'hull', None, 1,
+                          (start, start + timedelta(hours=1)))
+    plan_in_time(steps, start, (0.0, 0.0), (1.0, 2.0),
                  PlannerConfig(fanout=1, dlat_deg=0.5, dlon_deg=0.5))
 
 
@@ -253,8 +254,8 @@ class DaskPlanner:
         info = self._ask(self.client.scheduler_info, 'asking the scheduler its workers')
         return len(info['workers'])
 
-    def prepare(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
-                ensemble: ForecastSeries | None = None, forecast: dict | None = None,
+    def prepare(self, intervals: WindIntervals, config: PlannerConfig | None = None,
+                ensemble: WindEnsemble | None = None, forecast: dict | None = None,
                 warm: bool = True) -> str:
         """Send a forecast to every worker (once each; workers that join later get it when
         they join) and, with ``warm``, build its planner and load the kernels on each worker

@@ -8,7 +8,7 @@ import time
 from collections.abc import Callable
 from typing import Any, TextIO
 
-from grey_quant import quantify_series
+from grey_quant import quantify
 from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S, TlsFiles
 from interval_planner.errors import FleetError
 from interval_planner.fleet.cluster import (
@@ -37,7 +37,7 @@ from interval_planner.planner import (
     PlannerConfig,
 )
 from interval_planner.settings import add_method_options, config_kwargs, quantifier_values
-from wind_ingest import ForecastSeries
+from wind_ingest import WindEnsemble
 
 
 def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
@@ -92,7 +92,7 @@ def _progress_bar(total: int, quiet: bool, stream: TextIO) -> Any:
 
 
 def run_fleet_command(args: argparse.Namespace,
-                      load: Callable[[], ForecastSeries],
+                      load: Callable[[], WindEnsemble],
                       stderr: TextIO | None = None) -> int:
     """``interval_planner fleet``: 0 when every flight was planned, 1 when some could not be
     planned or were refused (each has its line on stderr, and an error document where it
@@ -122,10 +122,10 @@ def run_fleet_command(args: argparse.Namespace,
                            task_timeout_s=args.task_timeout)
     try:
         series = load()
-        intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
-        in_time = intervals.n_steps > 1
+        intervals = quantify(series, args.quantifier, **quantifier_values(args))
+        in_time = intervals.in_time
         entries, notes = read_flights(data, series.valid_times if in_time
-                                      else series.first.valid_time, config.tas_mps,
+                                      else series.valid_time, config.tas_mps,
                                       forecast_id=series.forecast_id)
         for note in notes:
             err.write(f'interval_planner: note: {note}\n')

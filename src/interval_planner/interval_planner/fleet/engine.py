@@ -9,9 +9,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
 
-import numpy as np
-
-from grey_quant import IntervalSeries
+from grey_quant import WindIntervals
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.fine_winds import FineWinds
 from interval_planner.fleet.flights import (
@@ -32,7 +30,7 @@ from interval_planner.planner import (
 from interval_planner.scheduler import Limits
 from interval_planner.wire import PlanRequest, encode_result, error_doc, forecast_info
 from msgs_json import MessageError, encode
-from wind_ingest import ForecastSeries
+from wind_ingest import WindEnsemble
 from wind_ingest.grids import is_global
 from wind_ingest.times import times_listing
 
@@ -62,9 +60,9 @@ class _Payload:
     """What a worker needs to plan on one forecast (sent once per worker): its intervals
     and ensemble, every valid time (one: planned with shared sweeps; several: in time)."""
 
-    intervals: IntervalSeries
+    intervals: WindIntervals
     config: PlannerConfig
-    ensemble: ForecastSeries | None
+    ensemble: WindEnsemble | None
     forecast: dict
     threads: int | None = None
     #: The forecast's key on the cluster.
@@ -86,11 +84,11 @@ class FleetPlanner:
 
     Parameters
     ----------
-    intervals : IntervalSeries
+    intervals : WindIntervals
         A forecast of one valid time (several: :class:`TimedFleetPlanner`).
     config : PlannerConfig
         Grid settings and ground-speed model; each flight brings its TAS.
-    ensemble : ForecastSeries, optional
+    ensemble : WindEnsemble, optional
         Needed for flights that plan members.
     forecast : dict, optional
         The results' ``forecast`` field (default: :func:`forecast_info` of the ensemble, or
@@ -110,18 +108,16 @@ class FleetPlanner:
     #: Flights from one node share their sweeps: batches are sweep groups.
     shares_sweeps = True
 
-    def __init__(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
-                 ensemble: ForecastSeries | None = None, forecast: dict | None = None,
+    def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
+                 ensemble: WindEnsemble | None = None, forecast: dict | None = None,
                  planner: Planner | None = None, limits: Limits | None = None):
         if intervals.n_steps != 1:
             raise ParameterError(f'{intervals.n_steps} valid times: a forecast in time is '
                                  'planned by TimedFleetPlanner')
         _same_times(intervals, ensemble)
         config = PlannerConfig() if config is None else config
-        self._series, self._ensemble_series = intervals, ensemble
         #: The one step planned on.
-        self.intervals = intervals.first
-        self.ensemble = None if ensemble is None else ensemble.first
+        self.intervals, self.ensemble = intervals, ensemble
         self.config = config
         self.limits = Limits() if limits is None else limits
         #: Planners of flights cut to their own window (a global or large grid).
@@ -135,16 +131,13 @@ class FleetPlanner:
         self._planner: Planner | None = None
         self._fine: FineWinds | None = None
         self._build_lock = threading.Lock()
-        zero = np.zeros_like(step.east_mean_mps)
         #: The four bounds of every flight's trajectory interval, mean and no-wind paths.
         self._bounds = [WindBound.of_intervals(step, fast=True),
                         WindBound.of_intervals(step, fast=False),
-                        WindBound.exact(step.east_mean_mps, step.north_mean_mps),
-                        WindBound.exact(zero, zero)]
+                        WindBound.mean_of(step), WindBound.calm(step)]
         #: One bound per member, made once: the fine-wind cache is keyed by these arrays.
         self._member_bounds = ([] if members is None else
-                               [WindBound.exact(members.east_mps[m], members.north_mps[m])
-                                for m in range(members.n_members)])
+                               [WindBound.member(members, m) for m in range(members.n_members)])
         # Flights on a regional grid share its planner and fine winds: made now (start-up:
         # half a second on the paper grid), not by the first flight's plan. On a global grid
         # every flight is cut to its own window, so the whole grid's are never made.
@@ -162,8 +155,8 @@ class FleetPlanner:
                            else given).for_config(self.config)
                 if members is not None and not planner.accepts(members.lat_deg,
                                                                members.lon_deg):
-                    raise ParameterError(f'ensemble grid {members.shape[1:]} differs from the '
-                                         f'intervals grid {step.east_lo_mps.shape}')
+                    raise ParameterError(f'ensemble grid {members.shape[2:]} differs from the '
+                                         f'intervals grid {step.east_lo_mps.shape[1:]}')
                 fine = planner.fine_winds()
                 for bound in self._bounds:
                     for coarse in bound.channels(eastbound=True):
@@ -188,8 +181,8 @@ class FleetPlanner:
         if want and self.ensemble is None:
             raise ParameterError('members asked for, but this forecast was prepared '
                                  'without its ensemble')
-        return prepare(flight_request(flight, want), self._series, self.config,
-                       self._ensemble_series if want else None, limits=self.limits)
+        return prepare(flight_request(flight, want), self.intervals, self.config,
+                       self.ensemble if want else None, limits=self.limits)
 
     def plan(self, flights: Sequence[Flight], members: bool = False
              ) -> list[TrajectoryInterval | PlannerError]:
@@ -206,7 +199,7 @@ class FleetPlanner:
                 if job.window_deg is not None:  # cut to its own window: planned alone
                     out[i] = plan_prepared(job, self.planners)
                     continue
-                setup = route_setup(list(job.intervals.steps), job.origin, job.destination,
+                setup = route_setup(job.intervals, job.origin, job.destination,
                                     job.config, self.planner, requested=job.requested)
             except PlannerError as exc:
                 out[i] = exc
@@ -290,11 +283,11 @@ class TimedFleetPlanner:
 
     Parameters
     ----------
-    intervals : IntervalSeries
-        Every valid time's intervals (:func:`grey_quant.quantify_series`), two steps or more.
+    intervals : WindIntervals
+        Every valid time's intervals (:func:`grey_quant.quantify`), two steps or more.
     config : PlannerConfig
         Grid settings and ground-speed model; each flight brings its TAS.
-    ensemble : ForecastSeries, optional
+    ensemble : WindEnsemble, optional
         Needed for flights that plan members.
     forecast : dict, optional
         The results' ``forecast`` field (default: :func:`forecast_info` of the ensemble, or
@@ -304,8 +297,8 @@ class TimedFleetPlanner:
     #: Flights are planned one by one: batches are runs of the input, not sweep groups.
     shares_sweeps = False
 
-    def __init__(self, intervals: IntervalSeries, config: PlannerConfig | None = None,
-                 ensemble: ForecastSeries | None = None, forecast: dict | None = None,
+    def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
+                 ensemble: WindEnsemble | None = None, forecast: dict | None = None,
                  limits: Limits | None = None):
         if intervals.n_steps < 2:
             raise ParameterError(f'{intervals.n_steps} valid time: a forecast of one valid '
@@ -321,7 +314,7 @@ class TimedFleetPlanner:
 
     @property
     def valid_times(self) -> list[datetime | None]:
-        return self.intervals.valid_times
+        return list(self.intervals.valid_times)
 
     def plan_one(self, flight: Flight, members: bool = False) -> TrajectoryInterval:
         """One flight in time from its departure (``members``: the default where the
@@ -374,15 +367,15 @@ class TimedFleetPlanner:
 Engine = FleetPlanner | TimedFleetPlanner
 
 
-def _same_times(intervals: IntervalSeries, ensemble: ForecastSeries | None) -> None:
+def _same_times(intervals: WindIntervals, ensemble: WindEnsemble | None) -> None:
     if ensemble is not None and ensemble.valid_times != intervals.valid_times:
         raise ParameterError(f'the ensemble has valid times '
                              f'{times_listing(ensemble.valid_times)}, the intervals '
                              f'{times_listing(intervals.valid_times)}')
 
 
-def fleet_planner(intervals: IntervalSeries, config: PlannerConfig | None = None,
-                  ensemble: ForecastSeries | None = None,
+def fleet_planner(intervals: WindIntervals, config: PlannerConfig | None = None,
+                  ensemble: WindEnsemble | None = None,
                   forecast: dict | None = None) -> Engine:
     """The engine for a forecast: :class:`FleetPlanner` (shared sweeps, on the frozen wind)
     for one valid time, :class:`TimedFleetPlanner` (in time, flight by flight) for

@@ -34,6 +34,7 @@ from interval_planner.summary import (
     printable,
     settings_line,
 )
+from wind_ingest.times import parse_time
 
 __all__ = ['MeanWind', 'RoundingCost', 'rounding_costs', 'write_report']
 
@@ -48,12 +49,23 @@ class MeanWind:
     north_mps: np.ndarray
 
     @classmethod
-    def of(cls, winds: Any) -> MeanWind:
-        """From a WindEnsemble or WindIntervals."""
+    def of(cls, winds: Any, step: int = 0) -> MeanWind:
+        """From a WindEnsemble or WindIntervals, at one of its steps."""
         if hasattr(winds, 'east_mean_mps'):
-            return cls(winds.lat_deg, winds.lon_deg, winds.east_mean_mps, winds.north_mean_mps)
-        return cls(winds.lat_deg, winds.lon_deg, winds.east_mps.mean(axis=0),
-                   winds.north_mps.mean(axis=0))
+            return cls(winds.lat_deg, winds.lon_deg, winds.east_mean_mps[step],
+                       winds.north_mean_mps[step])
+        return cls(winds.lat_deg, winds.lon_deg, winds.east_mps[step].mean(axis=0),
+                   winds.north_mps[step].mean(axis=0))
+
+    @classmethod
+    def for_result(cls, winds: Any, doc: dict) -> MeanWind:
+        """The mean wind a result's map shows: of a forecast in time, the step nearest the
+        result's departure (the first where it has none)."""
+        departure = doc.get('settings', {}).get('departure_time')
+        if departure is None or winds.n_steps == 1:
+            return cls.of(winds)
+        seconds = np.abs(winds.step_seconds(parse_time(departure, 'departure')))
+        return cls.of(winds, int(np.argmin(seconds)))
 
 
 @dataclass(frozen=True)

@@ -5,10 +5,10 @@ Every backend keeps one contract, the functions of its module:
 - ``detect(head: bytes) -> bool``: whether a file's first :data:`SIGNATURE_BYTES` bytes are
   its format's (the file's signature, never its name);
 - ``open_steps(paths, level_hpa, area, valid_time, *, geostrophic, timeout_s) ->
-  list[WindEnsemble]``: the forecast of files all of its format, one ensemble per valid time
-  in time order, at one pressure level, cropped to ``area``, only ``valid_time`` where it
-  is given; every problem a :class:`~wind_ingest.errors.ForecastFileError` of one line
-  naming the file;
+  list[WindEnsemble]``: the forecast of files all of its format, one frozen (one-step)
+  ensemble per valid time in time order (:func:`open_forecast` joins them), at one
+  pressure level, cropped to ``area``, only ``valid_time`` where it is given; every problem
+  a :class:`~wind_ingest.errors.ForecastFileError` of one line naming the file;
 - ``inspect(path) -> list[str]``: what a file holds, for ``python -m wind_ingest inspect``.
 
 A backend decodes in a child process through :mod:`wind_ingest.backends.isolate` (the
@@ -18,9 +18,9 @@ warms them); of the readers it imports only that module, never this registry nor
 
 To add a format: write ``wind_ingest/backends/<format>.py`` with these three functions, and
 add one :class:`Backend` entry to :data:`BACKENDS` below. Nothing else changes: detection,
-the refusal of unknown or mixed files, ``load_forecast``, ``load_forecast_series`` and the
-``inspect`` command all go through this registry. (Then the format's paragraph in
-docs/command-line.md, and its hostile files in tests/test_hostile_files.py.)
+the refusal of unknown or mixed files, ``load_forecast`` and the ``inspect`` command all go
+through this registry. (Then the format's paragraph in docs/command-line.md, and its hostile
+files in tests/test_hostile_files.py.)
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from typing import Protocol
 from wind_ingest.backends import grib, netcdf
 from wind_ingest.backends.isolate import READ_TIMEOUT_S, open_regular
 from wind_ingest.ensemble import WindEnsemble
-from wind_ingest.errors import ForecastFileError
+from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area
 
 __all__ = ['BACKENDS', 'SIGNATURE_BYTES', 'Backend', 'backend', 'file_format', 'forecast_paths',
@@ -122,23 +122,24 @@ def forecast_paths(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> li
 def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                   level_hpa: float | None = None, area: Area | None = None,
                   valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-                  timeout_s: float = READ_TIMEOUT_S) -> list[WindEnsemble]:
-    """The steps of a forecast in files of one format, read by its backend: one ensemble per
-    valid time, in time order, cropped to ``area`` (only ``valid_time`` where it is given).
+                  timeout_s: float = READ_TIMEOUT_S) -> WindEnsemble:
+    """The forecast in files of one format, read by its backend: every valid time in time
+    order (only ``valid_time`` where it is given), cropped to ``area``.
 
     Parameters
     ----------
     paths : path or list of paths
         Files of one format (regular files), each given once.
     level_hpa, area, valid_time, geostrophic, timeout_s
-        As :func:`wind_ingest.load.load_forecast_series`.
+        As :func:`wind_ingest.load.load_forecast`.
 
     Raises
     ------
     ForecastFileError
         One line naming the file: no file, one given twice, of an unknown format, files of
         several formats (``A + B: files mix GRIB and NetCDF; give one format``), and
-        whatever the backend refuses.
+        whatever the backend refuses, steps that are not one forecast (grids, members,
+        levels, times).
     """
     paths = forecast_paths(paths)
     if not paths:
@@ -155,8 +156,12 @@ def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
         labels = [entry.label for entry in BACKENDS if entry.name in found]
         raise ForecastFileError(f'{label}: files mix {_either(labels, "and")}; give one format')
     entry = next(entry for entry in BACKENDS if entry.name in found)
-    return entry.open_steps(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
-                            timeout_s=timeout_s)
+    steps = entry.open_steps(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
+                             timeout_s=timeout_s)
+    try:
+        return WindEnsemble.concat(steps)
+    except EnsembleError as exc:
+        raise ForecastFileError(f'{label}: {exc}') from None
 
 
 def inspect(path: str | os.PathLike) -> list[str]:

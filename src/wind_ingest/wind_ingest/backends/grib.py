@@ -554,8 +554,8 @@ def _assemble(fields, label, level_hpa, geostrophic, area):
     forecast_id = (f"{os.path.basename(first_path)}:{first['run']:%Y%m%dT%H}+{first['step']}h:"
                    f'{level_hpa:g}hPa' + (':geostrophic' if geostrophic else ''))
     try:
-        return WindEnsemble(lat, lon, east, north, level_pa=float(level_hpa) * 100.0,
-                            valid_time=first['valid'], source=label, forecast_id=forecast_id,
-                            attributes=attributes)
+        return WindEnsemble.one_step(lat, lon, east, north, first['valid'],
+                                     level_pa=float(level_hpa) * 100.0, source=label,
+                                     forecast_id=forecast_id, attributes=attributes)
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None

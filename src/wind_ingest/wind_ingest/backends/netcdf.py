@@ -161,9 +161,9 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
                     f'{path}: no step valid at {times_listing([chosen])}; valid times are '
                     f'{times_listing(times, most=1000)}')
             picks = range(times.index(chosen), times.index(chosen) + 1)
-        return [WindEnsemble(arrays['lat'], arrays['lon'], east[k], north[k],
-                             level_pa=meta['level_pa'], valid_time=times[k], source=path,
-                             forecast_id=str(meta['forecast_id']))
+        return [WindEnsemble.one_step(arrays['lat'], arrays['lon'], east[k], north[k], times[k],
+                                      level_pa=meta['level_pa'], source=path,
+                                      forecast_id=str(meta['forecast_id']))
                 for k in picks]
     except EnsembleError as exc:
         raise ForecastFileError(f'{path}: {exc}') from None
@@ -217,11 +217,9 @@ def _stack(ensembles, label) -> WindEnsemble:
                 raise ForecastFileError(
                     f'{other.source}: {key} {getattr(other, key)} differs from '
                     f'{getattr(first, key)} of {first.source}')
-    return WindEnsemble(first.lat_deg, first.lon_deg,
-                        np.concatenate([e.east_mps for e in ensembles]),
-                        np.concatenate([e.north_mps for e in ensembles]),
-                        level_pa=first.level_pa, valid_time=first.valid_time, source=label,
-                        forecast_id=first.forecast_id, attributes=dict(first.attributes))
+    return first.replace(east_mps=np.concatenate([e.east_mps for e in ensembles], axis=1),
+                         north_mps=np.concatenate([e.north_mps for e in ensembles], axis=1),
+                         source=label, attributes=dict(first.attributes))
 
 
 def _read_here(path, level_hpa):
@@ -447,7 +445,8 @@ def _level_pa(dataset):
 
 def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
                  format: str = 'NETCDF4') -> None:  # noqa: A002 - netCDF4's own name
-    """Write ``ensemble`` as CF-style NetCDF that :func:`read_netcdf` reads back.
+    """Write ``ensemble`` as CF-style NetCDF that :func:`read_netcdf_steps` reads back (a
+    forecast in time with a ``time`` dimension, a frozen one with a scalar time).
 
     ``format`` is netCDF4's: ``'NETCDF4'`` (compressed winds), or ``'NETCDF3_CLASSIC'``,
     ``'NETCDF3_64BIT_OFFSET'``, ``'NETCDF3_64BIT_DATA'`` (NetCDF-3, uncompressed).
@@ -474,13 +473,20 @@ def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
             level = ds.createVariable('level', 'f8', ())
             level.units = 'Pa'
             level[...] = ensemble.level_pa
-        if ensemble.valid_time is not None:
+        dims: tuple[str, ...] = ('member', 'latitude', 'longitude')
+        east, north = ensemble.east_mps[0], ensemble.north_mps[0]
+        if ensemble.in_time:  # a time dimension, one valid time per step
+            ds.createDimension('time', ensemble.n_steps)
+            time = ds.createVariable('time', 'f8', ('time',))
+            time.units = 'seconds since 1970-01-01 00:00:00'
+            time[:] = [t.timestamp() for t in ensemble.valid_times]  # type: ignore[union-attr]
+            dims, east, north = ('time', *dims), ensemble.east_mps, ensemble.north_mps
+        elif ensemble.valid_time is not None:
             time = ds.createVariable('time', 'f8', ())
             time.units = 'seconds since 1970-01-01 00:00:00'
             time[...] = ensemble.valid_time.timestamp()
-        for name, standard_name, values in (('u', 'eastward_wind', ensemble.east_mps),
-                                            ('v', 'northward_wind', ensemble.north_mps)):
-            var = ds.createVariable(name, 'f4', ('member', 'latitude', 'longitude'),
-                                    zlib=compress)
+        for name, standard_name, values in (('u', 'eastward_wind', east),
+                                            ('v', 'northward_wind', north)):
+            var = ds.createVariable(name, 'f4', dims, zlib=compress)
             var.units, var.standard_name = 'm s-1', standard_name
             var[:] = values
