@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import shapely
 from matplotlib.image import imread
 
 from grey_quant import quantify
@@ -326,10 +327,16 @@ def test_kml_parses_back_with_the_paths(doc, ensemble):
         assert _coordinates(placemark, ns) == [(lon, lat) for lat, lon in doc[name]['path']]
         assert f"{doc[name]['time_s']:.0f} s" in placemark.find('k:description', ns).text
     band = folders['Trajectory interval band'].find('k:Placemark', ns)
-    ring = _coordinates(band.find('k:Polygon/k:outerBoundaryIs', ns), ns)
+    polygons = band.findall('k:MultiGeometry/k:Polygon', ns)
+    assert polygons  # one per stretch where the two paths differ
     lower = [(lon, lat) for lat, lon in doc['lower']['path']]
     upper = [(lon, lat) for lat, lon in doc['upper']['path']]
-    assert ring == lower + upper[::-1] + lower[:1]
+    for polygon in polygons:
+        ring = _coordinates(polygon.find('k:outerBoundaryIs', ns), ns)
+        assert ring[0] == ring[-1] and shapely.is_valid(shapely.Polygon(ring))
+        assert all(p in lower or p in upper or all(  # a node, or where the paths cross
+            shapely.LineString(line).distance(shapely.Point(p)) < 1e-9
+            for line in (lower, upper)) for p in ring)
     fill = root.find(".//k:Style[@id='" + band.find('k:styleUrl', ns).text.lstrip('#')
                      + "']/k:PolyStyle/k:color", ns).text
     assert 0 < int(fill[:2], 16) < 255  # semi-transparent (aabbggrr)

@@ -5,7 +5,9 @@ import json
 
 import jsonschema_rs
 import pytest
+import shapely
 from mcap.reader import make_reader
+from shapely.geometry import LineString, Point, Polygon
 
 from grey_quant import quantify
 from interval_planner import PlannerConfig, plan
@@ -93,16 +95,20 @@ def test_every_message_validates_and_carries_the_planned_paths(tmp_path, doc):
         assert set(props['style']) <= LEAFLET_PATH_OPTIONS
         assert props['style']['color'].startswith('#') and props['style']['weight'] > 0
     (band,) = layers['/plan/band']['features']
-    assert band['geometry']['type'] == 'Polygon'
-    (ring,) = band['geometry']['coordinates']
-    assert ring[0] == ring[-1] and len(ring) >= 4        # a closed linear ring (RFC 7946)
+    assert band['geometry']['type'] == 'MultiPolygon'    # one polygon per stretch apart
     lower = [[lon, lat] for lat, lon in doc['lower']['path']]
     upper = [[lon, lat] for lat, lon in doc['upper']['path']]
-    expected = lower + upper[::-1]
-    assert ring[:-1] in (expected, expected[::-1])
-    twice_area = sum(x0 * y1 - x1 * y0
-                     for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True))
-    assert twice_area >= 0                                # counterclockwise exterior ring
+    lines = LineString(lower), LineString(upper)
+    for polygon in band['geometry']['coordinates']:
+        (ring,) = polygon                                 # no holes between two paths
+        assert ring[0] == ring[-1] and len(ring) >= 4    # a closed linear ring (RFC 7946)
+        assert shapely.is_valid(Polygon(ring))
+        twice_area = sum(x0 * y1 - x1 * y0
+                         for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True))
+        assert twice_area > 0                             # counterclockwise exterior ring
+        for p in ring:  # a node of a path, or where the two paths cross
+            assert p in lower or p in upper or all(
+                line.distance(Point(p)) < 1e-9 for line in lines)
     assert band['properties']['time_lo_s'] == doc['lower']['time_s']
     assert band['properties']['time_hi_s'] == doc['upper']['time_s']
     assert set(band['properties']['style']) <= LEAFLET_PATH_OPTIONS
@@ -117,8 +123,8 @@ def test_every_message_validates_and_carries_the_planned_paths(tmp_path, doc):
         for feature in layer['features']:
             geometry = feature['geometry']
             flat = (geometry['coordinates'] if geometry['type'] == 'LineString'
-                    else geometry['coordinates'][0] if geometry['type'] == 'Polygon'
-                    else [geometry['coordinates']])
+                    else [p for polygon in geometry['coordinates'] for p in polygon[0]]
+                    if geometry['type'] == 'MultiPolygon' else [geometry['coordinates']])
             assert all(len(p) == 2 and positions([p]) == [p] for p in flat)
 
 

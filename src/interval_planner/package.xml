@@ -13,6 +13,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pyproj</exec_depend>
   <exec_depend>python3-simplekml</exec_depend>
+  <exec_depend>python3-shapely</exec_depend>
   <exec_depend>msgs_json</exec_depend>
   <exec_depend>ros_common</exec_depend>
   <exec_depend>rclpy</exec_depend>

@@ -15,7 +15,8 @@ a backslash before every character Markdown or a GFM table would read), :func:`f
 from __future__ import annotations
 
 __all__ = ['M_PER_NM', 'doc_value', 'figure_text', 'hours_minutes', 'markdown_text',
-           'members_line', 'printable', 'settings_line', 'summary', 'times_line']
+           'members_line', 'position_value', 'printable', 'settings_line', 'summary',
+           'times_line']
 
 import re
 import unicodedata
@@ -97,6 +98,20 @@ def doc_value(value: object, text: Callable[[object], str] = printable) -> str:
     return text(value)
 
 
+def position_value(value: object, text: Callable[[object], str] = printable) -> str:
+    """A document's ``[lat, lon]`` position as :func:`doc_value` writes it, the longitude in
+    -180..180 (the planner's frame runs on past 180 across the antimeridian: ``[47.45,
+    237.75]`` is written ``[47.45, -122.25]``); anything but two numbers as :func:`doc_value`.
+    """
+    if (isinstance(value, list | tuple) and len(value) == 2
+            and all(isinstance(v, Real) and not isinstance(v, bool) for v in value)):
+        lat, lon = value
+        if -180.0 <= lon <= 180.0:
+            return doc_value(value, text)
+        return str([lat, round((float(lon) + 180.0) % 360.0 - 180.0, 9)])
+    return doc_value(value, text)
+
+
 def hours_minutes(time_s: float) -> str:
     """``12345`` -> ``'3:26'`` (h:mm, rounded to the minute)."""
     minutes = round(time_s / 60.0)
@@ -114,8 +129,11 @@ def settings_line(doc: dict, text: Callable[[object], str] = printable) -> str:
     def v(value: object) -> str:
         return doc_value(value, text)
 
-    return (f"forecast {v(doc['forecast_id'])}: route {v(s['origin_deg'])} -> "
-            f"{v(s['destination_deg'])} ({v(s['direction'])}), TAS {s['tas_kt']:.0f} kt "
+    def pos(value: object) -> str:
+        return position_value(value, text)
+
+    return (f"forecast {v(doc['forecast_id'])}: route {pos(s['origin_deg'])} -> "
+            f"{pos(s['destination_deg'])} ({v(s['direction'])}), TAS {s['tas_kt']:.0f} kt "
             f"({s['tas_mps']:.1f} m/s), grid {v(shape[0])} x {v(shape[1])} "
             f"({s['dlat_deg']:g} x {s['dlon_deg']:g} deg), K={v(s['fanout'])}, {v(model)} "
             f"ground speed, {v(s['quantifier'])} intervals"

@@ -6,39 +6,72 @@ import re
 
 import numpy as np
 import numpy.typing as npt
+from shapely.geometry import Polygon
 
-__all__ = ['format_position', 'parse_route_string', 'route_string', 'thin_path', 'to_geojson']
+from interval_planner.outputs.geometry import (
+    band_polygons,
+    geojson_line,
+    geojson_polygons,
+    path_lonlat,
+    split_line,
+    split_polygons,
+    wrap_lon,
+)
+
+__all__ = ['band_pieces', 'format_position', 'line_pieces', 'parse_route_string', 'route_string',
+           'thin_path', 'to_geojson']
 
 PATH_NAMES = ('lower', 'upper', 'mean', 'no_wind')
 
 
 def to_geojson(doc: dict) -> dict:
-    """A GeoJSON FeatureCollection of a TrajectoryInterval document.
+    """A GeoJSON (RFC 7946) FeatureCollection of a TrajectoryInterval document.
 
-    One LineString per path (coordinates [lon, lat] in degrees, as GeoJSON wants), with
-    properties ``path`` (lower/upper/mean/no_wind/member), ``time_s``, ``distance_m``,
-    ``request_id``, ``forecast_id`` and ``member`` for member paths; the origin and the
-    destination as Points.
+    One Feature per path, a LineString of ``[lon, lat]`` [deg], or a MultiLineString where
+    the path crosses the antimeridian (cut at 180, RFC 7946 3.1.9; see
+    :mod:`~interval_planner.outputs.geometry`), with properties ``path``
+    (lower/upper/mean/no_wind/member), ``time_s``, ``distance_m``, ``request_id``,
+    ``forecast_id`` and ``member`` for member paths; the band between the lower and the upper
+    path (``path: band``, ``time_lo_s``, ``time_hi_s``), a MultiPolygon of valid polygons, or
+    no geometry (``null``) where the two paths coincide; the origin and the destination as
+    Points. Every longitude is in -180..180.
     """
     common = {'request_id': doc['request_id'], 'forecast_id': doc['forecast_id']}
+    reference = doc['lower']['path'][0][1]
     features = []
     for name in PATH_NAMES:
-        features.append(_line(doc[name], {**common, 'path': name}))
+        features.append(_line(doc[name], {**common, 'path': name}, reference))
     for i, member in enumerate(doc.get('members', [])):
         features.append(_line(member, {**common, 'path': 'member',
-                                       'member': member.get('member', i)}))
+                                       'member': member.get('member', i)}, reference))
+    features.append({'type': 'Feature', 'geometry': geojson_polygons(band_pieces(doc)),
+                     'properties': {**common, 'path': 'band',
+                                    'time_lo_s': doc['lower']['time_s'],
+                                    'time_hi_s': doc['upper']['time_s']}})
     first, last = doc['lower']['path'][0], doc['lower']['path'][-1]
     for role, (lat, lon) in (('origin', first), ('destination', last)):
         features.append({'type': 'Feature', 'geometry': {'type': 'Point',
-                                                         'coordinates': [lon, lat]},
+                                                         'coordinates': [wrap_lon(lon), lat]},
                          'properties': {**common, 'role': role}})
     return {'type': 'FeatureCollection', 'features': features}
 
 
-def _line(path: dict, properties: dict) -> dict:
+def line_pieces(path: dict, reference_lon_deg: float | None = None) -> list[list[list[float]]]:
+    """A document path's ``[lon, lat]`` pieces in -180..180, cut at the antimeridian."""
+    return split_line(path_lonlat(path['path'], reference_lon_deg))
+
+
+def band_pieces(doc: dict) -> list[Polygon]:
+    """The band between the document's lower and upper path: valid polygons in -180..180,
+    cut at the antimeridian, counterclockwise (none where the paths coincide)."""
+    lower = path_lonlat(doc['lower']['path'])
+    upper = path_lonlat(doc['upper']['path'], float(lower[0, 0]))
+    return split_polygons(band_polygons(lower, upper))
+
+
+def _line(path: dict, properties: dict, reference_lon_deg: float) -> dict:
     return {'type': 'Feature',
-            'geometry': {'type': 'LineString',
-                         'coordinates': [[lon, lat] for lat, lon in path['path']]},
+            'geometry': geojson_line(line_pieces(path, reference_lon_deg)),
             'properties': {**properties, 'time_s': path['time_s'],
                            'distance_m': path['distance_m']}}
 

@@ -5,6 +5,12 @@ The map is a chart: a Lambert conformal conic projection (pyproj) with standard 
 symmetric about the equator, where the cone would be a cylinder, gets the Mercator
 projection, also conformal). Coastlines, graticule, wind and paths are all projected with it.
 
+The area is the forecast's within ``MAP_MARGIN_DEG`` of the paths. A route across the
+antimeridian is drawn in its own continuous frame (the planner's paths run on past 180), and
+the forecast is brought into that frame: a global grid rolled (0..360 or -180..180 alike), a
+regional one shifted by 360 deg. The band is :func:`~interval_planner.outputs.geometry.
+band_polygons`: one polygon per stretch where the lower and upper paths differ.
+
 Text from the document (request and forecast ids, source, settings) enters titles only
 through :func:`~interval_planner.summary.figure_text`: one line, and no mathtext (``$``).
 """
@@ -13,6 +19,7 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 from os import PathLike
+from types import SimpleNamespace
 from typing import IO, Any
 
 import numpy as np
@@ -25,9 +32,9 @@ from pyproj.exceptions import CRSError
 
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs.coastlines import coastlines
-from interval_planner.outputs.exports import path_array
+from interval_planner.outputs.geometry import band_polygons, path_lonlat
 from interval_planner.outputs.isa import flight_level
-from interval_planner.summary import doc_value, figure_text, hours_minutes
+from interval_planner.summary import doc_value, figure_text, hours_minutes, position_value
 
 __all__ = ['ChartProjection', 'format_lat', 'format_lon', 'map_figure', 'times_figure']
 
@@ -180,11 +187,63 @@ def _graticule(ax, proj: ChartProjection, view, window) -> None:
         a.tick_params(labelsize=8, length=3)
 
 
-def _extent(doc, wind):
+#: Margin of the map around the paths where the forecast covers more [deg].
+MAP_MARGIN_DEG = 10.0
+#: Rows of the forecast drawn at most this far from the equator [deg] (a conformal chart
+#: has no room for the poles).
+MAP_MAX_LAT_DEG = 80.0
+
+
+def _paths(doc: dict) -> dict[str, np.ndarray]:
+    """Every path of ``doc`` as continuous (lon, lat) in the lower path's frame (a route
+    across the antimeridian runs on past 180), by name; members as ``member <i>``."""
+    reference = doc['lower']['path'][0][1]
+    out = {name: path_lonlat(doc[name]['path'], reference) for name in STYLE}
+    for i, member in enumerate(doc.get('members', [])):
+        out[f'member {i}'] = path_lonlat(member['path'], reference)
+    return out
+
+
+def _chart_wind(wind: Any, box: tuple[float, float, float, float]) -> Any:
+    """The part of ``wind`` (lat_deg, lon_deg, east_mps, north_mps) in ``box`` (lat0, lat1,
+    lon0, lon1) [deg], its longitudes moved into the box's frame: a global grid is rolled to
+    run on across 180 (or 0) where the box does, a regional one shifted by 360 deg where
+    that brings it nearer. None where fewer than 2 x 2 nodes fall inside."""
+    lat0, lat1, lon0, lon1 = box
+    lat, lon = np.asarray(wind.lat_deg, float), np.asarray(wind.lon_deg, float)
+    east, north = np.asarray(wind.east_mps, float), np.asarray(wind.north_mps, float)
+    centre = 0.5 * (lon0 + lon1)
+    step = float(np.median(np.diff(lon))) if lon.size > 1 else 360.0
+    if lon[-1] - lon[0] + step >= 360.0 - 1e-6:  # global: roll into [centre - 180, + 180)
+        frame = centre - 180.0 + (lon - (centre - 180.0)) % 360.0
+        order = np.argsort(frame, kind='stable')
+        lon, east, north = frame[order], east[:, order], north[:, order]
+    else:
+        lon = lon + 360.0 * np.round((centre - 0.5 * (lon[0] + lon[-1])) / 360.0)
+    rows = np.nonzero((lat >= lat0) & (lat <= lat1) & (np.abs(lat) <= MAP_MAX_LAT_DEG))[0]
+    cols = np.nonzero((lon >= lon0) & (lon <= lon1))[0]
+    if rows.size < 2 or cols.size < 2:
+        return None
+    rows, cols = np.arange(rows[0], rows[-1] + 1), np.arange(cols[0], cols[-1] + 1)
+    return SimpleNamespace(lat_deg=lat[rows], lon_deg=lon[cols],
+                           east_mps=east[np.ix_(rows, cols)],
+                           north_mps=north[np.ix_(rows, cols)])
+
+
+def _extent(paths: dict[str, np.ndarray], wind: Any):
+    """The map's area (lat0, lat1, lon0, lon1) [deg] and the wind drawn on it: the
+    forecast's area within ``MAP_MARGIN_DEG`` of the paths, or without a forecast (or one
+    that misses the paths) 3 deg around them."""
+    pts = np.concatenate(list(paths.values()))
+    lon_min, lat_min = pts.min(axis=0)
+    lon_max, lat_max = pts.max(axis=0)
     if wind is not None:
-        return wind.lat_deg[0], wind.lat_deg[-1], wind.lon_deg[0], wind.lon_deg[-1]
-    pts = np.concatenate([path_array(doc[n]) for n in STYLE])
-    return pts[:, 0].min() - 3, pts[:, 0].max() + 3, pts[:, 1].min() - 3, pts[:, 1].max() + 3
+        wind = _chart_wind(wind, (lat_min - MAP_MARGIN_DEG, lat_max + MAP_MARGIN_DEG,
+                                  lon_min - MAP_MARGIN_DEG, lon_max + MAP_MARGIN_DEG))
+    if wind is not None:
+        return (wind.lat_deg[0], wind.lat_deg[-1], wind.lon_deg[0], wind.lon_deg[-1]), wind
+    return (max(lat_min - 3, -MAP_MAX_LAT_DEG), min(lat_max + 3, MAP_MAX_LAT_DEG),
+            lon_min - 3, lon_max + 3), None
 
 
 def _edges(axis: np.ndarray) -> np.ndarray:
@@ -239,7 +298,8 @@ def map_figure(doc: dict, wind: Any = None, path: str | PathLike[str] | IO | Non
     dpi : float
         Resolution [dots per inch]; the figure is 12 x 7.2 in (1200 x 720 px at 100).
     """
-    lat0, lat1, lon0, lon1 = _extent(doc, wind)
+    paths = _paths(doc)
+    (lat0, lat1, lon0, lon1), wind = _extent(paths, wind)
     radius = doc['settings'].get('earth_radius_m', EARTH_RADIUS_M)
     proj = ChartProjection(lat0, lat1, lon0, lon1, radius)
     fig = Figure(figsize=(12, 7.2), dpi=dpi, layout='constrained')
@@ -286,20 +346,21 @@ def map_figure(doc: dict, wind: Any = None, path: str | PathLike[str] | IO | Non
                                      zorder=2), autolim=False)
     _graticule(ax, proj, view, window)
     members = doc.get('members', [])
-    for i, member in enumerate(members):
-        p = path_array(member)
-        ax.plot(*proj(p[:, 1], p[:, 0]), color='#5d6d7e', lw=0.6, alpha=0.55, zorder=3,
+    for i in range(len(members)):
+        p = paths[f'member {i}']
+        ax.plot(*proj(p[:, 0], p[:, 1]), color='#5d6d7e', lw=0.6, alpha=0.55, zorder=3,
                 label=f'member paths ({len(members)})' if i == 0 else None)
-    lower, upper = path_array(doc['lower']), path_array(doc['upper'])
-    ring = np.concatenate([lower, upper[::-1]])
-    ax.fill(*proj(ring[:, 1], ring[:, 0]), color='#e74c3c', alpha=0.25, lw=0, zorder=4,
-            label='trajectory interval band')
+    band = band_polygons(paths['lower'], paths['upper'])
+    for i, polygon in enumerate(band.geoms):  # one per stretch where the paths differ
+        ring = np.asarray(polygon.exterior.coords)
+        ax.fill(*proj(ring[:, 0], ring[:, 1]), color='#e74c3c', alpha=0.25, lw=0, zorder=4,
+                label='trajectory interval band' if i == 0 else None)
     for name, style in STYLE.items():
-        p = path_array(doc[name])
+        p = paths[name]
         t = doc[name]['time_s']
-        ax.plot(*proj(p[:, 1], p[:, 0]), color=style['color'], lw=style['lw'], ls=style['ls'],
+        ax.plot(*proj(p[:, 0], p[:, 1]), color=style['color'], lw=style['lw'], ls=style['ls'],
                 zorder=5, label=f"{style['label']}: {t:.0f} s ({hours_minutes(t)})")
-    (olat, olon), (dlat, dlon) = lower[0], lower[-1]
+    (olon, olat), (dlon, dlat) = paths['lower'][0], paths['lower'][-1]
     ax.plot(*proj([olon], [olat]), 'o', ms=9, color='#27ae60', mec='black', zorder=6,
             label='origin')
     ax.plot(*proj([dlon], [dlat]), 's', ms=9, color='#f39c12', mec='black', zorder=6,
@@ -309,8 +370,8 @@ def map_figure(doc: dict, wind: Any = None, path: str | PathLike[str] | IO | Non
     ax.set_aspect('equal')
     s = doc['settings']
     title = (f"Trajectory interval {figure_text(doc['request_id'])}: "
-             f"{doc_value(s['origin_deg'], figure_text)} -> "
-             f"{doc_value(s['destination_deg'], figure_text)}, TAS {s['tas_kt']:.0f} kt, "
+             f"{position_value(s['origin_deg'], figure_text)} -> "
+             f"{position_value(s['destination_deg'], figure_text)}, TAS {s['tas_kt']:.0f} kt, "
              f"{doc_value(s['quantifier'], figure_text)} intervals"
              + (f" (c = {s['grey_c']:g})" if s.get('grey_c') is not None else '')
              + '\n' + _forecast_line(doc))

@@ -230,7 +230,8 @@ def waypoint_rows(plan: FlightPlan, departure: datetime | None = None) -> list[d
     rows = []
     for i, fix in enumerate(plan.fixes):
         row = {'point': fix.name, 'arinc424': arinc424_code(fix.lat_deg, fix.lon_deg) or '',
-               'lat_deg': round(fix.lat_deg, 6), 'lon_deg': round(fix.lon_deg, 6),
+               'lat_deg': round(fix.lat_deg, 6),
+               'lon_deg': round((fix.lon_deg + 180.0) % 360.0 - 180.0, 6),
                'leg_nm': '', 'leg_time_s': '', 'leg_time': '', 'tailwind_kt': '',
                'crosswind_kt': '', 'eet': hours_minutes_seconds(elapsed[i]), 'eto_utc': ''}
         if i > 0:

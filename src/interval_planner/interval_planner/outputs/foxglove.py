@@ -13,9 +13,14 @@ topic              content (one FeatureCollection message)
 /plan/upper        the upper path (T_hi)
 /plan/mean         the mean-wind path
 /plan/no_wind      the no-wind path
-/plan/band         the Polygon between the lower and the upper path
+/plan/band         the MultiPolygon between the lower and the upper path (no feature where
+                   the two coincide all the way)
 /plan/endpoints    origin and destination as Points
 =================  ===========================================================================
+
+The geometries are those of the GeoJSON export (:func:`~interval_planner.outputs.exports.
+to_geojson`): longitudes in -180..180, a path across the antimeridian a MultiLineString cut
+at 180, the band valid polygons, one per stretch where the paths differ, counterclockwise.
 
 Every feature has the properties ``request_id`` and ``forecast_id``; paths also ``path``,
 ``time_s`` and ``distance_m``; the band ``time_lo_s`` and ``time_hi_s``. Foxglove labels a
@@ -43,6 +48,8 @@ from pathlib import Path
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
+from interval_planner.outputs.exports import band_pieces, line_pieces
+from interval_planner.outputs.geometry import geojson_line, geojson_polygons, wrap_lon
 from interval_planner.summary import printable
 
 __all__ = ['LAYERS', 'SCHEMA_NAME', 'SCHEMA_PATH', 'foxglove_layers', 'geojson_schema',
@@ -74,21 +81,6 @@ def geojson_schema() -> dict:
     return json.loads(SCHEMA_PATH.read_text(encoding='utf-8'))
 
 
-def _coordinates(path: dict) -> list[list[float]]:
-    return [[lon, lat] for lat, lon in path['path']]
-
-
-def _ring(doc: dict) -> list[list[float]]:
-    """The band's closed ring: the lower path forward, the upper path back, counterclockwise
-    (RFC 7946's right-hand rule for an exterior ring)."""
-    ring = _coordinates(doc['lower']) + _coordinates(doc['upper'])[::-1]
-    twice_area = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1)
-                     in zip(ring, ring[1:] + ring[:1], strict=True))
-    if twice_area < 0:
-        ring = ring[::-1]
-    return ring + ring[:1]
-
-
 def foxglove_layers(doc: dict) -> dict[str, dict]:
     """The GeoJSON FeatureCollection of each topic (see the module's table) of ``doc``.
 
@@ -102,23 +94,25 @@ def foxglove_layers(doc: dict) -> dict[str, dict]:
                          f"{doc.get('status')!r}: no paths to draw")
     common = {'request_id': doc['request_id'], 'forecast_id': doc['forecast_id']}
     layers = {}
+    reference = doc['lower']['path'][0][1]
     for name, topic in LAYERS.items():
         p = doc[name]
         layers[topic] = _collection([{
             'type': 'Feature',
-            'geometry': {'type': 'LineString', 'coordinates': _coordinates(p)},
+            'geometry': geojson_line(line_pieces(p, reference)),
             'properties': {'name': f"{_LABEL[name]}: {p['time_s']:.0f} s", 'path': name,
                            'time_s': p['time_s'], 'distance_m': p['distance_m'], **common,
                            'style': dict(_STYLE[name])}}])
-    layers[BAND_TOPIC] = _collection([{
-        'type': 'Feature', 'geometry': {'type': 'Polygon', 'coordinates': [_ring(doc)]},
+    band = geojson_polygons(band_pieces(doc))
+    layers[BAND_TOPIC] = _collection([] if band is None else [{
+        'type': 'Feature', 'geometry': band,
         'properties': {'name': 'trajectory interval band', 'path': 'band',
                        'time_lo_s': doc['lower']['time_s'],
                        'time_hi_s': doc['upper']['time_s'], **common,
                        'style': dict(_STYLE['band'])}}])
     (olat, olon), (dlat, dlon) = doc['lower']['path'][0], doc['lower']['path'][-1]
     layers[ENDPOINTS_TOPIC] = _collection([
-        {'type': 'Feature', 'geometry': {'type': 'Point', 'coordinates': [lon, lat]},
+        {'type': 'Feature', 'geometry': {'type': 'Point', 'coordinates': [wrap_lon(lon), lat]},
          'properties': {'name': role, 'role': role, **common}}
         for role, lat, lon in (('origin', olat, olon), ('destination', dlat, dlon))])
     return layers

@@ -3,14 +3,18 @@
 The document holds, in folders:
 
 - ``Paths``: the lower, upper, mean-wind and no-wind paths as LineStrings (every node of the
-  plan, coordinates ``lon,lat``), each with its flight time in the description;
-- ``Trajectory interval band``: the polygon between the lower and the upper path (the lower
-  path forward, the upper one back), semi-transparent;
+  plan, coordinates ``lon,lat``), each with its flight time in the description; a path that
+  crosses the antimeridian is a MultiGeometry of its LineStrings cut at 180;
+- ``Trajectory interval band``: the area between the lower and the upper path, semi-
+  transparent: a MultiGeometry of valid Polygons, one per stretch where the paths differ, cut
+  at 180 (:mod:`~interval_planner.outputs.geometry`); no Placemark where the paths coincide
+  all the way (the folder's description says so);
 - one folder per filed route (``Filed route: lower`` ...): its Item 15 and each significant
   point as a Placemark with its EET and ETO in the description;
 - ``Origin`` and ``Destination`` Points.
 
-Longitudes are written in -180..180, as KML requires.
+Longitudes are written in -180..180, as KML requires, and geometries are cut at 180, as in
+the GeoJSON.
 
 Text from the document is data: names carry it :func:`~interval_planner.summary.printable`
 (no control character, which XML 1.0 does not allow), descriptions, which Google Earth shows
@@ -29,7 +33,9 @@ from xml.sax.saxutils import escape
 
 import simplekml
 
+from interval_planner.outputs.exports import band_pieces, line_pieces
 from interval_planner.outputs.flightplan import FlightPlan, waypoint_rows
+from interval_planner.outputs.geometry import polygon_rings, wrap_lon
 from interval_planner.summary import hours_minutes, printable
 
 __all__ = ['KML_NAMESPACE', 'to_kml', 'write_kml']
@@ -46,11 +52,11 @@ _BAND_COLOUR = simplekml.Color.changealphaint(77, simplekml.Color.hex('e74c3c'))
 
 
 def _lon180(lon_deg: float) -> float:
-    return (float(lon_deg) + 180.0) % 360.0 - 180.0
+    return wrap_lon(lon_deg)
 
 
-def _coords(path) -> list[tuple[float, float]]:
-    return [(_lon180(lon), float(lat)) for lat, lon in path]
+def _tuples(points: list[list[float]]) -> list[tuple[float, float]]:
+    return [(float(lon), float(lat)) for lon, lat in points]
 
 
 def _text(value: object) -> str:
@@ -83,23 +89,36 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
                                      f"{doc['lower']['time_s']:.0f} s, T_hi = "
                                      f"{doc['upper']['time_s']:.0f} s")
     paths = kml.newfolder(name=_text('Paths'))
+    reference = doc['lower']['path'][0][1]
     for name, (colour, width) in _STYLE.items():
         p = doc[name]
-        line = paths.newlinestring(name=_text(name), coords=_coords(p['path']))
+        pieces = line_pieces(p, reference)
+        if len(pieces) == 1:
+            line = paths.newlinestring(name=_text(name), coords=_tuples(pieces[0]))
+            line.tessellate = 1
+        else:  # across the antimeridian: one LineString per side
+            line = paths.newmultigeometry(name=_text(name))
+            for piece in pieces:
+                line.newlinestring(coords=_tuples(piece)).tessellate = 1
         line.description = _text(f"{_LABEL[name]}: {p['time_s']:.0f} s "
                                  f"({hours_minutes(p['time_s'])}), "
                                  f"{p['distance_m'] / 1000:.0f} km")
-        line.tessellate = 1
         line.style.linestyle.color = simplekml.Color.hex(colour)
         line.style.linestyle.width = width
     band = kml.newfolder(name=_text('Trajectory interval band'))
-    ring = _coords(doc['lower']['path']) + _coords(doc['upper']['path'])[::-1]
-    polygon = band.newpolygon(name=_text('band between the lower and upper paths'),
-                              outerboundaryis=ring + ring[:1])
-    polygon.tessellate = 1
-    polygon.style.polystyle.color = _BAND_COLOUR
-    polygon.style.linestyle.color = simplekml.Color.changealphaint(
-        160, simplekml.Color.hex('c0392b'))
+    polygons = band_pieces(doc)
+    if not polygons:
+        band.description = _text('the lower and upper paths coincide: the band has no area')
+    else:
+        shape = band.newmultigeometry(name=_text('band between the lower and upper paths'))
+        for polygon in polygons:
+            outer, *inner = polygon_rings(polygon)
+            piece = shape.newpolygon(outerboundaryis=_tuples(outer),
+                                     innerboundaryis=[_tuples(r) for r in inner])
+            piece.tessellate = 1
+        shape.style.polystyle.color = _BAND_COLOUR
+        shape.style.linestyle.color = simplekml.Color.changealphaint(
+            160, simplekml.Color.hex('c0392b'))
     for name, plan in (plans or {}).items():
         folder = kml.newfolder(name=_text(f'Filed route: {name}'))
         folder.description = _text(plan.item15)
