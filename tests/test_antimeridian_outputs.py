@@ -19,6 +19,8 @@ import antimeridian
 import numpy as np
 import pytest
 import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from matplotlib.colors import to_rgb
 from matplotlib.image import imread
 from mcap.reader import make_reader
@@ -58,6 +60,12 @@ def pacific_ensemble():
 @pytest.fixture(scope='module')
 def pacific(pacific_ensemble):
     return _doc(pacific_ensemble, NRT, SEA, COARSE)
+
+
+@pytest.fixture(scope='module')
+def pacific_west(pacific_ensemble):
+    """Seattle to Tokyo: the continuous frame runs west past -180."""
+    return _doc(pacific_ensemble, SEA, NRT, COARSE)
 
 
 @pytest.fixture(scope='module')
@@ -224,7 +232,8 @@ def all_longitudes(doc):
 
 
 #: The paper's case plans at full resolution (about 9 s): slow.
-CASES = ['pacific', pytest.param('paper', marks=pytest.mark.slow), 'never_meet', 'crossing']
+CASES = ['pacific', 'pacific_west', pytest.param('paper', marks=pytest.mark.slow),
+         'never_meet', 'crossing']
 
 
 # -- longitudes and lines ------------------------------------------------------------------
@@ -237,10 +246,12 @@ def test_every_longitude_written_is_in_range(request, case):
     assert lons.min() >= -180.0 and lons.max() <= 180.0
 
 
-@pytest.mark.parametrize('case', ['pacific', 'never_meet'])
+@pytest.mark.parametrize('case', ['pacific', 'pacific_west', 'never_meet'])
 def test_paths_across_180_are_split_where_they_cross(request, case):
     doc = request.getfixturevalue(case)
-    assert max(p[1] for p in doc['lower']['path']) > 180  # the planner's continuous frame
+    lon = [p[1] for p in doc['lower']['path']]
+    assert max(lon) > 180 or min(lon) < -180  # the planner's continuous frame
+    eastbound = lon[-1] > lon[0]
     lines = {f['properties']['path']: f['geometry'] for f in to_geojson(doc)['features']
              if f['properties'].get('path') in PATHS}
     fox = {name: foxglove_layers(doc)[f'/plan/{name}']['features'][0]['geometry']
@@ -250,21 +261,22 @@ def test_paths_across_180_are_split_where_they_cross(request, case):
         geometry = lines[name]
         assert geometry['type'] == 'MultiLineString' and fox[name] == geometry
         (expected,) = crossing_latitudes(doc[name]['path'])
-        west, east = geometry['coordinates']
-        assert west[-1] == [180.0, pytest.approx(expected, abs=1e-9)]
-        assert east[0] == [-180.0, west[-1][1]]
-        # every node is in one of the pieces, in order, shifted by 360 past 180
+        first, second = geometry['coordinates']
+        side = 180.0 if eastbound else -180.0  # where the first piece leaves the map
+        assert first[-1] == [side, pytest.approx(expected, abs=1e-9)]
+        assert second[0] == [-side, first[-1][1]]
+        # every node is in one of the pieces, in order, shifted by 360 past +-180
         lon, lat = continuous(doc[name]['path'])
-        nodes = [[x if x < 180 else x - 360, y] for x, y in zip(lon, lat, strict=True)]
-        assert [p for p in west + east if abs(p[0]) != 180 or p in nodes] == nodes
+        nodes = [[(x + 180) % 360 - 180, y] for x, y in zip(lon, lat, strict=True)]
+        assert [p for p in first + second if abs(p[0]) != 180 or p in nodes] == nodes
         # KML: the same two pieces
-        assert [list(map(list, g.coords)) for g in kml[name]] == [west, east]
+        assert [list(map(list, g.coords)) for g in kml[name]] == [first, second]
         # the antimeridian package (flat crossings) cuts the wrapped line the same way
         wrapped = [((x + 180) % 360 - 180, y) for x, y in zip(lon, lat, strict=True)]
         fixed = antimeridian.fix_line_string(LineString(wrapped), great_circle=False)
         theirs = [_dedup(list(g.coords)) for g in fixed.geoms]
         assert len(theirs) == 2
-        for mine, other in zip((west, east), theirs, strict=True):
+        for mine, other in zip((first, second), theirs, strict=True):
             np.testing.assert_allclose(np.array(mine), np.array(other), atol=1e-7)
 
 
@@ -293,6 +305,39 @@ def test_a_path_that_touches_180_at_a_node_without_crossing_stays_one_line():
     pieces = split_line(np.column_stack([lon, [10.0, 11.0, 12.0, 13.0, 14.0]]))
     assert pieces == [[[178.0, 10.0], [179.0, 11.0], [180.0, 12.0], [179.0, 13.0],
                        [178.0, 14.0]]]
+
+
+def test_a_line_across_180_and_back_is_three_pieces():
+    lonlat = np.array([[175.0, 10.0], [185.0, 12.0], [186.0, 13.0], [176.0, 18.0]])
+    pieces = split_line(lonlat)
+    # crossings by hand: 175 -> 185 at t = 0.5 (lat 11); 186 -> 176 at t = 0.6 (lat 16)
+    assert pieces == [[[175.0, 10.0], [180.0, 11.0]],
+                      [[-180.0, 11.0], [-175.0, 12.0], [-174.0, 13.0], [-180.0, 16.0]],
+                      [[180.0, 16.0], [176.0, 18.0]]]
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=st.floats(-400.0, 400.0), lat0=st.floats(-60.0, 60.0),
+       steps=st.lists(st.tuples(st.floats(-40.0, 40.0), st.floats(-5.0, 5.0)),
+                      min_size=1, max_size=30))
+def test_split_line_agrees_with_the_antimeridian_package(start, lat0, steps):
+    """Any continuous line (steps under 180 deg): pieces in -180..180 that meet at +-180 at
+    one latitude, the same as the package's cut of the wrapped line (flat crossings)."""
+    lon = start + np.cumsum([0.0] + [a for a, _ in steps])
+    lat = np.clip(lat0 + np.cumsum([0.0] + [b for _, b in steps]), -85, 85)
+    assume(all((x - 180.0) % 360.0 > 1e-6 and (x - 180.0) % 360.0 < 360 - 1e-6 for x in lon))
+    assume(np.all(np.abs(np.diff(lon)) > 1e-6))
+    pieces = split_line(np.column_stack([lon, lat]))
+    flat = np.concatenate([np.array(p) for p in pieces])
+    assert np.abs(flat[:, 0]).max() <= 180
+    for a, b in zip(pieces, pieces[1:], strict=False):
+        assert abs(a[-1][0]) == 180 and b[0] == [-a[-1][0], a[-1][1]]
+    wrapped = [((x + 180) % 360 - 180, y) for x, y in zip(lon, lat, strict=True)]
+    fixed = antimeridian.fix_line_string(LineString(wrapped), great_circle=False)
+    theirs = [list(g.coords) for g in shapely.get_parts(fixed)]
+    assert len(theirs) == len(pieces)
+    for mine, other in zip(pieces, theirs, strict=True):
+        np.testing.assert_allclose(np.array(mine), np.array(other), atol=1e-6)
 
 
 def test_endpoints_and_printed_longitudes_are_in_range(pacific):
@@ -425,8 +470,8 @@ def test_the_map_is_the_same_for_either_longitude_convention(tmp_path, pacific):
 
 @pytest.mark.slow  # two full reports: about 6 s
 @pytest.mark.parametrize('direction', ['eastbound', 'westbound'])
-def test_reports_of_a_synthetic_pacific_band(tmp_path, pacific_ensemble, pacific, direction):
-    doc = pacific if direction == 'eastbound' else _doc(pacific_ensemble, SEA, NRT, COARSE)
+def test_reports_of_a_synthetic_pacific_band(request, tmp_path, pacific_ensemble, direction):
+    doc = request.getfixturevalue('pacific' if direction == 'eastbound' else 'pacific_west')
     files = write_report(doc, tmp_path, MeanWind.of(pacific_ensemble))
     assert colour_pixels(files['map'], '#c0392b') > 50  # the lower path, on the chart
     assert colour_pixels(files['map'], '#7b241c') > 100  # the upper path
