@@ -67,10 +67,6 @@ def _strip(lon_deg: float) -> int:
     return math.floor((lon_deg + 180.0) / 360.0)
 
 
-def _is_boundary(lon_deg: float) -> bool:
-    return (lon_deg - 180.0) % 360.0 == 0.0
-
-
 def split_line(lonlat: npt.ArrayLike) -> list[list[list[float]]]:
     """A continuous ``(lon, lat)`` line cut at every meridian ``180 + 360 k`` it crosses.
 
@@ -87,40 +83,59 @@ def split_line(lonlat: npt.ArrayLike) -> list[list[list[float]]]:
         interpolation of the crossing link, or the node itself where one lies on 180.
     """
     points = np.asarray(lonlat, dtype=float).reshape(-1, 2)
-    pieces: list[list[tuple[float, float]]] = []
-    current: list[tuple[float, float]] = []
-    for i, (lon, lat) in enumerate(points):
-        if current:
-            lon0, lat0 = current[-1]
-            lo, hi = sorted((lon0, lon))
-            k0, k1 = math.ceil((lo - 180.0) / 360.0), math.floor((hi - 180.0) / 360.0)
-            boundaries = [180.0 + 360.0 * k for k in range(k0, k1 + 1)
-                          if lo < 180.0 + 360.0 * k < hi]
-            for m in boundaries if lon > lon0 else boundaries[::-1]:
-                lat_m = lat0 + (m - lon0) / (lon - lon0) * (lat - lat0)
-                current.append((m, lat_m))
-                pieces.append(current)
-                current = [(m, lat_m)]
-        current.append((float(lon), float(lat)))
-        if _is_boundary(lon) and 0 < i < len(points) - 1 and len(current) > 1:
-            pieces.append(current)  # a node on 180: the line may go on on the other side
-            current = [(float(lon), float(lat))]
-    if current:
-        pieces.append(current)
-    return _merge_same_side([_shift_piece(p) for p in pieces if len(p) > 1] or
-                            [_shift_piece(p) for p in pieces])
+    lon = points[:, 0]
+    lo, hi = np.minimum(lon[:-1], lon[1:]), np.maximum(lon[:-1], lon[1:])
+    # links that may cross a meridian 180 + 360 k (ends included), and interior nodes on one
+    crossing = np.floor((hi - 180.0) / 360.0) >= np.ceil((lo - 180.0) / 360.0)
+    on_node = _on_boundary(lon)
+    on_node[[0, -1]] = False
+    pieces: list[np.ndarray] = []
+    head: list[tuple[float, float]] = []  # the crossing point that starts the next piece
+    start = 0
+    for i in sorted({*np.nonzero(crossing)[0].tolist(), *np.nonzero(on_node)[0].tolist()}):
+        if on_node[i] and i > start:  # a node on 180: the line may go on on the other side
+            pieces.append(_rows(head, points[start:i + 1]))
+            head, start = [], i
+        if i < len(crossing) and crossing[i]:
+            (lon0, lat0), (lon1, lat1) = points[i], points[i + 1]
+            marks = [(m, lat0 + (m - lon0) / (lon1 - lon0) * (lat1 - lat0))
+                     for m in _boundaries(lon0, lon1)]
+            if not marks:
+                continue
+            pieces.append(_rows(head, points[start:i + 1], marks[:1]))
+            pieces += [np.array([a, b]) for a, b in zip(marks, marks[1:], strict=False)]
+            head, start = marks[-1:], i + 1
+    pieces.append(_rows(head, points[start:]))
+    return _merge_same_side([_shift_piece(p) for p in pieces if len(p) > 1]
+                            or [_shift_piece(pieces[-1])])
 
 
-def _shift_piece(piece: list[tuple[float, float]]) -> list[list[float]]:
-    """A piece that lies in one strip, shifted into -180..180."""
-    inner = [lon for lon, _ in piece if not _is_boundary(lon)]
-    k = _strip(float(np.mean(inner))) if inner else _strip(piece[0][0] - 1.0)
-    out: list[list[float]] = []
-    for lon, lat in piece:
-        point = [_snap(lon - 360.0 * k), lat]
-        if not out or out[-1] != point:
-            out.append(point)
-    return out
+def _on_boundary(lon_deg: np.ndarray) -> np.ndarray:
+    return (lon_deg - 180.0) % 360.0 == 0.0
+
+
+def _boundaries(lon0: float, lon1: float) -> list[float]:
+    """The meridians 180 + 360 k strictly between two longitudes, in the line's order."""
+    lo, hi = min(lon0, lon1), max(lon0, lon1)
+    ms = [180.0 + 360.0 * k for k in range(math.ceil((lo - 180.0) / 360.0),
+                                           math.floor((hi - 180.0) / 360.0) + 1)]
+    ms = [m for m in ms if lo < m < hi]
+    return ms if lon1 > lon0 else ms[::-1]
+
+
+def _rows(head: Sequence[tuple[float, float]], body: np.ndarray,
+          tail: Sequence[tuple[float, float]] = ()) -> np.ndarray:
+    return np.concatenate([np.array(head, float).reshape(-1, 2), body,
+                           np.array(tail, float).reshape(-1, 2)])
+
+
+def _shift_piece(piece: np.ndarray) -> list[list[float]]:
+    """A piece that lies in one strip, shifted into -180..180 (repeated points dropped)."""
+    inner = piece[~_on_boundary(piece[:, 0]), 0]
+    k = _strip(float(inner.mean())) if inner.size else _strip(float(piece[0, 0]) - 1.0)
+    xy = _snap_array(piece, k)
+    keep = np.concatenate([[True], (np.diff(xy, axis=0) != 0).any(axis=1)])
+    return xy[keep].tolist()
 
 
 def _merge_same_side(pieces: list[list[list[float]]]) -> list[list[list[float]]]:
@@ -133,14 +148,6 @@ def _merge_same_side(pieces: list[list[list[float]]]) -> list[list[list[float]]]
         else:
             merged.append(piece)
     return merged
-
-
-def _snap(x: float) -> float:
-    if abs(x - 180.0) < _SNAP_DEG:
-        return 180.0
-    if abs(x + 180.0) < _SNAP_DEG:
-        return -180.0
-    return float(x)
 
 
 def band_polygons(lower: npt.ArrayLike, upper: npt.ArrayLike) -> MultiPolygon:
