@@ -249,10 +249,16 @@ def test_rounding_cost_is_small_and_measured_on_one_wind(doc, ensemble):
         # Whole degrees move a point at most 30' of latitude: a few minutes at most.
         assert abs(c.whole_time_s - c.exact_time_s) < 300, name
         assert abs(c.half_time_s - c.exact_time_s) < abs(c.whole_time_s - c.exact_time_s) + 60
-        assert plans[name].times.time_s == c.whole_time_s
-    assert costs['mean'].path_time_s == pytest.approx(doc['mean']['time_s'], rel=2e-3)
-    still = rounding_costs(doc, None)[1]['no_wind']
-    assert still.path_time_s == pytest.approx(doc['no_wind']['time_s'], rel=1e-6)
+        # The table is the path itself, cut at the filed points.
+        assert plans[name].times.time_s == pytest.approx(c.path_time_s, rel=1e-12)
+    # The mean path on its own (ensemble-mean) wind, the no-wind path in still air: the
+    # plan's times (the lower and upper fly on the mean here: a MeanWind has no intervals).
+    assert costs['mean'].path_time_s == pytest.approx(doc['mean']['time_s'], abs=0.05)
+    assert costs['no_wind'].path_time_s == pytest.approx(doc['no_wind']['time_s'], abs=0.05)
+    assert costs['lower'].path_time_s > doc['lower']['time_s'] + 60
+    still = rounding_costs(doc, None)[1]['mean']
+    assert still.path_time_s == pytest.approx(
+        doc['mean']['distance_m'] / doc['settings']['tas_mps'], rel=1e-6)
 
 
 def test_report_writes_item15_waypoints_and_kml(tmp_path, doc, ensemble):

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -313,22 +312,15 @@ def _from_recording(path, request_id):
     if result is None:
         raise MessageError(f'{path}: no /plan/result for request {request_id!r}')
     ensemble = ensembles.get(result['forecast_id'])
-    if ensemble is None:
-        return result, None
-    series = doc_to_series(ensemble)
-    departure = result.get('settings', {}).get('departure_time')
-    if departure is None or series.first.valid_time is None:
-        return result, series.first
-    when = parse_time(departure, 'departure')
-    return result, min(series.steps, key=lambda step: abs(
-        (step.valid_time - when).total_seconds()) if step.valid_time else math.inf)
+    return result, None if ensemble is None else doc_to_series(ensemble)
 
 
-def _report(doc, folder, ensemble, svg, progress: Progress, dpi: float = 100.0):
-    from interval_planner.outputs import MeanWind, write_report
+def _report(doc, folder, forecast, svg, progress: Progress, dpi: float = 100.0):
+    """The report of ``doc``, its paths re-flown on ``forecast`` (a series or one step; None:
+    still air) as the plan flew them."""
+    from interval_planner.outputs import write_report
 
-    files = write_report(doc, folder, MeanWind.of(ensemble) if ensemble is not None else None,
-                         svg=svg, dpi=dpi)
+    files = write_report(doc, folder, svg=svg, dpi=dpi, forecast=forecast)
     progress.step(f"report written to {folder}: {', '.join(p.name for p in files.values())}")
 
 
@@ -374,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
             with open_regular(args.result) as f:  # never blocks on a FIFO
                 head = f.read()
             is_bag = head.startswith(b'\x89MCAP')
-            ensemble: WindEnsemble | None = None
+            ensemble: WindEnsemble | ForecastSeries | None = None
             if is_bag:
                 doc, ensemble = _from_recording(args.result, args.request)
             else:
@@ -384,13 +376,12 @@ def main(argv: list[str] | None = None) -> int:
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
             return 0
         result, series = _plan_any(args, progress)
-        ensemble = series.first
         doc = result_to_doc(result, 'cli', forecast_info(series))
         _write(doc, args.output)
         if args.summary:
             sys.stderr.write(summary(doc) + '\n')
         if args.report:
-            _report(doc, args.report, ensemble, args.svg, progress, args.dpi)
+            _report(doc, args.report, series, args.svg, progress, args.dpi)
         return 0
     except (PlannerError, IngestError, QuantError, MessageError, ValueError, OSError) as exc:
         sys.stderr.write(f'interval_planner: error: {exc}\n')

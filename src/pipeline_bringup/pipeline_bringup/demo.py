@@ -74,13 +74,14 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.output, 'w', encoding='utf-8') as f:
             json.dump(doc, f, indent=1)
     if args.report and doc['status'] == 'ok':
-        from interval_planner.outputs import MeanWind, write_report
+        from interval_planner.outputs import write_report
         from msgs_json import decode
         from wind_ingest.wire import doc_to_series
 
-        # The map shows the mean wind of the departure's step.
-        ensemble = doc_to_series(decode(ensemble_text)).first if ensemble_text else None
-        files = write_report(doc, args.report, MeanWind.of(ensemble) if ensemble else None)
+        # Every path re-flown in time on the published forecast, as the planner flew it; the
+        # map shows the mean wind of the departure's step.
+        series = doc_to_series(decode(ensemble_text)) if ensemble_text else None
+        files = write_report(doc, args.report, forecast=series)
         print(f"report: {', '.join(str(p) for p in files.values())}")
     if any(code != 0 for code in codes):
         sys.stderr.write(f'demo: error: node exit codes {codes}, expected 0\n')

@@ -38,12 +38,14 @@ from datetime import UTC, datetime, timedelta
 from os import PathLike
 from pathlib import Path
 
+import numpy as np
 import numpy.typing as npt
 
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs.exports import format_position, thin_path
 from interval_planner.outputs.isa import flight_level
-from interval_planner.outputs.reeval import RouteTimes, WindField, evaluate_route
+from interval_planner.outputs.reeval import RouteTimes, WindField
+from interval_planner.outputs.reflight import WindTimeline, cut_at, fly, timeline_of
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.summary import M_PER_NM
 
@@ -169,19 +171,23 @@ def item15(fixes: list[Fix], tas_mps: float, level_pa: float | None) -> str:
 
 @dataclass(frozen=True, eq=False)
 class FlightPlan:
-    """A path as filed: its points, Item 15, and the rounded route flown on the wind."""
+    """A path as filed: its points, Item 15, and the path flown cut at the filed points."""
 
     fixes: list[Fix]
     item15: str
-    #: The rounded route flown as great-circle legs (:func:`evaluate_route`).
+    #: The planned path re-flown by the plan's rule (:func:`~interval_planner.outputs.
+    #: reflight.fly`) and cut at the filed points' meridians (:func:`~interval_planner.
+    #: outputs.reflight.cut_at`): section i is the path from point i to point i + 1, so the
+    #: times add up to the path's flight time and the lengths to its length.
     times: RouteTimes
 
 
 def flight_plan(path: npt.ArrayLike, tas_mps: float, level_pa: float | None,
-                wind: WindField | None = None,
+                wind: WindTimeline | WindField | None = None,
                 ground_speed: str = 'triangle', lat_step_deg: float | None = 1.0,
-                spacing_deg: float = 10.0, radius_m: float = EARTH_RADIUS_M) -> FlightPlan:
-    """Round a path to its filed route, write its Item 15 and fly it on ``wind``.
+                spacing_deg: float = 10.0, radius_m: float = EARTH_RADIUS_M,
+                earth: str = 'sphere', flown: RouteTimes | None = None) -> FlightPlan:
+    """Round a path to its filed route, write its Item 15 and time the path at its points.
 
     Parameters
     ----------
@@ -191,17 +197,21 @@ def flight_plan(path: npt.ArrayLike, tas_mps: float, level_pa: float | None,
         True airspeed [m/s].
     level_pa : float or None
         Pressure level of the forecast [Pa].
-    wind : MeanWind, WindEnsemble or None
-        As :func:`~interval_planner.outputs.reeval.evaluate_route` (None: still air).
-    ground_speed, radius_m
-        As :func:`~interval_planner.outputs.reeval.evaluate_route`.
+    wind : WindTimeline, MeanWind or None
+        The wind the path was planned on (a MeanWind: one step; None: still air).
+    ground_speed, radius_m, earth
+        The plan's, as :func:`~interval_planner.outputs.reflight.fly`.
     lat_step_deg, spacing_deg
         As :func:`round_route`.
+    flown : RouteTimes, optional
+        The path already flown (:func:`~interval_planner.outputs.reflight.fly`, no split).
     """
     fixes = round_route(path, lat_step_deg, spacing_deg)
-    times = evaluate_route([(f.lat_deg, f.lon_deg) for f in fixes], wind, tas_mps,
-                           ground_speed, radius_m=radius_m)
-    return FlightPlan(fixes, item15(fixes, tas_mps, level_pa), times)
+    points = np.asarray(path, dtype=float)
+    if flown is None:
+        flown = fly(points, timeline_of(wind), tas_mps, ground_speed, earth, radius_m)
+    cuts = [points[0, 1], *(f.lon_deg for f in fixes[1:-1]), points[-1, 1]]
+    return FlightPlan(fixes, item15(fixes, tas_mps, level_pa), cut_at(points, flown, cuts))
 
 
 def hours_minutes_seconds(time_s: float) -> str:
@@ -216,11 +226,11 @@ def waypoint_rows(plan: FlightPlan, departure: datetime | None = None) -> list[d
     """The waypoint table of a filed route, in edge units, one dict per point
     (:data:`WAYPOINT_COLUMNS`).
 
-    Leg values describe the leg into the point (empty at the origin): distance [NM], time
-    [s and h:mm:ss], distance-weighted mean tailwind and crosswind [kt] (crosswind positive
-    from the left). ``eet`` is the elapsed time since the origin; ``eto_utc`` the time over
-    the point, ISO 8601 UTC to the second, when a (timezone-aware) ``departure`` is given.
-    Uses the first member's times when the route was flown on an ensemble.
+    Leg values describe the planned path's section into the point (empty at the origin), as
+    :attr:`FlightPlan.times` has them: distance on the plan's earth [NM], time [s and
+    h:mm:ss], distance-weighted mean tailwind and crosswind [kt] (crosswind positive from
+    the left). ``eet`` is the elapsed time since the origin; ``eto_utc`` the time over the
+    point, ISO 8601 UTC to the second, when a (timezone-aware) ``departure`` is given.
     """
     t = plan.times
     pick = (lambda a: a) if t.leg_time_s.ndim == 1 else (lambda a: a[0])

@@ -25,7 +25,7 @@ from interval_planner.outputs.flightplan import (
 from interval_planner.outputs.foxglove import write_foxglove_mcap
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import write_kml
-from interval_planner.outputs.reeval import evaluate_route
+from interval_planner.outputs.reflight import PlanWinds, fly, plan_winds
 from interval_planner.summary import (
     M_PER_NM,
     hours_minutes,
@@ -80,13 +80,14 @@ def _level_pa(doc: dict) -> float | None:
     return (doc.get('forecast') or {}).get('level_pa')
 
 
-def rounding_costs(doc: dict, wind: MeanWind | None) -> tuple[dict[str, FlightPlan],
-                                                              dict[str, RoundingCost]]:
-    """Filed routes (whole degrees) of the four paths and what rounding costs on ``wind``.
+def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
+                   ) -> tuple[dict[str, FlightPlan], dict[str, RoundingCost]]:
+    """Filed routes (whole degrees) of the four paths and what rounding costs.
 
-    Every time is the same evaluator (:func:`~interval_planner.outputs.reeval.
-    evaluate_route`, the plan's ground-speed model, sampling every 10 km) on the same wind
-    (the forecast's mean; None: still air), so the differences are the route alone: the
+    Every time is the one re-flight (:func:`~interval_planner.outputs.reflight.fly`: the
+    plan's link rule, ground-speed model and earth, in time from the plan's departure) on
+    the wind each path was planned on (:func:`~interval_planner.outputs.reflight.
+    plan_winds`): the path node by node, its routes cut into pieces of one grid column. The
     rounding cost of a filed route is its time minus that of the route through the exact
     meridian crossings.
 
@@ -94,25 +95,31 @@ def rounding_costs(doc: dict, wind: MeanWind | None) -> tuple[dict[str, FlightPl
     ----------
     doc : dict
         A TrajectoryInterval document with status ok.
-    wind : MeanWind or None
-        The wind to fly on (None: still air).
+    winds : PlanWinds, MeanWind or None
+        What to fly on (:func:`~interval_planner.outputs.reflight.plan_winds`; a MeanWind or
+        None is turned into one).
 
     Returns
     -------
     (dict of str to FlightPlan, dict of str to RoundingCost)
         Both by path name (lower, upper, mean, no_wind).
     """
+    if not isinstance(winds, PlanWinds):
+        winds = plan_winds(doc, winds)
     s = doc['settings']
     tas, model = s['tas_mps'], s.get('ground_speed', 'paper')
     radius = s.get('earth_radius_m', EARTH_RADIUS_M)
+    earth, column_deg = s.get('earth', 'sphere'), s.get('dlon_deg', 0.25)
     plans, costs = {}, {}
     for name in PATH_NAMES:
-        path = doc[name]['path']
+        path, wind = np.asarray(doc[name]['path'], dtype=float), winds.paths[name]
+        flown = fly(path, wind, tas, model, earth, radius)
         filed = {step: flight_plan(path, tas, _level_pa(doc), wind, model, step,
-                                   radius_m=radius) for step in (None, 1.0, 0.5)}
-        flown = evaluate_route(path, wind, tas, model, radius_m=radius)
+                                   radius_m=radius, earth=earth, flown=flown)
+                 for step in (None, 1.0, 0.5)}
+        t = {step: fly([(f.lat_deg, f.lon_deg) for f in filed[step].fixes], wind, tas, model,
+                       earth, radius, split_deg=column_deg) for step in filed}
         plans[name] = filed[1.0]
-        t = {step: filed[step].times for step in filed}
         costs[name] = RoundingCost(
             doc[name]['time_s'], float(flown.time_s), float(t[None].time_s),
             float(t[1.0].time_s), float(t[0.5].time_s), flown.distance_m, t[None].distance_m,
@@ -139,7 +146,7 @@ def _departure(doc: dict, departure: datetime | None) -> tuple[datetime | None, 
 
 def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None = None,
                  svg: bool = False, route_spacing_deg: float = 10.0, dpi: float = 100.0,
-                 departure: datetime | None = None) -> dict[str, Path]:
+                 departure: datetime | None = None, forecast: Any = None) -> dict[str, Path]:
     """Write the report of a TrajectoryInterval document into ``folder``; return its files.
 
     Parameters
@@ -149,8 +156,13 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     folder : path
         The report folder (created if missing).
     wind : MeanWind, optional
-        The forecast's mean wind: drawn on the map, and the wind the filed routes are flown
-        on for their times (without it: still air).
+        The mean wind drawn on the map (default: the forecast's step nearest the
+        departure); without ``forecast`` also the wind every path but the no-wind one is
+        re-flown on (without either: still air).
+    forecast : ForecastSeries, IntervalSeries, WindEnsemble or WindIntervals, optional
+        The forecast the plan was made on: each path is re-flown on the winds its plan used,
+        in time from the plan's departure for a plan in time
+        (:func:`~interval_planner.outputs.reflight.plan_winds`).
     svg : bool
         The map as SVG too.
     route_spacing_deg : float
@@ -159,12 +171,14 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
         Resolution of the PNG figures [dots per inch] (100: 1200 x 720 px for the map).
     departure : datetime, optional
         Departure time (timezone-aware) for the ETOs; default the plan's departure time
-        (``settings.departure_time``), else the forecast's valid time.
+        (``settings.departure_time``), else the forecast's valid time. A plan in time is
+        reported from its own departure only.
 
     Raises
     ------
     ValueError
-        A document whose status is not ok, a departure without a timezone.
+        A document whose status is not ok, a departure without a timezone or other than a
+        plan in time's, a forecast without the plan's valid times.
     """
     if doc.get('status') != 'ok':
         raise ValueError(f"request {printable(doc.get('request_id'))} has status "
@@ -173,6 +187,13 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     if not (np.isfinite(dpi) and dpi > 0):
         raise ValueError(f'dpi={dpi}, expected > 0 dots per inch')
     depart, depart_note = _departure(doc, departure)
+    winds = plan_winds(doc, forecast if forecast is not None else wind)
+    if (winds.time_model == 'in_time' and depart is not None and winds.departure is not None
+            and depart != winds.departure):
+        raise ValueError(f'departure {depart.isoformat()} for a plan made in time from '
+                         f'{winds.departure.isoformat()}: its report flies from that departure')
+    if wind is None and forecast is not None:
+        wind = _map_wind(forecast, winds.departure)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     files = {'map': folder / 'map.png', 'times': folder / 'times.png',
@@ -190,7 +211,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     routes = {name: route_string(doc[name]['path'], route_spacing_deg) for name in PATH_NAMES}
     files['routes'].write_text(''.join(f'{name:8s} {text}\n' for name, text in routes.items()),
                                encoding='utf-8')
-    plans, costs = rounding_costs(doc, wind)
+    plans, costs = rounding_costs(doc, winds)
     files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
                                encoding='utf-8')
     tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
@@ -200,7 +221,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     write_foxglove_mcap(doc, files['foxglove'])  # open in Foxglove: the Map panel
     files['result'].write_text(json.dumps(doc, indent=1) + '\n', encoding='utf-8')
     files['summary'].write_text(
-        _markdown(doc, routes, plans, costs, tables, wind is not None, depart_note, files),
+        _markdown(doc, routes, plans, costs, tables, winds, depart_note, files),
         encoding='utf-8')
     return files
 
@@ -226,7 +247,15 @@ def _signed(time_s: float) -> str:
     return f'{time_s:+.0f} s'
 
 
-def _markdown(doc, routes, plans, costs, tables, has_wind, depart_note, files) -> str:
+def _map_wind(forecast: Any, departure: datetime | None) -> MeanWind:
+    """The mean wind of the forecast's step nearest the departure (the first without one)."""
+    steps = list(getattr(forecast, 'steps', (forecast,)))
+    if departure is not None and all(s.valid_time is not None for s in steps):
+        steps.sort(key=lambda s: abs((s.valid_time - departure).total_seconds()))
+    return MeanWind.of(steps[0])
+
+
+def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> str:
     """The report's Markdown; every string of ``doc`` in it is :func:`~interval_planner.
     summary.markdown_text` (data, never structure)."""
     valid = doc.get('forecast', {}).get('valid_time')
@@ -241,9 +270,13 @@ def _markdown(doc, routes, plans, costs, tables, has_wind, depart_note, files) -
     members = members_line(doc)
     if members is not None:
         lines += ['', members[0].upper() + members[1:] + '.']
-    wind_text = ("the forecast's ensemble-mean wind" if has_wind
-                 else 'still air (no forecast was given to the report)')
+    wind_text = f'the winds of each path ({markdown_text(winds.source)})'
     model = doc['settings'].get('ground_speed', 'paper')
+    earth = doc['settings'].get('earth', 'sphere')
+    lines += ['', '## Re-flight', '',
+              f'Every time below re-flies the paths and routes by the planner\'s own link rule '
+              f'(ground speed {markdown_text(model)}, earth {markdown_text(earth)}), '
+              f'on {wind_text}. {winds.describe()}.']  # times and numbers only
     lines += ['', '## Flight plan routes (ICAO Item 15)', '',
               f'{_level_text(doc)}. Points: origin, every 10 deg meridian crossed, at the '
               'nearest whole degree of latitude (7-character form `55N050W`; other positions '
@@ -252,14 +285,12 @@ def _markdown(doc, routes, plans, costs, tables, has_wind, depart_note, files) -
               'the waypoint tables.', '']
     lines += [f'- {name}: `{plan.item15}`' for name, plan in plans.items()]
     lines += ['', '### What the rounding costs', '',
-              f'Each path and its routes flown as great-circle legs on {wind_text}, with the '
-              f"plan's ground-speed model ({markdown_text(model)}), sampled every 10 km with "
-              'bilinear winds. '
-              '"Planner" is the plan\'s own time (for the lower and upper paths the interval '
-              'bound, for the no-wind path still air); "exact" is the route through the '
-              "path's exact 10 deg meridian crossings; the rounding cost is a filed route's "
-              'time minus the exact route\'s, and the distances are changes against the '
-              'path.', '',
+              'Each path flown node by node, its routes cut into pieces of one grid column '
+              '(see Re-flight). "Planner" is the plan\'s own time (for the lower and upper '
+              'paths the interval bound, for the no-wind path still air); "exact" is the '
+              "route through the path's exact 10 deg meridian crossings; the rounding cost "
+              "is a filed route's time minus the exact route's, and the distances are "
+              'changes against the path.', '',
               '| path | planner | path flown | exact | whole degrees | half degrees | '
               'rounding cost (whole, half) | distance (exact, whole, half) |',
               '|---|---|---|---|---|---|---|---|']
@@ -272,8 +303,10 @@ def _markdown(doc, routes, plans, costs, tables, has_wind, depart_note, files) -
             f'{_signed(c.whole_time_s - c.exact_time_s)}, '
             f'{_signed(c.half_time_s - c.exact_time_s)} | {change} NM |')
     lines += ['', '## Waypoint tables (whole-degree routes)', '',
-              f'Departure: {depart_note}. Leg values are of the leg into the point, on '
-              f'{wind_text}; crosswind positive from the left.']
+              f'Departure: {depart_note}. Leg values are of the planned path\'s section '
+              'into the point (so the EETs end at the plan\'s own time, and the legs add up '
+              'to its length), flown as in Re-flight; crosswind positive from the left. What '
+              'flying the filed route itself takes is in "What the rounding costs".']
     for name, rows in tables.items():
         lines += ['', f'### {_LABELS[name]}', '',
                   '| point | ARINC 424 | lat | lon | leg [NM] | leg time | EET | ETO (UTC) '
