@@ -20,8 +20,8 @@ from interval_planner import PlannerConfig
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.grid import ShepardWeights
 from interval_planner.jobs import plan_request
-from interval_planner.outputs import rounding_costs, waypoint_rows, write_report
-from interval_planner.outputs.reflight import WindTimeline, _shepard, fly, plan_winds
+from interval_planner.outputs import fly, plan_winds, rounding_costs, waypoint_rows, write_report
+from interval_planner.outputs.reflight import WindTimeline, _shepard
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.summary import M_PER_NM
 from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
