@@ -31,8 +31,9 @@ from wind_ingest import ForecastSeries, SyntheticJet, synthetic_series
 PATHS = ('lower', 'upper', 'mean', 'no_wind')
 DEPARTURE = datetime(2016, 1, 9, 1, 30, tzinfo=UTC)
 #: The cases: `make demo`'s (the paper's route and model, 5 steps 3 h apart, departing at the
-#: first) on the paper's grid, and JFK-LHR on WGS-84 with the wind triangle, departing
-#: between the first two of 6 steps, on a coarser grid.
+#: first) on the paper's grid; JFK-LHR on WGS-84 with the wind triangle, departing between
+#: the first two of 6 steps, on a coarser grid; LHR-JFK (westbound) with links that skip
+#: up to 2 columns.
 CASES = {
     'demo': dict(steps=5, origin=(30.0, -90.0), destination=(60.0, 10.0), departure=None,
                  config=PlannerConfig(ground_speed='paper')),
@@ -41,6 +42,10 @@ CASES = {
                     config=PlannerConfig(tas_mps=480 * MPS_PER_KT, ground_speed='triangle',
                                          earth='wgs84', dlat_deg=0.1, dlon_deg=0.25,
                                          fanout=10)),
+    'lhr-jfk': dict(steps=6, origin=(51.47, -0.45), destination=(40.64, -73.78),
+                    departure=DEPARTURE,
+                    config=PlannerConfig(ground_speed='triangle', dlat_deg=0.1, dlon_deg=0.25,
+                                         fanout=10, stencil_span=2)),
 }
 
 
@@ -89,15 +94,14 @@ def test_tables_end_at_the_plans_times(planned):
                 assert t == pytest.approx(over[at[0]], abs=0.1), (name, row['point'])
 
 
-@pytest.mark.parametrize('planned', [(case, True) for case in CASES], indirect=True,
-                         ids=[f'{case}-in-time' for case in CASES])
+@pytest.mark.parametrize('planned', [(case, True) for case in ('demo', 'jfk-lhr')],
+                         indirect=True, ids=['demo-in-time', 'jfk-lhr-in-time'])
 def test_in_time_differs_from_a_frozen_re_flight(planned):
-    """Flying an in-time plan frozen on its departure's step (what the report did before)
-    misses its times by minutes; the report says when it was given one step only."""
+    """Flying an in-time plan frozen on its first step (what ``plan --report`` and ``make
+    demo`` did before) misses its times by minutes; the report says it had one step only."""
     doc, series, (plans, _) = planned
     assert doc['settings']['time_model'] == 'in_time'
-    k = 0 if doc['settings']['departure_time'].startswith('2016-01-09T00:00') else 1
-    frozen = plan_winds(doc, series.steps[k])
+    frozen = plan_winds(doc, series.first)
     assert frozen.time_model == 'frozen' and 'ONE step only' in frozen.source
     off = rounding_costs(doc, frozen)[0]['mean'].times.time_s - doc['mean']['time_s']
     assert abs(off) > 60.0
