@@ -253,3 +253,24 @@ def test_fly_refuses_bad_input(kwargs, match):
     args = {'tas_mps': TAS, **kwargs}
     with pytest.raises(ValueError, match=match):
         fly([(0, 0), (0, 20)], None, **args)
+
+
+def test_cli_report_of_a_plan_in_time_re_flies_it(tmp_path, capsys):
+    from interval_planner.cli import main
+
+    result = tmp_path / 'plan.json'
+    route = ['--synthetic', '--steps', '6', '--departure', '2016-01-09T01:30Z', '--origin',
+             '40.64,-73.78', '--destination', '51.47,-0.45', '--earth', 'wgs84',
+             '--dlat-deg', '0.25', '--dlon-deg', '0.5', '--fanout', '5', '--quiet']
+    assert main(['plan', *route, '-o', str(result)]) == 0
+    doc = decode(result.read_text(), 'msgs_json/TrajectoryInterval')
+    for steps, model in (('6', 'Time model: in time (4-D)'), ('1', 'ONE step only')):
+        out = tmp_path / f'report-{steps}'
+        assert main(['report', str(result), '-o', str(out), '--synthetic', '--steps', steps,
+                     '--dpi', '30', '--quiet']) == 0
+        assert model in (out / 'report.md').read_text()
+        with (out / 'waypoints_mean.csv').open(newline='') as f:
+            end_s = _seconds(list(csv.DictReader(f))[-1]['eet'])
+        off_s = abs(end_s - doc['mean']['time_s'])
+        assert off_s <= 1.0 if steps == '6' else off_s > 60.0
+    capsys.readouterr()

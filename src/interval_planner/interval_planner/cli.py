@@ -36,7 +36,6 @@ from wind_ingest import (
     IngestError,
     SyntheticJet,
     WindEnsemble,
-    load_forecast,
     synthetic_ensemble,
     synthetic_series,
 )
@@ -102,8 +101,13 @@ def _parser() -> argparse.ArgumentParser:
                    help='with a recording: the request id to report (default %(default)s)')
     r.add_argument('--output', '-o', metavar='DIR', required=True, help='report folder')
     _source_options(r, required=False,
-                    input_help='the forecast the plan used, to draw its mean wind',
-                    synthetic_help='draw the mean wind of the synthetic ensemble (--seed)')
+                    input_help='the forecast the plan used: the map draws its mean wind, the '
+                               'tables re-fly the paths on it (every valid time of a plan in '
+                               'time)',
+                    synthetic_help='the synthetic ensemble (--seed, --steps) as the forecast')
+    r.add_argument('--steps', type=int, default=1, metavar='N',
+                   help='with --synthetic: N forecast steps 3 h apart, as the plan had them '
+                        '(default %(default)s)')
     r.add_argument('--svg', action='store_true', help='the map as SVG too')
     r.add_argument('--dpi', type=float, default=100.0,
                    help='PNG resolution [dots per inch] (default %(default)g)')
@@ -279,15 +283,6 @@ def _plan_any(args: argparse.Namespace, progress: Progress
     return _plan_series(args, series, args.members, progress, args.departure), series
 
 
-def _load(args, progress: Progress):
-    """The ensemble named by --synthetic/--seed or --input and its reading options."""
-    if args.synthetic:
-        return synthetic_ensemble(SyntheticJet(seed=args.seed))
-    _announce_large_files(args, progress)
-    area = Area.parse(args.area) if args.area else None
-    return load_forecast(args.input, args.level, area, args.resample, args.geostrophic)
-
-
 def _from_recording(path, request_id):
     """The last /plan/result of ``request_id`` in a recording, and the ensemble it used (of
     a forecast in time: the step nearest the departure, whose mean wind the map shows)."""
@@ -372,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 doc = decode(head, 'msgs_json/TrajectoryInterval')
             if args.input or args.synthetic:
-                ensemble = _load(args, progress)
+                ensemble = _load_series(args, progress)
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
             return 0
         result, series = _plan_any(args, progress)
