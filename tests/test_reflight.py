@@ -274,3 +274,23 @@ def test_cli_report_of_a_plan_in_time_re_flies_it(tmp_path, capsys):
         off_s = abs(end_s - doc['mean']['time_s'])
         assert off_s <= 1.0 if steps == '6' else off_s > 60.0
     capsys.readouterr()
+
+
+def test_a_library_plan_in_time_without_valid_times_is_re_flown_in_time():
+    """``plan_in_time`` on its own records the steps' times from departure but no valid
+    times or time model: its steps are taken in order, at the times it planned with."""
+    from interval_planner.timed import plan_in_time
+
+    series = quantify_series(synthetic_series(SyntheticJet(n_members=8), n_steps=3))
+    step_s = [-3600.0, 7200.0, 18000.0]
+    config = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=5)
+    result = plan_in_time(list(series.steps), step_s, (30, -90), (60, 10), config)
+    doc = decode(encode(result_to_doc(result, 'library')))
+    assert 'time_model' not in doc['settings']
+    winds = plan_winds(doc, series)
+    assert winds.time_model == 'in_time' and winds.step_s.tolist() == step_s
+    plans, _ = rounding_costs(doc, winds)
+    for name in PATHS:
+        assert plans[name].times.time_s == pytest.approx(doc[name]['time_s'], abs=0.05), name
+    with pytest.raises(ValueError, match='has 2 steps, the plan was made on 3'):
+        plan_winds(doc, type(series)(series.steps[:2]))

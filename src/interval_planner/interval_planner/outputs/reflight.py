@@ -385,30 +385,42 @@ def plan_winds(doc: dict, forecast: Any = None) -> PlanWinds:
     departure = parse_time(s['departure_time'], 'departure') if s.get(
         'departure_time') else None
     planned = [parse_time(t, 'valid time') if t else None for t in s.get('valid_times', [])]
-    in_time = s.get('time_model') == 'in_time'
+    planned_s = s.get('steps_s')  # the steps' times from departure the planner used
+    in_time = s.get('time_model') == 'in_time' or (
+        'time_model' not in s and planned_s is not None and len(planned_s) > 1)
     if forecast is None or hasattr(forecast, 'east_mps') and np.ndim(forecast.east_mps) == 2:
         wind = timeline_of(forecast)
         valid = (doc.get('forecast') or {}).get('valid_time')
+        source = ('the mean wind given (one step, no intervals: the lower and upper paths fly '
+                  'on it too)' if wind is not None else 'still air (no forecast was given)')
         return PlanWinds({'lower': wind, 'upper': wind, 'mean': wind, 'no_wind': None},
-                         'frozen', departure, [parse_time(valid, 'valid time') if valid
-                                               else None], np.zeros(1),
-                         'the mean wind given (no intervals: the lower and upper paths too)'
-                         if wind is not None else 'still air (no forecast was given)')
+                         'frozen', departure,
+                         [parse_time(valid, 'valid time') if valid else None], np.zeros(1),
+                         source)
     steps = list(getattr(forecast, 'steps', (forecast,)))
     if hasattr(steps[0], 'east_mps'):  # members: quantified as the plan was
         steps = [quantify(e, s.get('quantifier', DEFAULT_QUANTIFIER), s.get('grey_c'))
                  for e in steps]
     by_time = {iv.valid_time: iv for iv in steps}
     if in_time and len(steps) > 1:
-        missing = [t for t in planned if t not in by_time]
-        if missing:
-            raise ValueError(f"the forecast given has valid times "
-                             f"{[iso_z(t) for t in by_time if t]}, the plan was made on "
-                             f"{[iso_z(t) for t in planned if t]}")
-        chosen = [by_time[t] for t in planned]
-        assert departure is not None  # a plan in time has one
-        step_s = np.array([(t - departure).total_seconds() for t in planned
-                           if t is not None])
+        if planned and all(t is not None for t in planned):
+            missing = [t for t in planned if t not in by_time]
+            if missing:
+                raise ValueError(f'the forecast given has valid times '
+                                 f'{[iso_z(t) for t in by_time if t]}, the plan was made on '
+                                 f'{[iso_z(t) for t in planned if t]}')
+            chosen = [by_time[t] for t in planned]
+        elif planned_s is not None and len(planned_s) == len(steps):
+            chosen = steps  # a plan without valid times: its steps in order
+        else:
+            raise ValueError(f'the forecast given has {len(steps)} steps, the plan was made '
+                             f'on {len(planned_s or planned)}')
+        if planned_s is not None:
+            step_s = np.asarray(planned_s, dtype=float)
+        else:
+            assert departure is not None  # a plan in time has one
+            step_s = np.array([(t - departure).total_seconds() for t in planned
+                               if t is not None])
         model, note = 'in_time', 'the winds its plan used'
     else:
         first = planned[0] if planned else None
