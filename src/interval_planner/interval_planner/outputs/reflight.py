@@ -26,15 +26,12 @@ import numpy.typing as npt
 
 from grey_quant import DEFAULT_QUANTIFIER, quantify
 from interval_planner.geodesy import EARTH_RADIUS_M, great_circle_distance_m, initial_bearing_rad
+from interval_planner.grid import EARTH_MODELS
 from interval_planner.outputs.reeval import GROUND_SPEED_MODELS, RouteTimes
 from wind_ingest.times import iso_z, parse_time
 
 __all__ = ['EARTH_MODELS', 'PlanWinds', 'WindTimeline', 'cut_at', 'fly', 'plan_winds',
            'timeline_of']
-
-#: Figures of the earth (as ``PlannerConfig.earth``).
-EARTH_MODELS = ('sphere', 'wgs84')
-
 
 @dataclass(frozen=True, eq=False)
 class WindTimeline:

@@ -58,11 +58,12 @@ class MeanWind:
 
 @dataclass(frozen=True)
 class RoundingCost:
-    """What filing a path costs in time: the path and its routes flown on one wind [s]."""
+    """What filing a path costs in time: the path and its routes re-flown on the path's own
+    wind (:func:`~interval_planner.outputs.reflight.fly`) [s]."""
 
     #: The planner's time of the path (T_lo, T_hi, mean-wind or no-wind time).
     planner_time_s: float
-    #: The path itself (every node) flown as great-circle legs on the wind.
+    #: The path itself, node by node (equal to ``planner_time_s`` to float32 rounding).
     path_time_s: float
     #: The route through the path's exact 10 deg meridian crossings (not rounded).
     exact_time_s: float
