@@ -101,8 +101,13 @@ def _parser() -> argparse.ArgumentParser:
                    help='with a recording: the request id to report (default %(default)s)')
     r.add_argument('--output', '-o', metavar='DIR', required=True, help='report folder')
     _source_options(r, required=False,
-                    input_help='the forecast the plan used, to draw its mean wind',
-                    synthetic_help='draw the mean wind of the synthetic ensemble (--seed)')
+                    input_help='the forecast the plan used: the map draws its mean wind, the '
+                               'tables re-fly the paths on it (every valid time of a plan in '
+                               'time)',
+                    synthetic_help='the synthetic ensemble (--seed, --steps) as the forecast')
+    r.add_argument('--steps', type=int, default=1, metavar='N',
+                   help='with --synthetic: N forecast steps 3 h apart, as the plan had them '
+                        '(default %(default)s)')
     r.add_argument('--svg', action='store_true', help='the map as SVG too')
     r.add_argument('--dpi', type=float, default=100.0,
                    help='PNG resolution [dots per inch] (default %(default)g)')
@@ -304,12 +309,12 @@ def _from_recording(path, request_id):
     return result, None if ensemble is None else doc_to_ensemble(ensemble)
 
 
-def _report(doc, folder, ensemble, svg, progress: Progress, dpi: float = 100.0):
-    from interval_planner.outputs import MeanWind, write_report
+def _report(doc, folder, forecast, svg, progress: Progress, dpi: float = 100.0):
+    """The report of ``doc``, its paths re-flown on ``forecast`` (a series or one step; None:
+    still air) as the plan flew them."""
+    from interval_planner.outputs import write_report
 
-    files = write_report(doc, folder,
-                         MeanWind.for_result(ensemble, doc) if ensemble is not None else None,
-                         svg=svg, dpi=dpi)
+    files = write_report(doc, folder, svg=svg, dpi=dpi, forecast=forecast)
     progress.step(f"report written to {folder}: {', '.join(p.name for p in files.values())}")
 
 
