@@ -59,7 +59,9 @@ def test_synthetic_summary_to_stdout(capsys):
 
 @pytest.mark.parametrize(('args', 'message'), [
     (['plan', '--input', '/nonexistent.nc'], '/nonexistent.nc: cannot open (No such file'),
-    (['plan', '--synthetic', '--origin', '30;-90'], "'30;-90': expected LAT,LON in degrees"),
+    (['plan', '--synthetic', '--origin', '30;-90'],
+     "'30;-90': expected an airport code (IATA: 3 letters, e.g. JFK; ICAO: 4 letters or "
+     "digits, e.g. KJFK) or lat,lon in degrees"),
     (['plan', '--synthetic', '--fanout', '0'], 'fanout=0, expected 1 .. 400'),
     (['plan', '--synthetic', '--tas-kt', '-5'], 'tas_mps=-2.57222 (-5 kt), expected 50 .. 770 kt'),
     (['plan', '--synthetic', '--tas', '236'], 'unrecognized arguments: --tas 236'),

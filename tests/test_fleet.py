@@ -89,7 +89,7 @@ def test_airports_resolve_from_airportsdata_and_positions():
     assert resolve_airport('egll') == resolve_airport('EGLL')
     assert abs(resolve_airport('EGLL')[0] - 51.47) < 0.01
     assert resolve_airport(' 45.5,-60 ') == (45.5, -60.0)
-    for text, match in [('KXQZ', "unknown airport 'KXQZ'"), ('JFK', 'no ICAO airport code'),
+    for text, match in [('KXQZ', "unknown airport 'KXQZ'"), ('JF', 'expected an airport code'),
                         ('45,', 'no lat,lon'), ('95,10', 'latitude -90..90'), ('', 'empty')]:
         with pytest.raises(ValueError, match=match):
             resolve_airport(text)
@@ -220,9 +220,10 @@ def test_shared_sweeps_equal_plan_request_to_the_bit(forecast, fleet_planner):
     results = fleet_planner.plan(flights, members=False)
     for flight, result in zip(flights, results, strict=True):
         # The one request path, on planners of its own: what the node and `plan` run.
-        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
-                              tas_mps=flight.tas_mps, members=bool(flight.members),
-                              standing=False)
+        # the ends as written (codes or positions), through the resolver `plan` uses
+        request = PlanRequest.from_ends(flight.flight_id, flight.origin, flight.destination,
+                                        tas_mps=flight.tas_mps, members=bool(flight.members),
+                                        standing=False)
         ref = plan_request(request, IntervalSeries.of([intervals]), SMALL,
                            ForecastSeries.of([ensemble]) if flight.members else None)
         bare = plan(intervals, flight.origin_deg, flight.destination_deg,
@@ -550,9 +551,9 @@ def test_in_time_each_flight_equals_plan_request_and_plan_in_time(series_forecas
     for flight, result in zip(flights, results, strict=True):
         config = dataclasses.replace(TIMED, tas_mps=flight.tas_mps)
         want = bool(flight.members)
-        request = PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
-                              tas_mps=flight.tas_mps, members=want, standing=False,
-                              departure_time=flight.departure)
+        request = PlanRequest.from_ends(flight.flight_id, flight.origin, flight.destination,
+                                        tas_mps=flight.tas_mps, members=want, standing=False,
+                                        departure_time=flight.departure)
         ref = plan_request(request, intervals, config, series if want else None)
         alone = plan_in_time(list(intervals.steps), intervals.step_seconds(flight.departure),
                              flight.origin_deg, flight.destination_deg, config,

@@ -109,11 +109,11 @@ BAD_TEXTS = [
                                        separators=(',', ':'))
      .replace('"attributes":{}', '"attributes":{"a":' + nested(50_000) + '}'),
      'nested deeper than the parser allows'),
-    ('duplicate-key', REQUEST_TEXT.replace('"version":1', '"version":1,"version":1'),
+    ('duplicate-key', REQUEST_TEXT.replace('"version":2', '"version":2,"version":2'),
      "key 'version' appears twice in one object"),
     ('schema-is-a-list', '{"schema": ["x"], "version": 1}', re.escape("schema ['x'] is unknown")),
     ('schema-is-huge', json.dumps({'schema': 'x' * 100_000}), r"chars\) is unknown"),
-    ('version-true', REQUEST_TEXT.replace('"version":1', '"version":true'),
+    ('version-true', REQUEST_TEXT.replace('"version":2', '"version":true'),
      'version True, this reader supports version 1'),
     ('utf8-bom', '\ufeff' + REQUEST_TEXT, 'not valid JSON'),
     ('not-utf8-bytes', b'{"a": "\xff"}', 'not valid UTF-8 text'),

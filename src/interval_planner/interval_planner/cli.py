@@ -23,7 +23,8 @@ from tqdm import tqdm
 
 from grey_quant import QuantError, quantify_series
 from grey_quant.quantify import DEFAULT_QUANTIFIER, quantifier_parameters
-from interval_planner.errors import PlannerError
+from interval_planner.airports import Endpoint, resolve_endpoint
+from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.jobs import plan_request
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.settings import add_method_options, config_kwargs, quantifier_values
@@ -59,13 +60,13 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _position(text: str) -> tuple[float, float]:
+def _end(text: str) -> Endpoint:
+    """A route's end: an airport code (IATA or ICAO) or LAT,LON, through the fleet's and the
+    PlanRequest's resolver (:func:`interval_planner.airports.resolve_endpoint`)."""
     try:
-        lat, lon = (float(v) for v in text.split(','))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f'{text!r}: expected LAT,LON in degrees, e.g. 30,-90') from None
-    return lat, lon
+        return resolve_endpoint(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -198,11 +199,13 @@ def _source_options(p, required: bool, input_help: str, synthetic_help: str):
 
 
 def _plan_options(p):
-    p.add_argument('--origin', type=_position, default=PAPER_ORIGIN, metavar='LAT,LON',
-                   help='origin [deg] (default 30,-90; write --origin=-10,20 for a negative '
-                        'latitude)')
-    p.add_argument('--destination', type=_position, default=PAPER_DESTINATION,
-                   metavar='LAT,LON', help='destination [deg] (default 60,10)')
+    p.add_argument('--origin', type=_end, default=Endpoint(PAPER_ORIGIN),
+                   metavar='CODE|LAT,LON',
+                   help='origin: an airport code (IATA JFK or ICAO KJFK) or a position [deg] '
+                        '(default 30,-90; write --origin=-10,20 for a negative latitude)')
+    p.add_argument('--destination', type=_end, default=Endpoint(PAPER_DESTINATION),
+                   metavar='CODE|LAT,LON',
+                   help='destination: an airport code or a position [deg] (default 60,10)')
     add_method_options(p)
     p.add_argument('--members', action='store_true',
                    help='also plan every member (the probability-method baseline)')
@@ -223,8 +226,8 @@ def _plan_series(args: argparse.Namespace, series: ForecastSeries, members: bool
     (:func:`interval_planner.jobs.plan_request`: the rule of time, the cut to the route)."""
     config = PlannerConfig(**config_kwargs(vars(args)))
     intervals = quantify_series(series, args.quantifier, **quantifier_values(args))
-    request = PlanRequest('cli', args.origin, args.destination, members=members,
-                          standing=False, departure_time=departure)
+    request = PlanRequest.from_ends('cli', args.origin, args.destination, members=members,
+                                    standing=False, departure_time=departure)
     if members and len(series.steps) == 1:
         progress.members(0, series.n_members)
     return plan_request(request, intervals, config, series if members else None,

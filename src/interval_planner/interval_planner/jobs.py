@@ -94,6 +94,15 @@ class Prepared:
     def in_time(self) -> bool:
         return self.intervals.n_steps > 1
 
+    def request_settings(self) -> dict:
+        """What a result's ``settings`` echo of the request: its ends' airport codes
+        (``origin_code``, ``destination_code``, where given as codes), and
+        :meth:`time_settings`."""
+        settings = {f'{end}_code': code for end, code in (
+            ('origin', self.request.origin_code),
+            ('destination', self.request.destination_code)) if code is not None}
+        return {**settings, **self.time_settings()}
+
     def time_settings(self) -> dict:
         """What ``settings`` say of time: the valid times, the departure, the time model."""
         settings: dict = {'valid_times': [None if t is None else t.isoformat()
@@ -176,7 +185,7 @@ def plan_prepared(job: Prepared, planners: PlannerCache | None = None,
                               job.destination, job.config, planner,
                               None if job.ensemble is None else list(job.ensemble.steps),
                               requested=job.requested, window_deg=job.window_deg)
-    result.settings.update(job.time_settings())
+    result.settings.update(job.request_settings())
     return result
 
 
@@ -191,7 +200,8 @@ def plan_request(request: PlanRequest, intervals: IntervalSeries, config: Planne
     ``config`` is the planner's; the request's TAS and ground-speed model override it.
     The result's ``settings`` carry ``departure_time`` (where there is one),
     ``valid_times`` and ``time_model``; a plan in time also its steps and
-    ``held_last_step``.
+    ``held_last_step``; an end given as an airport code its code (``origin_code``,
+    ``destination_code``).
 
     Raises
     ------

@@ -104,8 +104,9 @@ def hours_minutes(time_s: float) -> str:
 
 
 def settings_line(doc: dict, text: Callable[[object], str] = printable) -> str:
-    """Route, speed, grid and interval method; the document's strings through ``text``
-    (:func:`printable`, or :func:`markdown_text` for Markdown)."""
+    """Route (an end given as an airport code with its code), speed, grid and interval
+    method; the document's strings through ``text`` (:func:`printable`, or
+    :func:`markdown_text` for Markdown)."""
     s = doc['settings']
     c = s.get('grey_c')
     model = s.get('ground_speed', 'paper')  # results recorded before the triangle model
@@ -114,8 +115,12 @@ def settings_line(doc: dict, text: Callable[[object], str] = printable) -> str:
     def v(value: object) -> str:
         return doc_value(value, text)
 
-    return (f"forecast {v(doc['forecast_id'])}: route {v(s['origin_deg'])} -> "
-            f"{v(s['destination_deg'])} ({v(s['direction'])}), TAS {s['tas_kt']:.0f} kt "
+    def end(name: str) -> str:  # an end given as an airport code: the code first
+        code = s.get(f'{name}_code')
+        return (f'{v(code)} ' if code else '') + v(s[f'{name}_deg'])
+
+    return (f"forecast {v(doc['forecast_id'])}: route {end('origin')} -> "
+            f"{end('destination')} ({v(s['direction'])}), TAS {s['tas_kt']:.0f} kt "
             f"({s['tas_mps']:.1f} m/s), grid {v(shape[0])} x {v(shape[1])} "
             f"({s['dlat_deg']:g} x {s['dlon_deg']:g} deg), K={v(s['fanout'])}, {v(model)} "
             f"ground speed, {v(s['quantifier'])} intervals"

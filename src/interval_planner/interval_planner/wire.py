@@ -12,9 +12,10 @@ import numpy as np
 
 from grey_quant import IntervalSeries
 from interval_planner._validation import check_position
+from interval_planner.airports import Endpoint, code_kind, resolve_endpoint
 from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
-from msgs_json import MessageError, encode, time_to_json
+from msgs_json import SCHEMA_VERSIONS, MessageError, encode, time_to_json
 from wind_ingest import EnsembleError, ForecastSeries
 from wind_ingest.times import parse_time
 
@@ -34,8 +35,13 @@ class PlanRequest:
     ParameterError
         On building it: an empty ``request_id``, an origin or destination outside latitudes
         -90..90 and longitudes -180..360 [deg], a TAS that is no finite number, an unknown
-        ground-speed model, a departure that is no timezone-aware datetime. The TAS range
-        is :class:`PlannerConfig`'s to check, the departure's the forecast's.
+        ground-speed model, a departure that is no timezone-aware datetime, an airport code
+        that is no IATA (3 letters) or ICAO (4 letters or digits) code. The TAS range is
+        :class:`PlannerConfig`'s to check, the departure's the forecast's.
+
+    ``origin_code`` and ``destination_code`` say that an end was given as an airport code
+    (:func:`from_ends` resolves it; its position is then the code's): the document carries
+    the code instead of the position, and the result echoes it.
     """
 
     request_id: str
@@ -51,6 +57,27 @@ class PlanRequest:
     #: Departure (timezone-aware): a forecast of several valid times is planned in time
     #: from it; None: the planner's default departure, else the forecast's first time.
     departure_time: datetime | None = None
+    #: The airport codes the ends were given as (upper case), or None: a position.
+    origin_code: str | None = None
+    destination_code: str | None = None
+
+    @classmethod
+    def from_ends(cls, request_id: str, origin: str | Endpoint | tuple[float, float],
+                  destination: str | Endpoint | tuple[float, float], **fields) -> PlanRequest:
+        """A request whose ends are each an airport code or ``lat,lon`` text
+        (:func:`interval_planner.airports.resolve_endpoint`), an Endpoint, or a position.
+
+        Raises
+        ------
+        ParameterError
+            An end that is no code or position, an unknown code, or what the constructor
+            refuses.
+        """
+        ends = [resolve_endpoint(e) if isinstance(e, str) else e if isinstance(e, Endpoint)
+                else Endpoint(tuple(e))  # type: ignore[arg-type]  # PlanRequest checks it
+                for e in (origin, destination)]
+        return cls(request_id, ends[0].position_deg, ends[1].position_deg, **fields,
+                   origin_code=ends[0].code, destination_code=ends[1].code)
 
     def __post_init__(self):
         if not isinstance(self.request_id, str) or not self.request_id:
@@ -72,6 +99,14 @@ class PlanRequest:
         if when is not None and (not isinstance(when, datetime) or when.tzinfo is None):
             raise ParameterError(f'departure_time={when!r}, expected None or a timezone-aware '
                                  'datetime')
+        for name in ('origin_code', 'destination_code'):
+            code = getattr(self, name)
+            if code is None:
+                continue
+            if not isinstance(code, str) or code_kind(code) is None:
+                raise ParameterError(f'{name}={code!r}, expected None or an airport code (IATA: '
+                                     '3 letters; ICAO: 4 letters or digits)')
+            object.__setattr__(self, name, code.strip().upper())
 
 
 def request_from_doc(doc: dict) -> PlanRequest:
@@ -84,11 +119,11 @@ def request_from_doc(doc: dict) -> PlanRequest:
     """
     try:
         departure = doc.get('departure_time')
-        return PlanRequest(doc['request_id'], tuple(doc['origin_deg']),
-                           tuple(doc['destination_deg']), doc.get('tas_mps'),
-                           doc.get('members'), doc.get('standing', True),
-                           doc.get('ground_speed'),
-                           None if departure is None else parse_departure(departure))
+        return PlanRequest.from_ends(
+            doc['request_id'], _end(doc, 'origin'), _end(doc, 'destination'),
+            tas_mps=doc.get('tas_mps'), members=doc.get('members'),
+            standing=doc.get('standing', True), ground_speed=doc.get('ground_speed'),
+            departure_time=None if departure is None else parse_departure(departure))
     except ParameterError as exc:
         raise MessageError(f'{REQUEST_SCHEMA}: {exc}') from None
     except KeyError as exc:
@@ -98,13 +133,34 @@ def request_from_doc(doc: dict) -> PlanRequest:
             from None
 
 
+def _end(doc: dict, name: str) -> Endpoint:
+    """A route's end of a request document: its airport code (version 2), resolved, or its
+    position."""
+    if name in doc:
+        code = doc[name]
+        if not isinstance(code, str) or ',' in code:
+            raise ParameterError(f'{name} {code!r}: expected an airport code (IATA: 3 letters; '
+                                 'ICAO: 4 letters or digits)')
+        try:
+            return resolve_endpoint(code)
+        except ParameterError as exc:
+            raise ParameterError(f'{name} {exc}') from None
+    return Endpoint(tuple(doc[f'{name}_deg']))  # checked by PlanRequest
+
+
 def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
-    doc = {'schema': REQUEST_SCHEMA, 'version': 1,
-           'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
-           'request_id': request.request_id,
-           'origin_deg': [float(v) for v in request.origin_deg],
-           'destination_deg': [float(v) for v in request.destination_deg],
-           'standing': request.standing}
+    """The PlanRequest document of a request (the version this code writes): each end as
+    its airport code where it was given as one, else as its position."""
+    doc: dict = {'schema': REQUEST_SCHEMA, 'version': SCHEMA_VERSIONS[REQUEST_SCHEMA],
+                 'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
+                 'request_id': request.request_id}
+    for name in ('origin', 'destination'):
+        code = getattr(request, f'{name}_code')
+        if code is not None:
+            doc[name] = code
+        else:
+            doc[f'{name}_deg'] = [float(v) for v in getattr(request, f'{name}_deg')]
+    doc['standing'] = request.standing
     if request.tas_mps is not None:
         doc['tas_mps'] = float(request.tas_mps)
     if request.members is not None:

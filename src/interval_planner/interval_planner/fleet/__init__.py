@@ -9,8 +9,8 @@ The library parts, usable without the command line, one idea a module:
 - ``flights``: :func:`read_flights_file` reads a flights file (regular files only, within
   ``MAX_FILE_BYTES``), :func:`read_flights` parses it as CSV records: one :class:`Flight` per
   good record, one :class:`Refused` (line and reason) per bad one, in input order;
-  :func:`resolve_airport` turns an ICAO code (``airportsdata``) or ``lat,lon`` into a
-  position.
+  airports resolve through :mod:`interval_planner.airports` (IATA or ICAO codes from
+  ``airportsdata``, or ``lat,lon``), the resolver of ``plan`` and the PlanRequest too.
 - ``engine``: every flight goes through the one request path
   (:func:`interval_planner.jobs.prepare`: the rule of time, the cut to the route, the
   limits). :class:`FleetPlanner` plans on a forecast of one valid time; flights that leave
@@ -31,6 +31,7 @@ The library parts, usable without the command line, one idea a module:
 Dask (``distributed``) is imported only when a :class:`DaskPlanner` is made.
 """
 
+from interval_planner.airports import resolve_airport
 from interval_planner.errors import FleetError
 from interval_planner.fleet.cluster import DaskPlanner
 from interval_planner.fleet.command import add_fleet_arguments, run_fleet_command
@@ -40,7 +41,6 @@ from interval_planner.fleet.flights import (
     Refused,
     read_flights,
     read_flights_file,
-    resolve_airport,
 )
 from interval_planner.fleet.ordering import plan_fleet
 from interval_planner.fleet.summary import FleetSummary

@@ -12,6 +12,7 @@ from datetime import datetime
 import numpy as np
 
 from grey_quant import IntervalSeries
+from interval_planner.airports import code_kind
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.fine_winds import FineWinds
 from interval_planner.fleet.flights import (
@@ -73,11 +74,18 @@ class _Payload:
 
 def flight_request(flight: Flight, members: bool) -> PlanRequest:
     """A flight as the PlanRequest the one request path plans
-    (:func:`interval_planner.jobs.prepare`): its TAS, ground-speed model, members choice and
-    departure."""
+    (:func:`interval_planner.jobs.prepare`): its TAS, ground-speed model, members choice,
+    departure, and the airport codes its ends were written as (echoed in the result)."""
     return PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
                        tas_mps=float(flight.tas_mps), members=members, standing=False,
-                       ground_speed=flight.ground_speed, departure_time=flight.departure)
+                       ground_speed=flight.ground_speed, departure_time=flight.departure,
+                       origin_code=_code(flight.origin),
+                       destination_code=_code(flight.destination))
+
+
+def _code(text: str) -> str | None:
+    """The airport code an end was written as (upper case), None for a position."""
+    return text.strip().upper() if code_kind(text) is not None else None
 
 
 class FleetPlanner:
@@ -256,7 +264,7 @@ class FleetPlanner:
             lower, upper, mean, no_wind = p
             settings = result_settings(planner, setup.route, self.intervals, setup.requested,
                                        None)
-            settings.update(job.time_settings())
+            settings.update(job.request_settings())
             results.append(TrajectoryInterval(lower, upper, mean, no_wind,
                                               tuple(m) if members else None, settings))
         return results

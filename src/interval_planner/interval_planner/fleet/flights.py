@@ -1,20 +1,19 @@
 """Flights files: the CSV of a day's flights read and checked record by record, airports
-resolved (ICAO codes through ``airportsdata``, or ``lat,lon``); the file is read only if it
-is a regular file, and within documented caps (:data:`MAX_FILE_BYTES`, :data:`MAX_FLIGHTS`,
-:data:`MAX_LINE_CHARS`)."""
+resolved (IATA or ICAO codes, or ``lat,lon``: :mod:`interval_planner.airports`); the file is
+read only if it is a regular file, and within documented caps (:data:`MAX_FILE_BYTES`,
+:data:`MAX_FLIGHTS`, :data:`MAX_LINE_CHARS`)."""
 
 from __future__ import annotations
 
 import csv
-import math
 import os
 import re
-import threading
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
+from interval_planner.airports import resolve_airport
 from interval_planner.errors import FleetError, ParameterError
 from interval_planner.settings import BY_FIELD
 from interval_planner.wire import parse_departure
@@ -43,7 +42,6 @@ MAX_LINE_CHARS = 4096
 MAX_BATCH = 32
 _TRUE = {'true', 'yes', '1', 'y'}
 _FALSE = {'false', 'no', '0', 'n'}
-_ICAO = re.compile(r'^[A-Z0-9]{4}$')
 #: One physical line and its end (LF, CRLF or CR: ``newline=''``, as :mod:`csv` wants).
 _LINE = re.compile(r'[^\r\n]*(?:\r\n|\r|\n)?')
 #: ASCII white space: blank lines are skipped between records.
@@ -73,7 +71,7 @@ class Flight:
     members: bool | None = None
     #: Ground-speed model; None: the run's configuration.
     ground_speed: str | None = None
-    #: The origin and destination as written (ICAO code or lat,lon).
+    #: The origin and destination as written (airport code or lat,lon).
     origin: str = ''
     destination: str = ''
     #: Departure (timezone-aware), where the line gives one. A forecast of several valid
@@ -94,60 +92,6 @@ class Refused:
 
 
 Entry = Flight | Refused
-
-_airports: Mapping[str, Mapping[str, Any]] | None = None
-_airports_lock = threading.Lock()
-
-
-def airports() -> Mapping[str, Mapping[str, Any]]:
-    """The ``airportsdata`` ICAO table (loaded once)."""
-    global _airports
-    with _airports_lock:
-        if _airports is None:
-            import airportsdata
-            _airports = airportsdata.load('ICAO')
-        return _airports
-
-
-def airports_version() -> str:
-    """The version of the ``airportsdata`` package in use."""
-    from importlib.metadata import version
-    return version('airportsdata')
-
-
-def resolve_airport(text: str, table: Mapping[str, Mapping[str, Any]] | None = None
-                    ) -> tuple[float, float]:
-    """(lat, lon) [deg] of an ICAO airport code (``KJFK``, any case) or a ``lat,lon`` text.
-
-    Raises
-    ------
-    ParameterError
-        An empty text, an unknown code, or a position that is no pair of finite degrees in
-        latitude -90..90 and longitude -180..360.
-    """
-    value = text.strip()
-    if not value:
-        raise ParameterError('is empty, expected an ICAO airport code or lat,lon')
-    if ',' in value:
-        try:
-            lat, lon = (float(v) for v in value.split(','))
-        except ValueError:
-            raise ParameterError(f'{value!r} is no lat,lon in degrees') from None
-        if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90
-                and -180 <= lon <= 360):
-            raise ParameterError(f'{value!r}: expected latitude -90..90 and longitude '
-                                 '-180..360 deg')
-        return lat, lon
-    code = value.upper()
-    if not _ICAO.match(code):
-        raise ParameterError(f'{value!r} is no ICAO airport code (4 letters or digits) nor '
-                             'lat,lon')
-    entry = (airports() if table is None else table).get(code)
-    if entry is None:
-        raise ParameterError(f'unknown airport {code!r} (not in airportsdata '
-                             f'{airports_version()})')
-    return float(entry['lat']), float(entry['lon'])
-
 
 def _parse_departure(text: str, valid_times: Sequence[datetime | None],
                      forecast_id: str | None = None) -> tuple[datetime | None, str | None]:
@@ -223,7 +167,7 @@ def read_flights(source: str | os.PathLike | bytes,
     ----------
     source : path or bytes
         The file (a header record, one flight per record; ``origin`` and ``destination``
-        as ICAO codes or quoted ``"lat,lon"``), or its bytes. A path must be a regular file
+        as IATA or ICAO codes or quoted ``"lat,lon"``), or its bytes. A path must be a regular file
         (:func:`read_flights_file`).
     valid_time : datetime or sequence of datetime, optional
         The forecast's valid time, or its valid times (increasing), for the rule of time
@@ -235,7 +179,8 @@ def read_flights(source: str | os.PathLike | bytes,
     default_tas_mps : float
         TAS of a line whose ``tas_kt`` cell is empty [m/s].
     table : dict, optional
-        ICAO code -> ``{'lat', 'lon', ...}`` (default: ``airportsdata``).
+        Airport code -> ``{'lat', 'lon', ...}`` (default: ``airportsdata``,
+        :func:`interval_planner.airports.resolve_endpoint`).
 
     Returns
     -------
