@@ -26,6 +26,10 @@ The library parts, usable without the command line, one idea a module:
   on 127.0.0.1, or a scheduler's), through :mod:`interval_planner.dask_link`, the one Dask
   integration (the node's executor uses it too): every wait has a deadline, forecasts go to
   the workers once in a worker plugin.
+- ``operations``: what operations read beside the JSONL: :class:`SummaryCsv` (one row per
+  flight: airports, aircraft, departure, T_lo, T_hi, mean and no-wind time, width, arrivals,
+  status, reason) and :class:`FlightPlanWriter` (each flight's Item 15 and waypoint tables,
+  as ``plan --report`` writes them, ETO = departure + EET).
 - ``summary`` and ``command``: the run's table and the ``fleet`` subcommand.
 
 Dask (``distributed``) is imported only when a :class:`DaskPlanner` is made.
@@ -42,9 +46,11 @@ from interval_planner.fleet.flights import (
     read_flights,
     read_flights_file,
 )
+from interval_planner.fleet.operations import FlightPlanWriter, SummaryCsv
 from interval_planner.fleet.ordering import plan_fleet
 from interval_planner.fleet.summary import FleetSummary
 
-__all__ = ['DaskPlanner', 'FleetError', 'FleetPlanner', 'FleetSummary', 'Flight', 'Outcome',
-           'Refused', 'TimedFleetPlanner', 'add_fleet_arguments', 'fleet_planner', 'plan_fleet',
-           'read_flights', 'read_flights_file', 'resolve_airport', 'run_fleet_command']
+__all__ = ['DaskPlanner', 'FleetError', 'FleetPlanner', 'FleetSummary', 'Flight',
+           'FlightPlanWriter', 'Outcome', 'Refused', 'SummaryCsv', 'TimedFleetPlanner',
+           'add_fleet_arguments', 'fleet_planner', 'plan_fleet', 'read_flights',
+           'read_flights_file', 'resolve_airport', 'run_fleet_command']

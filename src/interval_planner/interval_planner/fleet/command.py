@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TextIO
 
 from grey_quant import quantify_series
@@ -27,6 +28,7 @@ from interval_planner.fleet.flights import (
     read_flights,
     read_flights_file,
 )
+from interval_planner.fleet.operations import FlightPlanWriter, SummaryCsv, parsed
 from interval_planner.fleet.ordering import (
     plan_fleet,
 )
@@ -50,6 +52,15 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
                    help='also plan every member, for flights whose members cell is empty')
     p.add_argument('--output', '-o', metavar='FILE', required=True,
                    help='results: one TrajectoryInterval document per line (- for stdout)')
+    p.add_argument('--csv', metavar='FILE',
+                   help='the flat summary, one row per flight (id, airports, aircraft, '
+                        'departure, T_lo, T_hi, mean and no-wind time, width, arrivals, '
+                        'status, reason); default: beside --output, its name with .csv '
+                        '(none with -o -); - for none')
+    p.add_argument('--flight-plans', metavar='DIR',
+                   help="also write every planned flight's Item 15 routes and waypoint "
+                        'tables (with ETOs) into DIR/<flight_id>/, as plan --report does, '
+                        'and DIR/item15.csv')
     engine = p.add_mutually_exclusive_group()
     engine.add_argument('--workers', type=int, metavar='N',
                         help='plan on a local Dask cluster of N worker processes '
@@ -79,6 +90,18 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
                    help='most flights per task, of flights that share sweeps (default '
                         '%(default)s; in time each flight is a task)')
     p.add_argument('--quiet', '-q', action='store_true', help='no progress bar')
+
+
+def csv_output(output: str, given: str | None) -> str | None:
+    """Where the fleet CSV goes: ``given`` (``-``: nowhere), else beside the output, its name
+    with ``.csv`` for ``.jsonl`` (``.csv`` added to any other name); nowhere with ``-o -``."""
+    if given is not None:
+        return None if given == '-' else given
+    if output == '-':
+        return None
+    path = Path(output)
+    return str(path.with_suffix('.csv') if path.suffix == '.jsonl' else
+               path.with_name(path.name + '.csv'))
 
 
 def _progress_bar(total: int, quiet: bool, stream: TextIO) -> Any:
@@ -151,19 +174,40 @@ def run_fleet_command(args: argparse.Namespace,
         summary.startup_s = time.perf_counter() - started + (dask.startup_s if dask else 0.0)
         bar = _progress_bar(len(entries), args.quiet, err)
         started = time.perf_counter()
+        csv_path = csv_output(args.output, args.csv)
         out = sys.stdout if args.output == '-' else open(args.output, 'w', encoding='utf-8')
+        table = None if csv_path is None else open(csv_path, 'w', newline='', encoding='utf-8')
+        plans = None
         try:
+            if args.flight_plans:
+                from interval_planner.outputs.report import MeanWind
+                plans = FlightPlanWriter(args.flight_plans, MeanWind.of(series.first))
+            rows = None if table is None else SummaryCsv(table)
             for outcome in plan_fleet(entries, planner, dask, args.members, args.batch_size,
                                       on_done=(lambda _o: bar.update(1)) if bar else None):
                 if outcome.text is not None:
                     out.write(outcome.text + '\n')
                 summary.add(outcome)
+                doc = parsed(outcome) if rows is not None or plans is not None else None
+                if rows is not None:
+                    rows.add(outcome, entries[outcome.index], doc)
+                if plans is not None:
+                    plans.add(outcome, doc)
         finally:
             if out is not sys.stdout:
                 out.close()
+            if table is not None:
+                table.close()
+            if plans is not None:
+                plans.close()
             if bar is not None:
                 bar.close()
         summary.planning_s = time.perf_counter() - started
+        if csv_path is not None:
+            summary.outputs.append(('summary CSV', csv_path))
+        if plans is not None:
+            summary.outputs.append(('flight plans', f'{plans.written} flights in '
+                                                    f'{args.flight_plans}'))
         err.write(summary.table() + '\n')
         return 0 if summary.ok == summary.flights else 1
     except (OSError, TimeoutError) as exc:

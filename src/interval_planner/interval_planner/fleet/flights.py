@@ -75,8 +75,11 @@ class Flight:
     origin: str = ''
     destination: str = ''
     #: Departure (timezone-aware), where the line gives one. A forecast of several valid
-    #: times plans the flight in time from it; one of one valid time, at that time.
+    #: times plans the flight in time from it; one of one valid time, at that time (and it
+    #: dates the waypoints: ETO = departure + EET).
     departure: datetime | None = None
+    #: The ``aircraft`` cell (information only, for the operations outputs).
+    aircraft: str = ''
 
 
 @dataclass(frozen=True)
@@ -460,7 +463,8 @@ def _entry(record: _Record, index: int, header: list[str],
         return refused(f"members {row['members']!r}: expected true or false (or empty)",
                        flight_id)
     return Flight(index, line, flight_id, positions[0], positions[1], tas_mps, members,
-                  origin=row['origin'], destination=row['destination'], departure=departure)
+                  origin=row['origin'], destination=row['destination'], departure=departure,
+                  aircraft=row.get('aircraft', ''))
 
 
 def _first_cells(text: str) -> list[str]:

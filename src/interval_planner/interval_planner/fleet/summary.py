@@ -30,6 +30,8 @@ class FleetSummary:
     all_inside: int = 0
     members_inside: int = 0
     members_total: int = 0
+    #: (what, where) of the files written beside the results (the CSV, the flight plans).
+    outputs: list[tuple[str, str]] = field(default_factory=list)
 
     def add(self, outcome: Outcome) -> None:
         """Count one outcome."""
@@ -76,6 +78,7 @@ class FleetSummary:
         if self.workers:
             rows.append(('workers', ', '.join(f'{w} {n}' for w, n in
                                               sorted(self.workers.items()))))
+        rows += self.outputs
         width = max(len(k) for k, _ in rows)
         lines = [f'fleet on {self.forecast_id} ({self.engine}):']
         lines += [f'  {k:<{width}}  {v}' for k, v in rows]

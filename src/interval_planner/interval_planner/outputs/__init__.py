@@ -25,11 +25,18 @@ from interval_planner.outputs.flightplan import (
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import to_kml, write_kml
 from interval_planner.outputs.reeval import RouteTimes, evaluate_route
-from interval_planner.outputs.report import MeanWind, RoundingCost, rounding_costs, write_report
+from interval_planner.outputs.report import (
+    MeanWind,
+    RoundingCost,
+    filed_routes,
+    rounding_costs,
+    write_flight_plans,
+    write_report,
+)
 from interval_planner.summary import summary
 
 __all__ = ['Fix', 'FlightPlan', 'MeanWind', 'RoundingCost', 'RouteTimes', 'arinc424_code',
-           'evaluate_route', 'flight_level', 'flight_plan', 'format_position', 'icao_point',
-           'item15', 'parse_route_string', 'pressure_altitude_m', 'round_route',
+           'evaluate_route', 'filed_routes', 'flight_level', 'flight_plan', 'format_position',
+           'icao_point', 'item15', 'parse_route_string', 'pressure_altitude_m', 'round_route',
            'rounding_costs', 'route_string', 'speed_level_group', 'summary', 'to_geojson',
-           'to_kml', 'waypoint_rows', 'write_kml', 'write_report']
+           'to_kml', 'waypoint_rows', 'write_flight_plans', 'write_kml', 'write_report']

@@ -35,7 +35,8 @@ from interval_planner.summary import (
     settings_line,
 )
 
-__all__ = ['MeanWind', 'RoundingCost', 'rounding_costs', 'write_report']
+__all__ = ['MeanWind', 'RoundingCost', 'filed_routes', 'rounding_costs', 'write_flight_plans',
+           'write_report']
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,47 @@ def rounding_costs(doc: dict, wind: MeanWind | None) -> tuple[dict[str, FlightPl
     return plans, costs
 
 
+def filed_routes(doc: dict, wind: MeanWind | None) -> dict[str, FlightPlan]:
+    """The filed route (whole degrees) of each path of a result, flown on ``wind``: what
+    the report's ``item15.txt`` and waypoint tables show (:func:`rounding_costs` makes the
+    same ones beside the routes it compares them with)."""
+    s = doc['settings']
+    return {name: flight_plan(doc[name]['path'], s['tas_mps'], _level_pa(doc), wind,
+                              s.get('ground_speed', 'paper'), 1.0,
+                              radius_m=s.get('earth_radius_m', EARTH_RADIUS_M))
+            for name in PATH_NAMES}
+
+
+def write_flight_plans(doc: dict, folder: str | PathLike[str], wind: MeanWind | None = None,
+                       plans: dict[str, FlightPlan] | None = None,
+                       departure: datetime | None = None
+                       ) -> tuple[dict[str, Path], dict[str, list[dict]], str]:
+    """Write a result's Item 15 routes (``item15.txt``, one line per path) and waypoint
+    tables (``waypoints_<path>.csv``) into ``folder``, as the report does.
+
+    The ETOs are the departure (``departure``; else the plan's ``settings.departure_time``,
+    recorded on a frozen forecast too; else the forecast's valid time) plus each point's EET.
+
+    Returns
+    -------
+    files, tables, note
+        The files by key (``item15``, ``waypoints_<path>``), the waypoint rows by path, and
+        where the departure came from.
+    """
+    depart, depart_note = _departure(doc, departure)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    plans = filed_routes(doc, wind) if plans is None else plans
+    files = {'item15': folder / 'item15.txt',
+             **{f'waypoints_{n}': folder / f'waypoints_{n}.csv' for n in PATH_NAMES}}
+    files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
+                               encoding='utf-8')
+    tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
+    for name, rows in tables.items():
+        write_waypoints_csv(rows, files[f'waypoints_{name}'])
+    return files, tables, depart_note
+
+
 def _departure(doc: dict, departure: datetime | None) -> tuple[datetime | None, str]:
     if departure is not None:
         if departure.tzinfo is None:
@@ -172,7 +214,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
                          'to report')
     if not (np.isfinite(dpi) and dpi > 0):
         raise ValueError(f'dpi={dpi}, expected > 0 dots per inch')
-    depart, depart_note = _departure(doc, departure)
+    depart, _ = _departure(doc, departure)  # refuses a departure without a zone first
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     files = {'map': folder / 'map.png', 'times': folder / 'times.png',
@@ -191,11 +233,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     files['routes'].write_text(''.join(f'{name:8s} {text}\n' for name, text in routes.items()),
                                encoding='utf-8')
     plans, costs = rounding_costs(doc, wind)
-    files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
-                               encoding='utf-8')
-    tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
-    for name, rows in tables.items():
-        write_waypoints_csv(rows, files[f'waypoints_{name}'])
+    _, tables, depart_note = write_flight_plans(doc, folder, wind, plans, departure)
     write_kml(doc, files['kml'], plans, depart)
     write_foxglove_mcap(doc, files['foxglove'])  # open in Foxglove: the Map panel
     files['result'].write_text(json.dumps(doc, indent=1) + '\n', encoding='utf-8')

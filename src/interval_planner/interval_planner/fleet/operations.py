@@ -1,0 +1,137 @@
+"""What operations read of a fleet run, beside its JSONL: a flat CSV of one row per flight,
+and (on request) each flight's Item 15 routes and waypoint tables.
+
+The CSV (:data:`CSV_COLUMNS`): the flight as the flights file gave it (id, line, origin,
+destination, aircraft), its departure (the plan's: the flight's own, recorded on a forecast of
+one valid time too, or in time the first valid time by default), the trajectory interval and
+the mean-wind and no-wind times of its result [s], the interval's width, the arrivals
+departure + T_lo and departure + T_hi (UTC, where there is a departure), and its status with
+the reason. Each time is the result document's number, written as Python writes a float (it
+reads back to the same float).
+
+The flight plans (:func:`~interval_planner.outputs.report.write_flight_plans`, the report's
+own): a folder per planned flight with ``item15.txt`` and ``waypoints_<path>.csv``, the same
+files ``plan --report`` writes for that flight, their ETOs the departure plus each point's EET;
+and ``item15.csv`` over the fleet (one row per planned flight, an Item 15 per path).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from collections.abc import Mapping
+from datetime import datetime, timedelta
+from pathlib import Path
+from typing import Any, TextIO
+
+from interval_planner.fleet.engine import Outcome
+from interval_planner.fleet.flights import Entry, Flight
+
+__all__ = ['CSV_COLUMNS', 'ITEM15_COLUMNS', 'FlightPlanWriter', 'SummaryCsv', 'csv_row',
+           'folder_name']
+
+#: Columns of the fleet CSV: SI seconds, UTC times in ISO 8601.
+CSV_COLUMNS = ('flight_id', 'line', 'origin', 'destination', 'aircraft', 'departure_utc',
+               't_lo_s', 't_hi_s', 'mean_s', 'no_wind_s', 'width_s', 'arrival_lo_utc',
+               'arrival_hi_utc', 'status', 'reason')
+#: Columns of ``item15.csv`` of the flight plans.
+ITEM15_COLUMNS = ('flight_id', 'folder', 'departure_utc', 'item15_lower', 'item15_upper',
+                  'item15_mean', 'item15_no_wind')
+_PATHS = ('lower', 'upper', 'mean', 'no_wind')
+#: A flight id that is a file name as it is (no leading dot, no separator, at most 100).
+_SAFE_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$')
+_UNSAFE_CHAR = re.compile(r'[^A-Za-z0-9._-]')
+
+
+def _utc(when: datetime | None) -> str:
+    return '' if when is None else when.strftime('%Y-%m-%dT%H:%M:%SZ')
+
+
+def _departure(doc: Mapping[str, Any] | None, entry: Entry | None) -> datetime | None:
+    """The plan's departure (``settings.departure_time``), else the flight's own."""
+    text = ((doc or {}).get('settings') or {}).get('departure_time')
+    if text is not None:
+        return datetime.fromisoformat(text)
+    return entry.departure if isinstance(entry, Flight) else None
+
+
+def csv_row(outcome: Outcome, entry: Entry | None, doc: Mapping[str, Any] | None) -> dict:
+    """One row of the fleet CSV (:data:`CSV_COLUMNS`) for an outcome, its entry and its
+    parsed document (None where it has none)."""
+    flight = entry if isinstance(entry, Flight) else None
+    row: dict[str, Any] = dict.fromkeys(CSV_COLUMNS, '')
+    row.update(flight_id=outcome.flight_id or '', line=outcome.line, status=outcome.status,
+               reason=outcome.error or '')
+    if flight is not None:
+        row.update(origin=flight.origin, destination=flight.destination,
+                   aircraft=flight.aircraft)
+    departure = _departure(doc, entry)
+    row['departure_utc'] = _utc(departure)
+    if doc is not None and doc.get('status') == 'ok':
+        lo, hi = float(doc['lower']['time_s']), float(doc['upper']['time_s'])
+        row.update(t_lo_s=lo, t_hi_s=hi, mean_s=float(doc['mean']['time_s']),
+                   no_wind_s=float(doc['no_wind']['time_s']), width_s=hi - lo)
+        if departure is not None:
+            row.update(arrival_lo_utc=_utc(departure + timedelta(seconds=round(lo))),
+                       arrival_hi_utc=_utc(departure + timedelta(seconds=round(hi))))
+    return row
+
+
+class SummaryCsv:
+    """The fleet CSV, written row by row as outcomes come (in input order)."""
+
+    def __init__(self, stream: TextIO):
+        self.writer = csv.DictWriter(stream, CSV_COLUMNS, lineterminator='\n')
+        self.writer.writeheader()
+
+    def add(self, outcome: Outcome, entry: Entry | None, doc: Mapping[str, Any] | None
+            ) -> None:
+        self.writer.writerow(csv_row(outcome, entry, doc))
+
+
+def folder_name(flight_id: str, line: int) -> str:
+    """The folder of a flight's plans: its id where that is a plain file name (letters,
+    digits, ``._-``, no leading dot, at most 100), else ``line<N>+<id made plain>`` (``+`` is
+    in no plain name, so the two kinds never meet; N, the line, tells flights apart)."""
+    if _SAFE_NAME.match(flight_id):
+        return flight_id
+    return f'line{line}+{_UNSAFE_CHAR.sub("_", flight_id)[:60]}'
+
+
+class FlightPlanWriter:
+    """Each planned flight's Item 15 routes and waypoint tables in its own folder under
+    ``folder``, and ``item15.csv`` over them; the routes flown on ``wind`` (the forecast's
+    mean, as ``plan --report`` flies them)."""
+
+    def __init__(self, folder: str | Path, wind: Any = None):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.wind = wind
+        self._file = (self.folder / 'item15.csv').open('w', newline='', encoding='utf-8')
+        self._index = csv.DictWriter(self._file, ITEM15_COLUMNS, lineterminator='\n')
+        self._index.writeheader()
+        self.written = 0
+
+    def add(self, outcome: Outcome, doc: Mapping[str, Any] | None) -> Path | None:
+        """Write the plans of an ok outcome; its folder (None for one not planned)."""
+        if doc is None or doc.get('status') != 'ok' or outcome.flight_id is None:
+            return None
+        from interval_planner.outputs.report import filed_routes, write_flight_plans
+
+        name = folder_name(outcome.flight_id, outcome.line)
+        plans = filed_routes(dict(doc), self.wind)
+        write_flight_plans(dict(doc), self.folder / name, self.wind, plans)
+        self._index.writerow({'flight_id': outcome.flight_id, 'folder': name,
+                              'departure_utc': _utc(_departure(doc, None)),
+                              **{f'item15_{p}': plans[p].item15 for p in _PATHS}})
+        self.written += 1
+        return self.folder / name
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def parsed(outcome: Outcome) -> dict | None:
+    """An outcome's document, parsed (None where it has none)."""
+    return None if outcome.text is None else json.loads(outcome.text)
