@@ -166,3 +166,44 @@ def test_fleet_with_codes_gives_what_plan_gives(tmp_path, capsys):
     assert {k: v for k, v in fleet.items() if k not in volatile} == \
         {k: v for k, v in plan.items() if k not in volatile}
     assert fleet['settings']['destination_code'] == 'LHR'
+
+
+def test_the_planner_node_takes_a_request_with_codes(ros):
+    """A version 2 request on /plan/request, through the node's intake: planned with the
+    codes' positions and echoed; an unknown code is answered with one error naming it."""
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+
+    from grey_quant.node import GreyQuantNode
+    from interval_planner.node import IntervalPlannerNode
+    from ros_common.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS
+    from wind_ingest.node import WindIngestNode
+
+    ros.add(WindIngestNode(context=ros.context, parameter_overrides=[
+        Parameter('synthetic_members', value=3)]))
+    ros.add(GreyQuantNode(context=ros.context))
+    ros.add(IntervalPlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('dlat_deg', value=0.5), Parameter('dlon_deg', value=1.0),
+        Parameter('fanout', value=4), Parameter('plan_default', value=False),
+        Parameter('members', value=False)]))
+    intervals = ros.listen('/wind/intervals', LATCHED_QOS)
+    results = ros.listen('/plan/result', RESULT_QOS)
+    assert ros.spin_until(lambda: intervals, 60.0)
+    requests = ros.publisher('/plan/request', REQUEST_QOS)
+    for request_id, origin in (('codes', 'JFK'), ('unknown', 'KXQZ')):
+        requests.publish(String(data=json.dumps({
+            'schema': 'msgs_json/PlanRequest', 'version': 2, 'request_id': request_id,
+            'origin': origin, 'destination': 'EGLL', 'standing': False})))
+
+    def answers():
+        return {d['request_id']: d for d in (decode(m.data) for m in results)}
+
+    assert ros.spin_until(lambda: {'codes', 'unknown'} <= set(answers()), 60.0)
+    got = answers()
+    assert got['codes']['status'] == 'ok', got['codes'].get('error')
+    s = got['codes']['settings']
+    assert (s['origin_code'], s['destination_code']) == ('JFK', 'EGLL')
+    assert s['origin_requested_deg'] == [IATA['JFK']['lat'], IATA['JFK']['lon']]
+    assert s['destination_requested_deg'] == [ICAO['EGLL']['lat'], ICAO['EGLL']['lon']]
+    assert got['unknown']['status'] == 'error'
+    assert "origin unknown airport 'KXQZ'" in got['unknown']['error']
