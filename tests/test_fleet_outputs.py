@@ -63,6 +63,9 @@ def test_the_csv_has_one_row_per_flight_equal_to_the_jsonl(run):
     assert rows[1]['reason'] == docs['A2']['error']
     assert rows[3]['reason'] == docs['A4']['error'] and rows[3]['t_lo_s'] == ''
     assert rows[3]['aircraft'] == 'B763'
+    # a refused line shows its cells as written
+    assert (rows[1]['origin'], rows[1]['destination'], rows[1]['aircraft']) == (
+        'JFK', 'KXQZ', 'A333')
 
 
 def test_item15_of_every_flight_is_what_plan_gives(run, tmp_path, capsys):

@@ -92,6 +92,9 @@ class Refused:
     line: int
     flight_id: str | None
     message: str
+    #: The record's cells by column (stripped), where it had the header's number of fields
+    #: (the operations CSV shows its airports and aircraft as written); None otherwise.
+    cells: Mapping[str, str] | None = None
 
 
 Entry = Flight | Refused
@@ -396,9 +399,10 @@ def _entry(record: _Record, index: int, header: list[str],
            forecast_id: str | None = None) -> Entry:
     """One data record as a Flight or a Refused."""
     line = record.line
+    row: dict[str, str] | None = None  # the cells, once they are read
 
     def refused(message: str, flight_id: str | None = None) -> Refused:
-        return Refused(index, line, flight_id, f'line {line}: {message}')
+        return Refused(index, line, flight_id, f'line {line}: {message}', row)
 
     def refused_as(message: str, flight_id: str | None) -> Refused:
         """Refused with its flight id (an error document), which it then owns, unless an

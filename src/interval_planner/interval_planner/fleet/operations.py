@@ -27,7 +27,7 @@ from typing import Any, TextIO
 import orjson
 
 from interval_planner.fleet.engine import Outcome
-from interval_planner.fleet.flights import Entry, Flight
+from interval_planner.fleet.flights import Entry, Flight, Refused
 
 __all__ = ['CSV_COLUMNS', 'ITEM15_COLUMNS', 'FlightPlanWriter', 'SummaryCsv', 'csv_row',
            'folder_name']
@@ -67,6 +67,8 @@ def csv_row(outcome: Outcome, entry: Entry | None, doc: Mapping[str, Any] | None
     if flight is not None:
         row.update(origin=flight.origin, destination=flight.destination,
                    aircraft=flight.aircraft)
+    elif isinstance(entry, Refused) and entry.cells is not None:  # as written
+        row.update({k: entry.cells.get(k, '') for k in ('origin', 'destination', 'aircraft')})
     departure = _departure(doc, entry)
     row['departure_utc'] = _utc(departure)
     if doc is not None and doc.get('status') == 'ok':
