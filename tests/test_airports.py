@@ -8,7 +8,7 @@ import json
 import airportsdata
 import pytest
 
-from grey_quant import quantify_series
+from grey_quant import quantify
 from interval_planner.airports import Endpoint, resolve_airport, resolve_endpoint
 from interval_planner.cli import main
 from interval_planner.errors import ParameterError
@@ -108,7 +108,7 @@ def _request_doc(version: int, **ends) -> str:
 
 def test_a_request_with_codes_is_planned_as_one_with_positions():
     """The node's path: decode, request_from_doc, plan_request."""
-    intervals = quantify_series(synthetic_series(n_steps=1))
+    intervals = quantify(synthetic_series(n_steps=1))
     jfk, lhr = IATA['JFK'], ICAO['EGLL']
     by_code = request_from_doc(decode(_request_doc(2, origin='jfk', destination='EGLL'),
                                       'msgs_json/PlanRequest'))

@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import shapely
 from matplotlib.image import imread
 
 from grey_quant import quantify
@@ -41,7 +42,7 @@ from interval_planner.outputs.kml import KML_NAMESPACE
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode, encode
-from wind_ingest import ForecastSeries, SyntheticJet, synthetic_ensemble
+from wind_ingest import SyntheticJet, synthetic_ensemble
 
 CONFIG = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=5)
 TAS_MPS = 400 * MPS_PER_KT
@@ -56,7 +57,7 @@ def ensemble():
 @pytest.fixture(scope='module')
 def doc(ensemble):
     result = plan(quantify(ensemble), (30, -90), (60, 10), CONFIG, ensemble=ensemble)
-    info = forecast_info(ForecastSeries.of(ensemble))
+    info = forecast_info(ensemble)
     return decode(encode(result_to_doc(result, 'dispatch', info)))
 
 
@@ -326,10 +327,16 @@ def test_kml_parses_back_with_the_paths(doc, ensemble):
         assert _coordinates(placemark, ns) == [(lon, lat) for lat, lon in doc[name]['path']]
         assert f"{doc[name]['time_s']:.0f} s" in placemark.find('k:description', ns).text
     band = folders['Trajectory interval band'].find('k:Placemark', ns)
-    ring = _coordinates(band.find('k:Polygon/k:outerBoundaryIs', ns), ns)
+    polygons = band.findall('k:MultiGeometry/k:Polygon', ns)
+    assert polygons  # one per stretch where the two paths differ
     lower = [(lon, lat) for lat, lon in doc['lower']['path']]
     upper = [(lon, lat) for lat, lon in doc['upper']['path']]
-    assert ring == lower + upper[::-1] + lower[:1]
+    for polygon in polygons:
+        ring = _coordinates(polygon.find('k:outerBoundaryIs', ns), ns)
+        assert ring[0] == ring[-1] and shapely.is_valid(shapely.Polygon(ring))
+        assert all(p in lower or p in upper or all(  # a node, or where the paths cross
+            shapely.LineString(line).distance(shapely.Point(p)) < 1e-9
+            for line in (lower, upper)) for p in ring)
     fill = root.find(".//k:Style[@id='" + band.find('k:styleUrl', ns).text.lstrip('#')
                      + "']/k:PolyStyle/k:color", ns).text
     assert 0 < int(fill[:2], 16) < 255  # semi-transparent (aabbggrr)

@@ -104,13 +104,16 @@ def folder_name(flight_id: str, line: int) -> str:
 
 class FlightPlanWriter:
     """Each planned flight's Item 15 routes and waypoint tables in its own folder under
-    ``folder``, and ``item15.csv`` over them; the routes flown on ``wind`` (the forecast's
-    mean, as ``plan --report`` flies them)."""
+    ``folder``, and ``item15.csv`` over them; the routes flown on the mean wind of ``winds``
+    (the forecast, a WindEnsemble) at the step ``plan --report`` takes for that result
+    (:meth:`~interval_planner.outputs.report.MeanWind.for_result`; None: still air)."""
 
-    def __init__(self, folder: str | Path, wind: Any = None):
+    def __init__(self, folder: str | Path, winds: Any = None):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.wind = wind
+        self.winds = winds
+        #: The mean wind of each step used so far (made once a step).
+        self._means: dict[int, Any] = {}
         self._file = (self.folder / 'item15.csv').open('w', newline='', encoding='utf-8')
         self._index = csv.DictWriter(self._file, ITEM15_COLUMNS, lineterminator='\n')
         self._index.writeheader()
@@ -123,13 +126,24 @@ class FlightPlanWriter:
         from interval_planner.outputs.report import filed_routes, write_flight_plans
 
         name = folder_name(outcome.flight_id, outcome.line)
-        plans = filed_routes(dict(doc), self.wind)
-        write_flight_plans(dict(doc), self.folder / name, self.wind, plans)
+        wind = self._wind(dict(doc))
+        plans = filed_routes(dict(doc), wind)
+        write_flight_plans(dict(doc), self.folder / name, wind, plans)
         self._index.writerow({'flight_id': outcome.flight_id, 'folder': name,
                               'departure_utc': _utc(_departure(doc, None)),
                               **{f'item15_{p}': plans[p].item15 for p in _PATHS}})
         self.written += 1
         return self.folder / name
+
+    def _wind(self, doc: dict) -> Any:
+        if self.winds is None:
+            return None
+        from interval_planner.outputs.report import MeanWind
+
+        step = MeanWind.step_for(self.winds, doc)
+        if step not in self._means:
+            self._means[step] = MeanWind.of(self.winds, step)
+        return self._means[step]
 
     def close(self) -> None:
         self._file.close()
