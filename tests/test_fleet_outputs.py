@@ -127,3 +127,24 @@ def test_where_the_csv_goes(output, given, expected):
     ('a b', 9, 'line9+a_b')], ids=['plain', 'traversal', 'dot', 'space'])
 def test_folder_names_stay_in_the_folder(flight_id, line, expected):
     assert folder_name(flight_id, line) == expected
+
+
+def test_in_time_the_plans_are_what_plan_gives_too(tmp_path, capsys):
+    """On a forecast of several valid times the routes are flown on the step plan --report
+    takes for the result (the one nearest its departure)."""
+    departure = '2016-01-09T07:00Z'  # nearest the third step (06:00Z)
+    (tmp_path / 'f.csv').write_text(f'{HEADER}T1,EGLL,KBOS,{departure},470,,\n')
+    code = main(['fleet', '--synthetic', '--steps', '4', '--flights', str(tmp_path / 'f.csv'),
+                 '-o', str(tmp_path / 'day.jsonl'), '-q', '--flight-plans',
+                 str(tmp_path / 'plans'), *GRID])
+    assert code == 0, capsys.readouterr().err
+    code = main(['plan', '--synthetic', '--steps', '4', '--origin', 'EGLL', '--destination',
+                 'KBOS', '--tas-kt', '470', '--departure', departure, '-o',
+                 str(tmp_path / 'plan.json'), '--report', str(tmp_path / 'report'), '-q',
+                 *GRID])
+    assert code == 0, capsys.readouterr().err
+    for file in ['item15.txt'] + [f'waypoints_{p}.csv' for _, p in TIMES]:
+        assert (tmp_path / 'plans' / 'T1' / file).read_bytes() == \
+            (tmp_path / 'report' / file).read_bytes(), file
+    with (tmp_path / 'plans' / 'T1' / 'waypoints_mean.csv').open(newline='') as f:
+        assert next(csv.DictReader(f))['eto_utc'] == '2016-01-09T07:00:00Z'
