@@ -35,7 +35,8 @@ from interval_planner.summary import (
     settings_line,
 )
 
-__all__ = ['MeanWind', 'RoundingCost', 'rounding_costs', 'write_report']
+__all__ = ['MeanWind', 'RoundingCost', 'filed_routes', 'rounding_costs', 'write_flight_plans',
+           'write_report']
 
 
 @dataclass(frozen=True)
@@ -107,8 +108,7 @@ def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
     (dict of str to FlightPlan, dict of str to RoundingCost)
         Both by path name (lower, upper, mean, no_wind).
     """
-    if not isinstance(winds, PlanWinds):
-        winds = plan_winds(doc, winds)
+    winds = winds if isinstance(winds, PlanWinds) else plan_winds(doc, winds)
     s = doc['settings']
     tas, model = s['tas_mps'], s.get('ground_speed', 'paper')
     radius = s.get('earth_radius_m', EARTH_RADIUS_M)
@@ -117,9 +117,7 @@ def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
     for name in PATH_NAMES:
         path, wind = np.asarray(doc[name]['path'], dtype=float), winds.paths[name]
         flown = fly(path, wind, tas, model, earth, radius)
-        filed = {step: flight_plan(path, tas, _level_pa(doc), wind, model, step,
-                                   radius_m=radius, earth=earth, flown=flown)
-                 for step in (None, 1.0, 0.5)}
+        filed = {step: _filed(doc, path, wind, step, flown) for step in (None, 1.0, 0.5)}
         t = {step: fly([(f.lat_deg, f.lon_deg) for f in filed[step].fixes], wind, tas, model,
                        earth, radius, split_deg=column_deg) for step in filed}
         plans[name] = filed[1.0]
@@ -128,6 +126,66 @@ def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
             float(t[1.0].time_s), float(t[0.5].time_s), flown.distance_m, t[None].distance_m,
             t[1.0].distance_m, t[0.5].distance_m)
     return plans, costs
+
+
+def _filed(doc: dict, path: np.ndarray, wind: Any, step: float | None, flown: Any
+           ) -> FlightPlan:
+    """The filed route of ``path`` with points every ``step`` degrees (None: the exact
+    meridian crossings), its table cut from ``flown`` (the path re-flown)."""
+    s = doc['settings']
+    return flight_plan(path, s['tas_mps'], _level_pa(doc), wind, s.get('ground_speed', 'paper'),
+                       step, radius_m=s.get('earth_radius_m', EARTH_RADIUS_M),
+                       earth=s.get('earth', 'sphere'), flown=flown)
+
+
+def filed_routes(doc: dict, winds: PlanWinds | Any = None) -> dict[str, FlightPlan]:
+    """The filed route (whole degrees) of each path of a result, its table the path re-flown
+    on the wind it was planned on: what the report's ``item15.txt`` and waypoint tables show
+    (:func:`rounding_costs` makes the same ones beside the routes it compares them with).
+
+    ``winds``: a :class:`~interval_planner.outputs.reflight.PlanWinds`, or what
+    :func:`~interval_planner.outputs.reflight.plan_winds` takes (the forecast, a MeanWind,
+    None for still air)."""
+    winds = winds if isinstance(winds, PlanWinds) else plan_winds(doc, winds)
+    s = doc['settings']
+    plans = {}
+    for name in PATH_NAMES:
+        path, wind = np.asarray(doc[name]['path'], dtype=float), winds.paths[name]
+        flown = fly(path, wind, s['tas_mps'], s.get('ground_speed', 'paper'),
+                    s.get('earth', 'sphere'), s.get('earth_radius_m', EARTH_RADIUS_M))
+        plans[name] = _filed(doc, path, wind, 1.0, flown)
+    return plans
+
+
+def write_flight_plans(doc: dict, folder: str | PathLike[str], winds: PlanWinds | Any = None,
+                       plans: dict[str, FlightPlan] | None = None,
+                       departure: datetime | None = None
+                       ) -> tuple[dict[str, Path], dict[str, list[dict]], str]:
+    """Write a result's Item 15 routes (``item15.txt``, one line per path) and waypoint
+    tables (``waypoints_<path>.csv``) into ``folder``, as the report does.
+
+    ``winds`` as :func:`filed_routes` takes it (unused where ``plans`` are given). The ETOs
+    are the departure (``departure``; else the plan's ``settings.departure_time``, recorded
+    on a frozen forecast too; else the forecast's valid time) plus each point's EET.
+
+    Returns
+    -------
+    files, tables, note
+        The files by key (``item15``, ``waypoints_<path>``), the waypoint rows by path, and
+        where the departure came from.
+    """
+    depart, depart_note = _departure(doc, departure)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    plans = filed_routes(doc, winds) if plans is None else plans
+    files = {'item15': folder / 'item15.txt',
+             **{f'waypoints_{n}': folder / f'waypoints_{n}.csv' for n in PATH_NAMES}}
+    files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
+                               encoding='utf-8')
+    tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
+    for name, rows in tables.items():
+        write_waypoints_csv(rows, files[f'waypoints_{name}'])
+    return files, tables, depart_note
 
 
 def _departure(doc: dict, departure: datetime | None) -> tuple[datetime | None, str]:
@@ -215,11 +273,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     files['routes'].write_text(''.join(f'{name:8s} {text}\n' for name, text in routes.items()),
                                encoding='utf-8')
     plans, costs = rounding_costs(doc, winds)
-    files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
-                               encoding='utf-8')
-    tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
-    for name, rows in tables.items():
-        write_waypoints_csv(rows, files[f'waypoints_{name}'])
+    _, tables, _ = write_flight_plans(doc, folder, winds, plans, departure)
     write_kml(doc, files['kml'], plans, depart)
     write_foxglove_mcap(doc, files['foxglove'])  # open in Foxglove: the Map panel
     files['result'].write_text(json.dumps(doc, indent=1) + '\n', encoding='utf-8')
