@@ -265,5 +265,7 @@ def test_recorder_keeps_a_burst(tmp_path, ros_domain):
     publish_burst(env, '/burst', 200, 50000)
     recorder.send_signal(signal.SIGINT)
     assert recorder.wait(20) == 0
-    assert 'received = written on every topic: True' in recorder.stderr.read()
+    report = recorder.stderr.read()
+    assert 'written = received on every topic: True' in report
+    assert 'missed, by publication sequence number: none' in report  # matched, then sent
     assert bag_info(out).messages == {'/burst': 200}

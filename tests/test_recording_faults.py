@@ -465,7 +465,7 @@ def test_disk_full_while_recording_stops_with_an_error(ros, tmp_path, capfd):
     ros.executor.remove_node(recorder)
     ros.nodes.remove(recorder)
     recorder.destroy_node()
-    assert 'received = written' not in capfd.readouterr().err
+    assert 'written = received' not in capfd.readouterr().err
     # What reached the disk before is intact: the three complete chunks.
     scan = scan_bag(out)
     assert numbers(scan) == [0, 1, 2]

@@ -27,6 +27,13 @@ else with the id (unsigned, forged, another role's, a replay) is ignored, and th
 reason is in the timeout's message. Without it, it takes any result with the id (the last
 wins), as any peer could publish one.
 
+A volatile topic delivers nothing to a subscription matched later, and a new process
+discovers the others one by one: before its first send a client waits until it is
+``discovery_s`` old (as the recorder waits before it says ready), and before the first send
+to each planner up to ``match_wait_s`` until its request publisher has matched every
+subscription on ``/plan/request`` that the graph shows, so that a recorder that is running
+(``ros_common.recorder``) gets the request too.
+
 It imports rclpy: use it from ROS programs, not from the algorithm modules.
 """
 
@@ -55,8 +62,14 @@ class PlanClient:
     def __init__(self, node: Node, planner_name: str = 'interval_planner',
                  spin: Callable[[float], None] | None = None, signer: Signer | None = None,
                  keyring: Keyring | None = None, planner_key: str = '',
-                 max_age_s: float = 300.0):
+                 max_age_s: float = 300.0, discovery_s: float = 2.0,
+                 match_wait_s: float = 2.0):
         self.node = node
+        #: The first send waits until this client is ``discovery_s`` old (so that it has
+        #: discovered every subscriber already running, a recorder included), then, as
+        #: every first send to a planner, up to ``match_wait_s`` for :meth:`matched_all`.
+        self.discovery_s, self.match_wait_s = discovery_s, match_wait_s
+        self._created = time.monotonic()
         #: Signs every request (a ``client`` key) for planners that verify.
         self.signer = signer
         #: With a keyring, only acks and results that verify, signed by a ``planner`` key
@@ -136,6 +149,13 @@ class PlanClient:
         return any(info.node_name == self.planner_name for info in
                    self.node.get_subscriptions_info_by_topic('/plan/request'))
 
+    def matched_all(self) -> bool:
+        """Whether the request publisher has matched every subscription the graph shows on
+        /plan/request: a request published now reaches each of them (reliable), a recorder
+        included, which a volatile topic does not promise to a subscription not yet matched."""
+        return (self._requests.get_subscription_count()
+                >= self.node.count_subscribers('/plan/request'))
+
     def wait_for_planner(self, timeout_s: float = 30.0) -> None:
         if not self._spin_until(self.planner_ready, timeout_s):
             raise PlanTimeout(f'no {self.planner_name!r} subscribed to /plan/request within '
@@ -181,6 +201,10 @@ class PlanClient:
             while not acked() and rid not in self._results:
                 self.wait_for_planner(left())
                 gids = self.planner_gids()
+                if not gids <= sent_to:  # a first send, or a new planner: let all match
+                    self._spin_until(lambda: time.monotonic() >= self._created
+                                     + self.discovery_s, min(self.discovery_s, left()))
+                    self._spin_until(self.matched_all, min(self.match_wait_s, left()))
                 if self.signer is not None and sent_to and not gids <= sent_to:
                     # A new planner: to it, the text an earlier run took is a replay (its
                     # replay state refuses it). Signed again: a new seq, the same stamp.

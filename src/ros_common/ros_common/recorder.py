@@ -1,78 +1,45 @@
 """recorder: records the pipeline's topics into a rosbag2-compatible MCAP file.
 
-Subscribes with ``raw=True`` (the CDR bytes go to the file untouched), with each topic's
-publisher QoS (a latched topic is recorded latched, and its QoS stored for replay) and a
-history of ``depth`` messages so that a burst loses nothing. Topics that appear later are
-picked up as they are discovered; a topic whose type is outside the message packages the
-pipeline uses (``ros_common.bag.ALLOWED_PACKAGES``) is refused, never imported, and reported
-once. Chunks of at most ``chunk_size_bytes`` go to the operating system as they fill, and at
-least every ``flush_period_s``, so a killed recorder loses at most that much. On exit it
-reports, per topic, what it received and what it wrote; any gap is an error on /diagnostics
-and in the log. A file that cannot be written (no such directory, no permission, a full disk)
-ends the recorder with a one-line error, an ERROR on /diagnostics and exit status 1.
+Raw subscriptions (the CDR bytes go to the file untouched) with a history of ``depth``
+messages; the pipeline's own topics (:data:`ros_common.recording.PIPELINE_TOPICS`) are
+subscribed at once, any other when a publisher of it is discovered, with that publisher's
+QoS. Types outside the pipeline's packages are refused unimported, once. What "ready" means
+(the ``recorder: ready:`` line), the loss bound of the chunks and the report at exit:
+:mod:`ros_common.recording` and docs/ground-station.md ("Recording and replay"). A file
+that cannot be written ends the recorder with a one-line error, an ERROR on /diagnostics
+and exit status 1.
 """
 
 from __future__ import annotations
 
 import functools
-import importlib
 import sys
 import time
 from datetime import UTC, datetime
 from typing import Any, NoReturn
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.qos import (
+    QoSDurabilityPolicy,
+    QoSHistoryPolicy,
+    QoSProfile,
+    QoSReliabilityPolicy,
+    qos_policy_name_from_kind,
+)
 from rclpy.subscription import Subscription
 
-from ros_common.bag import (
-    DEFAULT_CHUNK_BYTES,
-    BagError,
-    BagWriter,
-    TopicQos,
-    TypeRefused,
-    check_type_name,
-)
-from ros_common.params import Param, declare_all
+from ros_common.bag import BagError, BagWriter, TopicQos, TypeRefused
+from ros_common.bag.tally import Tally
+from ros_common.params import declare_all
+from ros_common.recording import PARAMETERS, PIPELINE_TOPICS, message_class
 from ros_common.ros import Diagnostics, run_nodes
 
-PIPELINE_TOPICS = ['/wind/ensemble', '/wind/intervals', '/plan/request', '/plan/result',
-                   '/plan/path/lower', '/plan/path/upper', '/plan/path/mean', '/diagnostics']
 #: How long a failing recorder waits for a /diagnostics subscriber to match before it exits,
 #: so that a monitor sees the error [s].
 FAIL_NOTICE_S = 2.0
 #: ... and how often it then repeats the error, 0.2 s apart.
 FAIL_REPEATS = 5
-
-
-def message_class(type_name: str) -> type:
-    """The Python class of ``pkg/msg/Type``, for the packages the pipeline uses only.
-
-    Raises
-    ------
-    TypeRefused
-        for any other package or a malformed name: nothing is imported then.
-    ImportError
-        if an allowed package is not installed.
-    """
-    pkg, name = check_type_name(type_name)
-    cls = getattr(importlib.import_module(f'{pkg}.msg'), name, None)
-    if not (isinstance(cls, type) and hasattr(cls, 'get_fields_and_field_types')):
-        raise TypeRefused(f'type {type_name!r} refused: {pkg} has no message {name}')
-    return cls
-
-
-PARAMETERS = (
-    Param('topics', 'string[]', tuple(PIPELINE_TOPICS), 'Topics to record.'),
-    Param('output', 'string', '', 'MCAP file to write; empty: recording_<UTC time>.mcap in '
-          'the working directory.'),
-    Param('depth', 'integer', 1000, 'Subscription history per topic (messages).',
-          range=(1, 1_000_000)),
-    Param('chunk_size_bytes', 'integer', DEFAULT_CHUNK_BYTES, 'MCAP chunk size [bytes]: a '
-          'killed recorder loses at most one chunk.', range=(1024, 1 << 30)),
-    Param('flush_period_s', 'double', 1.0, 'A chunk that is not full goes to the file after '
-          'this long [s]: a killed recorder loses at most this much.', range=(0.01, 3600.0)),
-)
 
 
 class Recorder(Node):
@@ -85,8 +52,10 @@ class Recorder(Node):
         self.diagnostics = Diagnostics(self)
         self.failed: str | None = None
         self._close_failed = False
-        self.received: dict[str, int] = {}
+        self.tally = Tally()
         self._recorded: dict[str, Subscription | None] = {}  # None: not recorded
+        self._started = time.monotonic()
+        self.ready = False
         path = self.get_parameter('output').value or datetime.now(UTC).strftime(
             'recording_%Y%m%dT%H%M%SZ.mcap')
         try:
@@ -95,10 +64,17 @@ class Recorder(Node):
         except BagError as exc:
             self.writer = None
             self._fail(str(exc))
+        for topic in self.get_parameter('topics').value:
+            if topic in PIPELINE_TOPICS:
+                self._subscribe(topic, *PIPELINE_TOPICS[topic])
+        self.diagnostics.report(Diagnostics.OK, f'starting: recording to {path}')
         self._discover()
-        self.create_timer(0.2, self._discover)
+        self.create_timer(0.05, self._discover)
         self.create_timer(self.get_parameter('flush_period_s').value, self._flush)
-        self.diagnostics.report(Diagnostics.OK, f'recording to {path}')
+
+    @property
+    def received(self) -> dict[str, int]:
+        return {t: n.received for t, n in self.tally.topics.items()}
 
     def _discover(self):
         for topic in self.get_parameter('topics').value:
@@ -107,42 +83,79 @@ class Recorder(Node):
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
                 continue
-            type_name = publishers[0].topic_type
-            offered = publishers[0].qos_profile
             latched = any(p.qos_profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL
                           for p in publishers)
             reliable = all(p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE
                            for p in publishers)
-            qos = TopicQos(reliability='reliable' if reliable else 'best_effort',
-                           durability='transient_local' if latched else 'volatile',
-                           depth=max(1, offered.depth))
-            profile = QoSProfile(
-                depth=self.get_parameter('depth').value, history=QoSHistoryPolicy.KEEP_LAST,
-                reliability=(QoSReliabilityPolicy.RELIABLE if reliable
-                             else QoSReliabilityPolicy.BEST_EFFORT),
-                durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if latched
-                            else QoSDurabilityPolicy.VOLATILE))
-            try:
-                cls = message_class(type_name)  # refuses other packages before any import
-            except (ImportError, BagError) as exc:
-                self.diagnostics.report(Diagnostics.ERROR, f'not recording {topic}: {exc}')
-                self._recorded[topic] = None  # said once
-                continue
-            try:
-                self._bag().add_topic(topic, type_name, qos)
-            except TypeRefused as exc:
-                self.diagnostics.report(Diagnostics.ERROR, f'not recording {topic}: {exc}')
-                self._recorded[topic] = None
-                continue
-            except BagError as exc:
-                self._fail(str(exc))
-            self.received[topic] = 0
-            self._recorded[topic] = self.create_subscription(
-                cls, topic, functools.partial(self._on_message, topic), profile, raw=True)
-            self.get_logger().info(f'recording {topic} ({type_name}, {qos.durability})')
+            self._subscribe(topic, publishers[0].topic_type, TopicQos(
+                reliability='reliable' if reliable else 'best_effort',
+                durability='transient_local' if latched else 'volatile',
+                depth=max(1, publishers[0].qos_profile.depth)))
+        if not self.ready:
+            self._check_ready()
 
-    def _on_message(self, topic: str, data: bytes):
-        self.received[topic] += 1
+    def _subscribe(self, topic: str, type_name: str, qos: TopicQos) -> None:
+        profile = QoSProfile(
+            depth=self.get_parameter('depth').value, history=QoSHistoryPolicy.KEEP_LAST,
+            reliability=(QoSReliabilityPolicy.RELIABLE if qos.reliability == 'reliable'
+                         else QoSReliabilityPolicy.BEST_EFFORT),
+            durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL
+                        if qos.durability == 'transient_local' else QoSDurabilityPolicy.VOLATILE))
+        try:
+            cls = message_class(type_name)  # refuses other packages before any import
+            self._bag().add_topic(topic, type_name, qos)
+        except (ImportError, TypeRefused) as exc:
+            self.diagnostics.report(Diagnostics.ERROR, f'not recording {topic}: {exc}')
+            self._recorded[topic] = None  # said once
+            return
+        except BagError as exc:
+            self._fail(str(exc))
+        self.tally.add(topic)
+        events = SubscriptionEventCallbacks(incompatible_qos=lambda info: self.diagnostics.report(
+            Diagnostics.ERROR, f'not recording a publisher of {topic}: its QoS does not match '
+            f"the recorder's ({qos.reliability}, {qos.durability}; policy "
+            f'{qos_policy_name_from_kind(info.last_policy_kind)})'))  # type: ignore[attr-defined]
+        self._recorded[topic] = self.create_subscription(
+            cls, topic, functools.partial(self._on_message, topic), profile, raw=True,
+            event_callbacks=events)
+        self.get_logger().info(f'recording {topic} ({type_name}, {qos.durability})')
+
+    def unmatched(self) -> dict[str, tuple[int, int]]:
+        """Topics whose subscription has matched fewer publishers than the graph shows:
+        (matched, on the graph)."""
+        out = {}
+        for topic, sub in self._recorded.items():
+            if sub is not None:
+                matched, graph = sub.get_publisher_count(), self.count_publishers(topic)
+                self.tally.topics[topic].saw_publishers(matched)
+                if matched < graph:
+                    out[topic] = (matched, graph)
+        return out
+
+    def _check_ready(self) -> None:
+        waited = time.monotonic() - self._started
+        if waited < self.get_parameter('discovery_s').value:
+            return
+        unmatched = self.unmatched()
+        if unmatched and waited < self.get_parameter('ready_timeout_s').value:
+            return
+        self.ready = True
+        topics = [t for t, sub in self._recorded.items() if sub is not None]
+        matched = {t: self._recorded[t].get_publisher_count() for t in topics}  # type: ignore[union-attr]
+        line = (f'ready: recording {len(topics)} topics to {self._bag().path}; matched '
+                'publishers: ' + ', '.join(f'{t} {n}' for t, n in matched.items()))
+        if unmatched:
+            line += '; not matched: ' + ', '.join(
+                f'{t} ({m} of {g} publishers)' for t, (m, g) in unmatched.items())
+        self.diagnostics.report(Diagnostics.WARN if unmatched else Diagnostics.OK, line,
+                                **{f'publishers {t}': n for t, n in matched.items()})
+        sys.stderr.write(f'recorder: {line}\n')
+        sys.stderr.flush()
+
+    def _on_message(self, topic: str, data: bytes, info: dict):
+        sub = self._recorded[topic]
+        self.tally.topics[topic].on_message(info.get('publication_sequence_number'),
+                                            sub.get_publisher_count() if sub else 0)
         if self.failed:  # reported once; the process is ending
             return
         try:
@@ -193,14 +206,14 @@ class Recorder(Node):
             self.diagnostics.report(Diagnostics.ERROR, f'recording failed: {exc}')
             sys.stderr.write(f'recorder: error: recording failed: {exc}\n')
             return False
-        gaps = {t: n - self.writer.written.get(t, 0) for t, n in self.received.items()
-                if n != self.writer.written.get(t, 0)}
-        summary = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.written.items()))
-        if gaps:
-            self.diagnostics.report(Diagnostics.ERROR, f'lost messages: {gaps}')
-        sys.stderr.write(f'recorder: wrote {self.writer.path}: {summary or "nothing"}; '
-                         f'received = written on every topic: {not gaps}\n')
-        return not gaps
+        written = self.writer.written
+        not_written, lost = self.tally.not_written(written), self.tally.lost()
+        if not_written:
+            self.diagnostics.report(Diagnostics.ERROR, f'received, not written: {not_written}')
+        if lost:
+            self.diagnostics.report(Diagnostics.ERROR, f'lost while recording: {lost}')
+        sys.stderr.write(f'recorder: wrote {self.writer.path}: {self.tally.report(written)}\n')
+        return not (not_written or lost)
 
     def destroy_node(self) -> None:
         self.close()
