@@ -6,13 +6,16 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# numba's cache of the planner kernels (beside _kernels.py) filled after the install and
+# whenever the kernels change: the first plan then loads them instead of compiling ~20 s.
+KERNELS := $(VENV)/.kernels
 PACKAGES := src/wind_ingest src/grey_quant src/interval_planner src/msgs_json src/ros_common src/pipeline_bringup
 
 # Every ROS process this project starts stays on loopback, in a domain of its own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: demo test quick lint bench bags clean
+.PHONY: demo test quick lint bench bags warm clean
 
 $(STAMP): Makefile requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -21,7 +24,11 @@ $(STAMP): Makefile requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	$(PY) -m pip install -q --no-deps $(foreach p,$(PACKAGES),-e $(p))
 	touch $(STAMP)
 
-demo: $(STAMP)
+$(KERNELS): $(STAMP) src/interval_planner/interval_planner/_kernels.py
+	$(PY) -m interval_planner.warm
+	touch $(KERNELS)
+
+demo: $(KERNELS)
 	mkdir -p out
 	$(PY) -m pipeline_bringup.demo --output out/plan.json --report out/report
 
@@ -29,17 +36,17 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
-test: lint
+test: lint $(KERNELS)
 	$(PY) -m pytest
 
 # The edit loop, about a minute: lint, then the unit tests only (no rclpy context, no child
 # process). tests/conftest.py gives every test its kind, unit, ros or system; `make test`
 # runs them all, `pytest -m ros` or `-m system` one kind.
-quick: lint
+quick: lint $(KERNELS)
 	$(PY) -m pytest -q -m 'unit and not slow'
 
 # Every benchmark; each prints its figures, targets and same-run baselines.
-bench: $(STAMP)
+bench: $(KERNELS)
 	$(PY) bench/bench_planner.py
 	$(PY) bench/bench_msgs.py
 	$(PY) bench/bench_ingest.py
@@ -48,11 +55,17 @@ bench: $(STAMP)
 	$(PY) bench/bench_accuracy.py
 	$(PY) bench/bench_timed.py --quick
 	$(PY) bench/bench_earth.py
+	$(PY) bench/bench_first_run.py
 # Long ones, run by hand (minutes each): bench/bench_fleet.py, bench/bench_ingest_global.py
 
 # Re-record the golden bags on purpose (the replay regression test compares against them).
 bags: $(STAMP)
 	$(PY) bags/record_bags.py
+
+# Fill the kernel cache again by hand (make does it after installing and on kernel changes).
+warm: $(STAMP)
+	$(PY) -m interval_planner.warm
+	touch $(KERNELS)
 
 clean:
 	rm -rf $(VENV) build install log out

@@ -49,9 +49,10 @@ from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome,
 from interval_planner.intake import Intake
 from interval_planner.node_params import PARAMETERS, departure, request_config, start_limits
 from interval_planner.path_msg import LatchedPaths
-from interval_planner.planner import PlannerConfig, TrajectoryInterval, warm_up
+from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.scheduler import Job, Scheduler
 from interval_planner.settings import SETTINGS
+from interval_planner.warm import warm_up_all
 from interval_planner.worker import PlannerWorker
 from msgs_json import MessageError, encode
 from ros_common import ros
@@ -105,7 +106,7 @@ class IntervalPlannerNode(Node):
                                      ('/wind/ensemble', self.on_ensemble, ros.LATCHED_SUB_QOS),
                                      ('/plan/request', self.on_request, ros.REQUEST_QOS)):
             self.create_subscription(String, topic, callback, qos)
-        warm_up()  # load the numba kernels before the first intervals arrive
+        warm_up_all()  # every kernel of its plans, before it reports ready (warm.py)
         self.context.on_shutdown(self.worker.stop)  # SIGINT: finish the current job, no more
         self.worker.start()
         if dask_problem is not None:
