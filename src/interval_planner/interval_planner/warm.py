@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
 
     def say(line: str) -> None:
-        print(f'interval_planner.warm: compiling the numba kernels of {line} '
-              f'(once per install: about 30 s without a cache) ...', flush=True)
+        print(f'interval_planner.warm: loading or compiling the numba kernels of {line} '
+              '(about 20 s when the cache is empty, once per install) ...', flush=True)
 
     compiled = warm_up_all(say)
     print(f'interval_planner.warm: kernels ready in {time.perf_counter() - start:.1f} s '
