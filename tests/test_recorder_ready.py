@@ -9,6 +9,7 @@ import sys
 import threading
 
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
@@ -16,6 +17,7 @@ from interval_planner.client import PlanClient
 from interval_planner.node import IntervalPlannerNode
 from ros_common.bag import read_bag
 from ros_common.bag.tally import Tally, TopicTally
+from ros_common.recorder import Recorder
 from ros_common.recording import PARAMETERS, PIPELINE_TOPICS
 from ros_common.ros import LATCHED_QOS, REQUEST_QOS, local_ros_env
 from tests.test_delivery import intervals_text, one_off
@@ -135,3 +137,29 @@ def test_a_request_sent_the_moment_the_recorder_is_ready_is_in_the_bag(ros, tmp_
     assert 'written = received on every topic: True' in report[0]
     assert '/probe/early 2 sent before the recorder matched' in report[0]
     assert '/plan/request (2 publishers)' in report[0]  # two clients: not countable
+
+
+def test_a_publisher_it_cannot_match_is_named_and_ready_comes_as_a_warning(ros, tmp_path):
+    """A best-effort publisher on /plan/request (the recorder subscribes reliable, the
+    pipeline's QoS): an ERROR naming it, and ready after ready_timeout_s as a WARN that
+    says which publisher is not matched; the report does not claim that topic's counts."""
+    best_effort = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+    ros.publisher('/plan/request', best_effort)
+    recorder = ros.add(Recorder(context=ros.context, parameter_overrides=[
+        Parameter('topics', value=['/plan/request']), Parameter('output', value=str(
+            tmp_path / 'x.mcap')), Parameter('discovery_s', value=0.5),
+        Parameter('ready_timeout_s', value=3.0)]))
+    assert ros.spin_until(lambda: recorder.ready, timeout_s=30)
+    assert ros.spin_until(lambda: ros.errors('recorder'), timeout_s=10)
+    assert ros.errors('recorder')[0].startswith(
+        "not recording a publisher of /plan/request: its QoS does not match the recorder's "
+        '(reliable, volatile; policy RELIABILITY')
+
+    def warnings():
+        return [s.message for s in ros.diagnostics if s.name == 'recorder' and s.level == b'\x01']
+
+    assert ros.spin_until(warnings, timeout_s=10)
+    assert warnings()[0].startswith('ready: recording 1 topics to ')
+    assert warnings()[0].endswith('; not matched: /plan/request (0 of 1 publishers)')
+    assert recorder.tally.report(recorder.writer.written).endswith(
+        'what was missed cannot be known on /plan/request (nothing received)')
