@@ -3,7 +3,8 @@ naming the bags to record; all by default).
 
 Each bag: the pipeline (three node processes) with a small grid, in its own ROS domain on
 loopback, with the recorder; waits for the default request's result, sends one more request
-(so /plan/request is in the bag too) and waits for its result; stops everything with SIGINT
+(so /plan/request is in the bag too; the
+recorder starts first, and the nodes once it says ready) and waits for its result; stops everything with SIGINT
 and prints what the bag holds. The replay regression test then replays the bag's inputs into
 fresh nodes and expects the recorded results.
 """
@@ -14,6 +15,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -61,8 +63,22 @@ def main(name: str, domain: int = 61) -> int:
     import os
     os.environ.update(env)
     recorder = subprocess.Popen([sys.executable, '-m', 'ros_common.recorder', '--ros-args',
-                                 '-p', f'output:={output}'], env=env)
-    time.sleep(1.5)
+                                 '-p', f'output:={output}'], env=env, stderr=subprocess.PIPE,
+                                text=True)
+    ready = threading.Event()
+
+    def relay() -> None:  # the recorder's stderr goes on to ours; its ready line is noted
+        assert recorder.stderr is not None
+        for line in recorder.stderr:
+            sys.stderr.write(line)
+            if line.startswith('recorder: ready:'):
+                ready.set()
+
+    threading.Thread(target=relay, daemon=True).start()
+    if not ready.wait(60):  # from here on it records every message (ros_common.recording)
+        recorder.kill()
+        sys.stderr.write('record_bags: error: the recorder did not say ready within 60 s\n')
+        return 1
     nodes = [subprocess.Popen([sys.executable, '-m', module, '--ros-args', *params], env=env)
              for module, params in nodes_params.items()]
     rclpy.init()
