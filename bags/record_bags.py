@@ -2,11 +2,11 @@
 naming the bags to record; all by default).
 
 Each bag: the pipeline (three node processes) with a small grid, in its own ROS domain on
-loopback, with the recorder; waits for the default request's result, sends one more request
-(so /plan/request is in the bag too; the
-recorder starts first, and the nodes once it says ready) and waits for its result; stops everything with SIGINT
-and prints what the bag holds. The replay regression test then replays the bag's inputs into
-fresh nodes and expects the recorded results.
+loopback, with the recorder (started first; the nodes start once it says ready); waits for
+the default request's result, sends one more request (so /plan/request is in the bag too) and
+waits for its result; stops everything with SIGINT and prints what the bag holds. The replay
+regression test then replays the bag's inputs into fresh nodes and expects the recorded
+results.
 """
 
 from __future__ import annotations

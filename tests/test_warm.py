@@ -56,6 +56,11 @@ def test_warm_up_covers_the_plans_of_the_node_in_time_and_frozen(capsys):
     assert [name for name in sorted(called) if not getattr(_kernels, name).signatures] == []
 
 
+def test_help_starts_nothing(capsys):
+    assert warm_main(['--help']) == 0
+    assert capsys.readouterr().out.startswith('usage: python -m interval_planner.warm\n')
+
+
 def test_usage_error_is_one_line(capsys):
     assert warm_main(['--now']) == 2
     assert capsys.readouterr().err == ('usage: python -m interval_planner.warm (no arguments; '
@@ -68,7 +73,7 @@ import rclpy
 from numba.core import event
 from rclpy.parameter import Parameter
 from grey_quant import wire as interval_wire
-from grey_quant.series import quantify_series
+from grey_quant import quantify
 from interval_planner.jobs import plan_request
 from interval_planner.node import IntervalPlannerNode
 from interval_planner.wire import PlanRequest
@@ -89,10 +94,10 @@ compiles = Compiles()
 with event.install_listener('numba:compile', compiles):
     for n_steps in (4, 1):  # in time, then frozen; each through the wire, as the node gets it
         series = synthetic_series(SyntheticJet(n_members=3), n_steps=n_steps, step_h=3.0)
-        forecast = forecast_wire.doc_to_series(decode(encode(
-            forecast_wire.series_to_doc(series))))
-        intervals = interval_wire.doc_to_interval_series(decode(encode(
-            interval_wire.series_to_doc(quantify_series(forecast, 'grey', 2.5)))))
+        forecast = forecast_wire.doc_to_ensemble(decode(encode(
+            forecast_wire.ensemble_to_doc(series))))
+        intervals = interval_wire.doc_to_intervals(decode(encode(
+            interval_wire.intervals_to_doc(quantify(forecast, 'grey', 2.5)))))
         result = plan_request(PlanRequest('r', *ROUTE, departure_time=T0, members=True),
                               intervals, CONFIG, forecast)
         assert len(result.members) == 3

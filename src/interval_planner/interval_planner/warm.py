@@ -58,8 +58,8 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
     Returns the names of the kernels compiled now (empty: all came from the cache).
     ``progress`` is called with a line before each plan kind.
     """
+    from grey_quant import quantify
     from grey_quant import wire as interval_wire
-    from grey_quant.series import quantify_series
     from interval_planner.jobs import plan_request
     from interval_planner.planner import PlannerConfig, warm_up
     from interval_planner.wire import PlanRequest
@@ -78,10 +78,10 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
             series = synthetic_series(SyntheticJet(
                 n_members=2, lat_min_deg=lat_min, lat_max_deg=lat_max, lon_min_deg=lon_min,
                 lon_max_deg=lon_max), n_steps=n_steps)
-            forecast = forecast_wire.doc_to_series(decode(encode(
-                forecast_wire.series_to_doc(series))))
-            intervals = interval_wire.doc_to_interval_series(decode(encode(
-                interval_wire.series_to_doc(quantify_series(forecast, 'grey', 2.5)))))
+            forecast = forecast_wire.doc_to_ensemble(decode(encode(
+                forecast_wire.ensemble_to_doc(series))))
+            intervals = interval_wire.doc_to_intervals(decode(encode(
+                interval_wire.intervals_to_doc(quantify(forecast, 'grey', 2.5)))))
             plan_request(PlanRequest('warm-up', *_ROUTE, members=True), intervals, config,
                          forecast)
     return counter.compiled
@@ -90,6 +90,11 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """``python -m interval_planner.warm``: fill numba's cache, one progress line per step."""
     args = sys.argv[1:] if argv is None else argv
+    if args in (['-h'], ['--help']):
+        print('usage: python -m interval_planner.warm\n\nFill numba\'s cache with every kernel '
+              'the planner\'s plans use (in time and frozen, with members), so the first plan '
+              'and the first node do not wait for a compile. make runs it after installing.')
+        return 0
     if args:
         sys.stderr.write(f'usage: python -m interval_planner.warm (no arguments; got '
                          f'{" ".join(args)})\n')
