@@ -103,7 +103,7 @@ def test_a_format_is_one_backend_and_one_registry_entry(tmp_path, monkeypatch, c
     calls = []
 
     def open_steps(paths, level_hpa=None, area=None, valid_time=None, *, geostrophic=False,
-                   timeout_s=1.0):
+                   timeout_s=1.0, runs='one'):
         calls.append((paths, level_hpa, area, valid_time, geostrophic))
         return [ens]
 

@@ -22,7 +22,7 @@ import numpy as np
 from grey_quant.errors import QuantError
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.ensemble import check_axes, check_level_pa, check_wind_mps
-from wind_ingest.time_axis import TimeAxis, check_valid_times
+from wind_ingest.time_axis import TimeAxis, check_provenance, check_valid_times
 
 __all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'MEAN_TOLERANCE_MPS',
            'QUANTIFIERS', 'REGISTRY', 'QuantError', 'QuantParameter', 'Quantifier',
@@ -260,11 +260,15 @@ class WindIntervals(TimeAxis):
     #: Pressure level [Pa], or None.
     level_pa: float | None = None
     forecast_id: str = ''
+    #: Each step's run and step (:data:`wind_ingest.time_axis.PROVENANCE_KEYS`), as the
+    #: ensemble's :attr:`~wind_ingest.WindEnsemble.provenance`: one dict per step, or empty.
+    provenance: tuple[dict, ...] = ()
 
     TIMED: ClassVar[tuple[str, ...]] = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps',
                                         'north_hi_mps', 'east_mean_mps', 'north_mean_mps')
     SHARED: ClassVar[tuple[str, ...]] = ('forecast_id', 'method', 'c', 'n_members', 'level_pa')
     error: ClassVar[type[Exception]] = QuantError
+    PER_STEP: ClassVar[tuple[str, ...]] = ('provenance',)
 
     def __post_init__(self):
         for name, value in self._checked().items():
@@ -297,6 +301,8 @@ class WindIntervals(TimeAxis):
             fields['valid_times'] = check_valid_times(self.valid_times,
                                                       fields['east_lo_mps'].shape[0])
             fields['level_pa'] = check_level_pa(self.level_pa)
+            fields['provenance'] = check_provenance(self.provenance,
+                                                    len(fields['valid_times']))
         except EnsembleError as exc:
             raise QuantError(str(exc)) from None
         for comp in ('east', 'north'):
@@ -349,4 +355,4 @@ def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float 
         ensemble.lat_deg, ensemble.lon_deg, e_lo, e_hi, n_lo, n_hi,
         ensemble.east_mps.mean(axis=1), ensemble.north_mps.mean(axis=1), method,
         values.get('c'), ensemble.n_members, ensemble.valid_times, ensemble.level_pa,
-        ensemble.forecast_id)
+        ensemble.forecast_id, ensemble.provenance)

@@ -1,7 +1,7 @@
 """WindIntervals <-> the msgs_json WindIntervalGrid document.
 
 Version 2 (written) carries the time axis: ``valid_times`` and arrays of shape [times, lat,
-lon]; version 1 documents (one valid time, [lat, lon]) are still read, as frozen (one-step)
+lon], and each step's ``provenance`` (run and step) where it is known; version 1 documents (one valid time, [lat, lon]) are still read, as frozen (one-step)
 intervals.
 """
 
@@ -33,6 +33,7 @@ def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> d
         'valid_time': time_to_json(iv.valid_time),
         'valid_times': [time_to_json(t) for t in iv.valid_times],
         'level_pa': iv.level_pa,
+        **({'provenance': [dict(p) for p in iv.provenance]} if iv.provenance else {}),
         'lat_deg': [float(v) for v in iv.lat_deg],
         'lon_deg': [float(v) for v in iv.lon_deg],
     }
@@ -77,7 +78,8 @@ def doc_to_intervals(doc: dict) -> WindIntervals:
         return WindIntervals(doc['lat_deg'], doc['lon_deg'], **arrays, method=doc['method'],
                              c=doc['c'], n_members=doc['n_members'],
                              valid_times=tuple(time_from_json(when) for when in times),
-                             level_pa=doc['level_pa'], forecast_id=doc['forecast_id'])
+                             level_pa=doc['level_pa'], forecast_id=doc['forecast_id'],
+                             provenance=tuple(dict(p) for p in doc.get('provenance', ())))
     except (MessageError, QuantError) as exc:
         raise MessageError(f'{SCHEMA}: {exc}') from None
     except KeyError as exc:

@@ -41,6 +41,7 @@ from wind_ingest import (
     synthetic_series,
 )
 from wind_ingest.load import open_regular
+from wind_ingest.runs import DEFAULT_RUNS, RUNS
 from wind_ingest.times import parse_time
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) (at the default 400 kt).
@@ -199,6 +200,9 @@ def _source_options(p, required: bool, input_help: str, synthetic_help: str):
                    help='resample the forecast to multiples of DEG (e.g. 1 for integer degrees)')
     p.add_argument('--geostrophic', action='store_true',
                    help='derive geostrophic winds from geopotential (z or gh)')
+    p.add_argument('--runs', choices=RUNS, default=DEFAULT_RUNS,
+                   help='a valid time the files hold from several runs: "one" refuses it, '
+                        '"latest" reads it from its latest run (default %(default)s)')
 
 
 def _plan_options(p):
@@ -272,14 +276,14 @@ def _load_series(args: argparse.Namespace, progress: Progress,
     _announce_large_files(args, progress)
     area = Area.parse(args.area) if args.area else None
     return load_forecast(args.input, args.level, area, args.resample, args.geostrophic,
-                         valid_time)
+                         valid_time, runs=args.runs)
 
 
 def _plan_any(args: argparse.Namespace, progress: Progress
               ) -> tuple[TrajectoryInterval, WindEnsemble]:
     """The plan --departure/--valid-time ask for: in time over several steps, or static on
     one; and the forecast it was made on, for provenance (and its first step for the map)."""
-    series = _load_series(args, progress)
+    series = _load_series(args, progress, None if args.synthetic else args.valid_time)
     if args.valid_time is not None:  # one step: a departure is recorded (the rule of time)
         series = series.at(args.valid_time)
     return _plan_series(args, series, args.members, progress, args.departure), series

@@ -288,11 +288,15 @@ def error_doc(request_id: str, forecast_id: str, message: str) -> dict:
 
 def forecast_info(winds: WindEnsemble | WindIntervals) -> dict:
     """Provenance of a forecast for a result's ``forecast`` field, with every valid time (one
-    for a frozen forecast)."""
+    for a frozen forecast) and, where it is known, each step's ``provenance``: its valid
+    time, run and step (a series of analyses: a run per step, each at step 0)."""
     x = winds
     info = {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),
             'valid_time': time_to_json(x.valid_time),
             'level_pa': x.level_pa, 'n_members': x.n_members,
             'valid_times': [time_to_json(t) for t in winds.valid_times]}
+    if x.provenance:
+        info['provenance'] = [{'valid_time': time_to_json(t), **p}
+                              for t, p in zip(x.valid_times, x.provenance, strict=True)]
     return info

@@ -11,7 +11,12 @@ import numpy as np
 import numpy.typing as npt
 
 from wind_ingest.errors import EnsembleError
-from wind_ingest.time_axis import TimeAxis, check_valid_time, check_valid_times
+from wind_ingest.time_axis import (
+    PROVENANCE_KEYS,
+    TimeAxis,
+    check_valid_time,
+    check_valid_times,
+)
 
 __all__ = ['LAT_RANGE_DEG', 'LON_RANGE_DEG', 'MAX_LEVEL_PA', 'MAX_LON_SPAN_DEG',
            'MAX_WIND_SPEED_MPS', 'MIN_AXIS_STEP_DEG', 'WindEnsemble', 'check_axes', 'check_axis',
@@ -307,6 +312,15 @@ class WindEnsemble(TimeAxis):
         own = tuple({k: v for k, v in a.items() if k not in shared} for a in attrs)
         return joined.replace(attributes=shared,
                               step_attributes=own if any(own) else ())
+
+    @property
+    def provenance(self) -> tuple[dict, ...]:
+        """Each step's ``run`` and ``step`` (:data:`~wind_ingest.time_axis.PROVENANCE_KEYS`)
+        from its attributes (shared and its own), as str; empty where no step has them."""
+        own = self.step_attributes or ({},) * self.n_steps
+        out = tuple({key: str(merged[key]) for key in PROVENANCE_KEYS if key in merged}
+                    for merged in ({**self.attributes, **a} for a in own))
+        return out if any(out) else ()
 
     @property
     def n_members(self) -> int:

@@ -24,6 +24,7 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, resample
+from wind_ingest.runs import DEFAULT_RUNS
 
 __all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'open_regular', 'run_isolated',
            'run_isolated_parts']
@@ -33,14 +34,17 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                   level_hpa: float | None = None, area: Area | None = None,
                   resample_deg: float | None = None, geostrophic: bool = False,
                   valid_time: datetime | str | None = None, *,
-                  timeout_s: float = READ_TIMEOUT_S) -> WindEnsemble:
+                  timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS) -> WindEnsemble:
     """Read a forecast from GRIB or NetCDF files, every valid time a step, then crop and
     resample it.
 
     Steps come from GRIB files with several steps (validity times), NetCDF files with a time
     dimension, or several files one per step (or any mix of those, of one format), in any
-    order; they are sorted by valid time. Every file is decoded in a child process
-    (:func:`run_isolated`).
+    order; they are sorted by valid time. The steps may be of one run (a forecast) or of
+    several (analyses, each valid time its own run at step 0, as ERA5; files of several
+    runs); each valid time is read from one run (``runs``), and each step's ``run`` and
+    ``step`` are in its attributes (:attr:`WindEnsemble.step_attributes` where they differ).
+    Every file is decoded in a child process (:func:`run_isolated`).
 
     Parameters
     ----------
@@ -61,6 +65,10 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
         times, when there is none.
     timeout_s : float
         Longest the reader of one file may take [s].
+    runs : str
+        Where the files hold a valid time from several runs: ``'one'`` (default) refuses,
+        naming it and its runs; ``'latest'`` reads it from its latest run
+        (:mod:`wind_ingest.runs`).
 
     Returns
     -------
@@ -71,14 +79,15 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
     ------
     ForecastFileError
         One line naming the file and the problem (subclasses: NotAFileError,
-        TruncatedFileError, ReaderFailedError): steps on different grids, of different runs
-        or members, a duplicate step (one field twice at one valid time, or one file given
-        twice), unsorted, repeated or missing times, a ``valid_time`` not in the files.
+        TruncatedFileError, ReaderFailedError): steps on different grids or members, a
+        valid time of several runs (``runs='one'``), a run with a missing step, a duplicate
+        step (one field twice at one valid time, or one file given twice), unsorted,
+        repeated or missing times, a ``valid_time`` not in the files.
     """
     paths = forecast_paths(paths)
     label = ' + '.join(paths)
     ensemble = open_forecast(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
-                             timeout_s=timeout_s)
+                             timeout_s=timeout_s, runs=runs)
     try:
         return resample(ensemble, resample_deg) if resample_deg else ensemble
     except EnsembleError as exc:

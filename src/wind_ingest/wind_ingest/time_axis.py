@@ -19,7 +19,13 @@ import numpy as np
 from wind_ingest.errors import EnsembleError
 from wind_ingest.times import times_listing
 
-__all__ = ['TimeAxis', 'check_valid_time', 'check_valid_times']
+__all__ = ['PROVENANCE_KEYS', 'TimeAxis', 'check_provenance', 'check_valid_time',
+           'check_valid_times']
+
+#: What a step's provenance says: the run of its forecast (ISO 8601, its reference time) and
+#: its step in that run (hours, as GRIB's ``stepRange``); a series of analyses has a run per
+#: step, each at step ``'0'``.
+PROVENANCE_KEYS = ('run', 'step')
 
 
 def check_valid_time(valid_time: object) -> datetime | None:
@@ -72,6 +78,30 @@ def check_valid_times(valid_times: object, n_steps: int) -> tuple[datetime | Non
     return times
 
 
+def check_provenance(provenance: object, n_steps: int) -> tuple[dict, ...]:
+    """Return ``provenance`` as a tuple: empty (unknown), or one dict per step whose keys are
+    of :data:`PROVENANCE_KEYS` with str values.
+
+    Raises
+    ------
+    EnsembleError
+        Naming the count or the item that is wrong and what is expected.
+    """
+    if isinstance(provenance, (str, bytes, dict)) or not isinstance(provenance, Sequence):
+        raise EnsembleError(f'provenance={provenance!r}, expected a sequence of dicts, one '
+                            'per step')
+    items = tuple(provenance)
+    if items and len(items) != n_steps:
+        raise EnsembleError(f'provenance holds {len(items)} items, expected none or one per '
+                            f'step ({n_steps})')
+    for k, item in enumerate(items):
+        if not isinstance(item, dict) or not set(item) <= set(PROVENANCE_KEYS) \
+                or not all(isinstance(v, str) for v in item.values()):
+            raise EnsembleError(f'provenance of step {k} is {item!r}, expected a dict of '
+                                f'{"/".join(PROVENANCE_KEYS)} strings')
+    return items
+
+
 class TimeAxis:
     """What a wind model with a time axis can do along it (a mixin of frozen dataclasses)."""
 
@@ -84,10 +114,19 @@ class TimeAxis:
     SHARED: ClassVar[tuple[str, ...]] = ()
     #: The error the model raises (its package's).
     error: ClassVar[type[Exception]] = EnsembleError
+    #: The tuple fields of one item per step, or empty (unknown): :meth:`step` takes the
+    #: step's, :meth:`concat` joins them.
+    PER_STEP: ClassVar[tuple[str, ...]] = ()
 
     @property
     def n_steps(self) -> int:
         return len(self.valid_times)
+
+    @property
+    def provenance(self) -> tuple[dict, ...]:
+        """Each step's run and step (:data:`PROVENANCE_KEYS`, those known), one dict per
+        step; empty where none is known."""
+        return ()
 
     @property
     def in_time(self) -> bool:
@@ -130,7 +169,8 @@ class TimeAxis:
             raise self.error(f'step {k}, expected 0..{self.n_steps - 1}')
         k %= self.n_steps
         return self.replace(valid_times=(self.valid_times[k],), **self._of_step(k),
-                            **{name: getattr(self, name)[k:k + 1] for name in self.TIMED})
+                            **{name: getattr(self, name)[k:k + 1] for name in self.TIMED},
+                            **{name: getattr(self, name)[k:k + 1] for name in self.PER_STEP})
 
     def _of_step(self, k: int) -> dict:
         """The other fields of step ``k`` alone (a model's per-step fields)."""
@@ -175,6 +215,11 @@ class TimeAxis:
                     raise cls.error(f'step {k} has {name} of shape '
                                     f'{getattr(part, name).shape[1:]} per step, step 0 '
                                     f'{getattr(first, name).shape[1:]}')
+        per_step = {}
+        for name in cls.PER_STEP:
+            joined = tuple(item for p in parts
+                           for item in (getattr(p, name) or ({},) * p.n_steps))
+            per_step[name] = joined if any(joined) else ()
         return first.replace(
-            valid_times=tuple(t for p in parts for t in p.valid_times),
+            valid_times=tuple(t for p in parts for t in p.valid_times), **per_step,
             **{name: np.concatenate([getattr(p, name) for p in parts]) for name in cls.TIMED})

@@ -1,8 +1,9 @@
 """WindEnsemble <-> the msgs_json EnsembleWindGrid document.
 
 Version 2 (written) carries the time axis: ``valid_times`` and winds of shape [times,
-members, lat, lon]; version 1 documents (one valid time, [members, lat, lon]) are still
-read, as a frozen (one-step) ensemble.
+members, lat, lon], and, where steps differ in them (a series of analyses, steps of several
+runs), ``step_attributes`` (each step's run and step); version 1 documents (one valid time,
+[members, lat, lon]) are still read, as a frozen (one-step) ensemble.
 """
 
 from __future__ import annotations
@@ -28,13 +29,19 @@ def ensemble_to_doc(ensemble: WindEnsemble, stamp_ns: int | None = None) -> dict
         'valid_time': time_to_json(ensemble.valid_time),
         'valid_times': [time_to_json(t) for t in ensemble.valid_times],
         'level_pa': ensemble.level_pa,
-        'attributes': {str(k): v for k, v in ensemble.attributes.items()
-                       if isinstance(v, (str, int, float, bool))},
+        'attributes': _scalars(ensemble.attributes),
+        **({'step_attributes': [_scalars(a) for a in ensemble.step_attributes]}
+           if ensemble.step_attributes else {}),
         'lat_deg': [float(v) for v in ensemble.lat_deg],
         'lon_deg': [float(v) for v in ensemble.lon_deg],
         'east_mps': pack_array(ensemble.east_mps.astype('<f4')),
         'north_mps': pack_array(ensemble.north_mps.astype('<f4')),
     }
+
+
+def _scalars(attributes: dict) -> dict:
+    """The attributes a document carries: those of scalar values."""
+    return {str(k): v for k, v in attributes.items() if isinstance(v, (str, int, float, bool))}
 
 
 def declared_size_problem(doc: dict, max_members: int, max_wind_nodes: int) -> str | None:
@@ -102,7 +109,9 @@ def doc_to_ensemble(doc: dict) -> WindEnsemble:
                             tuple(time_from_json(when) for when in times),
                             level_pa=doc['level_pa'], source=doc['source'],
                             forecast_id=doc['forecast_id'],
-                            attributes=dict(doc.get('attributes', {})))
+                            attributes=dict(doc.get('attributes', {})),
+                            step_attributes=tuple(dict(a)
+                                                  for a in doc.get('step_attributes', ())))
     except (MessageError, EnsembleError) as exc:
         raise MessageError(f'{SCHEMA}: {exc}') from None
     except KeyError as exc:

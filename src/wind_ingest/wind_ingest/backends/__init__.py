@@ -4,11 +4,13 @@ Every backend keeps one contract, the functions of its module:
 
 - ``detect(head: bytes) -> bool``: whether a file's first :data:`SIGNATURE_BYTES` bytes are
   its format's (the file's signature, never its name);
-- ``open_steps(paths, level_hpa, area, valid_time, *, geostrophic, timeout_s) ->
+- ``open_steps(paths, level_hpa, area, valid_time, *, geostrophic, timeout_s, runs) ->
   list[WindEnsemble]``: the forecast of files all of its format, one frozen (one-step)
   ensemble per valid time in time order (:func:`open_forecast` joins them), at one
-  pressure level, cropped to ``area``, only ``valid_time`` where it is given; every problem
-  a :class:`~wind_ingest.errors.ForecastFileError` of one line naming the file;
+  pressure level, cropped to ``area``, only ``valid_time`` where it is given, each valid
+  time from one run (``runs``, :mod:`wind_ingest.runs`), its ``run`` and ``step`` in its
+  ``attributes`` where the format says them; every problem a
+  :class:`~wind_ingest.errors.ForecastFileError` of one line naming the file;
 - ``inspect(path) -> list[str]``: what a file holds, for ``python -m wind_ingest inspect``.
 
 A backend decodes in a child process through :mod:`wind_ingest.backends.isolate` (the
@@ -36,6 +38,7 @@ from wind_ingest.backends.isolate import READ_TIMEOUT_S, open_regular
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area
+from wind_ingest.runs import DEFAULT_RUNS
 
 __all__ = ['BACKENDS', 'SIGNATURE_BYTES', 'Backend', 'backend', 'file_format', 'forecast_paths',
            'inspect', 'open_forecast']
@@ -49,8 +52,8 @@ class OpenSteps(Protocol):
 
     def __call__(self, paths: Sequence[str], level_hpa: float | None = None,
                  area: Area | None = None, valid_time: datetime | str | None = None, *,
-                 geostrophic: bool = False, timeout_s: float = READ_TIMEOUT_S
-                 ) -> list[WindEnsemble]: ...
+                 geostrophic: bool = False, timeout_s: float = READ_TIMEOUT_S,
+                 runs: str = DEFAULT_RUNS) -> list[WindEnsemble]: ...
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,7 @@ def forecast_paths(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> li
 def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                   level_hpa: float | None = None, area: Area | None = None,
                   valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-                  timeout_s: float = READ_TIMEOUT_S) -> WindEnsemble:
+                  timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS) -> WindEnsemble:
     """The forecast in files of one format, read by its backend: every valid time in time
     order (only ``valid_time`` where it is given), cropped to ``area``.
 
@@ -130,7 +133,7 @@ def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
     ----------
     paths : path or list of paths
         Files of one format (regular files), each given once.
-    level_hpa, area, valid_time, geostrophic, timeout_s
+    level_hpa, area, valid_time, geostrophic, timeout_s, runs
         As :func:`wind_ingest.load.load_forecast`.
 
     Raises
@@ -138,8 +141,8 @@ def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
     ForecastFileError
         One line naming the file: no file, one given twice, of an unknown format, files of
         several formats (``A + B: files mix GRIB and NetCDF; give one format``), and
-        whatever the backend refuses, steps that are not one forecast (grids, members,
-        levels, times).
+        whatever the backend refuses, steps that are not one series (grids, members,
+        levels, times, a valid time of several runs with ``runs='one'``).
     """
     paths = forecast_paths(paths)
     if not paths:
@@ -157,7 +160,7 @@ def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
         raise ForecastFileError(f'{label}: files mix {_either(labels, "and")}; give one format')
     entry = next(entry for entry in BACKENDS if entry.name in found)
     steps = entry.open_steps(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
-                             timeout_s=timeout_s)
+                             timeout_s=timeout_s, runs=runs)
     try:
         return WindEnsemble.concat(steps)
     except EnsembleError as exc:

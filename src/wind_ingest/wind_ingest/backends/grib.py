@@ -34,7 +34,8 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, ReaderFailedError
 from wind_ingest.grids import Area, crop_indices, geostrophic_crop
-from wind_ingest.times import parse_time, times_listing
+from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs, lead_h
+from wind_ingest.times import iso_z, parse_time, times_listing
 from wind_ingest.units import MPS_PER_KT
 
 __all__ = ['G0_MPS2', 'detect', 'inspect', 'open_steps', 'read_grib', 'read_grib_steps',
@@ -61,11 +62,12 @@ def detect(head: bytes) -> bool:
 
 def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area | None = None,
                valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-               timeout_s: float = READ_TIMEOUT_S) -> list[WindEnsemble]:
+               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS
+               ) -> list[WindEnsemble]:
     """The backend's reader (:mod:`wind_ingest.backends`): :func:`read_grib_steps`, which
     crops (geostrophic winds after they are derived) and picks ``valid_time`` itself."""
     return read_grib_steps(paths, level_hpa, geostrophic, area, valid_time=valid_time,
-                           timeout_s=timeout_s)
+                           timeout_s=timeout_s, runs=runs)
 
 
 def _require_eccodes(path):
@@ -161,17 +163,26 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
     return fields
 
 
+#: Most runs ``inspect`` lists one by one (the first and last of more).
+INSPECT_RUNS = 12
+
+
 def inspect(path: str | os.PathLike) -> list[str]:
-    """The lines that describe a GRIB file (``python -m wind_ingest inspect``): its fields
-    grouped by variable and level type, with levels, members, valid times and grids; decoded
-    in a child process."""
+    """The lines that describe a GRIB file (``python -m wind_ingest inspect``): its runs and
+    their steps (a file of analyses: one run per valid time, step 0), a valid time that
+    several runs hold, and its fields grouped by variable and level type, with levels,
+    members, valid times and grids; decoded in a child process."""
     groups: defaultdict[tuple, dict[str, set]] = defaultdict(
         lambda: {'levels': set(), 'members': set(), 'types': set(), 'valid': set(),
                  'grids': set()})
     count = 0
-    steps: set[str] = set()
+    by_run: defaultdict[datetime, dict[str, set]] = defaultdict(
+        lambda: {'steps': set(), 'valid': set()})
+    runs_of: defaultdict[datetime, set] = defaultdict(set)
     for info in scan_grib(path):
-        steps.add(info['step'])
+        by_run[info['run']]['steps'].add(info['step'])
+        by_run[info['run']]['valid'].add(info['valid'])
+        runs_of[info['valid']].add(info['run'])
         count += 1
         g = groups[(info['shortName'], info['name'], info['typeOfLevel'], info['units'])]
         g['levels'].add(info['level'])
@@ -184,13 +195,31 @@ def inspect(path: str | os.PathLike) -> list[str]:
                             lon[0], lon[-1], abs(lat[1] - lat[0]), lon[1] - lon[0]))
         else:
             g['grids'].add((info['gridType'],))
-        run, step = info['run'], info['step']
-    if len(steps) > 1:
-        listed = sorted(steps, key=lambda v: (len(v), v))
-        step = f'steps {", ".join(listed)} h ({len(steps)} valid times)'
+    if len(by_run) == 1:
+        run, held = next(iter(by_run.items()))
+        lines = [f'{path}: GRIB, {count} fields, run {run:%Y-%m-%d %H:%M} UTC, '
+                 f'{_steps_text(held)}']
     else:
-        step = f'step {step} h'
-    lines = [f'{path}: GRIB, {count} fields, run {run:%Y-%m-%d %H:%M} UTC, {step}']
+        lines = [f'{path}: GRIB, {count} fields, {len(by_run)} runs '
+                 f'({min(by_run):%Y-%m-%d %H:%M} .. {max(by_run):%Y-%m-%d %H:%M} UTC), '
+                 f'{len(runs_of)} valid times']
+        listed = sorted(by_run)
+        if len(listed) > INSPECT_RUNS:
+            listed = [*listed[:INSPECT_RUNS - 2], None, *listed[-2:]]
+        for run in listed:
+            if run is None:
+                lines.append(f'  ... ({len(by_run) - INSPECT_RUNS + 2} runs more)')
+                continue
+            held = by_run[run]
+            valid = sorted(held['valid'])
+            when = (f'valid {valid[0]:%Y-%m-%d %H:%M}' if len(valid) == 1
+                    else f'valid {valid[0]:%Y-%m-%d %H:%M} .. {valid[-1]:%Y-%m-%d %H:%M}')
+            lines.append(f'  run {run:%Y-%m-%d %H:%M} UTC: {_steps_text(held)}, {when}')
+        for valid, runs in sorted(runs_of.items()):
+            if len(runs) > 1:
+                names = ', '.join(f'{iso_z(r)} +{lead_h(valid, r):g} h' for r in sorted(runs))
+                lines.append(f'  valid {valid:%Y-%m-%d %H:%M} from {len(runs)} runs ({names}): '
+                             'read with --runs latest (the latest run), or give one run')
     for (short, name, level_type, units), g in sorted(groups.items()):
         members = sorted(g['members'])
         lines.append(
@@ -206,6 +235,14 @@ def inspect(path: str | os.PathLike) -> list[str]:
                 lines.append(f'         grid {nj} x {ni}: lat {lat0:g}..{lat1:g}, lon '
                              f'{lon0:g}..{lon1:g}, step {dlat:g} x {dlon:g} deg')
     return lines
+
+
+def _steps_text(held: dict) -> str:
+    """``step 0 h`` or ``steps 96, 102 h (2 valid times)`` of one run."""
+    steps = sorted(held['steps'], key=lambda v: (len(v), v))
+    if len(steps) > 1:
+        return f'steps {", ".join(steps)} h ({len(held["valid"])} valid times)'
+    return f'step {steps[0]} h'
 
 
 def _span(values):
@@ -296,7 +333,8 @@ def _warm_new(pairs) -> None:
 def read_grib(paths: str | os.PathLike | Sequence[str | os.PathLike],
               level_hpa: float | None = None, geostrophic: bool = False,
               area: Area | None = None, *, valid_time: datetime | str | None = None,
-              timeout_s: float = READ_TIMEOUT_S, isolated: bool = True) -> WindEnsemble:
+              timeout_s: float = READ_TIMEOUT_S, isolated: bool = True,
+              runs: str = DEFAULT_RUNS) -> WindEnsemble:
     """Read the u/v (or, with ``geostrophic``, the geopotential) ensemble at one pressure level
     and one valid time.
 
@@ -319,6 +357,9 @@ def read_grib(paths: str | os.PathLike | Sequence[str | os.PathLike],
     isolated : bool
         Decode in a child process (default), so that a crash of ecCodes on a corrupt file
         is an error; False decodes in this process (trusted files only).
+    runs : str
+        Where a valid time comes from several runs (``dataDate``/``dataTime``):
+        ``'one'`` refuses, ``'latest'`` keeps its latest run (:mod:`wind_ingest.runs`).
 
     Raises
     ------
@@ -329,7 +370,7 @@ def read_grib(paths: str | os.PathLike | Sequence[str | os.PathLike],
         grids, bad units, missing values, a reader that crashed or timed out.
     """
     steps = read_grib_steps(paths, level_hpa, geostrophic, area, valid_time=valid_time,
-                            timeout_s=timeout_s, isolated=isolated)
+                            timeout_s=timeout_s, isolated=isolated, runs=runs)
     if len(steps) > 1:
         raise ForecastFileError(
             f'{steps[0].source}: holds {len(steps)} valid times '
@@ -341,30 +382,36 @@ def read_grib(paths: str | os.PathLike | Sequence[str | os.PathLike],
 def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
                     level_hpa: float | None = None, geostrophic: bool = False,
                     area: Area | None = None, *, valid_time: datetime | str | None = None,
-                    timeout_s: float = READ_TIMEOUT_S, isolated: bool = True
-                    ) -> list[WindEnsemble]:
+                    timeout_s: float = READ_TIMEOUT_S, isolated: bool = True,
+                    runs: str = DEFAULT_RUNS) -> list[WindEnsemble]:
     """Every valid time of GRIB files, one :class:`WindEnsemble` per step, in time order.
 
     The steps may come in one file (several ``step``/validity times) or in several files
     (one per step, or members split across files, in any order); each field is placed by
-    its validity date and time. All steps must share the run, the grid and the members.
-    Arguments as :func:`read_grib`; ``valid_time`` keeps only that step.
+    its validity date and time and its run (``dataDate``/``dataTime``). The steps may be of
+    one run (a forecast) or of several (analyses, each valid time its own run at step 0, as
+    ERA5; files of several runs): each valid time is read from one run, chosen by ``runs``
+    where the files hold it from several (:func:`wind_ingest.runs.choose_runs`). Each step's
+    ``attributes`` say its ``run`` and ``step``. All steps must share the grid and the
+    members. Arguments as :func:`read_grib`; ``valid_time`` keeps only that step.
 
     Raises
     ------
     ForecastFileError
         As :func:`read_grib`, and one line for a field that appears twice at one valid time
-        (duplicate steps), steps on different grids or of different runs, a step that lacks
-        members the others have, or a ``valid_time`` the files do not hold (the message lists
-        those they hold).
+        and run (duplicate steps), a valid time of several runs with ``runs='one'``, a run
+        with a missing step (:func:`wind_ingest.runs.check_run_steps`), steps on different
+        grids, a step that lacks members the others have, or a ``valid_time`` the files do
+        not hold (the message lists those they hold).
     """
     paths = [str(os.fspath(p)) for p in ([paths] if isinstance(paths, (str, os.PathLike))
                                          else paths)]
     label = ' + '.join(str(p) for p in paths)
     wanted = ('z', 'gh') if geostrophic else ('u', 'v')
     try:
+        runs = check_runs(runs)
         chosen = None if valid_time is None else parse_time(valid_time, 'valid time')
-    except EnsembleError as exc:
+    except (EnsembleError, ForecastFileError) as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
 
     def wanted_field(info):
@@ -385,7 +432,8 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
             if info['gridType'] != 'regular_ll':
                 raise ForecastFileError(
                     f"{path}: grid type {info['gridType']!r}, expected 'regular_ll'")
-            fields = by_level.setdefault(info['level'], {}).setdefault(info['valid'], {})
+            fields = by_level.setdefault(info['level'], {}).setdefault(
+                info['valid'], {}).setdefault(info['run'], {})
             key = (info['shortName'], info['number'])
             if key in fields:
                 raise ForecastFileError(
@@ -417,9 +465,20 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
                 f'{label}: no step valid at {times_listing([chosen])}; valid times are '
                 f'{times_listing(list(by_time), most=1000)}')
         by_time = {chosen: by_time[chosen]}
+    else:
+        valid_by_run: defaultdict = defaultdict(list)
+        for when, held in by_time.items():
+            for run in held:
+                valid_by_run[run].append(when)
+        check_run_steps(valid_by_run, label)
+    by_time = {when: fields for when, (_, fields) in choose_runs(by_time, runs, label).items()}
     _check_steps(by_time)
+    firsts = [next(iter(fields.values()))[1] for fields in by_time.values()]
+    span = None  # a series of several runs: its id names the first and last step's
+    if len({info['run'] for info in firsts}) > 1:
+        span = f'{_run_step_id(firsts[0])}..{_run_step_id(firsts[-1])}'
     try:
-        return [_assemble(by_time.pop(when), label, level_hpa, geostrophic, area)
+        return [_assemble(by_time.pop(when), label, level_hpa, geostrophic, area, span)
                 for when in list(by_time)]
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
@@ -429,19 +488,19 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
             f'{label}: fields inconsistent ({type(exc).__name__}: {exc})') from None
 
 
+def _run_step_id(info) -> str:
+    """``20160109T00+6h``: a step's run and step, as a forecast id names them."""
+    return f"{info['run']:%Y%m%dT%H}+{info['step']}h"
+
+
 def _check_steps(by_time):
-    """Steps of one forecast: one run, one grid, the same fields (members) at every time."""
+    """Steps of one series: one grid, the same fields (members) at every time."""
     times = list(by_time)
     first_fields = by_time[times[0]]
     first_path, first = next(iter(first_fields.values()))
     for when in times[1:]:
         fields = by_time[when]
         path, info = next(iter(fields.values()))
-        if info['run'] != first['run']:
-            raise ForecastFileError(
-                f"{path}: step valid {times_listing([when])} is of the run "
-                f"{info['run']:%Y-%m-%d %H:%M}, step {times_listing([times[0]])} of "
-                f"{first['run']:%Y-%m-%d %H:%M} ({first_path}): steps must be of one run")
         if info['lat'].shape != first['lat'].shape or info['lon'].shape != first['lon'].shape \
                 or not (np.allclose(info['lat'], first['lat'])
                         and np.allclose(info['lon'], first['lon'])):
@@ -453,10 +512,13 @@ def _check_steps(by_time):
         if missing or extra:
             name, number = sorted(missing or extra)[0]
             lacking, having = (when, times[0]) if missing else (times[0], when)
+            of = ('' if info['run'] == first['run'] else
+                  f' (valid {iso_z(when)} is of the run {iso_z(info["run"])}, '
+                  f'{iso_z(times[0])} of {iso_z(first["run"])})')
             raise ForecastFileError(
                 f'{path}: member {number} of {name} is missing at valid '
                 f'{times_listing([lacking])} but present at {times_listing([having])}: '
-                'every step needs every member')
+                f'every step needs every member{of}')
 
 
 def _close(a: np.ndarray, b: np.ndarray) -> bool:
@@ -468,7 +530,7 @@ def _levels(levels):
     return ', '.join(f'{v:g}' for v in sorted(levels))
 
 
-def _assemble(fields, label, level_hpa, geostrophic, area):
+def _assemble(fields, label, level_hpa, geostrophic, area, span=None):
     first_path, first = next(iter(fields.values()))
     members = sorted({number for _, number in fields})
     for path, info in fields.values():
@@ -551,7 +613,7 @@ def _assemble(fields, label, level_hpa, geostrophic, area):
                 raise ForecastFileError(f'{label}: {exc}') from None
         east, north = stack('u', wind_scale, rows, cols), stack('v', wind_scale, rows, cols)
         attributes['wind'] = 'u/v'
-    forecast_id = (f"{os.path.basename(first_path)}:{first['run']:%Y%m%dT%H}+{first['step']}h:"
+    forecast_id = (f'{os.path.basename(first_path)}:{span or _run_step_id(first)}:'
                    f'{level_hpa:g}hPa' + (':geostrophic' if geostrophic else ''))
     try:
         return WindEnsemble.one_step(lat, lon, east, north, first['valid'],

@@ -8,6 +8,13 @@ member). A time dimension (``time``, ``valid_time``) of several valid times is r
 series, its coordinate variable (CF units such as ``hours since ...``) giving the times, which
 must increase strictly. Units must be m/s or knots (converted).
 
+The run of each step (its forecast's reference time) is a ``forecast_reference_time``
+variable (found by that CF standard name, or by the names ``forecast_reference_time``,
+``reference_time``, ``reftime``): a scalar (one run for every step: a forecast) or one value
+per time of the time dimension (a series of analyses, or steps of several runs). Each step's
+``attributes`` then say its ``run`` and ``step`` (hours from the run). Without one the runs
+are unknown: the steps carry no run, and files of one valid time stack their members.
+
 The backend of NetCDF in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`
 (files of one valid time stack their members, in the order of the files; files of other
 times add steps), :func:`inspect`.
@@ -26,6 +33,7 @@ from wind_ingest.backends.netcdf_length import check_netcdf_length, netcdf_neede
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, crop
+from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs, lead_h
 from wind_ingest.times import parse_time, times_listing
 from wind_ingest.units import MPS_PER_KT
 
@@ -41,6 +49,7 @@ _LAT_NAMES = ('latitude', 'lat', 'y')
 _LON_NAMES = ('longitude', 'lon', 'x')
 _MEMBER_NAMES = ('member', 'number', 'realization', 'ensemble', 'ens')
 _TIME_NAMES = ('time', 'valid_time', 'times')
+_RUN_NAMES = ('forecast_reference_time', 'reference_time', 'reftime')
 _LEVEL_NAMES = ('level', 'isobaricInhPa', 'plev', 'pressure', 'lev', 'pressure_level')
 _UNITS_TO_MPS = {
     'm s-1': 1.0, 'm/s': 1.0, 'm s**-1': 1.0, 'ms-1': 1.0, 'm.s-1': 1.0, 'meter/second': 1.0,
@@ -60,25 +69,30 @@ def detect(head: bytes) -> bool:
 
 def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area | None = None,
                valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-               timeout_s: float = READ_TIMEOUT_S) -> list[WindEnsemble]:
+               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS
+               ) -> list[WindEnsemble]:
     """The backend's reader (:mod:`wind_ingest.backends`): the steps of NetCDF files in time
     order, cropped to ``area``, only ``valid_time`` where given.
 
-    Each file is read by :func:`read_netcdf_steps`; files of the same valid times stack
-    their members (in the order of the files), files of other times add steps.
+    Each file is read by :func:`read_netcdf_steps`; files of the same valid time and run
+    stack their members (in the order of the files), files of other times add steps; a
+    valid time of several runs is refused or read from its latest, as ``runs`` says
+    (:func:`wind_ingest.runs.choose_runs`).
 
     Raises
     ------
     ForecastFileError
         As :func:`read_netcdf_steps`; for ``geostrophic`` (GRIB only), files of one valid
         time on different grids or levels, undated files among dated ones, a step that some
-        files lack, a ``valid_time`` the files do not hold, an area off the grid.
+        files lack, a valid time of several runs with ``runs='one'``, a run with a missing
+        step, a ``valid_time`` the files do not hold, an area off the grid.
     """
     label = ' + '.join(str(p) for p in paths)
     if geostrophic:
         raise ForecastFileError(f'{label}: geostrophic winds are derived from GRIB files only')
+    runs = check_runs(runs)
     steps = _steps([read_netcdf_steps(p, level_hpa, timeout_s=timeout_s) for p in paths], label,
-                   valid_time)
+                   valid_time, runs)
     if area is not None:
         try:
             steps = [crop(e, area) for e in steps]
@@ -151,9 +165,18 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
     try:
         times = [None if t is None else datetime.fromisoformat(t)
                  for t in meta['valid_times']]
+        run_times = [None if r is None else datetime.fromisoformat(r)
+                     for r in meta.get('runs') or [None] * len(times)]
+        if len(run_times) != len(times):
+            raise ValueError('runs')
         east, north = arrays['east'], arrays['north']
         if east.ndim != 4 or east.shape != north.shape or east.shape[0] != len(times):
             raise ValueError('shapes')
+        for when, run in zip(times, run_times, strict=True):
+            if run is not None and when is not None and run > when:
+                raise ForecastFileError(
+                    f'{path}: the step valid {times_listing([when])} is of a later run '
+                    f'({times_listing([run])}): a run precedes its valid times')
         picks = range(len(times))
         if chosen is not None:
             if chosen not in times:
@@ -163,7 +186,8 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
             picks = range(times.index(chosen), times.index(chosen) + 1)
         return [WindEnsemble.one_step(arrays['lat'], arrays['lon'], east[k], north[k], times[k],
                                       level_pa=meta['level_pa'], source=path,
-                                      forecast_id=str(meta['forecast_id']))
+                                      forecast_id=str(meta['forecast_id']),
+                                      attributes=_run_attributes(times[k], run_times[k]))
                 for k in picks]
     except EnsembleError as exc:
         raise ForecastFileError(f'{path}: {exc}') from None
@@ -171,14 +195,36 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
         raise ForecastFileError(f'{path}: the NetCDF reader sent a malformed answer') from None
 
 
+def _run_attributes(valid: datetime | None, run: datetime | None) -> dict:
+    """A step's provenance: its ``run`` (ISO 8601) and ``step`` (hours from it, as GRIB's
+    ``stepRange``), none where the run is unknown."""
+    if run is None:
+        return {}
+    lead = lead_h(valid, run)
+    return {'run': run.isoformat(), **({} if lead is None else {'step': f'{lead:g}'})}
+
+
+def _run_of(step: WindEnsemble) -> datetime | None:
+    run = step.attributes.get('run')
+    return None if run is None else datetime.fromisoformat(run)
+
+
 def _steps(per_file: list[list[WindEnsemble]], label: str,
-                  valid_time: datetime | str | None) -> list[WindEnsemble]:
-    """Steps of NetCDF files: files of the same valid times stack their members (in the order
-    of the files), files of other times add steps; sorted by valid time."""
-    by_time: dict = {}
+           valid_time: datetime | str | None, runs: str = DEFAULT_RUNS) -> list[WindEnsemble]:
+    """Steps of NetCDF files: files of the same valid time and run stack their members (in
+    the order of the files), files of other times add steps, a valid time of several runs is
+    read from one (``runs``); sorted by valid time."""
+    by_run: dict = {}
     for steps in per_file:
         for step in steps:
-            by_time.setdefault(step.valid_time, []).append(step)
+            by_run.setdefault(step.valid_time, {}).setdefault(_run_of(step), []).append(step)
+    if valid_time is None:
+        valid_by_run: dict = {}
+        for when, held in by_run.items():
+            for run in held:
+                valid_by_run.setdefault(run, []).append(when)
+        check_run_steps(valid_by_run, label)
+    by_time = {when: held for when, (_, held) in choose_runs(by_run, runs, label).items()}
     if len(by_time) > 1 and None in by_time:
         undated = by_time[None][0].source
         raise ForecastFileError(f'{undated}: has no valid time, the other files have: the '
@@ -247,13 +293,15 @@ def _read_here(path, level_hpa):
             else:
                 valid_times = _valid_times(dataset, path, dims[0])
             level_pa = level_found * 100.0 if level_found is not None else _level_pa(dataset)
+            runs = _run_times(dataset, path, dims[0], len(valid_times))
             forecast_id = getattr(dataset, 'forecast_id', '') or os.path.basename(path)
     except (OSError, RuntimeError, KeyError) as exc:
         raise ForecastFileError(f'{path}: cannot read ({exc})') from None
     if lat.size and lat[0] > lat[-1]:
         lat, east, north = lat[::-1], east[:, :, ::-1], north[:, :, ::-1]
     meta = {'level_pa': level_pa, 'forecast_id': str(forecast_id),
-            'valid_times': [None if t is None else t.isoformat() for t in valid_times]}
+            'valid_times': [None if t is None else t.isoformat() for t in valid_times],
+            'runs': [None if r is None else r.isoformat() for r in runs]}
     return meta, {'lat': lat, 'lon': lon, 'east': east, 'north': north}
 
 
@@ -320,6 +368,39 @@ def _valid_times(dataset, path, dim):
                 f'{path}: valid times unsorted in {var.name}: {times_listing([times[k - 1]])} '
                 f'before {times_listing([times[k]])}')
     return times
+
+
+def _run_times(dataset, path, time_dim, n_steps):
+    """The run of each step (see the module): a ``forecast_reference_time`` variable,
+    scalar or on the time dimension; None for each where there is none."""
+    import cftime
+
+    var = next((v for v in dataset.variables.values()
+                if getattr(v, 'standard_name', None) == 'forecast_reference_time'), None)
+    if var is None:
+        var = next((dataset.variables[n] for n in _RUN_NAMES if n in dataset.variables), None)
+    if var is None:
+        return [None] * n_steps
+    if var.size == 1:
+        pass
+    elif time_dim is None or var.dimensions != (time_dim,):
+        raise ForecastFileError(
+            f'{path}: {var.name} has dimensions {var.dimensions}, expected none (one run) or '
+            f'the time dimension ({time_dim or "none here"}): one run per valid time')
+    if not hasattr(var, 'units'):
+        raise ForecastFileError(f'{path}: {var.name} has no units (such as "hours since '
+                                '1970-01-01"): the runs are unreadable')
+    raw = var[:]
+    if np.ma.is_masked(raw) or not np.all(np.isfinite(np.ma.getdata(raw).astype(float))):
+        raise ForecastFileError(f'{path}: {var.name} has missing run times')
+    try:
+        when = cftime.num2date(np.ma.getdata(raw).ravel(), var.units,
+                               only_use_cftime_datetimes=False,
+                               only_use_python_datetimes=True)
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise ForecastFileError(f'{path}: {var.name} times unreadable ({exc})') from None
+    runs = [t.replace(tzinfo=UTC) for t in when]
+    return runs * n_steps if len(runs) == 1 else runs
 
 
 def _read_wind(dataset, path, component, level_hpa):
@@ -446,7 +527,9 @@ def _level_pa(dataset):
 def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
                  format: str = 'NETCDF4') -> None:  # noqa: A002 - netCDF4's own name
     """Write ``ensemble`` as CF-style NetCDF that :func:`read_netcdf_steps` reads back (a
-    forecast in time with a ``time`` dimension, a frozen one with a scalar time).
+    forecast in time with a ``time`` dimension, a frozen one with a scalar time; the steps'
+    runs, where every step has one, as ``forecast_reference_time``: a scalar where they
+    share it, else on the time dimension).
 
     ``format`` is netCDF4's: ``'NETCDF4'`` (compressed winds), or ``'NETCDF3_CLASSIC'``,
     ``'NETCDF3_64BIT_OFFSET'``, ``'NETCDF3_64BIT_DATA'`` (NetCDF-3, uncompressed).
@@ -485,6 +568,15 @@ def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
             time = ds.createVariable('time', 'f8', ())
             time.units = 'seconds since 1970-01-01 00:00:00'
             time[...] = ensemble.valid_time.timestamp()
+        step_runs = [s.attributes.get('run') for s in ensemble.steps]
+        if step_runs and all(isinstance(r, str) for r in step_runs):
+            seconds = [parse_time(r, 'run').timestamp() for r in step_runs]
+            shared = len(set(seconds)) == 1
+            run = ds.createVariable('forecast_reference_time', 'f8',
+                                    () if shared else ('time',))
+            run.units = 'seconds since 1970-01-01 00:00:00'
+            run.standard_name = 'forecast_reference_time'
+            run[...] = seconds[0] if shared else seconds
         for name, standard_name, values in (('u', 'eastward_wind', east),
                                             ('v', 'northward_wind', north)):
             var = ds.createVariable(name, 'f4', dims, zlib=compress)
