@@ -1,8 +1,8 @@
 """WindIntervals <-> the msgs_json WindIntervalGrid document.
 
 Version 2 (written) carries the time axis: ``valid_times`` and arrays of shape [times, lat,
-lon], and each step's ``provenance`` (run and step) where it is known; version 1 documents (one valid time, [lat, lon]) are still read, as frozen (one-step)
-intervals.
+lon], and each step's ``provenance`` (run and step) where it is known; version 1 documents
+(one valid time, [lat, lon]) are still read, as frozen (one-step) intervals.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def intervals_to_doc(intervals: WindIntervals, stamp_ns: int | None = None) -> d
     """The WindIntervalGrid document (version 2) of every step; lower ends rounded down and
     upper ends up to float32."""
     iv = intervals
-    doc = {
+    doc: dict = {
         'schema': SCHEMA, 'version': 2,
         'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
         'forecast_id': iv.forecast_id or 'unnamed',

@@ -32,6 +32,7 @@ from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
 from wind_ingest.load import load_forecast
+from wind_ingest.runs import DEFAULT_RUNS, RUNS
 from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
 from wind_ingest.times import parse_time, times_listing
 from wind_ingest.wire import ensemble_to_doc
@@ -56,6 +57,9 @@ PARAMETERS = (
           'Derive geostrophic winds from geopotential (files without u/v).'),
     Param('valid_time', 'string', '', 'Publish only the step valid at this time (ISO 8601, '
           'e.g. 2016-01-09T06:00Z); empty: every valid time of the files.'),
+    Param('runs', 'string', DEFAULT_RUNS, 'A valid time the files hold from several runs: '
+          '"one" refuses it (naming the runs), "latest" reads it from its latest run.',
+          choices=RUNS),
     Param('synthetic_steps', 'integer', 1, 'Valid times of the synthetic ensemble (its jet '
           'drifts east and strengthens from one to the next).', range=(1, 48),
           read_only=True),
@@ -149,7 +153,8 @@ class WindIngestNode(Node):
                     Area.parse(area) if area else None,
                     self.get_parameter('resample_deg').value or None,
                     self.get_parameter('geostrophic').value,
-                    self.get_parameter('valid_time').value or None)
+                    self.get_parameter('valid_time').value or None,
+                    runs=self.get_parameter('runs').value)
             else:
                 ensemble = synthetic_series(SyntheticJet(
                     n_members=self.get_parameter('synthetic_members').value,

@@ -117,8 +117,8 @@ def check_run_steps(valid_by_run: Mapping[datetime | None, list], label: str) ->
     for run, valid in valid_by_run.items():
         if run is None or len(valid) < 3:
             continue
-        leads = sorted(lead_h(v, run) for v in valid)  # type: ignore[type-var]
-        gaps = [b - a for a, b in zip(leads, leads[1:])]  # type: ignore[operator]
+        leads = sorted(float(lead_h(v, run) or 0.0) for v in valid)
+        gaps = [b - a for a, b in zip(leads, leads[1:], strict=False)]
         for k in range(len(gaps) - 1):
             if gaps[k] > gaps[k + 1] + 1e-9:
                 raise ForecastFileError(

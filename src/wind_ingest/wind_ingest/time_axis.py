@@ -217,9 +217,10 @@ class TimeAxis:
                                     f'{getattr(first, name).shape[1:]}')
         per_step = {}
         for name in cls.PER_STEP:
-            joined = tuple(item for p in parts
-                           for item in (getattr(p, name) or ({},) * p.n_steps))
-            per_step[name] = joined if any(joined) else ()
+            joined: list[dict] = []
+            for p in parts:
+                joined.extend(getattr(p, name) or ({},) * p.n_steps)
+            per_step[name] = tuple(joined) if any(joined) else ()
         return first.replace(
             valid_times=tuple(t for p in parts for t in p.valid_times), **per_step,
             **{name: np.concatenate([getattr(p, name) for p in parts]) for name in cls.TIMED})

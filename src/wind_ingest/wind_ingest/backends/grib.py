@@ -203,22 +203,22 @@ def inspect(path: str | os.PathLike) -> list[str]:
         lines = [f'{path}: GRIB, {count} fields, {len(by_run)} runs '
                  f'({min(by_run):%Y-%m-%d %H:%M} .. {max(by_run):%Y-%m-%d %H:%M} UTC), '
                  f'{len(runs_of)} valid times']
-        listed = sorted(by_run)
+        listed: list[datetime | None] = list(sorted(by_run))
         if len(listed) > INSPECT_RUNS:
             listed = [*listed[:INSPECT_RUNS - 2], None, *listed[-2:]]
-        for run in listed:
-            if run is None:
+        for each in listed:
+            if each is None:
                 lines.append(f'  ... ({len(by_run) - INSPECT_RUNS + 2} runs more)')
                 continue
-            held = by_run[run]
+            held = by_run[each]
             valid = sorted(held['valid'])
             when = (f'valid {valid[0]:%Y-%m-%d %H:%M}' if len(valid) == 1
                     else f'valid {valid[0]:%Y-%m-%d %H:%M} .. {valid[-1]:%Y-%m-%d %H:%M}')
-            lines.append(f'  run {run:%Y-%m-%d %H:%M} UTC: {_steps_text(held)}, {when}')
-        for valid, runs in sorted(runs_of.items()):
+            lines.append(f'  run {each:%Y-%m-%d %H:%M} UTC: {_steps_text(held)}, {when}')
+        for at, runs in sorted(runs_of.items()):
             if len(runs) > 1:
-                names = ', '.join(f'{iso_z(r)} +{lead_h(valid, r):g} h' for r in sorted(runs))
-                lines.append(f'  valid {valid:%Y-%m-%d %H:%M} from {len(runs)} runs ({names}): '
+                names = ', '.join(f'{iso_z(r)} +{lead_h(at, r):g} h' for r in sorted(runs))
+                lines.append(f'  valid {at:%Y-%m-%d %H:%M} from {len(runs)} runs ({names}): '
                              'read with --runs latest (the latest run), or give one run')
     for (short, name, level_type, units), g in sorted(groups.items()):
         members = sorted(g['members'])

@@ -381,9 +381,8 @@ def _run_times(dataset, path, time_dim, n_steps):
         var = next((dataset.variables[n] for n in _RUN_NAMES if n in dataset.variables), None)
     if var is None:
         return [None] * n_steps
-    if var.size == 1:
-        pass
-    elif time_dim is None or var.dimensions != (time_dim,):
+    if not (var.ndim == 0 or (time_dim is not None and var.dimensions == (time_dim,))
+            or (var.size == 1 and all(d in _TIME_NAMES for d in var.dimensions))):
         raise ForecastFileError(
             f'{path}: {var.name} has dimensions {var.dimensions}, expected none (one run) or '
             f'the time dimension ({time_dim or "none here"}): one run per valid time')
@@ -570,7 +569,7 @@ def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
             time[...] = ensemble.valid_time.timestamp()
         step_runs = [s.attributes.get('run') for s in ensemble.steps]
         if step_runs and all(isinstance(r, str) for r in step_runs):
-            seconds = [parse_time(r, 'run').timestamp() for r in step_runs]
+            seconds = [parse_time(str(r), 'run').timestamp() for r in step_runs]
             shared = len(set(seconds)) == 1
             run = ds.createVariable('forecast_reference_time', 'f8',
                                     () if shared else ('time',))
