@@ -15,13 +15,14 @@ from rclpy.parameter import Parameter
 from grey_quant import quantify
 from grey_quant.wire import doc_to_intervals, intervals_to_doc
 from interval_planner.cli import main as planner_main
+from interval_planner.outputs.figures import _forecast_line
 from interval_planner.wire import forecast_info
 from msgs_json import MessageError, decode, encode
 from ros_common.ros import LATCHED_QOS
 from wind_ingest import ForecastFileError, load_forecast, write_netcdf
 from wind_ingest.backends import inspect
 from wind_ingest.node import WindIngestNode
-from wind_ingest.runs import RUNS, check_run_steps
+from wind_ingest.runs import LISTED_RUNS, RUNS, check_run_steps, runs_lines
 from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
 
 DATA = Path(__file__).parent / 'data'
@@ -125,6 +126,16 @@ def test_a_reanalysis_plans_in_time_exactly_as_the_forecast_of_the_same_winds(fi
         for t, s in zip(VALID, ('12', '18', '24'), strict=True)]
     assert an['forecast']['provenance'] == [
         {'valid_time': ISO[t], 'run': ISO[t], 'step': '0'} for t in VALID]
+    assert 'run 2011-12-15 12:00 UTC' in _forecast_line(fc)
+    assert '3 runs 2011-12-16 00:00 UTC .. 2011-12-16 12:00 UTC' in _forecast_line(an)
+    # The report lists each step with its run.
+    result = tmp_path / 'analyses.json'
+    result.write_text(json.dumps(an))
+    assert planner_main(['report', str(result), '-o', str(tmp_path / 'rep'), '--input',
+                         str(files['analyses']), '--level', '250', '--quiet']) == 0
+    report = (tmp_path / 'rep' / 'report.md').read_text()
+    table = report[report.index('| valid | run | step |'):].splitlines()[2:5]
+    assert table == [f'| {ISO[t]} | {ISO[t]} | 0 h |' for t in VALID]
     one = plan_file(files['analyses'], tmp_path, '--valid-time', '2011-12-16T06:00Z')
     assert one['forecast']['provenance'] == [
         {'valid_time': ISO[VALID[1]], 'run': ISO[VALID[1]], 'step': '0'}]
@@ -230,12 +241,16 @@ def test_netcdf_runs_are_its_forecast_reference_time(files, tmp_path):
         np.testing.assert_array_equal(runs[:], [t.timestamp() for t in VALID])
     back = load_forecast(path)
     assert back.provenance == an.provenance and back.valid_times == VALID
+    assert inspect(path)[-3:] == [f'  run 2011-12-16 {h}:00 UTC: step 0 h, valid 2011-12-16 '
+                                  f'{h}:00' for h in ('00', '06', '12')]
     fc_path = tmp_path / 'forecast.nc'
     write_netcdf(load_forecast(files['forecast'], 250), fc_path)  # one run: a scalar
     with netCDF4.Dataset(fc_path) as ds:
         assert ds.variables['forecast_reference_time'].dimensions == ()
     assert load_forecast(fc_path).provenance == tuple(
         {'run': ISO[RUN], 'step': s} for s in ('12', '18', '24'))
+    assert inspect(fc_path)[-1] == ('  run 2011-12-15 12:00 UTC: steps 12, 18, 24 h (3 valid '
+                                    'times), valid 2011-12-16 00:00 .. 2011-12-16 12:00')
     # Two files of one valid time from two runs: refused, or the latest read.
     older, newer = tmp_path / 'older.nc', tmp_path / 'newer.nc'
     fc = load_forecast(files['forecast'], 250)
@@ -251,6 +266,7 @@ def test_netcdf_runs_are_its_forecast_reference_time(files, tmp_path):
     plain = tmp_path / 'plain.nc'
     write_netcdf(an.replace(step_attributes=(), attributes={}), plain)
     assert load_forecast(plain).provenance == ()
+    assert inspect(plain)[-1] == '  runs unknown (no forecast_reference_time): 3 valid time(s)'
 
 
 def later_runs(var):
@@ -314,3 +330,15 @@ def test_the_ingest_node_refuses_mixed_runs_unless_told_latest(ros, files):
     doc = decode(got[-1].data, 'msgs_json/EnsembleWindGrid')
     assert [a['run'] for a in doc['step_attributes']] == [ISO[RUN], ISO[VALID[1]], ISO[RUN]]
     assert [a['step'] for a in doc['step_attributes']] == ['12', '0', '24']
+
+
+def test_inspect_lists_the_first_and_last_runs_of_a_long_reanalysis():
+    start = datetime(2016, 1, 1, tzinfo=UTC)
+    hours = [start.replace(hour=h) for h in range(20)]  # 20 hourly analyses
+    lines = runs_lines([(t, t) for t in hours])
+    assert len(lines) == LISTED_RUNS + 1  # 12 runs and what is left out between
+    assert lines[0] == '  run 2016-01-01 00:00 UTC: step 0 h, valid 2016-01-01 00:00'
+    assert lines[9] == '  run 2016-01-01 09:00 UTC: step 0 h, valid 2016-01-01 09:00'
+    assert lines[10] == '  ... (8 runs more)'  # 10:00 .. 17:00
+    assert lines[11] == '  run 2016-01-01 18:00 UTC: step 0 h, valid 2016-01-01 18:00'
+    assert lines[12] == '  run 2016-01-01 19:00 UTC: step 0 h, valid 2016-01-01 19:00'

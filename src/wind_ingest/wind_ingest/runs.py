@@ -16,15 +16,15 @@ A run is a forecast's reference time: GRIB ``dataDate``/``dataTime``, NetCDF a
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from datetime import datetime
 from typing import TypeVar
 
 from wind_ingest.errors import ForecastFileError
 from wind_ingest.times import iso_z
 
-__all__ = ['DEFAULT_RUNS', 'RUNS', 'check_run_steps', 'check_runs', 'choose_runs', 'lead_h',
-           'run_step']
+__all__ = ['DEFAULT_RUNS', 'LISTED_RUNS', 'RUNS', 'check_run_steps', 'check_runs', 'choose_runs',
+           'lead_h', 'run_step', 'runs_lines', 'steps_text']
 
 #: The rules for a valid time that several runs hold (see the module).
 RUNS = ('one', 'latest')
@@ -126,3 +126,49 @@ def check_run_steps(valid_by_run: Mapping[datetime | None, list], label: str) ->
                     f'{", ".join(f"{h:g}" for h in leads)} h: a step is missing between '
                     f'{leads[k]:g} and {leads[k + 1]:g} h (its steps are {gaps[k + 1]:g} h '
                     'apart after)')
+
+
+#: Most runs :func:`runs_lines` lists one by one (the first and last of more).
+LISTED_RUNS = 12
+
+
+def runs_lines(pairs: Iterable[tuple[datetime, datetime]]) -> list[str]:
+    """What ``inspect`` says of the runs of a file's ``(valid, run)`` pairs: a line per run
+    with its steps and valid times (the first and last :data:`LISTED_RUNS` - 2 and 2 of
+    more), then a line per valid time that several runs hold.
+
+    ``  run 2016-01-09 00:00 UTC: steps 0, 6 h (2 valid times), valid 2016-01-09 00:00 ..
+    2016-01-09 06:00``; ``  valid 2016-01-09 06:00 from 2 runs (2016-01-09T00:00Z +6 h,
+    2016-01-09T06:00Z +0 h): read with --runs latest (the latest run), or give one run``.
+    """
+    by_run: dict[datetime, set[datetime]] = {}
+    runs_of: dict[datetime, set[datetime]] = {}
+    for when, of in pairs:
+        by_run.setdefault(of, set()).add(when)
+        runs_of.setdefault(when, set()).add(of)
+    listed: list[datetime | None] = list(sorted(by_run))
+    if len(listed) > LISTED_RUNS:
+        listed = [*listed[:LISTED_RUNS - 2], None, *listed[-2:]]
+    lines = []
+    for run in listed:
+        if run is None:
+            lines.append(f'  ... ({len(by_run) - LISTED_RUNS} runs more)')
+            continue
+        valid = sorted(by_run[run])
+        lines.append(f'  run {run:%Y-%m-%d %H:%M} UTC: {steps_text(run, valid)}, valid '
+                     + (f'{valid[0]:%Y-%m-%d %H:%M}' if len(valid) == 1
+                        else f'{valid[0]:%Y-%m-%d %H:%M} .. {valid[-1]:%Y-%m-%d %H:%M}'))
+    for at, runs in sorted(runs_of.items()):
+        if len(runs) > 1:
+            names = ', '.join(run_step(at, r) for r in sorted(runs))
+            lines.append(f'  valid {at:%Y-%m-%d %H:%M} from {len(runs)} runs ({names}): read '
+                         'with --runs latest (the latest run), or give one run')
+    return lines
+
+
+def steps_text(run: datetime, valid: list[datetime]) -> str:
+    """``step 0 h`` or ``steps 96, 102 h (2 valid times)``: the steps of one run."""
+    leads = sorted({float(lead_h(v, run) or 0.0) for v in valid})
+    if len(leads) > 1:
+        return f'steps {", ".join(f"{h:g}" for h in leads)} h ({len(valid)} valid times)'
+    return f'step {leads[0]:g} h'

@@ -270,6 +270,11 @@ def _forecast_line(doc: dict) -> str:
                      f"departure {_utc(settings['departure_time'])}, planned in time")
     elif f.get('valid_time'):
         parts.append('valid ' + _utc(f['valid_time']))
+    runs = sorted({p['run'] for p in f.get('provenance') or () if p.get('run')})
+    if len(runs) == 1:
+        parts.append(f'run {_utc(runs[0])}')
+    elif runs:  # analyses, or steps of several runs
+        parts.append(f'{len(runs)} runs {_utc(runs[0])} .. {_utc(runs[-1])}')
     level = f.get('level_pa')
     if level is not None:
         try:

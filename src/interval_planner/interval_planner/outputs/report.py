@@ -312,6 +312,25 @@ def _map_wind(forecast: Any, departure: datetime | None) -> MeanWind:
     return MeanWind.of(steps[0])
 
 
+def _steps_table(doc: dict) -> list[str]:
+    """The forecast's steps with their runs (the result's ``forecast.provenance``): a table
+    of valid time, run and step; none where the result does not say them."""
+    forecast = doc.get('forecast')
+    provenance = forecast.get('provenance') if isinstance(forecast, dict) else None
+    rows = [p for p in provenance if isinstance(p, dict)] if isinstance(provenance, list) else []
+    if not rows:
+        return []
+    lines = ['', '## Forecast steps', '', 'Each valid time and the run it comes from (a series '
+             'of analyses: a run per valid time, at step 0).', '',
+             '| valid | run | step |', '|---|---|---|']
+    for p in rows:
+        step = p.get('step')
+        lines.append(f"| {markdown_text(str(p.get('valid_time') or 'unknown'))} | "
+                     f"{markdown_text(str(p.get('run') or 'unknown'))} | "
+                     f"{markdown_text(str(step)) + ' h' if step is not None else 'unknown'} |")
+    return lines
+
+
 def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> str:
     """The report's Markdown; every string of ``doc`` in it is :func:`~interval_planner.
     summary.markdown_text` (data, never structure)."""
@@ -327,6 +346,7 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
     members = members_line(doc)
     if members is not None:
         lines += ['', members[0].upper() + members[1:] + '.']
+    lines += _steps_table(doc)
     wind_text = f'the winds of each path ({markdown_text(winds.source)})'
     model = doc['settings'].get('ground_speed', 'paper')
     earth = doc['settings'].get('earth', 'sphere')

@@ -34,7 +34,7 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, ReaderFailedError
 from wind_ingest.grids import Area, crop_indices, geostrophic_crop
-from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs, lead_h
+from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs, runs_lines
 from wind_ingest.times import iso_z, parse_time, times_listing
 from wind_ingest.units import MPS_PER_KT
 
@@ -163,10 +163,6 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
     return fields
 
 
-#: Most runs ``inspect`` lists one by one (the first and last of more).
-INSPECT_RUNS = 12
-
-
 def inspect(path: str | os.PathLike) -> list[str]:
     """The lines that describe a GRIB file (``python -m wind_ingest inspect``): its runs and
     their steps (a file of analyses: one run per valid time, step 0), a valid time that
@@ -178,11 +174,11 @@ def inspect(path: str | os.PathLike) -> list[str]:
     count = 0
     by_run: defaultdict[datetime, dict[str, set]] = defaultdict(
         lambda: {'steps': set(), 'valid': set()})
-    runs_of: defaultdict[datetime, set] = defaultdict(set)
+    pairs: set[tuple[datetime, datetime]] = set()
     for info in scan_grib(path):
         by_run[info['run']]['steps'].add(info['step'])
         by_run[info['run']]['valid'].add(info['valid'])
-        runs_of[info['valid']].add(info['run'])
+        pairs.add((info['valid'], info['run']))
         count += 1
         g = groups[(info['shortName'], info['name'], info['typeOfLevel'], info['units'])]
         g['levels'].add(info['level'])
@@ -202,24 +198,8 @@ def inspect(path: str | os.PathLike) -> list[str]:
     else:
         lines = [f'{path}: GRIB, {count} fields, {len(by_run)} runs '
                  f'({min(by_run):%Y-%m-%d %H:%M} .. {max(by_run):%Y-%m-%d %H:%M} UTC), '
-                 f'{len(runs_of)} valid times']
-        listed: list[datetime | None] = list(sorted(by_run))
-        if len(listed) > INSPECT_RUNS:
-            listed = [*listed[:INSPECT_RUNS - 2], None, *listed[-2:]]
-        for each in listed:
-            if each is None:
-                lines.append(f'  ... ({len(by_run) - INSPECT_RUNS + 2} runs more)')
-                continue
-            held = by_run[each]
-            valid = sorted(held['valid'])
-            when = (f'valid {valid[0]:%Y-%m-%d %H:%M}' if len(valid) == 1
-                    else f'valid {valid[0]:%Y-%m-%d %H:%M} .. {valid[-1]:%Y-%m-%d %H:%M}')
-            lines.append(f'  run {each:%Y-%m-%d %H:%M} UTC: {_steps_text(held)}, {when}')
-        for at, runs in sorted(runs_of.items()):
-            if len(runs) > 1:
-                names = ', '.join(f'{iso_z(r)} +{lead_h(at, r):g} h' for r in sorted(runs))
-                lines.append(f'  valid {at:%Y-%m-%d %H:%M} from {len(runs)} runs ({names}): '
-                             'read with --runs latest (the latest run), or give one run')
+                 f'{len({valid for valid, _ in pairs})} valid times']
+        lines += runs_lines(pairs)
     for (short, name, level_type, units), g in sorted(groups.items()):
         members = sorted(g['members'])
         lines.append(

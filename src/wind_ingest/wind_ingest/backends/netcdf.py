@@ -33,7 +33,14 @@ from wind_ingest.backends.netcdf_length import check_netcdf_length, netcdf_neede
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, crop
-from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs, lead_h
+from wind_ingest.runs import (
+    DEFAULT_RUNS,
+    check_run_steps,
+    check_runs,
+    choose_runs,
+    lead_h,
+    runs_lines,
+)
 from wind_ingest.times import parse_time, times_listing
 from wind_ingest.units import MPS_PER_KT
 
@@ -333,9 +340,33 @@ def _inspect_here(path):
                 if hasattr(var, 'standard_name'):
                     text += f' standard_name={var.standard_name}'
                 lines.append(text)
+            lines += _inspect_runs(ds, path)
     except (OSError, RuntimeError, KeyError) as exc:
         raise ForecastFileError(f'{path}: cannot read ({exc})') from None
     return {'lines': lines}, {}
+
+
+def _inspect_runs(dataset, path) -> list[str]:
+    """What ``inspect`` says of the runs (:func:`wind_ingest.runs.runs_lines`), or that they
+    are unknown; nothing where the times do not read (the reader says why)."""
+    import cftime
+
+    var = next((dataset.variables[n] for n in _TIME_NAMES
+                if n in dataset.variables and hasattr(dataset.variables[n], 'units')), None)
+    if var is None or var.ndim > 1:
+        return []
+    try:
+        times = [t.replace(tzinfo=UTC) for t in cftime.num2date(
+            np.ma.getdata(var[:]).ravel(), var.units, only_use_cftime_datetimes=False,
+            only_use_python_datetimes=True)]
+        runs = _run_times(dataset, path, var.dimensions[0] if var.ndim else None, len(times))
+    except (ForecastFileError, ValueError, TypeError, OverflowError, AttributeError):
+        return []
+    if not times:
+        return []
+    if any(r is None for r in runs):
+        return [f'  runs unknown (no forecast_reference_time): {len(times)} valid time(s)']
+    return runs_lines(zip(times, runs, strict=True))
 
 
 def _valid_times(dataset, path, dim):
