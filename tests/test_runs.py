@@ -102,6 +102,14 @@ def test_a_reanalysis_reads_as_the_same_series_with_its_own_runs(files):
     assert an.provenance == tuple({'run': ISO[t], 'step': '0'} for t in VALID)
     assert an.forecast_id == 'analyses3.grib:20111216T00+0h..20111216T12+0h:250hPa'
     assert fc.forecast_id == 'forecast3.grib:20111215T12+12h:250hPa'  # as before
+    split = []  # one file per analysis, given latest first
+    for step in (24, 18, 12):
+        split.append(files['analyses'].with_name(f'analysis_{step}.grib'))
+        rewrite(UV4, split[-1], lambda h, s=step: eccodes.codes_get(h, 'step') == s,
+                analysis=lambda h: True)
+    many = load_forecast(split, 250)
+    assert many.valid_times == VALID and many.provenance == an.provenance
+    np.testing.assert_array_equal(many.east_mps, an.east_mps)
     for k, when in enumerate(VALID):  # --valid-time picks each time
         one = load_forecast(files['analyses'], 250, valid_time=when)
         assert one.valid_times == (when,) and one.provenance == (an.provenance[k],)
@@ -202,6 +210,22 @@ def test_the_command_line_refuses_mixed_runs_in_one_line_and_takes_latest(files,
     assert code == 2 and len(err) == 1 and REFUSAL in err[0]
     doc = plan_file(files['mixed'], tmp_path, '--runs', 'latest', '--departure',
                     '2011-12-16T01:00Z')
+    assert [p['run'] for p in doc['forecast']['provenance']] == [ISO[RUN], ISO[VALID[1]],
+                                                                 ISO[RUN]]
+
+
+def test_the_fleet_reads_mixed_runs_by_the_same_rule(files, tmp_path, capsys):
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,departure\n'
+                       'F1,"45,-50","60,40",400,2011-12-16T01:00Z\n')
+    args = ['fleet', '--input', str(files['mixed']), '--level', '250', '--dlat', '1', '--dlon',
+            '1', '--fanout', '3', '--flights', str(flights), '-o', str(tmp_path / 'f.jsonl'),
+            '--quiet']
+    assert planner_main(args) == 2
+    assert REFUSAL in capsys.readouterr().err
+    assert planner_main([*args, '--runs', 'latest']) == 0
+    doc = json.loads((tmp_path / 'f.jsonl').read_text().splitlines()[0])
+    assert doc['status'] == 'ok', doc
     assert [p['run'] for p in doc['forecast']['provenance']] == [ISO[RUN], ISO[VALID[1]],
                                                                  ISO[RUN]]
 
