@@ -1,7 +1,8 @@
 """Planned paths as nav_msgs/Path, in the planner node's 'wgs84' lon/lat convention, and
 the node's latched /plan/path/{lower,upper,mean} publishers.
 
-``header.frame_id = 'wgs84'``; each pose has ``position.x`` = longitude [deg east],
+``header.frame_id = 'wgs84'``; each pose has ``position.x`` = longitude [deg east]
+(continuous along the path, as in the result document: past 180 across the antimeridian),
 ``position.y`` = latitude [deg north], ``position.z`` = 0, and an orientation whose yaw is the
 direction of the next leg on the lon/lat plane (ENU: 0 = east, counter-clockwise positive).
 """
