@@ -29,8 +29,8 @@ wins), as any peer could publish one.
 
 A volatile topic delivers nothing to a subscription matched later, and a new process
 discovers the others one by one: before its first send a client waits until it is
-``discovery_s`` old (as the recorder waits before it says ready), and before the first send
-to each planner up to ``match_wait_s`` until its request publisher has matched every
+``discovery_s`` old (as the recorder waits before it says ready), and before every send up
+to ``match_wait_s`` until its request publisher has matched every
 subscription on ``/plan/request`` that the graph shows, so that a recorder that is running
 (``ros_common.recorder``) gets the request too.
 
@@ -66,8 +66,8 @@ class PlanClient:
                  match_wait_s: float = 2.0):
         self.node = node
         #: The first send waits until this client is ``discovery_s`` old (so that it has
-        #: discovered every subscriber already running, a recorder included), then, as
-        #: every first send to a planner, up to ``match_wait_s`` for :meth:`matched_all`.
+        #: discovered every subscriber already running, a recorder included); every send
+        #: waits up to ``match_wait_s`` for :meth:`matched_all`.
         self.discovery_s, self.match_wait_s = discovery_s, match_wait_s
         self._created = time.monotonic()
         #: Signs every request (a ``client`` key) for planners that verify.
@@ -204,7 +204,9 @@ class PlanClient:
                 if not gids <= sent_to:  # a first send, or a new planner: let all match
                     self._spin_until(lambda: time.monotonic() >= self._created
                                      + self.discovery_s, min(self.discovery_s, left()))
-                    self._spin_until(self.matched_all, min(self.match_wait_s, left()))
+                # Every send: a subscription that appeared since (a recorder) is matched
+                # first (returns at once where all are).
+                self._spin_until(self.matched_all, min(self.match_wait_s, left()))
                 if self.signer is not None and sent_to and not gids <= sent_to:
                     # A new planner: to it, the text an earlier run took is a replay (its
                     # replay state refuses it). Signed again: a new seq, the same stamp.

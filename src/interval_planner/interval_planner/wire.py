@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime
 from numbers import Real
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,8 @@ class PlanRequest:
 
     @classmethod
     def from_ends(cls, request_id: str, origin: str | Endpoint | tuple[float, float],
-                  destination: str | Endpoint | tuple[float, float], **fields) -> PlanRequest:
+                  destination: str | Endpoint | tuple[float, float],
+                  **fields: Any) -> PlanRequest:
         """A request whose ends are each an airport code or ``lat,lon`` text
         (:func:`interval_planner.airports.resolve_endpoint`), an Endpoint, or a position.
 

@@ -55,6 +55,9 @@ class Recorder(Node):
         self.tally = Tally()
         self._recorded: dict[str, Subscription | None] = {}  # None: not recorded
         self._started = time.monotonic()
+        #: The publishers matched per topic when last looked at, and since when.
+        self._matched: tuple[int, ...] = ()
+        self._matched_since = self._started
         self.ready = False
         path = self.get_parameter('output').value or datetime.now(UTC).strftime(
             'recording_%Y%m%dT%H%M%SZ.mcap')
@@ -138,6 +141,13 @@ class Recorder(Node):
             return
         unmatched = self.unmatched()
         if unmatched and waited < self.get_parameter('ready_timeout_s').value:
+            return
+        now, matched_now = time.monotonic(), tuple(
+            sub.get_publisher_count() for sub in self._recorded.values() if sub is not None)
+        if matched_now != self._matched:
+            self._matched, self._matched_since = matched_now, now
+        if (now - self._matched_since < self.get_parameter('match_settle_s').value
+                and waited < self.get_parameter('ready_timeout_s').value):
             return
         self.ready = True
         topics = [t for t, sub in self._recorded.items() if sub is not None]

@@ -13,8 +13,13 @@ subscription cannot match.
 **Ready.** The recorder says ``recorder: ready: ...`` (stderr, flushed) and ``ready: recording to
 PATH`` on /diagnostics once every topic of the list that it can subscribe is subscribed, at
 least ``discovery_s`` has passed since it started (the publishers that were already there
-are discovered by then) and its subscriptions have matched every publisher the graph shows
-on their topics (or after ``ready_timeout_s``, with a WARN naming the ones not matched).
+are discovered by then), its subscriptions have matched every publisher the graph shows
+on their topics (or after ``ready_timeout_s``, with a WARN naming the ones not matched), and
+``match_settle_s`` has passed since the last of those matches: a match has two sides, and a
+volatile publisher delivers only to the readers it has matched itself, which the recorder
+cannot see; the two sides learn of each other from the same discovery exchange, so the
+publisher's side follows within that margin (without it, a suite run on a loaded 2-core
+machine once lost a request sent the instant the recorder was ready).
 From then on it records every message of those publishers. A publisher that appears later
 is recorded from the moment it has matched the recorder: what it publishes before is not
 delivered to the recorder (volatile topics keep nothing for a late reader), so a program
@@ -81,6 +86,9 @@ PARAMETERS = (
     Param('discovery_s', 'double', 2.0, 'Ready no earlier than this long after the start [s], '
           'so that the publishers already running are discovered and matched first.',
           range=(0.0, 60.0)),
+    Param('match_settle_s', 'double', 1.0, 'Ready no earlier than this long after the last '
+          "publisher matched [s]: the publisher's side of a match, which the recorder cannot "
+          'see, completes about when its own does, not before.', range=(0.0, 60.0)),
     Param('ready_timeout_s', 'double', 10.0, 'Ready after this long [s] even if a publisher '
           'on the graph is not matched (a WARN names it).', range=(0.0, 3600.0)),
 )
