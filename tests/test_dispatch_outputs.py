@@ -22,7 +22,6 @@ from interval_planner.geodesy import great_circle_distance_m
 from interval_planner.outputs import (
     MeanWind,
     arinc424_code,
-    evaluate_route,
     flight_level,
     flight_plan,
     icao_point,
@@ -42,6 +41,7 @@ from interval_planner.outputs.kml import KML_NAMESPACE
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode, encode
+from tests.route_integral import evaluate_route
 from wind_ingest import SyntheticJet, synthetic_ensemble
 
 CONFIG = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=5)

@@ -24,8 +24,13 @@ from interval_planner.outputs.flightplan import (
 )
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import to_kml, write_kml
-from interval_planner.outputs.reeval import RouteTimes, evaluate_route
-from interval_planner.outputs.reflight import PlanWinds, WindTimeline, fly, plan_winds
+from interval_planner.outputs.reflight import (
+    PlanWinds,
+    RouteTimes,
+    WindTimeline,
+    fly,
+    plan_winds,
+)
 from interval_planner.outputs.report import (
     MeanWind,
     RoundingCost,
@@ -37,7 +42,7 @@ from interval_planner.outputs.report import (
 from interval_planner.summary import summary
 
 __all__ = ['Fix', 'FlightPlan', 'MeanWind', 'PlanWinds', 'RoundingCost', 'RouteTimes',
-           'WindTimeline', 'arinc424_code', 'evaluate_route', 'filed_routes', 'flight_level',
+           'WindTimeline', 'arinc424_code', 'filed_routes', 'flight_level',
            'flight_plan', 'fly', 'format_position', 'icao_point', 'item15',
            'parse_route_string', 'plan_winds', 'pressure_altitude_m', 'round_route',
            'rounding_costs', 'route_string', 'speed_level_group', 'summary', 'to_geojson',

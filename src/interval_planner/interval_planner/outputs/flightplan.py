@@ -44,8 +44,14 @@ import numpy.typing as npt
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs.exports import format_position, thin_path
 from interval_planner.outputs.isa import flight_level
-from interval_planner.outputs.reeval import RouteTimes, WindField
-from interval_planner.outputs.reflight import WindTimeline, cut_at, fly, timeline_of
+from interval_planner.outputs.reflight import (
+    RouteTimes,
+    WindField,
+    WindTimeline,
+    cut_at,
+    fly,
+    timeline_of,
+)
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.summary import M_PER_NM
 

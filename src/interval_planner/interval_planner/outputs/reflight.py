@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -27,11 +27,66 @@ import numpy.typing as npt
 from grey_quant import DEFAULT_QUANTIFIER, quantify
 from interval_planner.geodesy import EARTH_RADIUS_M, great_circle_distance_m, initial_bearing_rad
 from interval_planner.grid import EARTH_MODELS
-from interval_planner.outputs.reeval import GROUND_SPEED_MODELS, RouteTimes
+from interval_planner.planner import GROUND_SPEED_MODELS
 from wind_ingest.times import iso_z, parse_time
 
-__all__ = ['EARTH_MODELS', 'PlanWinds', 'WindTimeline', 'cut_at', 'fly', 'plan_winds',
-           'timeline_of']
+__all__ = ['EARTH_MODELS', 'PlanWinds', 'RouteTimes', 'WindField', 'WindTimeline', 'cut_at',
+           'fly', 'plan_winds', 'timeline_of']
+
+
+class WindField(Protocol):
+    """A gridded wind: a MeanWind, a WindEnsemble (members first) or anything alike."""
+
+    @property
+    def lat_deg(self) -> np.ndarray:
+        """Latitudes [deg], increasing, ``(n_lat,)``."""
+
+    @property
+    def lon_deg(self) -> np.ndarray:
+        """Longitudes [deg], increasing, ``(n_lon,)``."""
+
+    @property
+    def east_mps(self) -> np.ndarray:
+        """Eastward wind [m/s], ``(n_lat, n_lon)`` or ``(n_members, n_lat, n_lon)``."""
+
+    @property
+    def north_mps(self) -> np.ndarray:
+        """Northward wind [m/s], shaped as ``east_mps``."""
+
+
+@dataclass(frozen=True, eq=False)
+class RouteTimes:
+    """Per-leg results of flying a route (:func:`fly`); leg i joins point i to point i + 1."""
+
+    #: Great-circle length of each leg [m], shape ``(n_legs,)``.
+    leg_distance_m: np.ndarray
+    #: Flight time of each leg [s], ``(n_legs,)`` or ``(n_members, n_legs)``; inf where a
+    #: sample's ground speed is not positive (or the crosswind reaches TAS, 'triangle').
+    leg_time_s: np.ndarray
+    #: Distance-weighted mean tailwind along each leg [m/s] (positive: from behind), shape as
+    #: ``leg_time_s``.
+    leg_tailwind_mps: np.ndarray
+    #: Distance-weighted mean crosswind [m/s], positive when the wind blows towards the right
+    #: of the track (comes from the left), shape as ``leg_time_s``.
+    leg_crosswind_mps: np.ndarray
+
+    @property
+    def time_s(self) -> float | np.ndarray:
+        """Total flight time [s]: a float, or one per member ``(n_members,)``."""
+        total = self.leg_time_s.sum(axis=-1)
+        return float(total) if np.ndim(total) == 0 else total
+
+    @property
+    def distance_m(self) -> float:
+        """Total length [m]."""
+        return float(self.leg_distance_m.sum())
+
+    @property
+    def elapsed_s(self) -> np.ndarray:
+        """Elapsed time at each point [s] (0 at the first), ``(n_points,)`` or
+        ``(n_members, n_points)``."""
+        zeros = np.zeros(self.leg_time_s.shape[:-1] + (1,))
+        return np.concatenate([zeros, np.cumsum(self.leg_time_s, axis=-1)], axis=-1)
 
 @dataclass(frozen=True, eq=False)
 class WindTimeline:

@@ -1,87 +1,25 @@
-"""Flight time of a route flown as great-circle legs through a gridded wind.
+"""An independent route-time integrator, the tests' oracle for the re-flight and the planner.
 
-This is an evaluator independent of the planner's graph: it takes any sequence of points
-(a planned path, the rounded route of a flight plan), samples each great-circle leg finely
-(every ``step_m``, 10 km by default), interpolates the wind bilinearly in latitude and
-longitude at each sample, turns it into a ground speed along the local course and integrates
-``dt = ds / ground_speed`` with the trapezoidal rule.
-
-The wind is the coarse forecast grid itself (a :class:`~interval_planner.outputs.report.
-MeanWind`, a ``WindEnsemble`` or ``WindIntervals``-like object with ``lat_deg``, ``lon_deg``,
-``east_mps``, ``north_mps``): a 2-D field ``[n_lat, n_lon]`` gives one time per leg, a 3-D one
-``[n_members, n_lat, n_lon]`` (an ensemble) one per member and leg.
+It takes any sequence of points, samples each great-circle leg finely (every ``step_m``, 10
+km by default), interpolates the wind bilinearly in latitude and longitude at each sample (a
+rule unlike the planner's Shepard interpolation and link-end means), turns it into a ground
+speed along the local course and integrates ``dt = ds / ground_speed`` with the trapezoidal
+rule. A 2-D wind ``[n_lat, n_lon]`` gives one time per leg, a 3-D one ``[n_members, n_lat,
+n_lon]`` one per member and leg. It was the product's first evaluator; the product now flies
+every table with :func:`interval_planner.outputs.reflight.fly` (the planner's own link rule),
+and this stays here as the second algorithm the tests compare with.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from interval_planner.geodesy import EARTH_RADIUS_M, great_circle_distance_m
+from interval_planner.outputs.reflight import RouteTimes, WindField
+from interval_planner.planner import GROUND_SPEED_MODELS
 
-__all__ = ['GROUND_SPEED_MODELS', 'RouteTimes', 'WindField', 'evaluate_route']
-
-#: 'paper': eq. (6), TAS + tailwind (what the planner uses by default); 'triangle': the wind
-#: triangle, tailwind + sqrt(TAS^2 - crosswind^2).
-GROUND_SPEED_MODELS = ('paper', 'triangle')
-
-
-class WindField(Protocol):
-    """A gridded wind: a MeanWind, a WindEnsemble (members first) or anything alike."""
-
-    @property
-    def lat_deg(self) -> np.ndarray:
-        """Latitudes [deg], increasing, ``(n_lat,)``."""
-
-    @property
-    def lon_deg(self) -> np.ndarray:
-        """Longitudes [deg], increasing, ``(n_lon,)``."""
-
-    @property
-    def east_mps(self) -> np.ndarray:
-        """Eastward wind [m/s], ``(n_lat, n_lon)`` or ``(n_members, n_lat, n_lon)``."""
-
-    @property
-    def north_mps(self) -> np.ndarray:
-        """Northward wind [m/s], shaped as ``east_mps``."""
-
-
-@dataclass(frozen=True, eq=False)
-class RouteTimes:
-    """Per-leg results of :func:`evaluate_route`; leg i joins point i to point i + 1."""
-
-    #: Great-circle length of each leg [m], shape ``(n_legs,)``.
-    leg_distance_m: np.ndarray
-    #: Flight time of each leg [s], ``(n_legs,)`` or ``(n_members, n_legs)``; inf where a
-    #: sample's ground speed is not positive (or the crosswind reaches TAS, 'triangle').
-    leg_time_s: np.ndarray
-    #: Distance-weighted mean tailwind along each leg [m/s] (positive: from behind), shape as
-    #: ``leg_time_s``.
-    leg_tailwind_mps: np.ndarray
-    #: Distance-weighted mean crosswind [m/s], positive when the wind blows towards the right
-    #: of the track (comes from the left), shape as ``leg_time_s``.
-    leg_crosswind_mps: np.ndarray
-
-    @property
-    def time_s(self) -> float | np.ndarray:
-        """Total flight time [s]: a float, or one per member ``(n_members,)``."""
-        total = self.leg_time_s.sum(axis=-1)
-        return float(total) if np.ndim(total) == 0 else total
-
-    @property
-    def distance_m(self) -> float:
-        """Total length [m]."""
-        return float(self.leg_distance_m.sum())
-
-    @property
-    def elapsed_s(self) -> np.ndarray:
-        """Elapsed time at each point [s] (0 at the first), ``(n_points,)`` or
-        ``(n_members, n_points)``."""
-        zeros = np.zeros(self.leg_time_s.shape[:-1] + (1,))
-        return np.concatenate([zeros, np.cumsum(self.leg_time_s, axis=-1)], axis=-1)
+__all__ = ['evaluate_route']
 
 
 def _unit_vectors(lat_deg: np.ndarray, lon_deg: np.ndarray) -> np.ndarray:
