@@ -26,7 +26,7 @@ import math
 from wind_ingest.units import M_PER_FT
 
 __all__ = ['G0_MPS2', 'M_PER_FT', 'P0_PA', 'R_J_PER_KG_K', 'T0_K', 'flight_level',
-           'pressure_altitude_m', 'pressure_at_altitude_pa']
+           'pressure_altitude_m', 'pressure_at_altitude_pa', 'temperature_at_altitude_k']
 
 #: Standard gravity [m/s^2].
 G0_MPS2 = 9.80665
@@ -77,6 +77,24 @@ def pressure_at_altitude_pa(altitude_m: float) -> float:
         if altitude_m >= h_base or i == 0:
             return _layer_pressure_pa(_BASE_PA[i], t_base, lapse, altitude_m - h_base)
     raise AssertionError('unreachable')  # pragma: no cover
+
+
+def temperature_at_altitude_k(altitude_m: float) -> float:
+    """ISA temperature [K] at a geopotential altitude [m] (below 0 m: the first layer extended).
+
+    ``11 000 m -> 216.65 K``, ``0 m -> 288.15 K``.
+
+    Raises
+    ------
+    ValueError
+        Above 32 000 m, the top of the layers implemented.
+    """
+    if not math.isfinite(altitude_m) or altitude_m > _TOP_M:
+        raise ValueError(f'altitude {altitude_m} m, expected at most {_TOP_M:.0f} m (the ISA '
+                         'layers implemented)')
+    h_base, t_base, lapse = next(layer for layer in reversed(_LAYERS)
+                                 if altitude_m >= layer[0] or layer is _LAYERS[0])
+    return t_base + lapse * (altitude_m - h_base)
 
 
 def pressure_altitude_m(pressure_pa: float) -> float:
