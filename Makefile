@@ -56,6 +56,7 @@ bench: $(KERNELS)
 	$(PY) bench/bench_timed.py --quick
 	$(PY) bench/bench_earth.py
 	$(PY) bench/bench_first_run.py
+	$(PY) bench/bench_aircraft.py
 # Long ones, run by hand (minutes each): bench/bench_fleet.py, bench/bench_ingest_global.py
 
 # Re-record the golden bags on purpose (the replay regression test compares against them).

@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +64,7 @@ def table_errors() -> None:
 
 
 def temperature_effect() -> None:
-    import openap  # noqa: PLC0415
+    import openap
     ff = perf._openap_models('A359')[0]
     p_pa, mass = 23_842.0, 238_000.0  # FL350
     t_isa = temperature_at_altitude_k(35_000.0 * M_PER_FT)

@@ -33,7 +33,7 @@ import os
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any
 
 import numpy as np
@@ -49,8 +49,9 @@ from interval_planner.outputs.isa import (
 
 __all__ = [
     'DEFAULT_MASS_FRACTION', 'MASS_RTOL', 'TABLE_MAX_REL_ERROR', 'Aircraft', 'AircraftError',
-    'Burn', 'FuelTable', 'MassIteration', 'aircraft', 'burn_along', 'check_cost_index',
-    'fuel_table', 'iterate_mass', 'known_types', 'tas_from_mach',
+    'Burn', 'FuelTable', 'MassIteration', 'MassSolver', 'aircraft', 'burn_along',
+    'check_cost_index', 'fuel_table', 'iterate_mass', 'known_types', 'mid_leg_masses_kg',
+    'openap_fuel_flow_kgps', 'tas_from_mach',
 ]
 
 #: Default mass, as a fraction of MTOW, when none is given: an initial cruise mass.
@@ -107,7 +108,7 @@ def _real(value: Any, what: str, expected: str) -> float:
 # ---------------------------------------------------------------- the types OpenAP knows
 
 def _openap():
-    import openap  # noqa: PLC0415 - 2 s with pandas: on first use only
+    import openap  # 2 s with pandas: on first use only
     return openap
 
 
@@ -223,7 +224,7 @@ def _fuel_model_of(code: str) -> str:
     return code if code in codes else 'default'
 
 
-@lru_cache(maxsize=None)
+@cache
 def _openap_models(code: str):
     """OpenAP's FuelFlow and WRAP of a known type, with its synonyms where it has no model of
     its own (the synonym warnings are recorded in :class:`Aircraft` instead)."""
@@ -235,7 +236,7 @@ def _openap_models(code: str):
     return fuel_flow, wrap
 
 
-@lru_cache(maxsize=None)
+@cache
 def _aircraft(code: str) -> Aircraft:
     openap = _openap()
     props = openap.prop.aircraft(code.lower())
@@ -471,7 +472,7 @@ def fuel_table(code: str, *, alt_range_m: tuple[float, float] | None = None,
     return _build_table(ac, alt_range_m, tas_range_mps, n_mass, tas_step_mps, alt_step_m)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _default_table(code: str) -> FuelTable:
     return _build_table(aircraft(code), None, None, TABLE_N_MASS, TABLE_TAS_STEP_MPS,
                         TABLE_ALT_STEP_M)
@@ -548,8 +549,8 @@ def burn_along(table: FuelTable, leg_times_s, leg_tas_mps, leg_alt_m,
 
     On each leg (constant TAS and altitude for its duration) the mass obeys
     dm/dt = -ff(m, TAS, alt), integrated with ``substeps`` Runge-Kutta (4th order) steps: on
-    10-minute legs 4 steps leave an integration error below 1e-9 of the fuel, so the result
-    is exact for the table, whose own error against OpenAP is at most
+    10-minute legs 4 steps differ from 64 by 3e-9 of the fuel, so the result is exact for
+    the table, whose own error against OpenAP is at most
     :data:`TABLE_MAX_REL_ERROR`.
 
     Parameters
