@@ -196,6 +196,15 @@ def test_table_outside_its_box_is_one_line(table):
         table.fuel_flow_kgps(200_000.0, float('nan'), 10_000.0)
 
 
+def test_table_corners_are_inside(table, openap_a359):
+    # every corner of the box, where (x - lo) / step rounds to either side of the last node
+    for m in table.mass_kg[[0, -1]]:
+        for v in table.tas_mps[[0, -1]]:
+            for h in table.alt_m[[0, -1]]:
+                ref = float(openap_a359.enroute(m, v / KT, h / FT))
+                assert float(table.fuel_flow_kgps(m, v, h)) == pytest.approx(ref, rel=1e-12)
+
+
 def test_kernel_gives_nan_outside(table):
     from interval_planner._fuel_kernels import fuel_flow_kgps
     assert math.isnan(fuel_flow_kgps(*table.kernel_args, 1e6, 250.0, 10_000.0))

@@ -24,13 +24,16 @@ __all__ = ['burn_rk4', 'fuel_flow_kgps']
 
 @njit(cache=True)
 def _cell(x, lo, step, n):  # pragma: no cover - jitted
-    """Index of the cell below ``x`` and the fraction in it, or (-1, 0) outside the axis."""
+    """Index of the cell below ``x`` and the fraction in it, or (-1, 0) outside the axis.
+
+    The axis' ends are inside, with 1e-9 of a cell to spare for the rounding of
+    ``(x - lo) / step`` at the last node.
+    """
     u = (x - lo) / step
-    if not (u >= 0.0 and u <= n - 1):  # also NaN
+    if not (u >= -1e-9 and u <= n - 1 + 1e-9):  # also NaN
         return -1, 0.0
-    i = int(u)
-    if i > n - 2:
-        i = n - 2
+    u = min(max(u, 0.0), n - 1.0)
+    i = min(int(u), n - 2)
     return i, u - i
 
 

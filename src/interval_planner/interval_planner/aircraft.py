@@ -408,6 +408,9 @@ class FuelTable:
         out = np.empty(m.size)
         _fuel_flow_many(*self.kernel_args, np.ascontiguousarray(m).ravel(),
                         np.ascontiguousarray(v).ravel(), np.ascontiguousarray(h).ravel(), out)
+        if not np.all(np.isfinite(out)):  # pragma: no cover - check_inside keeps it inside
+            raise AircraftError(f'{int(np.sum(~np.isfinite(out)))} points outside the '
+                                f'{self.code} fuel table, expected every point inside')
         return out.reshape(m.shape)
 
     def max_rel_error(self, n_points: int = 20_000, seed: int = 0) -> float:
