@@ -45,10 +45,10 @@ def grib_run(path: Path, run: datetime, steps_h=STEPS_H, source: Path = UV4, add
                 eccodes.codes_set(c, 'dataDate', int(f'{run:%Y%m%d}'))
                 eccodes.codes_set(c, 'dataTime', int(f'{run:%H%M}'))
                 eccodes.codes_set(c, 'step', step)
-                if add_mps:
+                if add_mps:  # values read before the packing changes
+                    values = eccodes.codes_get_double_array(c, 'values')
                     eccodes.codes_set(c, 'bitsPerValue', 12)
-                    eccodes.codes_set_double_array(
-                        c, 'values', eccodes.codes_get_double_array(c, 'values') + add_mps)
+                    eccodes.codes_set_double_array(c, 'values', values + add_mps)
                 out.append(eccodes.codes_get_message(c))
                 eccodes.codes_release(c)
             eccodes.codes_release(h)

@@ -1,17 +1,19 @@
 """wind_ingest_node: publishes the ensemble forecast on /wind/ensemble (latched).
 
-The source is a parameter: the built-in synthetic ensemble (default) or forecast files (GRIB1,
-GRIB2 or NetCDF), read at a pressure level, cropped and resampled as the parameters say.
-Every valid time of the files is published, in one EnsembleWindGrid document with a time
-axis (``valid_time`` keeps one; the synthetic ensemble has ``synthetic_steps``). The
-node republishes when the source changes: a parameter set at run time, or (with
-``poll_period_s`` > 0) a file whose modification time or size changed.
+The source is a parameter: the built-in synthetic ensemble (default), forecast files (GRIB1,
+GRIB2 or NetCDF), or a watched directory (its newest complete run, :mod:`wind_ingest.watch`),
+read at a pressure level, cropped and resampled as the parameters say. Every valid time is
+published, in one EnsembleWindGrid document with a time axis (``valid_time`` keeps one; the
+synthetic ensemble has ``synthetic_steps``). The node republishes when the source changes: a
+parameter set at run time, or (``poll_period_s`` > 0) a file whose modification time or size
+changed, or a newer complete run in the watched directory (a problem there is one diagnostic
+line; the last good forecast stays published).
 
 Any peer on the ROS domain can set parameters, so the files a running node opens are limited:
-the ``file`` parameter as given at start, and at run time only paths that resolve (``..`` and
-symbolic links followed) inside the read-only ``data_dir``; other values are refused with the
-reason. Files are read in a child process (see :mod:`wind_ingest.load`), and no error reports
-their content.
+the ``file`` and ``directory`` parameters as given at start, and at run time only paths that
+resolve (``..`` and symbolic links followed) inside the read-only ``data_dir``; other values
+are refused with the reason (a watched directory's files must resolve inside it). Files are
+read in a child process (see :mod:`wind_ingest.load`), and no error reports their content.
 """
 
 from __future__ import annotations
@@ -34,9 +36,10 @@ from wind_ingest.grids import Area
 from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
 from wind_ingest.times import parse_time, times_listing
+from wind_ingest.watch import COMPLETIONS, DirectoryWatch, WatchConfig, WatchError
 from wind_ingest.wire import ensemble_to_doc
 
-SOURCES = ('synthetic', 'file')
+SOURCES = ('synthetic', 'file', 'directory')
 
 
 #: The node's parameters; a run-time set of any but ``data_dir`` republishes the source.
@@ -45,8 +48,22 @@ PARAMETERS = (
     Param('file', 'string', '', 'Forecast file(s) when source is "file": GRIB or NetCDF; '
           'several files separated by commas. At run time only the files given at start, or '
           'files inside data_dir.'),
-    Param('data_dir', 'string', '', 'Directory whose files the "file" parameter may name at '
-          'run time; empty: only the files given at start.', read_only=True),
+    Param('directory', 'string', '', 'Watched directory when source is "directory": the '
+          'newest complete run of its files matching pattern is published. At run time only '
+          'the one given at start, or one inside data_dir.'),
+    Param('pattern', 'string', '*', 'Glob of the watched files\' names (e.g. *.grib2).'),
+    Param('completion', 'string', 'settle', 'When a watched file is complete: "settle" (a '
+          '.done marker, or size unchanged for settle_s) or "marker" (only a marker).',
+          choices=COMPLETIONS),
+    Param('settle_s', 'double', 10.0, 'How long a watched file\'s size must stay unchanged '
+          'to count as written [s].', range=(0.0, 86400.0)),
+    Param('expect_steps', 'integer', 0, 'Valid times a complete watched run has at least; 0: '
+          'not checked.', range=(0, 100000)),
+    Param('expect_members', 'integer', 0, 'Members a complete watched run has at least; 0: '
+          'not checked.', range=(0, 100000)),
+    Param('data_dir', 'string', '', 'Directory inside which the "file" and "directory" '
+          'parameters may name paths at run time; empty: only those given at start.',
+          read_only=True),
     Param('level_hpa', 'double', 0.0, 'Pressure level [hPa]; 0 where the file has one.',
           range=(0.0, 1100.0)),
     Param('area', 'string', '', 'Crop to "LAT0,LAT1,LON0,LON1" [deg]; empty: whole grid.'),
@@ -69,7 +86,8 @@ PARAMETERS = (
           'Largest ensemble document published [bytes]; a larger forecast is refused with its '
           'size (publish fewer valid times).', range=(1024, 2**31 - 1), read_only=True),
     Param('poll_period_s', 'double', 2.0,
-          'Period of the check for a changed file [s]; 0 disables it.', range=(0.0, 3600.0)),
+          'Period of the check for a changed file or a new run in the directory [s]; 0 '
+          'disables it.', range=(0.0, 3600.0)),
 )
 
 
@@ -90,7 +108,10 @@ class WindIngestNode(Node):
                 f"parameter 'data_dir' is {data_dir!r}, expected an existing directory",
                 ['data_dir'])
         self._data_dir = os.path.realpath(data_dir) if data_dir else None
-        self._start_files = {os.path.realpath(p) for p in self._files()}
+        self._start_files = {os.path.realpath(p) for p in
+                             [*self._files(), self.get_parameter('directory').value] if p}
+        self._watch: DirectoryWatch | None = None
+        self._watch_said: str | None = None
         self.add_on_set_parameters_callback(self._guard_files)
         self.add_post_set_parameters_callback(lambda _params: self.publish_source())
         poll_s = self.get_parameter('poll_period_s').value
@@ -103,22 +124,24 @@ class WindIngestNode(Node):
         return [p.strip() for p in value.split(',') if p.strip()]
 
     def _guard_files(self, params) -> SetParametersResult:
-        """Refuse a run-time ``file`` outside what the node may open (see the module)."""
+        """Refuse a run-time ``file`` or ``directory`` outside what the node may open (see
+        the module)."""
         for param in params:
-            if param.name != 'file' or not isinstance(param.value, str):
+            if param.name not in ('file', 'directory') or not isinstance(param.value, str):
                 continue
-            for path in self._files(param.value):
+            for path in (self._files(param.value) if param.name == 'file'
+                         else [param.value] if param.value else []):
                 real = os.path.realpath(path)
                 if real in self._start_files:
                     continue
                 if self._data_dir is None:
                     return SetParametersResult(successful=False, reason=(
-                        f'file {path!r} refused: data_dir is not set, so a running node '
-                        'opens only the files given at start'))
+                        f'{param.name} {path!r} refused: data_dir is not set, so a running '
+                        'node opens only the files given at start'))
                 if os.path.commonpath([real, self._data_dir]) != self._data_dir:
                     return SetParametersResult(successful=False, reason=(
-                        f'file {path!r} refused: it is outside data_dir {self._data_dir!r} '
-                        "(after resolving '..' and symbolic links)"))
+                        f'{param.name} {path!r} refused: it is outside data_dir '
+                        f"{self._data_dir!r} (after resolving '..' and symbolic links)"))
         return SetParametersResult(successful=True)
 
     def _stat(self, paths):
@@ -128,28 +151,70 @@ class WindIngestNode(Node):
             return None
 
     def _poll_file(self):
-        if self.get_parameter('source').value != 'file':
-            return
-        state = self._stat(self._files())
-        if state is not None and state != self._file_state:
-            self.publish_source()
-
-    def publish_source(self) -> None:
-        """Read the configured source and publish it; on failure keep what was published."""
         source = self.get_parameter('source').value
+        if source == 'directory':
+            self._watch_directory()
+        elif source == 'file':
+            state = self._stat(self._files())
+            if state is not None and state != self._file_state:
+                self.publish_source()
+
+    def _read(self, paths):
+        area = self.get_parameter('area').value
+        return load_forecast(paths, self.get_parameter('level_hpa').value or None,
+                             Area.parse(area) if area else None,
+                             self.get_parameter('resample_deg').value or None,
+                             self.get_parameter('geostrophic').value,
+                             self.get_parameter('valid_time').value or None)
+
+    def _say(self, level, message: str) -> None:
+        """Report a watch's state once, not on every poll."""
+        if message != self._watch_said:
+            self._watch_said = message
+            self.diagnostics.report(level, message, source='directory')
+
+    def _watch_directory(self, again: bool = False) -> None:
+        """Scan the watched directory; publish its newest complete run when it is new (or,
+        ``again``, the published run when nothing is newer: parameters changed)."""
         try:
-            if source == 'file':
+            config = WatchConfig(*(self.get_parameter(name).value for name in (
+                'directory', 'pattern', 'settle_s', 'completion', 'expect_steps',
+                'expect_members')))
+            if self._watch is None or self._watch.config != config:
+                old, self._watch = self._watch, DirectoryWatch(config)
+                if old and old.current and old.config.directory == config.directory:
+                    self._watch.published(old.current)  # never an older run after it
+            scan = self._watch.scan()
+        except WatchError as exc:
+            return self._say(Diagnostics.ERROR, f'cannot watch the directory: {exc}')
+        run = scan.run or (self._watch.current if again else None)
+        if run is None:
+            if scan.lines:
+                self._say(Diagnostics.WARN if scan.trouble else Diagnostics.OK,
+                          '; '.join(scan.lines))
+            return
+        self._watch_said = None
+        if self.publish_source(run.paths):
+            self._watch.published(run)
+        else:
+            self._watch.failed(run)
+
+    def publish_source(self, run: tuple[str, ...] | None = None) -> bool:
+        """Read the configured source (of a watched directory: the files of ``run``, or a
+        scan) and publish it; on failure keep what was published."""
+        source = self.get_parameter('source').value
+        if source == 'directory' and run is None:
+            self._watch_directory(again=True)
+            return True
+        try:
+            if source == 'directory':
+                ensemble = self._read(list(run or ()))
+            elif source == 'file':
                 paths = self._files()
                 if not paths:
                     raise IngestError('source is "file" but parameter "file" is empty')
                 self._file_state = self._stat(paths)
-                area = self.get_parameter('area').value
-                ensemble = load_forecast(
-                    paths, self.get_parameter('level_hpa').value or None,
-                    Area.parse(area) if area else None,
-                    self.get_parameter('resample_deg').value or None,
-                    self.get_parameter('geostrophic').value,
-                    self.get_parameter('valid_time').value or None)
+                ensemble = self._read(paths)
             else:
                 ensemble = synthetic_series(SyntheticJet(
                     n_members=self.get_parameter('synthetic_members').value,
@@ -164,7 +229,7 @@ class WindIngestNode(Node):
         except (IngestError, MessageError, ValueError) as exc:
             self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
                                     source=source)
-            return
+            return False
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
         self.diagnostics.report(
@@ -173,6 +238,7 @@ class WindIngestNode(Node):
             f'times ({times_listing(ensemble.valid_times)})',
             forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text),
             steps=ensemble.n_steps)
+        return True
 
 
 def main(args: list[str] | None = None) -> int:

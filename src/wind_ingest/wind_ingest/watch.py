@@ -148,6 +148,8 @@ class Scan:
     lines: tuple[str, ...] = ()
     #: Whether something is still being written (a line says what).
     waiting: bool = False
+    #: Whether a line says more than that files are being written (a problem to look at).
+    trouble: bool = False
 
 
 def _grib_meta(path: str, timeout_s: float) -> FileMeta:
@@ -388,15 +390,18 @@ class DirectoryWatch:
         metas = {item: self._meta(item) for item in written}
         bad = [(item, m) for item, m in metas.items() if isinstance(m, str)]
         lines.extend(f'{m} (nothing published while it is unreadable)' for _, m in bad)
+        trouble = bool(lines)
         if cfg.completion == 'settle':
             lines.extend(f'{p}: still being written ({size} bytes; waiting until it is '
                          f'unchanged for {cfg.settle_s:g} s or marked)' for p, size, _ in pending)
         if not files:
             lines.append(f'{cfg.directory}: no file matches {cfg.pattern!r}')
+            trouble = True
         elif not written and not lines:
             lines.append(f'{cfg.directory}: no file is marked complete yet '
                          f'({len(pending)} waiting for their {MARKER_SUFFIX} marker)')
         runs = self._runs({item: m for item, m in metas.items() if not isinstance(m, str)})
+        trouble = trouble or any(problem for _, problem in runs)
         complete = []
         for run, problem in runs:
             if problem:
@@ -404,6 +409,7 @@ class DirectoryWatch:
             elif run.fingerprint in self._failed:
                 lines.append(f'{run.label}: could not be loaded; waiting for its files to '
                              'change')
+                trouble = True
             else:
                 complete.append(run)
         newest = max(complete, key=lambda r: r.run_time, default=None)
@@ -420,8 +426,9 @@ class DirectoryWatch:
                 if run.run_time < current.run_time and run.fingerprint not in self._known:
                     lines.append(f'{run.label} ignored: older than the published '
                                  f'{current.label}')
+                    trouble = True
                     self._known.add(run.fingerprint)
-        return Scan(chosen, newest, tuple(lines), waiting=bool(pending))
+        return Scan(chosen, newest, tuple(lines), waiting=bool(pending), trouble=trouble)
 
     def _runs(self, metas: dict) -> list[tuple[Run, str]]:
         """The runs of the readable files, oldest first, each with its problem ('' when
