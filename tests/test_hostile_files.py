@@ -276,15 +276,20 @@ def hostile_cases(tmp_path):
 def test_both_command_lines_exit_2_with_one_line(tmp_path, capfd):
     for path, message in hostile_cases(tmp_path):
         for main, argv, prog in (
-                (planner_cli.main, ['plan', '--input', str(path), '--dlat', '1', '--dlon', '1'],
-                 'interval_planner'),
+                (planner_cli.main, ['plan', '--input', str(path), '--dlat', '1', '--dlon', '1',
+                                    '--settle', '0'], 'interval_planner'),
                 (ingest_cli.main, ['inspect', str(path)], 'wind_ingest')):
+            expected = message
+            if path == tmp_path and prog == 'interval_planner':
+                # A directory is watched (its newest complete run): this one holds only the
+                # hostile files, a FIFO and a socket (never opened), so there is none.
+                expected = 'no complete run to plan on (' + str(tmp_path / 'crash.grib2')
             code, error = within(20.0, main, argv)
             out, err = capfd.readouterr()
             assert error is None and code == 2, (argv, error, err)
             lines = err.strip().splitlines()
             assert len(lines) == 1 and 'Traceback' not in err, err
-            assert lines[0].startswith(f'{prog}: error: {path}') and message in lines[0], err
+            assert lines[0].startswith(f'{prog}: error: {path}') and expected in lines[0], err
             assert out == ''
 
 

@@ -3,6 +3,7 @@ job writes, never a file still being written, never an older run after a newer o
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from datetime import UTC, datetime, timedelta
@@ -366,3 +367,34 @@ def test_newest_complete_run_waits_for_a_file_being_written(tmp_path):
     with pytest.raises(WatchError, match=f"{empty}: no complete run to plan on "
                                          f"\\({empty}: no file matches '\\*'\\)"):
         newest_complete_run(WatchConfig(str(empty)))
+
+
+# -- python -m interval_planner plan --input DIR ---------------------------------------------
+
+PLAN = ['--level', '250', '--origin', '45,-30', '--destination', '55,0', '--dlat', '1',
+        '--dlon', '2', '--fanout', '3', '--tas-kt', '450', '--quiet']
+
+
+def test_plan_on_a_directory_plans_on_its_newest_complete_run(tmp_path, capsys):
+    from interval_planner.cli import main
+
+    incoming = tmp_path / 'incoming'
+    incoming.mkdir()
+    grib_run(incoming / 'b.grib', RUN_B, steps_h=(12, 18))
+    grib_run(incoming / 'a.grib', RUN_A, steps_h=(12, 18))
+    grib_run(incoming / 'c.grib', RUN_B + timedelta(hours=6), steps_h=(12,))  # partial
+    (incoming / 'notes.txt').write_text('not matched')
+    out = tmp_path / 'plan.json'
+    assert main(['plan', '--input', str(incoming), '--pattern', '*.grib', '--expect-steps',
+                 '2', *PLAN, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc['forecast_id'].startswith('b.grib:20261220T06')
+    assert doc['forecast']['source'] == str(incoming / 'b.grib')
+    capsys.readouterr()
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    assert main(['plan', '--input', str(empty), *PLAN]) == 2
+    assert capsys.readouterr().err == (f'interval_planner: error: {empty}: no complete run to '
+                                       f"plan on ({empty}: no file matches '*')\n")
+    assert main(['plan', '--input', str(empty), str(incoming / 'a.grib'), *PLAN]) == 2
+    assert 'a directory is given alone' in capsys.readouterr().err

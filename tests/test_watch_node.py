@@ -8,13 +8,13 @@ from __future__ import annotations
 import pytest
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
+from std_msgs.msg import String
 
 from grey_quant.node import GreyQuantNode
 from interval_planner.node import IntervalPlannerNode
 from interval_planner.wire import PlanRequest, request_to_doc
 from msgs_json import decode, encode
 from ros_common.ros import LATCHED_QOS, REQUEST_QOS, RESULT_QOS
-from std_msgs.msg import String
 from tests.test_watch import RUN_A, RUN_B, grib_run
 from wind_ingest.node import WindIngestNode
 

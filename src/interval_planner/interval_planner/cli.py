@@ -42,6 +42,7 @@ from wind_ingest import (
 )
 from wind_ingest.load import open_regular
 from wind_ingest.times import parse_time
+from wind_ingest.watch import COMPLETIONS, WatchConfig, newest_complete_run
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) (at the default 400 kt).
 PAPER_ORIGIN = (30.0, -90.0)
@@ -187,7 +188,9 @@ class Progress:
 def _source_options(p, required: bool, input_help: str, synthetic_help: str):
     """Where the forecast comes from and how it is read (``plan`` and ``report``)."""
     source = p.add_mutually_exclusive_group(required=required)
-    source.add_argument('--input', metavar='FILE', nargs='+', help=input_help)
+    source.add_argument('--input', metavar='FILE', nargs='+',
+                        help=input_help + '; or one directory: its newest complete run '
+                        '(a watched directory, see the options below)')
     source.add_argument('--synthetic', action='store_true', help=synthetic_help)
     p.add_argument('--seed', type=int, default=SyntheticJet.seed,
                    help='seed of the synthetic ensemble (default %(default)s)')
@@ -199,6 +202,20 @@ def _source_options(p, required: bool, input_help: str, synthetic_help: str):
                    help='resample the forecast to multiples of DEG (e.g. 1 for integer degrees)')
     p.add_argument('--geostrophic', action='store_true',
                    help='derive geostrophic winds from geopotential (z or gh)')
+    w = p.add_argument_group('a directory as --input (docs/ground-station.md#a-watched-'
+                             'directory)')
+    w.add_argument('--pattern', default='*', metavar='GLOB',
+                   help="the forecast files' names in the directory (default %(default)s)")
+    w.add_argument('--completion', choices=COMPLETIONS, default='settle',
+                   help='a file is complete when marked (NAME.done) or its size is unchanged '
+                        'for --settle seconds (settle, the default), or only when marked')
+    w.add_argument('--settle', type=float, default=10.0, metavar='S',
+                   help='seconds a file must stay unchanged (default %(default)g); a file '
+                        'still being written is waited for that long')
+    w.add_argument('--expect-steps', type=int, default=0, metavar='N',
+                   help='a complete run has at least N valid times (default: not checked)')
+    w.add_argument('--expect-members', type=int, default=0, metavar='N',
+                   help='a complete run has at least N members (default: not checked)')
 
 
 def _plan_options(p):
@@ -247,6 +264,23 @@ def _time_type(what: str) -> Callable[[str], datetime]:
     return parse
 
 
+def _watched_input(args: argparse.Namespace, progress: Progress) -> list[str]:
+    """The files of --input: those given, or of a directory (given alone) its newest complete
+    run (:mod:`wind_ingest.watch`), waiting up to --settle for a file still being written."""
+    if not any(os.path.isdir(p) for p in args.input):
+        return list(args.input)
+    if len(args.input) > 1:
+        raise ValueError(f'--input {" ".join(args.input)}: a directory is given alone (its '
+                         'newest complete run is read), not with other files')
+    config = WatchConfig(args.input[0], args.pattern, args.settle, args.completion,
+                         args.expect_steps, args.expect_members)
+    run = newest_complete_run(config, timeout_s=args.settle + 2.0,
+                              waiting=lambda text: progress.step(f'waiting: {text}'))
+    progress.step(f'{args.input[0]}: {run.label}, {len(run.paths)} file(s): '
+                  f'{", ".join(os.path.basename(p) for p in run.paths)}')
+    return list(run.paths)
+
+
 def _announce_large_files(args: argparse.Namespace, progress: Progress) -> None:
     for path in args.input:
         size = os.path.getsize(path) if os.path.exists(path) else 0
@@ -269,6 +303,7 @@ def _load_series(args: argparse.Namespace, progress: Progress,
     if steps != 1:
         raise ValueError(f'--steps {steps} is for --synthetic: forecast files bring their '
                          'own valid times')
+    args.input = _watched_input(args, progress)
     _announce_large_files(args, progress)
     area = Area.parse(args.area) if args.area else None
     return load_forecast(args.input, args.level, area, args.resample, args.geostrophic,

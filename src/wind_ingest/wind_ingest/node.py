@@ -193,19 +193,17 @@ class WindIngestNode(Node):
                 self._say(Diagnostics.WARN if scan.trouble else Diagnostics.OK,
                           '; '.join(scan.lines))
             return
-        self._watch_said = None
-        if self.publish_source(run.paths):
-            self._watch.published(run)
-        else:
-            self._watch.failed(run)
+        self._watch_said, count = None, self.diagnostics.counts['published']
+        self.publish_source(run.paths)
+        ok = self.diagnostics.counts['published'] > count
+        (self._watch.published if ok else self._watch.failed)(run)
 
-    def publish_source(self, run: tuple[str, ...] | None = None) -> bool:
+    def publish_source(self, run: tuple[str, ...] | None = None) -> None:
         """Read the configured source (of a watched directory: the files of ``run``, or a
         scan) and publish it; on failure keep what was published."""
         source = self.get_parameter('source').value
         if source == 'directory' and run is None:
-            self._watch_directory(again=True)
-            return True
+            return self._watch_directory(again=True)
         try:
             if source == 'directory':
                 ensemble = self._read(list(run or ()))
@@ -229,7 +227,7 @@ class WindIngestNode(Node):
         except (IngestError, MessageError, ValueError) as exc:
             self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
                                     source=source)
-            return False
+            return
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
         self.diagnostics.report(
@@ -238,7 +236,6 @@ class WindIngestNode(Node):
             f'times ({times_listing(ensemble.valid_times)})',
             forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text),
             steps=ensemble.n_steps)
-        return True
 
 
 def main(args: list[str] | None = None) -> int:

@@ -467,10 +467,11 @@ class DirectoryWatch:
 def newest_complete_run(config: WatchConfig, *, timeout_s: float = 0.0,
                         read_meta: Callable[[str], FileMeta] = file_meta,
                         clock: Callable[[], float] = time.time,
-                        sleep: Callable[[float], None] = time.sleep) -> Run:
+                        sleep: Callable[[float], None] = time.sleep,
+                        waiting: Callable[[str], None] | None = None) -> Run:
     """The newest complete run in a directory now (``python -m interval_planner plan
     --input DIR``): one scan; where files are still being written, scans again every
-    second for up to ``timeout_s``.
+    second for up to ``timeout_s`` (telling ``waiting`` once, with the scan's lines).
 
     Raises
     ------
@@ -486,6 +487,9 @@ def newest_complete_run(config: WatchConfig, *, timeout_s: float = 0.0,
             return scan.run
         if not scan.waiting or clock() >= deadline:
             break
+        if waiting is not None:
+            waiting('; '.join(scan.lines))
+            waiting = None
         sleep(min(1.0, max(0.0, deadline - clock())))
     why = '; '.join(scan.lines) or 'no complete run'
     raise WatchError(f'{config.directory}: no complete run to plan on ({why})')
