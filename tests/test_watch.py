@@ -244,12 +244,25 @@ def test_a_corrupt_file_publishes_nothing_and_keeps_the_last_run(tmp_path):
     assert len(scan.lines) == 1 and scan.lines[0].startswith(f'{bad}: ')
     assert scan.lines[0].endswith('(nothing published while it is unreadable)')
     assert 'truncated' in scan.lines[0] or 'unreadable' in scan.lines[0]
-    bad.write_text('hello')  # not GRIB at all
+    bad.write_bytes(b'')  # empty: a download about to start, perhaps
     os.utime(bad, (old, old))
-    assert w.scan().lines == (f'{bad}: neither GRIB nor NetCDF (it starts with text) '
-                              '(nothing published while it is unreadable)',)
+    assert w.scan().lines == (f'{bad}: empty file, expected GRIB or NetCDF (nothing published '
+                              'while it is unreadable)',)
     bad.unlink()
     assert w.scan().run is None and w.scan().lines == ()
+
+
+def test_a_file_of_no_forecast_format_is_skipped_and_holds_back_nothing(tmp_path):
+    w, _, _ = watch(tmp_path)
+    notes = tmp_path / 'README'
+    notes.write_text('downloads land here')
+    old = time.time() - OLD_S
+    os.utime(notes, (old, old))
+    grib_run(tmp_path / 'a.grib', RUN_A)
+    scan = w.scan()
+    assert scan.run.run_time == RUN_A and not scan.trouble
+    assert scan.lines == (f'{notes}: neither GRIB nor NetCDF (it starts with text): skipped, '
+                          'not a forecast file (a pattern can leave it out)',)
 
 
 def test_missing_steps_or_members_are_one_line_and_nothing_published(tmp_path):

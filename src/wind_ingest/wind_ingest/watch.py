@@ -33,8 +33,9 @@ Metadata is read in a child process, as every reader of the package does, and ca
    write one marker listing every file of the run, itself written as ``.part`` and renamed,
    so that the whole run appears at once.
 2. *Readable.* Every written file's metadata reads. While a file is unreadable (corrupt,
-   truncated, of no known format), or (``settle``) still being written, nothing is chosen:
-   it might belong to the newest run.
+   truncated, empty), or (``settle``) still being written, nothing is chosen: it might
+   belong to the newest run. A file of no forecast format at all (its first bytes are
+   neither GRIB nor NetCDF: a text file) is skipped with a line and holds back nothing.
 3. *Whole.* Every valid time of the run has the same number of members, at least
    ``expect_steps`` valid times and ``expect_members`` members where those are given (> 0).
 
@@ -58,7 +59,8 @@ from wind_ingest.errors import ForecastFileError, IngestError
 from wind_ingest.times import times_listing
 
 __all__ = ['COMPLETIONS', 'IGNORED_SUFFIXES', 'MARKER_SUFFIX', 'DirectoryWatch', 'FileMeta',
-           'Run', 'Scan', 'WatchConfig', 'WatchError', 'file_meta', 'newest_complete_run']
+           'NotAForecastError', 'Run', 'Scan', 'WatchConfig', 'WatchError', 'file_meta',
+           'newest_complete_run']
 
 #: How a file is known to be written: its size unchanged for ``settle_s`` (or a marker), or
 #: only a marker.
@@ -73,6 +75,10 @@ MARKER_MAX_BYTES = 1 << 20
 
 class WatchError(IngestError):
     """A watched directory that cannot be used (missing, not a directory, unreadable)."""
+
+
+class NotAForecastError(ForecastFileError):
+    """A file of no forecast format (its first bytes): skipped, it holds back nothing."""
 
 
 @dataclass(frozen=True)
@@ -235,12 +241,26 @@ def file_meta(path: str, timeout_s: float = 60.0) -> FileMeta:
 
     Raises
     ------
+    NotAForecastError
+        The file is not empty and of no known format (a text file, say).
     ForecastFileError
-        One line naming the file: unreadable, truncated, of no known format, no run time.
+        One line naming the file: unreadable, truncated, empty, no run time.
     """
-    from wind_ingest.backends import file_format
+    from wind_ingest.backends import BACKENDS, SIGNATURE_BYTES, backend
+    from wind_ingest.backends.isolate import open_regular
 
-    return (_grib_meta if file_format(path) == 'grib' else _netcdf_meta)(path, timeout_s)
+    with open_regular(path) as f:
+        try:
+            head = f.read(SIGNATURE_BYTES)
+        except OSError as exc:
+            raise ForecastFileError(f'{path}: cannot read ({exc.strerror})') from None
+    if head and not any(entry.detect(head) for entry in BACKENDS):
+        try:
+            backend(path)  # its one line: neither GRIB nor NetCDF (it starts with text)
+        except ForecastFileError as exc:
+            raise NotAForecastError(str(exc)) from None
+    name = backend(path).name
+    return (_grib_meta if name == 'grib' else _netcdf_meta)(path, timeout_s)
 
 
 def _utc(when: datetime) -> datetime:
@@ -271,7 +291,7 @@ class DirectoryWatch:
         self.config = config
         self._read_meta = read_meta
         self._clock = clock
-        self._cache: dict[tuple, FileMeta | str] = {}
+        self._cache: dict[tuple, FileMeta | IngestError] = {}
         self._since: dict[str, tuple[tuple[int, int], float]] = {}
         self._failed: set[tuple] = set()
         #: The run last published (:meth:`published`), None before.
@@ -365,12 +385,12 @@ class DirectoryWatch:
             del self._since[path]
         return written, pending
 
-    def _meta(self, item) -> FileMeta | str:
+    def _meta(self, item) -> FileMeta | IngestError:
         if item not in self._cache:
             try:
                 self._cache[item] = self._read_meta(item[0])
             except IngestError as exc:
-                self._cache[item] = str(exc)
+                self._cache[item] = exc
         return self._cache[item]
 
     def scan(self) -> Scan:
@@ -388,9 +408,12 @@ class DirectoryWatch:
         live = set(files)
         self._cache = {k: v for k, v in self._cache.items() if k in live}
         metas = {item: self._meta(item) for item in written}
-        bad = [(item, m) for item, m in metas.items() if isinstance(m, str)]
-        lines.extend(f'{m} (nothing published while it is unreadable)' for _, m in bad)
+        bad = [m for m in metas.values()
+               if isinstance(m, IngestError) and not isinstance(m, NotAForecastError)]
+        lines.extend(f'{m} (nothing published while it is unreadable)' for m in bad)
         trouble = bool(lines)
+        lines.extend(f'{m}: skipped, not a forecast file (a pattern can leave it out)'
+                     for m in metas.values() if isinstance(m, NotAForecastError))
         if cfg.completion == 'settle':
             lines.extend(f'{p}: still being written ({size} bytes; waiting until it is '
                          f'unchanged for {cfg.settle_s:g} s or marked)' for p, size, _ in pending)
@@ -400,7 +423,7 @@ class DirectoryWatch:
         elif not written and not lines:
             lines.append(f'{cfg.directory}: no file is marked complete yet '
                          f'({len(pending)} waiting for their {MARKER_SUFFIX} marker)')
-        runs = self._runs({item: m for item, m in metas.items() if not isinstance(m, str)})
+        runs = self._runs({item: m for item, m in metas.items() if isinstance(m, FileMeta)})
         trouble = trouble or any(problem for _, problem in runs)
         complete = []
         for run, problem in runs:
