@@ -337,6 +337,19 @@ def test_netcdf_runs_come_from_forecast_reference_time(tmp_path):
     assert run.run_time == RUN_B and run.n_members == synthetic_ensemble().n_members
 
 
+def test_a_cf_forecast_reference_time_variable_dates_a_netcdf_run(tmp_path):
+    path = tmp_path / 'f.nc'
+    write_netcdf(synthetic_ensemble(), path)
+    with netCDF4.Dataset(path, 'a') as ds:
+        var = ds.createVariable('reference_time', 'f8', ())
+        var.standard_name = 'forecast_reference_time'
+        var.units = 'hours since 2026-12-19 00:00:00'
+        var[...] = 30.0  # 2026-12-20 06:00
+    old = time.time() - OLD_S
+    os.utime(path, (old, old))
+    assert file_meta(str(path)).runs == (RUN_B,)
+
+
 @pytest.mark.parametrize('kwargs, match', [
     ({'directory': ''}, 'directory is empty'),
     ({'directory': 'd', 'pattern': 'a/*.grib'}, "pattern 'a/\\*.grib': expected a glob"),

@@ -106,3 +106,19 @@ def test_a_bad_watch_parameter_is_one_line(ros, tmp_path):
     assert ros.spin_until(lambda: said(ros, f"cannot watch the directory: directory "
                                             f"'{tmp_path / 'missing'}' does not exist"), 30.0)
     assert node is not None
+
+
+def test_a_run_present_at_start_is_published_and_again_on_a_parameter_change(ros, tmp_path):
+    grib_run(tmp_path / 'a.grib', RUN_A, steps_h=STEPS_H)  # written an hour ago
+    node = watched_ingest(ros, tmp_path)
+    ensembles = ros.listen('/wind/ensemble', LATCHED_QOS)
+    assert ros.spin_until(lambda: ensembles, DEADLINE_S)
+    first = decode(ensembles[-1].data)
+    # The nodes enclosing 35..65 N, 45 W..15 E on the grid 25.5 + 0.75 i N, -60 + 0.75 j E:
+    # 34.5..65.25 N (42 rows), 45 W..15 E (81 columns); then 39.75..50.25 N, 30..15 W.
+    assert (len(first['lat_deg']), len(first['lon_deg'])) == (42, 81)
+    assert node.set_parameters([Parameter('area', value='40,50,-30,-15')])[0].successful
+    assert ros.spin_until(lambda: len(ensembles) == 2, DEADLINE_S)
+    second = decode(ensembles[-1].data)
+    assert (len(second['lat_deg']), len(second['lon_deg'])) == (15, 21)
+    assert second['forecast_id'] == first['forecast_id']
