@@ -242,14 +242,33 @@ def test_a_corrupt_file_publishes_nothing_and_keeps_the_last_run(tmp_path):
     scan = w.scan()
     assert scan.run is None and w.current == published
     assert len(scan.lines) == 1 and scan.lines[0].startswith(f'{bad}: ')
-    assert scan.lines[0].endswith('(nothing published while it is unreadable)')
+    assert scan.lines[0].endswith('(no run whose files began arriving before it is published '
+                                  'while it is unreadable)')
     assert 'truncated' in scan.lines[0] or 'unreadable' in scan.lines[0]
     bad.write_bytes(b'')  # empty: a download about to start, perhaps
     os.utime(bad, (old, old))
-    assert w.scan().lines == (f'{bad}: empty file, expected GRIB or NetCDF (nothing published '
-                              'while it is unreadable)',)
+    assert w.scan().lines == (f'{bad}: empty file, expected GRIB or NetCDF (no run whose files '
+                              'began arriving before it is published while it is unreadable)',)
     bad.unlink()
     assert w.scan().run is None and w.scan().lines == ()
+
+
+def test_a_corrupt_file_holds_back_only_the_runs_it_may_belong_to(tmp_path):
+    """Written after run B's first file began arriving, it may be B's: B waits. Left behind
+    from before (older than every file of B), it is an older download's: B is published
+    with the line still there."""
+    w, _, _ = watch(tmp_path)
+    bad = tmp_path / 'a-left-behind.grib'
+    bad.write_bytes(b'GRIB' + bytes(100))  # a truncated download of some earlier run
+    grib_run(tmp_path / 'b.grib', RUN_B)  # written (aged) OLD_S ago
+    newer = time.time()
+    os.utime(bad, (newer, newer))  # the corrupt file is younger than B's file
+    assert w.scan().run is None
+    older = os.stat(tmp_path / 'b.grib').st_mtime - 60.0
+    os.utime(bad, (older, older))  # now a minute older than B's file
+    scan = w.scan()
+    assert scan.run is not None and scan.run.run_time == RUN_B
+    assert [line for line in scan.lines if line.startswith(f'{bad}: ')] != []
 
 
 def test_a_file_of_no_forecast_format_is_skipped_and_holds_back_nothing(tmp_path):
@@ -328,8 +347,8 @@ def test_netcdf_runs_come_from_forecast_reference_time(tmp_path):
     w, _, _ = watch(tmp_path)
     assert w.scan().lines == (f'{path}: no forecast_reference_time (a CF variable of that '
                               'standard_name or a global attribute): its run is unknown, so '
-                              'it cannot be watched (nothing published while it is '
-                              'unreadable)',)
+                              'it cannot be watched (no run whose files began arriving '
+                              'before it is published while it is unreadable)',)
     with netCDF4.Dataset(path, 'a') as ds:
         ds.forecast_reference_time = '2026-12-20T06:00Z'
     os.utime(path, (old, old))

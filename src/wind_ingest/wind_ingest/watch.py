@@ -33,9 +33,12 @@ Metadata is read in a child process, as every reader of the package does, and ca
    write one marker listing every file of the run, itself written as ``.part`` and renamed,
    so that the whole run appears at once.
 2. *Readable.* Every written file's metadata reads. While a file is unreadable (corrupt,
-   truncated, empty), or (``settle``) still being written, nothing is chosen: it might
-   belong to the newest run. A file of no forecast format at all (its first bytes are
-   neither GRIB nor NetCDF: a text file) is skipped with a line and holds back nothing.
+   truncated, empty), or (``settle``) still being written, it might belong to any run
+   whose files began arriving before it was last modified: no such run is chosen. A file
+   last modified before the first file of a run is an older download's, and holds that run
+   back no longer (an old corrupt file, left behind, does not stop the station). A file of
+   no forecast format at all (its first bytes are neither GRIB nor NetCDF: a text file) is
+   skipped with a line and holds back nothing.
 3. *Whole.* Every valid time of the run has the same number of members, at least
    ``expect_steps`` valid times and ``expect_members`` members where those are given (> 0).
 
@@ -408,9 +411,10 @@ class DirectoryWatch:
         live = set(files)
         self._cache = {k: v for k, v in self._cache.items() if k in live}
         metas = {item: self._meta(item) for item in written}
-        bad = [m for m in metas.values()
-               if isinstance(m, IngestError) and not isinstance(m, NotAForecastError)]
-        lines.extend(f'{m} (nothing published while it is unreadable)' for m in bad)
+        bad = {item: m for item, m in metas.items()
+               if isinstance(m, IngestError) and not isinstance(m, NotAForecastError)}
+        lines.extend(f'{m} (no run whose files began arriving before it is published while '
+                     'it is unreadable)' for m in bad.values())
         trouble = bool(lines)
         lines.extend(f'{m}: skipped, not a forecast file (a pattern can leave it out)'
                      for m in metas.values() if isinstance(m, NotAForecastError))
@@ -436,7 +440,13 @@ class DirectoryWatch:
             else:
                 complete.append(run)
         newest = max(complete, key=lambda r: r.run_time, default=None)
-        blocked = bool(bad) or (cfg.completion == 'settle' and bool(pending))
+        # A file that is unreadable or (settle) still being written may belong to any run
+        # whose files began arriving before it was last written: it holds those back. One
+        # written before the newest run's first file is an older run's, and holds back
+        # nothing newer (an old corrupt file does not stop the station).
+        holding = [*bad, *(pending if cfg.completion == 'settle' else [])]
+        blocked = newest is not None and any(
+            mtime_ns >= min(m for _, _, m in newest.fingerprint) for _, _, mtime_ns in holding)
         chosen = None
         current = self.current
         if newest is not None and not blocked:
