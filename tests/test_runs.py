@@ -286,6 +286,19 @@ def test_netcdf_runs_are_its_forecast_reference_time(files, tmp_path):
     latest = load_forecast([newer, older], runs='latest')
     assert latest.provenance == ({'run': ISO[VALID[1]], 'step': '0'},)
     np.testing.assert_allclose(latest.east_mps, an.east_mps[1:2] * 0.5, atol=1e-5)
+    # A global attribute in ISO 8601 (as the watched directory reads it): one run.
+    attr = tmp_path / 'attr.nc'
+    write_netcdf(an.replace(step_attributes=(), attributes={}), attr)
+    with netCDF4.Dataset(attr, 'a') as ds:
+        ds.forecast_reference_time = '2011-12-15T12:00Z'
+    assert load_forecast(attr).provenance == tuple(
+        {'run': ISO[RUN], 'step': s} for s in ('12', '18', '24'))
+    with netCDF4.Dataset(attr, 'a') as ds:
+        ds.forecast_reference_time = 'yesterday'
+    with pytest.raises(ForecastFileError) as err:
+        load_forecast(attr)
+    assert str(err.value) == (f"{attr}: forecast_reference_time 'yesterday' is not ISO 8601 "
+                              '(e.g. 2026-12-20T06:00Z)')
     # Without a run variable: unknown runs, no provenance (and members stack as before).
     plain = tmp_path / 'plain.nc'
     write_netcdf(an.replace(step_attributes=(), attributes={}), plain)

@@ -11,7 +11,9 @@ must increase strictly. Units must be m/s or knots (converted).
 The run of each step (its forecast's reference time) is a ``forecast_reference_time``
 variable (found by that CF standard name, or by the names ``forecast_reference_time``,
 ``reference_time``, ``reftime``): a scalar (one run for every step: a forecast) or one value
-per time of the time dimension (a series of analyses, or steps of several runs). Each step's
+per time of the time dimension (a series of analyses, or steps of several runs); else a
+global attribute ``forecast_reference_time`` in ISO 8601 (one run; as the watched directory
+reads it, :mod:`wind_ingest.watch`). Each step's
 ``attributes`` then say its ``run`` and ``step`` (hours from the run). Without one the runs
 are unknown: the steps carry no run, and files of one valid time stack their members.
 
@@ -410,6 +412,15 @@ def _run_times(dataset, path, time_dim, n_steps):
                 if getattr(v, 'standard_name', None) == 'forecast_reference_time'), None)
     if var is None:
         var = next((dataset.variables[n] for n in _RUN_NAMES if n in dataset.variables), None)
+    if var is None and hasattr(dataset, 'forecast_reference_time'):  # a global attribute
+        text = str(dataset.forecast_reference_time)
+        try:
+            run = parse_time(text.strip(), 'forecast_reference_time')
+        except EnsembleError:
+            raise ForecastFileError(
+                f'{path}: forecast_reference_time {text[:40]!r} is not ISO 8601 (e.g. '
+                '2026-12-20T06:00Z)') from None
+        return [run] * n_steps
     if var is None:
         return [None] * n_steps
     if not (var.ndim == 0 or (time_dim is not None and var.dimensions == (time_dim,))
