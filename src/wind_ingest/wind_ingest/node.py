@@ -31,6 +31,7 @@ from msgs_json import DEFAULT_MAX_BYTES, MessageError, encode
 from ros_common.params import Param, declare_all
 from ros_common.ros import LATCHED_QOS, Diagnostics, run_nodes
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
+from wind_ingest.access import refusal
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
 from wind_ingest.load import load_forecast
@@ -135,17 +136,9 @@ class WindIngestNode(Node):
                 continue
             for path in (self._files(param.value) if param.name == 'file'
                          else [param.value] if param.value else []):
-                real = os.path.realpath(path)
-                if real in self._start_files:
-                    continue
-                if self._data_dir is None:
-                    return SetParametersResult(successful=False, reason=(
-                        f'{param.name} {path!r} refused: data_dir is not set, so a running '
-                        'node opens only the files given at start'))
-                if os.path.commonpath([real, self._data_dir]) != self._data_dir:
-                    return SetParametersResult(successful=False, reason=(
-                        f'{param.name} {path!r} refused: it is outside data_dir '
-                        f"{self._data_dir!r} (after resolving '..' and symbolic links)"))
+                reason = refusal(param.name, path, self._start_files, self._data_dir)
+                if reason is not None:
+                    return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _stat(self, paths):
