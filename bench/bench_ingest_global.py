@@ -6,7 +6,10 @@ Writes, with ecCodes, a global 0.25 deg (721 x 1440, longitudes 0..359.75) u/v f
 The winds are a jet with a per-member and per-step offset; their values do not matter to
 the timing, only the decoding does.
 
-Measured, in a fresh process for the read (so that its peak memory is its own): reading the
+Measured twice in the same run, once per GRIB decoder (``WIND_INGEST_GRIB_DECODER``:
+``eccodes``, ecCodes decodes every value; ``auto``, the default, the crop decoder unpacks only
+the crop of simple-packed fields), each in a fresh process for the read (so that its peak
+memory is its own): reading the
 file through :func:`wind_ingest.load.load_forecast` (reader children decode the
 messages, two or more at once on a machine of several cores, and send only the crop),
 cropped to the North Atlantic (20..70 N, 80 W..20 E), and encoding the series as the one
@@ -18,9 +21,10 @@ resident sets (RSS, which counts pages the forked children share with the helper
 each) and of their proportional sets (PSS, shared pages split between them), and the peak
 resident memory of the reading process and of its largest reader process; the floors any
 reader pays: the time to read the file's raw bytes, and ecCodes' decoding of every message in
-one process (its CPU time, split over the cores, bounds the read from below); and the CPU time
+one process (its CPU time, split over the cores, bounds from below a read that decodes every
+value with ecCodes); and the CPU time
 the machine lost to other guests of its host during the read (``steal`` in /proc/stat), which
-stretches the wall times of a shared machine.
+stretches the wall times of a shared machine, and its load average before and after.
 
 Run: ``.venv/bin/python bench/bench_ingest_global.py [--keep DIR]``.
 """
@@ -42,6 +46,12 @@ from benchlib import cpu_ticks
 N_MEMBERS, STEPS_H, STEP_DEG = 51, (0, 6, 12, 18, 24, 30), 0.25
 AREA = (20.0, 70.0, -80.0, 20.0)
 TARGET_S, TARGET_BYTES = 5.0, 1.5e9
+#: The decoders compared, one read each in the same run (wind_ingest.backends.grib_values).
+DECODER_ENV = 'WIND_INGEST_GRIB_DECODER'
+MODES = ('eccodes', 'auto')
+MODE_WORDS = {'eccodes': 'ecCodes decodes every value (the reader before the crop decoder)',
+              'auto': 'the default: the crop decoder unpacks only the crop of simple-packed '
+                      'fields'}
 
 
 def write_file(path: Path) -> None:
@@ -188,32 +198,53 @@ def main() -> None:
                 pass
         raw_s = time.perf_counter() - t
         env = {**os.environ, 'PYTHONPATH': os.pathsep.join(sys.path)}
+        load_before = _loadavg()
         floor = json.loads(subprocess.run([sys.executable, '-c', _FLOOR, str(path)],
                                           capture_output=True, text=True, env=env,
                                           check=True).stdout.strip().splitlines()[-1])
-        r, rss_sum, pss_sum, steal = _run_sampled(
-            [sys.executable, '-c', _READ, str(path), json.dumps(AREA)], env)
-    total = r['read_s'] + r['encode_s']
-    peak = r['self_peak_bytes'] + r['reader_peak_bytes']
+        runs = {mode: _run_sampled([sys.executable, '-c', _READ, str(path), json.dumps(AREA)],
+                                   {**env, DECODER_ENV: mode})
+                for mode in MODES}
+        load_after = _loadavg()
     cores = len(os.sched_getaffinity(0))
-    print(f"crop {AREA}: {r['steps']} steps x {r['shape']} (members, lat, lon)")
+    first = runs[MODES[0]][0]
+    print(f"crop {AREA}: {first['steps']} steps x {first['shape']} (members, lat, lon)")
+    print(f'load average (1, 5, 15 min) before {load_before}, after {load_after}; {cores} cores')
     print(f"raw bytes read (floor)   {raw_s:7.2f} s")
     print(f"ecCodes decode, 1 process {floor['wall_s']:6.2f} s  (CPU {floor['cpu_s']:.2f} s: "
-          f"{floor['cpu_s'] / cores:.2f} s on {cores} cores, the floor of any ecCodes read)")
-    print(f"load_forecast     {r['read_s']:7.2f} s  (CPU: reading process "
-          f"{r['read_cpu_s']:.2f} s, readers {r['readers_cpu_s']:.2f} s)")
-    print(f"encode, one document        {r['encode_s']:5.2f} s  "
-          f"({r['steps']} steps, {r['encoded_bytes'] / 1e6:.0f} MB; CPU "
-          f"{r['encode_cpu_s']:.2f} s)")
-    print(f"total                    {total:7.2f} s  (target <= {TARGET_S:g} s: "
-          f"{'met' if total <= TARGET_S else 'NOT met'})")
-    print(f"CPU stolen by the host   {100 * steal:6.0f} %  (of the machine's CPU time during the "
-          'read; wall times stretch with it)')
-    print(f"peak memory, all processes together (sampled): RSS {rss_sum / 1e9:.2f} GB, PSS "
-          f"{pss_sum / 1e9:.2f} GB (target <= {TARGET_BYTES / 1e9:g} GB: "
-          f"{'met' if max(rss_sum, peak) <= TARGET_BYTES else 'NOT met'})")
-    print(f"peak RSS: reading process {r['self_peak_bytes'] / 1e9:.2f} GB, largest reader "
-          f"process {r['reader_peak_bytes'] / 1e9:.2f} GB, sum {peak / 1e9:.2f} GB")
+          f"{floor['cpu_s'] / cores:.2f} s on {cores} cores, the floor of a read that decodes "
+          'every value with ecCodes)')
+    totals = {}
+    for mode, (r, rss_sum, pss_sum, steal) in runs.items():
+        total = totals[mode] = r['read_s'] + r['encode_s']
+        peak = r['self_peak_bytes'] + r['reader_peak_bytes']
+        print(f'{DECODER_ENV}={mode}: {MODE_WORDS[mode]}')
+        print(f"  load_forecast     {r['read_s']:7.2f} s  (CPU: reading process "
+              f"{r['read_cpu_s']:.2f} s, readers {r['readers_cpu_s']:.2f} s)")
+        print(f"  encode, one document        {r['encode_s']:5.2f} s  "
+              f"({r['steps']} steps, {r['encoded_bytes'] / 1e6:.0f} MB; CPU "
+              f"{r['encode_cpu_s']:.2f} s)")
+        print(f"  total                    {total:7.2f} s  (target <= {TARGET_S:g} s: "
+              f"{'met' if total <= TARGET_S else 'NOT met'})")
+        print(f"  CPU stolen by the host   {100 * steal:6.0f} %  (of the machine's CPU time "
+              'during the read; wall times stretch with it)')
+        print(f"  peak memory, all processes together (sampled): RSS {rss_sum / 1e9:.2f} GB, "
+              f"PSS {pss_sum / 1e9:.2f} GB (target <= {TARGET_BYTES / 1e9:g} GB: "
+              f"{'met' if max(rss_sum, peak) <= TARGET_BYTES else 'NOT met'})")
+        print(f"  peak RSS: reading process {r['self_peak_bytes'] / 1e9:.2f} GB, largest "
+              f"reader process {r['reader_peak_bytes'] / 1e9:.2f} GB, sum {peak / 1e9:.2f} GB")
+    read = [runs[m][0]['read_s'] for m in MODES]
+    readers = [runs[m][0]['readers_cpu_s'] for m in MODES]
+    print(f'{MODES[1]} against {MODES[0]}: total x{totals[MODES[1]] / totals[MODES[0]]:.2f}, '
+          f'read x{read[1] / read[0]:.2f}, readers CPU x{readers[1] / readers[0]:.2f}')
+
+
+def _loadavg() -> str:
+    try:
+        with open('/proc/loadavg') as f:
+            return ' '.join(f.read().split()[:3])
+    except OSError:
+        return 'unknown'
 
 
 if __name__ == '__main__':

@@ -9,6 +9,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 
+from wind_ingest.backends.grib_values import decoder_mode, field_values
 from wind_ingest.backends.isolate import (
     open_regular,
 )
@@ -95,14 +96,19 @@ class _Decoder:
     """The keys and values of each field of one file, in the reader child.
 
     The slow keys (``_CONCEPTS``) are looked up once per parameter (:func:`_parameter_key`),
-    axes and crop indices once per grid; values are decoded by ecCodes into float64 and
-    cropped at once (rows are a view, the columns one copy of the crop), so that no field is
-    kept whole.
+    axes and crop indices once per grid; values are decoded into float64 and cropped at
+    once by :func:`wind_ingest.backends.grib_values.field_values` (simple packing: only the
+    crop's nodes are unpacked; the decoder per ``mode``, by default the one
+    ``WIND_INGEST_GRIB_DECODER`` names), so
+    that no field is kept whole. ``decoded`` maps each decoded message's number to the
+    decoder that unpacked it.
     """
 
-    def __init__(self, eccodes, path, wanted, level_hpa, area=None, halo=0):
+    def __init__(self, eccodes, path, wanted, level_hpa, area=None, halo=0, mode=None):
         self.eccodes, self.path, self.wanted, self.level_hpa = eccodes, path, wanted, level_hpa
         self.area, self.halo, self.fd = area, halo, None
+        self.mode = decoder_mode() if mode is None else mode
+        self.decoded: dict[int, str] = {}
         self.concepts: dict[bytes, tuple] = {}
         self.grids: dict[tuple, tuple] = {}
 
@@ -145,28 +151,23 @@ class _Decoder:
             raise ForecastFileError(
                 f'{path}: GRIB message {index} has {size} values for a grid of '
                 f'{nj} x {ni} nodes')
-        data = eccodes.codes_get_values(h)
-        if data.size != ni * nj:
-            raise ForecastFileError(
-                f'{path}: GRIB message {index} has {data.size} values for a grid of '
-                f'{nj} x {ni} nodes')
-        if get(h, 'jPointsAreConsecutive'):
-            data = data.reshape(ni, nj).T
-        else:
-            data = data.reshape(nj, ni)
-        if get(h, 'iScansNegatively'):
-            data = data[:, ::-1]
-        if crop is not None:  # rows increasing (a view), then the columns (one copy)
-            rows, runs, lat, lon = crop
-            data = (data[::-1] if flip else data)[rows]
-            out = np.empty((data.shape[0], lon.size))
-            for at, cols in runs:
-                out[:, at:at + cols.stop - cols.start] = data[:, cols]
-            data = out
-        if get(h, 'bitmapPresent'):
-            data = np.where(data == get(h, 'missingValue'), np.nan, data)
+        if crop is not None:
+            lat, lon = crop[2], crop[3]
+        data, self.decoded[index] = field_values(
+            eccodes, h, self.fd, nj, ni, flip, crop, self.mode,
+            f'{path}: GRIB message {index}', self.one_field)
         info['lat'], info['lon'], info['values'] = lat, lon, data
         return info
+
+    def one_field(self, offset: int, size: int) -> bool:
+        """Whether the GRIB2 message of ``size`` bytes at byte ``offset`` of the file holds
+        exactly one field."""
+        if self.fd is None:
+            return False
+        try:
+            return _grib2_message(self.fd, offset, offset + size) == (size, 1)
+        except OSError:
+            return False
 
     def grid(self, h, index) -> tuple:
         """(lat, lon, flip, crop) of a regular_ll field: the axes (in the file's order) and,
