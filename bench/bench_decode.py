@@ -167,6 +167,7 @@ def one_file(path: str, repeat: int, crop: bool = False) -> None:
     verdicts: dict[str, int] = {}
     crop_verdicts: dict[str, int] = {}
     packings_seen: set[tuple[int, str]] = set()
+    offsets: set[int] = set()
     with open(path, 'rb') as f:
         fd = f.fileno()
         while (h := eccodes.codes_grib_new_from_file(f)) is not None:
@@ -175,14 +176,17 @@ def one_file(path: str, repeat: int, crop: bool = False) -> None:
                                eccodes.codes_get(h, 'packingType')))
             half = packing_half_step(eccodes.codes_get(h, 'binaryScaleFactor'),
                                      eccodes.codes_get(h, 'decimalScaleFactor'))
-            message = os.pread(fd, eccodes.codes_get_message_size(h),
-                               eccodes.codes_get_message_offset(h))
+            offset = eccodes.codes_get_message_offset(h)
+            message = os.pread(fd, eccodes.codes_get_message_size(h), offset)
             ref, t = _best(lambda h=h: _reference(eccodes, h), repeat)
             t_ecc += t
             got, t = _best(lambda m=message: gribberish.parse_grib_array(m, 0), repeat)
             verdict = _compare(ref, got, half).split(' (')[0]
+            if offset in offsets:  # gribberish reads the first field of a message alone
+                verdict = f'not the first field of its message ({verdict})'
+            offsets.add(offset)
             verdicts[verdict] = verdicts.get(verdict, 0) + 1
-            if verdict != 'failed':
+            if got is not None:
                 t_gb += t
             if crop:
                 fn, want = _crop_decoder(eccodes, h, fd)

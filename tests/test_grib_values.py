@@ -139,9 +139,9 @@ def global_file(tmp_path, bits, edition=2, south_first=False, packing='grid_simp
 
 
 @pytest.mark.parametrize(('bits', 'edition', 'south_first', 'decimal'), [
-    (1, 2, False, None), (7, 2, False, None), (12, 2, True, None), (16, 2, False, None),
-    (24, 2, False, None), (31, 2, True, None), (32, 2, False, None), (12, 1, False, None),
-    (16, 1, True, None), (0, 2, False, 2), (0, 1, False, 1)])
+    (1, 2, False, None), (7, 2, False, None), (8, 2, True, None), (12, 2, True, None),
+    (16, 2, False, None), (24, 2, False, None), (31, 2, True, None), (32, 2, False, None),
+    (12, 1, False, None), (16, 1, True, None), (0, 2, False, 2), (0, 1, False, 1)])
 @pytest.mark.parametrize('area', [Area(30.0, 60.0, -40.0, 10.0), Area(-20.0, 20.0, 170.0, 190.0),
                                   Area(-90.0, 90.0, -180.0, 177.5)],
                          ids=('across-0', 'antimeridian', 'whole'))

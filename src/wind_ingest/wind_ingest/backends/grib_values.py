@@ -95,13 +95,10 @@ def _codes_power(exponent: int, base: int) -> float:
 def _unpack(band: bytes, first_bit: np.ndarray, bits: int) -> np.ndarray:
     """The unsigned integers of ``bits`` bits (1..32) that start at the bit offsets
     ``first_bit`` of ``band`` (big-endian bit order, as GRIB packs them)."""
-    if bits in (8, 16, 32) and not (first_bit % 8).any():  # whole bytes: one view
-        width = bits // 8
-        words = np.frombuffer(band, f'>u{width}', count=len(band) // width)
-        return words[first_bit // bits]
-    buf = np.frombuffer(band + bytes(8), np.uint8)
-    window = buf[(first_bit // 8)[..., None] + np.arange(8)]  # 8 bytes from each value's
-    word = window.view('>u8')[..., 0].astype(np.uint64)
+    padded = band + bytes(8)
+    # every 8 bytes from each byte on, as one big-endian word (a strided view, no copy)
+    words = np.ndarray((len(band),), '>u8', padded, 0, (1,))
+    word = words[first_bit // 8].astype(np.uint64)
     return (word << (first_bit % 8).astype(np.uint64)) >> np.uint64(64 - bits)
 
 
