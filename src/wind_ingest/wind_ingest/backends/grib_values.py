@@ -41,9 +41,9 @@ DECODER_ENV = 'WIND_INGEST_GRIB_DECODER'
 #: Its values: the default first.
 DECODERS = ('auto', 'eccodes', 'gribberish')
 #: Packings that gribberish decodes faster than ecCodes, values equal to ecCodes' within the
-#: packing precision (bench/bench_decode.py, 0.25 deg global fields: grid_png 15 ms against
-#: ecCodes' 24 ms). It is slower on grid_simple (x3.5), grid_ccsds (x1.7),
-#: grid_complex_spatial_differencing (x2-3) and level with ecCodes on grid_jpeg; it panics
+#: packing precision (bench/bench_decode.py, a 0.25 deg global field: grid_png 15 ms against
+#: ecCodes' 20 ms). It is slower on grid_simple (x4.4), grid_ccsds (x1.6),
+#: grid_complex_spatial_differencing (x2.4) and level with ecCodes on grid_jpeg; it panics
 #: on grid_complex and cannot read grid_ieee.
 GRIBBERISH_PACKINGS = frozenset({'grid_png'})
 #: Bits per value the crop decoder unpacks (ecCodes packs 1..32 in grid_simple; 0, a
