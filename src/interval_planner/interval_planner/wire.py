@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime
 from numbers import Real
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,8 @@ class PlanRequest:
 
     @classmethod
     def from_ends(cls, request_id: str, origin: str | Endpoint | tuple[float, float],
-                  destination: str | Endpoint | tuple[float, float], **fields) -> PlanRequest:
+                  destination: str | Endpoint | tuple[float, float],
+                  **fields: Any) -> PlanRequest:
         """A request whose ends are each an airport code or ``lat,lon`` text
         (:func:`interval_planner.airports.resolve_endpoint`), an Endpoint, or a position.
 
@@ -288,11 +290,15 @@ def error_doc(request_id: str, forecast_id: str, message: str) -> dict:
 
 def forecast_info(winds: WindEnsemble | WindIntervals) -> dict:
     """Provenance of a forecast for a result's ``forecast`` field, with every valid time (one
-    for a frozen forecast)."""
+    for a frozen forecast) and, where it is known, each step's ``provenance``: its valid
+    time, run and step (a series of analyses: a run per step, each at step 0)."""
     x = winds
     info = {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),
             'valid_time': time_to_json(x.valid_time),
             'level_pa': x.level_pa, 'n_members': x.n_members,
             'valid_times': [time_to_json(t) for t in winds.valid_times]}
+    if x.provenance:
+        info['provenance'] = [{'valid_time': time_to_json(t), **p}
+                              for t, p in zip(x.valid_times, x.provenance, strict=True)]
     return info
