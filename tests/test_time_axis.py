@@ -176,3 +176,21 @@ def test_a_step_field_is_one_object_so_fine_winds_interpolate_it_once(series):
     route = planner.route((30, -90), (60, 10))
     planner.sweep_winds(route, bounds, fine)
     assert len(fine) == 4  # north lo and hi, east lo and hi: each once for both sweeps
+
+
+def test_concat_with_release_joins_the_same_and_lets_the_parts_go():
+    """``release`` copies each part into the joined arrays and drops it from the caller's
+    list (so a large forecast is not held twice); the result equals numpy's own join."""
+    series = synthetic_series(SyntheticJet(n_members=2), n_steps=3)
+    parts = [series.step(k).replace(east_mps=series.east_mps[k:k + 1].copy(),
+                                    north_mps=series.north_mps[k:k + 1].copy())
+             for k in range(3)]
+    kept = list(parts)
+    joined = type(series).concat(parts, release=True)
+    assert parts[1:] == [None, None]
+    np.testing.assert_array_equal(joined.east_mps, np.concatenate([p.east_mps for p in kept]))
+    np.testing.assert_array_equal(joined.north_mps, np.concatenate([p.north_mps for p in kept]))
+    assert joined.valid_times == series.valid_times
+    again = list(kept)
+    assert type(series).concat(again).valid_times == series.valid_times
+    assert again == kept  # without release the caller's list is left alone

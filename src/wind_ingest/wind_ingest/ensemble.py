@@ -298,15 +298,16 @@ class WindEnsemble(TimeAxis):
                 'step_attributes': ()}
 
     @classmethod
-    def concat(cls, parts: Sequence[WindEnsemble]) -> WindEnsemble:
-        """The steps of ``parts`` joined along the time axis (:meth:`TimeAxis.concat`); the
-        attributes they all share stay ``attributes``, the others go to
-        ``step_attributes``."""
+    def concat(cls, parts: Sequence[WindEnsemble], release: bool = False) -> WindEnsemble:
+        """The steps of ``parts`` joined along the time axis (:meth:`TimeAxis.concat`, with
+        its ``release``); the attributes they all share stay ``attributes``, the others go
+        to ``step_attributes``."""
         if len(parts) == 1:
             return parts[0]
-        parts = [p for part in parts for p in part.steps]
-        joined = super().concat(parts)
+        if any(p.n_steps > 1 for p in parts):
+            parts = [p for part in parts for p in part.steps]
         attrs = [p.attributes for p in parts]
+        joined = super().concat(parts, release=release)
         shared = {k: v for k, v in attrs[0].items() if all(a.get(k, v) == v and k in a
                                                            for a in attrs)}
         own = tuple({k: v for k, v in a.items() if k not in shared} for a in attrs)

@@ -190,11 +190,15 @@ class TimeAxis:
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
     @classmethod
-    def concat(cls, parts: Sequence[Self]) -> Self:
+    def concat(cls, parts: Sequence[Self], release: bool = False) -> Self:
         """The steps of ``parts`` joined along the time axis: on one grid, sharing ``SHARED``,
         their valid times strictly increasing. Raises the model's error naming the part
-        that differs."""
-        parts = list(parts)
+        that differs.
+
+        ``release``: ``parts`` is a list the caller gives up; each item is dropped from it
+        once copied, so that a large forecast is joined at its own size plus one part
+        rather than twice its size (np.concatenate holds every part and the result)."""
+        parts = parts if release and isinstance(parts, list) else list(parts)
         if not parts:
             raise cls.error('no steps to join, expected at least one')
         if len(parts) == 1:
@@ -221,6 +225,16 @@ class TimeAxis:
             for p in parts:
                 joined.extend(getattr(p, name) or ({},) * p.n_steps)
             per_step[name] = tuple(joined) if any(joined) else ()
-        return first.replace(
-            valid_times=tuple(t for p in parts for t in p.valid_times), **per_step,
-            **{name: np.concatenate([getattr(p, name) for p in parts]) for name in cls.TIMED})
+        valid_times = tuple(t for p in parts for t in p.valid_times)
+        arrays = {name: np.empty((len(valid_times), *getattr(first, name).shape[1:]),
+                                 np.result_type(*(getattr(p, name) for p in parts)))
+                  for name in cls.TIMED}
+        at = 0
+        for k, part in enumerate(parts):
+            for name in cls.TIMED:
+                arrays[name][at:at + part.n_steps] = getattr(part, name)
+            at += part.n_steps
+            if release and k:
+                parts[k] = None  # type: ignore[call-overload]
+        del part
+        return first.replace(valid_times=valid_times, **per_step, **arrays)

@@ -162,7 +162,7 @@ def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
     steps = entry.open_steps(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
                              timeout_s=timeout_s, runs=runs)
     try:
-        return WindEnsemble.concat(steps)
+        return WindEnsemble.concat(steps, release=True)  # at its size plus one step
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
 
