@@ -1,0 +1,528 @@
+"""The 3-D layered sweep: planning on a stack of flight levels (issue #23, item 2).
+
+A state is (meridian, row, level). Between meridians a link keeps its level or changes it
+by a bounded number of steps (:class:`LevelRule`: the most steps up and down per link,
+which :func:`climb_steps` computes from climb and descent rates over the link's length),
+between levels that the rule allows (``any``, or ``semicircular``: eastbound odd thousands
+of feet, westbound even, as ICAO Annex 2 Appendix 3 lists them) and below the ceiling.
+
+Link costs come from a :class:`LinkCosts` hook, per level (and in time per departure
+level), so that another objective plugs in without touching the sweep. The built-in hooks
+are flight times from each level's winds through the 2-D link-time kernel
+(``_kernels.family_times``): :class:`FrozenLinkTimes` on frozen winds (a
+:class:`~interval_planner.planner.WindBound` per level) and :class:`LinkTimesInTime` in time
+(a :class:`~interval_planner.timed.WindSeries` per level, the time over a node as the 2-D
+in-time sweep takes it).
+
+The cost of a level change (the simplification, see ``docs/method.md``): a link that
+changes level costs the mean of its two levels' costs plus a fixed ``change_penalty_s``;
+for times, the mean is exactly the link flown half at each level. A link that keeps its
+level costs that level's cost, added as the 2-D sweep adds it, so that one level gives the
+2-D planner's result to the bit.
+
+Typical use::
+
+    vp = VerticalPlanner(planner, LevelRule((290, 310, 330, 350, 370, 390)))
+    route = planner.route((30, -90), (60, 10))
+    lower, upper = vp.solve(route, [[WindBound.of_intervals(iv, True) for iv in levels],
+                                    [WindBound.of_intervals(iv, False) for iv in levels]])
+    lower.time_s, lower.levels, lower.flight_levels
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Protocol
+
+import numpy as np
+from numba import get_num_threads
+
+from grey_quant import QuantError, WindIntervals
+from interval_planner import _kernels_3d
+from interval_planner._validation import check_intervals
+from interval_planner.errors import FifoError, ParameterError, UnreachableError
+from interval_planner.fine_winds import FineWinds
+from interval_planner.paths import Path
+from interval_planner.planner import GROUND_SPEED_MODELS, Planner, PlannerConfig, Route, \
+    WindBound
+from interval_planner.timed import (
+    WindSeries,
+    _coarse_channels,
+    _shepard_tables,
+    fifo_ratio,
+)
+from wind_ingest import EnsembleError
+from wind_ingest.times import parse_time
+from wind_ingest.units import M_PER_FT
+
+__all__ = ['LEVEL_SETS', 'FrozenLinkTimes', 'LevelInterval', 'LevelPath', 'LevelRule',
+           'LinkCosts', 'LinkTimesInTime', 'VerticalPlanner', 'climb_steps',
+           'flight_level_altitude_m', 'plan_levels', 'semicircular']
+
+#: Allowed-level sets: every level of the stack, or the semicircular rule.
+LEVEL_SETS = ('any', 'semicircular')
+#: Columns of frozen link times computed per call of the hook (memory: L x this x F x rows).
+FROZEN_BLOCK = 8
+
+
+def flight_level_altitude_m(flight_level: float) -> float:
+    """Pressure altitude [m] of a flight level (hundreds of feet)."""
+    return float(flight_level) * 100.0 * M_PER_FT
+
+
+def semicircular(flight_level: int, eastbound: bool) -> bool:
+    """Whether a flight level is a cruising level of the semicircular rule in RVSM (ICAO
+    Annex 2, Appendix 3, table a): tracks 000-179 deg (eastbound) fly FL 10, 30, ..., 290,
+    310, ..., 410, then 450, 490, ...; tracks 180-359 deg FL 20, 40, ..., 280, 300, ...,
+    400, then 430, 470, .... Tracks are true here (every link of a route crosses the
+    meridians the same way, so all its tracks lie in one semicircle)."""
+    fl = int(flight_level)
+    if fl <= 0 or fl % 10:
+        return False
+    if fl <= 410:
+        return (fl // 10) % 2 == (1 if eastbound else 0)
+    return (fl - (450 if eastbound else 430)) % 40 == 0
+
+
+def climb_steps(planner: Planner, flight_levels: Sequence[int], climb_mps: float,
+                descent_mps: float, ground_speed_mps: float | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The most levels a link may climb and descend, from the aircraft's performance.
+
+    A link of length d flown at ``ground_speed_mps`` (default: the TAS, still air) lasts
+    ``d / gs``; it may end at any level whose altitude differs from its origin level's by
+    at most ``climb_mps * d / gs`` up or ``descent_mps * d / gs`` down. A tailwind shortens
+    the link and the climb that fits in it: give the TAS plus the strongest tailwind for a
+    limit that holds in any wind.
+
+    Returns
+    -------
+    max_up, max_down : ndarray [shape=(L, F, n_rows), int32]
+        Steps (in the stack's levels) from each origin level, by link family and
+        destination row (``planner.geometry``); 0 for slots off the grid.
+    """
+    gs = planner.config.tas_mps if ground_speed_mps is None else float(ground_speed_mps)
+    for name, v in (('climb_mps', climb_mps), ('descent_mps', descent_mps),
+                    ('ground_speed_mps', gs)):
+        if not (math.isfinite(v) and v >= 0) or (name == 'ground_speed_mps' and v <= 0):
+            raise ParameterError(f'{name}={v}, expected a finite rate >= 0 (speed > 0)')
+    alt = np.array([flight_level_altitude_m(f) for f in _levels(flight_levels)])
+    g = planner.geometry
+    link_s = g.dist_m.astype(np.float64) / gs
+    up = np.zeros((alt.size,) + g.dist_m.shape, np.int32)
+    down = np.zeros_like(up)
+    for lev in range(alt.size):
+        top = np.searchsorted(alt, alt[lev] + climb_mps * link_s, side='right') - 1
+        bottom = np.searchsorted(alt, alt[lev] - descent_mps * link_s, side='left')
+        up[lev] = np.where(g.valid, top - lev, 0)
+        down[lev] = np.where(g.valid, lev - bottom, 0)
+    return up, down
+
+
+def _levels(flight_levels) -> tuple[int, ...]:
+    try:
+        levels = tuple(int(v) for v in flight_levels)
+        if any(int(v) != v for v in flight_levels):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ParameterError(f'flight_levels={flight_levels!r}, expected whole flight '
+                             'levels (hundreds of feet)') from None
+    if not levels:
+        raise ParameterError('flight_levels=(), expected at least one level')
+    if any(not 0 < v <= 990 for v in levels) or any(b <= a for a, b in zip(levels,
+                                                                           levels[1:])):
+        raise ParameterError(f'flight_levels={list(levels)}, expected increasing levels in '
+                             '1..990')
+    return levels
+
+
+@dataclass(frozen=True, eq=False)
+class LevelRule:
+    """The level stack and how a path may use it."""
+
+    #: The levels, flight levels (hundreds of feet of pressure altitude), increasing; level
+    #: index 0 is the lowest.
+    flight_levels: tuple[int, ...]
+    #: The most steps (in the stack) a link may climb / descend: an int, or an int array
+    #: broadcast to (L, F, n_rows), by origin level, link family and destination row
+    #: (:func:`climb_steps`).
+    max_up_steps: int | np.ndarray = 1
+    max_down_steps: int | np.ndarray = 1
+    #: Allowed levels: 'any' or 'semicircular' (by the route's direction).
+    allowed: str = 'any'
+    #: The aircraft's ceiling, pressure altitude [m]: higher levels are never flown.
+    ceiling_m: float = math.inf
+    #: Added to the cost of every link that changes level [s for the time objective].
+    change_penalty_s: float = 0.0
+    #: Level index the path must start / end at; None: the best usable one.
+    start_level: int | None = None
+    end_level: int | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, 'flight_levels', _levels(self.flight_levels))
+        if self.allowed not in LEVEL_SETS:
+            raise ParameterError(f'allowed={self.allowed!r}, expected one of '
+                                 f'{", ".join(LEVEL_SETS)}')
+        if math.isnan(self.ceiling_m) or self.ceiling_m <= 0:
+            raise ParameterError(f'ceiling_m={self.ceiling_m}, expected > 0')
+        if not (math.isfinite(self.change_penalty_s) and self.change_penalty_s >= 0):
+            raise ParameterError(f'change_penalty_s={self.change_penalty_s}, expected a '
+                                 'finite cost >= 0')
+        for name in ('max_up_steps', 'max_down_steps'):
+            v = np.asarray(getattr(self, name))
+            if v.size == 0 or v.dtype.kind not in 'iu' or v.min() < 0:
+                raise ParameterError(f'{name}={_short(v)}, expected whole steps >= 0')
+        n = len(self.flight_levels)
+        for name in ('start_level', 'end_level'):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer)
+                                  or not 0 <= v < n):
+                raise ParameterError(f'{name}={v!r}, expected a level index in 0..{n - 1} '
+                                     'or None')
+
+    def usable(self, eastbound: bool) -> np.ndarray:
+        """The levels a route of this direction may fly: allowed and below the ceiling."""
+        return np.array([flight_level_altitude_m(fl) <= self.ceiling_m
+                         and (self.allowed == 'any' or semicircular(fl, eastbound))
+                         for fl in self.flight_levels])
+
+
+def _short(v: np.ndarray) -> str:
+    return repr(v.item()) if v.size == 1 else f'an array of min {v.min() if v.size else None}'
+
+
+class LinkCosts(Protocol):
+    """The hook that gives the sweep its link costs, a block of columns at a time.
+
+    ``fill(k0, k1, cost, out)`` writes the float32 costs of every link into sweep columns
+    ``k0 .. k1 - 1`` into ``out[L, n_pair, k1 - k0, F, n_rows]`` (layout in
+    :mod:`interval_planner._kernels_3d`; ``n_pair`` 1 when a link's cost does not depend
+    on when it is flown); ``cost[L, n_cols, n_rows]`` is the sweep's table, final for the
+    columns before ``k0`` (for the time objective, the time over each node). ``block`` is
+    the most columns one call may fill (1 where costs depend on ``cost``).
+    """
+
+    block: int
+    n_pair: int
+
+    def fill(self, k0: int, k1: int, cost: np.ndarray, out: np.ndarray) -> None: ...
+
+
+class FrozenLinkTimes:
+    """Link times [s] on frozen winds: one :class:`WindBound` per level (all fast or all
+    slow), interpolated as :meth:`Planner.sweep_winds` does (``fine`` shares a cache)."""
+
+    n_pair = 1
+    block = FROZEN_BLOCK
+
+    def __init__(self, planner: Planner, route: Route, bounds: Sequence[WindBound],
+                 fine: FineWinds | None = None):
+        if len({b.fast for b in bounds}) != 1:
+            raise ParameterError('the bounds of one sweep must all be fast or all slow')
+        self.planner, self.fast = planner, bounds[0].fast
+        self.winds = planner.sweep_winds(route, list(bounds), fine)
+
+    def fill(self, k0: int, k1: int, cost: np.ndarray, out: np.ndarray) -> None:
+        g, config = self.planner.geometry, self.planner.config
+        _kernels_3d.static_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.winds,
+                                 k0, k1, config.tas_mps,
+                                 GROUND_SPEED_MODELS[config.ground_speed], self.fast, out)
+
+
+class LinkTimesInTime:
+    """Link times [s] in time: one :class:`WindSeries` per level (the same steps), each
+    link's wind at the time over its origin node (the sweep's cost there), linear between
+    the steps, the last held, as :func:`interval_planner.timed.sweep_in_time` takes it.
+    ``max_up``, ``max_down``: the rule's largest changes (the departure levels in reach)."""
+
+    block = 1
+
+    def __init__(self, planner: Planner, route: Route, series: Sequence[WindSeries],
+                 max_up: int, max_down: int):
+        if any(not np.array_equal(s.step_s, series[0].step_s) for s in series):
+            raise ParameterError('every level of one sweep must have the same step times')
+        if len({s.fast for s in series}) != 1:
+            raise ParameterError('the series of one sweep must all be fast or all slow')
+        self.planner, self.route, self.fast = planner, route, series[0].fast
+        self.step_s = series[0].step_s
+        self.max_down, self.n_pair = max_down, max_up + max_down + 1
+        self.coarse, chan, self.east_sign = _coarse_channels(route, series)
+        self.chan = chan  # [L, n_steps, 4]
+        self.tables = _shepard_tables(planner.shepard)
+        n_lev, n_steps, n_rows = len(series), self.step_s.size, planner.grid.lat.size
+        n_slots = int(planner.geometry.span.max()) + 1
+        self.fine = np.zeros((n_slots, n_lev, n_steps + 1, 4, n_rows), np.float32)
+        self.have = np.zeros((n_slots, n_lev, n_steps), np.bool_)
+        self.w_at = np.zeros((n_slots, n_lev, self.n_pair, 4, n_rows), np.float32)
+        self.keep = np.ones((n_slots, n_lev, n_rows), np.float32)
+        self.take = np.zeros((n_slots, n_lev, n_rows), np.float32)
+        self.step_row = np.full((n_slots, n_lev, n_rows), -1, np.int64)
+        self.w_d = np.zeros((4, n_rows), np.float32)
+
+    def fill(self, k0: int, k1: int, cost: np.ndarray, out: np.ndarray) -> None:
+        g, config, (cell_start, cell_row, weights) = (self.planner.geometry,
+                                                      self.planner.config, self.tables)
+        _kernels_3d.timed_costs(
+            k0, cost, g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.coarse, self.chan,
+            self.east_sign, cell_start, cell_row, self.planner.shepard.col_cell, weights,
+            self.route.cols, self.step_s, config.tas_mps,
+            GROUND_SPEED_MODELS[config.ground_speed], self.fast, self.max_down, self.fine,
+            self.have, self.w_at, self.keep, self.take, self.step_row, self.w_d, out)
+
+
+@dataclass(frozen=True, eq=False)
+class LevelPath:
+    """A 3-D path: the 2-D path (nodes, time, length, time over each node) and the level
+    of every node."""
+
+    path: Path
+    #: Level index (into the rule's ``flight_levels``) of every node, origin first.
+    levels: np.ndarray
+    #: Flight level of every node.
+    flight_levels: np.ndarray
+    #: Links that change level, and the penalties they add to ``time_s`` [s].
+    n_changes: int
+    penalty_s: float
+
+    @property
+    def time_s(self) -> float:
+        """The path's cost: flight time [s] for the time objective, penalties included."""
+        return self.path.time_s
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """``[n, 3]``: (lat [deg], lon [deg], level index) of every node."""
+        return np.column_stack((self.path.lat_deg, self.path.lon_deg, self.levels))
+
+
+@dataclass(frozen=True, eq=False)
+class LevelInterval:
+    """The 3-D trajectory interval: lower (fast interval ends) and upper (slow) paths."""
+
+    lower: LevelPath
+    upper: LevelPath
+    settings: dict = field(default_factory=dict)
+
+
+class VerticalPlanner:
+    """Plans on a stack of levels that share one 2-D :class:`Planner` (grid, stencil)."""
+
+    def __init__(self, planner: Planner, rule: LevelRule):
+        if not isinstance(planner, Planner):
+            raise ParameterError(f'planner is a {type(planner).__name__}, expected a Planner')
+        if not isinstance(rule, LevelRule):
+            raise ParameterError(f'rule is a {type(rule).__name__}, expected a LevelRule')
+        self.planner, self.rule = planner, rule
+        n_lev, shape = len(rule.flight_levels), planner.geometry.dist_m.shape
+        steps = []
+        for name in ('max_up_steps', 'max_down_steps'):
+            v = np.asarray(getattr(rule, name))
+            try:
+                steps.append(np.broadcast_to(v, (n_lev,) + shape).astype(np.int64))
+            except ValueError:
+                raise ParameterError(f'{name} of shape {v.shape}, expected one broadcast to '
+                                     f'(levels, families, rows) = {(n_lev,) + shape}') from None
+        up, down = steps
+        self.max_up, self.max_down = int(up.max()), int(down.max())
+        lev = np.arange(n_lev)[:, None, None]
+        self.reach_lo = np.maximum(lev - down, 0)
+        self.reach_hi = np.minimum(lev + up, n_lev - 1)
+
+    @property
+    def n_levels(self) -> int:
+        return len(self.rule.flight_levels)
+
+    def fixed_level(self, level: int) -> VerticalPlanner:
+        """The plan at one level only, with the same settings otherwise."""
+        return VerticalPlanner(self.planner, dataclasses.replace(
+            self.rule, max_up_steps=0, max_down_steps=0, start_level=level, end_level=level))
+
+    def usable(self, route: Route) -> np.ndarray:
+        """The levels this route may fly; raises ParameterError if none."""
+        usable = self.rule.usable(route.eastbound)
+        for name in ('start_level', 'end_level'):
+            v = getattr(self.rule, name)
+            if v is not None and not usable[v]:
+                usable[:] = False
+        if not usable.any():
+            r = self.rule
+            raise ParameterError(
+                f'no level of {list(r.flight_levels)} may be flown '
+                f'{"eastbound" if route.eastbound else "westbound"} (allowed={r.allowed!r}, '
+                f'ceiling {r.ceiling_m:g} m, start {r.start_level}, end {r.end_level})')
+        return usable
+
+    def sweep(self, route: Route, costs: LinkCosts
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Steps 1-2 on the 3-D graph: ``(cost, pred_row, pred_move)``, each
+        ``[L, n_cols, n_rows]`` (layout in :mod:`interval_planner._kernels_3d`)."""
+        usable = self.usable(route)
+        start = usable.copy()
+        if self.rule.start_level is not None:
+            start[:] = False
+            start[self.rule.start_level] = True
+        g = self.planner.geometry
+        n_lev, n_cols, n_rows = self.n_levels, route.cols.size, self.planner.grid.lat.size
+        if costs.n_pair not in (1, self.max_up + self.max_down + 1):
+            raise ParameterError(f'link costs of {costs.n_pair} departure pairs, expected 1 '
+                                 f'or {self.max_up + self.max_down + 1}')
+        cost = np.empty((n_lev, n_cols, n_rows))
+        pred_row = np.empty((n_lev, n_cols, n_rows), np.int32)
+        pred_move = np.empty((n_lev, n_cols, n_rows), np.int32)
+        _kernels_3d.init_tables(cost, pred_row, pred_move, route.origin_row, start)
+        block = max(1, int(costs.block))
+        out = np.full((n_lev, costs.n_pair, block) + g.dist_m.shape, np.inf, np.float32)
+        for k0 in range(1, n_cols, block):
+            k1 = min(k0 + block, n_cols)
+            costs.fill(k0, k1, cost, out)
+            _kernels_3d.relax_block(cost, k0, k1, out, g.span, g.offset, usable,
+                                    self.reach_lo, self.reach_hi, self.max_up, self.max_down,
+                                    float(self.rule.change_penalty_s), pred_row, pred_move)
+        return cost, pred_row, pred_move
+
+    def backtrack(self, route: Route, cost: np.ndarray, pred_row: np.ndarray,
+                  pred_move: np.ndarray) -> LevelPath:
+        """Step 3: the best path to the destination (at the end level, else the cheapest)."""
+        end = cost[:, -1, route.dest_row].copy()
+        if self.rule.end_level is not None:
+            keep = end[self.rule.end_level]
+            end[:] = np.inf
+            end[self.rule.end_level] = keep
+        lev = int(np.argmin(end))
+        grid, planner = self.planner.grid, self.planner
+        if not np.isfinite(end[lev]):
+            raise UnreachableError(
+                f'destination ({grid.lat[route.dest_row]:g}, {grid.lon[route.dest_col]:g}) '
+                f'cannot be reached from origin ({grid.lat[route.origin_row]:g}, '
+                f'{grid.lon[route.origin_col]:g}) at levels {list(self.rule.flight_levels)}: '
+                f'fan-out K={planner.config.fanout}, links with ground speed <= 0 excluded')
+        rows, steps, levels = [route.dest_row], [cost.shape[1] - 1], [lev]
+        while steps[-1] > 0:
+            k, row, lev = steps[-1], rows[-1], levels[-1]
+            move = int(pred_move[lev, k, row])
+            rows.append(int(pred_row[lev, k, row]))
+            steps.append(k - move % _kernels_3d.LEVEL_CODE)
+            levels.append(move // _kernels_3d.LEVEL_CODE)
+        r, s, lv = np.array(rows[::-1]), np.array(steps[::-1]), np.array(levels[::-1])
+        g = planner.geometry
+        links = [g.family[(int(a), int(b))] for a, b in zip(np.diff(s), np.diff(r),
+                                                            strict=True)]
+        distance_m = float(g.dist_m[links, r[1:]].astype(np.float64).sum())
+        n_changes = int(np.count_nonzero(np.diff(lv)))
+        path = Path(float(end[int(lv[-1])]), distance_m, grid.lat[r],
+                    grid.lon[route.cols[s]], r, cost[lv, s, r].astype(np.float64))
+        return LevelPath(path, lv, np.array(self.rule.flight_levels)[lv], n_changes,
+                         n_changes * float(self.rule.change_penalty_s))
+
+    def _run(self, route: Route, hooks: Sequence[LinkCosts]) -> list[LevelPath]:
+        def one(hook: LinkCosts) -> LevelPath:
+            return self.backtrack(route, *self.sweep(route, hook))
+
+        if len(hooks) == 1:
+            return [one(hooks[0])]
+        # The kernels release the GIL: the sweeps run side by side in threads.
+        with ThreadPoolExecutor(max(1, min(len(hooks), get_num_threads()))) as pool:
+            return list(pool.map(one, hooks))
+
+    def solve(self, route: Route, bounds: Sequence[Sequence[WindBound]],
+              fine: FineWinds | None = None) -> list[LevelPath]:
+        """One 3-D sweep per item of ``bounds`` (a :class:`WindBound` per level), in
+        parallel, each backtracked: the time objective on frozen winds."""
+        return self._run(route, [FrozenLinkTimes(self.planner, route,
+                                                 self._per_level(b, 'bounds'), fine)
+                                 for b in bounds])
+
+    def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]]
+                      ) -> tuple[list[LevelPath], float]:
+        """One 3-D sweep in time per item of ``series`` (a :class:`WindSeries` per level,
+        all with the same steps), and the FIFO bound checked first (over every level; the
+        mean of two FIFO link times is FIFO, so the sweep stays exact)."""
+        per = [self._per_level(s, 'series') for s in series]
+        ratio = fifo_ratio(self.planner, [s for p in per for s in p])
+        if not ratio < 1.0:
+            raise FifoError(f'the winds may change too fast in time for exact planning: the '
+                            f'FIFO bound max |d tau/d t| <= {ratio:.3g}, expected < 1')
+        return self._run(route, [LinkTimesInTime(self.planner, route, p, self.max_up,
+                                                 self.max_down) for p in per]), ratio
+
+    def _per_level(self, items, what: str) -> list:
+        items = list(items)
+        if len(items) != self.n_levels:
+            raise ParameterError(f'{len(items)} {what} for {self.n_levels} levels '
+                                 f'{list(self.rule.flight_levels)}, expected one per level')
+        shape = (self.planner.wind_lat_deg.size, self.planner.wind_lon_deg.size)
+        for lev, item in enumerate(items):
+            for b in (item.bounds if isinstance(item, WindSeries) else (item,)):
+                got = np.shape(b.east_lo_mps)
+                if got != shape:
+                    raise ParameterError(f'level {lev} (FL{self.rule.flight_levels[lev]}) '
+                                         f'winds of shape {got}, expected the planner\'s '
+                                         f'wind grid {shape}')
+        return items
+
+
+def plan_levels(intervals: Sequence[WindIntervals], rule: LevelRule,
+                origin: Sequence[float], destination: Sequence[float],
+                config: PlannerConfig | None = None, planner: Planner | None = None,
+                departure: datetime | None = None) -> LevelInterval:
+    """The 3-D trajectory interval on per-level wind intervals (one per rule level, on one
+    grid, with the same valid times): frozen for one valid time, in time (4-D) from
+    ``departure`` for several. ``planner`` (built for that grid) reuses its tables.
+
+    Raises
+    ------
+    ParameterError
+        No or mismatched levels, grids or valid times, a bad rule or route.
+    FifoError, UnreachableError
+        As :func:`interval_planner.timed.plan_in_time`.
+    """
+    levels = [check_intervals(iv) for iv in intervals]
+    if len(levels) != len(rule.flight_levels):
+        raise ParameterError(f'{len(levels)} wind intervals for levels '
+                             f'{list(rule.flight_levels)}, expected one per level')
+    first = levels[0]
+    for lev, iv in enumerate(levels[1:], 1):
+        if not (np.array_equal(iv.lat_deg, first.lat_deg)
+                and np.array_equal(iv.lon_deg, first.lon_deg)):
+            raise ParameterError(f'level {lev} winds on a {iv.lat_deg.size} x '
+                                 f'{iv.lon_deg.size} grid, level 0 on {first.lat_deg.size} x '
+                                 f'{first.lon_deg.size}: expected one grid')
+        if iv.valid_times != first.valid_times:
+            raise ParameterError(f'level {lev} winds of {iv.n_steps} valid times, level 0 '
+                                 f'of {first.n_steps}: expected the same valid times')
+    config = PlannerConfig() if config is None else config
+    if planner is None:
+        planner = Planner(first.lat_deg, first.lon_deg, config)
+    elif not planner.accepts(first.lat_deg, first.lon_deg):
+        raise ParameterError('planner was built for another wind grid')
+    planner = planner.for_config(config)
+    vp = VerticalPlanner(planner, rule)
+    route = planner.route(origin, destination)
+    settings: dict = {'flight_levels': list(rule.flight_levels), 'allowed': rule.allowed,
+                      'ceiling_m': rule.ceiling_m, 'change_penalty_s': rule.change_penalty_s,
+                      'usable_levels': vp.usable(route).tolist(),
+                      'direction': 'eastbound' if route.eastbound else 'westbound'}
+    if departure is None and first.n_steps == 1:
+        lower, upper = vp.solve(route, [[WindBound.of_intervals(iv, fast) for iv in levels]
+                                        for fast in (True, False)])
+        return LevelInterval(lower, upper, {**settings, 'time_model': 'frozen'})
+    if departure is None:
+        raise ParameterError(f'{first.n_steps} valid times: a plan in time needs a departure')
+    try:
+        step_s = first.step_seconds(parse_time(departure, 'departure'))
+    except (EnsembleError, QuantError) as exc:
+        raise ParameterError(str(exc)) from None
+    if not step_s[0] <= 0.0 <= step_s[-1]:
+        raise ParameterError(f'departure outside the forecast: the steps cover '
+                             f'{step_s[0]:g} .. {step_s[-1]:g} s from departure')
+    (lower, upper), ratio = vp.solve_in_time(route, [
+        [WindSeries(step_s, tuple(WindBound.of_intervals(iv, fast, k)
+                                  for k in range(iv.n_steps))) for iv in levels]
+        for fast in (True, False)])
+    return LevelInterval(lower, upper, {**settings, 'time_model': 'in_time',
+                                        'steps_s': step_s.tolist(), 'fifo_bound': ratio})

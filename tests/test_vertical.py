@@ -1,0 +1,370 @@
+"""The 3-D layered sweep (interval_planner.vertical): against an independent 3-D Dijkstra
+(static and in time), against fixed-level plans and the 2-D planner, the level rules, the
+climb limits and bad input."""
+
+import heapq
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+import pytest
+
+from grey_quant import quantify
+from interval_planner import Planner, PlannerConfig, WindBound, _kernels
+from interval_planner.errors import ParameterError
+from interval_planner.planner import GROUND_SPEED_MODELS
+from interval_planner.timed import WindSeries, solve_in_time
+from interval_planner.vertical import (
+    FrozenLinkTimes,
+    LevelRule,
+    LinkTimesInTime,
+    VerticalPlanner,
+    climb_steps,
+    flight_level_altitude_m,
+    plan_levels,
+    semicircular,
+)
+from wind_ingest import WindEnsemble
+
+LAT, LON = np.arange(40.0, 45.0), np.arange(-10.0, -4.0)
+SMALL = dict(tas_mps=100.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
+A, B = (41.0, -10.0), (43.0, -5.0)
+#: Eastbound (odd) and westbound (even) RVSM levels, typed in from ICAO Annex 2, App. 3.
+EAST_FL = {290, 310, 330, 350, 370, 390, 410, 450, 490}
+WEST_FL = {300, 320, 340, 360, 380, 400, 430, 470, 510}
+T0 = datetime(2016, 1, 9, tzinfo=UTC)
+
+
+def planner_for(model='paper', span=1):
+    return Planner(LAT, LON, PlannerConfig(**SMALL, ground_speed=model, stencil_span=span,
+                                           stencil_slope=2))
+
+
+def random_bounds(rng, n_levels, scale=6.0, mean=10.0):
+    shape = (n_levels, LAT.size, LON.size)
+    east = mean + scale * rng.standard_normal(shape)
+    north = scale * rng.standard_normal(shape)
+    return [WindBound.exact(e, n) for e, n in zip(east, north, strict=True)]
+
+
+def random_rule(rng, planner, levels, allowed='any', ceiling_m=np.inf, penalty=7.5):
+    shape = (len(levels),) + planner.geometry.dist_m.shape
+    return LevelRule(levels, rng.integers(0, 3, shape), rng.integers(0, 3, shape), allowed,
+                     ceiling_m, penalty)
+
+
+def usable_by_hand(rule, eastbound):
+    table = EAST_FL if eastbound else WEST_FL
+    return [(rule.allowed == 'any' or fl in table)
+            and fl * 100 * 0.3048 <= rule.ceiling_m for fl in rule.flight_levels]
+
+
+def dijkstra_3d(planner, route, rule, winds_at, fast=True):
+    """An independent solver: Dijkstra with a heap on (column, row, level), link by link.
+    ``winds_at(level, col, row, t)`` gives the kernel's 4 wind channels of a node at time t;
+    each link's time is ``_kernels.family_times`` of that one link. A link that changes
+    level costs the mean of its two levels' times (both leaving at t) plus the penalty.
+    Returns ``{(column, row, level): cost}``."""
+    g = planner.geometry
+    n_rows = planner.grid.lat.size
+    n_cols = route.cols.size
+    n_lev = len(rule.flight_levels)
+    up = np.broadcast_to(rule.max_up_steps, (n_lev,) + g.dist_m.shape)
+    down = np.broadcast_to(rule.max_down_steps, (n_lev,) + g.dist_m.shape)
+    usable = usable_by_hand(rule, route.eastbound)
+    model = GROUND_SPEED_MODELS[planner.config.ground_speed]
+    out = np.empty(n_rows, np.float32)
+
+    def link_time(lev, f, k, i, j, t):
+        w_o = np.zeros((4, n_rows), np.float32)
+        w_d = np.zeros((4, n_rows), np.float32)
+        w_o[:, i], w_d[:, j] = winds_at(lev, k, i, t), winds_at(lev, k + int(g.span[f]), j, t)
+        out[:] = np.inf
+        _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]), w_o,
+                              w_d, planner.config.tas_mps, model, fast, out)
+        return float(out[j])
+
+    starts = [rule.start_level] if rule.start_level is not None else range(n_lev)
+    best, heap, done = {}, [], set()
+    for lev in starts:
+        if usable[lev]:
+            best[(0, route.origin_row, lev)] = 0.0
+            heap.append((0.0, 0, route.origin_row, lev))
+    while heap:
+        t, k, i, src = heapq.heappop(heap)
+        if (k, i, src) in done:
+            continue
+        done.add((k, i, src))
+        for f in range(g.span.size):
+            s, off = int(g.span[f]), int(g.offset[f])
+            j = i + off
+            if k + s >= n_cols or not 0 <= j < n_rows:
+                continue
+            t_src = link_time(src, f, k, i, j, t)
+            for lev in range(n_lev):
+                if not usable[lev] or not -down[src, f, j] <= lev - src <= up[src, f, j]:
+                    continue
+                if lev == src:
+                    cost = t + t_src
+                else:
+                    cost = t + (0.5 * (t_src + link_time(lev, f, k, i, j, t))
+                                + rule.change_penalty_s)
+                if cost < best.get((k + s, j, lev), np.inf):
+                    best[(k + s, j, lev)] = cost
+                    heapq.heappush(heap, (cost, k + s, j, lev))
+    return best
+
+
+def assert_tables_equal(cost, best):
+    expected = np.full_like(cost, np.inf)
+    for (k, j, lev), t in best.items():
+        expected[lev, k, j] = t
+    np.testing.assert_allclose(cost, expected, rtol=1e-12, atol=0)
+
+
+def frozen_winds(planner, route, bounds):
+    fine = planner.sweep_winds(route, bounds)  # [L, n_cols, 4, n_rows]
+    return lambda lev, col, row, t: fine[lev, col, :, row]
+
+
+@pytest.mark.parametrize('model', ['paper', 'triangle'])
+@pytest.mark.parametrize('span', [1, 2])
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('allowed', ['any', 'semicircular'])
+def test_frozen_sweep_equals_a_3d_dijkstra(rng, model, span, westbound, allowed):
+    planner = planner_for(model, span)
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    rule = random_rule(rng, planner, (290, 300, 310, 320, 330), allowed,
+                       ceiling_m=flight_level_altitude_m(325))
+    bounds = random_bounds(rng, 5)
+    vp = VerticalPlanner(planner, rule)
+    cost, _, _ = vp.sweep(route, FrozenLinkTimes(planner, route, bounds))
+    best = dijkstra_3d(planner, route, rule, frozen_winds(planner, route, bounds))
+    assert_tables_equal(cost, best)
+    path, = vp.solve(route, [bounds])
+    ends = [best.get((route.cols.size - 1, route.dest_row, lev), np.inf) for lev in range(5)]
+    assert path.time_s == pytest.approx(min(ends), rel=1e-12)
+    # The path re-costed link by link from its own levels gives its time.
+    assert path.path.node_time_s[-1] == path.time_s
+    assert np.all(np.diff(path.path.node_time_s) > 0)
+
+
+def timed_winds(planner, route, series_per_level):
+    fine = [planner.sweep_winds(route, list(s.bounds)) for s in series_per_level]
+    step = series_per_level[0].step_s
+    n_steps = step.size
+
+    def wind(lev, col, row, t):
+        f = fine[lev]
+        if t >= step[-1]:
+            return f[-1, col, :, row]
+        j = max(0, min(int(np.searchsorted(step, t, side='right')) - 1, n_steps - 2))
+        a = np.float32(min(max((t - step[j]) / (step[j + 1] - step[j]), 0.0), 1.0))
+        return (np.float32(1) - a) * f[j, col, :, row] + a * f[j + 1, col, :, row]
+    return wind
+
+
+@pytest.mark.parametrize('model', ['paper', 'triangle'])
+@pytest.mark.parametrize('span', [1, 2])
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('steps', [[-1800.0, 1800.0, 5400.0, 9000.0], [-1800.0, 600.0, 1500.0]],
+                         ids=['spanning', 'held'])
+def test_sweep_in_time_equals_a_time_dependent_3d_dijkstra(rng, model, span, westbound,
+                                                           steps):
+    planner = planner_for(model, span)
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    rule = random_rule(rng, planner, (300, 320, 340, 360))
+    step_s = np.array(steps)
+    series = [WindSeries(step_s, tuple(random_bounds(rng, step_s.size, scale=2.5)))
+              for _ in range(4)]
+    vp = VerticalPlanner(planner, rule)
+    cost, _, _ = vp.sweep(route, LinkTimesInTime(planner, route, series, vp.max_up,
+                                                 vp.max_down))
+    best = dijkstra_3d(planner, route, rule, timed_winds(planner, route, series))
+    assert_tables_equal(cost, best)
+    (path,), ratio = vp.solve_in_time(route, [series])
+    assert ratio < 1
+    ends = [best.get((route.cols.size - 1, route.dest_row, lev), np.inf) for lev in range(4)]
+    assert path.time_s == pytest.approx(min(ends), rel=1e-12)
+
+
+@pytest.mark.parametrize('model', ['paper', 'triangle'])
+@pytest.mark.parametrize('westbound', [False, True])
+def test_one_level_is_the_2d_planner_to_the_bit(rng, model, westbound):
+    planner = planner_for(model, span=2)
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    vp = VerticalPlanner(planner, LevelRule((340,), 2, 2, change_penalty_s=100.0))
+    for fast in (True, False):
+        e, n = 10 + 6 * rng.standard_normal((2, LAT.size, LON.size))
+        bound = WindBound(n - 3, n + 3, e - 2, e + 2, fast)
+        two, = planner.solve(route, [bound])
+        three, = vp.solve(route, [[bound]])
+        assert three.time_s == two.time_s
+        assert np.array_equal(three.path.rows, two.rows)
+        assert np.array_equal(three.path.node_time_s, two.node_time_s)
+        assert three.path.distance_m == two.distance_m
+        assert np.array_equal(three.levels, np.zeros(two.rows.size))
+    step_s = np.array([-1800.0, 1800.0, 5400.0])
+    series = WindSeries(step_s, tuple(random_bounds(rng, 3, scale=4.0)))
+    two, = solve_in_time(planner, route, [series])
+    (three,), _ = vp.solve_in_time(route, [[series]])
+    assert three.time_s == two.time_s and np.array_equal(three.path.rows, two.rows)
+    assert np.array_equal(three.path.node_time_s, two.node_time_s)
+
+
+def test_free_level_is_never_worse_than_any_fixed_level(rng):
+    planner = planner_for()
+    route = planner.route(A, B)
+    for _ in range(3):
+        rule = random_rule(rng, planner, (310, 330, 350, 370), penalty=float(rng.uniform(0, 30)))
+        bounds = random_bounds(rng, 4, scale=10.0)
+        vp = VerticalPlanner(planner, rule)
+        free, = vp.solve(route, [bounds])
+        for lev in range(4):
+            fixed, = vp.fixed_level(lev).solve(route, [bounds])
+            two, = planner.solve(route, [bounds[lev]])
+            assert fixed.time_s == two.time_s  # the fixed level is the 2-D plan there
+            assert np.all(fixed.levels == lev) and fixed.n_changes == 0
+            assert free.time_s <= fixed.time_s
+
+
+def test_equal_to_the_fixed_plan_when_one_level_is_best_everywhere(rng):
+    planner = planner_for()
+    route = planner.route(A, B)
+    bounds = random_bounds(rng, 4)
+    # Level 2 gets 25 m/s more east wind everywhere: every eastbound link is faster there.
+    e, n = bounds[2].east_lo_mps + 25.0, bounds[2].north_lo_mps
+    bounds[2] = WindBound.exact(e, n)
+    vp = VerticalPlanner(planner, LevelRule((310, 330, 350, 370), 2, 2))
+    free, = vp.solve(route, [bounds])
+    fixed, = vp.fixed_level(2).solve(route, [bounds])
+    assert free.time_s == fixed.time_s
+    assert np.all(free.levels == 2)
+
+
+def test_a_level_change_costs_the_mean_of_the_two_levels_plus_the_penalty():
+    """Hand-worked: calm air at level 0, level 1 allowed from the second link on only by a
+    strong tailwind there; the change link is flown half at each level."""
+    planner = Planner(LAT, LON, PlannerConfig(**SMALL))
+    route = planner.route((42.0, -10.0), (42.0, -9.0))  # two links, due east at first
+    calm = np.zeros((LAT.size, LON.size))
+    fast = WindBound.exact(calm + 50.0, calm)
+    rule = LevelRule((330, 350), 1, 1, change_penalty_s=5.0, start_level=0, end_level=1)
+    path, = VerticalPlanner(planner, rule).solve(route, [[WindBound.exact(calm, calm), fast]])
+    g, j = planner.geometry, route.origin_row
+    f = g.family[(1, 0)]
+    d, sin_b = float(g.dist_m[f, j]), float(g.sin_b[f, j])
+    t_calm, t_fast = d / 100.0, d / (100.0 + 50.0 * sin_b)
+    # Change on the first link (then the faster level), not on the second.
+    expected = 0.5 * (t_calm + t_fast) + 5.0 + t_fast
+    assert path.n_changes == 1 and path.penalty_s == 5.0
+    assert path.time_s == pytest.approx(expected, rel=1e-6)
+    assert path.levels.tolist() == [0, 1, 1]
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+def test_the_semicircular_rule_and_the_ceiling_hold_on_every_node(rng, westbound):
+    planner = planner_for()
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    levels = (290, 300, 310, 320, 330, 340, 350)
+    rule = LevelRule(levels, 3, 3, 'semicircular', ceiling_m=flight_level_altitude_m(335))
+    bounds = random_bounds(rng, len(levels))
+    # The forbidden levels get the best winds, so a planner that ignored the rule takes them.
+    for lev, fl in enumerate(levels):
+        if (fl in EAST_FL) != (not westbound) or fl > 335:
+            sign = -1.0 if westbound else 1.0
+            bounds[lev] = WindBound.exact(bounds[lev].east_lo_mps + sign * 40.0,
+                                          bounds[lev].north_lo_mps)
+    path, = VerticalPlanner(planner, rule).solve(route, [bounds])
+    allowed = WEST_FL if westbound else EAST_FL
+    assert all(fl in allowed and fl <= 330 for fl in path.flight_levels.tolist())
+    assert [semicircular(fl, not westbound) for fl in (290, 300, 410, 430, 450)] == \
+        [not westbound, westbound, not westbound, westbound, not westbound]
+
+
+def test_climb_steps_from_climb_and_descent_rates():
+    planner = planner_for()
+    levels = (310, 330, 350, 370)  # 2000 ft = 609.6 m apart
+    g = planner.geometry
+    f, j = g.family[(1, 0)], 8
+    link_s = float(g.dist_m[f, j]) / 100.0
+    climb = 1.5 * 609.6 / link_s  # 1.5 levels' climb over that link, 0.6 levels' descent
+    up, down = climb_steps(planner, levels, climb, 0.6 * 609.6 / link_s)
+    assert up[:, f, j].tolist() == [1, 1, 1, 0]
+    assert down[:, f, j].tolist() == [0, 0, 0, 0]
+    up, down = climb_steps(planner, levels, 10 * climb, 10 * climb)
+    assert up[:, f, j].tolist() == [3, 2, 1, 0] and down[:, f, j].tolist() == [0, 1, 2, 3]
+    assert up[:, ~g.valid].max() == 0
+
+
+def in_time(ivs, step_s):
+    return type(ivs[0]).concat([iv.replace(valid_times=(T0 + timedelta(seconds=float(t)),))
+                                for iv, t in zip(ivs, step_s, strict=True)])
+
+
+def test_plan_levels_frozen_and_in_time(rng):
+    levels = (310, 330, 350)
+    ens = [WindEnsemble.one_step(LAT, LON, 10 + 5 * rng.standard_normal((4, 5, 6)),
+                                 5 * rng.standard_normal((4, 5, 6))) for _ in range(6)]
+    frozen = [quantify(e, 'hull') for e in ens[:3]]
+    rule = LevelRule(levels, 1, 1, change_penalty_s=2.0)
+    config = PlannerConfig(**SMALL)
+    result = plan_levels(frozen, rule, A, B, config)
+    assert result.lower.time_s <= result.upper.time_s
+    assert result.settings['time_model'] == 'frozen'
+    planner = Planner(LAT, LON, config)
+    vp = VerticalPlanner(planner, rule)
+    route = planner.route(A, B)
+    lower, = vp.solve(route, [[WindBound.of_intervals(iv, True) for iv in frozen]])
+    assert result.lower.time_s == lower.time_s
+    timed = [in_time([frozen[k], quantify(ens[3 + k], 'hull')], [0.0, 3600.0])
+             for k in range(3)]
+    result = plan_levels(timed, rule, A, B, config, departure=T0)
+    assert result.settings['time_model'] == 'in_time'
+    assert result.lower.time_s <= result.upper.time_s
+    assert np.all(np.diff(result.lower.path.node_time_s) > 0)
+
+
+def one_line(exc_info):
+    assert '\n' not in str(exc_info.value)
+
+
+@pytest.mark.parametrize('make, match', [
+    (lambda p: LevelRule(()), r'flight_levels=\(\), expected at least one level'),
+    (lambda p: LevelRule((330, 310)), 'expected increasing levels'),
+    (lambda p: LevelRule((310,), -1), r'max_up_steps=-1, expected whole steps >= 0'),
+    (lambda p: LevelRule((310,), 1, np.full((1, 3), -2)), 'max_down_steps=an array of min -2'),
+    (lambda p: LevelRule((310,), 1.5), 'max_up_steps=1.5'),
+    (lambda p: LevelRule((310,), allowed='odd'), "allowed='odd', expected one of any"),
+    (lambda p: LevelRule((310,), ceiling_m=-1.0), 'ceiling_m=-1.0, expected > 0'),
+    (lambda p: LevelRule((310,), change_penalty_s=-1.0), 'change_penalty_s=-1.0'),
+    (lambda p: LevelRule((310,), start_level=3), 'start_level=3, expected a level index'),
+    (lambda p: VerticalPlanner(p, LevelRule((310, 330), np.ones((2, 5), int))),
+     r'max_up_steps of shape \(2, 5\)'),
+], ids=['no-levels', 'unordered', 'negative-up', 'negative-down-array', 'fractional',
+        'unknown-rule', 'ceiling', 'penalty', 'start-level', 'steps-shape'])
+def test_bad_rules_are_refused_in_one_line(make, match):
+    with pytest.raises(ParameterError, match=match) as exc:
+        make(planner_for())
+    one_line(exc)
+
+
+def test_bad_winds_are_refused_in_one_line(rng):
+    planner = planner_for()
+    route = planner.route(A, B)
+    vp = VerticalPlanner(planner, LevelRule((310, 330)))
+    with pytest.raises(ParameterError, match='1 bounds for 2 levels') as exc:
+        vp.solve(route, [random_bounds(rng, 1)])
+    one_line(exc)
+    other = np.zeros((4, 6))
+    with pytest.raises(ParameterError, match=r'level 1 \(FL330\) winds of shape \(4, 6\)'):
+        vp.solve(route, [[random_bounds(rng, 1)[0], WindBound.exact(other, other)]])
+    ens = [WindEnsemble.one_step(lat, LON, np.ones((2, lat.size, 6)), np.ones((2, lat.size, 6)))
+           for lat in (LAT, LAT[:4])]
+    with pytest.raises(ParameterError, match='level 1 winds on a 4 x 6 grid, level 0 on 5 x '
+                                             '6') as exc:
+        plan_levels([quantify(e, 'hull') for e in ens], LevelRule((310, 330)), A, B,
+                    PlannerConfig(**SMALL))
+    one_line(exc)
+    with pytest.raises(ParameterError, match='no level of .310, 330. may be flown westbound'):
+        VerticalPlanner(planner, LevelRule((310, 330), allowed='semicircular')).solve(
+            planner.route(B, A), [random_bounds(rng, 2)])
