@@ -47,9 +47,10 @@ def random_bounds(rng, n_levels, scale=6.0, mean=10.0):
 
 
 def random_rule(rng, planner, levels, allowed='any', ceiling_m=np.inf, penalty=7.5):
-    shape = (len(levels),) + planner.geometry.dist_m.shape
-    return LevelRule(levels, rng.integers(0, 3, shape), rng.integers(0, 3, shape), allowed,
-                     ceiling_m, penalty)
+    """Climb and descent rates that allow 0 to about 3 levels (1000 ft apart) per link."""
+    up, down = climb_steps(planner, levels, *rng.uniform(0.2, 2.5, 2))
+    assert up.max() >= 1 and down.max() >= 1
+    return LevelRule(levels, up, down, allowed, ceiling_m, penalty)
 
 
 def usable_by_hand(rule, eastbound):
@@ -61,8 +62,9 @@ def usable_by_hand(rule, eastbound):
 def dijkstra_3d(planner, route, rule, winds_at, fast=True):
     """An independent solver: Dijkstra with a heap on (column, row, level), link by link.
     ``winds_at(level, col, row, t)`` gives the kernel's 4 wind channels of a node at time t;
-    each link's time is ``_kernels.family_times`` of that one link. A link that changes
-    level costs the mean of its two levels' times (both leaving at t) plus the penalty.
+    each link's time is ``_kernels.family_times`` of that one link. A link from level src
+    to level lev within its reach (``lev - src <= max_up[src]``, ``src - lev <=
+    max_down[src]``) leaves at t + the penalty and is flown at level lev.
     Returns ``{(column, row, level): cost}``."""
     g = planner.geometry
     n_rows = planner.grid.lat.size
@@ -99,15 +101,11 @@ def dijkstra_3d(planner, route, rule, winds_at, fast=True):
             j = i + off
             if k + s >= n_cols or not 0 <= j < n_rows:
                 continue
-            t_src = link_time(src, f, k, i, j, t)
             for lev in range(n_lev):
                 if not usable[lev] or not -down[src, f, j] <= lev - src <= up[src, f, j]:
                     continue
-                if lev == src:
-                    cost = t + t_src
-                else:
-                    cost = t + (0.5 * (t_src + link_time(lev, f, k, i, j, t))
-                                + rule.change_penalty_s)
+                leave = t if lev == src else t + rule.change_penalty_s
+                cost = leave + link_time(lev, f, k, i, j, leave)
                 if cost < best.get((k + s, j, lev), np.inf):
                     best[(k + s, j, lev)] = cost
                     heapq.heappush(heap, (cost, k + s, j, lev))
@@ -137,9 +135,11 @@ def test_frozen_sweep_equals_a_3d_dijkstra(rng, model, span, westbound, allowed)
                        ceiling_m=flight_level_altitude_m(325))
     bounds = random_bounds(rng, 5)
     vp = VerticalPlanner(planner, rule)
-    cost, _, _ = vp.sweep(route, FrozenLinkTimes(planner, route, bounds))
+    cost, _, move = vp.sweep(route, FrozenLinkTimes(planner, route, bounds))
     best = dijkstra_3d(planner, route, rule, frozen_winds(planner, route, bounds))
     assert_tables_equal(cost, best)
+    came_from = move // 32  # the level each node's link left from: some change level
+    assert np.any((move >= 0) & (came_from != np.arange(5)[:, None, None]))
     path, = vp.solve(route, [bounds])
     ends = [best.get((route.cols.size - 1, route.dest_row, lev), np.inf) for lev in range(5)]
     assert path.time_s == pytest.approx(min(ends), rel=1e-12)
@@ -177,8 +177,7 @@ def test_sweep_in_time_equals_a_time_dependent_3d_dijkstra(rng, model, span, wes
     series = [WindSeries(step_s, tuple(random_bounds(rng, step_s.size, scale=2.5)))
               for _ in range(4)]
     vp = VerticalPlanner(planner, rule)
-    cost, _, _ = vp.sweep(route, LinkTimesInTime(planner, route, series, vp.max_up,
-                                                 vp.max_down))
+    cost, _, _ = vp.sweep(route, LinkTimesInTime(planner, route, series))
     best = dijkstra_3d(planner, route, rule, timed_winds(planner, route, series))
     assert_tables_equal(cost, best)
     (path,), ratio = vp.solve_in_time(route, [series])
@@ -241,24 +240,37 @@ def test_equal_to_the_fixed_plan_when_one_level_is_best_everywhere(rng):
     assert np.all(free.levels == 2)
 
 
-def test_a_level_change_costs_the_mean_of_the_two_levels_plus_the_penalty():
-    """Hand-worked: calm air at level 0, level 1 allowed from the second link on only by a
-    strong tailwind there; the change link is flown half at each level."""
+def test_a_level_change_is_flown_at_the_new_level_plus_the_penalty():
+    """Hand-worked: calm air at level 0, a 50 m/s tailwind at level 1; starting at 0 and
+    ending at 1, the change is best made on the first link (then both fly the fast level)."""
     planner = Planner(LAT, LON, PlannerConfig(**SMALL))
-    route = planner.route((42.0, -10.0), (42.0, -9.0))  # two links, due east at first
+    route = planner.route((42.0, -10.0), (42.0, -9.0))  # two links due east
     calm = np.zeros((LAT.size, LON.size))
-    fast = WindBound.exact(calm + 50.0, calm)
     rule = LevelRule((330, 350), 1, 1, change_penalty_s=5.0, start_level=0, end_level=1)
-    path, = VerticalPlanner(planner, rule).solve(route, [[WindBound.exact(calm, calm), fast]])
+    path, = VerticalPlanner(planner, rule).solve(
+        route, [[WindBound.exact(calm, calm), WindBound.exact(calm + 50.0, calm)]])
     g, j = planner.geometry, route.origin_row
     f = g.family[(1, 0)]
     d, sin_b = float(g.dist_m[f, j]), float(g.sin_b[f, j])
-    t_calm, t_fast = d / 100.0, d / (100.0 + 50.0 * sin_b)
-    # Change on the first link (then the faster level), not on the second.
-    expected = 0.5 * (t_calm + t_fast) + 5.0 + t_fast
+    t_fast = d / (100.0 + 50.0 * sin_b)
     assert path.n_changes == 1 and path.penalty_s == 5.0
-    assert path.time_s == pytest.approx(expected, rel=1e-6)
+    assert path.time_s == pytest.approx(5.0 + 2 * t_fast, rel=1e-6)
     assert path.levels.tolist() == [0, 1, 1]
+
+
+def test_one_step_in_time_is_the_frozen_plan_to_the_bit(rng):
+    """The departures kernel (in time) and the fused runs (frozen) give the same sweep."""
+    planner = planner_for(span=2)
+    route = planner.route(A, B)
+    rule = random_rule(rng, planner, (300, 310, 320, 330))
+    bounds = random_bounds(rng, 4)
+    vp = VerticalPlanner(planner, rule)
+    frozen = vp.sweep(route, FrozenLinkTimes(planner, route, bounds))
+    timed = vp.sweep(route, LinkTimesInTime(planner, route, [
+        WindSeries(np.array([0.0]), (b,)) for b in bounds]))
+    for a, b in zip(frozen, timed, strict=True):
+        assert np.array_equal(a, b)
+    assert vp.reach >= 1 and vp.runs.shape[0] > vp.run_ptr.size - 1  # several reaches
 
 
 @pytest.mark.parametrize('westbound', [False, True])
@@ -340,8 +352,11 @@ def one_line(exc_info):
     (lambda p: LevelRule((310,), start_level=3), 'start_level=3, expected a level index'),
     (lambda p: VerticalPlanner(p, LevelRule((310, 330), np.ones((2, 5), int))),
      r'max_up_steps of shape \(2, 5\)'),
+    (lambda p: VerticalPlanner(p, LevelRule((310, 330, 350), np.array([2, 0, 0])[:, None, None],
+                                            0)),
+     'level 0 may climb to level 2 over a link but a level between them may not'),
 ], ids=['no-levels', 'unordered', 'negative-up', 'negative-down-array', 'fractional',
-        'unknown-rule', 'ceiling', 'penalty', 'start-level', 'steps-shape'])
+        'unknown-rule', 'ceiling', 'penalty', 'start-level', 'steps-shape', 'not-nearest'])
 def test_bad_rules_are_refused_in_one_line(make, match):
     with pytest.raises(ParameterError, match=match) as exc:
         make(planner_for())

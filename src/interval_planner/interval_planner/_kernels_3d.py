@@ -2,17 +2,24 @@
 validate; these trust their inputs. Every kernel releases the GIL.
 
 Layout: a state is (sweep column k, row j, level l); level 0 is the lowest. The tables are
-``cost[L, n_cols, n_rows]`` [s or the objective's unit], ``pred_row[L, n_cols, n_rows]`` and
-``pred_move[L, n_cols, n_rows]``: a node reached from level ``l_src``, ``s`` columns back,
-holds ``pred_move = l_src * LEVEL_CODE + s`` (NO_PRED where not reached). Link costs of a
-block of columns are ``costs[L, n_block, F, n_rows]`` float32, by destination row as in
-:mod:`interval_planner._kernels`: the cost of family f's link into row j of the block's
-column, flown at level l.
+``cost[L, n_cols, n_rows]`` [s, or the objective's unit], ``pred_row[L, n_cols, n_rows]``
+and ``pred_move[L, n_cols, n_rows]``: a node reached by a link that left level ``l_src``,
+``s`` columns back, holds ``pred_move = l_src * LEVEL_CODE + s`` (NO_PRED where not
+reached). Link costs are ``costs[L, n_block, F, n_rows]`` float32 by destination row, as in
+:mod:`interval_planner._kernels`: family f's link into row j of the block's column b,
+flown at level l.
 
-A link from level ``l_src`` to level ``l != l_src`` costs the mean of the two levels' costs
-of that link plus ``change_penalty``; one that keeps its level costs that level's cost,
-added exactly as the 2-D sweep adds it (``_kernels.relax_family``), so one level gives the
-2-D sweep to the bit.
+The level change (the simplification of ``docs/method.md``): a link into level l may
+leave its origin node from level l, or from a level within its reach below or above,
+changing level there at ``change_penalty``; the link is then flown at level l. Per link
+(family f into row j), ``from_below[l, f, j]`` levels just below l and ``from_above[l, f,
+j]`` just above it may change to l. So a link into level l leaves at the *departure*
+``dep[l, f, j] = min(cost of the origin at l, min over the levels in reach of their cost
++ change_penalty)`` (the level it left from in ``dep_src``), and costs ``dep + costs``:
+one candidate per (level, family, row), as many as the 2-D sweep has per level. A link that
+keeps its level is added as ``_kernels.relax_family`` adds it, so one level gives the 2-D
+sweep to the bit. In time the departure is the time the link is flown from (FIFO: the
+earliest departure arrives first).
 """
 
 import numpy as np
@@ -43,7 +50,7 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
 
     wind : ndarray [shape=(L, n_cols, 4, n_rows), float32], in: each level's winds in
         sweep order (``Planner.sweep_winds`` with one bound per level).
-    out : ndarray [shape=(L, 1, >= k1 - k0, F, n_rows), float32], out:
+    out : ndarray [shape=(L, >= k1 - k0, F, n_rows), float32], out:
         ``_kernels.family_times`` of each level and family; slots whose origin is off the
         grid are left as they are (never read).
     """
@@ -53,65 +60,173 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
                 s = span[f]
                 if s <= k:
                     family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[lev, k - s],
-                                 wind[lev, k], tas_mps, model, fast, out[lev, 0, k - k0, f])
+                                 wind[lev, k], tas_mps, model, fast, out[lev, k - k0, f])
 
 
 @njit(cache=True, nogil=True)
-def relax_block(cost, k0, k1, costs, span, offset, usable, reach_lo, reach_hi, max_up,
-                max_down, change_penalty, pred_row, pred_move):  # pragma: no cover
-    """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final): every link into
-    them, at every usable level, keeping or changing level.
+def near_costs(cost, k, usable, near, near_src):  # pragma: no cover
+    """The cheapest of the u nearest usable levels below and above each level, at every
+    node of the columns 1..S back from sweep column k.
 
-    costs : ndarray [shape=(L, n_pair, >= k1 - k0, F, n_rows), float32], in: link costs
-        (module docstring).
-    usable : ndarray [shape=(L,), bool], in: levels that may be flown (allowed, below the
-        ceiling); others stay unreached.
-    reach_lo, reach_hi : ndarray [shape=(L, F, n_rows), int], in: the lowest and highest
-        level a link of family f into row j may end at from level l_src.
-    max_up, max_down : int, in: the largest level change up and down over all links.
-    change_penalty : float, in: added to every link that changes level.
-    cost, pred_row, pred_move : in/out, see the module docstring.
-
-    For each destination level and family: first the links that keep the level (exactly
-    as the 2-D sweep), then those from the other levels in reach, lowest first. Ties keep
-    the first found.
+    near, near_src : ndarray [shape=(S, L, 2, U + 1, n_rows)] float64 and int8, out: side 0
+        below, 1 above; u = 0 holds inf (no change); U is the largest reach.
+    Ties keep the nearer level.
     """
     n_lev, n_rows = cost.shape[0], cost.shape[2]
-    timed = costs.shape[1] > 1
-    own = max_down if timed else 0  # the pair index of the link flown at its own level
-    half = 0.5
+    for s in range(1, min(near.shape[0], k) + 1):
+        c = cost[:, k - s]
+        for lev in range(n_lev):
+            for side in range(2):
+                step = -1 if side == 0 else 1
+                acc, acc_src = near[s - 1, lev, side], near_src[s - 1, lev, side]
+                acc[0, :] = np.inf
+                acc_src[0, :] = lev
+                for u in range(1, near.shape[3]):
+                    src = lev + step * u
+                    prev, prev_src, now, now_src = acc[u - 1], acc_src[u - 1], acc[u], \
+                        acc_src[u]
+                    if 0 <= src < n_lev and usable[src]:
+                        cs = c[src]
+                        for i in range(n_rows):
+                            better = cs[i] < prev[i]
+                            now[i] = cs[i] if better else prev[i]
+                            now_src[i] = src if better else prev_src[i]
+                    else:
+                        now[:] = prev
+                        now_src[:] = prev_src
+
+
+@njit(cache=True, nogil=True)
+def _depart(stay, below, below_src, above, above_src, b, a, i, lev, change_penalty
+            ):  # pragma: no cover
+    """(departure, level left from) of one link: its origin at its own level, or the
+    cheapest level in reach plus the penalty (ties keep the level)."""
+    v, vs = stay[i], lev
+    y, z = below[b, i] + change_penalty, above[a, i] + change_penalty
+    if y < v:
+        v, vs = y, below_src[b, i]
+    if z < v:
+        v, vs = z, above_src[a, i]
+    return v, vs
+
+
+@njit(cache=True, nogil=True)
+def departures(cost, k, span, offset, usable, from_below, from_above, change_penalty,
+               near, near_src, dep, dep_src):  # pragma: no cover
+    """The departure of every link into sweep column k (module docstring), for link costs
+    that depend on it.
+
+    from_below, from_above : ndarray [shape=(L, F, n_rows), int8], in: levels just below /
+        above each level that may change to it over a link.
+    near, near_src : scratch, see ``near_costs``.
+    dep, dep_src : ndarray [shape=(L, F, n_rows)] float64 and int8, out: by destination
+        row (rows whose origin is off the grid untouched).
+    """
+    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    near_costs(cost, k, usable, near, near_src)
+    for lev in range(n_lev):
+        if not usable[lev]:
+            continue
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            stay = cost[lev, k - s]
+            below, above = near[s - 1, lev, 0], near[s - 1, lev, 1]
+            below_src, above_src = near_src[s - 1, lev, 0], near_src[s - 1, lev, 1]
+            fb, fa, d, ds = from_below[lev, f], from_above[lev, f], dep[lev, f], dep_src[lev, f]
+            for j in range(max(0, off), min(n_rows, n_rows + off)):
+                d[j], ds[j] = _depart(stay, below, below_src, above, above_src, fb[j], fa[j],
+                                      j - off, lev, change_penalty)
+
+
+@njit(cache=True, nogil=True)
+def relax_departed(cost, k, kb, costs, span, offset, usable, dep, dep_src, pred_row,
+                   pred_move):  # pragma: no cover
+    """Step 2 for sweep column k: every link into it at every usable level, from its
+    departure (``departures``), costs ``costs[:, kb]``. Families in order; ties keep the
+    first found."""
+    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    for lev in range(n_lev):
+        if not usable[lev]:
+            continue
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0:j1]
+            came_from = dep_src[lev, f, j0:j1]
+            best, row, came = cost[lev, k, j0:j1], pred_row[lev, k, j0:j1], \
+                pred_move[lev, k, j0:j1]
+            for q in range(j1 - j0):
+                cand = src[q] + t[q]
+                if cand < best[q]:
+                    best[q] = cand
+                    row[q] = j0 - off + q
+                    came[q] = came_from[q] * LEVEL_CODE + s
+
+
+@njit(cache=True, nogil=True)
+def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
+                near, near_src, pred_row, pred_move):  # pragma: no cover
+    """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
+    ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
+    departures of ``departures`` and the relaxation of ``relax_departed`` in one pass.
+
+    run_ptr : ndarray [shape=(L * F + 1,), int], in: the runs of level l and family f are
+        ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
+    runs : ndarray [shape=(n_runs, 4), int], in: (first row, end row, from_below,
+        from_above): destination rows of one family with the same reach, in order.
+    Within a run the arrays are contiguous slices from 0 and the reach is fixed, so the
+    loop vectorises as ``_kernels.relax_family``'s does. Without any level in reach it is
+    ``_kernels.relax_family`` at each level.
+    """
+    n_lev, n_fam = cost.shape[0], span.size
+    changes = near.shape[3] > 1
     for k in range(max(k0, 1), k1):
         kb = k - k0
+        if changes:
+            near_costs(cost, k, usable, near, near_src)
         for lev in range(n_lev):
             if not usable[lev]:
                 continue
-            best, row, came = cost[lev, k], pred_row[lev, k], pred_move[lev, k]
-            for f in range(span.size):
-                s = span[f]
+            for f in range(n_fam):
+                s, off = span[f], offset[f]
                 if s > k:
                     continue
-                off = offset[f]
-                relax_family(cost[lev, k - s], costs[lev, own, kb, f], off,
-                             lev * LEVEL_CODE + s, best, row, came)
-                lo, hi = max(0, lev - max_up), min(n_lev - 1, lev + max_down)
-                j0, j1 = max(0, off), min(n_rows, n_rows + off)
-                for src in range(lo, hi + 1):
-                    if src == lev or not usable[src]:
-                        continue
-                    c_src, t_src = cost[src, k - s], costs[src, own, kb, f]
-                    t_dst = (costs[src, own + lev - src, kb, f] if timed
-                             else costs[lev, 0, kb, f])
-                    r_lo, r_hi = reach_lo[src, f], reach_hi[src, f]
-                    code = src * LEVEL_CODE + s
-                    for j in range(j0, j1):
-                        if r_lo[j] <= lev <= r_hi[j]:
-                            cand = c_src[j - off] + (half * (np.float64(t_src[j])
-                                                             + np.float64(t_dst[j]))
-                                                     + change_penalty)
-                            if cand < best[j]:
-                                best[j] = cand
-                                row[j] = j - off
-                                came[j] = code
+                if not changes:
+                    relax_family(cost[lev, k - s], costs[lev, kb, f], off,
+                                 lev * LEVEL_CODE + s, cost[lev, k], pred_row[lev, k],
+                                 pred_move[lev, k])
+                    continue
+                for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
+                    ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                    ia, ib = ja - off, jb - off
+                    _relax_run(cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib],
+                               near_src[s - 1, lev, 0, b, ia:ib],
+                               near[s - 1, lev, 1, a, ia:ib], near_src[s - 1, lev, 1, a, ia:ib],
+                               costs[lev, kb, f, ja:jb], np.int8(lev), s, ia,
+                               change_penalty, cost[lev, k, ja:jb], pred_row[lev, k, ja:jb],
+                               pred_move[lev, k, ja:jb])
+
+
+@njit(cache=True, nogil=True)
+def _relax_run(stay, below, below_src, above, above_src, t, lev, s, i0, change_penalty,
+               best, row, came):  # pragma: no cover
+    """The links of one run (``relax_block``), each from its departure (``_depart``)."""
+    for q in range(t.size):
+        v, vs = stay[q], lev
+        y, z = below[q] + change_penalty, above[q] + change_penalty
+        vs = below_src[q] if y < v else vs
+        v = y if y < v else v
+        vs = above_src[q] if z < v else vs
+        v = z if z < v else v
+        cand = v + t[q]
+        if cand < best[q]:
+            best[q] = cand
+            row[q] = i0 + q
+            came[q] = vs * LEVEL_CODE + s
 
 
 @njit(cache=True, nogil=True)
@@ -131,91 +246,56 @@ def _step_of(t, step_s):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def timed_costs(k, cost, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_sign,
+def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_sign,
                 cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps, model, fast,
-                max_down, fine, have, w_at, keep, take, step_row, w_d, out):  # pragma: no cover
+                fine, have, w_o, w_d, out):  # pragma: no cover
     """Link times [s] into sweep column k in time: a link's wind, at both its ends, is the
-    wind at the time it leaves its origin node (the cost there, final for the columns
-    before k), linearly between the forecast steps, as ``_kernels.sweep_time`` takes it.
+    wind at its departure ``dep[l, f, j]`` (``departures``), linearly between the forecast
+    steps, the last held, as ``_kernels.sweep_time`` takes it (the same float32 numbers).
 
     coarse, chan [L, n_steps, 4], east_sign, cell_start, cell_row, col_cell, weights, cols,
     step_s : as for ``_kernels.sweep_time``, one channel set per level.
-    max_down : int, in: the pair index of a link flown at its own level.
     fine [n_slots, L, n_steps + 1, 4, n_rows], have [n_slots, L, n_steps] : the ring of
         columns' fine winds per step (slot n_steps stays 0), in/out; n_slots = max span + 1.
-    w_at [n_slots, L, n_pair, 4, n_rows] : the winds of level ``l_src + d`` at each ring
-        column's nodes at the times over the nodes of level ``l_src``; keep, take,
-        step_row [n_slots, L, n_rows] : those times' steps and weights; in/out.
-    w_d [4, n_rows] : scratch. out [L, n_pair, 1, F, n_rows] : out (module docstring).
+    w_o, w_d [4, n_rows] : scratch. out [L, 1, F, n_rows] : out.
 
-    Called for k = 1, 2, ... in order; it first makes column k - 1 final in the ring. The
-    winds are the float32 numbers of ``_kernels.sweep_time``: one level gives its times.
+    Called for k = 1, 2, ... in order (column k's slot is emptied first).
     """
     n_slots, n_lev, n_steps = fine.shape[0], fine.shape[1], step_s.size
-    n_pair, n_rows = out.shape[1], dist_m.shape[1]
+    n_rows = dist_m.shape[1]
     one = np.float32(1.0)
     if k == 1:
         have[:, :, :] = False
-    # Column k - 1 is final: each row's step and weight at each level, then the winds of
-    # the levels in reach at those times.
-    p = k - 1
-    sp = p % n_slots
-    low, high = n_steps, -1
-    for src in range(n_lev):
-        for i in range(n_rows):
-            st, a = _step_of(cost[src, p, i], step_s)
-            step_row[sp, src, i] = st
-            take[sp, src, i], keep[sp, src, i] = a, one - a
-            if st >= 0:
-                low, high = min(low, st), max(high, st)
-    jc, w_col = col_cell[cols[p]], weights[cols[p]]
-    for lev in range(n_lev):
-        _ensure_steps(fine[sp, lev], have[sp, lev], low, min(high + 1, n_steps - 1), coarse,
-                      chan[lev], east_sign, cell_start, cell_row, jc, w_col)
-    for src in range(n_lev):
-        for d in range(n_pair):
-            lev = src + d - max_down
-            if 0 <= lev < n_lev:
-                fp = fine[sp, lev]
-                for i in range(n_rows):
-                    st = step_row[sp, src, i]
-                    if st >= 0:
-                        kp, tk = keep[sp, src, i], take[sp, src, i]
-                        for ch in range(4):
-                            w_at[sp, src, d, ch, i] = kp * fp[st, ch, i] + tk * fp[st + 1, ch, i]
-    # Column k: the steps its links leave at, then each link's time.
     sl = k % n_slots
     have[sl, :, :] = False
-    first, last = n_steps, -1
-    for s in range(1, min(n_slots - 1, k) + 1):
-        src_slot = (k - s) % n_slots
-        for src in range(n_lev):
-            for i in range(n_rows):
-                st = step_row[src_slot, src, i]
-                if st >= 0:
-                    first, last = min(first, st), max(last, min(st + 1, n_steps - 1))
-    jc, w_col = col_cell[cols[k]], weights[cols[k]]
     for lev in range(n_lev):
-        _ensure_steps(fine[sl, lev], have[sl, lev], first, last, coarse, chan[lev],
-                      east_sign, cell_start, cell_row, jc, w_col)
-    for src in range(n_lev):
-        for d in range(n_pair):
-            lev = src + d - max_down
-            if not 0 <= lev < n_lev:
-                continue
-            fk = fine[sl, lev]
+        # The steps the links into column k leave at, ready at both ends.
+        for s in range(1, min(n_slots - 1, k) + 1):
+            first, last = n_steps, -1
             for f in range(span.size):
-                s, off = span[f], offset[f]
-                if s > k:
+                if span[f] != s:
                     continue
-                ss = (k - s) % n_slots
-                j0, j1 = max(0, off), min(n_rows, n_rows + off)
-                for j in range(j0, j1):
-                    i = j - off
-                    st = step_row[ss, src, i]
+                for j in range(max(0, offset[f]), min(n_rows, n_rows + offset[f])):
+                    st, _ = _step_of(dep[lev, f, j], step_s)
                     if st >= 0:
-                        kp, tk = keep[ss, src, i], take[ss, src, i]
-                        for ch in range(4):
-                            w_d[ch, j] = kp * fk[st, ch, j] + tk * fk[st + 1, ch, j]
-                family_times(dist_m[f], cos_b[f], sin_b[f], off, w_at[ss, src, d], w_d,
-                             tas_mps, model, fast, out[src, d, 0, f])
+                        first, last = min(first, st), max(last, min(st + 1, n_steps - 1))
+            for col, slot in ((k - s, (k - s) % n_slots), (k, sl)):
+                _ensure_steps(fine[slot, lev], have[slot, lev], first, last, coarse,
+                              chan[lev], east_sign, cell_start, cell_row, col_cell[cols[col]],
+                              weights[cols[col]])
+        fk = fine[sl, lev]
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            fo = fine[(k - s) % n_slots, lev]
+            for j in range(max(0, off), min(n_rows, n_rows + off)):
+                i = j - off
+                st, a = _step_of(dep[lev, f, j], step_s)
+                if st >= 0:
+                    kp = one - a
+                    for ch in range(4):
+                        w_o[ch, i] = kp * fo[st, ch, i] + a * fo[st + 1, ch, i]
+                        w_d[ch, j] = kp * fk[st, ch, j] + a * fk[st + 1, ch, j]
+            family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps, model, fast,
+                         out[lev, 0, f])

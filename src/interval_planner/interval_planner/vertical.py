@@ -15,10 +15,11 @@ are flight times from each level's winds through the 2-D link-time kernel
 in-time sweep takes it).
 
 The cost of a level change (the simplification, see ``docs/method.md``): a link that
-changes level costs the mean of its two levels' costs plus a fixed ``change_penalty_s``;
-for times, the mean is exactly the link flown half at each level. A link that keeps its
-level costs that level's cost, added as the 2-D sweep adds it, so that one level gives the
-2-D planner's result to the bit.
+changes level is flown at its new level, as if the change were made at its origin node,
+plus a fixed ``change_penalty_s``; the change must fit in the link (the rule's steps). In
+time the penalty delays the departure. A link that keeps its level costs that level's
+cost, added as the 2-D sweep adds it, so that one level gives the 2-D planner's result to
+the bit.
 
 Typical use::
 
@@ -48,8 +49,13 @@ from interval_planner._validation import check_intervals
 from interval_planner.errors import FifoError, ParameterError, UnreachableError
 from interval_planner.fine_winds import FineWinds
 from interval_planner.paths import Path
-from interval_planner.planner import GROUND_SPEED_MODELS, Planner, PlannerConfig, Route, \
-    WindBound
+from interval_planner.planner import (
+    GROUND_SPEED_MODELS,
+    Planner,
+    PlannerConfig,
+    Route,
+    WindBound,
+)
 from interval_planner.timed import (
     WindSeries,
     _coarse_channels,
@@ -134,8 +140,7 @@ def _levels(flight_levels) -> tuple[int, ...]:
                              'levels (hundreds of feet)') from None
     if not levels:
         raise ParameterError('flight_levels=(), expected at least one level')
-    if any(not 0 < v <= 990 for v in levels) or any(b <= a for a, b in zip(levels,
-                                                                           levels[1:])):
+    if any(not 0 < v <= 990 for v in levels) or any(np.diff(levels) <= 0):
         raise ParameterError(f'flight_levels={list(levels)}, expected increasing levels in '
                              '1..990')
     return levels
@@ -192,6 +197,48 @@ class LevelRule:
                          for fl in self.flight_levels])
 
 
+def _reach(steps: np.ndarray, side: int, verb: str) -> np.ndarray:
+    """``[L, F, n_rows]`` int8: how many levels just below (``side`` -1, from ``max_up``) or
+    above (+1, from ``max_down``) each level may change to it over each link; raises
+    ParameterError where a farther level may but a nearer one may not (the levels in reach
+    must be the nearest ones, as with any climb or descent rate)."""
+    n_lev = steps.shape[0]
+    out = np.zeros(steps.shape, np.int8)
+    for lev in range(n_lev):
+        run = np.ones(steps.shape[1:], bool)
+        for u in range(1, n_lev):
+            src = lev + side * u
+            if not 0 <= src < n_lev:
+                break
+            can = steps[src] >= u
+            if np.any(can & ~run):
+                raise ParameterError(
+                    f'level {src} may {verb} level {lev} over a link but a level between '
+                    'them may not: the levels in reach of a link must be the nearest ones')
+            run &= can
+            out[lev] += run
+    return out
+
+
+def _runs(from_below: np.ndarray, from_above: np.ndarray, offset: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """(run_ptr, runs) of ``_kernels_3d.relax_block``: the destination rows of each level and
+    family, on the grid, cut where the reach changes."""
+    n_lev, n_fam, n_rows = from_below.shape
+    ptr, runs = [0], []
+    for lev in range(n_lev):
+        for f in range(n_fam):
+            j0, j1 = max(0, int(offset[f])), min(n_rows, n_rows + int(offset[f]))
+            b, a = from_below[lev, f, j0:j1], from_above[lev, f, j0:j1]
+            cut = np.flatnonzero((b[1:] != b[:-1]) | (a[1:] != a[:-1])) + 1
+            starts, ends = np.r_[0, cut], np.r_[cut, j1 - j0]
+            runs += [(j0 + x, j0 + y, int(b[x]), int(a[x])) for x, y in zip(starts, ends,
+                                                                             strict=True)]
+            ptr.append(len(runs))
+    return (np.array(ptr, np.int64),
+            np.array(runs, np.int64).reshape(-1, 4))
+
+
 def _short(v: np.ndarray) -> str:
     return repr(v.item()) if v.size == 1 else f'an array of min {v.min() if v.size else None}'
 
@@ -199,26 +246,27 @@ def _short(v: np.ndarray) -> str:
 class LinkCosts(Protocol):
     """The hook that gives the sweep its link costs, a block of columns at a time.
 
-    ``fill(k0, k1, cost, out)`` writes the float32 costs of every link into sweep columns
-    ``k0 .. k1 - 1`` into ``out[L, n_pair, k1 - k0, F, n_rows]`` (layout in
-    :mod:`interval_planner._kernels_3d`; ``n_pair`` 1 when a link's cost does not depend
-    on when it is flown); ``cost[L, n_cols, n_rows]`` is the sweep's table, final for the
-    columns before ``k0`` (for the time objective, the time over each node). ``block`` is
-    the most columns one call may fill (1 where costs depend on ``cost``).
+    ``fill(k0, k1, dep, out)`` writes the float32 costs of the links into sweep columns
+    ``k0 .. k1 - 1``, flown at each level, into ``out[L, k1 - k0, F, n_rows]`` (by link
+    family and destination row; layout in :mod:`interval_planner._kernels_3d`). ``block``
+    is the most columns one call may fill. With ``needs_departures`` the costs depend on
+    when a link is flown: ``block`` is then 1 and ``dep[L, F, n_rows]`` gives the departure
+    of every link into column ``k0`` (for the time objective the time it leaves its origin
+    node, after any level change); otherwise ``dep`` is None.
     """
 
     block: int
-    n_pair: int
+    needs_departures: bool
 
-    def fill(self, k0: int, k1: int, cost: np.ndarray, out: np.ndarray) -> None: ...
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None: ...
 
 
 class FrozenLinkTimes:
     """Link times [s] on frozen winds: one :class:`WindBound` per level (all fast or all
     slow), interpolated as :meth:`Planner.sweep_winds` does (``fine`` shares a cache)."""
 
-    n_pair = 1
     block = FROZEN_BLOCK
+    needs_departures = False
 
     def __init__(self, planner: Planner, route: Route, bounds: Sequence[WindBound],
                  fine: FineWinds | None = None):
@@ -227,7 +275,7 @@ class FrozenLinkTimes:
         self.planner, self.fast = planner, bounds[0].fast
         self.winds = planner.sweep_winds(route, list(bounds), fine)
 
-    def fill(self, k0: int, k1: int, cost: np.ndarray, out: np.ndarray) -> None:
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
         g, config = self.planner.geometry, self.planner.config
         _kernels_3d.static_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.winds,
                                  k0, k1, config.tas_mps,
@@ -236,43 +284,39 @@ class FrozenLinkTimes:
 
 class LinkTimesInTime:
     """Link times [s] in time: one :class:`WindSeries` per level (the same steps), each
-    link's wind at the time over its origin node (the sweep's cost there), linear between
-    the steps, the last held, as :func:`interval_planner.timed.sweep_in_time` takes it.
-    ``max_up``, ``max_down``: the rule's largest changes (the departure levels in reach)."""
+    link's wind at its departure (the time over its origin node, after any level change),
+    linear between the steps, the last held, as :func:`interval_planner.timed.sweep_in_time`
+    takes it."""
 
     block = 1
+    needs_departures = True
 
-    def __init__(self, planner: Planner, route: Route, series: Sequence[WindSeries],
-                 max_up: int, max_down: int):
+    def __init__(self, planner: Planner, route: Route, series: Sequence[WindSeries]):
         if any(not np.array_equal(s.step_s, series[0].step_s) for s in series):
             raise ParameterError('every level of one sweep must have the same step times')
         if len({s.fast for s in series}) != 1:
             raise ParameterError('the series of one sweep must all be fast or all slow')
         self.planner, self.route, self.fast = planner, route, series[0].fast
         self.step_s = series[0].step_s
-        self.max_down, self.n_pair = max_down, max_up + max_down + 1
-        self.coarse, chan, self.east_sign = _coarse_channels(route, series)
-        self.chan = chan  # [L, n_steps, 4]
+        self.coarse, self.chan, self.east_sign = _coarse_channels(route, series)
         self.tables = _shepard_tables(planner.shepard)
         n_lev, n_steps, n_rows = len(series), self.step_s.size, planner.grid.lat.size
         n_slots = int(planner.geometry.span.max()) + 1
         self.fine = np.zeros((n_slots, n_lev, n_steps + 1, 4, n_rows), np.float32)
         self.have = np.zeros((n_slots, n_lev, n_steps), np.bool_)
-        self.w_at = np.zeros((n_slots, n_lev, self.n_pair, 4, n_rows), np.float32)
-        self.keep = np.ones((n_slots, n_lev, n_rows), np.float32)
-        self.take = np.zeros((n_slots, n_lev, n_rows), np.float32)
-        self.step_row = np.full((n_slots, n_lev, n_rows), -1, np.int64)
+        self.w_o = np.zeros((4, n_rows), np.float32)
         self.w_d = np.zeros((4, n_rows), np.float32)
 
-    def fill(self, k0: int, k1: int, cost: np.ndarray, out: np.ndarray) -> None:
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
+        assert dep is not None and k1 == k0 + 1
         g, config, (cell_start, cell_row, weights) = (self.planner.geometry,
                                                       self.planner.config, self.tables)
         _kernels_3d.timed_costs(
-            k0, cost, g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.coarse, self.chan,
+            k0, dep, g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.coarse, self.chan,
             self.east_sign, cell_start, cell_row, self.planner.shepard.col_cell, weights,
             self.route.cols, self.step_s, config.tas_mps,
-            GROUND_SPEED_MODELS[config.ground_speed], self.fast, self.max_down, self.fine,
-            self.have, self.w_at, self.keep, self.take, self.step_row, self.w_d, out)
+            GROUND_SPEED_MODELS[config.ground_speed], self.fast, self.fine, self.have,
+            self.w_o, self.w_d, out)
 
 
 @dataclass(frozen=True, eq=False)
@@ -328,10 +372,11 @@ class VerticalPlanner:
                 raise ParameterError(f'{name} of shape {v.shape}, expected one broadcast to '
                                      f'(levels, families, rows) = {(n_lev,) + shape}') from None
         up, down = steps
-        self.max_up, self.max_down = int(up.max()), int(down.max())
-        lev = np.arange(n_lev)[:, None, None]
-        self.reach_lo = np.maximum(lev - down, 0)
-        self.reach_hi = np.minimum(lev + up, n_lev - 1)
+        self.from_below = _reach(up, -1, 'climb to')
+        self.from_above = _reach(down, 1, 'descend to')
+        self.reach = int(max(self.from_below.max(), self.from_above.max()))
+        self.run_ptr, self.runs = _runs(self.from_below, self.from_above,
+                                        planner.geometry.offset)
 
     @property
     def n_levels(self) -> int:
@@ -368,21 +413,31 @@ class VerticalPlanner:
             start[self.rule.start_level] = True
         g = self.planner.geometry
         n_lev, n_cols, n_rows = self.n_levels, route.cols.size, self.planner.grid.lat.size
-        if costs.n_pair not in (1, self.max_up + self.max_down + 1):
-            raise ParameterError(f'link costs of {costs.n_pair} departure pairs, expected 1 '
-                                 f'or {self.max_up + self.max_down + 1}')
+        n_fam, n_span = g.span.size, int(g.span.max())
         cost = np.empty((n_lev, n_cols, n_rows))
         pred_row = np.empty((n_lev, n_cols, n_rows), np.int32)
         pred_move = np.empty((n_lev, n_cols, n_rows), np.int32)
         _kernels_3d.init_tables(cost, pred_row, pred_move, route.origin_row, start)
-        block = max(1, int(costs.block))
-        out = np.full((n_lev, costs.n_pair, block) + g.dist_m.shape, np.inf, np.float32)
+        near = np.empty((n_span, n_lev, 2, self.reach + 1, n_rows))
+        near_src = np.empty(near.shape, np.int8)
+        dep = np.full((n_lev, n_fam, n_rows), np.inf)
+        dep_src = np.zeros((n_lev, n_fam, n_rows), np.int8)
+        block = 1 if costs.needs_departures else max(1, int(costs.block))
+        out = np.full((n_lev, block, n_fam, n_rows), np.inf, np.float32)
+        penalty = float(self.rule.change_penalty_s)
         for k0 in range(1, n_cols, block):
             k1 = min(k0 + block, n_cols)
-            costs.fill(k0, k1, cost, out)
-            _kernels_3d.relax_block(cost, k0, k1, out, g.span, g.offset, usable,
-                                    self.reach_lo, self.reach_hi, self.max_up, self.max_down,
-                                    float(self.rule.change_penalty_s), pred_row, pred_move)
+            if costs.needs_departures:
+                _kernels_3d.departures(cost, k0, g.span, g.offset, usable, self.from_below,
+                                       self.from_above, penalty, near, near_src, dep, dep_src)
+                costs.fill(k0, k1, dep, out)
+                _kernels_3d.relax_departed(cost, k0, 0, out, g.span, g.offset, usable, dep,
+                                           dep_src, pred_row, pred_move)
+            else:
+                costs.fill(k0, k1, None, out)
+                _kernels_3d.relax_block(cost, k0, k1, out, g.span, g.offset, usable,
+                                        self.run_ptr, self.runs, penalty, near, near_src,
+                                        pred_row, pred_move)
         return cost, pred_row, pred_move
 
     def backtrack(self, route: Route, cost: np.ndarray, pred_row: np.ndarray,
@@ -440,15 +495,16 @@ class VerticalPlanner:
     def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]]
                       ) -> tuple[list[LevelPath], float]:
         """One 3-D sweep in time per item of ``series`` (a :class:`WindSeries` per level,
-        all with the same steps), and the FIFO bound checked first (over every level; the
-        mean of two FIFO link times is FIFO, so the sweep stays exact)."""
+        all with the same steps), and the FIFO bound checked first, over every level. With
+        FIFO link times the earliest departure from a node (after any change of level)
+        arrives first, so the sweep stays exact."""
         per = [self._per_level(s, 'series') for s in series]
         ratio = fifo_ratio(self.planner, [s for p in per for s in p])
         if not ratio < 1.0:
             raise FifoError(f'the winds may change too fast in time for exact planning: the '
                             f'FIFO bound max |d tau/d t| <= {ratio:.3g}, expected < 1')
-        return self._run(route, [LinkTimesInTime(self.planner, route, p, self.max_up,
-                                                 self.max_down) for p in per]), ratio
+        return self._run(route, [LinkTimesInTime(self.planner, route, p)
+                                 for p in per]), ratio
 
     def _per_level(self, items, what: str) -> list:
         items = list(items)
