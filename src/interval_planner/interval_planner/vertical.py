@@ -33,7 +33,6 @@ Typical use::
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -48,6 +47,15 @@ from interval_planner import _kernels_3d
 from interval_planner._validation import check_intervals
 from interval_planner.errors import FifoError, ParameterError, UnreachableError
 from interval_planner.fine_winds import FineWinds
+from interval_planner.levels import (
+    LEVEL_SETS,
+    LevelRule,
+    _reach,
+    _runs,
+    climb_steps,
+    flight_level_altitude_m,
+    semicircular,
+)
 from interval_planner.paths import Path
 from interval_planner.planner import (
     GROUND_SPEED_MODELS,
@@ -64,183 +72,13 @@ from interval_planner.timed import (
 )
 from wind_ingest import EnsembleError
 from wind_ingest.times import parse_time
-from wind_ingest.units import M_PER_FT
 
 __all__ = ['LEVEL_SETS', 'FrozenLinkTimes', 'LevelInterval', 'LevelPath', 'LevelRule',
            'LinkCosts', 'LinkTimesInTime', 'VerticalPlanner', 'climb_steps',
            'flight_level_altitude_m', 'plan_levels', 'semicircular']
 
-#: Allowed-level sets: every level of the stack, or the semicircular rule.
-LEVEL_SETS = ('any', 'semicircular')
 #: Columns of frozen link times computed per call of the hook (memory: L x this x F x rows).
 FROZEN_BLOCK = 8
-
-
-def flight_level_altitude_m(flight_level: float) -> float:
-    """Pressure altitude [m] of a flight level (hundreds of feet)."""
-    return float(flight_level) * 100.0 * M_PER_FT
-
-
-def semicircular(flight_level: int, eastbound: bool) -> bool:
-    """Whether a flight level is a cruising level of the semicircular rule in RVSM (ICAO
-    Annex 2, Appendix 3, table a): tracks 000-179 deg (eastbound) fly FL 10, 30, ..., 290,
-    310, ..., 410, then 450, 490, ...; tracks 180-359 deg FL 20, 40, ..., 280, 300, ...,
-    400, then 430, 470, .... Tracks are true here (every link of a route crosses the
-    meridians the same way, so all its tracks lie in one semicircle)."""
-    fl = int(flight_level)
-    if fl <= 0 or fl % 10:
-        return False
-    if fl <= 410:
-        return (fl // 10) % 2 == (1 if eastbound else 0)
-    return (fl - (450 if eastbound else 430)) % 40 == 0
-
-
-def climb_steps(planner: Planner, flight_levels: Sequence[int], climb_mps: float,
-                descent_mps: float, ground_speed_mps: float | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """The most levels a link may climb and descend, from the aircraft's performance.
-
-    A link of length d flown at ``ground_speed_mps`` (default: the TAS, still air) lasts
-    ``d / gs``; it may end at any level whose altitude differs from its origin level's by
-    at most ``climb_mps * d / gs`` up or ``descent_mps * d / gs`` down. A tailwind shortens
-    the link and the climb that fits in it: give the TAS plus the strongest tailwind for a
-    limit that holds in any wind.
-
-    Returns
-    -------
-    max_up, max_down : ndarray [shape=(L, F, n_rows), int32]
-        Steps (in the stack's levels) from each origin level, by link family and
-        destination row (``planner.geometry``); 0 for slots off the grid.
-    """
-    gs = planner.config.tas_mps if ground_speed_mps is None else float(ground_speed_mps)
-    for name, v in (('climb_mps', climb_mps), ('descent_mps', descent_mps),
-                    ('ground_speed_mps', gs)):
-        if not (math.isfinite(v) and v >= 0) or (name == 'ground_speed_mps' and v <= 0):
-            raise ParameterError(f'{name}={v}, expected a finite rate >= 0 (speed > 0)')
-    alt = np.array([flight_level_altitude_m(f) for f in _levels(flight_levels)])
-    g = planner.geometry
-    link_s = g.dist_m.astype(np.float64) / gs
-    up = np.zeros((alt.size,) + g.dist_m.shape, np.int32)
-    down = np.zeros_like(up)
-    for lev in range(alt.size):
-        top = np.searchsorted(alt, alt[lev] + climb_mps * link_s, side='right') - 1
-        bottom = np.searchsorted(alt, alt[lev] - descent_mps * link_s, side='left')
-        up[lev] = np.where(g.valid, top - lev, 0)
-        down[lev] = np.where(g.valid, lev - bottom, 0)
-    return up, down
-
-
-def _levels(flight_levels) -> tuple[int, ...]:
-    try:
-        levels = tuple(int(v) for v in flight_levels)
-        if any(int(v) != v for v in flight_levels):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise ParameterError(f'flight_levels={flight_levels!r}, expected whole flight '
-                             'levels (hundreds of feet)') from None
-    if not levels:
-        raise ParameterError('flight_levels=(), expected at least one level')
-    if any(not 0 < v <= 990 for v in levels) or any(np.diff(levels) <= 0):
-        raise ParameterError(f'flight_levels={list(levels)}, expected increasing levels in '
-                             '1..990')
-    return levels
-
-
-@dataclass(frozen=True, eq=False)
-class LevelRule:
-    """The level stack and how a path may use it."""
-
-    #: The levels, flight levels (hundreds of feet of pressure altitude), increasing; level
-    #: index 0 is the lowest.
-    flight_levels: tuple[int, ...]
-    #: The most steps (in the stack) a link may climb / descend: an int, or an int array
-    #: broadcast to (L, F, n_rows), by origin level, link family and destination row
-    #: (:func:`climb_steps`).
-    max_up_steps: int | np.ndarray = 1
-    max_down_steps: int | np.ndarray = 1
-    #: Allowed levels: 'any' or 'semicircular' (by the route's direction).
-    allowed: str = 'any'
-    #: The aircraft's ceiling, pressure altitude [m]: higher levels are never flown.
-    ceiling_m: float = math.inf
-    #: Added to the cost of every link that changes level [s for the time objective].
-    change_penalty_s: float = 0.0
-    #: Level index the path must start / end at; None: the best usable one.
-    start_level: int | None = None
-    end_level: int | None = None
-
-    def __post_init__(self):
-        object.__setattr__(self, 'flight_levels', _levels(self.flight_levels))
-        if self.allowed not in LEVEL_SETS:
-            raise ParameterError(f'allowed={self.allowed!r}, expected one of '
-                                 f'{", ".join(LEVEL_SETS)}')
-        if math.isnan(self.ceiling_m) or self.ceiling_m <= 0:
-            raise ParameterError(f'ceiling_m={self.ceiling_m}, expected > 0')
-        if not (math.isfinite(self.change_penalty_s) and self.change_penalty_s >= 0):
-            raise ParameterError(f'change_penalty_s={self.change_penalty_s}, expected a '
-                                 'finite cost >= 0')
-        for name in ('max_up_steps', 'max_down_steps'):
-            v = np.asarray(getattr(self, name))
-            if v.size == 0 or v.dtype.kind not in 'iu' or v.min() < 0:
-                raise ParameterError(f'{name}={_short(v)}, expected whole steps >= 0')
-        n = len(self.flight_levels)
-        for name in ('start_level', 'end_level'):
-            v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer)
-                                  or not 0 <= v < n):
-                raise ParameterError(f'{name}={v!r}, expected a level index in 0..{n - 1} '
-                                     'or None')
-
-    def usable(self, eastbound: bool) -> np.ndarray:
-        """The levels a route of this direction may fly: allowed and below the ceiling."""
-        return np.array([flight_level_altitude_m(fl) <= self.ceiling_m
-                         and (self.allowed == 'any' or semicircular(fl, eastbound))
-                         for fl in self.flight_levels])
-
-
-def _reach(steps: np.ndarray, side: int, verb: str) -> np.ndarray:
-    """``[L, F, n_rows]`` int8: how many levels just below (``side`` -1, from ``max_up``) or
-    above (+1, from ``max_down``) each level may change to it over each link; raises
-    ParameterError where a farther level may but a nearer one may not (the levels in reach
-    must be the nearest ones, as with any climb or descent rate)."""
-    n_lev = steps.shape[0]
-    out = np.zeros(steps.shape, np.int8)
-    for lev in range(n_lev):
-        run = np.ones(steps.shape[1:], bool)
-        for u in range(1, n_lev):
-            src = lev + side * u
-            if not 0 <= src < n_lev:
-                break
-            can = steps[src] >= u
-            if np.any(can & ~run):
-                raise ParameterError(
-                    f'level {src} may {verb} level {lev} over a link but a level between '
-                    'them may not: the levels in reach of a link must be the nearest ones')
-            run &= can
-            out[lev] += run
-    return out
-
-
-def _runs(from_below: np.ndarray, from_above: np.ndarray, offset: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray]:
-    """(run_ptr, runs) of ``_kernels_3d.relax_block``: the destination rows of each level and
-    family, on the grid, cut where the reach changes."""
-    n_lev, n_fam, n_rows = from_below.shape
-    ptr, runs = [0], []
-    for lev in range(n_lev):
-        for f in range(n_fam):
-            j0, j1 = max(0, int(offset[f])), min(n_rows, n_rows + int(offset[f]))
-            b, a = from_below[lev, f, j0:j1], from_above[lev, f, j0:j1]
-            cut = np.flatnonzero((b[1:] != b[:-1]) | (a[1:] != a[:-1])) + 1
-            starts, ends = np.r_[0, cut], np.r_[cut, j1 - j0]
-            runs += [(j0 + x, j0 + y, int(b[x]), int(a[x])) for x, y in zip(starts, ends,
-                                                                             strict=True)]
-            ptr.append(len(runs))
-    return (np.array(ptr, np.int64),
-            np.array(runs, np.int64).reshape(-1, 4))
-
-
-def _short(v: np.ndarray) -> str:
-    return repr(v.item()) if v.size == 1 else f'an array of min {v.min() if v.size else None}'
 
 
 class LinkCosts(Protocol):
@@ -487,7 +325,10 @@ class VerticalPlanner:
     def solve(self, route: Route, bounds: Sequence[Sequence[WindBound]],
               fine: FineWinds | None = None) -> list[LevelPath]:
         """One 3-D sweep per item of ``bounds`` (a :class:`WindBound` per level), in
-        parallel, each backtracked: the time objective on frozen winds."""
+        parallel, each backtracked: the time objective on frozen winds. Each distinct
+        coarse array is interpolated once per call (the lower and upper bounds share
+        theirs), or once for good with a ``fine`` cache."""
+        fine = self.planner.fine_winds() if fine is None else fine
         return self._run(route, [FrozenLinkTimes(self.planner, route,
                                                  self._per_level(b, 'bounds'), fine)
                                  for b in bounds])
