@@ -240,6 +240,24 @@ def test_equal_to_the_fixed_plan_when_one_level_is_best_everywhere(rng):
     assert np.all(free.levels == 2)
 
 
+def test_every_wind_inside_the_intervals_flies_inside_the_3d_bracket(rng):
+    planner = planner_for('triangle', span=2)
+    route = planner.route(A, B)
+    rule = random_rule(rng, planner, (310, 330, 350, 370))
+    vp = VerticalPlanner(planner, rule)
+    e, n = 10 + 6 * rng.standard_normal((2, 4, LAT.size, LON.size))
+    half_e, half_n = rng.uniform(0, 4, (2, 4, LAT.size, LON.size))
+    lower, upper = vp.solve(route, [
+        [WindBound(n[lv] - half_n[lv], n[lv] + half_n[lv], e[lv] - half_e[lv],
+                   e[lv] + half_e[lv], fast) for lv in range(4)] for fast in (True, False)])
+    inside = [[WindBound.exact(e[lv] + half_e[lv] * x[0, lv], n[lv] + half_n[lv] * x[1, lv])
+               for lv in range(4)]
+              for x in [rng.uniform(-1, 1, (2, 4, LAT.size, LON.size)) for _ in range(4)]
+              + [np.sign(rng.standard_normal((2, 4, LAT.size, LON.size))) for _ in range(2)]]
+    for path in vp.solve(route, inside):
+        assert lower.time_s <= path.time_s <= upper.time_s
+
+
 def test_a_level_change_is_flown_at_the_new_level_plus_the_penalty():
     """Hand-worked: calm air at level 0, a 50 m/s tailwind at level 1; starting at 0 and
     ending at 1, the change is best made on the first link (then both fly the fast level)."""

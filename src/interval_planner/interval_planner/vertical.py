@@ -6,8 +6,8 @@ which :func:`climb_steps` computes from climb and descent rates over the link's 
 between levels that the rule allows (``any``, or ``semicircular``: eastbound odd thousands
 of feet, westbound even, as ICAO Annex 2 Appendix 3 lists them) and below the ceiling.
 
-Link costs come from a :class:`LinkCosts` hook, per level (and in time per departure
-level), so that another objective plugs in without touching the sweep. The built-in hooks
+Link costs come from a :class:`LinkCosts` hook, per level (in time, given when each link
+is flown), so that another objective plugs in without touching the sweep. The built-in hooks
 are flight times from each level's winds through the 2-D link-time kernel
 (``_kernels.family_times``): :class:`FrozenLinkTimes` on frozen winds (a
 :class:`~interval_planner.planner.WindBound` per level) and :class:`LinkTimesInTime` in time
