@@ -361,6 +361,7 @@ def one_line(exc_info):
 @pytest.mark.parametrize('make, match', [
     (lambda p: LevelRule(()), r'flight_levels=\(\), expected at least one level'),
     (lambda p: LevelRule((330, 310)), 'expected increasing levels'),
+    (lambda p: LevelRule(range(1, 990)), 'flight_levels of 989 levels, expected 1 to 100'),
     (lambda p: LevelRule((310,), -1), r'max_up_steps=-1, expected whole steps >= 0'),
     (lambda p: LevelRule((310,), 1, np.full((1, 3), -2)), 'max_down_steps=an array of min -2'),
     (lambda p: LevelRule((310,), 1.5), 'max_up_steps=1.5'),
@@ -373,7 +374,7 @@ def one_line(exc_info):
     (lambda p: VerticalPlanner(p, LevelRule((310, 330, 350), np.array([2, 0, 0])[:, None, None],
                                             0)),
      'level 0 may climb to level 2 over a link but a level between them may not'),
-], ids=['no-levels', 'unordered', 'negative-up', 'negative-down-array', 'fractional',
+], ids=['no-levels', 'unordered', 'too-many', 'negative-up', 'negative-down-array', 'fractional',
         'unknown-rule', 'ceiling', 'penalty', 'start-level', 'steps-shape', 'not-nearest'])
 def test_bad_rules_are_refused_in_one_line(make, match):
     with pytest.raises(ParameterError, match=match) as exc:

@@ -21,6 +21,8 @@ from wind_ingest.units import M_PER_FT
 __all__ = ['LEVEL_SETS', 'LevelRule', 'climb_steps', 'flight_level_altitude_m',
            'semicircular']
 
+#: The most levels of one stack (the kernels store level indices as int8).
+MAX_LEVELS = 100
 #: Allowed-level sets: every level of the stack, or the semicircular rule.
 LEVEL_SETS = ('any', 'semicircular')
 
@@ -87,8 +89,10 @@ def _levels(flight_levels) -> tuple[int, ...]:
     except (TypeError, ValueError):
         raise ParameterError(f'flight_levels={flight_levels!r}, expected whole flight '
                              'levels (hundreds of feet)') from None
-    if not levels:
-        raise ParameterError('flight_levels=(), expected at least one level')
+    if not levels or len(levels) > MAX_LEVELS:
+        raise ParameterError(f'flight_levels of {len(levels)} levels, expected 1 to '
+                             f'{MAX_LEVELS}' if levels else
+                             'flight_levels=(), expected at least one level')
     if any(not 0 < v <= 990 for v in levels) or any(np.diff(levels) <= 0):
         raise ParameterError(f'flight_levels={list(levels)}, expected increasing levels in '
                              '1..990')
