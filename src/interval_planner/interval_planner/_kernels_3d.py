@@ -97,47 +97,48 @@ def near_costs(cost, k, usable, near, near_src):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def _depart(stay, below, below_src, above, above_src, b, a, i, lev, change_penalty
-            ):  # pragma: no cover
-    """(departure, level left from) of one link: its origin at its own level, or the
-    cheapest level in reach plus the penalty (ties keep the level)."""
-    v, vs = stay[i], lev
-    y, z = below[b, i] + change_penalty, above[a, i] + change_penalty
-    if y < v:
-        v, vs = y, below_src[b, i]
-    if z < v:
-        v, vs = z, above_src[a, i]
-    return v, vs
-
-
-@njit(cache=True, nogil=True)
-def departures(cost, k, span, offset, usable, from_below, from_above, change_penalty,
-               near, near_src, dep, dep_src):  # pragma: no cover
+def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, near, near_src,
+               dep, dep_src):  # pragma: no cover
     """The departure of every link into sweep column k (module docstring), for link costs
     that depend on it.
 
-    from_below, from_above : ndarray [shape=(L, F, n_rows), int8], in: levels just below /
-        above each level that may change to it over a link.
+    run_ptr, runs : the runs of rows with one reach, see ``relax_block``.
     near, near_src : scratch, see ``near_costs``.
     dep, dep_src : ndarray [shape=(L, F, n_rows)] float64 and int8, out: by destination
         row (rows whose origin is off the grid untouched).
     """
-    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    n_lev, n_fam = cost.shape[0], span.size
     near_costs(cost, k, usable, near, near_src)
     for lev in range(n_lev):
         if not usable[lev]:
             continue
-        for f in range(span.size):
+        for f in range(n_fam):
             s, off = span[f], offset[f]
             if s > k:
                 continue
-            stay = cost[lev, k - s]
-            below, above = near[s - 1, lev, 0], near[s - 1, lev, 1]
-            below_src, above_src = near_src[s - 1, lev, 0], near_src[s - 1, lev, 1]
-            fb, fa, d, ds = from_below[lev, f], from_above[lev, f], dep[lev, f], dep_src[lev, f]
-            for j in range(max(0, off), min(n_rows, n_rows + off)):
-                d[j], ds[j] = _depart(stay, below, below_src, above, above_src, fb[j], fa[j],
-                                      j - off, lev, change_penalty)
+            for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
+                ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                ia, ib = ja - off, jb - off
+                _depart_run(cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib],
+                            near_src[s - 1, lev, 0, b, ia:ib], near[s - 1, lev, 1, a, ia:ib],
+                            near_src[s - 1, lev, 1, a, ia:ib], np.int8(lev), change_penalty,
+                            dep[lev, f, ja:jb], dep_src[lev, f, ja:jb])
+
+
+@njit(cache=True, nogil=True)
+def _depart_run(stay, below, below_src, above, above_src, lev, change_penalty, dep,
+                dep_src):  # pragma: no cover
+    """The departures of one run of links: from the origin at their own level, or from
+    the cheapest level in reach plus the penalty (ties keep the level); as ``_relax_run``
+    chooses them."""
+    for q in range(dep.size):
+        v, vs = stay[q], lev
+        y, z = below[q] + change_penalty, above[q] + change_penalty
+        vs = below_src[q] if y < v else vs
+        v = y if y < v else v
+        vs = above_src[q] if z < v else vs
+        v = z if z < v else v
+        dep[q], dep_src[q] = v, vs
 
 
 @njit(cache=True, nogil=True)
@@ -172,7 +173,8 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
                 near, near_src, pred_row, pred_move):  # pragma: no cover
     """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
     ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
-    departures of ``departures`` and the relaxation of ``relax_departed`` in one pass.
+    departures of ``departures`` (as ``_depart_run`` chooses them) and the relaxation of
+    ``relax_departed`` in one pass.
 
     run_ptr : ndarray [shape=(L * F + 1,), int], in: the runs of level l and family f are
         ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
@@ -214,7 +216,8 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
 @njit(cache=True, nogil=True)
 def _relax_run(stay, below, below_src, above, above_src, t, lev, s, i0, change_penalty,
                best, row, came):  # pragma: no cover
-    """The links of one run (``relax_block``), each from its departure (``_depart``)."""
+    """The links of one run (``relax_block``), each from its departure (as
+    ``_depart_run``)."""
     for q in range(t.size):
         v, vs = stay[q], lev
         y, z = below[q] + change_penalty, above[q] + change_penalty
@@ -230,25 +233,37 @@ def _relax_run(stay, below, below_src, above, above_src, t, lev, s, i0, change_p
 
 
 @njit(cache=True, nogil=True)
-def _step_of(t, step_s):  # pragma: no cover
+def _step_of(t, step_s, guess):  # pragma: no cover
     """(step, weight of the next step) of a time as ``_kernels.sweep_time`` finds them:
-    step -1 where not reached; the last step held past its time."""
+    step -1 where not reached; the last step held past its time. ``guess`` (a step found
+    for a nearby time, or -1) is tried first: the same answer, found sooner."""
     n_steps = step_s.size
     if not t < np.inf:
         return -1, np.float32(0.0)
     if n_steps == 1 or t >= step_s[n_steps - 1]:
         return n_steps - 1, np.float32(0.0)
-    st = 0
-    while st < n_steps - 2 and t >= step_s[st + 1]:
-        st += 1
+    st = guess
+    if not (0 <= st <= n_steps - 2 and (st == 0 or t >= step_s[st])
+            and (st == n_steps - 2 or t < step_s[st + 1])):
+        st = 0
+        while st < n_steps - 2 and t >= step_s[st + 1]:
+            st += 1
     return st, np.float32(min(max((t - step_s[st]) / (step_s[st + 1] - step_s[st]), 0.0),
                               1.0))
 
 
 @njit(cache=True, nogil=True)
+def _lerp_run(w_a, w_b, take, out):  # pragma: no cover
+    """``out = (1 - take) * w_a + take * w_b`` in float32, as ``_kernels._lerp_rows``."""
+    one = np.float32(1.0)
+    for q in range(out.size):
+        out[q] = (one - take[q]) * w_a[q] + take[q] * w_b[q]
+
+
+@njit(cache=True, nogil=True)
 def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_sign,
                 cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps, model, fast,
-                fine, have, w_o, w_d, out):  # pragma: no cover
+                fine, have, step_at, take, w_o, w_d, out):  # pragma: no cover
     """Link times [s] into sweep column k in time: a link's wind, at both its ends, is the
     wind at its departure ``dep[l, f, j]`` (``departures``), linearly between the forecast
     steps, the last held, as ``_kernels.sweep_time`` takes it (the same float32 numbers).
@@ -257,27 +272,30 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
     step_s : as for ``_kernels.sweep_time``, one channel set per level.
     fine [n_slots, L, n_steps + 1, 4, n_rows], have [n_slots, L, n_steps] : the ring of
         columns' fine winds per step (slot n_steps stays 0), in/out; n_slots = max span + 1.
-    w_o, w_d [4, n_rows] : scratch. out [L, 1, F, n_rows] : out.
+    step_at [F, n_rows] int, take [F, n_rows] float32, w_o, w_d [4, n_rows] : scratch.
+    out [L, 1, F, n_rows] : out.
 
     Called for k = 1, 2, ... in order (column k's slot is emptied first).
     """
     n_slots, n_lev, n_steps = fine.shape[0], fine.shape[1], step_s.size
     n_rows = dist_m.shape[1]
-    one = np.float32(1.0)
     if k == 1:
         have[:, :, :] = False
     sl = k % n_slots
     have[sl, :, :] = False
     for lev in range(n_lev):
-        # The steps the links into column k leave at, ready at both ends.
+        # The step of every departure, then those steps ready at both ends of the links.
         for s in range(1, min(n_slots - 1, k) + 1):
             first, last = n_steps, -1
             for f in range(span.size):
                 if span[f] != s:
                     continue
+                guess = -1
                 for j in range(max(0, offset[f]), min(n_rows, n_rows + offset[f])):
-                    st, _ = _step_of(dep[lev, f, j], step_s)
+                    st, a = _step_of(dep[lev, f, j], step_s, guess)
+                    step_at[f, j], take[f, j] = st, a
                     if st >= 0:
+                        guess = st
                         first, last = min(first, st), max(last, min(st + 1, n_steps - 1))
             for col, slot in ((k - s, (k - s) % n_slots), (k, sl)):
                 _ensure_steps(fine[slot, lev], have[slot, lev], first, last, coarse,
@@ -289,13 +307,19 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
             if s > k:
                 continue
             fo = fine[(k - s) % n_slots, lev]
-            for j in range(max(0, off), min(n_rows, n_rows + off)):
-                i = j - off
-                st, a = _step_of(dep[lev, f, j], step_s)
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            ja = j0
+            while ja < j1:  # runs of rows that leave in one step interval: contiguous loops
+                st = step_at[f, ja]
+                jb = ja + 1
+                while jb < j1 and step_at[f, jb] == st:
+                    jb += 1
                 if st >= 0:
-                    kp = one - a
+                    tk = take[f, ja:jb]
                     for ch in range(4):
-                        w_o[ch, i] = kp * fo[st, ch, i] + a * fo[st + 1, ch, i]
-                        w_d[ch, j] = kp * fk[st, ch, j] + a * fk[st + 1, ch, j]
+                        _lerp_run(fo[st, ch, ja - off:jb - off], fo[st + 1, ch, ja - off:jb - off],
+                                  tk, w_o[ch, ja - off:jb - off])
+                        _lerp_run(fk[st, ch, ja:jb], fk[st + 1, ch, ja:jb], tk, w_d[ch, ja:jb])
+                ja = jb
             family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps, model, fast,
                          out[lev, 0, f])

@@ -142,6 +142,9 @@ class LinkTimesInTime:
         n_slots = int(planner.geometry.span.max()) + 1
         self.fine = np.zeros((n_slots, n_lev, n_steps + 1, 4, n_rows), np.float32)
         self.have = np.zeros((n_slots, n_lev, n_steps), np.bool_)
+        n_fam = planner.geometry.span.size
+        self.step_at = np.full((n_fam, n_rows), -1, np.int64)
+        self.take = np.zeros((n_fam, n_rows), np.float32)
         self.w_o = np.zeros((4, n_rows), np.float32)
         self.w_d = np.zeros((4, n_rows), np.float32)
 
@@ -154,7 +157,7 @@ class LinkTimesInTime:
             self.east_sign, cell_start, cell_row, self.planner.shepard.col_cell, weights,
             self.route.cols, self.step_s, config.tas_mps,
             GROUND_SPEED_MODELS[config.ground_speed], self.fast, self.fine, self.have,
-            self.w_o, self.w_d, out)
+            self.step_at, self.take, self.w_o, self.w_d, out)
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,8 +269,8 @@ class VerticalPlanner:
         for k0 in range(1, n_cols, block):
             k1 = min(k0 + block, n_cols)
             if costs.needs_departures:
-                _kernels_3d.departures(cost, k0, g.span, g.offset, usable, self.from_below,
-                                       self.from_above, penalty, near, near_src, dep, dep_src)
+                _kernels_3d.departures(cost, k0, g.span, g.offset, usable, self.run_ptr,
+                                       self.runs, penalty, near, near_src, dep, dep_src)
                 costs.fill(k0, k1, dep, out)
                 _kernels_3d.relax_departed(cost, k0, 0, out, g.span, g.offset, usable, dep,
                                            dep_src, pred_row, pred_move)
