@@ -1,0 +1,325 @@
+"""Numba kernels of the 3-D layered sweep (:mod:`interval_planner.vertical`). Callers
+validate; these trust their inputs. Every kernel releases the GIL.
+
+Layout: a state is (sweep column k, row j, level l); level 0 is the lowest. The tables are
+``cost[L, n_cols, n_rows]`` [s, or the objective's unit], ``pred_row[L, n_cols, n_rows]``
+and ``pred_move[L, n_cols, n_rows]``: a node reached by a link that left level ``l_src``,
+``s`` columns back, holds ``pred_move = l_src * LEVEL_CODE + s`` (NO_PRED where not
+reached). Link costs are ``costs[L, n_block, F, n_rows]`` float32 by destination row, as in
+:mod:`interval_planner._kernels`: family f's link into row j of the block's column b,
+flown at level l.
+
+The level change (the simplification of ``docs/method.md``): a link into level l may
+leave its origin node from level l, or from a level within its reach below or above,
+changing level there at ``change_penalty``; the link is then flown at level l. Per link
+(family f into row j), ``from_below[l, f, j]`` levels just below l and ``from_above[l, f,
+j]`` just above it may change to l. So a link into level l leaves at the *departure*
+``dep[l, f, j] = min(cost of the origin at l, min over the levels in reach of their cost
++ change_penalty)`` (the level it left from in ``dep_src``), and costs ``dep + costs``:
+one candidate per (level, family, row), as many as the 2-D sweep has per level. A link that
+keeps its level is added as ``_kernels.relax_family`` adds it, so one level gives the 2-D
+sweep to the bit. In time the departure is the time the link is flown from (FIFO: the
+earliest departure arrives first).
+"""
+
+import numpy as np
+from numba import njit
+
+from interval_planner._kernels import _ensure_steps, family_times, relax_family
+
+#: Multiplier of the source level in ``pred_move`` (spans are 1..16).
+LEVEL_CODE = 32
+NO_PRED = -1
+
+
+@njit(cache=True, nogil=True)
+def init_tables(cost, pred_row, pred_move, origin_row, start):  # pragma: no cover
+    """Step 1: cost inf, no predecessors; 0 at the origin at each level with ``start[l]``."""
+    cost[:, :, :] = np.inf
+    pred_row[:, :, :] = NO_PRED
+    pred_move[:, :, :] = NO_PRED
+    for lev in range(start.size):
+        if start[lev]:
+            cost[lev, 0, origin_row] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
+                 out):  # pragma: no cover
+    """Link times [s] into sweep columns ``k0 .. k1 - 1`` at every level, frozen winds.
+
+    wind : ndarray [shape=(L, n_cols, 4, n_rows), float32], in: each level's winds in
+        sweep order (``Planner.sweep_winds`` with one bound per level).
+    out : ndarray [shape=(L, >= k1 - k0, F, n_rows), float32], out:
+        ``_kernels.family_times`` of each level and family; slots whose origin is off the
+        grid are left as they are (never read).
+    """
+    for lev in range(wind.shape[0]):
+        for k in range(max(k0, 1), k1):
+            for f in range(span.size):
+                s = span[f]
+                if s <= k:
+                    family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[lev, k - s],
+                                 wind[lev, k], tas_mps, model, fast, out[lev, k - k0, f])
+
+
+@njit(cache=True, nogil=True)
+def near_costs(cost, k, usable, near, near_src):  # pragma: no cover
+    """The cheapest of the u nearest usable levels below and above each level, at every
+    node of the columns 1..S back from sweep column k.
+
+    near, near_src : ndarray [shape=(S, L, 2, U + 1, n_rows)] float64 and int8, out: side 0
+        below, 1 above; u = 0 holds inf (no change); U is the largest reach.
+    Ties keep the nearer level.
+    """
+    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    for s in range(1, min(near.shape[0], k) + 1):
+        c = cost[:, k - s]
+        for lev in range(n_lev):
+            for side in range(2):
+                step = -1 if side == 0 else 1
+                acc, acc_src = near[s - 1, lev, side], near_src[s - 1, lev, side]
+                acc[0, :] = np.inf
+                acc_src[0, :] = lev
+                for u in range(1, near.shape[3]):
+                    src = lev + step * u
+                    prev, prev_src, now, now_src = acc[u - 1], acc_src[u - 1], acc[u], \
+                        acc_src[u]
+                    if 0 <= src < n_lev and usable[src]:
+                        cs = c[src]
+                        for i in range(n_rows):
+                            better = cs[i] < prev[i]
+                            now[i] = cs[i] if better else prev[i]
+                            now_src[i] = src if better else prev_src[i]
+                    else:
+                        now[:] = prev
+                        now_src[:] = prev_src
+
+
+@njit(cache=True, nogil=True)
+def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, near, near_src,
+               dep, dep_src):  # pragma: no cover
+    """The departure of every link into sweep column k (module docstring), for link costs
+    that depend on it.
+
+    run_ptr, runs : the runs of rows with one reach, see ``relax_block``.
+    near, near_src : scratch, see ``near_costs``.
+    dep, dep_src : ndarray [shape=(L, F, n_rows)] float64 and int8, out: by destination
+        row (rows whose origin is off the grid untouched).
+    """
+    n_lev, n_fam = cost.shape[0], span.size
+    near_costs(cost, k, usable, near, near_src)
+    for lev in range(n_lev):
+        if not usable[lev]:
+            continue
+        for f in range(n_fam):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
+                ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                ia, ib = ja - off, jb - off
+                _depart_run(cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib],
+                            near_src[s - 1, lev, 0, b, ia:ib], near[s - 1, lev, 1, a, ia:ib],
+                            near_src[s - 1, lev, 1, a, ia:ib], np.int8(lev), change_penalty,
+                            dep[lev, f, ja:jb], dep_src[lev, f, ja:jb])
+
+
+@njit(cache=True, nogil=True)
+def _depart_run(stay, below, below_src, above, above_src, lev, change_penalty, dep,
+                dep_src):  # pragma: no cover
+    """The departures of one run of links: from the origin at their own level, or from
+    the cheapest level in reach plus the penalty (ties keep the level); as ``_relax_run``
+    chooses them."""
+    for q in range(dep.size):
+        v, vs = stay[q], lev
+        y, z = below[q] + change_penalty, above[q] + change_penalty
+        vs = below_src[q] if y < v else vs
+        v = y if y < v else v
+        vs = above_src[q] if z < v else vs
+        v = z if z < v else v
+        dep[q], dep_src[q] = v, vs
+
+
+@njit(cache=True, nogil=True)
+def relax_departed(cost, k, kb, costs, span, offset, usable, dep, dep_src, pred_row,
+                   pred_move):  # pragma: no cover
+    """Step 2 for sweep column k: every link into it at every usable level, from its
+    departure (``departures``), costs ``costs[:, kb]``. Families in order; ties keep the
+    first found."""
+    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    for lev in range(n_lev):
+        if not usable[lev]:
+            continue
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0:j1]
+            came_from = dep_src[lev, f, j0:j1]
+            best, row, came = cost[lev, k, j0:j1], pred_row[lev, k, j0:j1], \
+                pred_move[lev, k, j0:j1]
+            for q in range(j1 - j0):
+                cand = src[q] + t[q]
+                if cand < best[q]:
+                    best[q] = cand
+                    row[q] = j0 - off + q
+                    came[q] = came_from[q] * LEVEL_CODE + s
+
+
+@njit(cache=True, nogil=True)
+def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
+                near, near_src, pred_row, pred_move):  # pragma: no cover
+    """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
+    ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
+    departures of ``departures`` (as ``_depart_run`` chooses them) and the relaxation of
+    ``relax_departed`` in one pass.
+
+    run_ptr : ndarray [shape=(L * F + 1,), int], in: the runs of level l and family f are
+        ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
+    runs : ndarray [shape=(n_runs, 4), int], in: (first row, end row, from_below,
+        from_above): destination rows of one family with the same reach, in order.
+    Within a run the arrays are contiguous slices from 0 and the reach is fixed, so the
+    loop vectorises as ``_kernels.relax_family``'s does. Without any level in reach it is
+    ``_kernels.relax_family`` at each level.
+    """
+    n_lev, n_fam = cost.shape[0], span.size
+    changes = near.shape[3] > 1
+    for k in range(max(k0, 1), k1):
+        kb = k - k0
+        if changes:
+            near_costs(cost, k, usable, near, near_src)
+        for lev in range(n_lev):
+            if not usable[lev]:
+                continue
+            for f in range(n_fam):
+                s, off = span[f], offset[f]
+                if s > k:
+                    continue
+                if not changes:
+                    relax_family(cost[lev, k - s], costs[lev, kb, f], off,
+                                 lev * LEVEL_CODE + s, cost[lev, k], pred_row[lev, k],
+                                 pred_move[lev, k])
+                    continue
+                for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
+                    ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                    ia, ib = ja - off, jb - off
+                    _relax_run(cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib],
+                               near_src[s - 1, lev, 0, b, ia:ib],
+                               near[s - 1, lev, 1, a, ia:ib], near_src[s - 1, lev, 1, a, ia:ib],
+                               costs[lev, kb, f, ja:jb], np.int8(lev), s, ia,
+                               change_penalty, cost[lev, k, ja:jb], pred_row[lev, k, ja:jb],
+                               pred_move[lev, k, ja:jb])
+
+
+@njit(cache=True, nogil=True)
+def _relax_run(stay, below, below_src, above, above_src, t, lev, s, i0, change_penalty,
+               best, row, came):  # pragma: no cover
+    """The links of one run (``relax_block``), each from its departure (as
+    ``_depart_run``)."""
+    for q in range(t.size):
+        v, vs = stay[q], lev
+        y, z = below[q] + change_penalty, above[q] + change_penalty
+        vs = below_src[q] if y < v else vs
+        v = y if y < v else v
+        vs = above_src[q] if z < v else vs
+        v = z if z < v else v
+        cand = v + t[q]
+        if cand < best[q]:
+            best[q] = cand
+            row[q] = i0 + q
+            came[q] = vs * LEVEL_CODE + s
+
+
+@njit(cache=True, nogil=True)
+def _step_of(t, step_s, guess):  # pragma: no cover
+    """(step, weight of the next step) of a time as ``_kernels.sweep_time`` finds them:
+    step -1 where not reached; the last step held past its time. ``guess`` (a step found
+    for a nearby time, or -1) is tried first: the same answer, found sooner."""
+    n_steps = step_s.size
+    if not t < np.inf:
+        return -1, np.float32(0.0)
+    if n_steps == 1 or t >= step_s[n_steps - 1]:
+        return n_steps - 1, np.float32(0.0)
+    st = guess
+    if not (0 <= st <= n_steps - 2 and (st == 0 or t >= step_s[st])
+            and (st == n_steps - 2 or t < step_s[st + 1])):
+        st = 0
+        while st < n_steps - 2 and t >= step_s[st + 1]:
+            st += 1
+    return st, np.float32(min(max((t - step_s[st]) / (step_s[st + 1] - step_s[st]), 0.0),
+                              1.0))
+
+
+@njit(cache=True, nogil=True)
+def _lerp_run(w_a, w_b, take, out):  # pragma: no cover
+    """``out = (1 - take) * w_a + take * w_b`` in float32, as ``_kernels._lerp_rows``."""
+    one = np.float32(1.0)
+    for q in range(out.size):
+        out[q] = (one - take[q]) * w_a[q] + take[q] * w_b[q]
+
+
+@njit(cache=True, nogil=True)
+def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_sign,
+                cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps, model, fast,
+                fine, have, step_at, take, w_o, w_d, out):  # pragma: no cover
+    """Link times [s] into sweep column k in time: a link's wind, at both its ends, is the
+    wind at its departure ``dep[l, f, j]`` (``departures``), linearly between the forecast
+    steps, the last held, as ``_kernels.sweep_time`` takes it (the same float32 numbers).
+
+    coarse, chan [L, n_steps, 4], east_sign, cell_start, cell_row, col_cell, weights, cols,
+    step_s : as for ``_kernels.sweep_time``, one channel set per level.
+    fine [n_slots, L, n_steps + 1, 4, n_rows], have [n_slots, L, n_steps] : the ring of
+        columns' fine winds per step (slot n_steps stays 0), in/out; n_slots = max span + 1.
+    step_at [F, n_rows] int, take [F, n_rows] float32, w_o, w_d [4, n_rows] : scratch.
+    out [L, 1, F, n_rows] : out.
+
+    Called for k = 1, 2, ... in order (column k's slot is emptied first).
+    """
+    n_slots, n_lev, n_steps = fine.shape[0], fine.shape[1], step_s.size
+    n_rows = dist_m.shape[1]
+    if k == 1:
+        have[:, :, :] = False
+    sl = k % n_slots
+    have[sl, :, :] = False
+    for lev in range(n_lev):
+        # The step of every departure, then those steps ready at both ends of the links.
+        for s in range(1, min(n_slots - 1, k) + 1):
+            first, last = n_steps, -1
+            for f in range(span.size):
+                if span[f] != s:
+                    continue
+                guess = -1
+                for j in range(max(0, offset[f]), min(n_rows, n_rows + offset[f])):
+                    st, a = _step_of(dep[lev, f, j], step_s, guess)
+                    step_at[f, j], take[f, j] = st, a
+                    if st >= 0:
+                        guess = st
+                        first, last = min(first, st), max(last, min(st + 1, n_steps - 1))
+            for col, slot in ((k - s, (k - s) % n_slots), (k, sl)):
+                _ensure_steps(fine[slot, lev], have[slot, lev], first, last, coarse,
+                              chan[lev], east_sign, cell_start, cell_row, col_cell[cols[col]],
+                              weights[cols[col]])
+        fk = fine[sl, lev]
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            fo = fine[(k - s) % n_slots, lev]
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            ja = j0
+            while ja < j1:  # runs of rows that leave in one step interval: contiguous loops
+                st = step_at[f, ja]
+                jb = ja + 1
+                while jb < j1 and step_at[f, jb] == st:
+                    jb += 1
+                if st >= 0:
+                    tk = take[f, ja:jb]
+                    for ch in range(4):
+                        _lerp_run(fo[st, ch, ja - off:jb - off], fo[st + 1, ch, ja - off:jb - off],
+                                  tk, w_o[ch, ja - off:jb - off])
+                        _lerp_run(fk[st, ch, ja:jb], fk[st + 1, ch, ja:jb], tk, w_d[ch, ja:jb])
+                ja = jb
+            family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps, model, fast,
+                         out[lev, 0, f])
