@@ -1,7 +1,8 @@
 """Ensemble wind forecasts in: the WindEnsemble model (with its time axis), file readers and a
 synthetic ensemble."""
 
-from wind_ingest.backends.netcdf import read_netcdf, write_netcdf
+from wind_ingest.backends.netcdf import read_netcdf
+from wind_ingest.backends.netcdf_write import write_netcdf
 from wind_ingest.ensemble import WindEnsemble, check_axis
 from wind_ingest.errors import EnsembleError, ForecastFileError, IngestError
 from wind_ingest.grids import Area, crop, geostrophic_winds, resample

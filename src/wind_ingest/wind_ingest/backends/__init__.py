@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Protocol
 
-from wind_ingest.backends import grib, netcdf
+from wind_ingest.backends import grib, grib_inspect, netcdf
 from wind_ingest.backends.isolate import READ_TIMEOUT_S, open_regular
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
@@ -70,7 +70,7 @@ class Backend:
 
 #: The registry, in the order detection tries them.
 BACKENDS: tuple[Backend, ...] = (
-    Backend('grib', 'GRIB', grib.detect, grib.open_steps, grib.inspect),
+    Backend('grib', 'GRIB', grib.detect, grib.open_steps, grib_inspect.inspect),
     Backend('netcdf', 'NetCDF', netcdf.detect, netcdf.open_steps, netcdf.inspect),
 )
 

@@ -7,8 +7,8 @@ modes, and geopotential (``z``, or ``gh`` in gpm) when winds are to be derived
 (geostrophic). Files are decoded in a child process (see :mod:`wind_ingest.backends.isolate`),
 so that a corrupt file that crashes ecCodes is an error, not the end of the caller.
 
-The backend of GRIB in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`,
-:func:`inspect`.
+The backend of GRIB in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`, and
+:func:`wind_ingest.backends.grib_inspect.inspect`.
 """
 
 from __future__ import annotations
@@ -34,11 +34,11 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError, ReaderFailedError
 from wind_ingest.grids import Area, crop_indices, geostrophic_crop
-from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs, runs_lines
+from wind_ingest.runs import DEFAULT_RUNS, check_run_steps, check_runs, choose_runs
 from wind_ingest.times import iso_z, parse_time, times_listing
 from wind_ingest.units import MPS_PER_KT
 
-__all__ = ['G0_MPS2', 'detect', 'inspect', 'open_steps', 'read_grib', 'read_grib_steps',
+__all__ = ['G0_MPS2', 'detect', 'open_steps', 'read_grib', 'read_grib_steps',
            'scan_grib']
 
 G0_MPS2 = 9.80665  # standard gravity: geopotential height [gpm] -> geopotential [m2/s2]
@@ -161,72 +161,6 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
     except (KeyError, TypeError, ValueError):
         raise ForecastFileError(f'{path}: the GRIB reader sent malformed fields') from None
     return fields
-
-
-def inspect(path: str | os.PathLike) -> list[str]:
-    """The lines that describe a GRIB file (``python -m wind_ingest inspect``): its runs and
-    their steps (a file of analyses: one run per valid time, step 0), a valid time that
-    several runs hold, and its fields grouped by variable and level type, with levels,
-    members, valid times and grids; decoded in a child process."""
-    groups: defaultdict[tuple, dict[str, set]] = defaultdict(
-        lambda: {'levels': set(), 'members': set(), 'types': set(), 'valid': set(),
-                 'grids': set()})
-    count = 0
-    by_run: defaultdict[datetime, dict[str, set]] = defaultdict(
-        lambda: {'steps': set(), 'valid': set()})
-    pairs: set[tuple[datetime, datetime]] = set()
-    for info in scan_grib(path):
-        by_run[info['run']]['steps'].add(info['step'])
-        by_run[info['run']]['valid'].add(info['valid'])
-        pairs.add((info['valid'], info['run']))
-        count += 1
-        g = groups[(info['shortName'], info['name'], info['typeOfLevel'], info['units'])]
-        g['levels'].add(info['level'])
-        g['members'].add(info['number'])
-        g['types'].add(info['dataType'])
-        g['valid'].add(info['valid'])
-        if 'lat' in info:
-            lat, lon = info['lat'], info['lon']
-            g['grids'].add((lat.size, lon.size, min(lat[0], lat[-1]), max(lat[0], lat[-1]),
-                            lon[0], lon[-1], abs(lat[1] - lat[0]), lon[1] - lon[0]))
-        else:
-            g['grids'].add((info['gridType'],))
-    if len(by_run) == 1:
-        run, held = next(iter(by_run.items()))
-        lines = [f'{path}: GRIB, {count} fields, run {run:%Y-%m-%d %H:%M} UTC, '
-                 f'{_steps_text(held)}']
-    else:
-        lines = [f'{path}: GRIB, {count} fields, {len(by_run)} runs '
-                 f'({min(by_run):%Y-%m-%d %H:%M} .. {max(by_run):%Y-%m-%d %H:%M} UTC), '
-                 f'{len({valid for valid, _ in pairs})} valid times']
-        lines += runs_lines(pairs)
-    for (short, name, level_type, units), g in sorted(groups.items()):
-        members = sorted(g['members'])
-        lines.append(
-            f'  {short:6s} {name} [{units}] on {level_type}: levels '
-            f'{", ".join(f"{v:g}" for v in sorted(g["levels"]))}; '
-            f'{len(members)} member(s) {_span(members)} ({"/".join(sorted(g["types"]))}); '
-            f'valid {", ".join(f"{t:%Y-%m-%d %H:%M}" for t in sorted(g["valid"]))}')
-        for grid in sorted(g['grids']):
-            if len(grid) == 1:
-                lines.append(f'         grid {grid[0]} (not readable as a wind grid)')
-            else:
-                nj, ni, lat0, lat1, lon0, lon1, dlat, dlon = grid
-                lines.append(f'         grid {nj} x {ni}: lat {lat0:g}..{lat1:g}, lon '
-                             f'{lon0:g}..{lon1:g}, step {dlat:g} x {dlon:g} deg')
-    return lines
-
-
-def _steps_text(held: dict) -> str:
-    """``step 0 h`` or ``steps 96, 102 h (2 valid times)`` of one run."""
-    steps = sorted(held['steps'], key=lambda v: (len(v), v))
-    if len(steps) > 1:
-        return f'steps {", ".join(steps)} h ({len(held["valid"])} valid times)'
-    return f'step {steps[0]} h'
-
-
-def _span(values):
-    return f'{values[0]}..{values[-1]}' if len(values) > 1 else f'{values[0]}'
 
 
 def _scan_here(path, wanted, level_hpa, box=None, halo=0, span=None):
