@@ -38,11 +38,12 @@ class Compiles(event.Listener):
 
 
 def kernels_called() -> set[str]:
-    """The kernels the package calls from Python (``_kernels.NAME(`` in its sources; the
-    others are called from these, compiled with them)."""
+    """The kernels of the node's plans that the package calls from Python (``_kernels.NAME(``
+    in its sources; the others are called from these, compiled with them). The 3-D and fuel
+    kernels (``_kernels_3d``, ``_fuel_kernels``) are a library no node plans with yet."""
     package = ROOT / 'src' / 'interval_planner' / 'interval_planner'
     return {name for path in package.rglob('*.py') if path.name != '_kernels.py'
-            for name in re.findall(r'_kernels\.(\w+)\(', path.read_text())}
+            for name in re.findall(r'(?<!\w)_kernels\.(\w+)\(', path.read_text())}
 
 
 def test_warm_up_covers_the_plans_of_the_node_in_time_and_frozen(capsys):

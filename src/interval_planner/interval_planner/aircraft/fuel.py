@@ -21,6 +21,7 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit
 
 from interval_planner import _fuel_kernels
@@ -126,7 +127,8 @@ class FuelTable:
         """``(ff_kgps, lo, step)``, the arguments of the numba kernels."""
         return self.ff_kgps, self.lo, self.step
 
-    def check_inside(self, mass_kg, tas_mps, alt_m) -> None:
+    def check_inside(self, mass_kg: npt.ArrayLike, tas_mps: npt.ArrayLike,
+                     alt_m: npt.ArrayLike) -> None:
         """One AircraftError line for the first value outside the table's box."""
         for name, values, axis, unit in (('mass', mass_kg, self.mass_kg, 'kg'),
                                          ('TAS', tas_mps, self.tas_mps, 'm/s'),
@@ -138,7 +140,8 @@ class FuelTable:
                 raise AircraftError(f'{name} {x:g} {unit}, expected {axis[0]:g}..{axis[-1]:g} '
                                     f'{unit} (the {self.code} fuel table)')
 
-    def fuel_flow_kgps(self, mass_kg, tas_mps, alt_m) -> np.ndarray:
+    def fuel_flow_kgps(self, mass_kg: npt.ArrayLike, tas_mps: npt.ArrayLike,
+                       alt_m: npt.ArrayLike) -> np.ndarray:
         """The table's fuel flow [kg/s] at points (arrays broadcast together).
 
         Raises
@@ -167,7 +170,8 @@ class FuelTable:
         return float(np.max(np.abs(self.fuel_flow_kgps(*pts) / ref - 1.0)))
 
 
-def openap_fuel_flow_kgps(code: str, mass_kg, tas_mps, alt_m) -> np.ndarray:
+def openap_fuel_flow_kgps(code: str, mass_kg: npt.ArrayLike, tas_mps: npt.ArrayLike,
+                          alt_m: npt.ArrayLike) -> np.ndarray:
     """OpenAP's own cruise fuel flow [kg/s] (``FuelFlow.enroute``, level, unaccelerated,
     ISA) of a known type at SI points: what the table tabulates."""
     openap = _openap()
@@ -290,8 +294,9 @@ def _legs(leg_times_s, leg_tas_mps, leg_alt_m) -> tuple[np.ndarray, np.ndarray, 
     return out[0], out[1], out[2]
 
 
-def burn_along(table: FuelTable, leg_times_s, leg_tas_mps, leg_alt_m,
-               initial_mass_kg: float, *, substeps: int = 4) -> Burn:
+def burn_along(table: FuelTable, leg_times_s: npt.ArrayLike, leg_tas_mps: npt.ArrayLike,
+               leg_alt_m: npt.ArrayLike, initial_mass_kg: float, *, substeps: int = 4
+               ) -> Burn:
     """Fuel of a fixed path, the mass falling leg by leg as the fuel burns.
 
     On each leg (constant TAS and altitude for its duration) the mass obeys

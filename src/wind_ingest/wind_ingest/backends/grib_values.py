@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -189,7 +190,8 @@ def _shaped(eccodes, h, data: np.ndarray, nj: int, ni: int, flip: bool, crop) ->
     return data
 
 
-def field_values(eccodes, h, fd: int | None, nj: int, ni: int, flip: bool, crop,
+def field_values(eccodes: Any, h: Any, fd: int | None, nj: int, ni: int, flip: bool,
+                 crop: tuple | None,
                  mode: str = 'auto', label: str = 'GRIB message',
                  one_field: Callable[[int, int], bool] | None = None
                  ) -> tuple[np.ndarray, str]:
