@@ -24,3 +24,9 @@ class TruncatedFileError(ForecastFileError):
 class ReaderFailedError(ForecastFileError):
     """The child process reading a file died (a signal: the C library crashed), exited
     without an answer, or ran past its time limit."""
+
+
+class FetchError(IngestError):
+    """A forecast run that could not be downloaded into the watched directory (bad plan, a
+    source that answers an error or stops halfway, fields missing); the message is one line
+    naming the run, step and what was received against what was expected."""

@@ -186,6 +186,8 @@ class _Decoder:
             lon0, lon1 = lon1, lon0
         if lon1 < lon0:
             lon1 += 360.0
+            if lon1 > 360.0:  # a grid that wraps past 360 (ECMWF's 180..179.75, a crop
+                lon0, lon1 = lon0 - 360.0, lon1 - 360.0  # 340..20): from -180..180 on
         key = (ni, nj, lat0, lat1, lon0, lon1)
         if key not in self.grids:
             lat, lon = np.linspace(lat0, lat1, nj), np.linspace(lon0, lon1, ni)
