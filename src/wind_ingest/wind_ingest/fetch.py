@@ -1048,9 +1048,9 @@ class _Noaa(_Client):
             failure = _http_failure(exc.__cause__ or exc, url)
             if failure is None or 'broke off' in str(failure):
                 for candidate, what in ((str(h.idx), 'a wgrib2 index'), (url, 'GRIB')):
-                    problem = _probe(candidate)
-                    if problem:
-                        raise _Failure(f'{problem}, expected {what}', '404' not in problem
+                    found = _probe(candidate)
+                    if found:
+                        raise _Failure(f'{found}, expected {what}', '404' not in found
                                        ) from None
             if failure is not None:
                 raise failure from None
