@@ -86,6 +86,10 @@ def _fetch_parser(sub) -> None:
     p.add_argument('-q', '--quiet', action='store_true', help='no line on success')
 
 
+def _count(n: int, what: str) -> str:
+    return f'{n} {what}' + ('' if n == 1 else 's')
+
+
 def _fetch(args) -> int:
     from wind_ingest import fetch as f
     from wind_ingest.errors import EnsembleError
@@ -126,10 +130,12 @@ def _fetch(args) -> int:
                        else '')
             credit = '; ECMWF open data, CC BY 4.0' if plan.spec.client == 'ecmwf-opendata' \
                 else ''
+            counts = ', '.join(_count(n, what) for n, what in (
+                (len(plan.steps_h), 'step'), (len(plan.member_numbers), 'member'),
+                (len(plan.levels_hpa), 'level'), (len(plan.params), 'parameter')))
             print(f'wind_ingest fetch: {result.path}: run {iso_z(result.run)}, '
-                  f'{result.n_fields} fields ({len(plan.steps_h)} steps x '
-                  f'{len(plan.member_numbers)} members x {len(plan.levels_hpa)} levels x '
-                  f'{len(plan.params)} parameters), {mb:.1f} MB downloaded{removed}{credit}')
+                  f'{result.n_fields} fields ({counts}), {mb:.1f} MB downloaded{removed}'
+                  f'{credit}')
     return 0
 
 

@@ -641,7 +641,7 @@ def _describe_missing(missing: set, total: int) -> str:
     more = f' and {len(missing) - 1} more' if len(missing) > 1 else ''
     who = f' of member {member}' if member else ''
     return (f'no {name} at {level} hPa{who}{more}: got {total - len(missing)} of the '
-            f'{total} fields the plan asks for (the source does not list them)')
+            f'{total} fields the plan asks for')
 
 
 def _grib_messages(path: Path) -> Iterator[Any]:
@@ -714,7 +714,8 @@ def _copy_fields(piece: Path, out, wanted: set, run: datetime, area: Area | None
                   else eccodes.codes_get_message(h))
     missing = wanted - got
     if missing:
-        raise _Failure(_describe_missing(missing, len(wanted)) + f' (from {url})', False)
+        raise _Failure(f'{_describe_missing(missing, len(wanted))}; the index of {url} does '
+                       'not list the others', False)
     return got
 
 
@@ -801,39 +802,50 @@ def _http_failure(exc: BaseException, url: str | None = None) -> _Failure | None
     import requests
     response = getattr(exc, 'response', None)
     request = getattr(exc, 'request', None)
-    where = url or getattr(response, 'url', None) or getattr(request, 'url', None) or '?'
+    where = getattr(response, 'url', None) or getattr(request, 'url', None) or url or '?'
     if isinstance(exc, requests.HTTPError) and response is not None:
         code = response.status_code
         if code == 404:
             return _Failure(f'{where} is not on the server (HTTP 404): not published (yet)',
                             False)
-        return _Failure(f'{where} answered HTTP {code} {response.reason}, expected 200/206',
-                        code >= 500 or code in (408, 429))
+        return _Failure(f'{where} answered HTTP {code} {response.reason}, expected 200 or '
+                        '206', code >= 500 or code in (408, 429))
     if isinstance(exc, (requests.ConnectionError, requests.exceptions.ChunkedEncodingError,
                         requests.Timeout)):
-        return _Failure(f'the connection to {where} broke off ({_first_line(exc, 160)}): a '
-                        'download that stopped halfway', True)
+        return _Failure(f'{where} broke off {_broken(exc)}: a download that stopped halfway',
+                        True)
     return None
 
 
-def _probe(url: str) -> str | None:
-    """What ``url`` answers (one small range request), to name a client's failure: an HTTP
-    status, an HTML page; None when it answers data."""
+def _broken(exc: BaseException) -> str:
+    """How a connection broke off: ``after 256 of 512 bytes`` where urllib3 says so."""
+    m = re.search(r'IncompleteRead\((\d+) bytes read, (\d+) more expected\)', str(exc))
+    if m:
+        got, more = int(m.group(1)), int(m.group(2))
+        return f'after {got} of {got + more} bytes'
+    return f'({_first_line(exc, 160)})'
+
+
+def _probe(url: str, expected: str) -> str | None:
+    """What ``url`` answers (one small range request), to name a client's failure against
+    what was ``expected`` (``'GRIB'``): an HTTP status, an HTML page, a connection that
+    breaks off; None when it answers data."""
     import requests
     try:
-        r = requests.get(url, headers={'Range': 'bytes=0-511'}, timeout=30)
+        with contextlib.closing(requests.get(url, headers={'Range': 'bytes=0-511'},
+                                             timeout=30, stream=True)) as r:
+            if r.status_code == 404:
+                return f'{url} is not on the server (HTTP 404): not published (yet)'
+            if r.status_code not in (200, 206):
+                return f'{url} answered HTTP {r.status_code} {r.reason}, expected {expected}'
+            head = next(r.iter_content(512), b'')
+            if 'html' in r.headers.get('Content-Type', '') or head.lstrip().startswith(b'<'):
+                return f'{url} answered an HTML page, expected {expected}'
+            if r.status_code == 200 and int(r.headers.get('Content-Length', '0') or 0) > 512:
+                return (f'{url} ignores byte ranges (HTTP 200 to a range request), expected '
+                        f'206 and {expected}')
     except requests.RequestException as exc:
-        return f'{url} does not answer ({_first_line(exc, 160)})'
-    with contextlib.closing(r):
-        if r.status_code == 404:
-            return f'{url} is not on the server (HTTP 404): not published (yet)'
-        if r.status_code not in (200, 206):
-            return f'{url} answered HTTP {r.status_code} {r.reason}, expected 200/206'
-        head = r.content[:512]
-        if 'html' in r.headers.get('Content-Type', '') or head.lstrip().startswith(b'<'):
-            return f'{url} answered an HTML page'
-        if r.status_code == 200 and int(r.headers.get('Content-Length', '0') or 0) > 512:
-            return f'{url} ignores byte ranges (HTTP 200 to a range request)'
+        return f'{url} broke off {_broken(exc)}: a download that stopped halfway'
     return None
 
 
@@ -900,14 +912,13 @@ class _Ecmwf(_Client):
         except Exception as exc:  # noqa: BLE001 - the client's many kinds, named below
             url = self._data_url(piece, run)
             index = url.rsplit('.', 1)[0] + '.index'
-            failure = _http_failure(exc)
+            failure = _http_failure(exc, url)
             if failure is not None and 'broke off' not in str(failure):
                 raise failure from None
             for candidate, what in ((index, 'an index of JSON lines'), (url, 'GRIB')):
-                problem = _probe(candidate)
-                if problem:
-                    raise _Failure(f'{problem}, expected {what}', '404' not in problem
-                                   ) from None
+                problem = _probe(candidate, what)
+                if problem and not (failure is not None and 'broke off' in problem):
+                    raise _Failure(problem, '404' not in problem) from None
             if failure is not None:
                 raise failure from None
             if isinstance(exc, json.JSONDecodeError):
@@ -1038,20 +1049,19 @@ class _Noaa(_Client):
                            ) from None
         url = str(self.base_url_of(h))
         if h.grib is None or h.idx is None:
-            absent, kind = ((url, 'GRIB') if h.grib is None else (url + '.idx', 'an index'))
-            problem = _probe(absent) or f'{absent} is not on the server'
-            raise _Failure(f'{problem}, expected {kind}', '404' not in problem
-                           and 'not on the server' not in problem)
+            absent, kind = ((url, 'GRIB') if h.grib is None else (url + '.idx',
+                                                                  'a wgrib2 index'))
+            problem = _probe(absent, kind) or f'{absent} is not on the server (Herbie)'
+            raise _Failure(problem, 'not on the server' not in problem)
         try:
             path = h.download(self.search, errors='raise', overwrite=True, verbose=False)
         except Exception as exc:  # noqa: BLE001 - the client's many kinds, named below
             failure = _http_failure(exc.__cause__ or exc, url)
             if failure is None or 'broke off' in str(failure):
                 for candidate, what in ((str(h.idx), 'a wgrib2 index'), (url, 'GRIB')):
-                    found = _probe(candidate)
-                    if found:
-                        raise _Failure(f'{found}, expected {what}', '404' not in found
-                                       ) from None
+                    found = _probe(candidate, what)
+                    if found and not (failure is not None and 'broke off' in found):
+                        raise _Failure(found, '404' not in found) from None
             if failure is not None:
                 raise failure from None
             text = _first_line(exc)
