@@ -141,8 +141,10 @@ def ecmwf_tree(root: Path, run: datetime, steps, levels, *, stream: str = 'oper'
 
 
 def noaa_tree(root: Path, model: str, run: datetime, steps, levels, *, members=(),
-              params=('gh', 't', 'u', 'v'), layout: Layout | None = None) -> Layout:
-    """NOAA GFS (``model='gfs'``) or GEFS (``'gefs'``, one file per member) for one run."""
+              params=('gh', 't', 'u', 'v'), layout: Layout | None = None, tail: bool = True
+              ) -> Layout:
+    """NOAA GFS (``model='gfs'``) or GEFS (``'gefs'``, one file per member) for one run;
+    ``tail=False`` leaves out the closing surface field."""
     layout = layout or Layout(root)
     date, hh = f'{run:%Y%m%d}', f'{run:%H}'
     d = f'd={run:%Y%m%d%H}'
@@ -168,9 +170,11 @@ def noaa_tree(root: Path, model: str, run: datetime, steps, levels, *, members=(
                     layout.messages[(run, key)] = msg
                     entries.append((key, len(data), len(msg)))
                     data += msg
-            msl = grib_message('msl', None, step, run, centre='kwbc', lon0=0.0)
-            lines.append(f'{len(lines) + 1}:{len(data)}:{d}:PRMSL:mean sea level:{fcst}:{ens}')
-            data += msl
+            if tail:
+                msl = grib_message('msl', None, step, run, centre='kwbc', lon0=0.0)
+                lines.append(f'{len(lines) + 1}:{len(data)}:{d}:PRMSL:mean sea level:{fcst}:'
+                             f'{ens}')
+                data += msl
             path = root / rel
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(data)

@@ -289,6 +289,33 @@ def test_a_missing_field(mirror_root, serve, watched, source):
     assert listing(watched) == [LOCK_NAME]
 
 
+def test_a_file_of_another_run_is_refused(mirror_root, serve, watched):
+    """A mirror that serves yesterday's file under today's name (a stale copy)."""
+    other = RUN - timedelta(days=1)
+    noaa_tree(mirror_root, 'gfs', other, [0], [250])
+    (mirror_root / f'gfs.{other:%Y%m%d}').rename(mirror_root / f'gfs.{RUN:%Y%m%d}')
+    mirror = serve()
+    with pytest.raises(FetchError, match=rf'gfs run {RUN:%Y-%m-%dT%H}:00Z step 0 h: t at 250 '
+                                         rf'hPa is of run {other:%Y-%m-%dT%H}:00Z, expected '
+                                         rf'{RUN:%Y-%m-%dT%H}:00Z'):
+        fetch(FetchPlan('gfs', (0,), (250,), run=RUN, base_url=mirror.url), watched,
+              retries=2, retry_wait_s=0)
+    assert listing(watched) == [LOCK_NAME]
+    assert len([r for r in mirror.requests if r[0] == 'GET' and r[2]]) == 1  # not retried
+
+
+def test_herbie_leaves_out_a_last_field_and_the_check_names_it(mirror_root, serve, watched):
+    """herbie-data 2026.10.0: the inventory's last line has no end byte, and a run of wanted
+    fields that ends with it stops at the field before; real NOAA files end with fields no
+    plan asks for (fetch_sources puts one there too), this one does not."""
+    noaa_tree(mirror_root, 'gfs', RUN, [0], [250], params=('t', 'u', 'v'), tail=False)
+    mirror = serve()
+    with pytest.raises(FetchError, match=r'step 0 h: no v at 250 hPa: got 2 of the 3 fields'):
+        fetch(FetchPlan('gfs', (0,), (250,), run=RUN, base_url=mirror.url), watched,
+              retries=0)
+    assert listing(watched) == [LOCK_NAME]
+
+
 def test_a_stalled_server_is_stopped_at_the_deadline(mirror_root, serve, watched):
     ecmwf_tree(mirror_root, RUN, [0], [250])
     mirror = serve()
