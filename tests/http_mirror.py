@@ -46,6 +46,8 @@ class Mirror:
         self.faults: dict[str, object] = {}
         self._lock = threading.Lock()
         self._closing = threading.Event()
+        #: Set when a request meets a ``'stall'`` fault (a test waits for it).
+        self.stalled = threading.Event()
         mirror = self
 
         class Handler(http.server.BaseHTTPRequestHandler):
@@ -69,6 +71,7 @@ class Mirror:
                         mirror.faults.pop(path)
                         fault = 'truncate'
                 if fault == 'stall':
+                    mirror.stalled.set()
                     mirror._closing.wait()
                     return
                 if fault == 'html' or isinstance(fault, int):

@@ -329,6 +329,55 @@ def test_a_stalled_server_is_stopped_at_the_deadline(mirror_root, serve, watched
     assert listing(watched) == [LOCK_NAME]
 
 
+def test_a_download_process_that_dies_is_one_line(mirror_root, serve, watched, monkeypatch):
+    """The download runs in a forked child: one that dies (ecCodes crashing on a corrupt
+    answer, the OOM killer) is named with its signal, and nothing is written."""
+    import signal
+
+    import wind_ingest.fetch as fetch_module
+
+    def crash(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    monkeypatch.setattr(fetch_module, '_fetch_in_child', crash)  # the fork inherits it
+    with pytest.raises(FetchError, match=r'^ecmwf: the download process was killed by '
+                                         r'signal 9 before it answered; nothing written$'):
+        fetch(FetchPlan('ecmwf', (0,), (250,), run=RUN, base_url='http://127.0.0.1:9'),
+              watched)
+    assert listing(watched) == [LOCK_NAME]
+
+
+def test_sigterm_stops_the_command_and_cleans_up(mirror_root, serve, watched, tmp_path):
+    """systemd's stop (SIGTERM) in the middle of a download: exit 130, one line, no
+    temporary directory left, the lock free for the next fetch."""
+    import signal
+    ecmwf_tree(mirror_root, RUN, [0], [250])
+    mirror = serve()
+    index = [p for p in paths_of_run(mirror_root, RUN, '*') if p.endswith('.index')][0]
+    mirror.faults[index] = 'stall'
+    args = ['fetch', 'ecmwf', '--run', f'{RUN:%Y-%m-%dT%H}Z', '--steps', '0', '--levels',
+            '250', '-o', str(watched), '--base-url', mirror.url, '--retries', '0']
+    home = tmp_path / 'home'
+    home.mkdir()
+    env = {**os.environ, 'HOME': str(home), 'GUARD_LOG': str(tmp_path / 'guard.log')}
+    proc = subprocess.Popen([sys.executable, '-c', GUARD, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    try:
+        assert mirror.stalled.wait(timeout=120), 'the command never asked for the index'
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert out == '' and err == 'wind_ingest fetch: interrupted; nothing written\n'
+    assert listing(watched) == [LOCK_NAME]
+    mirror.faults.clear()
+    assert fetch(FetchPlan('ecmwf', (0,), (250,), run=RUN, base_url=mirror.url), watched,
+                 retries=0).n_fields == 3
+
+
 def test_a_server_that_cannot_start_skips_with_the_reason(monkeypatch, tmp_path):
     class Refusing(http.server.ThreadingHTTPServer):
         def __init__(self, *args, **kwargs):

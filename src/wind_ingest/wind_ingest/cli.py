@@ -16,6 +16,7 @@ nothing.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from wind_ingest.backends import inspect
@@ -111,6 +112,11 @@ def _fetch(args) -> int:
         sys.stderr.write(f'wind_ingest fetch: {line}\n')
 
     note = progress if args.verbose else None
+
+    def terminated(signum, frame):
+        raise KeyboardInterrupt  # the fetch stops its download and removes its files
+
+    previous = signal.signal(signal.SIGTERM, terminated)  # systemd's stop, timeout(1)
     try:
         result = f.fetch(plan, args.output, timeout_s=args.timeout_s, retries=args.retries,
                          retry_wait_s=args.retry_wait_s, keep=args.keep, force=args.force,
@@ -121,6 +127,8 @@ def _fetch(args) -> int:
     except KeyboardInterrupt:
         sys.stderr.write('wind_ingest fetch: interrupted; nothing written\n')
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if not args.quiet:
         if result.skipped:
             print(f'wind_ingest fetch: up to date: {result.skipped}')

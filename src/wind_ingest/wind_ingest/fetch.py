@@ -559,9 +559,16 @@ def _child(send, plan: FetchPlan, directory: str, temp: str, retries: int,
     sys.stdout = sys.stderr = io.StringIO()  # the clients' banners and progress bars
     logging.disable(logging.CRITICAL)
     warnings.simplefilter('ignore')
+    parent = os.getppid()
+
+    def note(text: str) -> None:
+        if os.getppid() != parent:  # the fetch that started us is gone: stop
+            os._exit(1)
+        send.send(('note', text))
+
     try:
         answer = _fetch_in_child(plan, Path(directory), Path(temp), retries, retry_wait_s,
-                                 force, lambda text: send.send(('note', text)))
+                                 force, note)
         send.send(('done', answer))
     except FetchError as exc:
         send.send(('error', str(exc)))
@@ -700,18 +707,22 @@ def _copy_fields(piece: Path, out, wanted: set, run: datetime, area: Area | None
         raise _Failure(_not_grib(head, url), True)
     got: set = set()
     for h in _grib_messages(piece):
-        key, ref = _field_key(h)
-        if key not in wanted:
-            continue
-        if ref != run:
-            raise _Failure(f'{key[0]} at {key[1]} hPa is of run {iso_z(ref)}, expected '
-                           f'{iso_z(run)} (from {url})', False)
-        if key in got:
-            raise _Failure(f'{key[0]} at {key[1]} hPa, member {key[2]}, comes twice '
-                           f'(from {url})', False)
-        got.add(key)
-        out.write(_crop_message(eccodes, h, area) if area is not None
-                  else eccodes.codes_get_message(h))
+        try:
+            key, ref = _field_key(h)
+            if key not in wanted:
+                continue
+            if ref != run:
+                raise _Failure(f'{key[0]} at {key[1]} hPa is of run {iso_z(ref)}, expected '
+                               f'{iso_z(run)} (from {url})', False)
+            if key in got:
+                raise _Failure(f'{key[0]} at {key[1]} hPa, member {key[2]}, comes twice '
+                               f'(from {url})', False)
+            got.add(key)
+            out.write(_crop_message(eccodes, h, area) if area is not None
+                      else eccodes.codes_get_message(h))
+        except (eccodes.CodesInternalError, ValueError) as exc:
+            raise _Failure(f'GRIB message {len(got) + 1} from {url} is unreadable '
+                           f'({type(exc).__name__}: {_first_line(exc, 160)})', True) from None
     missing = wanted - got
     if missing:
         raise _Failure(f'{_describe_missing(missing, len(wanted))}; the index of {url} does '
