@@ -462,6 +462,15 @@ def test_leftovers_of_a_killed_fetch_are_removed(mirror_root, serve, watched):
     assert not stale.exists() and live.is_dir()
 
 
+def test_a_run_in_the_future_is_refused(watched):
+    later = datetime.now(UTC).replace(minute=0, second=0, microsecond=0) + timedelta(days=1)
+    later -= timedelta(hours=later.hour % 6)
+    with pytest.raises(FetchError, match=rf'run {later:%Y-%m-%dT%H}:00Z is in the future '
+                                         r'\(now .*Z\), expected a run already made'):
+        fetch(FetchPlan('gfs', (0,), (250,), run=later, base_url='http://127.0.0.1:9'),
+              watched)
+
+
 def test_the_directory_must_exist(tmp_path):
     plan = FetchPlan('gfs', (0,), (250,), run=RUN, base_url='http://127.0.0.1:9')
     with pytest.raises(FetchError, match=r'nope: No such file or directory \(the watched '

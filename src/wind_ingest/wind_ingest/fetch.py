@@ -55,7 +55,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -277,7 +277,6 @@ class FetchResult:
     skipped: str | None = None
     #: Older runs removed (``keep``).
     removed: tuple[Path, ...] = ()
-    notes: tuple[str, ...] = field(default=(), repr=False)
 
 
 def run_file_name(source: str, run: datetime) -> str:
@@ -347,6 +346,10 @@ def fetch(plan: FetchPlan, directory: str | os.PathLike, *,
                          'and 0..3600 s')
     if keep < 0:
         raise FetchError(f'keep {keep!r}, expected >= 0 (0 keeps every run)')
+    now = datetime.now(UTC)
+    if plan.run is not None and plan.run > now:
+        raise FetchError(f'run {iso_z(plan.run)} is in the future (now {iso_z(now)}), expected '
+                         'a run already made')
     try:
         st = directory.stat()
     except OSError as exc:
@@ -1032,6 +1035,8 @@ class _Noaa(_Client):
             run = start - timedelta(hours=k * cycle)
             try:
                 h = self._herbie(run, max(self.plan.steps_h), member)
+            except AssertionError:  # Herbie's 'date cannot be in the future', at the hour
+                continue
             except Exception as exc:  # noqa: BLE001
                 raise FetchError(f'{self.plan.source}: cannot find the latest run: '
                                  f'{type(exc).__name__}: {_first_line(exc)}') from None
