@@ -7,6 +7,7 @@ command-line tests run under an audit hook that records every connection elsewhe
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import fcntl
 import http.server
@@ -626,3 +627,50 @@ def test_herbie_is_imported_offline_without_touching_home(tmp_path):
     assert not (tmp_path / 'guard.log').exists()
     assert list(home.iterdir()) == []
     assert 'config.toml' in listing(tmp_path / 'temp' / 'herbie-config')
+
+
+# -- with the watched directory's own rule -------------------------------------------------
+
+def test_the_watch_sees_whole_runs_only(mirror_root, serve, watched):
+    """wind_ingest.watch with completion='marker' (what the docs advise for this fetch):
+    a fetched run is chosen; while a newer one downloads, and after it failed, nothing new;
+    once it is in, the newer one."""
+    import threading
+
+    from wind_ingest.watch import DirectoryWatch, WatchConfig
+    older = RUN - timedelta(hours=6)
+    for run in (older, RUN):
+        ecmwf_tree(mirror_root, run, [0, 6], [250])
+    mirror = serve()
+    plan = FetchPlan('ecmwf', (0, 6), (250,), base_url=mirror.url, params=('u', 'v'))
+    first = fetch(dataclasses.replace(plan, run=older), watched, retries=0)
+    watch = DirectoryWatch(WatchConfig(str(watched), pattern='ecmwf-*.grib2',
+                                       completion='marker', expect_steps=2))
+    scan = watch.scan()
+    assert scan.run is not None and scan.run.paths == (str(first.path),) and scan.lines == ()
+    assert scan.run.run_time == older and len(scan.run.valid_times) == 2
+    watch.published(scan.run)
+    # The newer run's step 6 hangs: the fetch has written its step 0 into its hidden
+    # temporary directory meanwhile.
+    step6 = [p for p in paths_of_run(mirror_root, RUN, '*-6h-*.index')]
+    mirror.faults[step6[0]] = 'stall'
+    failed = []
+    worker = threading.Thread(target=lambda: failed.append(pytest.raises(
+        FetchError, fetch, dataclasses.replace(plan, run=RUN), watched, timeout_s=15,
+        retries=0)))
+    worker.start()
+    try:
+        assert mirror.stalled.wait(timeout=120)
+        assert any(p.name.startswith(TEMP_PREFIX) for p in watched.iterdir())
+        during = watch.scan()
+        assert during.run is None and during.newest.run_time == older and not during.lines
+    finally:
+        worker.join(timeout=120)
+    assert 'no complete answer within 15 s' in str(failed[0].value)
+    after = watch.scan()
+    assert after.run is None and after.newest.run_time == older
+    mirror.faults.clear()
+    second = fetch(dataclasses.replace(plan, run=RUN), watched, retries=0)
+    scan = watch.scan()
+    assert scan.run is not None and scan.run.run_time == RUN
+    assert scan.run.paths == (str(second.path),)
