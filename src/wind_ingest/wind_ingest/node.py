@@ -31,9 +31,11 @@ from msgs_json import DEFAULT_MAX_BYTES, MessageError, encode
 from ros_common.params import Param, declare_all
 from ros_common.ros import LATCHED_QOS, Diagnostics, run_nodes
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
+from wind_ingest.access import refusal
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
 from wind_ingest.load import load_forecast
+from wind_ingest.runs import DEFAULT_RUNS, RUNS
 from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
 from wind_ingest.times import parse_time, times_listing
 from wind_ingest.watch import COMPLETIONS, DirectoryWatch, WatchConfig, WatchError
@@ -73,6 +75,9 @@ PARAMETERS = (
           'Derive geostrophic winds from geopotential (files without u/v).'),
     Param('valid_time', 'string', '', 'Publish only the step valid at this time (ISO 8601, '
           'e.g. 2016-01-09T06:00Z); empty: every valid time of the files.'),
+    Param('runs', 'string', DEFAULT_RUNS, 'A valid time the files hold from several runs: '
+          '"one" refuses it (naming the runs), "latest" reads it from its latest run.',
+          choices=RUNS),
     Param('synthetic_steps', 'integer', 1, 'Valid times of the synthetic ensemble (its jet '
           'drifts east and strengthens from one to the next).', range=(1, 48),
           read_only=True),
@@ -131,17 +136,9 @@ class WindIngestNode(Node):
                 continue
             for path in (self._files(param.value) if param.name == 'file'
                          else [param.value] if param.value else []):
-                real = os.path.realpath(path)
-                if real in self._start_files:
-                    continue
-                if self._data_dir is None:
-                    return SetParametersResult(successful=False, reason=(
-                        f'{param.name} {path!r} refused: data_dir is not set, so a running '
-                        'node opens only the files given at start'))
-                if os.path.commonpath([real, self._data_dir]) != self._data_dir:
-                    return SetParametersResult(successful=False, reason=(
-                        f'{param.name} {path!r} refused: it is outside data_dir '
-                        f"{self._data_dir!r} (after resolving '..' and symbolic links)"))
+                reason = refusal(param.name, path, self._start_files, self._data_dir)
+                if reason is not None:
+                    return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _stat(self, paths):
@@ -165,7 +162,8 @@ class WindIngestNode(Node):
                              Area.parse(area) if area else None,
                              self.get_parameter('resample_deg').value or None,
                              self.get_parameter('geostrophic').value,
-                             self.get_parameter('valid_time').value or None)
+                             self.get_parameter('valid_time').value or None,
+                             runs=self.get_parameter('runs').value)
 
     def _say(self, level, message: str) -> None:
         """Report a watch's state once, not on every poll."""
