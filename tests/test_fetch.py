@@ -335,7 +335,7 @@ def test_a_download_process_that_dies_is_one_line(mirror_root, serve, watched, m
     answer, the OOM killer) is named with its signal, and nothing is written."""
     import signal
 
-    import wind_ingest.fetch as fetch_module
+    import wind_ingest.fetch.download as fetch_module
 
     def crash(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGKILL)
@@ -610,7 +610,7 @@ def test_herbie_is_imported_offline_without_touching_home(tmp_path):
     code = GUARD.replace('from wind_ingest.cli import main\nsys.exit(main(sys.argv[1:]))', '')
     code += textwrap.dedent("""
         from pathlib import Path
-        from wind_ingest.fetch import _herbie_template, _import_herbie
+        from wind_ingest.fetch.clients import _herbie_template, _import_herbie
         temp = Path(sys.argv[1])
         herbie = _import_herbie(temp)
         herbie.models.wind_ingest_gfs = _herbie_template(herbie.models, 'gfs')
