@@ -90,7 +90,8 @@ def test_every_backend_keeps_the_contract():
     for entry in BACKENDS:
         module = entry.open_steps.__module__
         assert module == f'wind_ingest.backends.{entry.name}'
-        assert entry.detect.__module__ == entry.inspect.__module__ == module
+        assert entry.detect.__module__ == module
+        assert entry.inspect.__module__ in (module, f'{module}_inspect')  # named after it
         assert not entry.detect(b'')  # an empty file is no format
 
 

@@ -1,6 +1,7 @@
 """The readers of forecast files, as backends behind one entry point (:func:`open_forecast`).
 
-Every backend keeps one contract, the functions of its module:
+Every backend keeps one contract, functions of its module ``<format>.py`` (or of the modules
+named after it, ``<format>_*.py``, where one would be too long):
 
 - ``detect(head: bytes) -> bool``: whether a file's first :data:`SIGNATURE_BYTES` bytes are
   its format's (the file's signature, never its name);
