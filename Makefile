@@ -49,6 +49,7 @@ quick: lint $(KERNELS)
 bench: $(KERNELS)
 	$(PY) bench/bench_planner.py
 	$(PY) bench/bench_msgs.py
+	$(PY) bench/bench_base64.py
 	$(PY) bench/bench_ingest.py
 	$(PY) bench/bench_bag.py
 	$(PY) bench/bench_load.py

@@ -147,9 +147,14 @@ def test_size_limit():
      r'lon\] = \[1, members, 5, 6\]'),
     ('data', 'AAAA', 'east_mps: data holds 3 bytes, shape \\[1, 2, 5, 6\\] of float32 needs 240'),
     ('data', '!!!!', 'east_mps: data is not valid base64'),
+    ('data', 'AAA', 'east_mps: data is not valid base64'),
+    ('data', 'AAAA\n', 'east_mps: data is not valid base64'),
+    ('data', 'AAAA====', 'east_mps: data is not valid base64'),
+    ('data', 'AAAé', 'east_mps: data is not valid base64'),
     ('data', base64.b64encode(np.full(60, np.nan, '<f4').tobytes()).decode(),
      'east_mps holds 60 non-finite values'),
-], ids=['shape-vs-axes', 'version-1-shape', 'short-data', 'bad-base64', 'nan-in-array'])
+], ids=['shape-vs-axes', 'version-1-shape', 'short-data', 'bad-base64', 'bad-padding',
+        'newline', 'surplus-padding', 'non-ascii', 'nan-in-array'])
 def test_bad_arrays_are_refused(field, value, match):
     doc = decode(mutate(small_ensemble_doc(), ['east_mps', field], value))
     with pytest.raises(MessageError, match=match):

@@ -13,7 +13,6 @@ refuse.
 
 from __future__ import annotations
 
-import base64
 import binascii
 import json
 import math
@@ -27,6 +26,7 @@ import jsonschema_rs
 import numpy as np
 import numpy.typing as npt
 import orjson
+import pybase64
 
 from msgs_json.errors import MessageError
 
@@ -398,7 +398,7 @@ def pack_array(values: npt.ArrayLike, round_to: str = 'nearest') -> dict:
                            'beyond float32)')
     data = np.ascontiguousarray(x32, dtype=_FLOAT32_LE)
     return {'dtype': _FLOAT32_LE, 'shape': list(x.shape),
-            'data': base64.b64encode(data.data).decode('ascii')}
+            'data': pybase64.b64encode(data.data).decode('ascii')}
 
 
 def unpack_array(obj: dict, name: str, shape: tuple | None = None) -> np.ndarray:
@@ -420,7 +420,7 @@ def unpack_array(obj: dict, name: str, shape: tuple | None = None) -> np.ndarray
     if shape is not None and declared != tuple(shape):
         raise MessageError(f'{name} has shape {list(declared)}, expected {list(shape)}')
     try:
-        raw = base64.b64decode(obj['data'], validate=True)
+        raw = pybase64.b64decode(obj['data'], validate=True)
     except (binascii.Error, ValueError) as exc:
         raise MessageError(f'{name}: data is not valid base64 ({exc})') from None
     expected_bytes = math.prod(declared) * 4
