@@ -233,3 +233,38 @@ def test_packing_half_step_is_half_of_two_to_e_times_ten_to_minus_d():
     assert grib_values.packing_half_step(-10, 0) == 2.0 ** -11
     assert grib_values.packing_half_step(3, 2) == pytest.approx(0.04)
     assert grib_values.packing_half_step(0, -1) == 5.0
+
+
+def test_a_message_of_two_fields_is_decoded_by_eccodes(tmp_path):
+    """A GRIB2 message holding u and v (as NCEP writes them): every field reports the same
+    data offsets, so the crop decoder (which reads the message's first data section) must
+    leave both to ecCodes. It read v from u's bytes before: off by up to 38 m/s."""
+    ni, nj = 144, 73
+    rng = np.random.default_rng(5)
+    fields = {'u': rng.normal(10.0, 15.0, (nj, ni)), 'v': rng.normal(-5.0, 25.0, (nj, ni))}
+    multi = eccodes.codes_grib_multi_new()
+    for name, values in fields.items():
+        h = eccodes.codes_grib_new_from_samples('regular_ll_pl_grib2')
+        for key, value in (('Ni', ni), ('Nj', nj),
+                           ('latitudeOfFirstGridPointInDegrees', 90.0),
+                           ('latitudeOfLastGridPointInDegrees', -90.0),
+                           ('longitudeOfFirstGridPointInDegrees', 0.0),
+                           ('longitudeOfLastGridPointInDegrees', 357.5),
+                           ('iDirectionIncrementInDegrees', 2.5),
+                           ('jDirectionIncrementInDegrees', 2.5), ('shortName', name),
+                           ('level', 250), ('packingType', 'grid_simple'),
+                           ('bitsPerValue', 16)):
+            eccodes.codes_set(h, key, value)
+        eccodes.codes_set_double_array(h, 'values', values.ravel())
+        eccodes.codes_grib_multi_append(h, 4, multi)  # both share sections 0..3
+        eccodes.codes_release(h)
+    path = tmp_path / 'uv_one_message.grib2'
+    with open(path, 'wb') as f:
+        eccodes.codes_grib_multi_write(multi, f)
+    eccodes.codes_grib_multi_release(multi)
+    decoded = decode_all(path, Area(20.0, 60.0, 10.0, 50.0), 'auto')
+    assert len(decoded) == 2
+    for values, want, half, used, _, _ in decoded:
+        assert used == 'eccodes'
+        assert_equal_to_packing(values, want, half)
+    assert not np.allclose(decoded[0][0], decoded[1][0])  # u and v, not one field twice

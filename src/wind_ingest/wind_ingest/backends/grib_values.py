@@ -217,8 +217,8 @@ def field_values(eccodes: Any, h: Any, fd: int | None, nj: int, ni: int, flip: b
         Names the message in errors (``FILE: GRIB message 3``).
     one_field : callable, optional
         ``one_field(offset, size)``: whether the GRIB2 message of ``size`` bytes at byte
-        ``offset`` of the file holds one field (gribberish reads only the first); None: no
-        GRIB2 message goes to gribberish.
+        ``offset`` of the file holds one field (the crop decoder and gribberish read only
+        the first); None: no GRIB2 message goes to either.
 
     Returns
     -------
@@ -234,14 +234,18 @@ def field_values(eccodes: Any, h: Any, fd: int | None, nj: int, ni: int, flip: b
     get = eccodes.codes_get
     if fd is not None and mode != 'eccodes':
         packing = get(h, 'packingType')
-        if mode == 'auto' and crop is not None and packing == 'grid_simple':
+        offset = int(eccodes.codes_get_message_offset(h))
+        size = int(eccodes.codes_get_message_size(h))
+        # Both fast decoders read the message's bytes from its first data section: only a
+        # message of one field is theirs (in a GRIB2 message of several, as NCEP's u+v,
+        # every field reports the same offsets; ecCodes decodes the field itself).
+        alone = get(h, 'edition') == 1 or (one_field is not None and one_field(offset, size))
+        if mode == 'auto' and crop is not None and packing == 'grid_simple' and alone:
             data = _simple_crop(eccodes, h, fd, nj, ni, flip, crop)
             if data is not None:
                 return data, 'crop'
         if mode == 'gribberish' or packing in GRIBBERISH_PACKINGS:
-            offset = int(eccodes.codes_get_message_offset(h))
-            size = int(eccodes.codes_get_message_size(h))
-            if get(h, 'edition') == 1 or (one_field is not None and one_field(offset, size)):
+            if alone:
                 values = _gribberish(fd, offset, size, nj * ni)
                 if values is not None:
                     return _shaped(eccodes, h, values, nj, ni, flip, crop), 'gribberish'
