@@ -146,6 +146,20 @@ def test_the_schema_takes_one_form_of_each_end(doc, match):
         decode(doc, 'msgs_json/PlanRequest')
 
 
+def test_a_code_beside_another_position_is_not_sent_as_the_code():
+    """A request built with a code and a position that disagree (or positions from another
+    airport table): its document would plan the code's position, so writing it is refused
+    in one line naming both."""
+    from interval_planner.wire import PlanRequest
+
+    request = PlanRequest('r', (10.0, 20.0), (51.4706, -0.461941), origin_code='KJFK')
+    with pytest.raises(ParameterError, match=r'origin_code KJFK is at \[40\.6\d*, -73\.7\d*\], '
+                       r'not origin_deg \[10\.0, 20\.0\]'):
+        request_to_doc(request)
+    good = PlanRequest.from_ends('r', 'KJFK', 'EGLL')
+    assert request_to_doc(good)['origin'] == 'KJFK'
+
+
 def test_an_unknown_code_in_a_request_is_named():
     doc = decode(_request_doc(2, origin='KXQZ', destination='EGLL'), 'msgs_json/PlanRequest')
     with pytest.raises(MessageError, match="msgs_json/PlanRequest: origin unknown airport "

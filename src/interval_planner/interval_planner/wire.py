@@ -152,13 +152,29 @@ def _end(doc: dict, name: str) -> Endpoint:
 
 def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
     """The PlanRequest document of a request (the version this code writes): each end as
-    its airport code where it was given as one, else as its position."""
+    its airport code where it was given as one, else as its position.
+
+    Raises
+    ------
+    ParameterError
+        An end whose code does not resolve to its position (the reader would plan the
+        code's).
+    """
     doc: dict = {'schema': REQUEST_SCHEMA, 'version': SCHEMA_VERSIONS[REQUEST_SCHEMA],
                  'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
                  'request_id': request.request_id}
     for name in ('origin', 'destination'):
         code = getattr(request, f'{name}_code')
         if code is not None:
+            # The reader resolves the code again: it must be this position, or the document
+            # would plan another one (a request built with a code and a position that
+            # disagree, or positions from another airport table).
+            position = getattr(request, f'{name}_deg')
+            resolved = resolve_endpoint(code).position_deg
+            if not np.allclose(resolved, position, rtol=0.0, atol=1e-9):
+                raise ParameterError(
+                    f'{name}_code {code} is at {list(resolved)}, not {name}_deg '
+                    f'{list(position)}: a request document carries an end as one or the other')
             doc[name] = code
         else:
             doc[f'{name}_deg'] = [float(v) for v in getattr(request, f'{name}_deg')]
