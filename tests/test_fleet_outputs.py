@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import csv
 import json
-from datetime import UTC, datetime, timedelta
+from datetime import UTC, datetime, timedelta, timezone
 
 import pytest
 
 from interval_planner.cli import main
 from interval_planner.fleet.command import csv_output
-from interval_planner.fleet.operations import folder_name
+from interval_planner.fleet.operations import _utc, folder_name
 
 GRID = ['--dlat-deg', '1', '--dlon-deg', '2', '--fanout', '4']
 DEPARTURE = '2016-01-09T20:00Z'  # far from the synthetic forecast's valid time (00:00Z)
@@ -124,7 +124,9 @@ def test_where_the_csv_goes(output, given, expected):
 
 @pytest.mark.parametrize('flight_id, line, expected', [
     ('AA123', 7, 'AA123'), ('../etc', 3, 'line3+.._etc'), ('.hidden', 2, 'line2+.hidden'),
-    ('a b', 9, 'line9+a_b')], ids=['plain', 'traversal', 'dot', 'space'])
+    ('a b', 9, 'line9+a_b'), ('item15.csv', 4, 'line4+item15.csv'),
+    ('ITEM15.CSV', 5, 'line5+ITEM15.CSV')], ids=['plain', 'traversal', 'dot', 'space', 'index',
+                                                 'index-upper'])
 def test_folder_names_stay_in_the_folder(flight_id, line, expected):
     assert folder_name(flight_id, line) == expected
 
@@ -148,3 +150,18 @@ def test_in_time_the_plans_are_what_plan_gives_too(tmp_path, capsys):
             (tmp_path / 'report' / file).read_bytes(), file
     with (tmp_path / 'plans' / 'T1' / 'waypoints_mean.csv').open(newline='') as f:
         assert next(csv.DictReader(f))['eto_utc'] == '2016-01-09T07:00:00Z'
+
+
+def test_times_are_written_in_utc_whatever_their_offset():
+    when = datetime(2016, 1, 9, 7, 30, tzinfo=UTC).astimezone(timezone(timedelta(hours=-5)))
+    assert _utc(when) == '2016-01-09T07:30:00Z'
+
+
+def test_a_csv_that_cannot_be_written_leaves_no_results_file(tmp_path, capsys):
+    (tmp_path / 'f.csv').write_text(f'{HEADER}T1,EGLL,KBOS,,470,,\n')
+    code = main(['fleet', '--synthetic', '--flights', str(tmp_path / 'f.csv'), '-o',
+                 str(tmp_path / 'day.jsonl'), '--csv', str(tmp_path / 'no' / 'x.csv'), '-q',
+                 *GRID])
+    err = capsys.readouterr().err
+    assert code != 0 and len(err.strip().splitlines()) == 1 and 'x.csv' in err
+    assert not (tmp_path / 'day.jsonl').exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -46,7 +47,8 @@ def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
     """The ``fleet`` subcommand's options besides the forecast source (cli.py adds that)."""
     p.add_argument('--flights', metavar='CSV', required=True,
                    help='flights file: flight_id,origin,destination,tas_kt[,departure]'
-                        '[,members]; origin/destination ICAO codes or "lat,lon"')
+                        '[,members][,aircraft][,scheduled_utc]; origin/destination ICAO or '
+                        'IATA codes or "lat,lon"')
     add_method_options(p)
     p.add_argument('--members', action='store_true',
                    help='also plan every member, for flights whose members cell is empty')
@@ -175,8 +177,14 @@ def run_fleet_command(args: argparse.Namespace,
         bar = _progress_bar(len(entries), args.quiet, err)
         started = time.perf_counter()
         csv_path = csv_output(args.output, args.csv)
-        out = sys.stdout if args.output == '-' else open(args.output, 'w', encoding='utf-8')
         table = None if csv_path is None else open(csv_path, 'w', newline='', encoding='utf-8')
+        try:  # the CSV first: a CSV that cannot be written leaves no empty results file
+            out = sys.stdout if args.output == '-' else open(args.output, 'w', encoding='utf-8')
+        except OSError:
+            if table is not None:
+                table.close()
+                os.unlink(table.name)
+            raise
         plans = None
         try:
             if args.flight_plans:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import csv
 import re
 from collections.abc import Mapping
-from datetime import datetime, timedelta
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -40,13 +40,15 @@ CSV_COLUMNS = ('flight_id', 'line', 'origin', 'destination', 'aircraft', 'depart
 ITEM15_COLUMNS = ('flight_id', 'folder', 'departure_utc', 'item15_lower', 'item15_upper',
                   'item15_mean', 'item15_no_wind')
 _PATHS = ('lower', 'upper', 'mean', 'no_wind')
+#: The index of the flight plans, beside the flights' folders.
+INDEX_NAME = 'item15.csv'
 #: A flight id that is a file name as it is (no leading dot, no separator, at most 100).
 _SAFE_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$')
 _UNSAFE_CHAR = re.compile(r'[^A-Za-z0-9._-]')
 
 
 def _utc(when: datetime | None) -> str:
-    return '' if when is None else when.strftime('%Y-%m-%dT%H:%M:%SZ')
+    return '' if when is None else when.astimezone(UTC).strftime('%Y-%m-%dT%H:%M:%SZ')
 
 
 def _departure(doc: Mapping[str, Any] | None, entry: Entry | None) -> datetime | None:
@@ -96,8 +98,9 @@ class SummaryCsv:
 def folder_name(flight_id: str, line: int) -> str:
     """The folder of a flight's plans: its id where that is a plain file name (letters,
     digits, ``._-``, no leading dot, at most 100), else ``line<N>+<id made plain>`` (``+`` is
-    in no plain name, so the two kinds never meet; N, the line, tells flights apart)."""
-    if _SAFE_NAME.match(flight_id):
+    in no plain name, so the two kinds never meet; N, the line, tells flights apart). The
+    index's own name (``item15.csv``) is no flight's folder."""
+    if _SAFE_NAME.match(flight_id) and flight_id.lower() != INDEX_NAME:
         return flight_id
     return f'line{line}+{_UNSAFE_CHAR.sub("_", flight_id)[:60]}'
 
@@ -115,7 +118,7 @@ class FlightPlanWriter:
         self.winds = winds
         #: The forecast quantified as each plan was, once per (quantifier, c).
         self._quantified: dict[tuple, Any] = {}
-        self._file = (self.folder / 'item15.csv').open('w', newline='', encoding='utf-8')
+        self._file = (self.folder / INDEX_NAME).open('w', newline='', encoding='utf-8')
         self._index = csv.DictWriter(self._file, ITEM15_COLUMNS, lineterminator='\n')
         self._index.writeheader()
         self.written = 0
