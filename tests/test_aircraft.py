@@ -318,6 +318,12 @@ def test_iterate_mass_refuses_a_bad_solver(fuel):
     assert '\n' not in str(e.value) and 'expected (3,)' in str(e.value)
 
 
+@pytest.mark.parametrize('passes', [0, 1, 2.5, True])
+def test_iterate_mass_needs_two_passes_at_least(passes):
+    with pytest.raises(perf.AircraftError, match=f'max_passes={passes!r}, expected an integer'):
+        perf.iterate_mass(lambda m: (np.full(3, 1.0), None), 100_000.0, 3, max_passes=passes)
+
+
 @pytest.mark.parametrize('args, text', [
     ((np.ones(3), np.full(2, 250.0), np.full(3, 1e4), 2e5), 'leg_tas_mps has 2 legs'),
     ((np.array([1.0, -1.0]), np.full(2, 250.0), np.full(2, 1e4), 2e5), 'durations >= 0'),

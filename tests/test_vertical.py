@@ -366,8 +366,11 @@ def one_line(exc_info):
     (lambda p: LevelRule((310,), 1, np.full((1, 3), -2)), 'max_down_steps=an array of min -2'),
     (lambda p: LevelRule((310,), 1.5), 'max_up_steps=1.5'),
     (lambda p: LevelRule((310,), allowed='odd'), "allowed='odd', expected one of any"),
-    (lambda p: LevelRule((310,), ceiling_m=-1.0), 'ceiling_m=-1.0, expected > 0'),
+    (lambda p: LevelRule((310,), ceiling_m=-1.0), 'ceiling_m=-1.0, expected a height > 0'),
+    (lambda p: LevelRule((310,), ceiling_m='x'), "ceiling_m='x', expected a height > 0"),
     (lambda p: LevelRule((310,), change_penalty_s=-1.0), 'change_penalty_s=-1.0'),
+    (lambda p: LevelRule((310,), change_penalty_s=None), 'change_penalty_s=None, expected a'),
+    (lambda p: LevelRule((310,), [[1], [1, 2]]), 'max_up_steps is ragged'),
     (lambda p: LevelRule((310,), start_level=3), 'start_level=3, expected a level index'),
     (lambda p: VerticalPlanner(p, LevelRule((310, 330), np.ones((2, 5), int))),
      r'max_up_steps of shape \(2, 5\)'),
@@ -375,7 +378,8 @@ def one_line(exc_info):
                                             0)),
      'level 0 may climb to level 2 over a link but a level between them may not'),
 ], ids=['no-levels', 'unordered', 'too-many', 'negative-up', 'negative-down-array', 'fractional',
-        'unknown-rule', 'ceiling', 'penalty', 'start-level', 'steps-shape', 'not-nearest'])
+        'unknown-rule', 'ceiling', 'ceiling-text', 'penalty', 'penalty-none', 'ragged-steps',
+        'start-level', 'steps-shape', 'not-nearest'])
 def test_bad_rules_are_refused_in_one_line(make, match):
     with pytest.raises(ParameterError, match=match) as exc:
         make(planner_for())

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 
@@ -126,13 +127,19 @@ class LevelRule:
         if self.allowed not in LEVEL_SETS:
             raise ParameterError(f'allowed={self.allowed!r}, expected one of '
                                  f'{", ".join(LEVEL_SETS)}')
-        if math.isnan(self.ceiling_m) or self.ceiling_m <= 0:
-            raise ParameterError(f'ceiling_m={self.ceiling_m}, expected > 0')
-        if not (math.isfinite(self.change_penalty_s) and self.change_penalty_s >= 0):
-            raise ParameterError(f'change_penalty_s={self.change_penalty_s}, expected a '
-                                 'finite cost >= 0')
+        for name, expected in (('ceiling_m', 'a height > 0 m (inf: none)'),
+                               ('change_penalty_s', 'a finite cost >= 0 s')):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, Real) or math.isnan(v) or v < 0 or (
+                    name == 'ceiling_m' and v == 0) or (
+                    name == 'change_penalty_s' and not math.isfinite(v)):
+                raise ParameterError(f'{name}={v!r}, expected {expected}')
         for name in ('max_up_steps', 'max_down_steps'):
-            v = np.asarray(getattr(self, name))
+            try:
+                v = np.asarray(getattr(self, name))
+            except ValueError:  # ragged
+                raise ParameterError(f'{name} is ragged, expected whole steps >= 0 (one '
+                                     'number, or an array per link)') from None
             if v.size == 0 or v.dtype.kind not in 'iu' or v.min() < 0:
                 raise ParameterError(f'{name}={_short(v)}, expected whole steps >= 0')
         n = len(self.flight_levels)

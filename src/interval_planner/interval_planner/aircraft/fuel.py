@@ -401,6 +401,9 @@ def iterate_mass(solve: MassSolver, initial_mass_kg: float, n_legs: int, *,
         raise AircraftError(f'n_legs={n_legs!r}, expected an integer >= 1')
     if not (isinstance(rtol, float | int) and 0 < rtol < 1):
         raise AircraftError(f'rtol={rtol!r}, expected a relative change in (0, 1)')
+    if isinstance(max_passes, bool) or not isinstance(max_passes, int) or max_passes < 2:
+        raise AircraftError(f'max_passes={max_passes!r}, expected an integer >= 2 (two '
+                            'passes compare the fuel)')
     masses = np.full(n_legs, m0)
     history: list[float] = []
     for _ in range(max_passes):
