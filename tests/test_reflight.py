@@ -10,6 +10,7 @@ the analytic cases below check the re-flight's rule on its own.
 import csv
 import math
 from datetime import UTC, datetime, timedelta
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -295,3 +296,35 @@ def test_a_library_plan_in_time_without_valid_times_is_re_flown_in_time():
         assert plans[name].times.time_s == pytest.approx(doc[name]['time_s'], abs=0.05), name
     with pytest.raises(ValueError, match='has 2 steps, the plan was made on 3'):
         plan_winds(doc, type(series).concat(series.steps[:2]))
+
+
+def test_report_refuses_a_forecast_of_another_run(tmp_path, capsys):
+    """A plan made on the 12 UTC run, reported with a file of the 18 UTC run holding the same
+    valid times (as a watched directory's newest run would be after it arrived): refused in
+    one line naming both runs, instead of re-flying the plan on winds it was not planned on."""
+    import eccodes
+
+    from interval_planner.cli import main
+
+    source = Path(__file__).parent / 'data' / 'ecmwf_oper_uv250_20111215T12_4steps.grib'
+    later = tmp_path / 'run18.grib'
+    with open(source, 'rb') as f, open(later, 'wb') as out:
+        while (h := eccodes.codes_grib_new_from_file(f)) is not None:
+            step = eccodes.codes_get(h, 'step')
+            eccodes.codes_set(h, 'dataTime', 1800)
+            eccodes.codes_set(h, 'step', step - 6)  # the same valid time from the later run
+            eccodes.codes_write(h, out)
+            eccodes.codes_release(h)
+    result = tmp_path / 'plan.json'
+    route = ['--origin', '45,-50', '--destination', '55,0', '--departure',
+             '2011-12-16T00:00Z', '--dlat-deg', '1', '--dlon-deg', '2', '--fanout', '4', '-q']
+    assert main(['plan', '--input', str(source), *route, '-o', str(result)]) == 0
+    capsys.readouterr()
+    assert main(['report', str(result), '-o', str(tmp_path / 'r'), '--input', str(later),
+                 '--dpi', '30', '-q']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ('interval_planner: error: the plan was made on run 2011-12-15T12:00Z, the '
+                   'forecast given is of run 2011-12-15T18:00Z: give the forecast the plan was '
+                   'made on')
+    assert main(['report', str(result), '-o', str(tmp_path / 'ok'), '--input', str(source),
+                 '--dpi', '30', '-q']) == 0

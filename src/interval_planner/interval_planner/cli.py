@@ -42,7 +42,7 @@ from wind_ingest import (
 )
 from wind_ingest.load import open_regular
 from wind_ingest.runs import DEFAULT_RUNS, RUNS
-from wind_ingest.times import parse_time
+from wind_ingest.times import iso_z, parse_time
 from wind_ingest.watch import COMPLETIONS, WatchConfig, newest_complete_run
 
 #: The paper's case: (30 N, 90 W) to (60 N, 10 E) (at the default 400 kt).
@@ -360,6 +360,19 @@ def _report(doc, folder, forecast, svg, progress: Progress, dpi: float = 100.0):
     progress.step(f"report written to {folder}: {', '.join(p.name for p in files.values())}")
 
 
+def _check_runs(doc: dict, forecast: WindEnsemble) -> None:
+    """Refuse a forecast of other runs than the plan's (where both say theirs): its report
+    would re-fly the plan on winds it was not planned on (a watched directory's newest run,
+    say, after a newer one arrived)."""
+    planned = {parse_time(p['run'], 'run') for p in (doc.get('forecast') or {}).get(
+        'provenance') or () if isinstance(p, dict) and isinstance(p.get('run'), str)}
+    given = {parse_time(p['run'], 'run') for p in forecast.provenance if 'run' in p}
+    if planned and given and not planned <= given:
+        raise ValueError(f'the plan was made on run {", ".join(map(iso_z, sorted(planned)))}, '
+                         f'the forecast given is of run {", ".join(map(iso_z, sorted(given)))}: '
+                         'give the forecast the plan was made on')
+
+
 def _write(doc: dict, output: str | None):
     text = json.dumps(json.loads(encode(doc)), indent=1)  # validated TrajectoryInterval
     if output == '-':
@@ -408,6 +421,7 @@ def main(argv: list[str] | None = None) -> int:
                 doc = decode(head, 'msgs_json/TrajectoryInterval')
             if args.input or args.synthetic:
                 ensemble = _load_series(args, progress)
+                _check_runs(doc, ensemble)
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
             return 0
         result, ensemble = _plan_any(args, progress)
