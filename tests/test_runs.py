@@ -22,7 +22,8 @@ from ros_common.ros import LATCHED_QOS
 from wind_ingest import ForecastFileError, load_forecast, write_netcdf
 from wind_ingest.backends import inspect
 from wind_ingest.node import WindIngestNode
-from wind_ingest.runs import LISTED_RUNS, RUNS, check_run_steps, runs_lines
+from wind_ingest.ensemble import WindEnsemble
+from wind_ingest.runs import LISTED_RUNS, RUNS, check_run_steps, choose_runs, runs_lines
 from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
 
 DATA = Path(__file__).parent / 'data'
@@ -379,3 +380,36 @@ def test_inspect_lists_the_first_and_last_runs_of_a_long_reanalysis():
     assert lines[10] == '  ... (8 runs more)'  # 10:00 .. 17:00
     assert lines[11] == '  run 2016-01-01 18:00 UTC: step 0 h, valid 2016-01-01 18:00'
     assert lines[12] == '  run 2016-01-01 19:00 UTC: step 0 h, valid 2016-01-01 19:00'
+
+
+def undated(path, run, east_mps):
+    """A NetCDF file without a time variable, its run a global ``forecast_reference_time``."""
+    lat, lon = np.array([40.0, 41.0, 42.0]), np.array([0.0, 1.0, 2.0, 3.0])
+    write_netcdf(WindEnsemble.one_step(lat, lon, np.full((2, 3, 4), east_mps),
+                                       np.zeros((2, 3, 4)), None, level_pa=25000.0), path)
+    with netCDF4.Dataset(path, 'a') as ds:
+        ds.forecast_reference_time = run
+    return path
+
+
+def test_undated_files_of_two_runs_are_refused_in_one_line(tmp_path, capsys):
+    u0 = undated(tmp_path / 'u0.nc', '2016-01-09T00:00Z', 1.0)
+    u1 = undated(tmp_path / 'u1.nc', '2016-01-09T06:00Z', 2.0)
+    refusal = (f'{u0} + {u1}: valid time unknown comes from 2 runs (2016-01-09T00:00Z, '
+               '2016-01-09T06:00Z): give one run per valid time, or --runs latest '
+               '(runs:=latest) to keep the latest')
+    with pytest.raises(ForecastFileError) as err:
+        load_forecast([u0, u1])
+    assert str(err.value) == refusal
+    code = planner_main(['plan', '--input', str(u0), str(u1), '--level', '250', '--origin',
+                         '41,0', '--destination', '41,3', '-o', str(tmp_path / 'r.json'), '-q'])
+    assert code == 2 and capsys.readouterr().err.strip().splitlines() == [
+        f'interval_planner: error: {refusal}']
+    r0, r1 = (datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 6))
+    with pytest.raises(ForecastFileError) as err:
+        choose_runs({None: {r1: 1, r0: 2}}, 'one', 'F')
+    assert str(err.value).startswith('F: valid time unknown comes from 2 runs '
+                                     '(2016-01-09T00:00Z, 2016-01-09T06:00Z): ')
+    assert choose_runs({None: {r1: 1, r0: 2}}, 'latest', 'F') == {None: (r1, 1)}
+    latest = load_forecast([u0, u1], runs='latest')  # the 06Z file, its members
+    np.testing.assert_array_equal(latest.east_mps, np.full((1, 2, 3, 4), 2.0))

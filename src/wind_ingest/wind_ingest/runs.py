@@ -49,10 +49,12 @@ def lead_h(valid: datetime | None, run: datetime | None) -> float | None:
 
 
 def run_step(valid: datetime | None, run: datetime | None) -> str:
-    """``2016-01-09T00:00Z +12 h`` (a run and the step of ``valid`` in it)."""
+    """``2016-01-09T00:00Z +12 h`` (a run and the step of ``valid`` in it); the run alone
+    where ``valid`` is unknown (an undated file: no step to tell)."""
     if run is None:
         return 'run unknown'
-    return f'{iso_z(run)} +{lead_h(valid, run):g} h'
+    lead = lead_h(valid, run)
+    return iso_z(run) if lead is None else f'{iso_z(run)} +{lead:g} h'
 
 
 def choose_runs(by_time: Mapping[datetime | None, Mapping[datetime | None, T]], runs: str,
@@ -89,7 +91,7 @@ def choose_runs(by_time: Mapping[datetime | None, Mapping[datetime | None, T]], 
         known = sorted(r for r in held if r is not None)
         order = known + [None] * (len(held) - len(known))
         names = ', '.join(run_step(valid, r) for r in order)
-        when = iso_z(valid)
+        when = 'unknown' if valid is None else iso_z(valid)
         if runs == 'one':
             raise ForecastFileError(
                 f'{label}: valid time {when} comes from {len(held)} runs ({names}): give one '
