@@ -413,3 +413,33 @@ def test_undated_files_of_two_runs_are_refused_in_one_line(tmp_path, capsys):
     assert choose_runs({None: {r1: 1, r0: 2}}, 'latest', 'F') == {None: (r1, 1)}
     latest = load_forecast([u0, u1], runs='latest')  # the 06Z file, its members
     np.testing.assert_array_equal(latest.east_mps, np.full((1, 2, 3, 4), 2.0))
+
+
+def test_a_chosen_valid_time_reads_alike_from_grib_and_netcdf(files, tmp_path):
+    """a: run 12Z, valid 00/06/12; b: analyses valid 06/12 (runs 06Z, 12Z). Valid 00 is
+    held by one run: both readers read it; 06 (two runs) is refused by both; a valid time
+    neither holds: the same one line."""
+    b_grib = tmp_path / 'b.grib'
+    rewrite(UV4, b_grib, lambda h: eccodes.codes_get(h, 'step') in (18, 24),
+            analysis=lambda h: True)
+    a_nc, b_nc = tmp_path / 'a.nc', tmp_path / 'b.nc'
+    write_netcdf(load_forecast(files['forecast'], 250), a_nc)
+    write_netcdf(load_forecast(b_grib, 250), b_nc)
+    pairs = {'grib': [files['forecast'], b_grib], 'netcdf': [a_nc, b_nc]}
+    expected = load_forecast(files['forecast'], 250).step(0)
+    for kind, paths in pairs.items():
+        one = load_forecast(paths, 250, valid_time=VALID[0])
+        assert one.valid_times == (VALID[0],), kind
+        assert one.provenance == ({'run': ISO[RUN], 'step': '12'},), kind
+        np.testing.assert_allclose(one.east_mps, expected.east_mps, atol=1e-4)
+        label = ' + '.join(str(p) for p in paths)
+        with pytest.raises(ForecastFileError) as err:
+            load_forecast(paths, 250, valid_time=VALID[1])
+        assert str(err.value) == f'{label}: {REFUSAL}', kind
+        latest = load_forecast(paths, 250, valid_time=VALID[1], runs='latest')
+        assert latest.provenance == ({'run': ISO[VALID[1]], 'step': '0'},), kind
+        with pytest.raises(ForecastFileError) as err:
+            load_forecast(paths, 250, valid_time='2011-12-16T03:00Z')
+        assert str(err.value) == (f'{label}: no step valid at 2011-12-16T03:00Z; valid times '
+                                  'are 2011-12-16T00:00Z, 2011-12-16T06:00Z, '
+                                  '2011-12-16T12:00Z'), kind

@@ -228,27 +228,28 @@ def _steps(per_file: list[list[WindEnsemble]], label: str,
     for steps in per_file:
         for step in steps:
             by_run.setdefault(step.valid_time, {}).setdefault(_run_of(step), []).append(step)
-    if valid_time is None:
+    if len(by_run) > 1 and None in by_run:
+        undated = next(iter(by_run[None].values()))[0].source
+        raise ForecastFileError(f'{undated}: has no valid time, the other files have: the '
+                                'steps of a series need their valid times')
+    if valid_time is not None:  # the chosen valid time alone, as GRIB reads it
+        try:
+            chosen = parse_time(valid_time, 'valid time')
+        except EnsembleError as exc:
+            raise ForecastFileError(f'{label}: {exc}') from None
+        if chosen not in by_run:
+            listed = sorted(by_run, key=lambda t: (t is not None, t))
+            raise ForecastFileError(f'{label}: no step valid at {times_listing([chosen])}; '
+                                    f'valid times are {times_listing(listed, most=1000)}')
+        by_run = {chosen: by_run[chosen]}
+    else:
         valid_by_run: dict = {}
         for when, held in by_run.items():
             for run in held:
                 valid_by_run.setdefault(run, []).append(when)
         check_run_steps(valid_by_run, label)
     by_time = {when: held for when, (_, held) in choose_runs(by_run, runs, label).items()}
-    if len(by_time) > 1 and None in by_time:
-        undated = by_time[None][0].source
-        raise ForecastFileError(f'{undated}: has no valid time, the other files have: the '
-                                'steps of a series need their valid times')
     times = sorted(by_time, key=lambda t: (t is not None, t))
-    if valid_time is not None:
-        try:
-            chosen = parse_time(valid_time, 'valid time')
-        except EnsembleError as exc:
-            raise ForecastFileError(f'{label}: {exc}') from None
-        if chosen not in by_time:
-            raise ForecastFileError(f'{label}: no step valid at {times_listing([chosen])}; '
-                                    f'valid times are {times_listing(times, most=1000)}')
-        times = [chosen]
     counts = {t: len(by_time[t]) for t in times}
     if len(set(counts.values())) > 1:
         most = max(counts, key=lambda t: counts[t])
