@@ -21,8 +21,8 @@ from msgs_json import MessageError, decode, encode
 from ros_common.ros import LATCHED_QOS
 from wind_ingest import ForecastFileError, load_forecast, write_netcdf
 from wind_ingest.backends import inspect
-from wind_ingest.node import WindIngestNode
 from wind_ingest.ensemble import WindEnsemble
+from wind_ingest.node import WindIngestNode
 from wind_ingest.runs import LISTED_RUNS, RUNS, check_run_steps, choose_runs, runs_lines
 from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
 

@@ -194,3 +194,31 @@ def test_concat_with_release_joins_the_same_and_lets_the_parts_go():
     again = list(kept)
     assert type(series).concat(again).valid_times == series.valid_times
     assert again == kept  # without release the caller's list is left alone
+
+
+def test_one_step_parts_with_their_own_step_attributes_join():
+    """A frozen part may carry its provenance as ``step_attributes`` (one dict): joined, each
+    part's own attributes merged with its shared ones, what all share stays shared."""
+    series = synthetic_series(SyntheticJet(n_members=2), n_steps=3)
+    runs = ['2016-01-09T00:00+00:00', '2016-01-09T00:00+00:00', '2016-01-09T06:00+00:00']
+    parts = [series.step(k).replace(attributes={**series.attributes, 'run': runs[k]},
+                                    step_attributes=({'step': str(6 * k)},))
+             for k in range(3)]
+    assert all(p.n_steps == 1 and p.step_attributes for p in parts)
+    kept = list(parts)
+    for release in (False, True):
+        joined = type(series).concat(parts, release=release)
+        assert joined.attributes == series.attributes
+        assert joined.step_attributes == tuple({'run': runs[k], 'step': str(6 * k)}
+                                               for k in range(3))
+        assert joined.provenance == joined.step_attributes
+        assert [s.attributes['step'] for s in joined.steps] == ['0', '6', '12']
+        np.testing.assert_array_equal(joined.east_mps, series.east_mps)
+        assert joined.valid_times == series.valid_times
+        if release:  # the caller's list is let go part by part, as for plain parts
+            assert all(p is None for p in parts[1:])
+        else:
+            assert parts == kept
+    # Two parts that each hold one step attribute only, nothing shared but the series'.
+    a, b = (series.step(k).replace(step_attributes=({'step': str(k)},)) for k in (0, 1))
+    assert type(series).concat([a, b]).step_attributes == ({'step': '0'}, {'step': '1'})

@@ -301,11 +301,18 @@ class WindEnsemble(TimeAxis):
     def concat(cls, parts: Sequence[WindEnsemble], release: bool = False) -> WindEnsemble:
         """The steps of ``parts`` joined along the time axis (:meth:`TimeAxis.concat`, with
         its ``release``); the attributes they all share stay ``attributes``, the others go
-        to ``step_attributes``."""
+        to ``step_attributes``. Parts of several steps or with ``step_attributes`` are split
+        into frozen steps first (with ``release``, in the caller's list)."""
         if len(parts) == 1:
             return parts[0]
-        if any(p.n_steps > 1 for p in parts):
-            parts = [p for part in parts for p in part.steps]
+        if any(p.n_steps > 1 or p.step_attributes for p in parts):
+            # Frozen steps, each with its own attributes merged in (views of the parts).
+            split = [p for part in parts for p in part.steps]
+            if release and isinstance(parts, list):
+                parts[:] = split  # the caller's list, given up: let go part by part
+                del split
+            else:
+                parts = split
         attrs = [p.attributes for p in parts]
         joined = super().concat(parts, release=release)
         shared = {k: v for k, v in attrs[0].items() if all(a.get(k, v) == v and k in a
