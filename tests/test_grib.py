@@ -450,3 +450,42 @@ def test_a_split_read_fails_as_one_reader_does(tmp_path, ens_file, split_reads):
     whole = load_forecast(ens_file, 250)
     assert whole.shape == (len(ENS_STEPS_H), ENS_MEMBERS, 181, 360)
     assert whole.step(0).shape == (1, ENS_MEMBERS, 181, 360)
+
+
+def thin_grib(path, nj, ni):
+    """u and v at 250 hPa on an nj x ni grid (1 deg, from 50N 10E), run 2024-01-01 00 UTC,
+    step 6 h."""
+    template = eccodes.codes_grib_new_from_samples('regular_ll_pl_grib2')
+    for key, value in (('Ni', ni), ('Nj', nj), ('latitudeOfFirstGridPointInDegrees', 50.0),
+                       ('latitudeOfLastGridPointInDegrees', 50.0 - (nj - 1)),
+                       ('longitudeOfFirstGridPointInDegrees', 10.0),
+                       ('longitudeOfLastGridPointInDegrees', 10.0 + (ni - 1)),
+                       ('iDirectionIncrementInDegrees', 1.0),
+                       ('jDirectionIncrementInDegrees', 1.0), ('dataDate', 20240101),
+                       ('dataTime', 0), ('step', 6)):
+        eccodes.codes_set(template, key, value)
+    with open(path, 'wb') as f:
+        for name in ('u', 'v'):
+            h = eccodes.codes_clone(template)
+            eccodes.codes_set(h, 'typeOfLevel', 'isobaricInhPa')
+            eccodes.codes_set(h, 'level', 250)
+            eccodes.codes_set(h, 'shortName', name)
+            eccodes.codes_set_values(h, np.arange(nj * ni, dtype=float))
+            eccodes.codes_write(h, f)
+            eccodes.codes_release(h)
+    eccodes.codes_release(template)
+    return path
+
+
+@pytest.mark.parametrize('nj, ni, grid', [
+    (1, 4, 'grid 1 x 4: lat 50..50, lon 10..13, step - x 1 deg'),
+    (3, 1, 'grid 3 x 1: lat 48..50, lon 10..10, step 1 x - deg'),
+    (3, 4, 'grid 3 x 4: lat 48..50, lon 10..13, step 1 x 1 deg')])
+def test_inspect_describes_a_one_row_or_one_column_grid(tmp_path, nj, ni, grid):
+    path = thin_grib(tmp_path / f'thin_{nj}x{ni}.grib2', nj, ni)
+    proc = subprocess.run([sys.executable, '-m', 'wind_ingest', 'inspect', str(path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stderr == '', proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0] == f'{path}: GRIB, 2 fields, run 2024-01-01 00:00 UTC, step 6 h'
+    assert [line.strip() for line in lines].count(grid) == 2  # u and v

@@ -8,7 +8,7 @@ from collections import defaultdict
 from datetime import datetime
 
 from wind_ingest.backends.grib import scan_grib
-from wind_ingest.runs import runs_lines
+from wind_ingest.runs import runs_lines, steps_text
 
 __all__ = ['inspect']
 
@@ -22,12 +22,10 @@ def inspect(path: str | os.PathLike) -> list[str]:
         lambda: {'levels': set(), 'members': set(), 'types': set(), 'valid': set(),
                  'grids': set()})
     count = 0
-    by_run: defaultdict[datetime, dict[str, set]] = defaultdict(
-        lambda: {'steps': set(), 'valid': set()})
+    by_run: defaultdict[datetime, set[datetime]] = defaultdict(set)  # valid times of a run
     pairs: set[tuple[datetime, datetime]] = set()
     for info in scan_grib(path):
-        by_run[info['run']]['steps'].add(info['step'])
-        by_run[info['run']]['valid'].add(info['valid'])
+        by_run[info['run']].add(info['valid'])
         pairs.add((info['valid'], info['run']))
         count += 1
         g = groups[(info['shortName'], info['name'], info['typeOfLevel'], info['units'])]
@@ -38,13 +36,13 @@ def inspect(path: str | os.PathLike) -> list[str]:
         if 'lat' in info:
             lat, lon = info['lat'], info['lon']
             g['grids'].add((lat.size, lon.size, min(lat[0], lat[-1]), max(lat[0], lat[-1]),
-                            lon[0], lon[-1], abs(lat[1] - lat[0]), lon[1] - lon[0]))
+                            lon[0], lon[-1], _spacing(lat, absolute=True), _spacing(lon)))
         else:
             g['grids'].add((info['gridType'],))
     if len(by_run) == 1:
         run, held = next(iter(by_run.items()))
         lines = [f'{path}: GRIB, {count} fields, run {run:%Y-%m-%d %H:%M} UTC, '
-                 f'{_steps_text(held)}']
+                 f'{steps_text(run, sorted(held))}']
     else:
         lines = [f'{path}: GRIB, {count} fields, {len(by_run)} runs '
                  f'({min(by_run):%Y-%m-%d %H:%M} .. {max(by_run):%Y-%m-%d %H:%M} UTC), '
@@ -63,16 +61,16 @@ def inspect(path: str | os.PathLike) -> list[str]:
             else:
                 nj, ni, lat0, lat1, lon0, lon1, dlat, dlon = grid
                 lines.append(f'         grid {nj} x {ni}: lat {lat0:g}..{lat1:g}, lon '
-                             f'{lon0:g}..{lon1:g}, step {dlat:g} x {dlon:g} deg')
+                             f'{lon0:g}..{lon1:g}, step {dlat} x {dlon} deg')
     return lines
 
 
-def _steps_text(held: dict) -> str:
-    """``step 0 h`` or ``steps 96, 102 h (2 valid times)`` of one run."""
-    steps = sorted(held['steps'], key=lambda v: (len(v), v))
-    if len(steps) > 1:
-        return f'steps {", ".join(steps)} h ({len(held["valid"])} valid times)'
-    return f'step {steps[0]} h'
+def _spacing(axis, absolute: bool = False) -> str:
+    """The spacing of a grid axis in degrees (``1``), ``-`` for an axis of one node."""
+    if axis.size < 2:
+        return '-'
+    step = float(axis[1] - axis[0])
+    return f'{abs(step) if absolute else step:g}'
 
 
 def _span(values):
