@@ -21,8 +21,9 @@ from msgs_json import MessageError, decode, encode
 from ros_common.ros import LATCHED_QOS
 from wind_ingest import ForecastFileError, load_forecast, write_netcdf
 from wind_ingest.backends import inspect
+from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.node import WindIngestNode
-from wind_ingest.runs import LISTED_RUNS, RUNS, check_run_steps, runs_lines
+from wind_ingest.runs import LISTED_RUNS, RUNS, check_run_steps, choose_runs, runs_lines
 from wind_ingest.wire import doc_to_ensemble, ensemble_to_doc
 
 DATA = Path(__file__).parent / 'data'
@@ -379,3 +380,66 @@ def test_inspect_lists_the_first_and_last_runs_of_a_long_reanalysis():
     assert lines[10] == '  ... (8 runs more)'  # 10:00 .. 17:00
     assert lines[11] == '  run 2016-01-01 18:00 UTC: step 0 h, valid 2016-01-01 18:00'
     assert lines[12] == '  run 2016-01-01 19:00 UTC: step 0 h, valid 2016-01-01 19:00'
+
+
+def undated(path, run, east_mps):
+    """A NetCDF file without a time variable, its run a global ``forecast_reference_time``."""
+    lat, lon = np.array([40.0, 41.0, 42.0]), np.array([0.0, 1.0, 2.0, 3.0])
+    write_netcdf(WindEnsemble.one_step(lat, lon, np.full((2, 3, 4), east_mps),
+                                       np.zeros((2, 3, 4)), None, level_pa=25000.0), path)
+    with netCDF4.Dataset(path, 'a') as ds:
+        ds.forecast_reference_time = run
+    return path
+
+
+def test_undated_files_of_two_runs_are_refused_in_one_line(tmp_path, capsys):
+    u0 = undated(tmp_path / 'u0.nc', '2016-01-09T00:00Z', 1.0)
+    u1 = undated(tmp_path / 'u1.nc', '2016-01-09T06:00Z', 2.0)
+    refusal = (f'{u0} + {u1}: valid time unknown comes from 2 runs (2016-01-09T00:00Z, '
+               '2016-01-09T06:00Z): give one run per valid time, or --runs latest '
+               '(runs:=latest) to keep the latest')
+    with pytest.raises(ForecastFileError) as err:
+        load_forecast([u0, u1])
+    assert str(err.value) == refusal
+    code = planner_main(['plan', '--input', str(u0), str(u1), '--level', '250', '--origin',
+                         '41,0', '--destination', '41,3', '-o', str(tmp_path / 'r.json'), '-q'])
+    assert code == 2 and capsys.readouterr().err.strip().splitlines() == [
+        f'interval_planner: error: {refusal}']
+    r0, r1 = (datetime(2016, 1, 9, h, tzinfo=UTC) for h in (0, 6))
+    with pytest.raises(ForecastFileError) as err:
+        choose_runs({None: {r1: 1, r0: 2}}, 'one', 'F')
+    assert str(err.value).startswith('F: valid time unknown comes from 2 runs '
+                                     '(2016-01-09T00:00Z, 2016-01-09T06:00Z): ')
+    assert choose_runs({None: {r1: 1, r0: 2}}, 'latest', 'F') == {None: (r1, 1)}
+    latest = load_forecast([u0, u1], runs='latest')  # the 06Z file, its members
+    np.testing.assert_array_equal(latest.east_mps, np.full((1, 2, 3, 4), 2.0))
+
+
+def test_a_chosen_valid_time_reads_alike_from_grib_and_netcdf(files, tmp_path):
+    """a: run 12Z, valid 00/06/12; b: analyses valid 06/12 (runs 06Z, 12Z). Valid 00 is
+    held by one run: both readers read it; 06 (two runs) is refused by both; a valid time
+    neither holds: the same one line."""
+    b_grib = tmp_path / 'b.grib'
+    rewrite(UV4, b_grib, lambda h: eccodes.codes_get(h, 'step') in (18, 24),
+            analysis=lambda h: True)
+    a_nc, b_nc = tmp_path / 'a.nc', tmp_path / 'b.nc'
+    write_netcdf(load_forecast(files['forecast'], 250), a_nc)
+    write_netcdf(load_forecast(b_grib, 250), b_nc)
+    pairs = {'grib': [files['forecast'], b_grib], 'netcdf': [a_nc, b_nc]}
+    expected = load_forecast(files['forecast'], 250).step(0)
+    for kind, paths in pairs.items():
+        one = load_forecast(paths, 250, valid_time=VALID[0])
+        assert one.valid_times == (VALID[0],), kind
+        assert one.provenance == ({'run': ISO[RUN], 'step': '12'},), kind
+        np.testing.assert_allclose(one.east_mps, expected.east_mps, atol=1e-4)
+        label = ' + '.join(str(p) for p in paths)
+        with pytest.raises(ForecastFileError) as err:
+            load_forecast(paths, 250, valid_time=VALID[1])
+        assert str(err.value) == f'{label}: {REFUSAL}', kind
+        latest = load_forecast(paths, 250, valid_time=VALID[1], runs='latest')
+        assert latest.provenance == ({'run': ISO[VALID[1]], 'step': '0'},), kind
+        with pytest.raises(ForecastFileError) as err:
+            load_forecast(paths, 250, valid_time='2011-12-16T03:00Z')
+        assert str(err.value) == (f'{label}: no step valid at 2011-12-16T03:00Z; valid times '
+                                  'are 2011-12-16T00:00Z, 2011-12-16T06:00Z, '
+                                  '2011-12-16T12:00Z'), kind
