@@ -163,3 +163,25 @@ def test_a_publisher_it_cannot_match_is_named_and_ready_comes_as_a_warning(ros, 
     assert warnings()[0].endswith('; not matched: /plan/request (0 of 1 publishers)')
     assert recorder.tally.report(recorder.writer.written).endswith(
         'what was missed cannot be known on /plan/request (nothing received)')
+
+
+def test_pipeline_topics_state_the_qos_the_nodes_publish_with():
+    """recording.py may not import rclpy, so it restates the publishers' QoS (ros.py); this
+    pins the two together."""
+    from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy
+
+    from ros_common import ros
+
+    profiles = {'/wind/ensemble': ros.LATCHED_QOS, '/wind/intervals': ros.LATCHED_QOS,
+                '/plan/request': ros.REQUEST_QOS, '/plan/ack': ros.REQUEST_QOS,
+                '/plan/result': ros.RESULT_QOS, '/plan/path/lower': ros.LATCHED_QOS,
+                '/plan/path/upper': ros.LATCHED_QOS, '/plan/path/mean': ros.LATCHED_QOS,
+                '/diagnostics': ros.DIAGNOSTICS_QOS}
+    assert set(profiles) == set(PIPELINE_TOPICS)
+    for topic, profile in profiles.items():
+        qos = PIPELINE_TOPICS[topic][1]
+        assert qos.depth == profile.depth, topic
+        assert (qos.durability == 'transient_local') == (
+            profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL), topic
+        assert (qos.reliability == 'reliable') == (
+            profile.reliability == QoSReliabilityPolicy.RELIABLE), topic
