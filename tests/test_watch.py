@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -16,6 +17,7 @@ import pytest
 from wind_ingest import write_netcdf
 from wind_ingest.synthetic import synthetic_ensemble
 from wind_ingest.watch import (
+    MARKER_MAX_BYTES,
     DirectoryWatch,
     WatchConfig,
     WatchError,
@@ -367,6 +369,56 @@ def test_a_cf_forecast_reference_time_variable_dates_a_netcdf_run(tmp_path):
     old = time.time() - OLD_S
     os.utime(path, (old, old))
     assert file_meta(str(path)).runs == (RUN_B,)
+
+
+def run_with_deadline(fn, timeout_s=30.0):
+    """``fn()`` in a thread; its result, or a failure (not a hang) past ``timeout_s``."""
+    out: dict = {}
+
+    def target():
+        try:
+            out['value'] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the test thread
+            out['error'] = exc
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    assert not thread.is_alive(), f'no answer within {timeout_s} s (a hang)'
+    if 'error' in out:
+        raise out['error']
+    return out['value']
+
+
+def test_a_fifo_marker_is_refused_without_blocking(tmp_path):
+    grib_run(tmp_path / 'a.grib', RUN_A)
+    os.mkfifo(tmp_path / 'a.grib.done')  # opened for reading, it would block for a writer
+    w, _, _ = watch(tmp_path, completion='marker')
+    scan = run_with_deadline(w.scan)
+    assert scan.run is None
+    assert scan.lines == (f'{tmp_path / "a.grib.done"}: is a FIFO (named pipe), expected a '
+                          'regular file; a marker must be a regular file, it marks nothing',)
+
+
+def test_a_marker_linked_to_dev_zero_or_too_long_marks_nothing(tmp_path):
+    grib_run(tmp_path / 'a.grib', RUN_A)
+    # st_size 0, endless when read: refused by where it resolves, never read.
+    (tmp_path / 'a.grib.done').symlink_to('/dev/zero')
+    w, _, _ = watch(tmp_path, completion='marker')
+    scan = run_with_deadline(w.scan)
+    assert scan.run is None
+    assert scan.lines == (f'{tmp_path / "a.grib.done"}: a marker that resolves outside the '
+                          'watched directory (/dev/zero), expected a file in it; it marks '
+                          'nothing',)
+    # A regular marker one byte over the cap: read up to the cap and one byte, refused.
+    (tmp_path / 'a.grib.done').unlink()
+    (tmp_path / 'a.grib.done').write_bytes(b'a.grib\n' * (MARKER_MAX_BYTES // 7 + 1))
+    scan = run_with_deadline(w.scan)
+    assert scan.run is None
+    assert scan.lines == (f'{tmp_path / "a.grib.done"}: a marker of more than 1048576 bytes, '
+                          'expected at most 1048576 (one name a line); it marks nothing',)
+    (tmp_path / 'a.grib.done').write_text('a.grib\n')
+    assert run_with_deadline(w.scan).run.run_time == RUN_A
 
 
 @pytest.mark.parametrize('kwargs, match', [

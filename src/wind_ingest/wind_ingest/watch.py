@@ -26,7 +26,10 @@ Metadata is read in a child process, as every reader of the package does, and ca
    (seen unchanged by two scans that far apart, or its modification time that old). A
    *marker* is a file whose name ends in ``.done``, not older than the files it marks:
    ``NAME.done`` that is empty marks the file ``NAME``; a non-empty one marks each file
-   named on its lines (names relative to the directory). With ``completion='marker'`` only
+   named on its lines (names relative to the directory). A marker is read only if it is a
+   regular file inside the directory (opened without blocking) of at most
+   :data:`MARKER_MAX_BYTES`; any other (a FIFO, a link out of the directory, a longer
+   file) marks nothing, with a line. With ``completion='marker'`` only
    marked files count; unmarked ones are downloads in progress and are not read.
    *Downloader's rule:* write each file under a name ending in ``.part`` (or one the pattern
    does not match), rename it into place, and when the last file of the run is in place
@@ -344,22 +347,42 @@ class DirectoryWatch:
             found.append((entry.path, st.st_size, st.st_mtime_ns))
         return found, {e.name for e in entries}, lines
 
-    def _marked(self, files, names) -> set[str]:
-        """The paths of ``files`` that a marker among ``names`` marks (see the module)."""
+    def _marked(self, files, names, lines: list[str]) -> set[str]:
+        """The paths of ``files`` that a marker among ``names`` marks (see the module); a
+        marker that is not a regular file inside the directory, or is longer than
+        :data:`MARKER_MAX_BYTES`, marks nothing and is a line in ``lines``."""
+        from wind_ingest.backends.isolate import open_regular
+
         mtimes = {os.path.basename(p): m for p, _, m in files}
+        root = os.path.realpath(self.config.directory)
         marked = set()
         for name in sorted(names):
             if not name.endswith(MARKER_SUFFIX) or name.startswith('.'):
                 continue
             path = os.path.join(self.config.directory, name)
-            try:
-                st = os.stat(path)
-                if st.st_size > MARKER_MAX_BYTES:
-                    continue
-                with open(path, encoding='utf-8', errors='replace') as f:
-                    text = f.read()
-            except OSError:
+            real = os.path.realpath(path)
+            if os.path.commonpath([real, root]) != root:
+                lines.append(f'{path}: a marker that resolves outside the watched directory '
+                             f'({real}), expected a file in it; it marks nothing')
                 continue
+            try:  # regular files only, opened without blocking (a FIFO, a device: refused)
+                with open_regular(path, 'cannot open the marker') as f:
+                    st = os.fstat(f.fileno())
+                    data = f.read(MARKER_MAX_BYTES + 1)
+            except ForecastFileError as exc:  # NotAFileError included
+                if os.path.lexists(path):  # not merely removed since the listing
+                    lines.append(f'{exc}; a marker must be a regular file, it marks nothing')
+                continue
+            except OSError as exc:
+                lines.append(f'{path}: cannot read the marker ({exc.strerror}); it marks '
+                             'nothing')
+                continue
+            if len(data) > MARKER_MAX_BYTES:
+                lines.append(f'{path}: a marker of more than {MARKER_MAX_BYTES} bytes, '
+                             f'expected at most {MARKER_MAX_BYTES} (one name a line); it '
+                             'marks nothing')
+                continue
+            text = data.decode('utf-8', errors='replace')
             listed = ([line.strip() for line in text.splitlines() if line.strip()]
                       if text.strip() else [name[:-len(MARKER_SUFFIX)]])
             for target in listed:
@@ -407,7 +430,7 @@ class DirectoryWatch:
         cfg = self.config
         files, names, lines = self._list()
         now = self._clock()
-        written, pending = self._written(files, self._marked(files, names), now)
+        written, pending = self._written(files, self._marked(files, names, lines), now)
         live = set(files)
         self._cache = {k: v for k, v in self._cache.items() if k in live}
         metas = {item: self._meta(item) for item in written}
