@@ -15,6 +15,7 @@ import netCDF4
 import pytest
 
 from wind_ingest import write_netcdf
+from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import synthetic_ensemble
 from wind_ingest.watch import (
     MARKER_MAX_BYTES,
@@ -347,10 +348,11 @@ def test_netcdf_runs_come_from_forecast_reference_time(tmp_path):
     old = time.time() - OLD_S
     os.utime(path, (old, old))
     w, _, _ = watch(tmp_path)
-    assert w.scan().lines == (f'{path}: no forecast_reference_time (a CF variable of that '
-                              'standard_name or a global attribute): its run is unknown, so '
-                              'it cannot be watched (no run whose files began arriving '
-                              'before it is published while it is unreadable)',)
+    assert w.scan().lines == (f'{path}: no forecast_reference_time (a variable of that '
+                              'standard_name or named forecast_reference_time, '
+                              'reference_time, reftime, or a global attribute): its run is '
+                              'unknown, so it cannot be watched (no run whose files began '
+                              'arriving before it is published while it is unreadable)',)
     with netCDF4.Dataset(path, 'a') as ds:
         ds.forecast_reference_time = '2026-12-20T06:00Z'
     os.utime(path, (old, old))
@@ -369,6 +371,27 @@ def test_a_cf_forecast_reference_time_variable_dates_a_netcdf_run(tmp_path):
     old = time.time() - OLD_S
     os.utime(path, (old, old))
     assert file_meta(str(path)).runs == (RUN_B,)
+
+
+def test_a_netcdf_run_named_reftime_is_watched_with_the_readers_run(tmp_path):
+    # A scalar ``reftime`` without a standard_name: the reader dates the run by the name,
+    # and the watch follows the reader's own rule.
+    path = tmp_path / 'f.nc'
+    write_netcdf(synthetic_ensemble(), path)
+    with netCDF4.Dataset(path, 'a') as ds:
+        var = ds.createVariable('reftime', 'f8', ())
+        var.units = 'hours since 2016-01-07 00:00:00'
+        var[...] = 36.0  # 2016-01-08 12:00 (hand-worked), before the valid time 01-09 00:00
+    run = datetime(2016, 1, 8, 12, tzinfo=UTC)
+    old = time.time() - OLD_S
+    os.utime(path, (old, old))
+    loaded = load_forecast([str(path)])
+    assert loaded.attributes['run'] == run.isoformat()  # the reader's run
+    w, _, _ = watch(tmp_path)
+    scan = w.scan()
+    assert scan.lines == ()
+    assert scan.run.run_time == run and scan.run.paths == (str(path),)
+    assert scan.run.n_members == loaded.n_members
 
 
 def run_with_deadline(fn, timeout_s=30.0):

@@ -13,9 +13,10 @@ and only files that resolve (symbolic links followed) inside the directory.
 
 **A run** is the files that share one run (reference) time, read from each file's metadata,
 never its name: the GRIB ``dataDate``/``dataTime`` (by :func:`wind_ingest.backends.grib.
-scan_grib`, no values decoded), the NetCDF ``forecast_reference_time`` (a CF variable of that
-standard name, or a global attribute in ISO 8601; a NetCDF file without one is refused,
-its run being unknown). A file holding several runs (a reanalysis) is counted in its newest.
+scan_grib`, no values decoded), the NetCDF ``forecast_reference_time`` (a variable of that
+standard name or named ``forecast_reference_time``, ``reference_time`` or ``reftime``, or a
+global attribute in ISO 8601: the NetCDF reader's own rule, by its own functions; a NetCDF
+file without one is refused, its run being unknown). A file holding several runs (a reanalysis) is counted in its newest.
 Metadata is read in a child process, as every reader of the package does, and cached per
 (path, size, modification time).
 
@@ -176,9 +177,9 @@ def _grib_meta(path: str, timeout_s: float) -> FileMeta:
 
 
 def _netcdf_meta_here(path):
-    """The run time, valid times and member count of a NetCDF file, in this process (the
-    child)."""
-    import cftime
+    """The run times, valid times and member count of a NetCDF file, in this process (the
+    child), by the reader's own rules (:mod:`wind_ingest.backends.netcdf`: its time and
+    member dimension names, ``_valid_times`` and ``_run_times``)."""
     import netCDF4
 
     from wind_ingest.backends import netcdf
@@ -190,40 +191,26 @@ def _netcdf_meta_here(path):
         raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
     try:
         with ds:
-            runs = []
-            for var in ds.variables.values():
-                if getattr(var, 'standard_name', None) == 'forecast_reference_time' \
-                        and hasattr(var, 'units') and var.size:
-                    when = cftime.num2date(var[:].ravel(), var.units,
-                                           only_use_cftime_datetimes=False,
-                                           only_use_python_datetimes=True)
-                    runs = [t.replace(tzinfo=UTC).isoformat() for t in when]
-                    break
-            if not runs and hasattr(ds, 'forecast_reference_time'):
-                text = str(ds.forecast_reference_time)
-                try:
-                    runs = [_utc(datetime.fromisoformat(text.replace('Z', '+00:00')))
-                            .isoformat()]
-                except ValueError:
-                    raise ForecastFileError(
-                        f'{path}: forecast_reference_time {text[:40]!r} is not ISO 8601 '
-                        '(e.g. 2026-12-20T06:00Z)') from None
-            if not runs:
-                raise ForecastFileError(
-                    f'{path}: no forecast_reference_time (a CF variable of that standard_name '
-                    'or a global attribute): its run is unknown, so it cannot be watched')
             time_dim = next((d for d in netcdf._TIME_NAMES if d in ds.dimensions
                              and len(ds.dimensions[d]) > 1), None)
             if time_dim is not None:
-                valid = [t.isoformat() for t in netcdf._valid_times(ds, path, time_dim)]
+                valid = netcdf._valid_times(ds, path, time_dim)
             else:
-                one = netcdf._valid_time(ds)
-                valid = [None if one is None else one.isoformat()]
+                valid = [netcdf._valid_time(ds)]
+            runs = netcdf._run_times(ds, path, time_dim, len(valid))
+            if not runs or any(r is None for r in runs):
+                raise ForecastFileError(
+                    f'{path}: no forecast_reference_time (a variable of that standard_name '
+                    f'or named {", ".join(netcdf._RUN_NAMES)}, or a global attribute): its '
+                    'run is unknown, so it cannot be watched')
             member_dim = next((d for d in netcdf._MEMBER_NAMES if d in ds.dimensions), None)
             members = len(ds.dimensions[member_dim]) if member_dim else 1
-    except (OSError, RuntimeError, KeyError, ValueError, TypeError, OverflowError) as exc:
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, OverflowError,
+            AttributeError) as exc:
         raise ForecastFileError(f'{path}: cannot read ({exc})') from None
-    return {'runs': runs, 'valid': valid, 'members': members}, {}
+    return {'runs': [r.isoformat() for r in runs],
+            'valid': [None if t is None else t.isoformat() for t in valid],
+            'members': members}, {}
 
 
 def _netcdf_meta(path: str, timeout_s: float) -> FileMeta:
