@@ -15,6 +15,7 @@ import netCDF4
 import pytest
 
 from wind_ingest import write_netcdf
+from wind_ingest.errors import ReaderFailedError
 from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import synthetic_ensemble
 from wind_ingest.watch import (
@@ -442,6 +443,28 @@ def test_a_marker_linked_to_dev_zero_or_too_long_marks_nothing(tmp_path):
                           'expected at most 1048576 (one name a line); it marks nothing',)
     (tmp_path / 'a.grib.done').write_text('a.grib\n')
     assert run_with_deadline(w.scan).run.run_time == RUN_A
+
+
+def test_a_reader_that_failed_transiently_is_asked_again(tmp_path):
+    path = grib_run(tmp_path / 'a.grib', RUN_A)
+    calls = []
+
+    def flaky(p):
+        calls.append(p)
+        if len(calls) == 1:
+            raise ReaderFailedError(f'{p}: the reader ran past its time limit of 60 s')
+        return file_meta(p)
+
+    w = DirectoryWatch(WatchConfig(str(tmp_path)), flaky, Clock())
+    first = w.scan()
+    assert first.run is None
+    assert first.lines == (f'{path}: the reader ran past its time limit of 60 s (no run whose '
+                           'files began arriving before it is published while it is '
+                           'unreadable)',)
+    second = w.scan()  # the file has not changed: read again all the same
+    assert second.run.run_time == RUN_A and calls == [str(path), str(path)]
+    w.published(second.run)
+    assert w.scan().run is None and len(calls) == 2  # a good answer is cached
 
 
 @pytest.mark.parametrize('kwargs, match', [

@@ -18,7 +18,8 @@ standard name or named ``forecast_reference_time``, ``reference_time`` or ``reft
 global attribute in ISO 8601: the NetCDF reader's own rule, by its own functions; a NetCDF
 file without one is refused, its run being unknown). A file holding several runs (a reanalysis) is counted in its newest.
 Metadata is read in a child process, as every reader of the package does, and cached per
-(path, size, modification time).
+(path, size, modification time); a read that timed out or crashed (a loaded machine) is not
+cached, and is tried again at the next scan.
 
 **Complete** (the rule a downloader follows; ``python -m wind_ingest fetch`` does):
 
@@ -62,7 +63,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
-from wind_ingest.errors import ForecastFileError, IngestError
+from wind_ingest.errors import ForecastFileError, IngestError, ReaderFailedError
 from wind_ingest.times import times_listing
 
 __all__ = ['COMPLETIONS', 'IGNORED_SUFFIXES', 'MARKER_SUFFIX', 'DirectoryWatch', 'FileMeta',
@@ -399,12 +400,19 @@ class DirectoryWatch:
         return written, pending
 
     def _meta(self, item) -> FileMeta | IngestError:
-        if item not in self._cache:
-            try:
-                self._cache[item] = self._read_meta(item[0])
-            except IngestError as exc:
-                self._cache[item] = exc
-        return self._cache[item]
+        """The metadata of ``item`` (or why it does not read), cached per (path, size,
+        mtime); a reader that timed out or crashed (:class:`ReaderFailedError`: a loaded
+        machine, say) is not cached, so the next scan reads the file again."""
+        if item in self._cache:
+            return self._cache[item]
+        try:
+            meta: FileMeta | IngestError = self._read_meta(item[0])
+        except ReaderFailedError as exc:
+            return exc
+        except IngestError as exc:
+            meta = exc
+        self._cache[item] = meta
+        return meta
 
     def scan(self) -> Scan:
         """Scan the directory once: the run to publish now, if any (see the module).
