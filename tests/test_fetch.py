@@ -434,6 +434,34 @@ def test_an_explicit_run_that_is_complete_is_not_fetched_again(mirror_root, serv
     assert fetch(more, watched, retries=0).n_fields == 4
 
 
+def test_an_older_run_fetched_by_name_is_not_pruned_by_its_own_fetch(mirror_root, serve,
+                                                                    watched):
+    old, middle, new = yesterday(0), yesterday(6), yesterday(12)
+    for run in (old, middle, new):
+        ecmwf_tree(mirror_root, run, [0], [250])
+    mirror = serve()
+
+    def plan(run):
+        return FetchPlan('ecmwf', (0,), (250,), run=run, base_url=mirror.url,
+                         params=('u', 'v'))
+
+    fetch(plan(new), watched, retries=0, keep=1)
+    # An explicit run older than the kept window: fetched, kept, reported, nothing removed.
+    back = fetch(plan(old), watched, retries=0, keep=1)
+    old_name, new_name = run_file_name('ecmwf', old), run_file_name('ecmwf', new)
+    assert back.skipped is None and back.run == old and back.removed == ()
+    assert back.path == watched / old_name and back.path.is_file()
+    assert (watched / (old_name + '.done')).read_text() == old_name + '\n'
+    assert listing(watched) == sorted([LOCK_NAME, old_name, old_name + '.done', new_name,
+                                       new_name + '.done'])
+    # The next fetch prunes it as any run beyond the newest ``keep`` (it keeps its own).
+    later = fetch(plan(middle), watched, retries=0, keep=1)
+    middle_name = run_file_name('ecmwf', middle)
+    assert later.removed == (watched / old_name,)
+    assert listing(watched) == sorted([LOCK_NAME, middle_name, middle_name + '.done',
+                                       new_name, new_name + '.done'])
+
+
 def test_a_second_fetch_into_the_directory_is_refused(mirror_root, serve, watched):
     ecmwf_tree(mirror_root, RUN, [0], [250])
     mirror = serve()

@@ -37,7 +37,8 @@ The downloads run in a child process with a deadline (the clients set no timeout
 own), which also keeps their progress bars and banners off the terminal. A lock file keeps
 two fetches from writing one directory at once; temporary directories of a fetch that was
 killed are removed by the next. After a new run is in place, runs of the same source beyond
-the newest ``keep`` are removed (file and marker).
+the newest ``keep`` are removed (file and marker), never the run just fetched: an older run
+asked for by name (``--run``) stays beside the ``keep`` newer ones until the next fetch.
 
 The package: :mod:`~wind_ingest.fetch.plan` (sources, the plan and its parsers, run names),
 :mod:`~wind_ingest.fetch.clients` (the two clients behind one interface, and how their
@@ -199,7 +200,7 @@ def fetch(plan: FetchPlan, directory: str | os.PathLike, *,
             built = Path(answer['temp'])
             _verify(built, plan, run, final.name)
             _commit(built, final, marker)
-            removed = _prune(directory, plan.source, keep)
+            removed = _prune(directory, plan.source, keep, run)
             return FetchResult(final, marker, run, n_fields=answer['fields'],
                                downloaded_bytes=answer['bytes'], removed=removed)
         finally:
@@ -356,13 +357,17 @@ def _fsync_dir(path: Path) -> None:
 
 
 
-def _prune(directory: Path, source: str, keep: int) -> tuple[Path, ...]:
-    """Remove complete runs of ``source`` beyond the newest ``keep`` (marker first)."""
+def _prune(directory: Path, source: str, keep: int, fetched: datetime) -> tuple[Path, ...]:
+    """Remove complete runs of ``source`` beyond the newest ``keep`` (marker first), never
+    the run ``fetched`` just now: an older run asked for by name stays, beside the ``keep``
+    newer ones, until a newer fetch prunes it."""
     if keep <= 0:
         return ()
     runs = sorted(_complete_runs(directory, source).items())
     removed = []
-    for _, path in runs[:-keep]:
+    for run, path in runs[:-keep]:
+        if run == fetched:
+            continue
         for victim in (path.with_name(path.name + MARKER_SUFFIX), path):
             with contextlib.suppress(FileNotFoundError):
                 victim.unlink()
