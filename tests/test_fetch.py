@@ -462,6 +462,31 @@ def test_an_older_run_fetched_by_name_is_not_pruned_by_its_own_fetch(mirror_root
                                        new_name, new_name + '.done'])
 
 
+def test_the_marker_is_the_watchs_and_written_as_the_docs_say(tmp_path, monkeypatch):
+    from wind_ingest import watch
+    from wind_ingest.fetch import _commit, plan
+    assert plan.MARKER_SUFFIX is watch.MARKER_SUFFIX  # one constant, not a copy
+    built, final = tmp_path / 'built.grib2', tmp_path / 'ecmwf-20261219T00Z.grib2'
+    built.write_bytes(b'GRIB')
+    marker = final.with_name(final.name + watch.MARKER_SUFFIX)
+    renamed = []
+    real_replace = os.replace
+
+    def replace(src, dst):
+        renamed.append((Path(src).name, Path(dst).name))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, 'replace', replace)
+    _commit(built, final, marker)
+    # The marker is written under a hidden .part name (the watch never reads it), then renamed.
+    assert renamed == [('built.grib2', final.name),
+                       (f'.{final.name}.done.part', f'{final.name}.done')]
+    assert marker.read_text() == final.name + '\n'
+    doc = (ROOT / 'docs' / 'ground-station.md').read_text()
+    assert 'the hidden `.RUN.done.part`, renamed to\n`RUN.done`' in doc
+    assert '(as `RUN.done.part`' not in doc
+
+
 def test_a_second_fetch_into_the_directory_is_refused(mirror_root, serve, watched):
     ecmwf_tree(mirror_root, RUN, [0], [250])
     mirror = serve()

@@ -12,9 +12,7 @@ from pathlib import Path
 from wind_ingest.errors import EnsembleError, FetchError
 from wind_ingest.grids import Area
 from wind_ingest.times import iso_z, parse_time
-
-#: The watched directory's marker ending (:data:`wind_ingest.watch.MARKER_SUFFIX`).
-MARKER_SUFFIX = '.done'
+from wind_ingest.watch import MARKER_SUFFIX  # the watched directory's marker ending: one rule
 
 #: How far back ``latest`` looks for a published run [h].
 LATEST_LOOKBACK_H = 48
