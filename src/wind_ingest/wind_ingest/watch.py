@@ -16,7 +16,8 @@ never its name: the GRIB ``dataDate``/``dataTime`` (by :func:`wind_ingest.backen
 scan_grib`, no values decoded), the NetCDF ``forecast_reference_time`` (a variable of that
 standard name or named ``forecast_reference_time``, ``reference_time`` or ``reftime``, or a
 global attribute in ISO 8601: the NetCDF reader's own rule, by its own functions; a NetCDF
-file without one is refused, its run being unknown). A file holding several runs (a reanalysis) is counted in its newest.
+file without one is refused, its run being unknown). A file holding several runs (a
+reanalysis) is counted in its newest.
 Metadata is read in a child process, as every reader of the package does, and cached per
 (path, size, modification time); a read that timed out or crashed (a loaded machine) is not
 cached, and is tried again at the next scan.
