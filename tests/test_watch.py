@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -14,8 +15,11 @@ import netCDF4
 import pytest
 
 from wind_ingest import write_netcdf
+from wind_ingest.errors import ReaderFailedError
+from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import synthetic_ensemble
 from wind_ingest.watch import (
+    MARKER_MAX_BYTES,
     DirectoryWatch,
     WatchConfig,
     WatchError,
@@ -345,10 +349,11 @@ def test_netcdf_runs_come_from_forecast_reference_time(tmp_path):
     old = time.time() - OLD_S
     os.utime(path, (old, old))
     w, _, _ = watch(tmp_path)
-    assert w.scan().lines == (f'{path}: no forecast_reference_time (a CF variable of that '
-                              'standard_name or a global attribute): its run is unknown, so '
-                              'it cannot be watched (no run whose files began arriving '
-                              'before it is published while it is unreadable)',)
+    assert w.scan().lines == (f'{path}: no forecast_reference_time (a variable of that '
+                              'standard_name or named forecast_reference_time, '
+                              'reference_time, reftime, or a global attribute): its run is '
+                              'unknown, so it cannot be watched (no run whose files began '
+                              'arriving before it is published while it is unreadable)',)
     with netCDF4.Dataset(path, 'a') as ds:
         ds.forecast_reference_time = '2026-12-20T06:00Z'
     os.utime(path, (old, old))
@@ -367,6 +372,99 @@ def test_a_cf_forecast_reference_time_variable_dates_a_netcdf_run(tmp_path):
     old = time.time() - OLD_S
     os.utime(path, (old, old))
     assert file_meta(str(path)).runs == (RUN_B,)
+
+
+def test_a_netcdf_run_named_reftime_is_watched_with_the_readers_run(tmp_path):
+    # A scalar ``reftime`` without a standard_name: the reader dates the run by the name,
+    # and the watch follows the reader's own rule.
+    path = tmp_path / 'f.nc'
+    write_netcdf(synthetic_ensemble(), path)
+    with netCDF4.Dataset(path, 'a') as ds:
+        var = ds.createVariable('reftime', 'f8', ())
+        var.units = 'hours since 2016-01-07 00:00:00'
+        var[...] = 36.0  # 2016-01-08 12:00 (hand-worked), before the valid time 01-09 00:00
+    run = datetime(2016, 1, 8, 12, tzinfo=UTC)
+    old = time.time() - OLD_S
+    os.utime(path, (old, old))
+    loaded = load_forecast([str(path)])
+    assert loaded.attributes['run'] == run.isoformat()  # the reader's run
+    w, _, _ = watch(tmp_path)
+    scan = w.scan()
+    assert scan.lines == ()
+    assert scan.run.run_time == run and scan.run.paths == (str(path),)
+    assert scan.run.n_members == loaded.n_members
+
+
+def run_with_deadline(fn, timeout_s=30.0):
+    """``fn()`` in a thread; its result, or a failure (not a hang) past ``timeout_s``."""
+    out: dict = {}
+
+    def target():
+        try:
+            out['value'] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the test thread
+            out['error'] = exc
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    assert not thread.is_alive(), f'no answer within {timeout_s} s (a hang)'
+    if 'error' in out:
+        raise out['error']
+    return out['value']
+
+
+def test_a_fifo_marker_is_refused_without_blocking(tmp_path):
+    grib_run(tmp_path / 'a.grib', RUN_A)
+    os.mkfifo(tmp_path / 'a.grib.done')  # opened for reading, it would block for a writer
+    w, _, _ = watch(tmp_path, completion='marker')
+    scan = run_with_deadline(w.scan)
+    assert scan.run is None
+    assert scan.lines == (f'{tmp_path / "a.grib.done"}: is a FIFO (named pipe), expected a '
+                          'regular file; a marker must be a regular file, it marks nothing',)
+
+
+def test_a_marker_linked_to_dev_zero_or_too_long_marks_nothing(tmp_path):
+    grib_run(tmp_path / 'a.grib', RUN_A)
+    # st_size 0, endless when read: refused by where it resolves, never read.
+    (tmp_path / 'a.grib.done').symlink_to('/dev/zero')
+    w, _, _ = watch(tmp_path, completion='marker')
+    scan = run_with_deadline(w.scan)
+    assert scan.run is None
+    assert scan.lines == (f'{tmp_path / "a.grib.done"}: a marker that resolves outside the '
+                          'watched directory (/dev/zero), expected a file in it; it marks '
+                          'nothing',)
+    # A regular marker one byte over the cap: read up to the cap and one byte, refused.
+    (tmp_path / 'a.grib.done').unlink()
+    (tmp_path / 'a.grib.done').write_bytes(b'a.grib\n' * (MARKER_MAX_BYTES // 7 + 1))
+    scan = run_with_deadline(w.scan)
+    assert scan.run is None
+    assert scan.lines == (f'{tmp_path / "a.grib.done"}: a marker of more than 1048576 bytes, '
+                          'expected at most 1048576 (one name a line); it marks nothing',)
+    (tmp_path / 'a.grib.done').write_text('a.grib\n')
+    assert run_with_deadline(w.scan).run.run_time == RUN_A
+
+
+def test_a_reader_that_failed_transiently_is_asked_again(tmp_path):
+    path = grib_run(tmp_path / 'a.grib', RUN_A)
+    calls = []
+
+    def flaky(p):
+        calls.append(p)
+        if len(calls) == 1:
+            raise ReaderFailedError(f'{p}: the reader ran past its time limit of 60 s')
+        return file_meta(p)
+
+    w = DirectoryWatch(WatchConfig(str(tmp_path)), flaky, Clock())
+    first = w.scan()
+    assert first.run is None
+    assert first.lines == (f'{path}: the reader ran past its time limit of 60 s (no run whose '
+                           'files began arriving before it is published while it is '
+                           'unreadable)',)
+    second = w.scan()  # the file has not changed: read again all the same
+    assert second.run.run_time == RUN_A and calls == [str(path), str(path)]
+    w.published(second.run)
+    assert w.scan().run is None and len(calls) == 2  # a good answer is cached
 
 
 @pytest.mark.parametrize('kwargs, match', [

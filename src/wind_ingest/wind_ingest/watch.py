@@ -13,11 +13,14 @@ and only files that resolve (symbolic links followed) inside the directory.
 
 **A run** is the files that share one run (reference) time, read from each file's metadata,
 never its name: the GRIB ``dataDate``/``dataTime`` (by :func:`wind_ingest.backends.grib.
-scan_grib`, no values decoded), the NetCDF ``forecast_reference_time`` (a CF variable of that
-standard name, or a global attribute in ISO 8601; a NetCDF file without one is refused,
-its run being unknown). A file holding several runs (a reanalysis) is counted in its newest.
+scan_grib`, no values decoded), the NetCDF ``forecast_reference_time`` (a variable of that
+standard name or named ``forecast_reference_time``, ``reference_time`` or ``reftime``, or a
+global attribute in ISO 8601: the NetCDF reader's own rule, by its own functions; a NetCDF
+file without one is refused, its run being unknown). A file holding several runs (a
+reanalysis) is counted in its newest.
 Metadata is read in a child process, as every reader of the package does, and cached per
-(path, size, modification time).
+(path, size, modification time); a read that timed out or crashed (a loaded machine) is not
+cached, and is tried again at the next scan.
 
 **Complete** (the rule a downloader follows; ``python -m wind_ingest fetch`` does):
 
@@ -26,7 +29,10 @@ Metadata is read in a child process, as every reader of the package does, and ca
    (seen unchanged by two scans that far apart, or its modification time that old). A
    *marker* is a file whose name ends in ``.done``, not older than the files it marks:
    ``NAME.done`` that is empty marks the file ``NAME``; a non-empty one marks each file
-   named on its lines (names relative to the directory). With ``completion='marker'`` only
+   named on its lines (names relative to the directory). A marker is read only if it is a
+   regular file inside the directory (opened without blocking) of at most
+   :data:`MARKER_MAX_BYTES`; any other (a FIFO, a link out of the directory, a longer
+   file) marks nothing, with a line. With ``completion='marker'`` only
    marked files count; unmarked ones are downloads in progress and are not read.
    *Downloader's rule:* write each file under a name ending in ``.part`` (or one the pattern
    does not match), rename it into place, and when the last file of the run is in place
@@ -58,7 +64,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
-from wind_ingest.errors import ForecastFileError, IngestError
+from wind_ingest.errors import ForecastFileError, IngestError, ReaderFailedError
 from wind_ingest.times import times_listing
 
 __all__ = ['COMPLETIONS', 'IGNORED_SUFFIXES', 'MARKER_SUFFIX', 'DirectoryWatch', 'FileMeta',
@@ -173,9 +179,9 @@ def _grib_meta(path: str, timeout_s: float) -> FileMeta:
 
 
 def _netcdf_meta_here(path):
-    """The run time, valid times and member count of a NetCDF file, in this process (the
-    child)."""
-    import cftime
+    """The run times, valid times and member count of a NetCDF file, in this process (the
+    child), by the reader's own rules (:mod:`wind_ingest.backends.netcdf`: its time and
+    member dimension names, ``_valid_times`` and ``_run_times``)."""
     import netCDF4
 
     from wind_ingest.backends import netcdf
@@ -187,40 +193,26 @@ def _netcdf_meta_here(path):
         raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
     try:
         with ds:
-            runs = []
-            for var in ds.variables.values():
-                if getattr(var, 'standard_name', None) == 'forecast_reference_time' \
-                        and hasattr(var, 'units') and var.size:
-                    when = cftime.num2date(var[:].ravel(), var.units,
-                                           only_use_cftime_datetimes=False,
-                                           only_use_python_datetimes=True)
-                    runs = [t.replace(tzinfo=UTC).isoformat() for t in when]
-                    break
-            if not runs and hasattr(ds, 'forecast_reference_time'):
-                text = str(ds.forecast_reference_time)
-                try:
-                    runs = [_utc(datetime.fromisoformat(text.replace('Z', '+00:00')))
-                            .isoformat()]
-                except ValueError:
-                    raise ForecastFileError(
-                        f'{path}: forecast_reference_time {text[:40]!r} is not ISO 8601 '
-                        '(e.g. 2026-12-20T06:00Z)') from None
-            if not runs:
-                raise ForecastFileError(
-                    f'{path}: no forecast_reference_time (a CF variable of that standard_name '
-                    'or a global attribute): its run is unknown, so it cannot be watched')
             time_dim = next((d for d in netcdf._TIME_NAMES if d in ds.dimensions
                              and len(ds.dimensions[d]) > 1), None)
             if time_dim is not None:
-                valid = [t.isoformat() for t in netcdf._valid_times(ds, path, time_dim)]
+                valid = netcdf._valid_times(ds, path, time_dim)
             else:
-                one = netcdf._valid_time(ds)
-                valid = [None if one is None else one.isoformat()]
+                valid = [netcdf._valid_time(ds)]
+            runs = netcdf._run_times(ds, path, time_dim, len(valid))
+            if not runs or any(r is None for r in runs):
+                raise ForecastFileError(
+                    f'{path}: no forecast_reference_time (a variable of that standard_name '
+                    f'or named {", ".join(netcdf._RUN_NAMES)}, or a global attribute): its '
+                    'run is unknown, so it cannot be watched')
             member_dim = next((d for d in netcdf._MEMBER_NAMES if d in ds.dimensions), None)
             members = len(ds.dimensions[member_dim]) if member_dim else 1
-    except (OSError, RuntimeError, KeyError, ValueError, TypeError, OverflowError) as exc:
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, OverflowError,
+            AttributeError) as exc:
         raise ForecastFileError(f'{path}: cannot read ({exc})') from None
-    return {'runs': runs, 'valid': valid, 'members': members}, {}
+    return {'runs': [r.isoformat() for r in runs],
+            'valid': [None if t is None else t.isoformat() for t in valid],
+            'members': members}, {}
 
 
 def _netcdf_meta(path: str, timeout_s: float) -> FileMeta:
@@ -344,22 +336,42 @@ class DirectoryWatch:
             found.append((entry.path, st.st_size, st.st_mtime_ns))
         return found, {e.name for e in entries}, lines
 
-    def _marked(self, files, names) -> set[str]:
-        """The paths of ``files`` that a marker among ``names`` marks (see the module)."""
+    def _marked(self, files, names, lines: list[str]) -> set[str]:
+        """The paths of ``files`` that a marker among ``names`` marks (see the module); a
+        marker that is not a regular file inside the directory, or is longer than
+        :data:`MARKER_MAX_BYTES`, marks nothing and is a line in ``lines``."""
+        from wind_ingest.backends.isolate import open_regular
+
         mtimes = {os.path.basename(p): m for p, _, m in files}
+        root = os.path.realpath(self.config.directory)
         marked = set()
         for name in sorted(names):
             if not name.endswith(MARKER_SUFFIX) or name.startswith('.'):
                 continue
             path = os.path.join(self.config.directory, name)
-            try:
-                st = os.stat(path)
-                if st.st_size > MARKER_MAX_BYTES:
-                    continue
-                with open(path, encoding='utf-8', errors='replace') as f:
-                    text = f.read()
-            except OSError:
+            real = os.path.realpath(path)
+            if os.path.commonpath([real, root]) != root:
+                lines.append(f'{path}: a marker that resolves outside the watched directory '
+                             f'({real}), expected a file in it; it marks nothing')
                 continue
+            try:  # regular files only, opened without blocking (a FIFO, a device: refused)
+                with open_regular(path, 'cannot open the marker') as f:
+                    st = os.fstat(f.fileno())
+                    data = f.read(MARKER_MAX_BYTES + 1)
+            except ForecastFileError as exc:  # NotAFileError included
+                if os.path.lexists(path):  # not merely removed since the listing
+                    lines.append(f'{exc}; a marker must be a regular file, it marks nothing')
+                continue
+            except OSError as exc:
+                lines.append(f'{path}: cannot read the marker ({exc.strerror}); it marks '
+                             'nothing')
+                continue
+            if len(data) > MARKER_MAX_BYTES:
+                lines.append(f'{path}: a marker of more than {MARKER_MAX_BYTES} bytes, '
+                             f'expected at most {MARKER_MAX_BYTES} (one name a line); it '
+                             'marks nothing')
+                continue
+            text = data.decode('utf-8', errors='replace')
             listed = ([line.strip() for line in text.splitlines() if line.strip()]
                       if text.strip() else [name[:-len(MARKER_SUFFIX)]])
             for target in listed:
@@ -389,12 +401,19 @@ class DirectoryWatch:
         return written, pending
 
     def _meta(self, item) -> FileMeta | IngestError:
-        if item not in self._cache:
-            try:
-                self._cache[item] = self._read_meta(item[0])
-            except IngestError as exc:
-                self._cache[item] = exc
-        return self._cache[item]
+        """The metadata of ``item`` (or why it does not read), cached per (path, size,
+        mtime); a reader that timed out or crashed (:class:`ReaderFailedError`: a loaded
+        machine, say) is not cached, so the next scan reads the file again."""
+        if item in self._cache:
+            return self._cache[item]
+        try:
+            meta: FileMeta | IngestError = self._read_meta(item[0])
+        except ReaderFailedError as exc:
+            return exc
+        except IngestError as exc:
+            meta = exc
+        self._cache[item] = meta
+        return meta
 
     def scan(self) -> Scan:
         """Scan the directory once: the run to publish now, if any (see the module).
@@ -407,7 +426,7 @@ class DirectoryWatch:
         cfg = self.config
         files, names, lines = self._list()
         now = self._clock()
-        written, pending = self._written(files, self._marked(files, names), now)
+        written, pending = self._written(files, self._marked(files, names, lines), now)
         live = set(files)
         self._cache = {k: v for k, v in self._cache.items() if k in live}
         metas = {item: self._meta(item) for item in written}
