@@ -20,6 +20,7 @@ from wind_ingest.load import load_forecast
 from wind_ingest.synthetic import synthetic_ensemble
 from wind_ingest.watch import (
     MARKER_MAX_BYTES,
+    READER_RETRY_S,
     DirectoryWatch,
     WatchConfig,
     WatchError,
@@ -455,13 +456,16 @@ def test_a_reader_that_failed_transiently_is_asked_again(tmp_path):
             raise ReaderFailedError(f'{p}: the reader ran past its time limit of 60 s')
         return file_meta(p)
 
-    w = DirectoryWatch(WatchConfig(str(tmp_path)), flaky, Clock())
+    clock = Clock()
+    w = DirectoryWatch(WatchConfig(str(tmp_path)), flaky, clock)
     first = w.scan()
     assert first.run is None
     assert first.lines == (f'{path}: the reader ran past its time limit of 60 s (no run whose '
                            'files began arriving before it is published while it is '
                            'unreadable)',)
-    second = w.scan()  # the file has not changed: read again all the same
+    assert w.scan().run is None and len(calls) == 1  # not at every scan: it may stall again
+    clock.now += READER_RETRY_S
+    second = w.scan()  # the file has not changed: read again all the same, after the wait
     assert second.run.run_time == RUN_A and calls == [str(path), str(path)]
     w.published(second.run)
     assert w.scan().run is None and len(calls) == 2  # a good answer is cached

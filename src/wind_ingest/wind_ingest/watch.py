@@ -69,7 +69,7 @@ from wind_ingest.times import times_listing
 
 __all__ = ['COMPLETIONS', 'IGNORED_SUFFIXES', 'MARKER_SUFFIX', 'DirectoryWatch', 'FileMeta',
            'NotAForecastError', 'Run', 'Scan', 'WatchConfig', 'WatchError', 'file_meta',
-           'newest_complete_run']
+           'newest_complete_run', 'READER_RETRY_S']
 
 #: How a file is known to be written: its size unchanged for ``settle_s`` (or a marker), or
 #: only a marker.
@@ -78,6 +78,9 @@ COMPLETIONS = ('settle', 'marker')
 MARKER_SUFFIX = '.done'
 #: Name endings never read as forecast files: markers and downloads in progress.
 IGNORED_SUFFIXES = (MARKER_SUFFIX, '.part', '.partial', '.tmp', '.download')
+#: How long a file the reader failed on (timed out, crashed) waits before it is read again
+#: [s].
+READER_RETRY_S = 60.0
 #: Largest marker read [bytes]; a longer one marks nothing.
 MARKER_MAX_BYTES = 1 << 20
 
@@ -287,6 +290,8 @@ class DirectoryWatch:
         self._read_meta = read_meta
         self._clock = clock
         self._cache: dict[tuple, FileMeta | IngestError] = {}
+        #: When the reader last failed on a file (timed out or crashed), by item.
+        self._failed_at: dict[tuple, float] = {}
         self._since: dict[str, tuple[tuple[int, int], float]] = {}
         self._failed: set[tuple] = set()
         #: The run last published (:meth:`published`), None before.
@@ -403,13 +408,17 @@ class DirectoryWatch:
     def _meta(self, item) -> FileMeta | IngestError:
         """The metadata of ``item`` (or why it does not read), cached per (path, size,
         mtime); a reader that timed out or crashed (:class:`ReaderFailedError`: a loaded
-        machine, say) is not cached, so the next scan reads the file again."""
-        if item in self._cache:
-            return self._cache[item]
+        machine, say) is kept for :data:`READER_RETRY_S` only, then the file is read again
+        (not at every scan: a file that always times out would stall every scan)."""
+        cached = self._cache.get(item)
+        if cached is not None and not (isinstance(cached, ReaderFailedError) and self._clock()
+                                       - self._failed_at.get(item, 0.0) >= READER_RETRY_S):
+            return cached
         try:
             meta: FileMeta | IngestError = self._read_meta(item[0])
         except ReaderFailedError as exc:
-            return exc
+            self._failed_at[item] = self._clock()
+            meta = exc
         except IngestError as exc:
             meta = exc
         self._cache[item] = meta
