@@ -373,9 +373,25 @@ def _inspect_runs(dataset, path) -> list[str]:
     return runs_lines(zip(times, runs, strict=True))
 
 
+def _cf_times(var, path, what: str) -> list[datetime]:
+    """The times of a CF time variable (``units`` such as ``hours since ...``), in UTC; a
+    missing or unreadable one is one line naming ``what``."""
+    import cftime
+
+    raw = var[:]
+    if np.ma.is_masked(raw) or not np.all(np.isfinite(np.ma.getdata(raw).astype(float))):
+        raise ForecastFileError(f'{path}: {var.name} has missing {what}')
+    try:
+        when = cftime.num2date(np.ma.getdata(raw).ravel(), var.units,
+                               only_use_cftime_datetimes=False,
+                               only_use_python_datetimes=True)
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise ForecastFileError(f'{path}: {var.name} times unreadable ({exc})') from None
+    return [t.replace(tzinfo=UTC) for t in when]
+
+
 def _valid_times(dataset, path, dim):
     """The valid times of a time dimension: present, and strictly increasing."""
-    import cftime
 
     var = dataset.variables.get(dim)
     if var is None or var.dimensions != (dim,):
@@ -384,16 +400,7 @@ def _valid_times(dataset, path, dim):
     if var is None or not hasattr(var, 'units'):
         raise ForecastFileError(f'{path}: time dimension {dim!r} has no coordinate variable '
                                 'with units: the valid times are missing')
-    raw = var[:]
-    if np.ma.is_masked(raw) or not np.all(np.isfinite(np.ma.getdata(raw).astype(float))):
-        raise ForecastFileError(f'{path}: {var.name} has missing valid times')
-    try:
-        when = cftime.num2date(np.ma.getdata(raw).ravel(), var.units,
-                               only_use_cftime_datetimes=False,
-                               only_use_python_datetimes=True)
-    except (ValueError, TypeError, OverflowError) as exc:
-        raise ForecastFileError(f'{path}: {var.name} times unreadable ({exc})') from None
-    times = [t.replace(tzinfo=UTC) for t in when]
+    times = _cf_times(var, path, 'valid times')
     for k in range(1, len(times)):
         if times[k] == times[k - 1]:
             raise ForecastFileError(f'{path}: valid time {times_listing([times[k]])} appears '
@@ -408,7 +415,6 @@ def _valid_times(dataset, path, dim):
 def _run_times(dataset, path, time_dim, n_steps):
     """The run of each step (see the module): a ``forecast_reference_time`` variable,
     scalar or on the time dimension; None for each where there is none."""
-    import cftime
 
     var = next((v for v in dataset.variables.values()
                 if getattr(v, 'standard_name', None) == 'forecast_reference_time'), None)
@@ -433,16 +439,7 @@ def _run_times(dataset, path, time_dim, n_steps):
     if not hasattr(var, 'units'):
         raise ForecastFileError(f'{path}: {var.name} has no units (such as "hours since '
                                 '1970-01-01"): the runs are unreadable')
-    raw = var[:]
-    if np.ma.is_masked(raw) or not np.all(np.isfinite(np.ma.getdata(raw).astype(float))):
-        raise ForecastFileError(f'{path}: {var.name} has missing run times')
-    try:
-        when = cftime.num2date(np.ma.getdata(raw).ravel(), var.units,
-                               only_use_cftime_datetimes=False,
-                               only_use_python_datetimes=True)
-    except (ValueError, TypeError, OverflowError) as exc:
-        raise ForecastFileError(f'{path}: {var.name} times unreadable ({exc})') from None
-    runs = [t.replace(tzinfo=UTC) for t in when]
+    runs = _cf_times(var, path, 'run times')
     return runs * n_steps if len(runs) == 1 else runs
 
 
