@@ -185,15 +185,9 @@ def _netcdf_meta_here(path):
     """The run times, valid times and member count of a NetCDF file, in this process (the
     child), by the reader's own rules (:mod:`wind_ingest.backends.netcdf`: its time and
     member dimension names, ``_valid_times`` and ``_run_times``)."""
-    import netCDF4
-
     from wind_ingest.backends import netcdf
 
-    netcdf.check_netcdf_length(path)
-    try:
-        ds = netCDF4.Dataset(path, 'r')
-    except (OSError, ValueError, RuntimeError) as exc:
-        raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
+    ds = netcdf.open_dataset(path)
     try:
         with ds:
             time_dim = next((d for d in netcdf._TIME_NAMES if d in ds.dimensions

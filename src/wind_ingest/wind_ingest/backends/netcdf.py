@@ -279,16 +279,22 @@ def _stack(ensembles, label) -> WindEnsemble:
                          source=label, attributes=dict(first.attributes))
 
 
-def _read_here(path, level_hpa):
-    """Read ``path`` in this process (the child): ``(meta, arrays)``, the winds as
-    [time, member, lat, lon] and ``meta['valid_times']`` (ISO text or None, one per step)."""
-    import netCDF4  # imported here: the rest of the package must not need it
+def open_dataset(path: str):
+    """``path`` opened for reading with netCDF4 (in a child process: the rest of the package
+    must not need netCDF4), its declared length checked first; one line if it is no NetCDF."""
+    import netCDF4
 
     check_netcdf_length(path)
     try:
-        dataset = netCDF4.Dataset(path, 'r')
+        return netCDF4.Dataset(path, 'r')
     except (OSError, ValueError, RuntimeError) as exc:
         raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
+
+
+def _read_here(path, level_hpa):
+    """Read ``path`` in this process (the child): ``(meta, arrays)``, the winds as
+    [time, member, lat, lon] and ``meta['valid_times']`` (ISO text or None, one per step)."""
+    dataset = open_dataset(path)
     try:
         with dataset:
             dataset.set_auto_mask(True)
@@ -324,13 +330,7 @@ def inspect(path: str | os.PathLike) -> list[str]:
 
 
 def _inspect_here(path):
-    import netCDF4
-
-    check_netcdf_length(path)
-    try:
-        ds = netCDF4.Dataset(path)
-    except (OSError, ValueError, RuntimeError) as exc:
-        raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
+    ds = open_dataset(path)
     try:
         with ds:
             lines = [f'{path}: NetCDF ({ds.data_model}), dimensions '
