@@ -28,6 +28,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from datetime import UTC, datetime
+from typing import Any
 
 import numpy as np
 
@@ -279,9 +280,10 @@ def _stack(ensembles, label) -> WindEnsemble:
                          source=label, attributes=dict(first.attributes))
 
 
-def open_dataset(path: str):
-    """``path`` opened for reading with netCDF4 (in a child process: the rest of the package
-    must not need netCDF4), its declared length checked first; one line if it is no NetCDF."""
+def open_dataset(path: str) -> Any:
+    """``path`` opened for reading, a ``netCDF4.Dataset`` (in a child process: the rest of
+    the package must not need netCDF4), its declared length checked first; one line if it
+    is no NetCDF."""
     import netCDF4
 
     check_netcdf_length(path)
