@@ -61,8 +61,8 @@ _TOP_PA = _layer_pressure_pa(_BASE_PA[-1], _LAYERS[-1][1], _LAYERS[-1][2],
                              _TOP_M - _LAYERS[-1][0])
 
 
-def pressure_at_altitude_pa(altitude_m: float) -> float:
-    """ISA pressure [Pa] at a geopotential altitude [m] (below 0 m: the first layer extended).
+def _layer_of(altitude_m: float) -> int:
+    """The ISA layer holding a geopotential altitude [m] (below 0 m: the first).
 
     Raises
     ------
@@ -72,11 +72,20 @@ def pressure_at_altitude_pa(altitude_m: float) -> float:
     if not math.isfinite(altitude_m) or altitude_m > _TOP_M:
         raise ValueError(f'altitude {altitude_m} m, expected at most {_TOP_M:.0f} m (the ISA '
                          'layers implemented)')
-    for i in range(len(_LAYERS) - 1, -1, -1):
-        h_base, t_base, lapse = _LAYERS[i]
-        if altitude_m >= h_base or i == 0:
-            return _layer_pressure_pa(_BASE_PA[i], t_base, lapse, altitude_m - h_base)
-    raise AssertionError('unreachable')  # pragma: no cover
+    return next((i for i in range(len(_LAYERS) - 1, 0, -1) if altitude_m >= _LAYERS[i][0]), 0)
+
+
+def pressure_at_altitude_pa(altitude_m: float) -> float:
+    """ISA pressure [Pa] at a geopotential altitude [m] (below 0 m: the first layer extended).
+
+    Raises
+    ------
+    ValueError
+        Above 32 000 m, the top of the layers implemented.
+    """
+    i = _layer_of(altitude_m)
+    h_base, t_base, lapse = _LAYERS[i]
+    return _layer_pressure_pa(_BASE_PA[i], t_base, lapse, altitude_m - h_base)
 
 
 def temperature_at_altitude_k(altitude_m: float) -> float:
@@ -89,11 +98,7 @@ def temperature_at_altitude_k(altitude_m: float) -> float:
     ValueError
         Above 32 000 m, the top of the layers implemented.
     """
-    if not math.isfinite(altitude_m) or altitude_m > _TOP_M:
-        raise ValueError(f'altitude {altitude_m} m, expected at most {_TOP_M:.0f} m (the ISA '
-                         'layers implemented)')
-    h_base, t_base, lapse = next(layer for layer in reversed(_LAYERS)
-                                 if altitude_m >= layer[0] or layer is _LAYERS[0])
+    h_base, t_base, lapse = _LAYERS[_layer_of(altitude_m)]
     return t_base + lapse * (altitude_m - h_base)
 
 
