@@ -48,6 +48,8 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
                  out):  # pragma: no cover
     """Link times [s] into sweep columns ``k0 .. k1 - 1`` at every level, frozen winds.
 
+    tas_mps : ndarray [shape=(L,), float64], in: each level's true airspeed [m/s].
+
     wind : ndarray [shape=(L, n_cols, 4, n_rows), float32], in: each level's winds in
         sweep order (``Planner.sweep_winds`` with one bound per level).
     out : ndarray [shape=(L, >= k1 - k0, F, n_rows), float32], out:
@@ -60,7 +62,7 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
                 s = span[f]
                 if s <= k:
                     family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[lev, k - s],
-                                 wind[lev, k], tas_mps, model, fast, out[lev, k - k0, f])
+                                 wind[lev, k], tas_mps[lev], model, fast, out[lev, k - k0, f])
 
 
 @njit(cache=True, nogil=True)
@@ -272,6 +274,7 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
     step_s : as for ``_kernels.sweep_time``, one channel set per level.
     fine [n_slots, L, n_steps + 1, 4, n_rows], have [n_slots, L, n_steps] : the ring of
         columns' fine winds per step (slot n_steps stays 0), in/out; n_slots = max span + 1.
+    tas_mps [L] float64 : each level's true airspeed [m/s].
     step_at [F, n_rows] int, take [F, n_rows] float32, w_o, w_d [4, n_rows] : scratch.
     out [L, 1, F, n_rows] : out.
 
@@ -321,5 +324,5 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
                                   tk, w_o[ch, ja - off:jb - off])
                         _lerp_run(fk[st, ch, ja:jb], fk[st + 1, ch, ja:jb], tk, w_d[ch, ja:jb])
                 ja = jb
-            family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps, model, fast,
-                         out[lev, 0, f])
+            family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps[lev], model,
+                         fast, out[lev, 0, f])

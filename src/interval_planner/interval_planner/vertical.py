@@ -75,7 +75,7 @@ from wind_ingest.times import parse_time
 
 __all__ = ['LEVEL_SETS', 'FrozenLinkTimes', 'LevelInterval', 'LevelPath', 'LevelRule',
            'LinkCosts', 'LinkTimesInTime', 'VerticalPlanner', 'climb_steps',
-           'flight_level_altitude_m', 'plan_levels', 'semicircular']
+           'flight_level_altitude_m', 'level_tas', 'plan_levels', 'semicircular']
 
 #: Columns of frozen link times computed per call of the hook (memory: L x this x F x rows).
 FROZEN_BLOCK = 8
@@ -101,40 +101,66 @@ class LinkCosts(Protocol):
 
 class FrozenLinkTimes:
     """Link times [s] on frozen winds: one :class:`WindBound` per level (all fast or all
-    slow), interpolated as :meth:`Planner.sweep_winds` does (``fine`` shares a cache)."""
+    slow), interpolated as :meth:`Planner.sweep_winds` does (``fine`` shares a cache).
+    ``tas_mps`` gives each level's true airspeed [m/s] (default: the planner's TAS at
+    every level)."""
 
     block = FROZEN_BLOCK
     needs_departures = False
 
     def __init__(self, planner: Planner, route: Route, bounds: Sequence[WindBound],
-                 fine: FineWinds | None = None):
+                 fine: FineWinds | None = None, tas_mps: Sequence[float] | None = None):
         if len({b.fast for b in bounds}) != 1:
             raise ParameterError('the bounds of one sweep must all be fast or all slow')
         self.planner, self.fast = planner, bounds[0].fast
+        self.tas_mps = level_tas(planner, len(bounds), tas_mps)
         self.winds = planner.sweep_winds(route, list(bounds), fine)
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
         g, config = self.planner.geometry, self.planner.config
         _kernels_3d.static_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.winds,
-                                 k0, k1, config.tas_mps,
+                                 k0, k1, self.tas_mps,
                                  GROUND_SPEED_MODELS[config.ground_speed], self.fast, out)
+
+
+def level_tas(planner: Planner, n_levels: int, tas_mps: Sequence[float] | None
+              ) -> np.ndarray:
+    """``[L]`` float64: the TAS of each level [m/s], the planner's where None; raises
+    ParameterError for a wrong count or a speed that is not finite and > 0."""
+    if tas_mps is None:
+        return np.full(n_levels, float(planner.config.tas_mps))
+    try:
+        tas = np.array(tas_mps, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        tas = np.array([np.nan])
+    if tas.size != n_levels or not np.all(np.isfinite(tas) & (tas > 0)):
+        raise ParameterError(f'tas_mps={_short_list(tas_mps)}, expected {n_levels} finite '
+                             'speeds > 0 m/s, one per level')
+    return tas
+
+
+def _short_list(v) -> str:
+    text = repr(v if not isinstance(v, np.ndarray) else v.tolist())
+    return text if len(text) <= 80 else text[:77] + '...'
 
 
 class LinkTimesInTime:
     """Link times [s] in time: one :class:`WindSeries` per level (the same steps), each
     link's wind at its departure (the time over its origin node, after any level change),
     linear between the steps, the last held, as :func:`interval_planner.timed.sweep_in_time`
-    takes it."""
+    takes it. ``tas_mps`` as :class:`FrozenLinkTimes`."""
 
     block = 1
     needs_departures = True
 
-    def __init__(self, planner: Planner, route: Route, series: Sequence[WindSeries]):
+    def __init__(self, planner: Planner, route: Route, series: Sequence[WindSeries],
+                 tas_mps: Sequence[float] | None = None):
         if any(not np.array_equal(s.step_s, series[0].step_s) for s in series):
             raise ParameterError('every level of one sweep must have the same step times')
         if len({s.fast for s in series}) != 1:
             raise ParameterError('the series of one sweep must all be fast or all slow')
         self.planner, self.route, self.fast = planner, route, series[0].fast
+        self.tas_mps = level_tas(planner, len(series), tas_mps)
         self.step_s = series[0].step_s
         self.coarse, self.chan, self.east_sign = _coarse_channels(route, series)
         self.tables = _shepard_tables(planner.shepard)
@@ -155,7 +181,7 @@ class LinkTimesInTime:
         _kernels_3d.timed_costs(
             k0, dep, g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.coarse, self.chan,
             self.east_sign, cell_start, cell_row, self.planner.shepard.col_cell, weights,
-            self.route.cols, self.step_s, config.tas_mps,
+            self.route.cols, self.step_s, self.tas_mps,
             GROUND_SPEED_MODELS[config.ground_speed], self.fast, self.fine, self.have,
             self.step_at, self.take, self.w_o, self.w_d, out)
 
@@ -173,6 +199,8 @@ class LevelPath:
     #: Links that change level, and the penalties they add to ``time_s`` [s].
     n_changes: int
     penalty_s: float
+    #: Sweep column (index into the route's columns) of every node, origin first.
+    steps: np.ndarray | None = None
 
     @property
     def time_s(self) -> float:
@@ -313,7 +341,7 @@ class VerticalPlanner:
         path = Path(float(end[int(lv[-1])]), distance_m, grid.lat[r],
                     grid.lon[route.cols[s]], r, cost[lv, s, r].astype(np.float64))
         return LevelPath(path, lv, np.array(self.rule.flight_levels)[lv], n_changes,
-                         n_changes * float(self.rule.change_penalty_s))
+                         n_changes * float(self.rule.change_penalty_s), s)
 
     def _run(self, route: Route, hooks: Sequence[LinkCosts]) -> list[LevelPath]:
         def one(hook: LinkCosts) -> LevelPath:
@@ -326,28 +354,38 @@ class VerticalPlanner:
             return list(pool.map(one, hooks))
 
     def solve(self, route: Route, bounds: Sequence[Sequence[WindBound]],
-              fine: FineWinds | None = None) -> list[LevelPath]:
+              fine: FineWinds | None = None, tas_mps: Sequence[float] | None = None
+              ) -> list[LevelPath]:
         """One 3-D sweep per item of ``bounds`` (a :class:`WindBound` per level), in
         parallel, each backtracked: the time objective on frozen winds. Each distinct
         coarse array is interpolated once per call (the lower and upper bounds share
-        theirs), or once for good with a ``fine`` cache."""
+        theirs), or once for good with a ``fine`` cache. ``tas_mps``: each level's TAS
+        (default the planner's)."""
         fine = self.planner.fine_winds() if fine is None else fine
         return self._run(route, [FrozenLinkTimes(self.planner, route,
-                                                 self._per_level(b, 'bounds'), fine)
+                                                 self._per_level(b, 'bounds'), fine, tas_mps)
                                  for b in bounds])
 
-    def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]]
+    def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]],
+                      tas_mps: Sequence[float] | None = None
                       ) -> tuple[list[LevelPath], float]:
         """One 3-D sweep in time per item of ``series`` (a :class:`WindSeries` per level,
         all with the same steps), and the FIFO bound checked first, over every level. With
         FIFO link times the earliest departure from a node (after any change of level)
         arrives first, so the sweep stays exact."""
         per = [self._per_level(s, 'series') for s in series]
-        ratio = fifo_ratio(self.planner, [s for p in per for s in p])
+        tas = level_tas(self.planner, self.n_levels, tas_mps)
+        if tas_mps is None:
+            ratio = fifo_ratio(self.planner, [s for p in per for s in p])
+        else:  # the bound of each level at its own TAS
+            base = self.planner.config
+            ratio = max(fifo_ratio(self.planner.for_config(dataclasses.replace(
+                base, tas_mps=float(tas[lev]))), [p[lev] for p in per])
+                for lev in range(self.n_levels))
         if not ratio < 1.0:
             raise FifoError(f'the winds may change too fast in time for exact planning: the '
                             f'FIFO bound max |d tau/d t| <= {ratio:.3g}, expected < 1')
-        return self._run(route, [LinkTimesInTime(self.planner, route, p)
+        return self._run(route, [LinkTimesInTime(self.planner, route, p, tas_mps)
                                  for p in per]), ratio
 
     def _per_level(self, items, what: str) -> list:
@@ -369,10 +407,12 @@ class VerticalPlanner:
 def plan_levels(intervals: Sequence[WindIntervals], rule: LevelRule,
                 origin: Sequence[float], destination: Sequence[float],
                 config: PlannerConfig | None = None, planner: Planner | None = None,
-                departure: datetime | None = None) -> LevelInterval:
+                departure: datetime | None = None,
+                tas_mps: Sequence[float] | None = None) -> LevelInterval:
     """The 3-D trajectory interval on per-level wind intervals (one per rule level, on one
     grid, with the same valid times): frozen for one valid time, in time (4-D) from
-    ``departure`` for several. ``planner`` (built for that grid) reuses its tables.
+    ``departure`` for several. ``planner`` (built for that grid) reuses its tables;
+    ``tas_mps`` gives each level's TAS (default the config's at every level).
 
     Raises
     ------
@@ -409,7 +449,7 @@ def plan_levels(intervals: Sequence[WindIntervals], rule: LevelRule,
                       'direction': 'eastbound' if route.eastbound else 'westbound'}
     if departure is None and first.n_steps == 1:
         lower, upper = vp.solve(route, [[WindBound.of_intervals(iv, fast) for iv in levels]
-                                        for fast in (True, False)])
+                                        for fast in (True, False)], tas_mps=tas_mps)
         return LevelInterval(lower, upper, {**settings, 'time_model': 'frozen'})
     if departure is None:
         raise ParameterError(f'{first.n_steps} valid times: a plan in time needs a departure')
@@ -423,6 +463,6 @@ def plan_levels(intervals: Sequence[WindIntervals], rule: LevelRule,
     (lower, upper), ratio = vp.solve_in_time(route, [
         [WindSeries(step_s, tuple(WindBound.of_intervals(iv, fast, k)
                                   for k in range(iv.n_steps))) for iv in levels]
-        for fast in (True, False)])
+        for fast in (True, False)], tas_mps)
     return LevelInterval(lower, upper, {**settings, 'time_model': 'in_time',
                                         'steps_s': step_s.tolist(), 'fifo_bound': ratio})

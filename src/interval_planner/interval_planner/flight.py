@@ -1,0 +1,490 @@
+"""A flight planned in 3-D end to end: an aircraft, its speed rule, mass and objective, on a
+forecast of several pressure levels (issue #23, items 1-4, the library side).
+
+:func:`plan_flight` takes the forecast's levels (one :class:`~grey_quant.WindIntervals` per
+pressure level, pressure descending) and a :class:`FlightSpec`, and returns the trajectory
+interval for the objective chosen, lower and upper :class:`FlightPath`, each with its time,
+fuel and cost. The steps:
+
+1. **Levels.** Flight levels every ``fl_step`` from ``fl_min`` to ``fl_max`` with the winds and
+   temperature interpolated in log-pressure (:func:`~interval_planner.level_winds.
+   at_flight_levels`), or the forecast's own levels (``level_source='forecast'``).
+2. **TAS per level.** ``Mach x sqrt(gamma R T_l)``, ``T_l`` the area- and step-mean of the
+   level's temperature (the members' mean), ISA at the level's pressure where the forecast
+   has none: one TAS per level, the same for the lower and upper sweeps and every member
+   (docs/aircraft.md measures what the mean leaves out). Or a TAS, the same at every level.
+3. **Level changes** from the type's WRAP climb and descent rates over each link
+   (:func:`~interval_planner.levels.climb_steps`, still air at the fastest level's TAS),
+   below its ceiling; without an aircraft one level per link.
+4. **Objective.** ``time``: the time sweep. ``fuel`` / ``cost``: link cost
+   ``t (ff(m, TAS, h) + CI / 60)`` (:mod:`interval_planner.fuel_costs`) at a mass profile
+   iterated until the fuel changes by under 0.1 % (:func:`~interval_planner.aircraft.
+   iterate_mass`), each bound on its own. Fuel and cost are planned on one valid time; in
+   time (several valid times) only the time objective is (one line refuses the others).
+5. **Fuel reported** along each final path by :func:`~interval_planner.aircraft.burn_along`
+   (RK4 of dm/dt = -ff), not the sweep's estimate.
+
+:func:`plan_members_3d` plans every member of an ensemble of the same levels the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from datetime import datetime
+from numbers import Real
+from typing import Any
+
+import numpy as np
+
+from grey_quant import QuantError, WindIntervals
+from interval_planner._validation import check_ensemble, check_intervals
+from interval_planner.aircraft import (
+    Aircraft,
+    FuelTable,
+    aircraft,
+    burn_along,
+    check_cost_index,
+    fuel_table,
+    iterate_mass,
+    tas_from_mach,
+)
+from interval_planner.aircraft.fuel import TABLE_ALT_MIN_M
+from interval_planner.errors import ParameterError
+from interval_planner.fuel_costs import FrozenLinkFuel, interval_fuel_kg, link_times_along
+from interval_planner.level_winds import (
+    at_flight_levels,
+    check_stack_grid,
+    forecast_flight_levels,
+    level_pressures_pa,
+)
+from interval_planner.levels import LEVEL_SETS, LevelRule, climb_steps, flight_level_altitude_m
+from interval_planner.outputs.isa import pressure_altitude_m, temperature_at_altitude_k
+from interval_planner.planner import Planner, PlannerConfig, Route, WindBound
+from interval_planner.timed import WindSeries
+from interval_planner.vertical import FrozenLinkTimes, LevelPath, VerticalPlanner
+from wind_ingest import EnsembleError, WindEnsemble
+from wind_ingest.times import parse_time
+
+__all__ = ['LEVEL_SOURCES', 'OBJECTIVES', 'FlightInterval', 'FlightPath', 'FlightSpec',
+           'level_temperature_k', 'plan_flight', 'plan_members_3d']
+
+#: What a plan minimises: flight time [s], trip fuel [kg], or fuel + CI x time [kg].
+OBJECTIVES = ('time', 'fuel', 'cost')
+#: Planning levels: flight levels between the forecast's (interpolated), or its own levels.
+LEVEL_SOURCES = ('flight', 'forecast')
+
+
+def _one_line(cond: bool, message: str) -> None:
+    if not cond:
+        raise ParameterError(message)
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """What to fly and what to minimise; checked on building (one line per bad value).
+
+    Defaults are filled in: with an aircraft and no TAS, ``mach`` becomes the type's cruise
+    Mach and ``mass_kg`` :data:`~interval_planner.aircraft.DEFAULT_MASS_FRACTION` of MTOW.
+    """
+
+    #: ICAO type OpenAP knows (``'A359'``), or None: no aircraft (TAS and time only).
+    aircraft: str | None = None
+    #: Cruise Mach (default the type's), or a TAS [m/s] at every level: exactly one rule.
+    mach: float | None = None
+    tas_mps: float | None = None
+    #: Take-off / initial cruise mass [kg], OEW..MTOW.
+    mass_kg: float | None = None
+    objective: str = 'time'
+    #: Cost index [kg/min], the cost of a minute in fuel (objective 'cost' only).
+    cost_index_kg_per_min: float = 0.0
+    #: Flight levels (hundreds of feet): None for the forecast's span (and the fuel table's
+    #: floor, FL200) up to the ceiling.
+    fl_min: int | None = None
+    fl_max: int | None = None
+    fl_step: int = 20
+    allowed: str = 'any'
+    #: Time added to every level change [s] (for fuel and cost, costed at the reference
+    #: rate: docs/method.md).
+    change_penalty_s: float = 0.0
+    #: 'flight': flight levels interpolated between the forecast's; 'forecast': its own.
+    level_source: str = 'flight'
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        ac = self.type
+        if ac is not None:
+            set_(self, 'aircraft', ac.code)
+        if self.mach is not None and self.tas_mps is not None:
+            raise ParameterError(f'mach={self.mach!r} and tas_mps={self.tas_mps!r}, expected '
+                                 'exactly one speed rule (a Mach or a TAS)')
+        if self.tas_mps is not None:
+            v = self.tas_mps
+            _one_line(isinstance(v, Real) and not isinstance(v, bool) and math.isfinite(v)
+                      and v > 0, f'tas_mps={v!r}, expected a finite true airspeed > 0 m/s')
+            set_(self, 'tas_mps', float(v))
+        if ac is None:
+            for name in ('mach', 'mass_kg'):
+                _one_line(getattr(self, name) is None,
+                          f'{name}={getattr(self, name)!r} without an aircraft, expected '
+                          'aircraft= (its limits) or no ' + name)
+            _one_line(self.objective == 'time',
+                      f'objective={self.objective!r} without an aircraft, expected an '
+                      'aircraft type for fuel or cost (or objective=\'time\')')
+        else:
+            if self.tas_mps is None:
+                set_(self, 'mach', ac.check_mach(ac.cruise_mach if self.mach is None
+                                                 else self.mach))
+            set_(self, 'mass_kg', ac.check_mass_kg(ac.default_mass_kg() if self.mass_kg is None
+                                                   else self.mass_kg))
+        _one_line(self.objective in OBJECTIVES, f'objective={self.objective!r}, expected one '
+                  f'of {", ".join(OBJECTIVES)}')
+        set_(self, 'cost_index_kg_per_min', check_cost_index(self.cost_index_kg_per_min))
+        for name in ('fl_min', 'fl_max', 'fl_step'):
+            v = getattr(self, name)
+            if v is None and name != 'fl_step':
+                continue
+            _one_line(isinstance(v, int | np.integer) and not isinstance(v, bool)
+                      and 1 <= v <= 990, f'{name}={v!r}, expected a whole flight level '
+                      '(hundreds of feet) in 1..990')
+        if self.fl_min is not None and self.fl_max is not None:
+            _one_line(self.fl_min <= self.fl_max, f'fl_min={self.fl_min} above fl_max='
+                      f'{self.fl_max}, expected fl_min <= fl_max')
+        if ac is not None:
+            for name in ('fl_min', 'fl_max'):
+                v = getattr(self, name)
+                if v is not None:
+                    ac.check_altitude_m(flight_level_altitude_m(v))
+        _one_line(self.allowed in LEVEL_SETS, f'allowed={self.allowed!r}, expected one of '
+                  f'{", ".join(LEVEL_SETS)}')
+        p = self.change_penalty_s
+        _one_line(isinstance(p, Real) and not isinstance(p, bool) and math.isfinite(p)
+                  and p >= 0, f'change_penalty_s={p!r}, expected a finite time >= 0 s')
+        _one_line(self.level_source in LEVEL_SOURCES, f'level_source={self.level_source!r}, '
+                  f'expected one of {", ".join(LEVEL_SOURCES)}')
+
+    @property
+    def type(self) -> Aircraft | None:
+        """The :class:`~interval_planner.aircraft.Aircraft`, or None."""
+        return None if self.aircraft is None else aircraft(self.aircraft)
+
+
+@dataclass(frozen=True, eq=False)
+class FlightPath:
+    """A 3-D path with what the aircraft does along it, per node (origin first)."""
+
+    #: The sweep's path: nodes, levels, flight levels, level changes.
+    level_path: LevelPath
+    #: Pressure altitude [m], TAS [m/s] and Mach (None at a given TAS) of every node.
+    altitude_m: np.ndarray
+    tas_mps: np.ndarray
+    mach: np.ndarray | None
+    #: Time over every node [s from departure] (level-change penalties included).
+    node_time_s: np.ndarray
+    #: Cumulative fuel burnt (0 at the origin) and mass [kg]: ``burn_along``, the RK4
+    #: integral; None without an aircraft.
+    fuel_kg: np.ndarray | None
+    mass_kg: np.ndarray | None
+    #: Flight time [s] and trip fuel [kg].
+    time_s: float
+    fuel_kg_total: float | None
+    #: The objective's value on the reported time and fuel: time [s], fuel [kg] or
+    #: fuel + CI x time [kg]; and the objective.
+    cost: float
+    objective: str
+    #: The sweep's own value of its objective (its fuel from the mass profile), and the
+    #: passes of the mass iteration (None for time).
+    sweep_cost: float
+    mass_passes: int | None = None
+
+    @property
+    def block_fuel_kg(self) -> float | None:
+        """The trip fuel [kg] (no taxi, reserves or contingency)."""
+        return self.fuel_kg_total
+
+    @property
+    def flight_levels(self) -> np.ndarray:
+        return self.level_path.flight_levels
+
+
+@dataclass(frozen=True, eq=False)
+class FlightInterval:
+    """The trajectory interval of a flight: lower (fast wind ends) and upper paths."""
+
+    lower: FlightPath
+    upper: FlightPath
+    settings: dict = field(default_factory=dict)
+
+
+def level_temperature_k(level: Any) -> tuple[float, str]:
+    """The temperature of a planning level [K] and where it comes from: the mean over
+    steps, (members,) and the area of its ``temperature_k``, else the ISA temperature at
+    its pressure (``'isa'``)."""
+    t = getattr(level, 'temperature_k', None)
+    if t is not None:
+        return float(np.mean(np.asarray(t, dtype=np.float64))), 'forecast'
+    return temperature_at_altitude_k(pressure_altitude_m(float(level.level_pa))), 'isa'
+
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    spec: FlightSpec
+    planner: Planner
+    route: Route
+    vp: VerticalPlanner
+    levels: list  # winds at each planning level (WindIntervals or WindEnsemble)
+    alt_m: np.ndarray
+    tas_mps: np.ndarray
+    table: FuelTable | None
+    settings: dict
+
+
+def _planning_levels(stack: Sequence[Any], spec: FlightSpec) -> tuple[tuple[int, ...], list]:
+    """The flight levels and the winds at each (module docstring, step 1)."""
+    p = level_pressures_pa(stack)
+    check_stack_grid(stack, p)
+    own = forecast_flight_levels(stack)
+    ac = spec.type
+    ceiling_fl = math.inf if ac is None else ac.ceiling_m / flight_level_altitude_m(1)
+    if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
+                                           and spec.fl_max is None):
+        lo = -math.inf if spec.fl_min is None else spec.fl_min
+        hi = min(ceiling_fl, math.inf if spec.fl_max is None else spec.fl_max)
+        keep = [i for i, fl in enumerate(own) if lo <= fl <= hi]
+        if ac is not None and spec.fl_min is None:
+            keep = [i for i in keep if pressure_altitude_m(p[i]) >= TABLE_ALT_MIN_M]
+        _one_line(bool(keep), f'no forecast level ({", ".join(f"FL{f}" for f in own)}) '
+                  f'between FL{lo:g} and FL{hi:g}, expected at least one')
+        return tuple(own[i] for i in keep), [stack[i] for i in keep]
+    floor_fl = own[0] if ac is None else max(own[0], math.ceil(
+        TABLE_ALT_MIN_M / flight_level_altitude_m(1)))
+    fl_min = spec.fl_min if spec.fl_min is not None else int(math.ceil(floor_fl / 10.0) * 10)
+    top = min(own[-1], ceiling_fl) if spec.fl_max is None else spec.fl_max
+    fls = tuple(range(fl_min, int(math.floor(top)) + 1, spec.fl_step))
+    _one_line(bool(fls), f'no flight level from FL{fl_min} to FL{top:g}, expected at least one')
+    return fls, at_flight_levels(stack, fls)
+
+
+def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
+             config: PlannerConfig | None, planner: Planner | None) -> _Setup:
+    _one_line(isinstance(spec, FlightSpec), f'spec is a {type(spec).__name__}, expected a '
+              'FlightSpec')
+    fls, levels = _planning_levels(stack, spec)
+    ac = spec.type
+    pressure = level_pressures_pa(levels)
+    alt = np.array([pressure_altitude_m(p) for p in pressure])
+    temps = [level_temperature_k(level) for level in levels]
+    config = PlannerConfig() if config is None else config
+    if spec.tas_mps is not None:
+        tas = np.full(len(fls), spec.tas_mps)
+    elif spec.mach is not None:
+        tas = np.array([tas_from_mach(spec.mach, t, p) for (t, _), p in zip(temps, pressure,
+                                                                           strict=True)])
+    else:
+        tas = np.full(len(fls), float(config.tas_mps))
+    config = dataclasses.replace(config, tas_mps=float(tas.max()))
+    first = levels[0]
+    if planner is None:
+        planner = Planner(first.lat_deg, first.lon_deg, config)
+    elif not planner.accepts(first.lat_deg, first.lon_deg):
+        raise ParameterError('planner was built for another wind grid')
+    planner = planner.for_config(config)
+    route = planner.route(origin, destination)
+    table = None if ac is None else fuel_table(ac.code)
+    if ac is not None:
+        up, down = climb_steps(planner, fls, ac.climb_rate_mps, ac.descent_rate_mps,
+                               float(tas.max()))
+        if table is not None:
+            table.check_inside(float(spec.mass_kg or 0.0), tas, alt)
+    else:
+        up = down = np.ones(1, np.int64)
+    ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
+    penalty = spec.change_penalty_s
+    if spec.objective != 'time' and table is not None:
+        mid = len(fls) // 2
+        penalty *= float(table.fuel_flow_kgps(spec.mass_kg, tas[mid], alt[mid])) + ci / 60.0
+    rule = LevelRule(fls, up if np.ndim(up) else int(up), down if np.ndim(down) else int(down),
+                     spec.allowed, math.inf if ac is None else ac.ceiling_m, penalty)
+    vp = VerticalPlanner(planner, rule)
+    settings = {
+        'objective': spec.objective, 'aircraft': spec.aircraft, 'mach': spec.mach,
+        'tas_rule': 'mach' if spec.mach is not None else 'tas',
+        'mass_kg': spec.mass_kg, 'cost_index_kg_per_min': ci,
+        'flight_levels': list(fls), 'level_source': spec.level_source,
+        'level_pressure_hpa': [float(p) / 100.0 for p in pressure],
+        'level_altitude_m': alt.tolist(), 'level_temperature_k': [t for t, _ in temps],
+        'temperature_source': [s for _, s in temps], 'level_tas_mps': tas.tolist(),
+        'climb_rate_mps': None if ac is None else ac.climb_rate_mps,
+        'descent_rate_mps': None if ac is None else ac.descent_rate_mps,
+        'ceiling_m': None if ac is None else ac.ceiling_m, 'allowed': spec.allowed,
+        'change_penalty_s': spec.change_penalty_s, 'change_penalty_cost': penalty,
+        'usable_levels': vp.usable(route).tolist(),
+        'direction': 'eastbound' if route.eastbound else 'westbound'}
+    return _Setup(spec, planner, route, vp, levels, alt, tas, table, settings)
+
+
+def _flight_path(setup: _Setup, lp: LevelPath, leg_times_s: np.ndarray, sweep_cost: float,
+                 passes: int | None) -> FlightPath:
+    spec, lv = setup.spec, lp.levels
+    node_time = np.concatenate(([0.0], np.cumsum(leg_times_s)))
+    fuel = mass = None
+    total = None
+    if setup.table is not None and spec.mass_kg is not None:
+        burn = burn_along(setup.table, leg_times_s, setup.tas_mps[lv[1:]], setup.alt_m[lv[1:]],
+                          spec.mass_kg)
+        fuel = np.concatenate(([0.0], np.cumsum(burn.leg_fuel_kg)))
+        mass = spec.mass_kg - fuel
+        total = burn.fuel_kg
+    time_s = float(node_time[-1])
+    cost = {'time': time_s, 'fuel': total,
+            'cost': None if total is None else total + spec.cost_index_kg_per_min * time_s / 60.0
+            }[spec.objective]
+    n = lv.size
+    return FlightPath(lp, setup.alt_m[lv], setup.tas_mps[lv],
+                      None if spec.mach is None else np.full(n, spec.mach), node_time,
+                      fuel, mass, time_s, total, float(time_s if cost is None else cost),
+                      spec.objective, float(sweep_cost), passes)
+
+
+def _link_times(setup: _Setup, bounds: Sequence[WindBound], fine) -> FrozenLinkTimes:
+    return FrozenLinkTimes(setup.planner, setup.route, setup.vp._per_level(bounds, 'bounds'),
+                           fine, setup.tas_mps)
+
+
+def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]]) -> list[FlightPath]:
+    """One frozen plan per item of ``bounds``, two at a time (the kernels release the GIL);
+    the hooks (and the shared fine-wind cache) are built first, in this thread."""
+    fine = setup.planner.fine_winds()
+    hooks = [_link_times(setup, b, fine) for b in bounds]
+    if len(hooks) == 1:
+        return [_solve_frozen(setup, hooks[0])]
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(lambda h: _solve_frozen(setup, h), hooks))
+
+
+def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
+    vp, route, spec = setup.vp, setup.route, setup.spec
+    penalty_s = spec.change_penalty_s
+    if spec.objective == 'time':
+        lp = vp.backtrack(route, *vp.sweep(route, times))
+        return _flight_path(setup, lp, np.diff(lp.path.node_time_s), lp.time_s, None)
+    assert setup.table is not None and spec.mass_kg is not None
+    ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
+    n_cols = route.cols.size
+
+    def solve(interval_mass_kg: np.ndarray):
+        hook = FrozenLinkFuel(times, setup.table, setup.alt_m, interval_mass_kg, ci)
+        lp = vp.backtrack(route, *vp.sweep(route, hook))
+        t = link_times_along(times, route, lp)
+        g = setup.planner.geometry
+        fam = [g.family[(int(b - a), int(j - i))] for a, b, i, j in
+               zip(lp.steps[:-1], lp.steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
+                   strict=True)]
+        rate = hook.rate[lp.levels[1:], lp.steps[1:], fam] - ci / 60.0
+        return interval_fuel_kg(n_cols, lp.steps, t * rate), (lp, t)
+
+    it = iterate_mass(solve, spec.mass_kg, n_cols - 1)
+    lp, t = it.result
+    leg = t + penalty_s * (np.diff(lp.levels) != 0)
+    return _flight_path(setup, lp, leg, lp.time_s, it.passes)
+
+
+def _steps(first: Any, departure: datetime | None) -> np.ndarray | None:
+    if departure is None and first.n_steps == 1:
+        return None
+    _one_line(departure is not None, f'{first.n_steps} valid times: a plan in time needs a '
+              'departure')
+    try:
+        step_s = first.step_seconds(parse_time(departure, 'departure'))
+    except (EnsembleError, QuantError) as exc:
+        raise ParameterError(str(exc)) from None
+    _one_line(bool(step_s[0] <= 0.0 <= step_s[-1]), f'departure outside the forecast: the '
+              f'steps cover {step_s[0]:g} .. {step_s[-1]:g} s from departure')
+    return step_s
+
+
+def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequence[float],
+                destination: Sequence[float], config: PlannerConfig | None = None,
+                planner: Planner | None = None, departure: datetime | None = None
+                ) -> FlightInterval:
+    """The 3-D trajectory interval of a flight for ``spec``'s objective (module docstring).
+
+    Parameters
+    ----------
+    stack : sequence of WindIntervals
+        The forecast's pressure levels (``level_pa`` set, pressure descending), one grid,
+        the same valid times.
+    spec : FlightSpec
+    origin, destination : (lat, lon) [deg]
+    config, planner : the planning graph (its TAS is replaced by the levels' TAS rule).
+    departure : datetime, for a plan in time (several valid times; time objective only).
+
+    Raises
+    ------
+    ParameterError
+        One line for a bad level, speed, mass, cost index, stack or route (AircraftError
+        for the aircraft's limits); UnreachableError, FifoError as the 2-D plans.
+    """
+    levels_in = [check_intervals(iv) for iv in _as_list(stack)]
+    setup = _prepare(levels_in, spec, origin, destination, config, planner)
+    step_s = _steps(setup.levels[0], departure)
+    settings = dict(setup.settings)
+    if step_s is None:
+        lower, upper = _solve_all(setup, [[WindBound.of_intervals(iv, fast)
+                                           for iv in setup.levels] for fast in (True, False)])
+        settings['time_model'] = 'frozen'
+    else:
+        _one_line(spec.objective == 'time',
+                  f'objective={spec.objective!r} with {len(step_s)} valid times, expected '
+                  'objective=\'time\' in time (fuel and cost are planned on one valid time: '
+                  'docs/method.md)')
+        vp, route = setup.vp, setup.route
+        (lo, up), ratio = vp.solve_in_time(route, [
+            [WindSeries(step_s, tuple(WindBound.of_intervals(iv, fast, k)
+                                      for k in range(iv.n_steps))) for iv in setup.levels]
+            for fast in (True, False)], setup.tas_mps)
+        lower, upper = (_flight_path(setup, lp, np.diff(lp.path.node_time_s), lp.time_s, None)
+                        for lp in (lo, up))
+        settings.update(time_model='in_time', steps_s=step_s.tolist(), fifo_bound=ratio)
+    for name, path in (('lower', lower), ('upper', upper)):
+        settings[f'{name}_sweep_cost'] = path.sweep_cost
+        settings[f'{name}_mass_passes'] = path.mass_passes
+    return FlightInterval(lower, upper, settings)
+
+
+def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
+                    origin: Sequence[float], destination: Sequence[float],
+                    config: PlannerConfig | None = None, planner: Planner | None = None
+                    ) -> tuple[FlightPath, ...]:
+    """Every member's own 3-D optimum for ``spec`` (the probability method per member, in
+    3-D): the ensemble's pressure levels interpolated as :func:`plan_flight`'s, each
+    member's winds deterministic, the same TAS per level, one valid time.
+
+    Raises
+    ------
+    ParameterError
+        As :func:`plan_flight`, or an ensemble of several valid times.
+    """
+    levels_in = []
+    for e in _as_list(stack):
+        checked = check_ensemble(e)
+        _one_line(checked is not None, 'a forecast level is None, expected a WindEnsemble')
+        levels_in.append(checked)
+    setup = _prepare(levels_in, spec, origin, destination, config, planner)
+    first = setup.levels[0]
+    _one_line(first.n_steps == 1, f'members of {first.n_steps} valid times, expected one '
+              '(members are planned in 3-D on a frozen forecast)')
+    return tuple(_solve_all(setup, [[WindBound.member(e, m) for e in setup.levels]
+                                    for m in range(first.n_members)]))
+
+
+def _as_list(stack: Any) -> list:
+    if isinstance(stack, WindIntervals | WindEnsemble):
+        return [stack]
+    if isinstance(stack, str | bytes) or not isinstance(stack, Sequence) or not stack:
+        raise ParameterError(f'a forecast of {type(stack).__name__}, expected a sequence of '
+                             'one wind field per pressure level')
+    return list(stack)
