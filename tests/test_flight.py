@@ -1,0 +1,375 @@
+"""Flights in 3-D (interval_planner.flight, fuel_costs, the per-level TAS): the fuel and cost
+sweeps against an independent 3-D Dijkstra, free against fixed levels, the mass iteration
+against an exact integration of OpenAP, every member inside the bracket, and bad input."""
+
+import heapq
+import math
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+import pytest
+
+from grey_quant import quantify
+from interval_planner import Planner, PlannerConfig, WindBound, _kernels
+from interval_planner.aircraft import (
+    AircraftError,
+    aircraft,
+    fuel_table,
+    openap_fuel_flow_kgps,
+    tas_from_mach,
+)
+from interval_planner.errors import ParameterError
+from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
+from interval_planner.fuel_costs import FrozenLinkFuel, link_masses_kg
+from interval_planner.level_winds import flight_level_pressure_pa
+from interval_planner.levels import LevelRule, climb_steps, flight_level_altitude_m
+from interval_planner.planner import GROUND_SPEED_MODELS
+from interval_planner.vertical import FrozenLinkTimes, VerticalPlanner
+from wind_ingest import WindEnsemble
+
+LAT, LON = np.arange(40.0, 45.0), np.arange(-10.0, -4.0)
+SMALL = dict(tas_mps=240.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
+A, B = (41.0, -10.0), (43.0, -5.0)
+#: Forecast pressure levels [Pa] around the cruise levels (FL300..FL390 lie inside).
+PRESSURES = (30000.0, 25000.0, 20000.0)
+T0 = datetime(2016, 1, 9, tzinfo=UTC)
+
+
+@pytest.fixture(scope='module')
+def table():
+    return fuel_table('A359')
+
+
+def planner_for(model='paper', span=1):
+    return Planner(LAT, LON, PlannerConfig(**{**SMALL, 'ground_speed': model,
+                                              'stencil_span': span, 'stencil_slope': 2}))
+
+
+def random_bounds(rng, n_levels, scale=8.0, mean=10.0):
+    shape = (n_levels, LAT.size, LON.size)
+    east = mean + scale * rng.standard_normal(shape)
+    north = scale * rng.standard_normal(shape)
+    return [WindBound.exact(e, n) for e, n in zip(east, north, strict=True)]
+
+
+def ensembles(rng, n_members=5, spread=4.0, temperature=False):
+    """A forecast of three pressure levels, the jet strongest at 250 hPa."""
+    out = []
+    for p, jet in zip(PRESSURES, (15.0, 30.0, 20.0), strict=True):
+        base = jet + 6.0 * rng.standard_normal((1, LAT.size, LON.size))
+        east = base + spread * rng.standard_normal((n_members, LAT.size, LON.size))
+        north = 4.0 * rng.standard_normal((1, LAT.size, LON.size)) \
+            + spread * rng.standard_normal((n_members, LAT.size, LON.size))
+        e = WindEnsemble.one_step(LAT, LON, east, north).replace(level_pa=p)
+        if temperature and hasattr(e, 'temperature_k'):
+            t = 220.0 + 3.0 * rng.standard_normal((1, n_members, LAT.size, LON.size))
+            e = e.replace(temperature_k=t)
+        out.append(e)
+    return out
+
+
+def one_line(exc_info):
+    assert '\n' not in str(exc_info.value)
+
+
+# ------------------------------------------------------------------ the sweep, exactly
+
+def dijkstra_costs(planner, route, rule, winds, tas, link_rate):
+    """An independent solver: Dijkstra with a heap on (column, row, level), link by link;
+    a link's cost is float32(t * link_rate(level, dest column, family)), t the float32
+    ``_kernels.family_times`` of that one link at its level's TAS; a change of level adds
+    the rule's penalty. Returns ``{(column, row, level): cost}``."""
+    g = planner.geometry
+    n_rows, n_cols, n_lev = planner.grid.lat.size, route.cols.size, len(rule.flight_levels)
+    up = np.broadcast_to(rule.max_up_steps, (n_lev,) + g.dist_m.shape)
+    down = np.broadcast_to(rule.max_down_steps, (n_lev,) + g.dist_m.shape)
+    usable = rule.usable(route.eastbound)
+    model = GROUND_SPEED_MODELS[planner.config.ground_speed]
+    out = np.empty(n_rows, np.float32)
+
+    def link_cost(lev, f, k, i, j):
+        w_o = np.zeros((4, n_rows), np.float32)
+        w_d = np.zeros((4, n_rows), np.float32)
+        w_o[:, i], w_d[:, j] = winds[lev, k, :, i], winds[lev, k + int(g.span[f]), :, j]
+        out[:] = np.inf
+        _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]), w_o,
+                              w_d, float(tas[lev]), model, True, out)
+        return float(np.float32(np.float64(out[j]) * link_rate(lev, k + int(g.span[f]), f)))
+
+    best, heap, done = {}, [], set()
+    for lev in range(n_lev):
+        if usable[lev]:
+            best[(0, route.origin_row, lev)] = 0.0
+            heap.append((0.0, 0, route.origin_row, lev))
+    while heap:
+        c, k, i, src = heapq.heappop(heap)
+        if (k, i, src) in done:
+            continue
+        done.add((k, i, src))
+        for f in range(g.span.size):
+            s, j = int(g.span[f]), i + int(g.offset[f])
+            if k + s >= n_cols or not 0 <= j < n_rows:
+                continue
+            for lev in range(n_lev):
+                if not usable[lev] or not -down[src, f, j] <= lev - src <= up[src, f, j]:
+                    continue
+                leave = c if lev == src else c + rule.change_penalty_s
+                cost = leave + link_cost(lev, f, k, i, j)
+                if cost < best.get((k + s, j, lev), np.inf):
+                    best[(k + s, j, lev)] = cost
+                    heapq.heappush(heap, (cost, k + s, j, lev))
+    return best
+
+
+@pytest.mark.parametrize('model', ['paper', 'triangle'])
+@pytest.mark.parametrize('span', [1, 2])
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('ci', [0.0, 40.0], ids=['fuel', 'cost'])
+def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westbound, ci):
+    planner = planner_for(model, span)
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    levels = (310, 330, 350, 370)
+    up, down = climb_steps(planner, levels, *rng.uniform(0.5, 8.0, 2), 260.0)
+    rule = LevelRule(levels, up, down, change_penalty_s=float(rng.uniform(0.0, 30.0)))
+    alt = np.array([flight_level_altitude_m(fl) for fl in levels])
+    tas = np.array([tas_from_mach(0.85, None, flight_level_pressure_pa(fl)) for fl in levels])
+    n_cols = route.cols.size
+    interval_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
+    bounds = random_bounds(rng, len(levels))
+    times = FrozenLinkTimes(planner, route, bounds, tas_mps=tas)
+    hook = FrozenLinkFuel(times, table, alt, interval_mass, ci)
+    vp = VerticalPlanner(planner, rule)
+    cost, _, move = vp.sweep(route, hook)
+    g = planner.geometry
+
+    def rate(lev, k, f):  # typed in from the definition: mean mass of the spanned intervals
+        s = int(g.span[f])
+        m = float(np.mean(interval_mass[k - s:k]))
+        return float(table.fuel_flow_kgps(m, tas[lev], alt[lev])) + ci / 60.0
+
+    best = dijkstra_costs(planner, route, rule, times.winds, tas, rate)
+    expected = np.full_like(cost, np.inf)
+    for (k, j, lev), c in best.items():
+        expected[lev, k, j] = c
+    np.testing.assert_allclose(cost, expected, rtol=1e-12, atol=0)
+    assert np.any((move >= 0) & (move // 32 != np.arange(4)[:, None, None]))  # changes made
+
+
+def test_link_masses_are_the_spanned_intervals_mean():
+    planner = planner_for(span=2)
+    m = np.array([10.0, 8.0, 6.0, 4.0, 2.0])
+    got = link_masses_kg(planner, m)
+    g = planner.geometry
+    for f in range(g.span.size):
+        s = int(g.span[f])
+        for k in range(s, 6):
+            assert got[k, f] == pytest.approx(np.mean(m[k - s:k]), rel=1e-15)
+
+
+def test_per_level_tas_is_the_2d_plan_at_that_tas_to_the_bit(rng):
+    planner = planner_for()
+    route = planner.route(A, B)
+    bounds = random_bounds(rng, 2)
+    tas = (210.0, 255.0)
+    vp = VerticalPlanner(planner, LevelRule((330, 350), 1, 1))
+    for lev in range(2):
+        fixed, = vp.fixed_level(lev).solve(route, [bounds], tas_mps=tas)
+        other = Planner(LAT, LON, PlannerConfig(**{**SMALL, 'tas_mps': tas[lev]}))
+        two, = other.solve(route, [bounds[lev]])
+        assert fixed.time_s == two.time_s
+        assert np.array_equal(fixed.path.rows, two.rows)
+    with pytest.raises(ParameterError, match='expected 2 finite speeds') as exc:
+        vp.solve(route, [bounds], tas_mps=(210.0,))
+    one_line(exc)
+
+
+def test_free_level_is_never_worse_than_any_fixed_level_for_fuel_and_cost(rng, table):
+    planner = planner_for(span=2)
+    route = planner.route(A, B)
+    levels = (310, 330, 350, 370)
+    alt = np.array([flight_level_altitude_m(fl) for fl in levels])
+    tas = np.array([tas_from_mach(0.84, None, flight_level_pressure_pa(fl)) for fl in levels])
+    for ci in (0.0, 60.0):
+        up, down = climb_steps(planner, levels, 6.0, 7.0, 260.0)
+        vp = VerticalPlanner(planner, LevelRule(levels, up, down, change_penalty_s=5.0))
+        bounds = random_bounds(rng, 4, scale=12.0)
+        mass = np.linspace(236_000.0, 232_000.0, route.cols.size - 1)
+        times = FrozenLinkTimes(planner, route, bounds, tas_mps=tas)
+        free = vp.backtrack(route, *vp.sweep(route, FrozenLinkFuel(times, table, alt, mass, ci)))
+        for lev in range(4):
+            fixed_vp = vp.fixed_level(lev)
+            fixed = fixed_vp.backtrack(route, *fixed_vp.sweep(
+                route, FrozenLinkFuel(times, table, alt, mass, ci)))
+            assert np.all(fixed.levels == lev)
+            assert free.time_s <= fixed.time_s
+
+
+def test_plan_flight_free_level_against_fixed_levels(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    config = PlannerConfig(**SMALL)
+    for objective in ('fuel', 'cost'):
+        spec = dict(aircraft='A359', objective=objective, cost_index_kg_per_min=30.0)
+        free = plan_flight(ivs, FlightSpec(**spec, fl_min=310, fl_max=370), A, B, config)
+        for fl in (310, 330, 350, 370):
+            fixed = plan_flight(ivs, FlightSpec(**spec, fl_min=fl, fl_max=fl), A, B, config)
+            assert np.all(fixed.lower.flight_levels == fl)
+            for side in ('lower', 'upper'):
+                f, x = getattr(free, side), getattr(fixed, side)
+                # Each plan iterates its own mass profile to 0.1 %: the reported fuel of
+                # the free level is within that of the best fixed level's, or below it.
+                assert f.cost <= x.cost * (1 + 1e-3)
+                assert f.sweep_cost <= x.sweep_cost * (1 + 1e-3)
+
+
+# ------------------------------------------------------------------ the mass, measured
+
+def test_mass_iteration_against_openap_integrated_exactly(rng):
+    """The sweep's iterated fuel and the reported (burn_along) fuel of the final path
+    against OpenAP's fuel flow integrated by scipy (no table, rtol 1e-10) along it."""
+    from scipy.integrate import solve_ivp
+
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    spec = FlightSpec('A359', objective='fuel', mass_kg=250_000.0, fl_min=310, fl_max=370)
+    config = PlannerConfig(**{**SMALL, 'dlat_deg': 0.5, 'dlon_deg': 0.5})
+    result = plan_flight(ivs, spec, (40.0, -10.0), (44.0, -5.0), config)
+    for path in (result.lower, result.upper):
+        leg_t = np.diff(path.node_time_s)
+        tas, alt = path.tas_mps[1:], path.altitude_m[1:]
+        m = spec.mass_kg
+        for t, v, h in zip(leg_t, tas, alt, strict=True):
+            sol = solve_ivp(lambda _, y, v=v, h=h: [-float(openap_fuel_flow_kgps(
+                'A359', y[0], v, h))], (0.0, t), [m], rtol=1e-10, atol=1e-6)
+            m = float(sol.y[0, -1])
+        exact = spec.mass_kg - m
+        assert path.mass_passes >= 2
+        assert abs(path.fuel_kg_total / exact - 1) < 1e-3  # the table's bound
+        assert abs(path.sweep_cost / exact - 1) < 1e-3  # the midpoint-rule mass profile
+        assert path.fuel_kg[0] == 0.0 and np.all(np.diff(path.fuel_kg) > 0)
+        np.testing.assert_allclose(path.mass_kg, spec.mass_kg - path.fuel_kg, rtol=1e-15)
+        # The first pass (every link at the initial mass) is far off: the iteration matters.
+        ff0 = openap_fuel_flow_kgps('A359', np.full(leg_t.size, spec.mass_kg), tas, alt)
+        assert float(np.sum(ff0 * leg_t)) / exact - 1 > 2e-3
+
+
+# ------------------------------------------------------------------ the bracket
+
+@pytest.mark.parametrize('objective', ['time', 'fuel', 'cost'])
+def test_every_member_flies_inside_the_bracket_in_3d(rng, objective):
+    ens = ensembles(rng, n_members=6, temperature=True)
+    ivs = [quantify(e, 'hull') for e in ens]
+    spec = FlightSpec('A359', objective=objective, cost_index_kg_per_min=45.0, fl_min=310,
+                      fl_max=370, change_penalty_s=10.0)
+    config = PlannerConfig(**{**SMALL, 'ground_speed': 'triangle'})
+    result = plan_flight(ivs, spec, A, B, config)
+    members = plan_members_3d(ens, spec, A, B, config)
+    assert len(members) == 6
+    lo, hi = result.lower.cost, result.upper.cost
+    assert lo < hi
+    for m in members:
+        assert lo <= m.cost <= hi
+        if objective != 'time':
+            assert result.lower.fuel_kg_total <= m.fuel_kg_total <= result.upper.fuel_kg_total
+    assert result.settings['level_tas_mps'] == pytest.approx(
+        [tas_from_mach(spec.mach, t, flight_level_pressure_pa(fl)) for t, fl in zip(
+            result.settings['level_temperature_k'], result.settings['flight_levels'],
+            strict=True)], rel=1e-15)
+
+
+def test_flight_path_per_node_values(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    spec = FlightSpec('A359', objective='cost', cost_index_kg_per_min=50.0, fl_min=310,
+                      fl_max=370)
+    r = plan_flight(ivs, spec, A, B, PlannerConfig(**SMALL))
+    p = r.lower
+    n = p.level_path.levels.size
+    for a in (p.altitude_m, p.fuel_kg, p.mass_kg, p.tas_mps, p.mach, p.node_time_s):
+        assert a.shape == (n,)
+    assert np.all(p.mach == aircraft('A359').cruise_mach)
+    np.testing.assert_allclose(p.altitude_m, [flight_level_altitude_m(fl)
+                                              for fl in p.flight_levels], rtol=1e-12)
+    assert p.cost == pytest.approx(p.fuel_kg_total + 50.0 * p.time_s / 60.0, rel=1e-15)
+    assert p.block_fuel_kg == p.fuel_kg_total == p.fuel_kg[-1]
+    assert r.settings['temperature_source'] == ['isa'] * 4
+    assert r.settings['time_model'] == 'frozen'
+
+
+def test_time_objective_in_time_and_fuel_refused_in_time(rng):
+    steps = [ensembles(rng), ensembles(rng)]
+    ivs = [type(quantify(steps[0][0], 'hull')).concat([
+        quantify(steps[k][lev], 'hull').replace(valid_times=(T0 + timedelta(hours=3 * k),))
+        for k in range(2)]) for lev in range(3)]
+    spec = FlightSpec('A359', fl_min=310, fl_max=370)
+    r = plan_flight(ivs, spec, A, B, PlannerConfig(**SMALL), departure=T0)
+    assert r.settings['time_model'] == 'in_time'
+    assert r.lower.time_s <= r.upper.time_s and r.lower.fuel_kg_total > 0
+    with pytest.raises(ParameterError, match="objective='fuel' with 2 valid times") as exc:
+        plan_flight(ivs, FlightSpec('A359', objective='fuel', fl_min=310, fl_max=370), A, B,
+                    PlannerConfig(**SMALL), departure=T0)
+    one_line(exc)
+
+
+def test_a_tas_without_aircraft_plans_time_as_today(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    r = plan_flight(ivs, FlightSpec(tas_mps=230.0, fl_min=310, fl_max=380), A, B,
+                    PlannerConfig(**SMALL))
+    assert r.lower.fuel_kg is None and r.lower.mach is None
+    assert np.all(r.lower.tas_mps == 230.0)
+    assert r.lower.cost == r.lower.time_s
+
+
+# ------------------------------------------------------------------ bad input
+
+@pytest.mark.parametrize('kwargs, match', [
+    (dict(aircraft='XX99'), "aircraft 'XX99' unknown, expected one of the 37 types"),
+    (dict(aircraft='A359', mach=0.95), r'mach=0.95, expected a Mach number in 0..0.89'),
+    (dict(aircraft='A359', mass_kg=500_000.0), 'mass_kg=500000, expected a mass in the A359'),
+    (dict(aircraft='A359', mass_kg=100_000.0), 'mass_kg=100000, expected a mass in the A359'),
+    (dict(aircraft='A359', objective='cost', cost_index_kg_per_min=-1.0),
+     'cost_index=-1, expected a finite cost index >= 0'),
+    (dict(aircraft='A359', fl_max=450), r'level at 13716 m \(FL450\), expected a level at most'),
+    (dict(aircraft='A359', mach=0.8, tas_mps=230.0), 'expected exactly one speed rule'),
+    (dict(objective='fuel'), "objective='fuel' without an aircraft"),
+    (dict(mach=0.8), 'mach=0.8 without an aircraft'),
+    (dict(aircraft='A359', objective='speed'), "objective='speed', expected one of time"),
+    (dict(fl_min=350, fl_max=310), 'fl_min=350 above fl_max=310'),
+    (dict(fl_step=0), 'fl_step=0, expected a whole flight level'),
+    (dict(level_source='model'), "level_source='model', expected one of flight, forecast"),
+    (dict(change_penalty_s=-2.0), 'change_penalty_s=-2.0, expected a finite time >= 0 s'),
+], ids=['unknown-type', 'mach-above-mmo', 'mass-above-mtow', 'mass-below-oew', 'ci-negative',
+        'above-ceiling', 'two-speeds', 'fuel-no-aircraft', 'mach-no-aircraft', 'objective',
+        'fl-order', 'fl-step', 'level-source', 'penalty'])
+def test_bad_specs_are_one_line(kwargs, match):
+    with pytest.raises(ParameterError, match=match) as exc:
+        FlightSpec(**kwargs)
+    one_line(exc)
+    if 'aircraft' in kwargs and kwargs['aircraft'] == 'XX99':
+        assert isinstance(exc.value, AircraftError)
+
+
+def test_bad_forecasts_are_one_line(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    config = PlannerConfig(**SMALL)
+    cases = [
+        (ivs, FlightSpec('A359', fl_min=250, fl_max=350),
+         r'FL250 \(ISA 376.0 hPa\) outside the forecast\'s levels 300..200 hPa, expected '
+         'flight levels between FL301 and FL387'),
+        (ivs[1:2], FlightSpec('A359', fl_min=310, fl_max=370),
+         r'flight levels \[310, 330, 350, 370\] from a one-level forecast \(250 hPa, FL340\)'),
+        (ivs[::-1], FlightSpec('A359'), 'expected pressures strictly descending'),
+        ([ivs[0].replace(level_pa=None)] + ivs[1:], FlightSpec('A359'),
+         'level 0 of the forecast has level_pa=None'),
+        ([], FlightSpec('A359'), 'a forecast of list, expected a sequence'),
+    ]
+    for stack, spec, match in cases:
+        with pytest.raises(ParameterError, match=match) as exc:
+            plan_flight(stack, spec, A, B, config)
+        one_line(exc)
+
+
+def test_one_level_forecast_plans_at_its_own_level(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    r = plan_flight(ivs[1:2], FlightSpec('A359', objective='fuel'), A, B,
+                    PlannerConfig(**SMALL))
+    assert r.settings['flight_levels'] == [340]
+    assert r.settings['level_pressure_hpa'] == [250.0]
+    assert math.isfinite(r.lower.fuel_kg_total)
