@@ -33,7 +33,7 @@ from interval_planner.errors import ParameterError
 from interval_planner.levels import _levels, flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_altitude_m, pressure_at_altitude_pa
 
-__all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'check_stack_grid',
+__all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'at_pressure', 'check_stack_grid',
            'flight_level_pressure_pa',
            'forecast_flight_levels', 'level_pressures_pa', 'log_pressure_weights']
 
@@ -138,24 +138,40 @@ def at_flight_levels(stack: Sequence[T], flight_levels: Sequence[int]) -> list[T
     for fl in fls:
         p = flight_level_pressure_pa(fl)
         try:
-            a, b, w = log_pressure_weights(p_levels, p)
+            log_pressure_weights(p_levels, p)
         except ParameterError:
             raise ParameterError(
                 f'FL{fl} (ISA {p / 100.0:.1f} hPa) outside the forecast\'s levels '
                 f'{p_levels[0] / 100.0:g}..{p_levels[-1] / 100.0:g} hPa, expected flight '
                 f'levels between FL{own[0]} and FL{own[-1]}') from None
-        changes: dict[str, Any] = {'level_pa': p}
-        for name in FIELDS:
-            va, vb = getattr(stack[a], name, None), getattr(stack[b], name, None)
-            if va is None:
-                continue
-            if vb is None:
-                raise ParameterError(f'forecast level {b} has no {name} where level {a} has '
-                                     'it, expected the field at every level or none')
-            changes[name] = va if a == b else (1.0 - w) * np.asarray(va) + w * np.asarray(vb)
-        _order_ends(changes)
-        out.append(stack[a].replace(**changes))
+        out.append(_at_pressure(stack, p_levels, p))
     return out
+
+
+def at_pressure(stack: Sequence[T], pressure_pa: float) -> T:
+    """The forecast at one pressure [Pa], linear in ln p between its two levels around it
+    (as :func:`at_flight_levels`, which calls it at each flight level's ISA pressure)."""
+    p_levels = level_pressures_pa(stack)
+    check_stack_grid(stack, p_levels)
+    p = float(pressure_pa)
+    if not (math.isfinite(p) and p > 0):
+        raise ParameterError(f'pressure_pa={pressure_pa!r}, expected a finite pressure > 0 Pa')
+    return _at_pressure(stack, p_levels, p)
+
+
+def _at_pressure(stack: Sequence[T], p_levels: np.ndarray, p: float) -> T:
+    a, b, w = log_pressure_weights(p_levels, p)
+    changes: dict[str, Any] = {'level_pa': p}
+    for name in FIELDS:
+        va, vb = getattr(stack[a], name, None), getattr(stack[b], name, None)
+        if va is None:
+            continue
+        if vb is None:
+            raise ParameterError(f'forecast level {b} has no {name} where level {a} has it, '
+                                 'expected the field at every level or none')
+        changes[name] = va if a == b else (1.0 - w) * np.asarray(va) + w * np.asarray(vb)
+    _order_ends(changes)
+    return stack[a].replace(**changes)
 
 
 def check_stack_grid(stack: Sequence[Any], p_levels: np.ndarray) -> None:

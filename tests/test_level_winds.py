@@ -1,0 +1,154 @@
+"""Winds at flight levels (interval_planner.level_winds): log-pressure interpolation against
+analytic profiles, the interval holding every member interpolated the same way, a real
+forecast's level left out and rebuilt from its neighbours, and bad input."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grey_quant import quantify
+from interval_planner.errors import ParameterError
+from interval_planner.level_winds import (
+    at_flight_levels,
+    at_pressure,
+    flight_level_pressure_pa,
+    forecast_flight_levels,
+    log_pressure_weights,
+)
+from interval_planner.outputs.isa import pressure_altitude_m
+from wind_ingest import WindEnsemble
+
+LAT, LON = np.arange(40.0, 43.0), np.arange(-10.0, -6.0)
+DATA = Path(__file__).parent / 'data'
+
+
+def stack_of(profile, pressures, n_members=1):
+    """One-step ensembles whose east wind at every node is ``profile(p)`` (+ member offsets)."""
+    out = []
+    for p in pressures:
+        east = np.full((n_members, LAT.size, LON.size), profile(p)) \
+            + np.arange(n_members)[:, None, None]
+        out.append(WindEnsemble.one_step(LAT, LON, east, 0.5 * east).replace(level_pa=p))
+    return out
+
+
+def test_isa_pressure_of_flight_levels():
+    # FL340 is 34 000 ft = 10 363.2 m: 250 hPa is 33 999 ft (outputs/isa.py's docstring).
+    assert pressure_altitude_m(flight_level_pressure_pa(340)) == pytest.approx(10363.2,
+                                                                              abs=1e-6)
+    assert flight_level_pressure_pa(340) == pytest.approx(25000.0, rel=1e-4)
+    assert forecast_flight_levels(stack_of(lambda p: 0.0, (30000.0, 25000.0))) == (301, 340)
+
+
+def test_a_field_linear_in_log_pressure_is_exact():
+    levels = (40000.0, 30000.0, 25000.0, 20000.0)
+    profile = lambda p: 12.0 - 9.0 * math.log(p / 1e5)  # noqa: E731
+    out = at_flight_levels(stack_of(profile, levels), (260, 300, 320, 350, 370, 380))
+    for fl, e in zip((260, 300, 320, 350, 370, 380), out, strict=True):
+        p = flight_level_pressure_pa(fl)
+        assert e.level_pa == p
+        np.testing.assert_allclose(e.east_mps, profile(p), rtol=1e-13)
+
+
+def test_a_jet_profile_within_the_interpolation_bound():
+    """u(x) = 20 + 40 exp(-((x - x_j) / 0.35)^2), x = ln p: linear interpolation over a
+    layer of width h errs by at most h^2 / 8 max |u''|, and here by more than 0."""
+    xj = math.log(25000.0)
+    u = lambda p: 20.0 + 40.0 * math.exp(-((math.log(p) - xj) / 0.35) ** 2)  # noqa: E731
+    levels = (50000.0, 40000.0, 30000.0, 25000.0, 20000.0, 15000.0)
+    stack = stack_of(u, levels)
+    x = np.linspace(math.log(15000.0), math.log(50000.0), 4001)
+    d1 = np.abs(np.gradient(40.0 * np.exp(-((x - xj) / 0.35) ** 2), x))
+    d2 = np.abs(np.gradient(np.gradient(40.0 * np.exp(-((x - xj) / 0.35) ** 2), x), x))
+    worst = 0.0
+    for fl in range(240, 450, 10):
+        p = flight_level_pressure_pa(fl)
+        a, b, _ = log_pressure_weights(np.array(levels), p)
+        err = abs(float(at_flight_levels(stack, (fl,))[0].east_mps[0, 0, 0, 0]) - u(p))
+        if a == b:  # a forecast level within LEVEL_MATCH_RTOL: its value, shifted in ln p
+            assert err <= abs(math.log(p / levels[a])) * d1.max() * 1.001
+        else:
+            h = math.log(levels[a] / levels[b])
+            assert err <= h * h / 8 * d2.max() * 1.001 + 1e-12
+        worst = max(worst, err)
+    assert worst > 0.1
+
+
+def test_the_interpolated_interval_holds_every_member_interpolated():
+    rng = np.random.default_rng(3)
+    levels = (30000.0, 25000.0, 20000.0)
+    ens = [WindEnsemble.one_step(LAT, LON, 20 + 8 * rng.standard_normal((7, 3, 4)),
+                                 8 * rng.standard_normal((7, 3, 4))).replace(level_pa=p)
+           for p in levels]
+    fls = (310, 330, 350, 370)
+    from_intervals = at_flight_levels([quantify(e, 'hull') for e in ens], fls)
+    from_members = [quantify(e, 'hull') for e in at_flight_levels(ens, fls)]
+    for iv, mem in zip(from_intervals, from_members, strict=True):
+        for comp in ('east', 'north'):
+            assert np.all(getattr(iv, f'{comp}_lo_mps') <= getattr(mem, f'{comp}_lo_mps')
+                          + 1e-12)
+            assert np.all(getattr(iv, f'{comp}_hi_mps') >= getattr(mem, f'{comp}_hi_mps')
+                          - 1e-12)
+            np.testing.assert_allclose(getattr(iv, f'{comp}_mean_mps'),
+                                       getattr(mem, f'{comp}_mean_mps'), atol=1e-12)
+
+
+def test_a_real_level_left_out_is_rebuilt_from_its_neighbours():
+    """ECMWF operational, 15 Dec 2011 (tests/data): 250 hPa from 300 and 200 hPa (and 300
+    from 400 and 250) against the forecast's own values, over the file's whole area; log-p
+    beats the nearer neighbour and, at 250 hPa, interpolation linear in p."""
+    from wind_ingest.load import load_forecast
+
+    path = DATA / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'
+    lev = {h: load_forecast(path, level_hpa=h) for h in (400, 300, 250, 200)}
+    for target, (below, above) in ((250, (300, 200)), (300, (400, 250))):
+        got = at_pressure([lev[below], lev[above]], target * 100.0)
+        truth = lev[target]
+        err = np.hypot(got.east_mps - truth.east_mps, got.north_mps - truth.north_mps)
+        rms = float(np.sqrt(np.mean(err ** 2)))
+        nearer = lev[below] if math.log(below / target) < math.log(target / above) \
+            else lev[above]
+        rms_near = float(np.sqrt(np.mean((nearer.east_mps - truth.east_mps) ** 2
+                                         + (nearer.north_mps - truth.north_mps) ** 2)))
+        w = (below - target) / (below - above)
+        lin_e = (1 - w) * lev[below].east_mps + w * lev[above].east_mps
+        lin_n = (1 - w) * lev[below].north_mps + w * lev[above].north_mps
+        rms_lin = float(np.sqrt(np.mean((lin_e - truth.east_mps) ** 2
+                                        + (lin_n - truth.north_mps) ** 2)))
+        assert rms < 0.75 * rms_near, (target, rms, rms_near)
+        assert rms < 6.0, (target, rms)
+        if target == 250:
+            assert rms < rms_lin, (rms, rms_lin)
+
+
+@pytest.mark.parametrize('stack_p, fls, match', [
+    ((30000.0, 25000.0), (290, 320), r'FL290 \(ISA 314.8 hPa\) outside the forecast\'s '
+                                     'levels 300..250 hPa, expected flight levels between '
+                                     'FL301 and FL340'),
+    ((25000.0,), (330, 350), r'flight levels \[330, 350\] from a one-level forecast'),
+    ((25000.0,), (320,), r'flight levels \[320\] from a one-level forecast'),
+    ((25000.0, 30000.0), (320,), 'expected pressures strictly descending'),
+    ((30000.0, 25000.0), (330, 310), 'expected increasing levels'),
+])
+def test_bad_levels_are_one_line(stack_p, fls, match):
+    with pytest.raises(ParameterError, match=match) as exc:
+        at_flight_levels(stack_of(lambda p: 1.0, stack_p), fls)
+    assert '\n' not in str(exc.value)
+
+
+def test_a_one_level_forecast_gives_its_own_level():
+    out = at_flight_levels(stack_of(lambda p: 7.0, (25000.0,)), (340,))
+    assert out[0].level_pa == flight_level_pressure_pa(340)
+    assert np.all(out[0].east_mps == 7.0)
+
+
+def test_grids_must_agree():
+    a, b = stack_of(lambda p: 1.0, (30000.0, 25000.0))
+    other = WindEnsemble.one_step(LAT[:2], LON, np.ones((1, 2, 4)), np.ones((1, 2, 4))
+                                  ).replace(level_pa=25000.0)
+    with pytest.raises(ParameterError, match=r'forecast level 1 \(250 hPa\) on another grid'):
+        at_flight_levels([a, other], (320,))
+    with pytest.raises(ParameterError, match='expected a finite pressure'):
+        at_pressure([a, b], float('nan'))
