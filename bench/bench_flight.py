@@ -1,0 +1,180 @@
+"""Measurements behind the 3-D flight planner's design choices (docs/method.md, docs/aircraft.md):
+
+1. Winds and temperature at a level left out of the real GFS forecast (26 pressure levels,
+   /work/shared/DATA.md), rebuilt from its two neighbours: RMS error linear in ln p (what
+   ``interval_planner.level_winds`` does), linear in p, and the nearer level as it is.
+2. One TAS per level: the spread of Mach 0.85's TAS over an area at one level, from the GFS
+   temperature, against the TAS at the area-mean temperature (what the planner flies).
+3. The mass iteration of a fuel plan against OpenAP integrated exactly along the final path.
+
+Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE]   (about 1 min)
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+GFS = Path('/work/shared/data/gfs_2p5deg_20111008T00_f072_pygrib.grib2')
+#: The North Atlantic, as the paper's case: latitudes and longitudes [deg].
+NAT = ((20.0, 70.0), (-80.0, 20.0))
+
+
+def read_gfs(path: Path) -> tuple[np.ndarray, np.ndarray, dict]:
+    """{(shortName, hPa): field [lat, lon]} of u, v, t on isobaric levels, lat, lon."""
+    import eccodes
+
+    eccodes.codes_grib_multi_support_on()
+    out: dict = {}
+    lat = lon = None
+    with open(path, 'rb') as f:
+        while (h := eccodes.codes_grib_new_from_file(f)) is not None:
+            try:
+                name = eccodes.codes_get(h, 'shortName')
+                if name in ('u', 'v', 't') and \
+                        eccodes.codes_get(h, 'typeOfLevel') == 'isobaricInhPa':
+                    nj, ni = eccodes.codes_get(h, 'Nj'), eccodes.codes_get(h, 'Ni')
+                    out[(name, eccodes.codes_get(h, 'level'))] = \
+                        eccodes.codes_get_values(h).reshape(nj, ni)
+                    if lat is None:
+                        lat = eccodes.codes_get_array(h, 'distinctLatitudes')
+                        lon = eccodes.codes_get_array(h, 'distinctLongitudes')
+            finally:
+                eccodes.codes_release(h)
+    assert lat is not None and lon is not None
+    return lat, np.where(lon > 180.0, lon - 360.0, lon), out
+
+
+def area_mask(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
+    (la, lb), (oa, ob) = NAT
+    return ((lat[:, None] >= la) & (lat[:, None] <= lb) & (lon[None, :] >= oa)
+            & (lon[None, :] <= ob))
+
+
+def leave_one_out(lat, lon, f) -> None:
+    from interval_planner.level_winds import log_pressure_weights
+
+    levels = sorted({h for (_, h) in f}, reverse=True)  # hPa, descending
+    mask = area_mask(lat, lon)
+    print('1. A GFS level left out, rebuilt from its neighbours: RMS wind vector error '
+          '[m/s] and temperature error [K], global | North Atlantic')
+    print(f'   {"level":>9} {"layer":>11}  {"log p":>13} {"p":>13} {"nearer":>13}  '
+          f'{"T log p":>11} {"T nearer":>11}')
+    totals: dict[str, list] = {k: [] for k in ('log', 'lin', 'near')}
+    for i in range(1, len(levels) - 1):
+        below, target, above = levels[i - 1], levels[i], levels[i + 1]
+        if not 100 <= target <= 700:
+            continue
+        a, b, w = log_pressure_weights(np.array([below, above], float) * 100.0, target * 100.0)
+        assert (a, b) == (0, 1)
+        w_lin = (below - target) / (below - above)
+        near = below if math.log(below / target) <= math.log(target / above) else above
+
+        def est(name, weight, f=f, below=below, above=above):
+            return (1 - weight) * f[(name, below)] + weight * f[(name, above)]
+
+        def rms(x, m=None):
+            return float(np.sqrt(np.mean(x ** 2 if m is None else x[m] ** 2)))
+
+        row = {}
+        for key, weight in (('log', w), ('lin', w_lin), ('near', None)):
+            if weight is None:
+                du, dv = f[('u', near)] - f[('u', target)], f[('v', near)] - f[('v', target)]
+            else:
+                du = est('u', weight) - f[('u', target)]
+                dv = est('v', weight) - f[('v', target)]
+            err = np.hypot(du, dv)
+            row[key] = (rms(err), rms(err, mask))
+            totals[key].append(row[key])
+        t_log = est('t', w) - f[('t', target)]
+        t_near = f[('t', near)] - f[('t', target)]
+        print(f'   {target:>5} hPa {below:>4}-{above:<4}  '
+              + '  '.join(f'{g:5.2f} | {n:5.2f}' for g, n in row.values())
+              + f'  {rms(t_log):4.2f} | {rms(t_log, mask):4.2f} {rms(t_near):4.2f} | '
+                f'{rms(t_near, mask):4.2f}')
+    for key in totals:
+        g, n = np.sqrt(np.mean(np.array(totals[key]) ** 2, axis=0))
+        print(f'   all levels, {key:>4}: {g:5.2f} | {n:5.2f} m/s')
+
+
+def tas_spread(lat, lon, f) -> None:
+    from interval_planner.aircraft import tas_from_mach
+    from interval_planner.level_winds import flight_level_pressure_pa, log_pressure_weights
+
+    mask = area_mask(lat, lon)
+    levels = sorted({h for (_, h) in f}, reverse=True)
+    p = np.array(levels, float) * 100.0
+    print('2. One TAS per level (Mach 0.85 at the area-mean temperature) against the TAS of '
+          'each node, North Atlantic')
+    print(f'   {"level":>6} {"T mean":>7} {"T range":>13} {"TAS":>6} {"RMS dTAS":>9} '
+          f'{"max |dTAS|":>10} {"mean along 50N":>15}')
+    row50 = int(np.argmin(np.abs(lat - 50.0)))
+    cols = (lon >= -60.0) & (lon <= -10.0)
+    for fl in (300, 340, 350, 370, 390):
+        pa = flight_level_pressure_pa(fl)
+        a, b, w = log_pressure_weights(p, pa)
+        t = f[('t', levels[a])] if a == b else \
+            (1 - w) * f[('t', levels[a])] + w * f[('t', levels[b])]
+        tm = float(t[mask].mean())
+        tas0 = tas_from_mach(0.85, tm, pa)
+        tas = 0.85 * np.sqrt(1.4 * 287.05287 * t)
+        d = (tas - tas0)[mask] / tas0
+        along = float(np.mean(tas[row50, cols]) - tas0) / tas0
+        print(f'   FL{fl:<4} {tm:6.1f}K {t[mask].min():5.1f}..{t[mask].max():5.1f}K '
+              f'{tas0:5.1f} {100 * np.sqrt(np.mean(d ** 2)):8.2f}% {100 * np.abs(d).max():9.2f}% '
+              f'{100 * along:+14.2f}%')
+
+
+def mass_iteration() -> None:
+    from scipy.integrate import solve_ivp
+
+    from grey_quant import quantify
+    from interval_planner import PlannerConfig
+    from interval_planner.aircraft import openap_fuel_flow_kgps
+    from interval_planner.flight import FlightSpec, plan_flight
+    from wind_ingest import WindEnsemble
+
+    rng = np.random.default_rng(0)
+    lat, lon = np.arange(30.0, 61.0, 2.0), np.arange(-70.0, 1.0, 2.0)
+    ivs = []
+    for p, jet in ((30000.0, 20.0), (25000.0, 35.0), (20000.0, 25.0)):
+        base = jet * np.cos(np.radians(lat - 45.0) * 3)[:, None] + 0 * lon
+        east = base + 5.0 * rng.standard_normal((8, lat.size, lon.size))
+        north = 5.0 * rng.standard_normal((8, lat.size, lon.size))
+        ivs.append(quantify(WindEnsemble.one_step(lat, lon, east, north).replace(level_pa=p),
+                            'grey'))
+    spec = FlightSpec('A359', objective='fuel', mass_kg=250_000.0, fl_min=310, fl_max=370)
+    config = PlannerConfig(dlat_deg=0.5, dlon_deg=0.5, fanout=8)
+    r = plan_flight(ivs, spec, (40.0, -70.0), (52.0, 0.0), config)
+    print('3. Mass iteration, A359 from 250 t, FL310..FL370, 40N 70W -> 52N 0E: fuel [kg]')
+    for name, path in (('lower', r.lower), ('upper', r.upper)):
+        leg_t = np.diff(path.node_time_s)
+        m = spec.mass_kg
+        for t, v, h in zip(leg_t, path.tas_mps[1:], path.altitude_m[1:], strict=True):
+            sol = solve_ivp(lambda _, y, v=v, h=h: [-float(openap_fuel_flow_kgps(
+                'A359', y[0], v, h))], (0.0, t), [m], rtol=1e-10, atol=1e-6)
+            m = float(sol.y[0, -1])
+        exact = spec.mass_kg - m
+        first = float(np.sum(openap_fuel_flow_kgps(
+            'A359', np.full(leg_t.size, spec.mass_kg), path.tas_mps[1:],
+            path.altitude_m[1:]) * leg_t))
+        print(f'   {name}: exact {exact:9.1f} (scipy on OpenAP, {path.time_s / 3600:.2f} h, '
+              f'levels {sorted(set(path.flight_levels.tolist()))}); first pass '
+              f'{100 * (first / exact - 1):+.3f} %; sweep estimate after {path.mass_passes} '
+              f'passes {100 * (path.sweep_cost / exact - 1):+.4f} %; reported (burn_along) '
+              f'{100 * (path.fuel_kg_total / exact - 1):+.4f} %')
+
+
+def main() -> None:
+    path = Path(sys.argv[1]) if len(sys.argv) > 1 else GFS
+    lat, lon, fields = read_gfs(path)
+    leave_one_out(lat, lon, fields)
+    tas_spread(lat, lon, fields)
+    mass_iteration()
+
+
+if __name__ == '__main__':
+    main()
