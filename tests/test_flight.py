@@ -3,6 +3,7 @@ sweeps against an independent 3-D Dijkstra, free against fixed levels, the mass 
 against an exact integration of OpenAP, every member inside the bracket, and bad input."""
 
 import heapq
+import json
 import math
 from datetime import UTC, datetime, timedelta
 
@@ -291,6 +292,7 @@ def test_flight_path_per_node_values(rng):
     assert p.block_fuel_kg == p.fuel_kg_total == p.fuel_kg[-1]
     assert r.settings['temperature_source'] == ['isa'] * 4
     assert r.settings['time_model'] == 'frozen'
+    assert json.loads(json.dumps(r.settings)) == r.settings
 
 
 def test_time_objective_in_time_and_fuel_refused_in_time(rng):

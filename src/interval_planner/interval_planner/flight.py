@@ -303,7 +303,7 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
         up = down = np.ones(1, np.int64)
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     penalty = spec.change_penalty_s
-    if spec.objective != 'time' and table is not None:
+    if spec.objective != 'time' and table is not None and spec.mass_kg is not None:
         mid = len(fls) // 2
         penalty *= float(table.fuel_flow_kgps(spec.mass_kg, tas[mid], alt[mid])) + ci / 60.0
     rule = LevelRule(fls, up if np.ndim(up) else int(up), down if np.ndim(down) else int(down),
@@ -370,21 +370,23 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
     penalty_s = spec.change_penalty_s
     if spec.objective == 'time':
         lp = vp.backtrack(route, *vp.sweep(route, times))
-        return _flight_path(setup, lp, np.diff(lp.path.node_time_s), lp.time_s, None)
-    assert setup.table is not None and spec.mass_kg is not None
+        return _flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
+    table = setup.table
+    assert table is not None and spec.mass_kg is not None
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     n_cols = route.cols.size
 
     def solve(interval_mass_kg: np.ndarray):
-        hook = FrozenLinkFuel(times, setup.table, setup.alt_m, interval_mass_kg, ci)
+        hook = FrozenLinkFuel(times, table, setup.alt_m, interval_mass_kg, ci)
         lp = vp.backtrack(route, *vp.sweep(route, hook))
         t = link_times_along(times, route, lp)
-        g = setup.planner.geometry
-        fam = [g.family[(int(b - a), int(j - i))] for a, b, i, j in
-               zip(lp.steps[:-1], lp.steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
-                   strict=True)]
-        rate = hook.rate[lp.levels[1:], lp.steps[1:], fam] - ci / 60.0
-        return interval_fuel_kg(n_cols, lp.steps, t * rate), (lp, t)
+        g, steps = setup.planner.geometry, lp.steps
+        assert steps is not None
+        fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
+                        zip(steps[:-1], steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
+                            strict=True)], np.int64)
+        rate = hook.rate[lp.levels[1:], steps[1:], fam] - ci / 60.0
+        return interval_fuel_kg(n_cols, steps, t * rate), (lp, t)
 
     it = iterate_mass(solve, spec.mass_kg, n_cols - 1)
     lp, t = it.result
@@ -392,11 +394,18 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
     return _flight_path(setup, lp, leg, lp.time_s, it.passes)
 
 
+def _leg_times(lp: LevelPath) -> np.ndarray:
+    """Each link's time [s] from the sweep's times over the nodes (penalties included)."""
+    t = lp.path.node_time_s
+    assert t is not None
+    return np.diff(t)
+
+
 def _steps(first: Any, departure: datetime | None) -> np.ndarray | None:
     if departure is None and first.n_steps == 1:
         return None
-    _one_line(departure is not None, f'{first.n_steps} valid times: a plan in time needs a '
-              'departure')
+    if departure is None:
+        raise ParameterError(f'{first.n_steps} valid times: a plan in time needs a departure')
     try:
         step_s = first.step_seconds(parse_time(departure, 'departure'))
     except (EnsembleError, QuantError) as exc:
@@ -446,7 +455,7 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
             [WindSeries(step_s, tuple(WindBound.of_intervals(iv, fast, k)
                                       for k in range(iv.n_steps))) for iv in setup.levels]
             for fast in (True, False)], setup.tas_mps)
-        lower, upper = (_flight_path(setup, lp, np.diff(lp.path.node_time_s), lp.time_s, None)
+        lower, upper = (_flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
                         for lp in (lo, up))
         settings.update(time_model='in_time', steps_s=step_s.tolist(), fifo_bound=ratio)
     for name, path in (('lower', lower), ('upper', upper)):

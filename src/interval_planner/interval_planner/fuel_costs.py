@@ -20,9 +20,8 @@ docs/method.md, with its exceptions.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
+import numpy.typing as npt
 
 from interval_planner import _kernels
 from interval_planner.aircraft import FuelTable
@@ -56,7 +55,7 @@ class FrozenLinkFuel:
     block = FROZEN_BLOCK
     needs_departures = False
 
-    def __init__(self, times: FrozenLinkTimes, table: FuelTable, alt_m: Sequence[float],
+    def __init__(self, times: FrozenLinkTimes, table: FuelTable, alt_m: npt.ArrayLike,
                  interval_mass_kg: np.ndarray, cost_index_kg_per_min: float = 0.0):
         self.times = times
         tas = times.tas_mps

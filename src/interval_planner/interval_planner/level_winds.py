@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -43,8 +43,6 @@ FIELDS = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps', 'north_hi_mps', 'east_me
 #: A flight level whose ISA pressure is within this fraction of a forecast level's pressure
 #: is that level (no interpolation): 250 hPa is 33 999 ft, FL340 is 249.99 hPa.
 LEVEL_MATCH_RTOL = 1e-3
-
-T = TypeVar('T')
 
 
 def flight_level_pressure_pa(flight_level: float) -> float:
@@ -103,7 +101,7 @@ def log_pressure_weights(levels_pa: np.ndarray, target_pa: float) -> tuple[int, 
     return a, b, w
 
 
-def at_flight_levels(stack: Sequence[T], flight_levels: Sequence[int]) -> list[T]:
+def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list[Any]:
     """The forecast at each flight level: every field of :data:`FIELDS` the levels have,
     linear in ln p between the two forecast levels around the flight level's ISA pressure
     (the level itself where one matches, :data:`LEVEL_MATCH_RTOL`), with ``level_pa`` the
@@ -148,7 +146,7 @@ def at_flight_levels(stack: Sequence[T], flight_levels: Sequence[int]) -> list[T
     return out
 
 
-def at_pressure(stack: Sequence[T], pressure_pa: float) -> T:
+def at_pressure(stack: Sequence[Any], pressure_pa: float) -> Any:
     """The forecast at one pressure [Pa], linear in ln p between its two levels around it
     (as :func:`at_flight_levels`, which calls it at each flight level's ISA pressure)."""
     p_levels = level_pressures_pa(stack)
@@ -159,7 +157,7 @@ def at_pressure(stack: Sequence[T], pressure_pa: float) -> T:
     return _at_pressure(stack, p_levels, p)
 
 
-def _at_pressure(stack: Sequence[T], p_levels: np.ndarray, p: float) -> T:
+def _at_pressure(stack: Sequence[Any], p_levels: np.ndarray, p: float) -> Any:
     a, b, w = log_pressure_weights(p_levels, p)
     changes: dict[str, Any] = {'level_pa': p}
     for name in FIELDS:

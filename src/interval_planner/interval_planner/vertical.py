@@ -40,6 +40,7 @@ from datetime import datetime
 from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 from numba import get_num_threads
 
 from grey_quant import QuantError, WindIntervals
@@ -109,7 +110,7 @@ class FrozenLinkTimes:
     needs_departures = False
 
     def __init__(self, planner: Planner, route: Route, bounds: Sequence[WindBound],
-                 fine: FineWinds | None = None, tas_mps: Sequence[float] | None = None):
+                 fine: FineWinds | None = None, tas_mps: npt.ArrayLike | None = None):
         if len({b.fast for b in bounds}) != 1:
             raise ParameterError('the bounds of one sweep must all be fast or all slow')
         self.planner, self.fast = planner, bounds[0].fast
@@ -123,7 +124,7 @@ class FrozenLinkTimes:
                                  GROUND_SPEED_MODELS[config.ground_speed], self.fast, out)
 
 
-def level_tas(planner: Planner, n_levels: int, tas_mps: Sequence[float] | None
+def level_tas(planner: Planner, n_levels: int, tas_mps: npt.ArrayLike | None
               ) -> np.ndarray:
     """``[L]`` float64: the TAS of each level [m/s], the planner's where None; raises
     ParameterError for a wrong count or a speed that is not finite and > 0."""
@@ -154,7 +155,7 @@ class LinkTimesInTime:
     needs_departures = True
 
     def __init__(self, planner: Planner, route: Route, series: Sequence[WindSeries],
-                 tas_mps: Sequence[float] | None = None):
+                 tas_mps: npt.ArrayLike | None = None):
         if any(not np.array_equal(s.step_s, series[0].step_s) for s in series):
             raise ParameterError('every level of one sweep must have the same step times')
         if len({s.fast for s in series}) != 1:
@@ -354,7 +355,7 @@ class VerticalPlanner:
             return list(pool.map(one, hooks))
 
     def solve(self, route: Route, bounds: Sequence[Sequence[WindBound]],
-              fine: FineWinds | None = None, tas_mps: Sequence[float] | None = None
+              fine: FineWinds | None = None, tas_mps: npt.ArrayLike | None = None
               ) -> list[LevelPath]:
         """One 3-D sweep per item of ``bounds`` (a :class:`WindBound` per level), in
         parallel, each backtracked: the time objective on frozen winds. Each distinct
@@ -367,7 +368,7 @@ class VerticalPlanner:
                                  for b in bounds])
 
     def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]],
-                      tas_mps: Sequence[float] | None = None
+                      tas_mps: npt.ArrayLike | None = None
                       ) -> tuple[list[LevelPath], float]:
         """One 3-D sweep in time per item of ``series`` (a :class:`WindSeries` per level,
         all with the same steps), and the FIFO bound checked first, over every level. With
@@ -408,7 +409,7 @@ def plan_levels(intervals: Sequence[WindIntervals], rule: LevelRule,
                 origin: Sequence[float], destination: Sequence[float],
                 config: PlannerConfig | None = None, planner: Planner | None = None,
                 departure: datetime | None = None,
-                tas_mps: Sequence[float] | None = None) -> LevelInterval:
+                tas_mps: npt.ArrayLike | None = None) -> LevelInterval:
     """The 3-D trajectory interval on per-level wind intervals (one per rule level, on one
     grid, with the same valid times): frozen for one valid time, in time (4-D) from
     ``departure`` for several. ``planner`` (built for that grid) reuses its tables;
