@@ -270,6 +270,11 @@ def test_every_member_flies_inside_the_bracket_in_3d(rng, objective):
         assert lo <= m.cost <= hi
         if objective != 'time':
             assert result.lower.fuel_kg_total <= m.fuel_kg_total <= result.upper.fuel_kg_total
+    level_tas = np.array(result.settings['level_tas_mps'])
+    for m in members:  # the same TAS per level as the interval's (the members' mean T)
+        np.testing.assert_allclose(m.tas_mps, level_tas[m.level_path.levels], rtol=1e-12)
+    if 'temperature_k' in WindEnsemble.__dataclass_fields__:  # with the forecast's T
+        assert result.settings['temperature_source'] == ['forecast'] * 4
     assert result.settings['level_tas_mps'] == pytest.approx(
         [tas_from_mach(spec.mach, t, flight_level_pressure_pa(fl)) for t, fl in zip(
             result.settings['level_temperature_k'], result.settings['flight_levels'],

@@ -52,6 +52,21 @@ def test_a_field_linear_in_log_pressure_is_exact():
         np.testing.assert_allclose(e.east_mps, profile(p), rtol=1e-13)
 
 
+def test_temperature_is_interpolated_with_the_winds():
+    if 'temperature_k' not in WindEnsemble.__dataclass_fields__:
+        pytest.skip('WindEnsemble has no temperature_k before the levels branch is merged')
+    levels = (30000.0, 25000.0, 20000.0)
+    t_of = lambda p: 216.65 + 12.0 * math.log(p / 20000.0)  # noqa: E731
+    stack = [e.replace(temperature_k=np.full(e.east_mps.shape, t_of(e.level_pa)))
+             for e in stack_of(lambda p: 10.0, levels, n_members=2)]
+    for fl, e in zip((310, 350, 380), at_flight_levels(stack, (310, 350, 380)), strict=True):
+        np.testing.assert_allclose(e.temperature_k, t_of(flight_level_pressure_pa(fl)),
+                                   rtol=1e-13)
+        iv = quantify(e, 'hull')
+        np.testing.assert_allclose(iv.temperature_k, t_of(flight_level_pressure_pa(fl)),
+                                   rtol=1e-13)
+
+
 def test_a_jet_profile_within_the_interpolation_bound():
     """u(x) = 20 + 40 exp(-((x - x_j) / 0.35)^2), x = ln p: linear interpolation over a
     layer of width h errs by at most h^2 / 8 max |u''|, and here by more than 0."""
