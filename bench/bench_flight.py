@@ -6,8 +6,12 @@
 2. One TAS per level: the spread of Mach 0.85's TAS over an area at one level, from the GFS
    temperature, against the TAS at the area-mean temperature (what the planner flies).
 3. The mass iteration of a fuel plan against OpenAP integrated exactly along the final path.
+4. What a flight plan costs on the paper's grid (801 x 401, K = 20): ``plan_flight`` for time,
+   fuel and cost (the interval: lower and upper), A359, FL310..FL390 every 2000 ft
+   interpolated from three synthetic pressure levels, wall and CPU time (one run each, after a
+   warm-up).
 
-Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE]   (about 1 min)
+Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE]   (about 2 min)
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from benchlib import answer_help
 
 GFS = Path('/work/shared/data/gfs_2p5deg_20111008T00_f072_pygrib.grib2')
 #: The North Atlantic, as the paper's case: latitudes and longitudes [deg].
@@ -168,12 +173,45 @@ def mass_iteration() -> None:
               f'{100 * (path.fuel_kg_total / exact - 1):+.4f} %')
 
 
+def paper_grid_cost() -> None:
+    import dataclasses
+    import time
+
+    from grey_quant import quantify
+    from interval_planner import Planner, PlannerConfig
+    from interval_planner.flight import FlightSpec, plan_flight
+    from wind_ingest import SyntheticJet, synthetic_ensemble
+
+    base = SyntheticJet()
+    stack = [quantify(synthetic_ensemble(dataclasses.replace(
+        base, jet_mps=base.jet_mps * s, jet_sd_mps=base.jet_sd_mps * s,
+        axis_lat_deg=base.axis_lat_deg + shift))).replace(level_pa=p)
+        for p, s, shift in ((30000.0, 0.85, -2.0), (25000.0, 1.0, 0.0), (17500.0, 0.9, 2.0))]
+    planner = Planner(stack[0].lat_deg, stack[0].lon_deg, PlannerConfig())
+    print('4. plan_flight on the paper grid (801 x 401, K = 20), A359, FL310..FL390 every 2000 '
+          'ft (5 levels), 30N 90W -> 60N 10E')
+    for objective in ('time', 'fuel', 'cost', 'time'):
+        spec = FlightSpec('A359', objective=objective, cost_index_kg_per_min=30.0, fl_min=310,
+                          fl_max=390)
+        t0, c0 = time.perf_counter(), time.process_time()
+        r = plan_flight(stack, spec, (30.0, -90.0), (60.0, 10.0), planner=planner)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        lo, hi = r.lower, r.upper
+        print(f'   {objective:>4}: {wall:6.2f} s wall, {cpu:6.2f} s CPU; passes '
+              f'{lo.mass_passes}/{hi.mass_passes}; time [{lo.time_s:.0f}, {hi.time_s:.0f}] s, '
+              f'fuel [{lo.fuel_kg_total:.0f}, {hi.fuel_kg_total:.0f}] kg, cost '
+              f'[{lo.cost:.0f}, {hi.cost:.0f}]; lower levels '
+              f'{sorted(set(lo.flight_levels.tolist()))}')
+
+
 def main() -> None:
+    answer_help(__doc__)
     path = Path(sys.argv[1]) if len(sys.argv) > 1 else GFS
     lat, lon, fields = read_gfs(path)
     leave_one_out(lat, lon, fields)
     tas_spread(lat, lon, fields)
     mass_iteration()
+    paper_grid_cost()
 
 
 if __name__ == '__main__':
