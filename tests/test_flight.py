@@ -24,6 +24,7 @@ from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
 from interval_planner.fuel_costs import FrozenLinkFuel, link_masses_kg
 from interval_planner.level_winds import flight_level_pressure_pa
 from interval_planner.levels import LevelRule, climb_steps, flight_level_altitude_m
+from interval_planner.outputs.isa import pressure_altitude_m
 from interval_planner.planner import GROUND_SPEED_MODELS
 from interval_planner.vertical import FrozenLinkTimes, VerticalPlanner
 from wind_ingest import WindEnsemble
@@ -380,3 +381,27 @@ def test_one_level_forecast_plans_at_its_own_level(rng):
     assert r.settings['flight_levels'] == [340]
     assert r.settings['level_pressure_hpa'] == [250.0]
     assert math.isfinite(r.lower.fuel_kg_total)
+
+
+def test_the_forecast_own_levels(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    r = plan_flight(ivs, FlightSpec('A359', objective='fuel', level_source='forecast'), A, B,
+                    PlannerConfig(**SMALL))
+    assert r.settings['flight_levels'] == [301, 340, 387]
+    assert r.settings['level_pressure_hpa'] == [300.0, 250.0, 200.0]
+    np.testing.assert_allclose(r.settings['level_altitude_m'],
+                               [pressure_altitude_m(p) for p in PRESSURES], rtol=1e-15)
+    # The ceiling and fl_max cut the forecast's levels.
+    r = plan_flight(ivs, FlightSpec('A359', level_source='forecast', fl_max=350), A, B,
+                    PlannerConfig(**SMALL))
+    assert r.settings['flight_levels'] == [301, 340]
+
+
+def test_fuel_beyond_what_the_mass_carries_is_one_line(rng):
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    oew = aircraft('A359').oew_kg
+    with pytest.raises(AircraftError, match=r'mass \d+ kg, expected 142400..280000 kg \(the '
+                                            'A359 fuel table') as exc:
+        plan_flight(ivs, FlightSpec('A359', objective='fuel', mass_kg=oew + 50.0, fl_min=310,
+                                    fl_max=370), A, B, PlannerConfig(**SMALL))
+    one_line(exc)
