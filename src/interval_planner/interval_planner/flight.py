@@ -355,14 +355,17 @@ def _link_times(setup: _Setup, bounds: Sequence[WindBound], fine) -> FrozenLinkT
 
 
 def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]]) -> list[FlightPath]:
-    """One frozen plan per item of ``bounds``, two at a time (the kernels release the GIL);
-    the hooks (and the shared fine-wind cache) are built first, in this thread."""
-    fine = setup.planner.fine_winds()
-    hooks = [_link_times(setup, b, fine) for b in bounds]
-    if len(hooks) == 1:
-        return [_solve_frozen(setup, hooks[0])]
+    """One frozen plan per item of ``bounds``, two at a time (the kernels release the GIL).
+    Each pair's hooks are built first, in this thread; a pair shares a fine-wind cache, and
+    only two hooks' winds are held at once (a member's winds are its own: 16 MB a hook on
+    the paper grid at 5 levels)."""
+    out: list[FlightPath] = []
     with ThreadPoolExecutor(2) as pool:
-        return list(pool.map(lambda h: _solve_frozen(setup, h), hooks))
+        for start in range(0, len(bounds), 2):
+            fine = setup.planner.fine_winds()
+            hooks = [_link_times(setup, b, fine) for b in bounds[start:start + 2]]
+            out.extend(pool.map(lambda h: _solve_frozen(setup, h), hooks))
+    return out
 
 
 def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
