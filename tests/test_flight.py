@@ -310,6 +310,9 @@ def test_time_objective_in_time_and_fuel_refused_in_time(rng):
     r = plan_flight(ivs, spec, A, B, PlannerConfig(**SMALL), departure=T0)
     assert r.settings['time_model'] == 'in_time'
     assert r.lower.time_s <= r.upper.time_s and r.lower.fuel_kg_total > 0
+    frozen = plan_flight([iv.step(0) for iv in ivs], FlightSpec('A359', objective='fuel',
+                         fl_min=310, fl_max=370), A, B, PlannerConfig(**SMALL), departure=T0)
+    assert frozen.settings['time_model'] == 'frozen'  # one valid time: frozen, any departure
     with pytest.raises(ParameterError, match="objective='fuel' with 2 valid times") as exc:
         plan_flight(ivs, FlightSpec('A359', objective='fuel', fl_min=310, fl_max=370), A, B,
                     PlannerConfig(**SMALL), departure=T0)

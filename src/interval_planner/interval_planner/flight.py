@@ -405,7 +405,9 @@ def _leg_times(lp: LevelPath) -> np.ndarray:
 
 
 def _steps(first: Any, departure: datetime | None) -> np.ndarray | None:
-    if departure is None and first.n_steps == 1:
+    """The steps' times from departure [s] for a plan in time, None for a frozen one (one
+    valid time, whatever the departure: a frozen forecast holds at every time)."""
+    if first.n_steps == 1:
         return None
     if departure is None:
         raise ParameterError(f'{first.n_steps} valid times: a plan in time needs a departure')
@@ -432,7 +434,8 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
     spec : FlightSpec
     origin, destination : (lat, lon) [deg]
     config, planner : the planning graph (its TAS is replaced by the levels' TAS rule).
-    departure : datetime, for a plan in time (several valid times; time objective only).
+    departure : datetime, for a plan in time (several valid times; time objective only);
+        ignored for one valid time (frozen).
 
     Raises
     ------
