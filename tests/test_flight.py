@@ -15,13 +15,14 @@ from interval_planner import Planner, PlannerConfig, WindBound, _kernels
 from interval_planner.aircraft import (
     AircraftError,
     aircraft,
+    burn_along,
     fuel_table,
     openap_fuel_flow_kgps,
     tas_from_mach,
 )
 from interval_planner.errors import ParameterError
 from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
-from interval_planner.fuel_costs import FrozenLinkFuel, link_masses_kg
+from interval_planner.fuel_costs import FrozenLinkFuel, costates, link_masses_kg
 from interval_planner.level_winds import flight_level_pressure_pa
 from interval_planner.levels import LevelRule, climb_steps, flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_altitude_m
@@ -137,17 +138,18 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     tas = np.array([tas_from_mach(0.85, None, flight_level_pressure_pa(fl)) for fl in levels])
     n_cols = route.cols.size
     interval_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
+    weight = rng.uniform(0.9, 1.0, n_cols - 1)  # costates (fuel_costs.costates) of a path
     bounds = random_bounds(rng, len(levels))
     times = FrozenLinkTimes(planner, route, bounds, tas_mps=tas)
-    hook = FrozenLinkFuel(times, table, alt, interval_mass, ci)
+    hook = FrozenLinkFuel(times, table, alt, interval_mass, ci, weight)
     vp = VerticalPlanner(planner, rule)
     cost, _, move = vp.sweep(route, hook)
     g = planner.geometry
 
     def rate(lev, k, f):  # typed in from the definition: mean mass of the spanned intervals
         s = int(g.span[f])
-        m = float(np.mean(interval_mass[k - s:k]))
-        return float(table.fuel_flow_kgps(m, tas[lev], alt[lev])) + ci / 60.0
+        m, w = float(np.mean(interval_mass[k - s:k])), float(np.mean(weight[k - s:k]))
+        return float(table.fuel_flow_kgps(m, tas[lev], alt[lev])) * w + ci / 60.0
 
     best = dijkstra_costs(planner, route, rule, times.winds, tas, rate)
     expected = np.full_like(cost, np.inf)
@@ -251,6 +253,49 @@ def test_mass_iteration_against_openap_integrated_exactly(rng):
         # The first pass (every link at the initial mass) is far off: the iteration matters.
         ff0 = openap_fuel_flow_kgps('A359', np.full(leg_t.size, spec.mass_kg), tas, alt)
         assert float(np.sum(ff0 * leg_t)) / exact - 1 > 2e-3
+
+
+def test_costates_are_the_fuel_a_second_costs_at_the_destination(table):
+    """d(trip fuel)/d(tau_i), by central differences of burn_along with interval i
+    lengthened and shortened, equals ff_i S_i; at one level ff_i S_i is the same for every
+    interval (an autonomous flow: time inserted anywhere moves its end by ff(m_end))."""
+    tau = np.full(30, 600.0)
+    lev_alt = np.where(np.arange(30) < 15, flight_level_altitude_m(330),
+                       flight_level_altitude_m(390))
+    for alt, tas in ((np.full(30, flight_level_altitude_m(370)), np.full(30, 250.0)),
+                     (lev_alt, np.where(np.arange(30) < 15, 250.0, 245.0))):
+        burn = burn_along(table, tau, tas, alt, 250_000.0)
+        mid = burn.leg_start_mass_kg - 0.5 * burn.leg_fuel_kg
+        w = table.fuel_flow_kgps(mid, tas, alt) * costates(table, mid, tau, tas, alt)
+        for i in (0, 7, 14, 15, 29):
+            d = 1.0
+            up, down = tau.copy(), tau.copy()
+            up[i] += d
+            down[i] -= d
+            grad = (burn_along(table, up, tas, alt, 250_000.0).fuel_kg
+                    - burn_along(table, down, tas, alt, 250_000.0).fuel_kg) / (2 * d)
+            assert grad == pytest.approx(w[i], rel=2e-4)
+        if np.all(alt == alt[0]):
+            assert w.max() / w.min() - 1 < 1e-4
+            assert w[-1] == pytest.approx(float(table.fuel_flow_kgps(
+                burn.final_mass_kg, tas[-1], alt[-1])), rel=2e-4)
+
+
+def test_at_one_level_the_fuel_plan_is_the_time_plan_the_exact_optimum(rng):
+    """At one level and TAS the trip fuel is a growing function of the flight time alone
+    (dm/dt = -ff(m) is autonomous), so the least fuel flies the least time: the fuel plan
+    must take the time plan's path."""
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    config = PlannerConfig(**{**SMALL, 'ground_speed': 'triangle', 'stencil_span': 2,
+                              'stencil_slope': 2})
+    for fl in (310, 350):
+        t = plan_flight(ivs, FlightSpec('A359', fl_min=fl, fl_max=fl), A, B, config)
+        f = plan_flight(ivs, FlightSpec('A359', objective='fuel', fl_min=fl, fl_max=fl), A, B,
+                        config)
+        for side in ('lower', 'upper'):
+            a, b = getattr(t, side), getattr(f, side)
+            assert np.array_equal(a.level_path.path.rows, b.level_path.path.rows)
+            assert b.fuel_kg_total == a.fuel_kg_total and b.time_s == a.time_s
 
 
 # ------------------------------------------------------------------ the bracket

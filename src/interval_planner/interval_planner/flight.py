@@ -50,11 +50,17 @@ from interval_planner.aircraft import (
     check_cost_index,
     fuel_table,
     iterate_mass,
+    mid_leg_masses_kg,
     tas_from_mach,
 )
 from interval_planner.aircraft.fuel import TABLE_ALT_MIN_M
 from interval_planner.errors import ParameterError
-from interval_planner.fuel_costs import FrozenLinkFuel, interval_fuel_kg, link_times_along
+from interval_planner.fuel_costs import (
+    FrozenLinkFuel,
+    costates,
+    interval_fuel_kg,
+    link_times_along,
+)
 from interval_planner.level_winds import (
     at_flight_levels,
     check_stack_grid,
@@ -378,23 +384,33 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
     assert table is not None and spec.mass_kg is not None
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     n_cols = route.cols.size
+    g = setup.planner.geometry
+    weight: list[np.ndarray | None] = [None]  # the costates of the previous pass's path
 
     def solve(interval_mass_kg: np.ndarray):
-        hook = FrozenLinkFuel(times, table, setup.alt_m, interval_mass_kg, ci)
+        hook = FrozenLinkFuel(times, table, setup.alt_m, interval_mass_kg, ci, weight[0])
         lp = vp.backtrack(route, *vp.sweep(route, hook))
         t = link_times_along(times, route, lp)
-        g, steps = setup.planner.geometry, lp.steps
+        steps, lv = lp.steps, lp.levels
         assert steps is not None
         fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
                         zip(steps[:-1], steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
                             strict=True)], np.int64)
-        rate = hook.rate[lp.levels[1:], steps[1:], fam] - ci / 60.0
-        return interval_fuel_kg(n_cols, steps, t * rate), (lp, t)
+        ff = hook.fuel_flow_kgps[lv[1:], steps[1:], fam]
+        fuel = interval_fuel_kg(n_cols, steps, t * ff)
+        # The next pass's masses (as iterate_mass makes them) and their costates.
+        span = np.diff(steps)
+        tau = np.repeat(t / span, span)
+        lev = np.repeat(lv[1:], span)
+        weight[0] = costates(table, mid_leg_masses_kg(spec.mass_kg, fuel), tau,
+                             setup.tas_mps[lev], setup.alt_m[lev])
+        return fuel, (lp, t, ff)
 
     it = iterate_mass(solve, spec.mass_kg, n_cols - 1)
-    lp, t = it.result
+    lp, t, ff = it.result
     leg = t + penalty_s * (np.diff(lp.levels) != 0)
-    return _flight_path(setup, lp, leg, lp.time_s, it.passes)
+    estimate = float(np.sum(leg * (ff + ci / 60.0)))
+    return _flight_path(setup, lp, leg, estimate, it.passes)
 
 
 def _leg_times(lp: LevelPath) -> np.ndarray:

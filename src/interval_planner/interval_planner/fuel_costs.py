@@ -29,7 +29,8 @@ from interval_planner.errors import ParameterError
 from interval_planner.planner import GROUND_SPEED_MODELS, Planner, Route
 from interval_planner.vertical import FROZEN_BLOCK, FrozenLinkTimes, LevelPath
 
-__all__ = ['FrozenLinkFuel', 'interval_fuel_kg', 'link_masses_kg', 'link_times_along']
+__all__ = ['FrozenLinkFuel', 'costates', 'interval_fuel_kg', 'link_masses_kg',
+           'link_times_along']
 
 
 def link_masses_kg(planner: Planner, interval_mass_kg: np.ndarray) -> np.ndarray:
@@ -48,15 +49,18 @@ def link_masses_kg(planner: Planner, interval_mass_kg: np.ndarray) -> np.ndarray
 
 class FrozenLinkFuel:
     """Link costs [kg] on frozen winds for the fuel (``cost_index_kg_per_min`` 0) and cost
-    objectives: the link times of :class:`FrozenLinkTimes`, times the fuel rate
-    ``ff(m, TAS_l, h_l) + CI / 60`` of each level and link mass, rounded to float32 once
-    (``float32(float64(t) * rate)``)."""
+    objectives: the link times of :class:`FrozenLinkTimes`, times the rate
+    ``ff(m, TAS_l, h_l) w + CI / 60`` of each level and link mass, rounded to float32 once
+    (``float32(float64(t) * rate)``); ``w`` is the link's weight, the mean of
+    ``interval_weight`` over the column intervals it spans (default 1: the fuel burnt on the
+    link; :func:`costates`: what a second of it costs in fuel at the destination)."""
 
     block = FROZEN_BLOCK
     needs_departures = False
 
     def __init__(self, times: FrozenLinkTimes, table: FuelTable, alt_m: npt.ArrayLike,
-                 interval_mass_kg: np.ndarray, cost_index_kg_per_min: float = 0.0):
+                 interval_mass_kg: np.ndarray, cost_index_kg_per_min: float = 0.0,
+                 interval_weight: np.ndarray | None = None):
         self.times = times
         tas = times.tas_mps
         alt = np.asarray(alt_m, dtype=np.float64)
@@ -68,8 +72,13 @@ class FrozenLinkFuel:
         m = np.broadcast_to(self.link_mass_kg[None], (tas.size, n_cols, n_fam))
         v = np.broadcast_to(tas[:, None, None], m.shape)
         h = np.broadcast_to(alt[:, None, None], m.shape)
-        #: [L, n_cols, F]: the fuel rate of each link [kg/s], cost index included.
-        self.rate = table.fuel_flow_kgps(m, v, h) + float(cost_index_kg_per_min) / 60.0
+        #: [L, n_cols, F]: the fuel flow of each link [kg/s] at its mass.
+        self.fuel_flow_kgps = table.fuel_flow_kgps(m, v, h)
+        weight = 1.0 if interval_weight is None else link_masses_kg(
+            times.planner, interval_weight)[None]
+        #: [L, n_cols, F]: each link's rate [kg/s]: its fuel flow times its weight (the
+        #: costate, :func:`costates`), plus the cost index.
+        self.rate = self.fuel_flow_kgps * weight + float(cost_index_kg_per_min) / 60.0
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
         self.times.fill(k0, k1, dep, out)
@@ -111,3 +120,29 @@ def interval_fuel_kg(n_cols: int, steps: np.ndarray, link_fuel_kg: np.ndarray) -
         a, b = int(steps[q]), int(steps[q + 1])
         out[a:b] += fuel / (b - a)
     return out
+
+
+def costates(table: FuelTable, interval_mass_kg: np.ndarray, interval_time_s: np.ndarray,
+             interval_tas_mps: np.ndarray, interval_alt_m: np.ndarray) -> np.ndarray:
+    """``[n_intervals]``: ``S_i = dm_end / dm_i`` along a path, the mass at the destination
+    gained per kg of mass in the middle of column interval i, for dm/dt = -ff(m):
+    ``S_i = exp(-(sum_{j > i} a_j + a_i / 2))``, ``a_j = (d ff / d m)_j tau_j`` (the interval's
+    flight time tau_j, the derivative a central difference on the table).
+
+    A second more on interval i burns ``ff_i`` there and leaves the aircraft lighter after
+    it, so it costs ``ff_i S_i`` at the destination: the weight of the link's fuel in the
+    sweep (docs/method.md, "Mass"). At one level and TAS ``ff_i S_i`` is the same for every
+    interval (inserting time anywhere in an autonomous flow moves its end by ``ff(m_end)``),
+    so the fuel plan flies the time plan's path there, as the exact optimum does.
+    """
+    m = np.asarray(interval_mass_kg, dtype=np.float64)
+    tau = np.asarray(interval_time_s, dtype=np.float64)
+    dm = 0.5 * float(table.mass_kg[1] - table.mass_kg[0])
+    lo, hi = float(table.mass_kg[0]), float(table.mass_kg[-1])
+    m_a, m_b = np.clip(m - dm, lo, hi), np.clip(m + dm, lo, hi)
+    slope = (table.fuel_flow_kgps(m_b, interval_tas_mps, interval_alt_m)
+             - table.fuel_flow_kgps(m_a, interval_tas_mps, interval_alt_m)) \
+        / np.maximum(m_b - m_a, 1e-9)
+    a = slope * tau
+    after = np.cumsum(a[::-1])[::-1] - a
+    return np.exp(-(after + 0.5 * a))
