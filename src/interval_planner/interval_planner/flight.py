@@ -380,8 +380,8 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
     if spec.objective == 'time':
         lp = vp.backtrack(route, *vp.sweep(route, times))
         return _flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
-    table = setup.table
-    assert table is not None and spec.mass_kg is not None
+    table, m0 = setup.table, spec.mass_kg
+    assert table is not None and m0 is not None
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     n_cols = route.cols.size
     g = setup.planner.geometry
@@ -402,11 +402,11 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
         span = np.diff(steps)
         tau = np.repeat(t / span, span)
         lev = np.repeat(lv[1:], span)
-        weight[0] = costates(table, mid_leg_masses_kg(spec.mass_kg, fuel), tau,
+        weight[0] = costates(table, mid_leg_masses_kg(m0, fuel), tau,
                              setup.tas_mps[lev], setup.alt_m[lev])
         return fuel, (lp, t, ff)
 
-    it = iterate_mass(solve, spec.mass_kg, n_cols - 1)
+    it = iterate_mass(solve, m0, n_cols - 1)
     lp, t, ff = it.result
     leg = t + penalty_s * (np.diff(lp.levels) != 0)
     estimate = float(np.sum(leg * (ff + ci / 60.0)))
