@@ -10,6 +10,10 @@
    fuel and cost (the interval: lower and upper), A359, FL310..FL390 every 2000 ft
    interpolated from three synthetic pressure levels, wall and CPU time (one run each, after a
    warm-up).
+5. At one level the least fuel flies the least time (the trip fuel grows with the flight time
+   alone), so the time plan's path is the exact fuel optimum: the fuel plan's excess fuel over
+   it, with the costate weights (``fuel_costs.costates``) and without (every link's fuel at
+   its mass-profile mass alone), paper grid.
 
 Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE]   (about 2 min)
 """
@@ -173,20 +177,28 @@ def mass_iteration() -> None:
               f'{100 * (path.fuel_kg_total / exact - 1):+.4f} %')
 
 
-def paper_grid_cost() -> None:
+def synthetic_stack() -> list:
+    """The synthetic jet (paper grid) on three pressure levels, grey intervals: the jet
+    strongest at 250 hPa, its axis tilting north with height."""
     import dataclasses
-    import time
 
     from grey_quant import quantify
-    from interval_planner import Planner, PlannerConfig
-    from interval_planner.flight import FlightSpec, plan_flight
     from wind_ingest import SyntheticJet, synthetic_ensemble
 
     base = SyntheticJet()
-    stack = [quantify(synthetic_ensemble(dataclasses.replace(
+    return [quantify(synthetic_ensemble(dataclasses.replace(
         base, jet_mps=base.jet_mps * s, jet_sd_mps=base.jet_sd_mps * s,
         axis_lat_deg=base.axis_lat_deg + shift))).replace(level_pa=p)
         for p, s, shift in ((30000.0, 0.85, -2.0), (25000.0, 1.0, 0.0), (17500.0, 0.9, 2.0))]
+
+
+def paper_grid_cost() -> None:
+    import time
+
+    from interval_planner import Planner, PlannerConfig
+    from interval_planner.flight import FlightSpec, plan_flight
+
+    stack = synthetic_stack()
     planner = Planner(stack[0].lat_deg, stack[0].lon_deg, PlannerConfig())
     print('4. plan_flight on the paper grid (801 x 401, K = 20), A359, FL310..FL390 every 2000 '
           'ft (5 levels), 30N 90W -> 60N 10E')
@@ -204,6 +216,38 @@ def paper_grid_cost() -> None:
               f'{sorted(set(lo.flight_levels.tolist()))}')
 
 
+def one_level_exact() -> None:
+
+    import numpy as np
+
+    from interval_planner import Planner, PlannerConfig
+    from interval_planner import flight as flight_mod
+    from interval_planner.flight import FlightSpec, plan_flight
+
+    stack = synthetic_stack()
+    planner = Planner(stack[0].lat_deg, stack[0].lon_deg, PlannerConfig())
+    route = ((30.0, -90.0), (60.0, 10.0))
+    print('5. One level: the fuel plan\'s excess fuel over the time plan\'s path (the exact '
+          'optimum there) [kg]')
+    real = flight_mod.costates
+    for fl in (330, 370):
+        exact = plan_flight(stack, FlightSpec('A359', fl_min=fl, fl_max=fl), *route,
+                            planner=planner)
+        row = []
+        for name, weights in (('costates', real), ('none', None)):
+            flight_mod.costates = real if weights else (  # type: ignore[assignment]
+                lambda table, m, *rest: np.ones_like(m))
+            try:
+                got = plan_flight(stack, FlightSpec('A359', objective='fuel', fl_min=fl,
+                                                    fl_max=fl), *route, planner=planner)
+            finally:
+                flight_mod.costates = real
+            for side in ('lower', 'upper'):
+                e, g = getattr(exact, side).fuel_kg_total, getattr(got, side).fuel_kg_total
+                row.append(f'{name} {side} {g - e:+.1f} ({(g / e - 1) * 100:+.4f} %)')
+        print(f'   FL{fl}: ' + '; '.join(row))
+
+
 def main() -> None:
     answer_help(__doc__)
     path = Path(sys.argv[1]) if len(sys.argv) > 1 else GFS
@@ -212,6 +256,7 @@ def main() -> None:
     tas_spread(lat, lon, fields)
     mass_iteration()
     paper_grid_cost()
+    one_level_exact()
 
 
 if __name__ == '__main__':
