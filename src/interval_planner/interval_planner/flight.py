@@ -17,10 +17,12 @@ fuel and cost. The steps:
    (:func:`~interval_planner.levels.climb_steps`, still air at the fastest level's TAS),
    below its ceiling; without an aircraft one level per link.
 4. **Objective.** ``time``: the time sweep. ``fuel`` / ``cost``: link cost
-   ``t (ff(m, TAS, h) + CI / 60)`` (:mod:`interval_planner.fuel_costs`) at a mass profile
+   ``t (ff(m, TAS, h) S + CI / 60)`` (:mod:`interval_planner.fuel_costs`) at a mass profile
    iterated until the fuel changes by under 0.1 % (:func:`~interval_planner.aircraft.
-   iterate_mass`), each bound on its own. Fuel and cost are planned on one valid time; in
-   time (several valid times) only the time objective is (one line refuses the others).
+   iterate_mass`), ``S`` the link's costate on the previous pass's path
+   (:func:`~interval_planner.fuel_costs.costates`), each bound on its own. Fuel and cost
+   are planned on one valid time; in time (several valid times) only the time objective
+   is (one line refuses the others).
 5. **Fuel reported** along each final path by :func:`~interval_planner.aircraft.burn_along`
    (RK4 of dm/dt = -ff), not the sweep's estimate.
 

@@ -3,15 +3,17 @@ hook on frozen winds, the mass profile it is costed at, and the link times along
 
 A link into sweep column k, flown at level l, costs
 
-    c = t * (ff(m_k, TAS_l, h_l) + CI / 60)        [kg]
+    c = t * (ff(m_k, TAS_l, h_l) S_k + CI / 60)        [kg]
 
 with ``t`` its flight time [s] (the time objective's float32 link time, the same kernel),
 ``ff`` the type's fuel flow [kg/s] from the OpenAP table (:class:`~interval_planner.aircraft.
-FuelTable`) at the link's mass, the level's TAS and pressure altitude, and ``CI`` the cost
-index [kg/min] (0 for the fuel objective). The mass ``m_k`` is the mass profile's: one mass
-per column interval of the sweep (between columns i and i + 1), from the previous pass's path
-(:func:`~interval_planner.aircraft.iterate_mass`); a link over several columns takes the mean
-of the intervals it spans, which for that path's own links is the mass in their middle.
+FuelTable`) at the link's mass, the level's TAS and pressure altitude, ``S_k`` its costate
+(:func:`costates`: what a kg burnt on the link costs at the destination; 1 without) and
+``CI`` the cost index [kg/min] (0 for the fuel objective). The mass ``m_k`` and ``S_k`` are the
+profile's: one value per column interval of the sweep (between columns i and i + 1), from the
+previous pass's path (:func:`~interval_planner.aircraft.iterate_mass`); a link over several
+columns takes the mean of the intervals it spans, which for that path's own links is the
+mass in their middle.
 
 The cost is monotone in ``t`` at a given mass (its rate is > 0), so a link at its fast wind
 end is never dearer than at any wind inside the interval: the bracket argument of
