@@ -453,3 +453,58 @@ def test_fuel_beyond_what_the_mass_carries_is_one_line(rng):
         plan_flight(ivs, FlightSpec('A359', objective='fuel', mass_kg=oew + 50.0, fl_min=310,
                                     fl_max=370), A, B, PlannerConfig(**SMALL))
     one_line(exc)
+
+
+def test_fuel_plan_against_every_path_of_a_small_graph(rng):
+    """The exact optimum another way: every path of a small 3-D graph (4 links, fan-out 1,
+    3 levels, any change of one level per link) flown by burn_along from the initial mass,
+    the least fuel taken; the fuel plan's reported fuel is within 1e-6 of it."""
+    import itertools
+
+    from interval_planner.level_winds import at_flight_levels
+
+    ivs = [quantify(e, 'hull') for e in ensembles(rng, spread=6.0)]
+    fls = (310, 330, 350)
+    config = PlannerConfig(**{**SMALL, 'fanout': 1})
+    origin, dest = (42.0, -10.0), (42.0, -8.0)
+    spec = FlightSpec('A359', objective='fuel', fl_min=310, fl_max=350, mass_kg=240_000.0)
+    result = plan_flight(ivs, spec, origin, dest, config)
+    tas = np.array(result.settings['level_tas_mps'])
+    alt = np.array(result.settings['level_altitude_m'])
+    planner = Planner(LAT, LON, PlannerConfig(**{**SMALL, 'fanout': 1,
+                                                 'tas_mps': float(tas.max())}))
+    route = planner.route(origin, dest)
+    table = fuel_table('A359')
+    g = planner.geometry
+    n_rows = planner.grid.lat.size
+    model = GROUND_SPEED_MODELS[planner.config.ground_speed]
+    for side, fast in (('lower', True), ('upper', False)):
+        winds = planner.sweep_winds(route, [WindBound.of_intervals(iv, fast)
+                                            for iv in at_flight_levels(ivs, fls)])
+        def link_time(lev, k, i, j, winds=winds, fast=fast):
+            out = np.empty(n_rows, np.float32)
+            f = g.family[(1, j - i)]
+            w_o, w_d = np.zeros((4, n_rows), np.float32), np.zeros((4, n_rows), np.float32)
+            w_o[:, i], w_d[:, j] = winds[lev, k, :, i], winds[lev, k + 1, :, j]
+            out[:] = np.inf
+            _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]), w_o,
+                                  w_d, float(tas[lev]), model, fast, out)
+            return float(out[j])
+
+        best = np.inf
+        n_links = route.cols.size - 1
+        for moves in itertools.product((-1, 0, 1), repeat=n_links):
+            rows = route.origin_row + np.concatenate(([0], np.cumsum(moves)))
+            if rows[-1] != route.dest_row:
+                continue
+            for levels in itertools.product(range(3), repeat=n_links + 1):
+                if np.any(np.abs(np.diff(levels)) > 1):
+                    continue
+                lv = np.array(levels)
+                t = [link_time(int(lv[q + 1]), q, int(rows[q]), int(rows[q + 1]))
+                     for q in range(n_links)]
+                fuel = burn_along(table, t, tas[lv[1:]], alt[lv[1:]], spec.mass_kg).fuel_kg
+                best = min(best, fuel)
+        got = getattr(result, side).fuel_kg_total
+        assert got >= best * (1 - 1e-12)
+        assert got / best - 1 < 1e-6, (side, got, best)
