@@ -415,6 +415,10 @@ def test_bad_forecasts_are_one_line(rng):
         ([ivs[0].replace(level_pa=None)] + ivs[1:], FlightSpec('A359'),
          'level 0 of the forecast has level_pa=None'),
         ([], FlightSpec('A359'), 'a forecast of list, expected a sequence'),
+        (ivs, FlightSpec('A359', level_source='forecast', fl_min=400),
+         r'no forecast level \(FL301, FL340, FL387\) in FL400 to FL429, expected at least one'),
+        ([ivs[0].replace(level_pa=50000.0)], FlightSpec('A359'),
+         r'no forecast level \(FL183\) in FL197 to FL429'),
     ]
     for stack, spec, match in cases:
         with pytest.raises(ParameterError, match=match) as exc:

@@ -257,18 +257,18 @@ def _planning_levels(stack: Sequence[Any], spec: FlightSpec) -> tuple[tuple[int,
     own = forecast_flight_levels(stack)
     ac = spec.type
     ceiling_fl = math.inf if ac is None else ac.ceiling_m / flight_level_altitude_m(1)
+    #: With an aircraft, levels from the fuel table's floor (FL197) by default.
+    table_fl = 0 if ac is None else math.ceil(TABLE_ALT_MIN_M / flight_level_altitude_m(1))
     if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
                                            and spec.fl_max is None):
-        lo = -math.inf if spec.fl_min is None else spec.fl_min
+        lo = table_fl if spec.fl_min is None else spec.fl_min
         hi = min(ceiling_fl, math.inf if spec.fl_max is None else spec.fl_max)
         keep = [i for i, fl in enumerate(own) if lo <= fl <= hi]
-        if ac is not None and spec.fl_min is None:
-            keep = [i for i in keep if pressure_altitude_m(p[i]) >= TABLE_ALT_MIN_M]
-        _one_line(bool(keep), f'no forecast level ({", ".join(f"FL{f}" for f in own)}) '
-                  f'between FL{lo:g} and FL{hi:g}, expected at least one')
+        span = f'FL{lo:g} and up' if math.isinf(hi) else f'FL{lo:g} to FL{math.floor(hi)}'
+        _one_line(bool(keep), f'no forecast level ({", ".join(f"FL{f}" for f in own)}) in '
+                  f'{span}, expected at least one')
         return tuple(own[i] for i in keep), [stack[i] for i in keep]
-    floor_fl = own[0] if ac is None else max(own[0], math.ceil(
-        TABLE_ALT_MIN_M / flight_level_altitude_m(1)))
+    floor_fl = max(own[0], table_fl)
     fl_min = spec.fl_min if spec.fl_min is not None else int(math.ceil(floor_fl / 10.0) * 10)
     top = min(own[-1], ceiling_fl) if spec.fl_max is None else spec.fl_max
     fls = tuple(range(fl_min, int(math.floor(top)) + 1, spec.fl_step))
@@ -307,15 +307,15 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
                                float(tas.max()))
         if table is not None:
             table.check_inside(float(spec.mass_kg or 0.0), tas, alt)
-    else:
-        up = down = np.ones(1, np.int64)
+    else:  # one level per link
+        up, down = np.ones(1, np.int64), np.ones(1, np.int64)
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     penalty = spec.change_penalty_s
     if spec.objective != 'time' and table is not None and spec.mass_kg is not None:
         mid = len(fls) // 2
         penalty *= float(table.fuel_flow_kgps(spec.mass_kg, tas[mid], alt[mid])) + ci / 60.0
-    rule = LevelRule(fls, up if np.ndim(up) else int(up), down if np.ndim(down) else int(down),
-                     spec.allowed, math.inf if ac is None else ac.ceiling_m, penalty)
+    rule = LevelRule(fls, up, down, spec.allowed, math.inf if ac is None else ac.ceiling_m,
+                     penalty)
     vp = VerticalPlanner(planner, rule)
     settings = {
         'objective': spec.objective, 'aircraft': spec.aircraft, 'mach': spec.mach,
