@@ -512,3 +512,28 @@ def test_fuel_plan_against_every_path_of_a_small_graph(rng):
         got = getattr(result, side).fuel_kg_total
         assert got >= best * (1 - 1e-12)
         assert got / best - 1 < 1e-6, (side, got, best)
+
+
+def test_a_real_forecast_of_three_levels_end_to_end():
+    """ECMWF operational, 15 Dec 2011 (tests/data, a jet up to 96 m/s at 250 hPa): 300, 250
+    and 200 hPa, FL310..FL370 every 2000 ft, A359 at its cruise Mach and ISA (the file has
+    no temperature), 40 N 50 W -> 55 N 5 W with the jet, time and fuel."""
+    from pathlib import Path
+
+    from wind_ingest.load import load_forecast
+
+    path = Path(__file__).parent / 'data' / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'
+    ivs = [quantify(load_forecast(path, level_hpa=h), 'hull') for h in (300, 250, 200)]
+    config = PlannerConfig(dlat_deg=0.75, dlon_deg=0.75, fanout=6)
+    fast = {}
+    for objective in ('time', 'fuel'):
+        r = plan_flight(ivs, FlightSpec('A359', objective=objective, fl_min=310, fl_max=370),
+                        (40.0, -50.0), (55.0, -5.0), config)
+        assert r.settings['flight_levels'] == [310, 330, 350, 370]
+        assert r.settings['temperature_source'] == ['isa'] * 4
+        # One member: the interval is a point, both bounds the same path.
+        assert r.lower.cost == r.upper.cost
+        assert 2 * 3600 < r.lower.time_s < 4 * 3600  # 3500 km with the jet at ~250 m/s
+        fast[objective] = r.lower
+    assert fast['time'].time_s <= fast['fuel'].time_s
+    assert fast['fuel'].fuel_kg_total <= fast['time'].fuel_kg_total
