@@ -422,7 +422,7 @@ def test_bad_forecasts_are_one_line(rng):
         ([iv.replace(level_pa=p) for iv, p in zip(ivs, (70000.0, 50000.0, 30000.0),
                                                   strict=True)],
          FlightSpec('A359', fl_min=150, fl_max=190),
-         r'altitude 4572 m, expected 6000..13100 m \(the A359 fuel table\)'),
+         r'altitude 4572 m, expected 6000..13205.9 m \(the A359 fuel table\)'),
     ]
     for stack, spec, match in cases:
         with pytest.raises(ParameterError, match=match) as exc:
