@@ -21,7 +21,7 @@ import numpy as np
 
 from grey_quant.errors import QuantError
 from wind_ingest import EnsembleError, WindEnsemble
-from wind_ingest.ensemble import check_axes, check_level_pa, check_wind_mps
+from wind_ingest.ensemble import check_axes, check_level_pa, check_temperature_k, check_wind_mps
 from wind_ingest.time_axis import TimeAxis, check_provenance, check_valid_times
 
 __all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'MEAN_TOLERANCE_MPS',
@@ -233,6 +233,11 @@ class WindIntervals(TimeAxis):
         The ensemble mean [m/s], inside its interval (to ``MEAN_TOLERANCE_MPS``).
     valid_times : tuple of datetime or None [length n_steps]
         As the ensemble's (:class:`wind_ingest.WindEnsemble`).
+    temperature_k : ndarray [shape=(n_steps, n_lat, n_lon)] or None
+        The members' mean air temperature [K] (within
+        ``wind_ingest.ensemble.TEMPERATURE_RANGE_K``), None where the forecast has none. It
+        has no interval: the model takes the uncertainty of the wind only, the true airspeed
+        from a Mach number is the same at both ends of an interval (docs/method.md).
 
     Raises
     ------
@@ -263,9 +268,13 @@ class WindIntervals(TimeAxis):
     #: Each step's run and step (:data:`wind_ingest.time_axis.PROVENANCE_KEYS`), as the
     #: ensemble's :attr:`~wind_ingest.WindEnsemble.provenance`: one dict per step, or empty.
     provenance: tuple[dict, ...] = ()
+    #: The members' mean air temperature [K] of each step, or None (see the class).
+    temperature_k: np.ndarray | None = None
 
-    TIMED: ClassVar[tuple[str, ...]] = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps',
+    #: The intervals' and means' arrays (the winds).
+    WINDS: ClassVar[tuple[str, ...]] = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps',
                                         'north_hi_mps', 'east_mean_mps', 'north_mean_mps')
+    TIMED: ClassVar[tuple[str, ...]] = (*WINDS, 'temperature_k')
     SHARED: ClassVar[tuple[str, ...]] = ('forecast_id', 'method', 'c', 'n_members', 'level_pa')
     error: ClassVar[type[Exception]] = QuantError
     PER_STEP: ClassVar[tuple[str, ...]] = ('provenance',)
@@ -293,11 +302,14 @@ class WindIntervals(TimeAxis):
         try:
             lat, lon = check_axes(self.lat_deg, self.lon_deg)
             fields: dict[str, Any] = {'lat_deg': lat, 'lon_deg': lon}
-            for name in self.TIMED:
+            for name in self.WINDS:
                 fields[name] = check_wind_mps(name, getattr(self, name), lat, lon)
                 if fields[name].shape != fields['east_lo_mps'].shape:
                     raise QuantError(f'{name}.shape={fields[name].shape}, expected '
                                      f'east_lo_mps.shape={fields["east_lo_mps"].shape}')
+            fields['temperature_k'] = check_temperature_k(
+                'temperature_k', self.temperature_k, lat, lon, fields['east_lo_mps'].shape,
+                ('step',))
             fields['valid_times'] = check_valid_times(self.valid_times,
                                                       fields['east_lo_mps'].shape[0])
             fields['level_pa'] = check_level_pa(self.level_pa)
@@ -345,7 +357,8 @@ def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float 
 
     ``c`` (the grey coefficient) and ``parameters`` are the method's parameters (see
     :data:`REGISTRY`; the default where None or not given); those of other methods are
-    ignored: the hull has none and its intervals say ``c=None``.
+    ignored: the hull has none and its intervals say ``c=None``. The ensemble's temperature,
+    where it has one, becomes the members' mean (:attr:`WindIntervals.temperature_k`).
     """
     q = quantifier(method)
     values = parameter_values(method, **({} if c is None else {'c': c}), **parameters)
@@ -355,4 +368,5 @@ def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float 
         ensemble.lat_deg, ensemble.lon_deg, e_lo, e_hi, n_lo, n_hi,
         ensemble.east_mps.mean(axis=1), ensemble.north_mps.mean(axis=1), method,
         values.get('c'), ensemble.n_members, ensemble.valid_times, ensemble.level_pa,
-        ensemble.forecast_id, ensemble.provenance)
+        ensemble.forecast_id, ensemble.provenance,
+        None if ensemble.temperature_k is None else ensemble.temperature_k.mean(axis=1))

@@ -19,8 +19,9 @@ from wind_ingest.time_axis import (
 )
 
 __all__ = ['LAT_RANGE_DEG', 'LON_RANGE_DEG', 'MAX_LEVEL_PA', 'MAX_LON_SPAN_DEG',
-           'MAX_WIND_SPEED_MPS', 'MIN_AXIS_STEP_DEG', 'WindEnsemble', 'check_axes', 'check_axis',
-           'check_level_pa', 'check_valid_time', 'check_wind_mps']
+           'MAX_WIND_SPEED_MPS', 'MIN_AXIS_STEP_DEG', 'TEMPERATURE_RANGE_K', 'WindEnsemble',
+           'check_axes', 'check_axis', 'check_level_pa', 'check_temperature_k',
+           'check_valid_time', 'check_wind_mps']
 
 #: Largest wind component accepted [m/s]. The strongest jet-stream winds observed are near
 #: 110 m/s (~215 kt); 200 m/s leaves room for any real forecast and refuses what is not a
@@ -40,6 +41,10 @@ MIN_AXIS_STEP_DEG = 0.01
 AXIS_SPACING_RTOL = 1e-6
 #: Highest pressure level accepted [Pa]: sea-level pressure never reaches 110 kPa.
 MAX_LEVEL_PA = 110_000.0
+#: Air temperatures accepted, inclusive [K]: the coldest tropical tropopause and polar
+#: stratosphere (about 180 K) and the hottest surface air (about 330 K), with a margin; a
+#: temperature in Celsius or a corrupt field is refused.
+TEMPERATURE_RANGE_K = (150.0, 350.0)
 
 
 def check_axis(name: str, values_deg: npt.ArrayLike) -> np.ndarray:
@@ -161,6 +166,43 @@ def check_wind_mps(name: str, values: npt.ArrayLike, lat_deg: np.ndarray, lon_de
         f'at {where}')
 
 
+def check_temperature_k(name: str, values: npt.ArrayLike | None, lat_deg: np.ndarray,
+                        lon_deg: np.ndarray, shape: tuple[int, ...],
+                        lead: tuple[str, ...] = ('step', 'member')) -> np.ndarray | None:
+    """Return an air temperature field as float64, finite and within
+    ``TEMPERATURE_RANGE_K``, of ``shape`` (the winds'); None stays None (no temperature).
+
+    Raises
+    ------
+    EnsembleError
+        If ``values`` is not numeric, has another shape than the winds, or holds a
+        non-finite value or one outside the range (how many, the extreme, where the first
+        is).
+    """
+    if values is None:
+        return None
+    try:
+        x = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise EnsembleError(f'{name} is not a numeric array, expected temperatures in K') \
+            from None
+    if x.shape != tuple(shape):
+        raise EnsembleError(f'{name}.shape={x.shape}, must be the winds\' {tuple(shape)}')
+    low, high = TEMPERATURE_RANGE_K
+    if x.size == 0 or (low <= x.min() and x.max() <= high):
+        return x
+    bad = ~np.isfinite(x)
+    if bad.any():
+        where = _where(np.argwhere(bad)[0], lead, lat_deg, lon_deg)
+        raise EnsembleError(f'{name} has {int(bad.sum())} non-finite values, first at {where}')
+    out = (x < low) | (x > high)
+    extreme = x.min() if x.min() < low else x.max()
+    where = _where(np.argwhere(out)[0], lead, lat_deg, lon_deg)
+    raise EnsembleError(
+        f'{name} reaches {extreme:.1f} K, expected {low:g}..{high:g} K (Celsius?): '
+        f'{int(out.sum())} values outside, first at {where}')
+
+
 def _where(index, lead: tuple[str, ...], lat_deg, lon_deg) -> str:
     *at, row, col = (int(i) for i in index)
     axes = ''.join(f'{axis} {i}, ' for axis, i in zip(lead, at, strict=True))
@@ -204,6 +246,10 @@ class WindEnsemble(TimeAxis):
     valid_times : tuple of datetime or None [length n_steps]
         When each step is valid (timezone-aware; one without a zone is UTC), strictly
         increasing; None only for the one step of a forecast of unknown time.
+    temperature_k : ndarray [shape=(n_steps, n_members, n_lat, n_lon)] or None
+        Air temperature of each member at each step at the level [K], finite float64 within
+        ``TEMPERATURE_RANGE_K``; None where the forecast has none (then the standard
+        atmosphere's is used where one is needed).
 
     Raises
     ------
@@ -228,8 +274,10 @@ class WindEnsemble(TimeAxis):
     #: What differs between steps (a GRIB step's ``step``, ``run``): one dict per step, or
     #: empty. :meth:`step` merges a step's into ``attributes``.
     step_attributes: tuple[dict, ...] = ()
+    #: Air temperature [K] of each step and member, or None (see the class).
+    temperature_k: np.ndarray | None = None
 
-    TIMED: ClassVar[tuple[str, ...]] = ('east_mps', 'north_mps')
+    TIMED: ClassVar[tuple[str, ...]] = ('east_mps', 'north_mps', 'temperature_k')
     SHARED: ClassVar[tuple[str, ...]] = ('level_pa', 'n_members')
 
     def __post_init__(self):
@@ -241,11 +289,14 @@ class WindEnsemble(TimeAxis):
     @classmethod
     def one_step(cls, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, east_mps: npt.ArrayLike,
                  north_mps: npt.ArrayLike, valid_time: datetime | None = None,
-                 **fields: Any) -> WindEnsemble:
-        """A frozen forecast from winds of shape ``(n_members, n_lat, n_lon)`` valid at
-        ``valid_time``; ``fields`` are the other attributes (``level_pa``, ``source``...)."""
+                 temperature_k: npt.ArrayLike | None = None, **fields: Any) -> WindEnsemble:
+        """A frozen forecast from winds (and ``temperature_k``, if any) of shape
+        ``(n_members, n_lat, n_lon)`` valid at ``valid_time``; ``fields`` are the other
+        attributes (``level_pa``, ``source``...)."""
         return cls(np.asarray(lat_deg), np.asarray(lon_deg), np.asarray(east_mps)[None],
-                   np.asarray(north_mps)[None], (valid_time,), **fields)
+                   np.asarray(north_mps)[None], (valid_time,),
+                   temperature_k=None if temperature_k is None
+                   else np.asarray(temperature_k)[None], **fields)
 
     def validate(self) -> WindEnsemble:
         """Check this ensemble again, as it was built; return it.
@@ -274,6 +325,8 @@ class WindEnsemble(TimeAxis):
                 raise EnsembleError(f'east_mps.shape={fields["east_mps"].shape} and '
                                     f'north_mps.shape={values.shape} differ')
             fields[name] = values
+        fields['temperature_k'] = check_temperature_k('temperature_k', self.temperature_k, lat,
+                                                      lon, fields['east_mps'].shape)
         fields['valid_times'] = check_valid_times(self.valid_times, fields['east_mps'].shape[0])
         fields['level_pa'] = check_level_pa(self.level_pa)
         for name in ('source', 'forecast_id'):
@@ -339,14 +392,19 @@ class WindEnsemble(TimeAxis):
         """(n_steps, n_members, n_lat, n_lon)."""
         return self.east_mps.shape
 
+    @property
+    def has_temperature(self) -> bool:
+        """Whether the forecast carries its air temperature (:attr:`temperature_k`)."""
+        return self.temperature_k is not None
+
     def mean(self) -> WindEnsemble:
-        """The ensemble mean at every step, as a one-member ensemble."""
-        return self.replace(east_mps=self.east_mps.mean(axis=1, keepdims=True),
-                            north_mps=self.north_mps.mean(axis=1, keepdims=True),
-                            attributes=dict(self.attributes))
+        """The ensemble mean at every step (winds and temperature), as a one-member
+        ensemble."""
+        return self.replace(attributes=dict(self.attributes), **{
+            name: values.mean(axis=1, keepdims=True) for name, values in self.timed().items()})
 
     def select(self, members: npt.ArrayLike) -> WindEnsemble:
         """A new ensemble made of the given member indices, in that order."""
         idx = np.asarray(members, dtype=np.int64)
-        return self.replace(east_mps=self.east_mps[:, idx], north_mps=self.north_mps[:, idx],
-                            attributes=dict(self.attributes))
+        return self.replace(attributes=dict(self.attributes),
+                            **{name: values[:, idx] for name, values in self.timed().items()})

@@ -73,10 +73,8 @@ def crop(ensemble: WindEnsemble, area: Area) -> WindEnsemble:
     in the area's convention. Raises EnsembleError if the data do not cover the area.
     """
     rows, cols, lat, lon = crop_indices(ensemble.lat_deg, ensemble.lon_deg, area)
-    return dataclasses.replace(
-        ensemble, lat_deg=lat, lon_deg=lon,
-        east_mps=ensemble.east_mps[..., rows, :][..., cols],
-        north_mps=ensemble.north_mps[..., rows, :][..., cols],
+    return ensemble.on_grid(
+        lat, lon, lambda values: values[..., rows, :][..., cols],
         attributes={**ensemble.attributes, 'area': [area.lat_min, area.lat_max, area.lon_min,
                                                     area.lon_max]})
 
@@ -152,10 +150,8 @@ def resample(ensemble: WindEnsemble, step_deg: float) -> WindEnsemble:
                         for field in along_lon])
         return out.reshape(*values.shape[:-2], new_lat.size, new_lon.size)
 
-    return dataclasses.replace(
-        ensemble, lat_deg=new_lat, lon_deg=new_lon, east_mps=interp(ensemble.east_mps),
-        north_mps=interp(ensemble.north_mps),
-        attributes={**ensemble.attributes, 'resampled_deg': step_deg})
+    return ensemble.on_grid(new_lat, new_lon, interp,
+                            attributes={**ensemble.attributes, 'resampled_deg': step_deg})
 
 
 def _multiples(first: float, last: float, step: float) -> np.ndarray:

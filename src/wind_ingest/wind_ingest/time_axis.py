@@ -3,14 +3,16 @@ one step), and what is done along it, once for the ensemble and for its interval
 (:class:`wind_ingest.WindEnsemble`, ``grey_quant.WindIntervals``).
 
 A model with a time axis is a frozen dataclass with a ``valid_times`` field and arrays whose
-first axis is the step; it names those arrays in ``TIMED``, the fields that steps joined by
-:meth:`TimeAxis.concat` must share in ``SHARED``, and the error it raises.
+first axis is the step; it names those arrays in ``TIMED`` (one that is optional, such as a
+forecast's temperature, is None where the model has none, and then so at every step), the
+fields that steps joined by :meth:`TimeAxis.concat` must share in ``SHARED``, and the error
+it raises.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from typing import ClassVar, Self
 
@@ -108,7 +110,7 @@ class TimeAxis:
     valid_times: tuple[datetime | None, ...]
     lat_deg: np.ndarray
     lon_deg: np.ndarray
-    #: The array fields whose first axis is the step.
+    #: The array fields whose first axis is the step (an optional one may be None).
     TIMED: ClassVar[tuple[str, ...]] = ()
     #: The fields that steps joined by :meth:`concat` must share (besides the grid).
     SHARED: ClassVar[tuple[str, ...]] = ()
@@ -160,8 +162,27 @@ class TimeAxis:
         views = self.__dict__.setdefault('_step_views', {})
         view = views.get((name, k))
         if view is None:
-            view = views.setdefault((name, k), getattr(self, name)[k])
+            values = getattr(self, name)
+            if values is None:
+                raise self.error(f'{name} is absent from this forecast, expected it present '
+                                 'to take its step')
+            view = views.setdefault((name, k), values[k])
         return view
+
+    def timed(self) -> dict[str, np.ndarray]:
+        """The arrays of ``TIMED`` this model holds, by name (an optional one that is None
+        left out)."""
+        return {name: values for name in self.TIMED
+                if (values := getattr(self, name)) is not None}
+
+    def on_grid(self, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                regrid: Callable[[np.ndarray], np.ndarray], **changes: object) -> Self:
+        """This model on another grid (a crop, a resampling): ``regrid`` maps each array of
+        ``TIMED`` it holds, of shape ``(..., n_lat, n_lon)``, to ``lat_deg`` x ``lon_deg``;
+        ``changes`` are other fields to change. One place that knows every gridded field, so
+        that an optional one (temperature) is never left on the old grid."""
+        return self.replace(lat_deg=lat_deg, lon_deg=lon_deg, **changes,
+                            **{name: regrid(values) for name, values in self.timed().items()})
 
     def step(self, k: int) -> Self:
         """Step ``k`` as a frozen (one-step) model of its own; its arrays are views."""
@@ -169,7 +190,7 @@ class TimeAxis:
             raise self.error(f'step {k}, expected 0..{self.n_steps - 1}')
         k %= self.n_steps
         return self.replace(valid_times=(self.valid_times[k],), **self._of_step(k),
-                            **{name: getattr(self, name)[k:k + 1] for name in self.TIMED},
+                            **{name: values[k:k + 1] for name, values in self.timed().items()},
                             **{name: getattr(self, name)[k:k + 1] for name in self.PER_STEP})
 
     def _of_step(self, k: int) -> dict:
@@ -215,6 +236,12 @@ class TimeAxis:
                     raise cls.error(f'step {k} has {name} {getattr(part, name)!r}, step 0 '
                                     f'has {getattr(first, name)!r}')
             for name in cls.TIMED:
+                if (getattr(part, name) is None) != (getattr(first, name) is None):
+                    has, lacks = (k, 0) if getattr(first, name) is None else (0, k)
+                    raise cls.error(f'step {has} has {name}, step {lacks} has none: steps '
+                                    f'must all have it or none')
+                if getattr(part, name) is None:
+                    continue
                 if getattr(part, name).shape[1:] != getattr(first, name).shape[1:]:
                     raise cls.error(f'step {k} has {name} of shape '
                                     f'{getattr(part, name).shape[1:]} per step, step 0 '
@@ -228,10 +255,10 @@ class TimeAxis:
         valid_times = tuple(t for p in parts for t in p.valid_times)
         arrays = {name: np.empty((len(valid_times), *getattr(first, name).shape[1:]),
                                  np.result_type(*(getattr(p, name) for p in parts)))
-                  for name in cls.TIMED}
+                  for name in first.timed()}
         at = 0
         for k, part in enumerate(parts):
-            for name in cls.TIMED:
+            for name in arrays:
                 arrays[name][at:at + part.n_steps] = getattr(part, name)
             at += part.n_steps
             if release and k:
