@@ -4,7 +4,10 @@ fetch SOURCE ...``.
 ``inspect`` lists what a forecast file holds (variables, levels, members, times, area), so an
 operator can choose the level and area to plan with: each file by the backend of its format
 (:func:`wind_ingest.backends.inspect`), decoded in a child process, as every reader of the
-package does. Errors are one line on stderr, exit code 2.
+package does. With ``--levels`` it then reads the files' pressure levels as one stack, as
+the ingest node does with its ``levels`` parameter (:func:`wind_ingest.load.load_levels`),
+and prints a line per level (steps, members, grid, strongest wind, temperature). Errors are
+one line on stderr, exit code 2.
 
 ``fetch`` downloads a run of a forecast source into the watched directory
 (:mod:`wind_ingest.fetch`): one line on stdout saying what it wrote (or why nothing was
@@ -147,19 +150,57 @@ def _fetch(args) -> int:
     return 0
 
 
+def _levels_option(text: str) -> tuple[float, ...] | None:
+    """The levels of ``--levels`` (None: all); one line for anything else."""
+    from wind_ingest.levels import parse_levels_hpa
+
+    wanted = parse_levels_hpa(text)
+    if wanted == ():
+        raise IngestError(f'--levels {text!r}, expected pressure levels in hPa (200,250,300) '
+                          'or all')
+    return wanted
+
+
+def _stack_lines(files: list[str], levels: tuple[float, ...] | None) -> list[str]:
+    """What ``inspect --levels`` prints: the stack the files give, one line per level."""
+    import numpy as np
+
+    from wind_ingest.levels import PA_PER_HPA, levels_text
+    from wind_ingest.load import load_levels
+
+    stack = load_levels(files, levels)
+    lines = [f'{" + ".join(files)}: a stack of {_count(len(stack), "level")} '
+             f'({levels_text(e.level_pa / PA_PER_HPA for e in stack if e.level_pa)} hPa)']
+    for e in stack:
+        speed = float(np.hypot(e.east_mps, e.north_mps).max())
+        t = ('no temperature' if e.temperature_k is None else
+             f'temperature {e.temperature_k.min():.1f}..{e.temperature_k.max():.1f} K')
+        level = 'unknown level' if e.level_pa is None else f'{e.level_pa / PA_PER_HPA:g} hPa'
+        lines.append(f'  {level}: {_count(e.n_steps, "step")}, {_count(e.n_members, "member")}'
+                     f', {e.shape[2]} x {e.shape[3]} nodes, wind up to {speed:.1f} m/s, {t}')
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog='wind_ingest', description='Inspect forecast files; download runs '
                      'into the watched directory.')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
     p = sub.add_parser('inspect', help='list variables, levels, members, times and area')
     p.add_argument('files', nargs='+', metavar='FILE')
+    p.add_argument('--levels', default=None, metavar='HPA|all',
+                   help='then read these pressure levels [hPa] of the files as one stack '
+                   '(200,250,300; all: every level with u and v), as the ingest node does, '
+                   'and print a line per level')
     _fetch_parser(sub)
     args = parser.parse_args(argv)
     if args.command == 'fetch':
         return _fetch(args)
     try:
+        levels = None if args.levels is None else _levels_option(args.levels)
         for path in args.files:
             print('\n'.join(inspect(path)))
+        if args.levels is not None:
+            print('\n'.join(_stack_lines(args.files, levels)))
     except IngestError as exc:
         sys.stderr.write(f'wind_ingest: error: {exc}\n')
         return 2

@@ -6,6 +6,10 @@ detected by the files' first bytes); each decodes in a child process
 (:mod:`wind_ingest.backends.isolate`). This module adds the resampling, and names, for the
 code that imports them from here, the sandbox's :func:`open_regular`, :func:`run_isolated`
 and :func:`run_isolated_parts` and the registry's :func:`file_format`.
+
+:func:`load_forecast` reads one pressure level; :func:`load_levels` reads several, a stack
+(:mod:`wind_ingest.levels`): each level by the same reader, one after the other, so that a
+stack of many levels holds only its own arrays and one level's fields at a time.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import os
 from collections.abc import Sequence
 from datetime import datetime
 
-from wind_ingest.backends import file_format, forecast_paths, open_forecast
+from wind_ingest.backends import file_format, forecast_paths, open_forecast, open_levels
 from wind_ingest.backends.isolate import (
     READ_TIMEOUT_S,
     open_regular,
@@ -24,10 +28,11 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, resample
+from wind_ingest.levels import check_levels_hpa, check_stack
 from wind_ingest.runs import DEFAULT_RUNS
 
-__all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'open_regular', 'run_isolated',
-           'run_isolated_parts']
+__all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'load_levels', 'open_regular',
+           'run_isolated', 'run_isolated_parts']
 
 
 def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
@@ -90,5 +95,56 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                              timeout_s=timeout_s, runs=runs)
     try:
         return resample(ensemble, resample_deg) if resample_deg else ensemble
+    except EnsembleError as exc:
+        raise ForecastFileError(f'{label}: {exc}') from None
+
+
+def load_levels(paths: str | os.PathLike | Sequence[str | os.PathLike],
+                levels_hpa: Sequence[float] | None = None, area: Area | None = None,
+                resample_deg: float | None = None, geostrophic: bool = False,
+                valid_time: datetime | str | None = None, *,
+                timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS
+                ) -> tuple[WindEnsemble, ...]:
+    """Read a forecast of several pressure levels: a stack, one :class:`WindEnsemble` per
+    level (:func:`wind_ingest.levels.check_stack`), ordered by pressure descending.
+
+    Each level is read as :func:`load_forecast` reads one, with its temperature where the
+    files have ``t`` at that level (``temperature_k``, else None).
+
+    Parameters
+    ----------
+    paths : path or list of paths
+        As :func:`load_forecast`.
+    levels_hpa : sequence of float, optional
+        The pressure levels [hPa], in any order; None: every pressure level at which each
+        file has u and v (with ``geostrophic``, geopotential).
+    area, resample_deg, geostrophic, valid_time, timeout_s, runs
+        As :func:`load_forecast`.
+
+    Returns
+    -------
+    tuple of WindEnsemble
+        One per level, pressure descending; one grid, valid times and members.
+
+    Raises
+    ------
+    ForecastFileError
+        One line naming the file and the value: a level list that is not one
+        (:func:`wind_ingest.levels.check_levels_hpa`), a level a file does not hold (with the
+        levels it has), a file without winds on pressure levels, files that hold the winds at
+        different levels, levels on different grids, times or members, and whatever
+        :func:`load_forecast` refuses.
+    """
+    paths = forecast_paths(paths)
+    label = ' + '.join(paths)
+    try:
+        wanted = None if levels_hpa is None else check_levels_hpa(levels_hpa)
+    except EnsembleError as exc:
+        raise ForecastFileError(f'{label}: {exc}') from None
+    stack = open_levels(paths, wanted, area, valid_time, geostrophic=geostrophic,
+                        timeout_s=timeout_s, runs=runs)
+    try:
+        return check_stack(tuple(resample(e, resample_deg) for e in stack)) if resample_deg \
+            else stack
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None

@@ -4,7 +4,8 @@ Handles what operational files do: NCEP GRIB2 that packs u and v into one messag
 multi-field support), ECMWF ENS that splits the control (``cf``, number 0) from the perturbed
 members (``pf``, 1..50), several files whose members are stacked by member number, scanning
 modes, and geopotential (``z``, or ``gh`` in gpm) when winds are to be derived
-(geostrophic). Files are decoded in a child process (see :mod:`wind_ingest.backends.isolate`),
+(geostrophic); air temperature (``t``, paramId 130, in K) at the level where the files have
+it. Files are decoded in a child process (see :mod:`wind_ingest.backends.isolate`),
 so that a corrupt file that crashes ecCodes is an error, not the end of the caller.
 
 The backend of GRIB in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`, and
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import os
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from datetime import datetime
 
 import numpy as np
@@ -45,6 +46,8 @@ G0_MPS2 = 9.80665  # standard gravity: geopotential height [gpm] -> geopotential
 
 _WIND_UNITS = {'m s**-1': 1.0, 'm/s': 1.0, 'm s-1': 1.0, 'knots': MPS_PER_KT, 'kt': MPS_PER_KT}
 _GEOPOTENTIAL = {'z': ('m**2 s**-2', 1.0), 'gh': ('gpm', G0_MPS2)}
+#: The short name of air temperature (paramId 130), read at the level where present.
+TEMPERATURE = 't'
 #: The keys whose tables the warm-up loads (those read of every field).
 _WARM_KEYS = ('shortName', 'name', 'units', 'paramId', 'typeOfLevel', 'level', 'dataType',
               'stepRange', 'validityDate', 'validityTime', 'dataDate', 'dataTime', 'Ni', 'Nj')
@@ -80,8 +83,9 @@ def _require_eccodes(path):
 
 
 def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
-              level_hpa: float | None = None, *, area: Area | None = None, halo: int = 0,
-              timeout_s: float = READ_TIMEOUT_S, isolated: bool = True) -> list[dict]:
+              level_hpa: float | Sequence[float] | None = None, *, area: Area | None = None,
+              halo: int = 0, timeout_s: float = READ_TIMEOUT_S, isolated: bool = True
+              ) -> list[dict]:
     """The keys of every field of a GRIB file, decoded in a child process.
 
     A GRIB2 file of at least ``SPLIT_MIN_BYTES`` is cut into runs of whole messages, one per
@@ -98,8 +102,8 @@ def scan_grib(path: str | os.PathLike, wanted: Sequence[str] = (),
         Short names (``'u'``, ``'z'``) whose fields on pressure levels (``isobaricInhPa``)
         also get their ``values`` [n_lat, n_lon] (rows and columns in the file's order of
         latitudes, longitudes increasing).
-    level_hpa : float, optional
-        Decode values only at this pressure level [hPa].
+    level_hpa : float or list of float, optional
+        Decode values only at this pressure level [hPa] (or these levels).
     area : Area, optional
         The child crops the decoded ``values`` to the nodes enclosing this area plus ``halo``
         nodes on each side (as :func:`wind_ingest.grids.crop_indices`), so that only the crop
@@ -297,7 +301,8 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
                     level_hpa: float | None = None, geostrophic: bool = False,
                     area: Area | None = None, *, valid_time: datetime | str | None = None,
                     timeout_s: float = READ_TIMEOUT_S, isolated: bool = True,
-                    runs: str = DEFAULT_RUNS) -> list[WindEnsemble]:
+                    runs: str = DEFAULT_RUNS, scanned: Mapping[str, list[dict]] | None = None
+                    ) -> list[WindEnsemble]:
     """Every valid time of GRIB files, one :class:`WindEnsemble` per step, in time order.
 
     The steps may come in one file (several ``step``/validity times) or in several files
@@ -307,7 +312,12 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
     ERA5; files of several runs): each valid time is read from one run, chosen by ``runs``
     where the files hold it from several (:func:`wind_ingest.runs.choose_runs`). Each step's
     ``attributes`` say its ``run`` and ``step``. All steps must share the grid and the
-    members. Arguments as :func:`read_grib`; ``valid_time`` keeps only that step.
+    members. Arguments as :func:`read_grib`; ``valid_time`` keeps only that step. Air
+    temperature (:data:`TEMPERATURE`) at the level, where the files have it, is each step's
+    ``temperature_k`` (every member needs it then: one without is refused). ``scanned``:
+    the fields of each path as :func:`scan_grib` gave them (with the values of this level),
+    not scanned again (:func:`wind_ingest.backends.grib_levels.read_grib_levels` scans each
+    file once for all its levels).
 
     Raises
     ------
@@ -321,7 +331,8 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
     paths = [str(os.fspath(p)) for p in ([paths] if isinstance(paths, (str, os.PathLike))
                                          else paths)]
     label = ' + '.join(str(p) for p in paths)
-    wanted = ('z', 'gh') if geostrophic else ('u', 'v')
+    winds = ('z', 'gh') if geostrophic else ('u', 'v')
+    wanted = (*winds, TEMPERATURE)
     try:
         runs = check_runs(runs)
         chosen = None if valid_time is None else parse_time(valid_time, 'valid time')
@@ -336,10 +347,11 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
     names: set = set()
     levels: set = set()
     for path in paths:
-        for info in scan_grib(path, wanted, level_hpa, area=area, halo=1 if geostrophic else 0,
-                              timeout_s=timeout_s, isolated=isolated):
+        for info in scanned[str(path)] if scanned is not None else scan_grib(
+                path, wanted, level_hpa, area=area, halo=1 if geostrophic else 0,
+                timeout_s=timeout_s, isolated=isolated):
             names.add(info['shortName'])
-            if info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in wanted:
+            if info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in winds:
                 levels.add(info['level'])
             if not wanted_field(info):
                 continue
@@ -359,17 +371,17 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
         hint = (' (the file has geopotential: derive geostrophic winds)'
                 if not geostrophic and names & {'z', 'gh'} else '')
         raise ForecastFileError(
-            f'{label}: no {"/".join(wanted)} on pressure levels; variables are '
+            f'{label}: no {"/".join(winds)} on pressure levels; variables are '
             f'{", ".join(sorted(names))}{hint}')
     if level_hpa is None:
-        if len(by_level) > 1:
+        if len(levels) > 1:
             raise ForecastFileError(
-                f'{label}: {len(by_level)} pressure levels ({_levels(by_level)} hPa); '
+                f'{label}: {len(levels)} pressure levels ({_levels(levels)} hPa); '
                 'choose one')
-        level_hpa = next(iter(by_level))
-    if level_hpa not in by_level:
+        level_hpa = next(iter(levels))
+    if level_hpa not in levels:
         raise ForecastFileError(
-            f'{label}: no {"/".join(wanted)} at {level_hpa:g} hPa; levels are '
+            f'{label}: no {"/".join(winds)} at {level_hpa:g} hPa; levels are '
             f'{_levels(levels)} hPa')
     by_time = dict(sorted(by_level.pop(level_hpa).items()))
     by_level.clear()  # each step's fields are let go once it is assembled
@@ -444,6 +456,14 @@ def _levels(levels):
     return ', '.join(f'{v:g}' for v in sorted(levels))
 
 
+def _temperature_scale(path, info):
+    """Air temperature comes in K (GRIB's unit for paramId 130); anything else is refused."""
+    if info['units'] != 'K':
+        raise ForecastFileError(f"{path}: {info['shortName']} has units {info['units']!r}, "
+                                'expected K')
+    return 1.0
+
+
 def _assemble(fields, label, level_hpa, geostrophic, area, span=None):
     first_path, first = next(iter(fields.values()))
     members = sorted({number for _, number in fields})
@@ -460,6 +480,7 @@ def _assemble(fields, label, level_hpa, geostrophic, area, span=None):
     flip = lat[0] > lat[-1]
     if flip:
         lat = lat[::-1]
+    grid_lat, grid_lon = lat, lon  # the fields' own grid (with a halo for geostrophic)
 
     def stack(name, scale_for, rows=slice(None), cols=slice(None), check=True):
         out = None
@@ -527,10 +548,19 @@ def _assemble(fields, label, level_hpa, geostrophic, area, span=None):
                 raise ForecastFileError(f'{label}: {exc}') from None
         east, north = stack('u', wind_scale, rows, cols), stack('v', wind_scale, rows, cols)
         attributes['wind'] = 'u/v'
+    temperature = None
+    if any(name == TEMPERATURE for name, _ in fields):
+        rows, cols = slice(None), slice(None)
+        if area is not None:
+            try:
+                rows, cols, _, _ = crop_indices(grid_lat, grid_lon, area)
+            except EnsembleError as exc:
+                raise ForecastFileError(f'{label}: {exc}') from None
+        temperature = stack(TEMPERATURE, _temperature_scale, rows, cols)
     forecast_id = (f'{os.path.basename(first_path)}:{span or _run_step_id(first)}:'
                    f'{level_hpa:g}hPa' + (':geostrophic' if geostrophic else ''))
     try:
-        return WindEnsemble.one_step(lat, lon, east, north, first['valid'],
+        return WindEnsemble.one_step(lat, lon, east, north, first['valid'], temperature,
                                      level_pa=float(level_hpa) * 100.0, source=label,
                                      forecast_id=forecast_id, attributes=attributes)
     except EnsembleError as exc:

@@ -1,5 +1,7 @@
-"""What a GRIB file holds, for ``python -m wind_ingest inspect``: its runs and steps and
-its fields, from :func:`~wind_ingest.backends.grib.scan_grib` (no values decoded)."""
+"""What a GRIB file holds, for ``python -m wind_ingest inspect``: its runs and steps, its
+fields and its pressure levels with the variables at each (:func:`pressure_levels`, what
+``wind_ingest.load.load_levels`` reads), from :func:`~wind_ingest.backends.grib.scan_grib`
+(no values decoded)."""
 
 from __future__ import annotations
 
@@ -8,23 +10,43 @@ from collections import defaultdict
 from datetime import datetime
 
 from wind_ingest.backends.grib import scan_grib
+from wind_ingest.levels import levels_lines
 from wind_ingest.runs import runs_lines, steps_text
 
-__all__ = ['inspect']
+__all__ = ['inspect', 'pressure_levels']
+
+#: The level type of pressure levels [hPa] in ecCodes.
+PRESSURE_LEVELS = 'isobaricInhPa'
+
+
+def pressure_levels(path: str | os.PathLike) -> dict[float, frozenset[str]]:
+    """Each pressure level [hPa] of a GRIB file with the short names of its fields there
+    (``u``, ``v``, ``t``, ``z``...); decoded in a child process, no values."""
+    return _by_level(scan_grib(path))
+
+
+def _by_level(fields) -> dict[float, frozenset[str]]:
+    held: defaultdict[float, set[str]] = defaultdict(set)
+    for info in fields:
+        if info['typeOfLevel'] == PRESSURE_LEVELS:
+            held[float(info['level'])].add(info['shortName'])
+    return {level: frozenset(names) for level, names in held.items()}
 
 
 def inspect(path: str | os.PathLike) -> list[str]:
     """The lines that describe a GRIB file (``python -m wind_ingest inspect``): its runs and
     their steps (a file of analyses: one run per valid time, step 0), a valid time that
-    several runs hold, and its fields grouped by variable and level type, with levels,
-    members, valid times and grids; decoded in a child process."""
+    several runs hold, its fields grouped by variable and level type, with levels,
+    members, valid times and grids, and each pressure level with its variables
+    (:func:`wind_ingest.levels.levels_lines`); decoded in a child process."""
     groups: defaultdict[tuple, dict[str, set]] = defaultdict(
         lambda: {'levels': set(), 'members': set(), 'types': set(), 'valid': set(),
                  'grids': set()})
     count = 0
     by_run: defaultdict[datetime, set[datetime]] = defaultdict(set)  # valid times of a run
     pairs: set[tuple[datetime, datetime]] = set()
-    for info in scan_grib(path):
+    fields = scan_grib(path)
+    for info in fields:
         by_run[info['run']].add(info['valid'])
         pairs.add((info['valid'], info['run']))
         count += 1
@@ -62,7 +84,7 @@ def inspect(path: str | os.PathLike) -> list[str]:
                 nj, ni, lat0, lat1, lon0, lon1, dlat, dlon = grid
                 lines.append(f'         grid {nj} x {ni}: lat {lat0:g}..{lat1:g}, lon '
                              f'{lon0:g}..{lon1:g}, step {dlat} x {dlon} deg')
-    return lines
+    return lines + levels_lines(_by_level(fields))
 
 
 def _spacing(axis, absolute: bool = False) -> str:

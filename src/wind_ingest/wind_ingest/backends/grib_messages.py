@@ -107,6 +107,9 @@ class _Decoder:
     def __init__(self, eccodes, path, wanted, level_hpa, area=None, halo=0, mode=None):
         self.eccodes, self.path, self.wanted, self.level_hpa = eccodes, path, wanted, level_hpa
         self.area, self.halo, self.fd = area, halo, None
+        #: The levels [hPa] whose values are decoded (``level_hpa``: one, a list, None: all).
+        self.levels = None if level_hpa is None else set(
+            level_hpa if isinstance(level_hpa, (list, tuple)) else [level_hpa])
         self.mode = decoder_mode() if mode is None else mode
         self.decoded: dict[int, str] = {}
         self.concepts: dict[bytes, tuple] = {}
@@ -142,7 +145,7 @@ class _Decoder:
         grid = self.grid(h, index)
         lat, lon, flip, crop = grid
         if not (info['typeOfLevel'] == 'isobaricInhPa' and info['shortName'] in self.wanted
-                and (self.level_hpa is None or info['level'] == self.level_hpa)):
+                and (self.levels is None or info['level'] in self.levels)):
             info['lat'], info['lon'] = lat, lon
             return info
         nj, ni = lat.size, lon.size

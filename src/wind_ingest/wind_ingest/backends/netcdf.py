@@ -9,6 +9,11 @@ member). A time dimension (``time``, ``valid_time``) of several valid times is r
 series, its coordinate variable (CF units such as ``hours since ...``) giving the times, which
 must increase strictly. Units must be m/s or knots (converted).
 
+Air temperature, where the file has it (CF standard name ``air_temperature``, or the names
+``t``, ``ta``, ``temperature``, ``air_temperature``), is read at the winds' level on their
+dimensions, in K (or Celsius, converted): each step's ``temperature_k``. A temperature
+variable without the winds' level is left out; one on other dimensions is refused.
+
 The run of each step (its forecast's reference time) is a ``forecast_reference_time``
 variable (found by that CF standard name, or by the names ``forecast_reference_time``,
 ``reference_time``, ``reftime``): a scalar (one run for every step: a forecast) or one value
@@ -20,7 +25,8 @@ are unknown: the steps carry no run, and files of one valid time stack their mem
 
 The backend of NetCDF in :mod:`wind_ingest.backends`: :func:`detect`, :func:`open_steps`
 (files of one valid time stack their members, in the order of the files; files of other
-times add steps), :func:`inspect`.
+times add steps), and :func:`wind_ingest.backends.netcdf_inspect.inspect` and
+:func:`~wind_ingest.backends.netcdf_inspect.pressure_levels`.
 """
 
 from __future__ import annotations
@@ -43,19 +49,24 @@ from wind_ingest.runs import (
     check_runs,
     choose_runs,
     lead_h,
-    runs_lines,
 )
 from wind_ingest.times import parse_time, times_listing
 from wind_ingest.units import MPS_PER_KT
 
-__all__ = ['check_netcdf_length', 'detect', 'inspect', 'netcdf_needed_bytes', 'open_steps',
-           'read_netcdf', 'read_netcdf_steps']
+__all__ = ['check_netcdf_length', 'detect', 'netcdf_needed_bytes', 'open_steps', 'read_netcdf',
+           'read_netcdf_steps']
 
 
 _WIND_NAMES = {
     'east': ('eastward_wind', ('u', 'ugrd', 'u_wind', 'uwnd', 'eastward_wind')),
     'north': ('northward_wind', ('v', 'vgrd', 'v_wind', 'vwnd', 'northward_wind')),
 }
+#: Air temperature: its CF standard name and the names it goes by.
+_TEMPERATURE_NAMES = ('air_temperature', ('t', 'ta', 'temperature', 'air_temperature'))
+#: Temperature units accepted: (scale, offset) to K.
+_UNITS_TO_K = {'k': (1.0, 0.0), 'kelvin': (1.0, 0.0), 'degk': (1.0, 0.0),
+               'degc': (1.0, 273.15), 'deg_c': (1.0, 273.15), 'celsius': (1.0, 273.15),
+               'degree_celsius': (1.0, 273.15), 'degrees_celsius': (1.0, 273.15)}
 _LAT_NAMES = ('latitude', 'lat', 'y')
 _LON_NAMES = ('longitude', 'lon', 'x')
 _MEMBER_NAMES = ('member', 'number', 'realization', 'ensemble', 'ens')
@@ -195,7 +206,11 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
                     f'{path}: no step valid at {times_listing([chosen])}; valid times are '
                     f'{times_listing(times, most=1000)}')
             picks = range(times.index(chosen), times.index(chosen) + 1)
+        temperature = arrays.get('temperature')
+        if temperature is not None and temperature.shape != east.shape:
+            raise ValueError('temperature shape')
         return [WindEnsemble.one_step(arrays['lat'], arrays['lon'], east[k], north[k], times[k],
+                                      None if temperature is None else temperature[k],
                                       level_pa=meta['level_pa'], source=path,
                                       forecast_id=str(meta['forecast_id']),
                                       attributes=_run_attributes(times[k], run_times[k]))
@@ -275,9 +290,14 @@ def _stack(ensembles, label) -> WindEnsemble:
                 raise ForecastFileError(
                     f'{other.source}: {key} {getattr(other, key)} differs from '
                     f'{getattr(first, key)} of {first.source}')
-    return first.replace(east_mps=np.concatenate([e.east_mps for e in ensembles], axis=1),
-                         north_mps=np.concatenate([e.north_mps for e in ensembles], axis=1),
-                         source=label, attributes=dict(first.attributes))
+    if len({e.temperature_k is None for e in ensembles}) > 1:
+        lacking = next(e for e in ensembles if e.temperature_k is None)
+        having = next(e for e in ensembles if e.temperature_k is not None)
+        raise ForecastFileError(f'{lacking.source}: has no air temperature, {having.source} '
+                                'has: the members of a forecast need it in every file or none')
+    return first.replace(source=label, attributes=dict(first.attributes), **{
+        name: np.concatenate([e.timed()[name] for e in ensembles], axis=1)
+        for name in first.timed()})
 
 
 def open_dataset(path: str) -> Any:
@@ -312,67 +332,21 @@ def _read_here(path, level_hpa):
             else:
                 valid_times = _valid_times(dataset, path, dims[0])
             level_pa = level_found * 100.0 if level_found is not None else _level_pa(dataset)
+            temperature = _read_temperature(dataset, path, level_hpa if level_pa is None
+                                            else level_pa / 100.0, dims)
             runs = _run_times(dataset, path, dims[0], len(valid_times))
             forecast_id = getattr(dataset, 'forecast_id', '') or os.path.basename(path)
     except (OSError, RuntimeError, KeyError) as exc:
         raise ForecastFileError(f'{path}: cannot read ({exc})') from None
+    arrays = {'lat': lat, 'east': east, 'north': north,
+              **({} if temperature is None else {'temperature': temperature})}
     if lat.size and lat[0] > lat[-1]:
-        lat, east, north = lat[::-1], east[:, :, ::-1], north[:, :, ::-1]
+        arrays = {name: values[..., ::-1, :] if name != 'lat' else values[::-1]
+                  for name, values in arrays.items()}
     meta = {'level_pa': level_pa, 'forecast_id': str(forecast_id),
             'valid_times': [None if t is None else t.isoformat() for t in valid_times],
             'runs': [None if r is None else r.isoformat() for r in runs]}
-    return meta, {'lat': lat, 'lon': lon, 'east': east, 'north': north}
-
-
-def inspect(path: str | os.PathLike) -> list[str]:
-    """The lines that describe a NetCDF file (``python -m wind_ingest inspect``): its
-    dimensions and variables; read in a child process."""
-    meta, _ = run_isolated(_inspect_here, os.fspath(path), preload=_LIBRARIES)
-    return [str(line) for line in meta['lines']]
-
-
-def _inspect_here(path):
-    ds = open_dataset(path)
-    try:
-        with ds:
-            lines = [f'{path}: NetCDF ({ds.data_model}), dimensions '
-                     + ', '.join(f'{d}={len(v)}' for d, v in ds.dimensions.items())]
-            for name, var in ds.variables.items():
-                units = getattr(var, 'units', '')
-                text = f'  {name:14s} {var.dtype} {var.dimensions} [{units}]'
-                if var.ndim == 1 and var.size > 0 and var.dtype.kind in 'fiu':
-                    values = var[:]
-                    text += f' {float(values.min()):g}..{float(values.max()):g}'
-                if hasattr(var, 'standard_name'):
-                    text += f' standard_name={var.standard_name}'
-                lines.append(text)
-            lines += _inspect_runs(ds, path)
-    except (OSError, RuntimeError, KeyError) as exc:
-        raise ForecastFileError(f'{path}: cannot read ({exc})') from None
-    return {'lines': lines}, {}
-
-
-def _inspect_runs(dataset, path) -> list[str]:
-    """What ``inspect`` says of the runs (:func:`wind_ingest.runs.runs_lines`), or that they
-    are unknown; nothing where the times do not read (the reader says why)."""
-    import cftime
-
-    var = next((dataset.variables[n] for n in _TIME_NAMES
-                if n in dataset.variables and hasattr(dataset.variables[n], 'units')), None)
-    if var is None or var.ndim > 1:
-        return []
-    try:
-        times = [t.replace(tzinfo=UTC) for t in cftime.num2date(
-            np.ma.getdata(var[:]).ravel(), var.units, only_use_cftime_datetimes=False,
-            only_use_python_datetimes=True)]
-        runs = _run_times(dataset, path, var.dimensions[0] if var.ndim else None, len(times))
-    except (ForecastFileError, ValueError, TypeError, OverflowError, AttributeError):
-        return []
-    if not times:
-        return []
-    if any(r is None for r in runs):
-        return [f'  runs unknown (no forecast_reference_time): {len(times)} valid time(s)']
-    return runs_lines(zip(times, runs, strict=True))
+    return meta, {**arrays, 'lon': lon}
 
 
 def _cf_times(var, path, what: str) -> list[datetime]:
@@ -445,19 +419,59 @@ def _run_times(dataset, path, time_dim, n_steps):
     return runs * n_steps if len(runs) == 1 else runs
 
 
-def _read_wind(dataset, path, component, level_hpa):
-    standard_name, short_names = _WIND_NAMES[component]
-    var = None
-    for candidate in dataset.variables.values():
-        if getattr(candidate, 'standard_name', None) == standard_name:
-            var = candidate
-            break
+def find_variable(dataset: Any, standard_name: str, short_names: Sequence[str]) -> Any:
+    """The variable of a CF ``standard_name``, else the first of ``short_names`` the file
+    has, else None."""
+    var = next((v for v in dataset.variables.values()
+                if getattr(v, 'standard_name', None) == standard_name), None)
     if var is None:
         var = next((dataset.variables[n] for n in short_names if n in dataset.variables), None)
+    return var
+
+
+def _read_wind(dataset, path, component, level_hpa):
+    standard_name, short_names = _WIND_NAMES[component]
+    var = find_variable(dataset, standard_name, short_names)
     if var is None:
         raise ForecastFileError(
             f'{path}: no {component}ward wind variable (standard_name {standard_name!r} or '
             f'one of {", ".join(short_names)}); variables are {", ".join(dataset.variables)}')
+    data, dims, level_found = _field(dataset, path, var, level_hpa)
+    units = str(getattr(var, 'units', '')).strip()
+    if units.lower() not in _UNITS_TO_MPS:
+        raise ForecastFileError(
+            f'{path}: {var.name} has units {units!r}, expected m/s (m s-1) or knots')
+    values = np.ma.getdata(data).astype(np.float64) * _UNITS_TO_MPS[units.lower()]
+    return values, dims, level_found
+
+
+def _read_temperature(dataset, path, level_hpa, dims):
+    """The air temperature [K] at the winds' level (``level_hpa``) on their dimensions
+    ``dims``, as [time, member, lat, lon]; None where the file has none at that level."""
+    var = find_variable(dataset, *_TEMPERATURE_NAMES)
+    if var is None:
+        return None
+    level_dim = next((d for d, n in zip(var.dimensions, var.shape, strict=True)
+                      if d in _LEVEL_NAMES and n > 1), None)
+    if level_dim is not None and level_hpa is not None and not np.isclose(
+            pressure_levels_of(dataset, path, level_dim), level_hpa).any():
+        return None  # not at the winds' level
+    data, t_dims, _ = _field(dataset, path, var, level_hpa)
+    if t_dims != dims:
+        raise ForecastFileError(f'{path}: {var.name} has dimensions {t_dims}, the winds '
+                                f'{dims}: air temperature must lie on the winds\' grid')
+    units = str(getattr(var, 'units', '')).strip()
+    if units.lower() not in _UNITS_TO_K:
+        raise ForecastFileError(f'{path}: {var.name} has units {units!r}, expected K (or '
+                                'degC)')
+    scale, offset = _UNITS_TO_K[units.lower()]
+    return np.ma.getdata(data).astype(np.float64) * scale + offset
+
+
+def _field(dataset, path, var, level_hpa):
+    """A variable's values at ``level_hpa`` as [time, member, lat, lon] (masked), its
+    dimensions in that order (None for an absent time) and the level found [hPa] where it
+    has a level dimension of several."""
     # Select the level, drop length-1 dimensions (time), never a latitude or longitude axis;
     # a time dimension of several steps is kept.
     axes = _LAT_NAMES + _LON_NAMES + _TIME_NAMES
@@ -500,16 +514,13 @@ def _read_wind(dataset, path, component, level_hpa):
     if np.ma.is_masked(data):
         count = int(np.ma.count_masked(data))
         raise ForecastFileError(
-            f'{path}: {var.name} has {count} missing values; winds with gaps cannot be planned')
-    units = str(getattr(var, 'units', '')).strip()
-    if units.lower() not in _UNITS_TO_MPS:
-        raise ForecastFileError(
-            f'{path}: {var.name} has units {units!r}, expected m/s (m s-1) or knots')
-    values = np.ma.getdata(data).astype(np.float64) * _UNITS_TO_MPS[units.lower()]
-    return values, tuple(dims[i] for i in order), level_found
+            f'{path}: {var.name} has {count} missing values; fields with gaps cannot be '
+            'planned')
+    return data, tuple(dims[i] for i in order), level_found
 
 
-def _level_index(dataset, path, dim, level_hpa):
+def pressure_levels_of(dataset: Any, path: str, dim: str) -> list[float]:
+    """The pressure levels [hPa] of a level dimension's coordinate variable (in Pa or hPa)."""
     var = dataset.variables.get(dim)
     if var is None:
         raise ForecastFileError(f'{path}: level dimension {dim!r} has no coordinate variable')
@@ -517,7 +528,11 @@ def _level_index(dataset, path, dim, level_hpa):
         str(getattr(var, 'units', 'hPa')).lower())
     if scale is None:
         raise ForecastFileError(f'{path}: level units {var.units!r}, expected Pa or hPa')
-    levels = np.ma.getdata(var[:]).astype(float) * scale
+    return [float(v) for v in np.ma.getdata(var[:]).astype(float).ravel() * scale]
+
+
+def _level_index(dataset, path, dim, level_hpa):
+    levels = np.array(pressure_levels_of(dataset, path, dim))
     listing = ', '.join(f'{v:g}' for v in levels)
     if level_hpa is None:
         raise ForecastFileError(f'{path}: {levels.size} pressure levels ({listing} hPa); '

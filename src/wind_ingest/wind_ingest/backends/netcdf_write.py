@@ -17,7 +17,8 @@ def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
     """Write ``ensemble`` as CF-style NetCDF that :func:`read_netcdf_steps` reads back (a
     forecast in time with a ``time`` dimension, a frozen one with a scalar time; the steps'
     runs, where every step has one, as ``forecast_reference_time``: a scalar where they
-    share it, else on the time dimension).
+    share it, else on the time dimension; its air temperature, where it has one, as ``t``
+    in K).
 
     ``format`` is netCDF4's: ``'NETCDF4'`` (compressed winds), or ``'NETCDF3_CLASSIC'``,
     ``'NETCDF3_64BIT_OFFSET'``, ``'NETCDF3_64BIT_DATA'`` (NetCDF-3, uncompressed).
@@ -46,12 +47,14 @@ def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
             level[...] = ensemble.level_pa
         dims: tuple[str, ...] = ('member', 'latitude', 'longitude')
         east, north = ensemble.east_mps[0], ensemble.north_mps[0]
+        temperature = None if ensemble.temperature_k is None else ensemble.temperature_k[0]
         if ensemble.in_time:  # a time dimension, one valid time per step
             ds.createDimension('time', ensemble.n_steps)
             time = ds.createVariable('time', 'f8', ('time',))
             time.units = 'seconds since 1970-01-01 00:00:00'
             time[:] = [t.timestamp() for t in ensemble.valid_times]  # type: ignore[union-attr]
             dims, east, north = ('time', *dims), ensemble.east_mps, ensemble.north_mps
+            temperature = ensemble.temperature_k
         elif ensemble.valid_time is not None:
             time = ds.createVariable('time', 'f8', ())
             time.units = 'seconds since 1970-01-01 00:00:00'
@@ -65,8 +68,11 @@ def write_netcdf(ensemble: WindEnsemble, path: str | os.PathLike,
             run.units = 'seconds since 1970-01-01 00:00:00'
             run.standard_name = 'forecast_reference_time'
             run[...] = seconds[0] if shared else seconds
-        for name, standard_name, values in (('u', 'eastward_wind', east),
-                                            ('v', 'northward_wind', north)):
+        for name, standard_name, units, values in (
+                ('u', 'eastward_wind', 'm s-1', east), ('v', 'northward_wind', 'm s-1', north),
+                ('t', 'air_temperature', 'K', temperature)):
+            if values is None:
+                continue
             var = ds.createVariable(name, 'f4', dims, zlib=compress)
-            var.units, var.standard_name = 'm s-1', standard_name
+            var.units, var.standard_name = units, standard_name
             var[:] = values
