@@ -94,8 +94,8 @@ def test_a_document_reads_back_every_step(series):
 
 
 def test_an_unknown_version_names_the_supported_ones(series):
-    doc = {**ensemble_to_doc(series), 'version': 3}
-    with pytest.raises(MessageError, match='version 3, this reader supports version 1, 2'):
+    doc = {**ensemble_to_doc(series), 'version': 4}
+    with pytest.raises(MessageError, match='version 4, this reader supports version 1, 2, 3'):
         decode(json.dumps(doc))
 
 

@@ -16,9 +16,10 @@ from grey_quant.quantify import (
     quantifier_help,
     quantifier_parameters,
     quantify,
+    quantify_stack,
 )
 
 __all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'QUANTIFIERS', 'REGISTRY',
            'QuantError', 'QuantParameter', 'Quantifier', 'WindIntervals',
            'grey_interval', 'hull_interval', 'quantifier', 'quantifier_help',
-           'quantifier_parameters', 'quantify']
+           'quantifier_parameters', 'quantify', 'quantify_stack']

@@ -11,7 +11,7 @@ bounds) to it. A new quantifier is one function ``(samples, axis=0, **parameters
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from types import MappingProxyType
@@ -22,12 +22,13 @@ import numpy as np
 from grey_quant.errors import QuantError
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.ensemble import check_axes, check_level_pa, check_temperature_k, check_wind_mps
+from wind_ingest.levels import check_stack
 from wind_ingest.time_axis import TimeAxis, check_provenance, check_valid_times
 
 __all__ = ['DEFAULT_QUANTIFIER', 'GREY_C_DEFAULT', 'GREY_C_RANGE', 'MEAN_TOLERANCE_MPS',
            'QUANTIFIERS', 'REGISTRY', 'QuantError', 'QuantParameter', 'Quantifier',
            'WindIntervals', 'grey_interval', 'hull_interval', 'parameter_values', 'quantifier',
-           'quantifier_help', 'quantifier_parameters', 'quantify']
+           'quantifier_help', 'quantifier_parameters', 'quantify', 'quantify_stack']
 
 #: The grey constant coefficient c the paper uses (eq. 7).
 GREY_C_DEFAULT = 2.5
@@ -370,3 +371,23 @@ def quantify(ensemble: WindEnsemble, method: str = DEFAULT_QUANTIFIER, c: float 
         values.get('c'), ensemble.n_members, ensemble.valid_times, ensemble.level_pa,
         ensemble.forecast_id, ensemble.provenance,
         None if ensemble.temperature_k is None else ensemble.temperature_k.mean(axis=1))
+
+
+def quantify_stack(stack: Sequence[WindEnsemble], method: str = DEFAULT_QUANTIFIER,
+                   c: float | None = None, **parameters: float | None
+                   ) -> tuple[WindIntervals, ...]:
+    """The intervals of each level of a stack of pressure levels
+    (:func:`wind_ingest.levels.check_stack`), each level quantified on its own as
+    :func:`quantify` does, in the stack's order (pressure descending).
+
+    Raises
+    ------
+    QuantError
+        For a stack that is not one forecast (one line naming the level), and what
+        :func:`quantify` refuses.
+    """
+    try:
+        levels = check_stack(stack)
+    except EnsembleError as exc:
+        raise QuantError(str(exc)) from None
+    return tuple(quantify(level, method, c, **parameters) for level in levels)

@@ -40,21 +40,24 @@ DEFAULT_MAX_BYTES = 512 * 1024 * 1024
 
 #: The version of each schema this code writes.
 SCHEMA_VERSIONS = {
-    'msgs_json/EnsembleWindGrid': 2,
-    'msgs_json/WindIntervalGrid': 2,
+    'msgs_json/EnsembleWindGrid': 3,
+    'msgs_json/WindIntervalGrid': 3,
     'msgs_json/PlanRequest': 2,
     'msgs_json/TrajectoryInterval': 1,
     'msgs_json/PlanAck': 1,
 }
 
-#: The versions of each schema this code reads: the grids' version 2 added a time axis
-#: (``valid_times`` and a leading time dimension); version 1 documents are one valid time.
+#: The versions of each schema this code reads: the grids' version 3 added a level axis
+#: (``levels_pa``, a leading level dimension, temperature), written for several levels or a
+#: temperature (one level without is still written as version 2, for older readers);
+#: version 2 added a time axis (``valid_times`` and a leading time dimension); version 1
+#: documents are one valid time.
 #: PlanRequest version 2 added airport codes (``origin``/``destination``) as the other form
 #: of a route's end; version 1 documents give positions only.
 READ_VERSIONS = {
     **{name: (version,) for name, version in SCHEMA_VERSIONS.items()},
-    'msgs_json/EnsembleWindGrid': (1, 2),
-    'msgs_json/WindIntervalGrid': (1, 2),
+    'msgs_json/EnsembleWindGrid': (1, 2, 3),
+    'msgs_json/WindIntervalGrid': (1, 2, 3),
     'msgs_json/PlanRequest': (1, 2),
 }
 

@@ -25,7 +25,7 @@ from wind_ingest.times import times_listing
 
 __all__ = ['ALL_LEVELS', 'MAX_LEVELS', 'PA_PER_HPA', 'WIND_NAMES', 'check_levels_hpa',
            'check_stack', 'choose_levels', 'levels_lines', 'levels_text', 'parse_levels_hpa',
-           'wind_levels', 'winds_text']
+           'stack_id', 'wind_levels', 'winds_text']
 
 PA_PER_HPA = 100.0  # hPa -> Pa
 #: Most levels one stack holds: ERA5 has 37 pressure levels, GFS 0.25 deg 41.
@@ -224,6 +224,22 @@ def check_stack(stack: Sequence[M]) -> tuple[M, ...]:
             raise error(f'{where} has {n} members, {base} {n0}: the levels share their '
                         'members')
     return models
+
+
+def stack_id(ids: Sequence[str], levels_pa: Sequence[float | None]) -> str:
+    """One forecast id for the levels of a stack, whose ids are ``ids``: theirs where they
+    share it; else, where they differ only in naming their level (``f.grib2:...:250hPa``),
+    that id with the span of levels (``f.grib2:...:300..200hPa``); else the first id with
+    the number of levels (``a+2 levels``). At most 256 characters (the documents' limit)."""
+    if len(set(ids)) == 1:
+        return ids[0]
+    tokens = [None if pa is None else f'{pa / PA_PER_HPA:g}hPa' for pa in levels_pa]
+    if all(t is not None and t in i for t, i in zip(tokens, ids, strict=True)):
+        blanks = {i.replace(t, '{}', 1) for t, i in zip(tokens, ids, strict=True)}  # type: ignore[arg-type]
+        if len(blanks) == 1:
+            span = f'{tokens[0].removesuffix("hPa")}..{tokens[-1]}'  # type: ignore[union-attr]
+            return blanks.pop().replace('{}', span, 1)[:256]
+    return f'{ids[0][:230]}+{len(ids) - 1} levels'
 
 
 def _level_of(model: Any) -> float | None:
