@@ -1,8 +1,10 @@
 """grey_quant_node: quantifies /wind/ensemble into /wind/intervals (both latched).
 
 Each valid time (step) of the forecast is quantified on its own, and the intervals of every
-step are published together (WindIntervalGrid version 2). A parameter change re-quantifies
-the last ensemble. A malformed ensemble is reported on
+step are published together (WindIntervalGrid version 2). A forecast of several pressure
+levels (EnsembleWindGrid version 3) is quantified level by level and published as one stack
+(WindIntervalGrid version 3, with each level's mean temperature). A parameter change
+re-quantifies the last ensemble. A malformed ensemble is reported on
 /diagnostics and dropped; the last published intervals stay.
 """
 
@@ -21,15 +23,15 @@ from grey_quant.quantify import (
     QuantError,
     quantifier_help,
     quantifier_parameters,
-    quantify,
+    quantify_stack,
 )
-from grey_quant.wire import intervals_to_doc
+from grey_quant.wire import stack_to_doc
 from msgs_json import DEFAULT_MAX_BYTES, MessageError, decode, encode
 from ros_common.params import Param, declare_all
 from ros_common.ros import LATCHED_QOS, LATCHED_SUB_QOS, Diagnostics, run_nodes
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest import WindEnsemble
-from wind_ingest.wire import declared_size_problem, doc_to_ensemble
+from wind_ingest.wire import declared_size_problem, doc_to_stack
 
 #: The node's parameters (all of them may be set at run time: the next ensemble, or the
 #: last one again, is quantified with them).
@@ -59,7 +61,8 @@ class GreyQuantNode(Node):
         declare_all(self, self.PARAMETERS)
         self.diagnostics = Diagnostics(self)
         self.trust = NodeTrust(self)
-        self.ensemble: WindEnsemble | None = None
+        #: The last forecast received: one ensemble per pressure level.
+        self.stack: tuple[WindEnsemble, ...] | None = None
         #: The key that signed the ensemble (verified), passed on in the intervals.
         self.forecast_signer: dict | None = None
         self.publisher = self.create_publisher(String, '/wind/intervals', LATCHED_QOS)
@@ -79,8 +82,8 @@ class GreyQuantNode(Node):
             if problem is not None:  # refused on what it declares: no array decoded
                 raise MessageError(problem)
             signer = self.trust.verify(msg.data, doc)
-            ensemble = doc_to_ensemble(doc)
-            self._check_size(ensemble)
+            stack = doc_to_stack(doc)
+            self._check_size(stack[0])  # the levels share their grid and members
         except MessageError as exc:
             self.diagnostics.rejected('/wind/ensemble message', exc)
             return
@@ -88,7 +91,7 @@ class GreyQuantNode(Node):
             self.diagnostics.rejected('/wind/ensemble message', MessageError(
                 f'cannot be read ({type(exc).__name__}: {exc})'))
             return
-        self.ensemble = ensemble
+        self.stack = stack
         self.forecast_signer = (None if signer is None
                                 else {'key_id': signer.key_id, 'name': signer.name})
         self.publish_intervals()
@@ -105,13 +108,13 @@ class GreyQuantNode(Node):
                                '(max_wind_nodes)')
 
     def publish_intervals(self) -> None:
-        if self.ensemble is None:
+        if self.stack is None:
             return
         method = self.get_parameter('method').value
         values = {q.name: self.get_parameter(q.name).value for q in quantifier_parameters()}
         try:
-            intervals = quantify(self.ensemble, method, **values)
-            doc = intervals_to_doc(intervals)
+            stack = quantify_stack(self.stack, method, **values)
+            doc = stack_to_doc(stack)
             if self.forecast_signer is not None:
                 doc['forecast_signer'] = self.forecast_signer
             text = self.trust.sign(encode(doc))
@@ -120,11 +123,12 @@ class GreyQuantNode(Node):
             return
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
+        levels = '' if len(stack) == 1 else f', {len(stack)} levels'
         self.diagnostics.report(
-            Diagnostics.OK, f'published {method} intervals of {intervals.forecast_id} '
-            f'({intervals.n_steps} valid times)',
-            forecast_id=intervals.forecast_id, method=method, **values,
-            steps=intervals.n_steps)
+            Diagnostics.OK, f'published {method} intervals of {doc["forecast_id"]} '
+            f'({stack[0].n_steps} valid times{levels})',
+            forecast_id=doc['forecast_id'], method=method, **values,
+            steps=stack[0].n_steps, levels=len(stack))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -24,7 +24,8 @@ from wind_ingest.time_axis import TimeAxis
 from wind_ingest.times import times_listing
 
 __all__ = ['ALL_LEVELS', 'MAX_LEVELS', 'PA_PER_HPA', 'WIND_NAMES', 'check_levels_hpa',
-           'check_stack', 'choose_levels', 'levels_lines', 'levels_text', 'parse_levels_hpa',
+           'check_stack', 'choose_levels', 'levels_lines', 'levels_refusal', 'levels_text',
+           'parse_levels_hpa',
            'stack_id', 'wind_levels', 'winds_text']
 
 PA_PER_HPA = 100.0  # hPa -> Pa
@@ -96,6 +97,15 @@ def parse_levels_hpa(text: str) -> tuple[float, ...] | None:
         raise EnsembleError(f'levels {text!r}, expected pressure levels in hPa separated by '
                             f'commas (e.g. 200,250,300) or {ALL_LEVELS}') from None
     return check_levels_hpa(values, 'levels')
+
+
+def levels_refusal(text: object) -> str | None:
+    """Why a ``levels`` node parameter is refused (:func:`parse_levels_hpa`), or None."""
+    try:
+        parse_levels_hpa(text)  # type: ignore[arg-type]
+    except EnsembleError as exc:
+        return str(exc)
+    return None
 
 
 def wind_levels(held: Mapping[float, Iterable[str]], geostrophic: bool = False) -> list[float]:

@@ -28,11 +28,11 @@ from wind_ingest.backends.isolate import (
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError, ForecastFileError
 from wind_ingest.grids import Area, resample
-from wind_ingest.levels import check_levels_hpa, check_stack
+from wind_ingest.levels import check_levels_hpa, check_stack, levels_text
 from wind_ingest.runs import DEFAULT_RUNS
 
-__all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'load_levels', 'open_regular',
-           'run_isolated', 'run_isolated_parts']
+__all__ = ['READ_TIMEOUT_S', 'file_format', 'load_forecast', 'load_levels', 'load_stack',
+           'open_regular', 'run_isolated', 'run_isolated_parts']
 
 
 def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
@@ -148,3 +148,31 @@ def load_levels(paths: str | os.PathLike | Sequence[str | os.PathLike],
             else stack
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
+
+
+def load_stack(paths: str | os.PathLike | Sequence[str | os.PathLike],
+               level_hpa: float | None = None, levels_hpa: Sequence[float] | None = (),
+               area: Area | None = None, resample_deg: float | None = None,
+               geostrophic: bool = False, valid_time: datetime | str | None = None, *,
+               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS
+               ) -> tuple[WindEnsemble, ...]:
+    """What the ingest node reads: with ``levels_hpa`` empty (the default) the one level
+    ``level_hpa`` (:func:`load_forecast`) as a stack of one; else the levels
+    (:func:`load_levels`; None: every level), ``level_hpa`` left out. Other arguments as
+    :func:`load_forecast`.
+
+    Raises
+    ------
+    ForecastFileError
+        As those two, and for both a ``level_hpa`` and levels (``level_hpa=250 and levels
+        300, 200 hPa: give one of them``).
+    """
+    if levels_hpa is not None and len(levels_hpa) == 0:
+        return (load_forecast(paths, level_hpa, area, resample_deg, geostrophic, valid_time,
+                              timeout_s=timeout_s, runs=runs),)
+    if level_hpa is not None:
+        asked = 'all' if levels_hpa is None else f'{levels_text(levels_hpa)} hPa'
+        raise ForecastFileError(f'level_hpa={level_hpa:g} and levels {asked}: give one of '
+                                'them')
+    return load_levels(paths, levels_hpa, area, resample_deg, geostrophic, valid_time,
+                       timeout_s=timeout_s, runs=runs)

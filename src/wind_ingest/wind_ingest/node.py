@@ -2,9 +2,11 @@
 
 The source is a parameter: the built-in synthetic ensemble (default), forecast files (GRIB1,
 GRIB2 or NetCDF), or a watched directory (its newest complete run, :mod:`wind_ingest.watch`),
-read at a pressure level, cropped and resampled as the parameters say. Every valid time is
-published, in one EnsembleWindGrid document with a time axis (``valid_time`` keeps one; the
-synthetic ensemble has ``synthetic_steps``). The node republishes when the source changes: a
+read at a pressure level (or, with ``levels``, at several, published as one stack in an
+EnsembleWindGrid version 3 with each level's temperature where the files have it), cropped
+and resampled as the parameters say. Every valid time is published, in one EnsembleWindGrid
+document with a time axis (``valid_time`` keeps one; the synthetic ensemble has
+``synthetic_steps``). The node republishes when the source changes: a
 parameter set at run time, or (``poll_period_s`` > 0) a file whose modification time or size
 changed, or a newer complete run in the watched directory (a problem there is one diagnostic
 line; the last good forecast stays published).
@@ -34,12 +36,13 @@ from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest.access import refusal
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
-from wind_ingest.load import load_forecast
+from wind_ingest.levels import levels_refusal, levels_text, parse_levels_hpa
+from wind_ingest.load import load_stack
 from wind_ingest.runs import DEFAULT_RUNS, RUNS
 from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
 from wind_ingest.times import parse_time, times_listing
 from wind_ingest.watch import COMPLETIONS, DirectoryWatch, WatchConfig, WatchError
-from wind_ingest.wire import ensemble_to_doc
+from wind_ingest.wire import stack_to_doc
 
 SOURCES = ('synthetic', 'file', 'directory')
 
@@ -68,6 +71,10 @@ PARAMETERS = (
           read_only=True),
     Param('level_hpa', 'double', 0.0, 'Pressure level [hPa]; 0 where the file has one.',
           range=(0.0, 1100.0)),
+    Param('levels', 'string', '', 'Pressure levels published as one stack [hPa], e.g. '
+          '"200,250,300", or "all" (every level the files have u and v at), each with its '
+          'temperature t where the files have it; empty: one level (level_hpa), as before. '
+          'Not with level_hpa, nor the synthetic source.', check=levels_refusal),
     Param('area', 'string', '', 'Crop to "LAT0,LAT1,LON0,LON1" [deg]; empty: whole grid.'),
     Param('resample_deg', 'double', 0.0, 'Resample to multiples of this step [deg]; 0: '
           'native spacing.', range=(0.0, 10.0)),
@@ -157,13 +164,15 @@ class WindIngestNode(Node):
                 self.publish_source()
 
     def _read(self, paths):
+        """The stack of the files: their levels (``levels``), or the one level."""
         area = self.get_parameter('area').value
-        return load_forecast(paths, self.get_parameter('level_hpa').value or None,
-                             Area.parse(area) if area else None,
-                             self.get_parameter('resample_deg').value or None,
-                             self.get_parameter('geostrophic').value,
-                             self.get_parameter('valid_time').value or None,
-                             runs=self.get_parameter('runs').value)
+        return load_stack(paths, self.get_parameter('level_hpa').value or None,
+                          parse_levels_hpa(self.get_parameter('levels').value),
+                          Area.parse(area) if area else None,
+                          self.get_parameter('resample_deg').value or None,
+                          self.get_parameter('geostrophic').value,
+                          self.get_parameter('valid_time').value or None,
+                          runs=self.get_parameter('runs').value)
 
     def _say(self, level, message: str) -> None:
         """Report a watch's state once, not on every poll."""
@@ -204,36 +213,41 @@ class WindIngestNode(Node):
             return self._watch_directory(again=True)
         try:
             if source == 'directory':
-                ensemble = self._read(list(run or ()))
+                stack = self._read(list(run or ()))
             elif source == 'file':
                 paths = self._files()
                 if not paths:
                     raise IngestError('source is "file" but parameter "file" is empty')
                 self._file_state = self._stat(paths)
-                ensemble = self._read(paths)
+                stack = self._read(paths)
             else:
+                if self.get_parameter('levels').value.strip():
+                    raise IngestError('levels are read from files: the synthetic ensemble '
+                                      'has one level (set levels to "")')
                 ensemble = synthetic_series(SyntheticJet(
                     n_members=self.get_parameter('synthetic_members').value,
                     seed=self.get_parameter('synthetic_seed').value),
                     self.get_parameter('synthetic_steps').value,
                     self.get_parameter('synthetic_step_h').value)
                 when = self.get_parameter('valid_time').value
-                if when:
-                    ensemble = ensemble.at(parse_time(when, 'valid time'))
-            text = self.trust.sign(encode(ensemble_to_doc(ensemble),
-                                          self.get_parameter('max_message_bytes').value))
+                stack = (ensemble.at(parse_time(when, 'valid time')) if when else ensemble,)
+            doc = stack_to_doc(stack)
+            text = self.trust.sign(encode(doc, self.get_parameter('max_message_bytes').value))
         except (IngestError, MessageError, ValueError) as exc:
             self.diagnostics.report(Diagnostics.ERROR, f'cannot publish {source}: {exc}',
                                     source=source)
             return
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
+        e, doc_id = stack[0], doc['forecast_id']
+        at = '' if len(stack) == 1 else (f' at {len(stack)} levels '
+                                         f'({levels_text(x.level_pa / 100 for x in stack)} hPa)')
         self.diagnostics.report(
-            Diagnostics.OK, f'published {ensemble.forecast_id}: {ensemble.n_members} members '
-            f'on {ensemble.shape[2]} x {ensemble.shape[3]} nodes at {ensemble.n_steps} valid '
-            f'times ({times_listing(ensemble.valid_times)})',
-            forecast_id=ensemble.forecast_id, source=ensemble.source, bytes=len(text),
-            steps=ensemble.n_steps)
+            Diagnostics.OK, f'published {doc_id}: {e.n_members} members on {e.shape[2]} x '
+            f'{e.shape[3]} nodes{at} at {e.n_steps} valid times '
+            f'({times_listing(e.valid_times)})',
+            forecast_id=doc_id, source=e.source, bytes=len(text), steps=e.n_steps,
+            levels=len(stack))
 
 
 def main(args: list[str] | None = None) -> int:
