@@ -441,10 +441,9 @@ def test_a_split_read_fails_as_one_reader_does(tmp_path, ens_file, split_reads):
         split_reads.scan_grib(wrong, ['u', 'v', 't'], isolated=False)
     assert str(split.value) == str(alone.value)
     assert str(split.value).startswith(f'{wrong}: GRIB message {n} has ')
-    # Truncated, or with bytes after its last message: not split, read by one child (the
-    # file of good fields: the reader decodes t at the level too, and would name the bad t).
+    # Truncated, or with bytes after its last message: not split, read by one child.
     cut = tmp_path / 'cut.grib2'
-    cut.write_bytes(ens_file.read_bytes()[:-100])
+    cut.write_bytes(b''.join(raw)[:-100])
     assert split_reads._split(str(cut), 2) is None
     with pytest.raises(ForecastFileError, match='truncated|unreadable'):
         load_forecast(cut, 250)

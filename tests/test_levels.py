@@ -73,7 +73,8 @@ def test_grib_levels_asked_in_any_order_come_pressure_descending(grib_levels):
 def test_each_level_equals_the_one_level_reader(grib_levels):
     """The stack's reading (one scan for all levels) against the one-level path."""
     for e in load_levels(grib_levels, area=Area(47.0, 49.0, 11.0, 14.0)):
-        alone = load_forecast(grib_levels, e.level_pa / 100.0, Area(47.0, 49.0, 11.0, 14.0))
+        alone = load_forecast(grib_levels, e.level_pa / 100.0, Area(47.0, 49.0, 11.0, 14.0),
+                              temperature=True)
         np.testing.assert_array_equal(e.lat_deg, [47.0, 48.0, 49.0])
         for name in ('lat_deg', 'lon_deg', 'east_mps', 'north_mps'):
             np.testing.assert_array_equal(getattr(e, name), getattr(alone, name))
@@ -85,10 +86,13 @@ def test_each_level_equals_the_one_level_reader(grib_levels):
         assert e.forecast_id == alone.forecast_id and e.attributes == alone.attributes
 
 
-def test_one_level_reads_its_temperature_as_before_plus_t(grib_levels):
-    e = load_forecast(grib_levels, 250, valid_time='2024-01-01T06:00Z')
+def test_one_level_reads_its_temperature_on_request(grib_levels):
+    e = load_forecast(grib_levels, 250, valid_time='2024-01-01T06:00Z', temperature=True)
     assert e.n_steps == 1
     np.testing.assert_array_equal(e.temperature_k, expected('t', 250)[1:])
+    plain = load_forecast(grib_levels, 250, valid_time='2024-01-01T06:00Z')  # as before
+    assert plain.temperature_k is None
+    np.testing.assert_array_equal(plain.east_mps, e.east_mps)
 
 
 def test_the_real_ecmwf_file_gives_eleven_levels_without_temperature():
@@ -149,8 +153,9 @@ def test_netcdf_levels_and_temperature_on_its_own_level_axis(tmp_path):
     write_levels_netcdf(path)
     check_synthetic(load_levels(path))
     check_synthetic(load_levels(path, [300, 200]), levels=(300, 200))
-    one = load_forecast(path, 250)
+    one = load_forecast(path, 250, temperature=True)
     np.testing.assert_array_equal(one.temperature_k, expected('t', 250))
+    assert load_forecast(path, 250).temperature_k is None  # the winds alone, as before
 
 
 def test_netcdf_temperature_in_celsius_is_converted_and_levels_in_pa_read(tmp_path):
@@ -190,7 +195,7 @@ def test_a_netcdf_written_with_temperature_reads_back(tmp_path):
     stack = load_levels(Path(DATA / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'), [250])
     e = stack[0].replace(temperature_k=np.full(stack[0].shape, 221.5))
     write_netcdf(e, tmp_path / 'one.nc')
-    back = load_forecast(tmp_path / 'one.nc')
+    back = load_forecast(tmp_path / 'one.nc', temperature=True)
     np.testing.assert_array_equal(back.temperature_k, e.temperature_k)
     (level,) = load_levels(tmp_path / 'one.nc')  # a scalar level variable: its one level
     assert level.level_pa == 25000.0

@@ -39,7 +39,8 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                   level_hpa: float | None = None, area: Area | None = None,
                   resample_deg: float | None = None, geostrophic: bool = False,
                   valid_time: datetime | str | None = None, *,
-                  timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS) -> WindEnsemble:
+                  timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS,
+                  temperature: bool = False) -> WindEnsemble:
     """Read a forecast from GRIB or NetCDF files, every valid time a step, then crop and
     resample it.
 
@@ -74,6 +75,9 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
         Where the files hold a valid time from several runs: ``'one'`` (default) refuses,
         naming it and its runs; ``'latest'`` reads it from its latest run
         (:mod:`wind_ingest.runs`).
+    temperature : bool
+        Also read the air temperature ``t`` at the level where the files have it
+        (``temperature_k``); False (the default) reads the winds alone, as before.
 
     Returns
     -------
@@ -92,7 +96,7 @@ def load_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
     paths = forecast_paths(paths)
     label = ' + '.join(paths)
     ensemble = open_forecast(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
-                             timeout_s=timeout_s, runs=runs)
+                             timeout_s=timeout_s, runs=runs, temperature=temperature)
     try:
         return resample(ensemble, resample_deg) if resample_deg else ensemble
     except EnsembleError as exc:

@@ -64,7 +64,8 @@ class OpenSteps(Protocol):
     def __call__(self, paths: Sequence[str], level_hpa: float | None = None,
                  area: Area | None = None, valid_time: datetime | str | None = None, *,
                  geostrophic: bool = False, timeout_s: float = READ_TIMEOUT_S,
-                 runs: str = DEFAULT_RUNS) -> list[WindEnsemble]: ...
+                 runs: str = DEFAULT_RUNS, temperature: bool = False
+                 ) -> list[WindEnsemble]: ...
 
 
 class OpenLevels(Protocol):
@@ -149,9 +150,11 @@ def forecast_paths(paths: str | os.PathLike | Sequence[str | os.PathLike]) -> li
 def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
                   level_hpa: float | None = None, area: Area | None = None,
                   valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-                  timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS) -> WindEnsemble:
+                  timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS,
+                  temperature: bool = False) -> WindEnsemble:
     """The forecast in files of one format, read by its backend: every valid time in time
-    order (only ``valid_time`` where it is given), cropped to ``area``.
+    order (only ``valid_time`` where it is given), cropped to ``area``; with
+    ``temperature``, its air temperature at the level where the files have it.
 
     Parameters
     ----------
@@ -171,7 +174,8 @@ def open_forecast(paths: str | os.PathLike | Sequence[str | os.PathLike],
     paths, entry = _of_one_format(paths)
     label = ' + '.join(paths)
     steps = entry.open_steps(paths, level_hpa, area, valid_time, geostrophic=geostrophic,
-                             timeout_s=timeout_s, runs=runs)
+                             timeout_s=timeout_s, runs=runs,
+                             **({'temperature': True} if temperature else {}))
     try:
         return WindEnsemble.concat(steps, release=True)  # at its size plus one step
     except EnsembleError as exc:
@@ -231,7 +235,8 @@ def open_levels(paths: str | os.PathLike | Sequence[str | os.PathLike],
     else:
         levels_hpa = _held_levels(entry, paths, levels_hpa, geostrophic)
         per_level = [entry.open_steps(paths, level, area, valid_time, geostrophic=geostrophic,
-                                      timeout_s=timeout_s, runs=runs) for level in levels_hpa]
+                                      timeout_s=timeout_s, runs=runs, temperature=True)
+                     for level in levels_hpa]
     try:
         stack = tuple(WindEnsemble.concat(steps, release=True) for steps in per_level)
     except EnsembleError as exc:

@@ -65,12 +65,12 @@ def detect(head: bytes) -> bool:
 
 def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area | None = None,
                valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS
-               ) -> list[WindEnsemble]:
+               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS,
+               temperature: bool = False) -> list[WindEnsemble]:
     """The backend's reader (:mod:`wind_ingest.backends`): :func:`read_grib_steps`, which
     crops (geostrophic winds after they are derived) and picks ``valid_time`` itself."""
     return read_grib_steps(paths, level_hpa, geostrophic, area, valid_time=valid_time,
-                           timeout_s=timeout_s, runs=runs)
+                           timeout_s=timeout_s, runs=runs, temperature=temperature)
 
 
 def _require_eccodes(path):
@@ -301,8 +301,8 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
                     level_hpa: float | None = None, geostrophic: bool = False,
                     area: Area | None = None, *, valid_time: datetime | str | None = None,
                     timeout_s: float = READ_TIMEOUT_S, isolated: bool = True,
-                    runs: str = DEFAULT_RUNS, scanned: Mapping[str, list[dict]] | None = None
-                    ) -> list[WindEnsemble]:
+                    runs: str = DEFAULT_RUNS, temperature: bool = False,
+                    scanned: Mapping[str, list[dict]] | None = None) -> list[WindEnsemble]:
     """Every valid time of GRIB files, one :class:`WindEnsemble` per step, in time order.
 
     The steps may come in one file (several ``step``/validity times) or in several files
@@ -312,9 +312,10 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
     ERA5; files of several runs): each valid time is read from one run, chosen by ``runs``
     where the files hold it from several (:func:`wind_ingest.runs.choose_runs`). Each step's
     ``attributes`` say its ``run`` and ``step``. All steps must share the grid and the
-    members. Arguments as :func:`read_grib`; ``valid_time`` keeps only that step. Air
-    temperature (:data:`TEMPERATURE`) at the level, where the files have it, is each step's
-    ``temperature_k`` (every member needs it then: one without is refused). ``scanned``:
+    members. Arguments as :func:`read_grib`; ``valid_time`` keeps only that step. With
+    ``temperature``, the air temperature (:data:`TEMPERATURE`) at the level, where the files
+    have it, is each step's ``temperature_k`` (every member needs it then: one without is
+    refused); without, it is not decoded (as before temperature was read). ``scanned``:
     the fields of each path as :func:`scan_grib` gave them (with the values of this level),
     not scanned again (:func:`wind_ingest.backends.grib_levels.read_grib_levels` scans each
     file once for all its levels).
@@ -332,7 +333,7 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
                                          else paths)]
     label = ' + '.join(str(p) for p in paths)
     winds = ('z', 'gh') if geostrophic else ('u', 'v')
-    wanted = (*winds, TEMPERATURE)
+    wanted = (*winds, TEMPERATURE) if temperature else winds
     try:
         runs = check_runs(runs)
         chosen = None if valid_time is None else parse_time(valid_time, 'valid time')

@@ -82,7 +82,7 @@ def read_grib_levels(paths: str | os.PathLike | Sequence[str | os.PathLike],
     for level in levels_hpa:
         out.append(read_grib_steps(files, level, geostrophic, area, valid_time=valid_time,
                                    timeout_s=timeout_s, isolated=isolated, runs=runs,
-                                   scanned=scanned))
+                                   temperature=True, scanned=scanned))
         for fields in scanned.values():  # the level's values are copied: let them go
             for info in fields:
                 if info['level'] == level:

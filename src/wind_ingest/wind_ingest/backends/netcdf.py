@@ -9,10 +9,11 @@ member). A time dimension (``time``, ``valid_time``) of several valid times is r
 series, its coordinate variable (CF units such as ``hours since ...``) giving the times, which
 must increase strictly. Units must be m/s or knots (converted).
 
-Air temperature, where the file has it (CF standard name ``air_temperature``, or the names
-``t``, ``ta``, ``temperature``, ``air_temperature``), is read at the winds' level on their
-dimensions, in K (or Celsius, converted): each step's ``temperature_k``. A temperature
-variable without the winds' level is left out; one on other dimensions is refused.
+On request (``temperature``), the air temperature, where the file has it (CF standard name
+``air_temperature``, or the names ``t``, ``ta``, ``temperature``, ``air_temperature``), is
+read at the winds' level on their dimensions, in K (or Celsius, converted): each step's
+``temperature_k``. A temperature variable without the winds' level is left out; one on other
+dimensions is refused.
 
 The run of each step (its forecast's reference time) is a ``forecast_reference_time``
 variable (found by that CF standard name, or by the names ``forecast_reference_time``,
@@ -91,10 +92,11 @@ def detect(head: bytes) -> bool:
 
 def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area | None = None,
                valid_time: datetime | str | None = None, *, geostrophic: bool = False,
-               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS
-               ) -> list[WindEnsemble]:
+               timeout_s: float = READ_TIMEOUT_S, runs: str = DEFAULT_RUNS,
+               temperature: bool = False) -> list[WindEnsemble]:
     """The backend's reader (:mod:`wind_ingest.backends`): the steps of NetCDF files in time
-    order, cropped to ``area``, only ``valid_time`` where given.
+    order, cropped to ``area``, only ``valid_time`` where given (with ``temperature``, each
+    with its air temperature where the file has it).
 
     Each file is read by :func:`read_netcdf_steps`; files of the same valid time and run
     stack their members (in the order of the files), files of other times add steps; a
@@ -113,8 +115,9 @@ def open_steps(paths: Sequence[str], level_hpa: float | None = None, area: Area 
     if geostrophic:
         raise ForecastFileError(f'{label}: geostrophic winds are derived from GRIB files only')
     runs = check_runs(runs)
-    steps = _steps([read_netcdf_steps(p, level_hpa, timeout_s=timeout_s) for p in paths], label,
-                   valid_time, runs)
+    steps = _steps([read_netcdf_steps(p, level_hpa, timeout_s=timeout_s,
+                                      temperature=temperature) for p in paths],
+                   label, valid_time, runs)
     if area is not None:
         try:
             steps = [crop(e, area) for e in steps]
@@ -166,10 +169,11 @@ def read_netcdf(path: str | os.PathLike, level_hpa: float | None = None, *,
 
 def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *,
                       valid_time: datetime | str | None = None,
-                      timeout_s: float = READ_TIMEOUT_S, isolated: bool = True
-                      ) -> list[WindEnsemble]:
+                      timeout_s: float = READ_TIMEOUT_S, isolated: bool = True,
+                      temperature: bool = False) -> list[WindEnsemble]:
     """Every valid time of a NetCDF file, one :class:`WindEnsemble` per step, in time order
-    (one step for a file without a time dimension). Arguments as :func:`read_netcdf`.
+    (one step for a file without a time dimension). Arguments as :func:`read_netcdf`;
+    ``temperature`` also reads the air temperature at the level (see the module).
 
     Raises
     ------
@@ -182,8 +186,8 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
         chosen = None if valid_time is None else parse_time(valid_time, 'valid time')
     except EnsembleError as exc:
         raise ForecastFileError(f'{path}: {exc}') from None
-    meta, arrays = run_isolated(_read_here, path, level_hpa, timeout_s=timeout_s,
-                                isolated=isolated, preload=_LIBRARIES)
+    meta, arrays = run_isolated(_read_here, path, level_hpa, bool(temperature),
+                                timeout_s=timeout_s, isolated=isolated, preload=_LIBRARIES)
     try:
         times = [None if t is None else datetime.fromisoformat(t)
                  for t in meta['valid_times']]
@@ -313,7 +317,7 @@ def open_dataset(path: str) -> Any:
         raise ForecastFileError(f'{path}: cannot open as NetCDF ({exc})') from None
 
 
-def _read_here(path, level_hpa):
+def _read_here(path, level_hpa, temperature=False):
     """Read ``path`` in this process (the child): ``(meta, arrays)``, the winds as
     [time, member, lat, lon] and ``meta['valid_times']`` (ISO text or None, one per step)."""
     dataset = open_dataset(path)
@@ -332,8 +336,8 @@ def _read_here(path, level_hpa):
             else:
                 valid_times = _valid_times(dataset, path, dims[0])
             level_pa = level_found * 100.0 if level_found is not None else _level_pa(dataset)
-            temperature = _read_temperature(dataset, path, level_hpa if level_pa is None
-                                            else level_pa / 100.0, dims)
+            temperature = None if not temperature else _read_temperature(
+                dataset, path, level_hpa if level_pa is None else level_pa / 100.0, dims)
             runs = _run_times(dataset, path, dims[0], len(valid_times))
             forecast_id = getattr(dataset, 'forecast_id', '') or os.path.basename(path)
     except (OSError, RuntimeError, KeyError) as exc:
