@@ -210,11 +210,11 @@ def read_netcdf_steps(path: str | os.PathLike, level_hpa: float | None = None, *
                     f'{path}: no step valid at {times_listing([chosen])}; valid times are '
                     f'{times_listing(times, most=1000)}')
             picks = range(times.index(chosen), times.index(chosen) + 1)
-        temperature = arrays.get('temperature')
-        if temperature is not None and temperature.shape != east.shape:
+        t_k = arrays.get('temperature')
+        if t_k is not None and t_k.shape != east.shape:
             raise ValueError('temperature shape')
         return [WindEnsemble.one_step(arrays['lat'], arrays['lon'], east[k], north[k], times[k],
-                                      None if temperature is None else temperature[k],
+                                      None if t_k is None else t_k[k],
                                       level_pa=meta['level_pa'], source=path,
                                       forecast_id=str(meta['forecast_id']),
                                       attributes=_run_attributes(times[k], run_times[k]))
