@@ -333,3 +333,25 @@ def test_inspect_refuses_bad_levels_in_one_line(grib_levels, capsys, levels, mes
     assert ingest_cli.main(['inspect', str(grib_levels), '--levels', levels]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count('\n') == 1
+
+
+@pytest.mark.parametrize('content, match', [
+    (b'', 'empty file, expected GRIB or NetCDF'),
+    (b'GRIB' + bytes(60), r'GRIB message 1 is unreadable or truncated|no GRIB messages'),
+    (b'root:x:0:0:root:/root:/bin/bash\n', r'neither GRIB nor NetCDF \(it starts with text\)'),
+    (b'CDF\x01' + bytes(12), 'NetCDF|truncated'),
+], ids=['empty', 'truncated-grib', 'text', 'truncated-netcdf'])
+def test_hostile_files_asked_for_levels_are_one_line(tmp_path, content, match):
+    path = tmp_path / 'forecast.bin'
+    path.write_bytes(content)
+    for levels in (None, [250]):
+        with pytest.raises(ForecastFileError, match=match) as info:
+            load_levels(path, levels)
+        assert '\n' not in str(info.value) and str(path) in str(info.value)
+
+
+def test_a_stack_must_be_a_sequence_of_models(grib_levels):
+    (e,) = load_levels(grib_levels, [250])
+    with pytest.raises(EnsembleError, match='stack of WindEnsemble, expected a sequence of one '
+                                            'forecast per pressure level'):
+        check_stack(e)
