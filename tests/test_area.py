@@ -76,3 +76,18 @@ def test_a_regional_grid_smaller_than_the_window_is_used_whole():
     fit = fit_to_route(iv, (30, 270), (60, 370), None, 10.0)
     assert fit.window is None and fit.intervals is iv
     assert fit.origin == (30.0, -90.0) and fit.destination == (60.0, 10.0)
+
+
+def test_a_global_grid_cut_to_the_route_cuts_its_temperature_too():
+    # Temperature (K) that names its node: 200 + lat/10 + lon/1000, checkable after the cut.
+    east, north = rigid_rotation_wind(GLOBAL_LAT, GLOBAL_LON, U_MPS)
+    t = 200.0 + GLOBAL_LAT[:, None] / 10.0 + GLOBAL_LON[None, :] / 1000.0
+    ens = WindEnsemble.one_step(GLOBAL_LAT, GLOBAL_LON, east[None], north[None],
+                                temperature_k=t[None])
+    fit = fit_to_route(quantify(ens, 'hull'), (30, -90), (60, 10), ensemble=ens)
+    lat, lon = fit.intervals.lat_deg, fit.intervals.lon_deg
+    assert lat.size < GLOBAL_LAT.size
+    want = 200.0 + lat[:, None] / 10.0 + np.mod(lon, 360.0)[None, :] / 1000.0
+    np.testing.assert_allclose(fit.intervals.temperature_k[0], want, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fit.ensemble.temperature_k[0, 0], want, rtol=0, atol=1e-9)
+    assert fit.ensemble.east_mps.shape[-2:] == want.shape

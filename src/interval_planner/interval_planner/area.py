@@ -19,7 +19,8 @@ The rule (:func:`fit_to_route`):
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -28,6 +29,8 @@ from interval_planner.errors import ParameterError
 from interval_planner.geodesy import great_circle_distance_m
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.grids import Area, crop_indices, is_global
+
+_Model = TypeVar('_Model', WindIntervals, WindEnsemble)
 
 __all__ = ['RouteFit', 'align_to_grid', 'fit_to_route', 'route_window', 'shorter_way']
 
@@ -119,9 +122,8 @@ def fit_to_route(intervals: WindIntervals, origin: Sequence[float],
         rows, cols, new_lat, new_lon = crop_indices(lat, lon, area)
     except EnsembleError as exc:
         raise ParameterError(f'route {tuple(origin)} -> {tuple(destination)}: {exc}') from None
-    cut = _cut_intervals(intervals, rows, cols, new_lat, new_lon)
-    cut_ens = None if ensemble is None else _cut_ensemble(ensemble, rows, cols, new_lat,
-                                                          new_lon)
+    cut = _cut(intervals, rows, cols, new_lat, new_lon)
+    cut_ens = None if ensemble is None else _cut(ensemble, rows, cols, new_lat, new_lon)
     # The route in the cut grid's longitudes (they run continuously across the window).
     shift = _shift_into(new_lon, min(o_lon, d_lon), max(o_lon, d_lon))
     if shift is None:  # the window always holds the route; a grid too coarse might not
@@ -165,19 +167,8 @@ def _shift_into(lon: np.ndarray, lo: float, hi: float) -> float | None:
     return None
 
 
-def _cut_intervals(iv: WindIntervals, rows: slice, cols: np.ndarray, lat: np.ndarray,
-                   lon: np.ndarray) -> WindIntervals:
-    def cut(a: np.ndarray) -> np.ndarray:  # every step alike
-        return np.ascontiguousarray(a[:, rows][:, :, cols])
-
-    return replace(iv, lat_deg=lat, lon_deg=lon, east_lo_mps=cut(iv.east_lo_mps),
-                   east_hi_mps=cut(iv.east_hi_mps), north_lo_mps=cut(iv.north_lo_mps),
-                   north_hi_mps=cut(iv.north_hi_mps), east_mean_mps=cut(iv.east_mean_mps),
-                   north_mean_mps=cut(iv.north_mean_mps))
-
-
-def _cut_ensemble(ens: WindEnsemble, rows: slice, cols: np.ndarray, lat: np.ndarray,
-                  lon: np.ndarray) -> WindEnsemble:
-    return replace(ens, lat_deg=lat, lon_deg=lon,
-                   east_mps=np.ascontiguousarray(ens.east_mps[..., rows, :][..., cols]),
-                   north_mps=np.ascontiguousarray(ens.north_mps[..., rows, :][..., cols]))
+def _cut(model: _Model, rows: slice, cols: np.ndarray, lat: np.ndarray, lon: np.ndarray
+         ) -> _Model:
+    """``model`` (WindIntervals or WindEnsemble) cut to the window: every gridded field it
+    holds (the winds, and the temperature where it has one), every step alike."""
+    return model.on_grid(lat, lon, lambda a: np.ascontiguousarray(a[..., rows, :][..., cols]))
