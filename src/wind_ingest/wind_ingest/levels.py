@@ -45,6 +45,16 @@ def levels_text(levels_hpa: Iterable[float]) -> str:
     return ', '.join(f'{v:g}' for v in sorted(levels_hpa, reverse=True))
 
 
+def stack_summary(stack: Sequence[Any]) -> str:
+    """``34 members on 41 x 101 nodes at 3 levels (300, 250, 200 hPa) at 2 valid times
+    (...)``: what a stack of ensembles holds, as the ingest node reports it."""
+    e = stack[0]
+    at = '' if len(stack) == 1 else (f' at {len(stack)} levels '
+                                     f'({levels_text(x.level_pa / 100 for x in stack)} hPa)')
+    return (f'{e.n_members} members on {e.shape[2]} x {e.shape[3]} nodes{at} at '
+            f'{e.n_steps} valid times ({times_listing(e.valid_times)})')
+
+
 def check_levels_hpa(levels_hpa: object, what: str = 'levels_hpa') -> tuple[float, ...]:
     """Return ``levels_hpa`` as a tuple of pressures [hPa], descending.
 

@@ -2,14 +2,13 @@
 
 The source is a parameter: the built-in synthetic ensemble (default), forecast files (GRIB1,
 GRIB2 or NetCDF), or a watched directory (its newest complete run, :mod:`wind_ingest.watch`),
-read at a pressure level (or, with ``levels``, at several, published as one stack in an
-EnsembleWindGrid version 3 with each level's temperature where the files have it), cropped
-and resampled as the parameters say. Every valid time is published, in one EnsembleWindGrid
-document with a time axis (``valid_time`` keeps one; the synthetic ensemble has
-``synthetic_steps``). The node republishes when the source changes: a
-parameter set at run time, or (``poll_period_s`` > 0) a file whose modification time or size
-changed, or a newer complete run in the watched directory (a problem there is one diagnostic
-line; the last good forecast stays published).
+read at a pressure level (or, with ``levels``, at several: one stack, EnsembleWindGrid
+version 3, each level with its temperature where the files have it), cropped and resampled as
+the parameters say. Every valid time is published in one document with a time axis
+(``valid_time`` keeps one; the synthetic ensemble has ``synthetic_steps``). The node
+republishes when the source changes: a parameter set at run time, or (``poll_period_s`` > 0)
+a file whose modification time or size changed, or a newer complete run in the watched
+directory (a problem there is one diagnostic line; the last good forecast stays published).
 
 Any peer on the ROS domain can set parameters, so the files a running node opens are limited:
 the ``file`` and ``directory`` parameters as given at start, and at run time only paths that
@@ -36,11 +35,11 @@ from ros_common.trust import TRUST_PARAMETERS, NodeTrust
 from wind_ingest.access import refusal
 from wind_ingest.errors import IngestError
 from wind_ingest.grids import Area
-from wind_ingest.levels import levels_refusal, levels_text, parse_levels_hpa
+from wind_ingest.levels import levels_refusal, parse_levels_hpa, stack_summary
 from wind_ingest.load import load_stack
 from wind_ingest.runs import DEFAULT_RUNS, RUNS
 from wind_ingest.synthetic import SERIES_STEP_H, SyntheticJet, synthetic_series
-from wind_ingest.times import parse_time, times_listing
+from wind_ingest.times import parse_time
 from wind_ingest.watch import COMPLETIONS, DirectoryWatch, WatchConfig, WatchError
 from wind_ingest.wire import stack_to_doc
 
@@ -165,14 +164,12 @@ class WindIngestNode(Node):
 
     def _read(self, paths):
         """The stack of the files: their levels (``levels``), or the one level."""
-        area = self.get_parameter('area').value
-        return load_stack(paths, self.get_parameter('level_hpa').value or None,
-                          parse_levels_hpa(self.get_parameter('levels').value),
-                          Area.parse(area) if area else None,
-                          self.get_parameter('resample_deg').value or None,
-                          self.get_parameter('geostrophic').value,
-                          self.get_parameter('valid_time').value or None,
-                          runs=self.get_parameter('runs').value)
+        v = {name: self.get_parameter(name).value for name in ('area', 'level_hpa', 'levels',
+             'resample_deg', 'geostrophic', 'valid_time', 'runs')}
+        return load_stack(paths, v['level_hpa'] or None, parse_levels_hpa(v['levels']),
+                          Area.parse(v['area']) if v['area'] else None,
+                          v['resample_deg'] or None, v['geostrophic'], v['valid_time'] or None,
+                          runs=v['runs'])
 
     def _say(self, level, message: str) -> None:
         """Report a watch's state once, not on every poll."""
@@ -239,15 +236,10 @@ class WindIngestNode(Node):
             return
         self.publisher.publish(String(data=text))
         self.diagnostics.counts['published'] += 1
-        e, doc_id = stack[0], doc['forecast_id']
-        at = '' if len(stack) == 1 else (f' at {len(stack)} levels '
-                                         f'({levels_text(x.level_pa / 100 for x in stack)} hPa)')
         self.diagnostics.report(
-            Diagnostics.OK, f'published {doc_id}: {e.n_members} members on {e.shape[2]} x '
-            f'{e.shape[3]} nodes{at} at {e.n_steps} valid times '
-            f'({times_listing(e.valid_times)})',
-            forecast_id=doc_id, source=e.source, bytes=len(text), steps=e.n_steps,
-            levels=len(stack))
+            Diagnostics.OK, f'published {doc["forecast_id"]}: {stack_summary(stack)}',
+            forecast_id=doc['forecast_id'], source=stack[0].source, bytes=len(text),
+            steps=stack[0].n_steps, levels=len(stack))
 
 
 def main(args: list[str] | None = None) -> int:
