@@ -24,6 +24,26 @@ class Path:
     rows: np.ndarray
     #: Time over each node [s from departure]: the sweep's arrival times along the path.
     node_time_s: np.ndarray | None = None
+    #: A 3-D plan's (:mod:`interval_planner.flight`) vertical profile, per node, origin
+    #: first; None in a 2-D plan: the flight level, its pressure altitude [m], the fuel
+    #: burnt since the origin [kg] (0 there), the true airspeed [m/s] and the Mach number
+    #: (None when planned at a TAS) of the link into the node (at the origin: of the first
+    #: link).
+    flight_level: np.ndarray | None = None
+    altitude_m: np.ndarray | None = None
+    fuel_kg: np.ndarray | None = None
+    tas_mps: np.ndarray | None = None
+    mach: np.ndarray | None = None
+
+    @property
+    def is_3d(self) -> bool:
+        """Whether this is a 3-D plan's path (it has a vertical profile)."""
+        return self.flight_level is not None
+
+    @property
+    def fuel_total_kg(self) -> float | None:
+        """Fuel burnt from origin to destination [kg] (a 3-D plan's), else None."""
+        return None if self.fuel_kg is None else float(self.fuel_kg[-1])
 
     def to_dict(self, with_times: bool = False, arrays: bool = False) -> dict:
         """The path object of a TrajectoryInterval document; ``with_times`` adds the time
@@ -38,7 +58,23 @@ class Path:
         if with_times and self.node_time_s is not None:
             times = rounded(self.node_time_s, 1)
             doc['time_over_s'] = times if arrays else times.tolist()
+        for name, ndigits in PROFILE_FIELDS:
+            values = getattr(self, name)
+            if values is None:
+                continue
+            if np.shape(values) != np.shape(self.lat_deg):
+                raise ValueError(f'a path of {np.size(self.lat_deg)} nodes and '
+                                 f'{np.size(values)} values of {name}')
+            v = (np.asarray(values).astype(np.int64) if ndigits is None
+                 else rounded(values, ndigits))
+            doc[name] = v if arrays else v.tolist()
         return doc
+
+
+#: The vertical profile's per-node fields in a document, and the digits each is rounded to
+#: (None: an integer): FL, 0.1 m, 0.1 kg, 0.01 m/s, 0.0001 Mach.
+PROFILE_FIELDS: tuple[tuple[str, int | None], ...] = (
+    ('flight_level', None), ('altitude_m', 1), ('fuel_kg', 1), ('tas_mps', 2), ('mach', 4))
 
 
 def rounded(values: npt.ArrayLike, ndigits: int) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from numbers import Real
 from typing import Any
@@ -15,6 +15,7 @@ from grey_quant import WindIntervals
 from interval_planner._validation import check_position
 from interval_planner.airports import Endpoint, code_kind, resolve_endpoint
 from interval_planner.errors import ParameterError
+from interval_planner.paths import PROFILE_FIELDS
 from interval_planner.planner import GROUND_SPEED_MODELS, TrajectoryInterval
 from msgs_json import SCHEMA_VERSIONS, MessageError, encode, time_to_json
 from wind_ingest import EnsembleError, WindEnsemble
@@ -25,6 +26,15 @@ __all__ = ['PATH_RULES', 'PlanRequest', 'encode_result', 'error_doc', 'forecast_
 
 REQUEST_SCHEMA = 'msgs_json/PlanRequest'
 RESULT_SCHEMA = 'msgs_json/TrajectoryInterval'
+#: The PlanRequest fields of a 3-D plan (version 3 of the document), and their types.
+FLIGHT_FIELDS: dict[str, type] = {
+    'aircraft': str, 'mach': float, 'mass_kg': float, 'objective': str,
+    'cost_index_kg_per_min': float, 'fl_min': int, 'fl_max': int, 'fl_step': int,
+    'level_rule': str}
+#: The PlanRequest version without them (written for a 2-D request, which older planners
+#: read), and the TrajectoryInterval version without a vertical profile (a 2-D plan's).
+REQUEST_VERSION_2D = 2
+RESULT_VERSION_2D = 1
 
 
 @dataclass(frozen=True)
@@ -61,6 +71,22 @@ class PlanRequest:
     #: The airport codes the ends were given as (upper case), or None: a position.
     origin_code: str | None = None
     destination_code: str | None = None
+    #: A 3-D plan (:mod:`interval_planner.flight`, on a forecast of several levels), asked
+    #: for by any of these; None: the planner's default. Checked by
+    #: :class:`interval_planner.flight.FlightSpec` when planned (here only their types).
+    #: The aircraft type (ICAO designator), its Mach, its initial mass [kg].
+    aircraft: str | None = None
+    mach: float | None = None
+    mass_kg: float | None = None
+    #: 'time', 'fuel' or 'cost', and the cost index of 'cost' [kg of fuel per minute].
+    objective: str | None = None
+    cost_index_kg_per_min: float | None = None
+    #: The flight levels planned on: lowest, highest, spacing [FL], and the level rule
+    #: ('any' or 'semicircular').
+    fl_min: int | None = None
+    fl_max: int | None = None
+    fl_step: int | None = None
+    level_rule: str | None = None
 
     @classmethod
     def from_ends(cls, request_id: str, origin: str | Endpoint | tuple[float, float],
@@ -109,6 +135,29 @@ class PlanRequest:
                 raise ParameterError(f'{name}={code!r}, expected None or an airport code (IATA: '
                                      '3 letters; ICAO: 4 letters or digits)')
             object.__setattr__(self, name, code.strip().upper())
+        for name, kind in FLIGHT_FIELDS.items():
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if kind is str:
+                if not isinstance(value, str) or not value.strip():
+                    raise ParameterError(f'{name}={value!r}, expected None or a non-empty '
+                                         'string')
+            elif kind is int:
+                if (isinstance(value, bool) or not isinstance(value, Real)
+                        or not math.isfinite(value) or value != int(value)):
+                    raise ParameterError(f'{name}={value!r}, expected None or a whole flight '
+                                         'level')
+                object.__setattr__(self, name, int(value))
+            elif (isinstance(value, bool) or not isinstance(value, Real)
+                  or not math.isfinite(value)):
+                raise ParameterError(f'{name}={value!r}, expected None or a finite number')
+
+    @property
+    def flight_fields(self) -> dict[str, Any]:
+        """The 3-D fields this request sets (by name); empty: a 2-D request."""
+        return {name: getattr(self, name) for name in FLIGHT_FIELDS
+                if getattr(self, name) is not None}
 
 
 def request_from_doc(doc: dict) -> PlanRequest:
@@ -125,7 +174,8 @@ def request_from_doc(doc: dict) -> PlanRequest:
             doc['request_id'], _end(doc, 'origin'), _end(doc, 'destination'),
             tas_mps=doc.get('tas_mps'), members=doc.get('members'),
             standing=doc.get('standing', True), ground_speed=doc.get('ground_speed'),
-            departure_time=None if departure is None else parse_departure(departure))
+            departure_time=None if departure is None else parse_departure(departure),
+            **{name: doc[name] for name in FLIGHT_FIELDS if name in doc})
     except ParameterError as exc:
         raise MessageError(f'{REQUEST_SCHEMA}: {exc}') from None
     except KeyError as exc:
@@ -160,7 +210,8 @@ def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
         An end whose code does not resolve to its position (the reader would plan the
         code's).
     """
-    doc: dict = {'schema': REQUEST_SCHEMA, 'version': SCHEMA_VERSIONS[REQUEST_SCHEMA],
+    version = SCHEMA_VERSIONS[REQUEST_SCHEMA] if request.flight_fields else REQUEST_VERSION_2D
+    doc: dict = {'schema': REQUEST_SCHEMA, 'version': version,
                  'stamp_ns': time.time_ns() if stamp_ns is None else int(stamp_ns),
                  'request_id': request.request_id}
     for name in ('origin', 'destination'):
@@ -187,6 +238,7 @@ def request_to_doc(request: PlanRequest, stamp_ns: int | None = None) -> dict:
         doc['ground_speed'] = request.ground_speed
     if request.departure_time is not None:
         doc['departure_time'] = request.departure_time.isoformat()
+    doc.update(request.flight_fields)
     return doc
 
 
@@ -201,8 +253,9 @@ def parse_departure(text: str) -> datetime:
         raise ParameterError(str(exc)) from None
 
 
-def _header(request_id: str, forecast_id: str, status: str) -> dict:
-    return {'schema': RESULT_SCHEMA, 'version': 1, 'stamp_ns': time.time_ns(),
+def _header(request_id: str, forecast_id: str, status: str, version: int = RESULT_VERSION_2D
+            ) -> dict:
+    return {'schema': RESULT_SCHEMA, 'version': version, 'stamp_ns': time.time_ns(),
             'request_id': request_id, 'forecast_id': forecast_id or 'unnamed',
             'status': status}
 
@@ -210,8 +263,11 @@ def _header(request_id: str, forecast_id: str, status: str) -> dict:
 def result_to_doc(result: TrajectoryInterval, request_id: str, forecast: dict | None = None,
                   compute_s: float | None = None, arrays: bool = False) -> dict:
     """The TrajectoryInterval document of a plan (``arrays``: the paths' node and time lists
-    as numpy arrays, for :func:`encode_result`)."""
-    doc = _header(request_id, result.settings.get('forecast_id', ''), 'ok')
+    as numpy arrays, for :func:`encode_result`). A 3-D plan's paths carry their vertical
+    profile (:data:`interval_planner.paths.PROFILE_FIELDS`, version 2 of the document); a
+    2-D plan's document is version 1, as before."""
+    doc = _header(request_id, result.settings.get('forecast_id', ''), 'ok',
+                  SCHEMA_VERSIONS[RESULT_SCHEMA] if result.lower.is_3d else RESULT_VERSION_2D)
     for name in ('lower', 'upper', 'mean', 'no_wind'):
         doc[name] = getattr(result, name).to_dict(with_times=True, arrays=arrays)
     if result.members is not None:
@@ -240,6 +296,10 @@ class PathRules:
     lon_deg: tuple[float, float] = (-180.0, 360.0)
     min_times: int = 2
     min_time_over_s: float = 0.0
+    #: The ranges of a 3-D path's profile (FL, m, kg, m/s, Mach).
+    profile: dict = field(default_factory=lambda: {
+        'flight_level': (0, 999), 'altitude_m': (-1000.0, 30000.0),
+        'fuel_kg': (0.0, 1e6), 'tas_mps': (0.0, 1000.0), 'mach': (0.0, 5.0)})
 
 
 PATH_RULES = PathRules()
@@ -296,6 +356,20 @@ def _checked_path(path: dict, where: str) -> dict:
             raise MessageError(f'{RESULT_SCHEMA}: at {where}/time_over_s/{k}: '
                                f'{float(times[k])!r}, expected a finite number >= {low:g}')
         out['time_over_s'] = times[:2].tolist()
+    for name, _ in PROFILE_FIELDS:
+        values = path.get(name)
+        if values is None:
+            continue
+        low, high = PATH_RULES.profile[name]
+        if values.shape != (nodes.shape[0],):
+            raise MessageError(f'{RESULT_SCHEMA}: at {where}/{name}: {values.size} values, '
+                               f'expected one per node ({nodes.shape[0]})')
+        bad = ~((values >= low) & (values <= high))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise MessageError(f'{RESULT_SCHEMA}: at {where}/{name}/{k}: {values[k]!r} '
+                               f'outside {low:g}..{high:g}')
+        out[name] = values[:2].tolist()
     return out
 
 

@@ -42,20 +42,24 @@ DEFAULT_MAX_BYTES = 512 * 1024 * 1024
 SCHEMA_VERSIONS = {
     'msgs_json/EnsembleWindGrid': 2,
     'msgs_json/WindIntervalGrid': 2,
-    'msgs_json/PlanRequest': 2,
-    'msgs_json/TrajectoryInterval': 1,
+    'msgs_json/PlanRequest': 3,
+    'msgs_json/TrajectoryInterval': 2,
     'msgs_json/PlanAck': 1,
 }
 
 #: The versions of each schema this code reads: the grids' version 2 added a time axis
 #: (``valid_times`` and a leading time dimension); version 1 documents are one valid time.
 #: PlanRequest version 2 added airport codes (``origin``/``destination``) as the other form
-#: of a route's end; version 1 documents give positions only.
+#: of a route's end; version 1 documents give positions only. PlanRequest version 3 added
+#: the 3-D plan's fields (aircraft, Mach, mass, objective, levels), TrajectoryInterval
+#: version 2 the paths' vertical profile; the versions before are still written where a
+#: request or plan has none of it (2-D), so older readers take them.
 READ_VERSIONS = {
     **{name: (version,) for name, version in SCHEMA_VERSIONS.items()},
     'msgs_json/EnsembleWindGrid': (1, 2),
     'msgs_json/WindIntervalGrid': (1, 2),
-    'msgs_json/PlanRequest': (1, 2),
+    'msgs_json/PlanRequest': (1, 2, 3),
+    'msgs_json/TrajectoryInterval': (1, 2),
 }
 
 #: Longest integer accepted [digits]: int64 needs 19; Python refuses 4300 and more.
