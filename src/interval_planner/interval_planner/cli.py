@@ -24,9 +24,16 @@ from grey_quant import QuantError, quantify
 from grey_quant.quantify import DEFAULT_QUANTIFIER, quantifier_parameters
 from interval_planner.airports import Endpoint, resolve_endpoint
 from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.flight_cli import add_flight_options, load_stack, request_fields, wants_3d
 from interval_planner.jobs import plan_request
+from interval_planner.plan3d import flight_spec
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
-from interval_planner.settings import add_method_options, config_kwargs, quantifier_values
+from interval_planner.settings import (
+    BY_NAME,
+    add_method_options,
+    config_kwargs,
+    quantifier_values,
+)
 from interval_planner.summary import summary
 from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import MessageError, decode, encode
@@ -81,6 +88,8 @@ def _parser() -> argparse.ArgumentParser:
                     synthetic_help='use the built-in synthetic 34-member North Atlantic '
                                    'ensemble')
     _plan_options(p)
+    add_flight_options(p)
+    _tas_default_unset(p)
     p.add_argument('--output', '-o', metavar='FILE', default='-',
                    help='JSON output file (default: standard output)')
     p.add_argument('--summary', action='store_true', help='print a summary on stderr')
@@ -244,6 +253,25 @@ def _plan_options(p):
                         'strengthening (default %(default)s)')
 
 
+def _tas_default_unset(p: argparse.ArgumentParser) -> None:
+    """``--tas-kt`` of ``plan`` defaults to None (its help still says the default): with an
+    aircraft a TAS given flies that TAS, none the type's Mach; :func:`_tas_default` puts
+    the default back otherwise."""
+    for action in p._actions:
+        if action.dest == 'tas_kt':
+            action.help = (action.help or '').replace('%(default)s', str(action.default))
+            action.default = None
+
+
+def _tas_default(args: argparse.Namespace) -> float | None:
+    """The ``--tas-kt`` given, or None; ``args.tas_kt`` becomes the setting's default when
+    none was given (what the 2-D plan flies)."""
+    given = getattr(args, 'tas_kt', None)
+    if given is None and hasattr(args, 'tas_kt'):
+        args.tas_kt = BY_NAME['tas_kt'].default
+    return given
+
+
 def _plan_series(args: argparse.Namespace, series: WindEnsemble, members: bool,
                  progress: Progress, departure: datetime | None = None) -> TrajectoryInterval:
     """Quantify ``series`` and plan the route on it through the one request path
@@ -312,6 +340,37 @@ def _load_series(args: argparse.Namespace, progress: Progress,
     area = Area.parse(args.area) if args.area else None
     return load_forecast(args.input, args.level, area, args.resample, args.geostrophic,
                          valid_time, runs=args.runs)
+
+
+def _plan_3d(args: argparse.Namespace, progress: Progress, tas_kt: float | None
+             ) -> tuple[TrajectoryInterval, tuple[WindEnsemble, ...]]:
+    """The 3-D plan the flight options ask for (:mod:`interval_planner.flight_cli`): its
+    FlightSpec checked before the forecast is read; every level quantified; the one
+    request path. Returns the plan and the forecast's levels."""
+    config = PlannerConfig(**config_kwargs(vars(args)))
+    fields = request_fields(args)
+    if tas_kt is not None:
+        fields['tas_mps'] = BY_NAME['tas_kt'].to_si(tas_kt)
+    request = PlanRequest.from_ends('cli', args.origin, args.destination, members=args.members,
+                                    standing=False, departure_time=args.departure, **fields)
+    flight_spec(request, config)  # every bad value: one line, before any reading
+    steps = args.steps
+    if steps < 1:
+        raise ValueError(f'--steps {steps}: expected >= 1')
+    if not args.synthetic:
+        if steps != 1:
+            raise ValueError(f'--steps {steps} is for --synthetic: forecast files bring '
+                             'their own valid times')
+        args.input = _watched_input(args, progress)
+        _announce_large_files(args, progress)
+    stack = load_stack(args, None if args.synthetic else args.input,
+                       None if args.synthetic else args.valid_time, steps, load_forecast)
+    if args.valid_time is not None:
+        stack = tuple(e.at(args.valid_time) for e in stack)
+    progress.step(f'{len(stack)} level(s): '
+                  f'{", ".join(f"{e.level_pa / 100:g} hPa" for e in stack if e.level_pa)}')
+    levels = tuple(quantify(e, args.quantifier, **quantifier_values(args)) for e in stack)
+    return plan_request(request, levels, config, stack if args.members else None), stack
 
 
 def _plan_any(args: argparse.Namespace, progress: Progress
@@ -424,8 +483,16 @@ def main(argv: list[str] | None = None) -> int:
                 _check_runs(doc, ensemble)
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
             return 0
-        result, ensemble = _plan_any(args, progress)
-        doc = result_to_doc(result, 'cli', forecast_info(ensemble))
+        tas_kt = _tas_default(args)
+        if wants_3d(args):
+            result, stack = _plan_3d(args, progress, tas_kt)
+            ensemble = stack[len(stack) // 2]  # the map's wind: the middle level's
+            info = {**forecast_info(stack[0]), 'levels_pa': [e.level_pa for e in stack]}
+            info['level_pa'] = None  # of several levels: each path's are in its profile
+            doc = result_to_doc(result, 'cli', info)
+        else:
+            result, ensemble = _plan_any(args, progress)
+            doc = result_to_doc(result, 'cli', forecast_info(ensemble))
         _write(doc, args.output)
         if args.summary:
             sys.stderr.write(summary(doc) + '\n')

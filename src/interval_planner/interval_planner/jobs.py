@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -26,6 +26,7 @@ import numpy as np
 from grey_quant import WindIntervals
 from interval_planner.area import fit_to_route
 from interval_planner.errors import ParameterError, PlannerError
+from interval_planner.plan3d import FlightDefaults, flight_spec, is_3d, plan_3d
 from interval_planner.planner import Planner, PlannerConfig, TrajectoryInterval, plan
 from interval_planner.scheduler import Limits, size_problem
 from interval_planner.timed import plan_in_time
@@ -84,6 +85,12 @@ class Prepared:
     destination: tuple[float, float]
     #: The window the winds were cut to [lat_min, lat_max, lon_min, lon_max], or None.
     window_deg: list[float] | None
+    #: A 3-D plan (:mod:`interval_planner.plan3d`): every level's winds cut to the route
+    #: (``intervals`` is the first), and its FlightSpec; None for a 2-D plan.
+    levels: tuple[WindIntervals, ...] | None = None
+    spec: Any = None
+    #: A 3-D plan's ensemble, a WindEnsemble per level (member paths), or None.
+    ensembles: tuple[WindEnsemble, ...] | None = None
 
     @property
     def requested(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -129,12 +136,18 @@ def departure_of(request: PlanRequest, intervals: WindIntervals,
         raise ParameterError(str(exc)) from None
 
 
-def prepare(request: PlanRequest, intervals: WindIntervals, config: PlannerConfig,
-            ensemble: WindEnsemble | None = None, default_departure: datetime | None = None,
-            limits: Limits | None = None) -> Prepared:
+def prepare(request: PlanRequest, intervals: WindIntervals | Sequence[WindIntervals],
+            config: PlannerConfig, ensemble: WindEnsemble | Sequence[WindEnsemble] | None = None,
+            default_departure: datetime | None = None, limits: Limits | None = None,
+            flight_defaults: FlightDefaults | None = None) -> Prepared:
     """Everything decided before planning: the request's configuration (its TAS and
     ground-speed model over ``config``), the departure (the rule of time), the winds cut to
     the route, and the job's size against ``limits``.
+
+    ``intervals`` is one level's wind intervals, or a forecast of several pressure levels
+    (a WindIntervals per level, ``ensemble`` then a WindEnsemble per level or None): a
+    request on several levels, or with a 3-D field of its own or of ``flight_defaults``,
+    is planned in 3-D (:mod:`interval_planner.plan3d`), its FlightSpec checked here.
 
     Raises
     ------
@@ -142,11 +155,23 @@ def prepare(request: PlanRequest, intervals: WindIntervals, config: PlannerConfi
         Valid times of ensemble and intervals that differ, a departure outside the forecast,
         a route the grid does not cover the shorter way, a limit; the message says why.
     """
+    stack = (intervals,) if isinstance(intervals, WindIntervals) else tuple(intervals)
+    ensembles = (None if ensemble is None else (ensemble,) if isinstance(
+        ensemble, WindEnsemble) else tuple(ensemble))
+    if not stack:
+        raise ParameterError('a forecast of no levels, expected at least one')
+    if ensembles is not None and len(ensembles) != len(stack):
+        raise ParameterError(f'an ensemble of {len(ensembles)} levels for intervals of '
+                             f'{len(stack)}, expected the same levels')
+    config = request_config(config, request)
+    if is_3d(request, stack, flight_defaults):
+        return _prepare_3d(request, stack, config, ensembles, default_departure, limits,
+                           flight_defaults)
+    intervals, ensemble = stack[0], None if ensembles is None else ensembles[0]
     if ensemble is not None and ensemble.valid_times != intervals.valid_times:
         raise ParameterError(f'the ensemble of {ensemble.forecast_id} has valid times '
                              f'{[iso_z(t) for t in ensemble.valid_times]}, its intervals '
                              f'{[iso_z(t) for t in intervals.valid_times]}')
-    config = request_config(config, request)
     departure = departure_of(request, intervals, default_departure)
     fit = fit_to_route(intervals, request.origin_deg, request.destination_deg, ensemble,
                        config.route_margin_deg)
@@ -164,13 +189,45 @@ def prepare(request: PlanRequest, intervals: WindIntervals, config: PlannerConfi
                                                  window.lon_min, window.lon_max])
 
 
+def _prepare_3d(request: PlanRequest, stack: tuple[WindIntervals, ...], config: PlannerConfig,
+                ensembles: tuple[WindEnsemble, ...] | None,
+                default_departure: datetime | None, limits: Limits | None,
+                defaults: FlightDefaults | None) -> Prepared:
+    """:func:`prepare` of a 3-D request: its FlightSpec, every level cut to the route alike
+    (the ensembles too), the size of one level's plan against ``limits``."""
+    spec = flight_spec(request, config, defaults)
+    departure = departure_of(request, stack[0], default_departure)
+    fits = [fit_to_route(iv, request.origin_deg, request.destination_deg,
+                         None if ensembles is None else ensembles[k], config.route_margin_deg)
+            for k, iv in enumerate(stack)]
+    fit = fits[0]
+    if limits is not None:
+        problem = size_problem(limits, fit.intervals, config, 0 if ensembles is None
+                               else ensembles[0].n_members, fit.intervals.n_steps)
+        if problem is not None:
+            raise PlannerError(f'refused before planning: {problem}')
+    window = fit.window
+    cut_ensembles = (None if ensembles is None
+                     else tuple(f.ensemble for f in fits))  # type: ignore[misc]
+    return Prepared(request, config, departure, list(stack[0].valid_times), fit.intervals,
+                    None, fit.origin, fit.destination,
+                    None if window is None else [window.lat_min, window.lat_max,
+                                                 window.lon_min, window.lon_max],
+                    tuple(f.intervals for f in fits), spec, cut_ensembles)
+
+
 def plan_prepared(job: Prepared, planners: PlannerCache | None = None,
                   progress: Callable[[int, int], object] | None = None) -> TrajectoryInterval:
-    """Plan a prepared request: on its one frozen step, or in time from its departure."""
+    """Plan a prepared request: on its one frozen step, or in time from its departure; in
+    3-D on its levels (:func:`interval_planner.plan3d.plan_3d`)."""
     planners = PlannerCache() if planners is None else planners
     iv = job.intervals
     planner = planners.get(iv.lat_deg, iv.lon_deg, job.config)
-    if not job.in_time:
+    if job.levels is not None:
+        result = plan_3d(job.levels, job.spec, job.origin, job.destination, job.config,
+                         planner, job.departure, job.requested, job.window_deg,
+                         job.ensembles)
+    elif not job.in_time:
         result = plan(iv, job.origin, job.destination, job.config, ensemble=job.ensemble,
                       planner=planner, progress=progress, requested=job.requested,
                       window_deg=job.window_deg)
@@ -183,15 +240,19 @@ def plan_prepared(job: Prepared, planners: PlannerCache | None = None,
     return result
 
 
-def plan_request(request: PlanRequest, intervals: WindIntervals, config: PlannerConfig,
-                 ensemble: WindEnsemble | None = None, planners: PlannerCache | None = None,
+def plan_request(request: PlanRequest, intervals: WindIntervals | Sequence[WindIntervals],
+                 config: PlannerConfig,
+                 ensemble: WindEnsemble | Sequence[WindEnsemble] | None = None,
+                 planners: PlannerCache | None = None,
                  default_departure: datetime | None = None, limits: Limits | None = None,
-                 progress: Callable[[int, int], object] | None = None
-                 ) -> TrajectoryInterval:
+                 progress: Callable[[int, int], object] | None = None,
+                 flight_defaults: FlightDefaults | None = None) -> TrajectoryInterval:
     """Plan ``request`` on ``intervals`` (member paths too with ``ensemble``): the one request
     path of the node (local and on Dask), ``plan`` and ``fleet``.
 
     ``config`` is the planner's; the request's TAS and ground-speed model override it.
+    ``intervals`` of several levels (and a request with a 3-D field, or ``flight_defaults``
+    with an aircraft) are planned in 3-D, see :func:`prepare`.
     The result's ``settings`` carry ``departure_time`` (where there is one),
     ``valid_times`` and ``time_model``; a plan in time also its steps and
     ``held_last_step``; an end given as an airport code its code (``origin_code``,
@@ -204,4 +265,4 @@ def plan_request(request: PlanRequest, intervals: WindIntervals, config: Planner
         grid does not cover the shorter way), or unplannable; the message says why.
     """
     return plan_prepared(prepare(request, intervals, config, ensemble, default_departure,
-                                 limits), planners, progress)
+                                 limits, flight_defaults), planners, progress)

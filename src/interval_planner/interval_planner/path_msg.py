@@ -3,7 +3,9 @@ the node's latched /plan/path/{lower,upper,mean} publishers.
 
 ``header.frame_id = 'wgs84'``; each pose has ``position.x`` = longitude [deg east]
 (continuous along the path, as in the result document: past 180 across the antimeridian),
-``position.y`` = latitude [deg north], ``position.z`` = 0, and an orientation whose yaw is the
+``position.y`` = latitude [deg north], ``position.z`` = the node's altitude [m] (a 3-D
+plan's pressure altitude of its flight level; 0 in a 2-D plan), and an orientation whose yaw
+is the
 direction of the next leg on the lon/lat plane (ENU: 0 = east, counter-clockwise positive).
 """
 
@@ -14,6 +16,7 @@ import math
 import threading
 from typing import Any
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
@@ -32,10 +35,12 @@ def path_message(path: Path, stamp: Time) -> PathMsg:
     msg.header.frame_id = 'wgs84'
     msg.header.stamp = stamp
     lats, lons = path.lat_deg, path.lon_deg
+    alts = path.altitude_m if path.altitude_m is not None else np.zeros(len(lats))
     for k, (lat, lon) in enumerate(zip(lats, lons, strict=True)):
         pose = PoseStamped()
         pose.header = msg.header
         pose.pose.position.x, pose.pose.position.y = float(lon), float(lat)
+        pose.pose.position.z = float(alts[k])
         nxt = min(k + 1, len(lats) - 1)
         prv = nxt - 1
         yaw = math.atan2(lats[nxt] - lats[prv], lons[nxt] - lons[prv])

@@ -14,7 +14,7 @@ a backslash before every character Markdown or a GFM table would read), :func:`f
 
 from __future__ import annotations
 
-__all__ = ['M_PER_NM', 'doc_value', 'figure_text', 'hours_minutes', 'markdown_text',
+__all__ = ['M_PER_NM', 'doc_value', 'figure_text', 'flight_line', 'hours_minutes', 'markdown_text',
            'members_line', 'position_value', 'printable', 'settings_line', 'summary',
            'times_line']
 
@@ -163,11 +163,33 @@ def members_line(doc: dict) -> str | None:
             '[T_lo, T_hi]')
 
 
+def flight_line(doc: dict) -> str | None:
+    """A 3-D plan's aircraft, objective, levels and fuel (the block fuel: the larger trip
+    fuel of the lower and upper paths), or None for a 2-D plan."""
+    if 'flight_level' not in (doc.get('lower') or {}):
+        return None
+    s = doc['settings']
+    levels = [fl for name in ('lower', 'upper', 'mean', 'no_wind')
+              for fl in doc[name]['flight_level']]
+    speed = (f"Mach {s['mach']:g}" if isinstance(s.get('mach'), Real)
+             else f"TAS {s['tas_kt']:.0f} kt")
+    text = (f"3-D: aircraft {printable(s.get('aircraft') or 'none')}, {speed}, objective "
+            f"{printable(s.get('objective', 'time'))}; levels FL{min(levels):03d} .. "
+            f"FL{max(levels):03d}")
+    fuel = {name: doc[name]['fuel_kg'][-1] for name in ('lower', 'upper', 'mean', 'no_wind')
+            if 'fuel_kg' in doc[name]}
+    block = s.get('block_fuel_kg')
+    if isinstance(block, Real):
+        text += (f'; block fuel {block:.0f} kg (trip fuel: '
+                 + ', '.join(f'{name} {kg:.0f}' for name, kg in fuel.items()) + ' kg)')
+    return text
+
+
 def summary(doc: dict) -> str:
     """A plain-text summary of a TrajectoryInterval document (ok or error); the document's
     strings :func:`printable` (a request id cannot add a line or a terminal escape)."""
     if doc.get('status') != 'ok':
         return (f"request {printable(doc.get('request_id'))}: plan failed: "
                 f"{printable(doc.get('error'))}")
-    lines = [settings_line(doc), times_line(doc), members_line(doc)]
+    lines = [settings_line(doc), times_line(doc), flight_line(doc), members_line(doc)]
     return '\n'.join(line for line in lines if line is not None)

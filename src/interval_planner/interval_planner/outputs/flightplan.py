@@ -263,11 +263,14 @@ def waypoint_rows(plan: FlightPlan, departure: datetime | None = None) -> list[d
     return rows
 
 
-def write_waypoints_csv(rows: list[dict], path: str | PathLike[str]) -> Path:
-    """Write :func:`waypoint_rows` as CSV (header :data:`WAYPOINT_COLUMNS`); return the path."""
+def write_waypoints_csv(rows: list[dict], path: str | PathLike[str],
+                        columns: tuple[str, ...] = WAYPOINT_COLUMNS) -> Path:
+    """Write :func:`waypoint_rows` as CSV (header ``columns``: :data:`WAYPOINT_COLUMNS`, or
+    a 3-D plan's :data:`~interval_planner.outputs.profile.WAYPOINT_COLUMNS_3D`); return the
+    path."""
     path = Path(path)
     with path.open('w', newline='', encoding='utf-8') as f:
-        writer = csv.DictWriter(f, WAYPOINT_COLUMNS)
+        writer = csv.DictWriter(f, columns)
         writer.writeheader()
         writer.writerows(rows)
     return path

@@ -13,9 +13,11 @@ from typing import Any
 import numpy as np
 
 from interval_planner.geodesy import EARTH_RADIUS_M
+from interval_planner.outputs import profile
 from interval_planner.outputs.exports import PATH_NAMES, route_string, to_geojson
 from interval_planner.outputs.figures import map_figure, times_figure
 from interval_planner.outputs.flightplan import (
+    WAYPOINT_COLUMNS,
     FlightPlan,
     flight_plan,
     speed_level_group,
@@ -177,15 +179,29 @@ def write_flight_plans(doc: dict, folder: str | PathLike[str], winds: PlanWinds 
     depart, depart_note = _departure(doc, departure)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    plans = filed_routes(doc, winds) if plans is None else plans
+    three_d = profile.is_3d(doc)
+    if plans is None:
+        plans = (profile_plans(doc) if three_d else filed_routes(doc, winds))
     files = {'item15': folder / 'item15.txt',
              **{f'waypoints_{n}': folder / f'waypoints_{n}.csv' for n in PATH_NAMES}}
     files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
                                encoding='utf-8')
-    tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
+    if three_d:
+        block = profile.block_fuel_kg(doc)
+        tables = {name: profile.waypoint_rows_3d(p, doc[name], block, depart)
+                  for name, p in plans.items()}
+    else:
+        tables = {name: waypoint_rows(p, depart) for name, p in plans.items()}
+    columns = profile.WAYPOINT_COLUMNS_3D if three_d else WAYPOINT_COLUMNS
     for name, rows in tables.items():
-        write_waypoints_csv(rows, files[f'waypoints_{name}'])
+        write_waypoints_csv(rows, files[f'waypoints_{name}'], columns)
     return files, tables, depart_note
+
+
+def profile_plans(doc: dict) -> dict[str, FlightPlan]:
+    """A 3-D plan's filed routes (whole degrees), Item 15 with its speed and level changes
+    and the plan's own times (:func:`~interval_planner.outputs.profile.flight_plan_3d`)."""
+    return {name: profile.flight_plan_3d(doc[name], doc['settings']) for name in PATH_NAMES}
 
 
 def _departure(doc: dict, departure: datetime | None) -> tuple[datetime | None, str]:
@@ -272,7 +288,12 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     routes = {name: route_string(doc[name]['path'], route_spacing_deg) for name in PATH_NAMES}
     files['routes'].write_text(''.join(f'{name:8s} {text}\n' for name, text in routes.items()),
                                encoding='utf-8')
-    plans, costs = rounding_costs(doc, winds)
+    if profile.is_3d(doc):  # the plan's own times: no re-flight on one level's winds
+        files['profile'] = folder / 'profile.png'
+        profile.profile_figure(doc, files['profile'], dpi=dpi)
+        plans, costs = profile_plans(doc), {}
+    else:
+        plans, costs = rounding_costs(doc, winds)
     _, tables, _ = write_flight_plans(doc, folder, winds, plans, departure)
     write_kml(doc, files['kml'], plans, depart)
     write_foxglove_mcap(doc, files['foxglove'])  # open in Foxglove: the Map panel
@@ -347,21 +368,67 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
     if members is not None:
         lines += ['', members[0].upper() + members[1:] + '.']
     lines += _steps_table(doc)
-    wind_text = f'the winds of each path ({markdown_text(winds.source)})'
-    model = doc['settings'].get('ground_speed', 'paper')
-    earth = doc['settings'].get('earth', 'sphere')
-    lines += ['', '## Re-flight', '',
-              f'Every time below re-flies the paths and routes by the planner\'s own link rule '
-              f'(ground speed {markdown_text(model)}, earth {markdown_text(earth)}), '
-              f'on {wind_text}. {winds.describe()}.']  # times and numbers only
+    three_d = profile.is_3d(doc)
+    if three_d:
+        lines += _fuel_lines(doc)
+    else:
+        wind_text = f'the winds of each path ({markdown_text(winds.source)})'
+        model = doc['settings'].get('ground_speed', 'paper')
+        earth = doc['settings'].get('earth', 'sphere')
+        lines += ['', '## Re-flight', '',
+                  f'Every time below re-flies the paths and routes by the planner\'s own link '
+                  f'rule (ground speed {markdown_text(model)}, earth {markdown_text(earth)}), '
+                  f'on {wind_text}. {winds.describe()}.']  # times and numbers only
+    level_text = ('Speed and level: the group flown out of the origin, and at each point '
+                  'from which a new level or speed is flown that point `/` its group '
+                  '(`50N030W/M085F370`)' if three_d else _level_text(doc))
     lines += ['', '## Flight plan routes (ICAO Item 15)', '',
-              f'{_level_text(doc)}. Points: origin, every 10 deg meridian crossed, at the '
+              f'{level_text}. Points: origin, every 10 deg meridian crossed, at the '
               'nearest whole degree of latitude (7-character form `55N050W`; other positions '
               'as degrees and minutes, `5530N05000W`), destination, joined by `DCT`. The '
               'ARINC 424 shorthand (`5550N`) is not used in Item 15 (NAT Doc 007); it is in '
               'the waypoint tables.', '']
     lines += [f'- {name}: `{plan.item15}`' for name, plan in plans.items()]
-    lines += ['', '### What the rounding costs', '',
+    lines += _rounding_lines(costs) + _tables_lines(tables, depart_note, three_d)
+    lines += ['', '## Routes (ICAO lat/lon waypoints, every 10 deg of longitude)', '']
+    lines += [f'- {name}: `{text}`' for name, text in routes.items()]
+    lines += ['', '## Figures', '', f"![map]({files['map'].name})", '',
+              f"![member times]({files['times'].name})", '']
+    if 'profile' in files:
+        lines += [f"![vertical profile]({files['profile'].name})", '']
+    lines += [f"Files: {', '.join(f'`{p.name}`' for p in files.values())}.", '']
+    return '\n'.join(lines)
+
+
+def _fuel_lines(doc: dict) -> list[str]:
+    """A 3-D plan's aircraft, objective and fuel (the block fuel first)."""
+    s = doc['settings']
+    block = profile.block_fuel_kg(doc)
+    speed = (f"Mach {s['mach']:g}" if s.get('mach') is not None
+             else f"TAS {s['tas_kt']:.0f} kt")
+    lines = ['', '## Levels and fuel', '',
+             f"3-D plan: aircraft {markdown_text(s.get('aircraft') or 'none')}, {speed}, "
+             f"objective {markdown_text(s.get('objective', 'time'))}"
+             + (f" (cost index {s['cost_index_kg_per_min']:g} kg/min)"
+                if s.get('objective') == 'cost' else '')
+             + (f", initial mass {s['mass_kg']:.0f} kg" if s.get('mass_kg') else '') + '. '
+             'Times are the plan\'s own (each link on its level\'s winds), not re-flown.', '']
+    if block is not None:
+        lines += [f'**Block fuel: {block:.0f} kg** (the larger trip fuel of the lower and '
+                  'upper paths; no taxi, contingency or reserve fuel).', '']
+    lines += ['| path | levels | trip fuel |', '|---|---|---|']
+    for name, label in _LABELS.items():
+        p = doc[name]
+        fl = p['flight_level']
+        fuel = f"{p['fuel_kg'][-1]:.0f} kg" if 'fuel_kg' in p else 'n/a'
+        lines.append(f'| {label} | FL{min(fl):03d} .. FL{max(fl):03d} | {fuel} |')
+    return lines
+
+
+def _rounding_lines(costs: dict) -> list[str]:
+    if not costs:
+        return []
+    lines = ['', '### What the rounding costs', '',
               'Each path flown node by node, its routes cut into pieces of one grid column '
               '(see Re-flight). "Planner" is the plan\'s own time (for the lower and upper '
               'paths the interval bound, for the no-wind path still air); "exact" is the '
@@ -379,22 +446,31 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
             f'{c.exact_time_s:.0f} s | {c.whole_time_s:.0f} s | {c.half_time_s:.0f} s | '
             f'{_signed(c.whole_time_s - c.exact_time_s)}, '
             f'{_signed(c.half_time_s - c.exact_time_s)} | {change} NM |')
-    lines += ['', '## Waypoint tables (whole-degree routes)', '',
-              f'Departure: {depart_note}. Leg values are of the planned path\'s section '
-              'into the point (so the EETs end at the plan\'s own time, and the legs add up '
-              'to its length), flown as in Re-flight; crosswind positive from the left. What '
-              'flying the filed route itself takes is in "What the rounding costs".']
+    return lines
+
+
+def _tables_lines(tables: dict, depart_note: str, three_d: bool) -> list[str]:
+    flown = ('flown as the plan flew them (its times over the nodes; no winds: each link '
+             'is on its own level)' if three_d else 'flown as in Re-flight; crosswind '
+             'positive from the left. What flying the filed route itself takes is in "What '
+             'the rounding costs"')
+    lines = ['', '## Waypoint tables (whole-degree routes)', '',
+             f'Departure: {depart_note}. Leg values are of the planned path\'s section '
+             'into the point (so the EETs end at the plan\'s own time, and the legs add up '
+             f'to its length), {flown}.'
+             + (' FL: the level flown from the point on (at the destination, the level '
+                'arrived at); fuel used since the origin, fuel remaining of the block fuel.'
+                if three_d else '')]
+    extra = ' FL | fuel used [kg] | fuel remaining [kg] |' if three_d else ''
     for name, rows in tables.items():
         lines += ['', f'### {_LABELS[name]}', '',
                   '| point | ARINC 424 | lat | lon | leg [NM] | leg time | EET | ETO (UTC) '
-                  '| tailwind [kt] | crosswind [kt] |', '|---' * 10 + '|']
+                  '| tailwind [kt] | crosswind [kt] |' + extra,
+                  '|---' * (13 if three_d else 10) + '|']
         for r in rows:
             lines.append(f"| {r['point']} | {r['arinc424']} | {r['lat_deg']:g} | "
                          f"{r['lon_deg']:g} | {r['leg_nm']} | {r['leg_time']} | {r['eet']} | "
-                         f"{r['eto_utc']} | {r['tailwind_kt']} | {r['crosswind_kt']} |")
-    lines += ['', '## Routes (ICAO lat/lon waypoints, every 10 deg of longitude)', '']
-    lines += [f'- {name}: `{text}`' for name, text in routes.items()]
-    lines += ['', '## Figures', '', f"![map]({files['map'].name})", '',
-              f"![member times]({files['times'].name})", '',
-              f"Files: {', '.join(f'`{p.name}`' for p in files.values())}.", '']
-    return '\n'.join(lines)
+                         f"{r['eto_utc']} | {r['tailwind_kt']} | {r['crosswind_kt']} |"
+                         + (f" {r['flight_level']} | {r['fuel_used_kg']} | "
+                            f"{r['fuel_remaining_kg']} |" if three_d else ''))
+    return lines

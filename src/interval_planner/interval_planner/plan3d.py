@@ -1,0 +1,195 @@
+"""A 3-D plan in the one request path (:mod:`interval_planner.jobs`): which requests are
+3-D, their :class:`~interval_planner.flight.FlightSpec`, and the flight planner's result as
+the :class:`~interval_planner.paths.TrajectoryInterval` every output reads.
+
+The rule: a request is planned in 3-D (levels, aircraft, fuel: :func:`interval_planner.
+flight.plan_flight`) when its forecast has several pressure levels, or it (or the planner's
+defaults: :class:`FlightDefaults`) names an aircraft or any other 3-D field; otherwise it is
+the 2-D plan, unchanged. Every value is checked by ``FlightSpec`` (one line naming it and
+what is expected); nothing here checks ranges.
+
+The four paths of a 3-D result are those of the 2-D one: the lower (every link at its
+fast interval ends) and upper (slow ends) paths of the trajectory interval, the path
+planned on the ensemble-mean wind of every level and the one planned in still air, each
+with its vertical profile (flight level, altitude, fuel, speed per node).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+
+from grey_quant import WindIntervals
+from interval_planner.errors import ParameterError
+from interval_planner.paths import Path, TrajectoryInterval
+from interval_planner.planner import Planner, PlannerConfig, result_settings
+from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
+
+__all__ = ['FlightDefaults', 'flight_spec', 'is_3d', 'plan_3d', 'profile_path']
+
+#: Stacks: the wind intervals of one forecast, a WindIntervals per pressure level.
+Stack = tuple[WindIntervals, ...]
+
+
+@dataclass(frozen=True)
+class FlightDefaults:
+    """What a request that leaves a 3-D field out takes (the planner node's parameters,
+    the command line's options); None: the flight planner's own default. A default
+    ``aircraft`` makes every request 3-D."""
+
+    aircraft: str | None = None
+    mach: float | None = None
+    mass_kg: float | None = None
+    objective: str | None = None
+    cost_index_kg_per_min: float | None = None
+    fl_min: int | None = None
+    fl_max: int | None = None
+    fl_step: int | None = None
+    level_rule: str | None = None
+
+    def __post_init__(self):
+        assert tuple(f.name for f in dataclasses.fields(self)) == tuple(FLIGHT_FIELDS)
+
+
+def is_3d(request: PlanRequest, winds: WindIntervals | Sequence[WindIntervals],
+          defaults: FlightDefaults | None = None) -> bool:
+    """Whether ``request`` on ``winds`` (one level, or a stack) is planned in 3-D (the
+    module's rule)."""
+    levels = 1 if isinstance(winds, WindIntervals) else len(winds)
+    return (levels > 1 or bool(request.flight_fields)
+            or (defaults is not None and defaults.aircraft is not None))
+
+
+def flight_spec(request: PlanRequest, config: PlannerConfig,
+                defaults: FlightDefaults | None = None) -> Any:
+    """The FlightSpec of a 3-D request: its fields over ``defaults``. The speed: the
+    request's Mach, else with an aircraft its TAS where the request gives one, else the
+    default Mach (the type's cruise Mach); without an aircraft the TAS (the request's,
+    else ``config``'s).
+
+    Raises
+    ------
+    ParameterError
+        What FlightSpec refuses, one line naming the value and what is expected.
+    """
+    from interval_planner.flight import FlightSpec
+
+    d = defaults or FlightDefaults()
+    given = {name: getattr(request, name) if getattr(request, name) is not None
+             else getattr(d, name) for name in FLIGHT_FIELDS}
+    aircraft = given['aircraft']
+    tas: float | None = None
+    mach = request.mach if request.mach is not None else None
+    if mach is None:
+        if aircraft is None:
+            tas = float(request.tas_mps if request.tas_mps is not None else config.tas_mps)
+        elif request.tas_mps is not None:
+            tas = float(request.tas_mps)
+        else:
+            mach = d.mach
+    kwargs: dict[str, Any] = {
+        'aircraft': aircraft, 'mach': mach, 'tas_mps': tas, 'mass_kg': given['mass_kg'],
+        'objective': given['objective'] or 'time',
+        'cost_index_kg_per_min': (0.0 if given['cost_index_kg_per_min'] is None
+                                  else given['cost_index_kg_per_min']),
+        'fl_min': given['fl_min'], 'fl_max': given['fl_max'],
+        'allowed': given['level_rule'] or 'any'}
+    if given['fl_step'] is not None:
+        kwargs['fl_step'] = given['fl_step']
+    return FlightSpec(**kwargs)
+
+
+def _with_winds(iv: WindIntervals, east: np.ndarray, north: np.ndarray) -> WindIntervals:
+    """``iv`` with one deterministic wind (its interval ends and mean all that wind)."""
+    return dataclasses.replace(iv, east_lo_mps=east, east_hi_mps=east, north_lo_mps=north,
+                               north_hi_mps=north, east_mean_mps=east, north_mean_mps=north)
+
+
+def mean_stack(stack: Sequence[WindIntervals]) -> Stack:
+    """Every level's ensemble-mean wind as a deterministic stack."""
+    return tuple(_with_winds(iv, iv.east_mean_mps, iv.north_mean_mps) for iv in stack)
+
+
+def calm_stack(stack: Sequence[WindIntervals]) -> Stack:
+    """The stack's levels in still air (their temperatures kept)."""
+    return tuple(_with_winds(iv, np.zeros_like(iv.east_mean_mps),
+                             np.zeros_like(iv.north_mean_mps)) for iv in stack)
+
+
+def _array(values: Any) -> np.ndarray | None:
+    return None if values is None else np.asarray(values, dtype=np.float64)
+
+
+def profile_path(flight_path: Any) -> Path:
+    """A :class:`~interval_planner.flight.FlightPath` as a :class:`Path` with its vertical
+    profile: the flight time (not the objective's cost) and the time over each node."""
+    level_path = flight_path.level_path
+    path = level_path.path
+    times = getattr(flight_path, 'time_over_s', None)
+    if times is None:
+        times = path.node_time_s
+    return dataclasses.replace(
+        path, time_s=float(flight_path.time_s), node_time_s=_array(times),
+        flight_level=np.asarray(level_path.flight_levels, dtype=np.int64),
+        altitude_m=_array(flight_path.altitude_m), fuel_kg=_array(flight_path.fuel_kg),
+        tas_mps=_array(flight_path.tas_mps), mach=_array(flight_path.mach))
+
+
+def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
+    """What a 3-D result's ``settings`` add: the flight planner's settings (``flight``),
+    the spec, and the block fuel: the larger trip fuel of the interval's two paths, the
+    fuel that covers every wind of the interval (no taxi, contingency or reserve fuel)."""
+    fuel = [p.fuel_total_kg for p in paths[:2] if p.fuel_total_kg is not None]
+    out = {'plan_3d': True, 'aircraft': spec.aircraft, 'mach': spec.mach,
+           'objective': spec.objective,
+           'cost_index_kg_per_min': float(spec.cost_index_kg_per_min),
+           'level_rule': spec.allowed, 'flight': flight}
+    if flight.get('mass_kg') is not None:
+        out['mass_kg'] = flight['mass_kg']
+    elif getattr(spec, 'mass_kg', None) is not None:
+        out['mass_kg'] = float(spec.mass_kg)
+    if fuel:
+        out['block_fuel_kg'] = float(max(fuel))
+    return out
+
+
+def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
+            destination: Sequence[float], config: PlannerConfig, planner: Planner,
+            departure: datetime | None, requested: tuple[Sequence[float], Sequence[float]],
+            window_deg: list[float] | None = None, ensemble: Any = None) -> TrajectoryInterval:
+    """The 3-D trajectory interval of ``stack`` (cut to the route, ``planner`` built for
+    its grid), with the mean-wind and no-wind paths, as a TrajectoryInterval.
+
+    ``ensemble`` (a WindEnsemble per level) adds a 3-D path per member.
+
+    Raises
+    ------
+    PlannerError
+        What :func:`interval_planner.flight.plan_flight` refuses or cannot plan.
+    """
+    from interval_planner import flight
+
+    stack = tuple(stack)
+    if not stack:
+        raise ParameterError('a forecast of no levels, expected at least one')
+    frozen = stack[0].n_steps == 1
+    when = None if frozen else departure
+    kwargs = {'config': config, 'planner': planner, 'departure': when}
+    interval = flight.plan_flight(stack, spec, origin, destination, **kwargs)
+    mean = flight.plan_flight(mean_stack(stack), spec, origin, destination, **kwargs).lower
+    calm = flight.plan_flight(calm_stack(stack), spec, origin, destination, **kwargs).lower
+    paths = [profile_path(p) for p in (interval.lower, interval.upper, mean, calm)]
+    members = None
+    if ensemble is not None:
+        members = tuple(profile_path(p) for p in flight.plan_members_3d(
+            ensemble, spec, origin, destination, **kwargs))
+    route = planner.route(origin, destination)
+    settings = result_settings(planner, route, stack[0], requested, window_deg)
+    settings.update(flight_settings(spec, paths, dict(interval.settings)))
+    settings['levels_pa'] = [iv.level_pa for iv in stack]
+    return TrajectoryInterval(*paths, members, settings)
