@@ -130,9 +130,7 @@ def profile_path(flight_path: Any) -> Path:
     profile: the flight time (not the objective's cost) and the time over each node."""
     level_path = flight_path.level_path
     path = level_path.path
-    times = getattr(flight_path, 'time_over_s', None)
-    if times is None:
-        times = path.node_time_s
+    times = flight_path.node_time_s
     return dataclasses.replace(
         path, time_s=float(flight_path.time_s), node_time_s=_array(times),
         flight_level=np.asarray(level_path.flight_levels, dtype=np.int64),
@@ -187,7 +185,7 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     members = None
     if ensemble is not None:
         members = tuple(profile_path(p) for p in flight.plan_members_3d(
-            ensemble, spec, origin, destination, **kwargs))
+            ensemble, spec, origin, destination, config, planner))
     route = planner.route(origin, destination)
     settings = result_settings(planner, route, stack[0], requested, window_deg)
     settings.update(flight_settings(spec, paths, dict(interval.settings)))
