@@ -1,0 +1,217 @@
+"""The 3-D plan through the pipeline (issue #23, items 5 and 6): the request's fields and
+their documents, the command line's flight options end to end, the outputs a dispatcher
+files (Item 15 with level changes, waypoint tables with FL and fuel, the vertical profile,
+block fuel), nav_msgs z."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from interval_planner.cli import main
+from interval_planner.errors import ParameterError
+from interval_planner.outputs.flightplan import round_route
+from interval_planner.outputs.profile import (
+    WAYPOINT_COLUMNS_3D,
+    flight_plan_3d,
+    item15_3d,
+    speed_group,
+    waypoint_rows_3d,
+)
+from interval_planner.settings import MPS_PER_KT
+from interval_planner.wire import PlanRequest, request_from_doc, request_to_doc
+from msgs_json import MessageError, decode, encode
+
+#: A quick planning grid for the command line's plans.
+QUICK = ['--dlat', '0.25', '--dlon', '0.5', '--fanout', '6', '--quiet']
+
+
+def _path_doc(fl, mach=0.85, tas_mps=None, fuel_step=100.0, time_step=600.0):
+    """A path due east along 50 N from 40 W to 0, a node every 2.5 deg (nodes 4, 8 and 12
+    on the 30 W, 20 W and 10 W meridians), with the flight levels ``fl`` per node."""
+    n = len(fl)
+    lon = -40.0 + 2.5 * np.arange(n)
+    doc = {'time_s': time_step * (n - 1), 'distance_m': 1.0,
+           'path': [[50.0, float(x)] for x in lon],
+           'time_over_s': [time_step * k for k in range(n)],
+           'flight_level': list(fl), 'altitude_m': [100.0 * f * 0.3048 for f in fl],
+           'fuel_kg': [fuel_step * k for k in range(n)]}
+    if mach is not None:
+        doc['mach'] = [mach] * n
+    if tas_mps is not None:
+        doc['tas_mps'] = [tas_mps] * n
+    return doc
+
+
+FL_STEPS = [350] * 5 + [370] * 8 + [390] * 4  # 17 nodes: 40 W .. 0
+
+
+def test_item15_writes_each_level_change_at_the_point_it_applies_from():
+    path = _path_doc(FL_STEPS)
+    fixes = round_route(path['path'])
+    assert item15_3d(fixes, path, {}) == (
+        'M085F350 50N040W DCT 50N030W/M085F370 DCT 50N020W DCT 50N010W/M085F390 '
+        'DCT 50N000E')
+
+
+def test_item15_at_a_tas_and_a_change_between_points():
+    # The climb is made at node 6 (25 W): filed at the next point, 20 W.
+    fl = [350] * 6 + [370] * 11
+    path = _path_doc(fl, mach=None, tas_mps=450.0 * MPS_PER_KT)
+    fixes = round_route(path['path'])
+    assert item15_3d(fixes, path, {}) == (
+        'N0450F350 50N040W DCT 50N030W DCT 50N020W/N0450F370 DCT 50N010W DCT 50N000E')
+    assert speed_group(0.78, None) == 'M078'
+    assert speed_group(None, 480.4 * MPS_PER_KT) == 'N0480'
+    with pytest.raises(ValueError, match='speed group needs'):
+        speed_group(None, None)
+
+
+def test_waypoint_table_of_a_3d_path_against_its_arrays():
+    path = _path_doc(FL_STEPS)
+    plan = flight_plan_3d(path, {})
+    rows = waypoint_rows_3d(plan, path, 2000.0)
+    assert [r['point'] for r in rows] == ['50N040W', '50N030W', '50N020W', '50N010W',
+                                         '50N000E']
+    # Points on nodes 0, 4, 8, 12, 16: fuel 100 kg per node, 600 s per node.
+    assert [r['fuel_used_kg'] for r in rows] == [0.0, 400.0, 800.0, 1200.0, 1600.0]
+    assert [r['fuel_remaining_kg'] for r in rows] == [2000.0, 1600.0, 1200.0, 800.0, 400.0]
+    assert [r['flight_level'] for r in rows] == [350, 370, 370, 390, 390]
+    assert [r['leg_time_s'] for r in rows] == ['', 2400.0, 2400.0, 2400.0, 2400.0]
+    assert rows[-1]['eet'] == '2:40:00'
+    assert all(r['tailwind_kt'] == '' for r in rows)
+    assert set(rows[0]) == set(WAYPOINT_COLUMNS_3D)
+
+
+def test_a_3d_request_round_trips_through_its_document():
+    request = PlanRequest('r1', (30.0, -90.0), (60.0, 10.0), aircraft='A359', mach=0.84,
+                          mass_kg=230000.0, objective='cost', cost_index_kg_per_min=30.0,
+                          fl_min=310, fl_max=390, fl_step=20, level_rule='semicircular')
+    doc = request_to_doc(request, stamp_ns=1)
+    assert doc['version'] == 3
+    back = request_from_doc(decode(encode(doc), 'msgs_json/PlanRequest'))
+    assert back.flight_fields == request.flight_fields == {
+        'aircraft': 'A359', 'mach': 0.84, 'mass_kg': 230000.0, 'objective': 'cost',
+        'cost_index_kg_per_min': 30.0, 'fl_min': 310, 'fl_max': 390, 'fl_step': 20,
+        'level_rule': 'semicircular'}
+    plain = request_to_doc(PlanRequest('r2', (30.0, -90.0), (60.0, 10.0)), stamp_ns=1)
+    assert plain['version'] == 2 and 'aircraft' not in plain  # 2-D: read by older planners
+
+
+def test_bad_3d_request_fields_are_one_line_each():
+    with pytest.raises(ParameterError, match=r"^mach='fast', expected None or a finite number$"):
+        PlanRequest('r', (30.0, -90.0), (60.0, 10.0), mach='fast')
+    with pytest.raises(ParameterError, match=r'^fl_min=310.5, expected None or a whole'):
+        PlanRequest('r', (30.0, -90.0), (60.0, 10.0), fl_min=310.5)
+    old = {'schema': 'msgs_json/PlanRequest', 'version': 2, 'stamp_ns': 1, 'request_id': 'r',
+           'origin_deg': [30.0, -90.0], 'destination_deg': [60.0, 10.0], 'aircraft': 'A359'}
+    with pytest.raises(MessageError, match='aircraft'):
+        decode(json.dumps(old), 'msgs_json/PlanRequest')
+    bad = {**old, 'version': 3, 'objective': 'speed'}
+    with pytest.raises(MessageError, match='objective'):
+        decode(json.dumps(bad), 'msgs_json/PlanRequest')
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    return code, capsys.readouterr()
+
+
+def test_cli_refuses_bad_flight_values_in_one_line(tmp_path, capsys):
+    code, out = _run(['plan', '--synthetic', '--aircraft', 'XX99', '-o', str(tmp_path / 'p')],
+                     capsys)
+    assert code == 2
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and "'XX99'" in lines[0] and ' A359 ' in lines[0]
+    code, out = _run(['plan', '--synthetic', '--aircraft', 'A359', '--fl-min', '390',
+                      '--fl-max', '310'], capsys)
+    assert code == 2 and out.err.count('\n') == 1 and 'fl_min=390' in out.err
+    code, out = _run(['plan', '--synthetic', '--objective', 'fuel'], capsys)
+    assert code == 2 and out.err.count('\n') == 1 and 'without an aircraft' in out.err
+    assert not (tmp_path / 'p').exists()
+
+
+@pytest.fixture(scope='module')
+def fuel_plan(tmp_path_factory):
+    """A fuel-optimal 3-D plan of the synthetic forecast of three levels, with its report."""
+    folder = tmp_path_factory.mktemp('plan3d')
+    out, report = folder / 'plan.json', folder / 'report'
+    code = main(['plan', '--synthetic', '--aircraft', 'A359', '--objective', 'fuel',
+                 '--fl-step', '20', *QUICK, '-o', str(out), '--report', str(report)])
+    assert code == 0
+    return json.loads(out.read_text()), report
+
+
+def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
+    doc, _ = fuel_plan
+    assert doc['version'] == 2
+    s = doc['settings']
+    assert s['aircraft'] == 'A359' and s['objective'] == 'fuel' and s['mach'] == 0.85
+    assert s['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    flight_levels = s['flight']['flight_levels']
+    for name in ('lower', 'upper', 'mean', 'no_wind'):
+        p = doc[name]
+        n = len(p['path'])
+        for key in ('flight_level', 'altitude_m', 'fuel_kg', 'tas_mps', 'mach', 'time_over_s'):
+            assert len(p[key]) == n, (name, key)
+        assert set(p['flight_level']) <= set(flight_levels)
+        assert p['fuel_kg'][0] == 0.0 and np.all(np.diff(p['fuel_kg']) > 0)
+        # ISA pressure altitude of each flight level: FL x 100 ft.
+        np.testing.assert_allclose(p['altitude_m'], np.array(p['flight_level']) * 30.48,
+                                   atol=0.06)
+        assert p['time_over_s'][-1] == pytest.approx(p['time_s'], abs=0.1)
+    block = max(doc['lower']['fuel_kg'][-1], doc['upper']['fuel_kg'][-1])
+    assert s['block_fuel_kg'] == pytest.approx(block, abs=0.05)
+
+
+def test_cli_3d_report_files_levels_and_fuel(fuel_plan):
+    doc, report = fuel_plan
+    assert (report / 'profile.png').stat().st_size > 10_000
+    lines = dict(line.split(None, 1) for line in
+                 (report / 'item15.txt').read_text().splitlines())
+    assert lines['lower'].startswith('M085F')
+    block = doc['settings']['block_fuel_kg']
+    for name in ('lower', 'upper'):
+        p = doc[name]
+        lon = np.array(p['path'])[:, 1]
+        with open(report / f'waypoints_{name}.csv', newline='') as f:
+            rows = list(csv.DictReader(f))
+        assert tuple(rows[0]) == WAYPOINT_COLUMNS_3D
+        for row in rows[1:-1]:  # every 10 deg meridian is a column of the 0.5 deg grid
+            k = int(np.flatnonzero(np.isclose(lon, float(row['lon_deg'])))[0])
+            assert float(row['fuel_used_kg']) == pytest.approx(p['fuel_kg'][k], abs=0.06)
+            assert float(row['fuel_remaining_kg']) == pytest.approx(
+                block - p['fuel_kg'][k], abs=0.11)
+            assert int(row['flight_level']) == p['flight_level'][k + 1]
+        assert float(rows[-1]['fuel_used_kg']) == pytest.approx(p['fuel_kg'][-1], abs=0.06)
+    md = (report / 'report.md').read_text()
+    assert f'Block fuel: {block:.0f} kg' in md and 'profile.png' in md
+
+
+def test_cli_2d_plan_is_unchanged_without_flight_options(tmp_path, capsys):
+    out = tmp_path / 'plan.json'
+    assert main(['plan', '--synthetic', *QUICK, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc['version'] == 1 and 'flight_level' not in doc['lower']
+    assert doc['settings']['tas_kt'] == 400.0 and 'plan_3d' not in doc['settings']
+
+
+def test_nav_msgs_path_z_is_the_altitude():
+    pytest.importorskip('nav_msgs')
+    from builtin_interfaces.msg import Time
+
+    from interval_planner.path_msg import path_message
+    from interval_planner.paths import Path
+
+    lat, lon = np.array([50.0, 50.5, 51.0]), np.array([-40.0, -39.75, -39.5])
+    alt = np.array([10058.4, 10668.0, 10668.0])
+    msg = path_message(Path(1.0, 1.0, lat, lon, np.arange(3), flight_level=np.array(
+        [330, 350, 350]), altitude_m=alt), Time())
+    assert [p.pose.position.z for p in msg.poses] == alt.tolist()
+    flat = path_message(Path(1.0, 1.0, lat, lon, np.arange(3)), Time())
+    assert [p.pose.position.z for p in flat.poses] == [0.0, 0.0, 0.0]
+    assert math.isclose(msg.poses[0].pose.position.x, -40.0)
