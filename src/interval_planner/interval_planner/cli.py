@@ -136,6 +136,7 @@ def _parser() -> argparse.ArgumentParser:
                    help='with --synthetic: N forecast steps 3 h apart, as for plan '
                         '(default %(default)s)')
     add_fleet_arguments(f)
+    add_flight_options(f)
     return parser
 
 
@@ -354,7 +355,16 @@ def _plan_3d(args: argparse.Namespace, progress: Progress, tas_kt: float | None
     request = PlanRequest.from_ends('cli', args.origin, args.destination, members=args.members,
                                     standing=False, departure_time=args.departure, **fields)
     flight_spec(request, config)  # every bad value: one line, before any reading
-    steps = args.steps
+    stack = _load_levels(args, progress, args.valid_time)
+    levels = tuple(quantify(e, args.quantifier, **quantifier_values(args)) for e in stack)
+    return plan_request(request, levels, config, stack if args.members else None), stack
+
+
+def _load_levels(args: argparse.Namespace, progress: Progress,
+                 valid_time: datetime | None) -> tuple[WindEnsemble, ...]:
+    """The forecast's levels of a 3-D plan or fleet (:func:`interval_planner.flight_cli.
+    load_stack`): --synthetic (--steps) or --input (a watched directory too)."""
+    steps = getattr(args, 'steps', 1)
     if steps < 1:
         raise ValueError(f'--steps {steps}: expected >= 1')
     if not args.synthetic:
@@ -364,13 +374,12 @@ def _plan_3d(args: argparse.Namespace, progress: Progress, tas_kt: float | None
         args.input = _watched_input(args, progress)
         _announce_large_files(args, progress)
     stack = load_stack(args, None if args.synthetic else args.input,
-                       None if args.synthetic else args.valid_time, steps, load_forecast)
-    if args.valid_time is not None:
-        stack = tuple(e.at(args.valid_time) for e in stack)
+                       None if args.synthetic else valid_time, steps, load_forecast)
+    if valid_time is not None:
+        stack = tuple(e.at(valid_time) for e in stack)
     progress.step(f'{len(stack)} level(s): '
                   f'{", ".join(f"{e.level_pa / 100:g} hPa" for e in stack if e.level_pa)}')
-    levels = tuple(quantify(e, args.quantifier, **quantifier_values(args)) for e in stack)
-    return plan_request(request, levels, config, stack if args.members else None), stack
+    return stack
 
 
 def _plan_any(args: argparse.Namespace, progress: Progress
@@ -467,6 +476,10 @@ def main(argv: list[str] | None = None) -> int:
             from interval_planner.fleet import run_fleet_command
             # One valid time is planned at that time (shared sweeps), several in time from
             # each flight's departure.
+            if wants_3d(args):  # every flight in 3-D, flying its aircraft cell
+                return run_fleet_command(args, lambda: _load_levels(args, progress,
+                                                                    args.valid_time),
+                                         flight_fields=request_fields(args))
             return run_fleet_command(args, lambda: _load_series(args, progress,
                                                                 args.valid_time))
         if args.command == 'report':
@@ -487,9 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         if wants_3d(args):
             result, stack = _plan_3d(args, progress, tas_kt)
             ensemble = stack[len(stack) // 2]  # the map's wind: the middle level's
-            info = {**forecast_info(stack[0]), 'levels_pa': [e.level_pa for e in stack]}
-            info['level_pa'] = None  # of several levels: each path's are in its profile
-            doc = result_to_doc(result, 'cli', info)
+            doc = result_to_doc(result, 'cli', forecast_info(stack))
         else:
             result, ensemble = _plan_any(args, progress)
             doc = result_to_doc(result, 'cli', forecast_info(ensemble))

@@ -30,10 +30,46 @@ from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.planner import Planner, PlannerConfig, result_settings
 from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
 
-__all__ = ['FlightDefaults', 'flight_spec', 'is_3d', 'plan_3d', 'profile_path']
+__all__ = ['FlightDefaults', 'LevelStack', 'as_levels', 'flight_spec', 'is_3d', 'plan_3d',
+           'profile_path']
 
 #: Stacks: the wind intervals of one forecast, a WindIntervals per pressure level.
 Stack = tuple[WindIntervals, ...]
+
+
+class LevelStack(tuple):
+    """A forecast of several pressure levels (a WindIntervals or a WindEnsemble per level,
+    pressure descending) handled as one input where one level is expected: the planner
+    node's scheduler and the fleet read its forecast id, valid times, members and grid,
+    which are every level's, from its first level; :func:`interval_planner.jobs.prepare`
+    takes its levels."""
+
+    __slots__ = ()
+
+    def __new__(cls, levels):
+        levels = tuple(levels)
+        if not levels:
+            raise ParameterError('a forecast of no levels, expected at least one')
+        return super().__new__(cls, levels)
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith('__'):  # copy and pickle ask for their hooks: not the levels'
+            raise AttributeError(name)
+        return getattr(tuple.__getitem__(self, 0), name)
+
+    def __reduce__(self):
+        return (LevelStack, (tuple(self),))
+
+    @property
+    def levels_pa(self) -> list[float | None]:
+        """Every level's pressure [Pa]."""
+        return [level.level_pa for level in self]
+
+
+def as_levels(winds: Sequence[Any]) -> Any:
+    """One level as itself (the 2-D plan takes it), several as a :class:`LevelStack`."""
+    winds = tuple(winds)
+    return winds[0] if len(winds) == 1 else LevelStack(winds)
 
 
 @dataclass(frozen=True)

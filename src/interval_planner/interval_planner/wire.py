@@ -378,10 +378,16 @@ def error_doc(request_id: str, forecast_id: str, message: str) -> dict:
     return {**_header(request_id, forecast_id, 'error'), 'error': message}
 
 
-def forecast_info(winds: WindEnsemble | WindIntervals) -> dict:
+def forecast_info(winds: WindEnsemble | WindIntervals | tuple) -> dict:
     """Provenance of a forecast for a result's ``forecast`` field, with every valid time (one
     for a frozen forecast) and, where it is known, each step's ``provenance``: its valid
-    time, run and step (a series of analyses: a run per step, each at step 0)."""
+    time, run and step (a series of analyses: a run per step, each at step 0). A forecast
+    of several levels (a tuple, one per level) is its first level's, with ``levels_pa``
+    (every level's pressure) and no ``level_pa``."""
+    if isinstance(winds, tuple):  # a forecast of several levels: its first, every level
+        return {**forecast_info(winds[0]),
+                'level_pa': winds[0].level_pa if len(winds) == 1 else None,
+                'levels_pa': [level.level_pa for level in winds]}
     x = winds
     info = {'forecast_id': x.forecast_id,
             'source': getattr(x, 'source', None),

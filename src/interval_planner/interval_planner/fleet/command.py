@@ -36,6 +36,7 @@ from interval_planner.fleet.ordering import (
 from interval_planner.fleet.summary import (
     FleetSummary,
 )
+from interval_planner.plan3d import as_levels
 from interval_planner.planner import (
     PlannerConfig,
 )
@@ -117,15 +118,17 @@ def _progress_bar(total: int, quiet: bool, stream: TextIO) -> Any:
 
 
 def run_fleet_command(args: argparse.Namespace,
-                      load: Callable[[], WindEnsemble],
-                      stderr: TextIO | None = None) -> int:
+                      load: Callable[[], WindEnsemble | tuple[WindEnsemble, ...]],
+                      stderr: TextIO | None = None, flight_fields: dict | None = None) -> int:
     """``interval_planner fleet``: 0 when every flight was planned, 1 when some could not be
     planned or were refused (each has its line on stderr, and an error document where it
     has an id); raises FleetError for what stops the whole run (exit 2).
 
     ``load`` gives the forecast: a series of one valid time is planned at that time with
     shared sweeps (:class:`FleetPlanner`), one of several in time from each flight's
-    departure (:class:`TimedFleetPlanner`)."""
+    departure (:class:`TimedFleetPlanner`). A forecast of several levels (a tuple, one
+    WindEnsemble per level) or ``flight_fields`` (the run's flight options) plan every
+    flight in 3-D, flying its ``aircraft`` cell, one by one and in-process."""
     err = sys.stderr if stderr is None else stderr
     for name in ('workers', 'threads_per_worker', 'batch_size'):
         value = getattr(args, name)
@@ -136,6 +139,9 @@ def run_fleet_command(args: argparse.Namespace,
     if not MIN_TIMEOUT_S <= args.scheduler_timeout <= MAX_TIMEOUT_S:  # NaN too
         raise FleetError(f'--scheduler-timeout {args.scheduler_timeout:g}: expected '
                          f'{MIN_TIMEOUT_S:g} to {MAX_TIMEOUT_S:g} s')
+    if flight_fields is not None and (args.workers is not None or args.scheduler is not None):
+        raise FleetError('a 3-D fleet (flight options) is planned in-process: leave out '
+                         '--workers and --scheduler')
     data = read_flights_file(args.flights)  # a regular file, within MAX_FILE_BYTES
     config = PlannerConfig(**config_kwargs(vars(args)))
     dask: DaskPlanner | None = None
@@ -146,8 +152,14 @@ def run_fleet_command(args: argparse.Namespace,
                            allow_plain_tcp=args.allow_plain_tcp,
                            task_timeout_s=args.task_timeout)
     try:
-        series = load()
-        intervals = quantify(series, args.quantifier, **quantifier_values(args))
+        loaded = load()
+        if isinstance(loaded, tuple):  # the levels of a 3-D fleet
+            series = as_levels(loaded)
+            intervals = as_levels([quantify(e, args.quantifier, **quantifier_values(args))
+                                   for e in loaded])
+        else:
+            series = loaded
+            intervals = quantify(series, args.quantifier, **quantifier_values(args))
         in_time = intervals.in_time
         entries, notes = read_flights(data, series.valid_times if in_time
                                       else series.valid_time, config.tas_mps,
@@ -161,7 +173,7 @@ def run_fleet_command(args: argparse.Namespace,
         planner: Engine | None = None
         if dask is None:
             _set_threads(args.threads_per_worker)
-            planner = fleet_planner(intervals, config, series)
+            planner = fleet_planner(intervals, config, series, flight_fields=flight_fields)
             engine = f'in-process, numba threads {_num_threads()}'
         else:
             dask.prepare(intervals, config, series)

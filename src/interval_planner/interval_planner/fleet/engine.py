@@ -70,15 +70,29 @@ class _Payload:
     key: str = ''
 
 
-def flight_request(flight: Flight, members: bool) -> PlanRequest:
+def flight_request(flight: Flight, members: bool, flight_fields: dict | None = None
+                   ) -> PlanRequest:
     """A flight as the PlanRequest the one request path plans
     (:func:`interval_planner.jobs.prepare`): its TAS, ground-speed model, members choice,
-    departure, and the airport codes its ends were written as (echoed in the result)."""
+    departure, and the airport codes its ends were written as (echoed in the result).
+
+    ``flight_fields`` (a 3-D fleet: the run's flight options, by request field) make it a
+    3-D request flying its ``aircraft`` cell (an empty one: the run's ``aircraft``); with
+    an aircraft and an empty ``tas_kt`` cell it flies the Mach (the run's, else the
+    type's cruise Mach)."""
+    fields: dict = {}
+    tas: float | None = float(flight.tas_mps)
+    if flight_fields is not None:
+        fields = dict(flight_fields)
+        if flight.aircraft:
+            fields['aircraft'] = flight.aircraft
+        if fields.get('aircraft') is not None and not flight.tas_given:
+            tas = None
     return PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
-                       tas_mps=float(flight.tas_mps), members=members, standing=False,
+                       tas_mps=tas, members=members, standing=False,
                        ground_speed=flight.ground_speed, departure_time=flight.departure,
                        origin_code=_code(flight.origin),
-                       destination_code=_code(flight.destination))
+                       destination_code=_code(flight.destination), **fields)
 
 
 def _code(text: str) -> str | None:
@@ -115,6 +129,8 @@ class FleetPlanner:
 
     #: Flights from one node share their sweeps: batches are sweep groups.
     shares_sweeps = True
+    #: A 3-D fleet's flight options (:func:`flight_request`), or None: 2-D.
+    flight_fields: dict | None = None
 
     def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
                  ensemble: WindEnsemble | None = None, forecast: dict | None = None,
@@ -189,8 +205,8 @@ class FleetPlanner:
         if want and self.ensemble is None:
             raise ParameterError('members asked for, but this forecast was prepared '
                                  'without its ensemble')
-        return prepare(flight_request(flight, want), self.intervals, self.config,
-                       self.ensemble if want else None, limits=self.limits)
+        return prepare(flight_request(flight, want, self.flight_fields), self.intervals,
+                       self.config, self.ensemble if want else None, limits=self.limits)
 
     def plan(self, flights: Sequence[Flight], members: bool = False
              ) -> list[TrajectoryInterval | PlannerError]:
@@ -204,7 +220,8 @@ class FleetPlanner:
         for i, flight in enumerate(flights):
             try:
                 job = self.prepare(flight, members)
-                if job.window_deg is not None:  # cut to its own window: planned alone
+                if job.window_deg is not None or job.levels is not None:
+                    # cut to its own window, or in 3-D: planned alone
                     out[i] = plan_prepared(job, self.planners)
                     continue
                 setup = route_setup(job.intervals, job.origin, job.destination,
@@ -304,6 +321,8 @@ class TimedFleetPlanner:
 
     #: Flights are planned one by one: batches are runs of the input, not sweep groups.
     shares_sweeps = False
+    #: A 3-D fleet's flight options (:func:`flight_request`), or None: 2-D.
+    flight_fields: dict | None = None
 
     def __init__(self, intervals: WindIntervals, config: PlannerConfig | None = None,
                  ensemble: WindEnsemble | None = None, forecast: dict | None = None,
@@ -341,7 +360,8 @@ class TimedFleetPlanner:
         if want and self.ensemble is None:
             raise ParameterError('members asked for, but this forecast was prepared '
                                  'without its ensemble')
-        return plan_request(flight_request(flight, want), self.intervals, self.config,
+        return plan_request(flight_request(flight, want, self.flight_fields), self.intervals,
+                            self.config,
                             self.ensemble if want else None, self.planners,
                             limits=self.limits)
 
@@ -384,12 +404,16 @@ def _same_times(intervals: WindIntervals, ensemble: WindEnsemble | None) -> None
 
 def fleet_planner(intervals: WindIntervals, config: PlannerConfig | None = None,
                   ensemble: WindEnsemble | None = None,
-                  forecast: dict | None = None) -> Engine:
+                  forecast: dict | None = None, flight_fields: dict | None = None) -> Engine:
     """The engine for a forecast: :class:`FleetPlanner` (shared sweeps, on the frozen wind)
     for one valid time, :class:`TimedFleetPlanner` (in time, flight by flight) for
-    several."""
-    engine = TimedFleetPlanner if intervals.n_steps > 1 else FleetPlanner
-    return engine(intervals, config, ensemble, forecast)
+    several. ``flight_fields`` (or a forecast of several levels,
+    :class:`~interval_planner.plan3d.LevelStack`) plan every flight in 3-D, one by one."""
+    engine_type = TimedFleetPlanner if intervals.n_steps > 1 else FleetPlanner
+    engine = engine_type(intervals, config, ensemble, forecast)
+    if flight_fields is not None:
+        engine.flight_fields = flight_fields
+    return engine
 
 
 def _outcomes(flights: Sequence[Flight], results: Sequence[TrajectoryInterval | PlannerError],

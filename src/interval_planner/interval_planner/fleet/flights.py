@@ -26,7 +26,7 @@ from wind_ingest.units import MPS_PER_KT
 #: Columns every flights file has; ``departure`` and ``members`` may be left out.
 REQUIRED_COLUMNS = ('flight_id', 'origin', 'destination', 'tas_kt')
 OPTIONAL_COLUMNS = ('departure', 'members')
-#: Columns read as information only (schedules carry them), never planned on.
+#: Columns read as information (schedules carry them); a 3-D fleet flies ``aircraft``.
 INFO_COLUMNS = ('aircraft', 'scheduled_utc')
 #: Largest flights file [bytes] (64 MiB; the committed day of 1,476 flights is ~90 KB, and
 #: MAX_FLIGHTS lines of a usual 60-80 characters are ~16 MB): read in one bounded read, so
@@ -78,8 +78,12 @@ class Flight:
     #: times plans the flight in time from it; one of one valid time, at that time (and it
     #: dates the waypoints: ETO = departure + EET).
     departure: datetime | None = None
-    #: The ``aircraft`` cell (information only, for the operations outputs).
+    #: The ``aircraft`` cell: the type a 3-D fleet flies (``fleet`` with a flight option,
+    #: docs/fleet.md), else information only (the operations outputs show it).
     aircraft: str = ''
+    #: Whether the ``tas_kt`` cell gave the TAS (not the run's default): a 3-D flight with
+    #: an aircraft flies that TAS, else the type's Mach.
+    tas_given: bool = True
 
 
 @dataclass(frozen=True)
@@ -468,7 +472,7 @@ def _entry(record: _Record, index: int, header: list[str],
                        flight_id)
     return Flight(index, line, flight_id, positions[0], positions[1], tas_mps, members,
                   origin=row['origin'], destination=row['destination'], departure=departure,
-                  aircraft=row.get('aircraft', ''))
+                  aircraft=row.get('aircraft', ''), tas_given=bool(tas_text))
 
 
 def _first_cells(text: str) -> list[str]:
