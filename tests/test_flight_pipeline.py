@@ -215,3 +215,29 @@ def test_nav_msgs_path_z_is_the_altitude():
     flat = path_message(Path(1.0, 1.0, lat, lon, np.arange(3)), Time())
     assert [p.pose.position.z for p in flat.poses] == [0.0, 0.0, 0.0]
     assert math.isclose(msg.poses[0].pose.position.x, -40.0)
+
+
+def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,aircraft\n'
+                       'F1,"30,-90","60,10",,A359\n'
+                       'F2,"30,-90","60,10",450,B77W\n'
+                       'F3,"30,-90","60,10",,XX99\n'
+                       'F4,"35,-80","55,0",,\n')
+    out = tmp_path / 'results.jsonl'
+    code = main(['fleet', '--synthetic', '--flights', str(flights), '--objective', 'time',
+                 *QUICK, '-o', str(out), '--csv', str(tmp_path / 'summary.csv')])
+    assert code == 1  # F3 could not be planned
+    docs = {d['request_id']: d for d in map(json.loads, out.read_text().splitlines())}
+    f1, f2, f3, f4 = (docs[k] for k in ('F1', 'F2', 'F3', 'F4'))
+    assert f1['settings']['aircraft'] == 'A359' and f1['lower']['mach'][0] == 0.85
+    # A TAS cell with an aircraft flies that TAS at every level.
+    assert f2['settings']['aircraft'] == 'B77W' and 'mach' not in f2['lower']
+    np.testing.assert_allclose(f2['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
+    assert f2['settings']['block_fuel_kg'] == pytest.approx(
+        max(f2['lower']['fuel_kg'][-1], f2['upper']['fuel_kg'][-1]), abs=0.05)
+    assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
+    # No aircraft: the 3-D time plan at the run's TAS, no fuel.
+    assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
+    assert 'block_fuel_kg' not in f4['settings']
+    capsys.readouterr()
