@@ -216,7 +216,8 @@ def test_the_worker_plans_and_answers_without_ros():
 
 @pytest.mark.parametrize('module, table', [
     ('wind_ingest.node', 'PARAMETERS'), ('grey_quant.node', 'PARAMETERS'),
-    ('interval_planner.node_params', 'OTHER_PARAMETERS'), ('ros_common.recorder', 'PARAMETERS'),
+    ('interval_planner.node_params', 'OTHER_PARAMETERS'),
+    ('interval_planner.node_params', 'FLIGHT_PARAMETERS'), ('ros_common.recorder', 'PARAMETERS'),
     ('ros_common.trust', 'TRUST_PARAMETERS')])
 def test_the_docs_parameter_tables_are_the_tables(module, table):
     """docs/ground-station.md holds every row markdown_table makes of each node's table, as

@@ -42,6 +42,7 @@ from interval_planner.dask_link import (
 from interval_planner.dask_link import cancel as cancel_future
 from interval_planner.errors import DaskUnavailable, PlannerError
 from interval_planner.jobs import PlannerCache, plan_request
+from interval_planner.plan3d import FlightDefaults
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.scheduler import Job, Limits
 from interval_planner.wire import PlanRequest
@@ -67,13 +68,15 @@ class JobOutcome:
 
 def run_job(request: PlanRequest, intervals: WindIntervals, ensemble: WindEnsemble | None,
             config: PlannerConfig, default_departure: datetime | None, limits: Limits | None,
-            where: str = 'local') -> JobOutcome:
+            where: str = 'local', flight_defaults: FlightDefaults | None = None
+            ) -> JobOutcome:
     """Plan one job in this process: the outcome, refusals and failures included (it
-    never raises)."""
+    never raises). ``intervals`` may be a forecast of several levels (a LevelStack),
+    ``flight_defaults`` the 3-D fields of requests that leave them out."""
     started = time.perf_counter()
     try:
         result = plan_request(request, intervals, config, ensemble, _PLANNERS,
-                              default_departure, limits)
+                              default_departure, limits, flight_defaults=flight_defaults)
     except PlannerError as exc:
         return JobOutcome(None, str(exc), time.perf_counter() - started, where)
     except Exception as exc:  # noqa: BLE001 - a job's failure is its answer, never a crash
@@ -84,7 +87,8 @@ def run_job(request: PlanRequest, intervals: WindIntervals, ensemble: WindEnsemb
 
 def _run_on_worker(key: str, request: PlanRequest, config: PlannerConfig,
                    default_departure: datetime | None, limits: Limits | None,
-                   with_members: bool) -> JobOutcome:
+                   with_members: bool, flight_defaults: FlightDefaults | None = None
+                   ) -> JobOutcome:
     """The Dask task: :func:`run_job` on the worker's copy of forecast ``key``."""
     from distributed import get_worker
 
@@ -93,7 +97,7 @@ def _run_on_worker(key: str, request: PlanRequest, config: PlannerConfig,
     except DaskUnavailable as exc:
         return JobOutcome(None, f'internal error: {exc}', 0.0, str(get_worker().address))
     return run_job(request, intervals, ensemble if with_members else None, config,
-                   default_departure, limits, str(get_worker().address))
+                   default_departure, limits, str(get_worker().address), flight_defaults)
 
 
 class _Task:
@@ -161,7 +165,8 @@ class DaskExecutor:
     def submit(self, request: PlanRequest, intervals: WindIntervals,
                ensemble: WindEnsemble | None, config: PlannerConfig,
                default_departure: datetime | None, limits: Limits | None,
-               done: Callable[[JobOutcome | BaseException], None]) -> Any:
+               done: Callable[[JobOutcome | BaseException], None],
+               flight_defaults: FlightDefaults | None = None) -> Any:
         """Plan one job on the cluster; ``done`` is called once, from a thread of the client
         or of this executor, with its outcome, or with the exception where the cluster
         failed it (a lost scheduler, a task that failed on every worker it was given, a
@@ -172,7 +177,7 @@ class DaskExecutor:
         task = _Task()
         try:
             self._sender.submit(self._send, task, request, intervals, ensemble, config,
-                                default_departure, limits, done)
+                                default_departure, limits, done, flight_defaults)
         except RuntimeError as exc:  # closed
             done(DaskUnavailable(f'the Dask executor is closed ({first_line(exc)})'))
         return task
@@ -180,7 +185,8 @@ class DaskExecutor:
     def _send(self, task: _Task, request: PlanRequest, intervals: WindIntervals,
               ensemble: WindEnsemble | None, config: PlannerConfig,
               default_departure: datetime | None, limits: Limits | None,
-              done: Callable[[JobOutcome | BaseException], None]) -> None:
+              done: Callable[[JobOutcome | BaseException], None],
+              flight_defaults: FlightDefaults | None = None) -> None:
         """:meth:`submit`'s work, on the sender thread."""
         if task.cancelled:
             done(DaskUnavailable('cancelled before it was sent to the Dask cluster'))
@@ -191,7 +197,7 @@ class DaskExecutor:
             forecast = self._forecast(intervals, ensemble)
             future = self.client.submit(_run_on_worker, forecast, request, config,
                                         default_departure, limits, ensemble is not None,
-                                        pure=False)
+                                        flight_defaults, pure=False)
         except Exception as exc:  # noqa: BLE001 - a cluster that went away: the caller decides
             done(DaskUnavailable(f'the Dask scheduler at {self.address} did not take the job '
                                  f'({type(exc).__name__}: {first_line(exc)})'))
@@ -282,7 +288,8 @@ class InFlight:
         return len(self._jobs)
 
     def submit(self, job: Job, config: PlannerConfig, default_departure: datetime | None,
-               limits: Limits | None) -> str | None:
+               limits: Limits | None, flight_defaults: FlightDefaults | None = None
+               ) -> str | None:
         """Hand ``job`` to the cluster; None, or why it is refused (too many wait)."""
         if len(self._jobs) >= self.max_jobs:
             return (f'refused: {len(self._jobs)} jobs already wait on the Dask cluster '
@@ -292,7 +299,7 @@ class InFlight:
         request = job.request
         task = self.dask.submit(request, job.intervals, job.ensemble, config,
                                 default_departure, limits,
-                                functools.partial(self._on_completed, token))
+                                functools.partial(self._on_completed, token), flight_defaults)
         self._due[token] = (self._clock() + self.timeout_s, task)
         return None
 

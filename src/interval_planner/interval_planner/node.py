@@ -33,15 +33,13 @@ from __future__ import annotations
 import sys
 import time
 from collections import OrderedDict
-from datetime import datetime
 from typing import Any
 
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from grey_quant.wire import doc_to_intervals
-from interval_planner import desk, wire
+from interval_planner import desk, node_params, wire
 from interval_planner.dask_link import TlsFiles
 from interval_planner.delivery import Journal, ack_doc
 from interval_planner.errors import PlannerError
@@ -49,7 +47,8 @@ from interval_planner.executor import DaskExecutor, DaskUnavailable, JobOutcome,
 from interval_planner.intake import Intake
 from interval_planner.node_params import PARAMETERS, departure, request_config, start_limits
 from interval_planner.path_msg import LatchedPaths
-from interval_planner.planner import PlannerConfig, TrajectoryInterval
+from interval_planner.plan3d import ensemble_of_doc, intervals_of_doc
+from interval_planner.planner import TrajectoryInterval
 from interval_planner.scheduler import Job, Scheduler
 from interval_planner.settings import SETTINGS
 from interval_planner.warm import warm_up_all
@@ -58,7 +57,6 @@ from msgs_json import MessageError, encode
 from ros_common import ros
 from ros_common.params import declare_all
 from ros_common.trust import TRUST_PARAMETERS, NodeTrust
-from wind_ingest.wire import doc_to_ensemble
 
 _LEVELS = {'ok': ros.Diagnostics.OK, 'warn': ros.Diagnostics.WARN,
            'error': ros.Diagnostics.ERROR}
@@ -131,11 +129,13 @@ class IntervalPlannerNode(Node):
                                          ['dask_scheduler']) from None
             return None, str(exc)
 
-    def _job_inputs(self, request: wire.PlanRequest) -> tuple[PlannerConfig, datetime | None]:
-        """A request's configuration and default departure, from the parameters now."""
-        values = {s.name: self.get_parameter(s.name).value for s in SETTINGS}
-        return (request_config(values, request),
-                departure(self.get_parameter('default_departure').value))
+    def _job_inputs(self, request: wire.PlanRequest) -> tuple:
+        """A request's configuration, default departure and 3-D defaults, from the
+        parameters now."""
+        values = {p.name: self.get_parameter(p.name).value
+                  for p in (*SETTINGS, *node_params.FLIGHT_PARAMETERS)}
+        return (request_config(values, request), departure(self.get_parameter(
+            'default_departure').value), node_params.flight_defaults(values))
 
     def destroy_node(self) -> None:
         """Stop the worker (a plan in progress completes first), then the node. Jobs still
@@ -179,7 +179,7 @@ class IntervalPlannerNode(Node):
 
     def on_intervals(self, msg: String) -> None:
         taken = self._decode(msg, 'msgs_json/WindIntervalGrid', '/wind/intervals',
-                             lambda doc: (doc_to_intervals(doc),
+                             lambda doc: (intervals_of_doc(doc),
                                           doc.get('forecast_signer')))
         if taken is None:
             return
@@ -194,7 +194,7 @@ class IntervalPlannerNode(Node):
 
     def on_ensemble(self, msg: String) -> None:
         ensemble = self._decode(msg, 'msgs_json/EnsembleWindGrid', '/wind/ensemble',
-                                doc_to_ensemble)
+                                ensemble_of_doc)
         if ensemble is not None:
             self._queue('ensemble', ensemble, '/wind/ensemble')
 

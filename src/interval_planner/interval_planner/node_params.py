@@ -18,6 +18,7 @@ from typing import Any
 from grey_quant.limits import MAX_MEMBERS, MAX_WIND_NODES
 from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S
 from interval_planner.errors import PlannerError
+from interval_planner.plan3d import FlightDefaults
 from interval_planner.planner import PlannerConfig
 from interval_planner.scheduler import Limits, Scheduler
 from interval_planner.settings import SETTINGS, config_kwargs
@@ -25,8 +26,9 @@ from interval_planner.wire import PlanRequest, parse_departure
 from msgs_json import DEFAULT_MAX_BYTES
 from ros_common.params import Param, ros_type
 
-__all__ = ['EXECUTORS', 'OTHER_PARAMETERS', 'PARAMETERS', 'SETTING_PARAMETERS', 'departure',
-           'request_config', 'start_limits']
+__all__ = ['EXECUTORS', 'FLIGHT_PARAMETERS', 'OTHER_PARAMETERS', 'PARAMETERS',
+           'SETTING_PARAMETERS', 'departure', 'flight_defaults', 'request_config',
+           'start_limits']
 
 EXECUTORS = ('local', 'dask')
 _LIMITS = Limits()
@@ -113,7 +115,55 @@ OTHER_PARAMETERS: tuple[Param, ...] = (
           'survive a restart (a JSON file; ~ and $VARIABLES expanded, its folder made); '
           'empty: none (the shipped parameters files set one).', read_only=True),
 )
-PARAMETERS = (*SETTING_PARAMETERS, *OTHER_PARAMETERS)
+def _aircraft_problem(code: str) -> str | None:
+    if not code:
+        return None
+    from interval_planner.aircraft import AircraftError, aircraft
+    try:
+        aircraft(code)
+    except AircraftError as exc:
+        return str(exc)
+    return None
+
+
+#: The defaults of a request's 3-D fields (docs/contracts.md#3-d-plans-planrequest-version-3-
+#: trajectoryinterval-version-2); an empty or 0 value leaves the field to the flight planner.
+FLIGHT_PARAMETERS: tuple[Param, ...] = (
+    Param('aircraft', 'string', '', 'Aircraft type of requests that name none (an ICAO '
+          'designator OpenAP knows, e.g. A359): set, every request is planned in 3-D; empty: '
+          'none (a request is 3-D with a 3-D field of its own, or on a forecast of several '
+          'levels).', check=_aircraft_problem),
+    Param('mach', 'double', 0.0, "Mach of 3-D requests that give none; 0: the type's cruise "
+          'Mach.', range=(0.0, 5.0)),
+    Param('mass_kg', 'double', 0.0, 'Initial mass of 3-D requests that give none [kg]; 0: '
+          "0.85 of the type's MTOW.", range=(0.0, 1e6)),
+    Param('objective', 'string', 'time', 'Objective of 3-D requests that give none: time, '
+          'fuel or cost (fuel + cost index x time).', choices=('time', 'fuel', 'cost')),
+    Param('cost_index_kg_per_min', 'double', 0.0, 'Cost index of 3-D requests that give '
+          'none [kg of fuel per minute].', range=(0.0, 1e5)),
+    Param('fl_min', 'integer', 0, "Lowest flight level of 3-D requests that give none; 0: "
+          "the forecast's lowest.", range=(0, 990)),
+    Param('fl_max', 'integer', 0, "Highest flight level of 3-D requests that give none; 0: "
+          "the forecast's highest below the type's ceiling.", range=(0, 990)),
+    Param('fl_step', 'integer', 20, 'Spacing of the flight levels of 3-D requests that give '
+          'none [FL].', range=(1, 990)),
+    Param('level_rule', 'string', 'any', 'Levels 3-D requests that give no rule may fly: any, '
+          'or semicircular (eastbound odd thousands of feet, westbound even).',
+          choices=('any', 'semicircular')),
+)
+PARAMETERS = (*SETTING_PARAMETERS, *OTHER_PARAMETERS, *FLIGHT_PARAMETERS)
+
+
+def flight_defaults(values: Mapping[str, Any]) -> FlightDefaults:
+    """The 3-D defaults of requests from the parameters' current ``values`` (by name)."""
+    def given(name: str) -> Any:
+        value = values[name]
+        return None if value in ('', 0, 0.0) else value
+
+    return FlightDefaults(given('aircraft'), given('mach'), given('mass_kg'),
+                          values['objective'], values['cost_index_kg_per_min'],
+                          given('fl_min'), given('fl_max'), values['fl_step'],
+                          values['level_rule'])
 
 
 def start_limits(values: Mapping[str, Any]) -> Limits:

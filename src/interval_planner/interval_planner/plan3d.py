@@ -30,8 +30,8 @@ from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.planner import Planner, PlannerConfig, result_settings
 from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
 
-__all__ = ['FlightDefaults', 'LevelStack', 'as_levels', 'flight_spec', 'is_3d', 'plan_3d',
-           'profile_path']
+__all__ = ['FlightDefaults', 'LevelStack', 'as_levels', 'ensemble_of_doc', 'flight_spec',
+           'intervals_of_doc', 'is_3d', 'plan_3d', 'profile_path']
 
 #: Stacks: the wind intervals of one forecast, a WindIntervals per pressure level.
 Stack = tuple[WindIntervals, ...]
@@ -90,6 +90,24 @@ class FlightDefaults:
 
     def __post_init__(self):
         assert tuple(f.name for f in dataclasses.fields(self)) == tuple(FLIGHT_FIELDS)
+
+
+def intervals_of_doc(doc: dict) -> Any:
+    """The wind intervals of a WindIntervalGrid document: of one level a WindIntervals (the
+    2-D plan's input, as before), of several a :class:`LevelStack`."""
+    from grey_quant import wire
+
+    to_stack = getattr(wire, 'doc_to_stack', None)  # the grids' documents with levels
+    return wire.doc_to_intervals(doc) if to_stack is None else as_levels(to_stack(doc))
+
+
+def ensemble_of_doc(doc: dict) -> Any:
+    """The ensemble of an EnsembleWindGrid document: of one level a WindEnsemble, of
+    several a :class:`LevelStack`."""
+    from wind_ingest import wire
+
+    to_stack = getattr(wire, 'doc_to_stack', None)
+    return wire.doc_to_ensemble(doc) if to_stack is None else as_levels(to_stack(doc))
 
 
 def is_3d(request: PlanRequest, winds: WindIntervals | Sequence[WindIntervals],

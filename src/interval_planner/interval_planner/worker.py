@@ -23,15 +23,22 @@ from typing import Any, Protocol
 from interval_planner.desk import RequestDesk, planned_message
 from interval_planner.errors import PlannerError
 from interval_planner.executor import DaskExecutor, InFlight, JobOutcome, run_job
+from interval_planner.plan3d import FlightDefaults
 from interval_planner.planner import PlannerConfig, TrajectoryInterval
 from interval_planner.scheduler import Job, Note
 from interval_planner.wire import PlanRequest
 
 __all__ = ['Outlet', 'PlannerWorker']
 
-#: The configuration and default departure of a request, from the node's parameters now;
-#: PlannerError where they make none.
-JobInputs = Callable[[PlanRequest], tuple[PlannerConfig, datetime | None]]
+#: The configuration and default departure of a request, from the node's parameters now,
+#: and (optionally) the defaults of its 3-D fields; PlannerError where they make none.
+JobInputs = Callable[[PlanRequest], tuple[PlannerConfig, datetime | None] | tuple[
+    PlannerConfig, datetime | None, FlightDefaults | None]]
+
+
+def _inputs(values: tuple) -> tuple[PlannerConfig, datetime | None, FlightDefaults | None]:
+    """A JobInputs answer with its 3-D defaults (None where it gives none)."""
+    return (values[0], values[1], values[2] if len(values) > 2 else None)
 
 
 class Outlet(Protocol):
@@ -171,16 +178,16 @@ class PlannerWorker:
     def plan_job(self, job: Job) -> None:
         """Run ``job`` here, or hand it to the cluster (answered when it completes)."""
         try:
-            config, departure = self._job_inputs(job.request)
+            config, departure, defaults = _inputs(self._job_inputs(job.request))
         except PlannerError as exc:
             self._finish(job, JobOutcome(None, str(exc), 0.0))
             return
         limits = self.scheduler.limits
         if self._in_flight is None:
             self._finish(job, run_job(job.request, job.intervals, job.ensemble, config,
-                                      departure, limits))
+                                      departure, limits, flight_defaults=defaults))
             return
-        refused = self._in_flight.submit(job, config, departure, limits)
+        refused = self._in_flight.submit(job, config, departure, limits, defaults)
         if refused is not None:
             self._finish(job, JobOutcome(None, refused, 0.0))
 
@@ -208,11 +215,11 @@ class PlannerWorker:
         self.outlet.report('warn', f'{exc}; planning {request.request_id} locally '
                            '(dask_fallback)', request_id=request.request_id)
         try:
-            config, departure = self._job_inputs(request)
+            config, departure, defaults = _inputs(self._job_inputs(request))
         except PlannerError as problem:
             return JobOutcome(None, str(problem), 0.0)
         return run_job(request, job.intervals, job.ensemble, config, departure,
-                       self.scheduler.limits)
+                       self.scheduler.limits, flight_defaults=defaults)
 
     def _finish(self, job: Job, outcome: JobOutcome) -> None:
         """Publish a job's result (or its error result), once; the request is answered."""
