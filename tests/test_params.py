@@ -123,7 +123,8 @@ class FakeDask:
     def __init__(self):
         self.done, self.cancelled = [], []
 
-    def submit(self, request, intervals, ensemble, config, departure, limits, done):
+    def submit(self, request, intervals, ensemble, config, departure, limits, done,
+               flight_defaults=None):
         self.done.append(done)
         return len(self.done) - 1
 

@@ -134,9 +134,11 @@ def settings_line(doc: dict, text: Callable[[object], str] = printable) -> str:
         code = s.get(f'{name}_code')
         return (f'{v(code)} ' if code else '') + position_value(s[f'{name}_deg'], text)
 
+    speed = (f"Mach {s['mach']:g} (a TAS per level)" if s.get('plan_3d')
+             and isinstance(s.get('mach'), Real) else
+             f"TAS {s['tas_kt']:.0f} kt ({s['tas_mps']:.1f} m/s)")
     return (f"forecast {v(doc['forecast_id'])}: route {end('origin')} -> "
-            f"{end('destination')} ({v(s['direction'])}), TAS {s['tas_kt']:.0f} kt "
-            f"({s['tas_mps']:.1f} m/s), grid {v(shape[0])} x {v(shape[1])} "
+            f"{end('destination')} ({v(s['direction'])}), {speed}, grid {v(shape[0])} x {v(shape[1])} "
             f"({s['dlat_deg']:g} x {s['dlon_deg']:g} deg), K={v(s['fanout'])}, {v(model)} "
             f"ground speed, {v(s['quantifier'])} intervals"
             + (f' (c={c:g})' if c is not None else '')
