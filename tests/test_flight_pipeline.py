@@ -241,3 +241,70 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
     assert 'block_fuel_kg' not in f4['settings']
     capsys.readouterr()
+
+
+def _write_levels_nc(path, stack, cold_k):
+    """The synthetic stack as one NetCDF file of three pressure levels: u, v and t (ISA
+    less ``cold_k``) on (member, level, lat, lon)."""
+    import netCDF4
+
+    from interval_planner.outputs.isa import pressure_altitude_m, temperature_at_altitude_k
+
+    first = stack[0]
+    with netCDF4.Dataset(path, 'w') as ds:
+        for d, n in (('member', first.n_members), ('level', len(stack)),
+                     ('lat', first.lat_deg.size), ('lon', first.lon_deg.size)):
+            ds.createDimension(d, n)
+        ds.createVariable('level', 'f8', ('level',))[:] = [e.level_pa for e in stack]
+        ds['level'].units = 'Pa'
+        ds.createVariable('lat', 'f8', ('lat',))[:] = first.lat_deg
+        ds.createVariable('lon', 'f8', ('lon',))[:] = first.lon_deg
+        for name, field in (('u', 'east_mps'), ('v', 'north_mps')):
+            var = ds.createVariable(name, 'f4', ('member', 'level', 'lat', 'lon'))
+            var.units = 'm s-1'
+            var[:] = np.stack([getattr(e, field)[0] for e in stack], axis=1)
+        t = ds.createVariable('t', 'f4', ('member', 'level', 'lat', 'lon'))
+        t.units = 'K'
+        t[:] = np.stack([np.full(first.east_mps.shape[1:], temperature_at_altitude_k(
+            pressure_altitude_m(e.level_pa)) - cold_k) for e in stack], axis=1)
+
+
+def test_cli_3d_plan_on_a_file_of_levels_flies_its_temperatures(tmp_path):
+    from interval_planner.aircraft import tas_from_mach
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.outputs.isa import (
+        pressure_at_altitude_pa,
+        pressure_altitude_m,
+        temperature_at_altitude_k,
+    )
+    from wind_ingest import SyntheticJet
+
+    path = tmp_path / 'levels.nc'
+    stack = synthetic_stack(SyntheticJet(n_members=6))
+    _write_levels_nc(path, stack, cold_k=10.0)
+    out = tmp_path / 'plan.json'
+    assert main(['plan', '--input', str(path), '--aircraft', 'A359', '--objective', 'fuel',
+                 *QUICK, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc['version'] == 2 and doc['forecast']['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    flight = doc['settings']['flight']
+    assert set(flight['temperature_source']) == {'forecast'}
+    # Each flight level's TAS: Mach 0.85 at the file's temperature (ISA - 10 K at each
+    # level), linear in log-pressure between the levels.
+    p_levels = np.array([30000.0, 25000.0, 20000.0])
+    t_levels = np.array([temperature_at_altitude_k(pressure_altitude_m(p)) - 10.0
+                         for p in p_levels])
+    for fl, tas in zip(flight['flight_levels'], flight['level_tas_mps'], strict=True):
+        p = pressure_at_altitude_pa(fl * 30.48)
+        t = np.interp(np.log(p), np.log(p_levels[::-1]), t_levels[::-1])
+        assert tas == pytest.approx(tas_from_mach(0.85, float(t), p), abs=0.05)
+    for name in ('lower', 'upper'):
+        np.testing.assert_allclose(
+            doc[name]['tas_mps'], np.interp(doc[name]['flight_level'],
+                                            flight['flight_levels'], flight['level_tas_mps']),
+            atol=0.006)
+    # --levels reads the levels asked for only.
+    two = tmp_path / 'two.json'
+    assert main(['plan', '--input', str(path), '--levels', '300,250', '--aircraft', 'A359',
+                 *QUICK, '-o', str(two)]) == 0
+    assert json.loads(two.read_text())['forecast']['levels_pa'] == [30000.0, 25000.0]
