@@ -273,8 +273,8 @@ def test_cli_3d_plan_on_a_file_of_levels_flies_its_temperatures(tmp_path):
     from interval_planner.aircraft import tas_from_mach
     from interval_planner.flight_cli import synthetic_stack
     from interval_planner.outputs.isa import (
-        pressure_at_altitude_pa,
         pressure_altitude_m,
+        pressure_at_altitude_pa,
         temperature_at_altitude_k,
     )
     from wind_ingest import SyntheticJet

@@ -373,7 +373,7 @@ def _load_levels(args: argparse.Namespace, progress: Progress,
                              'their own valid times')
         args.input = _watched_input(args, progress)
         _announce_large_files(args, progress)
-    stack = load_stack(args, None if args.synthetic else args.input,
+    stack = load_stack(args, [] if args.synthetic else args.input,
                        None if args.synthetic else valid_time, steps, load_forecast)
     if valid_time is not None:
         stack = tuple(e.at(valid_time) for e in stack)

@@ -123,7 +123,7 @@ def synthetic_stack(jet: SyntheticJet, steps: int = 1,
     return tuple(out)
 
 
-def load_stack(args: argparse.Namespace, paths: list[str] | None,
+def load_stack(args: argparse.Namespace, paths: list[str],
                valid_time: datetime | None, steps: int = 1,
                load_one: Callable[..., WindEnsemble] | None = None
                ) -> tuple[WindEnsemble, ...]:

@@ -208,7 +208,7 @@ def _prepare_3d(request: PlanRequest, stack: tuple[WindIntervals, ...], config: 
             raise PlannerError(f'refused before planning: {problem}')
     window = fit.window
     cut_ensembles = (None if ensembles is None
-                     else tuple(f.ensemble for f in fits))  # type: ignore[misc]
+                     else tuple(f.ensemble for f in fits if f.ensemble is not None))
     return Prepared(request, config, departure, list(stack[0].valid_times), fit.intervals,
                     None, fit.origin, fit.destination,
                     None if window is None else [window.lat_min, window.lat_max,

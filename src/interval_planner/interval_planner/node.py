@@ -132,8 +132,8 @@ class IntervalPlannerNode(Node):
     def _job_inputs(self, request: wire.PlanRequest) -> tuple:
         """A request's configuration, default departure and 3-D defaults, from the
         parameters now."""
-        values = {p.name: self.get_parameter(p.name).value
-                  for p in (*SETTINGS, *node_params.FLIGHT_PARAMETERS)}
+        names = [s.name for s in SETTINGS] + [p.name for p in node_params.FLIGHT_PARAMETERS]
+        values = {name: self.get_parameter(name).value for name in names}
         return (request_config(values, request), departure(self.get_parameter(
             'default_departure').value), node_params.flight_defaults(values))
 

@@ -231,11 +231,14 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
         raise ParameterError('a forecast of no levels, expected at least one')
     frozen = stack[0].n_steps == 1
     when = None if frozen else departure
-    kwargs = {'config': config, 'planner': planner, 'departure': when}
-    interval = flight.plan_flight(stack, spec, origin, destination, **kwargs)
-    mean = flight.plan_flight(mean_stack(stack), spec, origin, destination, **kwargs).lower
-    calm = flight.plan_flight(calm_stack(stack), spec, origin, destination, **kwargs).lower
-    paths = [profile_path(p) for p in (interval.lower, interval.upper, mean, calm)]
+    def planned(levels: Sequence[WindIntervals]) -> Any:
+        return flight.plan_flight(levels, spec, origin, destination, config, planner, when)
+
+    interval = planned(stack)
+    mean, calm = planned(mean_stack(stack)).lower, planned(calm_stack(stack)).lower
+    lower, upper, mean_path, calm_path = (profile_path(p) for p in (
+        interval.lower, interval.upper, mean, calm))
+    paths = [lower, upper, mean_path, calm_path]
     members = None
     if ensemble is not None:
         members = tuple(profile_path(p) for p in flight.plan_members_3d(
@@ -244,4 +247,4 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     settings = result_settings(planner, route, stack[0], requested, window_deg)
     settings.update(flight_settings(spec, paths, dict(interval.settings)))
     settings['levels_pa'] = [iv.level_pa for iv in stack]
-    return TrajectoryInterval(*paths, members, settings)
+    return TrajectoryInterval(lower, upper, mean_path, calm_path, members, settings)

@@ -138,7 +138,8 @@ def settings_line(doc: dict, text: Callable[[object], str] = printable) -> str:
              and isinstance(s.get('mach'), Real) else
              f"TAS {s['tas_kt']:.0f} kt ({s['tas_mps']:.1f} m/s)")
     return (f"forecast {v(doc['forecast_id'])}: route {end('origin')} -> "
-            f"{end('destination')} ({v(s['direction'])}), {speed}, grid {v(shape[0])} x {v(shape[1])} "
+            f"{end('destination')} ({v(s['direction'])}), {speed}, grid {v(shape[0])} x "
+            f"{v(shape[1])} "
             f"({s['dlat_deg']:g} x {s['dlon_deg']:g} deg), K={v(s['fanout'])}, {v(model)} "
             f"ground speed, {v(s['quantifier'])} intervals"
             + (f' (c={c:g})' if c is not None else '')

@@ -145,10 +145,10 @@ class PlanRequest:
                                          'string')
             elif kind is int:
                 if (isinstance(value, bool) or not isinstance(value, Real)
-                        or not math.isfinite(value) or value != int(value)):
+                        or not math.isfinite(float(value)) or float(value) % 1.0):
                     raise ParameterError(f'{name}={value!r}, expected None or a whole flight '
                                          'level')
-                object.__setattr__(self, name, int(value))
+                object.__setattr__(self, name, int(float(value)))
             elif (isinstance(value, bool) or not isinstance(value, Real)
                   or not math.isfinite(value)):
                 raise ParameterError(f'{name}={value!r}, expected None or a finite number')

@@ -55,7 +55,7 @@ __all__ = ['WAYPOINT_COLUMNS_3D', 'block_fuel_kg', 'flight_plan_3d', 'is_3d', 'i
 #: The waypoint table of a 3-D path: the 2-D columns, flight level and fuel.
 WAYPOINT_COLUMNS_3D = (*WAYPOINT_COLUMNS, 'flight_level', 'fuel_used_kg', 'fuel_remaining_kg')
 
-_PROFILE_STYLE = {
+_PROFILE_STYLE: dict[str, dict[str, Any]] = {
     'lower': {'color': '#c0392b', 'lw': 2.0, 'ls': '-', 'label': 'lower path (T_lo)'},
     'upper': {'color': '#7b241c', 'lw': 2.0, 'ls': '--', 'label': 'upper path (T_hi)'},
     'mean': {'color': '#1f4e9e', 'lw': 1.6, 'ls': '-', 'label': 'mean-wind path'},

@@ -291,7 +291,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     if profile.is_3d(doc):  # the plan's own times: no re-flight on one level's winds
         files['profile'] = folder / 'profile.png'
         profile.profile_figure(doc, files['profile'], dpi=dpi)
-        plans, costs = profile_plans(doc), {}
+        plans, costs = profile_plans(doc), dict[str, RoundingCost]()
     else:
         plans, costs = rounding_costs(doc, winds)
     _, tables, _ = write_flight_plans(doc, folder, winds, plans, departure)
