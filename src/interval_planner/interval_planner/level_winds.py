@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +33,7 @@ from interval_planner.errors import ParameterError
 from interval_planner.levels import _levels, flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_altitude_m, pressure_at_altitude_pa
 
-__all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'check_stack_grid',
+__all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'at_pressure', 'check_stack_grid',
            'flight_level_pressure_pa',
            'forecast_flight_levels', 'level_pressures_pa', 'log_pressure_weights']
 
@@ -43,8 +43,6 @@ FIELDS = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps', 'north_hi_mps', 'east_me
 #: A flight level whose ISA pressure is within this fraction of a forecast level's pressure
 #: is that level (no interpolation): 250 hPa is 33 999 ft, FL340 is 249.99 hPa.
 LEVEL_MATCH_RTOL = 1e-3
-
-T = TypeVar('T')
 
 
 def flight_level_pressure_pa(flight_level: float) -> float:
@@ -103,7 +101,7 @@ def log_pressure_weights(levels_pa: np.ndarray, target_pa: float) -> tuple[int, 
     return a, b, w
 
 
-def at_flight_levels(stack: Sequence[T], flight_levels: Sequence[int]) -> list[T]:
+def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list[Any]:
     """The forecast at each flight level: every field of :data:`FIELDS` the levels have,
     linear in ln p between the two forecast levels around the flight level's ISA pressure
     (the level itself where one matches, :data:`LEVEL_MATCH_RTOL`), with ``level_pa`` the
@@ -138,24 +136,40 @@ def at_flight_levels(stack: Sequence[T], flight_levels: Sequence[int]) -> list[T
     for fl in fls:
         p = flight_level_pressure_pa(fl)
         try:
-            a, b, w = log_pressure_weights(p_levels, p)
+            log_pressure_weights(p_levels, p)
         except ParameterError:
             raise ParameterError(
                 f'FL{fl} (ISA {p / 100.0:.1f} hPa) outside the forecast\'s levels '
                 f'{p_levels[0] / 100.0:g}..{p_levels[-1] / 100.0:g} hPa, expected flight '
                 f'levels between FL{own[0]} and FL{own[-1]}') from None
-        changes: dict[str, Any] = {'level_pa': p}
-        for name in FIELDS:
-            va, vb = getattr(stack[a], name, None), getattr(stack[b], name, None)
-            if va is None:
-                continue
-            if vb is None:
-                raise ParameterError(f'forecast level {b} has no {name} where level {a} has '
-                                     'it, expected the field at every level or none')
-            changes[name] = va if a == b else (1.0 - w) * np.asarray(va) + w * np.asarray(vb)
-        _order_ends(changes)
-        out.append(stack[a].replace(**changes))
+        out.append(_at_pressure(stack, p_levels, p))
     return out
+
+
+def at_pressure(stack: Sequence[Any], pressure_pa: float) -> Any:
+    """The forecast at one pressure [Pa], linear in ln p between its two levels around it
+    (as :func:`at_flight_levels`, which calls it at each flight level's ISA pressure)."""
+    p_levels = level_pressures_pa(stack)
+    check_stack_grid(stack, p_levels)
+    p = float(pressure_pa)
+    if not (math.isfinite(p) and p > 0):
+        raise ParameterError(f'pressure_pa={pressure_pa!r}, expected a finite pressure > 0 Pa')
+    return _at_pressure(stack, p_levels, p)
+
+
+def _at_pressure(stack: Sequence[Any], p_levels: np.ndarray, p: float) -> Any:
+    a, b, w = log_pressure_weights(p_levels, p)
+    changes: dict[str, Any] = {'level_pa': p}
+    for name in FIELDS:
+        va, vb = getattr(stack[a], name, None), getattr(stack[b], name, None)
+        if va is None:
+            continue
+        if vb is None:
+            raise ParameterError(f'forecast level {b} has no {name} where level {a} has it, '
+                                 'expected the field at every level or none')
+        changes[name] = va if a == b else (1.0 - w) * np.asarray(va) + w * np.asarray(vb)
+    _order_ends(changes)
+    return stack[a].replace(**changes)
 
 
 def check_stack_grid(stack: Sequence[Any], p_levels: np.ndarray) -> None:
