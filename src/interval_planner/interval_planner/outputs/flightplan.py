@@ -251,11 +251,12 @@ def waypoint_rows(plan: FlightPlan, departure: datetime | None = None) -> list[d
                'leg_nm': '', 'leg_time_s': '', 'leg_time': '', 'tailwind_kt': '',
                'crosswind_kt': '', 'eet': hours_minutes_seconds(elapsed[i]), 'eto_utc': ''}
         if i > 0:
+            tw, cw = float(tail[i - 1]), float(cross[i - 1])  # NaN: no wind known (3-D)
             row.update(leg_nm=round(t.leg_distance_m[i - 1] / M_PER_NM, 1),
                        leg_time_s=round(float(leg_time[i - 1]), 1),
                        leg_time=hours_minutes_seconds(leg_time[i - 1]),
-                       tailwind_kt=round(float(tail[i - 1]) / MPS_PER_KT, 1),
-                       crosswind_kt=round(float(cross[i - 1]) / MPS_PER_KT, 1))
+                       tailwind_kt='' if math.isnan(tw) else round(tw / MPS_PER_KT, 1),
+                       crosswind_kt='' if math.isnan(cw) else round(cw / MPS_PER_KT, 1))
         if departure is not None and math.isfinite(elapsed[i]):
             when = departure.astimezone(UTC) + timedelta(seconds=math.floor(elapsed[i] + 0.5))
             row['eto_utc'] = when.strftime('%Y-%m-%dT%H:%M:%SZ')

@@ -129,8 +129,10 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
             if row['eto_utc']:
                 text += f"; ETO {row['eto_utc']}"
             if row['leg_nm'] != '':
-                text += (f"; leg {row['leg_nm']} NM, {row['leg_time']}, tailwind "
-                         f"{row['tailwind_kt']} kt, crosswind {row['crosswind_kt']} kt")
+                text += f"; leg {row['leg_nm']} NM, {row['leg_time']}"
+                if row['tailwind_kt'] != '':  # a 3-D plan's legs have no one wind
+                    text += (f", tailwind {row['tailwind_kt']} kt, crosswind "
+                             f"{row['crosswind_kt']} kt")
             point.description = _text(text)
     (olat, olon), (dlat, dlon) = doc['lower']['path'][0], doc['lower']['path'][-1]
     for role, lat, lon in (('Origin', olat, olon), ('Destination', dlat, dlon)):

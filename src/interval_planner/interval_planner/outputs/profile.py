@@ -186,7 +186,6 @@ def waypoint_rows_3d(plan: FlightPlan, path: dict, block_fuel: float | None,
     fl = path['flight_level']
     last = len(plan.fixes) - 1
     for i, (row, fix) in enumerate(zip(rows, plan.fixes, strict=True)):
-        row['tailwind_kt'] = row['crosswind_kt'] = ''
         at = float(lon[-1]) if i == last else fix.lon_deg
         row['flight_level'] = int(fl[-1]) if i == last else int(level_after(lon, fl, at))
         fuel = path.get('fuel_kg')
