@@ -308,3 +308,16 @@ def test_cli_3d_plan_on_a_file_of_levels_flies_its_temperatures(tmp_path):
     assert main(['plan', '--input', str(path), '--levels', '300,250', '--aircraft', 'A359',
                  *QUICK, '-o', str(two)]) == 0
     assert json.loads(two.read_text())['forecast']['levels_pa'] == [30000.0, 25000.0]
+
+
+def test_report_refuses_a_profile_that_is_not_one_value_per_node(fuel_plan, tmp_path, capsys):
+    doc, _ = fuel_plan
+    bad = json.loads(json.dumps(doc))
+    bad['upper']['fuel_kg'] = bad['upper']['fuel_kg'][:-1]
+    path = tmp_path / 'bad.json'
+    path.write_text(json.dumps(bad))
+    code, out = _run(['report', str(path), '-o', str(tmp_path / 'r')], capsys)
+    n = len(bad['upper']['path'])
+    assert code == 2
+    assert out.err == (f'interval_planner: error: upper/fuel_kg: {n - 1} values for {n} '
+                       'nodes, expected one per node\n')

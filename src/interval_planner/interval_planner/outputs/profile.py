@@ -62,9 +62,25 @@ _PROFILE_STYLE: dict[str, dict[str, Any]] = {
 }
 
 
+#: The per-node fields of a 3-D path.
+PROFILE_KEYS = ('flight_level', 'altitude_m', 'fuel_kg', 'tas_mps', 'mach', 'time_over_s')
+
+
 def is_3d(doc: dict) -> bool:
-    """Whether a TrajectoryInterval document is a 3-D plan's (its paths have a profile)."""
-    return isinstance(doc.get('lower'), dict) and 'flight_level' in doc['lower']
+    """Whether a TrajectoryInterval document is a 3-D plan's (its paths have a profile);
+    ValueError (one line) for a profile that is not one value per node of its path."""
+    if not (isinstance(doc.get('lower'), dict) and 'flight_level' in doc['lower']):
+        return False
+    for name in ('lower', 'upper', 'mean', 'no_wind'):
+        path = doc.get(name) or {}
+        n = len(path.get('path') or ())
+        if 'flight_level' not in path:
+            raise ValueError(f'{name}: no flight_level in a 3-D plan, expected one per node')
+        for key in PROFILE_KEYS:
+            if key in path and len(path[key]) != n:
+                raise ValueError(f'{name}/{key}: {len(path[key])} values for {n} nodes, '
+                                 'expected one per node')
+    return True
 
 
 def block_fuel_kg(doc: dict) -> float | None:
