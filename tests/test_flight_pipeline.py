@@ -321,3 +321,27 @@ def test_report_refuses_a_profile_that_is_not_one_value_per_node(fuel_plan, tmp_
     assert code == 2
     assert out.err == (f'interval_planner: error: upper/fuel_kg: {n - 1} values for {n} '
                        'nodes, expected one per node\n')
+
+
+@pytest.mark.parametrize('fields, expected', [
+    ({'aircraft': 'A359', 'mach': 0.99},
+     r'^mach=0\.99, expected a Mach number in 0\.\.0\.89 \(the A359 MMO\)$'),
+    ({'aircraft': 'A359', 'mass_kg': 10.0},
+     r'^mass_kg=10, expected a mass in the A359 OEW\.\.MTOW'),
+    ({'aircraft': 'A359', 'fl_max': 500}, r'^level at 15240 m \(FL500\), expected a level at '
+     r'most the A359 ceiling'),
+    ({'level_rule': 'odd'}, r"^allowed='odd', expected one of any, semicircular$"),
+])
+def test_a_bad_3d_request_is_refused_before_planning_in_one_line(fields, expected):
+    from grey_quant import quantify
+    from interval_planner.errors import PlannerError
+    from interval_planner.jobs import plan_request
+    from interval_planner.planner import PlannerConfig
+    from tests.conftest import random_ensemble
+
+    ens = random_ensemble(np.random.default_rng(3), n_members=3).replace(level_pa=25_000.0)
+    request = PlanRequest('bad', (41.0, -10.0), (43.0, -5.0), **fields)
+    with pytest.raises(PlannerError, match=expected) as info:
+        plan_request(request, quantify(ens), PlannerConfig(dlat_deg=0.5, dlon_deg=0.5,
+                                                           fanout=2))
+    assert '\n' not in str(info.value)
