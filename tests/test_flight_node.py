@@ -54,3 +54,30 @@ def test_the_node_plans_a_3d_request_and_its_paths_have_altitudes(ros):
     np.testing.assert_allclose([p.pose.position.z for p in poses], lower['altitude_m'],
                                atol=0.05)
     np.testing.assert_allclose(lower['altitude_m'], 10_363.0, atol=1.0)  # ISA, 250 hPa
+
+
+def test_the_node_plans_a_forecast_of_levels_in_3d(ros):
+    from grey_quant.wire import stack_to_doc
+
+    rng = np.random.default_rng(11)
+    levels = [random_ensemble(rng, n_members=4, scale_mps=8.0).replace(
+        level_pa=pa, forecast_id='levels-node') for pa in (30_000.0, 25_000.0, 20_000.0)]
+    ros.publisher('/wind/intervals', LATCHED_QOS).publish(
+        String(data=encode(stack_to_doc([quantify(e) for e in levels]))))
+    ros.add(IntervalPlannerNode(context=ros.context, parameter_overrides=[
+        *SMALL, Parameter('members', value=False), Parameter('fl_step', value=40)]))
+    results = ros.listen('/plan/result', RESULT_QOS)
+    paths = ros.listen('/plan/path/upper', LATCHED_QOS, msg_type=PathMsg)
+    assert ros.spin_until(lambda: bool(results) and bool(paths), timeout_s=120.0)
+    doc = decode(results[-1].data)
+    assert doc['status'] == 'ok', doc.get('error')
+    # The default request (2-D) on a forecast of three levels: the 3-D time plan at the
+    # TAS, on the flight levels every 40 (fl_step) between 300 and 200 hPa.
+    assert doc['version'] == 2 and doc['request_id'] == 'default'
+    assert doc['forecast']['levels_pa'] == [30_000.0, 25_000.0, 20_000.0]
+    assert doc['settings']['flight']['flight_levels'] == [310, 350]
+    upper = doc['upper']
+    assert set(upper['flight_level']) <= {310, 350} and 'fuel_kg' not in upper
+    np.testing.assert_allclose(upper['tas_mps'], 250.0 * 0.514444, atol=0.01)
+    np.testing.assert_allclose([p.pose.position.z for p in paths[-1].poses],
+                               upper['altitude_m'], atol=0.05)

@@ -240,6 +240,11 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     # No aircraft: the 3-D time plan at the run's TAS, no fuel.
     assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
     assert 'block_fuel_kg' not in f4['settings']
+    with open(tmp_path / 'summary.csv', newline='') as f:
+        rows = {r['flight_id']: r for r in csv.DictReader(f)}
+    assert float(rows['F2']['block_fuel_kg']) == pytest.approx(
+        f2['settings']['block_fuel_kg'], abs=0.051)
+    assert rows['F1']['aircraft'] == 'A359' and rows['F4']['block_fuel_kg'] == ''
     capsys.readouterr()
 
 

@@ -5,8 +5,8 @@ The CSV (:data:`CSV_COLUMNS`): the flight as the flights file gave it (id, line,
 destination, aircraft), its departure (the plan's: the flight's own, recorded on a forecast of
 one valid time too, or in time the first valid time by default), the trajectory interval and
 the mean-wind and no-wind times of its result [s], the interval's width, the arrivals
-departure + T_lo and departure + T_hi (UTC, where there is a departure), and its status with
-the reason. Each time is the result document's number, written as Python writes a float (it
+departure + T_lo and departure + T_hi (UTC, where there is a departure), its status with
+the reason, and a 3-D plan's block fuel [kg] (empty for a 2-D plan). Each time is the result document's number, written as Python writes a float (it
 reads back to the same float).
 
 The flight plans (:func:`~interval_planner.outputs.report.write_flight_plans`, the report's
@@ -35,7 +35,7 @@ __all__ = ['CSV_COLUMNS', 'ITEM15_COLUMNS', 'FlightPlanWriter', 'SummaryCsv', 'c
 #: Columns of the fleet CSV: SI seconds, UTC times in ISO 8601.
 CSV_COLUMNS = ('flight_id', 'line', 'origin', 'destination', 'aircraft', 'departure_utc',
                't_lo_s', 't_hi_s', 'mean_s', 'no_wind_s', 'width_s', 'arrival_lo_utc',
-               'arrival_hi_utc', 'status', 'reason')
+               'arrival_hi_utc', 'status', 'reason', 'block_fuel_kg')
 #: Columns of ``item15.csv`` of the flight plans.
 ITEM15_COLUMNS = ('flight_id', 'folder', 'departure_utc', 'item15_lower', 'item15_upper',
                   'item15_mean', 'item15_no_wind')
@@ -80,6 +80,9 @@ def csv_row(outcome: Outcome, entry: Entry | None, doc: Mapping[str, Any] | None
         if departure is not None:
             row.update(arrival_lo_utc=_utc(departure + timedelta(seconds=round(lo))),
                        arrival_hi_utc=_utc(departure + timedelta(seconds=round(hi))))
+        block = (doc.get('settings') or {}).get('block_fuel_kg')
+        if isinstance(block, int | float) and not isinstance(block, bool):
+            row['block_fuel_kg'] = round(float(block), 1)
     return row
 
 
