@@ -6,8 +6,9 @@ destination, aircraft), its departure (the plan's: the flight's own, recorded on
 one valid time too, or in time the first valid time by default), the trajectory interval and
 the mean-wind and no-wind times of its result [s], the interval's width, the arrivals
 departure + T_lo and departure + T_hi (UTC, where there is a departure), its status with
-the reason, and a 3-D plan's block fuel [kg] (empty for a 2-D plan). Each time is the result document's number, written as Python writes a float (it
-reads back to the same float).
+the reason, and a 3-D plan's block fuel [kg] (empty for a 2-D plan). Each time is the
+result document's number, written as Python writes a float (it reads back to the same
+float).
 
 The flight plans (:func:`~interval_planner.outputs.report.write_flight_plans`, the report's
 own): a folder per planned flight with ``item15.txt`` and ``waypoints_<path>.csv``, the same
