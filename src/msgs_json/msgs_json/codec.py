@@ -40,15 +40,18 @@ DEFAULT_MAX_BYTES = 512 * 1024 * 1024
 
 #: The version of each schema this code writes.
 SCHEMA_VERSIONS = {
-    'msgs_json/EnsembleWindGrid': 2,
-    'msgs_json/WindIntervalGrid': 2,
+    'msgs_json/EnsembleWindGrid': 3,
+    'msgs_json/WindIntervalGrid': 3,
     'msgs_json/PlanRequest': 3,
     'msgs_json/TrajectoryInterval': 2,
     'msgs_json/PlanAck': 1,
 }
 
-#: The versions of each schema this code reads: the grids' version 2 added a time axis
-#: (``valid_times`` and a leading time dimension); version 1 documents are one valid time.
+#: The versions of each schema this code reads: the grids' version 3 added a level axis
+#: (``levels_pa``, a leading level dimension, temperature), written for several levels or a
+#: temperature (one level without is still written as version 2, for older readers);
+#: version 2 added a time axis (``valid_times`` and a leading time dimension); version 1
+#: documents are one valid time.
 #: PlanRequest version 2 added airport codes (``origin``/``destination``) as the other form
 #: of a route's end; version 1 documents give positions only. PlanRequest version 3 added
 #: the 3-D plan's fields (aircraft, Mach, mass, objective, levels), TrajectoryInterval
@@ -56,8 +59,8 @@ SCHEMA_VERSIONS = {
 #: request or plan has none of it (2-D), so older readers take them.
 READ_VERSIONS = {
     **{name: (version,) for name, version in SCHEMA_VERSIONS.items()},
-    'msgs_json/EnsembleWindGrid': (1, 2),
-    'msgs_json/WindIntervalGrid': (1, 2),
+    'msgs_json/EnsembleWindGrid': (1, 2, 3),
+    'msgs_json/WindIntervalGrid': (1, 2, 3),
     'msgs_json/PlanRequest': (1, 2, 3),
     'msgs_json/TrajectoryInterval': (1, 2),
 }
