@@ -95,19 +95,17 @@ class FlightDefaults:
 def intervals_of_doc(doc: dict) -> Any:
     """The wind intervals of a WindIntervalGrid document: of one level a WindIntervals (the
     2-D plan's input, as before), of several a :class:`LevelStack`."""
-    from grey_quant import wire
+    from grey_quant.wire import doc_to_stack
 
-    to_stack = getattr(wire, 'doc_to_stack', None)  # the grids' documents with levels
-    return wire.doc_to_intervals(doc) if to_stack is None else as_levels(to_stack(doc))
+    return as_levels(doc_to_stack(doc))
 
 
 def ensemble_of_doc(doc: dict) -> Any:
     """The ensemble of an EnsembleWindGrid document: of one level a WindEnsemble, of
     several a :class:`LevelStack`."""
-    from wind_ingest import wire
+    from wind_ingest.wire import doc_to_stack
 
-    to_stack = getattr(wire, 'doc_to_stack', None)
-    return wire.doc_to_ensemble(doc) if to_stack is None else as_levels(to_stack(doc))
+    return as_levels(doc_to_stack(doc))
 
 
 def is_3d(request: PlanRequest, winds: WindIntervals | Sequence[WindIntervals],
