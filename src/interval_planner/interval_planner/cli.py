@@ -21,7 +21,7 @@ from typing import TextIO
 from tqdm import tqdm
 
 from grey_quant import QuantError, quantify
-from grey_quant.quantify import DEFAULT_QUANTIFIER, quantifier_parameters
+from grey_quant.quantify import DEFAULT_QUANTIFIER, quantifier_parameters, quantify_stack
 from interval_planner.airports import Endpoint, resolve_endpoint
 from interval_planner.errors import ParameterError, PlannerError
 from interval_planner.flight_cli import add_flight_options, load_stack, request_fields, wants_3d
@@ -356,7 +356,7 @@ def _plan_3d(args: argparse.Namespace, progress: Progress, tas_kt: float | None
                                     standing=False, departure_time=args.departure, **fields)
     flight_spec(request, config)  # every bad value: one line, before any reading
     stack = _load_levels(args, progress, args.valid_time)
-    levels = tuple(quantify(e, args.quantifier, **quantifier_values(args)) for e in stack)
+    levels = quantify_stack(stack, args.quantifier, **quantifier_values(args))
     return plan_request(request, levels, config, stack if args.members else None), stack
 
 

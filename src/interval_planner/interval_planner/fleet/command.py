@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from grey_quant import quantify
+from grey_quant.quantify import quantify_stack
 from interval_planner.dask_link import MAX_TIMEOUT_S, MIN_TIMEOUT_S, TlsFiles
 from interval_planner.errors import FleetError
 from interval_planner.fleet.cluster import (
@@ -155,8 +156,8 @@ def run_fleet_command(args: argparse.Namespace,
         loaded = load()
         if isinstance(loaded, tuple):  # the levels of a 3-D fleet
             series = as_levels(loaded)
-            intervals = as_levels([quantify(e, args.quantifier, **quantifier_values(args))
-                                   for e in loaded])
+            intervals = as_levels(quantify_stack(loaded, args.quantifier,
+                                                 **quantifier_values(args)))
         else:
             series = loaded
             intervals = quantify(series, args.quantifier, **quantifier_values(args))
