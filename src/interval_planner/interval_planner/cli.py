@@ -399,7 +399,7 @@ def _from_recording(path, request_id):
     from std_msgs.msg import String
 
     from ros_common.bag import BagError, read_bag
-    from wind_ingest.wire import doc_to_ensemble
+    from wind_ingest.wire import doc_to_stack
 
     result, ensembles = None, {}
     try:
@@ -416,7 +416,10 @@ def _from_recording(path, request_id):
     if result is None:
         raise MessageError(f'{path}: no /plan/result for request {request_id!r}')
     ensemble = ensembles.get(result['forecast_id'])
-    return result, None if ensemble is None else doc_to_ensemble(ensemble)
+    if ensemble is None:
+        return result, None
+    levels = doc_to_stack(ensemble)  # of several levels: the middle one's wind on the map
+    return result, levels[len(levels) // 2]
 
 
 def _report(doc, folder, forecast, svg, progress: Progress, dpi: float = 100.0):
