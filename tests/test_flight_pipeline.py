@@ -350,3 +350,37 @@ def test_a_bad_3d_request_is_refused_before_planning_in_one_line(fields, expecte
         plan_request(request, quantify(ens), PlannerConfig(dlat_deg=0.5, dlon_deg=0.5,
                                                            fanout=2))
     assert '\n' not in str(info.value)
+
+
+def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
+    """plan_request's four 3-D paths are plan_flight's: the interval on the stack, the
+    mean-wind and no-wind paths each on the stack of that one wind (the result plans those
+    two as a two-member ensemble, one sweep each)."""
+    from grey_quant.quantify import quantify_stack
+    from interval_planner import flight, plan3d
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.jobs import plan_request
+    from interval_planner.planner import PlannerConfig
+    from wind_ingest import SyntheticJet
+
+    levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=8)))
+    config = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=6)
+    request = PlanRequest('same', (30.0, -90.0), (60.0, 10.0), aircraft='A359',
+                          objective='fuel')
+    result = plan_request(request, levels, config)
+    spec = flight.FlightSpec('A359', objective='fuel')
+    interval = flight.plan_flight(levels, spec, (30.0, -90.0), (60.0, 10.0), config)
+    expected = {'lower': interval.lower, 'upper': interval.upper,
+                'mean': flight.plan_flight(plan3d.mean_stack(levels), spec, (30.0, -90.0),
+                                           (60.0, 10.0), config).lower,
+                'no_wind': flight.plan_flight(plan3d.calm_stack(levels), spec, (30.0, -90.0),
+                                              (60.0, 10.0), config).lower}
+    for name, want in expected.items():
+        got = getattr(result, name)
+        assert got.time_s == want.time_s and got.fuel_total_kg == want.fuel_kg_total, name
+        np.testing.assert_array_equal(got.rows, want.level_path.path.rows)
+        np.testing.assert_array_equal(got.flight_level, want.flight_levels)
+        np.testing.assert_array_equal(got.fuel_kg, want.fuel_kg)
+        np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
+    assert result.settings['block_fuel_kg'] == max(interval.lower.fuel_kg_total,
+                                                   interval.upper.fuel_kg_total)

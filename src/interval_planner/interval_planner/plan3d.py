@@ -29,6 +29,7 @@ from interval_planner.errors import ParameterError
 from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.planner import Planner, PlannerConfig, result_settings
 from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
+from wind_ingest import WindEnsemble
 
 __all__ = ['FlightDefaults', 'LevelStack', 'as_levels', 'ensemble_of_doc', 'flight_spec',
            'intervals_of_doc', 'is_3d', 'plan_3d', 'profile_path']
@@ -173,6 +174,22 @@ def calm_stack(stack: Sequence[WindIntervals]) -> Stack:
                              np.zeros_like(iv.north_mean_mps)) for iv in stack)
 
 
+def baselines(stack: Sequence[WindIntervals]) -> tuple[WindEnsemble, ...]:
+    """The mean-wind and still-air baselines of a frozen stack as a two-member ensemble per
+    level (member 0: the mean wind, member 1: no wind; the temperature the intervals'), so
+    that one :func:`~interval_planner.flight.plan_members_3d` sweeps each once."""
+    out = []
+    for iv in stack:
+        east, north = iv.east_mean_mps[:, None], iv.north_mean_mps[:, None]
+        t = getattr(iv, 'temperature_k', None)
+        out.append(WindEnsemble(
+            iv.lat_deg, iv.lon_deg, np.concatenate([east, np.zeros_like(east)], axis=1),
+            np.concatenate([north, np.zeros_like(north)], axis=1), iv.valid_times,
+            level_pa=iv.level_pa, forecast_id=iv.forecast_id,
+            temperature_k=None if t is None else np.repeat(t[:, None], 2, axis=1)))
+    return tuple(out)
+
+
 def _array(values: Any) -> np.ndarray | None:
     return None if values is None else np.asarray(values, dtype=np.float64)
 
@@ -233,7 +250,11 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
         return flight.plan_flight(levels, spec, origin, destination, config, planner, when)
 
     interval = planned(stack)
-    mean, calm = planned(mean_stack(stack)).lower, planned(calm_stack(stack)).lower
+    if frozen:  # one sweep each (a plan in time: the time objective, each its own plan)
+        mean, calm = flight.plan_members_3d(baselines(stack), spec, origin, destination,
+                                            config, planner)
+    else:
+        mean, calm = planned(mean_stack(stack)).lower, planned(calm_stack(stack)).lower
     lower, upper, mean_path, calm_path = (profile_path(p) for p in (
         interval.lower, interval.upper, mean, calm))
     paths = [lower, upper, mean_path, calm_path]
