@@ -374,9 +374,12 @@ def map_figure(doc: dict, wind: Any = None, path: str | PathLike[str] | IO | Non
     ax.set_ylim(view[2], view[3])
     ax.set_aspect('equal')
     s = doc['settings']
+    speed = (f"{figure_text(s.get('aircraft') or '')} Mach {s['mach']:g}".strip()
+             if s.get('plan_3d') and isinstance(s.get('mach'), int | float)
+             else f"TAS {s['tas_kt']:.0f} kt")
     title = (f"Trajectory interval {figure_text(doc['request_id'])}: "
              f"{position_value(s['origin_deg'], figure_text)} -> "
-             f"{position_value(s['destination_deg'], figure_text)}, TAS {s['tas_kt']:.0f} kt, "
+             f"{position_value(s['destination_deg'], figure_text)}, {speed}, "
              f"{doc_value(s['quantifier'], figure_text)} intervals"
              + (f" (c = {s['grey_c']:g})" if s.get('grey_c') is not None else '')
              + '\n' + _forecast_line(doc))
