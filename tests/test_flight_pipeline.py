@@ -384,3 +384,30 @@ def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
         np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
     assert result.settings['block_fuel_kg'] == max(interval.lower.fuel_kg_total,
                                                    interval.upper.fuel_kg_total)
+
+
+def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
+    from grey_quant.quantify import quantify_stack
+    from interval_planner.errors import PlannerError
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.jobs import plan_request
+    from interval_planner.planner import PlannerConfig
+    from interval_planner.scheduler import Limits, job_size
+    from wind_ingest import SyntheticJet
+
+    levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=4)))
+    config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=3)
+    two_d = job_size(levels[0], config).memory_bytes
+    # FL301 (300 hPa) .. FL386 (200 hPa) every 20: at most 5 flight levels.
+    limits = Limits(max_job_bytes=4 * two_d)
+    request = PlanRequest('big', (30.0, -90.0), (60.0, 10.0), aircraft='A359')
+    with pytest.raises(PlannerError, match=r'^refused before planning: estimated memory '
+                       r'[0-9.]+ MiB \(5 flight levels\), expected at most [0-9.]+ MiB '
+                       r'\(max_job_mb\)$'):
+        plan_request(request, levels, config, limits=limits)
+    # The same limits plan the 2-D request on one level, and the 3-D one on two levels
+    # (FL301 .. FL340: 2 flight levels).
+    plain = PlanRequest('small', (30.0, -90.0), (60.0, 10.0))
+    assert plan_request(plain, levels[0], config, limits=limits).lower.flight_level is None
+    two = plan_request(request, levels[:2], config, limits=limits)
+    assert set(two.lower.flight_level) <= {310, 330}

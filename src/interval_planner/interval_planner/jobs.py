@@ -26,7 +26,14 @@ import numpy as np
 from grey_quant import WindIntervals
 from interval_planner.area import fit_to_route
 from interval_planner.errors import ParameterError, PlannerError
-from interval_planner.plan3d import FlightDefaults, flight_spec, is_3d, plan_3d
+from interval_planner.plan3d import (
+    FlightDefaults,
+    flight_level_count,
+    flight_spec,
+    is_3d,
+    plan_3d,
+    size_problem_3d,
+)
 from interval_planner.planner import Planner, PlannerConfig, TrajectoryInterval, plan
 from interval_planner.scheduler import Limits, size_problem
 from interval_planner.timed import plan_in_time
@@ -202,8 +209,9 @@ def _prepare_3d(request: PlanRequest, stack: tuple[WindIntervals, ...], config: 
             for k, iv in enumerate(stack)]
     fit = fits[0]
     if limits is not None:
-        problem = size_problem(limits, fit.intervals, config, 0 if ensembles is None
-                               else ensembles[0].n_members, fit.intervals.n_steps)
+        problem = size_problem_3d(limits, fit.intervals, config, 0 if ensembles is None
+                                  else ensembles[0].n_members, fit.intervals.n_steps,
+                                  flight_level_count(stack, spec), spec.objective)
         if problem is not None:
             raise PlannerError(f'refused before planning: {problem}')
     window = fit.window

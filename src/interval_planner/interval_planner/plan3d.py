@@ -28,6 +28,7 @@ from grey_quant import WindIntervals
 from interval_planner.errors import ParameterError
 from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.planner import Planner, PlannerConfig, result_settings
+from interval_planner.scheduler import Limits, job_size, size_problem
 from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
 from wind_ingest import WindEnsemble
 
@@ -155,6 +156,51 @@ def flight_spec(request: PlanRequest, config: PlannerConfig,
     if given['fl_step'] is not None:
         kwargs['fl_step'] = given['fl_step']
     return FlightSpec(**kwargs)
+
+
+#: Passes of the mass iteration a fuel or cost plan is sized for (its plans converge in 3 or
+#: 4 on the tests' flights; :func:`~interval_planner.aircraft.iterate_mass` allows 20).
+SIZE_MASS_PASSES = 4
+
+
+def flight_level_count(stack: Sequence[WindIntervals], spec: Any) -> int:
+    """How many flight levels ``spec`` plans ``stack`` on, at most (its levels every
+    ``fl_step`` between ``fl_min`` and ``fl_max``, the forecast's span where it gives
+    none; a one-level forecast without levels, or ``level_source='forecast'``: the
+    forecast's own)."""
+    from interval_planner.level_winds import forecast_flight_levels
+
+    own = forecast_flight_levels(stack)
+    if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
+                                           and spec.fl_max is None):
+        return len(own)
+    low = own[0] if spec.fl_min is None else spec.fl_min
+    high = own[-1] if spec.fl_max is None else spec.fl_max
+    return max(1, (high - low) // spec.fl_step + 1)
+
+
+def size_problem_3d(limits: Limits, grid: Any, config: PlannerConfig, n_members: int,
+                    n_steps: int, n_levels: int, objective: str) -> str | None:
+    """Why a 3-D job exceeds a limit, or None (one line, naming the value, the limit and
+    its parameter): the 2-D job's estimate (:func:`~interval_planner.scheduler.job_size`,
+    four sweeps and the members') times the flight levels, its link evaluations also times
+    :data:`SIZE_MASS_PASSES` for fuel and cost. An upper estimate, not measured against
+    the peak memory as the 2-D one is: every level's sweep tables are held at once, the
+    link geometry is not (it is counted once per level)."""
+    problem = size_problem(limits, grid, config, n_members, n_steps)
+    if problem is not None and 'max_grid_nodes' in problem:
+        return problem
+    size = job_size(grid, config, n_members, n_steps)
+    memory = size.memory_bytes * n_levels
+    links = size.link_evaluations * n_levels * (1 if objective == 'time' else SIZE_MASS_PASSES)
+    if memory > limits.max_job_bytes:
+        return (f'estimated memory {memory / 2**20:.3g} MiB ({n_levels} flight levels), '
+                f'expected at most {limits.max_job_bytes / 2**20:.3g} MiB (max_job_mb)')
+    if links > limits.max_link_evaluations:
+        return (f'estimated {links:.3g} link evaluations ({n_levels} flight levels, '
+                f'objective {objective}), expected at most '
+                f'{limits.max_link_evaluations:.3g} (max_job_links)')
+    return None
 
 
 def _with_winds(iv: WindIntervals, east: np.ndarray, north: np.ndarray) -> WindIntervals:
