@@ -55,7 +55,7 @@ class LevelStack(tuple):
         return super().__new__(cls, levels)
 
     def __getattr__(self, name: str) -> Any:
-        if name.startswith('__'):  # copy and pickle ask for their hooks: not the levels'
+        if name.startswith('__'):  # copy and the Dask transport ask for hooks: not the levels'
             raise AttributeError(name)
         return getattr(tuple.__getitem__(self, 0), name)
 
