@@ -226,7 +226,8 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
                        'F4,"35,-80","55,0",,\n')
     out = tmp_path / 'results.jsonl'
     code = main(['fleet', '--synthetic', '--flights', str(flights), '--objective', 'time',
-                 *QUICK, '-o', str(out), '--csv', str(tmp_path / 'summary.csv')])
+                 *QUICK, '-o', str(out), '--csv', str(tmp_path / 'summary.csv'),
+                 '--flight-plans', str(tmp_path / 'plans')])
     assert code == 1  # F3 could not be planned
     docs = {d['request_id']: d for d in map(json.loads, out.read_text().splitlines())}
     f1, f2, f3, f4 = (docs[k] for k in ('F1', 'F2', 'F3', 'F4'))
@@ -245,6 +246,15 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     assert float(rows['F2']['block_fuel_kg']) == pytest.approx(
         f2['settings']['block_fuel_kg'], abs=0.051)
     assert rows['F1']['aircraft'] == 'A359' and rows['F4']['block_fuel_kg'] == ''
+    # Each flight's plans are the 3-D ones: Item 15 with its groups, FL and fuel columns.
+    item15 = dict(line.split(None, 1) for line in
+                  (tmp_path / 'plans' / 'F1' / 'item15.txt').read_text().splitlines())
+    assert item15['lower'].startswith('M085F')
+    with open(tmp_path / 'plans' / 'F2' / 'waypoints_upper.csv', newline='') as f:
+        table = list(csv.DictReader(f))
+    assert tuple(table[0]) == WAYPOINT_COLUMNS_3D
+    assert float(table[-1]['fuel_used_kg']) == pytest.approx(f2['upper']['fuel_kg'][-1],
+                                                             abs=0.06)
     capsys.readouterr()
 
 

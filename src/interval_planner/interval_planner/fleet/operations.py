@@ -131,12 +131,18 @@ class FlightPlanWriter:
         """Write the plans of an ok outcome; its folder (None for one not planned)."""
         if doc is None or doc.get('status') != 'ok' or outcome.flight_id is None:
             return None
+        from interval_planner.outputs.profile import is_3d
         from interval_planner.outputs.reflight import plan_winds
-        from interval_planner.outputs.report import filed_routes, write_flight_plans
+        from interval_planner.outputs.report import (
+            filed_routes,
+            profile_plans,
+            write_flight_plans,
+        )
 
         name = folder_name(outcome.flight_id, outcome.line)
         result = dict(doc)
-        plans = filed_routes(result, plan_winds(result, self._forecast(result)))
+        plans = (profile_plans(result) if is_3d(result)  # the plan's own times, no re-flight
+                 else filed_routes(result, plan_winds(result, self._forecast(result))))
         write_flight_plans(result, self.folder / name, plans=plans)
         self._index.writerow({'flight_id': outcome.flight_id, 'folder': name,
                               'departure_utc': _utc(_departure(doc, None)),
