@@ -15,13 +15,14 @@ from interval_planner import Planner, PlannerConfig, WindBound, _kernels
 from interval_planner.aircraft import (
     AircraftError,
     aircraft,
+    burn_along,
     fuel_table,
     openap_fuel_flow_kgps,
     tas_from_mach,
 )
 from interval_planner.errors import ParameterError
 from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
-from interval_planner.fuel_costs import FrozenLinkFuel, link_masses_kg
+from interval_planner.fuel_costs import FrozenLinkFuel, costates, link_masses_kg
 from interval_planner.level_winds import flight_level_pressure_pa
 from interval_planner.levels import LevelRule, climb_steps, flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_altitude_m
@@ -137,17 +138,18 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     tas = np.array([tas_from_mach(0.85, None, flight_level_pressure_pa(fl)) for fl in levels])
     n_cols = route.cols.size
     interval_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
+    weight = rng.uniform(0.9, 1.0, n_cols - 1)  # costates (fuel_costs.costates) of a path
     bounds = random_bounds(rng, len(levels))
     times = FrozenLinkTimes(planner, route, bounds, tas_mps=tas)
-    hook = FrozenLinkFuel(times, table, alt, interval_mass, ci)
+    hook = FrozenLinkFuel(times, table, alt, interval_mass, ci, weight)
     vp = VerticalPlanner(planner, rule)
     cost, _, move = vp.sweep(route, hook)
     g = planner.geometry
 
     def rate(lev, k, f):  # typed in from the definition: mean mass of the spanned intervals
         s = int(g.span[f])
-        m = float(np.mean(interval_mass[k - s:k]))
-        return float(table.fuel_flow_kgps(m, tas[lev], alt[lev])) + ci / 60.0
+        m, w = float(np.mean(interval_mass[k - s:k])), float(np.mean(weight[k - s:k]))
+        return float(table.fuel_flow_kgps(m, tas[lev], alt[lev])) * w + ci / 60.0
 
     best = dijkstra_costs(planner, route, rule, times.winds, tas, rate)
     expected = np.full_like(cost, np.inf)
@@ -251,6 +253,49 @@ def test_mass_iteration_against_openap_integrated_exactly(rng):
         # The first pass (every link at the initial mass) is far off: the iteration matters.
         ff0 = openap_fuel_flow_kgps('A359', np.full(leg_t.size, spec.mass_kg), tas, alt)
         assert float(np.sum(ff0 * leg_t)) / exact - 1 > 2e-3
+
+
+def test_costates_are_the_fuel_a_second_costs_at_the_destination(table):
+    """d(trip fuel)/d(tau_i), by central differences of burn_along with interval i
+    lengthened and shortened, equals ff_i S_i; at one level ff_i S_i is the same for every
+    interval (an autonomous flow: time inserted anywhere moves its end by ff(m_end))."""
+    tau = np.full(30, 600.0)
+    lev_alt = np.where(np.arange(30) < 15, flight_level_altitude_m(330),
+                       flight_level_altitude_m(390))
+    for alt, tas in ((np.full(30, flight_level_altitude_m(370)), np.full(30, 250.0)),
+                     (lev_alt, np.where(np.arange(30) < 15, 250.0, 245.0))):
+        burn = burn_along(table, tau, tas, alt, 250_000.0)
+        mid = burn.leg_start_mass_kg - 0.5 * burn.leg_fuel_kg
+        w = table.fuel_flow_kgps(mid, tas, alt) * costates(table, mid, tau, tas, alt)
+        for i in (0, 7, 14, 15, 29):
+            d = 1.0
+            up, down = tau.copy(), tau.copy()
+            up[i] += d
+            down[i] -= d
+            grad = (burn_along(table, up, tas, alt, 250_000.0).fuel_kg
+                    - burn_along(table, down, tas, alt, 250_000.0).fuel_kg) / (2 * d)
+            assert grad == pytest.approx(w[i], rel=2e-4)
+        if np.all(alt == alt[0]):
+            assert w.max() / w.min() - 1 < 1e-4
+            assert w[-1] == pytest.approx(float(table.fuel_flow_kgps(
+                burn.final_mass_kg, tas[-1], alt[-1])), rel=2e-4)
+
+
+def test_at_one_level_the_fuel_plan_is_the_time_plan_the_exact_optimum(rng):
+    """At one level and TAS the trip fuel is a growing function of the flight time alone
+    (dm/dt = -ff(m) is autonomous), so the least fuel flies the least time: the fuel plan
+    must take the time plan's path."""
+    ivs = [quantify(e, 'hull') for e in ensembles(rng)]
+    config = PlannerConfig(**{**SMALL, 'ground_speed': 'triangle', 'stencil_span': 2,
+                              'stencil_slope': 2})
+    for fl in (310, 350):
+        t = plan_flight(ivs, FlightSpec('A359', fl_min=fl, fl_max=fl), A, B, config)
+        f = plan_flight(ivs, FlightSpec('A359', objective='fuel', fl_min=fl, fl_max=fl), A, B,
+                        config)
+        for side in ('lower', 'upper'):
+            a, b = getattr(t, side), getattr(f, side)
+            assert np.array_equal(a.level_path.path.rows, b.level_path.path.rows)
+            assert b.fuel_kg_total == a.fuel_kg_total and b.time_s == a.time_s
 
 
 # ------------------------------------------------------------------ the bracket
@@ -370,6 +415,14 @@ def test_bad_forecasts_are_one_line(rng):
         ([ivs[0].replace(level_pa=None)] + ivs[1:], FlightSpec('A359'),
          'level 0 of the forecast has level_pa=None'),
         ([], FlightSpec('A359'), 'a forecast of list, expected a sequence'),
+        (ivs, FlightSpec('A359', level_source='forecast', fl_min=400),
+         r'no forecast level \(FL301, FL340, FL387\) in FL400 to FL429, expected at least one'),
+        ([ivs[0].replace(level_pa=50000.0)], FlightSpec('A359'),
+         r'no forecast level \(FL183\) in FL197 to FL429'),
+        ([iv.replace(level_pa=p) for iv, p in zip(ivs, (70000.0, 50000.0, 30000.0),
+                                                  strict=True)],
+         FlightSpec('A359', fl_min=150, fl_max=190),
+         r'altitude 4572 m, expected 6000..13205.9 m \(the A359 fuel table\)'),
     ]
     for stack, spec, match in cases:
         with pytest.raises(ParameterError, match=match) as exc:
@@ -408,3 +461,83 @@ def test_fuel_beyond_what_the_mass_carries_is_one_line(rng):
         plan_flight(ivs, FlightSpec('A359', objective='fuel', mass_kg=oew + 50.0, fl_min=310,
                                     fl_max=370), A, B, PlannerConfig(**SMALL))
     one_line(exc)
+
+
+def test_fuel_plan_against_every_path_of_a_small_graph(rng):
+    """The exact optimum another way: every path of a small 3-D graph (4 links, fan-out 1,
+    3 levels, any change of one level per link) flown by burn_along from the initial mass,
+    the least fuel taken; the fuel plan's reported fuel is within 1e-6 of it."""
+    import itertools
+
+    from interval_planner.level_winds import at_flight_levels
+
+    ivs = [quantify(e, 'hull') for e in ensembles(rng, spread=6.0)]
+    fls = (310, 330, 350)
+    config = PlannerConfig(**{**SMALL, 'fanout': 1})
+    origin, dest = (42.0, -10.0), (42.0, -8.0)
+    spec = FlightSpec('A359', objective='fuel', fl_min=310, fl_max=350, mass_kg=240_000.0)
+    result = plan_flight(ivs, spec, origin, dest, config)
+    tas = np.array(result.settings['level_tas_mps'])
+    alt = np.array(result.settings['level_altitude_m'])
+    planner = Planner(LAT, LON, PlannerConfig(**{**SMALL, 'fanout': 1,
+                                                 'tas_mps': float(tas.max())}))
+    route = planner.route(origin, dest)
+    table = fuel_table('A359')
+    g = planner.geometry
+    n_rows = planner.grid.lat.size
+    model = GROUND_SPEED_MODELS[planner.config.ground_speed]
+    for side, fast in (('lower', True), ('upper', False)):
+        winds = planner.sweep_winds(route, [WindBound.of_intervals(iv, fast)
+                                            for iv in at_flight_levels(ivs, fls)])
+        def link_time(lev, k, i, j, winds=winds, fast=fast):
+            out = np.empty(n_rows, np.float32)
+            f = g.family[(1, j - i)]
+            w_o, w_d = np.zeros((4, n_rows), np.float32), np.zeros((4, n_rows), np.float32)
+            w_o[:, i], w_d[:, j] = winds[lev, k, :, i], winds[lev, k + 1, :, j]
+            out[:] = np.inf
+            _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]), w_o,
+                                  w_d, float(tas[lev]), model, fast, out)
+            return float(out[j])
+
+        best = np.inf
+        n_links = route.cols.size - 1
+        for moves in itertools.product((-1, 0, 1), repeat=n_links):
+            rows = route.origin_row + np.concatenate(([0], np.cumsum(moves)))
+            if rows[-1] != route.dest_row:
+                continue
+            for levels in itertools.product(range(3), repeat=n_links + 1):
+                if np.any(np.abs(np.diff(levels)) > 1):
+                    continue
+                lv = np.array(levels)
+                t = [link_time(int(lv[q + 1]), q, int(rows[q]), int(rows[q + 1]))
+                     for q in range(n_links)]
+                fuel = burn_along(table, t, tas[lv[1:]], alt[lv[1:]], spec.mass_kg).fuel_kg
+                best = min(best, fuel)
+        got = getattr(result, side).fuel_kg_total
+        assert got >= best * (1 - 1e-12)
+        assert got / best - 1 < 1e-6, (side, got, best)
+
+
+def test_a_real_forecast_of_three_levels_end_to_end():
+    """ECMWF operational, 15 Dec 2011 (tests/data, a jet up to 96 m/s at 250 hPa): 300, 250
+    and 200 hPa, FL310..FL370 every 2000 ft, A359 at its cruise Mach and ISA (the file has
+    no temperature), 40 N 50 W -> 55 N 5 W with the jet, time and fuel."""
+    from pathlib import Path
+
+    from wind_ingest.load import load_forecast
+
+    path = Path(__file__).parent / 'data' / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'
+    ivs = [quantify(load_forecast(path, level_hpa=h), 'hull') for h in (300, 250, 200)]
+    config = PlannerConfig(dlat_deg=0.75, dlon_deg=0.75, fanout=6)
+    fast = {}
+    for objective in ('time', 'fuel'):
+        r = plan_flight(ivs, FlightSpec('A359', objective=objective, fl_min=310, fl_max=370),
+                        (40.0, -50.0), (55.0, -5.0), config)
+        assert r.settings['flight_levels'] == [310, 330, 350, 370]
+        assert r.settings['temperature_source'] == ['isa'] * 4
+        # One member: the interval is a point, both bounds the same path.
+        assert r.lower.cost == r.upper.cost
+        assert 2 * 3600 < r.lower.time_s < 4 * 3600  # 3500 km with the jet at ~250 m/s
+        fast[objective] = r.lower
+    assert fast['time'].time_s <= fast['fuel'].time_s
+    assert fast['fuel'].fuel_kg_total <= fast['time'].fuel_kg_total

@@ -17,10 +17,12 @@ fuel and cost. The steps:
    (:func:`~interval_planner.levels.climb_steps`, still air at the fastest level's TAS),
    below its ceiling; without an aircraft one level per link.
 4. **Objective.** ``time``: the time sweep. ``fuel`` / ``cost``: link cost
-   ``t (ff(m, TAS, h) + CI / 60)`` (:mod:`interval_planner.fuel_costs`) at a mass profile
+   ``t (ff(m, TAS, h) S + CI / 60)`` (:mod:`interval_planner.fuel_costs`) at a mass profile
    iterated until the fuel changes by under 0.1 % (:func:`~interval_planner.aircraft.
-   iterate_mass`), each bound on its own. Fuel and cost are planned on one valid time; in
-   time (several valid times) only the time objective is (one line refuses the others).
+   iterate_mass`), ``S`` the link's costate on the previous pass's path
+   (:func:`~interval_planner.fuel_costs.costates`), each bound on its own. Fuel and cost
+   are planned on one valid time; in time (several valid times) only the time objective
+   is (one line refuses the others).
 5. **Fuel reported** along each final path by :func:`~interval_planner.aircraft.burn_along`
    (RK4 of dm/dt = -ff), not the sweep's estimate.
 
@@ -50,11 +52,17 @@ from interval_planner.aircraft import (
     check_cost_index,
     fuel_table,
     iterate_mass,
+    mid_leg_masses_kg,
     tas_from_mach,
 )
 from interval_planner.aircraft.fuel import TABLE_ALT_MIN_M
 from interval_planner.errors import ParameterError
-from interval_planner.fuel_costs import FrozenLinkFuel, interval_fuel_kg, link_times_along
+from interval_planner.fuel_costs import (
+    FrozenLinkFuel,
+    costates,
+    interval_fuel_kg,
+    link_times_along,
+)
 from interval_planner.level_winds import (
     at_flight_levels,
     check_stack_grid,
@@ -249,18 +257,18 @@ def _planning_levels(stack: Sequence[Any], spec: FlightSpec) -> tuple[tuple[int,
     own = forecast_flight_levels(stack)
     ac = spec.type
     ceiling_fl = math.inf if ac is None else ac.ceiling_m / flight_level_altitude_m(1)
+    #: With an aircraft, levels from the fuel table's floor (FL197) by default.
+    table_fl = 0 if ac is None else math.ceil(TABLE_ALT_MIN_M / flight_level_altitude_m(1))
     if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
                                            and spec.fl_max is None):
-        lo = -math.inf if spec.fl_min is None else spec.fl_min
+        lo = table_fl if spec.fl_min is None else spec.fl_min
         hi = min(ceiling_fl, math.inf if spec.fl_max is None else spec.fl_max)
         keep = [i for i, fl in enumerate(own) if lo <= fl <= hi]
-        if ac is not None and spec.fl_min is None:
-            keep = [i for i in keep if pressure_altitude_m(p[i]) >= TABLE_ALT_MIN_M]
-        _one_line(bool(keep), f'no forecast level ({", ".join(f"FL{f}" for f in own)}) '
-                  f'between FL{lo:g} and FL{hi:g}, expected at least one')
+        span = f'FL{lo:g} and up' if math.isinf(hi) else f'FL{lo:g} to FL{math.floor(hi)}'
+        _one_line(bool(keep), f'no forecast level ({", ".join(f"FL{f}" for f in own)}) in '
+                  f'{span}, expected at least one')
         return tuple(own[i] for i in keep), [stack[i] for i in keep]
-    floor_fl = own[0] if ac is None else max(own[0], math.ceil(
-        TABLE_ALT_MIN_M / flight_level_altitude_m(1)))
+    floor_fl = max(own[0], table_fl)
     fl_min = spec.fl_min if spec.fl_min is not None else int(math.ceil(floor_fl / 10.0) * 10)
     top = min(own[-1], ceiling_fl) if spec.fl_max is None else spec.fl_max
     fls = tuple(range(fl_min, int(math.floor(top)) + 1, spec.fl_step))
@@ -299,15 +307,15 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
                                float(tas.max()))
         if table is not None:
             table.check_inside(float(spec.mass_kg or 0.0), tas, alt)
-    else:
-        up = down = np.ones(1, np.int64)
+    else:  # one level per link
+        up, down = np.ones(1, np.int64), np.ones(1, np.int64)
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     penalty = spec.change_penalty_s
     if spec.objective != 'time' and table is not None and spec.mass_kg is not None:
         mid = len(fls) // 2
         penalty *= float(table.fuel_flow_kgps(spec.mass_kg, tas[mid], alt[mid])) + ci / 60.0
-    rule = LevelRule(fls, up if np.ndim(up) else int(up), down if np.ndim(down) else int(down),
-                     spec.allowed, math.inf if ac is None else ac.ceiling_m, penalty)
+    rule = LevelRule(fls, up, down, spec.allowed, math.inf if ac is None else ac.ceiling_m,
+                     penalty)
     vp = VerticalPlanner(planner, rule)
     settings = {
         'objective': spec.objective, 'aircraft': spec.aircraft, 'mach': spec.mach,
@@ -374,27 +382,37 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
     if spec.objective == 'time':
         lp = vp.backtrack(route, *vp.sweep(route, times))
         return _flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
-    table = setup.table
-    assert table is not None and spec.mass_kg is not None
+    table, m0 = setup.table, spec.mass_kg
+    assert table is not None and m0 is not None
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     n_cols = route.cols.size
+    g = setup.planner.geometry
+    weight: list[np.ndarray | None] = [None]  # the costates of the previous pass's path
 
     def solve(interval_mass_kg: np.ndarray):
-        hook = FrozenLinkFuel(times, table, setup.alt_m, interval_mass_kg, ci)
+        hook = FrozenLinkFuel(times, table, setup.alt_m, interval_mass_kg, ci, weight[0])
         lp = vp.backtrack(route, *vp.sweep(route, hook))
         t = link_times_along(times, route, lp)
-        g, steps = setup.planner.geometry, lp.steps
+        steps, lv = lp.steps, lp.levels
         assert steps is not None
         fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
                         zip(steps[:-1], steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
                             strict=True)], np.int64)
-        rate = hook.rate[lp.levels[1:], steps[1:], fam] - ci / 60.0
-        return interval_fuel_kg(n_cols, steps, t * rate), (lp, t)
+        ff = hook.fuel_flow_kgps[lv[1:], steps[1:], fam]
+        fuel = interval_fuel_kg(n_cols, steps, t * ff)
+        # The next pass's masses (as iterate_mass makes them) and their costates.
+        span = np.diff(steps)
+        tau = np.repeat(t / span, span)
+        lev = np.repeat(lv[1:], span)
+        weight[0] = costates(table, mid_leg_masses_kg(m0, fuel), tau,
+                             setup.tas_mps[lev], setup.alt_m[lev])
+        return fuel, (lp, t, ff)
 
-    it = iterate_mass(solve, spec.mass_kg, n_cols - 1)
-    lp, t = it.result
+    it = iterate_mass(solve, m0, n_cols - 1)
+    lp, t, ff = it.result
     leg = t + penalty_s * (np.diff(lp.levels) != 0)
-    return _flight_path(setup, lp, leg, lp.time_s, it.passes)
+    estimate = float(np.sum(leg * (ff + ci / 60.0)))
+    return _flight_path(setup, lp, leg, estimate, it.passes)
 
 
 def _leg_times(lp: LevelPath) -> np.ndarray:
