@@ -2,15 +2,25 @@
 file has it, temperature t, read from GRIB and NetCDF as a stack (one WindEnsemble per
 level, pressure descending), listed by ``inspect``; bad input refused in one line."""
 
-from datetime import UTC, datetime, timedelta
+from datetime import timedelta
 from pathlib import Path
 
-import eccodes
 import netCDF4
 import numpy as np
 import pytest
 
 from grey_quant import QuantError, quantify
+from tests.level_fixtures import (
+    LAT,
+    LON,
+    MEMBERS,
+    RUN,
+    STEPS_H,
+    T_LEVELS_HPA,
+    expected,
+    write_levels_grib,
+    write_levels_netcdf,
+)
 from wind_ingest import EnsembleError, ForecastFileError, WindEnsemble, load_forecast
 from wind_ingest import cli as ingest_cli
 from wind_ingest.backends import open_levels, pressure_levels
@@ -28,63 +38,11 @@ DATA = Path(__file__).parent / 'data'
 UV = DATA / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'  # u/v on 11 levels, no t
 GFS = DATA / 'gfs_250hPa_uv_gh.grib2'  # u/v/gh at 250 hPa only
 
-RUN = datetime(2024, 1, 1, tzinfo=UTC)
-STEPS_H = (0, 6)
-MEMBERS = 2
-LEVELS_HPA = (200, 250, 300)
-T_LEVELS_HPA = (250, 300)  # temperature at two of the three levels
-LAT = 50.0 - np.arange(5.0)  # as GRIB stores them, north first
-LON = 10.0 + np.arange(7.0)
-
-
-def value(name, level, step_h, member, lat, lon):
-    """The synthetic field: a plane in lat/lon that differs by variable, level, step and
-    member, in multiples of 1/4 (exact in float32, the GRIB IEEE packing)."""
-    base = {'u': 20.0, 'v': -5.0, 't': 200.0}[name]
-    return (base + level / 10.0 + step_h / 2.0 + 0.25 * member
-            + 0.5 * (np.asarray(lat)[:, None] - 46.0) - 0.25 * (np.asarray(lon)[None, :] - 10.0))
 
 
 @pytest.fixture(scope='module')
 def grib_levels(tmp_path_factory):
-    """An ENS-like GRIB2 (control + 1 perturbed, steps 0 and 6 h) with u/v at 200, 250 and
-    300 hPa and t at 250 and 300 hPa, IEEE-packed (the values are exact)."""
-    path = tmp_path_factory.mktemp('levels') / 'levels.grib2'
-    template = eccodes.codes_grib_new_from_samples('regular_ll_pl_grib2')
-    for key, val in (('Ni', LON.size), ('Nj', LAT.size),
-                     ('latitudeOfFirstGridPointInDegrees', LAT[0]),
-                     ('latitudeOfLastGridPointInDegrees', LAT[-1]),
-                     ('longitudeOfFirstGridPointInDegrees', LON[0]),
-                     ('longitudeOfLastGridPointInDegrees', LON[-1]),
-                     ('iDirectionIncrementInDegrees', 1.0), ('jDirectionIncrementInDegrees', 1.0),
-                     ('centre', 'ecmf'), ('dataDate', 20240101), ('dataTime', 0),
-                     ('productDefinitionTemplateNumber', 1), ('packingType', 'grid_ieee')):
-        eccodes.codes_set(template, key, val)
-    with open(path, 'wb') as f:
-        for step in STEPS_H:
-            for level in (*LEVELS_HPA, 500):
-                names = ('u', 'v', 't') if level in T_LEVELS_HPA else ('u', 'v')
-                for name in names if level != 500 else ('t',):  # t alone at 500 hPa
-                    for member in range(MEMBERS):
-                        h = eccodes.codes_clone(template)
-                        eccodes.codes_set(h, 'typeOfLevel', 'isobaricInhPa')
-                        eccodes.codes_set(h, 'level', level)
-                        eccodes.codes_set(h, 'shortName', name)
-                        eccodes.codes_set(h, 'typeOfEnsembleForecast', 3 if member else 1)
-                        eccodes.codes_set(h, 'number', member)
-                        eccodes.codes_set(h, 'step', step)
-                        eccodes.codes_set_values(
-                            h, value(name, level, step, member, LAT, LON).ravel())
-                        eccodes.codes_write(h, f)
-                        eccodes.codes_release(h)
-    eccodes.codes_release(template)
-    return path
-
-
-def expected(name, level, lat=LAT[::-1], lon=LON):
-    """(steps, members, lat ascending, lon) of the synthetic field at ``level``."""
-    return np.stack([np.stack([value(name, level, step, m, lat, lon) for m in range(MEMBERS)])
-                     for step in STEPS_H])
+    return write_levels_grib(tmp_path_factory.mktemp('levels') / 'levels.grib2')
 
 
 def check_synthetic(stack, levels=(300, 250, 200)):
@@ -115,7 +73,8 @@ def test_grib_levels_asked_in_any_order_come_pressure_descending(grib_levels):
 def test_each_level_equals_the_one_level_reader(grib_levels):
     """The stack's reading (one scan for all levels) against the one-level path."""
     for e in load_levels(grib_levels, area=Area(47.0, 49.0, 11.0, 14.0)):
-        alone = load_forecast(grib_levels, e.level_pa / 100.0, Area(47.0, 49.0, 11.0, 14.0))
+        alone = load_forecast(grib_levels, e.level_pa / 100.0, Area(47.0, 49.0, 11.0, 14.0),
+                              temperature=True)
         np.testing.assert_array_equal(e.lat_deg, [47.0, 48.0, 49.0])
         for name in ('lat_deg', 'lon_deg', 'east_mps', 'north_mps'):
             np.testing.assert_array_equal(getattr(e, name), getattr(alone, name))
@@ -127,10 +86,13 @@ def test_each_level_equals_the_one_level_reader(grib_levels):
         assert e.forecast_id == alone.forecast_id and e.attributes == alone.attributes
 
 
-def test_one_level_reads_its_temperature_as_before_plus_t(grib_levels):
-    e = load_forecast(grib_levels, 250, valid_time='2024-01-01T06:00Z')
+def test_one_level_reads_its_temperature_on_request(grib_levels):
+    e = load_forecast(grib_levels, 250, valid_time='2024-01-01T06:00Z', temperature=True)
     assert e.n_steps == 1
     np.testing.assert_array_equal(e.temperature_k, expected('t', 250)[1:])
+    plain = load_forecast(grib_levels, 250, valid_time='2024-01-01T06:00Z')  # as before
+    assert plain.temperature_k is None
+    np.testing.assert_array_equal(plain.east_mps, e.east_mps)
 
 
 def test_the_real_ecmwf_file_gives_eleven_levels_without_temperature():
@@ -186,46 +148,14 @@ def test_geostrophic_levels_read_geopotential_levels():
 # -- NetCDF ------------------------------------------------------------------------------
 
 
-def write_levels_netcdf(path, t_units='K', t_levels=T_LEVELS_HPA, level_units='hPa'):
-    """u/v at 200, 250, 300 hPa on a ``level`` dimension; t (standard_name air_temperature,
-    named ``ta``) on a level dimension of its own, ``isobaricInhPa``, holding ``t_levels``."""
-    lat, lon = LAT[::-1], LON
-    with netCDF4.Dataset(path, 'w') as ds:
-        for name, size in (('time', 2), ('level', 3), ('isobaricInhPa', len(t_levels)),
-                           ('member', MEMBERS), ('lat', lat.size), ('lon', lon.size)):
-            ds.createDimension(name, size)
-        time = ds.createVariable('time', 'f8', ('time',))
-        time.units = 'hours since 2024-01-01 00:00:00'
-        time[:] = STEPS_H
-        run = ds.createVariable('forecast_reference_time', 'f8', ())
-        run.units, run.standard_name = 'hours since 2024-01-01 00:00:00', 'forecast_reference_time'
-        run[...] = 0.0
-        scale = 100.0 if level_units == 'Pa' else 1.0
-        for name, levels in (('level', LEVELS_HPA), ('isobaricInhPa', t_levels)):
-            var = ds.createVariable(name, 'f8', (name,))
-            var.units = level_units
-            var[:] = np.array(levels, float) * scale
-        for name, values in (('lat', lat), ('lon', lon), ('member', np.arange(MEMBERS))):
-            ds.createVariable(name, 'f8', (name,))[:] = values
-        for name, short, dim, levels, units in (('u', 'u', 'level', LEVELS_HPA, 'm s-1'),
-                                               ('v', 'v', 'level', LEVELS_HPA, 'm s-1'),
-                                               ('ta', 't', 'isobaricInhPa', t_levels, t_units)):
-            var = ds.createVariable(name, 'f8', ('time', dim, 'member', 'lat', 'lon'))
-            var.units = units
-            if short == 't':
-                var.standard_name = 'air_temperature'
-            offset = -273.15 if units == 'degC' else 0.0
-            var[:] = np.stack([expected(short, level, lat, lon) for level in levels],
-                              axis=1) + offset
-
-
 def test_netcdf_levels_and_temperature_on_its_own_level_axis(tmp_path):
     path = tmp_path / 'levels.nc'
     write_levels_netcdf(path)
     check_synthetic(load_levels(path))
     check_synthetic(load_levels(path, [300, 200]), levels=(300, 200))
-    one = load_forecast(path, 250)
+    one = load_forecast(path, 250, temperature=True)
     np.testing.assert_array_equal(one.temperature_k, expected('t', 250))
+    assert load_forecast(path, 250).temperature_k is None  # the winds alone, as before
 
 
 def test_netcdf_temperature_in_celsius_is_converted_and_levels_in_pa_read(tmp_path):
@@ -265,7 +195,7 @@ def test_a_netcdf_written_with_temperature_reads_back(tmp_path):
     stack = load_levels(Path(DATA / 'ecmwf_oper_uv_pl_20111215T12_step12_metview.grib'), [250])
     e = stack[0].replace(temperature_k=np.full(stack[0].shape, 221.5))
     write_netcdf(e, tmp_path / 'one.nc')
-    back = load_forecast(tmp_path / 'one.nc')
+    back = load_forecast(tmp_path / 'one.nc', temperature=True)
     np.testing.assert_array_equal(back.temperature_k, e.temperature_k)
     (level,) = load_levels(tmp_path / 'one.nc')  # a scalar level variable: its one level
     assert level.level_pa == 25000.0
@@ -403,3 +333,25 @@ def test_inspect_refuses_bad_levels_in_one_line(grib_levels, capsys, levels, mes
     assert ingest_cli.main(['inspect', str(grib_levels), '--levels', levels]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count('\n') == 1
+
+
+@pytest.mark.parametrize('content, match', [
+    (b'', 'empty file, expected GRIB or NetCDF'),
+    (b'GRIB' + bytes(60), r'GRIB message 1 is unreadable or truncated|no GRIB messages'),
+    (b'root:x:0:0:root:/root:/bin/bash\n', r'neither GRIB nor NetCDF \(it starts with text\)'),
+    (b'CDF\x01' + bytes(12), 'NetCDF|truncated'),
+], ids=['empty', 'truncated-grib', 'text', 'truncated-netcdf'])
+def test_hostile_files_asked_for_levels_are_one_line(tmp_path, content, match):
+    path = tmp_path / 'forecast.bin'
+    path.write_bytes(content)
+    for levels in (None, [250]):
+        with pytest.raises(ForecastFileError, match=match) as info:
+            load_levels(path, levels)
+        assert '\n' not in str(info.value) and str(path) in str(info.value)
+
+
+def test_a_stack_must_be_a_sequence_of_models(grib_levels):
+    (e,) = load_levels(grib_levels, [250])
+    with pytest.raises(EnsembleError, match='stack of WindEnsemble, expected a sequence of one '
+                                            'forecast per pressure level'):
+        check_stack(e)
