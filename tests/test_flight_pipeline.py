@@ -323,6 +323,17 @@ def test_cli_3d_plan_on_a_file_of_levels_flies_its_temperatures(tmp_path):
     assert main(['plan', '--input', str(path), '--levels', '300,250', '--aircraft', 'A359',
                  *QUICK, '-o', str(two)]) == 0
     assert json.loads(two.read_text())['forecast']['levels_pa'] == [30000.0, 25000.0]
+    # --level alone: a 3-D plan on that one level, at its own flight level and temperature.
+    one = tmp_path / 'one.json'
+    assert main(['plan', '--input', str(path), '--level', '250', '--aircraft', 'A359',
+                 *QUICK, '-o', str(one)]) == 0
+    doc = json.loads(one.read_text())
+    assert doc['forecast']['level_pa'] == 25000.0 and set(doc['lower']['flight_level']) == {340}
+    t_250 = temperature_at_altitude_k(pressure_altitude_m(25000.0)) - 10.0
+    assert doc['settings']['flight']['level_tas_mps'] == [
+        pytest.approx(tas_from_mach(0.85, t_250, 25000.0), abs=0.05)]
+    assert main(['plan', '--input', str(path), '--level', '250', '--levels', '300,200',
+                 '--aircraft', 'A359', *QUICK]) == 2
 
 
 def test_report_refuses_a_profile_that_is_not_one_value_per_node(fuel_plan, tmp_path, capsys):

@@ -134,10 +134,13 @@ def load_stack(args: argparse.Namespace, paths: list[str],
                                 args.levels or SYNTHETIC_LEVELS_HPA)
         return stack if valid_time is None else tuple(e.at(valid_time) for e in stack)
     area = Area.parse(args.area) if args.area else None
-    if args.level is not None and args.levels is None:
+    if args.level is not None and args.levels is not None:
+        raise ValueError(f'--level {args.level:g} and --levels '
+                         f'{",".join(f"{v:g}" for v in args.levels)}: give one of them')
+    if args.level is not None:
         assert load_one is not None
         return (load_one(paths, args.level, area, args.resample, args.geostrophic,
-                         valid_time, runs=args.runs),)
+                         valid_time, runs=args.runs, temperature=True),)
     from wind_ingest.load import load_levels
 
     return tuple(load_levels(paths, levels_hpa=args.levels, area=area,
