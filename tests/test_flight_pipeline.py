@@ -190,6 +190,12 @@ def test_cli_3d_report_files_levels_and_fuel(fuel_plan):
         assert float(rows[-1]['fuel_used_kg']) == pytest.approx(p['fuel_kg'][-1], abs=0.06)
     md = (report / 'report.md').read_text()
     assert f'Block fuel: {block:.0f} kg' in md and 'profile.png' in md
+    # The KML placemarks say each point's level and fuel as the table does.
+    with open(report / 'waypoints_lower.csv', newline='') as f:
+        second = list(csv.DictReader(f))[1]
+    kml = (report / 'routes.kml').read_text()
+    assert (f"FL{int(second['flight_level']):03d}, fuel used {second['fuel_used_kg']} kg, "
+            f"remaining {second['fuel_remaining_kg']} kg") in kml
 
 
 def test_cli_2d_plan_is_unchanged_without_flight_options(tmp_path, capsys):

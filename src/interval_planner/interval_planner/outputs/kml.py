@@ -33,6 +33,7 @@ from xml.sax.saxutils import escape
 
 import simplekml
 
+from interval_planner.outputs import profile
 from interval_planner.outputs.exports import band_pieces, line_pieces
 from interval_planner.outputs.flightplan import FlightPlan, waypoint_rows
 from interval_planner.outputs.geometry import polygon_rings, wrap_lon
@@ -119,10 +120,14 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
         shape.style.polystyle.color = _BAND_COLOUR
         shape.style.linestyle.color = simplekml.Color.changealphaint(
             160, simplekml.Color.hex('c0392b'))
+    three_d = profile.is_3d(doc)
+    block = profile.block_fuel_kg(doc) if three_d else None
     for name, plan in (plans or {}).items():
         folder = kml.newfolder(name=_text(f'Filed route: {name}'))
         folder.description = _text(plan.item15)
-        for row in waypoint_rows(plan, departure):
+        rows = (profile.waypoint_rows_3d(plan, doc[name], block, departure) if three_d
+                else waypoint_rows(plan, departure))
+        for row in rows:
             point = folder.newpoint(name=_text(row['point']),
                                     coords=[(_lon180(row['lon_deg']), row['lat_deg'])])
             text = f"EET {row['eet']}"
@@ -133,6 +138,12 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
                 if row['tailwind_kt'] != '':  # a 3-D plan's legs have no one wind
                     text += (f", tailwind {row['tailwind_kt']} kt, crosswind "
                              f"{row['crosswind_kt']} kt")
+            if three_d:
+                text += f"; FL{row['flight_level']:03d}"
+                if row['fuel_used_kg'] != '':
+                    text += (f", fuel used {row['fuel_used_kg']} kg"
+                             + (f", remaining {row['fuel_remaining_kg']} kg"
+                                if row['fuel_remaining_kg'] != '' else ''))
             point.description = _text(text)
     (olat, olon), (dlat, dlon) = doc['lower']['path'][0], doc['lower']['path'][-1]
     for role, lat, lon in (('Origin', olat, olon), ('Destination', dlat, dlon)):
