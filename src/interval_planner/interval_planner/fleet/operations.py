@@ -5,9 +5,10 @@ The CSV (:data:`CSV_COLUMNS`): the flight as the flights file gave it (id, line,
 destination, aircraft), its departure (the plan's: the flight's own, recorded on a forecast of
 one valid time too, or in time the first valid time by default), the trajectory interval and
 the mean-wind and no-wind times of its result [s], the interval's width, the arrivals
-departure + T_lo and departure + T_hi (UTC, where there is a departure), and its status with
-the reason. Each time is the result document's number, written as Python writes a float (it
-reads back to the same float).
+departure + T_lo and departure + T_hi (UTC, where there is a departure), its status with
+the reason, and a 3-D plan's block fuel [kg] (empty for a 2-D plan). Each time is the
+result document's number, written as Python writes a float (it reads back to the same
+float).
 
 The flight plans (:func:`~interval_planner.outputs.report.write_flight_plans`, the report's
 own): a folder per planned flight with ``item15.txt`` and ``waypoints_<path>.csv``, the same
@@ -35,7 +36,7 @@ __all__ = ['CSV_COLUMNS', 'ITEM15_COLUMNS', 'FlightPlanWriter', 'SummaryCsv', 'c
 #: Columns of the fleet CSV: SI seconds, UTC times in ISO 8601.
 CSV_COLUMNS = ('flight_id', 'line', 'origin', 'destination', 'aircraft', 'departure_utc',
                't_lo_s', 't_hi_s', 'mean_s', 'no_wind_s', 'width_s', 'arrival_lo_utc',
-               'arrival_hi_utc', 'status', 'reason')
+               'arrival_hi_utc', 'status', 'reason', 'block_fuel_kg')
 #: Columns of ``item15.csv`` of the flight plans.
 ITEM15_COLUMNS = ('flight_id', 'folder', 'departure_utc', 'item15_lower', 'item15_upper',
                   'item15_mean', 'item15_no_wind')
@@ -80,6 +81,9 @@ def csv_row(outcome: Outcome, entry: Entry | None, doc: Mapping[str, Any] | None
         if departure is not None:
             row.update(arrival_lo_utc=_utc(departure + timedelta(seconds=round(lo))),
                        arrival_hi_utc=_utc(departure + timedelta(seconds=round(hi))))
+        block = (doc.get('settings') or {}).get('block_fuel_kg')
+        if isinstance(block, int | float) and not isinstance(block, bool):
+            row['block_fuel_kg'] = round(float(block), 1)
     return row
 
 
@@ -127,12 +131,18 @@ class FlightPlanWriter:
         """Write the plans of an ok outcome; its folder (None for one not planned)."""
         if doc is None or doc.get('status') != 'ok' or outcome.flight_id is None:
             return None
+        from interval_planner.outputs.profile import is_3d
         from interval_planner.outputs.reflight import plan_winds
-        from interval_planner.outputs.report import filed_routes, write_flight_plans
+        from interval_planner.outputs.report import (
+            filed_routes,
+            profile_plans,
+            write_flight_plans,
+        )
 
         name = folder_name(outcome.flight_id, outcome.line)
         result = dict(doc)
-        plans = filed_routes(result, plan_winds(result, self._forecast(result)))
+        plans = (profile_plans(result) if is_3d(result)  # the plan's own times, no re-flight
+                 else filed_routes(result, plan_winds(result, self._forecast(result))))
         write_flight_plans(result, self.folder / name, plans=plans)
         self._index.writerow({'flight_id': outcome.flight_id, 'folder': name,
                               'departure_utc': _utc(_departure(doc, None)),

@@ -1,0 +1,440 @@
+"""The 3-D plan through the pipeline (issue #23, items 5 and 6): the request's fields and
+their documents, the command line's flight options end to end, the outputs a dispatcher
+files (Item 15 with level changes, waypoint tables with FL and fuel, the vertical profile,
+block fuel), nav_msgs z."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from interval_planner.cli import main
+from interval_planner.errors import ParameterError
+from interval_planner.outputs.flightplan import round_route
+from interval_planner.outputs.profile import (
+    WAYPOINT_COLUMNS_3D,
+    flight_plan_3d,
+    item15_3d,
+    speed_group,
+    waypoint_rows_3d,
+)
+from interval_planner.settings import MPS_PER_KT
+from interval_planner.wire import PlanRequest, request_from_doc, request_to_doc
+from msgs_json import MessageError, decode, encode
+
+#: A quick planning grid for the command line's plans.
+QUICK = ['--dlat', '0.25', '--dlon', '0.5', '--fanout', '6', '--quiet']
+
+
+def _path_doc(fl, mach=0.85, tas_mps=None, fuel_step=100.0, time_step=600.0):
+    """A path due east along 50 N from 40 W to 0, a node every 2.5 deg (nodes 4, 8 and 12
+    on the 30 W, 20 W and 10 W meridians), with the flight levels ``fl`` per node."""
+    n = len(fl)
+    lon = -40.0 + 2.5 * np.arange(n)
+    doc = {'time_s': time_step * (n - 1), 'distance_m': 1.0,
+           'path': [[50.0, float(x)] for x in lon],
+           'time_over_s': [time_step * k for k in range(n)],
+           'flight_level': list(fl), 'altitude_m': [100.0 * f * 0.3048 for f in fl],
+           'fuel_kg': [fuel_step * k for k in range(n)]}
+    if mach is not None:
+        doc['mach'] = [mach] * n
+    if tas_mps is not None:
+        doc['tas_mps'] = [tas_mps] * n
+    return doc
+
+
+FL_STEPS = [350] * 5 + [370] * 8 + [390] * 4  # 17 nodes: 40 W .. 0
+
+
+def test_item15_writes_each_level_change_at_the_point_it_applies_from():
+    path = _path_doc(FL_STEPS)
+    fixes = round_route(path['path'])
+    assert item15_3d(fixes, path, {}) == (
+        'M085F350 50N040W DCT 50N030W/M085F370 DCT 50N020W DCT 50N010W/M085F390 '
+        'DCT 50N000E')
+
+
+def test_item15_at_a_tas_and_a_change_between_points():
+    # The climb is made at node 6 (25 W): filed at the next point, 20 W.
+    fl = [350] * 6 + [370] * 11
+    path = _path_doc(fl, mach=None, tas_mps=450.0 * MPS_PER_KT)
+    fixes = round_route(path['path'])
+    assert item15_3d(fixes, path, {}) == (
+        'N0450F350 50N040W DCT 50N030W DCT 50N020W/N0450F370 DCT 50N010W DCT 50N000E')
+    assert speed_group(0.78, None) == 'M078'
+    assert speed_group(None, 480.4 * MPS_PER_KT) == 'N0480'
+    with pytest.raises(ValueError, match='speed group needs'):
+        speed_group(None, None)
+
+
+def test_waypoint_table_of_a_3d_path_against_its_arrays():
+    path = _path_doc(FL_STEPS)
+    plan = flight_plan_3d(path, {})
+    rows = waypoint_rows_3d(plan, path, 2000.0)
+    assert [r['point'] for r in rows] == ['50N040W', '50N030W', '50N020W', '50N010W',
+                                         '50N000E']
+    # Points on nodes 0, 4, 8, 12, 16: fuel 100 kg per node, 600 s per node.
+    assert [r['fuel_used_kg'] for r in rows] == [0.0, 400.0, 800.0, 1200.0, 1600.0]
+    assert [r['fuel_remaining_kg'] for r in rows] == [2000.0, 1600.0, 1200.0, 800.0, 400.0]
+    assert [r['flight_level'] for r in rows] == [350, 370, 370, 390, 390]
+    assert [r['leg_time_s'] for r in rows] == ['', 2400.0, 2400.0, 2400.0, 2400.0]
+    assert rows[-1]['eet'] == '2:40:00'
+    assert all(r['tailwind_kt'] == '' for r in rows)
+    assert set(rows[0]) == set(WAYPOINT_COLUMNS_3D)
+
+
+def test_a_3d_request_round_trips_through_its_document():
+    request = PlanRequest('r1', (30.0, -90.0), (60.0, 10.0), aircraft='A359', mach=0.84,
+                          mass_kg=230000.0, objective='cost', cost_index_kg_per_min=30.0,
+                          fl_min=310, fl_max=390, fl_step=20, level_rule='semicircular')
+    doc = request_to_doc(request, stamp_ns=1)
+    assert doc['version'] == 3
+    back = request_from_doc(decode(encode(doc), 'msgs_json/PlanRequest'))
+    assert back.flight_fields == request.flight_fields == {
+        'aircraft': 'A359', 'mach': 0.84, 'mass_kg': 230000.0, 'objective': 'cost',
+        'cost_index_kg_per_min': 30.0, 'fl_min': 310, 'fl_max': 390, 'fl_step': 20,
+        'level_rule': 'semicircular'}
+    plain = request_to_doc(PlanRequest('r2', (30.0, -90.0), (60.0, 10.0)), stamp_ns=1)
+    assert plain['version'] == 2 and 'aircraft' not in plain  # 2-D: read by older planners
+
+
+def test_bad_3d_request_fields_are_one_line_each():
+    with pytest.raises(ParameterError, match=r"^mach='fast', expected None or a finite number$"):
+        PlanRequest('r', (30.0, -90.0), (60.0, 10.0), mach='fast')
+    with pytest.raises(ParameterError, match=r'^fl_min=310.5, expected None or a whole'):
+        PlanRequest('r', (30.0, -90.0), (60.0, 10.0), fl_min=310.5)
+    old = {'schema': 'msgs_json/PlanRequest', 'version': 2, 'stamp_ns': 1, 'request_id': 'r',
+           'origin_deg': [30.0, -90.0], 'destination_deg': [60.0, 10.0], 'aircraft': 'A359'}
+    with pytest.raises(MessageError, match='aircraft'):
+        decode(json.dumps(old), 'msgs_json/PlanRequest')
+    bad = {**old, 'version': 3, 'objective': 'speed'}
+    with pytest.raises(MessageError, match='objective'):
+        decode(json.dumps(bad), 'msgs_json/PlanRequest')
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    return code, capsys.readouterr()
+
+
+def test_cli_refuses_bad_flight_values_in_one_line(tmp_path, capsys):
+    code, out = _run(['plan', '--synthetic', '--aircraft', 'XX99', '-o', str(tmp_path / 'p')],
+                     capsys)
+    assert code == 2
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and "'XX99'" in lines[0] and ' A359 ' in lines[0]
+    code, out = _run(['plan', '--synthetic', '--aircraft', 'A359', '--fl-min', '390',
+                      '--fl-max', '310'], capsys)
+    assert code == 2 and out.err.count('\n') == 1 and 'fl_min=390' in out.err
+    code, out = _run(['plan', '--synthetic', '--objective', 'fuel'], capsys)
+    assert code == 2 and out.err.count('\n') == 1 and 'without an aircraft' in out.err
+    assert not (tmp_path / 'p').exists()
+
+
+@pytest.fixture(scope='module')
+def fuel_plan(tmp_path_factory):
+    """A fuel-optimal 3-D plan of the synthetic forecast of three levels, with its report."""
+    folder = tmp_path_factory.mktemp('plan3d')
+    out, report = folder / 'plan.json', folder / 'report'
+    code = main(['plan', '--synthetic', '--aircraft', 'A359', '--objective', 'fuel',
+                 '--fl-step', '20', *QUICK, '-o', str(out), '--report', str(report)])
+    assert code == 0
+    return json.loads(out.read_text()), report
+
+
+def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
+    doc, _ = fuel_plan
+    assert doc['version'] == 2
+    s = doc['settings']
+    assert s['aircraft'] == 'A359' and s['objective'] == 'fuel' and s['mach'] == 0.85
+    assert s['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    flight_levels = s['flight']['flight_levels']
+    for name in ('lower', 'upper', 'mean', 'no_wind'):
+        p = doc[name]
+        n = len(p['path'])
+        for key in ('flight_level', 'altitude_m', 'fuel_kg', 'tas_mps', 'mach', 'time_over_s'):
+            assert len(p[key]) == n, (name, key)
+        assert set(p['flight_level']) <= set(flight_levels)
+        assert p['fuel_kg'][0] == 0.0 and np.all(np.diff(p['fuel_kg']) > 0)
+        # ISA pressure altitude of each flight level: FL x 100 ft.
+        np.testing.assert_allclose(p['altitude_m'], np.array(p['flight_level']) * 30.48,
+                                   atol=0.06)
+        assert p['time_over_s'][-1] == pytest.approx(p['time_s'], abs=0.1)
+    block = max(doc['lower']['fuel_kg'][-1], doc['upper']['fuel_kg'][-1])
+    assert s['block_fuel_kg'] == pytest.approx(block, abs=0.05)
+
+
+def test_cli_3d_report_files_levels_and_fuel(fuel_plan):
+    doc, report = fuel_plan
+    assert (report / 'profile.png').stat().st_size > 10_000
+    lines = dict(line.split(None, 1) for line in
+                 (report / 'item15.txt').read_text().splitlines())
+    assert lines['lower'].startswith('M085F')
+    block = doc['settings']['block_fuel_kg']
+    for name in ('lower', 'upper'):
+        p = doc[name]
+        lon = np.array(p['path'])[:, 1]
+        with open(report / f'waypoints_{name}.csv', newline='') as f:
+            rows = list(csv.DictReader(f))
+        assert tuple(rows[0]) == WAYPOINT_COLUMNS_3D
+        for row in rows[1:-1]:  # every 10 deg meridian is a column of the 0.5 deg grid
+            k = int(np.flatnonzero(np.isclose(lon, float(row['lon_deg'])))[0])
+            assert float(row['fuel_used_kg']) == pytest.approx(p['fuel_kg'][k], abs=0.06)
+            assert float(row['fuel_remaining_kg']) == pytest.approx(
+                block - p['fuel_kg'][k], abs=0.11)
+            assert int(row['flight_level']) == p['flight_level'][k + 1]
+        assert float(rows[-1]['fuel_used_kg']) == pytest.approx(p['fuel_kg'][-1], abs=0.06)
+    md = (report / 'report.md').read_text()
+    assert f'Block fuel: {block:.0f} kg' in md and 'profile.png' in md
+    # The KML placemarks say each point's level and fuel as the table does.
+    with open(report / 'waypoints_lower.csv', newline='') as f:
+        second = list(csv.DictReader(f))[1]
+    kml = (report / 'routes.kml').read_text()
+    assert (f"FL{int(second['flight_level']):03d}, fuel used {second['fuel_used_kg']} kg, "
+            f"remaining {second['fuel_remaining_kg']} kg") in kml
+
+
+def test_cli_2d_plan_is_unchanged_without_flight_options(tmp_path, capsys):
+    out = tmp_path / 'plan.json'
+    assert main(['plan', '--synthetic', *QUICK, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc['version'] == 1 and 'flight_level' not in doc['lower']
+    assert doc['settings']['tas_kt'] == 400.0 and 'plan_3d' not in doc['settings']
+
+
+def test_nav_msgs_path_z_is_the_altitude():
+    pytest.importorskip('nav_msgs')
+    from builtin_interfaces.msg import Time
+
+    from interval_planner.path_msg import path_message
+    from interval_planner.paths import Path
+
+    lat, lon = np.array([50.0, 50.5, 51.0]), np.array([-40.0, -39.75, -39.5])
+    alt = np.array([10058.4, 10668.0, 10668.0])
+    msg = path_message(Path(1.0, 1.0, lat, lon, np.arange(3), flight_level=np.array(
+        [330, 350, 350]), altitude_m=alt), Time())
+    assert [p.pose.position.z for p in msg.poses] == alt.tolist()
+    flat = path_message(Path(1.0, 1.0, lat, lon, np.arange(3)), Time())
+    assert [p.pose.position.z for p in flat.poses] == [0.0, 0.0, 0.0]
+    assert math.isclose(msg.poses[0].pose.position.x, -40.0)
+
+
+def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,aircraft\n'
+                       'F1,"30,-90","60,10",,A359\n'
+                       'F2,"30,-90","60,10",450,B77W\n'
+                       'F3,"30,-90","60,10",,XX99\n'
+                       'F4,"35,-80","55,0",,\n')
+    out = tmp_path / 'results.jsonl'
+    code = main(['fleet', '--synthetic', '--flights', str(flights), '--objective', 'time',
+                 *QUICK, '-o', str(out), '--csv', str(tmp_path / 'summary.csv'),
+                 '--flight-plans', str(tmp_path / 'plans')])
+    assert code == 1  # F3 could not be planned
+    docs = {d['request_id']: d for d in map(json.loads, out.read_text().splitlines())}
+    f1, f2, f3, f4 = (docs[k] for k in ('F1', 'F2', 'F3', 'F4'))
+    assert f1['settings']['aircraft'] == 'A359' and f1['lower']['mach'][0] == 0.85
+    # A TAS cell with an aircraft flies that TAS at every level.
+    assert f2['settings']['aircraft'] == 'B77W' and 'mach' not in f2['lower']
+    np.testing.assert_allclose(f2['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
+    assert f2['settings']['block_fuel_kg'] == pytest.approx(
+        max(f2['lower']['fuel_kg'][-1], f2['upper']['fuel_kg'][-1]), abs=0.05)
+    assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
+    # No aircraft: the 3-D time plan at the run's TAS, no fuel.
+    assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
+    assert 'block_fuel_kg' not in f4['settings']
+    with open(tmp_path / 'summary.csv', newline='') as f:
+        rows = {r['flight_id']: r for r in csv.DictReader(f)}
+    assert float(rows['F2']['block_fuel_kg']) == pytest.approx(
+        f2['settings']['block_fuel_kg'], abs=0.051)
+    assert rows['F1']['aircraft'] == 'A359' and rows['F4']['block_fuel_kg'] == ''
+    # Each flight's plans are the 3-D ones: Item 15 with its groups, FL and fuel columns.
+    item15 = dict(line.split(None, 1) for line in
+                  (tmp_path / 'plans' / 'F1' / 'item15.txt').read_text().splitlines())
+    assert item15['lower'].startswith('M085F')
+    with open(tmp_path / 'plans' / 'F2' / 'waypoints_upper.csv', newline='') as f:
+        table = list(csv.DictReader(f))
+    assert tuple(table[0]) == WAYPOINT_COLUMNS_3D
+    assert float(table[-1]['fuel_used_kg']) == pytest.approx(f2['upper']['fuel_kg'][-1],
+                                                             abs=0.06)
+    capsys.readouterr()
+
+
+def _write_levels_nc(path, stack, cold_k):
+    """The synthetic stack as one NetCDF file of three pressure levels: u, v and t (ISA
+    less ``cold_k``) on (member, level, lat, lon)."""
+    import netCDF4
+
+    from interval_planner.outputs.isa import pressure_altitude_m, temperature_at_altitude_k
+
+    first = stack[0]
+    with netCDF4.Dataset(path, 'w') as ds:
+        for d, n in (('member', first.n_members), ('level', len(stack)),
+                     ('lat', first.lat_deg.size), ('lon', first.lon_deg.size)):
+            ds.createDimension(d, n)
+        ds.createVariable('level', 'f8', ('level',))[:] = [e.level_pa for e in stack]
+        ds['level'].units = 'Pa'
+        ds.createVariable('lat', 'f8', ('lat',))[:] = first.lat_deg
+        ds.createVariable('lon', 'f8', ('lon',))[:] = first.lon_deg
+        for name, field in (('u', 'east_mps'), ('v', 'north_mps')):
+            var = ds.createVariable(name, 'f4', ('member', 'level', 'lat', 'lon'))
+            var.units = 'm s-1'
+            var[:] = np.stack([getattr(e, field)[0] for e in stack], axis=1)
+        t = ds.createVariable('t', 'f4', ('member', 'level', 'lat', 'lon'))
+        t.units = 'K'
+        t[:] = np.stack([np.full(first.east_mps.shape[1:], temperature_at_altitude_k(
+            pressure_altitude_m(e.level_pa)) - cold_k) for e in stack], axis=1)
+
+
+def test_cli_3d_plan_on_a_file_of_levels_flies_its_temperatures(tmp_path):
+    from interval_planner.aircraft import tas_from_mach
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.outputs.isa import (
+        pressure_altitude_m,
+        pressure_at_altitude_pa,
+        temperature_at_altitude_k,
+    )
+    from wind_ingest import SyntheticJet
+
+    path = tmp_path / 'levels.nc'
+    stack = synthetic_stack(SyntheticJet(n_members=6))
+    _write_levels_nc(path, stack, cold_k=10.0)
+    out = tmp_path / 'plan.json'
+    assert main(['plan', '--input', str(path), '--aircraft', 'A359', '--objective', 'fuel',
+                 *QUICK, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc['version'] == 2 and doc['forecast']['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    flight = doc['settings']['flight']
+    assert set(flight['temperature_source']) == {'forecast'}
+    # Each flight level's TAS: Mach 0.85 at the file's temperature (ISA - 10 K at each
+    # level), linear in log-pressure between the levels.
+    p_levels = np.array([30000.0, 25000.0, 20000.0])
+    t_levels = np.array([temperature_at_altitude_k(pressure_altitude_m(p)) - 10.0
+                         for p in p_levels])
+    for fl, tas in zip(flight['flight_levels'], flight['level_tas_mps'], strict=True):
+        p = pressure_at_altitude_pa(fl * 30.48)
+        t = np.interp(np.log(p), np.log(p_levels[::-1]), t_levels[::-1])
+        assert tas == pytest.approx(tas_from_mach(0.85, float(t), p), abs=0.05)
+    for name in ('lower', 'upper'):
+        np.testing.assert_allclose(
+            doc[name]['tas_mps'], np.interp(doc[name]['flight_level'],
+                                            flight['flight_levels'], flight['level_tas_mps']),
+            atol=0.006)
+    # --levels reads the levels asked for only.
+    two = tmp_path / 'two.json'
+    assert main(['plan', '--input', str(path), '--levels', '300,250', '--aircraft', 'A359',
+                 *QUICK, '-o', str(two)]) == 0
+    assert json.loads(two.read_text())['forecast']['levels_pa'] == [30000.0, 25000.0]
+    # --level alone: a 3-D plan on that one level, at its own flight level and temperature.
+    one = tmp_path / 'one.json'
+    assert main(['plan', '--input', str(path), '--level', '250', '--aircraft', 'A359',
+                 *QUICK, '-o', str(one)]) == 0
+    doc = json.loads(one.read_text())
+    assert doc['forecast']['level_pa'] == 25000.0 and set(doc['lower']['flight_level']) == {340}
+    t_250 = temperature_at_altitude_k(pressure_altitude_m(25000.0)) - 10.0
+    assert doc['settings']['flight']['level_tas_mps'] == [
+        pytest.approx(tas_from_mach(0.85, t_250, 25000.0), abs=0.05)]
+    assert main(['plan', '--input', str(path), '--level', '250', '--levels', '300,200',
+                 '--aircraft', 'A359', *QUICK]) == 2
+
+
+def test_report_refuses_a_profile_that_is_not_one_value_per_node(fuel_plan, tmp_path, capsys):
+    doc, _ = fuel_plan
+    bad = json.loads(json.dumps(doc))
+    bad['upper']['fuel_kg'] = bad['upper']['fuel_kg'][:-1]
+    path = tmp_path / 'bad.json'
+    path.write_text(json.dumps(bad))
+    code, out = _run(['report', str(path), '-o', str(tmp_path / 'r')], capsys)
+    n = len(bad['upper']['path'])
+    assert code == 2
+    assert out.err == (f'interval_planner: error: upper/fuel_kg: {n - 1} values for {n} '
+                       'nodes, expected one per node\n')
+
+
+@pytest.mark.parametrize('fields, expected', [
+    ({'aircraft': 'A359', 'mach': 0.99},
+     r'^mach=0\.99, expected a Mach number in 0\.\.0\.89 \(the A359 MMO\)$'),
+    ({'aircraft': 'A359', 'mass_kg': 10.0},
+     r'^mass_kg=10, expected a mass in the A359 OEW\.\.MTOW'),
+    ({'aircraft': 'A359', 'fl_max': 500}, r'^level at 15240 m \(FL500\), expected a level at '
+     r'most the A359 ceiling'),
+    ({'level_rule': 'odd'}, r"^allowed='odd', expected one of any, semicircular$"),
+])
+def test_a_bad_3d_request_is_refused_before_planning_in_one_line(fields, expected):
+    from grey_quant import quantify
+    from interval_planner.errors import PlannerError
+    from interval_planner.jobs import plan_request
+    from interval_planner.planner import PlannerConfig
+    from tests.conftest import random_ensemble
+
+    ens = random_ensemble(np.random.default_rng(3), n_members=3).replace(level_pa=25_000.0)
+    request = PlanRequest('bad', (41.0, -10.0), (43.0, -5.0), **fields)
+    with pytest.raises(PlannerError, match=expected) as info:
+        plan_request(request, quantify(ens), PlannerConfig(dlat_deg=0.5, dlon_deg=0.5,
+                                                           fanout=2))
+    assert '\n' not in str(info.value)
+
+
+def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
+    """plan_request's four 3-D paths are plan_flight's: the interval on the stack, the
+    mean-wind and no-wind paths each on the stack of that one wind (the result plans those
+    two as a two-member ensemble, one sweep each)."""
+    from grey_quant.quantify import quantify_stack
+    from interval_planner import flight, plan3d
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.jobs import plan_request
+    from interval_planner.planner import PlannerConfig
+    from wind_ingest import SyntheticJet
+
+    levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=8)))
+    config = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=6)
+    request = PlanRequest('same', (30.0, -90.0), (60.0, 10.0), aircraft='A359',
+                          objective='fuel')
+    result = plan_request(request, levels, config)
+    spec = flight.FlightSpec('A359', objective='fuel')
+    interval = flight.plan_flight(levels, spec, (30.0, -90.0), (60.0, 10.0), config)
+    expected = {'lower': interval.lower, 'upper': interval.upper,
+                'mean': flight.plan_flight(plan3d.mean_stack(levels), spec, (30.0, -90.0),
+                                           (60.0, 10.0), config).lower,
+                'no_wind': flight.plan_flight(plan3d.calm_stack(levels), spec, (30.0, -90.0),
+                                              (60.0, 10.0), config).lower}
+    for name, want in expected.items():
+        got = getattr(result, name)
+        assert got.time_s == want.time_s and got.fuel_total_kg == want.fuel_kg_total, name
+        np.testing.assert_array_equal(got.rows, want.level_path.path.rows)
+        np.testing.assert_array_equal(got.flight_level, want.flight_levels)
+        np.testing.assert_array_equal(got.fuel_kg, want.fuel_kg)
+        np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
+    assert result.settings['block_fuel_kg'] == max(interval.lower.fuel_kg_total,
+                                                   interval.upper.fuel_kg_total)
+
+
+def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
+    from grey_quant.quantify import quantify_stack
+    from interval_planner.errors import PlannerError
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.jobs import plan_request
+    from interval_planner.planner import PlannerConfig
+    from interval_planner.scheduler import Limits, job_size
+    from wind_ingest import SyntheticJet
+
+    levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=4)))
+    config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=3)
+    two_d = job_size(levels[0], config).memory_bytes
+    # FL301 (300 hPa) .. FL386 (200 hPa) every 20: at most 5 flight levels.
+    limits = Limits(max_job_bytes=4 * two_d)
+    request = PlanRequest('big', (30.0, -90.0), (60.0, 10.0), aircraft='A359')
+    with pytest.raises(PlannerError, match=r'^refused before planning: estimated memory '
+                       r'[0-9.]+ MiB \(5 flight levels\), expected at most [0-9.]+ MiB '
+                       r'\(max_job_mb\)$'):
+        plan_request(request, levels, config, limits=limits)
+    # The same limits plan the 2-D request on one level, and the 3-D one on two levels
+    # (FL301 .. FL340: 2 flight levels).
+    plain = PlanRequest('small', (30.0, -90.0), (60.0, 10.0))
+    assert plan_request(plain, levels[0], config, limits=limits).lower.flight_level is None
+    two = plan_request(request, levels[:2], config, limits=limits)
+    assert set(two.lower.flight_level) <= {310, 330}
