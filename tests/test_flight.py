@@ -364,6 +364,30 @@ def test_time_objective_in_time_and_fuel_refused_in_time(rng):
     one_line(exc)
 
 
+def test_members_in_time_are_each_its_own_plan_and_inside_the_bracket(rng):
+    # Two valid times 3 h apart: each member's 4-D path is the plan of its own winds alone
+    # (its hull intervals, lower = upper = the member; a second way through plan_flight),
+    # and inside the interval's bracket. Fuel in time is refused for members as for plans.
+    steps = [ensembles(rng), ensembles(rng)]
+    ens = [WindEnsemble.concat([steps[k][lev].replace(valid_times=(T0 + timedelta(hours=3 * k),))
+                                for k in range(2)]) for lev in range(3)]
+    spec = FlightSpec('A359', fl_min=310, fl_max=370, change_penalty_s=10.0)
+    config = PlannerConfig(**SMALL)
+    members = plan_members_3d(ens, spec, A, B, config, departure=T0)
+    result = plan_flight([quantify(e, 'hull') for e in ens], spec, A, B, config, departure=T0)
+    assert len(members) == ens[0].n_members
+    for m, path in enumerate(members):
+        alone = plan_flight([quantify(e.select([m]), 'hull') for e in ens], spec, A, B, config,
+                            departure=T0).lower
+        assert path.time_s == pytest.approx(alone.time_s, rel=1e-12)
+        np.testing.assert_array_equal(path.level_path.levels, alone.level_path.levels)
+        assert result.lower.time_s <= path.time_s <= result.upper.time_s
+    with pytest.raises(ParameterError, match="objective='fuel' with 2 valid times") as exc:
+        plan_members_3d(ens, FlightSpec('A359', objective='fuel', fl_min=310, fl_max=370), A,
+                        B, config, departure=T0)
+    one_line(exc)
+
+
 def test_a_tas_without_aircraft_plans_time_as_today(rng):
     ivs = [quantify(e, 'hull') for e in ensembles(rng)]
     r = plan_flight(ivs, FlightSpec(tas_mps=230.0, fl_min=310, fl_max=380), A, B,

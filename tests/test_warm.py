@@ -40,7 +40,7 @@ class Compiles(event.Listener):
 def kernels_called() -> set[str]:
     """The kernels of the node's plans that the package calls from Python (``_kernels.NAME(``
     in its sources; the others are called from these, compiled with them). The 3-D and fuel
-    kernels (``_kernels_3d``, ``_fuel_kernels``) are a library no node plans with yet."""
+    kernels (``_kernels_3d``, ``_fuel_kernels``) warm up through the 3-D plans."""
     package = ROOT / 'src' / 'interval_planner' / 'interval_planner'
     return {name for path in package.rglob('*.py') if path.name != '_kernels.py'
             for name in re.findall(r'(?<!\w)_kernels\.(\w+)\(', path.read_text())}
@@ -50,7 +50,7 @@ def test_warm_up_covers_the_plans_of_the_node_in_time_and_frozen(capsys):
     assert warm_main([]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[-1].startswith('interval_planner.warm: kernels ready in ')
-    assert len(out) == 3  # one progress line per plan kind, then the result
+    assert len(out) == 5  # one progress line per plan kind (2-D and 3-D), then the result
     assert warm_up_all() == []  # all in memory now: nothing compiles a second time
     called = kernels_called()
     assert {'sweep_batch', 'sweep_time_batch'} <= called

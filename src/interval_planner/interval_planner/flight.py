@@ -470,10 +470,7 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
                                            for iv in setup.levels] for fast in (True, False)])
         settings['time_model'] = 'frozen'
     else:
-        _one_line(spec.objective == 'time',
-                  f'objective={spec.objective!r} with {len(step_s)} valid times, expected '
-                  'objective=\'time\' in time (fuel and cost are planned on one valid time: '
-                  'docs/method.md)')
+        _in_time_objective(spec, step_s)
         vp, route = setup.vp, setup.route
         (lo, up), ratio = vp.solve_in_time(route, [
             [WindSeries(step_s, tuple(WindBound.of_intervals(iv, fast, k)
@@ -490,16 +487,17 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
 
 def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
                     origin: Sequence[float], destination: Sequence[float],
-                    config: PlannerConfig | None = None, planner: Planner | None = None
-                    ) -> tuple[FlightPath, ...]:
+                    config: PlannerConfig | None = None, planner: Planner | None = None,
+                    departure: datetime | None = None) -> tuple[FlightPath, ...]:
     """Every member's own 3-D optimum for ``spec`` (the probability method per member, in
     3-D): the ensemble's pressure levels interpolated as :func:`plan_flight`'s, each
-    member's winds deterministic, the same TAS per level, one valid time.
+    member's winds deterministic, the same TAS per level; frozen on one valid time, in time
+    from ``departure`` on several (the time objective, as :func:`plan_flight`).
 
     Raises
     ------
     ParameterError
-        As :func:`plan_flight`, or an ensemble of several valid times.
+        As :func:`plan_flight`.
     """
     levels_in = []
     for e in _as_list(stack):
@@ -508,10 +506,23 @@ def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
         levels_in.append(checked)
     setup = _prepare(levels_in, spec, origin, destination, config, planner)
     first = setup.levels[0]
-    _one_line(first.n_steps == 1, f'members of {first.n_steps} valid times, expected one '
-              '(members are planned in 3-D on a frozen forecast)')
-    return tuple(_solve_all(setup, [[WindBound.member(e, m) for e in setup.levels]
-                                    for m in range(first.n_members)]))
+    step_s = _steps(first, departure)
+    if step_s is None:
+        return tuple(_solve_all(setup, [[WindBound.member(e, m) for e in setup.levels]
+                                        for m in range(first.n_members)]))
+    _in_time_objective(spec, step_s)
+    paths, _ = setup.vp.solve_in_time(setup.route, [
+        [WindSeries(step_s, tuple(WindBound.member(e, m, k) for k in range(e.n_steps)))
+         for e in setup.levels] for m in range(first.n_members)], setup.tas_mps)
+    return tuple(_flight_path(setup, lp, _leg_times(lp), lp.time_s, None) for lp in paths)
+
+
+def _in_time_objective(spec: FlightSpec, step_s: np.ndarray) -> None:
+    """Refuse fuel and cost in time (docs/method.md), in one line."""
+    _one_line(spec.objective == 'time',
+              f'objective={spec.objective!r} with {len(step_s)} valid times, expected '
+              'objective=\'time\' in time (fuel and cost are planned on one valid time: '
+              'docs/method.md)')
 
 
 def _as_list(stack: Any) -> list:

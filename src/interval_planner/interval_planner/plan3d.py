@@ -307,7 +307,7 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     members = None
     if ensemble is not None:
         members = tuple(profile_path(p) for p in flight.plan_members_3d(
-            ensemble, spec, origin, destination, config, planner))
+            ensemble, spec, origin, destination, config, planner, when))
     route = planner.route(origin, destination)
     settings = result_settings(planner, route, stack[0], requested, window_deg)
     settings.update(flight_settings(spec, paths, dict(interval.settings)))

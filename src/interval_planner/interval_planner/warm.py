@@ -17,7 +17,8 @@ compiling before the first request, where nobody waits for it:
 :func:`warm_up_all` plans a tiny case through the node's own path: a forecast encoded to
 its JSON document and decoded again, quantified, the intervals encoded and decoded, then
 :func:`interval_planner.jobs.plan_request` with the members, in time (two valid times) and
-frozen (one): the kernels see the same argument types (dtypes, layouts, read-only arrays
+frozen (one), in 2-D and in 3-D (two pressure levels, an aircraft: the time objective in time,
+fuel frozen, so the 3-D and fuel-table kernels too): the kernels see the same argument types (dtypes, layouts, read-only arrays
 from the wire) as the real plans, so these are the specialisations the cache must hold
 (``tests/test_warm.py`` checks that a demo-like plan compiles nothing afterwards).
 """
@@ -35,6 +36,8 @@ __all__ = ['warm_up_all', 'main']
 #: The case planned: a 5 x 6-node forecast of 2 members, fanout 1 on a 0.5 deg grid.
 _AREA = (40.0, 44.0, -10.0, -5.0)  # lat_min, lat_max, lon_min, lon_max [deg]
 _ROUTE = ((41.0, -9.0), (43.0, -6.0))
+#: The 3-D plans' aircraft (any type: the kernels' argument types are the same).
+_AIRCRAFT = 'A320'
 
 
 class _CompileCounter(event.Listener):
@@ -58,9 +61,10 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
     Returns the names of the kernels compiled now (empty: all came from the cache).
     ``progress`` is called with a line before each plan kind.
     """
-    from grey_quant import quantify
+    from grey_quant import quantify, quantify_stack
     from grey_quant import wire as interval_wire
     from interval_planner.jobs import plan_request
+    from interval_planner.plan3d import LevelStack
     from interval_planner.planner import PlannerConfig, warm_up
     from interval_planner.wire import PlanRequest
     from msgs_json import decode, encode
@@ -84,6 +88,21 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
                 interval_wire.intervals_to_doc(quantify(forecast, 'grey', 2.5)))))
             plan_request(PlanRequest('warm-up', *_ROUTE, members=True), intervals, config,
                          forecast)
+        for n_steps, kind, objective in ((2, 'in time (4-D)', 'time'), (1, 'frozen', 'fuel')):
+            if progress is not None:
+                progress(f'3-D plans {kind} for {objective}')
+            lat_min, lat_max, lon_min, lon_max = _AREA
+            stack = [synthetic_series(SyntheticJet(
+                n_members=2, lat_min_deg=lat_min, lat_max_deg=lat_max, lon_min_deg=lon_min,
+                lon_max_deg=lon_max, seed=seed), n_steps=n_steps).replace(level_pa=pa)
+                for seed, pa in ((1, 30000.0), (2, 25000.0))]
+            forecast = forecast_wire.doc_to_stack(decode(encode(
+                forecast_wire.stack_to_doc(stack))))
+            levels = interval_wire.doc_to_stack(decode(encode(
+                interval_wire.stack_to_doc(quantify_stack(forecast, 'grey', 2.5)))))
+            plan_request(PlanRequest('warm-up', *_ROUTE, members=True, aircraft=_AIRCRAFT,
+                                     objective=objective), LevelStack(levels), config,
+                         LevelStack(forecast))
     return counter.compiled
 
 
