@@ -369,6 +369,25 @@ def test_split_read_equals_eccodes_decoding_exactly(ens_file, split_reads):
                 (b.valid_time, b.attributes, b.forecast_id)
 
 
+def test_the_steps_are_assembled_into_one_array_and_join_without_a_copy(ens_file):
+    """Each step's winds are written straight into one (steps, members, lat, lon) array, so
+    the series is that array (no second copy of the forecast); each step's values are those
+    ecCodes decodes (the read above compares them to the bit)."""
+    steps = read_grib_steps(ens_file, 250, area=NA_AREA)
+    for name in ('east_mps', 'north_mps'):
+        whole = getattr(steps[0], name).base
+        assert whole.shape == (len(ENS_STEPS_H), ENS_MEMBERS, 51, 101)
+        assert not whole.flags.writeable
+        for k, step in enumerate(steps):
+            assert getattr(step, name).base is whole
+            np.testing.assert_array_equal(getattr(step, name)[0], whole[k])
+        assert getattr(WindEnsemble.concat(steps), name) is whole
+    series = load_forecast(ens_file, 250, NA_AREA)
+    for a, b in zip(series.steps, steps, strict=True):
+        np.testing.assert_array_equal(a.east_mps, b.east_mps)
+        assert (a.attributes, a.valid_time) == (b.attributes, b.valid_time)
+
+
 def test_whole_fields_of_a_split_read_equal_eccodes(ens_file, split_reads):
     """Without an area the children send whole fields (about 12 MB here, many pipe-fulls)."""
     decoded = eccodes_fields(ens_file)

@@ -196,6 +196,30 @@ def test_concat_with_release_joins_the_same_and_lets_the_parts_go():
     assert again == kept  # without release the caller's list is left alone
 
 
+def test_the_steps_of_one_read_only_array_join_without_a_copy():
+    """Parts that are the consecutive steps of one read-only array, all of them in order (a
+    reader's steps), join as that array itself; any other parts are copied, and an array
+    that is still writable is never taken in (its owner could change it afterwards)."""
+    series = synthetic_series(SyntheticJet(n_members=2), n_steps=3)
+    assert not series.east_mps.flags.writeable
+    joined = type(series).concat(list(series.steps))
+    assert joined.east_mps is series.east_mps and joined.north_mps is series.north_mps
+    assert joined.valid_times == series.valid_times
+    # Not all of its steps: a copy, equal to numpy's own join of them.
+    parts = [series.step(0), series.step(2)]
+    two = type(series).concat(parts)
+    assert not np.shares_memory(two.east_mps, series.east_mps)
+    np.testing.assert_array_equal(two.east_mps, series.east_mps[[0, 2]])
+    # Steps of a writable array: copied, and the array stays writable.
+    east, north = series.east_mps.copy(), series.north_mps.copy()
+    own = [series.step(k).replace(east_mps=east[k:k + 1], north_mps=north[k:k + 1])
+           for k in range(3)]
+    copied = type(series).concat(own)
+    assert not np.shares_memory(copied.east_mps, east) and east.flags.writeable
+    np.testing.assert_array_equal(copied.east_mps, east)
+    np.testing.assert_array_equal(copied.north_mps, north)
+
+
 def test_one_step_parts_with_their_own_step_attributes_join():
     """A frozen part may carry its provenance as ``step_attributes`` (one dict): joined, each
     part's own attributes merged with its shared ones, what all share stays shared."""

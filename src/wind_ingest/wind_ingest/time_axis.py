@@ -228,13 +228,35 @@ class TimeAxis:
         valid_times = tuple(t for p in parts for t in p.valid_times)
         arrays = {name: np.empty((len(valid_times), *getattr(first, name).shape[1:]),
                                  np.result_type(*(getattr(p, name) for p in parts)))
+                  if (whole := _tiled([getattr(p, name) for p in parts])) is None else whole
                   for name in cls.TIMED}
         at = 0
         for k, part in enumerate(parts):
             for name in cls.TIMED:
-                arrays[name][at:at + part.n_steps] = getattr(part, name)
+                if arrays[name].flags.writeable:  # (not the parts' own array: nothing to copy)
+                    arrays[name][at:at + part.n_steps] = getattr(part, name)
             at += part.n_steps
             if release and k:
                 parts[k] = None  # type: ignore[call-overload]
         del part
         return first.replace(valid_times=valid_times, **per_step, **arrays)
+
+
+def _tiled(parts: list) -> np.ndarray | None:
+    """The one read-only array whose consecutive steps ``parts`` are, in order and all of
+    them (the steps a reader assembled into one array: joined without a copy), or None."""
+    whole = parts[0].base
+    if not isinstance(whole, np.ndarray) or whole.flags.writeable \
+            or not whole.flags.c_contiguous or whole.ndim != parts[0].ndim \
+            or whole.shape[0] != sum(p.shape[0] for p in parts):
+        return None
+    start, stride = whole.__array_interface__['data'][0], whole.strides[0]
+    at = 0
+    for part in parts:
+        if part.base is not whole or part.dtype != whole.dtype \
+                or part.shape[1:] != whole.shape[1:] or part.strides[1:] != whole.strides[1:] \
+                or (part.shape[0] > 1 and part.strides[0] != stride) \
+                or part.__array_interface__['data'][0] != start + at * stride:
+            return None
+        at += part.shape[0]
+    return whole

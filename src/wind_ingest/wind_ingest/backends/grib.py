@@ -391,9 +391,23 @@ def read_grib_steps(paths: str | os.PathLike | Sequence[str | os.PathLike],
     span = None  # a series of several runs: its id names the first and last step's
     if len({info['run'] for info in firsts}) > 1:
         span = f'{_run_step_id(firsts[0])}..{_run_step_id(firsts[-1])}'
+    series: dict = {}  # each step's winds are assembled straight into one array of all
+
+    def into(k):
+        def array(name, shape):  # step k of the series' array of `name` (its first: made)
+            if name not in series:
+                series[name] = np.empty((len(times), *shape))
+            whole = series[name]
+            return whole[k] if whole.shape[1:] == shape else np.empty(shape)
+        return array
+
+    times = list(by_time)
     try:
-        return [_assemble(by_time.pop(when), label, level_hpa, geostrophic, area, span)
-                for when in list(by_time)]
+        steps = [_assemble(by_time.pop(when), label, level_hpa, geostrophic, area, span,
+                           into(k)) for k, when in enumerate(times)]
+        for whole in series.values():  # read-only: the steps join without a copy
+            whole.flags.writeable = False
+        return steps
     except EnsembleError as exc:
         raise ForecastFileError(f'{label}: {exc}') from None
     except (ValueError, IndexError, TypeError, ArithmeticError) as exc:
@@ -444,7 +458,9 @@ def _levels(levels):
     return ', '.join(f'{v:g}' for v in sorted(levels))
 
 
-def _assemble(fields, label, level_hpa, geostrophic, area, span=None):
+def _assemble(fields, label, level_hpa, geostrophic, area, span=None, into=None):
+    """One step's WindEnsemble from its fields; ``into(name, shape)``, if given, is where
+    the winds (the stacks that are kept) are written."""
     first_path, first = next(iter(fields.values()))
     members = sorted({number for _, number in fields})
     for path, info in fields.values():
@@ -476,8 +492,9 @@ def _assemble(fields, label, level_hpa, geostrophic, area, span=None):
                 raise ForecastFileError(
                     f'{path}: {name} of member {number} has {int(np.isnan(values).sum())} '
                     'missing values; winds with gaps cannot be planned')
-            if out is None:
-                out = np.empty((len(members), *values.shape))
+            if out is None:  # (a checked stack is kept: the step's winds)
+                shape = (len(members), *values.shape)
+                out = np.empty(shape) if into is None or not check else into(name, shape)
             out[k] = values
             scale = scale_for(path, info)
             if scale != 1.0:
