@@ -34,6 +34,7 @@ import signal
 import stat
 import subprocess
 import sys
+import termios
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -272,6 +273,8 @@ def _relay(pid: int, read_fd: int, proto_in: int, proto_out: int, deadline: floa
             os.kill(pid, signal.SIGKILL)
             _reap(pid, read_fd)
             raise SystemExit(0)
+        if len(head) >= want and _splice(read_fd, proto_out):
+            continue  # past the header: the bytes went from pipe to pipe, not through here
         chunk = os.read(read_fd, 1 << 20)
         if not chunk:
             break
@@ -285,6 +288,27 @@ def _relay(pid: int, read_fd: int, proto_in: int, proto_out: int, deadline: floa
         _write_frame(proto_out, chunk)
     _write_frame(proto_out, b'')
     return {'exit': _reap(pid, read_fd), 'timed_out': timed_out}, bytes(head)
+
+
+def _splice(read_fd: int, proto_out: int) -> bool:
+    """Relay, as one frame, what the child's pipe holds now by ``splice`` (Linux: the kernel
+    moves the pipe's pages to the parent's pipe; the global bench's 395 MB of crops were
+    otherwise copied in and out of this process). False where nothing is pending (the end
+    of the answer, which the caller reads) or splice is unavailable: the caller then reads
+    and writes as ever."""
+    try:
+        pending = int.from_bytes(fcntl.ioctl(read_fd, termios.FIONREAD, bytes(4)), sys.byteorder)
+    except (AttributeError, OSError):
+        return False
+    if pending <= 0 or not hasattr(os, 'splice'):
+        return False
+    os.write(proto_out, pending.to_bytes(8, 'big'))  # the frame's length, then its bytes
+    while pending:
+        moved = os.splice(read_fd, proto_out, pending)
+        if not moved:  # (it was pending: cannot happen) the frame cannot be completed
+            raise OSError('the reader child\'s pipe ended inside a frame')
+        pending -= moved
+    return True
 
 
 #: The helper process: this interpreter with the parent's ``sys.path``; the protocol runs on

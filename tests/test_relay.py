@@ -1,0 +1,76 @@
+"""The reader sandbox's wire: a child's answer relayed by the helper and received by the
+caller (wind_ingest.backends.isolate._relay, frames._receive), in this process."""
+
+import json
+import os
+import threading
+import time
+
+import numpy as np
+
+from wind_ingest.backends import isolate
+from wind_ingest.backends.frames import _frame, _receive, _Stream, _unframe, _write_frame
+
+
+def _relayed(monkeypatch, header, arrays):
+    """A forked child answers ``(header, arrays)``; _relay passes it on as the helper does
+    (in a thread, while this thread receives it): (fate, received, splice calls)."""
+    calls = []
+    real = getattr(os, 'splice', None)
+    if real is not None:
+        monkeypatch.setattr(os, 'splice', lambda *args: calls.append(args[2]) or real(*args))
+    child_r, child_w = os.pipe()
+    out_r, out_w = os.pipe()
+    proto_r, proto_w = os.pipe()  # the parent's requests: nothing comes, it stays open
+    pid = os.fork()
+    if pid == 0:  # the child: answer, exit
+        try:
+            os.close(child_r)
+            _write_frame(child_w, _frame(header, arrays))
+        finally:
+            os._exit(0)
+    os.close(child_w)
+    fates = []
+    relay = threading.Thread(target=lambda: fates.append(
+        isolate._relay(pid, child_r, proto_r, out_w, time.monotonic() + 60.0)))
+    relay.start()
+    try:
+        received = _receive(_Stream(out_r, time.monotonic() + 60.0))
+    finally:
+        relay.join(60.0)
+        for fd in (out_r, out_w, proto_r, proto_w):
+            os.close(fd)
+    return fates[0][0], received, calls
+
+
+def test_a_large_answer_is_relayed_pipe_to_pipe_and_received_exactly(monkeypatch):
+    """2.4 MB of arrays, past the pipes' capacity: past its header the answer moves from
+    the child's pipe to the caller's by splice (Linux), and arrives to the bit, each array a
+    read-only view of the one block it was read into."""
+    arrays = {'0.values': np.arange(300_000.0) * np.pi, '1.values': -np.arange(6.0)}
+    fate, received, calls = _relayed(monkeypatch, {'ok': True, 'meta': {'fields': 2}}, arrays)
+    assert fate == {'exit': 0, 'timed_out': False}
+    meta, got = _unframe(received, 'answer')
+    assert meta == {'fields': 2}
+    for name, values in arrays.items():
+        np.testing.assert_array_equal(got[name], values)
+        assert not got[name].flags.writeable
+    assert got['0.values'].base is got['1.values'].base  # one allocation for the answer
+    if hasattr(os, 'splice'):
+        assert sum(calls) >= 8 * 300_000  # the arrays' bytes went by splice
+
+
+def test_an_answer_listing_more_than_it_holds_is_malformed():
+    """A header that lists more values than the answer's bytes hold is refused as malformed
+    (no block of the listed size is made), and one that lists fewer too."""
+    for listed, held in ((10 ** 12, 2), (10, 2), (1, 2)):
+        text = json.dumps({'ok': True, 'meta': {}, 'arrays': [['a', [listed]]]}).encode()
+        body = len(text).to_bytes(8, 'big') + text + np.zeros(held).tobytes()
+        read_fd, write_fd = os.pipe()
+        try:
+            _write_frame(write_fd, len(body).to_bytes(8, 'big') + body)  # as the helper relays
+            _write_frame(write_fd, b'')  # the end of the answer
+            assert _receive(_Stream(read_fd, time.monotonic() + 10.0)) == ('malformed', None)
+        finally:
+            os.close(read_fd)
+            os.close(write_fd)
