@@ -204,6 +204,32 @@ def test_encode_writes_the_document_json_reads_back(rng):
     assert encode(good_request()) == json.dumps(good_request(), separators=(',', ':'))
 
 
+def test_packed_base64_is_written_as_it_is_and_a_replaced_one_as_any_string():
+    """A packed array's base64 goes into the text as pack_array wrote it (one copy); a
+    ``data`` put in its place afterwards is written as any string is, escaped; either way
+    the text reads back as the document, and the size limit counts UTF-8 bytes."""
+    ens = random_ensemble(np.random.default_rng(5), n_members=3, lat=(20.0, 30.0),
+                          lon=(-10.0, 5.0), step=0.5)
+    doc = ensemble_to_doc(ens)
+    doc['source'] = 'Météo — "quoted" \\ end\n'
+    text = encode(doc)
+    assert json.loads(text) == doc
+    for name in ('east_mps', 'north_mps'):
+        shape = json.dumps(doc[name]['shape'], separators=(',', ':'))
+        assert f'"{name}":{{"dtype":"<f4","shape":{shape},"data":"{doc[name]["data"]}"}}' \
+            in text
+    doc['east_mps']['data'] = 'not "base64" \\ é\n'
+    doc['north_mps'] = dict(doc['north_mps'])  # a plain dict of the same items
+    again = encode(doc)
+    assert json.loads(again) == doc
+    assert '"data":"not \\"base64\\" \\\\ é\\n"' in again
+    size = len(again.encode('utf-8'))
+    assert size > len(again)  # (non-ASCII: more bytes than characters)
+    assert encode(doc, max_bytes=size) == again
+    with pytest.raises(MessageError, match=f'of {size} bytes exceeds the limit of {size - 1}'):
+        encode(doc, max_bytes=size - 1)
+
+
 @pytest.mark.parametrize('value', [float('nan'), float('inf'), -float('inf')])
 @pytest.mark.parametrize('where', [('settings', 'tas_mps'), ('settings', 'extra'),
                                    ('forecast', 'level_pa'), ('lower', 'time_s')])

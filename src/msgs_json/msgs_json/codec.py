@@ -258,39 +258,75 @@ def encode(doc: dict, max_bytes: int = DEFAULT_MAX_BYTES, *,
         raise MessageError(f'validated_as names schema {validated_as.get("schema")!r}, the '
                            f'document {name!r}')
     _validate(name, doc if validated_as is None else validated_as)
-    data = _dumps(doc, name)
-    if len(data) > max_bytes:
-        raise MessageError(f'{name} of {len(data)} bytes exceeds the limit of {max_bytes} bytes')
-    return data.decode('utf-8')
+    text, size = _dumps(doc, name)
+    if size > max_bytes:
+        raise MessageError(f'{name} of {size} bytes exceeds the limit of {max_bytes} bytes')
+    return text
 
 
-def _dumps(doc: dict, name: str) -> bytes:
-    """The compact JSON of a document, field by field with orjson (Rust: a result's thousands
-    of floats in a tenth of the time of ``json.dumps``, a forecast's base64 without a copy per
-    character). orjson writes NaN and Infinity as null, so a field whose text holds a null is
-    looked through for them; what orjson does not write (integers beyond 64 bits, lone
-    surrogates, keys that are no strings, arrays that are no contiguous block) is written by
-    ``json.dumps``, and dataclasses and datetimes (which orjson would write) are refused
-    there, as they are no JSON."""
-    pieces = []
+def _dumps(doc: dict, name: str) -> tuple[str, int]:
+    """The compact JSON of a document and its size in UTF-8 bytes, field by field with orjson
+    (Rust: a result's thousands of floats in a tenth of the time of ``json.dumps``). orjson
+    writes NaN and Infinity as null, so a field whose text holds a null is looked through for
+    them; what orjson does not write (integers beyond 64 bits, lone surrogates, keys that are
+    no strings, arrays that are no contiguous block) is written by ``json.dumps``, and
+    dataclasses and datetimes (which orjson would write) are refused there, as they are no
+    JSON. The base64 of an array that :func:`pack_array` packed goes into the text as it is
+    (it is ASCII without a character to escape), so that a forecast's hundreds of MB are
+    copied once, into the one str (orjson, a join of bytes and their decoding would copy
+    them three times)."""
+    pieces: list[bytes | str] = []
     try:
         for key, value in doc.items():
             if not isinstance(key, str):
                 raise orjson.JSONEncodeError(f'key {key!r} is no string')
-            text = orjson.dumps(value, option=_ORJSON_OPTIONS)
+            data = _own_base64(value)
+            text = orjson.dumps(value if data is None else {**value, 'data': ''},
+                                option=_ORJSON_OPTIONS)
             if b'null' in text and _non_finite(value):
                 raise MessageError(f'{name}: {key} holds NaN or Infinity, which JSON cannot '
                                    'carry')
-            pieces += [orjson.dumps(key), b':', text, b',']
+            pieces += [orjson.dumps(key), b':']
+            pieces += [text] if data is None else [text[:-2], data, text[-2:]]
+            pieces.append(b',')
     except orjson.JSONEncodeError:
         try:
-            return json.dumps(doc, allow_nan=False, separators=(',', ':'),
-                              default=_array_as_list).encode('utf-8')
+            written = json.dumps(doc, allow_nan=False, separators=(',', ':'),
+                                 default=_array_as_list)
         except (ValueError, TypeError) as exc:
             raise MessageError(f'{name}: {exc}') from None
+        return written, len(written.encode('utf-8'))
     if pieces:
         pieces[-1] = b'}'
-    return b''.join([b'{', *pieces] if pieces else [b'{}'])
+    pieces = [b'{', *pieces] if pieces else [b'{}']
+    size = sum(len(p) for p in pieces)  # (the base64 is ASCII: one byte a character)
+    run: list[bytes] = []  # the small pieces between two base64 texts, decoded together
+    texts: list[str] = []
+    for piece in [*pieces, '']:
+        if isinstance(piece, bytes):
+            run.append(piece)
+        else:
+            texts += [b''.join(run).decode('utf-8'), piece]
+            run = []
+    return ''.join(texts), size
+
+
+def _own_base64(value: object) -> str | None:
+    """The base64 text of a packed array as :func:`pack_array` made it (keys ``dtype``,
+    ``shape``, ``data`` in that order, ``data`` still the text it wrote), or None."""
+    if type(value) is _Packed and list(value) == ['dtype', 'shape', 'data'] \
+            and value['data'] is value.base64:
+        return value.base64
+    return None
+
+
+class _Packed(dict):
+    """A packed array as :func:`pack_array` returns it: a dict, which also holds the base64
+    text it wrote (ASCII of ``A-Za-z0-9+/=`` only), so that :func:`_dumps` can tell it from
+    a ``data`` put there afterwards and copy it into the text without looking through it."""
+
+    __slots__ = ('base64',)
+    base64: str
 
 
 #: numpy arrays and scalars written as JSON; dataclasses and datetimes left to json.dumps,
@@ -397,8 +433,10 @@ def pack_array(values: npt.ArrayLike, round_to: str = 'nearest') -> dict:
         raise MessageError(f'array of shape {x.shape} holds non-finite values (or values '
                            'beyond float32)')
     data = np.ascontiguousarray(x32, dtype=_FLOAT32_LE)
-    return {'dtype': _FLOAT32_LE, 'shape': list(x.shape),
-            'data': pybase64.b64encode(data.data).decode('ascii')}
+    packed = _Packed(dtype=_FLOAT32_LE, shape=list(x.shape),
+                     data=pybase64.b64encode_as_string(data.data))  # (str: no copy of bytes)
+    packed.base64 = packed['data']
+    return packed
 
 
 def unpack_array(obj: dict, name: str, shape: tuple | None = None) -> np.ndarray:
