@@ -46,7 +46,7 @@ G0_MPS2 = 9.80665  # standard gravity: geopotential height [gpm] -> geopotential
 _WIND_UNITS = {'m s**-1': 1.0, 'm/s': 1.0, 'm s-1': 1.0, 'knots': MPS_PER_KT, 'kt': MPS_PER_KT}
 _GEOPOTENTIAL = {'z': ('m**2 s**-2', 1.0), 'gh': ('gpm', G0_MPS2)}
 #: The keys whose tables the warm-up loads (those read of every field).
-_WARM_KEYS = ('shortName', 'name', 'units', 'paramId', 'typeOfLevel', 'level', 'dataType',
+_WARM_KEYS = ('shortName', 'name', 'units', 'typeOfLevel', 'level', 'dataType',
               'stepRange', 'validityDate', 'validityTime', 'dataDate', 'dataTime', 'Ni', 'Nj')
 #: What the reader helper imports once, so that its children start at once.
 _LIBRARIES = ('eccodes',)
