@@ -382,6 +382,8 @@ def test_the_steps_are_assembled_into_one_array_and_join_without_a_copy(ens_file
             assert getattr(step, name).base is whole
             np.testing.assert_array_equal(getattr(step, name)[0], whole[k])
         assert getattr(WindEnsemble.concat(steps), name) is whole
+    for axis in (steps[0].lat_deg, steps[0].lon_deg):  # (no view of a larger block)
+        assert axis.base is None or axis.base.nbytes <= 8 * 360
     series = load_forecast(ens_file, 250, NA_AREA)
     for a, b in zip(series.steps, steps, strict=True):
         np.testing.assert_array_equal(a.east_mps, b.east_mps)

@@ -45,17 +45,23 @@ def _relayed(monkeypatch, header, arrays):
 
 def test_a_large_answer_is_relayed_pipe_to_pipe_and_received_exactly(monkeypatch):
     """2.4 MB of arrays, past the pipes' capacity: past its header the answer moves from
-    the child's pipe to the caller's by splice (Linux), and arrives to the bit, each array a
-    read-only view of the one block it was read into."""
-    arrays = {'0.values': np.arange(300_000.0) * np.pi, '1.values': -np.arange(6.0)}
+    the child's pipe to the caller's by splice (Linux), and arrives to the bit, read-only;
+    the fields' values are views of the one block they were read into, an axis (1-D) is an
+    array of its own (a model that keeps it holds no block)."""
+    arrays = {'0.lat': np.linspace(20.0, 70.0, 600), '0.values':
+              np.arange(300_000.0).reshape(600, 500) * np.pi,
+              '1.values': -np.arange(6.0).reshape(2, 3)}
     fate, received, calls = _relayed(monkeypatch, {'ok': True, 'meta': {'fields': 2}}, arrays)
     assert fate == {'exit': 0, 'timed_out': False}
     meta, got = _unframe(received, 'answer')
     assert meta == {'fields': 2}
     for name, values in arrays.items():
         np.testing.assert_array_equal(got[name], values)
-        assert not got[name].flags.writeable
-    assert got['0.values'].base is got['1.values'].base  # one allocation for the answer
+        assert got[name].shape == values.shape and not got[name].flags.writeable
+    block = got['0.values'].base
+    assert block is not None and got['1.values'].base is block
+    assert block.nbytes == 8 * (300_000 + 6)
+    assert not np.shares_memory(got['0.lat'], block)
     if hasattr(os, 'splice'):
         assert sum(calls) >= 8 * 300_000  # the arrays' bytes went by splice
 

@@ -162,7 +162,7 @@ def _receive_arrays(stream: _Stream, total: int, size: int):
         count = int(np.prod(shape, dtype=np.int64))
         if 8 * count > left:
             raise ValueError('arrays past the end')
-        if block is None:
+        if block is None or len(shape) < 2:
             values = np.empty(count, '<f8')
         else:
             values, at = block[at:at + count], at + count
@@ -177,14 +177,15 @@ def _receive_arrays(stream: _Stream, total: int, size: int):
 
 
 def _block(listing, left: int) -> np.ndarray | None:
-    """One float64 block for every array an answer lists, to be read into as views (one
-    allocation, which numpy backs by huge pages from 4 MB on, rather than one per field:
-    the global bench's 612 crops of 645 kB took a page fault per 4 kB); None where the
-    listing is malformed or lists more than the ``left`` bytes hold, which the caller then
-    refuses array by array, as ever."""
+    """One float64 block for the arrays of two or more dimensions an answer lists (the
+    fields' values), to be read into as views: one allocation, which numpy backs by huge
+    pages from 4 MB on, rather than one per field (the global bench's 612 crops of 645 kB
+    took a page fault per 4 kB). One-dimensional arrays (axes) get their own, so that an
+    axis a model keeps holds no block. None where the listing is malformed or lists more
+    than the ``left`` bytes hold, which the caller then refuses array by array, as ever."""
     try:
         count = sum(int(np.prod(shape, dtype=np.int64)) for name, shape in listing
-                    if isinstance(name, str) and isinstance(shape, list)
+                    if isinstance(name, str) and isinstance(shape, list) and len(shape) >= 2
                     and all(isinstance(n, int) and n >= 0 for n in shape))
     except (TypeError, ValueError, OverflowError):
         return None
