@@ -29,6 +29,7 @@ import resource
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 from benchlib import answer_help, cpu_ticks
@@ -84,8 +85,8 @@ def main() -> None:
             warm.append((wall, cpu))
             if k < repeat - 1:
                 del series
-        doc, doc_s, doc_cpu = _timed(lambda: ensemble_to_doc(series))
-        text, enc_s, enc_cpu = _timed(lambda: encode(doc))
+        doc, doc_s, doc_cpu = _timed(partial(ensemble_to_doc, series))
+        text, enc_s, enc_cpu = _timed(partial(encode, doc))
         size = len(text)
         del text, doc
         _helper.stop()
