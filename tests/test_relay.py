@@ -45,9 +45,7 @@ def _relayed(monkeypatch, header, arrays):
 
 def test_a_large_answer_is_relayed_pipe_to_pipe_and_received_exactly(monkeypatch):
     """2.4 MB of arrays, past the pipes' capacity: past its header the answer moves from
-    the child's pipe to the caller's by splice (Linux), and arrives to the bit, read-only;
-    the fields' values are views of the one block they were read into, an axis (1-D) is an
-    array of its own (a model that keeps it holds no block)."""
+    the child's pipe to the caller's by splice (Linux), and arrives to the bit, read-only."""
     arrays = {'0.lat': np.linspace(20.0, 70.0, 600), '0.values':
               np.arange(300_000.0).reshape(600, 500) * np.pi,
               '1.values': -np.arange(6.0).reshape(2, 3)}
@@ -58,17 +56,13 @@ def test_a_large_answer_is_relayed_pipe_to_pipe_and_received_exactly(monkeypatch
     for name, values in arrays.items():
         np.testing.assert_array_equal(got[name], values)
         assert got[name].shape == values.shape and not got[name].flags.writeable
-    block = got['0.values'].base
-    assert block is not None and got['1.values'].base is block
-    assert block.nbytes == 8 * (300_000 + 6)
-    assert not np.shares_memory(got['0.lat'], block)
     if hasattr(os, 'splice'):
         assert sum(calls) >= 8 * 300_000  # the arrays' bytes went by splice
 
 
 def test_an_answer_listing_more_than_it_holds_is_malformed():
-    """A header that lists more values than the answer's bytes hold is refused as malformed
-    (no block of the listed size is made), and one that lists fewer too."""
+    """A header that lists more values than the answer's bytes hold is refused as malformed,
+    and one that lists fewer too."""
     for listed, held in ((10 ** 12, 2), (10, 2), (1, 2)):
         text = json.dumps({'ok': True, 'meta': {}, 'arrays': [['a', [listed]]]}).encode()
         body = len(text).to_bytes(8, 'big') + text + np.zeros(held).tobytes()

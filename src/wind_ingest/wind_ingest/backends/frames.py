@@ -154,7 +154,6 @@ def _receive_arrays(stream: _Stream, total: int, size: int):
         return 'none', None
     header = json.loads(text)
     left, arrays = total - 8 - size, {}
-    block, at = _block(header.get('arrays'), left), 0
     for name, shape in header['arrays']:
         if not (isinstance(name, str) and isinstance(shape, list)
                 and all(isinstance(n, int) and n >= 0 for n in shape)):
@@ -162,10 +161,7 @@ def _receive_arrays(stream: _Stream, total: int, size: int):
         count = int(np.prod(shape, dtype=np.int64))
         if 8 * count > left:
             raise ValueError('arrays past the end')
-        if block is None or len(shape) < 2:
-            values = np.empty(count, '<f8')
-        else:
-            values, at = block[at:at + count], at + count
+        values = np.empty(count, '<f8')
         if stream.readinto(values.view(np.uint8).data) < 8 * count:
             return 'none', None
         values.flags.writeable = False
@@ -174,22 +170,6 @@ def _receive_arrays(stream: _Stream, total: int, size: int):
     if left or not isinstance(header['ok'], bool):
         raise ValueError('bad length')
     return 'ok', (header, arrays)
-
-
-def _block(listing, left: int) -> np.ndarray | None:
-    """One float64 block for the arrays of two or more dimensions an answer lists (the
-    fields' values), to be read into as views: one allocation, which numpy backs by huge
-    pages from 4 MB on, rather than one per field (the global bench's 612 crops of 645 kB
-    took a page fault per 4 kB). One-dimensional arrays (axes) get their own, so that an
-    axis a model keeps holds no block. None where the listing is malformed or lists more
-    than the ``left`` bytes hold, which the caller then refuses array by array, as ever."""
-    try:
-        count = sum(int(np.prod(shape, dtype=np.int64)) for name, shape in listing
-                    if isinstance(name, str) and isinstance(shape, list) and len(shape) >= 2
-                    and all(isinstance(n, int) and n >= 0 for n in shape))
-    except (TypeError, ValueError, OverflowError):
-        return None
-    return np.empty(count, '<f8') if 0 < 8 * count <= left else None
 
 
 def _unframe(received: tuple[str, Any], path: str):
