@@ -18,9 +18,10 @@ compiling before the first request, where nobody waits for it:
 its JSON document and decoded again, quantified, the intervals encoded and decoded, then
 :func:`interval_planner.jobs.plan_request` with the members, in time (two valid times) and
 frozen (one), in 2-D and in 3-D (two pressure levels, an aircraft: the time objective in time,
-fuel frozen, so the 3-D and fuel-table kernels too): the kernels see the same argument types (dtypes, layouts, read-only arrays
-from the wire) as the real plans, so these are the specialisations the cache must hold
-(``tests/test_warm.py`` checks that a demo-like plan compiles nothing afterwards).
+fuel frozen, so the 3-D and fuel-table kernels too): the kernels see the same argument
+types (dtypes, layouts, read-only arrays from the wire) as the real plans, so these are the
+specialisations the cache must hold (``tests/test_warm.py`` checks that a demo-like plan
+compiles nothing afterwards).
 """
 
 from __future__ import annotations
@@ -96,13 +97,13 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
                 n_members=2, lat_min_deg=lat_min, lat_max_deg=lat_max, lon_min_deg=lon_min,
                 lon_max_deg=lon_max, seed=seed), n_steps=n_steps).replace(level_pa=pa)
                 for seed, pa in ((1, 30000.0), (2, 25000.0))]
-            forecast = forecast_wire.doc_to_stack(decode(encode(
+            forecasts = forecast_wire.doc_to_stack(decode(encode(
                 forecast_wire.stack_to_doc(stack))))
             levels = interval_wire.doc_to_stack(decode(encode(
-                interval_wire.stack_to_doc(quantify_stack(forecast, 'grey', 2.5)))))
+                interval_wire.stack_to_doc(quantify_stack(forecasts, 'grey', 2.5)))))
             plan_request(PlanRequest('warm-up', *_ROUTE, members=True, aircraft=_AIRCRAFT,
                                      objective=objective), LevelStack(levels), config,
-                         LevelStack(forecast))
+                         LevelStack(forecasts))
     return counter.compiled
 
 
