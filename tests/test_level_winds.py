@@ -67,6 +67,24 @@ def test_temperature_is_interpolated_with_the_winds():
                                    rtol=1e-13)
 
 
+def test_a_level_without_temperature_counts_at_its_isa_temperature():
+    # t at 300 and 200 hPa, none at 250 hPa: between 300 and 250 hPa the 250 hPa level
+    # counts at its ISA temperature (288.15 K - 6.5 K/km x 10.363 km = 220.79 K), weighted
+    # in ln p.
+    levels = (30000.0, 25000.0, 20000.0)
+    stack = stack_of(lambda p: 10.0, levels)
+    stack = [e if e.level_pa == 25000.0 else e.replace(temperature_k=np.full(
+        e.east_mps.shape, 230.0)) for e in stack]
+    (e,) = at_flight_levels(stack, (320,))
+    p = flight_level_pressure_pa(320)
+    w = math.log(30000.0 / p) / math.log(30000.0 / 25000.0)
+    isa_250 = 288.15 - 0.0065 * pressure_altitude_m(25000.0)
+    assert isa_250 == pytest.approx(220.79, abs=0.01)
+    np.testing.assert_allclose(e.temperature_k, (1 - w) * 230.0 + w * isa_250, rtol=1e-13)
+    (own,) = at_flight_levels(stack, (340,))  # the 250 hPa level itself: none, as it is
+    assert own.temperature_k is None
+
+
 def test_a_jet_profile_within_the_interpolation_bound():
     """u(x) = 20 + 40 exp(-((x - x_j) / 0.35)^2), x = ln p: linear interpolation over a
     layer of width h errs by at most h^2 / 8 max |u''|, and here by more than 0."""

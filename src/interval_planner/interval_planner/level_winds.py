@@ -16,6 +16,9 @@ interpolated the same way: the bracket of the planner holds on the interpolated 
 error of the interpolation itself (against the forecast's own level left out and rebuilt from
 its neighbours, on the real GFS file) is measured in docs/method.md.
 
+A level without temperature between levels with it (a file with ``t`` at some levels only)
+counts at its ISA temperature.
+
 The same rule serves :class:`~grey_quant.WindIntervals` (the interval ends, the mean and the
 temperature) and :class:`~wind_ingest.WindEnsemble` (each member's wind and temperature, for
 the members' own 3-D plans): any object with the fields listed in :data:`FIELDS` it has.
@@ -31,7 +34,11 @@ import numpy as np
 
 from interval_planner.errors import ParameterError
 from interval_planner.levels import _levels, flight_level_altitude_m
-from interval_planner.outputs.isa import pressure_altitude_m, pressure_at_altitude_pa
+from interval_planner.outputs.isa import (
+    pressure_altitude_m,
+    pressure_at_altitude_pa,
+    temperature_at_altitude_k,
+)
 
 __all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'at_pressure', 'check_stack_grid',
            'flight_level_pressure_pa',
@@ -162,6 +169,11 @@ def _at_pressure(stack: Sequence[Any], p_levels: np.ndarray, p: float) -> Any:
     changes: dict[str, Any] = {'level_pa': p}
     for name in FIELDS:
         va, vb = getattr(stack[a], name, None), getattr(stack[b], name, None)
+        if name == 'temperature_k' and (va is None) != (vb is None):
+            # A file with t at some levels only: the others at their ISA temperature.
+            shape = np.shape(vb if va is None else va)
+            va, vb = (np.full(shape, _isa_k(p_levels[k])) if v is None else v
+                      for k, v in ((a, va), (b, vb)))
         if va is None:
             continue
         if vb is None:
@@ -170,6 +182,11 @@ def _at_pressure(stack: Sequence[Any], p_levels: np.ndarray, p: float) -> Any:
         changes[name] = va if a == b else (1.0 - w) * np.asarray(va) + w * np.asarray(vb)
     _order_ends(changes)
     return stack[a].replace(**changes)
+
+
+def _isa_k(pressure_pa: float) -> float:
+    """The ISA temperature [K] at a pressure."""
+    return temperature_at_altitude_k(pressure_altitude_m(pressure_pa))
 
 
 def check_stack_grid(stack: Sequence[Any], p_levels: np.ndarray) -> None:
