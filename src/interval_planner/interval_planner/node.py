@@ -104,7 +104,7 @@ class IntervalPlannerNode(Node):
                                      ('/wind/ensemble', self.on_ensemble, ros.LATCHED_SUB_QOS),
                                      ('/plan/request', self.on_request, ros.REQUEST_QOS)):
             self.create_subscription(String, topic, callback, qos)
-        warm_up_all()  # every kernel of its plans, before it reports ready (warm.py)
+        warm_up_all(three_d=bool(self.get_parameter('aircraft').value))  # see warm.py
         self.context.on_shutdown(self.worker.stop)  # SIGINT: finish the current job, no more
         self.worker.start()
         if dask_problem is not None:

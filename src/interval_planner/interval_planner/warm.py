@@ -56,11 +56,14 @@ class _CompileCounter(event.Listener):
             self.compiled.append(func.__name__)
 
 
-def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
+def warm_up_all(progress: Callable[[str], object] | None = None, three_d: bool = True
+                ) -> list[str]:
     """Load every kernel of the node's plans from numba's cache, compiling what is missing.
 
     Returns the names of the kernels compiled now (empty: all came from the cache).
-    ``progress`` is called with a line before each plan kind.
+    ``progress`` is called with a line before each plan kind. Without ``three_d`` the 3-D
+    plans are left out: they import OpenAP and tabulate an aircraft's fuel flow (some 3 s),
+    which a node that plans in 3-D only on request pays on its first 3-D plan instead.
     """
     from grey_quant import quantify, quantify_stack
     from grey_quant import wire as interval_wire
@@ -89,7 +92,8 @@ def warm_up_all(progress: Callable[[str], object] | None = None) -> list[str]:
                 interval_wire.intervals_to_doc(quantify(forecast, 'grey', 2.5)))))
             plan_request(PlanRequest('warm-up', *_ROUTE, members=True), intervals, config,
                          forecast)
-        for n_steps, kind, objective in ((2, 'in time (4-D)', 'time'), (1, 'frozen', 'fuel')):
+        for n_steps, kind, objective in ((2, 'in time (4-D)', 'time'), (1, 'frozen', 'fuel')
+                                         ) if three_d else ():
             if progress is not None:
                 progress(f'3-D plans {kind} for {objective}')
             lat_min, lat_max, lon_min, lon_max = _AREA
