@@ -37,12 +37,19 @@ class Compiles(event.Listener):
             self.names.append(func.__name__)
 
 
-def kernels_called() -> set[str]:
+#: The modules that call kernels for 3-D plans only: a node warms them up when it plans in
+#: 3-D by default (its aircraft parameter set), `python -m interval_planner.warm` always.
+THREE_D_MODULES = ('fuel_costs.py', 'vertical.py', 'flight.py', 'plan3d.py')
+
+
+def kernels_called(exclude: tuple[str, ...] = ()) -> set[str]:
     """The kernels of the node's plans that the package calls from Python (``_kernels.NAME(``
-    in its sources; the others are called from these, compiled with them). The 3-D and fuel
-    kernels (``_kernels_3d``, ``_fuel_kernels``) warm up through the 3-D plans."""
+    in its sources, but those of ``exclude``; the others are called from these, compiled with
+    them). The 3-D and fuel kernels (``_kernels_3d``, ``_fuel_kernels``) warm up through the
+    3-D plans."""
     package = ROOT / 'src' / 'interval_planner' / 'interval_planner'
-    return {name for path in package.rglob('*.py') if path.name != '_kernels.py'
+    return {name for path in package.rglob('*.py')
+            if path.name != '_kernels.py' and path.name not in exclude
             for name in re.findall(r'(?<!\w)_kernels\.(\w+)\(', path.read_text())}
 
 
@@ -112,8 +119,9 @@ def test_the_planner_node_compiles_nothing_after_it_says_ready(ros_domain):
     forecast of 4 valid times and one of 1, on a grid and members unlike the warm-up's, go
     the node's request path (``plan_request``, from decoded documents): not one kernel gets
     a specialisation it did not have at ready, and none compiles. (With the warm-up of the
-    static sweep alone, ``sweep_time_batch`` had none at ready.)"""
-    called = sorted(kernels_called())
+    static sweep alone, ``sweep_time_batch`` had none at ready.) The node has no aircraft
+    parameter: its default plans are 2-D, the 3-D kernels load on its first 3-D plan."""
+    called = sorted(kernels_called(exclude=THREE_D_MODULES))
     proc = subprocess.run([sys.executable, '-c', NODE_THEN_PLAN, *called],
                           env=local_ros_env(ros_domain), cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
