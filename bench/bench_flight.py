@@ -14,8 +14,17 @@
    alone), so the time plan's path is the exact fuel optimum: the fuel plan's excess fuel over
    it, with the costate weights (``fuel_costs.costates``) and without (every link's fuel at
    its mass-profile mass alone), paper grid.
+6. Speed (issue #23 item 7), paper grid, with the load average: (a) bench_openap_top.py's case
+   (A359 at 0.85 MTOW, JFK -> LHR, one deterministic forecast of 6 pressure levels 500..150
+   hPa, Mach 0.674, FL200..FL420: 12 planning levels) for time, fuel and cost: the fuel plan
+   against the time plan (target <= 2.5x) and against openap-top's measured 122 s (target
+   ours <= 1.22 s: 100x); (b) the 2-D interval plan (FL350), the 3-D interval plan of 6
+   levels (FL290..FL390, grey intervals of the 34 members, time) (target <= 8x the 2-D) and
+   the 34 members' own 3-D plans (``plan_members_3d``, target < 5 s), with peak memory
+   (``tracemalloc``: what Python and numpy hold at once) and the process's peak RSS.
 
-Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE]   (about 2 min)
+Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE] [--speed]   (about 2 min; --speed:
+part 6 only)
 """
 
 from __future__ import annotations
@@ -221,7 +230,7 @@ def one_level_exact() -> None:
     import numpy as np
 
     from interval_planner import Planner, PlannerConfig
-    from interval_planner import flight as flight_mod
+    from interval_planner import fuel_costs as fuel_mod
     from interval_planner.flight import FlightSpec, plan_flight
 
     stack = synthetic_stack()
@@ -229,27 +238,126 @@ def one_level_exact() -> None:
     route = ((30.0, -90.0), (60.0, 10.0))
     print('5. One level: the fuel plan\'s excess fuel over the time plan\'s path (the exact '
           'optimum there) [kg]')
-    real = flight_mod.costates
+    real = fuel_mod.costates
     for fl in (330, 370):
         exact = plan_flight(stack, FlightSpec('A359', fl_min=fl, fl_max=fl), *route,
                             planner=planner)
         row = []
         for name, weights in (('costates', real), ('none', None)):
-            flight_mod.costates = real if weights else (  # type: ignore[assignment]
+            fuel_mod.costates = real if weights else (  # type: ignore[assignment]
                 lambda table, m, *rest: np.ones_like(m))
             try:
                 got = plan_flight(stack, FlightSpec('A359', objective='fuel', fl_min=fl,
                                                     fl_max=fl), *route, planner=planner)
             finally:
-                flight_mod.costates = real
+                fuel_mod.costates = real
             for side in ('lower', 'upper'):
                 e, g = getattr(exact, side).fuel_kg_total, getattr(got, side).fuel_kg_total
                 row.append(f'{name} {side} {g - e:+.1f} ({(g / e - 1) * 100:+.4f} %)')
         print(f'   FL{fl}: ' + '; '.join(row))
 
 
+#: bench_openap_top.py's forecast: pressure level [hPa], jet scale, axis shift [deg].
+TOP_LEVELS = ((500, 0.55, -4.0), (400, 0.75, -2.0), (300, 0.95, -1.0), (250, 1.0, 0.0),
+              (200, 0.9, 1.5), (150, 0.7, 3.0))
+#: openap-top's solve on that case (bench_openap_top.py, 40 nodes), measured by the
+#: coordinator at load ~4 [s]; and the targets.
+OPENAP_TOP_S, SPEED_X, FUEL_OVER_TIME, MEMBERS_S, OVER_2D = 122.0, 100.0, 2.5, 5.0, 8.0
+
+
+def _timed(fn, repeat: int = 3) -> tuple[float, float, object]:
+    """Median wall and CPU time [s] of ``fn()`` over ``repeat`` runs (after one warm-up),
+    and its last result."""
+    import time
+
+    out = fn()
+    walls, cpus = [], []
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return float(np.median(walls)), float(np.median(cpus)), out
+
+
+def _load() -> str:
+    import os
+
+    return 'load {:.1f} {:.1f} {:.1f}'.format(*os.getloadavg())
+
+
+def speed() -> None:
+    import dataclasses
+    import resource
+    import tracemalloc
+
+    from grey_quant import quantify
+    from interval_planner import Planner, PlannerConfig, plan
+    from interval_planner.aircraft import aircraft
+    from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
+    from wind_ingest import SyntheticJet, synthetic_ensemble
+
+    base = SyntheticJet()
+    ens = [synthetic_ensemble(dataclasses.replace(
+        base, jet_mps=base.jet_mps * s, jet_sd_mps=base.jet_sd_mps * s,
+        axis_lat_deg=base.axis_lat_deg + shift)).replace(level_pa=h * 100.0)
+        for h, s, shift in TOP_LEVELS]
+    mean = [quantify(e.mean(), 'hull') for e in ens]
+    planner = Planner(mean[0].lat_deg, mean[0].lon_deg, PlannerConfig())
+    jfk, lhr = (40.64, -73.78), (51.47, -0.45)
+    m0 = 0.85 * aircraft('A359').mtow_kg
+    print(f'6a. bench_openap_top\'s case: A359 {m0:.0f} kg, Mach 0.674, JFK -> LHR, FL200..'
+          f'FL420 (12 levels), paper grid; median of 3 after a warm-up ({_load()})')
+    wall = {}
+    for objective in ('time', 'fuel', 'cost'):
+        spec = FlightSpec('A359', mach=0.674, mass_kg=m0, objective=objective,
+                          cost_index_kg_per_min=30.0)
+        w, c, r = _timed(lambda spec=spec: plan_flight(mean, spec, jfk, lhr, planner=planner))
+        wall[objective] = w
+        print(f'   {objective:>4}: {w:5.2f} s wall, {c:5.2f} s CPU; passes '
+              f'{r.lower.mass_passes}; fuel {r.lower.fuel_kg_total:.0f} kg, time '
+              f'{r.lower.time_s:.0f} s; warnings {len(r.settings["warnings"])}')
+    ratio, x = wall['fuel'] / wall['time'], OPENAP_TOP_S / wall['fuel']
+    print(f'   fuel / time: {ratio:.2f}x (target <= {FUEL_OVER_TIME:g}x: '
+          f'{"met" if ratio <= FUEL_OVER_TIME else "NOT met"}); openap-top {OPENAP_TOP_S:g} s '
+          f'/ ours {wall["fuel"]:.2f} s = {x:.0f}x (target >= {SPEED_X:g}x: '
+          f'{"met" if x >= SPEED_X else "NOT met"}) ({_load()})')
+
+    ivs = [quantify(e, 'grey') for e in ens]
+    spec = FlightSpec('A359', fl_min=290, fl_max=390)
+    route = ((30.0, -90.0), (60.0, 10.0))
+    two_d = quantify(ens[3], 'grey')  # 250 hPa, about FL340
+    config = dataclasses.replace(PlannerConfig(), tas_mps=float(
+        plan_flight(ivs, spec, *route, planner=planner).settings['level_tas_mps'][3]))
+    print(f'6b. 30N 90W -> 60N 10E, paper grid, A359 at its cruise Mach, time; the 34 members '
+          f'of 6 pressure levels ({_load()})')
+    rows = {}
+    for name, fn in (('2-D interval (250 hPa)', lambda: plan(two_d, *route, config,
+                                                             planner=planner)),
+                     ('3-D interval (FL290..FL390)', lambda: plan_flight(
+                         ivs, spec, *route, planner=planner)),
+                     ('34 members in 3-D', lambda: plan_members_3d(ens, spec, *route,
+                                                                   planner=planner))):
+        w, c, _ = _timed(fn, repeat=1 if 'members' in name else 3)
+        tracemalloc.start()
+        fn()
+        peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+        tracemalloc.stop()
+        rows[name] = w
+        print(f'   {name:<28} {w:6.2f} s wall, {c:6.2f} s CPU, peak {peak:6.0f} MB held')
+    over = rows['3-D interval (FL290..FL390)'] / rows['2-D interval (250 hPa)']
+    members = rows['34 members in 3-D']
+    print(f'   3-D / 2-D: {over:.1f}x (target <= {OVER_2D:g}x: '
+          f'{"met" if over <= OVER_2D else "NOT met"}); 34 members {members:.2f} s (target < '
+          f'{MEMBERS_S:g} s: {"met" if members < MEMBERS_S else "NOT met"}); process peak RSS '
+          f'{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB ({_load()})')
+
+
 def main() -> None:
     answer_help(__doc__)
+    if '--speed' in sys.argv[1:]:
+        speed()
+        return
     path = Path(sys.argv[1]) if len(sys.argv) > 1 else GFS
     lat, lon, fields = read_gfs(path)
     leave_one_out(lat, lon, fields)
@@ -257,6 +365,7 @@ def main() -> None:
     mass_iteration()
     paper_grid_cost()
     one_level_exact()
+    speed()
 
 
 if __name__ == '__main__':

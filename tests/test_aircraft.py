@@ -283,6 +283,37 @@ def test_iterate_mass_breguet_converges_and_its_error():
     assert abs(midpoint / exact - 1.0) < 1e-5  # the midpoint rule's own error
 
 
+def test_iterate_mass_from_a_first_profile_breguet():
+    """From a first profile near the fixed point the iteration takes fewer passes and ends
+    at the same midpoint-rule fixed point (summed by hand as above), within the 0.1 %."""
+    c, m0, n = 1e-5, 280_000.0, 40
+    times = np.full(n, 900.0)
+    calls = []
+
+    def solve(masses):
+        calls.append(masses)
+        return c * masses * times, None
+
+    r = c * 900.0 / (1.0 + c * 900.0 / 2.0)
+    midpoint = m0 * (1.0 - (1.0 - r) ** n)
+    plain = perf.iterate_mass(solve, m0, n)
+    # A still-air-like estimate: the exact burn off by 3 %.
+    burn = perf.burn_along(perf.FuelTable('lin', np.array([1e5, 3e5]), np.array([100.0, 300.0]),
+                                          np.array([0.0, 1.0]), np.array(
+                                              [[[c * 1e5] * 2] * 2, [[c * 3e5] * 2] * 2])),
+                           times * 1.03, np.full(n, 200.0), np.full(n, 0.5), m0)
+    first = perf.mid_leg_masses_kg(m0, burn.leg_fuel_kg)
+    calls.clear()
+    it = perf.iterate_mass(solve, m0, n, first_masses_kg=first)
+    np.testing.assert_array_equal(calls[0], first)
+    assert it.passes < plain.passes and it.passes >= 2
+    assert it.fuel_kg == pytest.approx(midpoint, rel=1e-3)
+    for bad in (np.full(n - 1, m0), np.full(n, np.nan), np.full(n, m0 + 1.0), 'x'):
+        with pytest.raises(perf.AircraftError, match='first_masses_kg of shape') as e:
+            perf.iterate_mass(solve, m0, n, first_masses_kg=bad)
+        assert '\n' not in str(e.value)
+
+
 def test_iterate_mass_on_openap_fixed_route(table, openap_a359):
     times, tas, alt = _route()
     m0 = 250_000.0

@@ -255,6 +255,56 @@ def test_mass_iteration_against_openap_integrated_exactly(rng):
         assert float(np.sum(ff0 * leg_t)) / exact - 1 > 2e-3
 
 
+def test_a_degenerate_interval_is_one_sweep_and_the_member_plan(rng):
+    """One member's hull (lo == hi): the upper path is the lower's, and both are that
+    member's own plan (plan_members_3d, through WindBound.member: another way to its winds);
+    the fuel plan's first profile (the still-air burn) ends in two passes."""
+    ens = ensembles(rng, n_members=1)
+    ivs = [quantify(e, 'hull') for e in ens]
+    config = PlannerConfig(**SMALL)
+    for objective in ('time', 'fuel'):
+        spec = FlightSpec('A359', objective=objective, fl_min=310, fl_max=370)
+        r = plan_flight(ivs, spec, A, B, config)
+        (m,) = plan_members_3d(ens, spec, A, B, config)
+        assert r.settings['degenerate_interval'] is True and r.upper is r.lower
+        assert np.array_equal(r.lower.level_path.path.rows, m.level_path.path.rows)
+        assert np.array_equal(r.lower.flight_levels, m.flight_levels)
+        assert r.lower.cost == m.cost and r.lower.time_s == m.time_s
+        if objective == 'fuel':
+            assert r.lower.mass_passes == 2
+    two = plan_flight([quantify(e, 'hull') for e in ensembles(rng, n_members=3)],
+                      FlightSpec('A359', fl_min=310, fl_max=370), A, B, config)
+    assert two.settings['degenerate_interval'] is False and two.upper is not two.lower
+
+
+def test_still_air_profile_is_the_great_circle_burn(table):
+    """The first profile: the great circle at each level's TAS in still air, burn_along,
+    the level of least fuel; by hand on a 4-column route."""
+    from interval_planner.aircraft import mid_leg_masses_kg
+    from interval_planner.fuel_costs import still_air_masses_kg
+    from interval_planner.geodesy import great_circle_distance_m
+
+    planner = planner_for()
+    route = planner.route(A, B)
+    n = route.cols.size - 1
+    tas = np.array([250.0, 245.0, 240.0])
+    alt = np.array([flight_level_altitude_m(fl) for fl in (310, 350, 390)])
+    got = still_air_masses_kg(planner, route, tas, table, alt, np.array([True, True, False]),
+                              250_000.0)
+    g = planner.grid
+    d = float(great_circle_distance_m(g.lat[route.origin_row], g.lon[route.origin_col],
+                                      g.lat[route.dest_row], g.lon[route.dest_col]))
+    burns = [burn_along(table, np.full(n, d / tas[i] / n), np.full(n, tas[i]),
+                        np.full(n, alt[i]), 250_000.0) for i in (0, 1)]
+    best = min(burns, key=lambda b: b.fuel_kg)
+    np.testing.assert_allclose(got, mid_leg_masses_kg(250_000.0, best.leg_fuel_kg),
+                               rtol=1e-14)
+    # Even the still air runs the mass below the OEW: no profile (the first pass says why).
+    oew = aircraft('A359').oew_kg
+    assert still_air_masses_kg(planner, route, tas, table, alt, np.ones(3, bool),
+                               oew + 1.0) is None
+
+
 def test_costates_are_the_fuel_a_second_costs_at_the_destination(table):
     """d(trip fuel)/d(tau_i), by central differences of burn_along with interval i
     lengthened and shortened, equals ff_i S_i; at one level ff_i S_i is the same for every
@@ -456,8 +506,10 @@ def test_the_forecast_own_levels(rng):
 def test_fuel_beyond_what_the_mass_carries_is_one_line(rng):
     ivs = [quantify(e, 'hull') for e in ensembles(rng)]
     oew = aircraft('A359').oew_kg
-    with pytest.raises(AircraftError, match=r'mass \d+ kg, expected 142400..280000 kg \(the '
-                                            'A359 fuel table') as exc:
+    # The first pass's path, flown by burn_along, is what runs out.
+    with pytest.raises(AircraftError, match=r'mass falls below 142400 kg \(the A359 OEW.*'
+                                            r'expected an initial mass 142450 kg that carries '
+                                            "the whole path's fuel") as exc:
         plan_flight(ivs, FlightSpec('A359', objective='fuel', mass_kg=oew + 50.0, fl_min=310,
                                     fl_max=370), A, B, PlannerConfig(**SMALL))
     one_line(exc)

@@ -326,3 +326,17 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
                 ja = jb
             family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps[lev], model,
                          fast, out[lev, 0, f])
+
+
+@njit(cache=True, nogil=True)
+def scale_costs(out, rate, k0, n):  # pragma: no cover
+    """``out[l, b, f, j] = float32(float64(out[l, b, f, j]) * rate[l, k0 + b, f])`` for the
+    block's first ``n`` columns: link times [s] into costs, each link's rate [per s] (the
+    fuel and cost hooks), rounded to float32 once."""
+    for lev in range(out.shape[0]):
+        for b in range(n):
+            for f in range(out.shape[2]):
+                r = rate[lev, k0 + b, f]
+                row = out[lev, b, f]
+                for j in range(row.size):
+                    row[j] = np.float32(np.float64(row[j]) * r)

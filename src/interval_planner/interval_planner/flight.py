@@ -35,7 +35,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 from numbers import Real
 from typing import Any
@@ -51,18 +51,14 @@ from interval_planner.aircraft import (
     burn_along,
     check_cost_index,
     fuel_table,
-    iterate_mass,
-    mid_leg_masses_kg,
+    max_cruise_mass_kg,
+    openap_thrust_margin,
     tas_from_mach,
 )
 from interval_planner.aircraft.fuel import TABLE_ALT_MIN_M
 from interval_planner.errors import ParameterError
-from interval_planner.fuel_costs import (
-    FrozenLinkFuel,
-    costates,
-    interval_fuel_kg,
-    link_times_along,
-)
+from interval_planner.flight_path import FlightInterval, FlightPath, thrust_warning
+from interval_planner.fuel_costs import ThrustLimited, plan_fuel, still_air_masses_kg
 from interval_planner.level_winds import (
     at_flight_levels,
     check_stack_grid,
@@ -78,7 +74,7 @@ from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import parse_time
 
 __all__ = ['LEVEL_SOURCES', 'OBJECTIVES', 'FlightInterval', 'FlightPath', 'FlightSpec',
-           'level_temperature_k', 'plan_flight', 'plan_members_3d']
+           'level_temperature_k', 'plan_flight', 'plan_members_3d', 'thrust_warning']
 
 #: What a plan minimises: flight time [s], trip fuel [kg], or fuel + CI x time [kg].
 OBJECTIVES = ('time', 'fuel', 'cost')
@@ -120,6 +116,12 @@ class FlightSpec:
     change_penalty_s: float = 0.0
     #: 'flight': flight levels interpolated between the forecast's; 'forecast': its own.
     level_source: str = 'flight'
+    #: Links whose drag exceeds OpenAP's maximum cruise thrust at the link's mass are not
+    #: flown (:mod:`interval_planner.aircraft.thrust`). Off by default: the margin is then
+    #: reported and warned of only (docs/aircraft.md says why: 8 of OpenAP's 37 types, the
+    #: A359 among them, cannot hold their own cruise Mach at 0.85 MTOW somewhere in
+    #: FL330..FL370 by its models).
+    thrust_limit: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -173,58 +175,15 @@ class FlightSpec:
                   and p >= 0, f'change_penalty_s={p!r}, expected a finite time >= 0 s')
         _one_line(self.level_source in LEVEL_SOURCES, f'level_source={self.level_source!r}, '
                   f'expected one of {", ".join(LEVEL_SOURCES)}')
+        _one_line(isinstance(self.thrust_limit, bool | np.bool_),
+                  f'thrust_limit={self.thrust_limit!r}, expected True or False')
+        _one_line(not (self.thrust_limit and ac is None), 'thrust_limit=True without an '
+                  'aircraft, expected aircraft= (its thrust and drag) or thrust_limit=False')
 
     @property
     def type(self) -> Aircraft | None:
         """The :class:`~interval_planner.aircraft.Aircraft`, or None."""
         return None if self.aircraft is None else aircraft(self.aircraft)
-
-
-@dataclass(frozen=True, eq=False)
-class FlightPath:
-    """A 3-D path with what the aircraft does along it, per node (origin first)."""
-
-    #: The sweep's path: nodes, levels, flight levels, level changes.
-    level_path: LevelPath
-    #: Pressure altitude [m], TAS [m/s] and Mach (None at a given TAS) of every node.
-    altitude_m: np.ndarray
-    tas_mps: np.ndarray
-    mach: np.ndarray | None
-    #: Time over every node [s from departure] (level-change penalties included).
-    node_time_s: np.ndarray
-    #: Cumulative fuel burnt (0 at the origin) and mass [kg]: ``burn_along``, the RK4
-    #: integral; None without an aircraft.
-    fuel_kg: np.ndarray | None
-    mass_kg: np.ndarray | None
-    #: Flight time [s] and trip fuel [kg].
-    time_s: float
-    fuel_kg_total: float | None
-    #: The objective's value on the reported time and fuel: time [s], fuel [kg] or
-    #: fuel + CI x time [kg]; and the objective.
-    cost: float
-    objective: str
-    #: The sweep's own value of its objective (its fuel from the mass profile), and the
-    #: passes of the mass iteration (None for time).
-    sweep_cost: float
-    mass_passes: int | None = None
-
-    @property
-    def block_fuel_kg(self) -> float | None:
-        """The trip fuel [kg] (no taxi, reserves or contingency)."""
-        return self.fuel_kg_total
-
-    @property
-    def flight_levels(self) -> np.ndarray:
-        return self.level_path.flight_levels
-
-
-@dataclass(frozen=True, eq=False)
-class FlightInterval:
-    """The trajectory interval of a flight: lower (fast wind ends) and upper paths."""
-
-    lower: FlightPath
-    upper: FlightPath
-    settings: dict = field(default_factory=dict)
 
 
 def level_temperature_k(level: Any) -> tuple[float, str]:
@@ -248,6 +207,8 @@ class _Setup:
     tas_mps: np.ndarray
     table: FuelTable | None
     settings: dict
+    #: [L]: the largest mass each level's thrust holds at its TAS (None without aircraft).
+    max_mass_kg: np.ndarray | None = None
 
 
 def _planning_levels(stack: Sequence[Any], spec: FlightSpec) -> tuple[tuple[int, ...], list]:
@@ -317,6 +278,18 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
     rule = LevelRule(fls, up, down, spec.allowed, math.inf if ac is None else ac.ceiling_m,
                      penalty)
     vp = VerticalPlanner(planner, rule)
+    max_mass = None if ac is None else max_cruise_mass_kg(ac.code, tas, alt)
+    if spec.thrust_limit:
+        assert ac is not None and max_mass is not None and spec.mass_kg is not None
+        usable = vp.usable(route)
+        if not np.any(usable & (max_mass >= spec.mass_kg)):
+            fl = [fls[i] for i in np.flatnonzero(usable)]
+            speed = f'Mach {spec.mach:g}' if spec.mach is not None else \
+                f'TAS {float(tas[0]):g} m/s'
+            raise ParameterError(
+                f'{ac.code} at {spec.mass_kg:.0f} kg cannot hold {speed} at FL{fl[0]}'
+                f'{"" if len(fl) == 1 else f"..FL{fl[-1]}"}: drag exceeds OpenAP\'s maximum '
+                f'cruise thrust; expected a lower mass or {"Mach" if spec.mach else "TAS"}')
     settings = {
         'objective': spec.objective, 'aircraft': spec.aircraft, 'mach': spec.mach,
         'tas_rule': 'mach' if spec.mach is not None else 'tas',
@@ -330,8 +303,12 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
         'ceiling_m': None if ac is None else ac.ceiling_m, 'allowed': spec.allowed,
         'change_penalty_s': spec.change_penalty_s, 'change_penalty_cost': penalty,
         'usable_levels': vp.usable(route).tolist(),
-        'direction': 'eastbound' if route.eastbound else 'westbound'}
-    return _Setup(spec, planner, route, vp, levels, alt, tas, table, settings)
+        'direction': 'eastbound' if route.eastbound else 'westbound',
+        'thrust_limit': spec.thrust_limit,
+        # The largest mass each level's thrust holds [kg]: None above MTOW, 0 below OEW.
+        'level_max_cruise_mass_kg': None if max_mass is None else [
+            None if m == np.inf else max(float(m), 0.0) for m in max_mass]}
+    return _Setup(spec, planner, route, vp, levels, alt, tas, table, settings, max_mass)
 
 
 def _flight_path(setup: _Setup, lp: LevelPath, leg_times_s: np.ndarray, sweep_cost: float,
@@ -351,10 +328,27 @@ def _flight_path(setup: _Setup, lp: LevelPath, leg_times_s: np.ndarray, sweep_co
             'cost': None if total is None else total + spec.cost_index_kg_per_min * time_s / 60.0
             }[spec.objective]
     n = lv.size
+    margin = None if mass is None or spec.aircraft is None else openap_thrust_margin(
+        spec.aircraft, mass, setup.tas_mps[lv], setup.alt_m[lv])
     return FlightPath(lp, setup.alt_m[lv], setup.tas_mps[lv],
                       None if spec.mach is None else np.full(n, spec.mach), node_time,
                       fuel, mass, time_s, total, float(time_s if cost is None else cost),
-                      spec.objective, float(sweep_cost), passes)
+                      spec.objective, float(sweep_cost), passes, margin)
+
+
+def _time_limited(setup: _Setup):
+    """The time objective's thrust limit: a wrapper of its link-time hooks (links at the
+    still-air mass profile, :func:`~interval_planner.fuel_costs.still_air_masses_kg`), or
+    None when the spec does not limit."""
+    if not setup.spec.thrust_limit:
+        return None
+    assert setup.table is not None and setup.max_mass_kg is not None
+    m0 = float(setup.spec.mass_kg or 0.0)
+    n = setup.route.cols.size - 1
+    profile = still_air_masses_kg(setup.planner, setup.route, setup.tas_mps, setup.table,
+                                  setup.alt_m, setup.vp.usable(setup.route), m0)
+    profile = np.full(n, m0) if profile is None else profile
+    return lambda hook: ThrustLimited(hook, setup.planner, profile, setup.max_mass_kg)
 
 
 def _link_times(setup: _Setup, bounds: Sequence[WindBound], fine) -> FrozenLinkTimes:
@@ -368,6 +362,9 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]]) -> list[Fli
     only two hooks' winds are held at once (a member's winds are its own: 16 MB a hook on
     the paper grid at 5 levels)."""
     out: list[FlightPath] = []
+    if len(bounds) == 1:  # one sweep: its cost blocks filled in a second thread
+        hook = _link_times(setup, bounds[0], setup.planner.fine_winds())
+        return [_solve_frozen(setup, hook, prefetch=True)]
     with ThreadPoolExecutor(2) as pool:
         for start in range(0, len(bounds), 2):
             fine = setup.planner.fine_winds()
@@ -376,43 +373,24 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]]) -> list[Fli
     return out
 
 
-def _solve_frozen(setup: _Setup, times: FrozenLinkTimes) -> FlightPath:
+def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False
+                  ) -> FlightPath:
     vp, route, spec = setup.vp, setup.route, setup.spec
     penalty_s = spec.change_penalty_s
     if spec.objective == 'time':
-        lp = vp.backtrack(route, *vp.sweep(route, times))
+        wrap = _time_limited(setup)
+        lp = vp.backtrack(route, *vp.sweep(route, times if wrap is None else wrap(times),
+                                           prefetch))
         return _flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
     table, m0 = setup.table, spec.mass_kg
     assert table is not None and m0 is not None
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
-    n_cols = route.cols.size
-    g = setup.planner.geometry
-    weight: list[np.ndarray | None] = [None]  # the costates of the previous pass's path
-
-    def solve(interval_mass_kg: np.ndarray):
-        hook = FrozenLinkFuel(times, table, setup.alt_m, interval_mass_kg, ci, weight[0])
-        lp = vp.backtrack(route, *vp.sweep(route, hook))
-        t = link_times_along(times, route, lp)
-        steps, lv = lp.steps, lp.levels
-        assert steps is not None
-        fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
-                        zip(steps[:-1], steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
-                            strict=True)], np.int64)
-        ff = hook.fuel_flow_kgps[lv[1:], steps[1:], fam]
-        fuel = interval_fuel_kg(n_cols, steps, t * ff)
-        # The next pass's masses (as iterate_mass makes them) and their costates.
-        span = np.diff(steps)
-        tau = np.repeat(t / span, span)
-        lev = np.repeat(lv[1:], span)
-        weight[0] = costates(table, mid_leg_masses_kg(m0, fuel), tau,
-                             setup.tas_mps[lev], setup.alt_m[lev])
-        return fuel, (lp, t, ff)
-
-    it = iterate_mass(solve, m0, n_cols - 1)
-    lp, t, ff = it.result
+    fp = plan_fuel(vp, route, times, table, setup.alt_m, m0, ci, penalty_s, prefetch=prefetch,
+                   level_max_mass_kg=setup.max_mass_kg if spec.thrust_limit else None)
+    lp, t, ff = fp.level_path, fp.link_times_s, fp.fuel_flow_kgps
     leg = t + penalty_s * (np.diff(lp.levels) != 0)
     estimate = float(np.sum(leg * (ff + ci / 60.0)))
-    return _flight_path(setup, lp, leg, estimate, it.passes)
+    return _flight_path(setup, lp, leg, estimate, fp.passes)
 
 
 def _leg_times(lp: LevelPath) -> np.ndarray:
@@ -466,9 +444,14 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
     step_s = _steps(setup.levels[0], departure)
     settings = dict(setup.settings)
     if step_s is None:
-        lower, upper = _solve_all(setup, [[WindBound.of_intervals(iv, fast)
-                                           for iv in setup.levels] for fast in (True, False)])
-        settings['time_model'] = 'frozen'
+        # A degenerate interval (one deterministic forecast: lo == hi at every level) has
+        # one path: the upper bound's sweep would repeat the lower's.
+        one = all(np.array_equal(iv.east_lo_mps, iv.east_hi_mps)
+                  and np.array_equal(iv.north_lo_mps, iv.north_hi_mps) for iv in setup.levels)
+        paths = _solve_all(setup, [[WindBound.of_intervals(iv, fast) for iv in setup.levels]
+                                   for fast in ((True,) if one else (True, False))])
+        lower, upper = paths[0], paths[-1]
+        settings.update(time_model='frozen', degenerate_interval=one)
     else:
         _one_line(spec.objective == 'time',
                   f'objective={spec.objective!r} with {len(step_s)} valid times, expected '
@@ -478,13 +461,19 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
         (lo, up), ratio = vp.solve_in_time(route, [
             [WindSeries(step_s, tuple(WindBound.of_intervals(iv, fast, k)
                                       for k in range(iv.n_steps))) for iv in setup.levels]
-            for fast in (True, False)], setup.tas_mps)
+            for fast in (True, False)], setup.tas_mps, wrap=_time_limited(setup))
         lower, upper = (_flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
                         for lp in (lo, up))
         settings.update(time_model='in_time', steps_s=step_s.tolist(), fifo_bound=ratio)
+    warnings = []
     for name, path in (('lower', lower), ('upper', upper)):
         settings[f'{name}_sweep_cost'] = path.sweep_cost
         settings[f'{name}_mass_passes'] = path.mass_passes
+        settings[f'{name}_thrust_margin_min'] = path.thrust_margin_min
+        line = thrust_warning(name, path)
+        if line is not None:
+            warnings.append(line)
+    settings['warnings'] = warnings
     return FlightInterval(lower, upper, settings)
 
 

@@ -22,17 +22,27 @@ docs/method.md, with its exceptions.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
 
-from interval_planner import _kernels
-from interval_planner.aircraft import FuelTable
+from interval_planner import _kernels, _kernels_3d
+from interval_planner.aircraft import (
+    AircraftError,
+    FuelTable,
+    burn_along,
+    iterate_mass,
+    mid_leg_masses_kg,
+)
 from interval_planner.errors import ParameterError
+from interval_planner.geodesy import great_circle_distance_m
 from interval_planner.planner import GROUND_SPEED_MODELS, Planner, Route
-from interval_planner.vertical import FROZEN_BLOCK, FrozenLinkTimes, LevelPath
+from interval_planner.vertical import FROZEN_BLOCK, FrozenLinkTimes, LevelPath, VerticalPlanner
 
-__all__ = ['FrozenLinkFuel', 'costates', 'interval_fuel_kg', 'link_masses_kg',
-           'link_times_along']
+__all__ = ['FrozenLinkFuel', 'FuelPlan', 'ThrustLimited', 'costates', 'interval_fuel_kg',
+           'link_masses_kg', 'link_times_along', 'plan_fuel', 'still_air_masses_kg',
+           'thrust_factor']
 
 
 def link_masses_kg(planner: Planner, interval_mass_kg: np.ndarray) -> np.ndarray:
@@ -55,14 +65,17 @@ class FrozenLinkFuel:
     ``ff(m, TAS_l, h_l) w + CI / 60`` of each level and link mass, rounded to float32 once
     (``float32(float64(t) * rate)``); ``w`` is the link's weight, the mean of
     ``interval_weight`` over the column intervals it spans (default 1: the fuel burnt on the
-    link; :func:`costates`: what a second of it costs in fuel at the destination)."""
+    link; :func:`costates`: what a second of it costs in fuel at the destination).
+    ``level_max_mass_kg`` ``[L]``: a link heavier than its level's limit
+    (:func:`~interval_planner.aircraft.max_cruise_mass_kg`) costs inf."""
 
     block = FROZEN_BLOCK
     needs_departures = False
 
     def __init__(self, times: FrozenLinkTimes, table: FuelTable, alt_m: npt.ArrayLike,
                  interval_mass_kg: np.ndarray, cost_index_kg_per_min: float = 0.0,
-                 interval_weight: np.ndarray | None = None):
+                 interval_weight: np.ndarray | None = None,
+                 level_max_mass_kg: np.ndarray | None = None):
         self.times = times
         tas = times.tas_mps
         alt = np.asarray(alt_m, dtype=np.float64)
@@ -80,13 +93,40 @@ class FrozenLinkFuel:
             times.planner, interval_weight)[None]
         #: [L, n_cols, F]: each link's rate [kg/s]: its fuel flow times its weight (the
         #: costate, :func:`costates`), plus the cost index.
-        self.rate = self.fuel_flow_kgps * weight + float(cost_index_kg_per_min) / 60.0
+        rate = self.fuel_flow_kgps * weight + float(cost_index_kg_per_min) / 60.0
+        if level_max_mass_kg is not None:  # links the thrust cannot fly: unusable
+            rate = rate * thrust_factor(self.link_mass_kg, level_max_mass_kg)
+        self.rate = np.ascontiguousarray(rate)
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
         self.times.fill(k0, k1, dep, out)
-        n = k1 - k0
-        part = out[:, :n]
-        part[...] = (part.astype(np.float64) * self.rate[:, k0:k1, :, None]).astype(np.float32)
+        _kernels_3d.scale_costs(out, self.rate, k0, k1 - k0)
+
+
+def thrust_factor(link_mass_kg: np.ndarray, level_max_mass_kg: np.ndarray) -> np.ndarray:
+    """``[L, n_cols, F]``: 1 where a link's mass ``[n_cols, F]`` is within its level's
+    thrust limit ``[L]`` [kg], inf where not."""
+    limit = np.asarray(level_max_mass_kg, dtype=np.float64)[:, None, None]
+    return np.where(link_mass_kg[None] <= limit, 1.0, np.inf)
+
+
+class ThrustLimited:
+    """A :class:`~interval_planner.vertical.LinkCosts` hook's costs with the links that
+    the thrust cannot fly made unusable (inf): a link into column k of family f at level l
+    is flown at the mass :func:`link_masses_kg` gives from ``interval_mass_kg`` and needs
+    it at most ``level_max_mass_kg[l]``. The time objective's limit (its profile an
+    estimate: :func:`still_air_masses_kg`)."""
+
+    def __init__(self, inner, planner: Planner, interval_mass_kg: np.ndarray,
+                 level_max_mass_kg: np.ndarray):
+        self.inner, self.block = inner, inner.block
+        self.needs_departures = inner.needs_departures
+        self.factor = np.ascontiguousarray(thrust_factor(
+            link_masses_kg(planner, interval_mass_kg), level_max_mass_kg))
+
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
+        self.inner.fill(k0, k1, dep, out)
+        _kernels_3d.scale_costs(out, self.factor, k0, k1 - k0)
 
 
 def link_times_along(times: FrozenLinkTimes, route: Route, level_path: LevelPath
@@ -148,3 +188,94 @@ def costates(table: FuelTable, interval_mass_kg: np.ndarray, interval_time_s: np
     a = slope * tau
     after = np.cumsum(a[::-1])[::-1] - a
     return np.exp(-(after + 0.5 * a))
+
+
+def still_air_masses_kg(planner: Planner, route: Route, tas_mps: np.ndarray,
+                        table: FuelTable, alt_m: np.ndarray, usable: np.ndarray,
+                        mass_kg: float) -> np.ndarray | None:
+    """``[n_cols - 1]``: a first mass profile for :func:`plan_fuel`, the great circle flown
+    in still air at the usable level of least fuel (its TAS, :func:`burn_along`), its burn
+    spread evenly over the column intervals (the mass in the middle of each); None where
+    even that burns the aircraft below its OEW (the first pass then flies at
+    ``mass_kg``, and says why)."""
+    grid, cols = planner.grid, route.cols
+    n = cols.size - 1
+    d = float(great_circle_distance_m(grid.lat[route.origin_row], grid.lon[route.origin_col],
+                                      grid.lat[route.dest_row], grid.lon[route.dest_col],
+                                      planner.config.earth_radius_m))
+    best = None
+    for lev in np.flatnonzero(usable):
+        tas = float(tas_mps[lev])
+        try:
+            burn = burn_along(table, np.full(n, d / tas / n), np.full(n, tas),
+                              np.full(n, float(alt_m[lev])), mass_kg)
+        except AircraftError:
+            continue
+        if best is None or burn.fuel_kg < best.fuel_kg:
+            best = burn
+    return None if best is None else mid_leg_masses_kg(mass_kg, best.leg_fuel_kg)
+
+
+@dataclass(frozen=True, eq=False)
+class FuelPlan:
+    """What :func:`plan_fuel` found: the path, each link's flight time [s] (no penalty)
+    and fuel flow at the last pass's profile [kg/s], and the passes."""
+
+    level_path: LevelPath
+    link_times_s: np.ndarray
+    fuel_flow_kgps: np.ndarray
+    passes: int
+
+
+def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: FuelTable,
+              alt_m: np.ndarray, mass_kg: float, cost_index_kg_per_min: float = 0.0,
+              penalty_s: float = 0.0, first_masses_kg: np.ndarray | None = None,
+              prefetch: bool = False, level_max_mass_kg: np.ndarray | None = None
+              ) -> FuelPlan:
+    """The fuel (CI 0) or cost plan on frozen winds: the sweep with :class:`FrozenLinkFuel`
+    at a mass profile iterated by :func:`~interval_planner.aircraft.iterate_mass` (until the
+    fuel changes by under 0.1 %), each link weighted by its costate on the previous pass's
+    path.
+
+    Each pass's fuel, and the next pass's profile and costates, are its path flown by
+    :func:`burn_along` (RK4, level-change penalties flown at the new level), not the
+    sweep's estimate at the profile it was costed at: the profile is then the path's own,
+    and a pass whose path burns what the previous one's did (0.1 %) ends the iteration.
+    ``first_masses_kg`` (default :func:`still_air_masses_kg`) is the first pass's profile;
+    ``prefetch`` as :meth:`VerticalPlanner.sweep`'s; ``level_max_mass_kg`` as
+    :class:`FrozenLinkFuel`'s (the thrust limit).
+    """
+    n_cols = route.cols.size
+    g = times.planner.geometry
+    tas = times.tas_mps
+    alt = np.asarray(alt_m, dtype=np.float64)
+    weight: list[np.ndarray | None] = [None]  # the costates of the previous pass's path
+    if first_masses_kg is None:
+        first_masses_kg = still_air_masses_kg(times.planner, route, tas, table, alt,
+                                              vp.usable(route), mass_kg)
+
+    def solve(interval_mass_kg: np.ndarray):
+        hook = FrozenLinkFuel(times, table, alt, interval_mass_kg, cost_index_kg_per_min,
+                              weight[0], level_max_mass_kg)
+        lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch))
+        t = link_times_along(times, route, lp)
+        steps, lv = lp.steps, lp.levels
+        assert steps is not None
+        fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
+                        zip(steps[:-1], steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
+                            strict=True)], np.int64)
+        ff = hook.fuel_flow_kgps[lv[1:], steps[1:], fam]
+        leg = t + penalty_s * (np.diff(lv) != 0)
+        burn = burn_along(table, leg, tas[lv[1:]], alt[lv[1:]], mass_kg)
+        fuel = interval_fuel_kg(n_cols, steps, burn.leg_fuel_kg)
+        # The next pass's masses (as iterate_mass makes them) and their costates.
+        span = np.diff(steps)
+        tau = np.repeat(leg / span, span)
+        lev = np.repeat(lv[1:], span)
+        weight[0] = costates(table, mid_leg_masses_kg(mass_kg, fuel), tau, tas[lev],
+                             alt[lev])
+        return fuel, (lp, t, ff)
+
+    it = iterate_mass(solve, mass_kg, n_cols - 1, first_masses_kg=first_masses_kg)
+    lp, t, ff = it.result
+    return FuelPlan(lp, t, ff, it.passes)

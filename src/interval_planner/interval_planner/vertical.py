@@ -33,7 +33,7 @@ Typical use::
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -272,10 +272,14 @@ class VerticalPlanner:
                 f'ceiling {r.ceiling_m:g} m, start {r.start_level}, end {r.end_level})')
         return usable
 
-    def sweep(self, route: Route, costs: LinkCosts
+    def sweep(self, route: Route, costs: LinkCosts, prefetch: bool = False
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Steps 1-2 on the 3-D graph: ``(cost, pred_row, pred_move)``, each
-        ``[L, n_cols, n_rows]`` (layout in :mod:`interval_planner._kernels_3d`)."""
+        ``[L, n_cols, n_rows]`` (layout in :mod:`interval_planner._kernels_3d`).
+
+        ``prefetch`` (costs that do not depend on the departure): the next block's costs
+        are filled in a second thread while this block is relaxed (the kernels release the
+        GIL; for a sweep that runs alone on several cores), the same numbers."""
         usable = self.usable(route)
         start = usable.copy()
         if self.rule.start_level is not None:
@@ -295,6 +299,10 @@ class VerticalPlanner:
         block = 1 if costs.needs_departures else max(1, int(costs.block))
         out = np.full((n_lev, block, n_fam, n_rows), np.inf, np.float32)
         penalty = float(self.rule.change_penalty_s)
+        if prefetch and not costs.needs_departures:
+            self._sweep_prefetched(route, costs, block, cost, pred_row, pred_move, usable,
+                                   near, near_src, out)
+            return cost, pred_row, pred_move
         for k0 in range(1, n_cols, block):
             k1 = min(k0 + block, n_cols)
             if costs.needs_departures:
@@ -309,6 +317,27 @@ class VerticalPlanner:
                                         self.run_ptr, self.runs, penalty, near, near_src,
                                         pred_row, pred_move)
         return cost, pred_row, pred_move
+
+    def _sweep_prefetched(self, route, costs, block, cost, pred_row, pred_move, usable,
+                          near, near_src, out) -> None:
+        g, n_cols = self.planner.geometry, route.cols.size
+        bufs = (out, np.full_like(out, np.inf))
+        starts = list(range(1, n_cols, block))
+
+        def fill(n: int) -> None:
+            k0 = starts[n]
+            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2])
+
+        penalty = float(self.rule.change_penalty_s)
+        with ThreadPoolExecutor(1) as pool:
+            pending = pool.submit(fill, 0)
+            for n, k0 in enumerate(starts):
+                pending.result()
+                if n + 1 < len(starts):
+                    pending = pool.submit(fill, n + 1)
+                _kernels_3d.relax_block(cost, k0, min(k0 + block, n_cols), bufs[n % 2],
+                                        g.span, g.offset, usable, self.run_ptr, self.runs,
+                                        penalty, near, near_src, pred_row, pred_move)
 
     def backtrack(self, route: Route, cost: np.ndarray, pred_row: np.ndarray,
                   pred_move: np.ndarray) -> LevelPath:
@@ -368,12 +397,14 @@ class VerticalPlanner:
                                  for b in bounds])
 
     def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]],
-                      tas_mps: npt.ArrayLike | None = None
+                      tas_mps: npt.ArrayLike | None = None,
+                      wrap: Callable[[LinkCosts], LinkCosts] | None = None
                       ) -> tuple[list[LevelPath], float]:
         """One 3-D sweep in time per item of ``series`` (a :class:`WindSeries` per level,
         all with the same steps), and the FIFO bound checked first, over every level. With
         FIFO link times the earliest departure from a node (after any change of level)
-        arrives first, so the sweep stays exact."""
+        arrives first, so the sweep stays exact. ``wrap`` (optional) wraps each sweep's
+        link-time hook (a thrust limit that makes links unusable keeps it exact)."""
         per = [self._per_level(s, 'series') for s in series]
         tas = level_tas(self.planner, self.n_levels, tas_mps)
         if tas_mps is None:
@@ -386,8 +417,9 @@ class VerticalPlanner:
         if not ratio < 1.0:
             raise FifoError(f'the winds may change too fast in time for exact planning: the '
                             f'FIFO bound max |d tau/d t| <= {ratio:.3g}, expected < 1')
-        return self._run(route, [LinkTimesInTime(self.planner, route, p, tas_mps)
-                                 for p in per]), ratio
+        hooks: list[LinkCosts] = [LinkTimesInTime(self.planner, route, p, tas_mps)
+                                  for p in per]
+        return self._run(route, hooks if wrap is None else [wrap(h) for h in hooks]), ratio
 
     def _per_level(self, items, what: str) -> list:
         items = list(items)

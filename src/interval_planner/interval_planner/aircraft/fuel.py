@@ -370,11 +370,13 @@ def mid_leg_masses_kg(initial_mass_kg: float, leg_fuel_kg: np.ndarray) -> np.nda
 
 
 def iterate_mass(solve: MassSolver, initial_mass_kg: float, n_legs: int, *,
-                 rtol: float = MASS_RTOL, max_passes: int = 20) -> MassIteration:
+                 rtol: float = MASS_RTOL, max_passes: int = 20,
+                 first_masses_kg: npt.ArrayLike | None = None) -> MassIteration:
     """A sweep's mass profile by iteration: solve, take the masses of the path found, solve
     again, until the total fuel changes by less than ``rtol`` (0.1 %).
 
-    The first pass flies every leg at ``initial_mass_kg``; each next pass gets the mass in
+    The first pass flies every leg at ``initial_mass_kg`` (or at ``first_masses_kg``, an
+    estimate of the profile: fewer passes when it is close); each next pass gets the mass in
     the middle of each leg of the previous pass's path (:func:`mid_leg_masses_kg`), so each
     leg's fuel ff(m_mid) * t is the midpoint rule of dm/dt = -ff: for a fixed path the fixed
     point is within a second-order term of :func:`burn_along` (docs/aircraft.md measures it).
@@ -405,6 +407,16 @@ def iterate_mass(solve: MassSolver, initial_mass_kg: float, n_legs: int, *,
         raise AircraftError(f'max_passes={max_passes!r}, expected an integer >= 2 (two '
                             'passes compare the fuel)')
     masses = np.full(n_legs, m0)
+    if first_masses_kg is not None:
+        try:
+            first = np.array(first_masses_kg, dtype=np.float64)
+        except (TypeError, ValueError):
+            first = np.full(1, np.nan)
+        if first.shape != (n_legs,) or not np.all(np.isfinite(first) & (first > 0)
+                                                  & (first <= m0)):
+            raise AircraftError(f'first_masses_kg of shape {first.shape}, expected ({n_legs},) '
+                                f'finite masses in 0..{m0:g} kg')
+        masses = first
     history: list[float] = []
     for _ in range(max_passes):
         leg_fuel_raw, result = solve(masses.copy())
