@@ -356,16 +356,22 @@ def _link_times(setup: _Setup, bounds: Sequence[WindBound], fine) -> FrozenLinkT
                            fine, setup.tas_mps)
 
 
-def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]]) -> list[FlightPath]:
-    """One frozen plan per item of ``bounds``, two at a time (the kernels release the GIL).
-    Each pair's hooks are built first, in this thread; a pair shares a fine-wind cache, and
-    only two hooks' winds are held at once (a member's winds are its own: 16 MB a hook on
-    the paper grid at 5 levels)."""
-    out: list[FlightPath] = []
+def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool = True
+               ) -> list[FlightPath]:
+    """One frozen plan per item of ``bounds``, two at a time (the kernels release the GIL),
+    only two hooks' winds held at once (a member's winds are its own: 31 MB a hook on the
+    paper grid at 6 levels). ``share`` (the interval's two bounds): a pair's hooks are
+    built first, in this thread, on one fine-wind cache (they share coarse arrays); else
+    (members) each task builds its own hook and sweeps it, so that neither waits for the
+    other's."""
     if len(bounds) == 1:  # one sweep: its cost blocks filled in a second thread
         hook = _link_times(setup, bounds[0], setup.planner.fine_winds())
         return [_solve_frozen(setup, hook, prefetch=True)]
+    out: list[FlightPath] = []
     with ThreadPoolExecutor(2) as pool:
+        if not share:
+            return list(pool.map(lambda b: _solve_frozen(setup, _link_times(setup, b, None)),
+                                 bounds))
         for start in range(0, len(bounds), 2):
             fine = setup.planner.fine_winds()
             hooks = [_link_times(setup, b, fine) for b in bounds[start:start + 2]]
@@ -500,7 +506,7 @@ def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
     _one_line(first.n_steps == 1, f'members of {first.n_steps} valid times, expected one '
               '(members are planned in 3-D on a frozen forecast)')
     return tuple(_solve_all(setup, [[WindBound.member(e, m) for e in setup.levels]
-                                    for m in range(first.n_members)]))
+                                    for m in range(first.n_members)], share=False))
 
 
 def _as_list(stack: Any) -> list:
