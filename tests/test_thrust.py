@@ -22,6 +22,7 @@ from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
 from interval_planner.levels import flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_at_altitude_pa, temperature_at_altitude_k
 from tests.test_flight import SMALL, T0, A, B, ensembles, one_line
+from wind_ingest import WindEnsemble
 
 KT, FT = 0.514444, 0.3048
 
@@ -170,4 +171,14 @@ def test_limited_plan_in_time(rng):
     assert limited.settings['time_model'] == 'in_time'
     for name in ('lower', 'upper'):
         h, lim = getattr(held, name), getattr(limited, name)
+        assert np.array_equal(lim.flight_levels, h.flight_levels) and lim.time_s == h.time_s
+    # Members in time: the same.
+    ens = [WindEnsemble.concat([steps[k][lev].replace(valid_times=(T0 + timedelta(hours=3 * k),))
+                                for k in range(2)]) for lev in range(3)]
+    config = PlannerConfig(**SMALL)
+    held_m = plan_members_3d(ens, FlightSpec('A359', fl_max=350, **kw), A, B, config,
+                             departure=T0)
+    lim_m = plan_members_3d(ens, FlightSpec('A359', fl_max=370, thrust_limit=True, **kw), A, B,
+                            config, departure=T0)
+    for h, lim in zip(held_m, lim_m, strict=True):
         assert np.array_equal(lim.flight_levels, h.flight_levels) and lim.time_s == h.time_s
