@@ -171,7 +171,7 @@ def _at_pressure(stack: Sequence[Any], p_levels: np.ndarray, p: float) -> Any:
         va, vb = getattr(stack[a], name, None), getattr(stack[b], name, None)
         if name == 'temperature_k' and (va is None) != (vb is None):
             # A file with t at some levels only: the others at their ISA temperature.
-            shape = np.shape(vb if va is None else va)
+            shape = np.shape(np.asarray(vb if va is None else va))
             va, vb = (np.full(shape, _isa_k(p_levels[k])) if v is None else v
                       for k, v in ((a, va), (b, vb)))
         if va is None:
