@@ -15,7 +15,7 @@ PACKAGES := src/wind_ingest src/grey_quant src/interval_planner src/msgs_json sr
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: demo test quick lint bench bags warm clean
+.PHONY: demo test quick lint bench bags warm clean peer
 
 $(STAMP): Makefile requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -71,3 +71,14 @@ warm: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build install log out
+
+# openap-top, the peer that bench/bench_openap_top.py compares with, in a venv of its own: it
+# brings CasADi, scikit-learn, cartopy and pandas, which nothing else here needs.
+PEER := .venv-peer
+$(PEER)/.installed:
+	test -x $(PEER)/bin/python || $(PYTHON) -m venv $(PEER)
+	$(PEER)/bin/python -m pip install -q openap-top==1.11.0 openap==2.6.2
+	touch $@
+
+peer: $(PEER)/.installed $(KERNELS)
+	$(PY) bench/bench_openap_top.py
