@@ -482,17 +482,17 @@ def test_bad_forecasts_are_one_line(rng):
     cases = [
         (ivs, FlightSpec('A359', fl_min=250, fl_max=350),
          r'FL250 \(ISA 376.0 hPa\) outside the forecast\'s levels 300..200 hPa, expected '
-         'flight levels between FL301 and FL387'),
+         'flight levels between FL301 and FL386'),
         (ivs[1:2], FlightSpec('A359', fl_min=310, fl_max=370),
          r'flight levels \[310, 330, 350, 370\] from a one-level forecast \(250 hPa, FL340\)'),
-        (ivs[::-1], FlightSpec('A359'), 'expected pressures strictly descending'),
+        (ivs[::-1], FlightSpec('A359'), 'expected pressure descending'),
         ([ivs[0].replace(level_pa=None)] + ivs[1:], FlightSpec('A359'),
          'level 0 of the forecast has level_pa=None'),
         ([], FlightSpec('A359'), 'a forecast of list, expected a sequence'),
         (ivs, FlightSpec('A359', level_source='forecast', fl_min=400),
-         r'no forecast level \(FL301, FL340, FL387\) in FL400 to FL429, expected at least one'),
+         r'no forecast level \(FL300, FL340, FL390\) in FL400 to FL429, expected at least one'),
         ([ivs[0].replace(level_pa=50000.0)], FlightSpec('A359'),
-         r'no forecast level \(FL183\) in FL197 to FL429'),
+         r'no forecast level \(FL180\) in FL197 to FL429'),
         ([iv.replace(level_pa=p) for iv, p in zip(ivs, (70000.0, 50000.0, 30000.0),
                                                   strict=True)],
          FlightSpec('A359', fl_min=150, fl_max=190),
@@ -517,14 +517,16 @@ def test_the_forecast_own_levels(rng):
     ivs = [quantify(e, 'hull') for e in ensembles(rng)]
     r = plan_flight(ivs, FlightSpec('A359', objective='fuel', level_source='forecast'), A, B,
                     PlannerConfig(**SMALL))
-    assert r.settings['flight_levels'] == [301, 340, 387]
+    # Labelled as the 2-D plans label a level (nearest 10: 30 065, 33 999, 38 661 ft), each
+    # at its own pressure.
+    assert r.settings['flight_levels'] == [300, 340, 390]
     assert r.settings['level_pressure_hpa'] == [300.0, 250.0, 200.0]
     np.testing.assert_allclose(r.settings['level_altitude_m'],
                                [pressure_altitude_m(p) for p in PRESSURES], rtol=1e-15)
     # The ceiling and fl_max cut the forecast's levels.
     r = plan_flight(ivs, FlightSpec('A359', level_source='forecast', fl_max=350), A, B,
                     PlannerConfig(**SMALL))
-    assert r.settings['flight_levels'] == [301, 340]
+    assert r.settings['flight_levels'] == [300, 340]
 
 
 def test_fuel_beyond_what_the_mass_carries_is_one_line(rng):
@@ -617,3 +619,88 @@ def test_a_real_forecast_of_three_levels_end_to_end():
         fast[objective] = r.lower
     assert fast['time'].time_s <= fast['fuel'].time_s
     assert fast['fuel'].fuel_kg_total <= fast['time'].fuel_kg_total
+
+
+# ------------------------------------------------- flight levels, range, climb limits (#23)
+
+def uniform_stack(pressures, east_of=lambda p, lon: 0.0, n_members=2):
+    """One-step ensembles at ``pressures`` [Pa], east wind ``east_of(p, lon)`` (+ 1 m/s per
+    member), no north wind."""
+    out = []
+    for p in pressures:
+        east = np.array([[[east_of(p, x) + m for x in LON] for _ in LAT]
+                         for m in range(n_members)])
+        out.append(WindEnsemble.one_step(LAT, LON, east, np.zeros_like(east)
+                                         ).replace(level_pa=p))
+    return out
+
+
+def test_the_forecast_levels_semicircular_westbound():
+    # 300, 250, 200 hPa are FL300, FL340, FL390 (nearest 10: 30 065, 33 999, 38 661 ft).
+    # ICAO Annex 2 App. 3: westbound flies even thousands (FL300, FL340), eastbound odd
+    # (FL390). Labelled FL301 / FL387, no forecast level but 250 hPa was westbound.
+    ivs = [quantify(e, 'hull') for e in uniform_stack(PRESSURES)]
+    config = PlannerConfig(**SMALL)
+    for (a, b), usable in (((B, A), [True, True, False]), ((A, B), [False, False, True])):
+        r = plan_flight(ivs, FlightSpec('A359', level_source='forecast',
+                                        allowed='semicircular'), a, b, config)
+        assert r.settings['flight_levels'] == [300, 340, 390]
+        assert r.settings['usable_levels'] == usable
+        lv = set(r.lower.flight_levels.tolist())
+        assert lv <= {fl for fl, u in zip((300, 340, 390), usable, strict=True) if u}
+        # The physics at each level's own pressure, not at its label's.
+        for fl, alt in zip(r.lower.flight_levels, r.lower.altitude_m, strict=True):
+            p = dict(zip((300, 340, 390), PRESSURES, strict=True))[int(fl)]
+            assert alt == pytest.approx(pressure_altitude_m(p), rel=1e-12)
+
+
+def test_the_default_levels_stop_at_fl990():
+    # 10 hPa is 31.0 km (101 700 ft, FL1020): levels above FL990 are not flight levels.
+    # 1000 hPa is 111 m (364 ft, FL0): the lowest is FL10 (the first multiple of 10 above).
+    config = PlannerConfig(**SMALL)
+    ivs = [quantify(e, 'hull') for e in uniform_stack((100000.0, 30000.0, 1000.0))]
+    r = plan_flight(ivs, FlightSpec(fl_step=20), A, B, config)
+    assert r.settings['flight_levels'] == list(range(10, 991, 20))
+    assert r.settings['flight_levels'][-1] == 990
+    # The forecast's own levels: FL0 and FL1020 are left out, 300 hPa is FL300.
+    r = plan_flight(ivs, FlightSpec(level_source='forecast'), A, B, config)
+    assert r.settings['flight_levels'] == [300]
+    assert r.settings['level_pressure_hpa'] == [300.0]
+    # 950 and 925 hPa are 1773 and 2500 ft (h = T0 / L (1 - (p / p0)^(R L / g))): both FL20;
+    # 950 hPa, 227 ft from it (925 hPa: 500 ft), is kept.
+    ivs = [quantify(e, 'hull') for e in uniform_stack((95000.0, 92500.0, 30000.0))]
+    r = plan_flight(ivs, FlightSpec(level_source='forecast'), A, B, config)
+    assert r.settings['flight_levels'] == [20, 300]
+    assert r.settings['level_pressure_hpa'] == [950.0, 300.0]
+
+
+def test_no_link_climbs_or_descends_faster_than_the_aircraft_in_a_tailwind():
+    # An 80..100 m/s tailwind low in the west and high in the east: the fastest path
+    # stays low, then climbs as fast as the B77W may; the reverse route descends as fast.
+    # Each link's vertical rate (its altitude change over its own time, still-air or not)
+    # must stay within WRAP's rates: the limit is for TAS + the strongest wind.
+    ac = aircraft('B77W')
+    west, east = LON[0], LON[-1]
+
+    def east_of(p, lon):
+        high = (30000.0 - p) / 10000.0  # 0 at 300 hPa, 1 at 200 hPa
+        x = (lon - west) / (east - west)  # 0 west, 1 east
+        return 20.0 + 80.0 * (high * x + (1.0 - high) * (1.0 - x))
+
+    # FL310..FL380 every 1000 ft on 0.5 deg links; the forecast's own levels (4000 and
+    # 5000 ft apart) on 1 deg links, long enough for one step.
+    cases = ((FlightSpec('B77W', fl_step=10), PlannerConfig(**SMALL)),
+             (FlightSpec('B77W', level_source='forecast'),
+              PlannerConfig(**dict(SMALL, dlon_deg=1.0))))
+    for sign, (a, b), rate in ((1.0, (A, B), ac.climb_rate_mps),
+                               (-1.0, (B, A), ac.descent_rate_mps)):
+        stack = uniform_stack(PRESSURES, lambda p, x, s=sign: s * east_of(p, x))
+        ivs = [quantify(e, 'hull') for e in stack]
+        for spec, config in cases:
+            r = plan_flight(ivs, spec, a, b, config)
+            for path in (r.lower, r.upper):
+                dz = np.diff(path.altitude_m)
+                dt = np.diff(path.node_time_s)
+                assert np.any(dz * sign > 0), 'the test needs a level change'
+                assert np.all(np.abs(dz) / dt <= rate * (1 + 1e-9)), (
+                    float(np.max(np.abs(dz) / dt)), rate)

@@ -14,6 +14,7 @@ from interval_planner.level_winds import (
     at_flight_levels,
     at_pressure,
     flight_level_pressure_pa,
+    flight_level_span,
     forecast_flight_levels,
     log_pressure_weights,
 )
@@ -39,7 +40,31 @@ def test_isa_pressure_of_flight_levels():
     assert pressure_altitude_m(flight_level_pressure_pa(340)) == pytest.approx(10363.2,
                                                                               abs=1e-6)
     assert flight_level_pressure_pa(340) == pytest.approx(25000.0, rel=1e-4)
-    assert forecast_flight_levels(stack_of(lambda p: 0.0, (30000.0, 25000.0))) == (301, 340)
+
+
+def test_forecast_levels_are_labelled_by_the_2d_rule():
+    # The ISA by hand: troposphere h = T0 / L (1 - (p / p0)^(R L / g)); above 11 km
+    # (22 632.06 Pa, 216.65 K) h = 11 000 m + R T / g ln(p11 / p). 300 hPa: 9 164 m =
+    # 30 065 ft, 250 hPa: 33 999 ft, 200 hPa: 38 661 ft; labelled to the nearest 10 flight
+    # levels, as outputs.isa.flight_level labels the 2-D plans: FL300, FL340, FL390.
+    r, g = 287.05287, 9.80665
+
+    def ft(p):
+        if p >= 22632.06:
+            m = 288.15 / 0.0065 * (1.0 - (p / 101325.0) ** (r * 0.0065 / g))
+        else:
+            m = 11000.0 + r * 216.65 / g * math.log(22632.06 / p)
+        return m / 0.3048
+
+    pressures = (30000.0, 25000.0, 20000.0)
+    expected = tuple(10 * int(math.floor(ft(p) / 1000.0 + 0.5)) for p in pressures)
+    assert expected == (300, 340, 390)
+    assert forecast_flight_levels(stack_of(lambda p: 0.0, pressures)) == expected
+    # The span interpolated: FL300 lies below 300 hPa (ISA 301.4 hPa), FL301 is the first
+    # whole level above 30 065 ft, FL386 the last below 38 661 ft (LEVEL_MATCH_RTOL, about
+    # 20 ft here, changes neither).
+    assert (math.ceil(ft(30000.0) / 100.0), math.floor(ft(20000.0) / 100.0)) == (301, 386)
+    assert flight_level_span(np.array(pressures)) == (301, 386)
 
 
 def test_a_field_linear_in_log_pressure_is_exact():
@@ -162,7 +187,7 @@ def test_a_real_level_left_out_is_rebuilt_from_its_neighbours():
                                      'FL301 and FL340'),
     ((25000.0,), (330, 350), r'flight levels \[330, 350\] from a one-level forecast'),
     ((25000.0,), (320,), r'flight levels \[320\] from a one-level forecast'),
-    ((25000.0, 30000.0), (320,), 'expected pressures strictly descending'),
+    ((25000.0, 30000.0), (320,), 'expected pressure descending'),
     ((30000.0, 25000.0), (330, 310), 'expected increasing levels'),
 ])
 def test_bad_levels_are_one_line(stack_p, fls, match):
@@ -181,7 +206,8 @@ def test_grids_must_agree():
     a, b = stack_of(lambda p: 1.0, (30000.0, 25000.0))
     other = WindEnsemble.one_step(LAT[:2], LON, np.ones((1, 2, 4)), np.ones((1, 2, 4))
                                   ).replace(level_pa=25000.0)
-    with pytest.raises(ParameterError, match=r'forecast level 1 \(250 hPa\) on another grid'):
+    with pytest.raises(ParameterError, match=r'^level 250 hPa \(stack item 1\) is on a grid of '
+                                                r'2 x 4 nodes.*level 300 hPa on 3 x 4'):
         at_flight_levels([a, other], (320,))
     with pytest.raises(ParameterError, match='expected a finite pressure'):
         at_pressure([a, b], float('nan'))

@@ -14,7 +14,8 @@ fuel and cost. The steps:
    has none: one TAS per level, the same for the lower and upper sweeps and every member
    (docs/aircraft.md measures what the mean leaves out). Or a TAS, the same at every level.
 3. **Level changes** from the type's WRAP climb and descent rates over each link
-   (:func:`~interval_planner.levels.climb_steps`, still air at the fastest level's TAS),
+   (:func:`~interval_planner.levels.climb_steps`, at the fastest level's TAS plus the
+   strongest wind in the route's window, between the levels' own pressure altitudes),
    below its ceiling; without an aircraft one level per link.
 4. **Objective.** ``time``: the time sweep. ``fuel`` / ``cost``: link cost
    ``t (ff(m, TAS, h) S + CI / 60)`` (:mod:`interval_planner.fuel_costs`) at a mass profile
@@ -61,7 +62,7 @@ from interval_planner.flight_path import FlightInterval, FlightPath, thrust_warn
 from interval_planner.fuel_costs import ThrustLimited, plan_fuel, still_air_masses_kg
 from interval_planner.level_winds import (
     at_flight_levels,
-    check_stack_grid,
+    flight_level_span,
     forecast_flight_levels,
     level_pressures_pa,
 )
@@ -211,27 +212,52 @@ class _Setup:
     max_mass_kg: np.ndarray | None = None
 
 
+#: The highest flight level planned (ICAO's three digits; ``FlightSpec``'s fl_max at most).
+MAX_FLIGHT_LEVEL = 990
+
+
 def _planning_levels(stack: Sequence[Any], spec: FlightSpec) -> tuple[tuple[int, ...], list]:
-    """The flight levels and the winds at each (module docstring, step 1)."""
+    """The flight levels and the winds at each (module docstring, step 1).
+
+    The forecast's own levels are labelled by the 2-D rule (nearest 10,
+    :func:`~interval_planner.level_winds.forecast_flight_levels`) and keep their own
+    pressure (winds, altitude, TAS); those labelled outside FL10..FL990, above the ceiling
+    (at their own pressure altitude) or outside ``fl_min``..``fl_max`` are left out, and
+    of two with one label the one nearer it is kept. Flight levels by default run from
+    the lowest multiple of 10 inside the forecast's span (and at or above the fuel table's
+    floor with an aircraft) to the highest whole level inside it, capped at the ceiling and
+    FL990.
+    """
     p = level_pressures_pa(stack)
-    check_stack_grid(stack, p)
-    own = forecast_flight_levels(stack)
     ac = spec.type
-    ceiling_fl = math.inf if ac is None else ac.ceiling_m / flight_level_altitude_m(1)
+    ft100 = flight_level_altitude_m(1)
+    ceiling_m = math.inf if ac is None else ac.ceiling_m
+    ceiling_fl = ceiling_m / ft100
     #: With an aircraft, levels from the fuel table's floor (FL197) by default.
-    table_fl = 0 if ac is None else math.ceil(TABLE_ALT_MIN_M / flight_level_altitude_m(1))
+    table_fl = 0 if ac is None else math.ceil(TABLE_ALT_MIN_M / ft100)
     if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
                                            and spec.fl_max is None):
-        lo = table_fl if spec.fl_min is None else spec.fl_min
-        hi = min(ceiling_fl, math.inf if spec.fl_max is None else spec.fl_max)
-        keep = [i for i, fl in enumerate(own) if lo <= fl <= hi]
-        span = f'FL{lo:g} and up' if math.isinf(hi) else f'FL{lo:g} to FL{math.floor(hi)}'
+        own = forecast_flight_levels(stack)
+        lo = max(10, table_fl if spec.fl_min is None else spec.fl_min)
+        hi = min(ceiling_fl, MAX_FLIGHT_LEVEL, math.inf if spec.fl_max is None
+                 else spec.fl_max)
+        best: dict[int, int] = {}
+        for i, fl in enumerate(own):
+            alt = pressure_altitude_m(float(p[i]))
+            if lo <= fl <= hi and alt <= ceiling_m:
+                j = best.get(fl)
+                if j is None or abs(alt - fl * ft100) < abs(
+                        pressure_altitude_m(float(p[j])) - fl * ft100):
+                    best[fl] = i
+        keep = sorted(best.values())
+        span = f'FL{lo:g} to FL{math.floor(hi)}'
         _one_line(bool(keep), f'no forecast level ({", ".join(f"FL{f}" for f in own)}) in '
                   f'{span}, expected at least one')
         return tuple(own[i] for i in keep), [stack[i] for i in keep]
-    floor_fl = max(own[0], table_fl)
+    low, high = flight_level_span(p)
+    floor_fl = max(low, table_fl, 10)
     fl_min = spec.fl_min if spec.fl_min is not None else int(math.ceil(floor_fl / 10.0) * 10)
-    top = min(own[-1], ceiling_fl) if spec.fl_max is None else spec.fl_max
+    top = min(high, ceiling_fl, MAX_FLIGHT_LEVEL) if spec.fl_max is None else spec.fl_max
     fls = tuple(range(fl_min, int(math.floor(top)) + 1, spec.fl_step))
     _one_line(bool(fls), f'no flight level from FL{fl_min} to FL{top:g}, expected at least one')
     return fls, at_flight_levels(stack, fls)
@@ -264,8 +290,11 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
     route = planner.route(origin, destination)
     table = None if ac is None else fuel_table(ac.code)
     if ac is not None:
+        # The fastest ground speed any link may fly: the fastest TAS plus the strongest
+        # wind in the route's window (a tailwind shortens the link and the climb in it).
+        gs_max = float(tas.max()) + _max_wind_speed_mps(levels, planner, route)
         up, down = climb_steps(planner, fls, ac.climb_rate_mps, ac.descent_rate_mps,
-                               float(tas.max()))
+                               gs_max, alt)
         if table is not None:
             table.check_inside(float(spec.mass_kg or 0.0), tas, alt)
     else:  # one level per link
@@ -309,6 +338,26 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
         'level_max_cruise_mass_kg': None if max_mass is None else [
             None if m == np.inf else max(float(m), 0.0) for m in max_mass]}
     return _Setup(spec, planner, route, vp, levels, alt, tas, table, settings, max_mass)
+
+
+def _max_wind_speed_mps(levels: Sequence[Any], planner: Planner, route: Route) -> float:
+    """The strongest wind [m/s] any link of the route may meet: the largest speed over the
+    coarse nodes whose cells the route's columns interpolate from (Shepard weights are
+    convex, so no interpolated wind is faster), every row, planning level, step, member
+    and interval end (``max(|lo|, |hi|)`` per component: the box's fastest corner)."""
+    cells = planner.shepard.col_cell[route.cols]
+    c0, c1 = int(cells.min()), int(cells.max()) + 2
+    top = 0.0
+    for level in levels:
+        if getattr(level, 'east_mps', None) is not None:
+            e, n = (np.asarray(getattr(level, f'{c}_mps'))[..., c0:c1]
+                    for c in ('east', 'north'))
+        else:
+            e, n = (np.maximum(np.abs(np.asarray(getattr(level, f'{c}_lo_mps'))[..., c0:c1]),
+                               np.abs(np.asarray(getattr(level, f'{c}_hi_mps'))[..., c0:c1]))
+                    for c in ('east', 'north'))
+        top = max(top, float(np.max(np.hypot(e, n))))
+    return top
 
 
 def _flight_path(setup: _Setup, lp: LevelPath, leg_times_s: np.ndarray, sweep_cost: float,

@@ -32,17 +32,21 @@ from typing import Any
 
 import numpy as np
 
+from grey_quant import QuantError
 from interval_planner.errors import ParameterError
 from interval_planner.levels import _levels, flight_level_altitude_m
 from interval_planner.outputs.isa import (
+    flight_level,
     pressure_altitude_m,
     pressure_at_altitude_pa,
     temperature_at_altitude_k,
 )
+from wind_ingest import EnsembleError
+from wind_ingest.levels import check_stack
 
-__all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'at_pressure', 'check_stack_grid',
-           'flight_level_pressure_pa',
-           'forecast_flight_levels', 'level_pressures_pa', 'log_pressure_weights']
+__all__ = ['FIELDS', 'LEVEL_MATCH_RTOL', 'at_flight_levels', 'at_pressure',
+           'flight_level_pressure_pa', 'flight_level_span', 'forecast_flight_levels',
+           'level_pressures_pa', 'log_pressure_weights']
 
 #: The array fields interpolated, where the object has them (and they are not None).
 FIELDS = ('east_lo_mps', 'east_hi_mps', 'north_lo_mps', 'north_hi_mps', 'east_mean_mps',
@@ -58,8 +62,11 @@ def flight_level_pressure_pa(flight_level: float) -> float:
 
 
 def level_pressures_pa(stack: Sequence[Any]) -> np.ndarray:
-    """Each level's ``level_pa`` [Pa], checked: known, finite, > 0 and strictly descending
-    (altitude ascending), as ``wind_ingest.levels.check_stack`` orders a stack."""
+    """Each level's ``level_pa`` [Pa] of a stack that ``wind_ingest.levels.check_stack``
+    accepts (one kind of model, pressure descending, one grid, the same valid times and
+    members: its one-line message), with the planner's own need on top: every level's
+    pressure known, finite and > 0 (a one-level stack included, which check_stack lets go
+    without)."""
     if isinstance(stack, str | bytes) or not isinstance(stack, Sequence) or not stack:
         raise ParameterError(f'a forecast of {type(stack).__name__}, expected a sequence of '
                              'one wind field per pressure level')
@@ -71,18 +78,41 @@ def level_pressures_pa(stack: Sequence[Any]) -> np.ndarray:
             raise ParameterError(f'level {i} of the forecast has level_pa={p!r}, expected its '
                                  'pressure in Pa (> 0)')
         out.append(float(p))
-    p = np.array(out)
-    if np.any(np.diff(p) >= 0):
-        raise ParameterError(f'forecast levels {[round(x / 100.0, 2) for x in out]} hPa, '
-                             'expected pressures strictly descending (altitude ascending)')
-    return p
+    try:
+        check_stack(stack)
+    except (EnsembleError, QuantError) as exc:
+        raise ParameterError(str(exc)) from None
+    return np.array(out)
 
 
 def forecast_flight_levels(stack: Sequence[Any]) -> tuple[int, ...]:
-    """The flight level of each of the forecast's own levels: its pressure altitude in
-    hundreds of feet, rounded (250 hPa: FL340, 300 hPa: FL301)."""
-    return tuple(int(round(pressure_altitude_m(p) / flight_level_altitude_m(1)))
-                 for p in level_pressures_pa(stack))
+    """The flight level of each of the forecast's own levels, by the 2-D plans' rule
+    (:func:`interval_planner.outputs.isa.flight_level`): its pressure altitude in hundreds
+    of feet, rounded to the nearest 10 (300 hPa = 30 065 ft: FL300, 250 hPa: FL340,
+    200 hPa = 38 661 ft: FL390). A label: the level's winds, altitude and TAS stay those of
+    its own pressure."""
+    out = []
+    for p in level_pressures_pa(stack):
+        try:
+            out.append(flight_level(float(p)))
+        except ValueError as exc:
+            raise ParameterError(f'forecast level {p / 100.0:g} hPa: {exc}') from None
+    return tuple(out)
+
+
+def flight_level_span(levels_pa: np.ndarray) -> tuple[int, int]:
+    """The lowest and highest whole flight levels whose ISA pressure lies within the
+    levels' span (within :data:`LEVEL_MATCH_RTOL` of the end levels): those
+    :func:`at_flight_levels` interpolates (300..250 hPa: FL301..FL340)."""
+    p = np.asarray(levels_pa, dtype=np.float64)
+    ft100 = flight_level_altitude_m(1)
+    try:
+        low = pressure_altitude_m(float(p[0]) / (1.0 - LEVEL_MATCH_RTOL))
+        high = pressure_altitude_m(float(p[-1]) / (1.0 + LEVEL_MATCH_RTOL))
+    except ValueError as exc:
+        raise ParameterError(f'forecast levels {p[0] / 100.0:g}..{p[-1] / 100.0:g} hPa: '
+                             f'{exc}') from None
+    return int(math.ceil(low / ft100 - 1e-9)), int(math.floor(high / ft100 + 1e-9))
 
 
 def log_pressure_weights(levels_pa: np.ndarray, target_pa: float) -> tuple[int, int, float]:
@@ -131,6 +161,7 @@ def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list
     p_levels = level_pressures_pa(stack)
     fls = _levels(flight_levels)
     own = forecast_flight_levels(stack)
+    span = flight_level_span(p_levels)
     if len(stack) == 1:
         p = flight_level_pressure_pa(fls[0])
         if len(fls) > 1 or abs(p / p_levels[0] - 1.0) > LEVEL_MATCH_RTOL:
@@ -138,7 +169,6 @@ def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list
                 f'flight levels {list(fls)} from a one-level forecast ({p_levels[0] / 100.0:g} '
                 f'hPa, FL{own[0]}), expected a forecast of at least two pressure levels to '
                 'interpolate between (or its own level)')
-    check_stack_grid(stack, p_levels)
     out = []
     for fl in fls:
         p = flight_level_pressure_pa(fl)
@@ -148,7 +178,7 @@ def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list
             raise ParameterError(
                 f'FL{fl} (ISA {p / 100.0:.1f} hPa) outside the forecast\'s levels '
                 f'{p_levels[0] / 100.0:g}..{p_levels[-1] / 100.0:g} hPa, expected flight '
-                f'levels between FL{own[0]} and FL{own[-1]}') from None
+                f'levels between FL{span[0]} and FL{span[1]}') from None
         out.append(_at_pressure(stack, p_levels, p))
     return out
 
@@ -157,7 +187,6 @@ def at_pressure(stack: Sequence[Any], pressure_pa: float) -> Any:
     """The forecast at one pressure [Pa], linear in ln p between its two levels around it
     (as :func:`at_flight_levels`, which calls it at each flight level's ISA pressure)."""
     p_levels = level_pressures_pa(stack)
-    check_stack_grid(stack, p_levels)
     p = float(pressure_pa)
     if not (math.isfinite(p) and p > 0):
         raise ParameterError(f'pressure_pa={pressure_pa!r}, expected a finite pressure > 0 Pa')
@@ -187,20 +216,6 @@ def _at_pressure(stack: Sequence[Any], p_levels: np.ndarray, p: float) -> Any:
 def _isa_k(pressure_pa: float) -> float:
     """The ISA temperature [K] at a pressure."""
     return temperature_at_altitude_k(pressure_altitude_m(pressure_pa))
-
-
-def check_stack_grid(stack: Sequence[Any], p_levels: np.ndarray) -> None:
-    """One ParameterError line where a level is on another grid or of other valid times
-    than the first."""
-    first = stack[0]
-    for i, level in enumerate(stack[1:], 1):
-        for name in ('lat_deg', 'lon_deg'):
-            if not np.array_equal(getattr(level, name), getattr(first, name)):
-                raise ParameterError(f'forecast level {i} ({p_levels[i] / 100.0:g} hPa) on '
-                                     f'another grid ({name}) than level 0, expected one grid')
-        if getattr(level, 'valid_times', None) != getattr(first, 'valid_times', None):
-            raise ParameterError(f'forecast level {i} ({p_levels[i] / 100.0:g} hPa) of other '
-                                 'valid times than level 0, expected the same valid times')
 
 
 def _order_ends(changes: dict[str, Any]) -> None:

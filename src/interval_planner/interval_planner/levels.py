@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from numbers import Real
 
 import numpy as np
+import numpy.typing as npt
 
 from interval_planner.errors import ParameterError
 from interval_planner.planner import Planner
@@ -48,15 +49,17 @@ def semicircular(flight_level: int, eastbound: bool) -> bool:
 
 
 def climb_steps(planner: Planner, flight_levels: Sequence[int], climb_mps: float,
-                descent_mps: float, ground_speed_mps: float | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+                descent_mps: float, ground_speed_mps: float | None = None,
+                altitudes_m: npt.ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The most levels a link may climb and descend, from the aircraft's performance.
 
     A link of length d flown at ``ground_speed_mps`` (default: the TAS, still air) lasts
     ``d / gs``; it may end at any level whose altitude differs from its origin level's by
     at most ``climb_mps * d / gs`` up or ``descent_mps * d / gs`` down. A tailwind shortens
     the link and the climb that fits in it: give the TAS plus the strongest tailwind for a
-    limit that holds in any wind.
+    limit that holds in any wind. ``altitudes_m`` gives the levels' own pressure altitudes
+    [m] (a forecast's levels, labelled by the nearest 10 flight levels); by default those
+    of the flight levels.
 
     Returns
     -------
@@ -69,7 +72,15 @@ def climb_steps(planner: Planner, flight_levels: Sequence[int], climb_mps: float
                     ('ground_speed_mps', gs)):
         if not (math.isfinite(v) and v >= 0) or (name == 'ground_speed_mps' and v <= 0):
             raise ParameterError(f'{name}={v}, expected a finite rate >= 0 (speed > 0)')
-    alt = np.array([flight_level_altitude_m(f) for f in _levels(flight_levels)])
+    fls = _levels(flight_levels)
+    if altitudes_m is None:
+        alt = np.array([flight_level_altitude_m(f) for f in fls])
+    else:
+        alt = np.asarray(altitudes_m, dtype=np.float64)
+        if alt.shape != (len(fls),) or not np.all(np.isfinite(alt)) \
+                or np.any(np.diff(alt) <= 0):
+            raise ParameterError(f'altitudes_m of shape {alt.shape}, expected {len(fls)} '
+                                 'finite altitudes increasing with the levels')
     g = planner.geometry
     link_s = g.dist_m.astype(np.float64) / gs
     up = np.zeros((alt.size,) + g.dist_m.shape, np.int32)
