@@ -326,6 +326,26 @@ def test_climb_steps_from_climb_and_descent_rates():
     assert up[:, ~g.valid].max() == 0
 
 
+def test_climb_steps_between_the_levels_own_altitudes():
+    # A forecast's levels labelled FL300, FL340, FL390 at 300, 250, 200 hPa: 9164.2,
+    # 10 363.0, 11 783.8 m (ISA), 1198.8 m and 1420.8 m apart, not the labels' 1219.2 and
+    # 1524.0 m. A climb of 1210 m over the link reaches the second level from its own
+    # altitude (1198.8 <= 1210), not from the label's (1219.2 > 1210); from there 1420.8 m
+    # is out of reach.
+    planner = planner_for()
+    g = planner.geometry
+    f, j = g.family[(1, 0)], 8
+    link_s = float(g.dist_m[f, j]) / 100.0
+    own = (9164.2, 10363.0, 11783.8)
+    up, down = climb_steps(planner, (300, 340, 390), 1210.0 / link_s, 1210.0 / link_s,
+                           altitudes_m=own)
+    assert up[:, f, j].tolist() == [1, 0, 0] and down[:, f, j].tolist() == [0, 1, 0]
+    up, _ = climb_steps(planner, (300, 340, 390), 1210.0 / link_s, 1210.0 / link_s)
+    assert up[:, f, j].tolist() == [0, 0, 0]
+    with pytest.raises(ParameterError, match=r'altitudes_m of shape \(2,\), expected 3'):
+        climb_steps(planner, (300, 340, 390), 1.0, 1.0, altitudes_m=own[:2])
+
+
 def in_time(ivs, step_s):
     return type(ivs[0]).concat([iv.replace(valid_times=(T0 + timedelta(seconds=float(t)),))
                                 for iv, t in zip(ivs, step_s, strict=True)])
