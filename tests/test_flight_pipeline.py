@@ -438,3 +438,53 @@ def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
     assert plan_request(plain, levels[0], config, limits=limits).lower.flight_level is None
     two = plan_request(request, levels[:2], config, limits=limits)
     assert set(two.lower.flight_level) <= {310, 330}
+
+
+def test_cost_index_reaches_the_plan_and_a_negative_one_is_refused(tmp_path, capsys):
+    """--cost-index is the request's cost index (issue #23 review, 1): the plan's cost is
+    fuel + CI x minutes, so at CI 30 the sweep's cost exceeds the trip fuel by about
+    30 kg x the flight's minutes; at CI 0 it is the fuel."""
+    costs = {}
+    for ci in ('0', '30'):
+        out = tmp_path / f'ci{ci}.json'
+        assert main(['plan', '--synthetic', '--aircraft', 'A359', '--objective', 'cost',
+                     '--cost-index', ci, *QUICK, '-o', str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc['settings']['cost_index_kg_per_min'] == float(ci)
+        assert doc['settings']['flight']['cost_index_kg_per_min'] == float(ci)
+        lower = doc['lower']
+        costs[ci] = (doc['settings']['flight']['lower_sweep_cost'], lower['fuel_kg'][-1],
+                     lower['time_s'] / 60.0)
+    cost, fuel, minutes = costs['0']
+    assert cost == pytest.approx(fuel, rel=0.01)
+    cost, fuel, minutes = costs['30']
+    assert cost == pytest.approx(fuel + 30.0 * minutes, rel=0.01)
+    assert cost - fuel > 20.0 * minutes
+    # A cost index alone asks for the 3-D plan (a profile per node).
+    out = tmp_path / 'alone.json'
+    assert main(['plan', '--synthetic', '--cost-index', '5', *QUICK, '-o', str(out)]) == 0
+    assert 'flight_level' in json.loads(out.read_text())['lower']
+    capsys.readouterr()
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt\nF1,"30,-90","60,10",\n')
+    for argv in (['plan', '--synthetic'], ['fleet', '--synthetic', '--flights', str(flights)]):
+        code, out = _run([*argv, '--aircraft', 'A359', '--objective', 'cost',
+                          '--cost-index', '-1', *QUICK, '-o', str(tmp_path / 'neg')], capsys)
+        assert code == 2, argv
+        assert out.err.count('\n') == 1 and 'cost_index=-1' in out.err, argv
+    assert not (tmp_path / 'neg').exists()
+
+
+def test_fleet_carries_the_cost_index(tmp_path, capsys):
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,aircraft\nF1,"30,-90","60,10",,A359\n')
+    out = tmp_path / 'results.jsonl'
+    assert main(['fleet', '--synthetic', '--flights', str(flights), '--objective', 'cost',
+                 '--cost-index', '30', *QUICK, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text().splitlines()[0])
+    assert doc['settings']['cost_index_kg_per_min'] == 30.0
+    cost = doc['settings']['flight']['lower_sweep_cost']
+    lower = doc['lower']
+    assert cost == pytest.approx(lower['fuel_kg'][-1] + 30.0 * lower['time_s'] / 60.0,
+                                 rel=0.01)
+    capsys.readouterr()

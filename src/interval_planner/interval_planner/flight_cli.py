@@ -67,6 +67,7 @@ def add_flight_options(p: argparse.ArgumentParser) -> None:
                    help='minimise flight time, fuel, or fuel + cost index x time '
                         '(default time)')
     g.add_argument('--cost-index', type=float, metavar='KG_PER_MIN',
+                   dest='cost_index_kg_per_min',
                    help='cost index of --objective cost [kg of fuel per minute] (default 0)')
     g.add_argument('--fl-min', type=int, metavar='FL',
                    help="lowest flight level (default: the forecast's lowest level)")

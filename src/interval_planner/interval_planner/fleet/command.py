@@ -143,6 +143,10 @@ def run_fleet_command(args: argparse.Namespace,
     if flight_fields is not None and (args.workers is not None or args.scheduler is not None):
         raise FleetError('a 3-D fleet (flight options) is planned in-process: leave out '
                          '--workers and --scheduler')
+    if flight_fields is not None and flight_fields.get('cost_index_kg_per_min') is not None:
+        from interval_planner.aircraft import check_cost_index
+
+        check_cost_index(flight_fields['cost_index_kg_per_min'])  # the run's: one line, now
     data = read_flights_file(args.flights)  # a regular file, within MAX_FILE_BYTES
     config = PlannerConfig(**config_kwargs(vars(args)))
     dask: DaskPlanner | None = None
