@@ -59,16 +59,31 @@ def test_item15_writes_each_level_change_at_the_point_it_applies_from():
 
 
 def test_item15_at_a_tas_and_a_change_between_points():
-    # The climb is made at node 6 (25 W): filed at the next point, 20 W.
+    # The climb is the link into node 6: it starts at node 5 (27.5 W), filed at the last
+    # point at or before it, 30 W (ICAO Doc 4444 item 15 (c)(3): where it commences).
     fl = [350] * 6 + [370] * 11
     path = _path_doc(fl, mach=None, tas_mps=450.0 * MPS_PER_KT)
     fixes = round_route(path['path'])
     assert item15_3d(fixes, path, {}) == (
-        'N0450F350 50N040W DCT 50N030W DCT 50N020W/N0450F370 DCT 50N010W DCT 50N000E')
+        'N0450F350 50N040W DCT 50N030W/N0450F370 DCT 50N020W DCT 50N010W DCT 50N000E')
     assert speed_group(0.78, None) == 'M078'
     assert speed_group(None, 480.4 * MPS_PER_KT) == 'N0480'
     with pytest.raises(ValueError, match='speed group needs'):
         speed_group(None, None)
+
+
+def test_item15_files_a_descent_over_several_links_where_it_starts():
+    # The reviewer's case in small: FL390 to node 5 (27.5 W), FL370 at node 6, FL350 from
+    # node 7 (22.5 W): the descent starts at node 5, after 30 W and before 20 W, so it is
+    # filed at 30 W with its final level (the old rule filed it at 20 W, holding FL390
+    # 7.5 deg too long); a descent starting at node 3 (32.5 W) is in the first group.
+    path = _path_doc([390] * 6 + [370] + [350] * 10)
+    fixes = round_route(path['path'])
+    assert item15_3d(fixes, path, {}) == (
+        'M085F390 50N040W DCT 50N030W/M085F350 DCT 50N020W DCT 50N010W DCT 50N000E')
+    path = _path_doc([390] * 4 + [370] * 13)
+    assert item15_3d(fixes, path, {}) == (
+        'M085F370 50N040W DCT 50N030W DCT 50N020W DCT 50N010W DCT 50N000E')
 
 
 def test_waypoint_table_of_a_3d_path_against_its_arrays():

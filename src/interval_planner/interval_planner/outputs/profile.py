@@ -4,20 +4,22 @@ tables with flight level and fuel, the vertical profile figure, the block fuel.
 
 Item 15 (ICAO Doc 4444, appendix 2, item 15 (c)(3)): the route's points as
 :func:`~interval_planner.outputs.flightplan.round_route` files them; a change of speed or
-level is written at the point from which it applies: ``... 50N030W/M085F370 ...``. The
-level "from a point on" is the one the path flies just past it: the level of the link that
-crosses the point's meridian (past a node on that meridian, the next link's), since a link
-that changes level is flown at its new level (:mod:`interval_planner.vertical`). A change
-between two filed points is so filed at the next point: the level changes at the nodes of
-the planning grid, every 10 deg meridian is a grid column, and a filed route changes
-level only at its points. The first group is the level flown out of the origin. Speed:
-``M085`` (Mach, hundredths) when the plan flew a Mach, else ``N0450`` (TAS in knots);
-level ``F370``.
+level is written at the point where it is planned to commence: ``... 50N030W/M085F370
+...``. A link that changes level is flown at its new level (:mod:`interval_planner.
+vertical`), so a change starts at the node the link leaves; a filed route changes level
+only at its points, so the change is filed at the last point at or before that node (the
+origin for a change that starts before the first point after it). Each point files the
+group of the last link that starts before the next point: a climb or descent over several
+links between two points is filed, at its final level, at the first of them. The first
+group is so the level held (or started towards) out of the origin. Speed: ``M085`` (Mach,
+hundredths) when the plan flew a Mach, else ``N0450`` (TAS in knots); level ``F370``.
 
 The waypoint table of a 3-D path (:data:`WAYPOINT_COLUMNS_3D`): the 2-D table's columns
 with the leg times the plan's own (its time over each node, cut at the points; there is no
 re-flight on one level's winds), no tail- and crosswind (the winds are of each link's
-level), and ``flight_level`` (as Item 15 has it; at the destination the level arrived at),
+level), and ``flight_level`` (the level flown just past the point: of the link that
+crosses its meridian, past a node on it the next link's; at the destination the level
+arrived at),
 ``fuel_used_kg`` (burnt since the origin, linear in longitude along the link that crosses
 the point) and ``fuel_remaining_kg`` (the block fuel less that).
 
@@ -139,16 +141,30 @@ def _groups(path: dict, settings: dict) -> list[str]:
     return groups
 
 
+def _filed_groups(fixes: list[Fix], lon: np.ndarray, groups: list[str]) -> list[str]:
+    """The group filed at each of ``fixes`` but the destination: the group of the last
+    link that starts before the next point's meridian, so that a change is filed at the
+    last point at or before the node where it starts (module docstring)."""
+    if len(lon) < 2:
+        return [groups[0]] * (len(fixes) - 1)
+    sign = 1.0 if lon[-1] >= lon[0] else -1.0
+    starts = sign * lon[:-1]
+    out = []
+    for nxt in fixes[1:]:
+        before = np.flatnonzero(starts < sign * nxt.lon_deg - 1e-9)
+        out.append(groups[int(before[-1]) + 1 if before.size else 1])
+    return out
+
+
 def item15_3d(fixes: list[Fix], path: dict, settings: dict) -> str:
-    """Item 15 of a 3-D path's filed ``fixes``: the group flown out of the origin, then
-    the points joined by DCT, each that changes speed or level with ``/`` and its new
-    group (module docstring)."""
+    """Item 15 of a 3-D path's filed ``fixes``: the first group, then the points joined
+    by DCT, each at or after which a change of speed or level starts with ``/`` and its
+    new group (module docstring)."""
     lon = np.asarray(path['path'], dtype=float)[:, 1]
-    groups = _groups(path, settings)
-    current = groups[_past(lon, fixes[0].lon_deg)] if len(lon) > 1 else groups[0]
+    filed = _filed_groups(fixes, lon, _groups(path, settings))
+    current = filed[0]
     parts = [f'{current} {fixes[0].name}']
-    for fix in fixes[1:-1]:
-        group = groups[_past(lon, fix.lon_deg)]
+    for fix, group in zip(fixes[1:-1], filed[1:], strict=True):
         parts.append(fix.name if group == current else f'{fix.name}/{group}')
         current = group
     parts.append(fixes[-1].name)
