@@ -102,6 +102,27 @@ def test_waypoint_table_of_a_3d_path_against_its_arrays():
     assert set(rows[0]) == set(WAYPOINT_COLUMNS_3D)
 
 
+def test_fuel_remaining_is_never_negative_on_any_filed_path():
+    # Four paths of 17 nodes burning 100, 110, 105 and 120 kg per node: trip fuel 1600,
+    # 1760, 1680 and 1920 kg; the block fuel is the largest, 1920 kg, so the no-wind
+    # path ends at 0 and the lower one at 320 kg.
+    from interval_planner.outputs.profile import block_fuel_kg
+
+    doc = {'settings': {}, **{name: _path_doc(FL_STEPS, fuel_step=step) for name, step in
+                              (('lower', 100.0), ('upper', 110.0), ('mean', 105.0),
+                               ('no_wind', 120.0))}}
+    assert block_fuel_kg(doc) == 1920.0
+    calm = doc['no_wind']
+    rows = waypoint_rows_3d(flight_plan_3d(calm, {}), calm, block_fuel_kg(doc))
+    assert [r['fuel_remaining_kg'] for r in rows] == [1920.0, 1440.0, 960.0, 480.0, 0.0]
+    lower = doc['lower']
+    rows = waypoint_rows_3d(flight_plan_3d(lower, {}), lower, block_fuel_kg(doc))
+    assert rows[-1]['fuel_remaining_kg'] == 320.0
+    # A document whose block fuel (1600 kg) is short of a path's: that path against its own.
+    rows = waypoint_rows_3d(flight_plan_3d(calm, {}), calm, 1600.0)
+    assert [r['fuel_remaining_kg'] for r in rows] == [1920.0, 1440.0, 960.0, 480.0, 0.0]
+
+
 def test_a_3d_request_round_trips_through_its_document():
     request = PlanRequest('r1', (30.0, -90.0), (60.0, 10.0), aircraft='A359', mach=0.84,
                           mass_kg=230000.0, objective='cost', cost_index_kg_per_min=30.0,
@@ -179,7 +200,7 @@ def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
         np.testing.assert_allclose(p['altitude_m'], np.array(p['flight_level']) * 30.48,
                                    atol=0.06)
         assert p['time_over_s'][-1] == pytest.approx(p['time_s'], abs=0.1)
-    block = max(doc['lower']['fuel_kg'][-1], doc['upper']['fuel_kg'][-1])
+    block = max(doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind'))
     assert s['block_fuel_kg'] == pytest.approx(block, abs=0.05)
 
 
@@ -257,7 +278,7 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     assert f2['settings']['aircraft'] == 'B77W' and 'mach' not in f2['lower']
     np.testing.assert_allclose(f2['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
     assert f2['settings']['block_fuel_kg'] == pytest.approx(
-        max(f2['lower']['fuel_kg'][-1], f2['upper']['fuel_kg'][-1]), abs=0.05)
+        max(f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')), abs=0.05)
     assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
     # No aircraft: the 3-D time plan at the run's TAS, no fuel.
     assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
@@ -424,8 +445,8 @@ def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
         np.testing.assert_array_equal(got.flight_level, want.flight_levels)
         np.testing.assert_array_equal(got.fuel_kg, want.fuel_kg)
         np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
-    assert result.settings['block_fuel_kg'] == max(interval.lower.fuel_kg_total,
-                                                   interval.upper.fuel_kg_total)
+    assert result.settings['block_fuel_kg'] == max(
+        want.fuel_kg_total for want in expected.values())
 
 
 def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():

@@ -255,9 +255,11 @@ def profile_path(flight_path: Any) -> Path:
 
 def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
     """What a 3-D result's ``settings`` add: the flight planner's settings (``flight``),
-    the spec, and the block fuel: the larger trip fuel of the interval's two paths, the
-    fuel that covers every wind of the interval (no taxi, contingency or reserve fuel)."""
-    fuel = [p.fuel_total_kg for p in paths[:2] if p.fuel_total_kg is not None]
+    the spec, and the block fuel: the largest trip fuel of the four filed paths (lower,
+    upper, mean wind, no wind), the fuel that covers every wind of the interval and both
+    baselines, so that no filed path's table runs below 0 (no taxi, contingency or reserve
+    fuel)."""
+    fuel = [p.fuel_total_kg for p in paths if p.fuel_total_kg is not None]
     out = {'plan_3d': True, 'aircraft': spec.aircraft, 'mach': spec.mach,
            'objective': spec.objective,
            'cost_index_kg_per_min': float(spec.cost_index_kg_per_min),

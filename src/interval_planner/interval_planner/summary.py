@@ -167,8 +167,8 @@ def members_line(doc: dict) -> str | None:
 
 
 def flight_line(doc: dict) -> str | None:
-    """A 3-D plan's aircraft, objective, levels and fuel (the block fuel: the larger trip
-    fuel of the lower and upper paths), or None for a 2-D plan."""
+    """A 3-D plan's aircraft, objective, levels and fuel (the block fuel: the largest trip
+    fuel of the four paths), or None for a 2-D plan."""
     if 'flight_level' not in (doc.get('lower') or {}):
         return None
     s = doc['settings']

@@ -23,9 +23,11 @@ arrived at),
 ``fuel_used_kg`` (burnt since the origin, linear in longitude along the link that crosses
 the point) and ``fuel_remaining_kg`` (the block fuel less that).
 
-Block fuel: the larger trip fuel of the lower and upper paths (``settings.block_fuel_kg``),
-the fuel that covers every wind of the interval; taxi, contingency, alternate and reserve
-fuel are not modelled.
+Block fuel (the fuel on board at the origin): the largest trip fuel of the four filed paths
+(lower, upper, mean wind, no wind; ``settings.block_fuel_kg``), the fuel that covers every
+wind of the interval and both baselines, so that ``fuel_remaining_kg`` is never below 0 on
+any filed path (a path that burns more than a document's block fuel is counted against its
+own trip fuel); taxi, contingency, alternate and reserve fuel are not modelled.
 """
 
 from __future__ import annotations
@@ -90,7 +92,8 @@ def block_fuel_kg(doc: dict) -> float | None:
     value = (doc.get('settings') or {}).get('block_fuel_kg')
     if value is not None:
         return float(value)
-    fuel = [doc[n]['fuel_kg'][-1] for n in ('lower', 'upper') if 'fuel_kg' in doc.get(n, {})]
+    fuel = [doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')
+            if 'fuel_kg' in (doc.get(n) or {})]
     return float(max(fuel)) if fuel else None
 
 
@@ -217,6 +220,8 @@ def waypoint_rows_3d(plan: FlightPlan, path: dict, block_fuel: float | None,
     lon = np.asarray(path['path'], dtype=float)[:, 1]
     fl = path['flight_level']
     last = len(plan.fixes) - 1
+    if block_fuel is not None and path.get('fuel_kg') is not None:  # never below 0
+        block_fuel = max(float(block_fuel), float(path['fuel_kg'][-1]))
     for i, (row, fix) in enumerate(zip(rows, plan.fixes, strict=True)):
         at = float(lon[-1]) if i == last else fix.lon_deg
         row['flight_level'] = int(fl[-1]) if i == last else int(level_after(lon, fl, at))

@@ -414,8 +414,9 @@ def _fuel_lines(doc: dict) -> list[str]:
              + (f", initial mass {s['mass_kg']:.0f} kg" if s.get('mass_kg') else '') + '. '
              'Times are the plan\'s own (each link on its level\'s winds), not re-flown.', '']
     if block is not None:
-        lines += [f'**Block fuel: {block:.0f} kg** (the larger trip fuel of the lower and '
-                  'upper paths; no taxi, contingency or reserve fuel).', '']
+        lines += [f'**Block fuel: {block:.0f} kg** (the largest trip fuel of the lower, '
+                  'upper, mean-wind and no-wind paths; no taxi, contingency or reserve '
+                  'fuel).', '']
     lines += ['| path | levels | trip fuel |', '|---|---|---|']
     for name, label in _LABELS.items():
         p = doc[name]
