@@ -6,6 +6,7 @@ block fuel), nav_msgs z."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 
@@ -188,6 +189,9 @@ def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
     s = doc['settings']
     assert s['aircraft'] == 'A359' and s['objective'] == 'fuel' and s['mach'] == 0.85
     assert s['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    # A Mach flown: no config TAS in the settings (it was not flown), the flown one per level.
+    assert 'tas_mps' not in s and 'tas_kt' not in s
+    assert len(s['flight']['level_tas_mps']) == len(s['flight']['flight_levels'])
     flight_levels = s['flight']['flight_levels']
     for name in ('lower', 'upper', 'mean', 'no_wind'):
         p = doc[name]
@@ -277,6 +281,8 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     # A TAS cell with an aircraft flies that TAS at every level.
     assert f2['settings']['aircraft'] == 'B77W' and 'mach' not in f2['lower']
     np.testing.assert_allclose(f2['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
+    assert f2['settings']['tas_mps'] == pytest.approx(450.0 * MPS_PER_KT)
+    assert 'tas_mps' not in f1['settings']  # F1 flew the type's Mach
     assert f2['settings']['block_fuel_kg'] == pytest.approx(
         max(f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')), abs=0.05)
     assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
@@ -524,3 +530,22 @@ def test_fleet_carries_the_cost_index(tmp_path, capsys):
     assert cost == pytest.approx(lower['fuel_kg'][-1] + 30.0 * lower['time_s'] / 60.0,
                                  rel=0.01)
     capsys.readouterr()
+
+
+def test_a_mach_and_a_tas_together_are_refused_in_one_line(tmp_path, capsys):
+    from interval_planner.plan3d import flight_spec
+    from interval_planner.planner import PlannerConfig
+
+    request = PlanRequest('r', (30.0, -90.0), (60.0, 10.0), aircraft='A359', mach=0.8,
+                          tas_mps=450.0 * MPS_PER_KT)
+    with pytest.raises(ParameterError, match=r'^mach=0.8 and tas_mps=231.5[0-9]*, expected '
+                                             r'exactly one speed rule'):
+        flight_spec(request, PlannerConfig())
+    # One of them alone is that speed rule.
+    assert flight_spec(dataclasses.replace(request, tas_mps=None), PlannerConfig()).mach == 0.8
+    spec = flight_spec(dataclasses.replace(request, mach=None), PlannerConfig())
+    assert spec.mach is None and spec.tas_mps == pytest.approx(450.0 * MPS_PER_KT)
+    code, out = _run(['plan', '--synthetic', '--aircraft', 'A359', '--mach', '0.8',
+                      '--tas-kt', '450', *QUICK, '-o', str(tmp_path / 'p')], capsys)
+    assert code == 2 and out.err.count('\n') == 1 and 'mach=0.8 and tas_mps=' in out.err
+    assert not (tmp_path / 'p').exists()

@@ -60,7 +60,7 @@ def add_flight_options(p: argparse.ArgumentParser) -> None:
                         'fuel from OpenAP; an unknown type is refused with the list')
     g.add_argument('--mach', type=float, metavar='M',
                    help="Mach number flown (default with --aircraft: the type's cruise "
-                        'Mach; --tas-kt given instead: that TAS)')
+                        'Mach; --tas-kt given instead: that TAS; not both)')
     g.add_argument('--mass-kg', type=float, metavar='KG',
                    help='initial mass [kg] (default: 0.85 of the type\'s MTOW)')
     g.add_argument('--objective', choices=('time', 'fuel', 'cost'),

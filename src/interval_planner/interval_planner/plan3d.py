@@ -8,6 +8,10 @@ defaults: :class:`FlightDefaults`) names an aircraft or any other 3-D field; oth
 the 2-D plan, unchanged. Every value is checked by ``FlightSpec`` (one line naming it and
 what is expected); nothing here checks ranges.
 
+``settings`` of a 3-D result flown at a Mach has no ``tas_mps``/``tas_kt`` (the planner's
+TAS, not flown): the TAS flown at each level is ``settings.flight.level_tas_mps`` and, per
+node, each path's ``tas_mps``; one flown at a TAS has that TAS there.
+
 The four paths of a 3-D result are those of the 2-D one: the lower (every link at its
 fast interval ends) and upper (slow ends) paths of the trajectory interval, the path
 planned on the ensemble-mean wind of every level and the one planned in still air, each
@@ -29,6 +33,7 @@ from interval_planner.errors import ParameterError
 from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.planner import Planner, PlannerConfig, result_settings
 from interval_planner.scheduler import Limits, job_size, size_problem
+from interval_planner.settings import MPS_PER_KT
 from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
 from wind_ingest import WindEnsemble
 
@@ -122,9 +127,8 @@ def is_3d(request: PlanRequest, winds: WindIntervals | Sequence[WindIntervals],
 def flight_spec(request: PlanRequest, config: PlannerConfig,
                 defaults: FlightDefaults | None = None) -> Any:
     """The FlightSpec of a 3-D request: its fields over ``defaults``. The speed: the
-    request's Mach, else with an aircraft its TAS where the request gives one, else the
-    default Mach (the type's cruise Mach); without an aircraft the TAS (the request's,
-    else ``config``'s).
+    request's Mach and TAS as given (both: FlightSpec refuses the pair); neither: with an
+    aircraft the default Mach (the type's cruise Mach), without one ``config``'s TAS.
 
     Raises
     ------
@@ -137,13 +141,11 @@ def flight_spec(request: PlanRequest, config: PlannerConfig,
     given = {name: getattr(request, name) if getattr(request, name) is not None
              else getattr(d, name) for name in FLIGHT_FIELDS}
     aircraft = given['aircraft']
-    tas: float | None = None
-    mach = request.mach if request.mach is not None else None
-    if mach is None:
+    mach = request.mach
+    tas = None if request.tas_mps is None else float(request.tas_mps)
+    if mach is None and tas is None:
         if aircraft is None:
-            tas = float(request.tas_mps if request.tas_mps is not None else config.tas_mps)
-        elif request.tas_mps is not None:
-            tas = float(request.tas_mps)
+            tas = float(config.tas_mps)
         else:
             mach = d.mach
     kwargs: dict[str, Any] = {
@@ -314,4 +316,10 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     settings = result_settings(planner, route, stack[0], requested, window_deg)
     settings.update(flight_settings(spec, paths, dict(interval.settings)))
     settings['levels_pa'] = [iv.level_pa for iv in stack]
+    if spec.mach is not None:  # a Mach flown: its TAS is per level (flight.level_tas_mps),
+        settings.pop('tas_mps', None)  # not the config's, which was not flown
+        settings.pop('tas_kt', None)
+    else:  # the TAS flown at every level
+        settings['tas_mps'] = float(spec.tas_mps)
+        settings['tas_kt'] = float(spec.tas_mps) / MPS_PER_KT
     return TrajectoryInterval(lower, upper, mean_path, calm_path, members, settings)
