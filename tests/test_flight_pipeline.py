@@ -549,3 +549,13 @@ def test_a_mach_and_a_tas_together_are_refused_in_one_line(tmp_path, capsys):
                       '--tas-kt', '450', *QUICK, '-o', str(tmp_path / 'p')], capsys)
     assert code == 2 and out.err.count('\n') == 1 and 'mach=0.8 and tas_mps=' in out.err
     assert not (tmp_path / 'p').exists()
+
+
+def test_one_n_group_rounding_for_2d_and_3d_item15():
+    # Half knots round up in both (round() would give N0450 and N0002: half to even).
+    from interval_planner.outputs.flightplan import speed_level_group
+
+    for kt, group in ((450.5, 'N0451'), (2.5, 'N0003'), (451.5, 'N0452'), (450.49, 'N0450')):
+        tas = kt * MPS_PER_KT
+        assert speed_group(None, tas) == group, kt
+        assert speed_level_group(tas, 30_000.0) == f'{group}F300', kt

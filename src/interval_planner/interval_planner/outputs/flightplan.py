@@ -57,7 +57,7 @@ from interval_planner.summary import M_PER_NM
 
 __all__ = ['Fix', 'FlightPlan', 'WAYPOINT_COLUMNS', 'arinc424_code', 'flight_plan',
            'hours_minutes_seconds', 'icao_point', 'item15', 'round_route', 'speed_level_group',
-           'waypoint_rows', 'write_waypoints_csv']
+           'tas_group', 'waypoint_rows', 'write_waypoints_csv']
 
 #: Columns of the waypoint table (CSV header), edge units: NM, kt, UTC.
 WAYPOINT_COLUMNS = ('point', 'arinc424', 'lat_deg', 'lon_deg', 'leg_nm', 'leg_time_s',
@@ -148,15 +148,25 @@ def round_route(path: npt.ArrayLike, lat_step_deg: float | None = 1.0,
     return fixes
 
 
+def tas_group(tas_mps: float) -> str | None:
+    """``N0450``: a TAS [m/s] in whole knots, N and 4 figures, a half knot rounded up
+    (450.5 kt: ``N0451``); None for one the group cannot write (not finite, below 0 or
+    10 000 kt or more). The one rule of every N group (2-D and 3-D Item 15)."""
+    if not math.isfinite(tas_mps):
+        return None
+    tas_kt = int(math.floor(tas_mps / MPS_PER_KT + 0.5))
+    return f'N{tas_kt:04d}' if 0 <= tas_kt <= 9999 else None
+
+
 def speed_level_group(tas_mps: float, level_pa: float | None) -> str | None:
-    """``N0400F340``: TAS in knots (N and 4 figures) and the flight level of a pressure
+    """``N0400F340``: TAS in knots (:func:`tas_group`) and the flight level of a pressure
     level [Pa] (F and 3 figures, :func:`~interval_planner.outputs.isa.flight_level`).
 
     None without a level, or for a level outside FL000..FL990 or a TAS of 10 000 kt or more,
     which the group cannot write.
     """
-    tas_kt = int(round(tas_mps / MPS_PER_KT))
-    if level_pa is None or not 0 <= tas_kt <= 9999:
+    speed = tas_group(tas_mps)
+    if level_pa is None or speed is None:
         return None
     try:
         fl = flight_level(level_pa)
@@ -164,7 +174,7 @@ def speed_level_group(tas_mps: float, level_pa: float | None) -> str | None:
         return None
     if not 0 <= fl <= 990:
         return None
-    return f'N{tas_kt:04d}F{fl:03d}'
+    return f'{speed}F{fl:03d}'
 
 
 def item15(fixes: list[Fix], tas_mps: float, level_pa: float | None) -> str:

@@ -47,10 +47,10 @@ from interval_planner.outputs.flightplan import (
     Fix,
     FlightPlan,
     round_route,
+    tas_group,
     waypoint_rows,
 )
 from interval_planner.outputs.reflight import RouteTimes, cut_at
-from interval_planner.settings import MPS_PER_KT
 from interval_planner.summary import M_PER_NM, figure_text
 
 __all__ = ['WAYPOINT_COLUMNS_3D', 'block_fuel_kg', 'flight_plan_3d', 'is_3d', 'item15_3d',
@@ -122,10 +122,10 @@ def speed_group(mach: float | None, tas_mps: float | None) -> str:
         return f'M{value:03d}'
     if tas_mps is None or not math.isfinite(tas_mps):
         raise ValueError('a speed group needs a Mach or a TAS')
-    kt = int(math.floor(tas_mps / MPS_PER_KT + 0.5))
-    if not 0 <= kt <= 9999:
+    group = tas_group(tas_mps)
+    if group is None:
         raise ValueError(f'TAS {tas_mps} m/s: Item 15 writes N0000 .. N9999 kt')
-    return f'N{kt:04d}'
+    return group
 
 
 def _groups(path: dict, settings: dict) -> list[str]:
