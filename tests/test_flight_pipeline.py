@@ -467,11 +467,13 @@ def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
     levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=4)))
     config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=3)
     two_d = job_size(levels[0], config).memory_bytes
-    # FL301 (300 hPa) .. FL386 (200 hPa) every 20: at most 5 flight levels.
-    limits = Limits(max_job_bytes=4 * two_d)
+    # FL301 (300 hPa) .. FL386 (200 hPa): from FL310 (FL301 rounded up to FL10, above the
+    # fuel table's FL197) every 20 to FL386: FL310, 330, 350, 370, 4 flight levels (the
+    # forecast's span every 20 from FL301 would count 5).
+    limits = Limits(max_job_bytes=7 * two_d // 2)
     request = PlanRequest('big', (30.0, -90.0), (60.0, 10.0), aircraft='A359')
     with pytest.raises(PlannerError, match=r'^refused before planning: estimated memory '
-                       r'[0-9.]+ MiB \(5 flight levels\), expected at most [0-9.]+ MiB '
+                       r'[0-9.]+ MiB \(4 flight levels\), expected at most [0-9.]+ MiB '
                        r'\(max_job_mb\)$'):
         plan_request(request, levels, config, limits=limits)
     # The same limits plan the 2-D request on one level, and the 3-D one on two levels
@@ -559,3 +561,36 @@ def test_one_n_group_rounding_for_2d_and_3d_item15():
         tas = kt * MPS_PER_KT
         assert speed_group(None, tas) == group, kt
         assert speed_level_group(tas, 30_000.0) == f'{group}F300', kt
+
+
+def test_levels_option_reads_as_the_ingest_node_and_inspect_do(tmp_path, capsys):
+    # ``all``: every level (the synthetic forecast's three); a level twice is refused.
+    out = tmp_path / 'all.json'
+    assert main(['plan', '--synthetic', '--levels', 'all', '--dlat', '0.5', '--dlon', '1',
+                 '--fanout', '3', '--quiet', '-o', str(out)]) == 0
+    assert json.loads(out.read_text())['settings']['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    capsys.readouterr()
+    for levels, message in (('250,250', '250 hPa given twice'), ('x', "'x'"),
+                            ('0', 'level 0.0, expected a pressure'), ('', 'or all')):
+        with pytest.raises(SystemExit) as exit_:
+            main(['plan', '--synthetic', '--levels', levels, '-o', str(tmp_path / 'bad')])
+        code, err = exit_.value.code, capsys.readouterr()
+        assert code == 2 and err.err.count('\n') == 1 and message in err.err, levels
+
+
+def test_job_sizing_counts_the_flight_planners_levels():
+    from grey_quant.quantify import quantify_stack
+    from interval_planner.flight import FlightSpec
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.plan3d import flight_level_count
+    from wind_ingest import SyntheticJet
+
+    levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=4),
+                                            levels_hpa=(500.0, 300.0, 200.0)))
+    # 500 hPa is FL183, below the fuel table's FL197: with an aircraft from FL200 (FL197
+    # rounded up), every 20 to FL386: FL200 .. FL380, 10 levels; without one from FL190
+    # (FL183 rounded up): FL190 .. FL370, 10 levels, every 40: FL190 .. FL350, 5.
+    assert flight_level_count(levels, FlightSpec('A359')) == 10
+    assert flight_level_count(levels, FlightSpec(None, tas_mps=230.0)) == 10
+    assert flight_level_count(levels, FlightSpec(None, tas_mps=230.0, fl_step=40)) == 5
+    assert flight_level_count(levels, FlightSpec('A359', fl_min=330, fl_max=370)) == 3

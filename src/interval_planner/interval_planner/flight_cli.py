@@ -40,15 +40,26 @@ FLIGHT_OPTIONS = {'aircraft': '--aircraft', 'mach': '--mach', 'mass_kg': '--mass
                   'level_rule': '--level-rule'}
 
 
-def _levels_type(text: str) -> list[float]:
+def _levels_type(text: str) -> list[float] | str:
+    """``--levels``: the levels as :func:`wind_ingest.levels.parse_levels_hpa` reads them
+    (the ingest node's and ``inspect``'s rule), descending, or ``'all'``."""
+    from wind_ingest.errors import EnsembleError
+    from wind_ingest.levels import ALL_LEVELS, parse_levels_hpa
+
     try:
-        levels = [float(v) for v in text.split(',') if v.strip()]
-    except ValueError:
-        levels = []
-    if not levels or not all(math.isfinite(v) and 1.0 <= v <= 1100.0 for v in levels):
-        raise argparse.ArgumentTypeError(f'{text!r}: expected pressure levels in hPa '
-                                         '(1 .. 1100), comma-separated, e.g. 300,250,200')
-    return levels
+        levels = parse_levels_hpa(text)
+    except EnsembleError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if levels == ():
+        raise argparse.ArgumentTypeError(f'levels {text!r}, expected pressure levels in hPa '
+                                         f'separated by commas (e.g. 200,250,300) or '
+                                         f'{ALL_LEVELS}')
+    return ALL_LEVELS if levels is None else list(levels)
+
+
+def _wanted_levels(args: argparse.Namespace) -> list[float] | None:
+    """The levels ``--levels`` names, None for every level (``all`` or no option)."""
+    return None if args.levels in (None, 'all') else list(args.levels)
 
 
 def add_flight_options(p: argparse.ArgumentParser) -> None:
@@ -70,7 +81,9 @@ def add_flight_options(p: argparse.ArgumentParser) -> None:
                    dest='cost_index_kg_per_min',
                    help='cost index of --objective cost [kg of fuel per minute] (default 0)')
     g.add_argument('--fl-min', type=int, metavar='FL',
-                   help="lowest flight level (default: the forecast's lowest level)")
+                   help="lowest flight level (default: the lowest multiple of 10 at or "
+                        "above the forecast's lowest level and, with --aircraft, the fuel "
+                        "table's floor FL197: FL200 at least)")
     g.add_argument('--fl-max', type=int, metavar='FL',
                    help="highest flight level (default: the forecast's highest, below the "
                         "type's ceiling)")
@@ -80,8 +93,8 @@ def add_flight_options(p: argparse.ArgumentParser) -> None:
                    help='levels that may be flown: any, or the semicircular rule (eastbound '
                         'odd thousands of feet, westbound even) (default any)')
     g.add_argument('--levels', type=_levels_type, metavar='HPA,HPA,...',
-                   help='pressure levels to read [hPa] (default: every level the files '
-                        'have winds at; with --synthetic 300,250,200)')
+                   help='pressure levels to read [hPa], or all (default: every level the '
+                        'files have winds at; with --synthetic 300,250,200)')
 
 
 def wants_3d(args: argparse.Namespace) -> bool:
@@ -132,18 +145,19 @@ def load_stack(args: argparse.Namespace, paths: list[str],
     ``--levels`` of the files (every level they have without it)."""
     if args.synthetic:
         stack = synthetic_stack(SyntheticJet(seed=args.seed), steps,
-                                args.levels or SYNTHETIC_LEVELS_HPA)
+                                _wanted_levels(args) or SYNTHETIC_LEVELS_HPA)
         return stack if valid_time is None else tuple(e.at(valid_time) for e in stack)
     area = Area.parse(args.area) if args.area else None
     if args.level is not None and args.levels is not None:
-        raise ValueError(f'--level {args.level:g} and --levels '
-                         f'{",".join(f"{v:g}" for v in args.levels)}: give one of them')
+        given = (args.levels if isinstance(args.levels, str)
+                 else ",".join(f"{v:g}" for v in args.levels))
+        raise ValueError(f'--level {args.level:g} and --levels {given}: give one of them')
     if args.level is not None:
         assert load_one is not None
         return (load_one(paths, args.level, area, args.resample, args.geostrophic,
                          valid_time, runs=args.runs, temperature=True),)
     from wind_ingest.load import load_levels
 
-    return tuple(load_levels(paths, levels_hpa=args.levels, area=area,
+    return tuple(load_levels(paths, levels_hpa=_wanted_levels(args), area=area,
                              resample_deg=args.resample, geostrophic=args.geostrophic,
                              valid_time=valid_time, runs=args.runs))

@@ -211,7 +211,8 @@ def _prepare_3d(request: PlanRequest, stack: tuple[WindIntervals, ...], config: 
     if limits is not None:
         problem = size_problem_3d(limits, fit.intervals, config, 0 if ensembles is None
                                   else ensembles[0].n_members, fit.intervals.n_steps,
-                                  flight_level_count(stack, spec), spec.objective)
+                                  flight_level_count([f.intervals for f in fits], spec),
+                                  spec.objective)
         if problem is not None:
             raise PlannerError(f'refused before planning: {problem}')
     window = fit.window

@@ -166,19 +166,14 @@ SIZE_MASS_PASSES = 4
 
 
 def flight_level_count(stack: Sequence[WindIntervals], spec: Any) -> int:
-    """How many flight levels ``spec`` plans ``stack`` on, at most (its levels every
-    ``fl_step`` between ``fl_min`` and ``fl_max``, the forecast's span where it gives
-    none; a one-level forecast without levels, or ``level_source='forecast'``: the
-    forecast's own)."""
-    from interval_planner.level_winds import forecast_flight_levels
+    """How many flight levels ``spec`` plans ``stack`` on: the flight planner's own rule
+    (:func:`interval_planner.flight.plan_flight`, step 1: the fuel table's floor, the
+    rounding of the lowest level to FL10, the type's ceiling, ``fl_step``), so that a job
+    is sized by the levels it will plan. One line (ParameterError) where no level is left,
+    as planning would say."""
+    from interval_planner.flight import _planning_levels
 
-    own = forecast_flight_levels(stack)
-    if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
-                                           and spec.fl_max is None):
-        return len(own)
-    low = own[0] if spec.fl_min is None else spec.fl_min
-    high = own[-1] if spec.fl_max is None else spec.fl_max
-    return max(1, (high - low) // spec.fl_step + 1)
+    return len(_planning_levels(stack, spec)[0])
 
 
 def size_problem_3d(limits: Limits, grid: Any, config: PlannerConfig, n_members: int,
