@@ -142,7 +142,8 @@ FLIGHT_PARAMETERS: tuple[Param, ...] = (
     Param('cost_index_kg_per_min', 'double', 0.0, 'Cost index of 3-D requests that give '
           'none [kg of fuel per minute].', range=(0.0, 1e5)),
     Param('fl_min', 'integer', 0, "Lowest flight level of 3-D requests that give none; 0: "
-          "the forecast's lowest.", range=(0, 990)),
+          "the lowest multiple of 10 at or above the forecast's lowest level and, with an "
+          "aircraft, the fuel table's floor FL197 (FL200 at least).", range=(0, 990)),
     Param('fl_max', 'integer', 0, "Highest flight level of 3-D requests that give none; 0: "
           "the forecast's highest below the type's ceiling.", range=(0, 990)),
     Param('fl_step', 'integer', 20, 'Spacing of the flight levels of 3-D requests that give '
