@@ -64,7 +64,7 @@ def ensembles(rng, n_members=5, spread=4.0, temperature=False):
         north = 4.0 * rng.standard_normal((1, LAT.size, LON.size)) \
             + spread * rng.standard_normal((n_members, LAT.size, LON.size))
         e = WindEnsemble.one_step(LAT, LON, east, north).replace(level_pa=p)
-        if temperature and hasattr(e, 'temperature_k'):
+        if temperature:
             t = 220.0 + 3.0 * rng.standard_normal((1, n_members, LAT.size, LON.size))
             e = e.replace(temperature_k=t)
         out.append(e)
@@ -369,8 +369,7 @@ def test_every_member_flies_inside_the_bracket_in_3d(rng, objective):
     level_tas = np.array(result.settings['level_tas_mps'])
     for m in members:  # the same TAS per level as the interval's (the members' mean T)
         np.testing.assert_allclose(m.tas_mps, level_tas[m.level_path.levels], rtol=1e-12)
-    if 'temperature_k' in WindEnsemble.__dataclass_fields__:  # with the forecast's T
-        assert result.settings['temperature_source'] == ['forecast'] * 4
+    assert result.settings['temperature_source'] == ['forecast'] * 4  # the forecast's T
     assert result.settings['level_tas_mps'] == pytest.approx(
         [tas_from_mach(spec.mach, t, flight_level_pressure_pa(fl)) for t, fl in zip(
             result.settings['level_temperature_k'], result.settings['flight_levels'],

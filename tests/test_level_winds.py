@@ -53,8 +53,6 @@ def test_a_field_linear_in_log_pressure_is_exact():
 
 
 def test_temperature_is_interpolated_with_the_winds():
-    if 'temperature_k' not in WindEnsemble.__dataclass_fields__:
-        pytest.skip('WindEnsemble has no temperature_k before the levels branch is merged')
     levels = (30000.0, 25000.0, 20000.0)
     t_of = lambda p: 216.65 + 12.0 * math.log(p / 20000.0)  # noqa: E731
     stack = [e.replace(temperature_k=np.full(e.east_mps.shape, t_of(e.level_pa)))

@@ -129,11 +129,8 @@ def synthetic_stack(jet: SyntheticJet, steps: int = 1,
         params = dataclasses.replace(jet, jet_mps=jet.jet_mps * f,
                                      background_mps=jet.background_mps * f)
         ens = synthetic_series(params, n_steps=steps) if steps > 1 else synthetic_ensemble(params)
-        changes: dict[str, Any] = {'level_pa': pa}
-        if any(f.name == 'temperature_k' for f in dataclasses.fields(ens)):
-            changes['temperature_k'] = np.full(ens.east_mps.shape, temperature_at_altitude_k(
-                pressure_altitude_m(pa)))
-        out.append(ens.replace(**changes))
+        out.append(ens.replace(level_pa=pa, temperature_k=np.full(
+            ens.east_mps.shape, temperature_at_altitude_k(pressure_altitude_m(pa)))))
     return tuple(out)
 
 
