@@ -594,3 +594,28 @@ def test_job_sizing_counts_the_flight_planners_levels():
     assert flight_level_count(levels, FlightSpec(None, tas_mps=230.0)) == 10
     assert flight_level_count(levels, FlightSpec(None, tas_mps=230.0, fl_step=40)) == 5
     assert flight_level_count(levels, FlightSpec('A359', fl_min=330, fl_max=370)) == 3
+
+
+def test_summary_coverage_of_a_fuel_or_cost_plan_is_against_its_bracket():
+    from interval_planner.summary import members_line
+
+    def path(fuel, time_s):
+        return {'fuel_kg': [0.0, fuel], 'time_s': time_s, 'flight_level': [350, 350]}
+
+    # Lower: 1000 kg in 3600 s, upper 1200 kg in 4000 s; members (fuel, time) below.
+    doc = {'lower': path(1000.0, 3600.0), 'upper': path(1200.0, 4000.0),
+           'members': [path(1100.0, 3700.0), path(1250.0, 3500.0), path(900.0, 3600.0)],
+           'coverage': {'members_inside': 1, 'members': 3},
+           'settings': {'plan_3d': True, 'objective': 'fuel'}}
+    # Fuel: only 1100 kg is in [1000, 1200].
+    assert members_line(doc) == ('members: 3500 .. 3700 s; coverage 1 of 3 inside the fuel '
+                                 'bracket [1000, 1200] kg (trip fuel, of the lower and upper '
+                                 'paths)')
+    # Cost at CI 60 kg/min (fuel + time_s kg): 4600 .. 5200; members 4800, 4750, 4500.
+    doc['settings'].update(objective='cost', cost_index_kg_per_min=60.0)
+    assert members_line(doc) == ('members: 3500 .. 3700 s; coverage 2 of 3 inside the cost '
+                                 'bracket [4600, 5200] kg (fuel + 60 kg/min x time, of the '
+                                 'lower and upper paths)')
+    # Time: the document's own count against [T_lo, T_hi].
+    doc['settings']['objective'] = 'time'
+    assert members_line(doc).endswith('coverage 1 of 3 inside [T_lo, T_hi]')

@@ -155,15 +155,45 @@ def times_line(doc: dict) -> str:
             f"({doc['no_wind']['distance_m'] / 1000:.0f} km)")
 
 
+#: Slack [kg] of the fuel or cost bracket: the documents' fuel is to 0.1 kg.
+COST_SLACK_KG = 0.05
+
+
+def _cost_coverage(doc: dict) -> str | None:
+    """A 3-D fuel or cost plan's member coverage against the objective's bracket: each
+    path's cost (trip fuel, or fuel + cost index x minutes) between those of the lower and
+    upper paths; None for a time objective or paths without fuel."""
+    s = doc.get('settings') or {}
+    objective = s.get('objective')
+    paths = [doc['lower'], doc['upper'], *doc['members']]
+    if not s.get('plan_3d') or objective not in ('fuel', 'cost') \
+            or not all('fuel_kg' in p for p in paths):
+        return None
+    ci = float(s.get('cost_index_kg_per_min') or 0.0) if objective == 'cost' else 0.0
+
+    def cost(p: dict) -> float:
+        return float(p['fuel_kg'][-1]) + ci * float(p['time_s']) / 60.0
+
+    lo, hi = sorted((cost(doc['lower']), cost(doc['upper'])))
+    inside = sum(lo - COST_SLACK_KG <= cost(m) <= hi + COST_SLACK_KG for m in doc['members'])
+    what = 'trip fuel' if objective == 'fuel' else f'fuel + {ci:g} kg/min x time'
+    return (f"{inside} of {len(doc['members'])} inside the {objective} bracket "
+            f"[{lo:.0f}, {hi:.0f}] kg ({what}, of the lower and upper paths)")
+
+
 def members_line(doc: dict) -> str | None:
-    """Member times and coverage, or None for a plan without members."""
+    """Member times and coverage, or None for a plan without members: against
+    [T_lo, T_hi], or for a 3-D fuel or cost plan against the objective's bracket (the
+    interval bounds the objective, not the time)."""
     if 'coverage' not in doc:
         return None
     times = sorted(m['time_s'] for m in doc['members'])
     c = doc['coverage']
-    return (f"members: {times[0]:.0f} .. {times[-1]:.0f} s; coverage "
-            f"{doc_value(c['members_inside'])} of {doc_value(c['members'])} inside "
-            '[T_lo, T_hi]')
+    against = _cost_coverage(doc)
+    if against is None:
+        against = (f"{doc_value(c['members_inside'])} of {doc_value(c['members'])} inside "
+                   '[T_lo, T_hi]')
+    return f"members: {times[0]:.0f} .. {times[-1]:.0f} s; coverage {against}"
 
 
 def flight_line(doc: dict) -> str | None:
