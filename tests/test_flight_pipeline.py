@@ -6,6 +6,7 @@ block fuel), nav_msgs z."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 
@@ -59,16 +60,31 @@ def test_item15_writes_each_level_change_at_the_point_it_applies_from():
 
 
 def test_item15_at_a_tas_and_a_change_between_points():
-    # The climb is made at node 6 (25 W): filed at the next point, 20 W.
+    # The climb is the link into node 6: it starts at node 5 (27.5 W), filed at the last
+    # point at or before it, 30 W (ICAO Doc 4444 item 15 (c)(3): where it commences).
     fl = [350] * 6 + [370] * 11
     path = _path_doc(fl, mach=None, tas_mps=450.0 * MPS_PER_KT)
     fixes = round_route(path['path'])
     assert item15_3d(fixes, path, {}) == (
-        'N0450F350 50N040W DCT 50N030W DCT 50N020W/N0450F370 DCT 50N010W DCT 50N000E')
+        'N0450F350 50N040W DCT 50N030W/N0450F370 DCT 50N020W DCT 50N010W DCT 50N000E')
     assert speed_group(0.78, None) == 'M078'
     assert speed_group(None, 480.4 * MPS_PER_KT) == 'N0480'
     with pytest.raises(ValueError, match='speed group needs'):
         speed_group(None, None)
+
+
+def test_item15_files_a_descent_over_several_links_where_it_starts():
+    # The reviewer's case in small: FL390 to node 5 (27.5 W), FL370 at node 6, FL350 from
+    # node 7 (22.5 W): the descent starts at node 5, after 30 W and before 20 W, so it is
+    # filed at 30 W with its final level (the old rule filed it at 20 W, holding FL390
+    # 7.5 deg too long); a descent starting at node 3 (32.5 W) is in the first group.
+    path = _path_doc([390] * 6 + [370] + [350] * 10)
+    fixes = round_route(path['path'])
+    assert item15_3d(fixes, path, {}) == (
+        'M085F390 50N040W DCT 50N030W/M085F350 DCT 50N020W DCT 50N010W DCT 50N000E')
+    path = _path_doc([390] * 4 + [370] * 13)
+    assert item15_3d(fixes, path, {}) == (
+        'M085F370 50N040W DCT 50N030W DCT 50N020W DCT 50N010W DCT 50N000E')
 
 
 def test_waypoint_table_of_a_3d_path_against_its_arrays():
@@ -85,6 +101,27 @@ def test_waypoint_table_of_a_3d_path_against_its_arrays():
     assert rows[-1]['eet'] == '2:40:00'
     assert all(r['tailwind_kt'] == '' for r in rows)
     assert set(rows[0]) == set(WAYPOINT_COLUMNS_3D)
+
+
+def test_fuel_remaining_is_never_negative_on_any_filed_path():
+    # Four paths of 17 nodes burning 100, 110, 105 and 120 kg per node: trip fuel 1600,
+    # 1760, 1680 and 1920 kg; the block fuel is the largest, 1920 kg, so the no-wind
+    # path ends at 0 and the lower one at 320 kg.
+    from interval_planner.outputs.profile import block_fuel_kg
+
+    doc = {'settings': {}, **{name: _path_doc(FL_STEPS, fuel_step=step) for name, step in
+                              (('lower', 100.0), ('upper', 110.0), ('mean', 105.0),
+                               ('no_wind', 120.0))}}
+    assert block_fuel_kg(doc) == 1920.0
+    calm = doc['no_wind']
+    rows = waypoint_rows_3d(flight_plan_3d(calm, {}), calm, block_fuel_kg(doc))
+    assert [r['fuel_remaining_kg'] for r in rows] == [1920.0, 1440.0, 960.0, 480.0, 0.0]
+    lower = doc['lower']
+    rows = waypoint_rows_3d(flight_plan_3d(lower, {}), lower, block_fuel_kg(doc))
+    assert rows[-1]['fuel_remaining_kg'] == 320.0
+    # A document whose block fuel (1600 kg) is short of a path's: that path against its own.
+    rows = waypoint_rows_3d(flight_plan_3d(calm, {}), calm, 1600.0)
+    assert [r['fuel_remaining_kg'] for r in rows] == [1920.0, 1440.0, 960.0, 480.0, 0.0]
 
 
 def test_a_3d_request_round_trips_through_its_document():
@@ -152,6 +189,9 @@ def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
     s = doc['settings']
     assert s['aircraft'] == 'A359' and s['objective'] == 'fuel' and s['mach'] == 0.85
     assert s['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    # A Mach flown: no config TAS in the settings (it was not flown), the flown one per level.
+    assert 'tas_mps' not in s and 'tas_kt' not in s
+    assert len(s['flight']['level_tas_mps']) == len(s['flight']['flight_levels'])
     flight_levels = s['flight']['flight_levels']
     for name in ('lower', 'upper', 'mean', 'no_wind'):
         p = doc[name]
@@ -164,7 +204,7 @@ def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
         np.testing.assert_allclose(p['altitude_m'], np.array(p['flight_level']) * 30.48,
                                    atol=0.06)
         assert p['time_over_s'][-1] == pytest.approx(p['time_s'], abs=0.1)
-    block = max(doc['lower']['fuel_kg'][-1], doc['upper']['fuel_kg'][-1])
+    block = max(doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind'))
     assert s['block_fuel_kg'] == pytest.approx(block, abs=0.05)
 
 
@@ -241,8 +281,10 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     # A TAS cell with an aircraft flies that TAS at every level.
     assert f2['settings']['aircraft'] == 'B77W' and 'mach' not in f2['lower']
     np.testing.assert_allclose(f2['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
+    assert f2['settings']['tas_mps'] == pytest.approx(450.0 * MPS_PER_KT)
+    assert 'tas_mps' not in f1['settings']  # F1 flew the type's Mach
     assert f2['settings']['block_fuel_kg'] == pytest.approx(
-        max(f2['lower']['fuel_kg'][-1], f2['upper']['fuel_kg'][-1]), abs=0.05)
+        max(f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')), abs=0.05)
     assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
     # No aircraft: the 3-D time plan at the run's TAS, no fuel.
     assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
@@ -409,8 +451,8 @@ def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
         np.testing.assert_array_equal(got.flight_level, want.flight_levels)
         np.testing.assert_array_equal(got.fuel_kg, want.fuel_kg)
         np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
-    assert result.settings['block_fuel_kg'] == max(interval.lower.fuel_kg_total,
-                                                   interval.upper.fuel_kg_total)
+    assert result.settings['block_fuel_kg'] == max(
+        want.fuel_kg_total for want in expected.values())
 
 
 def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
@@ -425,11 +467,13 @@ def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
     levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=4)))
     config = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=3)
     two_d = job_size(levels[0], config).memory_bytes
-    # FL301 (300 hPa) .. FL386 (200 hPa) every 20: at most 5 flight levels.
-    limits = Limits(max_job_bytes=4 * two_d)
+    # FL301 (300 hPa) .. FL386 (200 hPa): from FL310 (FL301 rounded up to FL10, above the
+    # fuel table's FL197) every 20 to FL386: FL310, 330, 350, 370, 4 flight levels (the
+    # forecast's span every 20 from FL301 would count 5).
+    limits = Limits(max_job_bytes=7 * two_d // 2)
     request = PlanRequest('big', (30.0, -90.0), (60.0, 10.0), aircraft='A359')
     with pytest.raises(PlannerError, match=r'^refused before planning: estimated memory '
-                       r'[0-9.]+ MiB \(5 flight levels\), expected at most [0-9.]+ MiB '
+                       r'[0-9.]+ MiB \(4 flight levels\), expected at most [0-9.]+ MiB '
                        r'\(max_job_mb\)$'):
         plan_request(request, levels, config, limits=limits)
     # The same limits plan the 2-D request on one level, and the 3-D one on two levels
@@ -438,3 +482,140 @@ def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():
     assert plan_request(plain, levels[0], config, limits=limits).lower.flight_level is None
     two = plan_request(request, levels[:2], config, limits=limits)
     assert set(two.lower.flight_level) <= {310, 330}
+
+
+def test_cost_index_reaches_the_plan_and_a_negative_one_is_refused(tmp_path, capsys):
+    """--cost-index is the request's cost index (issue #23 review, 1): the plan's cost is
+    fuel + CI x minutes, so at CI 30 the sweep's cost exceeds the trip fuel by about
+    30 kg x the flight's minutes; at CI 0 it is the fuel."""
+    costs = {}
+    for ci in ('0', '30'):
+        out = tmp_path / f'ci{ci}.json'
+        assert main(['plan', '--synthetic', '--aircraft', 'A359', '--objective', 'cost',
+                     '--cost-index', ci, *QUICK, '-o', str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc['settings']['cost_index_kg_per_min'] == float(ci)
+        assert doc['settings']['flight']['cost_index_kg_per_min'] == float(ci)
+        lower = doc['lower']
+        costs[ci] = (doc['settings']['flight']['lower_sweep_cost'], lower['fuel_kg'][-1],
+                     lower['time_s'] / 60.0)
+    cost, fuel, minutes = costs['0']
+    assert cost == pytest.approx(fuel, rel=0.01)
+    cost, fuel, minutes = costs['30']
+    assert cost == pytest.approx(fuel + 30.0 * minutes, rel=0.01)
+    assert cost - fuel > 20.0 * minutes
+    # A cost index alone asks for the 3-D plan (a profile per node).
+    out = tmp_path / 'alone.json'
+    assert main(['plan', '--synthetic', '--cost-index', '5', *QUICK, '-o', str(out)]) == 0
+    assert 'flight_level' in json.loads(out.read_text())['lower']
+    capsys.readouterr()
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt\nF1,"30,-90","60,10",\n')
+    for argv in (['plan', '--synthetic'], ['fleet', '--synthetic', '--flights', str(flights)]):
+        code, out = _run([*argv, '--aircraft', 'A359', '--objective', 'cost',
+                          '--cost-index', '-1', *QUICK, '-o', str(tmp_path / 'neg')], capsys)
+        assert code == 2, argv
+        assert out.err.count('\n') == 1 and 'cost_index=-1' in out.err, argv
+    assert not (tmp_path / 'neg').exists()
+
+
+def test_fleet_carries_the_cost_index(tmp_path, capsys):
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,aircraft\nF1,"30,-90","60,10",,A359\n')
+    out = tmp_path / 'results.jsonl'
+    assert main(['fleet', '--synthetic', '--flights', str(flights), '--objective', 'cost',
+                 '--cost-index', '30', *QUICK, '-o', str(out)]) == 0
+    doc = json.loads(out.read_text().splitlines()[0])
+    assert doc['settings']['cost_index_kg_per_min'] == 30.0
+    cost = doc['settings']['flight']['lower_sweep_cost']
+    lower = doc['lower']
+    assert cost == pytest.approx(lower['fuel_kg'][-1] + 30.0 * lower['time_s'] / 60.0,
+                                 rel=0.01)
+    capsys.readouterr()
+
+
+def test_a_mach_and_a_tas_together_are_refused_in_one_line(tmp_path, capsys):
+    from interval_planner.plan3d import flight_spec
+    from interval_planner.planner import PlannerConfig
+
+    request = PlanRequest('r', (30.0, -90.0), (60.0, 10.0), aircraft='A359', mach=0.8,
+                          tas_mps=450.0 * MPS_PER_KT)
+    with pytest.raises(ParameterError, match=r'^mach=0.8 and tas_mps=231.5[0-9]*, expected '
+                                             r'exactly one speed rule'):
+        flight_spec(request, PlannerConfig())
+    # One of them alone is that speed rule.
+    assert flight_spec(dataclasses.replace(request, tas_mps=None), PlannerConfig()).mach == 0.8
+    spec = flight_spec(dataclasses.replace(request, mach=None), PlannerConfig())
+    assert spec.mach is None and spec.tas_mps == pytest.approx(450.0 * MPS_PER_KT)
+    code, out = _run(['plan', '--synthetic', '--aircraft', 'A359', '--mach', '0.8',
+                      '--tas-kt', '450', *QUICK, '-o', str(tmp_path / 'p')], capsys)
+    assert code == 2 and out.err.count('\n') == 1 and 'mach=0.8 and tas_mps=' in out.err
+    assert not (tmp_path / 'p').exists()
+
+
+def test_one_n_group_rounding_for_2d_and_3d_item15():
+    # Half knots round up in both (round() would give N0450 and N0002: half to even).
+    from interval_planner.outputs.flightplan import speed_level_group
+
+    for kt, group in ((450.5, 'N0451'), (2.5, 'N0003'), (451.5, 'N0452'), (450.49, 'N0450')):
+        tas = kt * MPS_PER_KT
+        assert speed_group(None, tas) == group, kt
+        assert speed_level_group(tas, 30_000.0) == f'{group}F300', kt
+
+
+def test_levels_option_reads_as_the_ingest_node_and_inspect_do(tmp_path, capsys):
+    # ``all``: every level (the synthetic forecast's three); a level twice is refused.
+    out = tmp_path / 'all.json'
+    assert main(['plan', '--synthetic', '--levels', 'all', '--dlat', '0.5', '--dlon', '1',
+                 '--fanout', '3', '--quiet', '-o', str(out)]) == 0
+    assert json.loads(out.read_text())['settings']['levels_pa'] == [30000.0, 25000.0, 20000.0]
+    capsys.readouterr()
+    for levels, message in (('250,250', '250 hPa given twice'), ('x', "'x'"),
+                            ('0', 'level 0.0, expected a pressure'), ('', 'or all')):
+        with pytest.raises(SystemExit) as exit_:
+            main(['plan', '--synthetic', '--levels', levels, '-o', str(tmp_path / 'bad')])
+        code, err = exit_.value.code, capsys.readouterr()
+        assert code == 2 and err.err.count('\n') == 1 and message in err.err, levels
+
+
+def test_job_sizing_counts_the_flight_planners_levels():
+    from grey_quant.quantify import quantify_stack
+    from interval_planner.flight import FlightSpec
+    from interval_planner.flight_cli import synthetic_stack
+    from interval_planner.plan3d import flight_level_count
+    from wind_ingest import SyntheticJet
+
+    levels = quantify_stack(synthetic_stack(SyntheticJet(n_members=4),
+                                            levels_hpa=(500.0, 300.0, 200.0)))
+    # 500 hPa is FL183, below the fuel table's FL197: with an aircraft from FL200 (FL197
+    # rounded up), every 20 to FL386: FL200 .. FL380, 10 levels; without one from FL190
+    # (FL183 rounded up): FL190 .. FL370, 10 levels, every 40: FL190 .. FL350, 5.
+    assert flight_level_count(levels, FlightSpec('A359')) == 10
+    assert flight_level_count(levels, FlightSpec(None, tas_mps=230.0)) == 10
+    assert flight_level_count(levels, FlightSpec(None, tas_mps=230.0, fl_step=40)) == 5
+    assert flight_level_count(levels, FlightSpec('A359', fl_min=330, fl_max=370)) == 3
+
+
+def test_summary_coverage_of_a_fuel_or_cost_plan_is_against_its_bracket():
+    from interval_planner.summary import members_line
+
+    def path(fuel, time_s):
+        return {'fuel_kg': [0.0, fuel], 'time_s': time_s, 'flight_level': [350, 350]}
+
+    # Lower: 1000 kg in 3600 s, upper 1200 kg in 4000 s; members (fuel, time) below.
+    doc = {'lower': path(1000.0, 3600.0), 'upper': path(1200.0, 4000.0),
+           'members': [path(1100.0, 3700.0), path(1250.0, 3500.0), path(900.0, 3600.0)],
+           'coverage': {'members_inside': 1, 'members': 3},
+           'settings': {'plan_3d': True, 'objective': 'fuel'}}
+    # Fuel: only 1100 kg is in [1000, 1200].
+    assert members_line(doc) == ('members: 3500 .. 3700 s; coverage 1 of 3 inside the fuel '
+                                 'bracket [1000, 1200] kg (trip fuel, of the lower and upper '
+                                 'paths)')
+    # Cost at CI 60 kg/min (fuel + time_s kg): 4600 .. 5200; members 4800, 4750, 4500.
+    doc['settings'].update(objective='cost', cost_index_kg_per_min=60.0)
+    assert members_line(doc) == ('members: 3500 .. 3700 s; coverage 2 of 3 inside the cost '
+                                 'bracket [4600, 5200] kg (fuel + 60 kg/min x time, of the '
+                                 'lower and upper paths)')
+    # Time: the document's own count against [T_lo, T_hi].
+    doc['settings']['objective'] = 'time'
+    assert members_line(doc).endswith('coverage 1 of 3 inside [T_lo, T_hi]')

@@ -8,6 +8,10 @@ defaults: :class:`FlightDefaults`) names an aircraft or any other 3-D field; oth
 the 2-D plan, unchanged. Every value is checked by ``FlightSpec`` (one line naming it and
 what is expected); nothing here checks ranges.
 
+``settings`` of a 3-D result flown at a Mach has no ``tas_mps``/``tas_kt`` (the planner's
+TAS, not flown): the TAS flown at each level is ``settings.flight.level_tas_mps`` and, per
+node, each path's ``tas_mps``; one flown at a TAS has that TAS there.
+
 The four paths of a 3-D result are those of the 2-D one: the lower (every link at its
 fast interval ends) and upper (slow ends) paths of the trajectory interval, the path
 planned on the ensemble-mean wind of every level and the one planned in still air, each
@@ -29,6 +33,7 @@ from interval_planner.errors import ParameterError
 from interval_planner.paths import Path, TrajectoryInterval
 from interval_planner.planner import Planner, PlannerConfig, result_settings
 from interval_planner.scheduler import Limits, job_size, size_problem
+from interval_planner.settings import MPS_PER_KT
 from interval_planner.wire import FLIGHT_FIELDS, PlanRequest
 from wind_ingest import WindEnsemble
 
@@ -122,9 +127,8 @@ def is_3d(request: PlanRequest, winds: WindIntervals | Sequence[WindIntervals],
 def flight_spec(request: PlanRequest, config: PlannerConfig,
                 defaults: FlightDefaults | None = None) -> Any:
     """The FlightSpec of a 3-D request: its fields over ``defaults``. The speed: the
-    request's Mach, else with an aircraft its TAS where the request gives one, else the
-    default Mach (the type's cruise Mach); without an aircraft the TAS (the request's,
-    else ``config``'s).
+    request's Mach and TAS as given (both: FlightSpec refuses the pair); neither: with an
+    aircraft the default Mach (the type's cruise Mach), without one ``config``'s TAS.
 
     Raises
     ------
@@ -137,13 +141,11 @@ def flight_spec(request: PlanRequest, config: PlannerConfig,
     given = {name: getattr(request, name) if getattr(request, name) is not None
              else getattr(d, name) for name in FLIGHT_FIELDS}
     aircraft = given['aircraft']
-    tas: float | None = None
-    mach = request.mach if request.mach is not None else None
-    if mach is None:
+    mach = request.mach
+    tas = None if request.tas_mps is None else float(request.tas_mps)
+    if mach is None and tas is None:
         if aircraft is None:
-            tas = float(request.tas_mps if request.tas_mps is not None else config.tas_mps)
-        elif request.tas_mps is not None:
-            tas = float(request.tas_mps)
+            tas = float(config.tas_mps)
         else:
             mach = d.mach
     kwargs: dict[str, Any] = {
@@ -164,19 +166,14 @@ SIZE_MASS_PASSES = 4
 
 
 def flight_level_count(stack: Sequence[WindIntervals], spec: Any) -> int:
-    """How many flight levels ``spec`` plans ``stack`` on, at most (its levels every
-    ``fl_step`` between ``fl_min`` and ``fl_max``, the forecast's span where it gives
-    none; a one-level forecast without levels, or ``level_source='forecast'``: the
-    forecast's own)."""
-    from interval_planner.level_winds import forecast_flight_levels
+    """How many flight levels ``spec`` plans ``stack`` on: the flight planner's own rule
+    (:func:`interval_planner.flight.plan_flight`, step 1: the fuel table's floor, the
+    rounding of the lowest level to FL10, the type's ceiling, ``fl_step``), so that a job
+    is sized by the levels it will plan. One line (ParameterError) where no level is left,
+    as planning would say."""
+    from interval_planner.flight import _planning_levels
 
-    own = forecast_flight_levels(stack)
-    if spec.level_source == 'forecast' or (len(stack) == 1 and spec.fl_min is None
-                                           and spec.fl_max is None):
-        return len(own)
-    low = own[0] if spec.fl_min is None else spec.fl_min
-    high = own[-1] if spec.fl_max is None else spec.fl_max
-    return max(1, (high - low) // spec.fl_step + 1)
+    return len(_planning_levels(stack, spec)[0])
 
 
 def size_problem_3d(limits: Limits, grid: Any, config: PlannerConfig, n_members: int,
@@ -255,9 +252,11 @@ def profile_path(flight_path: Any) -> Path:
 
 def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
     """What a 3-D result's ``settings`` add: the flight planner's settings (``flight``),
-    the spec, and the block fuel: the larger trip fuel of the interval's two paths, the
-    fuel that covers every wind of the interval (no taxi, contingency or reserve fuel)."""
-    fuel = [p.fuel_total_kg for p in paths[:2] if p.fuel_total_kg is not None]
+    the spec, and the block fuel: the largest trip fuel of the four filed paths (lower,
+    upper, mean wind, no wind), the fuel that covers every wind of the interval and both
+    baselines, so that no filed path's table runs below 0 (no taxi, contingency or reserve
+    fuel)."""
+    fuel = [p.fuel_total_kg for p in paths if p.fuel_total_kg is not None]
     out = {'plan_3d': True, 'aircraft': spec.aircraft, 'mach': spec.mach,
            'objective': spec.objective,
            'cost_index_kg_per_min': float(spec.cost_index_kg_per_min),
@@ -312,4 +311,10 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     settings = result_settings(planner, route, stack[0], requested, window_deg)
     settings.update(flight_settings(spec, paths, dict(interval.settings)))
     settings['levels_pa'] = [iv.level_pa for iv in stack]
+    if spec.mach is not None:  # a Mach flown: its TAS is per level (flight.level_tas_mps),
+        settings.pop('tas_mps', None)  # not the config's, which was not flown
+        settings.pop('tas_kt', None)
+    else:  # the TAS flown at every level
+        settings['tas_mps'] = float(spec.tas_mps)
+        settings['tas_kt'] = float(spec.tas_mps) / MPS_PER_KT
     return TrajectoryInterval(lower, upper, mean_path, calm_path, members, settings)

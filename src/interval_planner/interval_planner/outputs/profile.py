@@ -4,26 +4,30 @@ tables with flight level and fuel, the vertical profile figure, the block fuel.
 
 Item 15 (ICAO Doc 4444, appendix 2, item 15 (c)(3)): the route's points as
 :func:`~interval_planner.outputs.flightplan.round_route` files them; a change of speed or
-level is written at the point from which it applies: ``... 50N030W/M085F370 ...``. The
-level "from a point on" is the one the path flies just past it: the level of the link that
-crosses the point's meridian (past a node on that meridian, the next link's), since a link
-that changes level is flown at its new level (:mod:`interval_planner.vertical`). A change
-between two filed points is so filed at the next point: the level changes at the nodes of
-the planning grid, every 10 deg meridian is a grid column, and a filed route changes
-level only at its points. The first group is the level flown out of the origin. Speed:
-``M085`` (Mach, hundredths) when the plan flew a Mach, else ``N0450`` (TAS in knots);
-level ``F370``.
+level is written at the point where it is planned to commence: ``... 50N030W/M085F370
+...``. A link that changes level is flown at its new level (:mod:`interval_planner.
+vertical`), so a change starts at the node the link leaves; a filed route changes level
+only at its points, so the change is filed at the last point at or before that node (the
+origin for a change that starts before the first point after it). Each point files the
+group of the last link that starts before the next point: a climb or descent over several
+links between two points is filed, at its final level, at the first of them. The first
+group is so the level held (or started towards) out of the origin. Speed: ``M085`` (Mach,
+hundredths) when the plan flew a Mach, else ``N0450`` (TAS in knots); level ``F370``.
 
 The waypoint table of a 3-D path (:data:`WAYPOINT_COLUMNS_3D`): the 2-D table's columns
 with the leg times the plan's own (its time over each node, cut at the points; there is no
 re-flight on one level's winds), no tail- and crosswind (the winds are of each link's
-level), and ``flight_level`` (as Item 15 has it; at the destination the level arrived at),
+level), and ``flight_level`` (the level flown just past the point: of the link that
+crosses its meridian, past a node on it the next link's; at the destination the level
+arrived at),
 ``fuel_used_kg`` (burnt since the origin, linear in longitude along the link that crosses
 the point) and ``fuel_remaining_kg`` (the block fuel less that).
 
-Block fuel: the larger trip fuel of the lower and upper paths (``settings.block_fuel_kg``),
-the fuel that covers every wind of the interval; taxi, contingency, alternate and reserve
-fuel are not modelled.
+Block fuel (the fuel on board at the origin): the largest trip fuel of the four filed paths
+(lower, upper, mean wind, no wind; ``settings.block_fuel_kg``), the fuel that covers every
+wind of the interval and both baselines, so that ``fuel_remaining_kg`` is never below 0 on
+any filed path (a path that burns more than a document's block fuel is counted against its
+own trip fuel); taxi, contingency, alternate and reserve fuel are not modelled.
 """
 
 from __future__ import annotations
@@ -43,10 +47,10 @@ from interval_planner.outputs.flightplan import (
     Fix,
     FlightPlan,
     round_route,
+    tas_group,
     waypoint_rows,
 )
 from interval_planner.outputs.reflight import RouteTimes, cut_at
-from interval_planner.settings import MPS_PER_KT
 from interval_planner.summary import M_PER_NM, figure_text
 
 __all__ = ['WAYPOINT_COLUMNS_3D', 'block_fuel_kg', 'flight_plan_3d', 'is_3d', 'item15_3d',
@@ -88,7 +92,8 @@ def block_fuel_kg(doc: dict) -> float | None:
     value = (doc.get('settings') or {}).get('block_fuel_kg')
     if value is not None:
         return float(value)
-    fuel = [doc[n]['fuel_kg'][-1] for n in ('lower', 'upper') if 'fuel_kg' in doc.get(n, {})]
+    fuel = [doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')
+            if 'fuel_kg' in (doc.get(n) or {})]
     return float(max(fuel)) if fuel else None
 
 
@@ -117,10 +122,10 @@ def speed_group(mach: float | None, tas_mps: float | None) -> str:
         return f'M{value:03d}'
     if tas_mps is None or not math.isfinite(tas_mps):
         raise ValueError('a speed group needs a Mach or a TAS')
-    kt = int(math.floor(tas_mps / MPS_PER_KT + 0.5))
-    if not 0 <= kt <= 9999:
+    group = tas_group(tas_mps)
+    if group is None:
         raise ValueError(f'TAS {tas_mps} m/s: Item 15 writes N0000 .. N9999 kt')
-    return f'N{kt:04d}'
+    return group
 
 
 def _groups(path: dict, settings: dict) -> list[str]:
@@ -139,16 +144,30 @@ def _groups(path: dict, settings: dict) -> list[str]:
     return groups
 
 
+def _filed_groups(fixes: list[Fix], lon: np.ndarray, groups: list[str]) -> list[str]:
+    """The group filed at each of ``fixes`` but the destination: the group of the last
+    link that starts before the next point's meridian, so that a change is filed at the
+    last point at or before the node where it starts (module docstring)."""
+    if len(lon) < 2:
+        return [groups[0]] * (len(fixes) - 1)
+    sign = 1.0 if lon[-1] >= lon[0] else -1.0
+    starts = sign * lon[:-1]
+    out = []
+    for nxt in fixes[1:]:
+        before = np.flatnonzero(starts < sign * nxt.lon_deg - 1e-9)
+        out.append(groups[int(before[-1]) + 1 if before.size else 1])
+    return out
+
+
 def item15_3d(fixes: list[Fix], path: dict, settings: dict) -> str:
-    """Item 15 of a 3-D path's filed ``fixes``: the group flown out of the origin, then
-    the points joined by DCT, each that changes speed or level with ``/`` and its new
-    group (module docstring)."""
+    """Item 15 of a 3-D path's filed ``fixes``: the first group, then the points joined
+    by DCT, each at or after which a change of speed or level starts with ``/`` and its
+    new group (module docstring)."""
     lon = np.asarray(path['path'], dtype=float)[:, 1]
-    groups = _groups(path, settings)
-    current = groups[_past(lon, fixes[0].lon_deg)] if len(lon) > 1 else groups[0]
+    filed = _filed_groups(fixes, lon, _groups(path, settings))
+    current = filed[0]
     parts = [f'{current} {fixes[0].name}']
-    for fix in fixes[1:-1]:
-        group = groups[_past(lon, fix.lon_deg)]
+    for fix, group in zip(fixes[1:-1], filed[1:], strict=True):
         parts.append(fix.name if group == current else f'{fix.name}/{group}')
         current = group
     parts.append(fixes[-1].name)
@@ -201,6 +220,8 @@ def waypoint_rows_3d(plan: FlightPlan, path: dict, block_fuel: float | None,
     lon = np.asarray(path['path'], dtype=float)[:, 1]
     fl = path['flight_level']
     last = len(plan.fixes) - 1
+    if block_fuel is not None and path.get('fuel_kg') is not None:  # never below 0
+        block_fuel = max(float(block_fuel), float(path['fuel_kg'][-1]))
     for i, (row, fix) in enumerate(zip(rows, plan.fixes, strict=True)):
         at = float(lon[-1]) if i == last else fix.lon_deg
         row['flight_level'] = int(fl[-1]) if i == last else int(level_after(lon, fl, at))
