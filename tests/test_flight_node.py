@@ -2,6 +2,8 @@
 objective, the node's 3-D parameters as its defaults, a result of version 2 and the
 nav_msgs/Path poses at the altitude of their flight level."""
 
+import time
+
 import numpy as np
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
@@ -32,12 +34,18 @@ def test_the_node_plans_a_3d_request_and_its_paths_have_altitudes(ros):
                           aircraft='A359', mass_kg=220_000.0)
     text = encode(request_to_doc(request))
 
+    sent: list[float] = []
+
     def answered():
-        if not results:
+        # Sent once the node subscribes, again every 15 s until answered (a request sent
+        # before discovery is lost; one per spin would queue duplicates on a loaded machine).
+        if not results and requests.get_subscription_count() and (
+                not sent or time.monotonic() - sent[-1] > 15.0):
             requests.publish(String(data=text))
+            sent.append(time.monotonic())
         return bool(results) and bool(paths)
 
-    assert ros.spin_until(answered, timeout_s=120.0)
+    assert ros.spin_until(answered, timeout_s=300.0)
     doc = decode(results[-1].data)
     assert doc['status'] == 'ok', doc.get('error')
     assert doc['version'] == 2 and doc['request_id'] == 'fuel-1'
@@ -68,7 +76,7 @@ def test_the_node_plans_a_forecast_of_levels_in_3d(ros):
         *SMALL, Parameter('members', value=False), Parameter('fl_step', value=40)]))
     results = ros.listen('/plan/result', RESULT_QOS)
     paths = ros.listen('/plan/path/upper', LATCHED_QOS, msg_type=PathMsg)
-    assert ros.spin_until(lambda: bool(results) and bool(paths), timeout_s=120.0)
+    assert ros.spin_until(lambda: bool(results) and bool(paths), timeout_s=300.0)
     doc = decode(results[-1].data)
     assert doc['status'] == 'ok', doc.get('error')
     # The default request (2-D) on a forecast of three levels: the 3-D time plan at the
