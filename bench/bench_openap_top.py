@@ -13,8 +13,9 @@ pressure levels (500 .. 150 hPa, the jet scaled and moved per level as ``LEVELS`
   ``make .venv-peer``); without one this part is skipped with the reason.
 - Ours (``plan_flight``: the paper's planning grid, every 2000 ft between the forecast's levels
   interpolated in log p, one Mach) flies at openap-top's mean Mach (its time-weighted mean, so
-  both fly the same speed on average; openap-top may vary it, ours may not) and, for
-  reference, at the type's cruise Mach.
+  both fly the same speed on average; openap-top may vary it, ours may not): on its default
+  levels (FL200 up to the forecast's top, 12 levels) and on a dispatcher's cruise band
+  FL300..FL410 (6 levels); and, for reference, at the type's cruise Mach.
 - Both routes are re-flown on the full wind field by one evaluator of this file, not by
   either planner: pieces of at most 10 km on the sphere, the wind at each piece's midpoint
   bilinear in latitude and longitude on the forecast grid and linear in ln p between levels,
@@ -23,7 +24,8 @@ pressure levels (500 .. 150 hPa, the jet scaled and moved per level as ``LEVELS`
   speed; our level changes climb over the link that makes them.
 
 Printed: time and fuel of each as re-flown (and as each planner reported), compute time of
-each (ours: ``plan_flight`` after a warm-up, the grid tables built once before; openap-top:
+each (ours: the median of 5 ``plan_flight`` after a warm-up, the grid tables built once
+before; openap-top:
 its setup and solve, without the import), and the two targets: fuel no worse than
 openap-top's, at least 100x faster.
 
@@ -55,6 +57,8 @@ LEVELS = ((500, 0.55, -4.0), (400, 0.75, -2.0), (300, 0.95, -1.0), (250, 1.0, 0.
           (200, 0.9, 1.5), (150, 0.7, 3.0))
 PIECE_M = 10_000.0
 FUEL_TARGET, SPEED_TARGET = 1.0, 100.0
+#: Plans of ours timed (after a warm-up): the median is printed.
+REPEATS = 5
 KT, FT, FPM = 0.514444, 0.3048, 0.3048 / 60.0
 
 
@@ -219,13 +223,14 @@ def main() -> None:
             theirs = None
 
     planner = Planner(stack[0].lat_deg, stack[0].lon_deg, PlannerConfig())
-    machs = [('cruise Mach', ac.cruise_mach)]
+    machs = [('cruise Mach', ac.cruise_mach, None, None)]
     if theirs is not None:
         tr = theirs['trajectory']
         dt = np.diff(tr['ts'])
         mean_mach = float(np.sum(dt * 0.5 * (np.array(tr['mach'][1:]) + tr['mach'][:-1]))
                           / np.sum(dt))
-        machs.insert(0, ("openap-top's mean Mach", round(mean_mach, 3)))
+        machs[:0] = [("openap-top's mean Mach", round(mean_mach, 3), None, None),
+                     ("openap-top's mean Mach, FL300..FL410", round(mean_mach, 3), 300, 410)]
         alt = np.array(tr['altitude']) * FT
         t_s, f_kg = refly(tr['latitude'], tr['longitude'], alt, tr['mach'], mass0, wind,
                           fuel_flow)
@@ -236,17 +241,22 @@ def main() -> None:
               f'FL{alt.max() / FT / 100:.0f}')
         theirs.update(refly_time_s=t_s, refly_fuel_kg=f_kg)
 
-    for label, mach in machs:
-        spec = FlightSpec(AIRCRAFT, mach=mach, mass_kg=mass0, objective='fuel')
+    for label, mach, fl_min, fl_max in machs:
+        spec = FlightSpec(AIRCRAFT, mach=mach, mass_kg=mass0, objective='fuel', fl_min=fl_min,
+                          fl_max=fl_max)
         plan_flight(stack, spec, ORIGIN, DESTINATION, planner=planner)  # warm-up
-        t0 = time.perf_counter()
-        r = plan_flight(stack, spec, ORIGIN, DESTINATION, planner=planner)
-        ours_s = time.perf_counter() - t0
+        walls = []
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            r = plan_flight(stack, spec, ORIGIN, DESTINATION, planner=planner)
+            walls.append(time.perf_counter() - t0)
+        ours_s = float(np.median(walls))
         fp = r.lower
         p = fp.level_path.path
         t_s, f_kg = refly(p.lat_deg, p.lon_deg, fp.altitude_m, np.full(p.lat_deg.size, mach),
                           mass0, wind, fuel_flow)
-        print(f'ours at {label} {mach}: plan {ours_s * 1000:.0f} ms; reported '
+        print(f'ours at {label} {mach}: plan {ours_s * 1000:.0f} ms (median of {REPEATS}); '
+              f'reported '
               f'{fp.time_s:.0f} s, {fp.fuel_kg_total:.0f} kg; re-flown {t_s:.0f} s, '
               f'{f_kg:.0f} kg; levels {sorted(set(fp.flight_levels.tolist()))}')
         if theirs is not None and label != 'cruise Mach':
