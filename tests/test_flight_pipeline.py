@@ -549,8 +549,26 @@ def test_a_mach_and_a_tas_together_are_refused_in_one_line(tmp_path, capsys):
     assert spec.mach is None and spec.tas_mps == pytest.approx(450.0 * MPS_PER_KT)
     code, out = _run(['plan', '--synthetic', '--aircraft', 'A359', '--mach', '0.8',
                       '--tas-kt', '450', *QUICK, '-o', str(tmp_path / 'p')], capsys)
-    assert code == 2 and out.err.count('\n') == 1 and 'mach=0.8 and tas_mps=' in out.err
+    # The command line names the values as given (kt), not in SI.
+    assert code == 2 and out.err.count('\n') == 1 and '--mach 0.8 and --tas-kt 450' in out.err
     assert not (tmp_path / 'p').exists()
+
+
+def test_a_fleet_line_with_a_tas_flies_it_beside_the_run_mach(tmp_path):
+    # --mach is the speed rule of lines without a TAS cell; a line with one flies its TAS
+    # (the pair was refused for every such line).
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,aircraft\n'
+                       'M,"30,-90","60,10",,A359\n'
+                       'T,"30,-90","60,10",450,A359\n')
+    out = tmp_path / 'results.jsonl'
+    assert main(['fleet', '--synthetic', '--flights', str(flights), '--mach', '0.82',
+                 *QUICK, '-o', str(out)]) == 0
+    docs = {d['request_id']: d for d in map(json.loads, out.read_text().splitlines())}
+    assert docs['M']['status'] == docs['T']['status'] == 'ok'
+    assert docs['M']['lower']['mach'][0] == 0.82
+    assert 'mach' not in docs['T']['lower']
+    np.testing.assert_allclose(docs['T']['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
 
 
 def test_one_n_group_rounding_for_2d_and_3d_item15():
@@ -619,3 +637,17 @@ def test_summary_coverage_of_a_fuel_or_cost_plan_is_against_its_bracket():
     # Time: the document's own count against [T_lo, T_hi].
     doc['settings']['objective'] = 'time'
     assert members_line(doc).endswith('coverage 1 of 3 inside [T_lo, T_hi]')
+
+
+def test_the_summary_says_the_thrust_warnings(fuel_plan):
+    # The A359 at 0.85 MTOW and Mach 0.85: OpenAP's drag exceeds its maximum cruise thrust
+    # (docs/aircraft.md); the plan says so in settings.flight.warnings, and the summary
+    # prints each, one line, where an operator reads it.
+    from interval_planner.summary import summary
+
+    doc, _ = fuel_plan
+    warnings = doc['settings']['flight']['warnings']
+    assert warnings and all('thrust' in w for w in warnings)
+    text = summary(doc).splitlines()
+    assert [line for line in text if line.startswith('warning: ')] == [
+        f'warning: {w}' for w in warnings]

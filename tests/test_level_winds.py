@@ -209,3 +209,24 @@ def test_grids_must_agree():
         at_flight_levels([a, other], (320,))
     with pytest.raises(ParameterError, match='expected a finite pressure'):
         at_pressure([a, b], float('nan'))
+
+
+def test_a_forecast_level_label_is_that_level_at_its_own_pressure():
+    # 300 / 250 / 200 hPa are FL300 / FL340 / FL390 by the 2-D rule (nearest 10), though the
+    # ISA pressures of FL300 (301.7 hPa) and FL390 (196.8 hPa) lie outside 300..200 hPa:
+    # asked for, they are the end levels themselves; FL320 is interpolated.
+    levels = (30000.0, 25000.0, 20000.0)
+    profile = lambda p: 12.0 - 9.0 * math.log(p / 1e5)  # noqa: E731
+    stack = stack_of(profile, levels)
+    assert forecast_flight_levels(stack) == (300, 340, 390)
+    out = at_flight_levels(stack, (300, 320, 390))
+    assert [e.level_pa for e in out] == [30000.0, flight_level_pressure_pa(320), 20000.0]
+    assert out[0] is not None and np.all(out[0].east_mps == stack[0].east_mps)
+    np.testing.assert_allclose(out[1].east_mps, profile(flight_level_pressure_pa(320)),
+                               rtol=1e-13)
+    with pytest.raises(ParameterError, match=r'FL400 .* or the forecast\'s own \(FL300, '
+                       r'FL340, FL390\)') as exc:
+        at_flight_levels(stack, (390, 400))
+    assert '\n' not in str(exc.value)
+    (one,) = at_flight_levels(stack[:1], (300,))  # a one-level forecast: its own label
+    assert one.level_pa == 30000.0

@@ -351,6 +351,9 @@ def _plan_3d(args: argparse.Namespace, progress: Progress, tas_kt: float | None
     config = PlannerConfig(**config_kwargs(vars(args)))
     fields = request_fields(args)
     if tas_kt is not None:
+        if fields.get('mach') is not None:  # in the units given (FlightSpec's line is in SI)
+            raise ParameterError(f'--mach {fields["mach"]:g} and --tas-kt {tas_kt:g}, expected '
+                                 'one speed rule (a Mach or a TAS)')
         fields['tas_mps'] = BY_NAME['tas_kt'].to_si(tas_kt)
     request = PlanRequest.from_ends('cli', args.origin, args.destination, members=args.members,
                                     standing=False, departure_time=args.departure, **fields)

@@ -142,7 +142,9 @@ def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list
     """The forecast at each flight level: every field of :data:`FIELDS` the levels have,
     linear in ln p between the two forecast levels around the flight level's ISA pressure
     (the level itself where one matches, :data:`LEVEL_MATCH_RTOL`), with ``level_pa`` the
-    flight level's ISA pressure.
+    flight level's ISA pressure; a flight level outside the span that is an end level's
+    label (:func:`forecast_flight_levels`: 200 hPa is FL390, whose ISA pressure is 196.8 hPa)
+    is that level, at its own pressure.
 
     Parameters
     ----------
@@ -164,7 +166,8 @@ def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list
     span = flight_level_span(p_levels)
     if len(stack) == 1:
         p = flight_level_pressure_pa(fls[0])
-        if len(fls) > 1 or abs(p / p_levels[0] - 1.0) > LEVEL_MATCH_RTOL:
+        if len(fls) > 1 or (abs(p / p_levels[0] - 1.0) > LEVEL_MATCH_RTOL
+                            and fls[0] != own[0]):
             raise ParameterError(
                 f'flight levels {list(fls)} from a one-level forecast ({p_levels[0] / 100.0:g} '
                 f'hPa, FL{own[0]}), expected a forecast of at least two pressure levels to '
@@ -175,10 +178,14 @@ def at_flight_levels(stack: Sequence[Any], flight_levels: Sequence[int]) -> list
         try:
             log_pressure_weights(p_levels, p)
         except ParameterError:
+            if fl in own:  # an end level's own label (FL390 of 200 hPa is at 196.8 hPa)
+                out.append(_at_pressure(stack, p_levels, float(p_levels[own.index(fl)])))
+                continue
             raise ParameterError(
                 f'FL{fl} (ISA {p / 100.0:.1f} hPa) outside the forecast\'s levels '
                 f'{p_levels[0] / 100.0:g}..{p_levels[-1] / 100.0:g} hPa, expected flight '
-                f'levels between FL{span[0]} and FL{span[1]}') from None
+                f'levels between FL{span[0]} and FL{span[1]} or the forecast\'s own '
+                f'({", ".join(f"FL{f}" for f in own)})') from None
         out.append(_at_pressure(stack, p_levels, p))
     return out
 

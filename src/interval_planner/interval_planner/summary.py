@@ -224,5 +224,15 @@ def summary(doc: dict) -> str:
     if doc.get('status') != 'ok':
         return (f"request {printable(doc.get('request_id'))}: plan failed: "
                 f"{printable(doc.get('error'))}")
-    lines = [settings_line(doc), times_line(doc), flight_line(doc), members_line(doc)]
+    lines = [settings_line(doc), times_line(doc), flight_line(doc), members_line(doc),
+             *warning_lines(doc)]
     return '\n'.join(line for line in lines if line is not None)
+
+
+def warning_lines(doc: dict) -> list[str]:
+    """The 3-D planner's warnings (a path whose drag exceeds OpenAP's maximum cruise
+    thrust), one line each: they are in ``settings.flight.warnings``, which a reader of the
+    summary would not open."""
+    flight = (doc.get('settings') or {}).get('flight')
+    warnings = flight.get('warnings') if isinstance(flight, dict) else None
+    return [f'warning: {printable(w)}' for w in warnings or () if isinstance(w, str)]

@@ -88,6 +88,8 @@ def flight_request(flight: Flight, members: bool, flight_fields: dict | None = N
             fields['aircraft'] = flight.aircraft
         if fields.get('aircraft') is not None and not flight.tas_given:
             tas = None
+        elif flight.tas_given:  # the line's TAS is its speed rule, not the run's Mach
+            fields.pop('mach', None)
     return PlanRequest(flight.flight_id, flight.origin_deg, flight.destination_deg,
                        tas_mps=tas, members=members, standing=False,
                        ground_speed=flight.ground_speed, departure_time=flight.departure,

@@ -379,9 +379,9 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
                   f'Every time below re-flies the paths and routes by the planner\'s own link '
                   f'rule (ground speed {markdown_text(model)}, earth {markdown_text(earth)}), '
                   f'on {wind_text}. {winds.describe()}.']  # times and numbers only
-    level_text = ('Speed and level: the group flown out of the origin, and at each point '
-                  'from which a new level or speed is flown that point `/` its group '
-                  '(`50N030W/M085F370`)' if three_d else _level_text(doc))
+    level_text = ('Speed and level: the group flown out of the origin, and a change at the '
+                  'last point at or before the node where it starts, that point `/` its '
+                  'group (`50N030W/M085F370`)' if three_d else _level_text(doc))
     lines += ['', '## Flight plan routes (ICAO Item 15)', '',
               f'{level_text}. Points: origin, every 10 deg meridian crossed, at the '
               'nearest whole degree of latitude (7-character form `55N050W`; other positions '
