@@ -38,7 +38,13 @@ from interval_planner.aircraft import (
 from interval_planner.errors import ParameterError
 from interval_planner.geodesy import great_circle_distance_m
 from interval_planner.planner import GROUND_SPEED_MODELS, Planner, Route
-from interval_planner.vertical import FROZEN_BLOCK, FrozenLinkTimes, LevelPath, VerticalPlanner
+from interval_planner.vertical import (
+    FROZEN_BLOCK,
+    FrozenLinkTimes,
+    LevelPath,
+    LinkCosts,
+    VerticalPlanner,
+)
 
 __all__ = ['FrozenLinkFuel', 'FuelPlan', 'ThrustLimited', 'costates', 'interval_fuel_kg',
            'link_masses_kg', 'link_times_along', 'plan_fuel', 'still_air_masses_kg',
@@ -117,7 +123,7 @@ class ThrustLimited:
     it at most ``level_max_mass_kg[l]``. The time objective's limit (its profile an
     estimate: :func:`still_air_masses_kg`)."""
 
-    def __init__(self, inner, planner: Planner, interval_mass_kg: np.ndarray,
+    def __init__(self, inner: LinkCosts, planner: Planner, interval_mass_kg: np.ndarray,
                  level_max_mass_kg: np.ndarray):
         self.inner, self.block = inner, inner.block
         self.needs_departures = inner.needs_departures
