@@ -20,7 +20,15 @@ from collections.abc import Sequence
 import numpy as np
 
 from grey_quant.quantify import QuantError, WindIntervals
-from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
+from msgs_json import (
+    MessageError,
+    one_level,
+    pack_array,
+    time_from_json,
+    time_to_json,
+    unpack_array,
+    valid_times_of,
+)
 from wind_ingest.errors import EnsembleError
 from wind_ingest.levels import check_stack, stack_id
 from wind_ingest.wire import LEVELS_VERSION, levels_array, temperature_levels
@@ -125,10 +133,7 @@ def doc_to_stack(doc: dict) -> tuple[WindIntervals, ...]:
     try:
         levels = list(doc['levels_pa'])
         grid = (len(doc['lat_deg']), len(doc['lon_deg']))
-        times = doc['valid_times']
-        if times[0] != doc['valid_time']:
-            raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
-                               f'valid_times ({times[0]!r})')
+        times = valid_times_of(doc)
         per_level = (len(times), *grid)
         arrays = {name: unpack_array(doc[name], name, (len(levels), *per_level))
                   for name in _ARRAYS}
@@ -176,22 +181,14 @@ def doc_to_intervals(doc: dict) -> WindIntervals:
         valid intervals (the message names the field, what it holds and what is expected).
     """
     if doc.get('version') == LEVELS_VERSION:
-        stack = doc_to_stack(doc)
-        if len(stack) > 1:
-            raise MessageError(f'{SCHEMA}: holds {len(stack)} pressure levels '
-                               f'({doc["levels_pa"]} Pa), expected one: read it as a stack '
-                               '(doc_to_stack)')
-        return stack[0]
+        return one_level(doc_to_stack(doc), SCHEMA, doc['levels_pa'])
     try:
         grid = (len(doc['lat_deg']), len(doc['lon_deg']))
         shape: tuple[int, ...] = grid
         if doc['version'] == 1:
             times = [doc['valid_time']]
         else:
-            times = doc['valid_times']
-            if times[0] != doc['valid_time']:
-                raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
-                                   f'valid_times ({times[0]!r})')
+            times = valid_times_of(doc)
             shape = (len(times), *grid)
         arrays = {name: unpack_array(doc[name], name, shape).reshape(len(times), *grid)
                   for name in _ARRAYS}

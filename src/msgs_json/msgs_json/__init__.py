@@ -12,12 +12,15 @@ from msgs_json.codec import (
     MessageError,
     decode,
     encode,
+    one_level,
     pack_array,
     schema,
     time_from_json,
     time_to_json,
     unpack_array,
+    valid_times_of,
 )
 
 __all__ = ['DEFAULT_MAX_BYTES', 'READ_VERSIONS', 'SCHEMA_VERSIONS', 'MessageError', 'decode',
-           'encode', 'pack_array', 'schema', 'time_from_json', 'time_to_json', 'unpack_array']
+           'encode', 'one_level', 'pack_array', 'schema', 'time_from_json', 'time_to_json',
+           'unpack_array', 'valid_times_of']

@@ -21,6 +21,7 @@ import sys
 from datetime import UTC, datetime
 from functools import cache
 from importlib import resources
+from typing import Any
 
 import jsonschema_rs
 import numpy as np
@@ -388,6 +389,38 @@ def _validate(name, doc):
 def time_to_json(when: datetime | None) -> str | None:
     """A ``valid_time`` field: ISO 8601 with its offset, or null."""
     return when.isoformat() if when is not None else None
+
+
+def valid_times_of(doc: dict) -> list:
+    """A grid document's ``valid_times``, checked against its ``valid_time`` (the first of
+    them): the rule of every grid document with a time axis.
+
+    Raises
+    ------
+    MessageError
+        ``valid_time`` is not the first of ``valid_times``.
+    KeyError, IndexError, TypeError
+        Either is missing or not a list (the callers report them as a malformed document).
+    """
+    times = doc['valid_times']
+    if times[0] != doc['valid_time']:
+        raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
+                           f'valid_times ({times[0]!r})')
+    return times
+
+
+def one_level(stack: tuple, schema: str, levels_pa: object) -> Any:
+    """The one level of a grid document's stack where a one-level model is asked for.
+
+    Raises
+    ------
+    MessageError
+        The document holds several levels.
+    """
+    if len(stack) > 1:
+        raise MessageError(f'{schema}: holds {len(stack)} pressure levels ({levels_pa} Pa), '
+                           'expected one: read it as a stack (doc_to_stack)')
+    return stack[0]
 
 
 def time_from_json(text: str | None) -> datetime | None:

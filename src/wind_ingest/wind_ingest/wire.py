@@ -21,7 +21,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from msgs_json import MessageError, pack_array, time_from_json, time_to_json, unpack_array
+from msgs_json import (
+    MessageError,
+    one_level,
+    pack_array,
+    time_from_json,
+    time_to_json,
+    unpack_array,
+    valid_times_of,
+)
 from wind_ingest.ensemble import WindEnsemble
 from wind_ingest.errors import EnsembleError
 from wind_ingest.levels import check_stack, stack_id
@@ -191,10 +199,7 @@ def doc_to_stack(doc: dict) -> tuple[WindEnsemble, ...]:
     try:
         levels = list(doc['levels_pa'])
         n_lat, n_lon = len(doc['lat_deg']), len(doc['lon_deg'])
-        times = doc['valid_times']
-        if times[0] != doc['valid_time']:
-            raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
-                               f'valid_times ({times[0]!r})')
+        times = valid_times_of(doc)
         declared = doc['east_mps']['shape']
         if len(declared) != 5:
             raise MessageError(f'east_mps has shape {declared}, expected [levels, times, '
@@ -246,12 +251,7 @@ def doc_to_ensemble(doc: dict) -> WindEnsemble:
         valid forecast (the message names the field, what it holds and what is expected).
     """
     if doc.get('version') == LEVELS_VERSION:
-        stack = doc_to_stack(doc)
-        if len(stack) > 1:
-            raise MessageError(f'{SCHEMA}: holds {len(stack)} pressure levels '
-                               f'({doc["levels_pa"]} Pa), expected one: read it as a stack '
-                               '(doc_to_stack)')
-        return stack[0]
+        return one_level(doc_to_stack(doc), SCHEMA, doc['levels_pa'])
     try:
         n_lat, n_lon = len(doc['lat_deg']), len(doc['lon_deg'])
         if doc['version'] == 1:
@@ -259,10 +259,7 @@ def doc_to_ensemble(doc: dict) -> WindEnsemble:
             n_members = doc['east_mps']['shape'][0]
             shape: tuple[int, ...] = (n_members, n_lat, n_lon)
         else:
-            times = doc['valid_times']
-            if times[0] != doc['valid_time']:
-                raise MessageError(f"valid_time {doc['valid_time']!r} is not the first of "
-                                   f'valid_times ({times[0]!r})')
+            times = valid_times_of(doc)
             declared = doc['east_mps']['shape']
             if len(declared) != 4:
                 raise MessageError(f'east_mps has shape {declared}, expected [times, members, '
