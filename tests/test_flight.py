@@ -143,7 +143,7 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     times = FrozenLinkTimes(planner, route, bounds, tas_mps=tas)
     hook = FrozenLinkFuel(times, table, alt, interval_mass, ci, weight)
     vp = VerticalPlanner(planner, rule)
-    cost, _, move = vp.sweep(route, hook)
+    cost, pred = vp.sweep(route, hook)
     g = planner.geometry
 
     def rate(lev, k, f):  # typed in from the definition: mean mass of the spanned intervals
@@ -156,7 +156,8 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     for (k, j, lev), c in best.items():
         expected[lev, k, j] = c
     np.testing.assert_allclose(cost, expected, rtol=1e-12, atol=0)
-    assert np.any((move >= 0) & (move // 32 != np.arange(4)[:, None, None]))  # changes made
+    came_from = vp.came_from(route, cost, pred)
+    assert np.any((came_from >= 0) & (came_from != np.arange(4)[:, None, None]))  # changes
 
 
 def test_link_masses_are_the_spanned_intervals_mean():

@@ -135,11 +135,11 @@ def test_frozen_sweep_equals_a_3d_dijkstra(rng, model, span, westbound, allowed)
                        ceiling_m=flight_level_altitude_m(325))
     bounds = random_bounds(rng, 5)
     vp = VerticalPlanner(planner, rule)
-    cost, _, move = vp.sweep(route, FrozenLinkTimes(planner, route, bounds))
+    cost, pred = vp.sweep(route, FrozenLinkTimes(planner, route, bounds))
     best = dijkstra_3d(planner, route, rule, frozen_winds(planner, route, bounds))
     assert_tables_equal(cost, best)
-    came_from = move // 32  # the level each node's link left from: some change level
-    assert np.any((move >= 0) & (came_from != np.arange(5)[:, None, None]))
+    came_from = vp.came_from(route, cost, pred)  # some node's link changed level
+    assert np.any((came_from >= 0) & (came_from != np.arange(5)[:, None, None]))
     path, = vp.solve(route, [bounds])
     ends = [best.get((route.cols.size - 1, route.dest_row, lev), np.inf) for lev in range(5)]
     assert path.time_s == pytest.approx(min(ends), rel=1e-12)
@@ -177,7 +177,7 @@ def test_sweep_in_time_equals_a_time_dependent_3d_dijkstra(rng, model, span, wes
     series = [WindSeries(step_s, tuple(random_bounds(rng, step_s.size, scale=2.5)))
               for _ in range(4)]
     vp = VerticalPlanner(planner, rule)
-    cost, _, _ = vp.sweep(route, LinkTimesInTime(planner, route, series))
+    cost, _ = vp.sweep(route, LinkTimesInTime(planner, route, series))
     best = dijkstra_3d(planner, route, rule, timed_winds(planner, route, series))
     assert_tables_equal(cost, best)
     (path,), ratio = vp.solve_in_time(route, [series])

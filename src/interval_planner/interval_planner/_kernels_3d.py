@@ -2,12 +2,11 @@
 validate; these trust their inputs. Every kernel releases the GIL.
 
 Layout: a state is (sweep column k, row j, level l); level 0 is the lowest. The tables are
-``cost[L, n_cols, n_rows]`` [s, or the objective's unit], ``pred_row[L, n_cols, n_rows]``
-and ``pred_move[L, n_cols, n_rows]``: a node reached by a link that left level ``l_src``,
-``s`` columns back, holds ``pred_move = l_src * LEVEL_CODE + s`` (NO_PRED where not
-reached). Link costs are ``costs[L, n_block, F, n_rows]`` float32 by destination row, as in
-:mod:`interval_planner._kernels`: family f's link into row j of the block's column b,
-flown at level l.
+``cost[L, n_cols, n_rows]`` [s, or the objective's unit] and ``pred[L, n_cols, n_rows]``:
+the link family f (into row j, flown at level l) of the cheapest link into each node
+(NO_PRED where not reached). Link costs are ``costs[L, n_block, F, n_rows]`` float32 by
+destination row, as in :mod:`interval_planner._kernels`: family f's link into row j of the
+block's column b, flown at level l.
 
 The level change (the simplification of ``docs/method.md``): a link into level l may
 leave its origin node from level l, or from a level within its reach below or above,
@@ -15,29 +14,30 @@ changing level there at ``change_penalty``; the link is then flown at level l. P
 (family f into row j), ``from_below[l, f, j]`` levels just below l and ``from_above[l, f,
 j]`` just above it may change to l. So a link into level l leaves at the *departure*
 ``dep[l, f, j] = min(cost of the origin at l, min over the levels in reach of their cost
-+ change_penalty)`` (the level it left from in ``dep_src``), and costs ``dep + costs``:
-one candidate per (level, family, row), as many as the 2-D sweep has per level. A link that
-keeps its level is added as ``_kernels.relax_family`` adds it, so one level gives the 2-D
-sweep to the bit. In time the departure is the time the link is flown from (FIFO: the
-earliest departure arrives first).
++ change_penalty)``, and costs ``dep + costs``: one candidate per (level, family, row), as
+many as the 2-D sweep has per level. Without a level in reach the departure is the
+origin's cost, so one level gives the 2-D sweep to the bit. In time the departure is the
+time the link is flown from (FIFO: the earliest departure arrives first).
+
+The hot loops keep only the cheapest cost and its family (branch-free, so that LLVM
+vectorises them); which level a node's link left from is found again, for the nodes of the
+backtracked path only, from the final costs of its origin (``departure_level``: the same
+rule, so the same choice to the bit).
 """
 
 import numpy as np
 from numba import njit
 
-from interval_planner._kernels import _ensure_steps, family_times, relax_family
+from interval_planner._kernels import _ensure_steps, family_times
 
-#: Multiplier of the source level in ``pred_move`` (spans are 1..16).
-LEVEL_CODE = 32
 NO_PRED = -1
 
 
 @njit(cache=True, nogil=True)
-def init_tables(cost, pred_row, pred_move, origin_row, start):  # pragma: no cover
+def init_tables(cost, pred, origin_row, start):  # pragma: no cover
     """Step 1: cost inf, no predecessors; 0 at the origin at each level with ``start[l]``."""
     cost[:, :, :] = np.inf
-    pred_row[:, :, :] = NO_PRED
-    pred_move[:, :, :] = NO_PRED
+    pred[:, :, :] = NO_PRED
     for lev in range(start.size):
         if start[lev]:
             cost[lev, 0, origin_row] = 0.0
@@ -66,13 +66,12 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
 
 
 @njit(cache=True, nogil=True)
-def near_costs(cost, k, usable, near, near_src):  # pragma: no cover
+def near_costs(cost, k, usable, near):  # pragma: no cover
     """The cheapest of the u nearest usable levels below and above each level, at every
     node of the columns 1..S back from sweep column k.
 
-    near, near_src : ndarray [shape=(S, L, 2, U + 1, n_rows)] float64 and int8, out: side 0
-        below, 1 above; u = 0 holds inf (no change); U is the largest reach.
-    Ties keep the nearer level.
+    near : ndarray [shape=(S, L, 2, U + 1, n_rows), float64], out: side 0 below, 1 above;
+        u = 0 holds inf (no change); U is the largest reach.
     """
     n_lev, n_rows = cost.shape[0], cost.shape[2]
     for s in range(1, min(near.shape[0], k) + 1):
@@ -80,37 +79,32 @@ def near_costs(cost, k, usable, near, near_src):  # pragma: no cover
         for lev in range(n_lev):
             for side in range(2):
                 step = -1 if side == 0 else 1
-                acc, acc_src = near[s - 1, lev, side], near_src[s - 1, lev, side]
+                acc = near[s - 1, lev, side]
                 acc[0, :] = np.inf
-                acc_src[0, :] = lev
                 for u in range(1, near.shape[3]):
                     src = lev + step * u
-                    prev, prev_src, now, now_src = acc[u - 1], acc_src[u - 1], acc[u], \
-                        acc_src[u]
+                    prev, now = acc[u - 1], acc[u]
                     if 0 <= src < n_lev and usable[src]:
                         cs = c[src]
                         for i in range(n_rows):
-                            better = cs[i] < prev[i]
-                            now[i] = cs[i] if better else prev[i]
-                            now_src[i] = src if better else prev_src[i]
+                            now[i] = cs[i] if cs[i] < prev[i] else prev[i]
                     else:
                         now[:] = prev
-                        now_src[:] = prev_src
 
 
 @njit(cache=True, nogil=True)
-def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, near, near_src,
-               dep, dep_src):  # pragma: no cover
+def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, near,
+               dep):  # pragma: no cover
     """The departure of every link into sweep column k (module docstring), for link costs
     that depend on it.
 
     run_ptr, runs : the runs of rows with one reach, see ``relax_block``.
-    near, near_src : scratch, see ``near_costs``.
-    dep, dep_src : ndarray [shape=(L, F, n_rows)] float64 and int8, out: by destination
-        row (rows whose origin is off the grid untouched).
+    near : scratch, see ``near_costs``.
+    dep : ndarray [shape=(L, F, n_rows), float64], out: by destination row (rows whose
+        origin is off the grid untouched).
     """
     n_lev, n_fam = cost.shape[0], span.size
-    near_costs(cost, k, usable, near, near_src)
+    near_costs(cost, k, usable, near)
     for lev in range(n_lev):
         if not usable[lev]:
             continue
@@ -121,31 +115,24 @@ def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, nea
             for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
                 ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
                 ia, ib = ja - off, jb - off
-                _depart_run(cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib],
-                            near_src[s - 1, lev, 0, b, ia:ib], near[s - 1, lev, 1, a, ia:ib],
-                            near_src[s - 1, lev, 1, a, ia:ib], np.int8(lev), change_penalty,
-                            dep[lev, f, ja:jb], dep_src[lev, f, ja:jb])
+                stay, below = cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib]
+                above, out = near[s - 1, lev, 1, a, ia:ib], dep[lev, f, ja:jb]
+                for q in range(out.size):
+                    out[q] = _depart(stay[q], below[q], above[q], change_penalty)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _depart(stay, below, above, change_penalty):  # pragma: no cover
+    """A link's departure: from its own level, else the cheapest level in reach below,
+    then above, plus the penalty (ties keep the earlier; ``departure_level`` names it)."""
+    y = below + change_penalty
+    v = y if y < stay else stay
+    z = above + change_penalty
+    return z if z < v else v
 
 
 @njit(cache=True, nogil=True)
-def _depart_run(stay, below, below_src, above, above_src, lev, change_penalty, dep,
-                dep_src):  # pragma: no cover
-    """The departures of one run of links: from the origin at their own level, or from
-    the cheapest level in reach plus the penalty (ties keep the level); as ``_relax_run``
-    chooses them."""
-    for q in range(dep.size):
-        v, vs = stay[q], lev
-        y, z = below[q] + change_penalty, above[q] + change_penalty
-        vs = below_src[q] if y < v else vs
-        v = y if y < v else v
-        vs = above_src[q] if z < v else vs
-        v = z if z < v else v
-        dep[q], dep_src[q] = v, vs
-
-
-@njit(cache=True, nogil=True)
-def relax_departed(cost, k, kb, costs, span, offset, usable, dep, dep_src, pred_row,
-                   pred_move):  # pragma: no cover
+def relax_departed(cost, k, kb, costs, span, offset, usable, dep, pred):  # pragma: no cover
     """Step 2 for sweep column k: every link into it at every usable level, from its
     departure (``departures``), costs ``costs[:, kb]``. Families in order; ties keep the
     first found."""
@@ -159,39 +146,33 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, dep, dep_src, pred_
                 continue
             j0, j1 = max(0, off), min(n_rows, n_rows + off)
             src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0:j1]
-            came_from = dep_src[lev, f, j0:j1]
-            best, row, came = cost[lev, k, j0:j1], pred_row[lev, k, j0:j1], \
-                pred_move[lev, k, j0:j1]
+            best, fam = cost[lev, k, j0:j1], pred[lev, k, j0:j1]
+            code = np.int32(f)
             for q in range(j1 - j0):
                 cand = src[q] + t[q]
-                if cand < best[q]:
-                    best[q] = cand
-                    row[q] = j0 - off + q
-                    came[q] = came_from[q] * LEVEL_CODE + s
+                better = cand < best[q]
+                best[q] = cand if better else best[q]
+                fam[q] = code if better else fam[q]
 
 
 @njit(cache=True, nogil=True)
 def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
-                near, near_src, pred_row, pred_move):  # pragma: no cover
+                near, pred):  # pragma: no cover
     """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
     ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
-    departures of ``departures`` (as ``_depart_run`` chooses them) and the relaxation of
-    ``relax_departed`` in one pass.
+    departures of ``departures`` and the relaxation of ``relax_departed`` in one pass.
 
     run_ptr : ndarray [shape=(L * F + 1,), int], in: the runs of level l and family f are
         ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
     runs : ndarray [shape=(n_runs, 4), int], in: (first row, end row, from_below,
         from_above): destination rows of one family with the same reach, in order.
     Within a run the arrays are contiguous slices from 0 and the reach is fixed, so the
-    loop vectorises as ``_kernels.relax_family``'s does. Without any level in reach it is
-    ``_kernels.relax_family`` at each level.
+    loop vectorises as ``_kernels.relax_family``'s does.
     """
     n_lev, n_fam = cost.shape[0], span.size
-    changes = near.shape[3] > 1
     for k in range(max(k0, 1), k1):
         kb = k - k0
-        if changes:
-            near_costs(cost, k, usable, near, near_src)
+        near_costs(cost, k, usable, near)
         for lev in range(n_lev):
             if not usable[lev]:
                 continue
@@ -199,39 +180,74 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
                 s, off = span[f], offset[f]
                 if s > k:
                     continue
-                if not changes:
-                    relax_family(cost[lev, k - s], costs[lev, kb, f], off,
-                                 lev * LEVEL_CODE + s, cost[lev, k], pred_row[lev, k],
-                                 pred_move[lev, k])
-                    continue
+                code = np.int32(f)
                 for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
                     ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
                     ia, ib = ja - off, jb - off
-                    _relax_run(cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib],
-                               near_src[s - 1, lev, 0, b, ia:ib],
-                               near[s - 1, lev, 1, a, ia:ib], near_src[s - 1, lev, 1, a, ia:ib],
-                               costs[lev, kb, f, ja:jb], np.int8(lev), s, ia,
-                               change_penalty, cost[lev, k, ja:jb], pred_row[lev, k, ja:jb],
-                               pred_move[lev, k, ja:jb])
+                    stay, below = cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib]
+                    above, t = near[s - 1, lev, 1, a, ia:ib], costs[lev, kb, f, ja:jb]
+                    best, fam = cost[lev, k, ja:jb], pred[lev, k, ja:jb]
+                    for q in range(t.size):
+                        cand = _depart(stay[q], below[q], above[q], change_penalty) + t[q]
+                        better = cand < best[q]
+                        best[q] = cand if better else best[q]
+                        fam[q] = code if better else fam[q]
 
 
 @njit(cache=True, nogil=True)
-def _relax_run(stay, below, below_src, above, above_src, t, lev, s, i0, change_penalty,
-               best, row, came):  # pragma: no cover
-    """The links of one run (``relax_block``), each from its departure (as
-    ``_depart_run``)."""
-    for q in range(t.size):
-        v, vs = stay[q], lev
-        y, z = below[q] + change_penalty, above[q] + change_penalty
-        vs = below_src[q] if y < v else vs
-        v = y if y < v else v
-        vs = above_src[q] if z < v else vs
-        v = z if z < v else v
-        cand = v + t[q]
-        if cand < best[q]:
-            best[q] = cand
-            row[q] = i0 + q
-            came[q] = vs * LEVEL_CODE + s
+def departure_level(c, lev, n_below, n_above, usable, change_penalty):  # pragma: no cover
+    """The level a link into level ``lev`` left from, given its origin's final costs
+    ``c[L]`` and its reach: the choice of ``near_costs`` (the nearest level on ties) and
+    ``_depart`` (the own level, then below, then above)."""
+    v, vs = c[lev], lev
+    for side in range(2):
+        step, reach = (-1, n_below) if side == 0 else (1, n_above)
+        near, near_src = np.inf, lev
+        for u in range(1, reach + 1):
+            src = lev + step * u
+            if 0 <= src < c.size and usable[src] and c[src] < near:
+                near, near_src = c[src], src
+        y = near + change_penalty
+        if y < v:
+            v, vs = y, near_src
+    return vs
+
+
+@njit(cache=True, nogil=True)
+def source_levels(cost, pred, span, offset, usable, from_below, from_above, change_penalty,
+                  out):  # pragma: no cover
+    """``out[L, n_cols, n_rows]``: the level each node's link left from
+    (``departure_level``), NO_PRED where not reached (and at the origin)."""
+    out[:, :, :] = NO_PRED
+    for lev in range(cost.shape[0]):
+        for k in range(1, cost.shape[1]):
+            for j in range(cost.shape[2]):
+                f = pred[lev, k, j]
+                if f != NO_PRED:
+                    out[lev, k, j] = departure_level(
+                        cost[:, k - span[f], j - offset[f]], lev, from_below[lev, f, j],
+                        from_above[lev, f, j], usable, change_penalty)
+
+
+@njit(cache=True, nogil=True)
+def trace_back(cost, pred, span, offset, usable, from_below, from_above, change_penalty,
+               dest_row, lev):  # pragma: no cover
+    """Step 3 from the destination at level ``lev``: the path's (rows, sweep columns,
+    levels) from the origin, each node's link (``pred``) and the level it left from
+    (``departure_level``)."""
+    n = cost.shape[1]
+    rows, steps, levels = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
+    rows[0], steps[0], levels[0] = dest_row, n - 1, lev
+    m = 1
+    while steps[m - 1] > 0:
+        k, j, lv = steps[m - 1], rows[m - 1], levels[m - 1]
+        f = pred[lv, k, j]
+        s, i = span[f], j - offset[f]
+        rows[m], steps[m] = i, k - s
+        levels[m] = departure_level(cost[:, k - s, i], lv, from_below[lv, f, j],
+                                    from_above[lv, f, j], usable, change_penalty)
+        m += 1
+    return rows[:m][::-1].copy(), steps[:m][::-1].copy(), levels[:m][::-1].copy()
 
 
 @njit(cache=True, nogil=True)

@@ -273,9 +273,11 @@ class VerticalPlanner:
         return usable
 
     def sweep(self, route: Route, costs: LinkCosts, prefetch: bool = False
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Steps 1-2 on the 3-D graph: ``(cost, pred_row, pred_move)``, each
-        ``[L, n_cols, n_rows]`` (layout in :mod:`interval_planner._kernels_3d`).
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Steps 1-2 on the 3-D graph: ``(cost, pred)``, each ``[L, n_cols, n_rows]``: the
+        cheapest cost of each node and the link family it was reached by (layout in
+        :mod:`interval_planner._kernels_3d`; :meth:`backtrack` finds the level each link
+        left from).
 
         ``prefetch`` (costs that do not depend on the departure): the next block's costs
         are filled in a second thread while this block is relaxed (the kernels release the
@@ -289,37 +291,31 @@ class VerticalPlanner:
         n_lev, n_cols, n_rows = self.n_levels, route.cols.size, self.planner.grid.lat.size
         n_fam, n_span = g.span.size, int(g.span.max())
         cost = np.empty((n_lev, n_cols, n_rows))
-        pred_row = np.empty((n_lev, n_cols, n_rows), np.int32)
-        pred_move = np.empty((n_lev, n_cols, n_rows), np.int32)
-        _kernels_3d.init_tables(cost, pred_row, pred_move, route.origin_row, start)
+        pred = np.empty((n_lev, n_cols, n_rows), np.int32)
+        _kernels_3d.init_tables(cost, pred, route.origin_row, start)
         near = np.empty((n_span, n_lev, 2, self.reach + 1, n_rows))
-        near_src = np.empty(near.shape, np.int8)
-        dep = np.full((n_lev, n_fam, n_rows), np.inf)
-        dep_src = np.zeros((n_lev, n_fam, n_rows), np.int8)
         block = 1 if costs.needs_departures else max(1, int(costs.block))
         out = np.full((n_lev, block, n_fam, n_rows), np.inf, np.float32)
         penalty = float(self.rule.change_penalty_s)
         if prefetch and not costs.needs_departures:
-            self._sweep_prefetched(route, costs, block, cost, pred_row, pred_move, usable,
-                                   near, near_src, out)
-            return cost, pred_row, pred_move
+            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, out)
+            return cost, pred
+        dep = np.full((n_lev, n_fam, n_rows), np.inf)
         for k0 in range(1, n_cols, block):
             k1 = min(k0 + block, n_cols)
             if costs.needs_departures:
                 _kernels_3d.departures(cost, k0, g.span, g.offset, usable, self.run_ptr,
-                                       self.runs, penalty, near, near_src, dep, dep_src)
+                                       self.runs, penalty, near, dep)
                 costs.fill(k0, k1, dep, out)
                 _kernels_3d.relax_departed(cost, k0, 0, out, g.span, g.offset, usable, dep,
-                                           dep_src, pred_row, pred_move)
+                                           pred)
             else:
                 costs.fill(k0, k1, None, out)
                 _kernels_3d.relax_block(cost, k0, k1, out, g.span, g.offset, usable,
-                                        self.run_ptr, self.runs, penalty, near, near_src,
-                                        pred_row, pred_move)
-        return cost, pred_row, pred_move
+                                        self.run_ptr, self.runs, penalty, near, pred)
+        return cost, pred
 
-    def _sweep_prefetched(self, route, costs, block, cost, pred_row, pred_move, usable,
-                          near, near_src, out) -> None:
+    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, out) -> None:
         g, n_cols = self.planner.geometry, route.cols.size
         bufs = (out, np.full_like(out, np.inf))
         starts = list(range(1, n_cols, block))
@@ -337,10 +333,9 @@ class VerticalPlanner:
                     pending = pool.submit(fill, n + 1)
                 _kernels_3d.relax_block(cost, k0, min(k0 + block, n_cols), bufs[n % 2],
                                         g.span, g.offset, usable, self.run_ptr, self.runs,
-                                        penalty, near, near_src, pred_row, pred_move)
+                                        penalty, near, pred)
 
-    def backtrack(self, route: Route, cost: np.ndarray, pred_row: np.ndarray,
-                  pred_move: np.ndarray) -> LevelPath:
+    def backtrack(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> LevelPath:
         """Step 3: the best path to the destination (at the end level, else the cheapest)."""
         end = cost[:, -1, route.dest_row].copy()
         if self.rule.end_level is not None:
@@ -355,15 +350,11 @@ class VerticalPlanner:
                 f'cannot be reached from origin ({grid.lat[route.origin_row]:g}, '
                 f'{grid.lon[route.origin_col]:g}) at levels {list(self.rule.flight_levels)}: '
                 f'fan-out K={planner.config.fanout}, links with ground speed <= 0 excluded')
-        rows, steps, levels = [route.dest_row], [cost.shape[1] - 1], [lev]
-        while steps[-1] > 0:
-            k, row, lev = steps[-1], rows[-1], levels[-1]
-            move = int(pred_move[lev, k, row])
-            rows.append(int(pred_row[lev, k, row]))
-            steps.append(k - move % _kernels_3d.LEVEL_CODE)
-            levels.append(move // _kernels_3d.LEVEL_CODE)
-        r, s, lv = np.array(rows[::-1]), np.array(steps[::-1]), np.array(levels[::-1])
         g = planner.geometry
+        r, s, lv = _kernels_3d.trace_back(cost, pred, g.span, g.offset, self.usable(route),
+                                          self.from_below, self.from_above,
+                                          float(self.rule.change_penalty_s), route.dest_row,
+                                          lev)
         links = [g.family[(int(a), int(b))] for a, b in zip(np.diff(s), np.diff(r),
                                                             strict=True)]
         distance_m = float(g.dist_m[links, r[1:]].astype(np.float64).sum())
@@ -372,6 +363,16 @@ class VerticalPlanner:
                     grid.lon[route.cols[s]], r, cost[lv, s, r].astype(np.float64))
         return LevelPath(path, lv, np.array(self.rule.flight_levels)[lv], n_changes,
                          n_changes * float(self.rule.change_penalty_s), s)
+
+    def came_from(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> np.ndarray:
+        """``[L, n_cols, n_rows]`` int32 of a :meth:`sweep`'s tables: the level each node's
+        link left from (a change of level where it is not the node's own), -1 where not
+        reached; as :meth:`backtrack` finds it along its path."""
+        g, out = self.planner.geometry, np.empty(pred.shape, np.int32)
+        _kernels_3d.source_levels(cost, pred, g.span, g.offset, self.usable(route),
+                                  self.from_below, self.from_above,
+                                  float(self.rule.change_penalty_s), out)
+        return out
 
     def _run(self, route: Route, hooks: Sequence[LinkCosts]) -> list[LevelPath]:
         def one(hook: LinkCosts) -> LevelPath:
