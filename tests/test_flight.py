@@ -278,6 +278,25 @@ def test_a_degenerate_interval_is_one_sweep_and_the_member_plan(rng):
     assert two.settings['degenerate_interval'] is False and two.upper is not two.lower
 
 
+@pytest.mark.parametrize('westbound', [False, True])
+def test_members_planned_together_are_each_members_plan_alone(rng, westbound):
+    """plan_members_3d bounds the sweeps of a time plan's members (SweepBound: nodes no
+    optimal path crosses are dropped); each member's plan is the one it gets alone (a
+    one-member forecast: no bound), to the bit. Without temperature the TAS per level is
+    the ISA's, the same alone and together."""
+    ens = ensembles(rng, n_members=5, spread=6.0)
+    config = PlannerConfig(**SMALL)
+    spec = FlightSpec('A359', fl_min=310, fl_max=370, change_penalty_s=5.0)
+    a, b = (B, A) if westbound else (A, B)
+    together = plan_members_3d(ens, spec, a, b, config)
+    assert len(together) == 5
+    for m, plan in enumerate(together):
+        (alone,) = plan_members_3d([e.select([m]) for e in ens], spec, a, b, config)
+        assert np.array_equal(plan.level_path.path.rows, alone.level_path.path.rows)
+        assert np.array_equal(plan.flight_levels, alone.flight_levels)
+        assert plan.time_s == alone.time_s and plan.fuel_kg_total == alone.fuel_kg_total
+
+
 def test_still_air_profile_is_the_great_circle_burn(table):
     """The first profile: the great circle at each level's TAS in still air, burn_along,
     the level of least fuel; by hand on a 4-column route."""

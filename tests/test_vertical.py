@@ -2,6 +2,7 @@
 (static and in time), against fixed-level plans and the 2-D planner, the level rules, the
 climb limits and bad input."""
 
+import dataclasses
 import heapq
 from datetime import UTC, datetime, timedelta
 
@@ -10,13 +11,14 @@ import pytest
 
 from grey_quant import quantify
 from interval_planner import Planner, PlannerConfig, WindBound, _kernels
-from interval_planner.errors import ParameterError
+from interval_planner.errors import ParameterError, UnreachableError
 from interval_planner.planner import GROUND_SPEED_MODELS
 from interval_planner.timed import WindSeries, solve_in_time
 from interval_planner.vertical import (
     FrozenLinkTimes,
     LevelRule,
     LinkTimesInTime,
+    SweepBound,
     VerticalPlanner,
     climb_steps,
     flight_level_altitude_m,
@@ -28,6 +30,9 @@ from wind_ingest import WindEnsemble
 LAT, LON = np.arange(40.0, 45.0), np.arange(-10.0, -4.0)
 SMALL = dict(tas_mps=100.0, fanout=3, dlat_deg=0.25, dlon_deg=0.5)
 A, B = (41.0, -10.0), (43.0, -5.0)
+#: Ends inside the grid, and on its first and last rows (links that leave from near an
+#: edge: the stencil hangs off the grid there).
+ENDS = {'inner': (A, B), 'edge': ((40.0, -10.0), (44.0, -5.0))}
 #: Eastbound (odd) and westbound (even) RVSM levels, typed in from ICAO Annex 2, App. 3.
 EAST_FL = {290, 310, 330, 350, 370, 390, 410, 450, 490}
 WEST_FL = {300, 320, 340, 360, 380, 400, 430, 470, 510}
@@ -128,9 +133,11 @@ def frozen_winds(planner, route, bounds):
 @pytest.mark.parametrize('span', [1, 2])
 @pytest.mark.parametrize('westbound', [False, True])
 @pytest.mark.parametrize('allowed', ['any', 'semicircular'])
-def test_frozen_sweep_equals_a_3d_dijkstra(rng, model, span, westbound, allowed):
+@pytest.mark.parametrize('ends', ['inner', 'edge'])
+def test_frozen_sweep_equals_a_3d_dijkstra(rng, model, span, westbound, allowed, ends):
     planner = planner_for(model, span)
-    route = planner.route(*((B, A) if westbound else (A, B)))
+    a, b = ENDS[ends]
+    route = planner.route(*((b, a) if westbound else (a, b)))
     rule = random_rule(rng, planner, (290, 300, 310, 320, 330), allowed,
                        ceiling_m=flight_level_altitude_m(325))
     bounds = random_bounds(rng, 5)
@@ -168,10 +175,12 @@ def timed_winds(planner, route, series_per_level):
 @pytest.mark.parametrize('westbound', [False, True])
 @pytest.mark.parametrize('steps', [[-1800.0, 1800.0, 5400.0, 9000.0], [-1800.0, 600.0, 1500.0]],
                          ids=['spanning', 'held'])
+@pytest.mark.parametrize('ends', ['inner', 'edge'])
 def test_sweep_in_time_equals_a_time_dependent_3d_dijkstra(rng, model, span, westbound,
-                                                           steps):
+                                                           steps, ends):
     planner = planner_for(model, span)
-    route = planner.route(*((B, A) if westbound else (A, B)))
+    a, b = ENDS[ends]
+    route = planner.route(*((b, a) if westbound else (a, b)))
     rule = random_rule(rng, planner, (300, 320, 340, 360))
     step_s = np.array(steps)
     series = [WindSeries(step_s, tuple(random_bounds(rng, step_s.size, scale=2.5)))
@@ -184,6 +193,105 @@ def test_sweep_in_time_equals_a_time_dependent_3d_dijkstra(rng, model, span, wes
     assert ratio < 1
     ends = [best.get((route.cols.size - 1, route.dest_row, lev), np.inf) for lev in range(4)]
     assert path.time_s == pytest.approx(min(ends), rel=1e-12)
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('ends', ['inner', 'edge'])
+def test_costs_to_go_are_each_nodes_cheapest_cost_to_the_destination(rng, westbound, ends):
+    """costs_to_go (the sweep run backwards) against forward sweeps: at the origin the
+    optimum, nowhere below it along with the cost to come; at other nodes the optimum of a
+    forward sweep from there (a route of its own from the node, at the node's level)."""
+    planner = planner_for(span=2)
+    a, b = ENDS[ends]
+    origin, dest = (b, a) if westbound else (a, b)
+    route = planner.route(origin, dest)
+    rule = random_rule(rng, planner, (290, 300, 310, 320, 330))
+    bounds = random_bounds(rng, 5)
+    vp = VerticalPlanner(planner, rule)
+    hook = FrozenLinkTimes(planner, route, bounds)
+    go = vp.costs_to_go(route, hook)
+    cost, _ = vp.sweep(route, hook)
+    best = float(cost[:, -1, route.dest_row].min())
+    assert float(go[:, 0, route.origin_row].min()) == pytest.approx(best, rel=1e-12)
+    reached = np.isfinite(cost) & np.isfinite(go)
+    assert np.all(cost[reached] + go[reached] >= best * (1 - 1e-12))
+    grid, checked = planner.grid, 0
+    while checked < 6:
+        k = int(rng.integers(1, route.cols.size - 1))
+        j, lev = int(rng.integers(0, grid.lat.size)), int(rng.integers(0, 5))
+        if not vp.usable(route)[lev]:
+            continue
+        sub = planner.route((float(grid.lat[j]), float(grid.lon[route.cols[k]])), dest)
+        assert np.array_equal(sub.cols, route.cols[k:])
+        sub_vp = VerticalPlanner(planner, dataclasses.replace(rule, start_level=lev))
+        sub_cost, _ = sub_vp.sweep(sub, FrozenLinkTimes(planner, sub, bounds))
+        expected = float(sub_cost[:, -1, sub.dest_row].min())
+        if np.isinf(expected):
+            assert np.isinf(go[lev, k, j])
+        else:
+            assert float(go[lev, k, j]) == pytest.approx(expected, rel=1e-12)
+            checked += 1
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('ends', ['inner', 'edge'])
+def test_a_bound_drops_nodes_but_keeps_each_members_optimal_path(rng, westbound, ends):
+    """A SweepBound as plan_members_3d builds it: costs to go on the members' hull (each
+    link at the fastest ends of its winds: no member's link is faster) and the time of
+    another member's path in each member's winds. Each member's path, levels and times are
+    those of the sweep without the bound, with fewer nodes reached; a limit below the
+    optimum leaves the destination unreached."""
+    planner = planner_for(span=2)
+    a, b = ENDS[ends]
+    route = planner.route(*((b, a) if westbound else (a, b)))
+    rule = random_rule(rng, planner, (290, 300, 310, 320, 330))
+    vp = VerticalPlanner(planner, rule)
+    base = random_bounds(rng, 5, scale=8.0)
+    members = [[WindBound.exact(lv.east_lo_mps + 3.0 * rng.standard_normal(lv.east_lo_mps.shape),
+                                lv.north_lo_mps + 3.0 * rng.standard_normal(lv.north_lo_mps.shape))
+                for lv in base] for _ in range(5)]
+    hull = [WindBound(np.min([m[lev].north_lo_mps for m in members], axis=0),
+                      np.max([m[lev].north_hi_mps for m in members], axis=0),
+                      np.min([m[lev].east_lo_mps for m in members], axis=0),
+                      np.max([m[lev].east_hi_mps for m in members], axis=0), True)
+            for lev in range(5)]
+    go = vp.costs_to_go(route, FrozenLinkTimes(planner, route, hull))
+    hooks = [FrozenLinkTimes(planner, route, m) for m in members]
+    exact = [vp.backtrack(route, *vp.sweep(route, h)) for h in hooks]
+    fewer = []
+    for n, (hook, want) in enumerate(zip(hooks, exact, strict=True)):
+        assert hook.path_cost(want, rule.change_penalty_s) == want.time_s  # to the bit
+        limit = hook.path_cost(exact[(n + 1) % 5], rule.change_penalty_s)
+        assert limit >= want.time_s
+        full, _ = vp.sweep(route, hook)
+        cost, pred = vp.sweep(route, hook, bound=SweepBound(go, limit * (1 + 1e-9)))
+        got = vp.backtrack(route, cost, pred)
+        assert np.array_equal(got.path.rows, want.path.rows)
+        assert np.array_equal(got.levels, want.levels)
+        assert np.array_equal(got.path.node_time_s, want.path.node_time_s)
+        assert got.time_s == want.time_s
+        kept = np.isfinite(cost)
+        assert np.array_equal(cost[kept], full[kept])  # the nodes kept keep their costs
+        fewer.append(kept.sum() < np.isfinite(full).sum())
+    assert any(fewer)
+    below = SweepBound(go, exact[0].time_s * (1 - 1e-6))
+    with pytest.raises(UnreachableError):
+        vp.backtrack(route, *vp.sweep(route, hooks[0], bound=below))
+
+
+def test_bounds_and_costs_to_go_refuse_what_they_cannot_use(rng):
+    planner = planner_for()
+    route = planner.route(A, B)
+    rule = random_rule(rng, planner, (300, 310, 320))
+    vp = VerticalPlanner(planner, rule)
+    bounds = random_bounds(rng, 3)
+    hook = FrozenLinkTimes(planner, route, bounds)
+    with pytest.raises(ParameterError, match=r'a bound of shape \(3, 2, 2\), expected the '
+                       r"sweep's \(3, \d+, \d+\)"):
+        vp.sweep(route, hook, bound=SweepBound(np.zeros((3, 2, 2)), 1e9))
+    timed = LinkTimesInTime(planner, route, [WindSeries(np.array([0.0]), (b,)) for b in bounds])
+    with pytest.raises(ParameterError, match='frozen winds'):
+        vp.costs_to_go(route, timed)
 
 
 @pytest.mark.parametrize('model', ['paper', 'triangle'])

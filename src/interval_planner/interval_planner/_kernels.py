@@ -31,7 +31,16 @@ PAPER, TRIANGLE = 0, 1
 @njit(cache=True, nogil=True)
 def family_times(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast,
                  out):  # pragma: no cover
-    """Times [s] of the links of one family (row offset ``off``) between two columns.
+    """Times [s] of the links of one family (row offset ``off``) between two columns, into
+    every destination row: ``family_rows`` over the whole column."""
+    family_rows(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast, 0, dist.size, out)
+
+
+@njit(cache=True, nogil=True)
+def family_rows(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast, j_lo, j_hi,
+                out):  # pragma: no cover
+    """Times [s] of the links of one family (row offset ``off``) between two columns, into
+    the destination rows ``j_lo .. j_hi - 1``.
 
     dist, cos_b, sin_b : ndarray [shape=(n_rows,), float32], in: link length [m], cos and
         sin of the bearing at the link's origin, by destination row.
@@ -40,7 +49,8 @@ def family_times(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast,
     model : int, PAPER or TRIANGLE; fast : bool, TRIANGLE only: the fast bound (smallest
         |crosswind|) or the slow one.
     out : ndarray [shape=(n_rows,), float32], out: time of the link into each destination
-        row [s]; inf where unflyable. Rows whose origin row is off the grid are untouched.
+        row [s]; inf where unflyable. Rows whose origin row is off the grid, and rows
+        outside ``j_lo .. j_hi - 1``, are untouched.
 
     Every operation is a correctly rounded, monotone float32 operation, so a wind that is
     larger everywhere never gives a longer time: interval bounds stay bounds after rounding.
@@ -51,7 +61,9 @@ def family_times(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast,
     inf = np.float32(np.inf)
     fast_mask = np.float32(1.0 if fast else 0.0)
     # Slices that start at 0 let LLVM drop negative-index handling and vectorise.
-    j0, j1 = max(0, off), min(n_rows, n_rows + off)
+    j0, j1 = max(0, off, j_lo), min(n_rows, n_rows + off, j_hi)
+    if j1 <= j0:
+        return
     i0, i1 = j0 - off, j1 - off
     d, cs, sn, t = dist[j0:j1], cos_b[j0:j1], sin_b[j0:j1], out[j0:j1]
     no_pos, no_neg = w_o[0, i0:i1], w_o[1, i0:i1]

@@ -28,7 +28,7 @@ rule, so the same choice to the bit).
 import numpy as np
 from numba import njit
 
-from interval_planner._kernels import _ensure_steps, family_times
+from interval_planner._kernels import _ensure_steps, family_rows, family_times
 
 NO_PRED = -1
 
@@ -45,66 +45,101 @@ def init_tables(cost, pred, origin_row, start):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
-                 out):  # pragma: no cover
+                 lo, hi, out):  # pragma: no cover
     """Link times [s] into sweep columns ``k0 .. k1 - 1`` at every level, frozen winds.
 
     tas_mps : ndarray [shape=(L,), float64], in: each level's true airspeed [m/s].
 
     wind : ndarray [shape=(L, n_cols, 4, n_rows), float32], in: each level's winds in
         sweep order (``Planner.sweep_winds`` with one bound per level).
+    lo, hi : ndarray [shape=(n_cols,), int], in: only the links out of the origin rows
+        ``lo[k] .. hi[k] - 1`` of each column k are computed (``settle_column``).
     out : ndarray [shape=(L, >= k1 - k0, F, n_rows), float32], out:
         ``_kernels.family_times`` of each level and family; slots whose origin is off the
-        grid are left as they are (never read).
+        grid or outside its window are left as they are (never read).
     """
     for lev in range(wind.shape[0]):
         for k in range(max(k0, 1), k1):
             for f in range(span.size):
-                s = span[f]
+                s, off = span[f], offset[f]
                 if s <= k:
-                    family_times(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[lev, k - s],
-                                 wind[lev, k], tas_mps[lev], model, fast, out[lev, k - k0, f])
+                    family_rows(dist_m[f], cos_b[f], sin_b[f], off, wind[lev, k - s],
+                                wind[lev, k], tas_mps[lev], model, fast, lo[k - s] + off,
+                                hi[k - s] + off, out[lev, k - k0, f])
 
 
 @njit(cache=True, nogil=True)
-def near_costs(cost, k, usable, near):  # pragma: no cover
+def near_costs(cost, k, usable, lo, hi, near):  # pragma: no cover
     """The cheapest of the u nearest usable levels below and above each level, at every
-    node of the columns 1..S back from sweep column k.
+    node of the columns 1..S back from sweep column k (the rows of their windows ``lo ..
+    hi - 1``).
 
     near : ndarray [shape=(S, L, 2, U + 1, n_rows), float64], out: side 0 below, 1 above;
         u = 0 holds inf (no change); U is the largest reach.
     """
-    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    n_lev = cost.shape[0]
     for s in range(1, min(near.shape[0], k) + 1):
         c = cost[:, k - s]
+        i0, i1 = lo[k - s], hi[k - s]
         for lev in range(n_lev):
             for side in range(2):
                 step = -1 if side == 0 else 1
                 acc = near[s - 1, lev, side]
-                acc[0, :] = np.inf
+                acc[0, i0:i1] = np.inf
                 for u in range(1, near.shape[3]):
                     src = lev + step * u
-                    prev, now = acc[u - 1], acc[u]
+                    prev, now = acc[u - 1, i0:i1], acc[u, i0:i1]
                     if 0 <= src < n_lev and usable[src]:
-                        cs = c[src]
-                        for i in range(n_rows):
+                        cs = c[src, i0:i1]
+                        for i in range(i1 - i0):
                             now[i] = cs[i] if cs[i] < prev[i] else prev[i]
                     else:
                         now[:] = prev
 
 
 @njit(cache=True, nogil=True)
-def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, near,
+def settle_column(cost, pred, k, prune, go, limit, lo, hi):  # pragma: no cover
+    """Column k is final: with ``prune``, drop its nodes that cannot lie on a path of cost
+    ``limit`` or less (``cost + go > limit``, ``go[L, n_cols, n_rows]`` a lower bound of
+    each node's cost to the destination: cost inf, no predecessor); then its window, the
+    rows with a finite cost at some level, into ``lo[k] .. hi[k] - 1`` (0 .. 0 if none)."""
+    n_lev, n_rows = cost.shape[0], cost.shape[2]
+    a, b = n_rows, 0
+    for lev in range(n_lev):
+        c = cost[lev, k]
+        if prune:
+            g, p = go[lev, k], pred[lev, k]
+            for j in range(n_rows):
+                drop = c[j] + g[j] > limit
+                c[j] = np.inf if drop else c[j]
+                p[j] = NO_PRED if drop else p[j]
+        j = 0
+        while j < n_rows and c[j] == np.inf:
+            j += 1
+        if j < n_rows:
+            a = min(a, j)
+            j = n_rows
+            while c[j - 1] == np.inf:
+                j -= 1
+            b = max(b, j)
+    lo[k], hi[k] = (a, b) if a < b else (0, 0)
+
+
+@njit(cache=True, nogil=True)
+def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, lo, hi, near,
                dep):  # pragma: no cover
     """The departure of every link into sweep column k (module docstring), for link costs
     that depend on it.
 
     run_ptr, runs : the runs of rows with one reach, see ``relax_block``.
+    lo, hi : the columns' windows, see ``settle_column``.
     near : scratch, see ``near_costs``.
-    dep : ndarray [shape=(L, F, n_rows), float64], out: by destination row (rows whose
-        origin is off the grid untouched).
+    dep : ndarray [shape=(L, F, n_rows), float64], out: by destination row; inf where the
+        origin is outside its column's window (rows whose origin is off the grid
+        untouched).
     """
-    n_lev, n_fam = cost.shape[0], span.size
-    near_costs(cost, k, usable, near)
+    n_lev, n_fam, n_rows = cost.shape[0], span.size, cost.shape[2]
+    near_costs(cost, k, usable, lo, hi, near)
     for lev in range(n_lev):
         if not usable[lev]:
             continue
@@ -112,11 +147,18 @@ def departures(cost, k, span, offset, usable, run_ptr, runs, change_penalty, nea
             s, off = span[f], offset[f]
             if s > k:
                 continue
+            w0, w1 = lo[k - s] + off, hi[k - s] + off
+            dep[lev, f, max(0, off):max(0, min(w0, n_rows))] = np.inf
+            dep[lev, f, min(n_rows, max(w1, 0)):min(n_rows, n_rows + off)] = np.inf
             for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
-                ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                ja, jb = max(runs[r, 0], w0), min(runs[r, 1], w1)
+                if jb <= ja:  # (a negative end would slice from the other side)
+                    continue
                 ia, ib = ja - off, jb - off
-                stay, below = cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib]
-                above, out = near[s - 1, lev, 1, a, ia:ib], dep[lev, f, ja:jb]
+                stay = cost[lev, k - s, ia:ib]
+                below, above = near[s - 1, lev, 0, runs[r, 2], ia:ib], \
+                    near[s - 1, lev, 1, runs[r, 3], ia:ib]
+                out = dep[lev, f, ja:jb]
                 for q in range(out.size):
                     out[q] = _depart(stay[q], below[q], above[q], change_penalty)
 
@@ -132,10 +174,11 @@ def _depart(stay, below, above, change_penalty):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def relax_departed(cost, k, kb, costs, span, offset, usable, dep, pred):  # pragma: no cover
+def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, dep,
+                   pred):  # pragma: no cover
     """Step 2 for sweep column k: every link into it at every usable level, from its
-    departure (``departures``), costs ``costs[:, kb]``. Families in order; ties keep the
-    first found."""
+    departure (``departures``), costs ``costs[:, kb]``; only links out of the windows
+    (``settle_column``). Families in order; ties keep the first found."""
     n_lev, n_rows = cost.shape[0], cost.shape[2]
     for lev in range(n_lev):
         if not usable[lev]:
@@ -144,7 +187,10 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, dep, pred):  # prag
             s, off = span[f], offset[f]
             if s > k:
                 continue
-            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            j0 = max(0, off, lo[k - s] + off)
+            j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+            if j1 <= j0:
+                continue
             src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0:j1]
             best, fam = cost[lev, k, j0:j1], pred[lev, k, j0:j1]
             code = np.int32(f)
@@ -157,10 +203,12 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, dep, pred):  # prag
 
 @njit(cache=True, nogil=True)
 def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
-                near, pred):  # pragma: no cover
+                near, pred, prune, go, limit, lo, hi):  # pragma: no cover
     """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
     ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
-    departures of ``departures`` and the relaxation of ``relax_departed`` in one pass.
+    departures of ``departures`` and the relaxation of ``relax_departed`` in one pass,
+    each column then settled (``settle_column``: ``prune``, ``go``, ``limit``, the windows
+    ``lo``, ``hi``; only links out of the windows are relaxed).
 
     run_ptr : ndarray [shape=(L * F + 1,), int], in: the runs of level l and family f are
         ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
@@ -172,7 +220,7 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
     n_lev, n_fam = cost.shape[0], span.size
     for k in range(max(k0, 1), k1):
         kb = k - k0
-        near_costs(cost, k, usable, near)
+        near_costs(cost, k, usable, lo, hi, near)
         for lev in range(n_lev):
             if not usable[lev]:
                 continue
@@ -181,17 +229,58 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
                 if s > k:
                     continue
                 code = np.int32(f)
+                w0, w1 = lo[k - s] + off, hi[k - s] + off
                 for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
-                    ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                    ja, jb = max(runs[r, 0], w0), min(runs[r, 1], w1)
+                    if jb <= ja:  # (a negative end would slice from the other side)
+                        continue
                     ia, ib = ja - off, jb - off
-                    stay, below = cost[lev, k - s, ia:ib], near[s - 1, lev, 0, b, ia:ib]
-                    above, t = near[s - 1, lev, 1, a, ia:ib], costs[lev, kb, f, ja:jb]
-                    best, fam = cost[lev, k, ja:jb], pred[lev, k, ja:jb]
+                    stay = cost[lev, k - s, ia:ib]
+                    below, above = near[s - 1, lev, 0, runs[r, 2], ia:ib], \
+                        near[s - 1, lev, 1, runs[r, 3], ia:ib]
+                    t, best, fam = costs[lev, kb, f, ja:jb], cost[lev, k, ja:jb], \
+                        pred[lev, k, ja:jb]
                     for q in range(t.size):
                         cand = _depart(stay[q], below[q], above[q], change_penalty) + t[q]
                         better = cand < best[q]
                         best[q] = cand if better else best[q]
                         fam[q] = code if better else fam[q]
+        settle_column(cost, pred, k, prune, go, limit, lo, hi)
+
+
+@njit(cache=True, nogil=True)
+def relax_back_block(go, k0, k1, costs, span, offset, usable, run_ptr, runs,
+                     change_penalty):  # pragma: no cover
+    """The sweep backwards over the links into columns ``k1 - 1`` down to ``k0`` (costs as
+    ``relax_block``'s; ``go`` final from column k1 on): each link into (l, k, j) offers its
+    origin ``go[l, k, j] + cost`` at level l and that plus ``change_penalty`` at each usable
+    level in its reach, the links ``relax_block`` relaxes."""
+    n_lev, n_fam = go.shape[0], span.size
+    for k in range(k1 - 1, k0 - 1, -1):
+        kb = k - k0
+        for lev in range(n_lev):
+            if not usable[lev]:
+                continue
+            for f in range(n_fam):
+                s, off = span[f], offset[f]
+                if s > k:
+                    continue
+                for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
+                    ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+                    ia, ib = ja - off, jb - off
+                    here, t = go[lev, k, ja:jb], costs[lev, kb, f, ja:jb]
+                    own = go[lev, k - s, ia:ib]
+                    for q in range(t.size):
+                        w = here[q] + t[q]
+                        own[q] = w if w < own[q] else own[q]
+                    for u in range(-b, a + 1):
+                        src = lev + u
+                        if u == 0 or not 0 <= src < n_lev or not usable[src]:
+                            continue
+                        other = go[src, k - s, ia:ib]
+                        for q in range(t.size):
+                            w = here[q] + t[q] + change_penalty
+                            other[q] = w if w < other[q] else other[q]
 
 
 @njit(cache=True, nogil=True)

@@ -59,7 +59,11 @@ from interval_planner.aircraft import (
 from interval_planner.aircraft.fuel import TABLE_ALT_MIN_M
 from interval_planner.errors import ParameterError
 from interval_planner.flight_path import FlightInterval, FlightPath, thrust_warning
-from interval_planner.fuel_costs import ThrustLimited, plan_fuel, still_air_masses_kg
+from interval_planner.fuel_costs import (
+    ThrustLimited,
+    plan_fuel,
+    still_air_masses_kg,
+)
 from interval_planner.level_winds import (
     at_flight_levels,
     flight_level_span,
@@ -70,7 +74,7 @@ from interval_planner.levels import LEVEL_SETS, LevelRule, climb_steps, flight_l
 from interval_planner.outputs.isa import pressure_altitude_m, temperature_at_altitude_k
 from interval_planner.planner import Planner, PlannerConfig, Route, WindBound
 from interval_planner.timed import WindSeries
-from interval_planner.vertical import FrozenLinkTimes, LevelPath, VerticalPlanner
+from interval_planner.vertical import FrozenLinkTimes, LevelPath, SweepBound, VerticalPlanner
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import parse_time
 
@@ -428,14 +432,41 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool
     return out
 
 
-def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False
-                  ) -> FlightPath:
+def _solve_members(setup: _Setup, members: Sequence[Sequence[WindBound]]
+                   ) -> list[FlightPath]:
+    """Every member's own frozen plan, as :func:`_solve_all`'s; for the time objective the
+    sweeps after the first drop the nodes no optimal path can cross (a
+    :class:`~interval_planner.vertical.SweepBound`: the same paths and times, a fraction of
+    the work). The lower bound of every node's time to the destination is one backward
+    sweep on the members' hull (per coarse node and component their least and largest
+    wind, each link at its fastest: no member's link is faster); the limit is the time of
+    the first member's path in each member's winds."""
+    if setup.spec.objective != 'time' or len(members) < 3:
+        return _solve_all(setup, members, share=False)
+    hull = [WindBound(e.north_mps[0].min(axis=0), e.north_mps[0].max(axis=0),
+                      e.east_mps[0].min(axis=0), e.east_mps[0].max(axis=0), True)
+            for e in setup.levels]
+    with ThreadPoolExecutor(2) as pool:
+        go = pool.submit(setup.vp.costs_to_go, setup.route, _link_times(setup, hull, None))
+        first = _solve_frozen(setup, _link_times(setup, members[0], None))
+        bound_s = go.result()
+
+        def one(bounds: Sequence[WindBound]) -> FlightPath:
+            times = _link_times(setup, bounds, None)
+            limit_s = times.path_cost(first.level_path, setup.spec.change_penalty_s)
+            return _solve_frozen(setup, times, bound=SweepBound(bound_s, limit_s * (1 + 1e-9)))
+
+        return [first, *pool.map(one, members[1:])]
+
+
+def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False,
+                  bound: SweepBound | None = None) -> FlightPath:
     vp, route, spec = setup.vp, setup.route, setup.spec
     penalty_s = spec.change_penalty_s
     if spec.objective == 'time':
         wrap = _time_limited(setup)
         lp = vp.backtrack(route, *vp.sweep(route, times if wrap is None else wrap(times),
-                                           prefetch))
+                                           prefetch, bound))
         return _flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
     table, m0 = setup.table, spec.mass_kg
     assert table is not None and m0 is not None
@@ -552,8 +583,8 @@ def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
     first = setup.levels[0]
     step_s = _steps(first, departure)
     if step_s is None:
-        return tuple(_solve_all(setup, [[WindBound.member(e, m) for e in setup.levels]
-                                        for m in range(first.n_members)], share=False))
+        return tuple(_solve_members(setup, [[WindBound.member(e, m) for e in setup.levels]
+                                            for m in range(first.n_members)]))
     _in_time_objective(spec, step_s)
     paths, _ = setup.vp.solve_in_time(setup.route, [
         [WindSeries(step_s, tuple(WindBound.member(e, m, k) for k in range(e.n_steps)))

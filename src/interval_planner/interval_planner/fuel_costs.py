@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from interval_planner import _kernels, _kernels_3d
+from interval_planner import _kernels_3d
 from interval_planner.aircraft import (
     AircraftError,
     FuelTable,
@@ -37,7 +37,7 @@ from interval_planner.aircraft import (
 )
 from interval_planner.errors import ParameterError
 from interval_planner.geodesy import great_circle_distance_m
-from interval_planner.planner import GROUND_SPEED_MODELS, Planner, Route
+from interval_planner.planner import Planner, Route
 from interval_planner.vertical import (
     FROZEN_BLOCK,
     FrozenLinkTimes,
@@ -47,7 +47,7 @@ from interval_planner.vertical import (
 )
 
 __all__ = ['FrozenLinkFuel', 'FuelPlan', 'ThrustLimited', 'costates', 'interval_fuel_kg',
-           'link_masses_kg', 'link_times_along', 'plan_fuel', 'still_air_masses_kg',
+           'link_masses_kg', 'plan_fuel', 'still_air_masses_kg',
            'thrust_factor']
 
 
@@ -104,8 +104,9 @@ class FrozenLinkFuel:
             rate = rate * thrust_factor(self.link_mass_kg, level_max_mass_kg)
         self.rate = np.ascontiguousarray(rate)
 
-    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
-        self.times.fill(k0, k1, dep, out)
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray) -> None:
+        self.times.fill(k0, k1, dep, out, lo, hi)
         _kernels_3d.scale_costs(out, self.rate, k0, k1 - k0)
 
 
@@ -130,34 +131,10 @@ class ThrustLimited:
         self.factor = np.ascontiguousarray(thrust_factor(
             link_masses_kg(planner, interval_mass_kg), level_max_mass_kg))
 
-    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
-        self.inner.fill(k0, k1, dep, out)
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray) -> None:
+        self.inner.fill(k0, k1, dep, out, lo, hi)
         _kernels_3d.scale_costs(out, self.factor, k0, k1 - k0)
-
-
-def link_times_along(times: FrozenLinkTimes, route: Route, level_path: LevelPath
-                     ) -> np.ndarray:
-    """The flight time [s] of every link of a path, at its destination's level: the float32
-    time the sweep used (``_kernels.family_times`` on that link's winds), as float64."""
-    planner, lp = times.planner, level_path
-    g, steps, rows, levels = planner.geometry, lp.steps, lp.path.rows, lp.levels
-    if steps is None:
-        raise ParameterError('a level path without its sweep columns, expected one from '
-                             'VerticalPlanner.backtrack')
-    model = GROUND_SPEED_MODELS[planner.config.ground_speed]
-    n_rows = planner.grid.lat.size
-    out = np.empty(n_rows, np.float32)
-    t = np.empty(len(rows) - 1)
-    for q in range(len(rows) - 1):
-        k0, k1, i, j, lev = (int(steps[q]), int(steps[q + 1]), int(rows[q]), int(rows[q + 1]),
-                             int(levels[q + 1]))
-        f = g.family[(k1 - k0, j - i)]
-        out[:] = np.inf
-        _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]),
-                              times.winds[lev, k0], times.winds[lev, k1],
-                              float(times.tas_mps[lev]), model, times.fast, out)
-        t[q] = float(out[j])
-    return t
 
 
 def interval_fuel_kg(n_cols: int, steps: np.ndarray, link_fuel_kg: np.ndarray) -> np.ndarray:
@@ -264,7 +241,7 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
         hook = FrozenLinkFuel(times, table, alt, interval_mass_kg, cost_index_kg_per_min,
                               weight[0], level_max_mass_kg)
         lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch))
-        t = link_times_along(times, route, lp)
+        t = times.along(lp)
         steps, lv = lp.steps, lp.levels
         assert steps is not None
         fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in

@@ -37,14 +37,14 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from numba import get_num_threads
 
 from grey_quant import QuantError, WindIntervals
-from interval_planner import _kernels_3d
+from interval_planner import _kernels, _kernels_3d
 from interval_planner._validation import check_intervals
 from interval_planner.errors import FifoError, ParameterError, UnreachableError
 from interval_planner.fine_winds import FineWinds
@@ -75,7 +75,7 @@ from wind_ingest import EnsembleError
 from wind_ingest.times import parse_time
 
 __all__ = ['LEVEL_SETS', 'FrozenLinkTimes', 'LevelInterval', 'LevelPath', 'LevelRule',
-           'LinkCosts', 'LinkTimesInTime', 'VerticalPlanner', 'climb_steps',
+           'LinkCosts', 'LinkTimesInTime', 'SweepBound', 'VerticalPlanner', 'climb_steps',
            'flight_level_altitude_m', 'level_tas', 'plan_levels', 'semicircular']
 
 #: Columns of frozen link times computed per call of the hook (memory: L x this x F x rows).
@@ -85,19 +85,46 @@ FROZEN_BLOCK = 8
 class LinkCosts(Protocol):
     """The hook that gives the sweep its link costs, a block of columns at a time.
 
-    ``fill(k0, k1, dep, out)`` writes the float32 costs of the links into sweep columns
-    ``k0 .. k1 - 1``, flown at each level, into ``out[L, k1 - k0, F, n_rows]`` (by link
-    family and destination row; layout in :mod:`interval_planner._kernels_3d`). ``block``
-    is the most columns one call may fill. With ``needs_departures`` the costs depend on
-    when a link is flown: ``block`` is then 1 and ``dep[L, F, n_rows]`` gives the departure
-    of every link into column ``k0`` (for the time objective the time it leaves its origin
-    node, after any level change); otherwise ``dep`` is None.
+    ``fill(k0, k1, dep, out, lo, hi)`` writes the float32 costs of the links into sweep
+    columns ``k0 .. k1 - 1``, flown at each level, into ``out[L, k1 - k0, F, n_rows]`` (by
+    link family and destination row; layout in :mod:`interval_planner._kernels_3d`), at
+    least those out of the origin rows ``lo[k] .. hi[k] - 1`` of each column k (``[n_cols]``
+    each: the rows the sweep has reached; a hook may fill more). ``block`` is the most
+    columns one call may fill. With ``needs_departures`` the costs depend on when a link is
+    flown: ``block`` is then 1 and ``dep[L, F, n_rows]`` gives the departure of every link
+    into column ``k0`` (for the time objective the time it leaves its origin node, after
+    any level change); otherwise ``dep`` is None.
     """
 
     block: int
     needs_departures: bool
 
-    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None: ...
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray) -> None: ...
+
+
+class _Prune(NamedTuple):
+    """The sweep kernels' last arguments (``_kernels_3d.settle_column``): whether to prune,
+    the bound's costs to go and limit, the columns' windows (filled as the sweep goes)."""
+
+    prune: bool
+    go: np.ndarray
+    limit: float
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SweepBound:
+    """What lets a sweep drop nodes (exactly): ``go_cost[L, n_cols, n_rows]`` a lower bound
+    of every node's cost to the destination (:meth:`VerticalPlanner.costs_to_go` on link
+    costs nowhere above the sweep's) and ``limit`` an upper bound of the optimum (the cost
+    of a path the sweep could take). A node whose cost plus ``go_cost`` exceeds ``limit``
+    lies on no optimal path; the sweep drops it and relaxes no link out of it, so the
+    optimal path and its cost are those of the sweep without the bound."""
+
+    go_cost: np.ndarray
+    limit: float
 
 
 class FrozenLinkTimes:
@@ -117,11 +144,47 @@ class FrozenLinkTimes:
         self.tas_mps = level_tas(planner, len(bounds), tas_mps)
         self.winds = planner.sweep_winds(route, list(bounds), fine)
 
-    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray) -> None:
         g, config = self.planner.geometry, self.planner.config
         _kernels_3d.static_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.winds,
                                  k0, k1, self.tas_mps,
-                                 GROUND_SPEED_MODELS[config.ground_speed], self.fast, out)
+                                 GROUND_SPEED_MODELS[config.ground_speed], self.fast, lo, hi,
+                                 out)
+
+    def along(self, lp: LevelPath) -> np.ndarray:
+        """The flight time [s] of every link of a path (from :meth:`VerticalPlanner.backtrack`)
+        at its destination's level: the float32 time the sweep used
+        (``_kernels.family_times`` on that link's winds), as float64."""
+        planner = self.planner
+        g, steps, rows, levels = planner.geometry, lp.steps, lp.path.rows, lp.levels
+        if steps is None:
+            raise ParameterError('a level path without its sweep columns, expected one from '
+                                 'VerticalPlanner.backtrack')
+        model = GROUND_SPEED_MODELS[planner.config.ground_speed]
+        out = np.empty(planner.grid.lat.size, np.float32)
+        t = np.empty(len(rows) - 1)
+        for q in range(len(rows) - 1):
+            k0, k1, i, j, lev = (int(steps[q]), int(steps[q + 1]), int(rows[q]),
+                                 int(rows[q + 1]), int(levels[q + 1]))
+            f = g.family[(k1 - k0, j - i)]
+            out[:] = np.inf
+            _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]),
+                                  self.winds[lev, k0], self.winds[lev, k1],
+                                  float(self.tas_mps[lev]), model, self.fast, out)
+            t[q] = float(out[j])
+        return t
+
+    def path_cost(self, lp: LevelPath, change_penalty_s: float) -> float:
+        """The time [s] a sweep on these link times gives path ``lp``, to the bit: its
+        links' times (:meth:`along`) and a change penalty on each link that changes level,
+        added in the sweep's order (an upper bound of the sweep's optimum:
+        :class:`SweepBound`)."""
+        t, change = self.along(lp), np.diff(lp.levels) != 0
+        total, penalty_s = 0.0, float(change_penalty_s)
+        for q in range(t.size):
+            total = (total + penalty_s if change[q] else total) + float(t[q])
+        return total
 
 
 def level_tas(planner: Planner, n_levels: int, tas_mps: npt.ArrayLike | None
@@ -175,7 +238,8 @@ class LinkTimesInTime:
         self.w_o = np.zeros((4, n_rows), np.float32)
         self.w_d = np.zeros((4, n_rows), np.float32)
 
-    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray) -> None:
+    def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray) -> None:
         assert dep is not None and k1 == k0 + 1
         g, config, (cell_start, cell_row, weights) = (self.planner.geometry,
                                                       self.planner.config, self.tables)
@@ -272,12 +336,14 @@ class VerticalPlanner:
                 f'ceiling {r.ceiling_m:g} m, start {r.start_level}, end {r.end_level})')
         return usable
 
-    def sweep(self, route: Route, costs: LinkCosts, prefetch: bool = False
-              ) -> tuple[np.ndarray, np.ndarray]:
+    def sweep(self, route: Route, costs: LinkCosts, prefetch: bool = False,
+              bound: SweepBound | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Steps 1-2 on the 3-D graph: ``(cost, pred)``, each ``[L, n_cols, n_rows]``: the
         cheapest cost of each node and the link family it was reached by (layout in
         :mod:`interval_planner._kernels_3d`; :meth:`backtrack` finds the level each link
-        left from).
+        left from). Links are computed and relaxed only out of the rows a column has
+        reached, and with a ``bound`` only out of the nodes it keeps (the others' costs are
+        then inf: the optimal path is the same).
 
         ``prefetch`` (costs that do not depend on the departure): the next block's costs
         are filled in a second thread while this block is relaxed (the kernels release the
@@ -294,35 +360,49 @@ class VerticalPlanner:
         pred = np.empty((n_lev, n_cols, n_rows), np.int32)
         _kernels_3d.init_tables(cost, pred, route.origin_row, start)
         near = np.empty((n_span, n_lev, 2, self.reach + 1, n_rows))
-        block = 1 if costs.needs_departures else max(1, int(costs.block))
+        block = max(1, int(costs.block)) if prefetch and not costs.needs_departures else 1
         out = np.full((n_lev, block, n_fam, n_rows), np.inf, np.float32)
         penalty = float(self.rule.change_penalty_s)
-        if prefetch and not costs.needs_departures:
-            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, out)
+        if bound is not None and bound.go_cost.shape != cost.shape:
+            raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
+                                 f'sweep\'s {cost.shape}')
+        prune = _Prune(bound is not None,
+                       np.zeros((1, 1, 1)) if bound is None else bound.go_cost,
+                       np.inf if bound is None else float(bound.limit),
+                       np.zeros(n_cols, np.int64), np.zeros(n_cols, np.int64))
+        lo, hi = prune.lo, prune.hi
+        _kernels_3d.settle_column(cost, pred, 0, *prune)
+        if block > 1:
+            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, out, prune)
             return cost, pred
         dep = np.full((n_lev, n_fam, n_rows), np.inf)
-        for k0 in range(1, n_cols, block):
-            k1 = min(k0 + block, n_cols)
+        for k in range(1, n_cols):
             if costs.needs_departures:
-                _kernels_3d.departures(cost, k0, g.span, g.offset, usable, self.run_ptr,
-                                       self.runs, penalty, near, dep)
-                costs.fill(k0, k1, dep, out)
-                _kernels_3d.relax_departed(cost, k0, 0, out, g.span, g.offset, usable, dep,
-                                           pred)
+                _kernels_3d.departures(cost, k, g.span, g.offset, usable, self.run_ptr,
+                                       self.runs, penalty, lo, hi, near, dep)
+                costs.fill(k, k + 1, dep, out, lo, hi)
+                _kernels_3d.relax_departed(cost, k, 0, out, g.span, g.offset, usable, lo, hi,
+                                           dep, pred)
+                _kernels_3d.settle_column(cost, pred, k, *prune)
             else:
-                costs.fill(k0, k1, None, out)
-                _kernels_3d.relax_block(cost, k0, k1, out, g.span, g.offset, usable,
-                                        self.run_ptr, self.runs, penalty, near, pred)
+                costs.fill(k, k + 1, None, out, lo, hi)
+                _kernels_3d.relax_block(cost, k, k + 1, out, g.span, g.offset, usable,
+                                        self.run_ptr, self.runs, penalty, near, pred, *prune)
         return cost, pred
 
-    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, out) -> None:
-        g, n_cols = self.planner.geometry, route.cols.size
+    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, out,
+                          prune: _Prune) -> None:
+        """The frozen sweep with each block's costs filled (for every row: the windows of a
+        block's columns are not known before it is relaxed) while the previous block is
+        relaxed."""
+        g, n_cols, n_rows = self.planner.geometry, route.cols.size, cost.shape[2]
         bufs = (out, np.full_like(out, np.inf))
         starts = list(range(1, n_cols, block))
+        every_lo, every_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
 
         def fill(n: int) -> None:
             k0 = starts[n]
-            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2])
+            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2], every_lo, every_hi)
 
         penalty = float(self.rule.change_penalty_s)
         with ThreadPoolExecutor(1) as pool:
@@ -333,7 +413,35 @@ class VerticalPlanner:
                     pending = pool.submit(fill, n + 1)
                 _kernels_3d.relax_block(cost, k0, min(k0 + block, n_cols), bufs[n % 2],
                                         g.span, g.offset, usable, self.run_ptr, self.runs,
-                                        penalty, near, pred)
+                                        penalty, near, pred, *prune)
+
+    def costs_to_go(self, route: Route, costs: LinkCosts) -> np.ndarray:
+        """``[L, n_cols, n_rows]``: each node's cheapest cost to the destination (at the
+        end level, else any usable level) on frozen link costs ``costs``, inf where it
+        cannot reach it: the sweep run backwards. With link costs nowhere above another
+        hook's, a lower bound of that hook's costs to go (:class:`SweepBound`)."""
+        if costs.needs_departures:
+            raise ParameterError('costs to go need link costs that do not depend on the '
+                                 'departure (frozen winds), got a hook in time')
+        usable = self.usable(route)
+        g = self.planner.geometry
+        n_lev, n_cols, n_rows = self.n_levels, route.cols.size, self.planner.grid.lat.size
+        go = np.full((n_lev, n_cols, n_rows), np.inf)
+        end = usable.copy()
+        if self.rule.end_level is not None:
+            end[:] = False
+            end[self.rule.end_level] = usable[self.rule.end_level]
+        go[end, -1, route.dest_row] = 0.0
+        block = max(1, int(costs.block))
+        out = np.full((n_lev, block, g.span.size, n_rows), np.inf, np.float32)
+        every_lo, every_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
+        for k1 in range(n_cols, 1, -block):
+            k0 = max(1, k1 - block)
+            costs.fill(k0, k1, None, out, every_lo, every_hi)
+            _kernels_3d.relax_back_block(go, k0, k1, out, g.span, g.offset, usable,
+                                         self.run_ptr, self.runs,
+                                         float(self.rule.change_penalty_s))
+        return go
 
     def backtrack(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> LevelPath:
         """Step 3: the best path to the destination (at the end level, else the cheapest)."""
