@@ -18,8 +18,8 @@ from interval_planner.outputs.geometry import (
     wrap_lon,
 )
 
-__all__ = ['band_pieces', 'format_position', 'line_pieces', 'parse_route_string', 'route_string',
-           'thin_path', 'to_geojson']
+__all__ = ['band_pieces', 'endpoint_levels', 'format_position', 'line_pieces',
+           'parse_route_string', 'route_string', 'thin_path', 'to_geojson']
 
 PATH_NAMES = ('lower', 'upper', 'mean', 'no_wind')
 
@@ -35,6 +35,15 @@ def to_geojson(doc: dict) -> dict:
     path (``path: band``, ``time_lo_s``, ``time_hi_s``), a MultiPolygon of valid polygons, or
     no geometry (``null``) where the two paths coincide; the origin and the destination as
     Points. Every longitude is in -180..180.
+
+    A 3-D plan's paths (those with ``altitude_m``) are ``[lon, lat, altitude]`` positions,
+    the altitude the node's ``altitude_m`` [m] (RFC 7946 3.1.1: the third element is the
+    height in metres; here the ISA pressure altitude of the flight level), interpolated
+    with the latitude where a line is cut at 180. The origin and destination Points then
+    carry ``flight_level``: the flight level [FL] each path leaves the origin at (arrives
+    at the destination at), by path name; the paths may differ there, so the Points stay
+    ``[lon, lat]`` on the ground track. The band stays 2-D. A 2-D plan's output has no
+    third coordinate and no ``flight_level``.
     """
     common = {'request_id': doc['request_id'], 'forecast_id': doc['forecast_id']}
     reference = doc['lower']['path'][0][1]
@@ -49,16 +58,34 @@ def to_geojson(doc: dict) -> dict:
                                     'time_lo_s': doc['lower']['time_s'],
                                     'time_hi_s': doc['upper']['time_s']}})
     first, last = doc['lower']['path'][0], doc['lower']['path'][-1]
+    levels = endpoint_levels(doc)
     for role, (lat, lon) in (('origin', first), ('destination', last)):
         features.append({'type': 'Feature', 'geometry': {'type': 'Point',
                                                          'coordinates': [wrap_lon(lon), lat]},
-                         'properties': {**common, 'role': role}})
+                         'properties': {**common, 'role': role, **levels.get(role, {})}})
     return {'type': 'FeatureCollection', 'features': features}
 
 
 def line_pieces(path: dict, reference_lon_deg: float | None = None) -> list[list[list[float]]]:
-    """A document path's ``[lon, lat]`` pieces in -180..180, cut at the antimeridian."""
-    return split_line(path_lonlat(path['path'], reference_lon_deg))
+    """A document path's ``[lon, lat]`` pieces in -180..180, cut at the antimeridian;
+    ``[lon, lat, altitude]`` for a 3-D plan's path (with ``altitude_m`` [m]), the altitude
+    interpolated with the latitude at a cut (ValueError, one line, for altitudes that are
+    not one finite value per node)."""
+    return split_line(path_lonlat(path['path'], reference_lon_deg, path.get('altitude_m')))
+
+
+def endpoint_levels(doc: dict) -> dict[str, dict]:
+    """``{'origin': {'flight_level': {path: FL}}, 'destination': {...}}``: the flight level
+    each of the four paths that has one (a 3-D plan's) leaves the origin at and arrives at
+    the destination at (its first and last ``flight_level``); ``{}`` for a 2-D plan."""
+    out: dict[str, dict] = {}
+    for name in PATH_NAMES:
+        levels = (doc.get(name) or {}).get('flight_level')
+        if not levels:
+            continue
+        for role, k in (('origin', 0), ('destination', -1)):
+            out.setdefault(role, {'flight_level': {}})['flight_level'][name] = int(levels[k])
+    return out
 
 
 def band_pieces(doc: dict) -> list[Polygon]:

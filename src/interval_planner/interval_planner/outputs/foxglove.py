@@ -22,6 +22,15 @@ The geometries are those of the GeoJSON export (:func:`~interval_planner.outputs
 to_geojson`): longitudes in -180..180, a path across the antimeridian a MultiLineString cut
 at 180, the band valid polygons, one per stretch where the paths differ, counterclockwise.
 
+A 3-D plan (paths with ``altitude_m``): ``foxglove.GeoJSON`` has one field, the GeoJSON
+string, and no altitude field of its own; the altitude goes where GeoJSON puts it, the third
+element of each position (RFC 7946, 3.1.1): the paths are ``[lon, lat, altitude]``, the
+altitude the node's ``altitude_m`` [m] (the ISA pressure altitude of its flight level),
+interpolated with the latitude at a cut at 180, exactly as in the GeoJSON export; the
+endpoints carry ``flight_level`` (by path, as there). The Map panel is a 2-D Leaflet map: it
+reads the third element as a LatLng's ``alt`` and draws the ground track. The band stays 2-D;
+a 2-D plan's messages have no third coordinate.
+
 Every feature has the properties ``request_id`` and ``forecast_id``; paths also ``path``,
 ``time_s`` and ``distance_m``; the band ``time_lo_s`` and ``time_hi_s``. Foxglove labels a
 feature with its ``name`` property and draws LineStrings and Polygons with its ``style``
@@ -48,7 +57,7 @@ from pathlib import Path
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from interval_planner.outputs.exports import band_pieces, line_pieces
+from interval_planner.outputs.exports import band_pieces, endpoint_levels, line_pieces
 from interval_planner.outputs.geometry import geojson_line, geojson_polygons, wrap_lon
 from interval_planner.summary import printable
 
@@ -111,9 +120,10 @@ def foxglove_layers(doc: dict) -> dict[str, dict]:
                        'time_hi_s': doc['upper']['time_s'], **common,
                        'style': dict(_STYLE['band'])}}])
     (olat, olon), (dlat, dlon) = doc['lower']['path'][0], doc['lower']['path'][-1]
+    levels = endpoint_levels(doc)
     layers[ENDPOINTS_TOPIC] = _collection([
         {'type': 'Feature', 'geometry': {'type': 'Point', 'coordinates': [wrap_lon(lon), lat]},
-         'properties': {'name': role, 'role': role, **common}}
+         'properties': {'name': role, 'role': role, **common, **levels.get(role, {})}}
         for role, lat, lon in (('origin', olat, olon), ('destination', dlat, dlon))])
     return layers
 

@@ -22,7 +22,11 @@ so do KML viewers and Foxglove's Leaflet map.
   right-hand rule).
 
 All coordinates are ``(lon, lat)`` in degrees, as GeoJSON and shapely take them; the
-documents' paths are ``[lat, lon]`` (:func:`path_lonlat` turns them).
+documents' paths are ``[lat, lon]`` (:func:`path_lonlat` turns them). A 3-D plan's lines have
+a third coordinate, the altitude [m] (GeoJSON's position ``[lon, lat, height]``, RFC 7946,
+3.1.1): :func:`path_lonlat` appends it, and :func:`split_line` interpolates it at a crossing
+of 180 as it interpolates the latitude, so both pieces carry it and draw the same line. The
+band stays 2-D: it lies between paths at different levels and has no one altitude.
 """
 
 from __future__ import annotations
@@ -48,18 +52,48 @@ def wrap_lon(lon_deg: float) -> float:
 
 
 def path_lonlat(path: Sequence[Sequence[float]] | npt.ArrayLike,
-                reference_lon_deg: float | None = None) -> np.ndarray:
-    """A document's ``[[lat, lon], ...]`` path as a continuous ``(lon, lat)`` array.
+                reference_lon_deg: float | None = None,
+                altitude_m: npt.ArrayLike | None = None) -> np.ndarray:
+    """A document's ``[[lat, lon], ...]`` path as a continuous ``(lon, lat)`` array, or
+    ``(lon, lat, altitude)`` with ``altitude_m``.
 
     Longitudes are unwrapped (no step of 180 deg or more between two nodes; a planner path
     already has none) and shifted by a multiple of 360 so that the first lies within 180 deg
     of ``reference_lon_deg`` (default: as it is), so several paths share one frame.
+
+    Parameters
+    ----------
+    path : array_like [shape=(N, 2)]
+        ``[lat, lon]`` of each node [deg].
+    reference_lon_deg : float, optional
+        The longitude [deg] the first node is brought within 180 deg of.
+    altitude_m : array_like [shape=(N,)], optional
+        The altitude of each node [m] (a 3-D plan's ``altitude_m``), the third column.
+
+    Returns
+    -------
+    ndarray [shape=(N, 2)] or [shape=(N, 3)]
+
+    Raises
+    ------
+    ValueError
+        for altitudes that are not one finite value per node (one line).
     """
     points = np.asarray(path, dtype=float).reshape(-1, 2)
     lon = np.unwrap(points[:, 1], period=360.0)
     if reference_lon_deg is not None and lon.size:
         lon = lon + 360.0 * np.round((reference_lon_deg - lon[0]) / 360.0)
-    return np.column_stack([lon, points[:, 0]])
+    if altitude_m is None:
+        return np.column_stack([lon, points[:, 0]])
+    alt = np.asarray(altitude_m, dtype=float)
+    if alt.shape != lon.shape:
+        raise ValueError(f'altitude_m of shape {alt.shape} for a path of {lon.size} nodes, '
+                         'expected one altitude [m] per node')
+    if not np.isfinite(alt).all():
+        bad = alt[~np.isfinite(alt)][0]
+        raise ValueError(f'altitude_m {bad} at node {int(np.flatnonzero(~np.isfinite(alt))[0])}'
+                         ', expected a finite altitude [m]')
+    return np.column_stack([lon, points[:, 0], alt])
 
 
 def _strip(lon_deg: float) -> int:
@@ -68,21 +102,27 @@ def _strip(lon_deg: float) -> int:
 
 
 def split_line(lonlat: npt.ArrayLike) -> list[list[list[float]]]:
-    """A continuous ``(lon, lat)`` line cut at every meridian ``180 + 360 k`` it crosses.
+    """A continuous ``(lon, lat)`` or ``(lon, lat, altitude)`` line cut at every meridian
+    ``180 + 360 k`` it crosses.
 
     Parameters
     ----------
-    lonlat : array_like [shape=(N, 2)]
-        The line's points, longitudes continuous (:func:`path_lonlat`) [deg].
+    lonlat : array_like [shape=(N, 2)] or [shape=(N, 3)]
+        The line's points, longitudes continuous (:func:`path_lonlat`) [deg], latitudes
+        [deg] and, in a third column, altitudes [m].
 
     Returns
     -------
-    list of pieces, each a list of ``[lon, lat]`` [deg] in -180..180
+    list of pieces, each a list of ``[lon, lat]`` [deg] (or ``[lon, lat, altitude]``) in
+    -180..180
         One piece for a line that does not cross; otherwise a piece ends on +180 (or -180)
-        where the next starts on -180 (or +180), at the same latitude: the linear
-        interpolation of the crossing link, or the node itself where one lies on 180.
+        where the next starts on -180 (or +180), at the same latitude and altitude: the
+        linear interpolation (in longitude) of the crossing link, or the node itself where
+        one lies on 180.
     """
-    points = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+    raw = np.asarray(lonlat, dtype=float)
+    width = raw.shape[-1] if raw.ndim == 2 and raw.shape[-1] in (2, 3) else 2
+    points = raw.reshape(-1, width)
     lon = points[:, 0]
     lo, hi = np.minimum(lon[:-1], lon[1:]), np.maximum(lon[:-1], lon[1:])
     # links that may cross a meridian 180 + 360 k (ends included), and interior nodes on one
@@ -90,15 +130,16 @@ def split_line(lonlat: npt.ArrayLike) -> list[list[list[float]]]:
     on_node = _on_boundary(lon)
     on_node[[0, -1]] = False
     pieces: list[np.ndarray] = []
-    head: list[tuple[float, float]] = []  # the crossing point that starts the next piece
+    head: list[tuple[float, ...]] = []  # the crossing point that starts the next piece
     start = 0
     for i in sorted({*np.nonzero(crossing)[0].tolist(), *np.nonzero(on_node)[0].tolist()}):
         if on_node[i] and i > start:  # a node on 180: the line may go on on the other side
             pieces.append(_rows(head, points[start:i + 1]))
             head, start = [], i
         if i < len(crossing) and crossing[i]:
-            (lon0, lat0), (lon1, lat1) = points[i], points[i + 1]
-            marks = [(m, lat0 + (m - lon0) / (lon1 - lon0) * (lat1 - lat0))
+            (lon0, *rest0), (lon1, *rest1) = points[i], points[i + 1]
+            marks = [(m, *(v0 + (m - lon0) / (lon1 - lon0) * (v1 - v0)
+                           for v0, v1 in zip(rest0, rest1, strict=True)))
                      for m in _boundaries(lon0, lon1)]
             if not marks:
                 continue
@@ -123,10 +164,11 @@ def _boundaries(lon0: float, lon1: float) -> list[float]:
     return ms if lon1 > lon0 else ms[::-1]
 
 
-def _rows(head: Sequence[tuple[float, float]], body: np.ndarray,
-          tail: Sequence[tuple[float, float]] = ()) -> np.ndarray:
-    return np.concatenate([np.array(head, float).reshape(-1, 2), body,
-                           np.array(tail, float).reshape(-1, 2)])
+def _rows(head: Sequence[tuple[float, ...]], body: np.ndarray,
+          tail: Sequence[tuple[float, ...]] = ()) -> np.ndarray:
+    width = body.shape[1]
+    return np.concatenate([np.array(head, float).reshape(-1, width), body,
+                           np.array(tail, float).reshape(-1, width)])
 
 
 def _shift_piece(piece: np.ndarray) -> list[list[float]]:

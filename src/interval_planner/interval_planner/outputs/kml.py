@@ -3,8 +3,9 @@
 The document holds, in folders:
 
 - ``Paths``: the lower, upper, mean-wind and no-wind paths as LineStrings (every node of the
-  plan, coordinates ``lon,lat``), each with its flight time in the description; a path that
-  crosses the antimeridian is a MultiGeometry of its LineStrings cut at 180;
+  plan, coordinates ``lon,lat``, ``lon,lat,alt`` for a 3-D plan), each with its flight time
+  in the description; a path that crosses the antimeridian is a MultiGeometry of its
+  LineStrings cut at 180;
 - ``Trajectory interval band``: the area between the lower and the upper path, semi-
   transparent: a MultiGeometry of valid Polygons, one per stretch where the paths differ, cut
   at 180 (:mod:`~interval_planner.outputs.geometry`); no Placemark where the paths coincide
@@ -15,6 +16,18 @@ The document holds, in folders:
 
 Longitudes are written in -180..180, as KML requires, and geometries are cut at 180, as in
 the GeoJSON.
+
+A 3-D plan (paths with ``altitude_m``): the paths' coordinates are ``lon,lat,alt``, the
+altitude the node's ``altitude_m`` [m] (the ISA pressure altitude of its flight level), with
+``altitudeMode`` ``absolute`` (above mean sea level; OGC KML 2.2, kml:altitudeModeEnumType),
+so Google Earth draws each path at its levels (``tessellate`` is left out: KML applies it only
+to lines clamped to the ground); a cut at 180 interpolates the altitude with the latitude.
+Each filed point is a Point at the altitude of the level flown just past it (the level of
+its waypoint row), ``absolute`` as well. The band, the origin and the destination stay on the
+ground (the band lies between paths at different levels; the paths may leave the origin at
+different levels, which the origin's and destination's descriptions give). A 2-D plan's KML
+is as it was: no ``altitudeMode`` (KML's default, ``clampToGround``, which ignores the
+altitude simplekml writes, 0) and tessellated lines.
 
 Text from the document is data: names carry it :func:`~interval_planner.summary.printable`
 (no control character, which XML 1.0 does not allow), descriptions, which Google Earth shows
@@ -34,7 +47,7 @@ from xml.sax.saxutils import escape
 import simplekml
 
 from interval_planner.outputs import profile
-from interval_planner.outputs.exports import band_pieces, line_pieces
+from interval_planner.outputs.exports import band_pieces, endpoint_levels, line_pieces
 from interval_planner.outputs.flightplan import FlightPlan, waypoint_rows
 from interval_planner.outputs.geometry import polygon_rings, wrap_lon
 from interval_planner.summary import hours_minutes, printable
@@ -56,8 +69,31 @@ def _lon180(lon_deg: float) -> float:
     return wrap_lon(lon_deg)
 
 
-def _tuples(points: list[list[float]]) -> list[tuple[float, float]]:
-    return [(float(lon), float(lat)) for lon, lat in points]
+def _tuples(points: list[list[float]]) -> list[tuple[float, ...]]:
+    """KML coordinates: ``(lon, lat)``, or ``(lon, lat, alt)`` for points with an altitude."""
+    return [tuple(float(v) for v in point) for point in points]
+
+
+def _absolute(geometry: simplekml.LineString | simplekml.Point) -> None:
+    """Put a geometry with altitudes at them: ``altitudeMode`` ``absolute`` (above mean sea
+    level), written before ``coordinates`` as the KML 2.2 schema orders a Point's and a
+    LineString's children (simplekml's Point writes its coordinates first)."""
+    geometry.altitudemode = simplekml.AltitudeMode.absolute
+    geometry._kml.move_to_end('coordinates')  # noqa: SLF001 (simplekml has no public way)
+
+
+def _point_altitudes(plan: FlightPlan, path: dict) -> list[float | None]:
+    """The altitude [m] of each filed point of a 3-D path: the ``altitude_m`` of the level
+    flown just past it, by the rule of its waypoint row's ``flight_level``
+    (:func:`~interval_planner.outputs.profile.waypoint_rows_3d`); None without altitudes."""
+    altitude = path.get('altitude_m')
+    if altitude is None:
+        return [None] * len(plan.fixes)
+    lon = [float(p[1]) for p in path['path']]
+    last = len(plan.fixes) - 1
+    return [float(altitude[-1]) if i == last
+            else float(profile.level_after(lon, altitude, fix.lon_deg))
+            for i, fix in enumerate(plan.fixes)]
 
 
 def _text(value: object) -> str:
@@ -94,13 +130,18 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
     for name, (colour, width) in _STYLE.items():
         p = doc[name]
         pieces = line_pieces(p, reference)
+        three_d_line = len(pieces[0][0]) == 3
         if len(pieces) == 1:
             line = paths.newlinestring(name=_text(name), coords=_tuples(pieces[0]))
-            line.tessellate = 1
+            lines = [line]
         else:  # across the antimeridian: one LineString per side
             line = paths.newmultigeometry(name=_text(name))
-            for piece in pieces:
-                line.newlinestring(coords=_tuples(piece)).tessellate = 1
+            lines = [line.newlinestring(coords=_tuples(piece)) for piece in pieces]
+        for geometry in lines:
+            if three_d_line:
+                _absolute(geometry)
+            else:
+                geometry.tessellate = 1
         line.description = _text(f"{_LABEL[name]}: {p['time_s']:.0f} s "
                                  f"({hours_minutes(p['time_s'])}), "
                                  f"{p['distance_m'] / 1000:.0f} km")
@@ -127,9 +168,13 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
         folder.description = _text(plan.item15)
         rows = (profile.waypoint_rows_3d(plan, doc[name], block, departure) if three_d
                 else waypoint_rows(plan, departure))
-        for row in rows:
+        heights = _point_altitudes(plan, doc[name])
+        for row, height in zip(rows, heights, strict=True):
+            at = (_lon180(row['lon_deg']), row['lat_deg'])
             point = folder.newpoint(name=_text(row['point']),
-                                    coords=[(_lon180(row['lon_deg']), row['lat_deg'])])
+                                    coords=[at if height is None else (*at, height)])
+            if height is not None:
+                _absolute(point)
             text = f"EET {row['eet']}"
             if row['eto_utc']:
                 text += f"; ETO {row['eto_utc']}"
@@ -146,8 +191,14 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
                                 if row['fuel_remaining_kg'] != '' else ''))
             point.description = _text(text)
     (olat, olon), (dlat, dlon) = doc['lower']['path'][0], doc['lower']['path'][-1]
+    levels = endpoint_levels(doc)
     for role, lat, lon in (('Origin', olat, olon), ('Destination', dlat, dlon)):
-        kml.newpoint(name=_text(role), coords=[(_lon180(lon), float(lat))])
+        end = kml.newpoint(name=_text(role), coords=[(_lon180(lon), float(lat))])
+        end_levels = levels.get(role.lower())
+        if end_levels:
+            verb = 'leaves at' if role == 'Origin' else 'arrives at'
+            end.description = _text('; '.join(f'{_LABEL[n]} {verb} FL{fl:03d}'
+                                              for n, fl in end_levels['flight_level'].items()))
     return kml
 
 
