@@ -41,6 +41,7 @@ from interval_planner.outputs.kml import KML_NAMESPACE
 from interval_planner.settings import MPS_PER_KT
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode, encode
+from tests.plan3d_docs import ALTITUDE_ROUNDING_M, fl_altitude_m, plan_doc_3d
 from tests.route_integral import evaluate_route
 from wind_ingest import SyntheticJet, synthetic_ensemble
 
@@ -353,6 +354,78 @@ def test_kml_parses_back_with_the_paths(doc, ensemble):
     ends = {p.find('k:name', ns).text: _coordinates(p, ns)
             for p in document.findall('k:Placemark', ns)}
     assert ends == {'Origin': [(-90.0, 30.0)], 'Destination': [(10.0, 60.0)]}
+
+
+def _coordinates_3d(element, ns):
+    text = element.find('k:coordinates', ns).text
+    return [tuple(float(v) for v in c.split(',')) for c in text.split()]
+
+
+def _children(element):
+    return [child.tag.split('}')[1] for child in element]
+
+
+def test_a_2d_plans_kml_has_no_altitude(doc, ensemble):
+    plans, _ = rounding_costs(doc, MeanWind.of(ensemble))
+    root = ET.fromstring(to_kml(doc, plans, datetime(2016, 1, 9, tzinfo=UTC)).kml())
+    ns = {'k': KML_NAMESPACE}
+    assert root.find('.//k:altitudeMode', ns) is None  # clampToGround, KML's default
+    for element in root.iter(f'{{{KML_NAMESPACE}}}coordinates'):
+        assert {c.split(',')[2] for c in element.text.split()} == {'0.0'}  # simplekml's 0
+    for line in root.iter(f'{{{KML_NAMESPACE}}}LineString'):
+        assert line.find('k:tessellate', ns).text == '1'
+
+
+def test_a_3d_plans_kml_flies_its_paths_and_points_at_their_levels():
+    """KML: a 3-D plan's paths are lon,lat,alt with altitudeMode absolute (before the
+    coordinates, as the KML 2.2 schema orders them), alt the node's altitude, FL x 100 ft by
+    hand; each filed point at the level its description files; band and ends on the
+    ground."""
+    from interval_planner.outputs.report import profile_plans
+
+    doc = plan_doc_3d((30, -90), (60, 10), request_id='kml-3d')
+    assert len(set(doc['lower']['flight_level'])) > 1
+    plans = profile_plans(doc)
+    root = ET.fromstring(to_kml(doc, plans, datetime(2016, 1, 9, tzinfo=UTC)).kml())
+    ns = {'k': KML_NAMESPACE}
+    document = root.find('k:Document', ns)
+    folders = {f.find('k:name', ns).text: f for f in document.findall('k:Folder', ns)}
+    lines = {p.find('k:name', ns).text: p.find('k:LineString', ns)
+             for p in folders['Paths'].findall('k:Placemark', ns)}
+    assert list(lines) == list(PATHS)
+    for name, line in lines.items():
+        assert _children(line) == ['altitudeMode', 'coordinates']  # no tessellate
+        assert line.find('k:altitudeMode', ns).text == 'absolute'
+        coords = np.array(_coordinates_3d(line, ns))
+        assert coords[:, :2].tolist() == [[lon, lat] for lat, lon in doc[name]['path']]
+        assert coords[:, 2].tolist() == doc[name]['altitude_m']
+        np.testing.assert_allclose(coords[:, 2], fl_altitude_m(doc[name]['flight_level']),
+                                   rtol=0, atol=ALTITUDE_ROUNDING_M)
+    for name in PATHS:
+        placemarks = folders[f'Filed route: {name}'].findall('k:Placemark', ns)
+        assert [p.find('k:name', ns).text for p in placemarks] == [
+            f.name for f in plans[name].fixes]
+        levels = []
+        for placemark in placemarks:
+            point = placemark.find('k:Point', ns)
+            assert _children(point) == ['altitudeMode', 'coordinates']
+            assert point.find('k:altitudeMode', ns).text == 'absolute'
+            ((_, _, alt),) = _coordinates_3d(point, ns)
+            (fl,) = re.findall(r'; FL(\d{3})', placemark.find('k:description', ns).text)
+            assert abs(alt - fl_altitude_m(int(fl))) <= ALTITUDE_ROUNDING_M
+            levels.append(int(fl))
+        # the origin files the first link's level, the destination the level arrived at
+        assert levels[0] == doc[name]['flight_level'][1]
+        assert levels[-1] == doc[name]['flight_level'][-1]
+    band = folders['Trajectory interval band']
+    assert band.find('.//k:Polygon', ns) is not None
+    assert band.find('.//k:altitudeMode', ns) is None  # draped on the ground
+    ends = {p.find('k:name', ns).text: p for p in document.findall('k:Placemark', ns)}
+    for role, k, verb in (('Origin', 0, 'leaves at'), ('Destination', -1, 'arrives at')):
+        assert ends[role].find('.//k:altitudeMode', ns) is None
+        text = ends[role].find('k:description', ns).text
+        assert f"lower path (T_lo) {verb} FL{doc['lower']['flight_level'][k]:03d}" in text
+        assert f"no-wind path {verb} FL{doc['no_wind']['flight_level'][k]:03d}" in text
 
 
 # --- the chart ------------------------------------------------------------------------------

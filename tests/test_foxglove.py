@@ -19,6 +19,7 @@ from interval_planner.outputs.foxglove import (
 )
 from interval_planner.wire import result_to_doc
 from msgs_json import decode, encode
+from tests.plan3d_docs import ALTITUDE_ROUNDING_M, fl_altitude_m, plan_doc_3d
 from wind_ingest import SyntheticJet, synthetic_ensemble
 
 PATH_TOPICS = {'/plan/lower': 'lower', '/plan/upper': 'upper', '/plan/mean': 'mean',
@@ -126,6 +127,41 @@ def test_every_message_validates_and_carries_the_planned_paths(tmp_path, doc):
                     else [p for polygon in geometry['coordinates'] for p in polygon[0]]
                     if geometry['type'] == 'MultiPolygon' else [geometry['coordinates']])
             assert all(len(p) == 2 and positions([p]) == [p] for p in flat)
+    assert 'flight_level' not in origin['properties']  # a 2-D plan's ends have no level
+
+
+def test_a_3d_plan_carries_the_altitude_of_every_node_in_its_geojson(tmp_path):
+    """foxglove.GeoJSON has one field, the GeoJSON string: a 3-D plan's altitudes are the
+    third element of its positions [m] (RFC 7946 3.1.1), FL x 100 ft by hand; the messages
+    still validate; the band stays 2-D; the ends name each path's flight level."""
+    doc = plan_doc_3d((30, -90), (60, 10), request_id='foxglove-3d')
+    assert len(set(doc['lower']['flight_level'])) > 1
+    _, _, messages = read_back(write_foxglove_mcap(doc, tmp_path / 'map3d.mcap'))
+    validator = jsonschema_rs.validator_for(geojson_schema())
+    layers = {}
+    for _, channel, message in messages:
+        payload = json.loads(message.data)
+        validator.validate(payload)
+        layers[channel.topic] = json.loads(payload['geojson'])
+    for topic, name in PATH_TOPICS.items():
+        (feature,) = layers[topic]['features']
+        coords = feature['geometry']['coordinates']
+        assert feature['geometry']['type'] == 'LineString'
+        assert [c[:2] for c in coords] == [[lon, lat] for lat, lon in doc[name]['path']]
+        altitudes = [c[2] for c in coords]
+        assert altitudes == doc[name]['altitude_m']
+        assert max(abs(a - b) for a, b in zip(
+            altitudes, fl_altitude_m(doc[name]['flight_level']), strict=True)) \
+            <= ALTITUDE_ROUNDING_M
+    (band,) = layers['/plan/band']['features']
+    assert all(len(p) == 2 for polygon in band['geometry']['coordinates']
+               for ring in polygon for p in ring)
+    origin, destination = layers['/plan/endpoints']['features']
+    assert origin['geometry']['coordinates'] == [-90.0, 30.0]
+    assert origin['properties']['flight_level'] == {n: doc[n]['flight_level'][0]
+                                                    for n in PATH_TOPICS.values()}
+    assert destination['properties']['flight_level'] == {n: doc[n]['flight_level'][-1]
+                                                         for n in PATH_TOPICS.values()}
 
 
 def test_a_failed_result_has_nothing_to_draw(tmp_path, doc):

@@ -1,5 +1,6 @@
 """Outputs: figures (looked at by pixel), GeoJSON and route strings parsed back, the report."""
 
+import copy
 import json
 import subprocess
 import sys
@@ -24,6 +25,13 @@ from interval_planner.outputs.coastlines import coastlines
 from interval_planner.outputs.exports import thin_path
 from interval_planner.wire import result_to_doc
 from msgs_json import decode, encode
+from tests.plan3d_docs import (
+    ALTITUDE_ROUNDING_M,
+    PATHS,
+    fl_altitude_m,
+    plan_doc_3d,
+    without_profile,
+)
 from wind_ingest import SyntheticJet, synthetic_ensemble
 
 CONFIG = PlannerConfig(dlat_deg=0.25, dlon_deg=0.5, fanout=5)
@@ -92,6 +100,73 @@ def test_geojson_parses_back(ensemble):
     assert lower['geometry']['coordinates'] == [[lon, lat] for lat, lon in doc['lower']['path']]
     points = [f for f in back['features'] if f['geometry']['type'] == 'Point']
     assert points[0]['geometry']['coordinates'] == [-90.0, 30.0]
+
+
+def _positions(geometry):
+    """Every position of a GeoJSON geometry (None: none), flattened."""
+    if geometry is None:
+        return []
+    depth = {'Point': 0, 'LineString': 1, 'MultiLineString': 2, 'MultiPolygon': 3}
+    out = [geometry['coordinates']]
+    for _ in range(depth[geometry['type']]):
+        out = [p for part in out for p in part]
+    return out
+
+
+@pytest.fixture(scope='module')
+def doc_3d():
+    return plan_doc_3d((30, -90), (60, 10))
+
+
+def test_geojson_of_a_3d_plan_has_the_altitude_of_every_node(doc_3d):
+    """RFC 7946 3.1.1: a position's third element is its height [m]; a 3-D plan's path
+    positions carry the node's altitude, FL x 100 ft by hand (within the document's 0.1 m
+    rounding) and the document's altitude_m exactly; the ends name each path's flight level;
+    the same paths without their profile are the 2-D GeoJSON, positions [lon, lat]."""
+    doc = doc_3d
+    assert len(set(doc['lower']['flight_level'])) > 1  # a step climb: altitudes change along
+    back = json.loads(json.dumps(to_geojson(doc)))
+    lines = [f for f in back['features'] if f['properties'].get('path') in (*PATHS, 'member')]
+    paths = [doc[n] for n in PATHS] + doc['members']
+    assert len(lines) == len(paths) == 4 + 4
+    for line, path in zip(lines, paths, strict=True):
+        assert line['geometry']['type'] == 'LineString'
+        coords = np.array(line['geometry']['coordinates'])
+        assert coords.shape == (len(path['path']), 3)
+        assert coords[:, :2].tolist() == [[lon, lat] for lat, lon in path['path']]
+        np.testing.assert_allclose(coords[:, 2], fl_altitude_m(path['flight_level']),
+                                   rtol=0, atol=ALTITUDE_ROUNDING_M)
+        assert coords[:, 2].tolist() == path['altitude_m']
+    ends = {f['properties']['role']: f for f in back['features'] if 'role' in f['properties']}
+    for role, k, (lat, lon) in (('origin', 0, (30.0, -90.0)), ('destination', -1, (60.0, 10.0))):
+        assert ends[role]['geometry']['coordinates'] == [lon, lat]  # the ground track's end
+        assert ends[role]['properties']['flight_level'] == {
+            n: doc[n]['flight_level'][k] for n in PATHS}
+    (band,) = [f for f in back['features'] if f['properties'].get('path') == 'band']
+    assert all(len(p) == 2 for p in _positions(band['geometry']))
+    # The 2-D plan of the same paths: as before, no third coordinate and no flight level.
+    flat = to_geojson(without_profile(doc))
+    assert len(flat['features']) == len(back['features'])
+    for two, three in zip(flat['features'], back['features'], strict=True):
+        assert all(len(p) == 2 for p in _positions(two['geometry']))
+        assert [p[:2] for p in _positions(three['geometry'])] == _positions(two['geometry'])
+        assert 'flight_level' not in two['properties']
+        assert {k: v for k, v in three['properties'].items() if k != 'flight_level'} \
+            == two['properties']
+
+
+def test_geojson_refuses_altitudes_that_are_not_one_per_node_in_one_line(doc_3d):
+    doc = copy.deepcopy(doc_3d)
+    n = len(doc['upper']['path'])
+    doc['upper']['altitude_m'] = doc['upper']['altitude_m'][:-1]
+    with pytest.raises(ValueError, match=rf'^upper: altitude_m of shape \({n - 1},\) for a path of '
+                                         rf'{n} nodes, expected one altitude \[m\] per node$'):
+        to_geojson(doc)
+    doc['upper']['altitude_m'] = [*doc_3d['upper']['altitude_m'][:3], float('nan'),
+                                  *doc_3d['upper']['altitude_m'][4:]]
+    with pytest.raises(ValueError, match=r'^upper: altitude_m nan at node 3, expected a finite '
+                                         r'altitude \[m\]$'):
+        to_geojson(doc)
 
 
 @pytest.mark.parametrize(('lat', 'lon', 'text'), [

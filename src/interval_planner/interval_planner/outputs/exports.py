@@ -49,10 +49,11 @@ def to_geojson(doc: dict) -> dict:
     reference = doc['lower']['path'][0][1]
     features = []
     for name in PATH_NAMES:
-        features.append(_line(doc[name], {**common, 'path': name}, reference))
+        features.append(_line(doc[name], {**common, 'path': name}, reference, name))
     for i, member in enumerate(doc.get('members', [])):
         features.append(_line(member, {**common, 'path': 'member',
-                                       'member': member.get('member', i)}, reference))
+                                       'member': member.get('member', i)}, reference,
+                              f'member {i}'))
     features.append({'type': 'Feature', 'geometry': geojson_polygons(band_pieces(doc)),
                      'properties': {**common, 'path': 'band',
                                     'time_lo_s': doc['lower']['time_s'],
@@ -66,12 +67,17 @@ def to_geojson(doc: dict) -> dict:
     return {'type': 'FeatureCollection', 'features': features}
 
 
-def line_pieces(path: dict, reference_lon_deg: float | None = None) -> list[list[list[float]]]:
+def line_pieces(path: dict, reference_lon_deg: float | None = None,
+                name: str = 'path') -> list[list[list[float]]]:
     """A document path's ``[lon, lat]`` pieces in -180..180, cut at the antimeridian;
     ``[lon, lat, altitude]`` for a 3-D plan's path (with ``altitude_m`` [m]), the altitude
-    interpolated with the latitude at a cut (ValueError, one line, for altitudes that are
-    not one finite value per node)."""
-    return split_line(path_lonlat(path['path'], reference_lon_deg, path.get('altitude_m')))
+    interpolated with the latitude at a cut. ValueError (one line, starting with ``name``)
+    for altitudes that are not one finite value per node."""
+    try:
+        lonlat = path_lonlat(path['path'], reference_lon_deg, path.get('altitude_m'))
+    except ValueError as e:
+        raise ValueError(f'{name}: {e}') from None
+    return split_line(lonlat)
 
 
 def endpoint_levels(doc: dict) -> dict[str, dict]:
@@ -96,9 +102,9 @@ def band_pieces(doc: dict) -> list[Polygon]:
     return split_polygons(band_polygons(lower, upper))
 
 
-def _line(path: dict, properties: dict, reference_lon_deg: float) -> dict:
+def _line(path: dict, properties: dict, reference_lon_deg: float, name: str) -> dict:
     return {'type': 'Feature',
-            'geometry': geojson_line(line_pieces(path, reference_lon_deg)),
+            'geometry': geojson_line(line_pieces(path, reference_lon_deg, name)),
             'properties': {**properties, 'time_s': path['time_s'],
                            'distance_m': path['distance_m']}}
 

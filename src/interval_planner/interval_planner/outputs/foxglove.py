@@ -108,7 +108,7 @@ def foxglove_layers(doc: dict) -> dict[str, dict]:
         p = doc[name]
         layers[topic] = _collection([{
             'type': 'Feature',
-            'geometry': geojson_line(line_pieces(p, reference)),
+            'geometry': geojson_line(line_pieces(p, reference, name)),
             'properties': {'name': f"{_LABEL[name]}: {p['time_s']:.0f} s", 'path': name,
                            'time_s': p['time_s'], 'distance_m': p['distance_m'], **common,
                            'style': dict(_STYLE[name])}}])

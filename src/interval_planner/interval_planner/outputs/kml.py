@@ -129,7 +129,7 @@ def to_kml(doc: dict, plans: dict[str, FlightPlan] | None = None,
     reference = doc['lower']['path'][0][1]
     for name, (colour, width) in _STYLE.items():
         p = doc[name]
-        pieces = line_pieces(p, reference)
+        pieces = line_pieces(p, reference, name)
         three_d_line = len(pieces[0][0]) == 3
         if len(pieces) == 1:
             line = paths.newlinestring(name=_text(name), coords=_tuples(pieces[0]))
