@@ -159,8 +159,9 @@ def test_geojson_refuses_altitudes_that_are_not_one_per_node_in_one_line(doc_3d)
     doc = copy.deepcopy(doc_3d)
     n = len(doc['upper']['path'])
     doc['upper']['altitude_m'] = doc['upper']['altitude_m'][:-1]
-    with pytest.raises(ValueError, match=rf'^upper: altitude_m of shape \({n - 1},\) for a path of '
-                                         rf'{n} nodes, expected one altitude \[m\] per node$'):
+    with pytest.raises(ValueError, match=rf'^upper: altitude_m of shape \({n - 1},\) for a '
+                                         rf'path of {n} nodes, expected one altitude \[m\] '
+                                         r'per node$'):
         to_geojson(doc)
     doc['upper']['altitude_m'] = [*doc_3d['upper']['altitude_m'][:3], float('nan'),
                                   *doc_3d['upper']['altitude_m'][4:]]
