@@ -36,6 +36,7 @@ from interval_planner.outputs.geometry import band_polygons, split_line
 from interval_planner.outputs.kml import KML_NAMESPACE
 from interval_planner.wire import result_to_doc
 from msgs_json import decode, encode
+from tests.plan3d_docs import ALTITUDE_ROUNDING_M, fl_altitude_m, plan_doc_3d
 from wind_ingest import SyntheticJet, load_forecast, synthetic_ensemble
 
 PATHS = ('lower', 'upper', 'mean', 'no_wind')
@@ -316,6 +317,41 @@ def test_a_line_across_180_and_back_is_three_pieces():
                       [[180.0, 16.0], [176.0, 18.0]]]
 
 
+def test_a_line_with_altitudes_across_180_and_back_keeps_them_on_both_sides():
+    """The three pieces above with an altitude per node [m]: a crossing's altitude is
+    interpolated as its latitude (t = 0.5: 1500 m; t = 0.6: 2000 + 0.6 x 2000 = 3200 m) and
+    is the same on both sides of the cut; lon and lat as without altitudes."""
+    lonlat = np.array([[175.0, 10.0, 1000.0], [185.0, 12.0, 2000.0], [186.0, 13.0, 2000.0],
+                       [176.0, 18.0, 4000.0]])
+    pieces = split_line(lonlat)
+    assert pieces == [[[175.0, 10.0, 1000.0], [180.0, 11.0, 1500.0]],
+                      [[-180.0, 11.0, 1500.0], [-175.0, 12.0, 2000.0], [-174.0, 13.0, 2000.0],
+                       [-180.0, 16.0, 3200.0]],
+                      [[180.0, 16.0, 3200.0], [176.0, 18.0, 4000.0]]]
+    assert [[p[:2] for p in piece] for piece in pieces] == split_line(lonlat[:, :2])
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=st.floats(-400.0, 400.0), lat0=st.floats(-60.0, 60.0),
+       steps=st.lists(st.tuples(st.floats(-40.0, 40.0), st.floats(-5.0, 5.0)),
+                      min_size=1, max_size=30))
+def test_split_line_interpolates_the_altitude_as_the_latitude(start, lat0, steps):
+    """Any continuous line whose altitude is an affine function of its latitude: a linear
+    interpolation keeps that relation, so every point written, crossings included, has
+    altitude = 9000 + 40 lat; its lon and lat are those of the 2-D split."""
+    lon = start + np.cumsum([0.0] + [a for a, _ in steps])
+    lat = np.clip(lat0 + np.cumsum([0.0] + [b for _, b in steps]), -85, 85)
+    assume(np.all(np.abs(np.diff(lon)) > 1e-6))
+    pieces = split_line(np.column_stack([lon, lat, 9000.0 + 40.0 * lat]))
+    assert [[p[:2] for p in piece] for piece in pieces] == split_line(np.column_stack([lon,
+                                                                                       lat]))
+    for piece in pieces:
+        for _, y, alt in piece:
+            assert alt == pytest.approx(9000.0 + 40.0 * y, abs=1e-7)
+    for a, b in zip(pieces, pieces[1:], strict=False):
+        assert b[0][1:] == a[-1][1:]  # the same latitude and altitude on both sides
+
+
 @settings(max_examples=60, deadline=None)
 @given(start=st.floats(-400.0, 400.0), lat0=st.floats(-60.0, 60.0),
        steps=st.lists(st.tuples(st.floats(-40.0, 40.0), st.floats(-5.0, 5.0)),
@@ -338,6 +374,105 @@ def test_split_line_agrees_with_the_antimeridian_package(start, lat0, steps):
     assert len(theirs) == len(pieces)
     for mine, other in zip(pieces, theirs, strict=True):
         np.testing.assert_allclose(np.array(mine), np.array(other), atol=1e-6)
+
+
+# -- a 3-D plan across 180 ---------------------------------------------------------------
+
+@pytest.fixture(scope='module')
+def never_meet_3d(never_meet):
+    """never_meet with a vertical profile: the lower (and mean) path climbs from FL350 to
+    FL370 on the link that crosses 180 (179.75 to 180.25 E), the upper (and no-wind) path
+    flies FL390; altitude_m as the documents round it (0.1 m)."""
+    doc = {**never_meet, 'version': 2}
+    lon = np.array([p[1] for p in never_meet['lower']['path']])
+    climb = np.where(lon < 180.0, 350, 370)
+    for name, levels in (('lower', climb), ('mean', climb), ('upper', np.full(lon.size, 390)),
+                         ('no_wind', np.full(lon.size, 390))):
+        doc[name] = {**never_meet[name], 'flight_level': levels.tolist(),
+                     'altitude_m': [round(a, 1) for a in fl_altitude_m(levels)]}
+    return doc
+
+
+@pytest.fixture(scope='module')
+def pacific_3d():
+    """A 3-D plan Tokyo to Seattle (A359, minimum time) on the synthetic jet at three levels
+    across the antimeridian."""
+    return plan_doc_3d(NRT, SEA, SyntheticJet(n_members=4, lat_min_deg=25.0,
+                                              lat_max_deg=65.0, lon_min_deg=130.0,
+                                              lon_max_deg=250.0), COARSE, 'pacific-3d')
+
+
+def crossing_altitudes(path, altitude_m):
+    """Altitude [m] at every crossing of 180 + 360 k, linear in longitude between nodes as
+    :func:`crossing_latitudes`' latitude, or the node's own where a node lies on it."""
+    lon, _ = continuous(path)
+    alt = np.asarray(altitude_m, dtype=float)
+    out = []
+    for i in range(lon.size - 1):
+        a, b = lon[i], lon[i + 1]
+        for k in range(-2, 3):
+            m = 180.0 + 360.0 * k
+            if min(a, b) < m < max(a, b):
+                out.append(alt[i] + (m - a) / (b - a) * (alt[i + 1] - alt[i]))
+            elif a == m and 0 < i and (lon[i - 1] - m) * (b - m) < 0:
+                out.append(alt[i])
+    return out
+
+
+def _kml_lines_3d(doc):
+    """{path name: [[(lon, lat, alt), ...] per LineString]} of the KML's paths, and whether
+    every one of them is altitudeMode absolute."""
+    root = ET.fromstring(to_kml(doc).kml())
+    paths = next(f for f in root.iter(f'{{{KML_NAMESPACE}}}Folder')
+                 if f.find('k:name', NS).text == 'Paths')
+    out, absolute = {}, True
+    for placemark in paths.findall('k:Placemark', NS):
+        lines = list(placemark.iter(f'{{{KML_NAMESPACE}}}LineString'))
+        absolute &= all(line.find('k:altitudeMode', NS).text == 'absolute' for line in lines)
+        out[placemark.find('k:name', NS).text] = [
+            [list(map(float, c.split(','))) for c in line.find('k:coordinates', NS).text.split()]
+            for line in lines]
+    return out, absolute
+
+
+@pytest.mark.parametrize('case', ['never_meet_3d', 'pacific_3d'])
+def test_a_3d_path_split_at_180_keeps_its_altitudes_on_both_sides(request, case):
+    """GeoJSON, Foxglove and KML: a 3-D path across 180 is two pieces of [lon, lat, alt];
+    the cut's altitude, interpolated by hand as its latitude (on never_meet_3d, in the
+    climb: 10668 + (180 - 179.75) / 0.5 x 609.6 = 10972.8 m), the same on both sides;
+    every node at FL x 100 ft; lon and lat those of the same paths without a profile."""
+    doc = request.getfixturevalue(case)
+    lines = {f['properties']['path']: f['geometry'] for f in to_geojson(doc)['features']
+             if f['properties'].get('path') in PATHS}
+    layers = foxglove_layers(doc)
+    kml, absolute = _kml_lines_3d(doc)
+    assert absolute
+    flat = {n: {k: v for k, v in doc[n].items() if k not in ('flight_level', 'altitude_m')}
+            for n in PATHS}
+    flat_lines = {f['properties']['path']: f['geometry']
+                  for f in to_geojson({**doc, **flat})['features']
+                  if f['properties'].get('path') in PATHS}
+    for name in PATHS:
+        geometry = lines[name]
+        assert geometry['type'] == 'MultiLineString'
+        assert layers[f'/plan/{name}']['features'][0]['geometry'] == geometry
+        assert kml[name] == geometry['coordinates']
+        first, second = geometry['coordinates']
+        (expected,) = crossing_altitudes(doc[name]['path'], doc[name]['altitude_m'])
+        assert first[-1][2] == pytest.approx(expected, abs=1e-9)
+        assert second[0][1:] == first[-1][1:]  # latitude and altitude: one point, two sides
+        assert [[p[:2] for p in piece] for piece in geometry['coordinates']] \
+            == flat_lines[name]['coordinates']
+        lon, lat = continuous(doc[name]['path'])
+        nodes = [[(x + 180) % 360 - 180, y] for x, y in zip(lon, lat, strict=True)]
+        at_nodes = [p[2] for p in first + second if abs(p[0]) != 180 or p[:2] in nodes]
+        assert at_nodes == doc[name]['altitude_m']
+        assert max(abs(a - b) for a, b in zip(
+            at_nodes, fl_altitude_m(doc[name]['flight_level']), strict=True)) \
+            <= ALTITUDE_ROUNDING_M
+    if case == 'never_meet_3d':
+        assert lines['lower']['coordinates'][0][-1][2] == pytest.approx(10972.8, abs=1e-9)
+        assert lines['upper']['coordinates'][1][0][2] == pytest.approx(11887.2, abs=1e-9)
 
 
 def test_endpoints_and_printed_longitudes_are_in_range(pacific):
