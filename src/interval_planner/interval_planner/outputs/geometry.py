@@ -90,9 +90,8 @@ def path_lonlat(path: Sequence[Sequence[float]] | npt.ArrayLike,
         raise ValueError(f'altitude_m of shape {alt.shape} for a path of {lon.size} nodes, '
                          'expected one altitude [m] per node')
     if not np.isfinite(alt).all():
-        bad = alt[~np.isfinite(alt)][0]
-        raise ValueError(f'altitude_m {bad} at node {int(np.flatnonzero(~np.isfinite(alt))[0])}'
-                         ', expected a finite altitude [m]')
+        bad = int(np.flatnonzero(~np.isfinite(alt))[0])
+        raise ValueError(f'altitude_m {alt[bad]} at node {bad}, expected a finite altitude [m]')
     return np.column_stack([lon, points[:, 0], alt])
 
 
