@@ -17,8 +17,8 @@
 6. Speed (issue #23 item 7), paper grid, with the load average: (a) bench_openap_top.py's case
    (A359 at 0.85 MTOW, JFK -> LHR, one deterministic forecast of 6 pressure levels 500..150
    hPa, Mach 0.674, FL200..FL420: 12 planning levels) for time, fuel and cost: the fuel plan
-   against the time plan (target <= 2.5x) and against openap-top's measured 122 s (target
-   ours <= 1.22 s: 100x); (b) the 2-D interval plan (FL350), the 3-D interval plan of 6
+   against the time plan (target <= 2.5x; against openap-top, solved in the same run:
+   bench_openap_top.py); (b) the 2-D interval plan (FL350), the 3-D interval plan of 6
    levels (FL290..FL390, grey intervals of the 34 members, time) (target <= 8x the 2-D) and
    the 34 members' own 3-D plans (``plan_members_3d``, target < 5 s), with peak memory
    (``tracemalloc``: what Python and numpy hold at once) and the process's peak RSS.
@@ -262,7 +262,7 @@ TOP_LEVELS = ((500, 0.55, -4.0), (400, 0.75, -2.0), (300, 0.95, -1.0), (250, 1.0
               (200, 0.9, 1.5), (150, 0.7, 3.0))
 #: openap-top's solve on that case (bench_openap_top.py, 40 nodes), measured by the
 #: coordinator at load ~4 [s]; and the targets.
-OPENAP_TOP_S, SPEED_X, FUEL_OVER_TIME, MEMBERS_S, OVER_2D = 122.0, 100.0, 2.5, 5.0, 8.0
+FUEL_OVER_TIME, MEMBERS_S, OVER_2D = 2.5, 5.0, 8.0
 
 
 def _timed(fn, repeat: int = 3) -> tuple[float, float, object]:
@@ -317,11 +317,10 @@ def speed() -> None:
         print(f'   {objective:>4}: {w:5.2f} s wall, {c:5.2f} s CPU; passes '
               f'{r.lower.mass_passes}; fuel {r.lower.fuel_kg_total:.0f} kg, time '
               f'{r.lower.time_s:.0f} s; warnings {len(r.settings["warnings"])}')
-    ratio, x = wall['fuel'] / wall['time'], OPENAP_TOP_S / wall['fuel']
+    ratio = wall['fuel'] / wall['time']
     print(f'   fuel / time: {ratio:.2f}x (target <= {FUEL_OVER_TIME:g}x: '
-          f'{"met" if ratio <= FUEL_OVER_TIME else "NOT met"}); openap-top {OPENAP_TOP_S:g} s '
-          f'/ ours {wall["fuel"]:.2f} s = {x:.0f}x (target >= {SPEED_X:g}x: '
-          f'{"met" if x >= SPEED_X else "NOT met"}) ({_load()})')
+          f'{"met" if ratio <= FUEL_OVER_TIME else "NOT met"}); against openap-top, solved '
+          f'in the same run: bench/bench_openap_top.py ({_load()})')
 
     ivs = [quantify(e, 'grey') for e in ens]
     spec = FlightSpec('A359', fl_min=290, fl_max=390)
