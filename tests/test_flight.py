@@ -409,7 +409,7 @@ def test_flight_path_per_node_values(rng):
     np.testing.assert_allclose(p.altitude_m, [flight_level_altitude_m(fl)
                                               for fl in p.flight_levels], rtol=1e-12)
     assert p.cost == pytest.approx(p.fuel_kg_total + 50.0 * p.time_s / 60.0, rel=1e-15)
-    assert p.block_fuel_kg == p.fuel_kg_total == p.fuel_kg[-1]
+    assert p.fuel_kg_total == p.fuel_kg[-1]
     assert r.settings['temperature_source'] == ['isa'] * 4
     assert r.settings['time_model'] == 'frozen'
     assert json.loads(json.dumps(r.settings)) == r.settings

@@ -204,8 +204,25 @@ def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
         np.testing.assert_allclose(p['altitude_m'], np.array(p['flight_level']) * 30.48,
                                    atol=0.06)
         assert p['time_over_s'][-1] == pytest.approx(p['time_s'], abs=0.1)
-    block = max(doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind'))
-    assert s['block_fuel_kg'] == pytest.approx(block, abs=0.05)
+    trip = max(doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind'))
+    assert s['block_fuel_kg'] == pytest.approx(block_by_hand('A359', trip, s['mass_kg']),
+                                               abs=0.2)
+
+
+def block_by_hand(code, trip_kg, mass_kg):
+    """Trip + contingency (5 % of the trip, at least 5 min of holding) + final reserve (30
+    min of holding): holding at 1500 ft at the landing mass, OpenAP's least fuel flow over
+    150..230 kt IAS every 2 kt, TAS = IAS sqrt(rho0 / rho) with the ISA's density typed in
+    (1500 ft: 285.178 K, 95 948 Pa)."""
+    from interval_planner.aircraft import openap_fuel_flow_kgps
+
+    t, p = 288.15 - 0.0065 * 457.2, 101325.0 * (1 - 0.0065 * 457.2 / 288.15) ** 5.25588
+    assert abs(p - 95948.0) < 5.0
+    ias = np.arange(150, 231, 2) * 1852.0 / 3600.0
+    tas = ias * np.sqrt((101325.0 / 288.15) / (p / t))
+    ff = openap_fuel_flow_kgps(code, np.full(ias.size, mass_kg - trip_kg), tas,
+                               np.full(ias.size, 457.2)).min()
+    return trip_kg + max(0.05 * trip_kg, 300.0 * ff) + 1800.0 * ff
 
 
 def test_cli_3d_report_files_levels_and_fuel(fuel_plan):
@@ -283,8 +300,9 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     np.testing.assert_allclose(f2['lower']['tas_mps'], 450.0 * MPS_PER_KT, atol=0.005)
     assert f2['settings']['tas_mps'] == pytest.approx(450.0 * MPS_PER_KT)
     assert 'tas_mps' not in f1['settings']  # F1 flew the type's Mach
-    assert f2['settings']['block_fuel_kg'] == pytest.approx(
-        max(f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')), abs=0.05)
+    assert f2['settings']['block_fuel_kg'] == pytest.approx(block_by_hand(
+        'B77W', max(f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')),
+        f2['settings']['mass_kg']), abs=0.2)
     assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
     # No aircraft: the 3-D time plan at the run's TAS, no fuel.
     assert f4['version'] == 2 and 'fuel_kg' not in f4['lower']
@@ -451,8 +469,10 @@ def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
         np.testing.assert_array_equal(got.flight_level, want.flight_levels)
         np.testing.assert_array_equal(got.fuel_kg, want.fuel_kg)
         np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
-    assert result.settings['block_fuel_kg'] == max(
-        want.fuel_kg_total for want in expected.values())
+    trip = max(want.fuel_kg_total for want in expected.values())
+    assert result.settings['fuel_breakdown']['trip_kg'] == trip
+    assert result.settings['block_fuel_kg'] == pytest.approx(
+        block_by_hand('A359', trip, result.settings['mass_kg']), rel=1e-12)
 
 
 def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():

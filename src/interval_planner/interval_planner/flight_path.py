@@ -58,11 +58,6 @@ class FlightPath:
         return None if self.thrust_margin is None else int(np.argmin(self.thrust_margin))
 
     @property
-    def block_fuel_kg(self) -> float | None:
-        """The trip fuel [kg] (no taxi, reserves or contingency)."""
-        return self.fuel_kg_total
-
-    @property
     def flight_levels(self) -> np.ndarray:
         return self.level_path.flight_levels
 

@@ -252,10 +252,11 @@ def profile_path(flight_path: Any) -> Path:
 
 def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
     """What a 3-D result's ``settings`` add: the flight planner's settings (``flight``),
-    the spec, and the block fuel: the largest trip fuel of the four filed paths (lower,
-    upper, mean wind, no wind), the fuel that covers every wind of the interval and both
-    baselines, so that no filed path's table runs below 0 (no taxi, contingency or reserve
-    fuel)."""
+    the spec, and the fuel: the trip fuel the largest of the four filed paths' (lower,
+    upper, mean wind, no wind: it covers every wind of the interval and both baselines),
+    its contingency and final reserve (``fuel_breakdown``,
+    :mod:`interval_planner.aircraft.reserves`) and the block fuel, their sum (no taxi,
+    alternate or extra fuel)."""
     fuel = [p.fuel_total_kg for p in paths if p.fuel_total_kg is not None]
     out = {'plan_3d': True, 'aircraft': spec.aircraft, 'mach': spec.mach,
            'objective': spec.objective,
@@ -265,8 +266,12 @@ def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
         out['mass_kg'] = flight['mass_kg']
     elif getattr(spec, 'mass_kg', None) is not None:
         out['mass_kg'] = float(spec.mass_kg)
-    if fuel:
-        out['block_fuel_kg'] = float(max(fuel))
+    if fuel and spec.aircraft is not None and out.get('mass_kg') is not None:
+        from interval_planner.aircraft.reserves import fuel_breakdown
+
+        breakdown = fuel_breakdown(spec.aircraft, float(max(fuel)), float(out['mass_kg']))
+        out['fuel_breakdown'] = breakdown.as_dict()
+        out['block_fuel_kg'] = breakdown.block_kg
     return out
 
 

@@ -14,9 +14,9 @@ a backslash before every character Markdown or a GFM table would read), :func:`f
 
 from __future__ import annotations
 
-__all__ = ['M_PER_NM', 'doc_value', 'figure_text', 'flight_line', 'hours_minutes', 'markdown_text',
-           'members_line', 'position_value', 'printable', 'settings_line', 'summary',
-           'times_line']
+__all__ = ['M_PER_NM', 'doc_value', 'figure_text', 'flight_line', 'fuel_parts',
+           'fuel_parts_text', 'hours_minutes', 'markdown_text', 'members_line',
+           'position_value', 'printable', 'settings_line', 'summary', 'times_line']
 
 import re
 import unicodedata
@@ -213,9 +213,32 @@ def flight_line(doc: dict) -> str | None:
             if 'fuel_kg' in doc[name]}
     block = s.get('block_fuel_kg')
     if isinstance(block, Real):
-        text += (f'; block fuel {block:.0f} kg (trip fuel: '
-                 + ', '.join(f'{name} {kg:.0f}' for name, kg in fuel.items()) + ' kg)')
+        text += f'; block fuel {block:.0f} kg{fuel_parts_text(s)} (trip fuel: ' + ', '.join(
+            f'{name} {kg:.0f}' for name, kg in fuel.items()) + ' kg)'
     return text
+
+
+def fuel_parts(settings: dict) -> dict | None:
+    """A result's ``fuel_breakdown`` (:mod:`interval_planner.aircraft.reserves`) when all its
+    numbers are numbers, else None (an older document: its block fuel is its trip fuel)."""
+    parts = settings.get('fuel_breakdown')
+    keys = ('trip_kg', 'contingency_kg', 'final_reserve_kg', 'holding_fuel_flow_kgps',
+            'holding_ias_mps', 'landing_mass_kg')
+    if not isinstance(parts, dict) or not all(
+            isinstance(parts.get(k), Real) and not isinstance(parts.get(k), bool)
+            for k in keys):
+        return None
+    return parts
+
+
+def fuel_parts_text(settings: dict) -> str:
+    """`` = trip T + contingency C + final reserve R, no taxi or alternate fuel`` of a
+    result's fuel breakdown (empty without one)."""
+    parts = fuel_parts(settings)
+    if parts is None:
+        return ''
+    return (f" = trip {parts['trip_kg']:.0f} + contingency {parts['contingency_kg']:.0f} + "
+            f"final reserve {parts['final_reserve_kg']:.0f}, no taxi or alternate fuel")
 
 
 def summary(doc: dict) -> str:

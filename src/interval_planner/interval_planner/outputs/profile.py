@@ -23,11 +23,13 @@ arrived at),
 ``fuel_used_kg`` (burnt since the origin, linear in longitude along the link that crosses
 the point) and ``fuel_remaining_kg`` (the block fuel less that).
 
-Block fuel (the fuel on board at the origin): the largest trip fuel of the four filed paths
-(lower, upper, mean wind, no wind; ``settings.block_fuel_kg``), the fuel that covers every
-wind of the interval and both baselines, so that ``fuel_remaining_kg`` is never below 0 on
-any filed path (a path that burns more than a document's block fuel is counted against its
-own trip fuel); taxi, contingency, alternate and reserve fuel are not modelled.
+Block fuel (the fuel on board at the origin, ``settings.block_fuel_kg``): the trip fuel, the
+largest of the four filed paths' (lower, upper, mean wind, no wind: it covers every wind of
+the interval and both baselines), plus contingency and final reserve
+(:mod:`interval_planner.aircraft.reserves`; no taxi or alternate fuel), so that
+``fuel_remaining_kg`` is never below 0 on any filed path (a path that burns more than a
+document's block fuel is counted against its own trip fuel). A document without
+``block_fuel_kg`` (before the reserves) counts its largest trip fuel.
 """
 
 from __future__ import annotations

@@ -30,12 +30,14 @@ from interval_planner.outputs.kml import write_kml
 from interval_planner.outputs.reflight import PlanWinds, fly, plan_winds
 from interval_planner.summary import (
     M_PER_NM,
+    fuel_parts,
     hours_minutes,
     markdown_text,
     members_line,
     printable,
     settings_line,
 )
+from wind_ingest.units import MPS_PER_KT
 
 __all__ = ['MeanWind', 'RoundingCost', 'filed_routes', 'rounding_costs', 'write_flight_plans',
            'write_report']
@@ -413,7 +415,18 @@ def _fuel_lines(doc: dict) -> list[str]:
                 if s.get('objective') == 'cost' else '')
              + (f", initial mass {s['mass_kg']:.0f} kg" if s.get('mass_kg') else '') + '. '
              'Times are the plan\'s own (each link on its level\'s winds), not re-flown.', '']
-    if block is not None:
+    parts = fuel_parts(s)
+    if block is not None and parts is not None:
+        lines += [f'**Block fuel: {block:.0f} kg** = trip fuel {parts["trip_kg"]:.0f} kg '
+                  '(the largest of the lower, upper, mean-wind and no-wind paths) + '
+                  f'contingency {parts["contingency_kg"]:.0f} kg (5 % of the trip, at '
+                  'least 5 min of holding) + final reserve '
+                  f'{parts["final_reserve_kg"]:.0f} kg (30 min of holding at 1500 ft, '
+                  f'{parts["holding_fuel_flow_kgps"] * 3600:.0f} kg/h at '
+                  f'{parts["holding_ias_mps"] / MPS_PER_KT:.0f} kt IAS and '
+                  f'{parts["landing_mass_kg"]:.0f} kg, OpenAP). No taxi, alternate or '
+                  'extra fuel: add the operator\'s.', '']
+    elif block is not None:
         lines += [f'**Block fuel: {block:.0f} kg** (the largest trip fuel of the lower, '
                   'upper, mean-wind and no-wind paths; no taxi, contingency or reserve '
                   'fuel).', '']

@@ -1,0 +1,101 @@
+"""The fuel a flight plan carries beyond its trip: contingency and final reserve fuel of the
+basic fuel scheme for turbine aeroplanes (EASA AMC1 CAT.OP.MPA.181, after ICAO Annex 6
+Part I 4.3.6.3), so that the block fuel a plan states is fuel a dispatcher can load.
+
+- **Contingency fuel**: the higher of 5 % of the trip fuel and 5 minutes of holding at
+  1500 ft above the destination aerodrome in ISA.
+- **Final reserve fuel**: 30 minutes of holding at 1500 ft above the destination aerodrome
+  in ISA.
+- Holding: OpenAP's cruise fuel flow (``FuelFlow.enroute``, level, unaccelerated) at the
+  landing mass (the initial mass less the trip fuel) and at the holding speed of least fuel
+  flow (the speed of greatest endurance, as holding is flown), searched every 2 kt of
+  indicated airspeed between 150 kt and 230 kt (ICAO Doc 8168's holding speed up to
+  14 000 ft); at 1500 ft in ISA the TAS is the IAS times sqrt(rho_0 / rho) (the EAS, the
+  compressibility of CAS negligible there).
+- The aerodrome is taken at sea level: its elevation is not in a plan. Taxi, alternate,
+  additional and extra fuel depend on the operator and the alternate chosen and are not
+  planned here: the block fuel stated is trip + contingency + final reserve, and says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from interval_planner.aircraft.fuel import openap_fuel_flow_kgps
+from interval_planner.aircraft.model import AircraftError
+from interval_planner.outputs.isa import pressure_at_altitude_pa, temperature_at_altitude_k
+from wind_ingest.units import M_PER_FT, MPS_PER_KT
+
+__all__ = ['CONTINGENCY_FRACTION', 'CONTINGENCY_HOLDING_S', 'FINAL_RESERVE_S',
+           'HOLDING_ALTITUDE_M', 'FuelBreakdown', 'fuel_breakdown', 'holding']
+
+#: 1500 ft [m] above the aerodrome, which is taken at sea level.
+HOLDING_ALTITUDE_M = 1500.0 * M_PER_FT
+#: The holding speeds searched [m/s IAS]: 150 .. 230 kt every 2 kt.
+HOLDING_IAS_MPS = np.arange(150.0, 230.0 + 1e-9, 2.0) * MPS_PER_KT
+CONTINGENCY_FRACTION = 0.05
+CONTINGENCY_HOLDING_S = 5 * 60.0
+FINAL_RESERVE_S = 30 * 60.0
+
+
+def holding(code: str, mass_kg: float, altitude_m: float = HOLDING_ALTITUDE_M
+            ) -> tuple[float, float]:
+    """(fuel flow [kg/s], IAS [m/s]) of holding at ``mass_kg`` and ``altitude_m`` (ISA): the
+    least of OpenAP's fuel flow over the holding speeds (module docstring)."""
+    mass = float(mass_kg)
+    if not np.isfinite(mass) or mass <= 0:
+        raise AircraftError(f'a holding mass of {mass_kg!r} kg, expected a finite mass > 0')
+    ratio = np.sqrt(_density_ratio(0.0) / _density_ratio(float(altitude_m)))
+    tas = HOLDING_IAS_MPS * ratio
+    flow = openap_fuel_flow_kgps(code, np.full(tas.size, mass), tas,
+                                 np.full(tas.size, float(altitude_m)))
+    best = int(np.argmin(np.where(np.isfinite(flow) & (flow > 0), flow, np.inf)))
+    if not (np.isfinite(flow[best]) and flow[best] > 0):
+        raise AircraftError(f'OpenAP gives {code} no fuel flow at {altitude_m:.0f} m and '
+                            f'{mass:.0f} kg, expected one to hold there')
+    return float(flow[best]), float(HOLDING_IAS_MPS[best])
+
+
+def _density_ratio(altitude_m: float) -> float:
+    """p / T of the ISA at ``altitude_m`` (the density but for the gas constant)."""
+    return pressure_at_altitude_pa(altitude_m) / temperature_at_altitude_k(altitude_m)
+
+
+@dataclass(frozen=True)
+class FuelBreakdown:
+    """A plan's fuel [kg] by the basic scheme (module docstring)."""
+
+    trip_kg: float
+    contingency_kg: float
+    final_reserve_kg: float
+    #: The holding that prices the contingency floor and the final reserve.
+    holding_fuel_flow_kgps: float
+    holding_ias_mps: float
+    landing_mass_kg: float
+
+    @property
+    def block_kg(self) -> float:
+        """Trip + contingency + final reserve (no taxi, alternate or extra fuel)."""
+        return self.trip_kg + self.contingency_kg + self.final_reserve_kg
+
+    def as_dict(self) -> dict:
+        """The breakdown as a result's settings carry it (SI, kg and m/s)."""
+        return {'trip_kg': self.trip_kg, 'contingency_kg': self.contingency_kg,
+                'final_reserve_kg': self.final_reserve_kg, 'block_kg': self.block_kg,
+                'holding_fuel_flow_kgps': self.holding_fuel_flow_kgps,
+                'holding_ias_mps': self.holding_ias_mps,
+                'landing_mass_kg': self.landing_mass_kg}
+
+
+def fuel_breakdown(code: str, trip_kg: float, initial_mass_kg: float) -> FuelBreakdown:
+    """The contingency and final reserve of a trip burning ``trip_kg`` from
+    ``initial_mass_kg`` (held at the landing mass, the initial mass less the trip)."""
+    trip, m0 = float(trip_kg), float(initial_mass_kg)
+    if not (np.isfinite(trip) and trip >= 0 and np.isfinite(m0) and m0 > trip):
+        raise AircraftError(f'a trip fuel of {trip_kg!r} kg from {initial_mass_kg!r} kg, '
+                            'expected a finite trip >= 0 below the initial mass')
+    flow, ias = holding(code, m0 - trip)
+    return FuelBreakdown(trip, max(CONTINGENCY_FRACTION * trip, CONTINGENCY_HOLDING_S * flow),
+                         FINAL_RESERVE_S * flow, flow, ias, m0 - trip)

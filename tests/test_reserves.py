@@ -1,0 +1,58 @@
+"""Contingency and final reserve fuel (interval_planner.aircraft.reserves): the holding
+against OpenAP called directly, the basic scheme's arithmetic by hand, bad input."""
+
+import numpy as np
+import pytest
+
+from interval_planner.aircraft import AircraftError, openap_fuel_flow_kgps
+from interval_planner.aircraft.reserves import fuel_breakdown, holding
+from interval_planner.summary import fuel_parts_text
+
+KT = 1852.0 / 3600.0
+#: ISA at 1500 ft (457.2 m), typed in: 285.178 K, 95 948 Pa; sea level 288.15 K, 101 325 Pa.
+TAS_PER_IAS = np.sqrt((101325.0 / 288.15) / (95948.2 / (288.15 - 0.0065 * 457.2)))
+
+
+@pytest.mark.parametrize('code, mass_kg', [('A359', 200_000.0), ('A320', 60_000.0)])
+def test_holding_is_the_least_fuel_flow_of_the_holding_speeds(code, mass_kg):
+    flow, ias = holding(code, mass_kg)
+    assert 150 * KT <= ias <= 230 * KT
+    at = openap_fuel_flow_kgps(code, mass_kg, ias * TAS_PER_IAS, 457.2)
+    assert flow == pytest.approx(float(at), rel=1e-6)
+    rng = np.random.default_rng(3)
+    others = rng.uniform(150, 230, 40) * KT
+    got = openap_fuel_flow_kgps(code, np.full(40, mass_kg), others * TAS_PER_IAS,
+                                np.full(40, 457.2))
+    assert np.all(got >= flow * (1 - 2e-3))  # the 2 kt grid's minimum, to its spacing
+    heavier, _ = holding(code, mass_kg * 1.1)
+    assert heavier > flow
+
+
+def test_the_basic_scheme_by_hand():
+    flow, _ = holding('A359', 200_000.0)
+    long_trip = fuel_breakdown('A359', 40_000.0, 240_000.0)
+    assert long_trip.landing_mass_kg == 200_000.0
+    assert long_trip.contingency_kg == pytest.approx(2000.0)  # 5 % > 5 min of holding
+    assert long_trip.final_reserve_kg == pytest.approx(1800.0 * flow)
+    assert long_trip.block_kg == pytest.approx(40_000.0 + 2000.0 + 1800.0 * flow)
+    short = fuel_breakdown('A359', 1000.0, 201_000.0)
+    assert short.contingency_kg == pytest.approx(300.0 * flow)  # 5 min of holding > 50 kg
+    text = fuel_parts_text({'fuel_breakdown': long_trip.as_dict()})
+    assert text == (f' = trip 40000 + contingency 2000 + final reserve '
+                    f'{1800.0 * flow:.0f}, no taxi or alternate fuel')
+    assert fuel_parts_text({'fuel_breakdown': {'trip_kg': 'x'}}) == ''
+
+
+@pytest.mark.parametrize('trip, mass, match', [
+    (-1.0, 200_000.0, 'a trip fuel of -1.0 kg'), (float('nan'), 200_000.0, 'trip fuel of nan'),
+    (300_000.0, 200_000.0, 'below the initial mass'), (1000.0, float('inf'), 'inf kg')])
+def test_bad_trips_are_refused_in_one_line(trip, mass, match):
+    with pytest.raises(AircraftError, match=match) as e:
+        fuel_breakdown('A359', trip, mass)
+    assert '\n' not in str(e.value)
+
+
+def test_an_unknown_type_is_refused_in_one_line():
+    with pytest.raises(AircraftError, match="'XX99'") as e:
+        fuel_breakdown('XX99', 1000.0, 60_000.0)
+    assert '\n' not in str(e.value)
