@@ -297,6 +297,28 @@ def test_members_planned_together_are_each_members_plan_alone(rng, westbound):
         assert plan.time_s == alone.time_s and plan.fuel_kg_total == alone.fuel_kg_total
 
 
+def test_forecast_levels_above_the_isa_top_are_left_out(rng):
+    """A forecast up to 1 hPa (ERA5's top; above the ISA's 32 km, 8.68 hPa) plans as its
+    levels below the top do, and says which it left out; one with none below is refused."""
+    ens = ensembles(rng, n_members=3)
+    top = ens[-1].replace(level_pa=100.0)  # 1 hPa
+    ivs = [quantify(e, 'hull') for e in ens]
+    config = PlannerConfig(**SMALL)
+    spec = FlightSpec('A359', objective='fuel', fl_min=310, fl_max=370)
+    without = plan_flight(ivs, spec, A, B, config)
+    with_top = plan_flight([*ivs, quantify(top, 'hull')], spec, A, B, config)
+    assert with_top.settings['forecast_levels_above_isa_top_pa'] == [100.0]
+    assert without.settings['forecast_levels_above_isa_top_pa'] == []
+    for name in ('lower', 'upper'):
+        a, b = getattr(without, name), getattr(with_top, name)
+        assert np.array_equal(a.level_path.path.rows, b.level_path.path.rows)
+        assert a.fuel_kg_total == b.fuel_kg_total and a.time_s == b.time_s
+    with pytest.raises(ParameterError, match=r'forecast levels 1\.\.1 hPa, expected at least '
+                       r"one at or below the ISA's top \(8\.68 hPa, 32000 m\)") as e:
+        plan_flight([quantify(top, 'hull')], spec, A, B, config)
+    one_line(e)
+
+
 def test_still_air_profile_is_the_great_circle_burn(table):
     """The first profile: the great circle at each level's TAS in still air, burn_along,
     the level of least fuel; by hand on a 4-column route."""

@@ -71,7 +71,12 @@ from interval_planner.level_winds import (
     level_pressures_pa,
 )
 from interval_planner.levels import LEVEL_SETS, LevelRule, climb_steps, flight_level_altitude_m
-from interval_planner.outputs.isa import pressure_altitude_m, temperature_at_altitude_k
+from interval_planner.outputs.isa import (
+    ISA_TOP_M,
+    pressure_altitude_m,
+    pressure_at_altitude_pa,
+    temperature_at_altitude_k,
+)
 from interval_planner.planner import Planner, PlannerConfig, Route, WindBound
 from interval_planner.timed import WindSeries
 from interval_planner.vertical import FrozenLinkTimes, LevelPath, SweepBound, VerticalPlanner
@@ -220,6 +225,20 @@ class _Setup:
 MAX_FLIGHT_LEVEL = 990
 
 
+def _below_isa_top(stack: Sequence[Any]) -> tuple[list, list[float]]:
+    """The forecast's levels at or below the ISA's top (32 km, 8.68 hPa: far above any
+    flight level, FL990 is 11.7 hPa), and the pressures [Pa] of those above it, left out (a
+    forecast to 1 hPa, as ERA5's, is planned on its levels up to 10 hPa); raises
+    ParameterError when none is left."""
+    top_pa = pressure_at_altitude_pa(ISA_TOP_M)
+    p = level_pressures_pa(stack)
+    keep = [level for level, pa in zip(stack, p, strict=True) if pa >= top_pa]
+    _one_line(bool(keep), f'forecast levels {p[0] / 100.0:g}..{p[-1] / 100.0:g} hPa, '
+              f'expected at least one at or below the ISA\'s top ({top_pa / 100.0:.2f} hPa, '
+              f'{ISA_TOP_M:.0f} m)')
+    return keep, [float(pa) for pa in p if pa < top_pa]
+
+
 def _planning_levels(stack: Sequence[Any], spec: FlightSpec) -> tuple[tuple[int, ...], list]:
     """The flight levels and the winds at each (module docstring, step 1).
 
@@ -271,6 +290,7 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
              config: PlannerConfig | None, planner: Planner | None) -> _Setup:
     _one_line(isinstance(spec, FlightSpec), f'spec is a {type(spec).__name__}, expected a '
               'FlightSpec')
+    stack, too_high_pa = _below_isa_top(stack)
     fls, levels = _planning_levels(stack, spec)
     ac = spec.type
     pressure = level_pressures_pa(levels)
@@ -328,6 +348,7 @@ def _prepare(stack: Sequence[Any], spec: FlightSpec, origin, destination,
         'tas_rule': 'mach' if spec.mach is not None else 'tas',
         'mass_kg': spec.mass_kg, 'cost_index_kg_per_min': ci,
         'flight_levels': list(fls), 'level_source': spec.level_source,
+        'forecast_levels_above_isa_top_pa': too_high_pa,
         'level_pressure_hpa': [float(p) / 100.0 for p in pressure],
         'level_altitude_m': alt.tolist(), 'level_temperature_k': [t for t, _ in temps],
         'temperature_source': [s for _, s in temps], 'level_tas_mps': tas.tolist(),

@@ -25,7 +25,7 @@ import math
 
 from wind_ingest.units import M_PER_FT
 
-__all__ = ['G0_MPS2', 'M_PER_FT', 'P0_PA', 'R_J_PER_KG_K', 'T0_K', 'flight_level',
+__all__ = ['G0_MPS2', 'ISA_TOP_M', 'M_PER_FT', 'P0_PA', 'R_J_PER_KG_K', 'T0_K', 'flight_level',
            'pressure_altitude_m', 'pressure_at_altitude_pa', 'temperature_at_altitude_k']
 
 #: Standard gravity [m/s^2].
@@ -38,7 +38,8 @@ T0_K = 288.15
 
 #: (base altitude [m], base temperature [K], lapse rate [K/m]) of each layer, and the top.
 _LAYERS = ((0.0, T0_K, -0.0065), (11_000.0, 216.65, 0.0), (20_000.0, 216.65, 0.001))
-_TOP_M = 32_000.0
+#: The top of the layers implemented [m] (8.68 hPa).
+ISA_TOP_M = 32_000.0
 
 
 def _layer_pressure_pa(p_base_pa: float, t_base_k: float, lapse_k_per_m: float,
@@ -58,7 +59,7 @@ def _base_pressures_pa() -> tuple[float, ...]:
 
 _BASE_PA = _base_pressures_pa()
 _TOP_PA = _layer_pressure_pa(_BASE_PA[-1], _LAYERS[-1][1], _LAYERS[-1][2],
-                             _TOP_M - _LAYERS[-1][0])
+                             ISA_TOP_M - _LAYERS[-1][0])
 
 
 def _layer_of(altitude_m: float) -> int:
@@ -69,8 +70,8 @@ def _layer_of(altitude_m: float) -> int:
     ValueError
         Above 32 000 m, the top of the layers implemented.
     """
-    if not math.isfinite(altitude_m) or altitude_m > _TOP_M:
-        raise ValueError(f'altitude {altitude_m} m, expected at most {_TOP_M:.0f} m (the ISA '
+    if not math.isfinite(altitude_m) or altitude_m > ISA_TOP_M:
+        raise ValueError(f'altitude {altitude_m} m, expected at most {ISA_TOP_M:.0f} m (the ISA '
                          'layers implemented)')
     return next((i for i in range(len(_LAYERS) - 1, 0, -1) if altitude_m >= _LAYERS[i][0]), 0)
 
@@ -117,7 +118,7 @@ def pressure_altitude_m(pressure_pa: float) -> float:
         raise ValueError(f'pressure {pressure_pa} Pa, expected a finite pressure > 0')
     if pressure_pa < _TOP_PA:
         raise ValueError(f'pressure {pressure_pa:g} Pa, expected at least {_TOP_PA:.1f} Pa '
-                         f'(the ISA layers implemented end at {_TOP_M:.0f} m)')
+                         f'(the ISA layers implemented end at {ISA_TOP_M:.0f} m)')
     i = max(k for k in range(len(_LAYERS)) if pressure_pa <= _BASE_PA[k] or k == 0)
     h_base, t_base, lapse = _LAYERS[i]
     p_base = _BASE_PA[i]
