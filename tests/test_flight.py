@@ -297,6 +297,24 @@ def test_members_planned_together_are_each_members_plan_alone(rng, westbound):
         assert plan.time_s == alone.time_s and plan.fuel_kg_total == alone.fuel_kg_total
 
 
+def test_members_in_time_planned_together_are_each_members_plan_alone(rng):
+    """As above in time (several valid times, bounded by the hull over members and steps)."""
+    ens = [e.replace(valid_times=(T0,)) for e in ensembles(rng, n_members=4, spread=6.0)]
+    later = [e.replace(valid_times=(T0 + timedelta(hours=3),),
+                       east_mps=e.east_mps + 4.0 * rng.standard_normal(e.east_mps.shape))
+             for e in ens]
+    series = [WindEnsemble.concat([a, b]) for a, b in zip(ens, later, strict=True)]
+    config = PlannerConfig(**SMALL)
+    spec = FlightSpec('A359', fl_min=310, fl_max=370, change_penalty_s=5.0)
+    together = plan_members_3d(series, spec, A, B, config, departure=T0)
+    for m, plan in enumerate(together):
+        (alone,) = plan_members_3d([e.select([m]) for e in series], spec, A, B, config,
+                                   departure=T0)
+        assert np.array_equal(plan.level_path.path.rows, alone.level_path.path.rows)
+        assert np.array_equal(plan.flight_levels, alone.flight_levels)
+        assert plan.time_s == alone.time_s
+
+
 def test_forecast_levels_above_the_isa_top_are_left_out(rng):
     """A forecast up to 1 hPa (ERA5's top; above the ISA's 32 km, 8.68 hPa) plans as its
     levels below the top do, and says which it left out; one with none below is refused."""

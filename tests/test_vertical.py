@@ -237,10 +237,10 @@ def test_costs_to_go_are_each_nodes_cheapest_cost_to_the_destination(rng, westbo
 @pytest.mark.parametrize('ends', ['inner', 'edge'])
 def test_a_bound_drops_nodes_but_keeps_each_members_optimal_path(rng, westbound, ends):
     """A SweepBound as plan_members_3d builds it: costs to go on the members' hull (each
-    link at the fastest ends of its winds: no member's link is faster) and the time of
-    another member's path in each member's winds. Each member's path, levels and times are
-    those of the sweep without the bound, with fewer nodes reached; a limit below the
-    optimum leaves the destination unreached."""
+    link at the fastest ends of its winds: no member's link is faster) and the cost of
+    another member's path in each member's winds (path_bound). Each member's path, levels
+    and times are those of the sweep without the bound, with fewer nodes reached; a limit
+    below the optimum leaves the destination unreached; solve_bounded gives them all."""
     planner = planner_for(span=2)
     a, b = ENDS[ends]
     route = planner.route(*((b, a) if westbound else (a, b)))
@@ -260,9 +260,10 @@ def test_a_bound_drops_nodes_but_keeps_each_members_optimal_path(rng, westbound,
     exact = [vp.backtrack(route, *vp.sweep(route, h)) for h in hooks]
     fewer = []
     for n, (hook, want) in enumerate(zip(hooks, exact, strict=True)):
-        assert hook.path_cost(want, rule.change_penalty_s) == want.time_s  # to the bit
-        limit = hook.path_cost(exact[(n + 1) % 5], rule.change_penalty_s)
-        assert limit >= want.time_s
+        assert vp.path_bound(route, hook, want) == want.time_s  # its own path: to the bit
+        other = exact[(n + 1) % 5]
+        limit = vp.path_bound(route, hook, other)
+        assert want.time_s <= limit <= sum_link_times(hook, other, rule.change_penalty_s)
         full, _ = vp.sweep(route, hook)
         cost, pred = vp.sweep(route, hook, bound=SweepBound(go, limit * (1 + 1e-9)))
         got = vp.backtrack(route, cost, pred)
@@ -277,6 +278,51 @@ def test_a_bound_drops_nodes_but_keeps_each_members_optimal_path(rng, westbound,
     below = SweepBound(go, exact[0].time_s * (1 - 1e-6))
     with pytest.raises(UnreachableError):
         vp.backtrack(route, *vp.sweep(route, hooks[0], bound=below))
+    together = vp.solve_bounded(route, [lambda h=h: h for h in hooks], lambda: go)
+    for got, want in zip(together, exact, strict=True):
+        assert np.array_equal(got.path.rows, want.path.rows) and got.time_s == want.time_s
+
+
+def sum_link_times(hook, lp, penalty_s):
+    """A path's time on a frozen hook, link by link (the link's float32 time at its level,
+    a penalty on each change), added in float64: what the sweep gives that path."""
+    t = hook.along(lp)
+    change = np.diff(lp.levels) != 0
+    total = 0.0
+    for q in range(t.size):
+        total = (total + penalty_s if change[q] else total) + float(t[q])
+    return total
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+def test_bounded_sweeps_in_time_keep_each_members_path(rng, westbound):
+    """solve_in_time with go_cost (costs to go on the hull over members and steps) gives
+    each member's path and time as the unbounded sweeps do."""
+    planner = planner_for(span=2)
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    rule = random_rule(rng, planner, (300, 310, 320, 330))
+    vp = VerticalPlanner(planner, rule)
+    step_s = np.array([-1800.0, 1800.0, 5400.0])
+    base = random_bounds(rng, 4 * step_s.size, scale=2.5)
+    members = [[WindSeries(step_s, tuple(
+        WindBound.exact(b.east_lo_mps + 1.5 * rng.standard_normal(b.east_lo_mps.shape),
+                        b.north_lo_mps + 1.5 * rng.standard_normal(b.north_lo_mps.shape))
+        for b in base[lev * step_s.size:(lev + 1) * step_s.size])) for lev in range(4)]
+        for _ in range(4)]
+    hull = []
+    for lev in range(4):
+        winds = [b for m in members for b in m[lev].bounds]
+        hull.append(WindBound(np.min([b.north_lo_mps for b in winds], axis=0),
+                              np.max([b.north_hi_mps for b in winds], axis=0),
+                              np.min([b.east_lo_mps for b in winds], axis=0),
+                              np.max([b.east_hi_mps for b in winds], axis=0), True))
+    go = vp.costs_to_go(route, FrozenLinkTimes(planner, route, hull))
+    plain, _ = vp.solve_in_time(route, members)
+    bounded, _ = vp.solve_in_time(route, members, go_cost=lambda: go)
+    for got, want in zip(bounded, plain, strict=True):
+        assert np.array_equal(got.path.rows, want.path.rows)
+        assert np.array_equal(got.levels, want.levels)
+        assert np.array_equal(got.path.node_time_s, want.path.node_time_s)
 
 
 def test_bounds_and_costs_to_go_refuse_what_they_cannot_use(rng):

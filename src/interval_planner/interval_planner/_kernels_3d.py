@@ -28,7 +28,7 @@ rule, so the same choice to the bit).
 import numpy as np
 from numba import njit
 
-from interval_planner._kernels import _ensure_steps, family_rows, family_times
+from interval_planner._kernels import _ensure_steps, family_rows
 
 NO_PRED = -1
 
@@ -368,7 +368,7 @@ def _lerp_run(w_a, w_b, take, out):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_sign,
+def timed_costs(k, dep, lo, hi, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_sign,
                 cell_start, cell_row, col_cell, weights, cols, step_s, tas_mps, model, fast,
                 fine, have, step_at, take, w_o, w_d, out):  # pragma: no cover
     """Link times [s] into sweep column k in time: a link's wind, at both its ends, is the
@@ -377,6 +377,8 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
 
     coarse, chan [L, n_steps, 4], east_sign, cell_start, cell_row, col_cell, weights, cols,
     step_s : as for ``_kernels.sweep_time``, one channel set per level.
+    lo, hi [n_cols] : only the links out of the rows ``lo[k] .. hi[k] - 1`` of each column
+        (``settle_column``) are computed; the others' slots are left as they are.
     fine [n_slots, L, n_steps + 1, 4, n_rows], have [n_slots, L, n_steps] : the ring of
         columns' fine winds per step (slot n_steps stays 0), in/out; n_slots = max span + 1.
     tas_mps [L] float64 : each level's true airspeed [m/s].
@@ -399,7 +401,8 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
                 if span[f] != s:
                     continue
                 guess = -1
-                for j in range(max(0, offset[f]), min(n_rows, n_rows + offset[f])):
+                for j in range(max(0, offset[f], lo[k - s] + offset[f]),
+                               min(n_rows, n_rows + offset[f], hi[k - s] + offset[f])):
                     st, a = _step_of(dep[lev, f, j], step_s, guess)
                     step_at[f, j], take[f, j] = st, a
                     if st >= 0:
@@ -415,7 +418,10 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
             if s > k:
                 continue
             fo = fine[(k - s) % n_slots, lev]
-            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            j0 = max(0, off, lo[k - s] + off)
+            j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+            if j1 <= j0:
+                continue
             ja = j0
             while ja < j1:  # runs of rows that leave in one step interval: contiguous loops
                 st = step_at[f, ja]
@@ -429,8 +435,8 @@ def timed_costs(k, dep, dist_m, cos_b, sin_b, span, offset, coarse, chan, east_s
                                   tk, w_o[ch, ja - off:jb - off])
                         _lerp_run(fk[st, ch, ja:jb], fk[st + 1, ch, ja:jb], tk, w_d[ch, ja:jb])
                 ja = jb
-            family_times(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps[lev], model,
-                         fast, out[lev, 0, f])
+            family_rows(dist_m[f], cos_b[f], sin_b[f], off, w_o, w_d, tas_mps[lev], model,
+                        fast, j0, j1, out[lev, 0, f])
 
 
 @njit(cache=True, nogil=True)

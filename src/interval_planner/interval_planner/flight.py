@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
@@ -79,7 +79,7 @@ from interval_planner.outputs.isa import (
 )
 from interval_planner.planner import Planner, PlannerConfig, Route, WindBound
 from interval_planner.timed import WindSeries
-from interval_planner.vertical import FrozenLinkTimes, LevelPath, SweepBound, VerticalPlanner
+from interval_planner.vertical import FrozenLinkTimes, LevelPath, LinkCosts, VerticalPlanner
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import parse_time
 
@@ -456,38 +456,46 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool
 def _solve_members(setup: _Setup, members: Sequence[Sequence[WindBound]]
                    ) -> list[FlightPath]:
     """Every member's own frozen plan, as :func:`_solve_all`'s; for the time objective the
-    sweeps after the first drop the nodes no optimal path can cross (a
-    :class:`~interval_planner.vertical.SweepBound`: the same paths and times, a fraction of
-    the work). The lower bound of every node's time to the destination is one backward
-    sweep on the members' hull (per coarse node and component their least and largest
-    wind, each link at its fastest: no member's link is faster); the limit is the time of
-    the first member's path in each member's winds."""
+    sweeps after the first bounded (:meth:`VerticalPlanner.solve_bounded`: the same paths
+    and times, a fraction of the work) by the members' hull (:func:`_hull_costs_to_go`)."""
     if setup.spec.objective != 'time' or len(members) < 3:
         return _solve_all(setup, members, share=False)
-    hull = [WindBound(e.north_mps[0].min(axis=0), e.north_mps[0].max(axis=0),
-                      e.east_mps[0].min(axis=0), e.east_mps[0].max(axis=0), True)
-            for e in setup.levels]
-    with ThreadPoolExecutor(2) as pool:
-        go = pool.submit(setup.vp.costs_to_go, setup.route, _link_times(setup, hull, None))
-        first = _solve_frozen(setup, _link_times(setup, members[0], None))
-        bound_s = go.result()
+    wrap = _time_limited(setup)
 
-        def one(bounds: Sequence[WindBound]) -> FlightPath:
+    def maker(bounds: Sequence[WindBound]) -> Callable[[], LinkCosts]:
+        def make() -> LinkCosts:
             times = _link_times(setup, bounds, None)
-            limit_s = times.path_cost(first.level_path, setup.spec.change_penalty_s)
-            return _solve_frozen(setup, times, bound=SweepBound(bound_s, limit_s * (1 + 1e-9)))
+            return times if wrap is None else wrap(times)
+        return make
 
-        return [first, *pool.map(one, members[1:])]
+    with ThreadPoolExecutor(1) as pool:
+        go = pool.submit(_hull_costs_to_go, setup, [0])
+        paths = setup.vp.solve_bounded(setup.route, [maker(b) for b in members], go.result)
+    return [_flight_path(setup, lp, _leg_times(lp), lp.time_s, None) for lp in paths]
 
 
-def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False,
-                  bound: SweepBound | None = None) -> FlightPath:
+def _hull_costs_to_go(setup: _Setup, steps: Sequence[int]) -> np.ndarray:
+    """A lower bound of every node's time to the destination in every member's winds at
+    any time between the ``steps``: :meth:`VerticalPlanner.costs_to_go` on the members'
+    hull over those steps (per coarse node and component their least and largest wind),
+    each link at its fastest ends. No member's link is faster (the interpolation and the
+    link time are monotone float32 operations; in time a wind is a blend of two steps)."""
+    hull = []
+    for e in setup.levels:
+        north, east = e.north_mps[list(steps)], e.east_mps[list(steps)]
+        hull.append(WindBound(north.min(axis=(0, 1)), north.max(axis=(0, 1)),
+                              east.min(axis=(0, 1)), east.max(axis=(0, 1)), True))
+    return setup.vp.costs_to_go(setup.route, _link_times(setup, hull, None))
+
+
+def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False
+                  ) -> FlightPath:
     vp, route, spec = setup.vp, setup.route, setup.spec
     penalty_s = spec.change_penalty_s
     if spec.objective == 'time':
         wrap = _time_limited(setup)
         lp = vp.backtrack(route, *vp.sweep(route, times if wrap is None else wrap(times),
-                                           prefetch, bound))
+                                           prefetch))
         return _flight_path(setup, lp, _leg_times(lp), lp.time_s, None)
     table, m0 = setup.table, spec.mass_kg
     assert table is not None and m0 is not None
@@ -607,10 +615,13 @@ def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
         return tuple(_solve_members(setup, [[WindBound.member(e, m) for e in setup.levels]
                                             for m in range(first.n_members)]))
     _in_time_objective(spec, step_s)
-    paths, _ = setup.vp.solve_in_time(setup.route, [
-        [WindSeries(step_s, tuple(WindBound.member(e, m, k) for k in range(e.n_steps)))
-         for e in setup.levels] for m in range(first.n_members)], setup.tas_mps,
-        wrap=_time_limited(setup))
+    series = [[WindSeries(step_s, tuple(WindBound.member(e, m, k) for k in range(e.n_steps)))
+               for e in setup.levels] for m in range(first.n_members)]
+    with ThreadPoolExecutor(1) as pool:  # the bound beside the first member's sweep
+        go = pool.submit(_hull_costs_to_go, setup, range(first.n_steps)).result \
+            if first.n_members >= 3 else None
+        paths, _ = setup.vp.solve_in_time(setup.route, series, setup.tas_mps,
+                                          wrap=_time_limited(setup), go_cost=go)
     return tuple(_flight_path(setup, lp, _leg_times(lp), lp.time_s, None) for lp in paths)
 
 

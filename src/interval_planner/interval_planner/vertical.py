@@ -175,16 +175,9 @@ class FrozenLinkTimes:
             t[q] = float(out[j])
         return t
 
-    def path_cost(self, lp: LevelPath, change_penalty_s: float) -> float:
-        """The time [s] a sweep on these link times gives path ``lp``, to the bit: its
-        links' times (:meth:`along`) and a change penalty on each link that changes level,
-        added in the sweep's order (an upper bound of the sweep's optimum:
-        :class:`SweepBound`)."""
-        t, change = self.along(lp), np.diff(lp.levels) != 0
-        total, penalty_s = 0.0, float(change_penalty_s)
-        for q in range(t.size):
-            total = (total + penalty_s if change[q] else total) + float(t[q])
-        return total
+
+def _given(hook: LinkCosts) -> Callable[[], LinkCosts]:
+    return lambda: hook
 
 
 def level_tas(planner: Planner, n_levels: int, tas_mps: npt.ArrayLike | None
@@ -244,7 +237,7 @@ class LinkTimesInTime:
         g, config, (cell_start, cell_row, weights) = (self.planner.geometry,
                                                       self.planner.config, self.tables)
         _kernels_3d.timed_costs(
-            k0, dep, g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.coarse, self.chan,
+            k0, dep, lo, hi, g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.coarse, self.chan,
             self.east_sign, cell_start, cell_row, self.planner.shepard.col_cell, weights,
             self.route.cols, self.step_s, self.tas_mps,
             GROUND_SPEED_MODELS[config.ground_speed], self.fast, self.fine, self.have,
@@ -507,13 +500,17 @@ class VerticalPlanner:
 
     def solve_in_time(self, route: Route, series: Sequence[Sequence[WindSeries]],
                       tas_mps: npt.ArrayLike | None = None,
-                      wrap: Callable[[LinkCosts], LinkCosts] | None = None
+                      wrap: Callable[[LinkCosts], LinkCosts] | None = None,
+                      go_cost: Callable[[], np.ndarray] | None = None
                       ) -> tuple[list[LevelPath], float]:
         """One 3-D sweep in time per item of ``series`` (a :class:`WindSeries` per level,
         all with the same steps), and the FIFO bound checked first, over every level. With
         FIFO link times the earliest departure from a node (after any change of level)
         arrives first, so the sweep stays exact. ``wrap`` (optional) wraps each sweep's
-        link-time hook (a thrust limit that makes links unusable keeps it exact)."""
+        link-time hook (a thrust limit that makes links unusable keeps it exact).
+        ``go_cost`` (optional): the sweeps after the first are bounded
+        (:meth:`solve_bounded`) by what it returns, a lower bound of every node's time to
+        the destination in every item's winds at any time."""
         per = [self._per_level(s, 'series') for s in series]
         tas = level_tas(self.planner, self.n_levels, tas_mps)
         if tas_mps is None:
@@ -528,7 +525,49 @@ class VerticalPlanner:
                             f'FIFO bound max |d tau/d t| <= {ratio:.3g}, expected < 1')
         hooks: list[LinkCosts] = [LinkTimesInTime(self.planner, route, p, tas_mps)
                                   for p in per]
-        return self._run(route, hooks if wrap is None else [wrap(h) for h in hooks]), ratio
+        hooks = hooks if wrap is None else [wrap(h) for h in hooks]
+        if go_cost is None or len(hooks) < 2:
+            return self._run(route, hooks), ratio
+        # In time a wind is a float32 blend of two steps, which may pass the steps' hull by
+        # an ulp: a margin far above that (a link time's relative change ~1e-8).
+        return self.solve_bounded(route, [_given(h) for h in hooks], go_cost, rtol=1e-6), ratio
+
+    def solve_bounded(self, route: Route, makers: Sequence[Callable[[], LinkCosts]],
+                      go_cost: Callable[[], np.ndarray], rtol: float = 1e-9
+                      ) -> list[LevelPath]:
+        """One sweep per hook that ``makers`` build (each in the task that sweeps it, so
+        that two hooks' winds are held at once), each backtracked: the first as
+        :meth:`sweep` does it, every other bounded (:class:`SweepBound`) by ``go_cost()``,
+        a lower bound of every node's cost to the destination on every hook, and the
+        first path's cost on its own hook (:meth:`path_bound`) times ``1 + rtol`` (the
+        margin for the bound's sums, added in another order). The same paths as
+        unbounded sweeps', each from a fraction of the nodes."""
+        first = self.backtrack(route, *self.sweep(route, makers[0]()))
+        if len(makers) == 1:
+            return [first]
+        go = go_cost()
+
+        def one(make: Callable[[], LinkCosts]) -> LevelPath:
+            hook = make()
+            limit = self.path_bound(route, hook, first) * (1.0 + float(rtol))
+            return self.backtrack(route, *self.sweep(route, hook,
+                                                     bound=SweepBound(go, limit)))
+
+        with ThreadPoolExecutor(2) as pool:
+            return [first, *pool.map(one, makers[1:])]
+
+    def path_bound(self, route: Route, costs: LinkCosts, lp: LevelPath) -> float:
+        """The cheapest cost on ``costs`` of a path through the nodes of ``lp`` only (a sweep
+        that drops every other node): an upper bound of the sweep's optimum, ``lp``'s own
+        cost there or less (equal when ``lp`` is optimal); inf if they reach nothing."""
+        if lp.steps is None:
+            raise ParameterError('a level path without its sweep columns, expected one from '
+                                 'VerticalPlanner.backtrack')
+        n_cols, n_rows = route.cols.size, self.planner.grid.lat.size
+        keep = np.full((self.n_levels, n_cols, n_rows), np.inf)
+        keep[lp.levels, lp.steps, lp.path.rows] = 0.0
+        cost, _ = self.sweep(route, costs, bound=SweepBound(keep, float(np.finfo(float).max)))
+        return float(cost[:, -1, route.dest_row].min())
 
     def _per_level(self, items, what: str) -> list:
         items = list(items)
