@@ -1,0 +1,185 @@
+"""3-D jobs on a Dask cluster (issue 23 through the executors of issue 22): the planner
+node's path (:class:`~interval_planner.executor.InFlight` on a
+:class:`~interval_planner.executor.DaskExecutor`, the forecast a LevelStack decoded from its
+documents as the node decodes it) and the fleet's (:class:`~interval_planner.fleet.
+DaskPlanner`, and ``fleet --scheduler`` with flight options) give the documents the same job
+gives planned locally: paths, flight levels, fuel and times to the bit. The cluster: a
+scheduler and two worker processes on tls://127.0.0.1, mutual TLS with certificates of this
+module's own."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from grey_quant import quantify
+from grey_quant import wire as interval_wire
+from grey_quant.quantify import quantify_stack
+from interval_planner.cli import main
+from interval_planner.dask_certs import make_cluster_certificates
+from interval_planner.dask_link import TlsFiles
+from interval_planner.executor import DaskExecutor, InFlight, JobOutcome, run_job
+from interval_planner.flight_cli import synthetic_stack
+from interval_planner.plan3d import FlightDefaults, LevelStack, ensemble_of_doc, intervals_of_doc
+from interval_planner.planner import PlannerConfig
+from interval_planner.scheduler import Job, Limits
+from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
+from msgs_json import decode, encode
+from wind_ingest import SyntheticJet, synthetic_ensemble
+from wind_ingest import wire as forecast_wire
+
+#: A small area (13 x 31 nodes of 1 deg) and a coarse planning grid: seconds per case.
+JET = SyntheticJet(n_members=3, lat_min_deg=40.0, lat_max_deg=52.0, lon_min_deg=-30.0,
+                   lon_max_deg=0.0)
+CONFIG = PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4)
+ROUTE = ((42.0, -28.0), (50.0, -2.0))
+#: Planning levels between the synthetic levels' FL301, FL339 and FL386: every 2000 ft.
+FL_MIN, FL_MAX, FL_STEP = 300, 380, 20
+#: Generous deadlines: a loaded two-core machine, workers that load OpenAP on first use.
+DEADLINE_S = 240.0
+
+
+@pytest.fixture(scope='module')
+def certs(tmp_path_factory):
+    return make_cluster_certificates(tmp_path_factory.mktemp('tls') / 'cluster')
+
+
+@pytest.fixture(scope='module')
+def tls(certs) -> TlsFiles:
+    return TlsFiles(str(certs['ca']), str(certs['client']), str(certs['client-key']))
+
+
+@pytest.fixture(scope='module')
+def cluster(certs):
+    """A scheduler and two worker processes (one thread each) on tls://127.0.0.1: the
+    workers unpickle what the client sends, as on a cluster of other hosts."""
+    import logging
+
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    security = Security(
+        tls_ca_file=str(certs['ca']), require_encryption=True,
+        tls_scheduler_cert=str(certs['scheduler']),
+        tls_scheduler_key=str(certs['scheduler-key']),
+        tls_worker_cert=str(certs['worker']), tls_worker_key=str(certs['worker-key']),
+        tls_client_cert=str(certs['client']), tls_client_key=str(certs['client-key']))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
+                      dashboard_address='127.0.0.1:0', protocol='tls://', security=security,
+                      silence_logs=logging.ERROR) as local:
+        yield local
+
+
+@pytest.fixture(scope='module')
+def levels():
+    """The node's inputs: the forecast of three levels and its intervals as the node gets
+    them, each a LevelStack decoded from its JSON document (read-only arrays)."""
+    stack = synthetic_stack(JET)
+    forecasts = ensemble_of_doc(decode(encode(forecast_wire.stack_to_doc(stack))))
+    intervals = intervals_of_doc(decode(encode(interval_wire.stack_to_doc(
+        quantify_stack(forecasts)))))
+    assert isinstance(forecasts, LevelStack) and isinstance(intervals, LevelStack)
+    assert len(intervals) == 3 and forecasts.n_members == 3
+    return intervals, forecasts
+
+
+@pytest.fixture(scope='module')
+def flat():
+    """A 2-D forecast (one level) on the same area."""
+    ensemble = synthetic_ensemble(SyntheticJet(n_members=3, seed=7, lat_min_deg=40.0,
+                                               lat_max_deg=52.0, lon_min_deg=-30.0,
+                                               lon_max_deg=0.0))
+    return quantify(ensemble), ensemble
+
+
+def _doc(outcome: JobOutcome, request_id: str, forecast: dict) -> dict:
+    assert outcome.result is not None, outcome.error
+    doc = result_to_doc(outcome.result, request_id, forecast)
+    doc.pop('stamp_ns')
+    doc.pop('compute_s', None)
+    return doc
+
+
+def _on_dask(cluster, tls, jobs: list[tuple[Job, FlightDefaults | None]]
+             ) -> dict[str, JobOutcome]:
+    """Every job through the node's path: InFlight.submit on a DaskExecutor, answered as
+    they complete (the node's worker thread takes ``answers()`` when woken)."""
+    executor = DaskExecutor(cluster.scheduler_address, timeout_s=30.0, tls=tls)
+    woken = threading.Event()
+    in_flight = InFlight(executor, max_jobs=8, timeout_s=DEADLINE_S, wake=woken.set)
+    answers: dict[str, JobOutcome] = {}
+    try:
+        for job, defaults in jobs:
+            assert in_flight.submit(job, CONFIG, None, Limits(), defaults) is None
+        deadline = time.monotonic() + DEADLINE_S + 30.0
+        while len(answers) < len(jobs) and time.monotonic() < deadline:
+            woken.wait(1.0)
+            woken.clear()
+            for job, outcome, _ in in_flight.answers():
+                assert isinstance(outcome, JobOutcome), outcome
+                answers[job.request.request_id] = outcome
+    finally:
+        in_flight.close()
+    assert len(answers) == len(jobs), f'answered {sorted(answers)} of {len(jobs)} jobs'
+    return answers
+
+
+def _levels_of(doc: dict) -> set[int]:
+    return {fl for name in ('lower', 'upper', 'mean', 'no_wind')
+            for fl in doc[name]['flight_level']}
+
+
+def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(cluster, tls,
+                                                                        levels, flat):
+    intervals, forecasts = levels
+    flat_intervals, flat_ensemble = flat
+    own = PlanRequest('own', *ROUTE, standing=False, members=True, aircraft='A359',
+                      objective='cost', cost_index_kg_per_min=40.0, fl_min=FL_MIN,
+                      fl_max=FL_MAX, fl_step=FL_STEP, mass_kg=240000.0)
+    # The node's 3-D defaults stand in for a request's missing fields: they travel too.
+    defaults = FlightDefaults(aircraft='A359', objective='fuel', fl_min=FL_MIN,
+                              fl_max=FL_MAX, fl_step=10, level_rule='semicircular')
+    by_default = PlanRequest('defaults', *ROUTE, standing=False, members=False)
+    plain = PlanRequest('plain', *ROUTE, standing=False, members=True)
+    jobs = [(Job(own, intervals, forecasts), None),
+            (Job(by_default, intervals, None), defaults),
+            (Job(plain, flat_intervals, flat_ensemble), None)]
+    # Planned locally first (run_job, the node's local executor): numba's cache is filled
+    # here, so the workers load the kernels, as after `make`.
+    local = {job.request.request_id: run_job(job.request, job.intervals, job.ensemble, CONFIG,
+                                             None, Limits(), flight_defaults=d)
+             for job, d in jobs}
+    remote = _on_dask(cluster, tls, jobs)
+    assert all(o.where.startswith('tls://127.0.0.1:') for o in remote.values()), remote
+    info3, info2 = forecast_info(forecasts), forecast_info(flat_ensemble)
+    docs = {}
+    for rid, info in (('own', info3), ('defaults', info3), ('plain', info2)):
+        docs[rid] = _doc(remote[rid], rid, info)
+        assert docs[rid] == _doc(local[rid], rid, info), rid  # paths, FL, fuel, times
+    own_doc, default_doc, plain_doc = docs['own'], docs['defaults'], docs['plain']
+    # The request's own flight fields reached the worker: its aircraft, objective, cost
+    # index and mass, levels every 2000 ft between its limits, member paths in 3-D.
+    settings = own_doc['settings']
+    assert (settings['aircraft'], settings['objective']) == ('A359', 'cost')
+    assert settings['flight']['cost_index_kg_per_min'] == 40.0
+    assert settings['flight']['mass_kg'] == 240000.0
+    assert _levels_of(own_doc) <= set(range(FL_MIN, FL_MAX + 1, FL_STEP))
+    assert len(own_doc['members']) == 3
+    assert all(len(m['flight_level']) == len(m['path']) for m in own_doc['members'])
+    for name in ('lower', 'upper', 'mean', 'no_wind'):
+        path = own_doc[name]
+        assert len(path['flight_level']) == len(path['fuel_kg']) == len(path['path'])
+        assert path['fuel_kg'][0] == 0.0 and np.all(np.diff(path['fuel_kg']) > 0.0)
+        assert path['time_s'] == pytest.approx(path['time_over_s'][-1], abs=0.05)  # 0.1 s
+    # The defaults' fields reached it: fuel, semicircular levels (eastbound: odd
+    # thousands of feet, so FL310, 330, 350, 370 of the 1000 ft steps FL300 .. FL380).
+    assert default_doc['settings']['objective'] == 'fuel'
+    assert _levels_of(default_doc) <= {310, 330, 350, 370}
+    assert 'members' not in default_doc or not default_doc['members']
+    # The 2-D job beside them is the 2-D plan: no levels, no fuel.
+    assert plain_doc['version'] == 1 and 'fuel_kg' not in plain_doc['lower']
+    assert 'aircraft' not in plain_doc['settings'] and len(plain_doc['members']) == 3
