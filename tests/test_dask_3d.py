@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from datetime import timedelta
 
 import numpy as np
 import pytest
@@ -88,6 +89,13 @@ def levels():
 
 
 @pytest.fixture(scope='module')
+def levels_in_time():
+    """Three levels at two valid times (planned in 4-D), decoded as the node decodes them."""
+    stack = synthetic_stack(JET, steps=2)
+    return intervals_of_doc(decode(encode(interval_wire.stack_to_doc(quantify_stack(stack)))))
+
+
+@pytest.fixture(scope='module')
 def flat():
     """A 2-D forecast (one level) on the same area."""
     ensemble = synthetic_ensemble(SyntheticJet(n_members=3, seed=7, lat_min_deg=40.0,
@@ -133,8 +141,8 @@ def _levels_of(doc: dict) -> set[int]:
             for fl in doc[name]['flight_level']}
 
 
-def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(cluster, tls,
-                                                                        levels, flat):
+def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(
+        cluster, tls, levels, levels_in_time, flat):
     intervals, forecasts = levels
     flat_intervals, flat_ensemble = flat
     own = PlanRequest('own', *ROUTE, standing=False, members=True, aircraft='A359',
@@ -145,8 +153,12 @@ def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(cluster,
                               fl_max=FL_MAX, fl_step=10, level_rule='semicircular')
     by_default = PlanRequest('defaults', *ROUTE, standing=False, members=False)
     plain = PlanRequest('plain', *ROUTE, standing=False, members=True)
+    departure = levels_in_time.valid_times[0] + timedelta(hours=2)
+    in_time = PlanRequest('in_time', *ROUTE, standing=False, members=False, aircraft='A359',
+                          fl_min=FL_MIN, fl_max=FL_MAX, departure_time=departure)
     jobs = [(Job(own, intervals, forecasts), None),
             (Job(by_default, intervals, None), defaults),
+            (Job(in_time, levels_in_time, None), None),
             (Job(plain, flat_intervals, flat_ensemble), None)]
     # Planned locally first (run_job, the node's local executor): numba's cache is filled
     # here, so the workers load the kernels, as after `make`.
@@ -157,7 +169,9 @@ def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(cluster,
     assert all(o.where.startswith('tls://127.0.0.1:') for o in remote.values()), remote
     info3, info2 = forecast_info(forecasts), forecast_info(flat_ensemble)
     docs = {}
-    for rid, info in (('own', info3), ('defaults', info3), ('plain', info2)):
+    info4 = forecast_info(levels_in_time)
+    for rid, info in (('own', info3), ('defaults', info3), ('in_time', info4),
+                      ('plain', info2)):
         docs[rid] = _doc(remote[rid], rid, info)
         assert docs[rid] == _doc(local[rid], rid, info), rid  # paths, FL, fuel, times
     own_doc, default_doc, plain_doc = docs['own'], docs['defaults'], docs['plain']
@@ -180,6 +194,96 @@ def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(cluster,
     assert default_doc['settings']['objective'] == 'fuel'
     assert _levels_of(default_doc) <= {310, 330, 350, 370}
     assert 'members' not in default_doc or not default_doc['members']
+    # The 4-D job was planned in time from its departure.
+    timed = docs['in_time']['settings']
+    assert timed['time_model'] == 'in_time'
+    assert timed['departure_time'] == departure.isoformat()
+    # Within the request's limits (no fl_step: the flight planner's own, 2000 ft).
+    assert timed['flight']['flight_levels'] == list(range(FL_MIN, FL_MAX + 1, 20))
+    assert _levels_of(docs['in_time']) <= set(range(FL_MIN, FL_MAX + 1, 20))
     # The 2-D job beside them is the 2-D plan: no levels, no fuel.
     assert plain_doc['version'] == 1 and 'fuel_kg' not in plain_doc['lower']
     assert 'aircraft' not in plain_doc['settings'] and len(plain_doc['members']) == 3
+
+
+# ------------------------------------------------------------------ the fleet ----------
+
+#: A fleet file with an aircraft column, in the small area: a type at its cruise Mach, a
+#: type at the line's TAS, members asked for, no aircraft (the run's: none, so its fuel
+#: objective is refused), a type OpenAP does not know.
+FLEET = ('flight_id,origin,destination,tas_kt,members,aircraft\n'
+         'A1,"42,-28","50,-2",,,A359\n'
+         'A2,"44,-26","48,-4",450,,B77W\n'
+         'A3,"42,-28","50,-2",,true,A359\n'
+         'A4,"46,-24","44,-6",,,\n'
+         'A5,"42,-28","50,-2",,,XX99\n')
+
+
+def _strip(text: str) -> dict:
+    doc = json.loads(text)
+    doc.pop('stamp_ns')
+    doc.pop('compute_s', None)
+    return doc
+
+
+def test_a_3d_fleet_on_dask_equals_the_fleet_in_process(cluster, tls, levels):
+    """DaskPlanner on the levels and the run's flight options: each worker builds the 3-D
+    engine from its payload once (the options travel with the forecast), and every flight's
+    document, its aircraft cell flown, equals the in-process fleet's."""
+    from interval_planner.fleet import DaskPlanner, fleet_planner, plan_fleet, read_flights
+
+    intervals, forecasts = levels
+    fields = {'objective': 'fuel', 'fl_min': FL_MIN, 'fl_max': FL_MAX, 'fl_step': FL_STEP}
+    entries, _ = read_flights(FLEET.encode(), forecasts.valid_time)
+    local = list(plan_fleet(entries, fleet_planner(intervals, CONFIG, forecasts,
+                                                   flight_fields=fields)))
+    with DaskPlanner(scheduler=cluster.scheduler_address, tls=tls, threads_per_worker=1,
+                     timeout_s=30.0, task_timeout_s=DEADLINE_S) as dask:
+        key = dask.prepare(intervals, CONFIG, forecasts, flight_fields=fields)
+        remote = list(plan_fleet(entries, dask=dask))
+        builds = dask.worker_builds()
+    assert [o.status for o in local] == ['ok', 'ok', 'ok', 'error', 'error']
+    assert [(o.index, o.status) for o in remote] == [(o.index, o.status) for o in local]
+    assert [_strip(o.text) for o in remote] == [_strip(o.text) for o in local]
+    assert {o.worker for o in remote} <= set(builds) and len(builds) == 2
+    assert all(per_key[key] == 1 for per_key in builds.values())  # built once per worker
+    docs = {o.flight_id: json.loads(o.text) for o in remote}
+    assert docs['A1']['settings']['aircraft'] == 'A359'
+    assert docs['A1']['settings']['objective'] == 'fuel'  # the run's option, on the worker
+    assert docs['A2']['settings']['aircraft'] == 'B77W' and 'mach' not in docs['A2']['lower']
+    assert len(docs['A3']['members']) == 3 and 'fuel_kg' in docs['A3']['members'][0]
+    assert docs['A4']['error'].startswith("objective='fuel' without an aircraft")
+    assert "'XX99' unknown" in docs['A5']['error']
+    for flight in ('A1', 'A2', 'A3'):
+        assert _levels_of(docs[flight]) <= set(range(FL_MIN, FL_MAX + 1, FL_STEP))
+
+
+def test_fleet_command_with_flight_options_on_dask_equals_in_process(cluster, certs,
+                                                                     tmp_path, capsys):
+    """``fleet --synthetic --objective time --scheduler tls://...`` (three levels, the
+    aircraft column): the documents and the CSV of the in-process run."""
+    flights = tmp_path / 'flights.csv'
+    flights.write_text('flight_id,origin,destination,tas_kt,aircraft\n'
+                       'F1,"30,-90","60,10",,A359\n'
+                       'F2,"35,-80","55,0",450,B77W\n'
+                       'F3,"55,0","35,-80",,\n')
+    quick = ['--objective', 'time', '--dlat', '0.5', '--dlon', '1', '--fanout', '4', '--quiet']
+    runs = {}
+    for where, extra in (('local', []), ('dask', [
+            '--scheduler', cluster.scheduler_address, '--tls-ca', str(certs['ca']),
+            '--tls-cert', str(certs['client']), '--tls-key', str(certs['client-key'])])):
+        out = tmp_path / f'{where}.jsonl'
+        assert main(['fleet', '--synthetic', '--flights', str(flights), *quick, *extra,
+                     '-o', str(out)]) == 0, capsys.readouterr().err
+        err = capsys.readouterr().err
+        runs[where] = ([_strip(line) for line in out.read_text().splitlines()],
+                       tmp_path.joinpath(f'{where}.csv').read_text(), err)
+    (local, local_csv, _), (remote, remote_csv, err) = runs['local'], runs['dask']
+    assert f'Dask at {cluster.scheduler_address}, 2 workers' in err
+    assert [d['request_id'] for d in remote] == ['F1', 'F2', 'F3']
+    assert remote == local
+    assert remote[0]['settings']['aircraft'] == 'A359' and remote[0]['lower']['mach'][0] == 0.85
+    # No aircraft: the 3-D time plan at the line's TAS, no fuel.
+    assert remote[2]['settings']['plan_3d'] and remote[2]['settings'].get('aircraft') is None
+    assert 'fuel_kg' not in remote[2]['lower']
+    assert remote_csv == local_csv  # times, block fuel, status: no timings in it

@@ -58,7 +58,7 @@ BUILDS: Counter = Counter()
 
 def _build(payload: _Payload) -> Engine:
     engine = fleet_planner(payload.intervals, payload.config, payload.ensemble,
-                           payload.forecast)
+                           payload.forecast, payload.flight_fields)
     BUILDS[payload.key] += 1
     return engine
 
@@ -90,14 +90,22 @@ def _plan_batch(key: str, flights: list[Flight], members: bool) -> list[Outcome]
 
 def _warm(key: str) -> tuple[str, int, int]:
     """The task run once per worker by :meth:`DaskPlanner.prepare`: build the planner, load
-    the kernels; returns (worker address, pid, numba threads)."""
+    the kernels (of a 3-D forecast the 3-D and fuel kernels too, as the planner node loads
+    them: :func:`interval_planner.warm.warm_up_all`); returns (worker address, pid, numba
+    threads)."""
     from interval_planner.planner import warm_up
 
     planner = _worker_planner(key)
-    _set_threads(worker_payload(key).threads)
-    warm_up()
-    if not planner.shares_sweeps:
-        _warm_up_in_time()
+    payload = worker_payload(key)
+    _set_threads(payload.threads)
+    if payload.three_d:
+        from interval_planner.warm import warm_up_all
+
+        warm_up_all()  # 2-D, in time, and 3-D with an aircraft (OpenAP imported)
+    else:
+        warm_up()
+        if not planner.shares_sweeps:
+            _warm_up_in_time()
     return _worker_address(), os.getpid(), _num_threads()
 
 
@@ -181,8 +189,8 @@ class DaskPlanner:
         self.cluster: Any = None
         self._forecasts: list[str] = []
         self._configs: dict[str, PlannerConfig] = {}
-        #: Forecast key -> planned in time (several valid times).
-        self._in_time: dict[str, bool] = {}
+        #: Forecast key -> its flights planned one by one (in time, or in 3-D): a task each.
+        self._alone: dict[str, bool] = {}
         self.forecast_id = ''
         self.startup_s = 0.0
         started = time.perf_counter()
@@ -256,26 +264,31 @@ class DaskPlanner:
 
     def prepare(self, intervals: WindIntervals, config: PlannerConfig | None = None,
                 ensemble: WindEnsemble | None = None, forecast: dict | None = None,
-                warm: bool = True) -> str:
+                warm: bool = True, flight_fields: dict | None = None) -> str:
         """Send a forecast to every worker (once each; workers that join later get it when
         they join) and, with ``warm``, build its planner and load the kernels on each worker
         now; return its key (new plans use the forecast prepared last).
 
         A forecast of several valid times is planned in time (:class:`TimedFleetPlanner`),
-        one of one valid time with shared sweeps (:func:`fleet_planner`).
+        one of one valid time with shared sweeps (:func:`fleet_planner`). A forecast of
+        several levels (a :class:`~interval_planner.plan3d.LevelStack` of intervals, and of
+        ensembles) or ``flight_fields`` (the run's flight options) plan every flight in 3-D,
+        flying its ``aircraft`` cell, as in-process; such flights are planned one by one,
+        a task each.
         """
         config = PlannerConfig() if config is None else config
         if forecast is None:
             forecast = forecast_info(ensemble if ensemble is not None else intervals)
         key = f'{intervals.forecast_id}-{uuid.uuid4().hex[:12]}'
-        payload = _Payload(intervals, config, ensemble, forecast, self.threads_per_worker, key)
+        payload = _Payload(intervals, config, ensemble, forecast, self.threads_per_worker, key,
+                           None if flight_fields is None else dict(flight_fields))
         try:
             send_forecast(self.client, key, payload, self.timeout_s)
         except DaskUnavailable as exc:
             raise FleetError(str(exc)) from None
         self._forecasts.append(key)
         self._configs[key] = config
-        self._in_time[key] = intervals.n_steps > 1
+        self._alone[key] = intervals.n_steps > 1 or payload.three_d
         self.forecast_id = intervals.forecast_id
         while len(self._forecasts) > self.keep_forecasts:
             self.release(self._forecasts[0])
@@ -304,7 +317,7 @@ class DaskPlanner:
         if key in self._forecasts:
             self._forecasts.remove(key)
             self._configs.pop(key, None)
-            self._in_time.pop(key, None)
+            self._alone.pop(key, None)
             drop_forecast(self.client, key, self.timeout_s)
 
     def _key(self, key: str | None) -> str:
@@ -325,7 +338,7 @@ class DaskPlanner:
                  ) -> Iterator[list[Outcome]]:
         """Plan flights in batches on the cluster; yield each batch's outcomes as it
         completes (a batch whose task failed for good gives an error outcome per flight).
-        A forecast in time shares no sweeps: each flight is a task of its own.
+        A forecast in time, or in 3-D, shares no sweeps: each flight is a task of its own.
 
         The wait has a deadline: when no batch completes within ``task_timeout_s`` (a
         scheduler gone silent, every worker hung), the batches still out are cancelled and
@@ -333,8 +346,8 @@ class DaskPlanner:
         from distributed import as_completed
 
         key = self._key(key)
-        in_time = self._in_time.get(key, False)  # nothing to share: a task per flight
-        todo = batches(flights, 1 if in_time else batch_size, shared=not in_time)
+        alone = self._alone.get(key, False)  # nothing to share: a task per flight
+        todo = batches(flights, 1 if alone else batch_size, shared=not alone)
         futures = {self.submit_batch(b, members, key): b for b in todo}
         done = as_completed(list(futures), loop=self.client.loop)
         while futures:

@@ -129,7 +129,8 @@ def run_fleet_command(args: argparse.Namespace,
     shared sweeps (:class:`FleetPlanner`), one of several in time from each flight's
     departure (:class:`TimedFleetPlanner`). A forecast of several levels (a tuple, one
     WindEnsemble per level) or ``flight_fields`` (the run's flight options) plan every
-    flight in 3-D, flying its ``aircraft`` cell, one by one and in-process."""
+    flight in 3-D, flying its ``aircraft`` cell, one by one: in-process, or on the Dask
+    cluster (the levels and the options go to every worker once, with the forecast)."""
     err = sys.stderr if stderr is None else stderr
     for name in ('workers', 'threads_per_worker', 'batch_size'):
         value = getattr(args, name)
@@ -140,9 +141,6 @@ def run_fleet_command(args: argparse.Namespace,
     if not MIN_TIMEOUT_S <= args.scheduler_timeout <= MAX_TIMEOUT_S:  # NaN too
         raise FleetError(f'--scheduler-timeout {args.scheduler_timeout:g}: expected '
                          f'{MIN_TIMEOUT_S:g} to {MAX_TIMEOUT_S:g} s')
-    if flight_fields is not None and (args.workers is not None or args.scheduler is not None):
-        raise FleetError('a 3-D fleet (flight options) is planned in-process: leave out '
-                         '--workers and --scheduler')
     if flight_fields is not None and flight_fields.get('cost_index_kg_per_min') is not None:
         from interval_planner.aircraft import check_cost_index
 
@@ -181,7 +179,7 @@ def run_fleet_command(args: argparse.Namespace,
             planner = fleet_planner(intervals, config, series, flight_fields=flight_fields)
             engine = f'in-process, numba threads {_num_threads()}'
         else:
-            dask.prepare(intervals, config, series)
+            dask.prepare(intervals, config, series, flight_fields=flight_fields)
             n = dask.n_workers()
             engine = (f'Dask at {dask.address}, {n} workers'
                       + (f', numba threads per worker: {args.threads_per_worker}'

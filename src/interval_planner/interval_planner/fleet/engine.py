@@ -17,6 +17,7 @@ from interval_planner.fleet.flights import (
     Flight,
 )
 from interval_planner.jobs import PlannerCache, Prepared, plan_prepared, plan_request, prepare
+from interval_planner.plan3d import LevelStack
 from interval_planner.planner import (
     Path,
     Planner,
@@ -59,7 +60,9 @@ class Outcome:
 @dataclass
 class _Payload:
     """What a worker needs to plan on one forecast (sent once per worker): its intervals
-    and ensemble, every valid time (one: planned with shared sweeps; several: in time)."""
+    and ensemble, every valid time (one: planned with shared sweeps; several: in time),
+    every level (a :class:`~interval_planner.plan3d.LevelStack` each: planned in 3-D), and
+    a 3-D fleet's flight options."""
 
     intervals: WindIntervals
     config: PlannerConfig
@@ -68,6 +71,14 @@ class _Payload:
     threads: int | None = None
     #: The forecast's key on the cluster.
     key: str = ''
+    #: The run's flight options by request field (:func:`flight_request`), or None: 2-D
+    #: unless the forecast has several levels.
+    flight_fields: dict | None = None
+
+    @property
+    def three_d(self) -> bool:
+        """Whether its flights are planned in 3-D (several levels, or flight options)."""
+        return self.flight_fields is not None or isinstance(self.intervals, LevelStack)
 
 
 def flight_request(flight: Flight, members: bool, flight_fields: dict | None = None
