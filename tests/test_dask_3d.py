@@ -206,6 +206,25 @@ def test_3d_jobs_on_dask_equal_the_local_plans_and_a_2d_job_beside_them(
     assert 'aircraft' not in plain_doc['settings'] and len(plain_doc['members']) == 3
 
 
+def test_the_node_warms_every_worker_with_the_3d_kernels(cluster, tls):
+    """DaskExecutor.warm (the node calls it once connected): a task on each worker loads
+    the kernels of warm_up_all, 3-D included; a second round finds every one loaded."""
+    from interval_planner.dask_link import with_deadline
+
+    executor = DaskExecutor(cluster.scheduler_address, timeout_s=30.0, tls=tls)
+    try:
+        workers = set(cluster.scheduler_info['workers'])
+        for round_ in range(2):
+            futures = executor.warm(three_d=True)
+            done = with_deadline(lambda f=futures: executor.client.gather(f), DEADLINE_S,
+                                 'warming the workers')
+            assert {address for address, _ in done} == workers
+            if round_:
+                assert [compiled for _, compiled in done] == [[], []]
+    finally:
+        executor.close()
+
+
 # ------------------------------------------------------------------ the fleet ----------
 
 #: A fleet file with an aircraft column, in the small area: a type at its cruise Mach, a

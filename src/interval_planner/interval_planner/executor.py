@@ -8,6 +8,13 @@ worker that joins later gets it too), not once per request, and keeps a planner 
 worker process; each submitted job's future completes once, with the plan or with the
 reason it was refused (a refusal is a result, not a failure, so the engine never retries
 it). A task whose worker died is re-run by the scheduler on another worker.
+
+3-D jobs take the same path: a forecast of several levels (a
+:class:`~interval_planner.plan3d.LevelStack` of intervals, and one of ensembles) is the
+payload sent once, whole, every level in it; the request carries its own flight fields and
+each job the node's 3-D defaults (:class:`~interval_planner.plan3d.FlightDefaults`), so a
+worker plans in 3-D exactly as :func:`run_job` does here. :meth:`DaskExecutor.warm` loads
+the workers' kernels (the 3-D and fuel ones too, on request) before the first job.
 :class:`InFlight` is the planner node's account of the jobs it handed to the cluster: each
 is answered once, when it completes or when it is overdue.
 """
@@ -37,6 +44,7 @@ from interval_planner.dask_link import (
     scheduler_address_problem,
     send_forecast,
     transport_problem,
+    with_deadline,
     worker_payload,
 )
 from interval_planner.dask_link import cancel as cancel_future
@@ -100,6 +108,17 @@ def _run_on_worker(key: str, request: PlanRequest, config: PlannerConfig,
                    default_departure, limits, str(get_worker().address), flight_defaults)
 
 
+def _warm_worker(three_d: bool) -> tuple[str, list[str]]:
+    """The task of :meth:`DaskExecutor.warm`: this worker's kernels loaded (compiled where
+    numba's cache lacks them) as the node loads its own; (worker address, kernels compiled
+    now)."""
+    from distributed import get_worker
+
+    from interval_planner.warm import warm_up_all
+
+    return str(get_worker().address), warm_up_all(three_d=three_d)
+
+
 class _Task:
     """A job handed to :class:`DaskExecutor`: its Dask future once sent; one cancelled
     before that is never sent."""
@@ -148,6 +167,29 @@ class DaskExecutor:
         self.keep_forecasts = max(1, keep_forecasts)
         #: Forecasts on the workers, oldest first: (intervals, ensemble, key).
         self._forecasts: list[tuple[WindIntervals, WindEnsemble | None, str]] = []
+        #: The warm-up tasks of :meth:`warm` (a future dropped is a task cancelled).
+        self._warming: list[Any] = []
+
+    def warm(self, three_d: bool = False) -> list[Any]:
+        """Load the planner's kernels on every worker of the cluster now, as the node loads
+        its own (:func:`interval_planner.warm.warm_up_all`; ``three_d``: the 3-D and fuel
+        kernels too, OpenAP imported), so a worker's first job does not pay for it: a task
+        per worker, not waited for (a job sent meanwhile waits behind it on a worker of one
+        thread). A worker that joins later loads them with its first job. Returns the
+        futures, each of (worker address, kernels compiled now); none where the scheduler
+        does not say its workers within the timeout (the jobs will say what is wrong)."""
+        try:
+            info = with_deadline(self.client.scheduler_info, self.timeout_s,
+                                 'asking the Dask scheduler its workers')
+            tag = uuid.uuid4().hex[:12]
+            futures = [self.client.submit(_warm_worker, three_d, workers=[w],
+                                          allow_other_workers=False, pure=False,
+                                          key=f'interval_planner-warm-{tag}-{w}')
+                       for w in info['workers']]
+        except Exception:  # noqa: BLE001 - a warm-up is a courtesy: the jobs report failures
+            return []
+        self._warming = futures
+        return futures
 
     def _forecast(self, intervals: WindIntervals, ensemble: WindEnsemble | None) -> str:
         """The key of this forecast on the workers, sent once (DaskUnavailable if the
@@ -233,6 +275,7 @@ class DaskExecutor:
         sent gets its error), and this executor's forecasts are removed from the workers (a
         cluster outlives its clients)."""
         self._sender.shutdown(wait=False, cancel_futures=True)
+        self._warming = []
         for _, _, key in self._forecasts:
             drop_forecast(self.client, key, min(self.timeout_s, 5.0))
         self._forecasts.clear()

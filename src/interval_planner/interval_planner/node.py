@@ -104,7 +104,10 @@ class IntervalPlannerNode(Node):
                                      ('/wind/ensemble', self.on_ensemble, ros.LATCHED_SUB_QOS),
                                      ('/plan/request', self.on_request, ros.REQUEST_QOS)):
             self.create_subscription(String, topic, callback, qos)
-        warm_up_all(three_d=bool(self.get_parameter('aircraft').value))  # see warm.py
+        three_d = bool(self.get_parameter('aircraft').value)
+        if self.dask is not None:  # the cluster's workers load theirs meanwhile
+            self.dask.warm(three_d)
+        warm_up_all(three_d=three_d)  # see warm.py
         self.context.on_shutdown(self.worker.stop)  # SIGINT: finish the current job, no more
         self.worker.start()
         if dask_problem is not None:
