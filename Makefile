@@ -24,7 +24,7 @@ $(STAMP): Makefile requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	$(PY) -m pip install -q --no-deps $(foreach p,$(PACKAGES),-e $(p))
 	touch $(STAMP)
 
-$(KERNELS): $(STAMP) src/interval_planner/interval_planner/_kernels.py
+$(KERNELS): $(STAMP) $(wildcard src/interval_planner/interval_planner/_*kernels*.py) src/interval_planner/interval_planner/aircraft/fuel.py
 	$(PY) -m interval_planner.warm
 	touch $(KERNELS)
 

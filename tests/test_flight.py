@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from grey_quant import quantify
-from interval_planner import Planner, PlannerConfig, WindBound, _kernels
+from interval_planner import Planner, PlannerConfig, WindBound, _kernels, flight
 from interval_planner.aircraft import (
     AircraftError,
     aircraft,
@@ -27,6 +27,7 @@ from interval_planner.level_winds import flight_level_pressure_pa
 from interval_planner.levels import LevelRule, climb_steps, flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_altitude_m
 from interval_planner.planner import GROUND_SPEED_MODELS
+from interval_planner.timed import WindSeries
 from interval_planner.vertical import FrozenLinkTimes, VerticalPlanner
 from wind_ingest import WindEnsemble
 
@@ -278,26 +279,41 @@ def test_a_degenerate_interval_is_one_sweep_and_the_member_plan(rng):
     assert two.settings['degenerate_interval'] is False and two.upper is not two.lower
 
 
+def unbounded_members(ens, spec, a, b, config, departure=None):
+    """Each member's sweep of plan_members_3d's own setup (its levels, TAS and climb limits:
+    the ensemble's), without a bound: frozen through flight._solve_all, in time through
+    VerticalPlanner.solve_in_time without go_cost."""
+    setup = flight._prepare(ens, spec, a, b, config, None)
+    first = setup.levels[0]
+    if departure is None:
+        return [p.level_path for p in flight._solve_all(setup, [
+            [WindBound.member(e, m) for e in setup.levels] for m in range(first.n_members)],
+            share=False)]
+    step_s = flight._steps(first, departure)
+    paths, _ = setup.vp.solve_in_time(setup.route, [
+        [WindSeries(step_s, tuple(WindBound.member(e, m, k) for k in range(e.n_steps)))
+         for e in setup.levels] for m in range(first.n_members)], setup.tas_mps)
+    return paths
+
+
 @pytest.mark.parametrize('westbound', [False, True])
-def test_members_planned_together_are_each_members_plan_alone(rng, westbound):
+def test_members_bounded_are_the_unbounded_sweeps(rng, westbound):
     """plan_members_3d bounds the sweeps of a time plan's members (SweepBound: nodes no
-    optimal path crosses are dropped); each member's plan is the one it gets alone (a
-    one-member forecast: no bound), to the bit. Without temperature the TAS per level is
-    the ISA's, the same alone and together."""
+    optimal path crosses are dropped); each member's path, levels and time are its unbounded
+    sweep's, to the bit."""
     ens = ensembles(rng, n_members=5, spread=6.0)
     config = PlannerConfig(**SMALL)
     spec = FlightSpec('A359', fl_min=310, fl_max=370, change_penalty_s=5.0)
     a, b = (B, A) if westbound else (A, B)
     together = plan_members_3d(ens, spec, a, b, config)
     assert len(together) == 5
-    for m, plan in enumerate(together):
-        (alone,) = plan_members_3d([e.select([m]) for e in ens], spec, a, b, config)
-        assert np.array_equal(plan.level_path.path.rows, alone.level_path.path.rows)
-        assert np.array_equal(plan.flight_levels, alone.flight_levels)
-        assert plan.time_s == alone.time_s and plan.fuel_kg_total == alone.fuel_kg_total
+    for plan, want in zip(together, unbounded_members(ens, spec, a, b, config), strict=True):
+        assert np.array_equal(plan.level_path.path.rows, want.path.rows)
+        assert np.array_equal(plan.level_path.levels, want.levels)
+        assert plan.time_s == want.time_s
 
 
-def test_members_in_time_planned_together_are_each_members_plan_alone(rng):
+def test_members_in_time_bounded_are_the_unbounded_sweeps(rng):
     """As above in time (several valid times, bounded by the hull over members and steps)."""
     ens = [e.replace(valid_times=(T0,)) for e in ensembles(rng, n_members=4, spread=6.0)]
     later = [e.replace(valid_times=(T0 + timedelta(hours=3),),
@@ -307,12 +323,11 @@ def test_members_in_time_planned_together_are_each_members_plan_alone(rng):
     config = PlannerConfig(**SMALL)
     spec = FlightSpec('A359', fl_min=310, fl_max=370, change_penalty_s=5.0)
     together = plan_members_3d(series, spec, A, B, config, departure=T0)
-    for m, plan in enumerate(together):
-        (alone,) = plan_members_3d([e.select([m]) for e in series], spec, A, B, config,
-                                   departure=T0)
-        assert np.array_equal(plan.level_path.path.rows, alone.level_path.path.rows)
-        assert np.array_equal(plan.flight_levels, alone.flight_levels)
-        assert plan.time_s == alone.time_s
+    want = unbounded_members(series, spec, A, B, config, departure=T0)
+    for plan, lp in zip(together, want, strict=True):
+        assert np.array_equal(plan.level_path.path.rows, lp.path.rows)
+        assert np.array_equal(plan.level_path.levels, lp.levels)
+        assert plan.time_s == lp.time_s
 
 
 def test_forecast_levels_above_the_isa_top_are_left_out(rng):

@@ -4,8 +4,8 @@ against OpenAP called directly, the basic scheme's arithmetic by hand, bad input
 import numpy as np
 import pytest
 
-from interval_planner.aircraft import AircraftError, openap_fuel_flow_kgps
-from interval_planner.aircraft.reserves import fuel_breakdown, holding
+from interval_planner.aircraft import AircraftError, aircraft, openap_fuel_flow_kgps
+from interval_planner.aircraft.reserves import fuel_breakdown, holding, mass_warnings
 from interval_planner.summary import fuel_parts_text
 
 KT = 1852.0 / 3600.0
@@ -37,19 +37,42 @@ def test_the_basic_scheme_by_hand():
     assert long_trip.block_kg == pytest.approx(40_000.0 + 2000.0 + 1800.0 * flow)
     short = fuel_breakdown('A359', 1000.0, 201_000.0)
     assert short.contingency_kg == pytest.approx(300.0 * flow)  # 5 min of holding > 50 kg
+    assert long_trip.zero_fuel_mass_kg == pytest.approx(240_000.0 - long_trip.block_kg)
     text = fuel_parts_text({'fuel_breakdown': long_trip.as_dict()})
     assert text == (f' = trip 40000 + contingency 2000 + final reserve '
-                    f'{1800.0 * flow:.0f}, no taxi or alternate fuel')
+                    f'{1800.0 * flow:.0f}, no taxi, alternate or extra fuel; zero-fuel mass '
+                    f'{240_000.0 - long_trip.block_kg:.0f} kg')
     assert fuel_parts_text({'fuel_breakdown': {'trip_kg': 'x'}}) == ''
 
 
 @pytest.mark.parametrize('trip, mass, match', [
     (-1.0, 200_000.0, 'a trip fuel of -1.0 kg'), (float('nan'), 200_000.0, 'trip fuel of nan'),
-    (300_000.0, 200_000.0, 'below the initial mass'), (1000.0, float('inf'), 'inf kg')])
+    (300_000.0, 200_000.0, 'below the initial mass'), (1000.0, float('inf'), 'inf kg'),
+    (5000.0, 1.0e6, 'OEW..MTOW'), (60_000.0, 150_000.0, 'OEW..MTOW')])
 def test_bad_trips_are_refused_in_one_line(trip, mass, match):
     with pytest.raises(AircraftError, match=match) as e:
         fuel_breakdown('A359', trip, mass)
     assert '\n' not in str(e.value)
+
+
+def test_mass_limits_the_fuel_passes_are_warned():
+    """OpenAP's A359: MLW 205 000 kg, OEW 142 400 kg, 140 795 L of fuel (x 0.8025 kg/L =
+    112 988 kg)."""
+    ac = aircraft('A359')
+    assert (ac.mlw_kg, ac.oew_kg) == (205_000.0, 142_400.0)
+    assert ac.max_fuel_kg == pytest.approx(140_795 * 0.8025)
+    short = fuel_breakdown('A359', 11_149.0, 238_000.0)  # landing at 226 851 kg
+    (line,) = mass_warnings('A359', short)
+    assert line.startswith('landing mass 226851 kg (initial mass less the trip fuel) above the '
+                           'A359 MLW 205000 kg')
+    light = fuel_breakdown('A359', 40_000.0, 185_000.0)
+    (line,) = mass_warnings('A359', light)
+    assert f'leaves a zero-fuel mass of {light.zero_fuel_mass_kg:.0f} kg, below the A359 OEW ' \
+        '142400 kg' in line and light.zero_fuel_mass_kg < 142_400.0
+    long = fuel_breakdown('A359', 110_000.0, 270_000.0)
+    assert any('above what the A359 tanks hold, 112988 kg' in w
+               for w in mass_warnings('A359', long))
+    assert mass_warnings('A359', fuel_breakdown('A359', 40_000.0, 240_000.0)) == []
 
 
 def test_an_unknown_type_is_refused_in_one_line():

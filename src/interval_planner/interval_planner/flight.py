@@ -227,7 +227,7 @@ MAX_FLIGHT_LEVEL = 990
 
 def _below_isa_top(stack: Sequence[Any]) -> tuple[list, list[float]]:
     """The forecast's levels at or below the ISA's top (32 km, 8.68 hPa: far above any
-    flight level, FL990 is 11.7 hPa), and the pressures [Pa] of those above it, left out (a
+    flight level, FL990 is 11.41 hPa), and the pressures [Pa] of those above it, left out (a
     forecast to 1 hPa, as ERA5's, is planned on its levels up to 10 hPa); raises
     ParameterError when none is left."""
     top_pa = pressure_at_altitude_pa(ISA_TOP_M)

@@ -267,11 +267,12 @@ def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
     elif getattr(spec, 'mass_kg', None) is not None:
         out['mass_kg'] = float(spec.mass_kg)
     if fuel and spec.aircraft is not None and out.get('mass_kg') is not None:
-        from interval_planner.aircraft.reserves import fuel_breakdown
+        from interval_planner.aircraft.reserves import fuel_breakdown, mass_warnings
 
         breakdown = fuel_breakdown(spec.aircraft, float(max(fuel)), float(out['mass_kg']))
         out['fuel_breakdown'] = breakdown.as_dict()
         out['block_fuel_kg'] = breakdown.block_kg
+        flight.setdefault('warnings', []).extend(mass_warnings(spec.aircraft, breakdown))
     return out
 
 

@@ -223,7 +223,7 @@ def fuel_parts(settings: dict) -> dict | None:
     numbers are numbers, else None (an older document: its block fuel is its trip fuel)."""
     parts = settings.get('fuel_breakdown')
     keys = ('trip_kg', 'contingency_kg', 'final_reserve_kg', 'holding_fuel_flow_kgps',
-            'holding_ias_mps', 'landing_mass_kg')
+            'holding_ias_mps', 'landing_mass_kg', 'zero_fuel_mass_kg')
     if not isinstance(parts, dict) or not all(
             isinstance(parts.get(k), Real) and not isinstance(parts.get(k), bool)
             for k in keys):
@@ -232,13 +232,14 @@ def fuel_parts(settings: dict) -> dict | None:
 
 
 def fuel_parts_text(settings: dict) -> str:
-    """`` = trip T + contingency C + final reserve R, no taxi or alternate fuel`` of a
-    result's fuel breakdown (empty without one)."""
+    """`` = trip T + contingency C + final reserve R, no taxi, alternate or extra fuel;
+    zero-fuel mass Z kg`` of a result's fuel breakdown (empty without one)."""
     parts = fuel_parts(settings)
     if parts is None:
         return ''
     return (f" = trip {parts['trip_kg']:.0f} + contingency {parts['contingency_kg']:.0f} + "
-            f"final reserve {parts['final_reserve_kg']:.0f}, no taxi or alternate fuel")
+            f"final reserve {parts['final_reserve_kg']:.0f}, no taxi, alternate or extra "
+            f"fuel; zero-fuel mass {parts['zero_fuel_mass_kg']:.0f} kg")
 
 
 def summary(doc: dict) -> str:

@@ -17,8 +17,9 @@ compiling before the first request, where nobody waits for it:
 :func:`warm_up_all` plans a tiny case through the node's own path: a forecast encoded to
 its JSON document and decoded again, quantified, the intervals encoded and decoded, then
 :func:`interval_planner.jobs.plan_request` with the members, in time (two valid times) and
-frozen (one), in 2-D and in 3-D (two pressure levels, an aircraft: the time objective in time,
-fuel frozen, so the 3-D and fuel-table kernels too): the kernels see the same argument
+frozen (one), in 2-D and in 3-D (two pressure levels, an aircraft: the time objective in time
+with three members, whose sweeps are bounded (the backward sweep too), fuel frozen, so the
+3-D and fuel-table kernels too): the kernels see the same argument
 types (dtypes, layouts, read-only arrays from the wire) as the real plans, so these are the
 specialisations the cache must hold (``tests/test_warm.py`` checks that a demo-like plan
 compiles nothing afterwards).
@@ -97,8 +98,8 @@ def warm_up_all(progress: Callable[[str], object] | None = None, three_d: bool =
             if progress is not None:
                 progress(f'3-D plans {kind} for {objective}')
             lat_min, lat_max, lon_min, lon_max = _AREA
-            stack = [synthetic_series(SyntheticJet(
-                n_members=2, lat_min_deg=lat_min, lat_max_deg=lat_max, lon_min_deg=lon_min,
+            stack = [synthetic_series(SyntheticJet(  # 3 members: their sweeps are bounded
+                n_members=3, lat_min_deg=lat_min, lat_max_deg=lat_max, lon_min_deg=lon_min,
                 lon_max_deg=lon_max, seed=seed), n_steps=n_steps).replace(level_pa=pa)
                 for seed, pa in ((1, 30000.0), (2, 25000.0))]
             forecasts = forecast_wire.doc_to_stack(decode(encode(

@@ -66,6 +66,11 @@ _TROPOPAUSE_M = 11_000.0
 
 # ---------------------------------------------------------------- the fuel-flow table
 
+#: The SHA-256 of ``_fuel_kernels.py``, compiled into ``_fuel_flow_many`` (numba keys a
+#: cached kernel on its own file alone: tests/test_kernel_cache.py checks this is current).
+FUEL_KERNELS_SOURCE_SHA256 = '6f45bd83af09bdbfd7fe2ff6cdaafe5a381cdfe44212d810d962608509fbcbfc'
+
+
 @njit(cache=True)
 def _fuel_flow_many(ff_kgps, lo, step, mass_kg, tas_mps, alt_m, out):  # pragma: no cover
     for i in range(mass_kg.shape[0]):

@@ -99,6 +99,10 @@ class Aircraft:
     drag_polar_of: str
     kinematics_of: str
     fuel_model_of: str
+    #: Maximum landing mass [kg] and the fuel the tanks hold [kg] (OpenAP's capacity in
+    #: litres times its 0.8025 kg/L), None where OpenAP has none.
+    mlw_kg: float | None = None
+    max_fuel_kg: float | None = None
 
     def default_mass_kg(self) -> float:
         """The mass used when none is given: :data:`DEFAULT_MASS_FRACTION` of MTOW [kg]."""
@@ -201,7 +205,22 @@ def _aircraft(code: str) -> Aircraft:
         climb_rate_mps=float(wrap.climb_vs_conmach()['default']),
         descent_rate_mps=abs(float(wrap.descent_vs_conmach()['default'])),
         drag_polar_of=str(fuel_flow.drag.polar.get('aircraft', code)),
-        kinematics_of=str(wrap.ac).upper(), fuel_model_of=_fuel_model_of(code))
+        kinematics_of=str(wrap.ac).upper(), fuel_model_of=_fuel_model_of(code),
+        mlw_kg=_optional_kg(props.get('mlw')),
+        max_fuel_kg=None if _optional_kg(props.get('mfc')) is None
+        else float(props['mfc']) * JET_FUEL_KG_PER_L)
+
+
+#: OpenAP's density of jet fuel (``openap.mass``: litres to kg).
+JET_FUEL_KG_PER_L = 0.8025
+
+
+def _optional_kg(value: Any) -> float | None:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) and v > 0 else None
 
 
 def aircraft(code: Any) -> Aircraft:

@@ -15,6 +15,10 @@ Part I 4.3.6.3), so that the block fuel a plan states is fuel a dispatcher can l
 - The aerodrome is taken at sea level: its elevation is not in a plan. Taxi, alternate,
   additional and extra fuel depend on the operator and the alternate chosen and are not
   planned here: the block fuel stated is trip + contingency + final reserve, and says so.
+- The trip fuel is the plan's: cruise from the origin to the destination at the planned
+  levels (no take-off, climb to the first level, descent or approach).
+- :func:`mass_warnings`: a plan whose landing mass is above the type's MLW, whose block fuel
+  leaves a zero-fuel mass below its OEW, or exceeds what its tanks hold, says so.
 """
 
 from __future__ import annotations
@@ -24,12 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from interval_planner.aircraft.fuel import openap_fuel_flow_kgps
-from interval_planner.aircraft.model import AircraftError
+from interval_planner.aircraft.model import AircraftError, aircraft
 from interval_planner.outputs.isa import pressure_at_altitude_pa, temperature_at_altitude_k
 from wind_ingest.units import M_PER_FT, MPS_PER_KT
 
 __all__ = ['CONTINGENCY_FRACTION', 'CONTINGENCY_HOLDING_S', 'FINAL_RESERVE_S',
-           'HOLDING_ALTITUDE_M', 'FuelBreakdown', 'fuel_breakdown', 'holding']
+           'HOLDING_ALTITUDE_M', 'FuelBreakdown', 'fuel_breakdown', 'holding', 'mass_warnings',
+           'scheme_text']
 
 #: 1500 ft [m] above the aerodrome, which is taken at sea level.
 HOLDING_ALTITUDE_M = 1500.0 * M_PER_FT
@@ -44,9 +49,7 @@ def holding(code: str, mass_kg: float, altitude_m: float = HOLDING_ALTITUDE_M
             ) -> tuple[float, float]:
     """(fuel flow [kg/s], IAS [m/s]) of holding at ``mass_kg`` and ``altitude_m`` (ISA): the
     least of OpenAP's fuel flow over the holding speeds (module docstring)."""
-    mass = float(mass_kg)
-    if not np.isfinite(mass) or mass <= 0:
-        raise AircraftError(f'a holding mass of {mass_kg!r} kg, expected a finite mass > 0')
+    mass = aircraft(code).check_mass_kg(mass_kg)
     ratio = np.sqrt(_density_ratio(0.0) / _density_ratio(float(altitude_m)))
     tas = HOLDING_IAS_MPS * ratio
     flow = openap_fuel_flow_kgps(code, np.full(tas.size, mass), tas,
@@ -74,6 +77,8 @@ class FuelBreakdown:
     holding_fuel_flow_kgps: float
     holding_ias_mps: float
     landing_mass_kg: float
+    #: The initial mass less the block fuel [kg].
+    zero_fuel_mass_kg: float
 
     @property
     def block_kg(self) -> float:
@@ -86,7 +91,8 @@ class FuelBreakdown:
                 'final_reserve_kg': self.final_reserve_kg, 'block_kg': self.block_kg,
                 'holding_fuel_flow_kgps': self.holding_fuel_flow_kgps,
                 'holding_ias_mps': self.holding_ias_mps,
-                'landing_mass_kg': self.landing_mass_kg}
+                'landing_mass_kg': self.landing_mass_kg,
+                'zero_fuel_mass_kg': self.zero_fuel_mass_kg}
 
 
 def fuel_breakdown(code: str, trip_kg: float, initial_mass_kg: float) -> FuelBreakdown:
@@ -96,6 +102,37 @@ def fuel_breakdown(code: str, trip_kg: float, initial_mass_kg: float) -> FuelBre
     if not (np.isfinite(trip) and trip >= 0 and np.isfinite(m0) and m0 > trip):
         raise AircraftError(f'a trip fuel of {trip_kg!r} kg from {initial_mass_kg!r} kg, '
                             'expected a finite trip >= 0 below the initial mass')
+    aircraft(code).check_mass_kg(m0)
     flow, ias = holding(code, m0 - trip)
-    return FuelBreakdown(trip, max(CONTINGENCY_FRACTION * trip, CONTINGENCY_HOLDING_S * flow),
-                         FINAL_RESERVE_S * flow, flow, ias, m0 - trip)
+    contingency = max(CONTINGENCY_FRACTION * trip, CONTINGENCY_HOLDING_S * flow)
+    final = FINAL_RESERVE_S * flow
+    return FuelBreakdown(trip, contingency, final, flow, ias, m0 - trip,
+                         m0 - trip - contingency - final)
+
+
+def mass_warnings(code: str, breakdown: FuelBreakdown) -> list[str]:
+    """One line for each mass limit of the type a plan's fuel passes: a landing mass above
+    its MLW, a zero-fuel mass (initial mass less the block fuel) below its OEW, a block
+    fuel above what its tanks hold."""
+    ac, b, out = aircraft(code), breakdown, []
+    if ac.mlw_kg is not None and b.landing_mass_kg > ac.mlw_kg:
+        out.append(f'landing mass {b.landing_mass_kg:.0f} kg (initial mass less the trip fuel) '
+                   f'above the {ac.code} MLW {ac.mlw_kg:.0f} kg: expected a lower initial '
+                   'mass, or the excess burnt or dumped before landing')
+    if b.zero_fuel_mass_kg < ac.oew_kg:
+        out.append(f'block fuel {b.block_kg:.0f} kg leaves a zero-fuel mass of '
+                   f'{b.zero_fuel_mass_kg:.0f} kg, below the {ac.code} OEW {ac.oew_kg:.0f} kg: '
+                   f'expected an initial mass of at least {ac.oew_kg + b.block_kg:.0f} kg')
+    if ac.max_fuel_kg is not None and b.block_kg > ac.max_fuel_kg:
+        out.append(f'block fuel {b.block_kg:.0f} kg above what the {ac.code} tanks hold, '
+                   f'{ac.max_fuel_kg:.0f} kg (OpenAP\'s capacity at 0.8025 kg/L)')
+    return out
+
+
+def scheme_text() -> str:
+    """The scheme in words, for the summary and the report."""
+    return (f'contingency: {CONTINGENCY_FRACTION:.0%} of the trip, at least '
+            f'{CONTINGENCY_HOLDING_S / 60:.0f} min of holding; final reserve: '
+            f'{FINAL_RESERVE_S / 60:.0f} min of holding at '
+            f'{HOLDING_ALTITUDE_M / M_PER_FT:.0f} ft; no taxi, alternate or extra fuel; the trip '
+            'is cruise from the origin to the destination (no climb, descent or approach)')

@@ -26,7 +26,7 @@ the point) and ``fuel_remaining_kg`` (the block fuel less that).
 Block fuel (the fuel on board at the origin, ``settings.block_fuel_kg``): the trip fuel, the
 largest of the four filed paths' (lower, upper, mean wind, no wind: it covers every wind of
 the interval and both baselines), plus contingency and final reserve
-(:mod:`interval_planner.aircraft.reserves`; no taxi or alternate fuel), so that
+(:mod:`interval_planner.aircraft.reserves`; no taxi, alternate or extra fuel), so that
 ``fuel_remaining_kg`` is never below 0 on any filed path (a path that burns more than a
 document's block fuel is counted against its own trip fuel). A document without
 ``block_fuel_kg`` (before the reserves) counts its largest trip fuel.

@@ -417,15 +417,16 @@ def _fuel_lines(doc: dict) -> list[str]:
              'Times are the plan\'s own (each link on its level\'s winds), not re-flown.', '']
     parts = fuel_parts(s)
     if block is not None and parts is not None:
+        from interval_planner.aircraft.reserves import scheme_text
+
         lines += [f'**Block fuel: {block:.0f} kg** = trip fuel {parts["trip_kg"]:.0f} kg '
                   '(the largest of the lower, upper, mean-wind and no-wind paths) + '
-                  f'contingency {parts["contingency_kg"]:.0f} kg (5 % of the trip, at '
-                  'least 5 min of holding) + final reserve '
-                  f'{parts["final_reserve_kg"]:.0f} kg (30 min of holding at 1500 ft, '
+                  f'contingency {parts["contingency_kg"]:.0f} kg + final reserve '
+                  f'{parts["final_reserve_kg"]:.0f} kg ({scheme_text()}). Holding: '
                   f'{parts["holding_fuel_flow_kgps"] * 3600:.0f} kg/h at '
                   f'{parts["holding_ias_mps"] / MPS_PER_KT:.0f} kt IAS and '
-                  f'{parts["landing_mass_kg"]:.0f} kg, OpenAP). No taxi, alternate or '
-                  'extra fuel: add the operator\'s.', '']
+                  f'{parts["landing_mass_kg"]:.0f} kg (OpenAP). Zero-fuel mass '
+                  f'{parts["zero_fuel_mass_kg"]:.0f} kg.', '']
     elif block is not None:
         lines += [f'**Block fuel: {block:.0f} kg** (the largest trip fuel of the lower, '
                   'upper, mean-wind and no-wind paths; no taxi, contingency or reserve '
