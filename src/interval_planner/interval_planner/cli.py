@@ -16,7 +16,7 @@ import sys
 import time
 from collections.abc import Callable
 from datetime import datetime
-from typing import TextIO
+from typing import Any, TextIO
 
 from tqdm import tqdm
 
@@ -421,8 +421,25 @@ def _from_recording(path, request_id):
     ensemble = ensembles.get(result['forecast_id'])
     if ensemble is None:
         return result, None
-    levels = doc_to_stack(ensemble)  # of several levels: the middle one's wind on the map
-    return result, levels[len(levels) // 2]
+    levels = doc_to_stack(ensemble)
+    if isinstance(result.get('lower'), dict) and 'flight_level' in result['lower']:
+        return result, tuple(levels)  # a 3-D plan: re-flown level by level
+    return result, levels[len(levels) // 2]  # of several levels: the middle one's wind
+
+
+def _doc_is_3d(doc: dict) -> bool:
+    return isinstance(doc.get('lower'), dict) and 'flight_level' in doc['lower']
+
+
+def _report_levels(args: argparse.Namespace, progress: Progress, doc: dict
+                   ) -> tuple[WindEnsemble, ...]:
+    """A 3-D plan's forecast for its report: the pressure levels it was planned on
+    (``settings.levels_pa``; --level: that one), so that every link is re-flown at its
+    level."""
+    levels_pa = (doc.get('settings') or {}).get('levels_pa')
+    args.levels = ([float(p) / 100.0 for p in levels_pa]
+                   if levels_pa and args.level is None else None)
+    return _load_levels(args, progress, None)
 
 
 def _report(doc, folder, forecast, svg, progress: Progress, dpi: float = 100.0):
@@ -492,12 +509,15 @@ def main(argv: list[str] | None = None) -> int:
             with open_regular(args.result) as f:  # never blocks on a FIFO
                 head = f.read()
             is_bag = head.startswith(b'\x89MCAP')
-            ensemble: WindEnsemble | None = None
+            ensemble: Any = None  # one level, or a 3-D plan's levels
             if is_bag:
                 doc, ensemble = _from_recording(args.result, args.request)
             else:
                 doc = decode(head, 'msgs_json/TrajectoryInterval')
-            if args.input or args.synthetic:
+            if (args.input or args.synthetic) and _doc_is_3d(doc):
+                ensemble = _report_levels(args, progress, doc)
+                _check_runs(doc, ensemble[0])
+            elif args.input or args.synthetic:
                 ensemble = _load_series(args, progress)
                 _check_runs(doc, ensemble)
             _report(doc, args.output, ensemble, args.svg, progress, args.dpi)
@@ -505,7 +525,7 @@ def main(argv: list[str] | None = None) -> int:
         tas_kt = _tas_default(args)
         if wants_3d(args):
             result, stack = _plan_3d(args, progress, tas_kt)
-            ensemble = stack[len(stack) // 2]  # the map's wind: the middle level's
+            ensemble = stack  # re-flown level by level; the map's wind the middle level's
             doc = result_to_doc(result, 'cli', forecast_info(stack))
         else:
             result, ensemble = _plan_any(args, progress)

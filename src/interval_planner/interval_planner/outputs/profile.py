@@ -14,10 +14,12 @@ links between two points is filed, at its final level, at the first of them. The
 group is so the level held (or started towards) out of the origin. Speed: ``M085`` (Mach,
 hundredths) when the plan flew a Mach, else ``N0450`` (TAS in knots); level ``F370``.
 
-The waypoint table of a 3-D path (:data:`WAYPOINT_COLUMNS_3D`): the 2-D table's columns
-with the leg times the plan's own (its time over each node, cut at the points; there is no
-re-flight on one level's winds), no tail- and crosswind (the winds are of each link's
-level), and ``flight_level`` (the level flown just past the point: of the link that
+The waypoint table of a 3-D path (:data:`WAYPOINT_COLUMNS_3D`): the 2-D table's columns,
+the path re-flown as the 2-D one is (:func:`~interval_planner.outputs.reflight.fly`), each
+link at its own level's TAS and winds, so the tail- and crosswind are those of the level
+flown (given the forecast's levels; without them the leg times are the plan's own, its
+time over each node cut at the points, and the wind columns are empty), and
+``flight_level`` (the level flown just past the point: of the link that
 crosses its meridian, past a node on it the next link's; at the destination the level
 arrived at),
 ``fuel_used_kg`` (burnt since the origin, linear in longitude along the link that crosses
@@ -193,14 +195,16 @@ def _own_times(path: dict, radius_m: float) -> RouteTimes:
 
 
 def flight_plan_3d(path: dict, settings: dict, lat_step_deg: float | None = 1.0,
-                   spacing_deg: float = 10.0) -> FlightPlan:
+                   spacing_deg: float = 10.0, flown: RouteTimes | None = None) -> FlightPlan:
     """A 3-D path as filed: its points (:func:`~interval_planner.outputs.flightplan.
-    round_route`), Item 15 with its changes, and the plan's own times cut at the points."""
+    round_route`), Item 15 with its changes, and the path's times cut at the points: those
+    of ``flown`` (the path re-flown level by level, :func:`~interval_planner.outputs.
+    reflight.fly`, with its winds) or, without it, the plan's own (no winds)."""
     points = np.asarray(path['path'], dtype=float)
     fixes = round_route(points, lat_step_deg, spacing_deg)
     radius = settings.get('earth_radius_m', EARTH_RADIUS_M)
     cuts = [points[0, 1], *(f.lon_deg for f in fixes[1:-1]), points[-1, 1]]
-    times = cut_at(points, _own_times(path, radius), cuts)
+    times = cut_at(points, _own_times(path, radius) if flown is None else flown, cuts)
     return FlightPlan(fixes, item15_3d(fixes, path, settings), times)
 
 

@@ -12,11 +12,23 @@ the ends of each wind component that make the piece fastest (``fast``) or slowes
 sweep's channels do. Re-flying a planned path node by node therefore gives the planner's
 own times, to float32 rounding; a filed route's long legs are cut into pieces of one grid
 column first, so a route and the path are flown at the same resolution.
+
+A 3-D plan (its paths carry a flight level per node) is flown the same way, each piece at a
+level (:class:`LevelProfile`): a link of the path at the level of the node it ends at (a
+link that changes level is flown at its new level, as the 3-D sweep flies it), a piece of a
+filed route at the level of the path's link that its middle longitude lies on; at that
+level's TAS and on that level's winds (the forecast interpolated in log-pressure to the
+level's pressure, as the planner does: :func:`~interval_planner.level_winds.at_pressure`),
+the plan's change penalty added to a piece whose level differs from the one before it (in
+time: the piece leaves that much later), and, with an aircraft, the fuel of each piece burnt
+as the plan burns it (:func:`~interval_planner.aircraft.burn_along`, the mass falling from
+the plan's initial mass). A 2-D plan is the one-level case: every piece at level 0.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, Protocol
@@ -30,8 +42,9 @@ from interval_planner.grid import EARTH_MODELS
 from interval_planner.planner import GROUND_SPEED_MODELS
 from wind_ingest.times import iso_z, parse_time
 
-__all__ = ['EARTH_MODELS', 'PlanWinds', 'RouteTimes', 'WindField', 'WindTimeline', 'cut_at',
-           'fly', 'plan_winds', 'timeline_of']
+__all__ = ['EARTH_MODELS', 'LevelProfile', 'PlanWinds', 'RouteTimes', 'WindField',
+           'WindTimeline', 'cut_at', 'fly', 'level_profile', 'level_tas_mps', 'plan_winds',
+           'timeline_of']
 
 
 class WindField(Protocol):
@@ -69,6 +82,14 @@ class RouteTimes:
     #: Distance-weighted mean crosswind [m/s], positive when the wind blows towards the right
     #: of the track (comes from the left), shape as ``leg_time_s``.
     leg_crosswind_mps: np.ndarray
+    #: Fuel burnt on each leg [kg], ``(n_legs,)``: a 3-D plan's with an aircraft
+    #: (:class:`LevelProfile`), else None.
+    leg_fuel_kg: np.ndarray | None = None
+
+    @property
+    def fuel_kg(self) -> float | None:
+        """Total fuel [kg], or None (no aircraft)."""
+        return None if self.leg_fuel_kg is None else float(self.leg_fuel_kg.sum())
 
     @property
     def time_s(self) -> float | np.ndarray:
@@ -234,19 +255,150 @@ def _unit(lat_deg: float, lon_deg: float) -> np.ndarray:
                      math.sin(lat)])
 
 
-def fly(points_deg: npt.ArrayLike, wind: WindTimeline | None, tas_mps: float,
+@dataclass(frozen=True, eq=False)
+class LevelProfile:
+    """Where a 3-D path flies each level (module docstring): what :func:`fly` needs besides
+    the per-level winds and TAS to fly the path, or a filed route of it, level by level."""
+
+    #: Longitude of each node of the path [deg], ``(n_nodes,)``, in the path's order.
+    lon_deg: np.ndarray
+    #: Each node's level, an index into the per-level arrays (winds, TAS, altitude),
+    #: ``(n_nodes,)``; link k (node k to node k + 1) is flown at ``node_level[k + 1]``.
+    node_level: np.ndarray
+    #: Each level's pressure altitude [m], ``(n_levels,)`` (the fuel flow's altitude).
+    altitude_m: np.ndarray
+    #: Time added to every change of level [s] (the plan's ``change_penalty_s``).
+    change_penalty_s: float = 0.0
+    #: The aircraft's fuel table (:func:`~interval_planner.aircraft.fuel_table`) and the
+    #: initial mass [kg]: each piece's fuel burnt from it; None: no fuel.
+    fuel_table: Any = None
+    mass_kg: float | None = None
+
+    def __post_init__(self):
+        lon = np.asarray(self.lon_deg, dtype=np.float64).reshape(-1)
+        level = np.asarray(self.node_level).reshape(-1)
+        alt = np.asarray(self.altitude_m, dtype=np.float64).reshape(-1)
+        if lon.size < 2 or level.shape != lon.shape or not np.isfinite(lon).all():
+            raise ValueError(f'a level profile of {lon.size} longitudes and {level.size} '
+                             'levels, expected one finite longitude and level per node (>= 2)')
+        if not (np.issubdtype(level.dtype, np.integer) and level.min() >= 0
+                and level.max() < alt.size):
+            raise ValueError(f'node levels {level.tolist()[:8]}..., expected indices into the '
+                             f'{alt.size} levels')
+        p = self.change_penalty_s
+        if not (np.isfinite(p) and p >= 0):
+            raise ValueError(f'change_penalty_s={p!r}, expected a finite time >= 0 s')
+        object.__setattr__(self, 'lon_deg', lon)
+        object.__setattr__(self, 'node_level', level.astype(np.int64))
+        object.__setattr__(self, 'altitude_m', alt)
+
+    @property
+    def n_levels(self) -> int:
+        """How many levels the per-level arrays have."""
+        return int(self.altitude_m.size)
+
+    def piece_levels(self, points_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The level of each piece between consecutive ``points_deg`` (lat, lon) [deg], and
+        whether it changes level (against the piece before it; the first against the
+        origin node's level): the level of the path's link that the piece's middle
+        longitude lies on (a piece before or past the path: the first or last link)."""
+        lon = self.lon_deg
+        sign = 1.0 if lon[-1] >= lon[0] else -1.0
+        mid = sign * 0.5 * (points_deg[:-1, 1] + points_deg[1:, 1])
+        link = np.clip(np.searchsorted(sign * lon, mid, side='right') - 1, 0, lon.size - 2)
+        level = self.node_level[link + 1]
+        before = np.concatenate([self.node_level[:1], level[:-1]])
+        return level, level != before
+
+
+def level_profile(doc: dict, name: str) -> LevelProfile:
+    """The :class:`LevelProfile` of path ``name`` of a 3-D plan's document: its nodes'
+    levels as indices into ``settings.flight.flight_levels`` (the order of
+    :attr:`PlanWinds.flight_levels` and :func:`level_tas_mps`), each level's altitude
+    (``level_altitude_m``), the change penalty, and the fuel table of the aircraft and the
+    initial mass where the path has fuel.
+
+    Raises
+    ------
+    ValueError
+        A path of a level the plan's levels do not list (one line), or no levels.
+    """
+    s = doc.get('settings') or {}
+    flight = s.get('flight') or {}
+    fls = [int(f) for f in flight.get('flight_levels') or ()]
+    path = doc[name]
+    node_fl = [int(f) for f in path.get('flight_level') or ()]
+    if not fls or not node_fl:
+        raise ValueError(f'{name}: a 3-D path without flight levels, expected '
+                         'settings.flight.flight_levels and one flight_level per node')
+    index = {f: i for i, f in enumerate(fls)}
+    missing = sorted(set(node_fl) - set(index))
+    if missing:
+        raise ValueError(f'{name}: flight level(s) {missing} not among the plan\'s levels '
+                         f'{fls}, expected a path of those levels')
+    alt = flight.get('level_altitude_m')
+    if alt is None or len(alt) != len(fls):
+        from interval_planner.levels import flight_level_altitude_m
+
+        alt = [flight_level_altitude_m(f) for f in fls]
+    table, mass = None, s.get('mass_kg', flight.get('mass_kg'))
+    if s.get('aircraft') and mass is not None and path.get('fuel_kg') is not None:
+        from interval_planner.aircraft import fuel_table  # only a flight with fuel
+
+        table = fuel_table(str(s['aircraft']))
+    lon = np.asarray(path['path'], dtype=float)[:, 1]
+    return LevelProfile(lon, np.array([index[f] for f in node_fl], dtype=np.int64),
+                        np.asarray(alt, dtype=float),
+                        float(flight.get('change_penalty_s') or 0.0), table,
+                        None if table is None or mass is None else float(mass))
+
+
+def level_tas_mps(doc: dict) -> np.ndarray:
+    """The TAS a 3-D plan flew at each of its levels [m/s] (``settings.flight.
+    level_tas_mps``, else the one ``settings.tas_mps``), in the order of its
+    ``flight_levels``."""
+    s = doc.get('settings') or {}
+    flight = s.get('flight') or {}
+    tas = flight.get('level_tas_mps')
+    if tas is None:
+        if s.get('tas_mps') is None:
+            raise ValueError('a 3-D plan without settings.flight.level_tas_mps or '
+                             'settings.tas_mps, expected the TAS it flew')
+        tas = [float(s['tas_mps'])] * len(flight.get('flight_levels') or (0,))
+    return np.asarray(tas, dtype=float)
+
+
+def _per_level(wind: Any, tas_mps: Any, levels: LevelProfile | None
+               ) -> tuple[list[WindTimeline | None], np.ndarray]:
+    """The winds and TAS of each level (one level without a profile), checked."""
+    n = 1 if levels is None else levels.n_levels
+    winds = list(wind) if isinstance(wind, list | tuple) else [wind] * n
+    if len(winds) != n or not all(w is None or isinstance(w, WindTimeline) for w in winds):
+        raise ValueError(f'{len(winds)} winds, expected a WindTimeline (or None) per level '
+                         f'({n})')
+    try:
+        tas = np.broadcast_to(np.asarray(tas_mps, dtype=np.float64), (n,))
+    except (TypeError, ValueError):
+        tas = np.full(n, np.nan)
+    if not np.all(np.isfinite(tas) & (tas > 0)):
+        raise ValueError(f'tas_mps={tas_mps}, expected > 0 m/s' + (
+            '' if levels is None else f' at each of the {n} levels'))
+    return winds, tas
+
+
+def fly(points_deg: npt.ArrayLike, wind: WindTimeline | Any | None, tas_mps: Any,
         ground_speed: str = 'paper', earth: str = 'sphere', radius_m: float = EARTH_RADIUS_M,
-        split_deg: float | None = None) -> RouteTimes:
+        split_deg: float | None = None, levels: LevelProfile | None = None) -> RouteTimes:
     """Fly a route by the planner's link rule, in time from the departure (module docstring).
 
     Parameters
     ----------
     points_deg : array_like [shape=(n_points, 2)]
         (lat, lon) [deg], in order, n_points >= 2: a planned path's nodes, or a filed route.
-    wind : WindTimeline or None
+    wind : WindTimeline, a sequence of them (one per level of ``levels``) or None
         The wind the path was planned on (None: still air).
-    tas_mps : float
-        True airspeed [m/s], > 0.
+    tas_mps : float or array_like
+        True airspeed [m/s], > 0; with ``levels`` one per level (or one for all).
     ground_speed : str
         'paper' (TAS + tailwind) or 'triangle' (the wind triangle), as the plan.
     earth, radius_m
@@ -254,25 +406,29 @@ def fly(points_deg: npt.ArrayLike, wind: WindTimeline | None, tas_mps: float,
     split_deg : float or None
         Cut each leg into pieces of at most this much longitude [deg] (a filed route: the
         plan's column spacing); None flies each leg as one link (a planned path).
+    levels : LevelProfile, optional
+        A 3-D plan's path: which level each piece flies, its change penalty and fuel
+        (module docstring); None: one level.
 
     Returns
     -------
     RouteTimes
-        Per leg: length on the plan's earth [m], time [s] (inf once a piece is unflyable),
-        distance-weighted mean tailwind and crosswind [m/s] (for a bound, the tailwind of
-        the ends it picks and the middle of the crosswind's interval).
+        Per leg: length on the plan's earth [m], time [s] (inf once a piece is unflyable;
+        change penalties included), distance-weighted mean tailwind and crosswind [m/s]
+        (for a bound, the tailwind of the ends it picks and the middle of the crosswind's
+        interval), fuel [kg] where ``levels`` has an aircraft.
 
     Raises
     ------
     ValueError
-        Fewer than two points, a TAS that is not positive, an unknown model or earth.
+        Fewer than two points, a TAS that is not positive, an unknown model or earth, winds
+        or speeds that are not one per level.
     """
     pts = np.asarray(points_deg, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2 or not np.isfinite(pts).all():
         raise ValueError(f'points_deg of shape {pts.shape}, expected (n >= 2, 2) finite '
                          '(lat, lon) [deg]')
-    if not (np.isfinite(tas_mps) and tas_mps > 0):
-        raise ValueError(f'tas_mps={tas_mps}, expected > 0 m/s')
+    winds, tas = _per_level(wind, tas_mps, levels)
     if ground_speed not in GROUND_SPEED_MODELS:
         raise ValueError(f'ground_speed={ground_speed!r}, expected one of '
                          f'{", ".join(GROUND_SPEED_MODELS)}')
@@ -284,14 +440,19 @@ def fly(points_deg: npt.ArrayLike, wind: WindTimeline | None, tas_mps: float,
     dist, course = _geodesic(earth, radius_m, sub[:-1, 0], sub[:-1, 1], sub[1:, 0],
                              sub[1:, 1])
     n_piece = dist.size
+    if levels is None:
+        level, delay = np.zeros(n_piece, np.int64), np.zeros(n_piece)
+    else:
+        level, change = levels.piece_levels(sub)
+        delay = np.where(change, float(levels.change_penalty_s), 0.0)
     tail = np.zeros(n_piece)
     cross = np.zeros(n_piece)
     times = np.empty(n_piece)
-    if wind is None:
-        times[:] = dist / tas_mps
+    if all(w is None for w in winds):
+        times[:] = dist / (tas[0] if levels is None else tas[level]) + delay
     else:
-        _fly_in_wind(sub, dist, course, wind, tas_mps, ground_speed, radius_m, times, tail,
-                     cross)
+        _fly_in_wind(sub, dist, course, winds, level, tas, delay, ground_speed, radius_m,
+                     times, tail, cross)
     n_legs = pts.shape[0] - 1
     leg_m = np.bincount(leg, dist, n_legs)
     safe_m = np.where(leg_m > 0, leg_m, 1.0)
@@ -299,48 +460,72 @@ def fly(points_deg: npt.ArrayLike, wind: WindTimeline | None, tas_mps: float,
     finite = np.isfinite(times)
     ok = np.bincount(leg, ~finite, n_legs) == 0
     leg_time[ok] = np.bincount(leg, np.where(finite, times, 0.0), n_legs)[ok]
+    fuel = None
+    if levels is not None and levels.fuel_table is not None and levels.mass_kg is not None:
+        fuel = np.full(n_legs, np.inf)
+        if finite.all():
+            from interval_planner.aircraft import burn_along  # only a flight with fuel
+
+            burn = burn_along(levels.fuel_table, times, tas[level],
+                              levels.altitude_m[level], float(levels.mass_kg))
+            fuel = np.bincount(leg, burn.leg_fuel_kg, n_legs)
     return RouteTimes(leg_m, leg_time, np.bincount(leg, tail * dist, n_legs) / safe_m,
-                      np.bincount(leg, cross * dist, n_legs) / safe_m)
+                      np.bincount(leg, cross * dist, n_legs) / safe_m, fuel)
 
 
-def _fly_in_wind(sub, dist, course, wind, tas_mps, ground_speed, radius_m, times, tail,
-                 cross) -> None:
-    """The time march of :func:`fly`: each piece's winds at the time it is started."""
+def _point_fields(wind: WindTimeline, sub: np.ndarray, radius_m: float) -> np.ndarray:
+    """Each field of ``wind`` at every point and step, ``[4, n_steps, n_points]``: space
+    first (linear, so the order of the two interpolations does not matter)."""
     rows, cols, w = _shepard(np.asarray(wind.lat_deg, float), np.asarray(wind.lon_deg, float),
                              sub[:, 0], sub[:, 1], radius_m)
-    # Each field at every point and step, [4, n_steps, n_points]: space first (linear, so
-    # the order of the two interpolations does not matter).
-    fields = np.stack([(f[:, rows, cols] * w).sum(-1) for f in (
+    return np.stack([(f[:, rows, cols] * w).sum(-1) for f in (
         wind.north_lo_mps, wind.north_hi_mps, wind.east_lo_mps, wind.east_hi_mps)])
-    step = wind.step_s
-    n_steps = step.size
+
+
+def _fly_in_wind(sub, dist, course, winds, level, tas, delay, ground_speed, radius_m, times,
+                 tail, cross) -> None:
+    """The time march of :func:`fly`: each piece's winds (of its level) at the time it is
+    started (after its level change's delay)."""
+    fields = [None if w is None else _point_fields(w, sub, radius_m) for w in winds]
     cos_c, sin_c = np.cos(course), np.sin(course)
     triangle = ground_speed == 'triangle'
     t = 0.0
     for p in range(dist.size):
-        if n_steps == 1 or t >= step[-1]:
-            v = fields[:, -1, p:p + 2]
-        else:  # the sweep's rule: the step interval of t, clamped before the first step
-            k = min(max(int(np.searchsorted(step, t, side='right')) - 1, 0), n_steps - 2)
-            a = min(max((t - step[k]) / (step[k + 1] - step[k]), 0.0), 1.0)
-            v = (1.0 - a) * fields[:, k, p:p + 2] + a * fields[:, k + 1, p:p + 2]
-        n_lo, n_hi, e_lo, e_hi = v.sum(axis=-1)  # both ends, summed (halved below)
-        c, s = cos_c[p], sin_c[p]
-        pick_hi_n, pick_hi_e = (c >= 0) == wind.fast, (s >= 0) == wind.fast
-        tw = 0.5 * (c * (n_hi if pick_hi_n else n_lo) + s * (e_hi if pick_hi_e else e_lo))
-        lo = 0.5 * (min(c * e_lo, c * e_hi) - max(s * n_lo, s * n_hi))
-        hi = 0.5 * (max(c * e_lo, c * e_hi) - min(s * n_lo, s * n_hi))
-        tail[p], cross[p] = tw, 0.5 * (lo + hi)
-        if triangle:
-            if wind.fast:
-                cw = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
-            else:
-                cw = max(abs(lo), abs(hi))
-            rad = tas_mps * tas_mps - cw * cw
-            gs = tw + math.sqrt(rad) if rad > 0 else 0.0
+        lev = int(level[p])
+        wind, field, tas_mps = winds[lev], fields[lev], float(tas[lev])
+        t_dep = t + delay[p] if delay[p] else t
+        if wind is None or field is None:  # still air at this level
+            tw = lo = hi = 0.0
+            tail[p] = cross[p] = 0.0
+            gs = tas_mps
         else:
-            gs = tas_mps + tw
-        times[p] = dist[p] / gs if gs > 0 else math.inf
+            step = wind.step_s
+            n_steps = step.size
+            if n_steps == 1 or t_dep >= step[-1]:
+                v = field[:, -1, p:p + 2]
+            else:  # the sweep's rule: the step interval of t, clamped before the first step
+                k = min(max(int(np.searchsorted(step, t_dep, side='right')) - 1, 0),
+                        n_steps - 2)
+                a = min(max((t_dep - step[k]) / (step[k + 1] - step[k]), 0.0), 1.0)
+                v = (1.0 - a) * field[:, k, p:p + 2] + a * field[:, k + 1, p:p + 2]
+            n_lo, n_hi, e_lo, e_hi = v.sum(axis=-1)  # both ends, summed (halved below)
+            c, s = cos_c[p], sin_c[p]
+            pick_hi_n, pick_hi_e = (c >= 0) == wind.fast, (s >= 0) == wind.fast
+            tw = 0.5 * (c * (n_hi if pick_hi_n else n_lo) + s * (e_hi if pick_hi_e else e_lo))
+            lo = 0.5 * (min(c * e_lo, c * e_hi) - max(s * n_lo, s * n_hi))
+            hi = 0.5 * (max(c * e_lo, c * e_hi) - min(s * n_lo, s * n_hi))
+            tail[p], cross[p] = tw, 0.5 * (lo + hi)
+            if triangle:
+                if wind.fast:
+                    cw = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
+                else:
+                    cw = max(abs(lo), abs(hi))
+                rad = tas_mps * tas_mps - cw * cw
+                gs = tw + math.sqrt(rad) if rad > 0 else 0.0
+            else:
+                gs = tas_mps + tw
+        flight = dist[p] / gs if gs > 0 else math.inf
+        times[p] = flight + delay[p] if delay[p] else flight
         t += times[p]
         if not math.isfinite(t):
             times[p + 1:] = math.inf
@@ -351,9 +536,10 @@ def cut_at(points_deg: npt.ArrayLike, flown: RouteTimes, cut_lon_deg: npt.ArrayL
            ) -> RouteTimes:
     """A flight of ``points_deg`` (``flown``, from :func:`fly` without ``split_deg``) cut at
     the meridians ``cut_lon_deg`` (the filed points, origin and destination included, in
-    the route's order): per section, the length and time flown along the path and the
-    distance-weighted mean tail- and crosswind. Within a link the ground speed is constant,
-    so distance and time are linear in it; a meridian is placed on its link by longitude."""
+    the route's order): per section, the length and time flown along the path, the
+    distance-weighted mean tail- and crosswind, and the fuel (where ``flown`` has it).
+    Within a link the ground speed (and the fuel flow) is constant, so distance, time and
+    fuel are linear in it; a meridian is placed on its link by longitude."""
     pts = np.asarray(points_deg, dtype=float)
     lon = pts[:, 1]
     cum_m = np.concatenate([[0.0], np.cumsum(flown.leg_distance_m)])
@@ -368,8 +554,13 @@ def cut_at(points_deg: npt.ArrayLike, flown: RouteTimes, cut_lon_deg: npt.ArrayL
     with np.errstate(invalid='ignore'):  # inf - inf after an unflyable link
         values = [np.interp(at, x, c) for c in (cum_m, cum_s, cum_tail, cum_cross)]
         m, s, tw, cw = (np.diff(v) for v in values)
+        fuel = None
+        if flown.leg_fuel_kg is not None:  # burnt at a constant rate along each link
+            fuel = np.diff(np.interp(at, x, np.concatenate([[0.0],
+                                                            np.cumsum(flown.leg_fuel_kg)])))
+            fuel = np.where(np.isnan(fuel), np.inf, fuel)
     safe = np.where(m > 0, m, 1.0)
-    return RouteTimes(m, np.where(np.isnan(s), np.inf, s), tw / safe, cw / safe)
+    return RouteTimes(m, np.where(np.isnan(s), np.inf, s), tw / safe, cw / safe, fuel)
 
 
 def timeline_of(wind: Any) -> WindTimeline | None:
@@ -384,8 +575,9 @@ def timeline_of(wind: Any) -> WindTimeline | None:
 class PlanWinds:
     """What a report re-flies each path of a plan on, and the rule of time it follows."""
 
-    #: The wind of each path (lower, upper, mean, no_wind); None: still air.
-    paths: dict[str, WindTimeline | None]
+    #: The wind of each path (lower, upper, mean, no_wind); None: still air; of a 3-D
+    #: plan given its levels a tuple, one per level (:attr:`flight_levels`).
+    paths: dict[str, Any]
     #: 'in_time' (4-D, from the departure through the steps) or 'frozen' (one step).
     time_model: str
     #: The plan's departure (None: a frozen plan that records none).
@@ -395,6 +587,10 @@ class PlanWinds:
     step_s: np.ndarray
     #: What the winds are, in words, for the report.
     source: str
+    #: A 3-D plan's flight levels: each path's wind is then a tuple of WindTimeline (or
+    #: None), one per level, in this order (:func:`level_profile` indexes them); None: one
+    #: level (a 2-D plan, or a 3-D one given no forecast of its levels).
+    flight_levels: tuple[int, ...] | None = None
 
     def describe(self) -> str:
         """One sentence naming the time model, the departure and the steps (built from
@@ -411,6 +607,21 @@ class PlanWinds:
                 f'; departure {when}')
 
 
+def _is_3d_doc(doc: dict) -> bool:
+    return isinstance(doc.get('lower'), dict) and 'flight_level' in doc['lower']
+
+
+def _as_stack(forecast: Any) -> tuple | None:
+    """A forecast of pressure levels as a tuple (a stack, or one level with its pressure),
+    or None (a 2-D wind, still air)."""
+    if isinstance(forecast, list | tuple):
+        return tuple(forecast)
+    if forecast is not None and getattr(forecast, 'level_pa', None) is not None and (
+            np.ndim(getattr(forecast, 'east_mps', getattr(forecast, 'east_mean_mps', 0))) > 2):
+        return (forecast,)
+    return None
+
+
 def plan_winds(doc: dict, forecast: Any = None) -> PlanWinds:
     """The winds the plan of ``doc`` used, for re-flying its paths.
 
@@ -418,20 +629,83 @@ def plan_winds(doc: dict, forecast: Any = None) -> PlanWinds:
     ----------
     doc : dict
         A TrajectoryInterval document (its ``settings``: ``time_model``, ``departure_time``,
-        ``valid_times``, ``quantifier``, ``grey_c``).
+        ``valid_times``, ``quantifier``, ``grey_c``; of a 3-D plan ``flight``'s
+        ``flight_levels`` and ``level_pressure_hpa``).
     forecast : optional
         A WindEnsemble or WindIntervals (every step the plan used, or one), a 2-D mean
-        wind (a MeanWind), or None (still air). An ensemble is quantified as the plan was
-        (its quantifier and grey coefficient): the lower path flies the fast ends, the upper
-        the slow ends, the mean path the mean and the no-wind path still air. A MeanWind
-        has no intervals: every path but the no-wind one flies on it. Given one step of a
-        plan in time, the paths fly frozen on it, as :meth:`PlanWinds.describe` then says.
+        wind (a MeanWind), or None (still air); for a 3-D plan its forecast's pressure
+        levels (a sequence of them, pressure descending). An ensemble is quantified as the
+        plan was (its quantifier and grey coefficient): the lower path flies the fast ends,
+        the upper the slow ends, the mean path the mean and the no-wind path still air. A
+        MeanWind has no intervals: every path but the no-wind one flies on it. Given one
+        step of a plan in time, the paths fly frozen on it, as :meth:`PlanWinds.describe`
+        then says. A 3-D plan's levels are the forecast's interpolated in log-pressure to
+        each flight level's pressure as the planner did (:func:`~interval_planner.
+        level_winds.at_pressure`); given no levels (a MeanWind, None), its winds are the
+        2-D ones and :attr:`PlanWinds.flight_levels` None.
 
     Raises
     ------
     ValueError
-        A forecast of several steps that lacks one of the plan's valid times.
+        A forecast of several steps that lacks one of the plan's valid times; for a 3-D
+        plan, a forecast whose levels do not span the plan's.
     """
+    stack = _as_stack(forecast) if _is_3d_doc(doc) else None
+    if stack is not None:
+        return _plan_winds_3d(doc, stack)
+    if isinstance(forecast, list | tuple):  # a 2-D plan given levels: the plan's own level
+        forecast = _plan_level(doc, forecast)
+    return _plan_winds_2d(doc, forecast)
+
+
+def _plan_level(doc: dict, stack: Sequence[Any]) -> Any:
+    """The level of ``stack`` a 2-D plan was made on (its ``forecast.level_pa``; else the
+    only one)."""
+    level = (doc.get('forecast') or {}).get('level_pa')
+    for one in stack:
+        if level is not None and one.level_pa is not None and math.isclose(
+                one.level_pa, level, rel_tol=1e-6):
+            return one
+    if len(stack) == 1:
+        return stack[0]
+    raise ValueError(f'a forecast of {len(stack)} levels for a 2-D plan of level '
+                     f'{level!r} Pa, expected that level among them')
+
+
+def _plan_winds_3d(doc: dict, stack: tuple) -> PlanWinds:
+    """:func:`plan_winds` of a 3-D plan: the 2-D rule at each of its flight levels."""
+    from interval_planner.errors import PlannerError
+    from interval_planner.level_winds import at_pressure
+
+    s = doc.get('settings') or {}
+    flight = s.get('flight') or {}
+    fls, hpa = flight.get('flight_levels'), flight.get('level_pressure_hpa')
+    if not fls or not hpa or len(fls) != len(hpa):
+        raise ValueError(f"a 3-D plan with flight_levels={fls!r} and level_pressure_hpa="
+                         f"{hpa!r} in settings.flight, expected one pressure per level")
+    if any(hasattr(level, 'east_mps') for level in stack):  # members: quantified as planned
+        stack = tuple(quantify(level, s.get('quantifier', DEFAULT_QUANTIFIER), s.get('grey_c'))
+                      if hasattr(level, 'east_mps') else level for level in stack)
+    try:
+        levels = [at_pressure(stack, 100.0 * float(p)) for p in hpa]
+    except PlannerError as exc:
+        have = ', '.join(f'{level.level_pa / 100.0:g}' for level in stack
+                         if getattr(level, 'level_pa', None) is not None)
+        raise ValueError(f'the plan flew FL{min(fls)}..FL{max(fls)} ({max(hpa):.0f}..'
+                         f'{min(hpa):.0f} hPa), the forecast given has levels {have} hPa '
+                         f'({exc}): give the forecast the plan was made on') from None
+    each = [_plan_winds_2d(doc, level) for level in levels]
+    first = each[0]
+    paths = {name: tuple(w.paths[name] for w in each) for name in first.paths}
+    listed = ', '.join(f'FL{int(f):03d}' for f in fls)
+    return PlanWinds(paths, first.time_model, first.departure, first.valid_times,
+                     first.step_s, f'{first.source}; each link at its own flight level, '
+                     f'{listed}, the forecast\'s levels interpolated in log-pressure to '
+                     "the level's pressure as the planner does", tuple(int(f) for f in fls))
+
+
+def _plan_winds_2d(doc: dict, forecast: Any) -> PlanWinds:
+    """:func:`plan_winds` on one level."""
     s = doc.get('settings') or {}
     departure = parse_time(s['departure_time'], 'departure') if s.get(
         'departure_time') else None

@@ -27,7 +27,14 @@ from interval_planner.outputs.flightplan import (
 from interval_planner.outputs.foxglove import write_foxglove_mcap
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import write_kml
-from interval_planner.outputs.reflight import PlanWinds, fly, plan_winds
+from interval_planner.outputs.reflight import (
+    PlanWinds,
+    RouteTimes,
+    fly,
+    level_profile,
+    level_tas_mps,
+    plan_winds,
+)
 from interval_planner.summary import (
     M_PER_NM,
     fuel_parts,
@@ -65,8 +72,9 @@ class MeanWind:
 
 @dataclass(frozen=True)
 class RoundingCost:
-    """What filing a path costs in time: the path and its routes re-flown on the path's own
-    wind (:func:`~interval_planner.outputs.reflight.fly`) [s]."""
+    """What filing a path costs in time (and, for a 3-D plan with an aircraft, in fuel): the
+    path and its routes re-flown on the path's own wind (:func:`~interval_planner.outputs.
+    reflight.fly`; a 3-D plan's each piece at the level the plan flies there) [s]."""
 
     #: The planner's time of the path (T_lo, T_hi, mean-wind or no-wind time).
     planner_time_s: float
@@ -82,6 +90,13 @@ class RoundingCost:
     exact_distance_m: float
     whole_distance_m: float
     half_distance_m: float
+    #: Fuel [kg] of the plan, the path flown and the exact, whole-degree and half-degree
+    #: routes: a 3-D plan's with an aircraft; None otherwise.
+    planner_fuel_kg: float | None = None
+    path_fuel_kg: float | None = None
+    exact_fuel_kg: float | None = None
+    whole_fuel_kg: float | None = None
+    half_fuel_kg: float | None = None
 
 
 def _level_pa(doc: dict) -> float | None:
@@ -113,23 +128,59 @@ def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
         Both by path name (lower, upper, mean, no_wind).
     """
     winds = winds if isinstance(winds, PlanWinds) else plan_winds(doc, winds)
-    s = doc['settings']
-    tas, model = s['tas_mps'], s.get('ground_speed', 'paper')
-    radius = s.get('earth_radius_m', EARTH_RADIUS_M)
-    earth, column_deg = s.get('earth', 'sphere'), s.get('dlon_deg', 0.25)
+    if profile.is_3d(doc) and winds.flight_levels is None:  # no levels' winds to fly on
+        return profile_plans(doc), {}
+    column_deg = doc['settings'].get('dlon_deg', 0.25)
+    flyer = _Flyer(doc, winds)
     plans, costs = {}, {}
     for name in PATH_NAMES:
-        path, wind = np.asarray(doc[name]['path'], dtype=float), winds.paths[name]
-        flown = fly(path, wind, tas, model, earth, radius)
-        filed = {step: _filed(doc, path, wind, step, flown) for step in (None, 1.0, 0.5)}
-        t = {step: fly([(f.lat_deg, f.lon_deg) for f in filed[step].fixes], wind, tas, model,
-                       earth, radius, split_deg=column_deg) for step in filed}
+        path = np.asarray(doc[name]['path'], dtype=float)
+        flown = flyer.fly(name, path)
+        filed = {step: flyer.filed(name, path, step, flown) for step in (None, 1.0, 0.5)}
+        t = {step: flyer.fly(name, [(f.lat_deg, f.lon_deg) for f in filed[step].fixes],
+                             column_deg) for step in filed}
         plans[name] = filed[1.0]
+        fuel = {}
+        if flown.leg_fuel_kg is not None:
+            fuel = {'planner_fuel_kg': float(doc[name]['fuel_kg'][-1]),
+                    'path_fuel_kg': flown.fuel_kg, 'exact_fuel_kg': t[None].fuel_kg,
+                    'whole_fuel_kg': t[1.0].fuel_kg, 'half_fuel_kg': t[0.5].fuel_kg}
         costs[name] = RoundingCost(
             doc[name]['time_s'], float(flown.time_s), float(t[None].time_s),
             float(t[1.0].time_s), float(t[0.5].time_s), flown.distance_m, t[None].distance_m,
-            t[1.0].distance_m, t[0.5].distance_m)
+            t[1.0].distance_m, t[0.5].distance_m, **fuel)
     return plans, costs
+
+
+class _Flyer:
+    """How a plan's paths and routes are re-flown: the plan's link rule, ground-speed model
+    and earth on ``winds``; a 3-D plan's each piece at its level (the path's
+    :func:`~interval_planner.outputs.reflight.level_profile`, each level's TAS), a 2-D
+    plan's at its one TAS."""
+
+    def __init__(self, doc: dict, winds: PlanWinds):
+        s = self.settings = doc['settings']
+        self.doc, self.winds = doc, winds
+        self.model, self.earth = s.get('ground_speed', 'paper'), s.get('earth', 'sphere')
+        self.radius = s.get('earth_radius_m', EARTH_RADIUS_M)
+        self.three_d = winds.flight_levels is not None
+        self.levels = ({name: level_profile(doc, name) for name in PATH_NAMES}
+                       if self.three_d else {})
+        self.tas = level_tas_mps(doc) if self.three_d else s['tas_mps']
+
+    def fly(self, name: str, points: Any, split_deg: float | None = None) -> RouteTimes:
+        """Path ``name``'s nodes (``split_deg`` None) or a route of it (pieces of at most
+        ``split_deg`` of longitude) flown on its wind."""
+        return fly(points, self.winds.paths[name], self.tas, self.model, self.earth,
+                   self.radius, split_deg=split_deg, levels=self.levels.get(name))
+
+    def filed(self, name: str, path: np.ndarray, step: float | None, flown: RouteTimes
+              ) -> FlightPlan:
+        """The filed route of ``path`` with points every ``step`` degrees (None: the exact
+        meridian crossings), its table cut from ``flown`` (the path re-flown)."""
+        if self.three_d:
+            return profile.flight_plan_3d(self.doc[name], self.settings, step, flown=flown)
+        return _filed(self.doc, path, self.winds.paths[name], step, flown)
 
 
 def _filed(doc: dict, path: np.ndarray, wind: Any, step: float | None, flown: Any
@@ -146,18 +197,20 @@ def filed_routes(doc: dict, winds: PlanWinds | Any = None) -> dict[str, FlightPl
     """The filed route (whole degrees) of each path of a result, its table the path re-flown
     on the wind it was planned on: what the report's ``item15.txt`` and waypoint tables show
     (:func:`rounding_costs` makes the same ones beside the routes it compares them with).
+    A 3-D plan's are flown level by level on its forecast's levels; given none (a MeanWind,
+    None), its tables are the plan's own times (:func:`profile_plans`).
 
     ``winds``: a :class:`~interval_planner.outputs.reflight.PlanWinds`, or what
     :func:`~interval_planner.outputs.reflight.plan_winds` takes (the forecast, a MeanWind,
     None for still air)."""
     winds = winds if isinstance(winds, PlanWinds) else plan_winds(doc, winds)
-    s = doc['settings']
+    if profile.is_3d(doc) and winds.flight_levels is None:  # no levels' winds to fly on
+        return profile_plans(doc)
+    flyer = _Flyer(doc, winds)
     plans = {}
     for name in PATH_NAMES:
-        path, wind = np.asarray(doc[name]['path'], dtype=float), winds.paths[name]
-        flown = fly(path, wind, s['tas_mps'], s.get('ground_speed', 'paper'),
-                    s.get('earth', 'sphere'), s.get('earth_radius_m', EARTH_RADIUS_M))
-        plans[name] = _filed(doc, path, wind, 1.0, flown)
+        path = np.asarray(doc[name]['path'], dtype=float)
+        plans[name] = flyer.filed(name, path, 1.0, flyer.fly(name, path))
     return plans
 
 
@@ -183,7 +236,7 @@ def write_flight_plans(doc: dict, folder: str | PathLike[str], winds: PlanWinds 
     folder.mkdir(parents=True, exist_ok=True)
     three_d = profile.is_3d(doc)
     if plans is None:
-        plans = (profile_plans(doc) if three_d else filed_routes(doc, winds))
+        plans = filed_routes(doc, winds)
     files = {'item15': folder / 'item15.txt',
              **{f'waypoints_{n}': folder / f'waypoints_{n}.csv' for n in PATH_NAMES}}
     files['item15'].write_text(''.join(f'{name:8s} {p.item15}\n' for name, p in plans.items()),
@@ -202,7 +255,8 @@ def write_flight_plans(doc: dict, folder: str | PathLike[str], winds: PlanWinds 
 
 def profile_plans(doc: dict) -> dict[str, FlightPlan]:
     """A 3-D plan's filed routes (whole degrees), Item 15 with its speed and level changes
-    and the plan's own times (:func:`~interval_planner.outputs.profile.flight_plan_3d`)."""
+    and the plan's own times (:func:`~interval_planner.outputs.profile.flight_plan_3d`, no
+    re-flight: what a 3-D report shows without its forecast's levels)."""
     return {name: profile.flight_plan_3d(doc[name], doc['settings']) for name in PATH_NAMES}
 
 
@@ -238,10 +292,13 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
         The mean wind drawn on the map (default: the forecast's step nearest the
         departure); without ``forecast`` also the wind every path but the no-wind one is
         re-flown on (without either: still air).
-    forecast : WindEnsemble or WindIntervals, optional
+    forecast : WindEnsemble or WindIntervals, or a sequence of them, optional
         The forecast the plan was made on: each path is re-flown on the winds its plan used,
         in time from the plan's departure for a plan in time
-        (:func:`~interval_planner.outputs.reflight.plan_winds`).
+        (:func:`~interval_planner.outputs.reflight.plan_winds`); for a 3-D plan its
+        pressure levels (each link re-flown at its own level; without them the 3-D report
+        shows the plan's own times, no winds and no rounding costs). The map shows the
+        middle level's mean wind.
     svg : bool
         The map as SVG too.
     route_spacing_deg : float
@@ -290,12 +347,10 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     routes = {name: route_string(doc[name]['path'], route_spacing_deg) for name in PATH_NAMES}
     files['routes'].write_text(''.join(f'{name:8s} {text}\n' for name, text in routes.items()),
                                encoding='utf-8')
-    if profile.is_3d(doc):  # the plan's own times: no re-flight on one level's winds
+    if profile.is_3d(doc):
         files['profile'] = folder / 'profile.png'
         profile.profile_figure(doc, files['profile'], dpi=dpi)
-        plans, costs = profile_plans(doc), dict[str, RoundingCost]()
-    else:
-        plans, costs = rounding_costs(doc, winds)
+    plans, costs = rounding_costs(doc, winds)
     _, tables, _ = write_flight_plans(doc, folder, winds, plans, departure)
     write_kml(doc, files['kml'], plans, depart)
     write_foxglove_mcap(doc, files['foxglove'])  # open in Foxglove: the Map panel
@@ -328,7 +383,10 @@ def _signed(time_s: float) -> str:
 
 
 def _map_wind(forecast: Any, departure: datetime | None) -> MeanWind:
-    """The mean wind of the forecast's step nearest the departure (the first without one)."""
+    """The mean wind of the forecast's step nearest the departure (the first without one);
+    of a forecast of levels, its middle level's."""
+    if isinstance(forecast, list | tuple):
+        forecast = forecast[len(forecast) // 2]
     steps = list(forecast.steps)
     if departure is not None and all(s.valid_time is not None for s in steps):
         steps.sort(key=lambda s: abs((s.valid_time - departure).total_seconds()))
@@ -371,16 +429,18 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
         lines += ['', members[0].upper() + members[1:] + '.']
     lines += _steps_table(doc)
     three_d = profile.is_3d(doc)
+    reflown = not three_d or winds.flight_levels is not None
     if three_d:
-        lines += _fuel_lines(doc)
-    else:
+        lines += _fuel_lines(doc, reflown)
+    if reflown:
         wind_text = f'the winds of each path ({markdown_text(winds.source)})'
         model = doc['settings'].get('ground_speed', 'paper')
         earth = doc['settings'].get('earth', 'sphere')
         lines += ['', '## Re-flight', '',
                   f'Every time below re-flies the paths and routes by the planner\'s own link '
                   f'rule (ground speed {markdown_text(model)}, earth {markdown_text(earth)}), '
-                  f'on {wind_text}. {winds.describe()}.']  # times and numbers only
+                  f'on {wind_text}. {winds.describe()}.'  # times and numbers only
+                  + (_levels_flown(doc) if three_d else '')]
     level_text = ('Speed and level: the group flown out of the origin, and a change at the '
                   'last point at or before the node where it starts, that point `/` its '
                   'group (`50N030W/M085F370`)' if three_d else _level_text(doc))
@@ -391,7 +451,8 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
               'ARINC 424 shorthand (`5550N`) is not used in Item 15 (NAT Doc 007); it is in '
               'the waypoint tables.', '']
     lines += [f'- {name}: `{plan.item15}`' for name, plan in plans.items()]
-    lines += _rounding_lines(costs) + _tables_lines(tables, depart_note, three_d)
+    lines += (_rounding_lines(costs, three_d)
+              + _tables_lines(tables, depart_note, three_d, reflown))
     lines += ['', '## Routes (ICAO lat/lon waypoints, every 10 deg of longitude)', '']
     lines += [f'- {name}: `{text}`' for name, text in routes.items()]
     lines += ['', '## Figures', '', f"![map]({files['map'].name})", '',
@@ -402,7 +463,23 @@ def _markdown(doc, routes, plans, costs, tables, winds, depart_note, files) -> s
     return '\n'.join(lines)
 
 
-def _fuel_lines(doc: dict) -> list[str]:
+def _levels_flown(doc: dict) -> str:
+    """What the 3-D re-flight flies at each level (numbers only: safe in Markdown)."""
+    flight = doc['settings'].get('flight') or {}
+    tas = level_tas_mps(doc)
+    each = ', '.join(f'FL{int(f):03d} {v / MPS_PER_KT:.0f} kt' for f, v in zip(
+        flight.get('flight_levels') or (), tas, strict=False))
+    penalty = float(flight.get('change_penalty_s') or 0.0)
+    return (f' Each link of a path is flown at the flight level of the node it ends at (a '
+            f'change of level is flown at its new level, as the plan flies it), a piece of a '
+            f"filed route at the level of the path's link under its middle longitude; at "
+            f"that level's TAS ({each}) on that level's winds"
+            + (f', {penalty:g} s added at each change of level' if penalty else '')
+            + '; with an aircraft the fuel burnt from the plan\'s initial mass as the plan '
+            'burns it.')
+
+
+def _fuel_lines(doc: dict, reflown: bool = False) -> list[str]:
     """A 3-D plan's aircraft, objective and fuel (the block fuel first)."""
     s = doc['settings']
     block = profile.block_fuel_kg(doc)
@@ -414,7 +491,12 @@ def _fuel_lines(doc: dict) -> list[str]:
              + (f" (cost index {s['cost_index_kg_per_min']:g} kg/min)"
                 if s.get('objective') == 'cost' else '')
              + (f", initial mass {s['mass_kg']:.0f} kg" if s.get('mass_kg') else '') + '. '
-             'Times are the plan\'s own (each link on its level\'s winds), not re-flown.', '']
+             + ('The times and fuel above and here are the plan\'s own; the rounding costs '
+                'and the waypoint tables re-fly every path level by level (see Re-flight).'
+                if reflown else 'Times are the plan\'s own (each link on its level\'s '
+                'winds), not re-flown: the report was given no forecast of the plan\'s '
+                'levels, so the waypoint tables have no winds and there is no rounding '
+                'cost.'), '']
     parts = fuel_parts(s)
     if block is not None and parts is not None:
         lines += [f'**Block fuel: {block:.0f} kg** = trip fuel {parts["trip_kg"]:.0f} kg '
@@ -439,7 +521,7 @@ def _fuel_lines(doc: dict) -> list[str]:
     return lines
 
 
-def _rounding_lines(costs: dict) -> list[str]:
+def _rounding_lines(costs: dict, three_d: bool = False) -> list[str]:
     if not costs:
         return []
     lines = ['', '### What the rounding costs', '',
@@ -448,7 +530,9 @@ def _rounding_lines(costs: dict) -> list[str]:
               'paths the interval bound, for the no-wind path still air); "exact" is the '
               "route through the path's exact 10 deg meridian crossings; the rounding cost "
               "is a filed route's time minus the exact route's, and the distances are "
-              'changes against the path.', '',
+              'changes against the path.'
+              + (' Every route is flown at the levels the path flies (see Re-flight), so the '
+                 'rounding cost is of the lateral rounding only.' if three_d else ''), '',
               '| path | planner | path flown | exact | whole degrees | half degrees | '
               'rounding cost (whole, half) | distance (exact, whole, half) |',
               '|---|---|---|---|---|---|---|---|']
@@ -460,14 +544,32 @@ def _rounding_lines(costs: dict) -> list[str]:
             f'{c.exact_time_s:.0f} s | {c.whole_time_s:.0f} s | {c.half_time_s:.0f} s | '
             f'{_signed(c.whole_time_s - c.exact_time_s)}, '
             f'{_signed(c.half_time_s - c.exact_time_s)} | {change} NM |')
+    fuel = {name: c for name, c in costs.items() if c.path_fuel_kg is not None}
+    if fuel:
+        lines += ['', 'In fuel (the same flights, each piece burning at its mass, TAS and '
+                  'level; "planner" is the plan\'s trip fuel):', '',
+                  '| path | planner | path flown | exact | whole degrees | half degrees | '
+                  'rounding fuel (whole, half) |', '|---|---|---|---|---|---|---|']
+        for name, c in fuel.items():
+            lines.append(
+                f'| {_LABELS[name]} | {c.planner_fuel_kg:.0f} kg | {c.path_fuel_kg:.0f} kg | '
+                f'{c.exact_fuel_kg:.0f} kg | {c.whole_fuel_kg:.0f} kg | '
+                f'{c.half_fuel_kg:.0f} kg | {_signed_kg(c.whole_fuel_kg - c.exact_fuel_kg)}, '
+                f'{_signed_kg(c.half_fuel_kg - c.exact_fuel_kg)} |')
     return lines
 
 
-def _tables_lines(tables: dict, depart_note: str, three_d: bool) -> list[str]:
+def _signed_kg(fuel_kg: float) -> str:
+    return f'{fuel_kg:+.0f} kg'
+
+
+def _tables_lines(tables: dict, depart_note: str, three_d: bool, reflown: bool = True
+                  ) -> list[str]:
     flown = ('flown as the plan flew them (its times over the nodes; no winds: each link '
-             'is on its own level)' if three_d else 'flown as in Re-flight; crosswind '
+             'is on its own level)' if not reflown else 'flown as in Re-flight; crosswind '
              'positive from the left. What flying the filed route itself takes is in "What '
-             'the rounding costs"')
+             'the rounding costs"' + (' (tail- and crosswind of the level flown, each link '
+                                      "on its own level's winds)" if three_d else ''))
     lines = ['', '## Waypoint tables (whole-degree routes)', '',
              f'Departure: {depart_note}. Leg values are of the planned path\'s section '
              'into the point (so the EETs end at the plan\'s own time, and the legs add up '
