@@ -255,6 +255,34 @@ def test_cli_3d_report_files_levels_and_fuel(fuel_plan):
             f"remaining {second['fuel_remaining_kg']} kg") in kml
 
 
+def test_cli_3d_report_re_flies_every_level_with_winds_and_rounding_costs(fuel_plan, tmp_path):
+    """plan --report flies each link at its level on the forecast's levels: the waypoint
+    tables have tail- and crosswinds, the report its rounding costs in time and fuel; the
+    report command on the same forecast (--synthetic: the plan's levels_pa read again)
+    writes the same tables; given no forecast, the plan's own times and no winds."""
+    doc, report = fuel_plan
+    md = (report / 'report.md').read_text()
+    assert '### What the rounding costs' in md and 'rounding fuel (whole, half)' in md
+    for name in ('lower', 'upper', 'mean'):
+        with open(report / f'waypoints_{name}.csv', newline='') as f:
+            rows = list(csv.DictReader(f))
+        assert all(r['tailwind_kt'] != '' and r['crosswind_kt'] != '' for r in rows[1:])
+        # The legs flown end at the plan's own time (float32 links in the sweep).
+        assert float(rows[-1]['leg_time_s']) > 0
+        total = sum(float(r['leg_time_s']) for r in rows[1:])
+        assert total == pytest.approx(doc[name]['time_s'], abs=0.05 * len(rows))
+    result = tmp_path / 'plan.json'
+    result.write_text(json.dumps(doc))
+    assert main(['report', str(result), '--synthetic', '-o', str(tmp_path / 'again'),
+                 '--quiet']) == 0
+    for name in ('report.md', 'item15.txt', 'waypoints_lower.csv', 'waypoints_no_wind.csv'):
+        assert (tmp_path / 'again' / name).read_text() == (report / name).read_text(), name
+    assert main(['report', str(result), '-o', str(tmp_path / 'bare'), '--quiet']) == 0
+    with open(tmp_path / 'bare' / 'waypoints_lower.csv', newline='') as f:
+        assert all(r['tailwind_kt'] == '' for r in csv.DictReader(f))
+    assert '### What the rounding costs' not in (tmp_path / 'bare' / 'report.md').read_text()
+
+
 def test_cli_2d_plan_is_unchanged_without_flight_options(tmp_path, capsys):
     out = tmp_path / 'plan.json'
     assert main(['plan', '--synthetic', *QUICK, '-o', str(out)]) == 0
