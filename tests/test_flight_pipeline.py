@@ -349,6 +349,14 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     assert tuple(table[0]) == WAYPOINT_COLUMNS_3D
     assert float(table[-1]['fuel_used_kg']) == pytest.approx(f2['upper']['fuel_kg'][-1],
                                                              abs=0.06)
+    # Re-flown level by level on the run's levels: tail- and crosswinds, the legs adding
+    # up to each plan's own time (an aircraft's Mach, a TAS cell, no aircraft alike).
+    for flight, doc in (('F1', f1), ('F2', f2), ('F4', f4)):
+        with open(tmp_path / 'plans' / flight / 'waypoints_lower.csv', newline='') as f:
+            table = list(csv.DictReader(f))
+        assert all(r['tailwind_kt'] != '' and r['crosswind_kt'] != '' for r in table[1:])
+        assert sum(float(r['leg_time_s']) for r in table[1:]) == pytest.approx(
+            doc['lower']['time_s'], abs=0.05 * len(table))
     capsys.readouterr()
 
 

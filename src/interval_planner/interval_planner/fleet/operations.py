@@ -131,18 +131,13 @@ class FlightPlanWriter:
         """Write the plans of an ok outcome; its folder (None for one not planned)."""
         if doc is None or doc.get('status') != 'ok' or outcome.flight_id is None:
             return None
-        from interval_planner.outputs.profile import is_3d
         from interval_planner.outputs.reflight import plan_winds
-        from interval_planner.outputs.report import (
-            filed_routes,
-            profile_plans,
-            write_flight_plans,
-        )
+        from interval_planner.outputs.report import filed_routes, write_flight_plans
 
         name = folder_name(outcome.flight_id, outcome.line)
         result = dict(doc)
-        plans = (profile_plans(result) if is_3d(result)  # the plan's own times, no re-flight
-                 else filed_routes(result, plan_winds(result, self._forecast(result))))
+        # A 3-D plan's paths re-flown level by level on the forecast's levels.
+        plans = filed_routes(result, plan_winds(result, self._forecast(result)))
         write_flight_plans(result, self.folder / name, plans=plans)
         self._index.writerow({'flight_id': outcome.flight_id, 'folder': name,
                               'departure_utc': _utc(_departure(doc, None)),
@@ -151,16 +146,20 @@ class FlightPlanWriter:
         return self.folder / name
 
     def _forecast(self, doc: dict) -> Any:
-        """The forecast as :func:`plan_winds` takes it: an ensemble quantified once for all
-        flights planned with the same quantifier (it would quantify it for each)."""
-        if self.winds is None or not hasattr(self.winds, 'east_mps'):
+        """The forecast as :func:`plan_winds` takes it: an ensemble (of a 3-D fleet each of
+        its levels) quantified once for all flights planned with the same quantifier (it
+        would quantify it for each)."""
+        levels = isinstance(self.winds, tuple)  # a LevelStack: the levels of a 3-D fleet
+        if self.winds is None or not (levels or hasattr(self.winds, 'east_mps')):
             return self.winds
         from grey_quant import DEFAULT_QUANTIFIER, quantify
 
         s = doc.get('settings') or {}
         key = (s.get('quantifier', DEFAULT_QUANTIFIER), s.get('grey_c'))
         if key not in self._quantified:
-            self._quantified[key] = quantify(self.winds, *key)
+            self._quantified[key] = (
+                tuple(quantify(level, *key) if hasattr(level, 'east_mps') else level
+                      for level in self.winds) if levels else quantify(self.winds, *key))
         return self._quantified[key]
 
     def close(self) -> None:
