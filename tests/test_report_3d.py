@@ -12,6 +12,7 @@ level gives the 2-D numbers to the bit).
 from __future__ import annotations
 
 import copy
+import json
 import math
 
 import numpy as np
@@ -21,6 +22,8 @@ from grey_quant import quantify
 from grey_quant.quantify import quantify_stack
 from interval_planner import PlannerConfig, plan
 from interval_planner.aircraft import fuel_table
+from interval_planner.cli import main
+from interval_planner.flight_cli import synthetic_stack
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs import write_report
 from interval_planner.outputs.flightplan import waypoint_rows
@@ -223,8 +226,6 @@ def test_a_3d_plan_of_one_level_gives_the_2d_numbers(plan_2d):
 def plan_3d():
     """The A359's 3-D time plan on three levels (FL300..FL390; the lower path climbs), and
     its forecast's levels."""
-    from interval_planner.flight_cli import synthetic_stack
-
     doc = plan_doc_3d((30, -90), (60, 10), request_id='report-3d')
     return doc, synthetic_stack(SyntheticJet(n_members=4))
 
@@ -326,3 +327,22 @@ def test_the_3d_stack_quantified_as_planned(plan_3d):
         for wa, wb in zip(a.paths[name], b.paths[name], strict=True):
             np.testing.assert_array_equal(wa.east_lo_mps, wb.east_lo_mps)
             np.testing.assert_array_equal(wa.north_hi_mps, wb.north_hi_mps)
+
+
+def test_a_3d_plan_in_time_re_flown_gives_its_own_times(tmp_path):
+    """A 3-D plan in time (4 valid times, from its departure): every link at its level on
+    that level's winds at the time it is flown; the paths end at the plan's own times."""
+    out = tmp_path / 'plan.json'
+    assert main(['plan', '--synthetic', '--steps', '4', '--departure', '2016-01-09T01:30:00Z',
+                 '--aircraft', 'A359', '--dlat', '0.5', '--dlon', '1', '--fanout', '4',
+                 '--quiet', '-o', str(out)]) == 0
+    doc = json.loads(out.read_text())
+    winds = plan_winds(doc, synthetic_stack(SyntheticJet(), 4))
+    assert winds.time_model == 'in_time' and winds.flight_levels is not None
+    _, costs = rounding_costs(doc, winds)
+    for name in PATHS:
+        assert costs[name].path_time_s == pytest.approx(doc[name]['time_s'], rel=2e-6), name
+        assert costs[name].path_fuel_kg == pytest.approx(doc[name]['fuel_kg'][-1], rel=1e-5)
+    # Frozen on the first valid time instead, the lower path's time is another.
+    frozen = rounding_costs(doc, plan_winds(doc, synthetic_stack(SyntheticJet(), 1)))[1]
+    assert abs(frozen['lower'].path_time_s - doc['lower']['time_s']) > 1.0

@@ -566,10 +566,10 @@ def _signed_kg(fuel_kg: float) -> str:
 def _tables_lines(tables: dict, depart_note: str, three_d: bool, reflown: bool = True
                   ) -> list[str]:
     flown = ('flown as the plan flew them (its times over the nodes; no winds: each link '
-             'is on its own level)' if not reflown else 'flown as in Re-flight; crosswind '
-             'positive from the left. What flying the filed route itself takes is in "What '
-             'the rounding costs"' + (' (tail- and crosswind of the level flown, each link '
-                                      "on its own level's winds)" if three_d else ''))
+             'is on its own level)' if not reflown else 'flown as in Re-flight'
+             + (" (each link on its own level's winds: the tail- and crosswind of the level "
+                'flown)' if three_d else '') + '; crosswind positive from the left. What '
+             'flying the filed route itself takes is in "What the rounding costs"')
     lines = ['', '## Waypoint tables (whole-degree routes)', '',
              f'Departure: {depart_note}. Leg values are of the planned path\'s section '
              'into the point (so the EETs end at the plan\'s own time, and the legs add up '
