@@ -346,3 +346,33 @@ def test_a_3d_plan_in_time_re_flown_gives_its_own_times(tmp_path):
     # Frozen on the first valid time instead, the lower path's time is another.
     frozen = rounding_costs(doc, plan_winds(doc, synthetic_stack(SyntheticJet(), 1)))[1]
     assert abs(frozen['lower'].path_time_s - doc['lower']['time_s']) > 1.0
+
+
+def test_a_3d_report_from_a_recording_re_flies_the_recorded_levels(plan_3d, tmp_path):
+    """``report RUN.mcap``: a 3-D result re-flown on the recorded /wind/ensemble's levels
+    (all of them, not one level's winds), as ``write_report`` on the stack writes it."""
+    pytest.importorskip('rclpy')
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from msgs_json import encode
+    from ros_common.bag import BagWriter, TopicQos
+    from wind_ingest.wire import stack_to_doc
+
+    doc, stack = plan_3d
+    grid = stack_to_doc(stack)
+    recorded = dict(doc, forecast_id=grid['forecast_id'])
+    bag = tmp_path / 'run.mcap'
+    writer = BagWriter(bag)
+    for i, (topic, payload) in enumerate((('/wind/ensemble', grid),
+                                          ('/plan/result', recorded))):
+        writer.add_topic(topic, 'std_msgs/msg/String', TopicQos())
+        writer.write(topic, serialize_message(String(data=encode(payload))), int(1e9 * (1 + i)))
+    writer.close()
+    assert main(['report', str(bag), '--request', doc['request_id'], '-o',
+                 str(tmp_path / 'rep'), '--quiet']) == 0
+    expected = write_report(recorded, tmp_path / 'lib', forecast=stack)
+    for key in ('waypoints_lower', 'waypoints_mean', 'item15'):
+        written = tmp_path / 'rep' / expected[key].name
+        assert written.read_text() == expected[key].read_text(), key
+    assert '### What the rounding costs' in (tmp_path / 'rep' / 'report.md').read_text()
