@@ -376,3 +376,22 @@ def test_a_3d_report_from_a_recording_re_flies_the_recorded_levels(plan_3d, tmp_
         written = tmp_path / 'rep' / expected[key].name
         assert written.read_text() == expected[key].read_text(), key
     assert '### What the rounding costs' in (tmp_path / 'rep' / 'report.md').read_text()
+
+
+@pytest.mark.parametrize('ends', [((35.76, 140.39), (47.45, -122.31)),
+                                  ((47.45, -122.31), (35.76, 140.39))],
+                         ids=['eastbound', 'westbound'])
+def test_a_3d_plan_across_180_re_flown_level_by_level(ends):
+    """Tokyo - Seattle both ways on the synthetic jet's three levels: the paths' continuous
+    longitudes (past 180) find each piece's level; the paths end at their own times."""
+    jet = SyntheticJet(n_members=4, lat_min_deg=25.0, lat_max_deg=65.0, lon_min_deg=130.0,
+                       lon_max_deg=250.0)
+    doc = plan_doc_3d(*ends, jet, PlannerConfig(dlat_deg=0.5, dlon_deg=1.0, fanout=4),
+                      'pacific-3d')
+    lon = [p[1] for p in doc['lower']['path']]
+    assert max(lon) > 180 or min(lon) < -180
+    _, costs = rounding_costs(doc, plan_winds(doc, synthetic_stack(jet)))
+    for name in PATHS:
+        assert costs[name].path_time_s == pytest.approx(doc[name]['time_s'], rel=2e-6), name
+        assert costs[name].path_fuel_kg == pytest.approx(doc[name]['fuel_kg'][-1], rel=1e-5)
+        assert abs(costs[name].whole_time_s - costs[name].exact_time_s) < 300.0

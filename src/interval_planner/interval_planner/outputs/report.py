@@ -492,7 +492,8 @@ def _fuel_lines(doc: dict, reflown: bool = False) -> list[str]:
                 if s.get('objective') == 'cost' else '')
              + (f", initial mass {s['mass_kg']:.0f} kg" if s.get('mass_kg') else '') + '. '
              + ('The times and fuel above and here are the plan\'s own; the rounding costs '
-                'and the waypoint tables re-fly every path level by level (see Re-flight).'
+                'and the legs of the waypoint tables (times, winds) re-fly every path level '
+                'by level (see Re-flight), their fuel columns are the plan\'s.'
                 if reflown else 'Times are the plan\'s own (each link on its level\'s '
                 'winds), not re-flown: the report was given no forecast of the plan\'s '
                 'levels, so the waypoint tables have no winds and there is no rounding '
