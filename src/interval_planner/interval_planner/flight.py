@@ -71,6 +71,7 @@ from interval_planner.level_winds import (
     level_pressures_pa,
 )
 from interval_planner.levels import LEVEL_SETS, LevelRule, climb_steps, flight_level_altitude_m
+from interval_planner.link_costs import FrozenLinkTimes, LinkCosts
 from interval_planner.outputs.isa import (
     ISA_TOP_M,
     pressure_altitude_m,
@@ -79,7 +80,7 @@ from interval_planner.outputs.isa import (
 )
 from interval_planner.planner import Planner, PlannerConfig, Route, WindBound
 from interval_planner.timed import WindSeries
-from interval_planner.vertical import FrozenLinkTimes, LevelPath, LinkCosts, VerticalPlanner
+from interval_planner.vertical import LevelPath, VerticalPlanner
 from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import parse_time
 

@@ -37,14 +37,9 @@ from interval_planner.aircraft import (
 )
 from interval_planner.errors import ParameterError
 from interval_planner.geodesy import great_circle_distance_m
+from interval_planner.link_costs import FROZEN_BLOCK, FrozenLinkTimes, LinkCosts
 from interval_planner.planner import Planner, Route
-from interval_planner.vertical import (
-    FROZEN_BLOCK,
-    FrozenLinkTimes,
-    LevelPath,
-    LinkCosts,
-    VerticalPlanner,
-)
+from interval_planner.vertical import LevelPath, VerticalPlanner
 
 __all__ = ['FrozenLinkFuel', 'FuelPlan', 'ThrustLimited', 'costates', 'interval_fuel_kg',
            'link_masses_kg', 'plan_fuel', 'still_air_masses_kg',
