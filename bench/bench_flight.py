@@ -20,7 +20,8 @@
    against the time plan (target <= 2.5x; against openap-top, solved in the same run:
    bench_openap_top.py); (b) the 2-D interval plan (FL350), the 3-D interval plan of 6
    levels (FL290..FL390, grey intervals of the 34 members, time) (target <= 8x the 2-D) and
-   the 34 members' own 3-D plans (``plan_members_3d``, target < 5 s), with peak memory
+   the 34 members' own 3-D plans (``plan_members_3d``, target < 5 s; and in time, on 3
+   valid times 3 h apart, departing at the first), with peak memory
    (``tracemalloc``: what Python and numpy hold at once) and the process's peak RSS.
 
 Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE] [--speed]   (about 2 min; --speed:
@@ -260,8 +261,7 @@ def one_level_exact() -> None:
 #: bench_openap_top.py's forecast: pressure level [hPa], jet scale, axis shift [deg].
 TOP_LEVELS = ((500, 0.55, -4.0), (400, 0.75, -2.0), (300, 0.95, -1.0), (250, 1.0, 0.0),
               (200, 0.9, 1.5), (150, 0.7, 3.0))
-#: openap-top's solve on that case (bench_openap_top.py, 40 nodes), measured by the
-#: coordinator at load ~4 [s]; and the targets.
+#: The targets: the fuel plan against the time plan, the 34 members, 3-D against 2-D.
 FUEL_OVER_TIME, MEMBERS_S, OVER_2D = 2.5, 5.0, 8.0
 
 
@@ -296,6 +296,7 @@ def speed() -> None:
     from interval_planner.aircraft import aircraft
     from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
     from wind_ingest import SyntheticJet, synthetic_ensemble
+    from wind_ingest.synthetic import synthetic_series
 
     base = SyntheticJet()
     ens = [synthetic_ensemble(dataclasses.replace(
@@ -323,6 +324,10 @@ def speed() -> None:
           f'in the same run: bench/bench_openap_top.py ({_load()})')
 
     ivs = [quantify(e, 'grey') for e in ens]
+    series = [synthetic_series(dataclasses.replace(  # 3 valid times, 3 h apart
+        base, jet_mps=base.jet_mps * s, jet_sd_mps=base.jet_sd_mps * s,
+        axis_lat_deg=base.axis_lat_deg + shift), n_steps=3).replace(level_pa=h * 100.0)
+        for h, s, shift in TOP_LEVELS]
     spec = FlightSpec('A359', fl_min=290, fl_max=390)
     route = ((30.0, -90.0), (60.0, 10.0))
     two_d = quantify(ens[3], 'grey')  # 250 hPa, about FL340
@@ -336,14 +341,17 @@ def speed() -> None:
                      ('3-D interval (FL290..FL390)', lambda: plan_flight(
                          ivs, spec, *route, planner=planner)),
                      ('34 members in 3-D', lambda: plan_members_3d(ens, spec, *route,
-                                                                   planner=planner))):
+                                                                   planner=planner)),
+                     ('34 members in 3-D, in time', lambda: plan_members_3d(
+                         series, spec, *route, planner=planner,
+                         departure=series[0].valid_times[0]))):
         w, c, _ = _timed(fn, repeat=1 if 'members' in name else 3)
         tracemalloc.start()
         fn()
         peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
         tracemalloc.stop()
         rows[name] = w
-        print(f'   {name:<28} {w:6.2f} s wall, {c:6.2f} s CPU, peak {peak:6.0f} MB held')
+        print(f'   {name:<30} {w:6.2f} s wall, {c:6.2f} s CPU, peak {peak:6.0f} MB held')
     over = rows['3-D interval (FL290..FL390)'] / rows['2-D interval (250 hPa)']
     members = rows['34 members in 3-D']
     print(f'   3-D / 2-D: {over:.1f}x (target <= {OVER_2D:g}x: '

@@ -8,8 +8,8 @@ of feet, westbound even, as ICAO Annex 2 Appendix 3 lists them) and below the ce
 
 Link costs come from a :class:`LinkCosts` hook (:mod:`interval_planner.link_costs`), per
 level (in time, given when each link is flown), so that another objective plugs in without
-touching the sweep. The built-in hooks are flight times from each level's winds through the 2-D link-time kernel
-(``_kernels.family_times``): :class:`FrozenLinkTimes` on frozen winds (a
+touching the sweep. The built-in hooks are flight times from each level's winds through the
+2-D link-time kernel (``_kernels.family_times``): :class:`FrozenLinkTimes` on frozen winds (a
 :class:`~interval_planner.planner.WindBound` per level) and :class:`LinkTimesInTime` in time
 (a :class:`~interval_planner.timed.WindSeries` per level, the time over a node as the 2-D
 in-time sweep takes it).
