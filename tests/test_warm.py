@@ -39,7 +39,7 @@ class Compiles(event.Listener):
 
 #: The modules that call kernels for 3-D plans only: a node warms them up when it plans in
 #: 3-D by default (its aircraft parameter set), `python -m interval_planner.warm` always.
-THREE_D_MODULES = ('fuel_costs.py', 'vertical.py', 'flight.py', 'plan3d.py')
+THREE_D_MODULES = ('fuel_costs.py', 'vertical.py', 'link_costs.py', 'flight.py', 'plan3d.py')
 
 
 def kernels_called(exclude: tuple[str, ...] = ()) -> set[str]:

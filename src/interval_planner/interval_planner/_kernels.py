@@ -210,6 +210,29 @@ def shepard_apply(field, row_cell, col_cell, weights, out):  # pragma: no cover
                          + w[2] * field[ic, jc + 1] + w[3] * field[ic + 1, jc + 1])
 
 
+@njit(cache=True, parallel=True, nogil=True)
+def shepard_sweep_columns(field, row_cell, col_cell, weights, cols, sign,
+                          out):  # pragma: no cover
+    """:func:`shepard_apply` at the grid columns ``cols`` only, in sweep order, cast to
+    float32 and times ``sign`` (1, or -1 for a mirrored sweep's east channels): ``out[k, r]
+    = sign * float32(the same float64 sum)``, the values of ``shepard_apply(...)[cols]`` cast
+    and signed, to the bit, without the whole grid's float64 field.
+
+    cols : ndarray [shape=(n_sweep,), int], in: the grid column of each sweep column.
+    out : ndarray [shape=(n_sweep, n_rows), float32], out (a strided view is fine).
+    """
+    s = np.float32(sign)
+    for k in prange(cols.size):
+        c = cols[k]
+        jc = col_cell[c]
+        for r in range(row_cell.size):
+            ic = row_cell[r]
+            w = weights[c, r]
+            out[k, r] = s * np.float32(w[0] * field[ic, jc] + w[1] * field[ic + 1, jc]
+                                       + w[2] * field[ic, jc + 1]
+                                       + w[3] * field[ic + 1, jc + 1])
+
+
 @njit(cache=True, nogil=True)
 def shepard_column(coarse, chan, east_sign, cell_start, cell_row, jc, weights, out
                    ):  # pragma: no cover

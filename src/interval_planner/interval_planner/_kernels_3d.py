@@ -33,7 +33,7 @@ from interval_planner._kernels import _ensure_steps, family_rows
 #: The SHA-256 of ``_kernels.py``, whose functions these kernels compile in. numba keys a
 #: cached kernel on its own file alone, so a change there must change this file too, or a
 #: filled cache would keep running the old code (tests/test_kernel_cache.py checks it).
-KERNELS_SOURCE_SHA256 = '803ed2ae2b0d284d86450374c1af77a58177c533749ca648af89eb4292912e9d'
+KERNELS_SOURCE_SHA256 = '7dc3e84cfbd1db67c8a9e5722a1fbee7e4c4e5a0f28d173c1bc1380ab9dcb05d'
 
 NO_PRED = -1
 

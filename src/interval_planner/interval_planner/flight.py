@@ -440,7 +440,7 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool
     (members) each task builds its own hook and sweeps it, so that neither waits for the
     other's."""
     if len(bounds) == 1:  # one sweep: its cost blocks filled in a second thread
-        hook = _link_times(setup, bounds[0], setup.planner.fine_winds())
+        hook = _link_times(setup, bounds[0], None)  # (its route's columns only)
         return [_solve_frozen(setup, hook, prefetch=True)]
     out: list[FlightPath] = []
     with ThreadPoolExecutor(2) as pool:

@@ -245,21 +245,25 @@ class Planner:
         """
         cols = route.cols
         out = np.empty((len(bounds), cols.size, 4, self.grid.lat.size), dtype=np.float32)
-        cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-        def interpolated(coarse):
-            if fine is not None:
-                return fine(coarse)[cols]
-            key = id(coarse)
-            if key not in cache:  # keep ``coarse`` alive, so its id stays unique
-                cache[key] = (coarse, self.shepard.apply(coarse)[cols])
-            return cache[key][1]
-
+        #: id of a coarse array -> (the array, kept alive so that its id stays unique, and
+        #: the (bound, channel) it was first interpolated into, unsigned there).
+        done: dict[int, tuple[np.ndarray, int, int, float]] = {}
         sign = 1.0 if route.eastbound else -1.0
+        sh = self.shepard
         for b, bound in enumerate(bounds):
             for ch, coarse in enumerate(bound.channels(route.eastbound)):
-                values = interpolated(coarse)
-                out[b, :, ch, :] = values if ch < 2 else sign * values
+                s = 1.0 if ch < 2 else sign
+                if fine is not None:
+                    values = fine(coarse)[cols]
+                    out[b, :, ch, :] = values if s == 1.0 else s * values
+                elif id(coarse) in done:  # the same field again: a copy (the sign is exact)
+                    _, b0, ch0, s0 = done[id(coarse)]
+                    out[b, :, ch, :] = out[b0, :, ch0, :] * np.float32(s * s0)
+                else:
+                    _kernels.shepard_sweep_columns(
+                        np.ascontiguousarray(coarse, dtype=np.float64), sh.row_cell,
+                        sh.col_cell, sh.weights, cols, s, out[b, :, ch, :])
+                    done[id(coarse)] = (coarse, b, ch, s)
         return out
 
     def solve(self, route: Route, bounds: list[WindBound]) -> list[Path]:
@@ -550,3 +554,5 @@ def warm_up() -> None:
     planner = Planner(lat, lon, config)
     route = planner.route((0.0, 0.0), (1.0, 2.0))
     planner.solve(route, [WindBound.exact(zero, zero)])
+    # The whole-grid winds a fleet (and a 3-D interval's two bounds) share.
+    planner.sweep_winds(route, [WindBound.exact(zero, zero)], planner.fine_winds())
