@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -16,11 +16,9 @@ import numpy.typing as npt
 from interval_planner import _kernels, _kernels_3d
 from interval_planner.errors import ParameterError
 from interval_planner.fine_winds import FineWinds
+from interval_planner.paths import LevelPath
 from interval_planner.planner import GROUND_SPEED_MODELS, Planner, Route, WindBound
 from interval_planner.timed import WindSeries, _coarse_channels, _shepard_tables
-
-if TYPE_CHECKING:
-    from interval_planner.vertical import LevelPath
 
 __all__ = ['FROZEN_BLOCK', 'FrozenLinkTimes', 'LinkCosts', 'LinkTimesInTime', 'SweepBound',
            'level_tas']

@@ -65,7 +65,7 @@ from interval_planner.link_costs import (
     _Prune,
     level_tas,
 )
-from interval_planner.paths import Path
+from interval_planner.paths import LevelPath, Path
 from interval_planner.planner import (
     Planner,
     PlannerConfig,
@@ -83,33 +83,6 @@ __all__ = ['LEVEL_SETS', 'FrozenLinkTimes', 'LevelInterval', 'LevelPath', 'Level
            'LinkCosts', 'LinkTimesInTime', 'SweepBound', 'VerticalPlanner', 'climb_steps',
            'flight_level_altitude_m', 'level_tas', 'plan_levels', 'semicircular']
 
-
-
-@dataclass(frozen=True, eq=False)
-class LevelPath:
-    """A 3-D path: the 2-D path (nodes, time, length, time over each node) and the level
-    of every node."""
-
-    path: Path
-    #: Level index (into the rule's ``flight_levels``) of every node, origin first.
-    levels: np.ndarray
-    #: Flight level of every node.
-    flight_levels: np.ndarray
-    #: Links that change level, and the penalties they add to ``time_s`` [s].
-    n_changes: int
-    penalty_s: float
-    #: Sweep column (index into the route's columns) of every node, origin first.
-    steps: np.ndarray | None = None
-
-    @property
-    def time_s(self) -> float:
-        """The path's cost: flight time [s] for the time objective, penalties included."""
-        return self.path.time_s
-
-    @property
-    def nodes(self) -> np.ndarray:
-        """``[n, 3]``: (lat [deg], lon [deg], level index) of every node."""
-        return np.column_stack((self.path.lat_deg, self.path.lon_deg, self.levels))
 
 
 @dataclass(frozen=True, eq=False)
