@@ -294,7 +294,8 @@ def speed() -> None:
     from grey_quant import quantify
     from interval_planner import Planner, PlannerConfig, plan
     from interval_planner.aircraft import aircraft
-    from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
+    from interval_planner.flight import FlightSpec, plan_flight
+    from interval_planner.flight_members import plan_members_3d
     from wind_ingest import SyntheticJet, synthetic_ensemble
     from wind_ingest.synthetic import synthetic_series
 

@@ -21,7 +21,8 @@ from interval_planner.aircraft import (
     tas_from_mach,
 )
 from interval_planner.errors import ParameterError
-from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
+from interval_planner.flight import FlightSpec, plan_flight
+from interval_planner.flight_members import plan_members_3d
 from interval_planner.fuel_costs import FrozenLinkFuel, costates, link_masses_kg
 from interval_planner.level_winds import flight_level_pressure_pa
 from interval_planner.levels import LevelRule, climb_steps, flight_level_altitude_m

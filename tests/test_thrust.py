@@ -18,7 +18,8 @@ from interval_planner.aircraft import (
     tas_from_mach,
 )
 from interval_planner.errors import ParameterError
-from interval_planner.flight import FlightSpec, plan_flight, plan_members_3d
+from interval_planner.flight import FlightSpec, plan_flight
+from interval_planner.flight_members import plan_members_3d
 from interval_planner.levels import flight_level_altitude_m
 from interval_planner.outputs.isa import pressure_at_altitude_pa, temperature_at_altitude_k
 from tests.test_flight import SMALL, T0, A, B, ensembles, one_line

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from grey_quant import QuantError, WindIntervals
-from interval_planner._validation import check_ensemble, check_intervals
+from interval_planner._validation import check_intervals
 from interval_planner.aircraft import (
     Aircraft,
     FuelTable,
@@ -71,7 +71,7 @@ from interval_planner.level_winds import (
     level_pressures_pa,
 )
 from interval_planner.levels import LEVEL_SETS, LevelRule, climb_steps, flight_level_altitude_m
-from interval_planner.link_costs import FrozenLinkTimes, LinkCosts
+from interval_planner.link_costs import FrozenLinkTimes
 from interval_planner.outputs.isa import (
     ISA_TOP_M,
     pressure_altitude_m,
@@ -85,7 +85,7 @@ from wind_ingest import EnsembleError, WindEnsemble
 from wind_ingest.times import parse_time
 
 __all__ = ['LEVEL_SOURCES', 'OBJECTIVES', 'FlightInterval', 'FlightPath', 'FlightSpec',
-           'level_temperature_k', 'plan_flight', 'plan_members_3d', 'thrust_warning']
+           'level_temperature_k', 'plan_flight', 'thrust_warning']
 
 #: What a plan minimises: flight time [s], trip fuel [kg], or fuel + CI x time [kg].
 OBJECTIVES = ('time', 'fuel', 'cost')
@@ -454,41 +454,6 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool
     return out
 
 
-def _solve_members(setup: _Setup, members: Sequence[Sequence[WindBound]]
-                   ) -> list[FlightPath]:
-    """Every member's own frozen plan, as :func:`_solve_all`'s; for the time objective the
-    sweeps after the first bounded (:meth:`VerticalPlanner.solve_bounded`: the same paths
-    and times, a fraction of the work) by the members' hull (:func:`_hull_costs_to_go`)."""
-    if setup.spec.objective != 'time' or len(members) < 3:
-        return _solve_all(setup, members, share=False)
-    wrap = _time_limited(setup)
-
-    def maker(bounds: Sequence[WindBound]) -> Callable[[], LinkCosts]:
-        def make() -> LinkCosts:
-            times = _link_times(setup, bounds, None)
-            return times if wrap is None else wrap(times)
-        return make
-
-    with ThreadPoolExecutor(1) as pool:
-        go = pool.submit(_hull_costs_to_go, setup, [0])
-        paths = setup.vp.solve_bounded(setup.route, [maker(b) for b in members], go.result)
-    return [_flight_path(setup, lp, _leg_times(lp), lp.time_s, None) for lp in paths]
-
-
-def _hull_costs_to_go(setup: _Setup, steps: Sequence[int]) -> np.ndarray:
-    """A lower bound of every node's time to the destination in every member's winds at
-    any time between the ``steps``: :meth:`VerticalPlanner.costs_to_go` on the members'
-    hull over those steps (per coarse node and component their least and largest wind),
-    each link at its fastest ends. No member's link is faster (the interpolation and the
-    link time are monotone float32 operations; in time a wind is a blend of two steps)."""
-    hull = []
-    for e in setup.levels:
-        north, east = e.north_mps[list(steps)], e.east_mps[list(steps)]
-        hull.append(WindBound(north.min(axis=(0, 1)), north.max(axis=(0, 1)),
-                              east.min(axis=(0, 1)), east.max(axis=(0, 1)), True))
-    return setup.vp.costs_to_go(setup.route, _link_times(setup, hull, None))
-
-
 def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False
                   ) -> FlightPath:
     vp, route, spec = setup.vp, setup.route, setup.spec
@@ -588,42 +553,6 @@ def plan_flight(stack: Sequence[WindIntervals], spec: FlightSpec, origin: Sequen
             warnings.append(line)
     settings['warnings'] = warnings
     return FlightInterval(lower, upper, settings)
-
-
-def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
-                    origin: Sequence[float], destination: Sequence[float],
-                    config: PlannerConfig | None = None, planner: Planner | None = None,
-                    departure: datetime | None = None) -> tuple[FlightPath, ...]:
-    """Every member's own 3-D optimum for ``spec`` (the probability method per member, in
-    3-D): the ensemble's pressure levels interpolated as :func:`plan_flight`'s, each
-    member's winds deterministic, the same TAS per level; frozen on one valid time, in time
-    from ``departure`` on several (the time objective, as :func:`plan_flight`).
-
-    Raises
-    ------
-    ParameterError
-        As :func:`plan_flight`.
-    """
-    levels_in = []
-    for e in _as_list(stack):
-        checked = check_ensemble(e)
-        _one_line(checked is not None, 'a forecast level is None, expected a WindEnsemble')
-        levels_in.append(checked)
-    setup = _prepare(levels_in, spec, origin, destination, config, planner)
-    first = setup.levels[0]
-    step_s = _steps(first, departure)
-    if step_s is None:
-        return tuple(_solve_members(setup, [[WindBound.member(e, m) for e in setup.levels]
-                                            for m in range(first.n_members)]))
-    _in_time_objective(spec, step_s)
-    series = [[WindSeries(step_s, tuple(WindBound.member(e, m, k) for k in range(e.n_steps)))
-               for e in setup.levels] for m in range(first.n_members)]
-    with ThreadPoolExecutor(1) as pool:  # the bound beside the first member's sweep
-        go = pool.submit(_hull_costs_to_go, setup, range(first.n_steps)).result \
-            if first.n_members >= 3 else None
-        paths, _ = setup.vp.solve_in_time(setup.route, series, setup.tas_mps,
-                                          wrap=_time_limited(setup), go_cost=go)
-    return tuple(_flight_path(setup, lp, _leg_times(lp), lp.time_s, None) for lp in paths)
 
 
 def _in_time_objective(spec: FlightSpec, step_s: np.ndarray) -> None:

@@ -12,20 +12,18 @@ Time: intervals of several valid times are planned in time (4-D) from the reques
 ``departure_time``, else ``default_departure``, else the first valid time; one valid time is
 planned on that frozen wind (see :mod:`interval_planner.jobs`).
 
-Executor: with ``executor:=dask`` the jobs run on the Dask cluster at ``dask_scheduler``
-(:mod:`interval_planner.executor`) and each result is published once, as it completes, while
-the node keeps serving. A scheduler that cannot be reached at start is an ERROR on
-/diagnostics and the node plans locally (``dask_fallback`` true, the default) or exits 2
-with one line (false); a job the cluster loses later is planned locally, or answered with an
-error result.
+Executor: with ``executor:=dask`` jobs run on the Dask cluster at ``dask_scheduler``
+(:mod:`interval_planner.executor`), each result published once, as it completes. A scheduler
+unreachable at start is an ERROR on /diagnostics and the node plans locally (``dask_fallback``
+true, the default) or exits 2 with one line (false); a job the cluster loses later is
+planned locally, or answered with an error result.
 
 This node is the ROS adapter: its parameters are one table (:mod:`interval_planner.node_params`);
-what is planned when is decided by :mod:`interval_planner.scheduler`, and the planning,
-in arrival order on one thread, is :mod:`interval_planner.worker`'s (no ROS there). The
-subscription callbacks only decode and queue, and contain every failure of their input: it
-is reported on /diagnostics (and a refused request is answered with an error result when its
-id can be read and, with ``trusted_keys``, its sender is proven); nothing a peer publishes
-ends the node.
+what is planned when is :mod:`interval_planner.scheduler`'s, the planning (in arrival order, on
+one thread) :mod:`interval_planner.worker`'s, without ROS. The subscription callbacks only decode
+and queue, and contain every failure of their input: it is reported on /diagnostics; a refused
+request is answered with an error result when its id can be read (and, with ``trusted_keys``, its
+sender proven); nothing a peer publishes ends the node.
 """
 
 from __future__ import annotations

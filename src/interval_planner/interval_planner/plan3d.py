@@ -220,7 +220,7 @@ def calm_stack(stack: Sequence[WindIntervals]) -> Stack:
 def baselines(stack: Sequence[WindIntervals]) -> tuple[WindEnsemble, ...]:
     """The mean-wind and still-air baselines of a frozen stack as a two-member ensemble per
     level (member 0: the mean wind, member 1: no wind; the temperature the intervals'), so
-    that one :func:`~interval_planner.flight.plan_members_3d` sweeps each once."""
+    that one :func:`~interval_planner.flight_members.plan_members_3d` sweeps each once."""
     out = []
     for iv in stack:
         east, north = iv.east_mean_mps[:, None], iv.north_mean_mps[:, None]
@@ -290,7 +290,7 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     PlannerError
         What :func:`interval_planner.flight.plan_flight` refuses or cannot plan.
     """
-    from interval_planner import flight
+    from interval_planner import flight, flight_members
 
     stack = tuple(stack)
     if not stack:
@@ -302,7 +302,7 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
 
     interval = planned(stack)
     if frozen:  # one sweep each (a plan in time: the time objective, each its own plan)
-        mean, calm = flight.plan_members_3d(baselines(stack), spec, origin, destination,
+        mean, calm = flight_members.plan_members_3d(baselines(stack), spec, origin, destination,
                                             config, planner)
     else:
         mean, calm = planned(mean_stack(stack)).lower, planned(calm_stack(stack)).lower
@@ -311,7 +311,7 @@ def plan_3d(stack: Sequence[WindIntervals], spec: Any, origin: Sequence[float],
     paths = [lower, upper, mean_path, calm_path]
     members = None
     if ensemble is not None:
-        members = tuple(profile_path(p) for p in flight.plan_members_3d(
+        members = tuple(profile_path(p) for p in flight_members.plan_members_3d(
             ensemble, spec, origin, destination, config, planner, when))
     route = planner.route(origin, destination)
     settings = result_settings(planner, route, stack[0], requested, window_deg)
