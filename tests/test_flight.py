@@ -162,6 +162,127 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     assert np.any((came_from >= 0) & (came_from != np.arange(4)[:, None, None]))  # changes
 
 
+def fuel_case(rng, table, westbound=False, ci=0.0, span=2):
+    """A fuel hook's pieces on the small grid: planner, route, rule (random climb limits
+    and penalty), level altitudes and TAS, frozen link times."""
+    planner = planner_for('paper', span)
+    route = planner.route(*((B, A) if westbound else (A, B)))
+    levels = (310, 330, 350, 370)
+    up, down = climb_steps(planner, levels, *rng.uniform(0.5, 8.0, 2), 260.0)
+    rule = LevelRule(levels, up, down, change_penalty_s=float(rng.uniform(0.0, 30.0)))
+    alt = np.array([flight_level_altitude_m(fl) for fl in levels])
+    tas = np.array([tas_from_mach(0.85, None, flight_level_pressure_pa(fl)) for fl in levels])
+    times = FrozenLinkTimes(planner, route, random_bounds(rng, len(levels)), tas_mps=tas)
+    return planner, route, rule, alt, tas, times
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+def test_merged_costs_to_go_are_the_free_level_graphs_and_bound_the_3d_ones(rng, table,
+                                                                          westbound):
+    """merged_costs_to_go on the costs a sweep merges (``merged``): at the origin the optimum
+    of the 3-D sweep with every level change allowed and free (a second kernel, forwards);
+    at every node the sweep reached at most the 3-D costs to go of the rule's graph
+    (costs_to_go) at any level; the merging leaves the sweep's own costs as they are, prefetched or not."""
+    planner, route, rule, alt, tas, times = fuel_case(rng, table, westbound)
+    n_cols, n_lev = route.cols.size, len(rule.flight_levels)
+    mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
+    vp = VerticalPlanner(planner, rule)
+    plain = FrozenLinkFuel(times, table, alt, mass)
+    merged = np.full((n_cols, planner.geometry.span.size, planner.grid.lat.size), np.inf,
+                     np.float32)
+    cost, _ = vp.sweep(route, plain, merged=merged)
+    np.testing.assert_array_equal(cost, vp.sweep(route, plain)[0])
+    again = np.full_like(merged, np.inf)
+    vp.sweep(route, plain, True, merged=again)
+    np.testing.assert_array_equal(again, merged)  # prefetched: the same costs
+    go = vp.merged_costs_to_go(route, merged)
+    free = VerticalPlanner(planner, LevelRule(rule.flight_levels, n_lev - 1, n_lev - 1))
+    best = free.sweep(route, FrozenLinkFuel(times, table, alt, mass))[0][:, -1, route.dest_row]
+    assert go[0, route.origin_row] == pytest.approx(float(best.min()), rel=1e-12)
+    exact = vp.costs_to_go(route, plain)
+    reached = np.isfinite(exact) & np.isfinite(cost)  # (it merges the links it relaxes)
+    assert reached.sum() > n_lev * n_cols
+    assert np.all(np.broadcast_to(go, exact.shape)[reached] <= exact[reached] * (1 + 1e-12))
+    with pytest.raises(ParameterError, match='merged link costs of shape'):
+        vp.merged_costs_to_go(route, merged[1:])
+    with pytest.raises(ParameterError, match=r'merged link costs of shape .*, expected'):
+        vp.sweep(route, plain, merged=merged[1:])
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('ci', [0.0, 40.0], ids=['fuel', 'cost'])
+def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
+    """mass_pass_bound from a first pass (one profile and costates) bounds a second (a
+    lighter profile, other costates): the second pass's path, levels and costs of the nodes
+    it keeps are the whole sweep's, from fewer nodes; its costs to go are at most the
+    second pass's own (costs_to_go) wherever they are finite; path_cost is a path's cost as
+    the sweep adds it, to the bit; and plan_fuel bounded plans as plan_fuel unbounded."""
+    from interval_planner.fuel_costs import mass_pass_bound, plan_fuel
+
+    planner, route, rule, alt, tas, times = fuel_case(rng, table, westbound, ci)
+    n_cols = route.cols.size
+    vp = VerticalPlanner(planner, rule)
+    first_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
+    first = FrozenLinkFuel(times, table, alt, first_mass, ci,
+                           rng.uniform(0.85, 1.0, n_cols - 1))
+    merged = np.full((n_cols, planner.geometry.span.size, planner.grid.lat.size), np.inf,
+                     np.float32)
+    first_cost, first_pred = vp.sweep(route, first, merged=merged)
+    first_go = vp.merged_costs_to_go(route, merged)
+    lp = vp.backtrack(route, first_cost, first_pred)
+    t = times.along(lp)
+    assert first.path_cost(lp, t, rule.change_penalty_s) == lp.path.time_s
+    second = FrozenLinkFuel(times, table, alt, first_mass - rng.uniform(0.0, 3000.0), ci,
+                            rng.uniform(0.85, 1.0, n_cols - 1))
+    bound = mass_pass_bound(second, first, first_cost, first_go,
+                            second.path_cost(lp, t, rule.change_penalty_s))
+    assert bound is not None
+    full, full_pred = vp.sweep(route, second)
+    want = vp.backtrack(route, full, full_pred)
+    for prefetch in (False, True):
+        cost, pred = vp.sweep(route, second, prefetch, bound)
+        got = vp.backtrack(route, cost, pred)
+        assert np.array_equal(got.path.rows, want.path.rows)
+        assert np.array_equal(got.levels, want.levels) and got.path.time_s == want.path.time_s
+        kept = np.isfinite(cost)
+        assert np.array_equal(cost[kept], full[kept])
+        assert kept.sum() < np.isfinite(full).sum()
+    exact = vp.costs_to_go(route, second)
+    finite = np.isfinite(bound.go_cost) & np.isfinite(exact)
+    assert np.all(bound.go_cost[finite] <= exact[finite])
+    lo, hi = bound.rows
+    rows = np.arange(planner.grid.lat.size)
+    outside = (rows[None, :] < lo[:, None]) | (rows[None, :] >= hi[:, None])
+    assert np.all(np.isinf(bound.go_cost[:, outside]))
+    # The whole iteration: the same plan with and without the bounds.
+    args = (vp, route, times, table, alt, 232_000.0, ci, rule.change_penalty_s)
+    a, b = plan_fuel(*args), plan_fuel(*args, bounded=False)
+    assert a.passes == b.passes >= 2
+    assert np.array_equal(a.level_path.path.rows, b.level_path.path.rows)
+    assert np.array_equal(a.level_path.levels, b.level_path.levels)
+    assert a.level_path.path.time_s == b.level_path.path.time_s
+
+
+def test_a_pass_whose_thrust_limit_lifts_is_not_bounded(table, rng):
+    """A link the first pass's thrust limit made unusable (inf) that the second pass may
+    fly: no bound (the first pass's optimum says nothing of it)."""
+    from interval_planner.fuel_costs import mass_pass_bound
+
+    planner, route, rule, alt, tas, times = fuel_case(rng, table)
+    n_cols = route.cols.size
+    vp = VerticalPlanner(planner, rule)
+    heavy, light = np.full(n_cols - 1, 250_000.0), np.full(n_cols - 1, 200_000.0)
+    limit = np.array([260_000.0, 260_000.0, 260_000.0, 220_000.0])  # the top level
+    first = FrozenLinkFuel(times, table, alt, heavy, level_max_mass_kg=limit)
+    merged = np.full((n_cols, planner.geometry.span.size, planner.grid.lat.size), np.inf,
+                     np.float32)
+    cost, _ = vp.sweep(route, first, merged=merged)
+    go = vp.merged_costs_to_go(route, merged)
+    second = FrozenLinkFuel(times, table, alt, light, level_max_mass_kg=limit)
+    assert mass_pass_bound(second, first, cost, go, 1e9) is None
+    assert mass_pass_bound(first, second, cost, go, 1e9) is not None
+
+
 def test_link_masses_are_the_spanned_intervals_mean():
     planner = planner_for(span=2)
     m = np.array([10.0, 8.0, 6.0, 4.0, 2.0])

@@ -208,12 +208,15 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, dep,
 
 @njit(cache=True, nogil=True)
 def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
-                near, pred, prune, go, limit, lo, hi):  # pragma: no cover
+                near, pred, merge, merged, prune, go, limit, lo, hi):  # pragma: no cover
     """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
     ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
     departures of ``departures`` and the relaxation of ``relax_departed`` in one pass,
     each column then settled (``settle_column``: ``prune``, ``go``, ``limit``, the windows
-    ``lo``, ``hi``; only links out of the windows are relaxed).
+    ``lo``, ``hi``; only links out of the windows are relaxed). With ``merge``,
+    ``merged[n_cols, F, n_rows]`` (inf before the sweep) gets each link relaxed at its
+    cheapest cost over the usable levels: the graph with the levels merged and changes
+    free, whose costs to go bound the 3-D graph's from below.
 
     run_ptr : ndarray [shape=(L * F + 1,), int], in: the runs of level l and family f are
         ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
@@ -250,6 +253,10 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
                         better = cand < best[q]
                         best[q] = cand if better else best[q]
                         fam[q] = code if better else fam[q]
+                    if merge:
+                        m = merged[k, f, ja:jb]
+                        for q in range(t.size):
+                            m[q] = t[q] if t[q] < m[q] else m[q]
         settle_column(cost, pred, k, prune, go, limit, lo, hi)
 
 
@@ -445,14 +452,43 @@ def timed_costs(k, dep, lo, hi, dist_m, cos_b, sin_b, span, offset, coarse, chan
 
 
 @njit(cache=True, nogil=True)
-def scale_costs(out, rate, k0, n):  # pragma: no cover
+def scale_costs(out, rate, k0, n, span, offset, lo, hi):  # pragma: no cover
     """``out[l, b, f, j] = float32(float64(out[l, b, f, j]) * rate[l, k0 + b, f])`` for the
     block's first ``n`` columns: link times [s] into costs, each link's rate [per s] (the
-    fuel and cost hooks), rounded to float32 once."""
+    fuel and cost hooks), rounded to float32 once; only the links out of the windows ``lo
+    .. hi - 1`` (those ``static_costs`` computed)."""
+    n_rows = out.shape[3]
     for lev in range(out.shape[0]):
         for b in range(n):
+            k = k0 + b
             for f in range(out.shape[2]):
-                r = rate[lev, k0 + b, f]
+                s, off = span[f], offset[f]
+                if s > k:
+                    continue
+                j0 = max(0, off, lo[k - s] + off)
+                j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+                r = rate[lev, k, f]
                 row = out[lev, b, f]
-                for j in range(row.size):
+                for j in range(j0, j1):
                     row[j] = np.float32(np.float64(row[j]) * r)
+
+
+@njit(cache=True, nogil=True)
+def pass_bound(first_cost, first_go, before, after, limit, go, lo, hi):  # pragma: no cover
+    """The cost to go of a bounded mass pass (``fuel_costs.mass_pass_bound``):
+    ``go[l, k, j] = after[k] * first_go[k, j]`` where ``before[k] * first_cost[l, k, j]``
+    plus that is at most ``limit``, inf elsewhere; ``lo[k] .. hi[k] - 1`` the rows of
+    column k finite at some level (0 .. 0 if none)."""
+    n_lev, n_cols, n_rows = first_cost.shape
+    for k in range(n_cols):
+        a, b = n_rows, 0
+        for lev in range(n_lev):
+            c, g, out = first_cost[lev, k], first_go[k], go[lev, k]
+            for j in range(n_rows):
+                rest = after[k] * g[j]
+                keep = before[k] * c[j] + rest <= limit
+                out[j] = rest if keep else np.inf
+                if keep:
+                    a = min(a, j)
+                    b = max(b, j + 1)
+        lo[k], hi[k] = (a, b) if a < b else (0, 0)

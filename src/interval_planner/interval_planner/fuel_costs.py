@@ -37,12 +37,12 @@ from interval_planner.aircraft import (
 )
 from interval_planner.errors import ParameterError
 from interval_planner.geodesy import great_circle_distance_m
-from interval_planner.link_costs import FROZEN_BLOCK, FrozenLinkTimes, LinkCosts
+from interval_planner.link_costs import FROZEN_BLOCK, FrozenLinkTimes, LinkCosts, SweepBound
 from interval_planner.planner import Planner, Route
 from interval_planner.vertical import LevelPath, VerticalPlanner
 
 __all__ = ['FrozenLinkFuel', 'FuelPlan', 'ThrustLimited', 'costates', 'interval_fuel_kg',
-           'link_masses_kg', 'plan_fuel', 'still_air_masses_kg',
+           'link_masses_kg', 'mass_pass_bound', 'plan_fuel', 'still_air_masses_kg',
            'thrust_factor']
 
 
@@ -102,7 +102,23 @@ class FrozenLinkFuel:
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
              hi: np.ndarray) -> None:
         self.times.fill(k0, k1, dep, out, lo, hi)
-        _kernels_3d.scale_costs(out, self.rate, k0, k1 - k0)
+        g = self.times.planner.geometry
+        _kernels_3d.scale_costs(out, self.rate, k0, k1 - k0, g.span, g.offset, lo, hi)
+
+    def path_cost(self, lp: LevelPath, link_times_s: np.ndarray, penalty_s: float) -> float:
+        """The cost of a path from :meth:`~interval_planner.vertical.VerticalPlanner.
+        backtrack` on these link costs, added as the sweep adds it (float64, each level
+        change's penalty before its link's cost), from its float32 link times
+        (:meth:`FrozenLinkTimes.along`): the sweep's optimum is this or less."""
+        g, steps, rows, lv = self.times.planner.geometry, lp.steps, lp.path.rows, lp.levels
+        assert steps is not None
+        total = 0.0
+        for q in range(len(rows) - 1):
+            f = g.family[(int(steps[q + 1] - steps[q]), int(rows[q + 1] - rows[q]))]
+            c = float(np.float32(float(link_times_s[q]) * float(
+                self.rate[lv[q + 1], steps[q + 1], f])))
+            total = (total + penalty_s if lv[q + 1] != lv[q] else total) + c
+        return total
 
 
 def thrust_factor(link_mass_kg: np.ndarray, level_max_mass_kg: np.ndarray) -> np.ndarray:
@@ -121,7 +137,7 @@ class ThrustLimited:
 
     def __init__(self, inner: LinkCosts, planner: Planner, interval_mass_kg: np.ndarray,
                  level_max_mass_kg: np.ndarray):
-        self.inner, self.block = inner, inner.block
+        self.inner, self.block, self.geometry = inner, inner.block, planner.geometry
         self.needs_departures = inner.needs_departures
         self.factor = np.ascontiguousarray(thrust_factor(
             link_masses_kg(planner, interval_mass_kg), level_max_mass_kg))
@@ -129,7 +145,8 @@ class ThrustLimited:
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
              hi: np.ndarray) -> None:
         self.inner.fill(k0, k1, dep, out, lo, hi)
-        _kernels_3d.scale_costs(out, self.factor, k0, k1 - k0)
+        g = self.geometry
+        _kernels_3d.scale_costs(out, self.factor, k0, k1 - k0, g.span, g.offset, lo, hi)
 
 
 def interval_fuel_kg(n_cols: int, steps: np.ndarray, link_fuel_kg: np.ndarray) -> np.ndarray:
@@ -176,6 +193,15 @@ def still_air_masses_kg(planner: Planner, route: Route, tas_mps: np.ndarray,
     spread evenly over the column intervals (the mass in the middle of each); None where
     even that burns the aircraft below its OEW (the first pass then flies at
     ``mass_kg``, and says why)."""
+    first = _still_air(planner, route, tas_mps, table, alt_m, usable, mass_kg)
+    return None if first is None else first[0]
+
+
+def _still_air(planner: Planner, route: Route, tas_mps: np.ndarray, table: FuelTable,
+               alt_m: np.ndarray, usable: np.ndarray, mass_kg: float
+               ) -> tuple[np.ndarray, int, float] | None:
+    """(:func:`still_air_masses_kg`'s profile, the level it flies, each interval's time
+    [s]), or None."""
     grid, cols = planner.grid, route.cols
     n = cols.size - 1
     d = float(great_circle_distance_m(grid.lat[route.origin_row], grid.lon[route.origin_col],
@@ -189,9 +215,12 @@ def still_air_masses_kg(planner: Planner, route: Route, tas_mps: np.ndarray,
                               np.full(n, float(alt_m[lev])), mass_kg)
         except AircraftError:
             continue
-        if best is None or burn.fuel_kg < best.fuel_kg:
-            best = burn
-    return None if best is None else mid_leg_masses_kg(mass_kg, best.leg_fuel_kg)
+        if best is None or burn.fuel_kg < best[0].fuel_kg:
+            best = (burn, int(lev), d / tas / n)
+    if best is None:
+        return None
+    burn, best_level, tau = best
+    return mid_leg_masses_kg(mass_kg, burn.leg_fuel_kg), best_level, tau
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,12 +237,12 @@ class FuelPlan:
 def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: FuelTable,
               alt_m: np.ndarray, mass_kg: float, cost_index_kg_per_min: float = 0.0,
               penalty_s: float = 0.0, first_masses_kg: np.ndarray | None = None,
-              prefetch: bool = False, level_max_mass_kg: np.ndarray | None = None
-              ) -> FuelPlan:
+              prefetch: bool = False, level_max_mass_kg: np.ndarray | None = None,
+              bounded: bool = True) -> FuelPlan:
     """The fuel (CI 0) or cost plan on frozen winds: the sweep with :class:`FrozenLinkFuel`
     at a mass profile iterated by :func:`~interval_planner.aircraft.iterate_mass` (until the
     fuel changes by under 0.1 %), each link weighted by its costate on the previous pass's
-    path.
+    path (the first pass on the still-air estimate's, :func:`still_air_masses_kg`).
 
     Each pass's fuel, and the next pass's profile and costates, are its path flown by
     :func:`burn_along` (RK4, level-change penalties flown at the new level), not the
@@ -221,22 +250,47 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
     and a pass whose path burns what the previous one's did (0.1 %) ends the iteration.
     ``first_masses_kg`` (default :func:`still_air_masses_kg`) is the first pass's profile;
     ``prefetch`` as :meth:`VerticalPlanner.sweep`'s; ``level_max_mass_kg`` as
-    :class:`FrozenLinkFuel`'s (the thrust limit).
+    :class:`FrozenLinkFuel`'s (the thrust limit). With ``bounded`` (the default) every pass
+    after the first sweeps only the nodes that :func:`mass_pass_bound` keeps: the same
+    paths, from a fraction of the nodes.
     """
-    n_cols = route.cols.size
+    n_cols, n_rows = route.cols.size, vp.planner.grid.lat.size
     g = times.planner.geometry
     tas = times.tas_mps
     alt = np.asarray(alt_m, dtype=np.float64)
-    weight: list[np.ndarray | None] = [None]  # the costates of the previous pass's path
-    if first_masses_kg is None:
-        first_masses_kg = still_air_masses_kg(times.planner, route, tas, table, alt,
-                                              vp.usable(route), mass_kg)
+    first = _still_air(times.planner, route, tas, table, alt, vp.usable(route), mass_kg)
+    if first_masses_kg is None and first is not None:
+        first_masses_kg = first[0]
+    # The costates of the previous pass's path (the first pass: of the still-air estimate).
+    weight: list[np.ndarray | None] = [None]
+    if first is not None and first_masses_kg is not None:
+        lev0, tau0 = first[1], first[2]
+        m = np.asarray(first_masses_kg, dtype=np.float64)
+        weight[0] = costates(table, m, np.full(m.size, tau0), np.full(m.size, tas[lev0]),
+                             np.full(m.size, alt[lev0]))
+    #: The first pass's hook, whole cost table and merged costs to go, and the last path
+    #: and its link times: what bounds the passes after the first.
+    first_pass: list = []
+    last: list = []
 
     def solve(interval_mass_kg: np.ndarray):
         hook = FrozenLinkFuel(times, table, alt, interval_mass_kg, cost_index_kg_per_min,
                               weight[0], level_max_mass_kg)
-        lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch))
+        if not first_pass:  # whole: its tables bound the other passes
+            merged = np.full((n_cols, g.span.size, n_rows), np.inf, np.float32) \
+                if bounded else None  # (38 MB on the paper grid at 12 levels)
+            cost, pred = vp.sweep(route, hook, prefetch, merged=merged)
+            go = None if merged is None else vp.merged_costs_to_go(route, merged)
+            first_pass[:] = [hook, cost, go]
+            lp = vp.backtrack(route, cost, pred)
+        else:
+            first_hook, first_cost, first_go = first_pass
+            bound = None if first_go is None else mass_pass_bound(
+                hook, first_hook, first_cost, first_go,
+                hook.path_cost(last[0], last[1], vp.rule.change_penalty_s))
+            lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch, bound))
         t = times.along(lp)
+        last[:] = [lp, t]
         steps, lv = lp.steps, lp.levels
         assert steps is not None
         fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
@@ -257,3 +311,43 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
     it = iterate_mass(solve, mass_kg, n_cols - 1, first_masses_kg=first_masses_kg)
     lp, t, ff = it.result
     return FuelPlan(lp, t, ff, it.passes)
+
+
+#: The margins of :func:`mass_pass_bound`: on the rate ratios (a link cost is a float32
+#: product, 6e-8 off the exact one either way) and on the limit (sums in another order).
+RATIO_MARGIN, LIMIT_RTOL = 1e-6, 1e-9
+
+
+def mass_pass_bound(hook: FrozenLinkFuel, first: FrozenLinkFuel, first_cost: np.ndarray,
+                    first_go: np.ndarray, path_cost: float) -> SweepBound | None:
+    """What bounds a pass of :func:`plan_fuel` after the first, from the first pass's
+    whole sweep: its costs from the origin ``first_cost[L, n_cols, n_rows]`` and its costs
+    to go on the merged graph ``first_go[n_cols, n_rows]``
+    (:meth:`~VerticalPlanner.merged_costs_to_go`, a lower bound at every level).
+
+    The passes' link times are the same; only the rates change (mass, costate). With
+    ``rho[k]`` the least ratio of this pass's rate to the first's over the links into column
+    k, every path's cost from the origin to a node of column k is at least ``min(rho[1..k])``
+    times the first pass's optimum there, and its cost to go at least ``min(rho[k+1..])``
+    times ``first_go``. The limit is ``path_cost``, the cost of a path the sweep could take
+    on this pass's costs (the previous pass's, :meth:`FrozenLinkFuel.path_cost`); a node
+    whose two bounds add up to more lies on no optimal path and is dropped before the sweep
+    (cost to go inf: its links are neither computed nor relaxed). None (sweep unbounded)
+    where a link unusable in the first pass is usable in this one (a thrust limit that a
+    lighter profile lifts)."""
+    r1, r2 = first.rate, hook.rate  # [L, n_cols, F]
+    if np.any(np.isinf(r1) & np.isfinite(r2)):
+        return None
+    with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+        ratio = np.where(np.isfinite(r1), r2 / r1, np.inf)
+    col = ratio.min(axis=(0, 2))
+    col = np.where(np.isfinite(col), col, 1.0) * (1.0 - RATIO_MARGIN)
+    col[0] = 1.0  # (no link into the origin's column)
+    before = np.minimum.accumulate(col)  # links into columns 1..k
+    after = np.r_[np.minimum.accumulate(col[::-1])[::-1][1:], 1.0]  # into k+1..
+    limit = float(path_cost) * (1.0 + LIMIT_RTOL)
+    n_cols = first_go.shape[0]
+    go = np.empty(first_cost.shape)
+    lo, hi = np.empty(n_cols, np.int64), np.empty(n_cols, np.int64)
+    _kernels_3d.pass_bound(first_cost, first_go, before, after, limit, go, lo, hi)
+    return SweepBound(go, limit, (lo, hi))

@@ -80,8 +80,9 @@ from wind_ingest import EnsembleError
 from wind_ingest.times import parse_time
 
 __all__ = ['LEVEL_SETS', 'FrozenLinkTimes', 'LevelInterval', 'LevelPath', 'LevelRule',
-           'LinkCosts', 'LinkTimesInTime', 'SweepBound', 'VerticalPlanner', 'climb_steps',
-           'flight_level_altitude_m', 'level_tas', 'plan_levels', 'semicircular']
+           'LinkCosts', 'LinkTimesInTime', 'SweepBound', 'VerticalPlanner',
+           'climb_steps', 'flight_level_altitude_m', 'level_tas', 'plan_levels',
+           'semicircular']
 
 
 
@@ -118,6 +119,8 @@ class VerticalPlanner:
         self.reach = int(max(self.from_below.max(), self.from_above.max()))
         self.run_ptr, self.runs = _runs(self.from_below, self.from_above,
                                         planner.geometry.offset)
+        flat = np.zeros((1,) + shape, np.int64)  # one level: merged_costs_to_go's runs
+        self._merged_runs = _runs(flat, flat, planner.geometry.offset)
 
     @property
     def n_levels(self) -> int:
@@ -144,7 +147,8 @@ class VerticalPlanner:
         return usable
 
     def sweep(self, route: Route, costs: LinkCosts, prefetch: bool = False,
-              bound: SweepBound | None = None) -> tuple[np.ndarray, np.ndarray]:
+              bound: SweepBound | None = None, merged: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
         """Steps 1-2 on the 3-D graph: ``(cost, pred)``, each ``[L, n_cols, n_rows]``: the
         cheapest cost of each node and the link family it was reached by (layout in
         :mod:`interval_planner._kernels_3d`; :meth:`backtrack` finds the level each link
@@ -154,7 +158,10 @@ class VerticalPlanner:
 
         ``prefetch`` (costs that do not depend on the departure): the next block's costs
         are filled in a second thread while this block is relaxed (the kernels release the
-        GIL; for a sweep that runs alone on several cores), the same numbers."""
+        GIL; for a sweep that runs alone on several cores), the same numbers. ``merged``
+        (frozen costs; ``[n_cols, F, n_rows]`` float32, inf before): each link the sweep
+        relaxes at its cheapest cost over the usable levels, for
+        :meth:`merged_costs_to_go`."""
         usable = self.usable(route)
         start = usable.copy()
         if self.rule.start_level is not None:
@@ -173,14 +180,27 @@ class VerticalPlanner:
         if bound is not None and bound.go_cost.shape != cost.shape:
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
                                  f'sweep\'s {cost.shape}')
+        if bound is not None and bound.rows is not None \
+                and any(np.shape(r) != (n_cols,) for r in bound.rows):
+            raise ParameterError(f'a bound\'s rows of shapes {[np.shape(r) for r in bound.rows]}'
+                                 f', expected ({n_cols},) each')
         prune = _Prune(bound is not None,
                        np.zeros((1, 1, 1)) if bound is None else bound.go_cost,
                        np.inf if bound is None else float(bound.limit),
                        np.zeros(n_cols, np.int64), np.zeros(n_cols, np.int64))
         lo, hi = prune.lo, prune.hi
+        if merged is not None and (costs.needs_departures
+                                   or merged.shape != (n_cols, n_fam, n_rows)):
+            raise ParameterError(f'merged link costs of shape {merged.shape} for a '
+                                 f'{"sweep in time" if costs.needs_departures else "sweep"}, '
+                                 f'expected frozen costs and {(n_cols, n_fam, n_rows)}')
+        merge = (merged is not None,
+                 np.zeros((1, 1, 1), np.float32) if merged is None else merged)
         _kernels_3d.settle_column(cost, pred, 0, *prune)
         if block > 1:
-            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, out, prune)
+            rows = None if bound is None else bound.rows
+            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, out, prune,
+                                   rows, merge)
             return cost, pred
         dep = np.full((n_lev, n_fam, n_rows), np.inf)
         for k in range(1, n_cols):
@@ -194,22 +214,31 @@ class VerticalPlanner:
             else:
                 costs.fill(k, k + 1, None, out, lo, hi)
                 _kernels_3d.relax_block(cost, k, k + 1, out, g.span, g.offset, usable,
-                                        self.run_ptr, self.runs, penalty, near, pred, *prune)
+                                        self.run_ptr, self.runs, penalty, near, pred, *merge,
+                                        *prune)
         return cost, pred
 
     def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, out,
-                          prune: _Prune) -> None:
+                          prune: _Prune, rows: tuple[np.ndarray, np.ndarray] | None,
+                          merge: tuple[bool, np.ndarray]) -> None:
         """The frozen sweep with each block's costs filled (for every row: the windows of a
         block's columns are not known before it is relaxed) while the previous block is
         relaxed."""
         g, n_cols, n_rows = self.planner.geometry, route.cols.size, cost.shape[2]
         bufs = (out, np.full_like(out, np.inf))
         starts = list(range(1, n_cols, block))
-        every_lo, every_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
+        # The rows a column may keep: every row, or with a bound those with a finite cost
+        # to go at some level (the others are dropped, whatever their cost).
+        if rows is not None:
+            fill_lo, fill_hi = rows
+        elif prune.prune:
+            fill_lo, fill_hi = _finite_rows(prune.go)
+        else:
+            fill_lo, fill_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
 
         def fill(n: int) -> None:
             k0 = starts[n]
-            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2], every_lo, every_hi)
+            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2], fill_lo, fill_hi)
 
         penalty = float(self.rule.change_penalty_s)
         with ThreadPoolExecutor(1) as pool:
@@ -220,7 +249,7 @@ class VerticalPlanner:
                     pending = pool.submit(fill, n + 1)
                 _kernels_3d.relax_block(cost, k0, min(k0 + block, n_cols), bufs[n % 2],
                                         g.span, g.offset, usable, self.run_ptr, self.runs,
-                                        penalty, near, pred, *prune)
+                                        penalty, near, pred, *merge, *prune)
 
     def costs_to_go(self, route: Route, costs: LinkCosts) -> np.ndarray:
         """``[L, n_cols, n_rows]``: each node's cheapest cost to the destination (at the
@@ -249,6 +278,26 @@ class VerticalPlanner:
                                          self.run_ptr, self.runs,
                                          float(self.rule.change_penalty_s))
         return go
+
+    def merged_costs_to_go(self, route: Route, costs: np.ndarray) -> np.ndarray:
+        """``[n_cols, n_rows]``: each node's cheapest cost to the destination on the graph
+        with the levels merged, ``costs[n_cols, F, n_rows]`` (each link's cheapest at any
+        usable level, level changes free: a sweep's ``merged``), the one-level sweep run
+        backwards. A 3-D path costs at least its rows' path there, so at each level a lower
+        bound of the 3-D costs to go on those link costs (:class:`SweepBound`) at every
+        node the sweep that merged them reached (it merges only the links it relaxes: the
+        paths from a node it reached pass only nodes it reached)."""
+        g = self.planner.geometry
+        n_cols, n_rows = route.cols.size, self.planner.grid.lat.size
+        if costs.shape != (n_cols, g.span.size, n_rows):
+            raise ParameterError(f'merged link costs of shape {costs.shape}, expected '
+                                 f'(columns, families, rows) = {(n_cols, g.span.size, n_rows)}')
+        go = np.full((1, n_cols, n_rows), np.inf)
+        go[0, -1, route.dest_row] = 0.0
+        if n_cols > 1:
+            _kernels_3d.relax_back_block(go, 1, n_cols, costs[None, 1:], g.span, g.offset,
+                                         np.ones(1, np.bool_), *self._merged_runs, 0.0)
+        return go[0]
 
     def backtrack(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> LevelPath:
         """Step 3: the best path to the destination (at the end level, else the cheapest)."""
@@ -397,6 +446,17 @@ class VerticalPlanner:
                                          f'winds of shape {got}, expected the planner\'s '
                                          f'wind grid {shape}')
         return items
+
+
+def _finite_rows(go: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)``, ``[n_cols]`` each: the rows ``lo .. hi - 1`` of each column that hold a
+    finite value of ``go[L, n_cols, n_rows]`` at some level (0 .. 0 where none)."""
+    finite = np.isfinite(go).any(axis=0)
+    n_rows = finite.shape[1]
+    lo = np.argmax(finite, axis=1)
+    hi = n_rows - np.argmax(finite[:, ::-1], axis=1)
+    none = ~finite.any(axis=1)
+    return np.where(none, 0, lo).astype(np.int64), np.where(none, 0, hi).astype(np.int64)
 
 
 def plan_levels(intervals: Sequence[WindIntervals], rule: LevelRule,
