@@ -182,7 +182,8 @@ def test_merged_costs_to_go_are_the_free_level_graphs_and_bound_the_3d_ones(rng,
     """merged_costs_to_go on the costs a sweep merges (``merged``): at the origin the optimum
     of the 3-D sweep with every level change allowed and free (a second kernel, forwards);
     at every node the sweep reached at most the 3-D costs to go of the rule's graph
-    (costs_to_go) at any level; the merging leaves the sweep's own costs as they are, prefetched or not."""
+    (costs_to_go) at any level; the merging leaves the sweep's own costs as they are,
+    prefetched or not."""
     planner, route, rule, alt, tas, times = fuel_case(rng, table, westbound)
     n_cols, n_lev = route.cols.size, len(rule.flight_levels)
     mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))

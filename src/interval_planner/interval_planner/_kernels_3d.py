@@ -50,8 +50,10 @@ def init_tables(cost, pred, origin_row, start):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
-                 lo, hi, out):  # pragma: no cover
-    """Link times [s] into sweep columns ``k0 .. k1 - 1`` at every level, frozen winds.
+                 lo, hi, scale, rate, out):  # pragma: no cover
+    """Link times [s] into sweep columns ``k0 .. k1 - 1`` at every level, frozen winds;
+    with ``scale`` each times its rate ``rate[l, k, f]`` as ``scale_costs`` does it, while
+    the row is in cache (the fuel and cost hooks).
 
     tas_mps : ndarray [shape=(L,), float64], in: each level's true airspeed [m/s].
 
@@ -68,9 +70,15 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
             for f in range(span.size):
                 s, off = span[f], offset[f]
                 if s <= k:
+                    row = out[lev, k - k0, f]
                     family_rows(dist_m[f], cos_b[f], sin_b[f], off, wind[lev, k - s],
                                 wind[lev, k], tas_mps[lev], model, fast, lo[k - s] + off,
-                                hi[k - s] + off, out[lev, k - k0, f])
+                                hi[k - s] + off, row)
+                    if scale:
+                        r = rate[lev, k, f]
+                        for j in range(max(0, off, lo[k - s] + off),
+                                       min(row.size, row.size + off, hi[k - s] + off)):
+                            row[j] = np.float32(np.float64(row[j]) * r)
 
 
 @njit(cache=True, nogil=True)

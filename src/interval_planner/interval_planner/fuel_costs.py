@@ -101,9 +101,7 @@ class FrozenLinkFuel:
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
              hi: np.ndarray) -> None:
-        self.times.fill(k0, k1, dep, out, lo, hi)
-        g = self.times.planner.geometry
-        _kernels_3d.scale_costs(out, self.rate, k0, k1 - k0, g.span, g.offset, lo, hi)
+        self.times.fill_scaled(k0, k1, out, lo, hi, self.rate)
 
     def path_cost(self, lp: LevelPath, link_times_s: np.ndarray, penalty_s: float) -> float:
         """The cost of a path from :meth:`~interval_planner.vertical.VerticalPlanner.

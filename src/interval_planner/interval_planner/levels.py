@@ -196,18 +196,24 @@ def _runs(from_below: np.ndarray, from_above: np.ndarray, offset: np.ndarray
     """(run_ptr, runs) of ``_kernels_3d.relax_block``: the destination rows of each level and
     family, on the grid, cut where the reach changes."""
     n_lev, n_fam, n_rows = from_below.shape
-    ptr, runs = [0], []
-    for lev in range(n_lev):
-        for f in range(n_fam):
-            j0, j1 = max(0, int(offset[f])), min(n_rows, n_rows + int(offset[f]))
-            b, a = from_below[lev, f, j0:j1], from_above[lev, f, j0:j1]
-            cut = np.flatnonzero((b[1:] != b[:-1]) | (a[1:] != a[:-1])) + 1
-            starts, ends = np.r_[0, cut], np.r_[cut, j1 - j0]
-            runs += [(j0 + x, j0 + y, int(b[x]), int(a[x])) for x, y in zip(starts, ends,
-                                                                             strict=True)]
-            ptr.append(len(runs))
-    return (np.array(ptr, np.int64),
-            np.array(runs, np.int64).reshape(-1, 4))
+    off = np.asarray(offset, dtype=np.int64)
+    j0, j1 = np.maximum(0, off), np.minimum(n_rows, n_rows + off)  # [F]: rows on the grid
+    j = np.arange(n_rows)
+    on = (j[None, :] >= j0[:, None]) & (j[None, :] < j1[:, None])  # [F, n_rows]
+    changed = np.ones(from_below.shape, np.bool_)
+    changed[:, :, 1:] = (from_below[:, :, 1:] != from_below[:, :, :-1]) \
+        | (from_above[:, :, 1:] != from_above[:, :, :-1])
+    first = j[None, :] == j0[:, None]
+    start = on[None] & (changed | first[None])  # [L, F, n_rows]: a run starts here
+    lev, fam, row = np.nonzero(start)  # in (level, family, row) order
+    group = lev * n_fam + fam
+    end = np.empty_like(row)
+    end[:-1] = np.where(group[1:] == group[:-1], row[1:], j1[fam[:-1]])
+    end[-1:] = j1[fam[-1:]]
+    runs = np.stack([row, end, from_below[lev, fam, row], from_above[lev, fam, row]], axis=1)
+    ptr = np.zeros(n_lev * n_fam + 1, np.int64)
+    ptr[1:] = np.cumsum(np.bincount(group, minlength=n_lev * n_fam))
+    return ptr, runs.astype(np.int64).reshape(-1, 4)
 
 
 def _short(v: np.ndarray) -> str:

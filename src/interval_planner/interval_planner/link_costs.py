@@ -75,6 +75,9 @@ class SweepBound:
     rows: tuple[np.ndarray, np.ndarray] | None = None
 
 
+_NO_RATE = np.zeros((1, 1, 1))
+
+
 class FrozenLinkTimes:
     """Link times [s] on frozen winds: one :class:`WindBound` per level (all fast or all
     slow), interpolated as :meth:`Planner.sweep_winds` does (``fine`` shares a cache).
@@ -94,11 +97,17 @@ class FrozenLinkTimes:
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
              hi: np.ndarray) -> None:
+        self.fill_scaled(k0, k1, out, lo, hi, None)
+
+    def fill_scaled(self, k0: int, k1: int, out: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                    rate: np.ndarray | None) -> None:
+        """:meth:`fill`, each link time then times its rate ``rate[L, n_cols, F]`` [per s]
+        as ``float32(float64(t) * rate)`` (None: the times): the fuel and cost hooks."""
         g, config = self.planner.geometry, self.planner.config
         _kernels_3d.static_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.winds,
                                  k0, k1, self.tas_mps,
                                  GROUND_SPEED_MODELS[config.ground_speed], self.fast, lo, hi,
-                                 out)
+                                 rate is not None, _NO_RATE if rate is None else rate, out)
 
     def along(self, lp: LevelPath) -> np.ndarray:
         """The flight time [s] of every link of a path (from :meth:`VerticalPlanner.backtrack`)
