@@ -246,7 +246,11 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
         assert np.array_equal(got.path.rows, want.path.rows)
         assert np.array_equal(got.levels, want.levels) and got.path.time_s == want.path.time_s
         kept = np.isfinite(cost)
-        assert np.array_equal(cost[kept], full[kept])
+        # A node off the optimum may be reached through one dropped before the sweep (the
+        # bound's a-priori part), so dearer; the optimal path's nodes keep their costs.
+        assert np.all(cost[kept] >= full[kept])
+        on_path = (got.levels, got.steps, got.path.rows)
+        assert np.array_equal(cost[on_path], full[on_path])
         assert kept.sum() < np.isfinite(full).sum()
     exact = vp.costs_to_go(route, second)
     finite = np.isfinite(bound.go_cost) & np.isfinite(exact)
