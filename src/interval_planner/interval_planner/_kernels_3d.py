@@ -216,7 +216,8 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, dep,
 
 @njit(cache=True, nogil=True)
 def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
-                near, pred, merge, merged, prune, go, limit, lo, hi):  # pragma: no cover
+                near, combos, dep, pred, merge, merged, prune, go, limit, lo, hi
+                ):  # pragma: no cover
     """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
     ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
     departures of ``departures`` and the relaxation of ``relax_departed`` in one pass,
@@ -230,13 +231,32 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
         ``runs[run_ptr[l * F + f]:run_ptr[l * F + f + 1]]``.
     runs : ndarray [shape=(n_runs, 4), int], in: (first row, end row, from_below,
         from_above): destination rows of one family with the same reach, in order.
+    combos : ndarray [shape=(L, S, U + 1, U + 1), bool], in: the reaches (below, above)
+        that some run of a family of span s into level l has (``combos[l, s - 1, b, a]``).
+    dep : ndarray [shape=(S, L, U + 1, U + 1, n_rows), float64], scratch: the departure
+        of each origin node for each such reach, computed once per column and level (for
+        every family that has it) instead of once per link.
     Within a run the arrays are contiguous slices from 0 and the reach is fixed, so the
     loop vectorises as ``_kernels.relax_family``'s does.
     """
-    n_lev, n_fam = cost.shape[0], span.size
+    n_lev, n_fam, n_reach = cost.shape[0], span.size, combos.shape[2]
     for k in range(max(k0, 1), k1):
         kb = k - k0
         near_costs(cost, k, usable, lo, hi, near)
+        for s in range(1, min(near.shape[0], k) + 1):
+            i0, i1 = lo[k - s], hi[k - s]
+            for lev in range(n_lev):
+                if not usable[lev]:
+                    continue
+                stay = cost[lev, k - s, i0:i1]
+                for b in range(n_reach):
+                    below = near[s - 1, lev, 0, b, i0:i1]
+                    for a in range(n_reach):
+                        if combos[lev, s - 1, b, a]:
+                            above, out = near[s - 1, lev, 1, a, i0:i1], dep[s - 1, lev, b, a,
+                                                                           i0:i1]
+                            for q in range(i1 - i0):
+                                out[q] = _depart(stay[q], below[q], above[q], change_penalty)
         for lev in range(n_lev):
             if not usable[lev]:
                 continue
@@ -250,14 +270,11 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
                     ja, jb = max(runs[r, 0], w0), min(runs[r, 1], w1)
                     if jb <= ja:  # (a negative end would slice from the other side)
                         continue
-                    ia, ib = ja - off, jb - off
-                    stay = cost[lev, k - s, ia:ib]
-                    below, above = near[s - 1, lev, 0, runs[r, 2], ia:ib], \
-                        near[s - 1, lev, 1, runs[r, 3], ia:ib]
+                    src = dep[s - 1, lev, runs[r, 2], runs[r, 3], ja - off:jb - off]
                     t, best, fam = costs[lev, kb, f, ja:jb], cost[lev, k, ja:jb], \
                         pred[lev, k, ja:jb]
                     for q in range(t.size):
-                        cand = _depart(stay[q], below[q], above[q], change_penalty) + t[q]
+                        cand = src[q] + t[q]
                         better = cand < best[q]
                         best[q] = cand if better else best[q]
                         fam[q] = code if better else fam[q]

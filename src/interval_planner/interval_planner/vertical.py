@@ -121,6 +121,14 @@ class VerticalPlanner:
                                         planner.geometry.offset)
         flat = np.zeros((1,) + shape, np.int64)  # one level: merged_costs_to_go's runs
         self._merged_runs = _runs(flat, flat, planner.geometry.offset)
+        # The reaches each level's runs of each span have (relax_block's combos).
+        span = planner.geometry.span
+        n_fam = span.size
+        run_group = np.repeat(np.arange(n_lev * n_fam), np.diff(self.run_ptr))
+        self.combos = np.zeros((n_lev, int(span.max()), self.reach + 1, self.reach + 1),
+                               np.bool_)
+        self.combos[run_group // n_fam, span[run_group % n_fam] - 1, self.runs[:, 2],
+                    self.runs[:, 3]] = True
 
     @property
     def n_levels(self) -> int:
@@ -174,6 +182,7 @@ class VerticalPlanner:
         pred = np.empty((n_lev, n_cols, n_rows), np.int32)
         _kernels_3d.init_tables(cost, pred, route.origin_row, start)
         near = np.empty((n_span, n_lev, 2, self.reach + 1, n_rows))
+        dep_scratch = np.empty((n_span, n_lev, self.reach + 1, self.reach + 1, n_rows))
         block = max(1, int(costs.block)) if prefetch and not costs.needs_departures else 1
         out = np.full((n_lev, block, n_fam, n_rows), np.inf, np.float32)
         penalty = float(self.rule.change_penalty_s)
@@ -199,8 +208,8 @@ class VerticalPlanner:
         _kernels_3d.settle_column(cost, pred, 0, *prune)
         if block > 1:
             rows = None if bound is None else bound.rows
-            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, out, prune,
-                                   rows, merge)
+            self._sweep_prefetched(route, costs, block, cost, pred, usable, near, dep_scratch,
+                                   out, prune, rows, merge)
             return cost, pred
         dep = np.full((n_lev, n_fam, n_rows), np.inf)
         for k in range(1, n_cols):
@@ -214,11 +223,11 @@ class VerticalPlanner:
             else:
                 costs.fill(k, k + 1, None, out, lo, hi)
                 _kernels_3d.relax_block(cost, k, k + 1, out, g.span, g.offset, usable,
-                                        self.run_ptr, self.runs, penalty, near, pred, *merge,
-                                        *prune)
+                                        self.run_ptr, self.runs, penalty, near, self.combos,
+                                        dep_scratch, pred, *merge, *prune)
         return cost, pred
 
-    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, out,
+    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, dep, out,
                           prune: _Prune, rows: tuple[np.ndarray, np.ndarray] | None,
                           merge: tuple[bool, np.ndarray]) -> None:
         """The frozen sweep with each block's costs filled (for every row: the windows of a
@@ -249,7 +258,8 @@ class VerticalPlanner:
                     pending = pool.submit(fill, n + 1)
                 _kernels_3d.relax_block(cost, k0, min(k0 + block, n_cols), bufs[n % 2],
                                         g.span, g.offset, usable, self.run_ptr, self.runs,
-                                        penalty, near, pred, *merge, *prune)
+                                        penalty, near, self.combos, dep, pred, *merge,
+                                        *prune)
 
     def costs_to_go(self, route: Route, costs: LinkCosts) -> np.ndarray:
         """``[L, n_cols, n_rows]``: each node's cheapest cost to the destination (at the
