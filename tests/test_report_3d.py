@@ -27,16 +27,9 @@ from interval_planner.flight_cli import synthetic_stack
 from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs import write_report
 from interval_planner.outputs.flightplan import waypoint_rows
-from interval_planner.outputs.reflight import (
-    LevelProfile,
-    PlanWinds,
-    WindTimeline,
-    cut_at,
-    fly,
-    level_profile,
-    level_tas_mps,
-    plan_winds,
-)
+from interval_planner.outputs.level_profile import LevelProfile, level_profile, level_tas_mps
+from interval_planner.outputs.plan_winds import PlanWinds, plan_winds
+from interval_planner.outputs.reflight import WindTimeline, cut_at, fly
 from interval_planner.outputs.report import filed_routes, rounding_costs
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode, encode

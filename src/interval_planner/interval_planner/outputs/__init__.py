@@ -24,13 +24,8 @@ from interval_planner.outputs.flightplan import (
 )
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import to_kml, write_kml
-from interval_planner.outputs.reflight import (
-    PlanWinds,
-    RouteTimes,
-    WindTimeline,
-    fly,
-    plan_winds,
-)
+from interval_planner.outputs.plan_winds import PlanWinds, plan_winds
+from interval_planner.outputs.reflight import RouteTimes, WindTimeline, fly
 from interval_planner.outputs.report import (
     MeanWind,
     RoundingCost,

@@ -1,5 +1,7 @@
 """Re-flying a path or a filed route by the planner's own rule, in time: the one evaluator of
-every report table (waypoints, EET/ETO, rounding costs, KML).
+every report table (waypoints, EET/ETO, rounding costs, KML). The winds a plan's paths are
+re-flown on are :mod:`~interval_planner.outputs.plan_winds`'s; where a 3-D path flies each
+level is :mod:`~interval_planner.outputs.level_profile`'s.
 
 The rule is the planner's link time (``_kernels.family_times`` and ``sweep_time``), in
 float64: a piece of route from ``a`` to ``b`` takes ``d / ground_speed``, where ``d`` is its
@@ -14,36 +16,33 @@ own times, to float32 rounding; a filed route's long legs are cut into pieces of
 column first, so a route and the path are flown at the same resolution.
 
 A 3-D plan (its paths carry a flight level per node) is flown the same way, each piece at a
-level (:class:`LevelProfile`): a link of the path at the level of the node it ends at (a
-link that changes level is flown at its new level, as the 3-D sweep flies it), a piece of a
-filed route at the level of the path's link that its middle longitude lies on; at that
-level's TAS and on that level's winds (the forecast interpolated in log-pressure to the
-level's pressure, as the planner does: :func:`~interval_planner.level_winds.at_pressure`),
-the plan's change penalty added to a piece whose level differs from the one before it (in
-time: the piece leaves that much later), and, with an aircraft, the fuel of each piece burnt
-as the plan burns it (:func:`~interval_planner.aircraft.burn_along`, the mass falling from
-the plan's initial mass). A 2-D plan is the one-level case: every piece at level 0.
+level (:class:`~interval_planner.outputs.level_profile.LevelProfile`): a link of the path at
+the level of the node it ends at (a link that changes level is flown at its new level, as
+the 3-D sweep flies it), a piece of a filed route at the level of the path's link that its
+middle longitude lies on; at that level's TAS and on that level's winds (the forecast
+interpolated in log-pressure to the level's pressure, as the planner does:
+:func:`~interval_planner.level_winds.at_pressure`), the plan's change penalty added to a
+piece whose level differs from the one before it (in time: the piece leaves that much
+later), and, with an aircraft, the fuel of each piece burnt as the plan burns it
+(:func:`~interval_planner.aircraft.burn_along`, the mass falling from the plan's initial
+mass). A 2-D plan is the one-level case: every piece at level 0.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
 from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from grey_quant import DEFAULT_QUANTIFIER, quantify
 from interval_planner.geodesy import EARTH_RADIUS_M, great_circle_distance_m, initial_bearing_rad
 from interval_planner.grid import EARTH_MODELS
+from interval_planner.outputs.level_profile import LevelProfile
 from interval_planner.planner import GROUND_SPEED_MODELS
-from wind_ingest.times import iso_z, parse_time
 
-__all__ = ['EARTH_MODELS', 'LevelProfile', 'PlanWinds', 'RouteTimes', 'WindField',
-           'WindTimeline', 'cut_at', 'fly', 'level_profile', 'level_tas_mps', 'plan_winds',
+__all__ = ['EARTH_MODELS', 'RouteTimes', 'WindField', 'WindTimeline', 'cut_at', 'fly',
            'timeline_of']
 
 
@@ -83,7 +82,7 @@ class RouteTimes:
     #: of the track (comes from the left), shape as ``leg_time_s``.
     leg_crosswind_mps: np.ndarray
     #: Fuel burnt on each leg [kg], ``(n_legs,)``: a 3-D plan's with an aircraft
-    #: (:class:`LevelProfile`), else None.
+    #: (:class:`~interval_planner.outputs.level_profile.LevelProfile`), else None.
     leg_fuel_kg: np.ndarray | None = None
 
     @property
@@ -253,119 +252,6 @@ def _unit(lat_deg: float, lon_deg: float) -> np.ndarray:
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     return np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon),
                      math.sin(lat)])
-
-
-@dataclass(frozen=True, eq=False)
-class LevelProfile:
-    """Where a 3-D path flies each level (module docstring): what :func:`fly` needs besides
-    the per-level winds and TAS to fly the path, or a filed route of it, level by level."""
-
-    #: Longitude of each node of the path [deg], ``(n_nodes,)``, in the path's order.
-    lon_deg: np.ndarray
-    #: Each node's level, an index into the per-level arrays (winds, TAS, altitude),
-    #: ``(n_nodes,)``; link k (node k to node k + 1) is flown at ``node_level[k + 1]``.
-    node_level: np.ndarray
-    #: Each level's pressure altitude [m], ``(n_levels,)`` (the fuel flow's altitude).
-    altitude_m: np.ndarray
-    #: Time added to every change of level [s] (the plan's ``change_penalty_s``).
-    change_penalty_s: float = 0.0
-    #: The aircraft's fuel table (:func:`~interval_planner.aircraft.fuel_table`) and the
-    #: initial mass [kg]: each piece's fuel burnt from it; None: no fuel.
-    fuel_table: Any = None
-    mass_kg: float | None = None
-
-    def __post_init__(self):
-        lon = np.asarray(self.lon_deg, dtype=np.float64).reshape(-1)
-        level = np.asarray(self.node_level).reshape(-1)
-        alt = np.asarray(self.altitude_m, dtype=np.float64).reshape(-1)
-        if lon.size < 2 or level.shape != lon.shape or not np.isfinite(lon).all():
-            raise ValueError(f'a level profile of {lon.size} longitudes and {level.size} '
-                             'levels, expected one finite longitude and level per node (>= 2)')
-        if not (np.issubdtype(level.dtype, np.integer) and level.min() >= 0
-                and level.max() < alt.size):
-            raise ValueError(f'node levels {level.tolist()[:8]}..., expected indices into the '
-                             f'{alt.size} levels')
-        p = self.change_penalty_s
-        if not (np.isfinite(p) and p >= 0):
-            raise ValueError(f'change_penalty_s={p!r}, expected a finite time >= 0 s')
-        object.__setattr__(self, 'lon_deg', lon)
-        object.__setattr__(self, 'node_level', level.astype(np.int64))
-        object.__setattr__(self, 'altitude_m', alt)
-
-    @property
-    def n_levels(self) -> int:
-        """How many levels the per-level arrays have."""
-        return int(self.altitude_m.size)
-
-    def piece_levels(self, points_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The level of each piece between consecutive ``points_deg`` (lat, lon) [deg], and
-        whether it changes level (against the piece before it; the first against the
-        origin node's level): the level of the path's link that the piece's middle
-        longitude lies on (a piece before or past the path: the first or last link)."""
-        lon = self.lon_deg
-        sign = 1.0 if lon[-1] >= lon[0] else -1.0
-        mid = sign * 0.5 * (points_deg[:-1, 1] + points_deg[1:, 1])
-        link = np.clip(np.searchsorted(sign * lon, mid, side='right') - 1, 0, lon.size - 2)
-        level = self.node_level[link + 1]
-        before = np.concatenate([self.node_level[:1], level[:-1]])
-        return level, level != before
-
-
-def level_profile(doc: dict, name: str) -> LevelProfile:
-    """The :class:`LevelProfile` of path ``name`` of a 3-D plan's document: its nodes'
-    levels as indices into ``settings.flight.flight_levels`` (the order of
-    :attr:`PlanWinds.flight_levels` and :func:`level_tas_mps`), each level's altitude
-    (``level_altitude_m``), the change penalty, and the fuel table of the aircraft and the
-    initial mass where the path has fuel.
-
-    Raises
-    ------
-    ValueError
-        A path of a level the plan's levels do not list (one line), or no levels.
-    """
-    s = doc.get('settings') or {}
-    flight = s.get('flight') or {}
-    fls = [int(f) for f in flight.get('flight_levels') or ()]
-    path = doc[name]
-    node_fl = [int(f) for f in path.get('flight_level') or ()]
-    if not fls or not node_fl:
-        raise ValueError(f'{name}: a 3-D path without flight levels, expected '
-                         'settings.flight.flight_levels and one flight_level per node')
-    index = {f: i for i, f in enumerate(fls)}
-    missing = sorted(set(node_fl) - set(index))
-    if missing:
-        raise ValueError(f'{name}: flight level(s) {missing} not among the plan\'s levels '
-                         f'{fls}, expected a path of those levels')
-    alt = flight.get('level_altitude_m')
-    if alt is None or len(alt) != len(fls):
-        from interval_planner.levels import flight_level_altitude_m
-
-        alt = [flight_level_altitude_m(f) for f in fls]
-    table, mass = None, s.get('mass_kg', flight.get('mass_kg'))
-    if s.get('aircraft') and mass is not None and path.get('fuel_kg') is not None:
-        from interval_planner.aircraft import fuel_table  # only a flight with fuel
-
-        table = fuel_table(str(s['aircraft']))
-    lon = np.asarray(path['path'], dtype=float)[:, 1]
-    return LevelProfile(lon, np.array([index[f] for f in node_fl], dtype=np.int64),
-                        np.asarray(alt, dtype=float),
-                        float(flight.get('change_penalty_s') or 0.0), table,
-                        None if table is None or mass is None else float(mass))
-
-
-def level_tas_mps(doc: dict) -> np.ndarray:
-    """The TAS a 3-D plan flew at each of its levels [m/s] (``settings.flight.
-    level_tas_mps``, else the one ``settings.tas_mps``), in the order of its
-    ``flight_levels``."""
-    s = doc.get('settings') or {}
-    flight = s.get('flight') or {}
-    tas = flight.get('level_tas_mps')
-    if tas is None:
-        if s.get('tas_mps') is None:
-            raise ValueError('a 3-D plan without settings.flight.level_tas_mps or '
-                             'settings.tas_mps, expected the TAS it flew')
-        tas = [float(s['tas_mps'])] * len(flight.get('flight_levels') or (0,))
-    return np.asarray(tas, dtype=float)
 
 
 def _per_level(wind: Any, tas_mps: Any, levels: LevelProfile | None
@@ -569,195 +455,3 @@ def timeline_of(wind: Any) -> WindTimeline | None:
     if wind is None or isinstance(wind, WindTimeline):
         return wind
     return WindTimeline.of_mean(wind)
-
-
-@dataclass(frozen=True, eq=False)
-class PlanWinds:
-    """What a report re-flies each path of a plan on, and the rule of time it follows."""
-
-    #: The wind of each path (lower, upper, mean, no_wind); None: still air; of a 3-D
-    #: plan given its levels a tuple, one per level (:attr:`flight_levels`).
-    paths: dict[str, Any]
-    #: 'in_time' (4-D, from the departure through the steps) or 'frozen' (one step).
-    time_model: str
-    #: The plan's departure (None: a frozen plan that records none).
-    departure: datetime | None
-    #: Valid times of the steps flown through, and their times from the departure [s].
-    valid_times: list[datetime | None]
-    step_s: np.ndarray
-    #: What the winds are, in words, for the report.
-    source: str
-    #: A 3-D plan's flight levels: each path's wind is then a tuple of WindTimeline (or
-    #: None), one per level, in this order (:func:`level_profile` indexes them); None: one
-    #: level (a 2-D plan, or a 3-D one given no forecast of its levels).
-    flight_levels: tuple[int, ...] | None = None
-
-    def describe(self) -> str:
-        """One sentence naming the time model, the departure and the steps (built from
-        times and numbers only: safe in Markdown as it is)."""
-        when = 'none recorded' if self.departure is None else iso_z(self.departure)
-        if self.time_model == 'in_time':
-            steps = ', '.join(f'{iso_z(t)} ({s:+.0f} s)' for t, s in zip(
-                self.valid_times, self.step_s, strict=True))
-            return (f'Time model: in time (4-D); departure {when}; {len(self.valid_times)} '
-                    f'steps: {steps}; the winds linear in time between steps, the last '
-                    'held after it')
-        valid = self.valid_times[0] if self.valid_times else None
-        return (f"Time model: frozen (one step, valid {iso_z(valid) if valid else 'unknown'})"
-                f'; departure {when}')
-
-
-def _is_3d_doc(doc: dict) -> bool:
-    return isinstance(doc.get('lower'), dict) and 'flight_level' in doc['lower']
-
-
-def _as_stack(forecast: Any) -> tuple | None:
-    """A forecast of pressure levels as a tuple (a stack, or one level with its pressure),
-    or None (a 2-D wind, still air)."""
-    if isinstance(forecast, list | tuple):
-        return tuple(forecast)
-    if forecast is not None and getattr(forecast, 'level_pa', None) is not None and (
-            np.ndim(getattr(forecast, 'east_mps', getattr(forecast, 'east_mean_mps', 0))) > 2):
-        return (forecast,)
-    return None
-
-
-def plan_winds(doc: dict, forecast: Any = None) -> PlanWinds:
-    """The winds the plan of ``doc`` used, for re-flying its paths.
-
-    Parameters
-    ----------
-    doc : dict
-        A TrajectoryInterval document (its ``settings``: ``time_model``, ``departure_time``,
-        ``valid_times``, ``quantifier``, ``grey_c``; of a 3-D plan ``flight``'s
-        ``flight_levels`` and ``level_pressure_hpa``).
-    forecast : optional
-        A WindEnsemble or WindIntervals (every step the plan used, or one), a 2-D mean
-        wind (a MeanWind), or None (still air); for a 3-D plan its forecast's pressure
-        levels (a sequence of them, pressure descending). An ensemble is quantified as the
-        plan was (its quantifier and grey coefficient): the lower path flies the fast ends,
-        the upper the slow ends, the mean path the mean and the no-wind path still air. A
-        MeanWind has no intervals: every path but the no-wind one flies on it. Given one
-        step of a plan in time, the paths fly frozen on it, as :meth:`PlanWinds.describe`
-        then says. A 3-D plan's levels are the forecast's interpolated in log-pressure to
-        each flight level's pressure as the planner did (:func:`~interval_planner.
-        level_winds.at_pressure`); given no levels (a MeanWind, None), its winds are the
-        2-D ones and :attr:`PlanWinds.flight_levels` None.
-
-    Raises
-    ------
-    ValueError
-        A forecast of several steps that lacks one of the plan's valid times; for a 3-D
-        plan, a forecast whose levels do not span the plan's.
-    """
-    stack = _as_stack(forecast) if _is_3d_doc(doc) else None
-    if stack is not None:
-        return _plan_winds_3d(doc, stack)
-    if isinstance(forecast, list | tuple):  # a 2-D plan given levels: the plan's own level
-        forecast = _plan_level(doc, forecast)
-    return _plan_winds_2d(doc, forecast)
-
-
-def _plan_level(doc: dict, stack: Sequence[Any]) -> Any:
-    """The level of ``stack`` a 2-D plan was made on (its ``forecast.level_pa``; else the
-    only one)."""
-    level = (doc.get('forecast') or {}).get('level_pa')
-    for one in stack:
-        if level is not None and one.level_pa is not None and math.isclose(
-                one.level_pa, level, rel_tol=1e-6):
-            return one
-    if len(stack) == 1:
-        return stack[0]
-    raise ValueError(f'a forecast of {len(stack)} levels for a 2-D plan of level '
-                     f'{level!r} Pa, expected that level among them')
-
-
-def _plan_winds_3d(doc: dict, stack: tuple) -> PlanWinds:
-    """:func:`plan_winds` of a 3-D plan: the 2-D rule at each of its flight levels."""
-    from interval_planner.errors import PlannerError
-    from interval_planner.level_winds import at_pressure
-
-    s = doc.get('settings') or {}
-    flight = s.get('flight') or {}
-    fls, hpa = flight.get('flight_levels'), flight.get('level_pressure_hpa')
-    if not fls or not hpa or len(fls) != len(hpa):
-        raise ValueError(f"a 3-D plan with flight_levels={fls!r} and level_pressure_hpa="
-                         f"{hpa!r} in settings.flight, expected one pressure per level")
-    if any(hasattr(level, 'east_mps') for level in stack):  # members: quantified as planned
-        stack = tuple(quantify(level, s.get('quantifier', DEFAULT_QUANTIFIER), s.get('grey_c'))
-                      if hasattr(level, 'east_mps') else level for level in stack)
-    try:
-        levels = [at_pressure(stack, 100.0 * float(p)) for p in hpa]
-    except PlannerError as exc:
-        have = ', '.join(f'{level.level_pa / 100.0:g}' for level in stack
-                         if getattr(level, 'level_pa', None) is not None)
-        raise ValueError(f'the plan flew FL{min(fls)}..FL{max(fls)} ({max(hpa):.0f}..'
-                         f'{min(hpa):.0f} hPa), the forecast given has levels {have} hPa '
-                         f'({exc}): give the forecast the plan was made on') from None
-    each = [_plan_winds_2d(doc, level) for level in levels]
-    first = each[0]
-    paths = {name: tuple(w.paths[name] for w in each) for name in first.paths}
-    listed = ', '.join(f'FL{int(f):03d}' for f in fls)
-    return PlanWinds(paths, first.time_model, first.departure, first.valid_times,
-                     first.step_s, f'{first.source}; each link at its own flight level, '
-                     f'{listed}, the forecast\'s levels interpolated in log-pressure to '
-                     "the level's pressure as the planner does", tuple(int(f) for f in fls))
-
-
-def _plan_winds_2d(doc: dict, forecast: Any) -> PlanWinds:
-    """:func:`plan_winds` on one level."""
-    s = doc.get('settings') or {}
-    departure = parse_time(s['departure_time'], 'departure') if s.get(
-        'departure_time') else None
-    planned = [parse_time(t, 'valid time') if t else None for t in s.get('valid_times', [])]
-    planned_s = s.get('steps_s')  # the steps' times from departure the planner used
-    in_time = s.get('time_model') == 'in_time' or (
-        'time_model' not in s and planned_s is not None and len(planned_s) > 1)
-    if forecast is None or hasattr(forecast, 'east_mps') and np.ndim(forecast.east_mps) == 2:
-        wind = timeline_of(forecast)
-        valid = (doc.get('forecast') or {}).get('valid_time')
-        source = ('the mean wind given (one step, no intervals: the lower and upper paths fly '
-                  'on it too)' if wind is not None else 'still air (no forecast was given)')
-        return PlanWinds({'lower': wind, 'upper': wind, 'mean': wind, 'no_wind': None},
-                         'frozen', departure,
-                         [parse_time(valid, 'valid time') if valid else None], np.zeros(1),
-                         source)
-    if hasattr(forecast, 'east_mps'):  # members: quantified as the plan was
-        forecast = quantify(forecast, s.get('quantifier', DEFAULT_QUANTIFIER), s.get('grey_c'))
-    steps = list(forecast.steps)
-    by_time = {iv.valid_time: iv for iv in steps}
-    if in_time and len(steps) > 1:
-        if planned and all(t is not None for t in planned):
-            missing = [t for t in planned if t not in by_time]
-            if missing:
-                raise ValueError(f'the forecast given has valid times '
-                                 f'{[iso_z(t) for t in by_time if t]}, the plan was made on '
-                                 f'{[iso_z(t) for t in planned if t]}')
-            chosen = [by_time[t] for t in planned]
-        elif planned_s is not None and len(planned_s) == len(steps):
-            chosen = steps  # a plan without valid times: its steps in order
-        else:
-            raise ValueError(f'the forecast given has {len(steps)} steps, the plan was made '
-                             f'on {len(planned_s or planned)}')
-        if planned_s is not None:
-            step_s = np.asarray(planned_s, dtype=float)
-        else:
-            assert departure is not None  # a plan in time has one
-            step_s = np.array([(t - departure).total_seconds() for t in planned
-                               if t is not None])
-        model, note = 'in_time', 'the winds its plan used'
-    else:
-        first = planned[0] if planned else None
-        chosen = [by_time.get(first, steps[0])]
-        step_s = np.zeros(1)
-        model = 'frozen'
-        note = ('the winds its plan used' if not in_time else
-                'ONE step only (the report was given one step of a plan made in time): '
-                'the paths fly frozen on it')
-    valid_times = [iv.valid_time for iv in chosen]
-    paths = {'lower': WindTimeline.of_intervals(chosen, step_s, True),
-             'upper': WindTimeline.of_intervals(chosen, step_s, False),
-             'mean': WindTimeline.of_intervals(chosen, step_s, None), 'no_wind': None}
-    return PlanWinds(paths, model, departure, valid_times, step_s,
-                     f'{note}: the lower path on the fast interval ends, the upper on the '
-                     'slow ends, the mean path on the mean, the no-wind path in still air')
