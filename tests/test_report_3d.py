@@ -28,9 +28,9 @@ from interval_planner.geodesy import EARTH_RADIUS_M
 from interval_planner.outputs import write_report
 from interval_planner.outputs.flightplan import waypoint_rows
 from interval_planner.outputs.level_profile import LevelProfile, level_profile, level_tas_mps
-from interval_planner.outputs.plan_winds import PlanWinds, plan_winds
 from interval_planner.outputs.reflight import WindTimeline, cut_at, fly
 from interval_planner.outputs.report import filed_routes, rounding_costs
+from interval_planner.outputs.winds_of_plan import PlanWinds, plan_winds
 from interval_planner.wire import forecast_info, result_to_doc
 from msgs_json import decode, encode
 from tests.plan3d_docs import plan_doc_3d

@@ -112,7 +112,7 @@ def folder_name(flight_id: str, line: int) -> str:
 class FlightPlanWriter:
     """Each planned flight's Item 15 routes and waypoint tables in its own folder under
     ``folder``, and ``item15.csv`` over them; each path re-flown on the winds its plan used
-    (:func:`~interval_planner.outputs.plan_winds.plan_winds` on ``winds``, the forecast: the
+    (:func:`~interval_planner.outputs.winds_of_plan.plan_winds` on ``winds``, the forecast: the
     same tables as ``plan --report``, in time from the flight's departure; None: still
     air)."""
 
@@ -131,8 +131,8 @@ class FlightPlanWriter:
         """Write the plans of an ok outcome; its folder (None for one not planned)."""
         if doc is None or doc.get('status') != 'ok' or outcome.flight_id is None:
             return None
-        from interval_planner.outputs.plan_winds import plan_winds
         from interval_planner.outputs.report import filed_routes, write_flight_plans
+        from interval_planner.outputs.winds_of_plan import plan_winds
 
         name = folder_name(outcome.flight_id, outcome.line)
         result = dict(doc)

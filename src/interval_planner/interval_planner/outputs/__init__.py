@@ -24,7 +24,6 @@ from interval_planner.outputs.flightplan import (
 )
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import to_kml, write_kml
-from interval_planner.outputs.plan_winds import PlanWinds, plan_winds
 from interval_planner.outputs.reflight import RouteTimes, WindTimeline, fly
 from interval_planner.outputs.report import (
     MeanWind,
@@ -34,6 +33,7 @@ from interval_planner.outputs.report import (
     write_flight_plans,
     write_report,
 )
+from interval_planner.outputs.winds_of_plan import PlanWinds, plan_winds
 from interval_planner.summary import summary
 
 __all__ = ['Fix', 'FlightPlan', 'MeanWind', 'PlanWinds', 'RoundingCost', 'RouteTimes',

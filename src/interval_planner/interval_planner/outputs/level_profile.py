@@ -78,7 +78,7 @@ class LevelProfile:
 def level_profile(doc: dict, name: str) -> LevelProfile:
     """The :class:`LevelProfile` of path ``name`` of a 3-D plan's document: its nodes'
     levels as indices into ``settings.flight.flight_levels`` (the order of
-    :attr:`~interval_planner.outputs.plan_winds.PlanWinds.flight_levels` and
+    :attr:`~interval_planner.outputs.winds_of_plan.PlanWinds.flight_levels` and
     :func:`level_tas_mps`), each level's altitude (``level_altitude_m``), the change
     penalty, and the fuel table of the aircraft and the initial mass where the path has fuel.
 

@@ -1,6 +1,6 @@
 """Re-flying a path or a filed route by the planner's own rule, in time: the one evaluator of
 every report table (waypoints, EET/ETO, rounding costs, KML). The winds a plan's paths are
-re-flown on are :mod:`~interval_planner.outputs.plan_winds`'s; where a 3-D path flies each
+re-flown on are :mod:`~interval_planner.outputs.winds_of_plan`'s; where a 3-D path flies each
 level is :mod:`~interval_planner.outputs.level_profile`'s.
 
 The rule is the planner's link time (``_kernels.family_times`` and ``sweep_time``), in

@@ -28,8 +28,8 @@ from interval_planner.outputs.foxglove import write_foxglove_mcap
 from interval_planner.outputs.isa import flight_level, pressure_altitude_m
 from interval_planner.outputs.kml import write_kml
 from interval_planner.outputs.level_profile import level_profile, level_tas_mps
-from interval_planner.outputs.plan_winds import PlanWinds, plan_winds
 from interval_planner.outputs.reflight import RouteTimes, fly
+from interval_planner.outputs.winds_of_plan import PlanWinds, plan_winds
 from interval_planner.summary import (
     M_PER_NM,
     fuel_parts,
@@ -104,7 +104,7 @@ def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
 
     Every time is the one re-flight (:func:`~interval_planner.outputs.reflight.fly`: the
     plan's link rule, ground-speed model and earth, in time from the plan's departure) on
-    the wind each path was planned on (:func:`~interval_planner.outputs.plan_winds.
+    the wind each path was planned on (:func:`~interval_planner.outputs.winds_of_plan.
     plan_winds`): the path node by node, its routes cut into pieces of one grid column. The
     rounding cost of a filed route is its time minus that of the route through the exact
     meridian crossings.
@@ -114,7 +114,7 @@ def rounding_costs(doc: dict, winds: PlanWinds | MeanWind | None
     doc : dict
         A TrajectoryInterval document with status ok.
     winds : PlanWinds, MeanWind or None
-        What to fly on (:func:`~interval_planner.outputs.plan_winds.plan_winds`; a MeanWind
+        What to fly on (:func:`~interval_planner.outputs.winds_of_plan.plan_winds`; a MeanWind
         or None is turned into one).
 
     Returns
@@ -195,8 +195,8 @@ def filed_routes(doc: dict, winds: PlanWinds | Any = None) -> dict[str, FlightPl
     A 3-D plan's are flown level by level on its forecast's levels; given none (a MeanWind,
     None), its tables are the plan's own times (:func:`profile_plans`).
 
-    ``winds``: a :class:`~interval_planner.outputs.plan_winds.PlanWinds`, or what
-    :func:`~interval_planner.outputs.plan_winds.plan_winds` takes (the forecast, a MeanWind,
+    ``winds``: a :class:`~interval_planner.outputs.winds_of_plan.PlanWinds`, or what
+    :func:`~interval_planner.outputs.winds_of_plan.plan_winds` takes (the forecast, a MeanWind,
     None for still air)."""
     winds = winds if isinstance(winds, PlanWinds) else plan_winds(doc, winds)
     if profile.is_3d(doc) and winds.flight_levels is None:  # no levels' winds to fly on
@@ -290,7 +290,7 @@ def write_report(doc: dict, folder: str | PathLike[str], wind: MeanWind | None =
     forecast : WindEnsemble or WindIntervals, or a sequence of them, optional
         The forecast the plan was made on: each path is re-flown on the winds its plan used,
         in time from the plan's departure for a plan in time
-        (:func:`~interval_planner.outputs.plan_winds.plan_winds`); for a 3-D plan its
+        (:func:`~interval_planner.outputs.winds_of_plan.plan_winds`); for a 3-D plan its
         pressure levels (each link re-flown at its own level; without them the 3-D report
         shows the plan's own times, no winds and no rounding costs). The map shows the
         middle level's mean wind.
