@@ -84,12 +84,15 @@ class FrozenLinkFuel:
             raise ParameterError(f'{alt.size} level altitudes for {tas.size} levels, expected '
                                  'one per level')
         self.link_mass_kg = link_masses_kg(times.planner, interval_mass_kg)  # [n_cols, F]
-        n_cols, n_fam = self.link_mass_kg.shape
-        m = np.broadcast_to(self.link_mass_kg[None], (tas.size, n_cols, n_fam))
+        # A link's mass depends on its span only: the table at each (level, column, span).
+        spans, of_family = np.unique(times.planner.geometry.span, return_inverse=True)
+        first = np.array([int(np.argmax(of_family == i)) for i in range(spans.size)])
+        m = self.link_mass_kg[:, first]  # [n_cols, S]
+        m = np.broadcast_to(m[None], (tas.size,) + m.shape)
         v = np.broadcast_to(tas[:, None, None], m.shape)
         h = np.broadcast_to(alt[:, None, None], m.shape)
         #: [L, n_cols, F]: the fuel flow of each link [kg/s] at its mass.
-        self.fuel_flow_kgps = table.fuel_flow_kgps(m, v, h)
+        self.fuel_flow_kgps = table.fuel_flow_kgps(m, v, h)[:, :, of_family]
         weight = 1.0 if interval_weight is None else link_masses_kg(
             times.planner, interval_weight)[None]
         #: [L, n_cols, F]: each link's rate [kg/s]: its fuel flow times its weight (the

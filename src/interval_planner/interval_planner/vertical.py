@@ -184,7 +184,8 @@ class VerticalPlanner:
         near = np.empty((n_span, n_lev, 2, self.reach + 1, n_rows))
         dep_scratch = np.empty((n_span, n_lev, self.reach + 1, self.reach + 1, n_rows))
         block = max(1, int(costs.block)) if prefetch and not costs.needs_departures else 1
-        out = np.full((n_lev, block, n_fam, n_rows), np.inf, np.float32)
+        # (a slot is read only where the hook filled it: the windows' links on the grid)
+        out = np.empty((n_lev, block, n_fam, n_rows), np.float32)
         penalty = float(self.rule.change_penalty_s)
         if bound is not None and bound.go_cost.shape != cost.shape:
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
@@ -234,7 +235,7 @@ class VerticalPlanner:
         block's columns are not known before it is relaxed) while the previous block is
         relaxed."""
         g, n_cols, n_rows = self.planner.geometry, route.cols.size, cost.shape[2]
-        bufs = (out, np.full_like(out, np.inf))
+        bufs = (out, np.empty_like(out))
         starts = list(range(1, n_cols, block))
         # The rows a column may keep: every row, or with a bound those with a finite cost
         # to go at some level (the others are dropped, whatever their cost).

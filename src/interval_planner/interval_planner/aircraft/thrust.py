@@ -16,7 +16,7 @@ the limit when its mass is at most its level's.
 from __future__ import annotations
 
 import warnings
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -65,7 +65,20 @@ def max_cruise_mass_kg(code: str, tas_mps: npt.ArrayLike, alt_m: npt.ArrayLike, 
     ``+inf`` where the MTOW's does not."""
     ac = aircraft(code)
     v, h = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (tas_mps, alt_m)))
-    shape, v, h = v.shape, v.ravel(), h.ravel()
+    shape = v.shape
+    out = _max_cruise_mass_kg(ac.code, tuple(v.ravel().tolist()), tuple(h.ravel().tolist()),
+                              float(tol_kg))
+    return out.reshape(shape)
+
+
+@lru_cache(maxsize=256)
+def _max_cruise_mass_kg(code: str, tas_mps: tuple[float, ...], alt_m: tuple[float, ...],
+                        tol_kg: float) -> np.ndarray:
+    """:func:`max_cruise_mass_kg` on flat points, kept for the next plan of the same type,
+    speeds and levels (17 bisection steps of OpenAP's calls: 18 ms at 12 levels); the
+    array returned is read-only."""
+    ac = aircraft(code)
+    v, h = np.array(tas_mps), np.array(alt_m)
     lo, hi = np.full(v.size, ac.oew_kg), np.full(v.size, ac.mtow_kg)
     at_lo, at_hi = _margin(ac.code, lo, v, h), _margin(ac.code, hi, v, h)
     while np.any(hi - lo > tol_kg):
@@ -73,4 +86,5 @@ def max_cruise_mass_kg(code: str, tas_mps: npt.ArrayLike, alt_m: npt.ArrayLike, 
         ok = _margin(ac.code, mid, v, h) >= 0.0
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
     out = np.where(at_hi >= 0.0, np.inf, np.where(at_lo < 0.0, -np.inf, lo))
-    return out.reshape(shape)
+    out.flags.writeable = False
+    return out
