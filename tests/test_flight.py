@@ -218,7 +218,7 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     it keeps are the whole sweep's, from fewer nodes; its costs to go are at most the
     second pass's own (costs_to_go) wherever they are finite; path_cost is a path's cost as
     the sweep adds it, to the bit; and plan_fuel bounded plans as plan_fuel unbounded."""
-    from interval_planner.fuel_costs import mass_pass_bound, plan_fuel
+    from interval_planner.fuel_costs import ReferencePass, mass_pass_bound, plan_fuel
 
     planner, route, rule, alt, tas, times = fuel_case(rng, table, westbound, ci)
     n_cols = route.cols.size
@@ -235,7 +235,7 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     assert first.path_cost(lp, t, rule.change_penalty_s) == lp.path.time_s
     second = FrozenLinkFuel(times, table, alt, first_mass - rng.uniform(0.0, 3000.0), ci,
                             rng.uniform(0.85, 1.0, n_cols - 1))
-    bound = mass_pass_bound(second, first, first_cost, first_go,
+    bound = mass_pass_bound(second, ReferencePass(first, first_cost, first_go, lp),
                             second.path_cost(lp, t, rule.change_penalty_s))
     assert bound is not None
     full, full_pred = vp.sweep(route, second)
@@ -271,7 +271,7 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
 def test_a_pass_whose_thrust_limit_lifts_is_not_bounded(table, rng):
     """A link the first pass's thrust limit made unusable (inf) that the second pass may
     fly: no bound (the first pass's optimum says nothing of it)."""
-    from interval_planner.fuel_costs import mass_pass_bound
+    from interval_planner.fuel_costs import ReferencePass, mass_pass_bound
 
     planner, route, rule, alt, tas, times = fuel_case(rng, table)
     n_cols = route.cols.size
@@ -281,11 +281,12 @@ def test_a_pass_whose_thrust_limit_lifts_is_not_bounded(table, rng):
     first = FrozenLinkFuel(times, table, alt, heavy, level_max_mass_kg=limit)
     merged = np.full((n_cols, planner.geometry.span.size, planner.grid.lat.size), np.inf,
                      np.float32)
-    cost, _ = vp.sweep(route, first, merged=merged)
+    cost, pred = vp.sweep(route, first, merged=merged)
     go = vp.merged_costs_to_go(route, merged)
     second = FrozenLinkFuel(times, table, alt, light, level_max_mass_kg=limit)
-    assert mass_pass_bound(second, first, cost, go, 1e9) is None
-    assert mass_pass_bound(first, second, cost, go, 1e9) is not None
+    lp = vp.backtrack(route, cost, pred)
+    assert mass_pass_bound(second, ReferencePass(first, cost, go, lp), 1e9) is None
+    assert mass_pass_bound(first, ReferencePass(second, cost, go, lp), 1e9) is not None
 
 
 def test_link_masses_are_the_spanned_intervals_mean():
@@ -438,6 +439,46 @@ def test_members_bounded_are_the_unbounded_sweeps(rng, westbound):
         assert np.array_equal(plan.level_path.path.rows, want.path.rows)
         assert np.array_equal(plan.level_path.levels, want.levels)
         assert plan.time_s == want.time_s
+
+
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('objective', ['fuel', 'cost'])
+def test_fuel_members_bounded_by_the_hull_are_the_unbounded_plans(rng, westbound, objective):
+    """plan_members_3d bounds every pass of a fuel or cost plan's members by one whole sweep
+    on the members' hull (flight_members._hull_reference, fuel_costs.mass_pass_bound):
+    each member's path, levels, sweep cost and passes are those of plan_fuel without any
+    bound on that member's winds, to the bit; and the hull's bound drops nodes."""
+    from interval_planner import flight_members
+    from interval_planner.fuel_costs import first_profile, mass_pass_bound, plan_fuel
+
+    ens = ensembles(rng, n_members=5, spread=6.0)
+    config = PlannerConfig(**SMALL)
+    spec = FlightSpec('A359', fl_min=310, fl_max=370, change_penalty_s=5.0,
+                      objective=objective, cost_index_kg_per_min=30.0)
+    a, b = (B, A) if westbound else (A, B)
+    together = plan_members_3d(ens, spec, a, b, config)
+    setup = flight._prepare(ens, spec, a, b, config, None)
+    ci = 30.0 if objective == 'cost' else 0.0
+    reference = flight_members._hull_reference(setup)
+    fewer = []
+    for m, plan in enumerate(together):
+        times = flight._link_times(setup, [WindBound.member(e, m) for e in setup.levels], None)
+        want = plan_fuel(setup.vp, setup.route, times, setup.table, setup.alt_m,
+                         spec.mass_kg, ci, setup.vp.rule.change_penalty_s, bounded=False)
+        assert np.array_equal(plan.level_path.path.rows, want.level_path.path.rows)
+        assert np.array_equal(plan.level_path.levels, want.level_path.levels)
+        assert plan.level_path.time_s == want.level_path.time_s
+        assert plan.mass_passes == want.passes
+        masses, weight = first_profile(setup.vp, setup.route, times, setup.table,
+                                       setup.alt_m, spec.mass_kg)
+        hook = FrozenLinkFuel(times, setup.table, setup.alt_m, masses, ci, weight)
+        t = times.along(reference.path)
+        bound = mass_pass_bound(hook, reference, hook.path_cost(
+            reference.path, t, setup.vp.rule.change_penalty_s))
+        full, _ = setup.vp.sweep(setup.route, hook)
+        kept, _ = setup.vp.sweep(setup.route, hook, bound=bound)
+        fewer.append(np.isfinite(kept).sum() < np.isfinite(full).sum())
+    assert any(fewer)
 
 
 def test_members_in_time_bounded_are_the_unbounded_sweeps(rng):

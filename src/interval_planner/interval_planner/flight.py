@@ -60,6 +60,7 @@ from interval_planner.aircraft.fuel import TABLE_ALT_MIN_M
 from interval_planner.errors import ParameterError
 from interval_planner.flight_path import FlightInterval, FlightPath, thrust_warning
 from interval_planner.fuel_costs import (
+    ReferencePass,
     ThrustLimited,
     plan_fuel,
     still_air_masses_kg,
@@ -431,22 +432,23 @@ def _link_times(setup: _Setup, bounds: Sequence[WindBound], fine) -> FrozenLinkT
                            fine, setup.tas_mps)
 
 
-def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool = True
-               ) -> list[FlightPath]:
+def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool = True,
+               reference: ReferencePass | None = None) -> list[FlightPath]:
     """One frozen plan per item of ``bounds``, two at a time (the kernels release the GIL),
     only two hooks' winds held at once (a member's winds are its own: 31 MB a hook on the
     paper grid at 6 levels). ``share`` (the interval's two bounds): a pair's hooks are
     built first, in this thread, on one fine-wind cache (they share coarse arrays); else
     (members) each task builds its own hook and sweeps it, so that neither waits for the
-    other's."""
+    other's. ``reference`` (members) bounds each fuel or cost plan, as :func:`plan_fuel`'s.
+    """
     if len(bounds) == 1:  # one sweep: its cost blocks filled in a second thread
         hook = _link_times(setup, bounds[0], None)  # (its route's columns only)
         return [_solve_frozen(setup, hook, prefetch=True)]
     out: list[FlightPath] = []
     with ThreadPoolExecutor(2) as pool:
         if not share:
-            return list(pool.map(lambda b: _solve_frozen(setup, _link_times(setup, b, None)),
-                                 bounds))
+            return list(pool.map(lambda b: _solve_frozen(setup, _link_times(setup, b, None),
+                                                         reference=reference), bounds))
         for start in range(0, len(bounds), 2):
             fine = setup.planner.fine_winds()
             hooks = [_link_times(setup, b, fine) for b in bounds[start:start + 2]]
@@ -454,8 +456,8 @@ def _solve_all(setup: _Setup, bounds: Sequence[Sequence[WindBound]], share: bool
     return out
 
 
-def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False
-                  ) -> FlightPath:
+def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False,
+                  reference: ReferencePass | None = None) -> FlightPath:
     vp, route, spec = setup.vp, setup.route, setup.spec
     penalty_s = spec.change_penalty_s
     if spec.objective == 'time':
@@ -467,11 +469,16 @@ def _solve_frozen(setup: _Setup, times: FrozenLinkTimes, prefetch: bool = False
     assert table is not None and m0 is not None
     ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
     fp = plan_fuel(vp, route, times, table, setup.alt_m, m0, ci, penalty_s, prefetch=prefetch,
-                   level_max_mass_kg=setup.max_mass_kg if spec.thrust_limit else None)
+                   level_max_mass_kg=_level_max_mass(setup), reference=reference)
     lp, t, ff = fp.level_path, fp.link_times_s, fp.fuel_flow_kgps
     leg = t + penalty_s * (np.diff(lp.levels) != 0)
     estimate = float(np.sum(leg * (ff + ci / 60.0)))
     return _flight_path(setup, lp, leg, estimate, fp.passes)
+
+
+def _level_max_mass(setup: _Setup) -> np.ndarray | None:
+    """The thrust limit of each level [kg] where the spec limits, else None."""
+    return setup.max_mass_kg if setup.spec.thrust_limit else None
 
 
 def _leg_times(lp: LevelPath) -> np.ndarray:

@@ -1,8 +1,11 @@
 """The probability method in 3-D: every member's own optimum (:func:`plan_members_3d`), on
 the setup of :func:`interval_planner.flight.plan_flight` (the same levels, TAS per level and
-climb limits: the ensemble's). For the time objective the members' sweeps after the first are
-bounded (:meth:`~interval_planner.vertical.VerticalPlanner.solve_bounded`, docs/method.md
-"Bounded sweeps"): the same paths to the bit, a fraction of the work."""
+climb limits: the ensemble's). The members' sweeps are bounded (docs/method.md "Bounded
+sweeps"): for the time objective those after the first
+(:meth:`~interval_planner.vertical.VerticalPlanner.solve_bounded`), for fuel and cost every
+pass of every member, by one whole sweep on the members' hull
+(:func:`~interval_planner.fuel_costs.mass_pass_bound`): the same paths to the bit, a
+fraction of the work."""
 
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ from interval_planner.flight import (
     _flight_path,
     _in_time_objective,
     _leg_times,
+    _level_max_mass,
     _link_times,
     _one_line,
     _prepare,
@@ -28,6 +32,12 @@ from interval_planner.flight import (
     _time_limited,
 )
 from interval_planner.flight_path import FlightPath
+from interval_planner.fuel_costs import (
+    FrozenLinkFuel,
+    ReferencePass,
+    first_profile,
+    reference_pass,
+)
 from interval_planner.link_costs import LinkCosts
 from interval_planner.planner import Planner, PlannerConfig, WindBound
 from interval_planner.timed import WindSeries
@@ -74,11 +84,14 @@ def plan_members_3d(stack: Sequence[WindEnsemble], spec: FlightSpec,
 
 def _solve_members(setup: _Setup, members: Sequence[Sequence[WindBound]]
                    ) -> list[FlightPath]:
-    """Every member's own frozen plan, as :func:`_solve_all`'s; for the time objective the
-    sweeps after the first bounded (:meth:`VerticalPlanner.solve_bounded`: the same paths
-    and times, a fraction of the work) by the members' hull (:func:`_hull_costs_to_go`)."""
-    if setup.spec.objective != 'time' or len(members) < 3:
+    """Every member's own frozen plan, as :func:`_solve_all`'s, from three members on
+    bounded by the members' hull (the same paths and times, a fraction of the work): for
+    the time objective the sweeps after the first (:meth:`VerticalPlanner.solve_bounded`,
+    :func:`_hull_costs_to_go`), for fuel and cost each pass (:func:`_hull_reference`)."""
+    if len(members) < 3:
         return _solve_all(setup, members, share=False)
+    if setup.spec.objective != 'time':
+        return _solve_all(setup, members, share=False, reference=_hull_reference(setup))
     wrap = _time_limited(setup)
 
     def maker(bounds: Sequence[WindBound]) -> Callable[[], LinkCosts]:
@@ -93,15 +106,40 @@ def _solve_members(setup: _Setup, members: Sequence[Sequence[WindBound]]
     return [_flight_path(setup, lp, _leg_times(lp), lp.time_s, None) for lp in paths]
 
 
-def _hull_costs_to_go(setup: _Setup, steps: Sequence[int]) -> np.ndarray:
-    """A lower bound of every node's time to the destination in every member's winds at
-    any time between the ``steps``: :meth:`VerticalPlanner.costs_to_go` on the members'
-    hull over those steps (per coarse node and component their least and largest wind),
-    each link at its fastest ends. No member's link is faster (the interpolation and the
-    link time are monotone float32 operations; in time a wind is a blend of two steps)."""
+def _hull(setup: _Setup, steps: Sequence[int]) -> list[WindBound]:
+    """The members' hull over the ``steps``, per level: per coarse node and component
+    their least and largest wind, each link at its fastest ends. No member's link is faster
+    (the interpolation and the link time are monotone float32 operations; in time a wind
+    is a blend of two steps)."""
     hull = []
     for e in setup.levels:
         north, east = e.north_mps[list(steps)], e.east_mps[list(steps)]
         hull.append(WindBound(north.min(axis=(0, 1)), north.max(axis=(0, 1)),
                               east.min(axis=(0, 1)), east.max(axis=(0, 1)), True))
-    return setup.vp.costs_to_go(setup.route, _link_times(setup, hull, None))
+    return hull
+
+
+def _hull_costs_to_go(setup: _Setup, steps: Sequence[int]) -> np.ndarray:
+    """A lower bound of every node's time to the destination in every member's winds at
+    any time between the ``steps``: :meth:`VerticalPlanner.costs_to_go` on the members'
+    hull (:func:`_hull`)."""
+    return setup.vp.costs_to_go(setup.route, _link_times(setup, _hull(setup, steps), None))
+
+
+def _hull_reference(setup: _Setup) -> ReferencePass:
+    """What bounds every member's fuel or cost sweeps (:func:`~interval_planner.fuel_costs.
+    mass_pass_bound`): the whole sweep on the members' hull (:func:`_hull`: no member's link
+    time is below its) at the members' first mass profile and costates
+    (:func:`~interval_planner.fuel_costs.first_profile`, the same for every member), its
+    cost blocks filled beside it."""
+    spec, table = setup.spec, setup.table
+    assert table is not None and spec.mass_kg is not None
+    times = _link_times(setup, _hull(setup, [0]), None)
+    masses, weight = first_profile(setup.vp, setup.route, times, table, setup.alt_m,
+                                   spec.mass_kg)
+    if masses is None:  # (plan_fuel's first pass then flies the initial mass)
+        masses = np.full(setup.route.cols.size - 1, float(spec.mass_kg))
+    ci = spec.cost_index_kg_per_min if spec.objective == 'cost' else 0.0
+    hook = FrozenLinkFuel(times, table, setup.alt_m, masses, ci, weight,
+                          _level_max_mass(setup))
+    return reference_pass(setup.vp, setup.route, hook, prefetch=True)

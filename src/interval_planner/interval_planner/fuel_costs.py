@@ -41,9 +41,9 @@ from interval_planner.link_costs import FROZEN_BLOCK, FrozenLinkTimes, LinkCosts
 from interval_planner.planner import Planner, Route
 from interval_planner.vertical import LevelPath, VerticalPlanner
 
-__all__ = ['FrozenLinkFuel', 'FuelPlan', 'ThrustLimited', 'costates', 'interval_fuel_kg',
-           'link_masses_kg', 'mass_pass_bound', 'plan_fuel', 'still_air_masses_kg',
-           'thrust_factor']
+__all__ = ['FrozenLinkFuel', 'FuelPlan', 'ReferencePass', 'ThrustLimited', 'costates',
+           'first_profile', 'interval_fuel_kg', 'link_masses_kg', 'mass_pass_bound',
+           'plan_fuel', 'reference_pass', 'still_air_masses_kg', 'thrust_factor']
 
 
 def link_masses_kg(planner: Planner, interval_mass_kg: np.ndarray) -> np.ndarray:
@@ -235,15 +235,59 @@ class FuelPlan:
     passes: int
 
 
+@dataclass(frozen=True, eq=False)
+class ReferencePass:
+    """A whole fuel or cost sweep that bounds others (:func:`mass_pass_bound`): its hook
+    (the rates), its cost table from the origin ``[L, n_cols, n_rows]``, its costs to go on
+    the graph with the levels merged ``[n_cols, n_rows]`` and its path. Its link times must
+    be nowhere above those of the sweeps it bounds: the same winds (a plan's own first
+    pass) or the fastest ends of theirs (the members' hull)."""
+
+    hook: FrozenLinkFuel
+    cost: np.ndarray
+    go: np.ndarray
+    path: LevelPath
+
+
+def reference_pass(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
+                   prefetch: bool = False) -> ReferencePass:
+    """The whole sweep of ``hook``, its link costs merged over the levels as it relaxes them
+    (38 MB on the paper grid at 12 levels), backtracked: a :class:`ReferencePass`."""
+    g, n_rows = vp.planner.geometry, vp.planner.grid.lat.size
+    merged = np.full((route.cols.size, g.span.size, n_rows), np.inf, np.float32)
+    cost, pred = vp.sweep(route, hook, prefetch, merged=merged)
+    return ReferencePass(hook, cost, vp.merged_costs_to_go(route, merged),
+                         vp.backtrack(route, cost, pred))
+
+
+def first_profile(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes,
+                  table: FuelTable, alt_m: np.ndarray, mass_kg: float,
+                  first_masses_kg: np.ndarray | None = None
+                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The first pass's mass profile and costates (:func:`plan_fuel`): ``first_masses_kg``
+    or the still-air estimate's (:func:`still_air_masses_kg`), with the still-air flight's
+    costates; (None, None) where even still air runs the aircraft below its OEW."""
+    tas, alt = times.tas_mps, np.asarray(alt_m, dtype=np.float64)
+    first = _still_air(times.planner, route, tas, table, alt, vp.usable(route), mass_kg)
+    if first_masses_kg is None:
+        first_masses_kg = None if first is None else first[0]
+    if first is None or first_masses_kg is None:
+        return first_masses_kg, None
+    lev0, tau0 = first[1], first[2]
+    m = np.asarray(first_masses_kg, dtype=np.float64)
+    return m, costates(table, m, np.full(m.size, tau0), np.full(m.size, tas[lev0]),
+                       np.full(m.size, alt[lev0]))
+
+
 def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: FuelTable,
               alt_m: np.ndarray, mass_kg: float, cost_index_kg_per_min: float = 0.0,
               penalty_s: float = 0.0, first_masses_kg: np.ndarray | None = None,
               prefetch: bool = False, level_max_mass_kg: np.ndarray | None = None,
-              bounded: bool = True) -> FuelPlan:
+              bounded: bool = True, reference: ReferencePass | None = None) -> FuelPlan:
     """The fuel (CI 0) or cost plan on frozen winds: the sweep with :class:`FrozenLinkFuel`
     at a mass profile iterated by :func:`~interval_planner.aircraft.iterate_mass` (until the
     fuel changes by under 0.1 %), each link weighted by its costate on the previous pass's
-    path (the first pass on the still-air estimate's, :func:`still_air_masses_kg`).
+    path (the first pass at :func:`first_profile`'s).
 
     Each pass's fuel, and the next pass's profile and costates, are its path flown by
     :func:`burn_along` (RK4, level-change penalties flown at the new level), not the
@@ -252,43 +296,36 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
     ``first_masses_kg`` (default :func:`still_air_masses_kg`) is the first pass's profile;
     ``prefetch`` as :meth:`VerticalPlanner.sweep`'s; ``level_max_mass_kg`` as
     :class:`FrozenLinkFuel`'s (the thrust limit). With ``bounded`` (the default) every pass
-    after the first sweeps only the nodes that :func:`mass_pass_bound` keeps: the same
-    paths, from a fraction of the nodes.
+    after the first sweeps only the nodes that :func:`mass_pass_bound` keeps, from the first
+    pass (a :class:`ReferencePass`), or every pass from ``reference`` where given (links
+    nowhere slower than this plan's: the members' hull): the same paths, from a fraction of
+    the nodes.
     """
-    n_cols, n_rows = route.cols.size, vp.planner.grid.lat.size
+    n_cols = route.cols.size
     g = times.planner.geometry
     tas = times.tas_mps
     alt = np.asarray(alt_m, dtype=np.float64)
-    first = _still_air(times.planner, route, tas, table, alt, vp.usable(route), mass_kg)
-    if first_masses_kg is None and first is not None:
-        first_masses_kg = first[0]
+    first_masses_kg, first_weight = first_profile(vp, route, times, table, alt, mass_kg,
+                                                  first_masses_kg)
     # The costates of the previous pass's path (the first pass: of the still-air estimate).
-    weight: list[np.ndarray | None] = [None]
-    if first is not None and first_masses_kg is not None:
-        lev0, tau0 = first[1], first[2]
-        m = np.asarray(first_masses_kg, dtype=np.float64)
-        weight[0] = costates(table, m, np.full(m.size, tau0), np.full(m.size, tas[lev0]),
-                             np.full(m.size, alt[lev0]))
-    #: The first pass's hook, whole cost table and merged costs to go, and the last path
-    #: and its link times: what bounds the passes after the first.
-    first_pass: list = []
+    weight: list[np.ndarray | None] = [first_weight]
+    #: The pass that bounds the others, and the last path and its link times.
+    ref: list[ReferencePass | None] = [reference if bounded else None]
     last: list = []
 
     def solve(interval_mass_kg: np.ndarray):
         hook = FrozenLinkFuel(times, table, alt, interval_mass_kg, cost_index_kg_per_min,
                               weight[0], level_max_mass_kg)
-        if not first_pass:  # whole: its tables bound the other passes
-            merged = np.full((n_cols, g.span.size, n_rows), np.inf, np.float32) \
-                if bounded else None  # (38 MB on the paper grid at 12 levels)
-            cost, pred = vp.sweep(route, hook, prefetch, merged=merged)
-            go = None if merged is None else vp.merged_costs_to_go(route, merged)
-            first_pass[:] = [hook, cost, go]
-            lp = vp.backtrack(route, cost, pred)
-        else:
-            first_hook, first_cost, first_go = first_pass
-            bound = None if first_go is None else mass_pass_bound(
-                hook, first_hook, first_cost, first_go,
-                hook.path_cost(last[0], last[1], vp.rule.change_penalty_s))
+        r = ref[0]
+        if r is None and bounded and not last:  # whole: it bounds the other passes
+            r = ref[0] = reference_pass(vp, route, hook, prefetch)
+            lp = r.path
+        elif r is None:
+            lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch))
+        else:  # the limit: the last path, or the reference's, on this pass's costs
+            prev, prev_t = last if last else (r.path, times.along(r.path))
+            bound = mass_pass_bound(hook, r, hook.path_cost(prev, prev_t,
+                                                            vp.rule.change_penalty_s))
             lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch, bound))
         t = times.along(lp)
         last[:] = [lp, t]
@@ -319,23 +356,23 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
 RATIO_MARGIN, LIMIT_RTOL = 1e-6, 1e-9
 
 
-def mass_pass_bound(hook: FrozenLinkFuel, first: FrozenLinkFuel, first_cost: np.ndarray,
-                    first_go: np.ndarray, path_cost: float) -> SweepBound | None:
-    """What bounds a pass of :func:`plan_fuel` after the first, from the first pass's
-    whole sweep: its costs from the origin ``first_cost[L, n_cols, n_rows]`` and its costs
-    to go on the merged graph ``first_go[n_cols, n_rows]``
-    (:meth:`~VerticalPlanner.merged_costs_to_go`, a lower bound at every level).
+def mass_pass_bound(hook: FrozenLinkFuel, reference: ReferencePass, path_cost: float
+                    ) -> SweepBound | None:
+    """What bounds a sweep of :func:`plan_fuel` (a pass after the first, or a member's) from
+    a whole one, ``reference``: its costs from the origin and its costs to go on the merged
+    graph (:meth:`~VerticalPlanner.merged_costs_to_go`, a lower bound at every level).
 
-    The passes' link times are the same; only the rates change (mass, costate). With
-    ``rho[k]`` the least ratio of this pass's rate to the first's over the links into column
-    k, every path's cost from the origin to a node of column k is at least ``min(rho[1..k])``
-    times the first pass's optimum there, and its cost to go at least ``min(rho[k+1..])``
-    times ``first_go``. The limit is ``path_cost``, the cost of a path the sweep could take
-    on this pass's costs (the previous pass's, :meth:`FrozenLinkFuel.path_cost`); a node
-    whose two bounds add up to more lies on no optimal path and is dropped before the sweep
-    (cost to go inf: its links are neither computed nor relaxed). None (sweep unbounded)
-    where a link unusable in the first pass is usable in this one (a thrust limit that a
-    lighter profile lifts)."""
+    The reference's link times are nowhere above this sweep's (the same winds, or the
+    fastest ends of them); the rates may differ (mass, costate). With ``rho[k]`` the least
+    ratio of this sweep's rate to the reference's over the links into column k, every
+    path's cost from the origin to a node of column k is at least ``min(rho[1..k])`` times
+    the reference's optimum there, and its cost to go at least ``min(rho[k+1..])`` times the
+    reference's merged one. The limit is ``path_cost``, the cost of a path the sweep could
+    take on this sweep's costs (the previous pass's, :meth:`FrozenLinkFuel.path_cost`); a
+    node whose two bounds add up to more lies on no optimal path and is dropped before the
+    sweep (cost to go inf: its links are neither computed nor relaxed). None (sweep
+    unbounded) where a link unusable in the reference (thrust limit) is usable here."""
+    first, first_cost, first_go = reference.hook, reference.cost, reference.go
     r1, r2 = first.rate, hook.rate  # [L, n_cols, F]
     if np.any(np.isinf(r1) & np.isfinite(r2)):
         return None
