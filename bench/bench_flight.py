@@ -21,7 +21,8 @@
    bench_openap_top.py); (b) the 2-D interval plan (FL350), the 3-D interval plan of 6
    levels (FL290..FL390, grey intervals of the 34 members, time) (target <= 8x the 2-D) and
    the 34 members' own 3-D plans (``plan_members_3d``, target < 5 s; and in time, on 3
-   valid times 3 h apart, departing at the first), with peak memory
+   valid times 3 h apart, departing at the first; and for fuel, against the same members
+   each bounded by its own first pass only, the baseline of the run), with peak memory
    (``tracemalloc``: what Python and numpy hold at once) and the process's peak RSS.
 
 Usage: .venv/bin/python bench/bench_flight.py [GFS_FILE] [--speed]   (about 2 min; --speed:
@@ -286,6 +287,19 @@ def _load() -> str:
     return 'load {:.1f} {:.1f} {:.1f}'.format(*os.getloadavg())
 
 
+def _without_hull(fn):
+    """``fn()`` with the fuel members' hull bound off (each member's passes then bounded by
+    its own first pass only, as before the hull bound): the baseline of the same run."""
+    from interval_planner import flight_members
+
+    hull = flight_members._hull_reference
+    flight_members._hull_reference = lambda setup: None
+    try:
+        return fn()
+    finally:
+        flight_members._hull_reference = hull
+
+
 def speed() -> None:
     import dataclasses
     import resource
@@ -330,6 +344,7 @@ def speed() -> None:
         axis_lat_deg=base.axis_lat_deg + shift), n_steps=3).replace(level_pa=h * 100.0)
         for h, s, shift in TOP_LEVELS]
     spec = FlightSpec('A359', fl_min=290, fl_max=390)
+    fuel_spec = dataclasses.replace(spec, objective='fuel')
     route = ((30.0, -90.0), (60.0, 10.0))
     two_d = quantify(ens[3], 'grey')  # 250 hPa, about FL340
     config = dataclasses.replace(PlannerConfig(), tas_mps=float(
@@ -345,7 +360,11 @@ def speed() -> None:
                                                                    planner=planner)),
                      ('34 members in 3-D, in time', lambda: plan_members_3d(
                          series, spec, *route, planner=planner,
-                         departure=series[0].valid_times[0]))):
+                         departure=series[0].valid_times[0])),
+                     ('34 members in 3-D, fuel', lambda: plan_members_3d(
+                         ens, fuel_spec, *route, planner=planner)),
+                     ('  the same, not by the hull', lambda: _without_hull(
+                         lambda: plan_members_3d(ens, fuel_spec, *route, planner=planner)))):
         w, c, _ = _timed(fn, repeat=1 if 'members' in name else 3)
         tracemalloc.start()
         fn()
@@ -353,6 +372,9 @@ def speed() -> None:
         tracemalloc.stop()
         rows[name] = w
         print(f'   {name:<30} {w:6.2f} s wall, {c:6.2f} s CPU, peak {peak:6.0f} MB held')
+    print(f'   fuel members bounded by the hull: '
+          f'{rows["  the same, not by the hull"] / rows["34 members in 3-D, fuel"]:.2f}x '
+          'faster than each bounded by its own first pass only')
     over = rows['3-D interval (FL290..FL390)'] / rows['2-D interval (250 hPa)']
     members = rows['34 members in 3-D']
     print(f'   3-D / 2-D: {over:.1f}x (target <= {OVER_2D:g}x: '

@@ -126,11 +126,10 @@ def dijkstra_costs(planner, route, rule, winds, tas, link_rate):
     return best
 
 
-@pytest.mark.parametrize('model', ['paper', 'triangle'])
-@pytest.mark.parametrize('span', [1, 2])
-@pytest.mark.parametrize('westbound', [False, True])
-@pytest.mark.parametrize('ci', [0.0, 40.0], ids=['fuel', 'cost'])
-def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westbound, ci):
+def fuel_case(rng, westbound=False, span=2, model='paper'):
+    """A fuel hook's pieces on the small grid: planner, route, rule (four levels, random
+    climb limits and penalty), level altitudes and TAS (Mach 0.85, ISA), frozen link times
+    on random winds."""
     planner = planner_for(model, span)
     route = planner.route(*((B, A) if westbound else (A, B)))
     levels = (310, 330, 350, 370)
@@ -138,11 +137,19 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     rule = LevelRule(levels, up, down, change_penalty_s=float(rng.uniform(0.0, 30.0)))
     alt = np.array([flight_level_altitude_m(fl) for fl in levels])
     tas = np.array([tas_from_mach(0.85, None, flight_level_pressure_pa(fl)) for fl in levels])
+    times = FrozenLinkTimes(planner, route, random_bounds(rng, len(levels)), tas_mps=tas)
+    return planner, route, rule, alt, tas, times
+
+
+@pytest.mark.parametrize('model', ['paper', 'triangle'])
+@pytest.mark.parametrize('span', [1, 2])
+@pytest.mark.parametrize('westbound', [False, True])
+@pytest.mark.parametrize('ci', [0.0, 40.0], ids=['fuel', 'cost'])
+def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westbound, ci):
+    planner, route, rule, alt, tas, times = fuel_case(rng, westbound, span, model)
     n_cols = route.cols.size
     interval_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
     weight = rng.uniform(0.9, 1.0, n_cols - 1)  # costates (fuel_costs.costates) of a path
-    bounds = random_bounds(rng, len(levels))
-    times = FrozenLinkTimes(planner, route, bounds, tas_mps=tas)
     hook = FrozenLinkFuel(times, table, alt, interval_mass, ci, weight)
     vp = VerticalPlanner(planner, rule)
     cost, pred = vp.sweep(route, hook)
@@ -162,20 +169,6 @@ def test_fuel_and_cost_sweeps_equal_a_3d_dijkstra(rng, table, model, span, westb
     assert np.any((came_from >= 0) & (came_from != np.arange(4)[:, None, None]))  # changes
 
 
-def fuel_case(rng, table, westbound=False, ci=0.0, span=2):
-    """A fuel hook's pieces on the small grid: planner, route, rule (random climb limits
-    and penalty), level altitudes and TAS, frozen link times."""
-    planner = planner_for('paper', span)
-    route = planner.route(*((B, A) if westbound else (A, B)))
-    levels = (310, 330, 350, 370)
-    up, down = climb_steps(planner, levels, *rng.uniform(0.5, 8.0, 2), 260.0)
-    rule = LevelRule(levels, up, down, change_penalty_s=float(rng.uniform(0.0, 30.0)))
-    alt = np.array([flight_level_altitude_m(fl) for fl in levels])
-    tas = np.array([tas_from_mach(0.85, None, flight_level_pressure_pa(fl)) for fl in levels])
-    times = FrozenLinkTimes(planner, route, random_bounds(rng, len(levels)), tas_mps=tas)
-    return planner, route, rule, alt, tas, times
-
-
 @pytest.mark.parametrize('westbound', [False, True])
 def test_merged_costs_to_go_are_the_free_level_graphs_and_bound_the_3d_ones(rng, table,
                                                                           westbound):
@@ -184,7 +177,7 @@ def test_merged_costs_to_go_are_the_free_level_graphs_and_bound_the_3d_ones(rng,
     at every node the sweep reached at most the 3-D costs to go of the rule's graph
     (costs_to_go) at any level; the merging leaves the sweep's own costs as they are,
     prefetched or not."""
-    planner, route, rule, alt, tas, times = fuel_case(rng, table, westbound)
+    planner, route, rule, alt, tas, times = fuel_case(rng, westbound)
     n_cols, n_lev = route.cols.size, len(rule.flight_levels)
     mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
     vp = VerticalPlanner(planner, rule)
@@ -220,7 +213,7 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     the sweep adds it, to the bit; and plan_fuel bounded plans as plan_fuel unbounded."""
     from interval_planner.fuel_costs import ReferencePass, mass_pass_bound, plan_fuel
 
-    planner, route, rule, alt, tas, times = fuel_case(rng, table, westbound, ci)
+    planner, route, rule, alt, tas, times = fuel_case(rng, westbound)
     n_cols = route.cols.size
     vp = VerticalPlanner(planner, rule)
     first_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
@@ -273,7 +266,7 @@ def test_a_pass_whose_thrust_limit_lifts_is_not_bounded(table, rng):
     fly: no bound (the first pass's optimum says nothing of it)."""
     from interval_planner.fuel_costs import ReferencePass, mass_pass_bound
 
-    planner, route, rule, alt, tas, times = fuel_case(rng, table)
+    planner, route, rule, alt, tas, times = fuel_case(rng)
     n_cols = route.cols.size
     vp = VerticalPlanner(planner, rule)
     heavy, light = np.full(n_cols - 1, 250_000.0), np.full(n_cols - 1, 200_000.0)
