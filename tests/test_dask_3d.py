@@ -30,6 +30,7 @@ from interval_planner.planner import PlannerConfig
 from interval_planner.scheduler import Job, Limits
 from interval_planner.wire import PlanRequest, forecast_info, result_to_doc
 from msgs_json import decode, encode
+from tests.tls_cluster import tls_cluster
 from wind_ingest import SyntheticJet, synthetic_ensemble
 from wind_ingest import wire as forecast_wire
 
@@ -58,20 +59,7 @@ def tls(certs) -> TlsFiles:
 def cluster(certs):
     """A scheduler and two worker processes (one thread each) on tls://127.0.0.1: the
     workers unpickle what the client sends, as on a cluster of other hosts."""
-    import logging
-
-    from distributed import LocalCluster
-    from distributed.security import Security
-
-    security = Security(
-        tls_ca_file=str(certs['ca']), require_encryption=True,
-        tls_scheduler_cert=str(certs['scheduler']),
-        tls_scheduler_key=str(certs['scheduler-key']),
-        tls_worker_cert=str(certs['worker']), tls_worker_key=str(certs['worker-key']),
-        tls_client_cert=str(certs['client']), tls_client_key=str(certs['client-key']))
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
-                      dashboard_address='127.0.0.1:0', protocol='tls://', security=security,
-                      silence_logs=logging.ERROR) as local:
+    with tls_cluster(certs, n_workers=2, processes=True) as local:
         yield local
 
 

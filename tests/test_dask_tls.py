@@ -13,6 +13,7 @@ import pytest
 from interval_planner.dask_certs import ROLES, main, make_cluster_certificates
 from interval_planner.dask_link import TlsFiles, open_client, transport_problem, with_deadline
 from interval_planner.errors import DaskUnavailable, FleetError, ParameterError
+from tests.tls_cluster import tls_cluster as local_tls_cluster
 
 
 @pytest.fixture(scope='module')
@@ -24,22 +25,8 @@ def certs(tmp_path_factory):
 def tls_cluster(certs):
     """A scheduler and one worker (threads of this process) on tls://127.0.0.1, mutual TLS
     with the cluster's certificates."""
-    import logging
-
-    from distributed import LocalCluster
-    from distributed.security import Security
-
-    security = Security(
-        tls_ca_file=str(certs['ca']), require_encryption=True,
-        tls_scheduler_cert=str(certs['scheduler']),
-        tls_scheduler_key=str(certs['scheduler-key']),
-        tls_worker_cert=str(certs['worker']), tls_worker_key=str(certs['worker-key']),
-        tls_client_cert=str(certs['client']), tls_client_key=str(certs['client-key']))
-    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                           host='127.0.0.1', dashboard_address='127.0.0.1:0',
-                           protocol='tls://', security=security, silence_logs=logging.ERROR)
-    yield cluster
-    cluster.close()
+    with local_tls_cluster(certs, n_workers=1, processes=False) as cluster:
+        yield cluster
 
 
 def _client_files(certs) -> TlsFiles:
