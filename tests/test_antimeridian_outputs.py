@@ -119,20 +119,28 @@ def continuous(path):
     return lon, lat
 
 
-def crossing_latitudes(path):
-    """Latitude of every crossing of 180 + 360 k, linear in (lon, lat) between nodes, or the
-    node's own where a node lies on it (and the path goes on to the other side)."""
-    lon, lat = continuous(path)
+def crossing_values(path, values):
+    """``values`` (one per node) at every crossing of 180 + 360 k, linear in longitude
+    between nodes, or the node's own where a node lies on it (and the path goes on to the
+    other side)."""
+    lon, _ = continuous(path)
+    v = np.asarray(values, dtype=float)
     out = []
     for i in range(lon.size - 1):
         a, b = lon[i], lon[i + 1]
         for k in range(-2, 3):
             m = 180.0 + 360.0 * k
             if min(a, b) < m < max(a, b):
-                out.append(lat[i] + (m - a) / (b - a) * (lat[i + 1] - lat[i]))
+                out.append(v[i] + (m - a) / (b - a) * (v[i + 1] - v[i]))
             elif a == m and 0 < i and (lon[i - 1] - m) * (b - m) < 0:
-                out.append(lat[i])
+                out.append(v[i])
     return out
+
+
+def crossing_latitudes(path):
+    """Latitude of every crossing of 180 + 360 k, linear in (lon, lat) between nodes, or the
+    node's own where a node lies on it (and the path goes on to the other side)."""
+    return crossing_values(path, continuous(path)[1])
 
 
 def great_circle_latitude(p, q, lon_deg=180.0):
@@ -405,18 +413,7 @@ def pacific_3d():
 def crossing_altitudes(path, altitude_m):
     """Altitude [m] at every crossing of 180 + 360 k, linear in longitude between nodes as
     :func:`crossing_latitudes`' latitude, or the node's own where a node lies on it."""
-    lon, _ = continuous(path)
-    alt = np.asarray(altitude_m, dtype=float)
-    out = []
-    for i in range(lon.size - 1):
-        a, b = lon[i], lon[i + 1]
-        for k in range(-2, 3):
-            m = 180.0 + 360.0 * k
-            if min(a, b) < m < max(a, b):
-                out.append(alt[i] + (m - a) / (b - a) * (alt[i + 1] - alt[i]))
-            elif a == m and 0 < i and (lon[i - 1] - m) * (b - m) < 0:
-                out.append(alt[i])
-    return out
+    return crossing_values(path, altitude_m)
 
 
 def _kml_lines_3d(doc):
