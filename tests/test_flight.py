@@ -2,6 +2,7 @@
 sweeps against an independent 3-D Dijkstra, free against fixed levels, the mass iteration
 against an exact integration of OpenAP, every member inside the bracket, and bad input."""
 
+import dataclasses
 import heapq
 import json
 import math
@@ -204,6 +205,42 @@ def test_merged_costs_to_go_are_the_free_level_graphs_and_bound_the_3d_ones(rng,
 
 
 @pytest.mark.parametrize('westbound', [False, True])
+def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, westbound):
+    """merged_reference, the first pass's bound without a 3-D sweep: its merged costs are
+    the sweep's own link costs' least over the usable levels, to the bit (the sweep's
+    ``merged``); its one-level sweeps forwards and backwards bound the 3-D costs from the
+    origin and to go at every level (the backwards one equal to merged_costs_to_go); its
+    path, at one level, costs on the hook what the 3-D sweep's arithmetic gives it and no
+    less than the 3-D optimum; a rule with a start level gets none."""
+    from interval_planner.fuel_costs import _merged_backward, merged_reference
+
+    planner, route, rule, alt, tas, times = fuel_case(rng, westbound)
+    n_cols = route.cols.size
+    mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
+    vp = VerticalPlanner(planner, rule)
+    hook = FrozenLinkFuel(times, table, alt, mass, 20.0, rng.uniform(0.85, 1.0, n_cols - 1))
+    ref = merged_reference(vp, route, hook)
+    assert ref is not None and ref.merged is not None and ref.cost.shape[0] == 1
+    swept = np.full_like(ref.merged, np.inf)
+    cost, _ = vp.sweep(route, hook, merged=swept)
+    reached = np.isfinite(swept)
+    np.testing.assert_array_equal(ref.merged[reached], swept[reached])
+    np.testing.assert_array_equal(ref.go, vp.merged_costs_to_go(route, ref.merged))
+    np.testing.assert_allclose(_merged_backward(vp, route, ref.merged), ref.go, rtol=1e-15)
+    to_go = vp.costs_to_go(route, hook)
+    ok = np.isfinite(cost)
+    assert np.all(np.broadcast_to(ref.cost, cost.shape)[ok] <= cost[ok] * (1 + 1e-12))
+    ok = np.isfinite(to_go)
+    assert np.all(np.broadcast_to(ref.go, to_go.shape)[ok] <= to_go[ok] * (1 + 1e-12))
+    assert np.unique(ref.path.levels).size == 1 and ref.path.n_changes == 0
+    limit = hook.path_cost(ref.path, times.along(ref.path), rule.change_penalty_s)
+    assert limit == vp.path_bound(route, hook, ref.path)  # a path the sweep could take
+    assert limit >= float(cost[:, -1, route.dest_row].min())
+    fixed = VerticalPlanner(planner, dataclasses.replace(rule, start_level=1))
+    assert merged_reference(fixed, route, hook) is None
+
+
+@pytest.mark.parametrize('westbound', [False, True])
 @pytest.mark.parametrize('ci', [0.0, 40.0], ids=['fuel', 'cost'])
 def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     """mass_pass_bound from a first pass (one profile and costates) bounds a second (a
@@ -228,7 +265,7 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     assert first.path_cost(lp, t, rule.change_penalty_s) == lp.path.time_s
     second = FrozenLinkFuel(times, table, alt, first_mass - rng.uniform(0.0, 3000.0), ci,
                             rng.uniform(0.85, 1.0, n_cols - 1))
-    bound = mass_pass_bound(second, ReferencePass(first, first_cost, first_go, lp),
+    bound = mass_pass_bound(vp, route, second, ReferencePass(first, first_cost, first_go, lp),
                             second.path_cost(lp, t, rule.change_penalty_s))
     assert bound is not None
     full, full_pred = vp.sweep(route, second)
@@ -278,8 +315,9 @@ def test_a_pass_whose_thrust_limit_lifts_is_not_bounded(table, rng):
     go = vp.merged_costs_to_go(route, merged)
     second = FrozenLinkFuel(times, table, alt, light, level_max_mass_kg=limit)
     lp = vp.backtrack(route, cost, pred)
-    assert mass_pass_bound(second, ReferencePass(first, cost, go, lp), 1e9) is None
-    assert mass_pass_bound(first, ReferencePass(second, cost, go, lp), 1e9) is not None
+    assert mass_pass_bound(vp, route, second, ReferencePass(first, cost, go, lp), 1e9) is None
+    assert mass_pass_bound(vp, route, first, ReferencePass(second, cost, go, lp),
+                           1e9) is not None
 
 
 def test_link_masses_are_the_spanned_intervals_mean():
@@ -466,7 +504,7 @@ def test_fuel_members_bounded_by_the_hull_are_the_unbounded_plans(rng, westbound
                                        setup.alt_m, spec.mass_kg)
         hook = FrozenLinkFuel(times, setup.table, setup.alt_m, masses, ci, weight)
         t = times.along(reference.path)
-        bound = mass_pass_bound(hook, reference, hook.path_cost(
+        bound = mass_pass_bound(setup.vp, setup.route, hook, reference, hook.path_cost(
             reference.path, t, setup.vp.rule.change_penalty_s))
         full, _ = setup.vp.sweep(setup.route, hook)
         kept, _ = setup.vp.sweep(setup.route, hook, bound=bound)

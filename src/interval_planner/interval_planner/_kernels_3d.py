@@ -499,16 +499,87 @@ def scale_costs(out, rate, k0, n, span, offset, lo, hi):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
+def merged_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
+                 rate, usable, scratch, merged):  # pragma: no cover
+    """``merged[k, f, j]``, for the sweep columns ``k0 .. k1 - 1``: the cheapest over the
+    usable levels of the link cost ``static_costs`` (with ``scale``) gives family f into
+    row j of column k, the same float32 numbers, without the block of every level's costs
+    (a row of ``scratch[n_rows]`` at a time); inf where the origin is off the grid."""
+    n_rows = dist_m.shape[1]
+    for k in range(max(k0, 1), k1):
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            best = merged[k, f]
+            best[:] = np.inf
+            if s > k:
+                continue
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            for lev in range(wind.shape[0]):
+                if not usable[lev]:
+                    continue
+                family_rows(dist_m[f], cos_b[f], sin_b[f], off, wind[lev, k - s],
+                            wind[lev, k], tas_mps[lev], model, fast, j0, j1, scratch)
+                r = rate[lev, k, f]
+                for j in range(j0, j1):
+                    v = np.float32(np.float64(scratch[j]) * r)
+                    best[j] = v if v < best[j] else best[j]
+
+
+@njit(cache=True, nogil=True)
+def merged_forward(cost, pred, merged, scale, span, offset):  # pragma: no cover
+    """The one-level sweep forwards on ``merged[n_cols, F, n_rows]`` link costs, each link
+    into column k times ``scale[k]`` (in float64): ``cost[n_cols, n_rows]`` (inf but at the
+    origin, in) the cheapest cost from the origin, ``pred`` the family of its link
+    (NO_PRED before); families in order, ties keep the first."""
+    n_cols, n_rows = cost.shape
+    for k in range(1, n_cols):
+        w = scale[k]
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            src, t = cost[k - s, j0 - off:j1 - off], merged[k, f, j0:j1]
+            best, fam = cost[k, j0:j1], pred[k, j0:j1]
+            code = np.int32(f)
+            for q in range(j1 - j0):
+                cand = src[q] + np.float64(t[q]) * w
+                better = cand < best[q]
+                best[q] = cand if better else best[q]
+                fam[q] = code if better else fam[q]
+
+
+@njit(cache=True, nogil=True)
+def merged_backward(go, merged, scale, span, offset):  # pragma: no cover
+    """``merged_forward`` run backwards: ``go[n_cols, n_rows]`` (inf but at the
+    destination, in) each node's cheapest cost to the destination."""
+    n_cols, n_rows = go.shape
+    for k in range(n_cols - 1, 0, -1):
+        w = scale[k]
+        for f in range(span.size):
+            s, off = span[f], offset[f]
+            if s > k:
+                continue
+            j0, j1 = max(0, off), min(n_rows, n_rows + off)
+            here, t, own = go[k, j0:j1], merged[k, f, j0:j1], go[k - s, j0 - off:j1 - off]
+            for q in range(j1 - j0):
+                v = here[q] + np.float64(t[q]) * w
+                own[q] = v if v < own[q] else own[q]
+
+
+@njit(cache=True, nogil=True)
 def pass_bound(first_cost, first_go, before, after, limit, go, lo, hi):  # pragma: no cover
     """The cost to go of a bounded mass pass (``fuel_costs.mass_pass_bound``):
-    ``go[l, k, j] = after[k] * first_go[k, j]`` where ``before[k] * first_cost[l, k, j]``
-    plus that is at most ``limit``, inf elsewhere; ``lo[k] .. hi[k] - 1`` the rows of
-    column k finite at some level (0 .. 0 if none)."""
-    n_lev, n_cols, n_rows = first_cost.shape
+    ``go[l, k, j] = after[k] * first_go[k, j]`` where ``before[k] * first_cost[l', k, j]``
+    plus that is at most ``limit``, inf elsewhere (``l'`` is l, or 0 for a ``first_cost``
+    of one level: a bound for every level); ``lo[k] .. hi[k] - 1`` the rows of column k
+    finite at some level (0 .. 0 if none)."""
+    n_lev, n_cols, n_rows = go.shape
     for k in range(n_cols):
         a, b = n_rows, 0
         for lev in range(n_lev):
-            c, g, out = first_cost[lev, k], first_go[k], go[lev, k]
+            c = first_cost[min(lev, first_cost.shape[0] - 1), k]
+            g, out = first_go[k], go[lev, k]
             for j in range(n_rows):
                 rest = after[k] * g[j]
                 keep = before[k] * c[j] + rest <= limit

@@ -22,6 +22,7 @@ docs/method.md, with its exceptions.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,12 +39,14 @@ from interval_planner.aircraft import (
 from interval_planner.errors import ParameterError
 from interval_planner.geodesy import great_circle_distance_m
 from interval_planner.link_costs import FROZEN_BLOCK, FrozenLinkTimes, LinkCosts, SweepBound
-from interval_planner.planner import Planner, Route
+from interval_planner.paths import Path
+from interval_planner.planner import GROUND_SPEED_MODELS, Planner, Route
 from interval_planner.vertical import LevelPath, VerticalPlanner
 
 __all__ = ['FrozenLinkFuel', 'FuelPlan', 'ReferencePass', 'ThrustLimited', 'costates',
            'first_profile', 'interval_fuel_kg', 'link_masses_kg', 'mass_pass_bound',
-           'plan_fuel', 'reference_pass', 'still_air_masses_kg', 'thrust_factor']
+           'merged_reference', 'plan_fuel', 'reference_pass', 'still_air_masses_kg',
+           'thrust_factor']
 
 
 def link_masses_kg(planner: Planner, interval_mass_kg: np.ndarray) -> np.ndarray:
@@ -105,6 +108,29 @@ class FrozenLinkFuel:
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
              hi: np.ndarray) -> None:
         self.times.fill_scaled(k0, k1, out, lo, hi, self.rate)
+
+    def merged_costs(self, usable: np.ndarray) -> np.ndarray:
+        """``[n_cols, F, n_rows]`` float32: each link's cheapest cost over the ``usable``
+        levels (the graph with the levels merged, level changes free), the numbers of
+        :meth:`fill`, computed in two threads by halves of the route (the kernel releases
+        the GIL) without a block of every level's costs."""
+        times, g = self.times, self.times.planner.geometry
+        n_cols, n_rows = self.rate.shape[1], times.planner.grid.lat.size
+        merged = np.empty((n_cols, g.span.size, n_rows), np.float32)
+        model = GROUND_SPEED_MODELS[times.planner.config.ground_speed]
+        flags = np.asarray(usable, dtype=np.bool_)
+
+        def part(k0: int, k1: int) -> None:
+            _kernels_3d.merged_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset,
+                                     times.winds, k0, k1, times.tas_mps, model, times.fast,
+                                     self.rate, flags, np.empty(n_rows, np.float32), merged)
+
+        half = (n_cols + 1) // 2
+        merged[0] = np.inf
+        with ThreadPoolExecutor(2) as pool:
+            for done in [pool.submit(part, 1, half), pool.submit(part, half, n_cols)]:
+                done.result()
+        return merged
 
     def path_cost(self, lp: LevelPath, link_times_s: np.ndarray, penalty_s: float) -> float:
         """The cost of a path from :meth:`~interval_planner.vertical.VerticalPlanner.
@@ -247,6 +273,9 @@ class ReferencePass:
     cost: np.ndarray
     go: np.ndarray
     path: LevelPath
+    #: The merged link costs ``[n_cols, F, n_rows]`` of a reference without a 3-D sweep
+    #: (:func:`merged_reference`; ``cost`` then has one level), else None.
+    merged: np.ndarray | None = None
 
 
 def reference_pass(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
@@ -258,6 +287,74 @@ def reference_pass(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
     cost, pred = vp.sweep(route, hook, prefetch, merged=merged)
     return ReferencePass(hook, cost, vp.merged_costs_to_go(route, merged),
                          vp.backtrack(route, cost, pred))
+
+
+def merged_reference(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel
+                     ) -> ReferencePass | None:
+    """A :class:`ReferencePass` without a 3-D sweep: ``hook``'s link costs merged over the
+    usable levels (:meth:`FrozenLinkFuel.merged_costs`: each link's cheapest level, changes
+    free), the one-level sweeps forwards and backwards on them (lower bounds of every 3-D
+    path's cost from the origin and to the destination, at every level), and as its path
+    the merged sweep's rows flown at the one usable level where they cost least on
+    ``hook`` (a path the 3-D sweep could take, so its cost is a limit). None where the rule
+    fixes a start or end level (a path at one level may not be one the sweep can take)."""
+    rule = vp.rule
+    if rule.start_level is not None or rule.end_level is not None:
+        return None
+    usable = vp.usable(route)
+    merged = hook.merged_costs(usable)
+    planner, g = vp.planner, vp.planner.geometry
+    n_cols = route.cols.size
+    cost, pred = _merged_forward(vp, route, merged)
+    if not np.isfinite(cost[-1, route.dest_row]):
+        return None  # (the 3-D sweep then says why, whole)
+    rows, steps = [route.dest_row], [n_cols - 1]
+    while steps[-1] > 0:
+        f = int(pred[steps[-1], rows[-1]])
+        rows.append(rows[-1] - int(g.offset[f]))
+        steps.append(steps[-1] - int(g.span[f]))
+    r, k = np.array(rows[::-1]), np.array(steps[::-1])
+    grid, times, fl = planner.grid, hook.times, np.array(rule.flight_levels)
+    best: tuple[float, LevelPath] | None = None
+    for lev in np.flatnonzero(usable):
+        lv = np.full(r.size, lev)
+        lp = LevelPath(Path(0.0, 0.0, grid.lat[r], grid.lon[route.cols[k]], r), lv, fl[lv],
+                       0, 0.0, k)
+        c = hook.path_cost(lp, times.along(lp), rule.change_penalty_s)
+        if best is None or c < best[0]:
+            best = (c, lp)
+    assert best is not None
+    return ReferencePass(hook, cost[None], _merged_backward(vp, route, merged), best[1],
+                         merged)
+
+
+def _merged_forward(vp: VerticalPlanner, route: Route, merged: np.ndarray,
+                    scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(cost, pred)``, ``[n_cols, n_rows]`` each: the one-level sweep forwards on merged
+    link costs, those into column k times ``scale[k]`` (default 1), from the route's
+    origin (``_kernels_3d.merged_forward``)."""
+    g, n_rows = vp.planner.geometry, vp.planner.grid.lat.size
+    cost = np.full((route.cols.size, n_rows), np.inf)
+    cost[0, route.origin_row] = 0.0
+    pred = np.full(cost.shape, _kernels_3d.NO_PRED, np.int32)
+    _kernels_3d.merged_forward(cost, pred, merged,
+                               np.ones(route.cols.size) if scale is None else scale,
+                               g.span, g.offset)
+    return cost, pred
+
+
+def _merged_backward(vp: VerticalPlanner, route: Route, merged: np.ndarray,
+                     scale: np.ndarray | None = None) -> np.ndarray:
+    """``[n_cols, n_rows]``: :func:`_merged_forward` backwards, each node's cheapest cost to
+    the route's destination (the same as :meth:`VerticalPlanner.merged_costs_to_go` with
+    ``scale`` 1)."""
+    g, n_rows = vp.planner.geometry, vp.planner.grid.lat.size
+    go = np.full((route.cols.size, n_rows), np.inf)
+    go[-1, route.dest_row] = 0.0
+    _kernels_3d.merged_backward(go, merged,
+                                np.ones(route.cols.size) if scale is None else scale,
+                                g.span, g.offset)
+    return go
 
 
 def first_profile(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes,
@@ -316,16 +413,20 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
     def solve(interval_mass_kg: np.ndarray):
         hook = FrozenLinkFuel(times, table, alt, interval_mass_kg, cost_index_kg_per_min,
                               weight[0], level_max_mass_kg)
-        r = ref[0]
-        if r is None and bounded and not last:  # whole: it bounds the other passes
-            r = ref[0] = reference_pass(vp, route, hook, prefetch)
-            lp = r.path
+        r, whole = ref[0], None
+        if r is None and bounded and not last:  # the first pass: the merged graph bounds
+            r = ref[0] = merged_reference(vp, route, hook)  # every pass
+            if r is None:  # (or the whole first pass bounds those after it)
+                r = ref[0] = reference_pass(vp, route, hook, prefetch)
+                whole = r.path
+        if whole is not None:
+            lp = whole
         elif r is None:
             lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch))
         else:  # the limit: the last path, or the reference's, on this pass's costs
             prev, prev_t = last if last else (r.path, times.along(r.path))
-            bound = mass_pass_bound(hook, r, hook.path_cost(prev, prev_t,
-                                                            vp.rule.change_penalty_s))
+            bound = mass_pass_bound(vp, route, hook, r, hook.path_cost(
+                prev, prev_t, vp.rule.change_penalty_s))
             lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch, bound))
         t = times.along(lp)
         last[:] = [lp, t]
@@ -356,23 +457,30 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
 RATIO_MARGIN, LIMIT_RTOL = 1e-6, 1e-9
 
 
-def mass_pass_bound(hook: FrozenLinkFuel, reference: ReferencePass, path_cost: float
-                    ) -> SweepBound | None:
-    """What bounds a sweep of :func:`plan_fuel` (a pass after the first, or a member's) from
-    a whole one, ``reference``: its costs from the origin and its costs to go on the merged
-    graph (:meth:`~VerticalPlanner.merged_costs_to_go`, a lower bound at every level).
+def mass_pass_bound(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
+                    reference: ReferencePass, path_cost: float) -> SweepBound | None:
+    """What bounds a sweep of :func:`plan_fuel` (any pass, or a member's) from a
+    ``reference``: lower bounds of every path's cost from the origin and to the destination
+    at each node, and ``path_cost``, the cost of a path the sweep could take on this sweep's
+    costs (the previous pass's, or the reference's, :meth:`FrozenLinkFuel.path_cost`), as
+    the limit.
 
     The reference's link times are nowhere above this sweep's (the same winds, or the
     fastest ends of them); the rates may differ (mass, costate). With ``rho[k]`` the least
-    ratio of this sweep's rate to the reference's over the links into column k, every
-    path's cost from the origin to a node of column k is at least ``min(rho[1..k])`` times
-    the reference's optimum there, and its cost to go at least ``min(rho[k+1..])`` times the
-    reference's merged one. The limit is ``path_cost``, the cost of a path the sweep could
-    take on this sweep's costs (the previous pass's, :meth:`FrozenLinkFuel.path_cost`); a
-    node whose two bounds add up to more lies on no optimal path and is dropped before the
-    sweep (cost to go inf: its links are neither computed nor relaxed). None (sweep
-    unbounded) where a link unusable in the reference (thrust limit) is usable here."""
-    first, first_cost, first_go = reference.hook, reference.cost, reference.go
+    ratio of this sweep's rate to the reference's over the links into column k (times
+    1 - 1e-6), every link into column k costs at least ``rho[k]`` times the reference's:
+
+    - a reference with merged link costs (:func:`merged_reference`): the one-level sweeps
+      forwards and backwards on those costs times ``rho`` of their column, lower bounds of
+      this sweep's costs from the origin and to go at every level;
+    - a whole 3-D reference: ``min(rho[1..k])`` times its cost table from the origin and
+      ``min(rho[k+1..])`` times its merged costs to go.
+
+    A node whose two bounds add up to more than the limit lies on no optimal path and is
+    dropped before the sweep (cost to go inf: its links are neither computed nor relaxed).
+    None (sweep unbounded) where a link unusable in the reference (thrust limit) is usable
+    here."""
+    first = reference.hook
     r1, r2 = first.rate, hook.rate  # [L, n_cols, F]
     if np.any(np.isinf(r1) & np.isfinite(r2)):
         return None
@@ -381,11 +489,17 @@ def mass_pass_bound(hook: FrozenLinkFuel, reference: ReferencePass, path_cost: f
     col = ratio.min(axis=(0, 2))
     col = np.where(np.isfinite(col), col, 1.0) * (1.0 - RATIO_MARGIN)
     col[0] = 1.0  # (no link into the origin's column)
-    before = np.minimum.accumulate(col)  # links into columns 1..k
-    after = np.r_[np.minimum.accumulate(col[::-1])[::-1][1:], 1.0]  # into k+1..
     limit = float(path_cost) * (1.0 + LIMIT_RTOL)
+    if reference.merged is not None:
+        first_cost = _merged_forward(vp, route, reference.merged, col)[0][None]
+        first_go = _merged_backward(vp, route, reference.merged, col)
+        before = after = np.ones(col.size)
+    else:
+        first_cost, first_go = reference.cost, reference.go
+        before = np.minimum.accumulate(col)  # links into columns 1..k
+        after = np.r_[np.minimum.accumulate(col[::-1])[::-1][1:], 1.0]  # into k+1..
     n_cols = first_go.shape[0]
-    go = np.empty(first_cost.shape)
+    go = np.empty((r2.shape[0],) + first_go.shape)
     lo, hi = np.empty(n_cols, np.int64), np.empty(n_cols, np.int64)
     _kernels_3d.pass_bound(first_cost, first_go, before, after, limit, go, lo, hi)
     return SweepBound(go, limit, (lo, hi))
