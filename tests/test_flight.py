@@ -209,10 +209,10 @@ def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, wes
     """merged_reference, the first pass's bound without a 3-D sweep: its merged costs are
     the sweep's own link costs' least over the usable levels, to the bit (the sweep's
     ``merged``); its one-level sweeps forwards and backwards bound the 3-D costs from the
-    origin and to go at every level (the backwards one equal to merged_costs_to_go); its
-    path, at one level, costs on the hook what the 3-D sweep's arithmetic gives it and no
+    origin and to go at every level, and agree with each other at the ends; its path, at
+    one level, costs on the hook what the 3-D sweep's arithmetic gives it and no
     less than the 3-D optimum; a rule with a start level gets none."""
-    from interval_planner.fuel_costs import _merged_backward, merged_reference
+    from interval_planner.fuel_costs import merged_reference
 
     planner, route, rule, alt, tas, times = fuel_case(rng, westbound)
     n_cols = route.cols.size
@@ -225,8 +225,9 @@ def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, wes
     cost, _ = vp.sweep(route, hook, merged=swept)
     reached = np.isfinite(swept)
     np.testing.assert_array_equal(ref.merged[reached], swept[reached])
-    np.testing.assert_array_equal(ref.go, vp.merged_costs_to_go(route, ref.merged))
-    np.testing.assert_allclose(_merged_backward(vp, route, ref.merged), ref.go, rtol=1e-15)
+    # The sweeps forwards and backwards (two kernels) agree on the merged optimum.
+    assert ref.go[0, route.origin_row] == pytest.approx(ref.cost[0, -1, route.dest_row],
+                                                        rel=1e-12)
     to_go = vp.costs_to_go(route, hook)
     ok = np.isfinite(cost)
     assert np.all(np.broadcast_to(ref.cost, cost.shape)[ok] <= cost[ok] * (1 + 1e-12))
@@ -234,7 +235,7 @@ def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, wes
     assert np.all(np.broadcast_to(ref.go, to_go.shape)[ok] <= to_go[ok] * (1 + 1e-12))
     assert np.unique(ref.path.levels).size == 1 and ref.path.n_changes == 0
     limit = hook.path_cost(ref.path, times.along(ref.path), rule.change_penalty_s)
-    assert limit == vp.path_bound(route, hook, ref.path)  # a path the sweep could take
+    assert limit == vp.path_bound(route, hook, ref.path) == ref.path.time_s  # (takeable)
     assert limit >= float(cost[:, -1, route.dest_row].min())
     fixed = VerticalPlanner(planner, dataclasses.replace(rule, start_level=1))
     assert merged_reference(fixed, route, hook) is None
@@ -242,20 +243,28 @@ def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, wes
 
 @pytest.mark.parametrize('westbound', [False, True])
 @pytest.mark.parametrize('ci', [0.0, 40.0], ids=['fuel', 'cost'])
-def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
-    """mass_pass_bound from a first pass (one profile and costates) bounds a second (a
-    lighter profile, other costates): the second pass's path, levels and costs of the nodes
-    it keeps are the whole sweep's, from fewer nodes; its costs to go are at most the
-    second pass's own (costs_to_go) wherever they are finite; path_cost is a path's cost as
-    the sweep adds it, to the bit; and plan_fuel bounded plans as plan_fuel unbounded."""
+@pytest.mark.parametrize('heavier', [False, True], ids=['lighter', 'heavier'])
+def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci, heavier):
+    """mass_pass_bound from a whole first pass (one profile and costates) bounds a second
+    (a lighter profile and other costates; or every rate 1.5 times the first's, from the
+    lowest level to the highest with penalties of 20 to 300 s, so that the paths change
+    level and the first pass's costs hold penalties that the ratio must not scale): the
+    second pass's
+    path, levels and costs along it are the whole sweep's, from fewer nodes; its costs to
+    go are at most the second pass's own (costs_to_go) wherever they are finite; path_cost
+    is a path's cost as the sweep adds it, to the bit; and plan_fuel bounded plans as
+    plan_fuel unbounded."""
     from interval_planner.fuel_costs import ReferencePass, mass_pass_bound, plan_fuel
 
     planner, route, rule, alt, tas, times = fuel_case(rng, westbound)
+    if heavier:
+        rule = dataclasses.replace(rule, change_penalty_s=float(rng.uniform(20.0, 300.0)),
+                                   start_level=0, end_level=3)
     n_cols = route.cols.size
     vp = VerticalPlanner(planner, rule)
     first_mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
-    first = FrozenLinkFuel(times, table, alt, first_mass, ci,
-                           rng.uniform(0.85, 1.0, n_cols - 1))
+    first_weight = rng.uniform(0.85, 1.0, n_cols - 1)
+    first = FrozenLinkFuel(times, table, alt, first_mass, ci, first_weight)
     merged = np.full((n_cols, planner.geometry.span.size, planner.grid.lat.size), np.inf,
                      np.float32)
     first_cost, first_pred = vp.sweep(route, first, merged=merged)
@@ -263,13 +272,18 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     lp = vp.backtrack(route, first_cost, first_pred)
     t = times.along(lp)
     assert first.path_cost(lp, t, rule.change_penalty_s) == lp.path.time_s
-    second = FrozenLinkFuel(times, table, alt, first_mass - rng.uniform(0.0, 3000.0), ci,
-                            rng.uniform(0.85, 1.0, n_cols - 1))
-    bound = mass_pass_bound(vp, route, second, ReferencePass(first, first_cost, first_go, lp),
-                            second.path_cost(lp, t, rule.change_penalty_s))
-    assert bound is not None
+    if heavier:  # every rate 1.5 times the first's: penalties scaled would be too much
+        second = FrozenLinkFuel(times, table, alt, first_mass, 1.5 * ci, 1.5 * first_weight)
+    else:
+        second = FrozenLinkFuel(times, table, alt, first_mass - rng.uniform(0.0, 3000.0), ci,
+                                rng.uniform(0.85, 1.0, n_cols - 1))
     full, full_pred = vp.sweep(route, second)
     want = vp.backtrack(route, full, full_pred)
+    assert want.time_s <= second.path_cost(lp, t, rule.change_penalty_s)  # plan_fuel's limit
+    # The tightest valid limit, the optimum itself: every node of the optimal path must pass.
+    bound = mass_pass_bound(vp, route, second, ReferencePass(first, first_cost, first_go, lp),
+                            want.time_s)
+    assert bound is not None
     for prefetch in (False, True):
         cost, pred = vp.sweep(route, second, prefetch, bound)
         got = vp.backtrack(route, cost, pred)
@@ -285,10 +299,6 @@ def test_a_bounded_mass_pass_is_the_whole_pass(rng, table, westbound, ci):
     exact = vp.costs_to_go(route, second)
     finite = np.isfinite(bound.go_cost) & np.isfinite(exact)
     assert np.all(bound.go_cost[finite] <= exact[finite])
-    lo, hi = bound.rows
-    rows = np.arange(planner.grid.lat.size)
-    outside = (rows[None, :] < lo[:, None]) | (rows[None, :] >= hi[:, None])
-    assert np.all(np.isinf(bound.go_cost[:, outside]))
     # The whole iteration: the same plan with and without the bounds.
     args = (vp, route, times, table, alt, 232_000.0, ci, rule.change_penalty_s)
     a, b = plan_fuel(*args), plan_fuel(*args, bounded=False)

@@ -568,23 +568,16 @@ def merged_backward(go, merged, scale, span, offset):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def pass_bound(first_cost, first_go, before, after, limit, go, lo, hi):  # pragma: no cover
+def pass_bound(first_cost, first_go, before, after, limit, go):  # pragma: no cover
     """The cost to go of a bounded mass pass (``fuel_costs.mass_pass_bound``):
     ``go[l, k, j] = after[k] * first_go[k, j]`` where ``before[k] * first_cost[l', k, j]``
     plus that is at most ``limit``, inf elsewhere (``l'`` is l, or 0 for a ``first_cost``
-    of one level: a bound for every level); ``lo[k] .. hi[k] - 1`` the rows of column k
-    finite at some level (0 .. 0 if none)."""
+    of one level: a bound for every level)."""
     n_lev, n_cols, n_rows = go.shape
     for k in range(n_cols):
-        a, b = n_rows, 0
         for lev in range(n_lev):
             c = first_cost[min(lev, first_cost.shape[0] - 1), k]
             g, out = first_go[k], go[lev, k]
             for j in range(n_rows):
                 rest = after[k] * g[j]
-                keep = before[k] * c[j] + rest <= limit
-                out[j] = rest if keep else np.inf
-                if keep:
-                    a = min(a, j)
-                    b = max(b, j + 1)
-        lo[k], hi[k] = (a, b) if a < b else (0, 0)
+                out[j] = rest if before[k] * c[j] + rest <= limit else np.inf

@@ -22,8 +22,10 @@ docs/method.md, with its exceptions.
 
 from __future__ import annotations
 
+import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -272,6 +274,7 @@ class ReferencePass:
     hook: FrozenLinkFuel
     cost: np.ndarray
     go: np.ndarray
+    #: A path the sweeps it bounds could take (its ``time_s`` its cost on ``hook``).
     path: LevelPath
     #: The merged link costs ``[n_cols, F, n_rows]`` of a reference without a 3-D sweep
     #: (:func:`merged_reference`; ``cost`` then has one level), else None.
@@ -305,7 +308,7 @@ def merged_reference(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel
     merged = hook.merged_costs(usable)
     planner, g = vp.planner, vp.planner.geometry
     n_cols = route.cols.size
-    cost, pred = _merged_forward(vp, route, merged)
+    cost, pred = vp.merged_costs_from(route, merged)
     if not np.isfinite(cost[-1, route.dest_row]):
         return None  # (the 3-D sweep then says why, whole)
     rows, steps = [route.dest_row], [n_cols - 1]
@@ -324,37 +327,9 @@ def merged_reference(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel
         if best is None or c < best[0]:
             best = (c, lp)
     assert best is not None
-    return ReferencePass(hook, cost[None], _merged_backward(vp, route, merged), best[1],
-                         merged)
-
-
-def _merged_forward(vp: VerticalPlanner, route: Route, merged: np.ndarray,
-                    scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``(cost, pred)``, ``[n_cols, n_rows]`` each: the one-level sweep forwards on merged
-    link costs, those into column k times ``scale[k]`` (default 1), from the route's
-    origin (``_kernels_3d.merged_forward``)."""
-    g, n_rows = vp.planner.geometry, vp.planner.grid.lat.size
-    cost = np.full((route.cols.size, n_rows), np.inf)
-    cost[0, route.origin_row] = 0.0
-    pred = np.full(cost.shape, _kernels_3d.NO_PRED, np.int32)
-    _kernels_3d.merged_forward(cost, pred, merged,
-                               np.ones(route.cols.size) if scale is None else scale,
-                               g.span, g.offset)
-    return cost, pred
-
-
-def _merged_backward(vp: VerticalPlanner, route: Route, merged: np.ndarray,
-                     scale: np.ndarray | None = None) -> np.ndarray:
-    """``[n_cols, n_rows]``: :func:`_merged_forward` backwards, each node's cheapest cost to
-    the route's destination (the same as :meth:`VerticalPlanner.merged_costs_to_go` with
-    ``scale`` 1)."""
-    g, n_rows = vp.planner.geometry, vp.planner.grid.lat.size
-    go = np.full((route.cols.size, n_rows), np.inf)
-    go[-1, route.dest_row] = 0.0
-    _kernels_3d.merged_backward(go, merged,
-                                np.ones(route.cols.size) if scale is None else scale,
-                                g.span, g.offset)
-    return go
+    c, lp = best  # (its time_s the path's cost on ``hook``; no length or node times)
+    lp = dataclasses.replace(lp, path=dataclasses.replace(lp.path, time_s=c))
+    return ReferencePass(hook, cost[None], vp.merged_costs_to_go(route, merged), lp, merged)
 
 
 def first_profile(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes,
@@ -362,8 +337,10 @@ def first_profile(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes,
                   first_masses_kg: np.ndarray | None = None
                   ) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The first pass's mass profile and costates (:func:`plan_fuel`): ``first_masses_kg``
-    or the still-air estimate's (:func:`still_air_masses_kg`), with the still-air flight's
-    costates; (None, None) where even still air runs the aircraft below its OEW."""
+    or the still-air estimate's (:func:`still_air_masses_kg`), with the costates of the
+    still-air flight's level and time at those masses; no costates (None) where even still
+    air runs the aircraft below its OEW (and no profile either, without
+    ``first_masses_kg``)."""
     tas, alt = times.tas_mps, np.asarray(alt_m, dtype=np.float64)
     first = _still_air(times.planner, route, tas, table, alt, vp.usable(route), mass_kg)
     if first_masses_kg is None:
@@ -408,7 +385,7 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
     weight: list[np.ndarray | None] = [first_weight]
     #: The pass that bounds the others, and the last path and its link times.
     ref: list[ReferencePass | None] = [reference if bounded else None]
-    last: list = []
+    last: list[Any] = []  # [LevelPath, its link times]
 
     def solve(interval_mass_kg: np.ndarray):
         hook = FrozenLinkFuel(times, table, alt, interval_mass_kg, cost_index_kg_per_min,
@@ -427,7 +404,12 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
             prev, prev_t = last if last else (r.path, times.along(r.path))
             bound = mass_pass_bound(vp, route, hook, r, hook.path_cost(
                 prev, prev_t, vp.rule.change_penalty_s))
-            lp = vp.backtrack(route, *vp.sweep(route, hook, prefetch, bound))
+            cost, pred = vp.sweep(route, hook, prefetch, bound)
+            if bound is not None and not cost[:, -1, route.dest_row].min() <= bound.limit:
+                # A valid bound keeps a path within its limit: a reference that breaks its
+                # premise (link times nowhere below this plan's) loses nothing but the bound.
+                cost, pred = vp.sweep(route, hook, prefetch)
+            lp = vp.backtrack(route, cost, pred)
         t = times.along(lp)
         last[:] = [lp, t]
         steps, lv = lp.steps, lp.levels
@@ -473,33 +455,44 @@ def mass_pass_bound(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
     - a reference with merged link costs (:func:`merged_reference`): the one-level sweeps
       forwards and backwards on those costs times ``rho`` of their column, lower bounds of
       this sweep's costs from the origin and to go at every level;
-    - a whole 3-D reference: ``min(rho[1..k])`` times its cost table from the origin and
-      ``min(rho[k+1..])`` times its merged costs to go.
+    - a whole 3-D reference: ``min(1, rho[1..k])`` times its cost table from the origin
+      (whose level-change penalties are not scaled) and ``min(rho[k+1..])`` times its
+      merged costs to go (no penalties there).
 
     A node whose two bounds add up to more than the limit lies on no optimal path and is
     dropped before the sweep (cost to go inf: its links are neither computed nor relaxed).
-    None (sweep unbounded) where a link unusable in the reference (thrust limit) is usable
-    here."""
+    Only the usable levels count. None (sweep unbounded) where a link unusable in the
+    reference (thrust limit) is usable here; ParameterError for a reference of another
+    route, grid or levels."""
     first = reference.hook
-    r1, r2 = first.rate, hook.rate  # [L, n_cols, F]
+    n_cols, n_rows = route.cols.size, vp.planner.grid.lat.size
+    for what, got, want in (('rates', first.rate.shape, hook.rate.shape),
+                            ('costs to go', reference.go.shape, (n_cols, n_rows)),
+                            ('costs from the origin', reference.cost.shape[1:],
+                             (n_cols, n_rows))):
+        if got != want:
+            raise ParameterError(f'a reference whose {what} are of shape {got}, expected '
+                                 f'{want}: the same route, grid and levels')
+    usable = vp.usable(route)
+    r1, r2 = first.rate[usable], hook.rate[usable]  # [usable levels, n_cols, F]
     if np.any(np.isinf(r1) & np.isfinite(r2)):
         return None
     with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
-        ratio = np.where(np.isfinite(r1), r2 / r1, np.inf)
+        # A link the reference has free (rate 0) or unusable (inf, here too) bounds nothing.
+        ratio = np.where(np.isfinite(r1) & (r1 > 0), r2 / r1, np.inf)
     col = ratio.min(axis=(0, 2))
     col = np.where(np.isfinite(col), col, 1.0) * (1.0 - RATIO_MARGIN)
     col[0] = 1.0  # (no link into the origin's column)
     limit = float(path_cost) * (1.0 + LIMIT_RTOL)
-    if reference.merged is not None:
-        first_cost = _merged_forward(vp, route, reference.merged, col)[0][None]
-        first_go = _merged_backward(vp, route, reference.merged, col)
+    if reference.merged is not None:  # (no penalties: changes are free there)
+        first_cost = vp.merged_costs_from(route, reference.merged, col)[0][None]
+        first_go = vp.merged_costs_to_go(route, reference.merged, col)
         before = after = np.ones(col.size)
     else:
         first_cost, first_go = reference.cost, reference.go
-        before = np.minimum.accumulate(col)  # links into columns 1..k
+        # The table's level-change penalties are not scaled: a ratio above 1 counts as 1.
+        before = np.minimum.accumulate(np.minimum(col, 1.0))  # links into columns 1..k
         after = np.r_[np.minimum.accumulate(col[::-1])[::-1][1:], 1.0]  # into k+1..
-    n_cols = first_go.shape[0]
-    go = np.empty((r2.shape[0],) + first_go.shape)
-    lo, hi = np.empty(n_cols, np.int64), np.empty(n_cols, np.int64)
-    _kernels_3d.pass_bound(first_cost, first_go, before, after, limit, go, lo, hi)
-    return SweepBound(go, limit, (lo, hi))
+    go = np.empty((hook.rate.shape[0], n_cols, n_rows))
+    _kernels_3d.pass_bound(first_cost, first_go, before, after, limit, go)
+    return SweepBound(go, limit)

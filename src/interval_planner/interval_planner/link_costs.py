@@ -70,9 +70,6 @@ class SweepBound:
 
     go_cost: np.ndarray
     limit: float
-    #: ``(lo, hi)``, ``[n_cols]`` each, optional: the rows ``lo .. hi - 1`` of each column
-    #: outside which ``go_cost`` is inf at every level (the rows a sweep may keep).
-    rows: tuple[np.ndarray, np.ndarray] | None = None
 
 
 _NO_RATE = np.zeros((1, 1, 1))

@@ -119,8 +119,6 @@ class VerticalPlanner:
         self.reach = int(max(self.from_below.max(), self.from_above.max()))
         self.run_ptr, self.runs = _runs(self.from_below, self.from_above,
                                         planner.geometry.offset)
-        flat = np.zeros((1,) + shape, np.int64)  # one level: merged_costs_to_go's runs
-        self._merged_runs = _runs(flat, flat, planner.geometry.offset)
         # The reaches each level's runs of each span have (relax_block's combos).
         span = planner.geometry.span
         n_fam = span.size
@@ -167,8 +165,8 @@ class VerticalPlanner:
         ``prefetch`` (costs that do not depend on the departure): the next block's costs
         are filled in a second thread while this block is relaxed (the kernels release the
         GIL; for a sweep that runs alone on several cores), the same numbers. ``merged``
-        (frozen costs; ``[n_cols, F, n_rows]`` float32, inf before): each link the sweep
-        relaxes at its cheapest cost over the usable levels, for
+        (frozen costs; ``[n_cols, F, n_rows]`` float32, filled): each link the sweep relaxes
+        at its cheapest cost over the usable levels (inf for the others), for
         :meth:`merged_costs_to_go`."""
         usable = self.usable(route)
         start = usable.copy()
@@ -190,27 +188,25 @@ class VerticalPlanner:
         if bound is not None and bound.go_cost.shape != cost.shape:
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
                                  f'sweep\'s {cost.shape}')
-        if bound is not None and bound.rows is not None \
-                and any(np.shape(r) != (n_cols,) for r in bound.rows):
-            raise ParameterError(f'a bound\'s rows of shapes {[np.shape(r) for r in bound.rows]}'
-                                 f', expected ({n_cols},) each')
         prune = _Prune(bound is not None,
                        np.zeros((1, 1, 1)) if bound is None else bound.go_cost,
                        np.inf if bound is None else float(bound.limit),
                        np.zeros(n_cols, np.int64), np.zeros(n_cols, np.int64))
         lo, hi = prune.lo, prune.hi
         if merged is not None and (costs.needs_departures
-                                   or merged.shape != (n_cols, n_fam, n_rows)):
-            raise ParameterError(f'merged link costs of shape {merged.shape} for a '
-                                 f'{"sweep in time" if costs.needs_departures else "sweep"}, '
-                                 f'expected frozen costs and {(n_cols, n_fam, n_rows)}')
+                                   or merged.shape != (n_cols, n_fam, n_rows)
+                                   or merged.dtype != np.float32):
+            raise ParameterError(f'merged link costs of shape {merged.shape} ({merged.dtype}) '
+                                 f'for a {"sweep in time" if costs.needs_departures else "sweep"}'
+                                 f', expected frozen costs and float32 {(n_cols, n_fam, n_rows)}')
+        if merged is not None:
+            merged[...] = np.inf  # (the links the sweep relaxes lower it)
         merge = (merged is not None,
                  np.zeros((1, 1, 1), np.float32) if merged is None else merged)
         _kernels_3d.settle_column(cost, pred, 0, *prune)
         if block > 1:
-            rows = None if bound is None else bound.rows
             self._sweep_prefetched(route, costs, block, cost, pred, usable, near, dep_scratch,
-                                   out, prune, rows, merge)
+                                   out, prune, merge)
             return cost, pred
         dep = np.full((n_lev, n_fam, n_rows), np.inf)
         for k in range(1, n_cols):
@@ -229,8 +225,7 @@ class VerticalPlanner:
         return cost, pred
 
     def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, dep, out,
-                          prune: _Prune, rows: tuple[np.ndarray, np.ndarray] | None,
-                          merge: tuple[bool, np.ndarray]) -> None:
+                          prune: _Prune, merge: tuple[bool, np.ndarray]) -> None:
         """The frozen sweep with each block's costs filled (for every row: the windows of a
         block's columns are not known before it is relaxed) while the previous block is
         relaxed."""
@@ -239,9 +234,7 @@ class VerticalPlanner:
         starts = list(range(1, n_cols, block))
         # The rows a column may keep: every row, or with a bound those with a finite cost
         # to go at some level (the others are dropped, whatever their cost).
-        if rows is not None:
-            fill_lo, fill_hi = rows
-        elif prune.prune:
+        if prune.prune:
             fill_lo, fill_hi = _finite_rows(prune.go)
         else:
             fill_lo, fill_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
@@ -290,25 +283,52 @@ class VerticalPlanner:
                                          float(self.rule.change_penalty_s))
         return go
 
-    def merged_costs_to_go(self, route: Route, costs: np.ndarray) -> np.ndarray:
+    def merged_costs_to_go(self, route: Route, costs: np.ndarray,
+                           scale: np.ndarray | None = None) -> np.ndarray:
         """``[n_cols, n_rows]``: each node's cheapest cost to the destination on the graph
         with the levels merged, ``costs[n_cols, F, n_rows]`` (each link's cheapest at any
-        usable level, level changes free: a sweep's ``merged``), the one-level sweep run
-        backwards. A 3-D path costs at least its rows' path there, so at each level a lower
-        bound of the 3-D costs to go on those link costs (:class:`SweepBound`) at every
-        node the sweep that merged them reached (it merges only the links it relaxes: the
-        paths from a node it reached pass only nodes it reached)."""
+        usable level, level changes free: a sweep's ``merged``), each link into column k
+        times ``scale[k]`` (default 1; in float64), the one-level sweep run backwards. A 3-D
+        path costs at least its rows' path there, so at each level a lower bound of the
+        3-D costs to go on those link costs (:class:`SweepBound`) at every node the sweep
+        that merged them reached (it merges only the links it relaxes: the paths from a node
+        it reached pass only nodes it reached)."""
+        go = np.full(self._merged_shape(route, costs), np.inf)
+        go[-1, route.dest_row] = 0.0
+        g = self.planner.geometry
+        _kernels_3d.merged_backward(go, costs, self._scale(route, scale), g.span, g.offset)
+        return go
+
+    def merged_costs_from(self, route: Route, costs: np.ndarray,
+                          scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(cost, pred)``, ``[n_cols, n_rows]`` each: :meth:`merged_costs_to_go` forwards,
+        each node's cheapest cost from the origin on the merged graph (a lower bound of the
+        3-D costs from the origin at every level) and the family of its link."""
+        cost = np.full(self._merged_shape(route, costs), np.inf)
+        cost[0, route.origin_row] = 0.0
+        pred = np.full(cost.shape, _kernels_3d.NO_PRED, np.int32)
+        g = self.planner.geometry
+        _kernels_3d.merged_forward(cost, pred, costs, self._scale(route, scale), g.span,
+                                   g.offset)
+        return cost, pred
+
+    def _merged_shape(self, route: Route, costs: np.ndarray) -> tuple[int, int]:
         g = self.planner.geometry
         n_cols, n_rows = route.cols.size, self.planner.grid.lat.size
         if costs.shape != (n_cols, g.span.size, n_rows):
             raise ParameterError(f'merged link costs of shape {costs.shape}, expected '
                                  f'(columns, families, rows) = {(n_cols, g.span.size, n_rows)}')
-        go = np.full((1, n_cols, n_rows), np.inf)
-        go[0, -1, route.dest_row] = 0.0
-        if n_cols > 1:
-            _kernels_3d.relax_back_block(go, 1, n_cols, costs[None, 1:], g.span, g.offset,
-                                         np.ones(1, np.bool_), *self._merged_runs, 0.0)
-        return go[0]
+        return n_cols, n_rows
+
+    @staticmethod
+    def _scale(route: Route, scale: np.ndarray | None) -> np.ndarray:
+        if scale is None:
+            return np.ones(route.cols.size)
+        w = np.asarray(scale, dtype=np.float64)
+        if w.shape != (route.cols.size,) or not np.all(np.isfinite(w) & (w >= 0)):
+            raise ParameterError(f'scale of shape {w.shape}, expected ({route.cols.size},) '
+                                 'finite factors >= 0, one per column')
+        return w
 
     def backtrack(self, route: Route, cost: np.ndarray, pred: np.ndarray) -> LevelPath:
         """Step 3: the best path to the destination (at the end level, else the cheapest)."""
