@@ -204,14 +204,15 @@ def test_cli_3d_plan_carries_the_profile_of_every_path(fuel_plan):
         np.testing.assert_allclose(p['altitude_m'], np.array(p['flight_level']) * 30.48,
                                    atol=0.06)
         assert p['time_over_s'][-1] == pytest.approx(p['time_s'], abs=0.1)
-    trip = max(doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind'))
-    assert s['block_fuel_kg'] == pytest.approx(block_by_hand('A359', trip, s['mass_kg']),
+    trips = [doc[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')]
+    assert s['block_fuel_kg'] == pytest.approx(block_by_hand('A359', trips, s['mass_kg']),
                                                abs=0.2)
 
 
-def block_by_hand(code, trip_kg, mass_kg):
-    """Trip + contingency (5 % of the trip, at least 5 min of holding) + final reserve (30
-    min of holding): holding at 1500 ft at the landing mass, OpenAP's least fuel flow over
+def block_by_hand(code, trips_kg, mass_kg):
+    """The most of ``trips_kg`` (the paths' trips) + contingency (5 % of it, at least 5 min
+    of holding) + final reserve (30 min of holding): holding at 1500 ft at the heaviest
+    landing mass (the initial mass less the least trip), OpenAP's least fuel flow over
     150..230 kt IAS every 2 kt, TAS = IAS sqrt(rho0 / rho) with the ISA's density typed in
     (1500 ft: 285.178 K, 95 948 Pa)."""
     from interval_planner.aircraft import openap_fuel_flow_kgps
@@ -220,7 +221,8 @@ def block_by_hand(code, trip_kg, mass_kg):
     assert abs(p - 95948.0) < 5.0
     ias = np.arange(150, 231, 2) * 1852.0 / 3600.0
     tas = ias * np.sqrt((101325.0 / 288.15) / (p / t))
-    ff = openap_fuel_flow_kgps(code, np.full(ias.size, mass_kg - trip_kg), tas,
+    trip_kg, least_kg = max(trips_kg), min(trips_kg)
+    ff = openap_fuel_flow_kgps(code, np.full(ias.size, mass_kg - least_kg), tas,
                                np.full(ias.size, 457.2)).min()
     return trip_kg + max(0.05 * trip_kg, 300.0 * ff) + 1800.0 * ff
 
@@ -329,7 +331,7 @@ def test_fleet_with_flight_options_flies_each_aircraft_cell(tmp_path, capsys):
     assert f2['settings']['tas_mps'] == pytest.approx(450.0 * MPS_PER_KT)
     assert 'tas_mps' not in f1['settings']  # F1 flew the type's Mach
     assert f2['settings']['block_fuel_kg'] == pytest.approx(block_by_hand(
-        'B77W', max(f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')),
+        'B77W', [f2[n]['fuel_kg'][-1] for n in ('lower', 'upper', 'mean', 'no_wind')],
         f2['settings']['mass_kg']), abs=0.2)
     assert f3['status'] == 'error' and "'XX99' unknown" in f3['error'] and 'A359' in f3['error']
     # No aircraft: the 3-D time plan at the run's TAS, no fuel.
@@ -505,10 +507,10 @@ def test_the_3d_result_is_the_flight_planners_plans(tmp_path):
         np.testing.assert_array_equal(got.flight_level, want.flight_levels)
         np.testing.assert_array_equal(got.fuel_kg, want.fuel_kg)
         np.testing.assert_array_equal(got.node_time_s, want.node_time_s)
-    trip = max(want.fuel_kg_total for want in expected.values())
-    assert result.settings['fuel_breakdown']['trip_kg'] == trip
+    trips = [want.fuel_kg_total for want in expected.values()]
+    assert result.settings['fuel_breakdown']['trip_kg'] == max(trips)
     assert result.settings['block_fuel_kg'] == pytest.approx(
-        block_by_hand('A359', trip, result.settings['mass_kg']), rel=1e-12)
+        block_by_hand('A359', trips, result.settings['mass_kg']), rel=1e-12)
 
 
 def test_a_3d_job_is_sized_by_its_flight_levels_before_planning():

@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 from interval_planner.aircraft import AircraftError, aircraft, openap_fuel_flow_kgps
-from interval_planner.aircraft.reserves import fuel_breakdown, holding, mass_warnings
+from interval_planner.aircraft.reserves import (
+    fuel_breakdown,
+    holding,
+    holding_warnings,
+    mass_warnings,
+)
 from interval_planner.summary import fuel_parts_text
 
 KT = 1852.0 / 3600.0
@@ -63,8 +68,8 @@ def test_mass_limits_the_fuel_passes_are_warned():
     assert ac.max_fuel_kg == pytest.approx(140_795 * 0.8025)
     short = fuel_breakdown('A359', 11_149.0, 238_000.0)  # landing at 226 851 kg
     (line,) = mass_warnings('A359', short)
-    assert line.startswith('landing mass 226851 kg (initial mass less the trip fuel) above the '
-                           'A359 MLW 205000 kg')
+    assert line.startswith('landing mass 226851 kg (initial mass less the least trip fuel) '
+                           'above the A359 MLW 205000 kg')
     light = fuel_breakdown('A359', 40_000.0, 185_000.0)
     (line,) = mass_warnings('A359', light)
     assert f'leaves a zero-fuel mass of {light.zero_fuel_mass_kg:.0f} kg, below the A359 OEW ' \
@@ -79,3 +84,35 @@ def test_an_unknown_type_is_refused_in_one_line():
     with pytest.raises(AircraftError, match="'XX99'") as e:
         fuel_breakdown('XX99', 1000.0, 60_000.0)
     assert '\n' not in str(e.value)
+
+
+def test_an_interval_holds_and_lands_at_its_heaviest():
+    """With the least trip of a plan's paths the landing mass is the heaviest (the initial
+    mass less it): the reserves are priced there (more fuel a minute) and the MLW checked
+    there, while the trip is the most; a least trip outside 0 .. the trip is one line."""
+    both = fuel_breakdown('A359', 40_000.0, 240_000.0, least_trip_kg=37_000.0)
+    flow, _ = holding('A359', 203_000.0)
+    assert both.landing_mass_kg == 203_000.0 and both.trip_kg == 40_000.0
+    assert both.final_reserve_kg == pytest.approx(1800.0 * flow)
+    assert both.final_reserve_kg > fuel_breakdown('A359', 40_000.0, 240_000.0).final_reserve_kg
+    assert both.zero_fuel_mass_kg == pytest.approx(240_000.0 - both.block_kg)
+    (line,) = mass_warnings('A359', fuel_breakdown('A359', 40_000.0, 244_000.0, 38_000.0))
+    assert line.startswith('landing mass 206000 kg')  # the lower path's landing: above MLW
+    for bad in (-1.0, 41_000.0, float('nan')):
+        with pytest.raises(AircraftError, match='least trip fuel of') as e:
+            fuel_breakdown('A359', 40_000.0, 240_000.0, bad)
+        assert '\n' not in str(e.value)
+
+
+def test_a_holding_at_the_speed_limit_is_reported():
+    """OpenAP's A21N at 80 % of MTOW burns least at the fastest holding speed searched (230
+    kt; OpenAP itself a step slower burns more): one warning line; the A359 holds at 194 kt
+    and gets none."""
+    ac = aircraft('A21N')
+    b = fuel_breakdown('A21N', 5000.0, 0.8 * ac.mtow_kg + 5000.0)
+    assert b.holding_ias_mps == pytest.approx(230 * KT)
+    slower = openap_fuel_flow_kgps('A21N', b.landing_mass_kg, 228 * KT * TAS_PER_IAS, 457.2)
+    assert float(slower) > b.holding_fuel_flow_kgps  # falling with speed up to the limit
+    (line,) = holding_warnings('A21N', b)
+    assert line.startswith('the A21N reserves are priced at 230 kt IAS') and '\n' not in line
+    assert holding_warnings('A359', fuel_breakdown('A359', 40_000.0, 240_000.0)) == []

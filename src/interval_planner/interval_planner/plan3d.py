@@ -255,8 +255,9 @@ def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
     the spec, and the fuel: the trip fuel the largest of the four filed paths' (lower,
     upper, mean wind, no wind: it covers every wind of the interval and both baselines),
     its contingency and final reserve (``fuel_breakdown``,
-    :mod:`interval_planner.aircraft.reserves`) and the block fuel, their sum (no taxi,
-    alternate or extra fuel)."""
+    :mod:`interval_planner.aircraft.reserves`: held, and checked against the MLW, at the
+    heaviest landing mass, the initial mass less the least of their trips) and the block
+    fuel, their sum (no taxi, alternate or extra fuel)."""
     fuel = [p.fuel_total_kg for p in paths if p.fuel_total_kg is not None]
     out = {'plan_3d': True, 'aircraft': spec.aircraft, 'mach': spec.mach,
            'objective': spec.objective,
@@ -267,12 +268,18 @@ def flight_settings(spec: Any, paths: Sequence[Path], flight: dict) -> dict:
     elif getattr(spec, 'mass_kg', None) is not None:
         out['mass_kg'] = float(spec.mass_kg)
     if fuel and spec.aircraft is not None and out.get('mass_kg') is not None:
-        from interval_planner.aircraft.reserves import fuel_breakdown, mass_warnings
+        from interval_planner.aircraft.reserves import (
+            fuel_breakdown,
+            holding_warnings,
+            mass_warnings,
+        )
 
-        breakdown = fuel_breakdown(spec.aircraft, float(max(fuel)), float(out['mass_kg']))
+        breakdown = fuel_breakdown(spec.aircraft, float(max(fuel)), float(out['mass_kg']),
+                                   float(min(fuel)))
         out['fuel_breakdown'] = breakdown.as_dict()
         out['block_fuel_kg'] = breakdown.block_kg
-        flight.setdefault('warnings', []).extend(mass_warnings(spec.aircraft, breakdown))
+        flight.setdefault('warnings', []).extend(mass_warnings(spec.aircraft, breakdown)
+                                                 + holding_warnings(spec.aircraft, breakdown))
     return out
 
 

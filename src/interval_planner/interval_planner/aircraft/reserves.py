@@ -7,11 +7,14 @@ Part I 4.3.6.3), so that the block fuel a plan states is fuel a dispatcher can l
 - **Final reserve fuel**: 30 minutes of holding at 1500 ft above the destination aerodrome
   in ISA.
 - Holding: OpenAP's cruise fuel flow (``FuelFlow.enroute``, level, unaccelerated) at the
-  landing mass (the initial mass less the trip fuel) and at the holding speed of least fuel
+  landing mass (the initial mass less the trip fuel; of an interval's paths the heaviest,
+  less the least trip) and at the holding speed of least fuel
   flow (the speed of greatest endurance, as holding is flown), searched every 2 kt of
   indicated airspeed between 150 kt and 230 kt (ICAO Doc 8168's holding speed up to
   14 000 ft); at 1500 ft in ISA the TAS is the IAS times sqrt(rho_0 / rho) (the EAS, the
-  compressibility of CAS negligible there).
+  compressibility of CAS negligible there). Where that is the fastest, 230 kt (OpenAP's
+  fuel flow falls with speed up to there, as for the A21N, A321 and B734 when heavy),
+  :func:`holding_warnings` says so.
 - The aerodrome is taken at sea level: its elevation is not in a plan. Taxi, alternate,
   additional and extra fuel depend on the operator and the alternate chosen and are not
   planned here: the block fuel stated is trip + contingency + final reserve, and says so.
@@ -33,7 +36,8 @@ from interval_planner.outputs.isa import pressure_at_altitude_pa, temperature_at
 from wind_ingest.units import M_PER_FT, MPS_PER_KT
 
 __all__ = ['CONTINGENCY_FRACTION', 'CONTINGENCY_HOLDING_S', 'FINAL_RESERVE_S',
-           'HOLDING_ALTITUDE_M', 'FuelBreakdown', 'fuel_breakdown', 'holding', 'mass_warnings',
+           'HOLDING_ALTITUDE_M', 'FuelBreakdown', 'fuel_breakdown', 'holding',
+           'holding_warnings', 'mass_warnings',
            'scheme_text']
 
 #: 1500 ft [m] above the aerodrome, which is taken at sea level.
@@ -95,19 +99,43 @@ class FuelBreakdown:
                 'zero_fuel_mass_kg': self.zero_fuel_mass_kg}
 
 
-def fuel_breakdown(code: str, trip_kg: float, initial_mass_kg: float) -> FuelBreakdown:
+def fuel_breakdown(code: str, trip_kg: float, initial_mass_kg: float,
+                   least_trip_kg: float | None = None) -> FuelBreakdown:
     """The contingency and final reserve of a trip burning ``trip_kg`` from
-    ``initial_mass_kg`` (held at the landing mass, the initial mass less the trip)."""
+    ``initial_mass_kg``. ``least_trip_kg`` (default ``trip_kg``): the least trip of the
+    plan's paths (an interval's lower path); the landing mass, held at and checked against
+    the MLW, is the heaviest, the initial mass less it, so that the reserve (more fuel a
+    minute when heavier) and the MLW check hold for every path, as the trip (the most) does.
+    """
     trip, m0 = float(trip_kg), float(initial_mass_kg)
+    least = trip if least_trip_kg is None else float(least_trip_kg)
     if not (np.isfinite(trip) and trip >= 0 and np.isfinite(m0) and m0 > trip):
         raise AircraftError(f'a trip fuel of {trip_kg!r} kg from {initial_mass_kg!r} kg, '
                             'expected a finite trip >= 0 below the initial mass')
+    if not (np.isfinite(least) and 0 <= least <= trip):
+        raise AircraftError(f'a least trip fuel of {least_trip_kg!r} kg, expected 0 .. the '
+                            f'trip fuel {trip:g} kg')
     aircraft(code).check_mass_kg(m0)
-    flow, ias = holding(code, m0 - trip)
+    flow, ias = holding(code, m0 - least)
     contingency = max(CONTINGENCY_FRACTION * trip, CONTINGENCY_HOLDING_S * flow)
     final = FINAL_RESERVE_S * flow
-    return FuelBreakdown(trip, contingency, final, flow, ias, m0 - trip,
+    return FuelBreakdown(trip, contingency, final, flow, ias, m0 - least,
                          m0 - trip - contingency - final)
+
+
+def holding_warnings(code: str, breakdown: FuelBreakdown) -> list[str]:
+    """One line where the holding that prices the reserves is at the fastest speed searched
+    (230 kt IAS, ICAO Doc 8168's limit up to 14 000 ft): OpenAP's fuel flow for the type
+    falls with speed up to there, so its speed of least fuel flow may lie at or above what
+    a holding may fly, and the reserves are priced at the limit."""
+    top = float(HOLDING_IAS_MPS[-1])
+    if breakdown.holding_ias_mps < top - 1e-9:
+        return []
+    return [f'the {aircraft(code).code} reserves are priced at {top / MPS_PER_KT:.0f} kt IAS '
+            f'({breakdown.holding_fuel_flow_kgps:.3f} kg/s at {breakdown.landing_mass_kg:.0f} '
+            'kg), the fastest holding speed up to 14 000 ft (ICAO Doc 8168): OpenAP\'s fuel '
+            'flow falls with speed up to there, so the type\'s speed of least fuel flow may lie '
+            'at or above it']
 
 
 def mass_warnings(code: str, breakdown: FuelBreakdown) -> list[str]:
@@ -116,8 +144,8 @@ def mass_warnings(code: str, breakdown: FuelBreakdown) -> list[str]:
     fuel above what its tanks hold."""
     ac, b, out = aircraft(code), breakdown, []
     if ac.mlw_kg is not None and b.landing_mass_kg > ac.mlw_kg:
-        out.append(f'landing mass {b.landing_mass_kg:.0f} kg (initial mass less the trip fuel) '
-                   f'above the {ac.code} MLW {ac.mlw_kg:.0f} kg: expected a lower initial '
+        out.append(f'landing mass {b.landing_mass_kg:.0f} kg (initial mass less the least trip '
+                   f'fuel) above the {ac.code} MLW {ac.mlw_kg:.0f} kg: expected a lower initial '
                    'mass, or the excess burnt or dumped before landing')
     if b.zero_fuel_mass_kg < ac.oew_kg:
         out.append(f'block fuel {b.block_kg:.0f} kg leaves a zero-fuel mass of '
