@@ -241,3 +241,21 @@ if __name__ == '__main__':
     else:
         with ThreadPoolExecutor(2) as pool:
             print(table(dict(zip(CASES, pool.map(_child, CASES), strict=True))))
+
+
+def test_path_families_are_the_links_of_each_step_and_a_foreign_link_is_one_line():
+    """LinkGeometry.families: each link of a path, by its (columns, rows) step, the family
+    whose span and offset those are; a step the stencil lacks is a ParameterError that
+    names it."""
+    from interval_planner.errors import ParameterError
+    from interval_planner.grid import LinkGeometry
+
+    geometry = LinkGeometry(np.arange(30.0, 40.01, 0.1), 0.25, 6, span=3, slope=4)
+    steps, rows = np.array([0, 1, 3, 6, 7]), np.array([10, 4, 9, 10, 12])
+    fam = geometry.families(steps, rows)
+    assert fam.dtype == np.int64
+    assert np.array_equal(geometry.span[fam], np.diff(steps))
+    assert np.array_equal(geometry.offset[fam], np.diff(rows))
+    assert geometry.families([5], [7]).size == 0
+    with pytest.raises(ParameterError, match=r'\(2, 2\)'):  # gcd(2, 2) > 1: not a family
+        geometry.families([0, 2], [0, 2])

@@ -273,6 +273,14 @@ def test_a_bound_drops_nodes_but_keeps_each_members_optimal_path(rng, westbound,
         assert got.time_s == want.time_s
         kept = np.isfinite(cost)
         assert np.array_equal(cost[kept], full[kept])  # the nodes kept keep their costs
+        # One level of bound for every level: the least over the levels, as the same
+        # bound repeated at each level gives it.
+        low = go.min(axis=0)
+        one = vp.sweep(route, hook, bound=SweepBound(low[None], limit * (1 + 1e-9)))
+        each = vp.sweep(route, hook, bound=SweepBound(np.repeat(low[None], 5, axis=0),
+                                                      limit * (1 + 1e-9)))
+        assert np.array_equal(one[0], each[0]) and np.array_equal(one[1], each[1])
+        assert vp.backtrack(route, *one).time_s == want.time_s
         fewer.append(kept.sum() < np.isfinite(full).sum())
     assert any(fewer)
     below = SweepBound(go, exact[0].time_s * (1 - 1e-6))
@@ -333,7 +341,7 @@ def test_bounds_and_costs_to_go_refuse_what_they_cannot_use(rng):
     bounds = random_bounds(rng, 3)
     hook = FrozenLinkTimes(planner, route, bounds)
     with pytest.raises(ParameterError, match=r'a bound of shape \(3, 2, 2\), expected the '
-                       r"sweep's \(3, \d+, \d+\)"):
+                       r"sweep's \(3, \d+, \d+\) or one level of it"):
         vp.sweep(route, hook, bound=SweepBound(np.zeros((3, 2, 2)), 1e9))
     timed = LinkTimesInTime(planner, route, [WindSeries(np.array([0.0]), (b,)) for b in bounds])
     with pytest.raises(ParameterError, match='frozen winds'):

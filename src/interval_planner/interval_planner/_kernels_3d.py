@@ -113,15 +113,16 @@ def near_costs(cost, k, usable, lo, hi, near):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def settle_column(cost, pred, k, prune, go, limit, lo, hi):  # pragma: no cover
     """Column k is final: with ``prune``, drop its nodes that cannot lie on a path of cost
-    ``limit`` or less (``cost + go > limit``, ``go[L, n_cols, n_rows]`` a lower bound of
-    each node's cost to the destination: cost inf, no predecessor); then its window, the
+    ``limit`` or less (``cost + go > limit``, ``go[L or 1, n_cols, n_rows]`` a lower bound
+    of each node's cost to the destination, one level for all of them: cost inf, no
+    predecessor); then its window, the
     rows with a finite cost at some level, into ``lo[k] .. hi[k] - 1`` (0 .. 0 if none)."""
     n_lev, n_rows = cost.shape[0], cost.shape[2]
     a, b = n_rows, 0
     for lev in range(n_lev):
         c = cost[lev, k]
         if prune:
-            g, p = go[lev, k], pred[lev, k]
+            g, p = go[min(lev, go.shape[0] - 1), k], pred[lev, k]
             for j in range(n_rows):
                 drop = c[j] + g[j] > limit
                 c[j] = np.inf if drop else c[j]
@@ -526,6 +527,32 @@ def merged_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
 
 
 @njit(cache=True, nogil=True)
+def path_times(dist_m, cos_b, sin_b, offset, wind, tas_mps, model, fast, k_from, k_to, row_to,
+               level, family, scratch, times):  # pragma: no cover
+    """``times[q]`` (float64): the float32 time ``family_rows`` gives the link q of a path,
+    family ``family[q]`` from column ``k_from[q]`` into row ``row_to[q]`` of column
+    ``k_to[q]``, flown at ``level[q]`` (that row alone, in ``scratch[n_rows]``)."""
+    for q in range(times.size):
+        f, lev, j = family[q], level[q], row_to[q]
+        family_rows(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[lev, k_from[q]],
+                    wind[lev, k_to[q]], tas_mps[lev], model, fast, j, j + 1, scratch)
+        times[q] = np.float64(scratch[j])
+
+
+@njit(cache=True, nogil=True)
+def path_cost(link_times, rate, level, step, family, change_penalty):  # pragma: no cover
+    """A path's cost as the sweep adds it (float64, in order): each level change's penalty,
+    then its link's cost ``float32(link_times[q] * rate[level, step, family])`` at the
+    link's destination (``level``, ``step``: the path's nodes; ``family``: its links)."""
+    total = 0.0
+    for q in range(family.size):
+        lev, k = level[q + 1], step[q + 1]
+        c = np.float64(np.float32(link_times[q] * rate[lev, k, family[q]]))
+        total = (total + change_penalty if lev != level[q] else total) + c
+    return total
+
+
+@njit(cache=True, nogil=True)
 def merged_forward(cost, pred, merged, scale, span, offset):  # pragma: no cover
     """The one-level sweep forwards on ``merged[n_cols, F, n_rows]`` link costs, each link
     into column k times ``scale[k]`` (in float64): ``cost[n_cols, n_rows]`` (inf but at the
@@ -570,13 +597,13 @@ def merged_backward(go, merged, scale, span, offset):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def pass_bound(first_cost, first_go, before, after, limit, go):  # pragma: no cover
     """The cost to go of a bounded mass pass (``fuel_costs.mass_pass_bound``):
-    ``go[l, k, j] = after[k] * first_go[k, j]`` where ``before[k] * first_cost[l', k, j]``
-    plus that is at most ``limit``, inf elsewhere (``l'`` is l, or 0 for a ``first_cost``
-    of one level: a bound for every level)."""
+    ``go[l, k, j] = after[k] * first_go[k, j]`` where ``before[k] * first_cost[l, k, j]``
+    plus that is at most ``limit``, inf elsewhere; ``go`` and ``first_cost`` have the same
+    levels (one: a bound for every level)."""
     n_lev, n_cols, n_rows = go.shape
     for k in range(n_cols):
         for lev in range(n_lev):
-            c = first_cost[min(lev, first_cost.shape[0] - 1), k]
+            c = first_cost[lev, k]
             g, out = first_go[k], go[lev, k]
             for j in range(n_rows):
                 rest = after[k] * g[j]

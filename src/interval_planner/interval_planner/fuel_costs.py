@@ -139,15 +139,12 @@ class FrozenLinkFuel:
         backtrack` on these link costs, added as the sweep adds it (float64, each level
         change's penalty before its link's cost), from its float32 link times
         (:meth:`FrozenLinkTimes.along`): the sweep's optimum is this or less."""
-        g, steps, rows, lv = self.times.planner.geometry, lp.steps, lp.path.rows, lp.levels
+        steps = lp.steps
         assert steps is not None
-        total = 0.0
-        for q in range(len(rows) - 1):
-            f = g.family[(int(steps[q + 1] - steps[q]), int(rows[q + 1] - rows[q]))]
-            c = float(np.float32(float(link_times_s[q]) * float(
-                self.rate[lv[q + 1], steps[q + 1], f])))
-            total = (total + penalty_s if lv[q + 1] != lv[q] else total) + c
-        return total
+        family = self.times.planner.geometry.families(steps, lp.path.rows)
+        return _kernels_3d.path_cost(np.asarray(link_times_s, np.float64), self.rate,
+                                     np.asarray(lp.levels, np.int64),
+                                     np.asarray(steps, np.int64), family, float(penalty_s))
 
 
 def thrust_factor(link_mass_kg: np.ndarray, level_max_mass_kg: np.ndarray) -> np.ndarray:
@@ -308,7 +305,7 @@ def merged_reference(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel
     merged = hook.merged_costs(usable)
     planner, g = vp.planner, vp.planner.geometry
     n_cols = route.cols.size
-    cost, pred = vp.merged_costs_from(route, merged)
+    cost, pred, go = vp.merged_sweeps(route, merged)
     if not np.isfinite(cost[-1, route.dest_row]):
         return None  # (the 3-D sweep then says why, whole)
     rows, steps = [route.dest_row], [n_cols - 1]
@@ -329,7 +326,7 @@ def merged_reference(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel
     assert best is not None
     c, lp = best  # (its time_s the path's cost on ``hook``; no length or node times)
     lp = dataclasses.replace(lp, path=dataclasses.replace(lp.path, time_s=c))
-    return ReferencePass(hook, cost[None], vp.merged_costs_to_go(route, merged), lp, merged)
+    return ReferencePass(hook, cost[None], go, lp, merged)
 
 
 def first_profile(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes,
@@ -414,9 +411,7 @@ def plan_fuel(vp: VerticalPlanner, route: Route, times: FrozenLinkTimes, table: 
         last[:] = [lp, t]
         steps, lv = lp.steps, lp.levels
         assert steps is not None
-        fam = np.array([g.family[(int(b - a), int(j - i))] for a, b, i, j in
-                        zip(steps[:-1], steps[1:], lp.path.rows[:-1], lp.path.rows[1:],
-                            strict=True)], np.int64)
+        fam = g.families(steps, lp.path.rows)
         ff = hook.fuel_flow_kgps[lv[1:], steps[1:], fam]
         leg = t + penalty_s * (np.diff(lv) != 0)
         burn = burn_along(table, leg, tas[lv[1:]], alt[lv[1:]], mass_kg)
@@ -485,14 +480,14 @@ def mass_pass_bound(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
     col[0] = 1.0  # (no link into the origin's column)
     limit = float(path_cost) * (1.0 + LIMIT_RTOL)
     if reference.merged is not None:  # (no penalties: changes are free there)
-        first_cost = vp.merged_costs_from(route, reference.merged, col)[0][None]
-        first_go = vp.merged_costs_to_go(route, reference.merged, col)
+        first_cost, _, first_go = vp.merged_sweeps(route, reference.merged, col)
+        first_cost = first_cost[None]
         before = after = np.ones(col.size)
     else:
         first_cost, first_go = reference.cost, reference.go
         # The table's level-change penalties are not scaled: a ratio above 1 counts as 1.
         before = np.minimum.accumulate(np.minimum(col, 1.0))  # links into columns 1..k
         after = np.r_[np.minimum.accumulate(col[::-1])[::-1][1:], 1.0]  # into k+1..
-    go = np.empty((hook.rate.shape[0], n_cols, n_rows))
+    go = np.empty((first_cost.shape[0], n_cols, n_rows))  # (one level: for every level)
     _kernels_3d.pass_bound(first_cost, first_go, before, after, limit, go)
     return SweepBound(go, limit)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+import numpy.typing as npt
 
 from interval_planner import _kernels
 from interval_planner.errors import ParameterError
@@ -143,6 +144,17 @@ class LinkGeometry:
         self.valid = valid
         for a in (self.dist_m, self.cos_b, self.sin_b, self.valid, self.span, self.offset):
             a.setflags(write=False)
+
+    def families(self, steps: npt.ArrayLike, rows: npt.ArrayLike) -> np.ndarray:
+        """``[n - 1]`` int64: the family of each link of a path through the sweep columns
+        ``steps[n]`` and rows ``rows[n]``; ParameterError for a link the stencil lacks."""
+        ds, dr = np.diff(np.asarray(steps, np.int64)), np.diff(np.asarray(rows, np.int64))
+        try:
+            return np.array([self.family[(int(a), int(b))] for a, b in
+                             zip(ds, dr, strict=True)], np.int64)
+        except KeyError as e:
+            raise ParameterError(f'a path link (columns, rows) = {e.args[0]}, expected one '
+                                 'of the stencil\'s link families') from None
 
     @property
     def n_links_per_column(self) -> int:

@@ -13,7 +13,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from interval_planner import _kernels, _kernels_3d
+from interval_planner import _kernels_3d
 from interval_planner.errors import ParameterError
 from interval_planner.fine_winds import FineWinds
 from interval_planner.paths import LevelPath
@@ -63,7 +63,8 @@ class _Prune(NamedTuple):
 class SweepBound:
     """What lets a sweep drop nodes (exactly): ``go_cost[L, n_cols, n_rows]`` a lower bound
     of every node's cost to the destination (:meth:`VerticalPlanner.costs_to_go` on link
-    costs nowhere above the sweep's) and ``limit`` an upper bound of the optimum (the cost
+    costs nowhere above the sweep's; or ``[1, n_cols, n_rows]``, one bound for every
+    level) and ``limit`` an upper bound of the optimum (the cost
     of a path the sweep could take). A node whose cost plus ``go_cost`` exceeds ``limit``
     lies on no optimal path; the sweep drops it and relaxes no link out of it, so the
     optimal path and its cost are those of the sweep without the bound."""
@@ -109,24 +110,20 @@ class FrozenLinkTimes:
     def along(self, lp: LevelPath) -> np.ndarray:
         """The flight time [s] of every link of a path (from :meth:`VerticalPlanner.backtrack`)
         at its destination's level: the float32 time the sweep used
-        (``_kernels.family_times`` on that link's winds), as float64."""
+        (``_kernels.family_rows`` on that link's winds and row), as float64."""
         planner = self.planner
         g, steps, rows, levels = planner.geometry, lp.steps, lp.path.rows, lp.levels
         if steps is None:
             raise ParameterError('a level path without its sweep columns, expected one from '
                                  'VerticalPlanner.backtrack')
-        model = GROUND_SPEED_MODELS[planner.config.ground_speed]
-        out = np.empty(planner.grid.lat.size, np.float32)
-        t = np.empty(len(rows) - 1)
-        for q in range(len(rows) - 1):
-            k0, k1, i, j, lev = (int(steps[q]), int(steps[q + 1]), int(rows[q]),
-                                 int(rows[q + 1]), int(levels[q + 1]))
-            f = g.family[(k1 - k0, j - i)]
-            out[:] = np.inf
-            _kernels.family_times(g.dist_m[f], g.cos_b[f], g.sin_b[f], int(g.offset[f]),
-                                  self.winds[lev, k0], self.winds[lev, k1],
-                                  float(self.tas_mps[lev]), model, self.fast, out)
-            t[q] = float(out[j])
+        steps, rows = np.asarray(steps, np.int64), np.asarray(rows, np.int64)
+        family = g.families(steps, rows)
+        t = np.empty(family.size)
+        _kernels_3d.path_times(g.dist_m, g.cos_b, g.sin_b, g.offset, self.winds,
+                               self.tas_mps, GROUND_SPEED_MODELS[planner.config.ground_speed],
+                               self.fast, steps[:-1], steps[1:], rows[1:],
+                               np.asarray(levels, np.int64)[1:], family,
+                               np.full(planner.grid.lat.size, np.inf, np.float32), t)
         return t
 
 

@@ -317,10 +317,7 @@ class Planner:
             steps.append(k - (int(pred_span[k, row]) if pred_span is not None else 1))
             rows.append(int(pred_row[k, row]))
         path_rows, path_steps = np.array(rows[::-1]), np.array(steps[::-1])
-        family = self.geometry.family
-        links = [family[(int(s), int(o))] for s, o in zip(np.diff(path_steps),
-                                                          np.diff(path_rows),
-                                                          strict=True)]
+        links = self.geometry.families(path_steps, path_rows)
         distance_m = float(self.geometry.dist_m[links, path_rows[1:]].astype(np.float64).sum())
         return Path(float(time_s), distance_m, self.grid.lat[path_rows],
                     self.grid.lon[route.cols[path_steps]], path_rows,

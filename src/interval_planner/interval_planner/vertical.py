@@ -185,9 +185,9 @@ class VerticalPlanner:
         # (a slot is read only where the hook filled it: the windows' links on the grid)
         out = np.empty((n_lev, block, n_fam, n_rows), np.float32)
         penalty = float(self.rule.change_penalty_s)
-        if bound is not None and bound.go_cost.shape != cost.shape:
+        if bound is not None and bound.go_cost.shape not in (cost.shape, (1,) + cost.shape[1:]):
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
-                                 f'sweep\'s {cost.shape}')
+                                 f'sweep\'s {cost.shape} or one level of it')
         prune = _Prune(bound is not None,
                        np.zeros((1, 1, 1)) if bound is None else bound.go_cost,
                        np.inf if bound is None else float(bound.limit),
@@ -312,6 +312,15 @@ class VerticalPlanner:
                                    g.offset)
         return cost, pred
 
+    def merged_sweeps(self, route: Route, costs: np.ndarray, scale: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(cost, pred, go)``: :meth:`merged_costs_from` and :meth:`merged_costs_to_go`
+        on the same link costs, side by side in two threads (the kernels release the GIL)."""
+        with ThreadPoolExecutor(1) as pool:
+            backward = pool.submit(self.merged_costs_to_go, route, costs, scale)
+            cost, pred = self.merged_costs_from(route, costs, scale)
+            return cost, pred, backward.result()
+
     def _merged_shape(self, route: Route, costs: np.ndarray) -> tuple[int, int]:
         g = self.planner.geometry
         n_cols, n_rows = route.cols.size, self.planner.grid.lat.size
@@ -350,8 +359,7 @@ class VerticalPlanner:
                                           self.from_below, self.from_above,
                                           float(self.rule.change_penalty_s), route.dest_row,
                                           lev)
-        links = [g.family[(int(a), int(b))] for a, b in zip(np.diff(s), np.diff(r),
-                                                            strict=True)]
+        links = g.families(s, r)
         distance_m = float(g.dist_m[links, r[1:]].astype(np.float64).sum())
         n_changes = int(np.count_nonzero(np.diff(lv)))
         path = Path(float(end[int(lv[-1])]), distance_m, grid.lat[r],
