@@ -36,6 +36,21 @@ def family_times(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast,
     family_rows(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast, 0, dist.size, out)
 
 
+@njit(cache=True, nogil=True, inline='always')
+def paper_ground_mps(tas, c, s, no_pos, no_neg, nd_pos, nd_neg, eo_pos, eo_neg, ed_pos,
+                     ed_neg):  # pragma: no cover
+    """The paper's ground speed [m/s] (float32) of a link of bearing cos ``c``, sin ``s``:
+    ``tas`` plus the mean of its ends' winds along the bearing, each wind component the
+    channel its sign selects (``*_pos`` where the bearing's component is >= 0), origin
+    ``o`` and destination ``d``. Selected by multiplying with exact 0/1 masks: branch-free,
+    so the loops that call it (inlined) vectorise; the division stays in the caller."""
+    zero, half, one = np.float32(0.0), np.float32(0.5), np.float32(1.0)
+    mc, ms = np.float32(c >= zero), np.float32(s >= zero)
+    wn = mc * (no_pos + nd_pos) + (one - mc) * (no_neg + nd_neg)
+    we = ms * (eo_pos + ed_pos) + (one - ms) * (eo_neg + ed_neg)
+    return tas + half * (c * wn + s * we)
+
+
 @njit(cache=True, nogil=True)
 def family_rows(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast, j_lo, j_hi,
                 out):  # pragma: no cover
@@ -72,12 +87,9 @@ def family_rows(dist, cos_b, sin_b, off, w_o, w_d, tas_mps, model, fast, j_lo, j
     ed_pos, ed_neg = w_d[2, j0:j1], w_d[3, j0:j1]
     if model == PAPER:  # a loop of its own: the hot one, kept simple enough to vectorise
         for q in range(j1 - j0):
-            c, s = cs[q], sn[q]
-            # Select by multiplying with exact 0/1 masks: branch-free, so it vectorises.
-            mc, ms = np.float32(c >= zero), np.float32(s >= zero)
-            wn = mc * (no_pos[q] + nd_pos[q]) + (one - mc) * (no_neg[q] + nd_neg[q])
-            we = ms * (eo_pos[q] + ed_pos[q]) + (one - ms) * (eo_neg[q] + ed_neg[q])
-            ground_mps = tas + half * (c * wn + s * we)
+            ground_mps = paper_ground_mps(tas, cs[q], sn[q], no_pos[q], no_neg[q], nd_pos[q],
+                                          nd_neg[q], eo_pos[q], eo_neg[q], ed_pos[q],
+                                          ed_neg[q])
             t[q] = d[q] / ground_mps if ground_mps > zero else inf
         return
     for q in range(j1 - j0):
