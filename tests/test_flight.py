@@ -204,17 +204,19 @@ def test_merged_costs_to_go_are_the_free_level_graphs_and_bound_the_3d_ones(rng,
         vp.sweep(route, plain, merged=merged[1:])
 
 
+@pytest.mark.parametrize('model', ['paper', 'triangle'])
 @pytest.mark.parametrize('westbound', [False, True])
-def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, westbound):
+def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, westbound, model):
     """merged_reference, the first pass's bound without a 3-D sweep: its merged costs are
-    the sweep's own link costs' least over the usable levels, to the bit (the sweep's
-    ``merged``); its one-level sweeps forwards and backwards bound the 3-D costs from the
-    origin and to go at every level, and agree with each other at the ends; its path, at
-    one level, costs on the hook what the 3-D sweep's arithmetic gives it and no
-    less than the 3-D optimum; a rule with a start level gets none."""
+    under the sweep's own link costs' least over the usable levels (the sweep's ``merged``)
+    by 1e-6 at most, never above; its one-level sweeps forwards and backwards bound the
+    3-D costs from the origin and to go at every level, and agree with each other at the
+    ends; its path, at one level, costs on the hook what the 3-D sweep's arithmetic gives
+    it and no less than the 3-D optimum; a rule with a start level gets none."""
+    from interval_planner._kernels_3d import MERGED_UNDER
     from interval_planner.fuel_costs import merged_reference
 
-    planner, route, rule, alt, tas, times = fuel_case(rng, westbound)
+    planner, route, rule, alt, tas, times = fuel_case(rng, westbound, model=model)
     n_cols = route.cols.size
     mass = 230_000.0 - np.cumsum(rng.uniform(200.0, 900.0, n_cols - 1))
     vp = VerticalPlanner(planner, rule)
@@ -224,7 +226,9 @@ def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, wes
     swept = np.full_like(ref.merged, np.inf)
     cost, _ = vp.sweep(route, hook, merged=swept)
     reached = np.isfinite(swept)
-    np.testing.assert_array_equal(ref.merged[reached], swept[reached])
+    got, least = ref.merged[reached].astype(np.float64), swept[reached].astype(np.float64)
+    assert np.all(got <= least) and np.all(got >= least * (1 - 1.5 * MERGED_UNDER))
+    assert np.any(got < least)  # (the margin is taken)
     # The sweeps forwards and backwards (two kernels) agree on the merged optimum.
     assert ref.go[0, route.origin_row] == pytest.approx(ref.cost[0, -1, route.dest_row],
                                                         rel=1e-12)

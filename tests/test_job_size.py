@@ -257,5 +257,10 @@ def test_path_families_are_the_links_of_each_step_and_a_foreign_link_is_one_line
     assert np.array_equal(geometry.span[fam], np.diff(steps))
     assert np.array_equal(geometry.offset[fam], np.diff(rows))
     assert geometry.families([5], [7]).size == 0
-    with pytest.raises(ParameterError, match=r'\(2, 2\)'):  # gcd(2, 2) > 1: not a family
-        geometry.families([0, 2], [0, 2])
+    for steps, rows, pair in (([0, 2], [0, 2], r'\(2, 2\)'),  # gcd(2, 2) > 1: not a family
+                              ([0, 1, 1], [0, 0, 0], r'\(0, 0\)'),
+                              ([3, 2], [0, 0], r'\(-1, 0\)'),
+                              ([0, 4], [0, 1], r'\(4, 1\)'),
+                              ([0, 1, 2], [0, 3, 10], r'\(1, 7\)')):
+        with pytest.raises(ParameterError, match=pair):
+            geometry.families(steps, rows)

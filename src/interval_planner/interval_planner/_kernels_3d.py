@@ -37,6 +37,9 @@ KERNELS_SOURCE_SHA256 = '715c83d4b416f7404d65d43ddf162483ee2135e1f88eaf682ebbe84
 
 NO_PRED = -1
 
+#: ``merged_costs``' margin under the least link cost (relative).
+MERGED_UNDER = 1e-6
+
 
 @njit(cache=True, nogil=True)
 def init_tables(cost, pred, origin_row, start):  # pragma: no cover
@@ -502,13 +505,16 @@ def scale_costs(out, rate, k0, n, span, offset, lo, hi):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def merged_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
                  rate, usable, scratch, merged):  # pragma: no cover
-    """``merged[k, f, j]``, for the sweep columns ``k0 .. k1 - 1``: the cheapest over the
-    usable levels of the link cost ``static_costs`` (with ``scale``) gives family f into
-    row j of column k, the same float32 numbers, without the block of every level's costs
-    (the paper's model: each time scaled and kept as it is computed; the triangle: a row
-    of ``scratch[n_rows]`` at a time); inf where the origin is off the grid."""
+    """``merged[k, f, j]``, for the sweep columns ``k0 .. k1 - 1``: a lower bound of every
+    usable level's link cost that ``static_costs`` (with ``scale``) gives family f into row
+    j of column k, within ``MERGED_UNDER`` of their least (inf where the origin is off the
+    grid), without the block of every level's costs. The paper's model: each time scaled
+    in float32 (a third faster than float64) and kept as it is computed; the triangle's: a
+    row of ``scratch[n_rows]`` at a time, scaled as ``static_costs`` does; the least then
+    times ``1 - MERGED_UNDER``, which covers the float32 product's two roundings (1.2e-7)."""
     n_rows = dist_m.shape[1]
     zero, inf = np.float32(0.0), np.float32(np.inf)
+    under = np.float32(1.0 - MERGED_UNDER)
     for k in range(max(k0, 1), k1):
         for f in range(span.size):
             s, off = span[f], offset[f]
@@ -523,7 +529,7 @@ def merged_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
                 if not usable[lev]:
                     continue
                 if model == PAPER:  # family_rows' loop, fused (30 % faster than a scratch row)
-                    w_o, w_d, r = wind[lev, k - s], wind[lev, k], rate[lev, k, f]
+                    w_o, w_d, r = wind[lev, k - s], wind[lev, k], np.float32(rate[lev, k, f])
                     tas = np.float32(tas_mps[lev])
                     no_pos, no_neg = w_o[0, i0:i1], w_o[1, i0:i1]
                     eo_pos, eo_neg = w_o[2, i0:i1], w_o[3, i0:i1]
@@ -533,16 +539,17 @@ def merged_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
                         ground_mps = paper_ground_mps(tas, cs[q], sn[q], no_pos[q], no_neg[q],
                                                       nd_pos[q], nd_neg[q], eo_pos[q],
                                                       eo_neg[q], ed_pos[q], ed_neg[q])
-                        t = d[q] / ground_mps if ground_mps > zero else inf
-                        v = np.float32(np.float64(t) * r)
+                        v = (d[q] / ground_mps if ground_mps > zero else inf) * r
                         keep[q] = v if v < keep[q] else keep[q]
                     continue
                 family_rows(dist_m[f], cos_b[f], sin_b[f], off, wind[lev, k - s],
                             wind[lev, k], tas_mps[lev], model, fast, j0, j1, scratch)
-                r = rate[lev, k, f]
+                r64 = rate[lev, k, f]
                 for j in range(j0, j1):
-                    v = np.float32(np.float64(scratch[j]) * r)
+                    v = np.float32(np.float64(scratch[j]) * r64)
                     best[j] = v if v < best[j] else best[j]
+            for q in range(j1 - j0):
+                keep[q] = keep[q] * under
 
 
 @njit(cache=True, nogil=True)
@@ -572,11 +579,11 @@ def path_cost(link_times, rate, level, step, family, change_penalty):  # pragma:
 
 
 @njit(cache=True, nogil=True)
-def merged_forward(cost, pred, merged, scale, span, offset):  # pragma: no cover
+def merged_forward(cost, pred, merged, scale, span, offset, track):  # pragma: no cover
     """The one-level sweep forwards on ``merged[n_cols, F, n_rows]`` link costs, each link
     into column k times ``scale[k]`` (in float64): ``cost[n_cols, n_rows]`` (inf but at the
-    origin, in) the cheapest cost from the origin, ``pred`` the family of its link
-    (NO_PRED before); families in order, ties keep the first."""
+    origin, in) the cheapest cost from the origin and, with ``track``, ``pred`` the family
+    of its link (NO_PRED before); families in order, ties keep the first."""
     n_cols, n_rows = cost.shape
     for k in range(1, n_cols):
         w = scale[k]
@@ -588,6 +595,11 @@ def merged_forward(cost, pred, merged, scale, span, offset):  # pragma: no cover
             src, t = cost[k - s, j0 - off:j1 - off], merged[k, f, j0:j1]
             best, fam = cost[k, j0:j1], pred[k, j0:j1]
             code = np.int32(f)
+            if not track:
+                for q in range(j1 - j0):
+                    cand = src[q] + np.float64(t[q]) * w
+                    best[q] = cand if cand < best[q] else best[q]
+                continue
             for q in range(j1 - j0):
                 cand = src[q] + np.float64(t[q]) * w
                 better = cand < best[q]

@@ -113,9 +113,10 @@ class FrozenLinkFuel:
 
     def merged_costs(self, usable: np.ndarray) -> np.ndarray:
         """``[n_cols, F, n_rows]`` float32: each link's cheapest cost over the ``usable``
-        levels (the graph with the levels merged, level changes free), the numbers of
-        :meth:`fill`, computed in two threads by halves of the route (the kernel releases
-        the GIL) without a block of every level's costs."""
+        levels (the graph with the levels merged, level changes free), under the least of
+        :meth:`fill`'s numbers by ``_kernels_3d.MERGED_UNDER`` (1e-6, relative) at most and
+        never above any of them, computed in two threads by halves of the route (the kernel
+        releases the GIL) without a block of every level's costs."""
         times, g = self.times, self.times.planner.geometry
         n_cols, n_rows = self.rate.shape[1], times.planner.grid.lat.size
         merged = np.empty((n_cols, g.span.size, n_rows), np.float32)
@@ -449,7 +450,8 @@ def mass_pass_bound(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
 
     - a reference with merged link costs (:func:`merged_reference`): the one-level sweeps
       forwards and backwards on those costs times ``rho`` of their column, lower bounds of
-      this sweep's costs from the origin and to go at every level;
+      this sweep's costs from the origin and to go at every level (one ``rho`` for every
+      column, as for the reference's own pass: the reference's sweeps times it);
     - a whole 3-D reference: ``min(1, rho[1..k])`` times its cost table from the origin
       (whose level-change penalties are not scaled) and ``min(rho[k+1..])`` times its
       merged costs to go (no penalties there).
@@ -479,8 +481,12 @@ def mass_pass_bound(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
     col = np.where(np.isfinite(col), col, 1.0) * (1.0 - RATIO_MARGIN)
     col[0] = 1.0  # (no link into the origin's column)
     limit = float(path_cost) * (1.0 + LIMIT_RTOL)
-    if reference.merged is not None:  # (no penalties: changes are free there)
-        first_cost, _, first_go = vp.merged_sweeps(route, reference.merged, col)
+    if reference.merged is not None and np.all(col[1:] == col[1:2]):
+        # One ratio for every column (the reference's own pass): its sweeps, scaled.
+        first_cost, first_go = reference.cost * col[-1], reference.go * col[-1]
+        before = after = np.ones(col.size)
+    elif reference.merged is not None:  # (no penalties: changes are free there)
+        first_cost, _, first_go = vp.merged_sweeps(route, reference.merged, col, track=False)
         first_cost = first_cost[None]
         before = after = np.ones(col.size)
     else:

@@ -126,6 +126,12 @@ class LinkGeometry:
         self.span = np.array([f[0] for f in families], dtype=np.int64)
         self.offset = np.array([f[1] for f in families], dtype=np.int64)
         self.family = {f: i for i, f in enumerate(families)}
+        #: ``[S + 1, 2 * max |offset| + 1]``: the family of (span, offset + max |offset|),
+        #: -1 where none (the lookup of :meth:`families`).
+        self._family_at = np.full((int(self.span.max()) + 1,
+                                   2 * int(np.abs(self.offset).max()) + 1), -1, np.int64)
+        self._family_at[self.span, self.offset + int(np.abs(self.offset).max())] = np.arange(
+            len(families))
         dest = np.broadcast_to(np.arange(n_rows)[None, :], (len(families), n_rows))
         src = dest - self.offset[:, None]
         valid = (src >= 0) & (src < n_rows)
@@ -149,12 +155,16 @@ class LinkGeometry:
         """``[n - 1]`` int64: the family of each link of a path through the sweep columns
         ``steps[n]`` and rows ``rows[n]``; ParameterError for a link the stencil lacks."""
         ds, dr = np.diff(np.asarray(steps, np.int64)), np.diff(np.asarray(rows, np.int64))
-        try:
-            return np.array([self.family[(int(a), int(b))] for a, b in
-                             zip(ds, dr, strict=True)], np.int64)
-        except KeyError as e:
-            raise ParameterError(f'a path link (columns, rows) = {e.args[0]}, expected one '
-                                 'of the stencil\'s link families') from None
+        table = self._family_at
+        half = (table.shape[1] - 1) // 2
+        inside = (ds >= 0) & (ds < table.shape[0]) & (np.abs(dr) <= half)
+        fam = np.where(inside, table[np.where(inside, ds, 0), np.where(inside, dr + half, 0)],
+                       -1)
+        if np.any(fam < 0):
+            q = int(np.argmax(fam < 0))
+            raise ParameterError(f'a path link (columns, rows) = ({int(ds[q])}, {int(dr[q])}), '
+                                 'expected one of the stencil\'s link families')
+        return fam
 
     @property
     def n_links_per_column(self) -> int:

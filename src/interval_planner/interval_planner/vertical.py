@@ -300,25 +300,28 @@ class VerticalPlanner:
         return go
 
     def merged_costs_from(self, route: Route, costs: np.ndarray,
-                          scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                          scale: np.ndarray | None = None, track: bool = True
+                          ) -> tuple[np.ndarray, np.ndarray]:
         """``(cost, pred)``, ``[n_cols, n_rows]`` each: :meth:`merged_costs_to_go` forwards,
         each node's cheapest cost from the origin on the merged graph (a lower bound of the
-        3-D costs from the origin at every level) and the family of its link."""
+        3-D costs from the origin at every level) and, with ``track``, the family of its
+        link (NO_PRED everywhere without)."""
         cost = np.full(self._merged_shape(route, costs), np.inf)
         cost[0, route.origin_row] = 0.0
         pred = np.full(cost.shape, _kernels_3d.NO_PRED, np.int32)
         g = self.planner.geometry
         _kernels_3d.merged_forward(cost, pred, costs, self._scale(route, scale), g.span,
-                                   g.offset)
+                                   g.offset, track)
         return cost, pred
 
-    def merged_sweeps(self, route: Route, costs: np.ndarray, scale: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(cost, pred, go)``: :meth:`merged_costs_from` and :meth:`merged_costs_to_go`
-        on the same link costs, side by side in two threads (the kernels release the GIL)."""
+    def merged_sweeps(self, route: Route, costs: np.ndarray, scale: np.ndarray | None = None,
+                      track: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(cost, pred, go)``: :meth:`merged_costs_from` (its ``pred`` only with
+        ``track``, else NO_PRED) and :meth:`merged_costs_to_go` on the same link costs,
+        side by side in two threads (the kernels release the GIL)."""
         with ThreadPoolExecutor(1) as pool:
             backward = pool.submit(self.merged_costs_to_go, route, costs, scale)
-            cost, pred = self.merged_costs_from(route, costs, scale)
+            cost, pred = self.merged_costs_from(route, costs, scale, track)
             return cost, pred, backward.result()
 
     def _merged_shape(self, route: Route, costs: np.ndarray) -> tuple[int, int]:
