@@ -77,7 +77,7 @@ def change_error_s(planner, hook, path) -> float:
         k = int(i)  # the paper's stencil: node i lies on sweep column i
         n_cols = int(path.steps[-1]) + 1 if path.steps is not None else k + 1
         hook.fill(k, k + 1, None, out, np.zeros(n_cols, np.int64),
-                  np.full(n_cols, g.dist_m.shape[1], np.int64))
+                  np.full(n_cols, g.dist_m.shape[1], np.int64), np.zeros(n_cols, np.int64))
         j, f = int(path.path.rows[i]), g.family[(1, int(path.path.rows[i]
                                                         - path.path.rows[i - 1]))]
         worst = max(worst, abs(float(out[path.levels[i], 0, f, j])

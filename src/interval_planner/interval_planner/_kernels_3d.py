@@ -4,9 +4,11 @@ validate; these trust their inputs. Every kernel releases the GIL.
 Layout: a state is (sweep column k, row j, level l); level 0 is the lowest. The tables are
 ``cost[L, n_cols, n_rows]`` [s, or the objective's unit] and ``pred[L, n_cols, n_rows]``:
 the link family f (into row j, flown at level l) of the cheapest link into each node
-(NO_PRED where not reached). Link costs are ``costs[L, n_block, F, n_rows]`` float32 by
+(NO_PRED where not reached). Link costs are ``costs[L, n_block, F, W]`` float32 by
 destination row, as in :mod:`interval_planner._kernels`: family f's link into row j of the
-block's column b, flown at level l.
+block's column b (sweep column k), flown at level l, in slot ``j - base[k]`` (``base`` zeros
+and W = n_rows: whole rows; a bounded sweep keeps only the rows its windows can reach, so
+that a block's costs stay in cache: half the relaxation's time).
 
 The level change (the simplification of ``docs/method.md``): a link into level l may
 leave its origin node from level l, or from a level within its reach below or above,
@@ -53,7 +55,7 @@ def init_tables(cost, pred, origin_row, start):  # pragma: no cover
 
 @njit(cache=True, nogil=True)
 def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
-                 lo, hi, scale, rate, out):  # pragma: no cover
+                 lo, hi, base, scale, rate, out):  # pragma: no cover
     """Link times [s] into sweep columns ``k0 .. k1 - 1`` at every level, frozen winds;
     with ``scale`` each times its rate ``rate[l, k, f]`` as ``scale_costs`` does it, while
     the row is in cache (the fuel and cost hooks).
@@ -64,24 +66,51 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
         sweep order (``Planner.sweep_winds`` with one bound per level).
     lo, hi : ndarray [shape=(n_cols,), int], in: only the links out of the origin rows
         ``lo[k] .. hi[k] - 1`` of each column k are computed (``settle_column``).
-    out : ndarray [shape=(L, >= k1 - k0, F, n_rows), float32], out:
+    base : ndarray [shape=(n_cols,), int], in: row j of column k in slot ``j - base[k]``.
+    out : ndarray [shape=(L, >= k1 - k0, F, W), float32], out:
         ``_kernels.family_times`` of each level and family; slots whose origin is off the
         grid or outside its window are left as they are (never read).
     """
+    n_rows = dist_m.shape[1]
+    zero, inf = np.float32(0.0), np.float32(np.inf)
+    scratch = np.empty(n_rows, np.float32)
     for lev in range(wind.shape[0]):
+        tas = np.float32(tas_mps[lev])
         for k in range(max(k0, 1), k1):
+            b = base[k]
             for f in range(span.size):
                 s, off = span[f], offset[f]
-                if s <= k:
-                    row = out[lev, k - k0, f]
-                    family_rows(dist_m[f], cos_b[f], sin_b[f], off, wind[lev, k - s],
-                                wind[lev, k], tas_mps[lev], model, fast, lo[k - s] + off,
-                                hi[k - s] + off, row)
-                    if scale:
-                        r = rate[lev, k, f]
-                        for j in range(max(0, off, lo[k - s] + off),
-                                       min(row.size, row.size + off, hi[k - s] + off)):
-                            row[j] = np.float32(np.float64(row[j]) * r)
+                if s > k:
+                    continue
+                j0 = max(0, off, lo[k - s] + off)
+                j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+                if j1 <= j0:
+                    continue
+                row = out[lev, k - k0, f, j0 - b:j1 - b]
+                r = rate[lev, k, f] if scale else 1.0  # (times 1.0: the float32 time)
+                if model == PAPER:  # family_rows' loop, fused: half the time of a call
+                    d, cs, sn = dist_m[f, j0:j1], cos_b[f, j0:j1], sin_b[f, j0:j1]
+                    no_pos, no_neg, eo_pos, eo_neg, nd_pos, nd_neg, ed_pos, ed_neg = \
+                        _wind_rows(wind[lev, k - s], wind[lev, k], j0 - off, j0, j1 - j0)
+                    for q in range(j1 - j0):
+                        ground_mps = paper_ground_mps(tas, cs[q], sn[q], no_pos[q], no_neg[q],
+                                                      nd_pos[q], nd_neg[q], eo_pos[q],
+                                                      eo_neg[q], ed_pos[q], ed_neg[q])
+                        t = d[q] / ground_mps if ground_mps > zero else inf
+                        row[q] = np.float32(np.float64(t) * r)
+                    continue
+                family_rows(dist_m[f], cos_b[f], sin_b[f], off, wind[lev, k - s],
+                            wind[lev, k], tas_mps[lev], model, fast, j0, j1, scratch)
+                for q in range(j1 - j0):
+                    row[q] = np.float32(np.float64(scratch[j0 + q]) * r)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _wind_rows(w_o, w_d, i0, j0, n):  # pragma: no cover
+    """The eight wind rows of a window of n links (``family_rows``' names): the origin
+    column's ``w_o[4, n_rows]`` from row i0, the destination's ``w_d`` from row j0."""
+    return (w_o[0, i0:i0 + n], w_o[1, i0:i0 + n], w_o[2, i0:i0 + n], w_o[3, i0:i0 + n],
+            w_d[0, j0:j0 + n], w_d[1, j0:j0 + n], w_d[2, j0:j0 + n], w_d[3, j0:j0 + n])
 
 
 @njit(cache=True, nogil=True)
@@ -191,7 +220,7 @@ def _depart(stay, below, above, change_penalty):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, dep,
+def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, base, dep,
                    pred):  # pragma: no cover
     """Step 2 for sweep column k: every link into it at every usable level, from its
     departure (``departures``), costs ``costs[:, kb]``; only links out of the windows
@@ -208,7 +237,7 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, dep,
             j1 = min(n_rows, n_rows + off, hi[k - s] + off)
             if j1 <= j0:
                 continue
-            src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0:j1]
+            src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0 - base[k]:j1 - base[k]]
             best, fam = cost[lev, k, j0:j1], pred[lev, k, j0:j1]
             code = np.int32(f)
             for q in range(j1 - j0):
@@ -219,11 +248,12 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, dep,
 
 
 @njit(cache=True, nogil=True)
-def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change_penalty,
-                near, combos, dep, pred, merge, merged, prune, go, limit, lo, hi
-                ):  # pragma: no cover
+def relax_block(cost, k0, k1, costs, base, span, offset, usable, run_ptr, runs,
+                change_penalty, near, combos, dep, pred, merge, merged, prune, go, limit, lo,
+                hi):  # pragma: no cover
     """Step 2 for sweep columns ``k0 .. k1 - 1`` (those before k0 final) with link costs
-    ``costs[L, >= k1 - k0, F, n_rows]`` that do not depend on the departure: the
+    ``costs[L, >= k1 - k0, F, W]`` (row j of column k in slot ``j - base[k]``) that do not
+    depend on the departure: the
     departures of ``departures`` and the relaxation of ``relax_departed`` in one pass,
     each column then settled (``settle_column``: ``prune``, ``go``, ``limit``, the windows
     ``lo``, ``hi``; only links out of the windows are relaxed). With ``merge``,
@@ -275,8 +305,8 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
                     if jb <= ja:  # (a negative end would slice from the other side)
                         continue
                     src = dep[s - 1, lev, runs[r, 2], runs[r, 3], ja - off:jb - off]
-                    t, best, fam = costs[lev, kb, f, ja:jb], cost[lev, k, ja:jb], \
-                        pred[lev, k, ja:jb]
+                    t = costs[lev, kb, f, ja - base[k]:jb - base[k]]
+                    best, fam = cost[lev, k, ja:jb], pred[lev, k, ja:jb]
                     for q in range(t.size):
                         cand = src[q] + t[q]
                         better = cand < best[q]
@@ -290,7 +320,7 @@ def relax_block(cost, k0, k1, costs, span, offset, usable, run_ptr, runs, change
 
 
 @njit(cache=True, nogil=True)
-def relax_back_block(go, k0, k1, costs, span, offset, usable, run_ptr, runs,
+def relax_back_block(go, k0, k1, costs, base, span, offset, usable, run_ptr, runs,
                      change_penalty):  # pragma: no cover
     """The sweep backwards over the links into columns ``k1 - 1`` down to ``k0`` (costs as
     ``relax_block``'s; ``go`` final from column k1 on): each link into (l, k, j) offers its
@@ -309,7 +339,7 @@ def relax_back_block(go, k0, k1, costs, span, offset, usable, run_ptr, runs,
                 for r in range(run_ptr[lev * n_fam + f], run_ptr[lev * n_fam + f + 1]):
                     ja, jb, b, a = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
                     ia, ib = ja - off, jb - off
-                    here, t = go[lev, k, ja:jb], costs[lev, kb, f, ja:jb]
+                    here, t = go[lev, k, ja:jb], costs[lev, kb, f, ja - base[k]:jb - base[k]]
                     own = go[lev, k - s, ia:ib]
                     for q in range(t.size):
                         w = here[q] + t[q]
@@ -481,12 +511,11 @@ def timed_costs(k, dep, lo, hi, dist_m, cos_b, sin_b, span, offset, coarse, chan
 
 
 @njit(cache=True, nogil=True)
-def scale_costs(out, rate, k0, n, span, offset, lo, hi):  # pragma: no cover
+def scale_costs(out, rate, k0, n, span, offset, lo, hi, base, n_rows):  # pragma: no cover
     """``out[l, b, f, j] = float32(float64(out[l, b, f, j]) * rate[l, k0 + b, f])`` for the
-    block's first ``n`` columns: link times [s] into costs, each link's rate [per s] (the
-    fuel and cost hooks), rounded to float32 once; only the links out of the windows ``lo
-    .. hi - 1`` (those ``static_costs`` computed)."""
-    n_rows = out.shape[3]
+    block's first ``n`` columns (slot ``j - base[k]`` of row j): link costs times a factor
+    per link (the thrust limit's), rounded to float32 once; only the links out of the
+    windows ``lo .. hi - 1`` (those ``static_costs`` computed)."""
     for lev in range(out.shape[0]):
         for b in range(n):
             k = k0 + b
@@ -499,7 +528,7 @@ def scale_costs(out, rate, k0, n, span, offset, lo, hi):  # pragma: no cover
                 r = rate[lev, k, f]
                 row = out[lev, b, f]
                 for j in range(j0, j1):
-                    row[j] = np.float32(np.float64(row[j]) * r)
+                    row[j - base[k]] = np.float32(np.float64(row[j - base[k]]) * r)
 
 
 @njit(cache=True, nogil=True)
@@ -523,18 +552,15 @@ def merged_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
             if s > k:
                 continue
             j0, j1 = max(0, off), min(n_rows, n_rows + off)
-            i0, i1 = j0 - off, j1 - off
+            i0 = j0 - off
             d, cs, sn, keep = dist_m[f, j0:j1], cos_b[f, j0:j1], sin_b[f, j0:j1], best[j0:j1]
             for lev in range(wind.shape[0]):
                 if not usable[lev]:
                     continue
                 if model == PAPER:  # family_rows' loop, fused (30 % faster than a scratch row)
-                    w_o, w_d, r = wind[lev, k - s], wind[lev, k], np.float32(rate[lev, k, f])
-                    tas = np.float32(tas_mps[lev])
-                    no_pos, no_neg = w_o[0, i0:i1], w_o[1, i0:i1]
-                    eo_pos, eo_neg = w_o[2, i0:i1], w_o[3, i0:i1]
-                    nd_pos, nd_neg = w_d[0, j0:j1], w_d[1, j0:j1]
-                    ed_pos, ed_neg = w_d[2, j0:j1], w_d[3, j0:j1]
+                    r, tas = np.float32(rate[lev, k, f]), np.float32(tas_mps[lev])
+                    no_pos, no_neg, eo_pos, eo_neg, nd_pos, nd_neg, ed_pos, ed_neg = \
+                        _wind_rows(wind[lev, k - s], wind[lev, k], i0, j0, j1 - j0)
                     for q in range(j1 - j0):
                         ground_mps = paper_ground_mps(tas, cs[q], sn[q], no_pos[q], no_neg[q],
                                                       nd_pos[q], nd_neg[q], eo_pos[q],

@@ -108,8 +108,8 @@ class FrozenLinkFuel:
         self.rate = np.ascontiguousarray(rate)
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
-             hi: np.ndarray) -> None:
-        self.times.fill_scaled(k0, k1, out, lo, hi, self.rate)
+             hi: np.ndarray, base: np.ndarray) -> None:
+        self.times.fill_scaled(k0, k1, out, lo, hi, base, self.rate)
 
     def merged_costs(self, usable: np.ndarray) -> np.ndarray:
         """``[n_cols, F, n_rows]`` float32: each link's cheapest cost over the ``usable``
@@ -170,10 +170,11 @@ class ThrustLimited:
             link_masses_kg(planner, interval_mass_kg), level_max_mass_kg))
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
-             hi: np.ndarray) -> None:
-        self.inner.fill(k0, k1, dep, out, lo, hi)
+             hi: np.ndarray, base: np.ndarray) -> None:
+        self.inner.fill(k0, k1, dep, out, lo, hi, base)
         g = self.geometry
-        _kernels_3d.scale_costs(out, self.factor, k0, k1 - k0, g.span, g.offset, lo, hi)
+        _kernels_3d.scale_costs(out, self.factor, k0, k1 - k0, g.span, g.offset, lo, hi, base,
+                                g.dist_m.shape[1])
 
 
 def interval_fuel_kg(n_cols: int, steps: np.ndarray, link_fuel_kg: np.ndarray) -> np.ndarray:

@@ -30,11 +30,13 @@ FROZEN_BLOCK = 8
 class LinkCosts(Protocol):
     """The hook that gives the sweep its link costs, a block of columns at a time.
 
-    ``fill(k0, k1, dep, out, lo, hi)`` writes the float32 costs of the links into sweep
-    columns ``k0 .. k1 - 1``, flown at each level, into ``out[L, k1 - k0, F, n_rows]`` (by
-    link family and destination row; layout in :mod:`interval_planner._kernels_3d`), at
-    least those out of the origin rows ``lo[k] .. hi[k] - 1`` of each column k (``[n_cols]``
-    each: the rows the sweep has reached; a hook may fill more). ``block`` is the most
+    ``fill(k0, k1, dep, out, lo, hi, base)`` writes the float32 costs of the links into
+    sweep columns ``k0 .. k1 - 1``, flown at each level, into ``out[L, k1 - k0, F, W]`` (by
+    link family and destination row j, in slot ``j - base[k]``; layout in
+    :mod:`interval_planner._kernels_3d`), those out of the origin rows ``lo[k] .. hi[k] -
+    1`` of each column k (``lo``, ``hi``, ``base``: ``[n_cols]`` each; the rows the sweep
+    has reached, whose links land in the slots; a hook may fill more only where ``base``
+    is 0 and W the grid's rows). ``block`` is the most
     columns one call may fill. With ``needs_departures`` the costs depend on when a link is
     flown: ``block`` is then 1 and ``dep[L, F, n_rows]`` gives the departure of every link
     into column ``k0`` (for the time objective the time it leaves its origin node, after
@@ -45,7 +47,7 @@ class LinkCosts(Protocol):
     needs_departures: bool
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
-             hi: np.ndarray) -> None: ...
+             hi: np.ndarray, base: np.ndarray) -> None: ...
 
 
 class _Prune(NamedTuple):
@@ -94,18 +96,19 @@ class FrozenLinkTimes:
         self.winds = planner.sweep_winds(route, list(bounds), fine)
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
-             hi: np.ndarray) -> None:
-        self.fill_scaled(k0, k1, out, lo, hi, None)
+             hi: np.ndarray, base: np.ndarray) -> None:
+        self.fill_scaled(k0, k1, out, lo, hi, base, None)
 
     def fill_scaled(self, k0: int, k1: int, out: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                    rate: np.ndarray | None) -> None:
+                    base: np.ndarray, rate: np.ndarray | None) -> None:
         """:meth:`fill`, each link time then times its rate ``rate[L, n_cols, F]`` [per s]
         as ``float32(float64(t) * rate)`` (None: the times): the fuel and cost hooks."""
         g, config = self.planner.geometry, self.planner.config
         _kernels_3d.static_costs(g.dist_m, g.cos_b, g.sin_b, g.span, g.offset, self.winds,
                                  k0, k1, self.tas_mps,
                                  GROUND_SPEED_MODELS[config.ground_speed], self.fast, lo, hi,
-                                 rate is not None, _NO_RATE if rate is None else rate, out)
+                                 base, rate is not None, _NO_RATE if rate is None else rate,
+                                 out)
 
     def along(self, lp: LevelPath) -> np.ndarray:
         """The flight time [s] of every link of a path (from :meth:`VerticalPlanner.backtrack`)
@@ -183,8 +186,9 @@ class LinkTimesInTime:
         self.w_d = np.zeros((4, n_rows), np.float32)
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
-             hi: np.ndarray) -> None:
-        assert dep is not None and k1 == k0 + 1
+             hi: np.ndarray, base: np.ndarray) -> None:
+        assert dep is not None and k1 == k0 + 1  # (whole rows: the sweep in time's)
+        assert base[k0] == 0 and out.shape[3] == self.planner.grid.lat.size
         g, config, (cell_start, cell_row, weights) = (self.planner.geometry,
                                                       self.planner.config, self.tables)
         _kernels_3d.timed_costs(

@@ -182,8 +182,6 @@ class VerticalPlanner:
         near = np.empty((n_span, n_lev, 2, self.reach + 1, n_rows))
         dep_scratch = np.empty((n_span, n_lev, self.reach + 1, self.reach + 1, n_rows))
         block = max(1, int(costs.block)) if prefetch and not costs.needs_departures else 1
-        # (a slot is read only where the hook filled it: the windows' links on the grid)
-        out = np.empty((n_lev, block, n_fam, n_rows), np.float32)
         penalty = float(self.rule.change_penalty_s)
         if bound is not None and bound.go_cost.shape not in (cost.shape, (1,) + cost.shape[1:]):
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
@@ -206,31 +204,34 @@ class VerticalPlanner:
         _kernels_3d.settle_column(cost, pred, 0, *prune)
         if block > 1:
             self._sweep_prefetched(route, costs, block, cost, pred, usable, near, dep_scratch,
-                                   out, prune, merge)
+                                   prune, merge)
             return cost, pred
+        # (a slot is read only where the hook filled it: the windows' links on the grid)
+        out = np.empty((n_lev, 1, n_fam, n_rows), np.float32)
+        whole = np.zeros(n_cols, np.int64)  # (whole rows: slot j holds row j)
         dep = np.full((n_lev, n_fam, n_rows), np.inf)
         for k in range(1, n_cols):
             if costs.needs_departures:
                 _kernels_3d.departures(cost, k, g.span, g.offset, usable, self.run_ptr,
                                        self.runs, penalty, lo, hi, near, dep)
-                costs.fill(k, k + 1, dep, out, lo, hi)
+                costs.fill(k, k + 1, dep, out, lo, hi, whole)
                 _kernels_3d.relax_departed(cost, k, 0, out, g.span, g.offset, usable, lo, hi,
-                                           dep, pred)
+                                           whole, dep, pred)
                 _kernels_3d.settle_column(cost, pred, k, *prune)
             else:
-                costs.fill(k, k + 1, None, out, lo, hi)
-                _kernels_3d.relax_block(cost, k, k + 1, out, g.span, g.offset, usable,
+                costs.fill(k, k + 1, None, out, lo, hi, whole)
+                _kernels_3d.relax_block(cost, k, k + 1, out, whole, g.span, g.offset, usable,
                                         self.run_ptr, self.runs, penalty, near, self.combos,
                                         dep_scratch, pred, *merge, *prune)
         return cost, pred
 
-    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, dep, out,
+    def _sweep_prefetched(self, route, costs, block, cost, pred, usable, near, dep,
                           prune: _Prune, merge: tuple[bool, np.ndarray]) -> None:
         """The frozen sweep with each block's costs filled (for every row: the windows of a
         block's columns are not known before it is relaxed) while the previous block is
-        relaxed."""
+        relaxed. With a bound the costs keep only the rows the bound's windows reach
+        (:func:`_slots`)."""
         g, n_cols, n_rows = self.planner.geometry, route.cols.size, cost.shape[2]
-        bufs = (out, np.empty_like(out))
         starts = list(range(1, n_cols, block))
         # The rows a column may keep: every row, or with a bound those with a finite cost
         # to go at some level (the others are dropped, whatever their cost).
@@ -238,10 +239,13 @@ class VerticalPlanner:
             fill_lo, fill_hi = _finite_rows(prune.go)
         else:
             fill_lo, fill_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
+        base, width = _slots(fill_lo, fill_hi, g.span, g.offset, n_rows)
+        bufs = tuple(np.empty((cost.shape[0], block, g.span.size, width), np.float32)
+                     for _ in range(2))
 
         def fill(n: int) -> None:
             k0 = starts[n]
-            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2], fill_lo, fill_hi)
+            costs.fill(k0, min(k0 + block, n_cols), None, bufs[n % 2], fill_lo, fill_hi, base)
 
         penalty = float(self.rule.change_penalty_s)
         with ThreadPoolExecutor(1) as pool:
@@ -251,9 +255,9 @@ class VerticalPlanner:
                 if n + 1 < len(starts):
                     pending = pool.submit(fill, n + 1)
                 _kernels_3d.relax_block(cost, k0, min(k0 + block, n_cols), bufs[n % 2],
-                                        g.span, g.offset, usable, self.run_ptr, self.runs,
-                                        penalty, near, self.combos, dep, pred, *merge,
-                                        *prune)
+                                        base, g.span, g.offset, usable, self.run_ptr,
+                                        self.runs, penalty, near, self.combos, dep, pred,
+                                        *merge, *prune)
 
     def costs_to_go(self, route: Route, costs: LinkCosts) -> np.ndarray:
         """``[L, n_cols, n_rows]``: each node's cheapest cost to the destination (at the
@@ -277,8 +281,8 @@ class VerticalPlanner:
         every_lo, every_hi = np.zeros(n_cols, np.int64), np.full(n_cols, n_rows, np.int64)
         for k1 in range(n_cols, 1, -block):
             k0 = max(1, k1 - block)
-            costs.fill(k0, k1, None, out, every_lo, every_hi)
-            _kernels_3d.relax_back_block(go, k0, k1, out, g.span, g.offset, usable,
+            costs.fill(k0, k1, None, out, every_lo, every_hi, every_lo)
+            _kernels_3d.relax_back_block(go, k0, k1, out, every_lo, g.span, g.offset, usable,
                                          self.run_ptr, self.runs,
                                          float(self.rule.change_penalty_s))
         return go
@@ -488,6 +492,27 @@ class VerticalPlanner:
                                          f'winds of shape {got}, expected the planner\'s '
                                          f'wind grid {shape}')
         return items
+
+
+def _slots(lo: np.ndarray, hi: np.ndarray, span: np.ndarray, offset: np.ndarray,
+           n_rows: int) -> tuple[np.ndarray, int]:
+    """``(base, width)``: the slots of a block of link costs (``_kernels_3d``'s layout) that
+    hold every link out of the origin rows ``lo[k] .. hi[k] - 1`` of each column k
+    (``[n_cols]`` each, 0 .. 0 where none): column k's destination rows from ``base[k]``,
+    ``width`` of them for every column (the most any needs, at least 1)."""
+    n_cols = lo.size
+    first, last = np.full(n_cols, n_rows, np.int64), np.zeros(n_cols, np.int64)
+    for s in np.unique(span):
+        offs = offset[span == s]
+        src_lo, src_hi = lo[:n_cols - s], hi[:n_cols - s]  # origins of the columns s ..
+        some = src_hi > src_lo
+        first[s:] = np.minimum(first[s:], np.where(some, np.maximum(0, src_lo + offs.min()),
+                                                   n_rows))
+        last[s:] = np.maximum(last[s:], np.where(some, np.minimum(n_rows, src_hi + offs.max()),
+                                                 0))
+    none = last <= first
+    base = np.where(none, 0, first).astype(np.int64)
+    return base, max(1, int(np.max(np.where(none, 0, last - first))))
 
 
 def _finite_rows(go: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
