@@ -508,6 +508,40 @@ def test_climb_steps_between_the_levels_own_altitudes():
         climb_steps(planner, (300, 340, 390), 1.0, 1.0, altitudes_m=own[:2])
 
 
+def test_levels_in_reach_are_the_nearest_in_a_row_and_a_gap_is_one_line(rng):
+    """The sweep's reach of each link (VerticalPlanner.from_below / from_above): how many
+    levels just below (above) a level in a row may climb (descend) to it, counted here
+    directly; steps where a farther level may change to a level and a nearer one may not
+    are refused in one line that names both."""
+    planner = planner_for()
+    shape = planner.geometry.dist_m.shape
+    levels = (290, 310, 330, 350, 370)
+    # Random reaches per link, one more at odd levels: no gaps (a level in reach of
+    # R + 1 has its nearer ones within R).
+    odd = (np.arange(5) % 2)[:, None, None]
+    up = np.minimum(np.arange(5)[::-1, None, None], rng.integers(0, 3, shape) + odd)
+    down = np.minimum(np.arange(5)[:, None, None], rng.integers(0, 3, shape) + odd)
+    vp = VerticalPlanner(planner, LevelRule(levels, max_up_steps=up, max_down_steps=down))
+    for lev in range(5):
+        below = np.zeros(shape, int)
+        run = np.ones(shape, bool)
+        for u in range(1, lev + 1):
+            run &= up[lev - u] >= u
+            below += run
+        above = np.zeros(shape, int)
+        run = np.ones(shape, bool)
+        for u in range(1, 5 - lev):
+            run &= down[lev + u] >= u
+            above += run
+        assert np.array_equal(vp.from_below[lev], below)
+        assert np.array_equal(vp.from_above[lev], above)
+    gap = np.zeros((5,) + shape, int)
+    gap[0, 3, 7] = 2  # level 0 may climb 2 levels (to 2) over one link, level 1 may not
+    with pytest.raises(ParameterError, match=r'^level 0 may climb to level 2 over a link but '
+                       r'a level between them may not'):
+        VerticalPlanner(planner, LevelRule(levels, max_up_steps=gap))
+
+
 def in_time(ivs, step_s):
     return type(ivs[0]).concat([iv.replace(valid_times=(T0 + timedelta(seconds=float(t)),))
                                 for iv, t in zip(ivs, step_s, strict=True)])

@@ -44,6 +44,33 @@ MERGED_UNDER = 1e-6
 
 
 @njit(cache=True, nogil=True)
+def level_reach(steps, side, out):  # pragma: no cover
+    """``out[l, f, j]`` (int8): how many levels next to l on ``side`` (-1 below, +1 above)
+    in a row have ``steps[l', f, j] >= |l' - l|`` (may change to l over the link), for
+    ``levels._reach``. Returns ``(l, l')`` of the first level l (then nearest l') that a
+    level l' may change to where a nearer one may not, else ``(-1, -1)``."""
+    n_lev, n_fam, n_rows = steps.shape
+    bad_lev, bad_src, bad_u = -1, -1, n_lev
+    for lev in range(n_lev):
+        for f in range(n_fam):
+            for j in range(n_rows):
+                run, count = True, 0
+                for u in range(1, n_lev):
+                    src = lev + side * u
+                    if src < 0 or src >= n_lev:
+                        break
+                    can = steps[src, f, j] >= u
+                    if can and not run and bad_lev < 0 and u < bad_u:
+                        bad_src, bad_u = src, u
+                    run = run and can
+                    count += 1 if run else 0
+                out[lev, f, j] = count
+        if bad_src >= 0 and bad_lev < 0:
+            bad_lev = lev
+    return bad_lev, bad_src
+
+
+@njit(cache=True, nogil=True)
 def init_tables(cost, pred, origin_row, start):  # pragma: no cover
     """Step 1: cost inf, no predecessors; 0 at the origin at each level with ``start[l]``."""
     cost[:, :, :] = np.inf

@@ -16,6 +16,7 @@ from numbers import Real
 import numpy as np
 import numpy.typing as npt
 
+from interval_planner import _kernels_3d
 from interval_planner.errors import ParameterError
 from interval_planner.planner import Planner
 from wind_ingest.units import M_PER_FT
@@ -173,21 +174,12 @@ def _reach(steps: np.ndarray, side: int, verb: str) -> np.ndarray:
     above (+1, from ``max_down``) each level may change to it over each link; raises
     ParameterError where a farther level may but a nearer one may not (the levels in reach
     must be the nearest ones, as with any climb or descent rate)."""
-    n_lev = steps.shape[0]
     out = np.zeros(steps.shape, np.int8)
-    for lev in range(n_lev):
-        run = np.ones(steps.shape[1:], bool)
-        for u in range(1, n_lev):
-            src = lev + side * u
-            if not 0 <= src < n_lev:
-                break
-            can = steps[src] >= u
-            if np.any(can & ~run):
-                raise ParameterError(
-                    f'level {src} may {verb} level {lev} over a link but a level between '
-                    'them may not: the levels in reach of a link must be the nearest ones')
-            run &= can
-            out[lev] += run
+    lev, src = _kernels_3d.level_reach(np.ascontiguousarray(steps, np.int64), side, out)
+    if lev >= 0:
+        raise ParameterError(
+            f'level {src} may {verb} level {lev} over a link but a level between '
+            'them may not: the levels in reach of a link must be the nearest ones')
     return out
 
 
