@@ -227,7 +227,7 @@ def test_the_merged_reference_bounds_the_3d_sweep_from_both_ends(rng, table, wes
     cost, _ = vp.sweep(route, hook, merged=swept)
     reached = np.isfinite(swept)
     got, least = ref.merged[reached].astype(np.float64), swept[reached].astype(np.float64)
-    assert np.all(got <= least) and np.all(got >= least * (1 - 1.5 * MERGED_UNDER))
+    assert np.all(got <= least) and np.all(got >= least * (1 - 1.3 * MERGED_UNDER))
     assert np.any(got < least)  # (the margin is taken)
     # The sweeps forwards and backwards (two kernels) agree on the merged optimum.
     assert ref.go[0, route.origin_row] == pytest.approx(ref.cost[0, -1, route.dest_row],

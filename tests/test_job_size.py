@@ -234,15 +234,6 @@ def table(results: dict) -> str:
                  f'{", ".join(sorted(peak_from))})')
     return '\n'.join(lines)
 
-
-if __name__ == '__main__':
-    if sys.argv[1:2] == ['--child']:
-        print(json.dumps(measure(*json.loads(sys.argv[2]))))
-    else:
-        with ThreadPoolExecutor(2) as pool:
-            print(table(dict(zip(CASES, pool.map(_child, CASES), strict=True))))
-
-
 def test_path_families_are_the_links_of_each_step_and_a_foreign_link_is_one_line():
     """LinkGeometry.families: each link of a path, by its (columns, rows) step, the family
     whose span and offset those are; a step the stencil lacks is a ParameterError that
@@ -264,3 +255,12 @@ def test_path_families_are_the_links_of_each_step_and_a_foreign_link_is_one_line
                               ([0, 1, 2], [0, 3, 10], r'\(1, 7\)')):
         with pytest.raises(ParameterError, match=pair):
             geometry.families(steps, rows)
+
+
+if __name__ == '__main__':
+    if sys.argv[1:2] == ['--child']:
+        print(json.dumps(measure(*json.loads(sys.argv[2]))))
+    else:
+        with ThreadPoolExecutor(2) as pool:
+            print(table(dict(zip(CASES, pool.map(_child, CASES), strict=True))))
+

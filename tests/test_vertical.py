@@ -333,6 +333,31 @@ def test_bounded_sweeps_in_time_keep_each_members_path(rng, westbound):
         assert np.array_equal(got.path.node_time_s, want.path.node_time_s)
 
 
+@pytest.mark.parametrize('westbound', [False, True])
+def test_a_bound_of_limit_inf_keeps_the_nodes_that_reach_the_destination_exactly(rng,
+                                                                                westbound):
+    """A bound's limit may be inf (no path known): the prefetched sweep then drops only the
+    nodes whose cost to go is inf (they reach no destination), and every other node keeps
+    the unbounded sweep's cost (its link costs in the slots its windows reach); a route
+    shorter than the stencil's longest span sweeps too. A limit of nan is one line."""
+    levels = (290, 300, 310, 320, 330)
+    for span, ends in ((2, ((40.0, -10.0), (44.0, -5.0))), (4, ((41.0, -10.0), (41.5, -9.0)))):
+        planner = planner_for(span=span)
+        route = planner.route(*(ends[::-1] if westbound else ends))
+        up, down = climb_steps(planner, levels, 1.0, 1.0)
+        vp = VerticalPlanner(planner, LevelRule(levels, up, down, change_penalty_s=7.5))
+        hook = FrozenLinkTimes(planner, route, random_bounds(rng, 5, scale=8.0))
+        full, _ = vp.sweep(route, hook)
+        go = vp.costs_to_go(route, hook)
+        cost, pred = vp.sweep(route, hook, prefetch=True, bound=SweepBound(go, np.inf))
+        reach = np.isfinite(go)
+        assert np.array_equal(cost[reach], full[reach])
+        assert np.all(np.isinf(cost[~reach]))
+        assert vp.backtrack(route, cost, pred).time_s == vp.backtrack(route, full, _).time_s
+    with pytest.raises(ParameterError, match="limit nan, expected a cost or inf"):
+        vp.sweep(route, hook, prefetch=True, bound=SweepBound(go, float('nan')))
+
+
 def test_bounds_and_costs_to_go_refuse_what_they_cannot_use(rng):
     planner = planner_for()
     route = planner.route(A, B)

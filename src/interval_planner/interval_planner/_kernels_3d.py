@@ -172,9 +172,9 @@ def near_costs(cost, k, usable, lo, hi, near):  # pragma: no cover
 @njit(cache=True, nogil=True)
 def settle_column(cost, pred, k, prune, go, limit, lo, hi):  # pragma: no cover
     """Column k is final: with ``prune``, drop its nodes that cannot lie on a path of cost
-    ``limit`` or less (``cost + go > limit``, ``go[L or 1, n_cols, n_rows]`` a lower bound
-    of each node's cost to the destination, one level for all of them: cost inf, no
-    predecessor); then its window, the
+    ``limit`` or less (``cost + go > limit``, or ``go`` inf; ``go[L or 1, n_cols, n_rows]``
+    a lower bound of each node's cost to the destination, one level for all of them: cost
+    inf, no predecessor), so that the nodes kept have a finite ``go``; then its window, the
     rows with a finite cost at some level, into ``lo[k] .. hi[k] - 1`` (0 .. 0 if none)."""
     n_lev, n_rows = cost.shape[0], cost.shape[2]
     a, b = n_rows, 0
@@ -183,7 +183,8 @@ def settle_column(cost, pred, k, prune, go, limit, lo, hi):  # pragma: no cover
         if prune:
             g, p = go[min(lev, go.shape[0] - 1), k], pred[lev, k]
             for j in range(n_rows):
-                drop = c[j] + g[j] > limit
+                # (a node that cannot reach the destination goes, whatever the limit)
+                drop = g[j] == np.inf or not c[j] + g[j] <= limit
                 c[j] = np.inf if drop else c[j]
                 p[j] = NO_PRED if drop else p[j]
         j = 0
@@ -648,16 +649,12 @@ def merged_forward(cost, pred, merged, scale, span, offset, track):  # pragma: n
             src, t = cost[k - s, j0 - off:j1 - off], merged[k, f, j0:j1]
             best, fam = cost[k, j0:j1], pred[k, j0:j1]
             code = np.int32(f)
-            if not track:
-                for q in range(j1 - j0):
-                    cand = src[q] + np.float64(t[q]) * w
-                    best[q] = cand if cand < best[q] else best[q]
-                continue
             for q in range(j1 - j0):
                 cand = src[q] + np.float64(t[q]) * w
                 better = cand < best[q]
                 best[q] = cand if better else best[q]
-                fam[q] = code if better else fam[q]
+                if track:
+                    fam[q] = code if better else fam[q]
 
 
 @njit(cache=True, nogil=True)

@@ -114,9 +114,10 @@ class FrozenLinkFuel:
     def merged_costs(self, usable: np.ndarray) -> np.ndarray:
         """``[n_cols, F, n_rows]`` float32: each link's cheapest cost over the ``usable``
         levels (the graph with the levels merged, level changes free), under the least of
-        :meth:`fill`'s numbers by ``_kernels_3d.MERGED_UNDER`` (1e-6, relative) at most and
-        never above any of them, computed in two threads by halves of the route (the kernel
-        releases the GIL) without a block of every level's costs."""
+        :meth:`fill`'s numbers by 1.3e-6 (relative) at most (``_kernels_3d.MERGED_UNDER``
+        and two float32 roundings) and never above any of them, computed in two threads
+        by halves of the route (the kernel releases the GIL) without a block of every
+        level's costs."""
         times, g = self.times, self.times.planner.geometry
         n_cols, n_rows = self.rate.shape[1], times.planner.grid.lat.size
         merged = np.empty((n_cols, g.span.size, n_rows), np.float32)

@@ -187,8 +187,11 @@ class LinkTimesInTime:
 
     def fill(self, k0: int, k1: int, dep: np.ndarray | None, out: np.ndarray, lo: np.ndarray,
              hi: np.ndarray, base: np.ndarray) -> None:
-        assert dep is not None and k1 == k0 + 1  # (whole rows: the sweep in time's)
-        assert base[k0] == 0 and out.shape[3] == self.planner.grid.lat.size
+        if dep is None or k1 != k0 + 1 or base[k0] != 0 \
+                or out.shape[3] != self.planner.grid.lat.size:
+            raise ParameterError('link times in time fill one column of whole rows from its '
+                                 f'departures, got columns {k0}..{k1 - 1}, base {base[k0]}, '
+                                 f'{out.shape[3]} slots')
         g, config, (cell_start, cell_row, weights) = (self.planner.geometry,
                                                       self.planner.config, self.tables)
         _kernels_3d.timed_costs(

@@ -186,6 +186,8 @@ class VerticalPlanner:
         if bound is not None and bound.go_cost.shape not in (cost.shape, (1,) + cost.shape[1:]):
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
                                  f'sweep\'s {cost.shape} or one level of it')
+        if bound is not None and np.isnan(bound.limit):
+            raise ParameterError('a bound\'s limit nan, expected a cost or inf')
         prune = _Prune(bound is not None,
                        np.zeros((1, 1, 1)) if bound is None else bound.go_cost,
                        np.inf if bound is None else float(bound.limit),
@@ -503,6 +505,8 @@ def _slots(lo: np.ndarray, hi: np.ndarray, span: np.ndarray, offset: np.ndarray,
     n_cols = lo.size
     first, last = np.full(n_cols, n_rows, np.int64), np.zeros(n_cols, np.int64)
     for s in np.unique(span):
+        if s >= n_cols:  # (no link of this span on so short a route)
+            continue
         offs = offset[span == s]
         src_lo, src_hi = lo[:n_cols - s], hi[:n_cols - s]  # origins of the columns s ..
         some = src_hi > src_lo
