@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from interval_planner import _kernels_3d
+from interval_planner import _kernels_3d, _kernels_merged
 from interval_planner.aircraft import (
     AircraftError,
     FuelTable,
@@ -144,7 +144,7 @@ class FrozenLinkFuel:
         steps = lp.steps
         assert steps is not None
         family = self.times.planner.geometry.families(steps, lp.path.rows)
-        return _kernels_3d.path_cost(np.asarray(link_times_s, np.float64), self.rate,
+        return _kernels_merged.path_cost(np.asarray(link_times_s, np.float64), self.rate,
                                      np.asarray(lp.levels, np.int64),
                                      np.asarray(steps, np.int64), family, float(penalty_s))
 
@@ -497,5 +497,5 @@ def mass_pass_bound(vp: VerticalPlanner, route: Route, hook: FrozenLinkFuel,
         before = np.minimum.accumulate(np.minimum(col, 1.0))  # links into columns 1..k
         after = np.r_[np.minimum.accumulate(col[::-1])[::-1][1:], 1.0]  # into k+1..
     go = np.empty((first_cost.shape[0], n_cols, n_rows))  # (one level: for every level)
-    _kernels_3d.pass_bound(first_cost, first_go, before, after, limit, go)
+    _kernels_merged.pass_bound(first_cost, first_go, before, after, limit, go)
     return SweepBound(go, limit)

@@ -16,7 +16,7 @@ from numbers import Real
 import numpy as np
 import numpy.typing as npt
 
-from interval_planner import _kernels_3d
+from interval_planner import _kernels_merged
 from interval_planner.errors import ParameterError
 from interval_planner.planner import Planner
 from wind_ingest.units import M_PER_FT
@@ -175,7 +175,7 @@ def _reach(steps: np.ndarray, side: int, verb: str) -> np.ndarray:
     ParameterError where a farther level may but a nearer one may not (the levels in reach
     must be the nearest ones, as with any climb or descent rate)."""
     out = np.zeros(steps.shape, np.int8)
-    lev, src = _kernels_3d.level_reach(np.ascontiguousarray(steps, np.int64), side, out)
+    lev, src = _kernels_merged.level_reach(np.ascontiguousarray(steps, np.int64), side, out)
     if lev >= 0:
         raise ParameterError(
             f'level {src} may {verb} level {lev} over a link but a level between '

@@ -43,7 +43,7 @@ import numpy.typing as npt
 from numba import get_num_threads
 
 from grey_quant import QuantError, WindIntervals
-from interval_planner import _kernels_3d
+from interval_planner import _kernels_3d, _kernels_merged
 from interval_planner._validation import check_intervals
 from interval_planner.errors import FifoError, ParameterError, UnreachableError
 from interval_planner.fine_winds import FineWinds
@@ -302,7 +302,7 @@ class VerticalPlanner:
         go = np.full(self._merged_shape(route, costs), np.inf)
         go[-1, route.dest_row] = 0.0
         g = self.planner.geometry
-        _kernels_3d.merged_backward(go, costs, self._scale(route, scale), g.span, g.offset)
+        _kernels_merged.merged_backward(go, costs, self._scale(route, scale), g.span, g.offset)
         return go
 
     def merged_costs_from(self, route: Route, costs: np.ndarray,
@@ -316,7 +316,7 @@ class VerticalPlanner:
         cost[0, route.origin_row] = 0.0
         pred = np.full(cost.shape, _kernels_3d.NO_PRED, np.int32)
         g = self.planner.geometry
-        _kernels_3d.merged_forward(cost, pred, costs, self._scale(route, scale), g.span,
+        _kernels_merged.merged_forward(cost, pred, costs, self._scale(route, scale), g.span,
                                    g.offset, track)
         return cost, pred
 
