@@ -53,6 +53,13 @@ def init_tables(cost, pred, origin_row, start):  # pragma: no cover
             cost[lev, 0, origin_row] = 0.0
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _window(off, lo, hi, n_rows):  # pragma: no cover
+    """The destination rows ``j0 .. j1 - 1`` of a family of row offset ``off`` whose links
+    leave the origin rows ``lo .. hi - 1`` and land on the grid."""
+    return max(0, off, lo + off), min(n_rows, n_rows + off, hi + off)
+
+
 @njit(cache=True, nogil=True)
 def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, model, fast,
                  lo, hi, base, scale, rate, out):  # pragma: no cover
@@ -82,8 +89,7 @@ def static_costs(dist_m, cos_b, sin_b, span, offset, wind, k0, k1, tas_mps, mode
                 s, off = span[f], offset[f]
                 if s > k:
                     continue
-                j0 = max(0, off, lo[k - s] + off)
-                j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+                j0, j1 = _window(off, lo[k - s], hi[k - s], n_rows)
                 if j1 <= j0:
                     continue
                 row = out[lev, k - k0, f, j0 - b:j1 - b]
@@ -234,8 +240,7 @@ def relax_departed(cost, k, kb, costs, span, offset, usable, lo, hi, base, dep,
             s, off = span[f], offset[f]
             if s > k:
                 continue
-            j0 = max(0, off, lo[k - s] + off)
-            j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+            j0, j1 = _window(off, lo[k - s], hi[k - s], n_rows)
             if j1 <= j0:
                 continue
             src, t = dep[lev, f, j0:j1], costs[lev, kb, f, j0 - base[k]:j1 - base[k]]
@@ -490,8 +495,7 @@ def timed_costs(k, dep, lo, hi, dist_m, cos_b, sin_b, span, offset, coarse, chan
             if s > k:
                 continue
             fo = fine[(k - s) % n_slots, lev]
-            j0 = max(0, off, lo[k - s] + off)
-            j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+            j0, j1 = _window(off, lo[k - s], hi[k - s], n_rows)
             if j1 <= j0:
                 continue
             ja = j0
@@ -524,8 +528,7 @@ def scale_costs(out, rate, k0, n, span, offset, lo, hi, base, n_rows):  # pragma
                 s, off = span[f], offset[f]
                 if s > k:
                     continue
-                j0 = max(0, off, lo[k - s] + off)
-                j1 = min(n_rows, n_rows + off, hi[k - s] + off)
+                j0, j1 = _window(off, lo[k - s], hi[k - s], n_rows)
                 r = rate[lev, k, f]
                 row = out[lev, b, f]
                 for j in range(j0, j1):
