@@ -263,4 +263,3 @@ if __name__ == '__main__':
     else:
         with ThreadPoolExecutor(2) as pool:
             print(table(dict(zip(CASES, pool.map(_child, CASES), strict=True))))
-

@@ -338,8 +338,9 @@ def test_a_bound_of_limit_inf_keeps_the_nodes_that_reach_the_destination_exactly
                                                                                 westbound):
     """A bound's limit may be inf (no path known): the prefetched sweep then drops only the
     nodes whose cost to go is inf (they reach no destination), and every other node keeps
-    the unbounded sweep's cost (its link costs in the slots its windows reach); a route
-    shorter than the stencil's longest span sweeps too. A limit of nan is one line."""
+    the unbounded sweep's cost (its link costs in the slots its windows reach); a cost to go
+    of -inf (a trivial lower bound) keeps its nodes; a route shorter than the stencil's
+    longest span sweeps too. A nan limit or cost to go is one line."""
     levels = (290, 300, 310, 320, 330)
     for span, ends in ((2, ((40.0, -10.0), (44.0, -5.0))), (4, ((41.0, -10.0), (41.5, -9.0)))):
         planner = planner_for(span=span)
@@ -354,8 +355,17 @@ def test_a_bound_of_limit_inf_keeps_the_nodes_that_reach_the_destination_exactly
         assert np.array_equal(cost[reach], full[reach])
         assert np.all(np.isinf(cost[~reach]))
         assert vp.backtrack(route, cost, pred).time_s == vp.backtrack(route, full, _).time_s
-    with pytest.raises(ParameterError, match="limit nan, expected a cost or inf"):
+        # -inf where the destination cannot be reached: still a lower bound, nothing dropped
+        # there, so the windows take those rows too.
+        low = np.where(reach, go, -np.inf)
+        for limit in (np.inf, float(full[:, -1, route.dest_row].min()) * (1 + 1e-9)):
+            cost, pred = vp.sweep(route, hook, prefetch=True, bound=SweepBound(low, limit))
+            assert vp.backtrack(route, cost, pred).time_s == vp.backtrack(route, full, _).time_s
+    with pytest.raises(ParameterError, match="limit nan, expected costs or inf"):
         vp.sweep(route, hook, prefetch=True, bound=SweepBound(go, float('nan')))
+    go[0, 1, 2] = np.nan
+    with pytest.raises(ParameterError, match="cost to go nan, expected costs or inf"):
+        vp.sweep(route, hook, bound=SweepBound(go, np.inf))
 
 
 def test_bounds_and_costs_to_go_refuse_what_they_cannot_use(rng):

@@ -186,8 +186,9 @@ class VerticalPlanner:
         if bound is not None and bound.go_cost.shape not in (cost.shape, (1,) + cost.shape[1:]):
             raise ParameterError(f'a bound of shape {bound.go_cost.shape}, expected the '
                                  f'sweep\'s {cost.shape} or one level of it')
-        if bound is not None and np.isnan(bound.limit):
-            raise ParameterError('a bound\'s limit nan, expected a cost or inf')
+        if bound is not None and (np.isnan(bound.limit) or np.isnan(bound.go_cost).any()):
+            where = 'limit' if np.isnan(bound.limit) else 'cost to go'
+            raise ParameterError(f'a bound\'s {where} nan, expected costs or inf')
         prune = _Prune(bound is not None,
                        np.zeros((1, 1, 1)) if bound is None else bound.go_cost,
                        np.inf if bound is None else float(bound.limit),
@@ -521,8 +522,9 @@ def _slots(lo: np.ndarray, hi: np.ndarray, span: np.ndarray, offset: np.ndarray,
 
 def _finite_rows(go: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(lo, hi)``, ``[n_cols]`` each: the rows ``lo .. hi - 1`` of each column that hold a
-    finite value of ``go[L, n_cols, n_rows]`` at some level (0 .. 0 where none)."""
-    finite = np.isfinite(go).any(axis=0)
+    value of ``go[L, n_cols, n_rows]`` below inf at some level (0 .. 0 where none): those
+    ``settle_column`` may keep."""
+    finite = np.less(go, np.inf).any(axis=0)
     n_rows = finite.shape[1]
     lo = np.argmax(finite, axis=1)
     hi = n_rows - np.argmax(finite[:, ::-1], axis=1)
