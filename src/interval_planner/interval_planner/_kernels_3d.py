@@ -590,6 +590,7 @@ def path_times(dist_m, cos_b, sin_b, offset, wind, tas_mps, model, fast, k_from,
     ``k_to[q]``, flown at ``level[q]`` (that row alone, in ``scratch[n_rows]``)."""
     for q in range(times.size):
         f, lev, j = family[q], level[q], row_to[q]
+        scratch[j] = np.inf  # (a link off the grid stays inf: family_rows leaves it)
         family_rows(dist_m[f], cos_b[f], sin_b[f], offset[f], wind[lev, k_from[q]],
                     wind[lev, k_to[q]], tas_mps[lev], model, fast, j, j + 1, scratch)
         times[q] = np.float64(scratch[j])
