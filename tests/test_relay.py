@@ -11,6 +11,9 @@ import numpy as np
 from wind_ingest.backends import isolate
 from wind_ingest.backends.frames import _frame, _receive, _Stream, _unframe, _write_frame
 
+#: What one read of a pipe can return at most (Linux's default capacity).
+PIPE_CAPACITY = 65536
+
 
 def _relayed(monkeypatch, header, arrays):
     """A forked child answers ``(header, arrays)``; _relay passes it on as the helper does
@@ -57,7 +60,11 @@ def test_a_large_answer_is_relayed_pipe_to_pipe_and_received_exactly(monkeypatch
         np.testing.assert_array_equal(got[name], values)
         assert got[name].shape == values.shape and not got[name].flags.writeable
     if hasattr(os, 'splice'):
-        assert sum(calls) >= 8 * 300_000  # the arrays' bytes went by splice
+        # The bytes went by splice, but those of the first read, which takes the header and
+        # whatever else the child's pipe held by then (its capacity at most: on a loaded
+        # machine the child is ahead of the relay).
+        total = sum(v.nbytes for v in arrays.values())
+        assert sum(calls) >= total - PIPE_CAPACITY
 
 
 def test_an_answer_listing_more_than_it_holds_is_malformed():
